@@ -1,0 +1,7 @@
+//! Time integration: half-step leapfrog with per-tube constraint projection, damping and
+//! boundary conditions; and the static (Newton) path used for validation.
+
+pub mod band;
+pub mod leapfrog;
+
+pub use leapfrog::{EndLoads, StepConfig, StepError, StepStats, TubeWork, advance_tube};

@@ -1,0 +1,4 @@
+//! The `turfsim` command: parse and dispatch only.
+fn main() {
+    println!("turfsim");
+}

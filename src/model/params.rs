@@ -1,0 +1,242 @@
+//! Model parameters (paper Table B.1 with the corrections of SPEC section 3), in internal
+//! units (see [`crate::model::units`]).
+//!
+//! The TOML form uses exactly the field names below; every name carries its unit. Unknown
+//! keys are rejected by the parser, and [`ModelParams::validate`] rejects non-physical values
+//! (NaN, infinite, zero or negative where a positive number is required) with a message
+//! that names the key.
+
+use serde::{Deserialize, Serialize};
+
+/// Why a parameter set was refused.
+#[derive(Debug, thiserror::Error, PartialEq)]
+pub enum ParamError {
+    /// A value that must be finite and strictly positive is not.
+    #[error("parameter `{key}` = {value} must be a finite number > 0 ({unit})")]
+    NotPositive {
+        /// TOML key.
+        key: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Unit of the key.
+        unit: &'static str,
+    },
+    /// A value that must be finite and non-negative is not.
+    #[error("parameter `{key}` = {value} must be a finite number >= 0 ({unit})")]
+    Negative {
+        /// TOML key.
+        key: &'static str,
+        /// Offending value.
+        value: f64,
+        /// Unit of the key.
+        unit: &'static str,
+    },
+    /// A value outside its admissible range.
+    #[error("parameter `{key}` = {value} is out of range: {why}")]
+    OutOfRange {
+        /// TOML key.
+        key: &'static str,
+        /// Offending value.
+        value: f64,
+        /// What the range is.
+        why: &'static str,
+    },
+    /// The TOML text could not be parsed (syntax, unknown key, wrong type).
+    #[error("{0}")]
+    Parse(String),
+}
+
+/// Physical and numerical parameters of the CNT model. Defaults are the paper's values.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct ModelParams {
+    /// Outer tube diameter D, um (20 nm). Wall distance = centre distance - D.
+    pub outer_diameter_um: f64,
+    /// Bending stiffness B, pN um^2 (1.65e-21 N m^2).
+    pub bending_stiffness_pn_um2: f64,
+    /// Mass per unit length rho, fg/um (1.86e-13 kg/m).
+    pub mass_per_length_fg_per_um: f64,
+    /// Lennard-Jones force scale eps/sigma, pN (4.5 nN).
+    pub lj_eps_over_sigma_pn: f64,
+    /// Lennard-Jones length sigma, um (1.163 nm).
+    pub lj_sigma_um: f64,
+    /// Cut-off wall distance r2 for LJ force, pseudo-normal force and contact counting, um.
+    pub cutoff_um: f64,
+    /// Below this wall distance the LJ force is continued linearly (and the event counted), um.
+    pub lj_r_min_um: f64,
+    /// Coulomb friction coefficient mu.
+    pub friction_mu: f64,
+    /// Friction rate exponent beta (paper: 0.1). Zero gives rate-independent Coulomb.
+    pub friction_beta: f64,
+    /// Friction reference speed v0, um/us (= m/s).
+    pub friction_v0_um_per_us: f64,
+    /// Below this sliding speed the friction law is linear in speed (regularisation), um/us.
+    pub friction_v_reg_um_per_us: f64,
+    /// Mass-proportional damping rate a (force -a m v), 1/us. Default 2 * 0.05 * 331 rad/us:
+    /// damping ratio 0.05 at the first clamped-free bending frequency of a 1 um segment
+    /// (the random-walk step), see docs/model.md.
+    pub damping_rate_per_us: f64,
+    /// Time step, us (paper: 2e-12 s).
+    pub time_step_us: f64,
+    /// Constraint tolerance: max |integral P^m (r'.r' - 1) ds| / element length.
+    pub constraint_tol: f64,
+    /// Punch speed, um/us (= m/s).
+    pub punch_speed_um_per_us: f64,
+}
+
+impl Default for ModelParams {
+    fn default() -> Self {
+        ModelParams {
+            outer_diameter_um: 0.020,
+            bending_stiffness_pn_um2: 1650.0,
+            mass_per_length_fg_per_um: 0.186,
+            lj_eps_over_sigma_pn: 4500.0,
+            lj_sigma_um: 1.163e-3,
+            cutoff_um: 2.54e-3,
+            lj_r_min_um: 1.0e-3,
+            friction_mu: 1.0,
+            friction_beta: 0.1,
+            friction_v0_um_per_us: 1.0,
+            friction_v_reg_um_per_us: 1.0e-3,
+            damping_rate_per_us: 2.0 * 0.05 * 331.0,
+            time_step_us: 2.0e-6,
+            constraint_tol: 1.0e-10,
+            punch_speed_um_per_us: 3.0,
+        }
+    }
+}
+
+fn positive(key: &'static str, value: f64, unit: &'static str) -> Result<(), ParamError> {
+    if value.is_finite() && value > 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::NotPositive { key, value, unit })
+    }
+}
+
+fn non_negative(key: &'static str, value: f64, unit: &'static str) -> Result<(), ParamError> {
+    if value.is_finite() && value >= 0.0 {
+        Ok(())
+    } else {
+        Err(ParamError::Negative { key, value, unit })
+    }
+}
+
+impl ModelParams {
+    /// Parse from TOML text (unknown keys rejected) and validate.
+    pub fn from_toml_str(text: &str) -> Result<Self, ParamError> {
+        let p: ModelParams = toml::from_str(text).map_err(|e| ParamError::Parse(e.to_string()))?;
+        p.validate()?;
+        Ok(p)
+    }
+
+    /// Reject non-physical values, naming the key.
+    pub fn validate(&self) -> Result<(), ParamError> {
+        positive("outer_diameter_um", self.outer_diameter_um, "um")?;
+        positive(
+            "bending_stiffness_pn_um2",
+            self.bending_stiffness_pn_um2,
+            "pN um^2",
+        )?;
+        positive(
+            "mass_per_length_fg_per_um",
+            self.mass_per_length_fg_per_um,
+            "fg/um",
+        )?;
+        non_negative("lj_eps_over_sigma_pn", self.lj_eps_over_sigma_pn, "pN")?;
+        positive("lj_sigma_um", self.lj_sigma_um, "um")?;
+        positive("cutoff_um", self.cutoff_um, "um")?;
+        positive("lj_r_min_um", self.lj_r_min_um, "um")?;
+        non_negative("friction_mu", self.friction_mu, "dimensionless")?;
+        non_negative("friction_beta", self.friction_beta, "dimensionless")?;
+        positive("friction_v0_um_per_us", self.friction_v0_um_per_us, "um/us")?;
+        positive(
+            "friction_v_reg_um_per_us",
+            self.friction_v_reg_um_per_us,
+            "um/us",
+        )?;
+        non_negative("damping_rate_per_us", self.damping_rate_per_us, "1/us")?;
+        positive("time_step_us", self.time_step_us, "us")?;
+        positive("constraint_tol", self.constraint_tol, "dimensionless")?;
+        non_negative("punch_speed_um_per_us", self.punch_speed_um_per_us, "um/us")?;
+        let r_eq = 2f64.powf(1.0 / 6.0) * self.lj_sigma_um;
+        if self.lj_r_min_um >= r_eq {
+            return Err(ParamError::OutOfRange {
+                key: "lj_r_min_um",
+                value: self.lj_r_min_um,
+                why: "must be below the LJ equilibrium distance 2^(1/6) sigma",
+            });
+        }
+        let r1 = 6.5f64.powf(1.0 / 6.0) * self.lj_sigma_um;
+        if self.cutoff_um <= r1 {
+            return Err(ParamError::OutOfRange {
+                key: "cutoff_um",
+                value: self.cutoff_um,
+                why: "must exceed the inflection distance r1 = 6.5^(1/6) sigma",
+            });
+        }
+        if self.friction_beta >= 1.0 {
+            return Err(ParamError::OutOfRange {
+                key: "friction_beta",
+                value: self.friction_beta,
+                why: "must be below 1 (the law is (v/v0)^beta with beta << 1)",
+            });
+        }
+        Ok(())
+    }
+
+    /// The contact distance scale: wall-to-wall equilibrium distance r_eq = 2^(1/6) sigma, um.
+    pub fn lj_r_eq(&self) -> f64 {
+        2f64.powf(1.0 / 6.0) * self.lj_sigma_um
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn defaults_are_valid_and_match_the_paper() {
+        let p = ModelParams::default();
+        p.validate().unwrap();
+        assert!((p.lj_r_eq() - 1.3054e-3).abs() < 1e-7);
+    }
+
+    #[test]
+    fn empty_toml_gives_defaults() {
+        assert_eq!(
+            ModelParams::from_toml_str("").unwrap(),
+            ModelParams::default()
+        );
+    }
+
+    #[test]
+    fn unknown_key_is_named() {
+        let e = ModelParams::from_toml_str("bending_stifness_pn_um2 = 3.0\n").unwrap_err();
+        let msg = e.to_string();
+        assert!(msg.contains("bending_stifness_pn_um2"), "{msg}");
+        assert!(msg.contains("unknown field"), "{msg}");
+    }
+
+    #[test]
+    fn non_physical_values_are_named() {
+        for (text, key) in [
+            ("bending_stiffness_pn_um2 = -1.0", "bending_stiffness_pn_um2"),
+            ("outer_diameter_um = 0.0", "outer_diameter_um"),
+            ("mass_per_length_fg_per_um = nan", "mass_per_length_fg_per_um"),
+            ("time_step_us = inf", "time_step_us"),
+            ("friction_mu = -0.5", "friction_mu"),
+            ("lj_r_min_um = 0.01", "lj_r_min_um"),
+            ("friction_beta = 1.5", "friction_beta"),
+        ] {
+            let e = ModelParams::from_toml_str(text).unwrap_err();
+            assert!(e.to_string().contains(key), "{text}: {e}");
+        }
+    }
+
+    #[test]
+    fn wrong_type_is_a_parse_error_naming_the_key() {
+        let e = ModelParams::from_toml_str("friction_mu = \"high\"").unwrap_err();
+        assert!(e.to_string().contains("friction_mu"), "{e}");
+    }
+}
