@@ -6,5 +6,8 @@
 //! `analysis`) never import storage or command-line code; `io` and `campaign` sit on top.
 #![warn(missing_docs)]
 
+pub mod cli;
 pub mod integrate;
 pub mod model;
+pub mod sim;
+pub mod validate;

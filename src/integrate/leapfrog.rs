@@ -14,8 +14,13 @@
 //!
 //! Mass: HRZ-lumped (diagonal), so J is banded and the projection is O(n) per tube; the
 //! measurement behind this choice is in docs/model.md (`turfsim bench mass`).
-//! Fixed DOFs have zero inverse mass: the clamped base (position and tangent) and held ends
-//! (position only) are untouched by forces and by the projection.
+//! Fixed DOFs have zero inverse mass: the clamped base and held ends keep their position.
+//! A clamped end fixes the *direction* of its tangent DOF but leaves its length free (inverse
+//! mass restricted to the tangent axis): the length of r' at a node is not physical, it is
+//! what the inextensibility constraints make it. Fixing it as well would make the constraint
+//! at the clamped node redundant for a straight tube (the linearised constraints then act on
+//! u_z' only, a space of dimension 2n + 1 of which the clamp already fixes one value), so J
+//! would be singular exactly in the configuration every turf tube starts from.
 
 use super::band::Band;
 use crate::model::element::{ElementMatrices, expand, reduce};
@@ -79,7 +84,9 @@ pub enum StepError {
         tol: f64,
     },
     /// The constraint Jacobian lost positive definiteness.
-    #[error("constraint Jacobian is singular at multiplier {0}")]
+    #[error(
+        "constraint Jacobian lost positive definiteness at multiplier {0}: the state is degenerate or the step is beyond the stability limit; reduce time_step_us"
+    )]
     Singular(usize),
 }
 
@@ -87,7 +94,7 @@ pub enum StepError {
 /// tube and the inputs, never on what this contained before.
 #[derive(Debug, Clone, Default)]
 pub struct TubeWork {
-    inv_mass: Vec<f64>,
+    inv_mass: InvMass,
     /// Per element and local multiplier m: dc_{2e+m}/d(block 2e+k), k over the four blocks.
     grad: Vec<[[Vec3; 4]; 3]>,
     c: Vec<f64>,
@@ -98,34 +105,69 @@ pub struct TubeWork {
     jac: Band<4>,
 }
 
-/// Inverse lumped masses of the blocks with the boundary conditions applied (zero = fixed).
-pub fn inverse_masses(tube: &Tube, mats: &ElementMatrices, rho: f64, out: &mut Vec<f64>) {
-    let nb = tube.q.len();
-    out.clear();
-    out.resize(nb, 0.0);
-    for e in 0..tube.n_elem() {
-        for k in 0..4 {
-            out[2 * e + k] += rho * mats.lumped[k];
+/// Inverse lumped masses of the blocks with the boundary conditions applied: zero for a
+/// fixed block, and a rank-one restriction to its axis for the tangent of a clamped end.
+#[derive(Debug, Clone, Default)]
+pub struct InvMass {
+    /// Scalar inverse mass per block (0 = fixed).
+    pub w: Vec<f64>,
+    /// Blocks whose motion is restricted to an axis (unit vector).
+    pub axes: Vec<(usize, Vec3)>,
+}
+
+impl InvMass {
+    /// Build for a tube.
+    pub fn new(tube: &Tube, mats: &ElementMatrices, rho: f64) -> Self {
+        let mut m = InvMass::default();
+        m.update(tube, mats, rho);
+        m
+    }
+
+    /// Recompute in place for a tube.
+    pub fn update(&mut self, tube: &Tube, mats: &ElementMatrices, rho: f64) {
+        let nb = tube.q.len();
+        self.w.clear();
+        self.w.resize(nb, 0.0);
+        self.axes.clear();
+        for e in 0..tube.n_elem() {
+            for k in 0..4 {
+                self.w[2 * e + k] += rho * mats.lumped[k];
+            }
+        }
+        for m in self.w.iter_mut() {
+            *m = 1.0 / *m;
+        }
+        for (bc, pos, tan) in [(tube.base, 0, 1), (tube.top, nb - 2, nb - 1)] {
+            match bc {
+                EndBc::Free => {}
+                EndBc::Clamped => {
+                    self.w[pos] = 0.0;
+                    self.axes.push((tan, tube.q[tan].normalize()));
+                }
+                EndBc::Held => self.w[pos] = 0.0,
+            }
         }
     }
-    for m in out.iter_mut() {
-        *m = 1.0 / *m;
-    }
-    match tube.base {
-        EndBc::Free => {}
-        EndBc::Clamped => {
-            out[0] = 0.0;
-            out[1] = 0.0;
+
+    /// M^-1 v for block b.
+    #[inline(always)]
+    pub fn apply(&self, b: usize, v: Vec3) -> Vec3 {
+        let w = self.w[b];
+        if w == 0.0 {
+            return Vec3::zeros();
         }
-        EndBc::Held => out[0] = 0.0,
-    }
-    match tube.top {
-        EndBc::Free => {}
-        EndBc::Clamped => {
-            out[nb - 2] = 0.0;
-            out[nb - 1] = 0.0;
+        for &(ab, n) in &self.axes {
+            if ab == b {
+                return n * (w * n.dot(&v));
+            }
         }
-        EndBc::Held => out[nb - 2] = 0.0,
+        v * w
+    }
+
+    /// Is block b entirely fixed?
+    #[inline(always)]
+    pub fn fixed(&self, b: usize) -> bool {
+        self.w[b] == 0.0
     }
 }
 
@@ -177,15 +219,15 @@ fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f6
 }
 
 /// Assemble J = G M^-1 G^T from the element gradients.
-fn assemble_jacobian(grad: &[[[Vec3; 4]; 3]], inv_mass: &[f64], jac: &mut Band<4>) {
+fn assemble_jacobian(grad: &[[[Vec3; 4]; 3]], inv_mass: &InvMass, jac: &mut Band<4>) {
     let ne = grad.len();
     jac.reset(2 * ne + 1);
     // For each node i and each of its two blocks (position k = 0, tangent k = 1), the
     // assembled gradients of the (up to) five constraints 2i-2 ..= 2i+2 that touch it.
     for i in 0..=ne {
         for k in 0..2 {
-            let w = inv_mass[2 * i + k];
-            if w == 0.0 {
+            let blk = 2 * i + k;
+            if inv_mass.fixed(blk) {
                 continue;
             }
             let mut g = [Vec3::zeros(); 5];
@@ -208,9 +250,10 @@ fn assemble_jacobian(grad: &[[[Vec3; 4]; 3]], inv_mass: &[f64], jac: &mut Band<4
                 if !present[a] {
                     continue;
                 }
+                let wa = inv_mass.apply(blk, g[a]);
                 for b in 0..=a {
                     if present[b] {
-                        jac.add(2 * i + a - 2, 2 * i + b - 2, w * g[a].dot(&g[b]));
+                        jac.add(2 * i + a - 2, 2 * i + b - 2, wa.dot(&g[b]));
                     }
                 }
             }
@@ -231,7 +274,7 @@ pub fn advance_tube(
     let nb = tube.q.len();
     let ne = tube.n_elem();
     let h = cfg.dt;
-    inverse_masses(tube, mats, cfg.rho, &mut work.inv_mass);
+    work.inv_mass.update(tube, mats, cfg.rho);
 
     // 1. Forces at q_n.
     work.force.clear();
@@ -244,15 +287,20 @@ pub fn advance_tube(
     let (c1, c2) = ((1.0 - damp) / (1.0 + damp), h / (1.0 + damp));
     work.q_old.clear();
     work.q_old.extend_from_slice(&tube.q);
+    let mut finite = true;
     for b in 0..nb {
-        let w = work.inv_mass[b];
-        let v = if w == 0.0 {
+        // (An axis-restricted block's velocity already lies on its axis.)
+        let v = if work.inv_mass.fixed(b) {
             Vec3::zeros()
         } else {
-            tube.v[b] * c1 + work.force[b] * (w * c2)
+            tube.v[b] * c1 + work.inv_mass.apply(b, work.force[b]) * c2
         };
+        finite &= v.iter().all(|x| x.is_finite());
         tube.v[b] = v;
         tube.q[b] += v * h;
+    }
+    if !finite {
+        return Err(StepError::NonFinite);
     }
     if tube.top == EndBc::Held
         && let Some(p) = loads.held_position
@@ -286,9 +334,11 @@ pub fn advance_tube(
             let g = &work.grad[e];
             let dm = [work.dmu[2 * e], work.dmu[2 * e + 1], work.dmu[2 * e + 2]];
             for k in 0..4 {
-                let w = work.inv_mass[2 * e + k];
-                if w != 0.0 {
-                    tube.q[2 * e + k] -= (g[0][k] * dm[0] + g[1][k] * dm[1] + g[2][k] * dm[2]) * w;
+                let b = 2 * e + k;
+                if !work.inv_mass.fixed(b) {
+                    tube.q[b] -= work
+                        .inv_mass
+                        .apply(b, g[0][k] * dm[0] + g[1][k] * dm[1] + g[2][k] * dm[2]);
                 }
             }
         }
@@ -334,7 +384,7 @@ pub fn project_to_constraints(
     max_iter: u32,
     work: &mut TubeWork,
 ) -> Result<StepStats, StepError> {
-    inverse_masses(tube, mats, rho, &mut work.inv_mass);
+    work.inv_mass.update(tube, mats, rho);
     let ne = tube.n_elem();
     let mut iterations = 0;
     let mut residual = constraint_values(&tube.q, mats, &mut work.c);
@@ -359,11 +409,13 @@ pub fn project_to_constraints(
         for e in 0..ne {
             let g = &work.grad[e];
             for k in 0..4 {
-                let w = work.inv_mass[2 * e + k];
-                tube.q[2 * e + k] -= (g[0][k] * work.dmu[2 * e]
-                    + g[1][k] * work.dmu[2 * e + 1]
-                    + g[2][k] * work.dmu[2 * e + 2])
-                    * w;
+                let b = 2 * e + k;
+                tube.q[b] -= work.inv_mass.apply(
+                    b,
+                    g[0][k] * work.dmu[2 * e]
+                        + g[1][k] * work.dmu[2 * e + 1]
+                        + g[2][k] * work.dmu[2 * e + 2],
+                );
             }
         }
         iterations += 1;

@@ -3,5 +3,6 @@
 
 pub mod band;
 pub mod leapfrog;
+pub mod statics;
 
 pub use leapfrog::{EndLoads, StepConfig, StepError, StepStats, TubeWork, advance_tube};

@@ -3,9 +3,11 @@
 
 pub mod element;
 pub mod params;
+pub mod scene;
 pub mod tube;
 pub mod units;
 
 pub use element::ElementMatrices;
 pub use params::{ModelParams, ParamError};
+pub use scene::{Diagnostics, Generation, Punch, Scene};
 pub use tube::{EndBc, Tube, Vec3};

@@ -1,0 +1,75 @@
+//! A scene: everything needed to continue a simulation, and nothing else (no scratch).
+//!
+//! A checkpoint is exactly a serialised `Scene`: restoring it and stepping on gives the same
+//! bits as never having stopped.
+
+use serde::{Deserialize, Serialize};
+
+use super::params::ModelParams;
+use super::tube::Tube;
+
+/// The rigid flat punch: a horizontal plane moving down at constant speed.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Punch {
+    /// Height of the punch face, um.
+    pub z: f64,
+    /// Downward speed, um/us (= m/s).
+    pub speed: f64,
+    /// Punch height at the first tube contact (None until contact), um.
+    pub z_first_contact: Option<f64>,
+}
+
+/// How the turf was generated (kept with the scene for provenance and statistics).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+pub struct Generation {
+    /// Seed density rho_S, 1/um^2.
+    pub seed_density_per_um2: f64,
+    /// Limiting cone angle alpha, rad.
+    pub cone_angle_rad: f64,
+    /// Random-walk step w, um.
+    pub walk_step_um: f64,
+    /// Random seed (64 bits; in campaigns derived from the job's content hash).
+    pub seed: u64,
+}
+
+/// Counters of events that are handled but must not pass silently.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+pub struct Diagnostics {
+    /// Contact evaluations with wall distance below `lj_r_min_um` (force continued linearly).
+    pub lj_capped: u64,
+    /// Contact evaluations with (near) coincident centre lines (no direction; force skipped).
+    pub degenerate_contacts: u64,
+}
+
+/// The whole simulated system.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct Scene {
+    /// Model parameters.
+    pub params: ModelParams,
+    /// Periodic cell size in x and y, um.
+    pub cell: [f64; 2],
+    /// The tubes.
+    pub tubes: Vec<Tube>,
+    /// Simulated time, us.
+    pub time: f64,
+    /// Steps taken since generation.
+    pub step: u64,
+    /// The punch, when present.
+    pub punch: Option<Punch>,
+    /// Generation record.
+    pub generation: Generation,
+    /// Diagnostic counters (cumulative).
+    pub diagnostics: Diagnostics,
+}
+
+impl Scene {
+    /// Cell area, um^2.
+    pub fn cell_area(&self) -> f64 {
+        self.cell[0] * self.cell[1]
+    }
+
+    /// Total number of elements.
+    pub fn n_elements(&self) -> usize {
+        self.tubes.iter().map(|t| t.n_elem()).sum()
+    }
+}
