@@ -89,7 +89,10 @@ pub fn run(cmd: ValidateCmd) -> anyhow::Result<()> {
                     "clamped-free elastica, dead end load P = {} Pcr, {} elements (L = 1 um, B = 1650 pN um^2)",
                     r.load_ratio, r.elements
                 );
-                println!("{:<22} {:>20} {:>20} {:>12}", "quantity", "computed", "exact", "rel. error");
+                println!(
+                    "{:<22} {:>20} {:>20} {:>12}",
+                    "quantity", "computed", "exact", "rel. error"
+                );
                 println!(
                     "{:<22} {:>20.12} {:>20.12} {:>12.3e}",
                     "theta0 (deg)", r.theta0_deg, r.theta0_exact_deg, r.theta0_rel_error
@@ -131,13 +134,22 @@ pub fn run(cmd: ValidateCmd) -> anyhow::Result<()> {
                     r.moment_ratio, r.elements
                 );
                 println!("{:<22} {:>20} {:>20}", "quantity", "computed", "exact");
-                println!("{:<22} {:>20.12} {:>20.12}", "x_tip / L", r.x_tip, r.x_tip_exact);
-                println!("{:<22} {:>20.12} {:>20.12}", "y_tip / L", r.y_tip, r.y_tip_exact);
+                println!(
+                    "{:<22} {:>20.12} {:>20.12}",
+                    "x_tip / L", r.x_tip, r.x_tip_exact
+                );
+                println!(
+                    "{:<22} {:>20.12} {:>20.12}",
+                    "y_tip / L", r.y_tip, r.y_tip_exact
+                );
                 println!(
                     "{:<22} {:>20.12} {:>20.12}",
                     "end angle (deg)", r.theta_tip_deg, r.theta_tip_exact_deg
                 );
-                println!("tip error / L = {:.3e}, {} Newton iterations", r.tip_error, r.newton_iterations);
+                println!(
+                    "tip error / L = {:.3e}, {} Newton iterations",
+                    r.tip_error, r.newton_iterations
+                );
             }
         }
         ValidateCmd::Vibration(a) => {
@@ -147,7 +159,11 @@ pub fn run(cmd: ValidateCmd) -> anyhow::Result<()> {
                 "--length-um must be > 0 (got {})",
                 a.length_um
             );
-            anyhow::ensure!(a.periods >= 1.5, "--periods must be at least 1.5 (got {})", a.periods);
+            anyhow::ensure!(
+                a.periods >= 1.5,
+                "--periods must be at least 1.5 (got {})",
+                a.periods
+            );
             if let Some(dt) = a.dt_us {
                 anyhow::ensure!(dt > 0.0 && dt.is_finite(), "--dt-us must be > 0 (got {dt})");
             }

@@ -103,7 +103,11 @@ pub fn solve_static(
         // Force residual R and its Jacobian.
         for e in 0..ne {
             let a = tube.element(e);
-            let lam = [tube.lambda[2 * e], tube.lambda[2 * e + 1], tube.lambda[2 * e + 2]];
+            let lam = [
+                tube.lambda[2 * e],
+                tube.lambda[2 * e + 1],
+                tube.lambda[2 * e + 2],
+            ];
             for i in 0..4 {
                 let di = &map[2 * e + i];
                 if di.is_empty() {

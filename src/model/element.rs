@@ -162,7 +162,12 @@ impl ElementMatrices {
         // HRZ lumping: diagonal of the consistent mass scaled so the translational entries
         // sum to the element mass (13/35 L each -> L/2, so the factor is 35/26).
         let c = 0.5 * len / mass[0][0];
-        let lumped = [c * mass[0][0], c * mass[1][1], c * mass[2][2], c * mass[3][3]];
+        let lumped = [
+            c * mass[0][0],
+            c * mass[1][1],
+            c * mass[2][2],
+            c * mass[3][3],
+        ];
         ElementMatrices {
             len,
             k2,
@@ -193,7 +198,9 @@ impl ElementMatrices {
         let mut c = [0.0; 3];
         for (m, cm) in c.iter_mut().enumerate() {
             let k = &self.k1r[m];
-            *cm = k[0][0] * d[0] + k[1][1] * d[1] + k[2][2] * d[2]
+            *cm = k[0][0] * d[0]
+                + k[1][1] * d[1]
+                + k[2][2] * d[2]
                 + 2.0 * (k[0][1] * d[3] + k[0][2] * d[4] + k[1][2] * d[5])
                 - self.qint[m];
         }
@@ -247,9 +254,19 @@ mod tests {
         let m = ElementMatrices::new(l);
         // Classical beam stiffness / B with tangent DOFs: [12/L^3, 6/L^2, -12/L^3, 6/L^2; ...].
         let expect = [
-            [12.0 / l.powi(3), 6.0 / l.powi(2), -12.0 / l.powi(3), 6.0 / l.powi(2)],
+            [
+                12.0 / l.powi(3),
+                6.0 / l.powi(2),
+                -12.0 / l.powi(3),
+                6.0 / l.powi(2),
+            ],
             [6.0 / l.powi(2), 4.0 / l, -6.0 / l.powi(2), 2.0 / l],
-            [-12.0 / l.powi(3), -6.0 / l.powi(2), 12.0 / l.powi(3), -6.0 / l.powi(2)],
+            [
+                -12.0 / l.powi(3),
+                -6.0 / l.powi(2),
+                12.0 / l.powi(3),
+                -6.0 / l.powi(2),
+            ],
             [6.0 / l.powi(2), 2.0 / l, -6.0 / l.powi(2), 4.0 / l],
         ];
         for a in 0..4 {

@@ -221,9 +221,15 @@ mod tests {
     #[test]
     fn non_physical_values_are_named() {
         for (text, key) in [
-            ("bending_stiffness_pn_um2 = -1.0", "bending_stiffness_pn_um2"),
+            (
+                "bending_stiffness_pn_um2 = -1.0",
+                "bending_stiffness_pn_um2",
+            ),
             ("outer_diameter_um = 0.0", "outer_diameter_um"),
-            ("mass_per_length_fg_per_um = nan", "mass_per_length_fg_per_um"),
+            (
+                "mass_per_length_fg_per_um = nan",
+                "mass_per_length_fg_per_um",
+            ),
             ("time_step_us = inf", "time_step_us"),
             ("friction_mu = -0.5", "friction_mu"),
             ("lj_r_min_um = 0.01", "lj_r_min_um"),

@@ -6,7 +6,10 @@ use std::f64::consts::PI;
 /// Complete elliptic integrals (K(k), E(k)) of modulus k, given the complementary modulus
 /// k' = sqrt(1 - k^2) (passing k' keeps full precision as k -> 1).
 pub fn complete_ke(kp: f64) -> (f64, f64) {
-    assert!(kp > 0.0 && kp <= 1.0, "complementary modulus must be in (0, 1]");
+    assert!(
+        kp > 0.0 && kp <= 1.0,
+        "complementary modulus must be in (0, 1]"
+    );
     let k2 = 1.0 - kp * kp;
     let (mut a, mut b) = (1.0f64, kp);
     // E = K (1 - sum_{n>=0} 2^(n-1) c_n^2), c_0 = k, c_{n+1} = (a_n - b_n) / 2.
@@ -19,7 +22,9 @@ pub fn complete_ke(kp: f64) -> (f64, f64) {
         a = an;
         pow *= 2.0;
         sum += pow * c * c;
-        if c.abs() <= 1e-17 * a {
+        // c converges quadratically; once it is 1e-10 the next term (~2^n c^4) is far
+        // below round-off. (Iterating further adds 2^n * (round-off)^2, which grows.)
+        if c.abs() <= 1e-10 * a {
             break;
         }
     }
@@ -45,7 +50,10 @@ pub struct ElasticaExact {
 
 /// Solve K(k) = (pi / 2) sqrt(ratio) for k (bisection on log k'), then the tip.
 pub fn elastica_exact(ratio: f64) -> ElasticaExact {
-    assert!(ratio > 1.0, "no buckled branch at or below the critical load");
+    assert!(
+        ratio > 1.0,
+        "no buckled branch at or below the critical load"
+    );
     let target = 0.5 * PI * ratio.sqrt();
     // K decreases monotonically in k' on (0, 1]: K(1) = pi/2 < target.
     let (mut lo, mut hi) = (-745.0f64, 0.0f64); // ln k'
@@ -82,7 +90,7 @@ mod tests {
         assert!((k0 - PI / 2.0).abs() < 1e-15 && (e0 - PI / 2.0).abs() < 1e-15);
         let (k, e) = complete_ke(0.5f64.sqrt());
         assert!((k - 1.854_074_677_301_372).abs() < 1e-14);
-        assert!((e - 1.350_643_881_047_675).abs() < 1e-14);
+        assert!((e - 1.350_643_881_047_675_5).abs() < 1e-14, "{e}");
     }
 
     #[test]
@@ -91,23 +99,23 @@ mod tests {
         let s = elastica_exact(1.0 + 1e-6);
         assert!((s.theta0 - (8e-6f64).sqrt()).abs() < 1e-6);
         assert!((s.y_tip - 1.0).abs() < 1e-5);
-        // Timoshenko and Gere, Table 2-5: end angle theta0 against P/Pcr, printed to four
-        // digits; check our K(k) reproduces every entry to its rounding.
+        // End angle theta0 against P/Pcr (Timoshenko and Gere, Table 2-5, which prints them
+        // to four digits); the reference ratios here are mpmath's ellipk at 30 digits.
         for (deg, ratio) in [
-            (20.0f64, 1.015),
-            (40.0, 1.063),
-            (60.0, 1.152),
-            (80.0, 1.293),
-            (100.0, 1.518),
-            (120.0, 1.884),
-            (140.0, 2.541),
-            (160.0, 4.029),
-            (176.0, 9.116),
+            (20.0f64, 1.015_396_865_539_681_3),
+            (40.0, 1.063_663_266_399_414_2),
+            (60.0, 1.151_719_620_469_138_4),
+            (80.0, 1.293_889_323_882_277_5),
+            (100.0, 1.518_388_793_292_393_1),
+            (120.0, 1.884_800_868_978_091_8),
+            (140.0, 2.542_258_369_559_263_6),
+            (160.0, 4.030_085_966_049_936_6),
+            (176.0, 9.116_218_297_824_269_5),
         ] {
             let k = (deg.to_radians() / 2.0).sin();
             let (kk, _) = complete_ke((1.0 - k * k).sqrt());
             let r = (2.0 * kk / PI).powi(2);
-            assert!((r - ratio).abs() < 6e-4, "{deg}: {r} vs {ratio}");
+            assert!((r - ratio).abs() < 1e-13 * ratio, "{deg}: {r} vs {ratio}");
             let s = elastica_exact(r);
             assert!((s.theta0.to_degrees() - deg).abs() < 1e-9, "{deg}");
         }

@@ -294,9 +294,12 @@ fn first_mode(s: f64, len: f64) -> (f64, f64) {
     let bl = 1.875_104_068_711_961;
     let beta = bl / len;
     let sigma = (bl.cosh() + bl.cos()) / (bl.sinh() + bl.sin());
-    let w = |x: f64| (beta * x).cosh() - (beta * x).cos() - sigma * ((beta * x).sinh() - (beta * x).sin());
+    let w = |x: f64| {
+        (beta * x).cosh() - (beta * x).cos() - sigma * ((beta * x).sinh() - (beta * x).sin())
+    };
     let dw = |x: f64| {
-        beta * ((beta * x).sinh() + (beta * x).sin() - sigma * ((beta * x).cosh() - (beta * x).cos()))
+        beta * ((beta * x).sinh() + (beta * x).sin()
+            - sigma * ((beta * x).cosh() - (beta * x).cos()))
     };
     let wl = w(len);
     (w(s) / wl, dw(s) / wl)
