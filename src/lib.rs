@@ -5,6 +5,9 @@
 //! Physics modules (`model`, `integrate`, `validate`, and later `contact`, `turf`, `sim`,
 //! `analysis`) never import storage or command-line code; `io` and `campaign` sit on top.
 #![warn(missing_docs)]
+// Index loops mirror the element equations (a, b over shape functions, m over multiplier
+// nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
+#![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
 pub mod integrate;
