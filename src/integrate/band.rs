@@ -1,25 +1,30 @@
-//! Symmetric positive-definite banded matrices: assembly, Cholesky, solve.
+//! Symmetric positive-definite matrices of half-bandwidth 4: assembly, LDL^T, solve.
 //!
 //! The constraint Jacobian of one tube, `J = G M^-1 G^T`, couples multiplier k only with
-//! multipliers k-4 ..= k+4 (see `integrate::leapfrog`), so it is stored as its lower band and
-//! factored in O(n) with a fixed operation order (deterministic to the bit).
+//! multipliers k-4 ..= k+4 (see `integrate::leapfrog`). It is stored as its lower band with
+//! four identity rows of padding before and after the matrix, so every loop has a fixed
+//! length (no bounds logic in the inner loops) and indices k-4 .. k+4 are always valid.
+//! The factorisation is LDL^T (no square roots, one division per row) with a fixed operation
+//! order, hence deterministic to the bit.
 
-/// Lower band of a symmetric matrix of size `n` with half-bandwidth `HW`.
-/// `lo[k][j]` holds entry (k, k - j).
+/// Half-bandwidth.
+pub const HW: usize = 4;
+
+/// A symmetric band matrix of size n, half-bandwidth [`HW`].
 #[derive(Debug, Clone, Default)]
-pub struct Band<const HW: usize> {
-    lo: Vec<[f64; 9]>,
+pub struct Band4 {
+    /// Row r (storage index r = k + HW) holds [A(k, k), A(k, k-1), ..., A(k, k-4)]; after
+    /// factorisation [1/D_k, L(k, k-1), ..., L(k, k-4)].
+    rows: Vec<[f64; HW + 1]>,
     n: usize,
 }
 
-impl<const HW: usize> Band<HW> {
+impl Band4 {
     /// A zero matrix of size n.
     pub fn zeros(n: usize) -> Self {
-        assert!(HW < 9, "half-bandwidth too large for the fixed row storage");
-        Band {
-            lo: vec![[0.0; 9]; n],
-            n,
-        }
+        let mut b = Band4::default();
+        b.reset(n);
+        b
     }
 
     /// Size.
@@ -35,66 +40,93 @@ impl<const HW: usize> Band<HW> {
     /// Reset to zero with size n (no reallocation when the size is unchanged).
     pub fn reset(&mut self, n: usize) {
         self.n = n;
-        self.lo.clear();
-        self.lo.resize(n, [0.0; 9]);
+        self.rows.clear();
+        self.rows.resize(n + 2 * HW, [0.0; HW + 1]);
+        for r in (0..HW).chain(n + HW..n + 2 * HW) {
+            self.rows[r][0] = 1.0;
+        }
+    }
+
+    /// Add `v` to entry (i, j) in *padded* indices (i = k + HW), i >= j >= i - HW.
+    #[inline(always)]
+    pub fn add_padded(&mut self, i: usize, j: usize, v: f64) {
+        self.rows[i][i - j] += v;
+    }
+
+    /// The stored lower band of padded row i: [A(i, i), A(i, i-1), ..., A(i, i-4)].
+    #[inline(always)]
+    pub fn row_mut(&mut self, i: usize) -> &mut [f64; HW + 1] {
+        &mut self.rows[i]
     }
 
     /// Add `v` to entry (i, j) (and its mirror); |i - j| must be <= HW.
-    #[inline(always)]
     pub fn add(&mut self, i: usize, j: usize, v: f64) {
         let (r, c) = if i >= j { (i, j) } else { (j, i) };
-        debug_assert!(r - c <= HW);
-        self.lo[r][r - c] += v;
+        assert!(r - c <= HW, "entry outside the band");
+        self.add_padded(r + HW, c + HW, v);
     }
 
-    /// Entry (i, j).
+    /// Entry (i, j) of the (unfactored) matrix.
     pub fn get(&self, i: usize, j: usize) -> f64 {
         let (r, c) = if i >= j { (i, j) } else { (j, i) };
-        if r - c > HW { 0.0 } else { self.lo[r][r - c] }
+        if r - c > HW { 0.0 } else { self.rows[r + HW][r - c] }
     }
 
-    /// In-place Cholesky factorisation J = L L^T. Returns the row index of the first
-    /// non-positive pivot if the matrix is not positive definite.
-    pub fn cholesky(&mut self) -> Result<(), usize> {
-        for k in 0..self.n {
-            let j0 = k.saturating_sub(HW);
-            // Entries (k, j) for j < k.
-            for j in j0..k {
-                let mut s = self.lo[k][k - j];
-                let i0 = j0.max(j.saturating_sub(HW));
-                for i in i0..j {
-                    s -= self.lo[k][k - i] * self.lo[j][j - i];
+    /// In-place LDL^T factorisation. Returns the index of the first non-positive pivot if
+    /// the matrix is not positive definite.
+    pub fn factor(&mut self) -> Result<(), usize> {
+        for r in HW..self.n + HW {
+            // w[jj] = L(k, j) D_j for the columns j = k - 4 + jj.
+            let mut w = [0.0; HW];
+            for jj in 0..HW {
+                let j = r - HW + jj;
+                let mut s = self.rows[r][HW - jj];
+                for ii in 0..jj {
+                    // Column i = r - HW + ii; L(j, i) sits at distance j - i = jj - ii.
+                    s -= w[ii] * self.rows[j][jj - ii];
                 }
-                self.lo[k][k - j] = s / self.lo[j][0];
+                w[jj] = s;
             }
-            let mut d = self.lo[k][0];
-            for i in j0..k {
-                d -= self.lo[k][k - i] * self.lo[k][k - i];
+            let mut d = self.rows[r][0];
+            for jj in 0..HW {
+                let j = r - HW + jj;
+                let l = w[jj] * self.rows[j][0];
+                self.rows[r][HW - jj] = l;
+                d -= l * w[jj];
             }
             if !(d > 0.0) {
-                return Err(k);
+                return Err(r - HW);
             }
-            self.lo[k][0] = d.sqrt();
+            self.rows[r][0] = 1.0 / d;
         }
         Ok(())
     }
 
-    /// Solve L L^T x = b in place (after [`Band::cholesky`]).
+    /// Solve L D L^T x = b in place after [`Band4::factor`]; `b` has length n.
     pub fn solve(&self, b: &mut [f64]) {
         let n = self.n;
+        debug_assert_eq!(b.len(), n);
+        // Forward: y_k = b_k - sum_j L(k, j) y_j (padded y, zeros outside).
+        let mut y = [0.0; HW];
         for k in 0..n {
+            let row = &self.rows[k + HW];
             let mut s = b[k];
-            for i in k.saturating_sub(HW)..k {
-                s -= self.lo[k][k - i] * b[i];
+            for d in 1..=HW {
+                s -= row[d] * y[(k + HW - d) % HW];
             }
-            b[k] = s / self.lo[k][0];
+            y[k % HW] = s;
+            b[k] = s;
         }
+        // Diagonal and back substitution: x_k = y_k / D_k - sum_i L(i, k) x_i, i = k+1..k+4.
+        let mut x = [0.0; HW];
         for k in (0..n).rev() {
-            let mut s = b[k];
-            for i in (k + 1)..(k + HW + 1).min(n) {
-                s -= self.lo[i][i - k] * b[i];
+            let mut s = b[k] * self.rows[k + HW][0];
+            for d in 1..=HW {
+                // L(k + d, k), zero in the padding rows beyond n.
+                s -= self.rows[k + d + HW][d] * x[(k + d) % HW];
             }
-            b[k] = s / self.lo[k][0];
+            x[k % HW] = s;
+            b[k] = s;
         }
     }
 }
@@ -105,42 +137,44 @@ mod tests {
 
     #[test]
     fn solves_a_banded_spd_system_like_a_dense_solver() {
-        let n = 23;
-        let mut band = Band::<4>::zeros(n);
-        let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
-        for i in 0..n {
-            for j in i.saturating_sub(4)..=i {
-                let v = if i == j {
-                    10.0 + i as f64 * 0.1
-                } else {
-                    ((i * 7 + j * 3) % 5) as f64 * 0.3 - 0.6
-                };
-                band.add(i, j, v);
-                dense[(i, j)] += v;
-                if i != j {
-                    dense[(j, i)] += v;
+        for n in [1usize, 2, 5, 23] {
+            let mut band = Band4::zeros(n);
+            let mut dense = nalgebra::DMatrix::<f64>::zeros(n, n);
+            for i in 0..n {
+                for j in i.saturating_sub(4)..=i {
+                    let v = if i == j {
+                        10.0 + i as f64 * 0.1
+                    } else {
+                        ((i * 7 + j * 3) % 5) as f64 * 0.3 - 0.6
+                    };
+                    band.add(i, j, v);
+                    dense[(i, j)] += v;
+                    if i != j {
+                        dense[(j, i)] += v;
+                    }
                 }
             }
-        }
-        let b: Vec<f64> = (0..n).map(|i| (i as f64).sin()).collect();
-        let mut x = b.clone();
-        band.cholesky().unwrap();
-        band.solve(&mut x);
-        let xd = dense
-            .cholesky()
-            .unwrap()
-            .solve(&nalgebra::DVector::from_vec(b));
-        for i in 0..n {
-            assert!((x[i] - xd[i]).abs() < 1e-13, "{i}");
+            assert_eq!(band.get(n - 1, n - 1), dense[(n - 1, n - 1)]);
+            let b: Vec<f64> = (0..n).map(|i| (i as f64 + 0.3).sin()).collect();
+            let mut x = b.clone();
+            band.factor().unwrap();
+            band.solve(&mut x);
+            let xd = dense
+                .cholesky()
+                .unwrap()
+                .solve(&nalgebra::DVector::from_vec(b));
+            for i in 0..n {
+                assert!((x[i] - xd[i]).abs() < 1e-13, "n={n} i={i}: {} vs {}", x[i], xd[i]);
+            }
         }
     }
 
     #[test]
     fn indefinite_matrix_is_reported() {
-        let mut band = Band::<4>::zeros(3);
+        let mut band = Band4::zeros(3);
         band.add(0, 0, 1.0);
         band.add(1, 1, -1.0);
         band.add(2, 2, 1.0);
-        assert_eq!(band.cholesky(), Err(1));
+        assert_eq!(band.factor(), Err(1));
     }
 }

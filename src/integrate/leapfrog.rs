@@ -22,7 +22,7 @@
 //! u_z' only, a space of dimension 2n + 1 of which the clamp already fixes one value), so J
 //! would be singular exactly in the configuration every turf tube starts from.
 
-use super::band::Band;
+use super::band::Band4;
 use crate::model::element::{ElementMatrices, expand, reduce};
 use crate::model::tube::{EndBc, Tube, Vec3};
 
@@ -95,14 +95,19 @@ pub enum StepError {
 #[derive(Debug, Clone, Default)]
 pub struct TubeWork {
     inv_mass: InvMass,
-    /// Per element and local multiplier m: dc_{2e+m}/d(block 2e+k), k over the four blocks.
-    grad: Vec<[[Vec3; 4]; 3]>,
+    /// Reduced constraint gradients per element (padded: entry e + 1 is element e, entries
+    /// 0 and n + 1 are zero): `grad[e + 1][m][i]` = dc_{2e+m} / d b_i, b = [chord, t0, t1].
+    grad: Vec<[[Vec3; 3]; 3]>,
+    /// Per block, the assembled gradients of the five constraints 2i-2 ..= 2i+2 of its node,
+    /// scaled by M^-1/2 (so J = sum_b h_b h_b^T and M^-1 G^T = sqrt(w) h), as [xyz][a].
+    h: Vec<[[f64; 5]; 3]>,
     c: Vec<f64>,
+    /// Multiplier increments, padded by two zeros on each side.
     dmu: Vec<f64>,
     mu: Vec<f64>,
     q_old: Vec<Vec3>,
     force: Vec<Vec3>,
-    jac: Band<4>,
+    jac: Band4,
 }
 
 /// Inverse lumped masses of the blocks with the boundary conditions applied: zero for a
@@ -111,8 +116,12 @@ pub struct TubeWork {
 pub struct InvMass {
     /// Scalar inverse mass per block (0 = fixed).
     pub w: Vec<f64>,
+    /// Its square root.
+    pub sw: Vec<f64>,
     /// Blocks whose motion is restricted to an axis (unit vector).
     pub axes: Vec<(usize, Vec3)>,
+    /// What `w` was computed for: (blocks, element length bits, rho bits, base, top).
+    key: Option<(usize, u64, u64, EndBc, EndBc)>,
 }
 
 impl InvMass {
@@ -124,27 +133,35 @@ impl InvMass {
     }
 
     /// Recompute in place for a tube.
+    /// The scalar masses depend only on the element length, rho and the boundary
+    /// conditions and are cached; the clamp axes are recomputed from the state every time
+    /// (so a restored state gives the same bits as an uninterrupted run).
     pub fn update(&mut self, tube: &Tube, mats: &ElementMatrices, rho: f64) {
         let nb = tube.q.len();
-        self.w.clear();
-        self.w.resize(nb, 0.0);
-        self.axes.clear();
-        for e in 0..tube.n_elem() {
-            for k in 0..4 {
-                self.w[2 * e + k] += rho * mats.lumped[k];
-            }
-        }
-        for m in self.w.iter_mut() {
-            *m = 1.0 / *m;
-        }
-        for (bc, pos, tan) in [(tube.base, 0, 1), (tube.top, nb - 2, nb - 1)] {
-            match bc {
-                EndBc::Free => {}
-                EndBc::Clamped => {
-                    self.w[pos] = 0.0;
-                    self.axes.push((tan, tube.q[tan].normalize()));
+        let key = (nb, mats.len.to_bits(), rho.to_bits(), tube.base, tube.top);
+        if self.key != Some(key) {
+            self.w.clear();
+            self.w.resize(nb, 0.0);
+            for e in 0..tube.n_elem() {
+                for k in 0..4 {
+                    self.w[2 * e + k] += rho * mats.lumped[k];
                 }
-                EndBc::Held => self.w[pos] = 0.0,
+            }
+            for m in self.w.iter_mut() {
+                *m = 1.0 / *m;
+            }
+            for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
+                if bc != EndBc::Free {
+                    self.w[pos] = 0.0;
+                }
+            }
+            self.sw = self.w.iter().map(|w| w.sqrt()).collect();
+            self.key = Some(key);
+        }
+        self.axes.clear();
+        for (bc, tan) in [(tube.base, 1), (tube.top, nb - 1)] {
+            if bc == EndBc::Clamped {
+                self.axes.push((tan, tube.q[tan].normalize()));
             }
         }
     }
@@ -162,6 +179,12 @@ impl InvMass {
             }
         }
         v * w
+    }
+
+    /// The axis of an axis-restricted block.
+    #[inline(always)]
+    pub fn axis(&self, b: usize) -> Option<Vec3> {
+        self.axes.iter().find(|(ab, _)| *ab == b).map(|(_, n)| *n)
     }
 
     /// Is block b entirely fixed?
@@ -190,16 +213,14 @@ pub fn add_internal_forces(
     f[nb - 1] += loads.moment.cross(&tube.q[nb - 1]);
 }
 
-/// Constraint gradients of every element at the tube's current coordinates.
-fn constraint_gradients(q: &[Vec3], mats: &ElementMatrices, grad: &mut Vec<[[Vec3; 4]; 3]>) {
+/// Reduced constraint gradients of every element at `q` (padded, see [`TubeWork`]).
+fn constraint_gradients(q: &[Vec3], mats: &ElementMatrices, grad: &mut Vec<[[Vec3; 3]; 3]>) {
     let ne = q.len() / 2 - 1;
-    grad.resize(ne, [[Vec3::zeros(); 4]; 3]);
-    for (e, g) in grad.iter_mut().enumerate() {
+    grad.clear();
+    grad.resize(ne + 2, [[Vec3::zeros(); 3]; 3]);
+    for e in 0..ne {
         let b = [q[2 * e + 2] - q[2 * e], q[2 * e + 1], q[2 * e + 3]];
-        let gr = mats.constraint_gradients(&b);
-        for m in 0..3 {
-            g[m] = expand(&gr[m]);
-        }
+        grad[e + 1] = mats.constraint_gradients(&b);
     }
 }
 
@@ -218,45 +239,90 @@ fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f6
     c.iter().fold(0.0f64, |m, x| m.max(x.abs())) / mats.len
 }
 
-/// Assemble J = G M^-1 G^T from the element gradients.
-fn assemble_jacobian(grad: &[[[Vec3; 4]; 3]], inv_mass: &InvMass, jac: &mut Band<4>) {
-    let ne = grad.len();
-    jac.reset(2 * ne + 1);
-    // For each node i and each of its two blocks (position k = 0, tangent k = 1), the
-    // assembled gradients of the (up to) five constraints 2i-2 ..= 2i+2 that touch it.
+/// Assemble J = G M^-1 G^T from the element gradients in `work.grad` and factor it.
+///
+/// Node i's position block is touched by the constraints 2i-2 ..= 2i+2: those of element
+/// i-1 through its chord (+g[m][0]) and those of element i (-g[m][0]); its tangent block by
+/// element i-1's end tangent (g[m][2]) and element i's start tangent (g[m][1]).
+fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
+    let ne = work.grad.len() - 2;
+    let nb = 2 * (ne + 1);
+    work.jac.reset(2 * ne + 1);
+    // h and sw are fully rewritten for every free block and never read for fixed ones.
+    work.h.resize(nb, [[0.0; 5]; 3]);
+    let TubeWork {
+        grad,
+        h,
+        inv_mass,
+        jac,
+        ..
+    } = work;
     for i in 0..=ne {
-        for k in 0..2 {
+        let gl = &grad[i];
+        let gr = &grad[i + 1];
+        let gp = [gl[0][0], gl[1][0], gl[2][0] - gr[0][0], -gr[1][0], -gr[2][0]];
+        let gt = [gl[0][2], gl[1][2], gl[2][2] + gr[0][1], gr[1][1], gr[2][1]];
+        for (k, g) in [(0, gp), (1, gt)] {
             let blk = 2 * i + k;
-            if inv_mass.fixed(blk) {
+            let s = inv_mass.sw[blk];
+            if s == 0.0 {
                 continue;
             }
-            let mut g = [Vec3::zeros(); 5];
-            let mut present = [false; 5];
-            if i > 0 {
-                let ge = &grad[i - 1];
-                for m in 0..3 {
-                    g[m] += ge[m][2 + k];
-                    present[m] = true;
+            let mut hh = [[0.0; 5]; 3];
+            match inv_mass.axis(blk) {
+                Some(n) => {
+                    for a in 0..5 {
+                        let p = n * (s * n.dot(&g[a]));
+                        hh[0][a] = p.x;
+                        hh[1][a] = p.y;
+                        hh[2][a] = p.z;
+                    }
                 }
-            }
-            if i < ne {
-                let ge = &grad[i];
-                for m in 0..3 {
-                    g[2 + m] += ge[m][k];
-                    present[2 + m] = true;
-                }
-            }
-            for a in 0..5 {
-                if !present[a] {
-                    continue;
-                }
-                let wa = inv_mass.apply(blk, g[a]);
-                for b in 0..=a {
-                    if present[b] {
-                        jac.add(2 * i + a - 2, 2 * i + b - 2, wa.dot(&g[b]));
+                None => {
+                    for a in 0..5 {
+                        hh[0][a] = g[a].x * s;
+                        hh[1][a] = g[a].y * s;
+                        hh[2][a] = g[a].z * s;
                     }
                 }
             }
+            h[blk] = hh;
+            // Padded row of constraint 2i-2+a is 2i-2+a+HW = 2i+2+a; its lower band holds
+            // the distances 0..=a to the entries 2i+2+b, b <= a.
+            for a in 0..5 {
+                let row = jac.row_mut(2 * i + 2 + a);
+                for b in 0..=a {
+                    row[a - b] += hh[0][a] * hh[0][b] + hh[1][a] * hh[1][b] + hh[2][a] * hh[2][b];
+                }
+            }
+        }
+    }
+    jac.factor().map_err(StepError::Singular)
+}
+
+/// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G^T dmu.
+fn projection_update(q: &mut [Vec3], work: &mut TubeWork) {
+    let nc = work.c.len();
+    work.dmu.clear();
+    work.dmu.resize(nc + 4, 0.0);
+    work.dmu[2..nc + 2].copy_from_slice(&work.c);
+    work.jac.solve(&mut work.dmu[2..nc + 2]);
+    let ne = (nc - 1) / 2;
+    for i in 0..=ne {
+        // dmu index of constraint 2i-2+a is 2i+a (padding of two).
+        let d = &work.dmu[2 * i..2 * i + 5];
+        for k in 0..2 {
+            let blk = 2 * i + k;
+            let s = work.inv_mass.sw[blk];
+            if s == 0.0 {
+                continue;
+            }
+            let hh = &work.h[blk];
+            let mut step = [0.0; 3];
+            for (x, hx) in step.iter_mut().zip(hh) {
+                *x = hx[0] * d[0] + hx[1] * d[1] + hx[2] * d[2] + hx[3] * d[3] + hx[4] * d[4];
+            }
+            q[blk] -= Vec3::new(step[0], step[1], step[2]) * s;
         }
     }
 }
@@ -310,8 +376,7 @@ pub fn advance_tube(
 
     // 4. Projection.
     constraint_gradients(&work.q_old, mats, &mut work.grad);
-    assemble_jacobian(&work.grad, &work.inv_mass, &mut work.jac);
-    work.jac.cholesky().map_err(StepError::Singular)?;
+    assemble_jacobian(work)?;
     work.mu.clear();
     work.mu.resize(2 * ne + 1, 0.0);
     let mut iterations = 0;
@@ -327,22 +392,8 @@ pub fn advance_tube(
                 tol: cfg.tol,
             });
         }
-        work.dmu.clear();
-        work.dmu.extend_from_slice(&work.c);
-        work.jac.solve(&mut work.dmu);
-        for e in 0..ne {
-            let g = &work.grad[e];
-            let dm = [work.dmu[2 * e], work.dmu[2 * e + 1], work.dmu[2 * e + 2]];
-            for k in 0..4 {
-                let b = 2 * e + k;
-                if !work.inv_mass.fixed(b) {
-                    tube.q[b] -= work
-                        .inv_mass
-                        .apply(b, g[0][k] * dm[0] + g[1][k] * dm[1] + g[2][k] * dm[2]);
-                }
-            }
-        }
-        for (m, d) in work.mu.iter_mut().zip(&work.dmu) {
+        projection_update(&mut tube.q, work);
+        for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
             *m += d;
         }
         iterations += 1;
@@ -385,7 +436,6 @@ pub fn project_to_constraints(
     work: &mut TubeWork,
 ) -> Result<StepStats, StepError> {
     work.inv_mass.update(tube, mats, rho);
-    let ne = tube.n_elem();
     let mut iterations = 0;
     let mut residual = constraint_values(&tube.q, mats, &mut work.c);
     while !(residual <= tol) {
@@ -401,23 +451,8 @@ pub fn project_to_constraints(
         }
         // Full Newton: gradients at the current iterate.
         constraint_gradients(&tube.q, mats, &mut work.grad);
-        assemble_jacobian(&work.grad, &work.inv_mass, &mut work.jac);
-        work.jac.cholesky().map_err(StepError::Singular)?;
-        work.dmu.clear();
-        work.dmu.extend_from_slice(&work.c);
-        work.jac.solve(&mut work.dmu);
-        for e in 0..ne {
-            let g = &work.grad[e];
-            for k in 0..4 {
-                let b = 2 * e + k;
-                tube.q[b] -= work.inv_mass.apply(
-                    b,
-                    g[0][k] * work.dmu[2 * e]
-                        + g[1][k] * work.dmu[2 * e + 1]
-                        + g[2][k] * work.dmu[2 * e + 2],
-                );
-            }
-        }
+        assemble_jacobian(work)?;
+        projection_update(&mut tube.q, work);
         iterations += 1;
         residual = constraint_values(&tube.q, mats, &mut work.c);
     }

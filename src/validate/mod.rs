@@ -6,6 +6,7 @@
 //! lateral direction is x. Reported tip coordinates are normalised by the length L:
 //! `x_tip` = lateral deflection / L, `y_tip` = axial (vertical) position / L.
 
+pub mod bench;
 pub mod elliptic;
 
 use std::f64::consts::PI;

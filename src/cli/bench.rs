@@ -1,0 +1,151 @@
+//! `turfsim bench ...`: measurements printed as tables (never asserted in tests).
+
+use clap::{Args, Subcommand};
+
+use crate::validate::bench;
+
+/// Benchmarks.
+#[derive(Debug, Subcommand)]
+pub enum BenchCmd {
+    /// Element-steps per second of one tube stepped with the constraint enforced.
+    Step(StepArgs),
+    /// Lumped against consistent mass: first-mode accuracy and explicit stability limit.
+    Mass(JsonArg),
+    /// Work against precision: elastica tip error of dynamic relaxation vs wall time over N, dt.
+    WorkPrecision(WorkPrecisionArgs),
+}
+
+/// Options of `bench step`.
+#[derive(Debug, Args)]
+pub struct StepArgs {
+    /// Elements per tube (comma-separated list).
+    #[arg(long, value_delimiter = ',', default_value = "10,50,100,200")]
+    pub elements: Vec<usize>,
+    /// Steps timed per row.
+    #[arg(long, default_value_t = 20000)]
+    pub steps: u64,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Only a `--json` switch.
+#[derive(Debug, Args)]
+pub struct JsonArg {
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `bench work-precision`.
+#[derive(Debug, Args)]
+pub struct WorkPrecisionArgs {
+    /// Load ratio P / Pcr.
+    #[arg(long, default_value_t = 2.54)]
+    pub load_ratio: f64,
+    /// Element counts.
+    #[arg(long, value_delimiter = ',', default_value = "4,8,16")]
+    pub elements: Vec<usize>,
+    /// Time steps as fractions of the explicit stability limit.
+    #[arg(long, value_delimiter = ',', default_value = "0.8,0.4,0.2")]
+    pub dt_fractions: Vec<f64>,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+fn machine() -> String {
+    let cpu = std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|s| {
+            s.lines()
+                .find(|l| l.starts_with("model name"))
+                .map(|l| l.split(':').nth(1).unwrap_or("").trim().to_string())
+        })
+        .unwrap_or_else(|| "unknown CPU".into());
+    let native = if cfg!(target_feature = "avx2") {
+        "built with AVX2+ (target-cpu=native)"
+    } else {
+        "portable build"
+    };
+    format!("{cpu}, {native}, one thread")
+}
+
+/// Run a benchmark.
+pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
+    match cmd {
+        BenchCmd::Step(a) => {
+            if !a.json {
+                println!("machine: {}", machine());
+                println!(
+                    "{:>8} {:>8} {:>10} {:>9} {:>18} {:>10} {:>10}",
+                    "elements", "steps", "dt (us)", "wall (s)", "element-steps/s", "Newton it", "residual"
+                );
+            }
+            for n in a.elements {
+                anyhow::ensure!(n >= 1, "--elements must be >= 1");
+                let r = bench::step_speed(n, a.steps)?;
+                if a.json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    println!(
+                        "{:>8} {:>8} {:>10.1e} {:>9.3} {:>18.3e} {:>10.2} {:>10.1e}",
+                        r.elements,
+                        r.steps,
+                        r.dt_us,
+                        r.wall_s,
+                        r.element_steps_per_s,
+                        r.mean_iterations,
+                        r.max_residual
+                    );
+                }
+            }
+        }
+        BenchCmd::Mass(a) => {
+            let rows = bench::mass_comparison(10.0, &[5, 10, 20, 50, 100]);
+            if !a.json {
+                println!("clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)");
+                println!(
+                    "{:>8} {:>11} {:>16} {:>16} {:>16}",
+                    "elements", "mass", "omega1 rel.err", "omega_max rad/us", "2/omega_max us"
+                );
+            }
+            for r in rows {
+                if a.json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    println!(
+                        "{:>8} {:>11} {:>16.3e} {:>16.4e} {:>16.4e}",
+                        r.elements, r.mass, r.omega1_rel_error, r.omega_max, r.dt_stable_us
+                    );
+                }
+            }
+        }
+        BenchCmd::WorkPrecision(a) => {
+            anyhow::ensure!(a.load_ratio > 1.0, "--load-ratio must be > 1");
+            let rows = bench::work_precision(a.load_ratio, &a.elements, &a.dt_fractions)?;
+            if !a.json {
+                println!("machine: {}", machine());
+                println!(
+                    "dynamic relaxation of the elastica, P = {} Pcr, L = 1 um, damping 2 omega1",
+                    a.load_ratio
+                );
+                println!(
+                    "{:>8} {:>11} {:>14} {:>10} {:>9}",
+                    "elements", "dt (us)", "tip rel.err", "steps", "wall (s)"
+                );
+            }
+            for r in rows {
+                if a.json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    println!(
+                        "{:>8} {:>11.3e} {:>14.3e} {:>10} {:>9.3}",
+                        r.elements, r.dt_us, r.tip_rel_error, r.steps, r.wall_s
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
+}

@@ -1,0 +1,234 @@
+//! Measurements behind the numerical choices: stepping speed of one tube, work against
+//! precision of the elastica, and the lumped-versus-consistent mass comparison.
+//! Printed by `turfsim bench ...`; wall-clock numbers are measurements, never test asserts.
+
+use std::f64::consts::PI;
+use std::time::Instant;
+
+use nalgebra::{DMatrix, SymmetricEigen};
+use serde::Serialize;
+
+use crate::integrate::leapfrog::{StepConfig, TubeWork, advance_tube, project_to_constraints};
+use crate::integrate::{EndLoads, StepError};
+use crate::model::{ElementMatrices, ModelParams, Tube, Vec3};
+
+/// One row of the stepping benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct StepBench {
+    /// Elements of the tube.
+    pub elements: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Time step, us.
+    pub dt_us: f64,
+    /// Wall time, s.
+    pub wall_s: f64,
+    /// Element-steps per second.
+    pub element_steps_per_s: f64,
+    /// Mean Newton iterations of the projection per step.
+    pub mean_iterations: f64,
+    /// Worst constraint residual.
+    pub max_residual: f64,
+}
+
+/// Step one clamped-free tube of `n` elements of 0.1 um (a 10 um CNT at n = 100), released
+/// from a bent shape, at the paper's time step with the default damping, and time it.
+pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
+    let p = ModelParams::default();
+    let le = 0.1;
+    let len = le * n as f64;
+    let mats = ElementMatrices::new(le);
+    let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
+    for i in 0..=n {
+        let s = i as f64 * le / len;
+        tube.q[2 * i].x = 0.05 * len * s * s;
+        tube.q[2 * i + 1].x = 0.1 * s;
+    }
+    let mut work = TubeWork::default();
+    project_to_constraints(&mut tube, &mats, p.mass_per_length_fg_per_um, 1e-13, 50, &mut work)?;
+    let cfg = StepConfig {
+        dt: p.time_step_us,
+        damping_rate: p.damping_rate_per_us,
+        bending_stiffness: p.bending_stiffness_pn_um2,
+        rho: p.mass_per_length_fg_per_um,
+        tol: p.constraint_tol,
+        max_iter: 50,
+    };
+    let ext = vec![Vec3::zeros(); tube.q.len()];
+    let loads = EndLoads::default();
+    // Warm up (caches, allocation of the work arrays).
+    for _ in 0..100 {
+        advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+    }
+    let mut iters = 0u64;
+    let mut max_res = 0.0f64;
+    let start = Instant::now();
+    for _ in 0..steps {
+        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+        iters += st.iterations as u64;
+        max_res = max_res.max(st.residual);
+    }
+    let wall = start.elapsed().as_secs_f64();
+    Ok(StepBench {
+        elements: n,
+        steps,
+        dt_us: cfg.dt,
+        wall_s: wall,
+        element_steps_per_s: (n as u64 * steps) as f64 / wall,
+        mean_iterations: iters as f64 / steps as f64,
+        max_residual: max_res,
+    })
+}
+
+/// One row of the mass comparison.
+#[derive(Debug, Clone, Serialize)]
+pub struct MassRow {
+    /// Elements of the clamped-free tube.
+    pub elements: usize,
+    /// "lumped" or "consistent".
+    pub mass: &'static str,
+    /// Relative error of the first bending frequency against Euler-Bernoulli.
+    pub omega1_rel_error: f64,
+    /// Highest bending frequency of the discrete tube, rad/us.
+    pub omega_max: f64,
+    /// Leapfrog stability limit 2 / omega_max, us.
+    pub dt_stable_us: f64,
+}
+
+/// Lateral bending eigenfrequencies of the straight clamped-free tube (the linearisation
+/// about the straight state decouples lateral motion from the constraints) for lumped and
+/// consistent mass: accuracy of the first mode and the explicit stability limit.
+pub fn mass_comparison(len: f64, elements: &[usize]) -> Vec<MassRow> {
+    let p = ModelParams::default();
+    let (b, rho) = (p.bending_stiffness_pn_um2, p.mass_per_length_fg_per_um);
+    let omega_eb = 1.875_104_068_711_961f64.powi(2) * (b / (rho * len.powi(4))).sqrt();
+    let mut rows = Vec::new();
+    for &n in elements {
+        let le = len / n as f64;
+        let m = ElementMatrices::new(le);
+        let nd = 2 * (n + 1);
+        let mut k = DMatrix::<f64>::zeros(nd, nd);
+        let mut mc = DMatrix::<f64>::zeros(nd, nd);
+        let mut ml = DMatrix::<f64>::zeros(nd, nd);
+        for e in 0..n {
+            for i in 0..4 {
+                ml[(2 * e + i, 2 * e + i)] += rho * m.lumped[i];
+                for j in 0..4 {
+                    k[(2 * e + i, 2 * e + j)] += b * m.k2[i][j];
+                    mc[(2 * e + i, 2 * e + j)] += rho * m.mass[i][j];
+                }
+            }
+        }
+        // Clamp the base: drop DOFs 0 and 1.
+        let k = k.view((2, 2), (nd - 2, nd - 2)).into_owned();
+        for (name, mm) in [("lumped", ml), ("consistent", mc)] {
+            let mm = mm.view((2, 2), (nd - 2, nd - 2)).into_owned();
+            // Symmetric form: L^-1 K L^-T with M = L L^T.
+            let l = mm.clone().cholesky().expect("mass is SPD").l();
+            let li = l.clone().try_inverse().expect("invertible");
+            let a = &li * &k * li.transpose();
+            let eig = SymmetricEigen::new((&a + a.transpose()) * 0.5).eigenvalues;
+            let mut w: Vec<f64> = eig.iter().map(|x| x.max(0.0).sqrt()).collect();
+            w.sort_by(|x, y| x.partial_cmp(y).unwrap());
+            rows.push(MassRow {
+                elements: n,
+                mass: name,
+                omega1_rel_error: (w[0] - omega_eb).abs() / omega_eb,
+                omega_max: w[w.len() - 1],
+                dt_stable_us: 2.0 / w[w.len() - 1],
+            });
+        }
+    }
+    rows
+}
+
+/// One row of the work-precision table.
+#[derive(Debug, Clone, Serialize)]
+pub struct WorkPrecisionRow {
+    /// Elements.
+    pub elements: usize,
+    /// Time step, us.
+    pub dt_us: f64,
+    /// Relative error of the tip deflection against the exact elastica.
+    pub tip_rel_error: f64,
+    /// Steps to reach the static state.
+    pub steps: u64,
+    /// Wall time, s.
+    pub wall_s: f64,
+}
+
+/// Dynamic relaxation of the elastica at P = `ratio` Pcr with the time stepper (damped
+/// leapfrog, constraint projection every step) from the Newton solution's neighbourhood:
+/// tip error against the exact solution and wall time, for each (N, dt fraction of the
+/// stability limit). Shows what accuracy a dynamic run buys per second.
+pub fn work_precision(
+    ratio: f64,
+    elements: &[usize],
+    dt_fractions: &[f64],
+) -> Result<Vec<WorkPrecisionRow>, StepError> {
+    let p = ModelParams::default();
+    let (b, rho) = (p.bending_stiffness_pn_um2, p.mass_per_length_fg_per_um);
+    let len = 1.0;
+    let pcr = PI * PI * b / (4.0 * len * len);
+    let exact = super::elliptic::elastica_exact(ratio);
+    let mut rows = Vec::new();
+    for &n in elements {
+        let le = len / n as f64;
+        let mats = ElementMatrices::new(le);
+        let stable = mass_comparison(len, &[n])[0].dt_stable_us;
+        // First-mode frequency of this 1 um tube: critical damping of it relaxes fastest.
+        let omega1 = 3.516 * (b / (rho * len.powi(4))).sqrt();
+        for &f in dt_fractions {
+            let dt = f * stable;
+            let theta_g = exact.theta0;
+            let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
+            for i in 0..=n {
+                let s = i as f64 * le;
+                let th = theta_g * (0.5 * PI * s / len).sin();
+                tube.q[2 * i + 1] = Vec3::new(th.sin(), 0.0, th.cos());
+            }
+            // Positions by integrating the tangent (trapezoid on the nodes, then projected).
+            for i in 1..=n {
+                tube.q[2 * i] = tube.q[2 * i - 2] + (tube.q[2 * i - 1] + tube.q[2 * i + 1]) * (0.5 * le);
+            }
+            let mut work = TubeWork::default();
+            project_to_constraints(&mut tube, &mats, rho, 1e-12, 100, &mut work)?;
+            let cfg = StepConfig {
+                dt,
+                damping_rate: 2.0 * omega1,
+                bending_stiffness: b,
+                rho,
+                tol: 1e-12,
+                max_iter: 50,
+            };
+            let ext = vec![Vec3::zeros(); tube.q.len()];
+            let loads = EndLoads {
+                force: Vec3::new(0.0, 0.0, -ratio * pcr),
+                ..Default::default()
+            };
+            let start = Instant::now();
+            let mut steps = 0u64;
+            let max_steps = (60.0 / omega1 / dt) as u64;
+            loop {
+                advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+                steps += 1;
+                let vmax = tube.v.iter().step_by(2).fold(0.0f64, |m, v| m.max(v.norm()));
+                if (vmax < 1e-10 * len * omega1 && steps > 100) || steps >= max_steps {
+                    break;
+                }
+            }
+            let tip = tube.pos(n);
+            rows.push(WorkPrecisionRow {
+                elements: n,
+                dt_us: dt,
+                tip_rel_error: ((tip.x / len - exact.x_tip).powi(2)
+                    + (tip.z / len - exact.y_tip).powi(2))
+                .sqrt()
+                    / (exact.x_tip.powi(2) + exact.y_tip.powi(2)).sqrt(),
+                steps,
+                wall_s: start.elapsed().as_secs_f64(),
+            });
+        }
+    }
+    Ok(rows)
+}
