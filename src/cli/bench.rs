@@ -79,7 +79,13 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
                 println!("machine: {}", machine());
                 println!(
                     "{:>8} {:>8} {:>10} {:>9} {:>18} {:>10} {:>10}",
-                    "elements", "steps", "dt (us)", "wall (s)", "element-steps/s", "Newton it", "residual"
+                    "elements",
+                    "steps",
+                    "dt (us)",
+                    "wall (s)",
+                    "element-steps/s",
+                    "Newton it",
+                    "residual"
                 );
             }
             for n in a.elements {
@@ -104,7 +110,9 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
         BenchCmd::Mass(a) => {
             let rows = bench::mass_comparison(10.0, &[5, 10, 20, 50, 100]);
             if !a.json {
-                println!("clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)");
+                println!(
+                    "clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)"
+                );
                 println!(
                     "{:>8} {:>11} {:>16} {:>16} {:>16}",
                     "elements", "mass", "omega1 rel.err", "omega_max rad/us", "2/omega_max us"

@@ -13,6 +13,22 @@ pub enum ValidateCmd {
     Moment(MomentArgs),
     /// First bending frequency of a clamped-free tube from a time-integrated free vibration.
     Vibration(VibrationArgs),
+    /// Convergence of the elastica (theta0 and tip) over N = 2, 4, ..., with observed orders.
+    Convergence(ConvergenceArgs),
+}
+
+/// Options of `validate convergence`.
+#[derive(Debug, Args)]
+pub struct ConvergenceArgs {
+    /// Load ratio P / Pcr (> 1).
+    #[arg(long, default_value_t = 2.54)]
+    pub load_ratio: f64,
+    /// Element counts (each should double the previous).
+    #[arg(long, value_delimiter = ',', default_value = "2,4,8,16,32")]
+    pub elements: Vec<usize>,
+    /// Print JSON lines instead of the table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `validate elastica`.
@@ -150,6 +166,39 @@ pub fn run(cmd: ValidateCmd) -> anyhow::Result<()> {
                     "tip error / L = {:.3e}, {} Newton iterations",
                     r.tip_error, r.newton_iterations
                 );
+            }
+        }
+        ValidateCmd::Convergence(a) => {
+            for &n in &a.elements {
+                check_elements(n)?;
+            }
+            anyhow::ensure!(
+                a.load_ratio.is_finite() && a.load_ratio > 1.0,
+                "--load-ratio must be > 1 (got {})",
+                a.load_ratio
+            );
+            let rows = validate::convergence(a.load_ratio, &a.elements)?;
+            let fmt = |o: Option<f64>| o.map_or("-".to_string(), |v| format!("{v:.2}"));
+            if !a.json {
+                println!("elastica convergence, P = {} Pcr", a.load_ratio);
+                println!(
+                    "{:>8} {:>16} {:>8} {:>16} {:>8}",
+                    "elements", "theta0 rel.err", "order", "tip err / L", "order"
+                );
+            }
+            for r in rows {
+                if a.json {
+                    println!("{}", serde_json::to_string(&r)?);
+                } else {
+                    println!(
+                        "{:>8} {:>16.3e} {:>8} {:>16.3e} {:>8}",
+                        r.elements,
+                        r.theta0_rel_error,
+                        fmt(r.theta0_order),
+                        r.tip_error,
+                        fmt(r.tip_order)
+                    );
+                }
             }
         }
         ValidateCmd::Vibration(a) => {

@@ -69,7 +69,11 @@ impl Band4 {
     /// Entry (i, j) of the (unfactored) matrix.
     pub fn get(&self, i: usize, j: usize) -> f64 {
         let (r, c) = if i >= j { (i, j) } else { (j, i) };
-        if r - c > HW { 0.0 } else { self.rows[r + HW][r - c] }
+        if r - c > HW {
+            0.0
+        } else {
+            self.rows[r + HW][r - c]
+        }
     }
 
     /// In-place LDL^T factorisation. Returns the index of the first non-positive pivot if
@@ -164,7 +168,12 @@ mod tests {
                 .unwrap()
                 .solve(&nalgebra::DVector::from_vec(b));
             for i in 0..n {
-                assert!((x[i] - xd[i]).abs() < 1e-13, "n={n} i={i}: {} vs {}", x[i], xd[i]);
+                assert!(
+                    (x[i] - xd[i]).abs() < 1e-13,
+                    "n={n} i={i}: {} vs {}",
+                    x[i],
+                    xd[i]
+                );
             }
         }
     }

@@ -260,7 +260,13 @@ fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
     for i in 0..=ne {
         let gl = &grad[i];
         let gr = &grad[i + 1];
-        let gp = [gl[0][0], gl[1][0], gl[2][0] - gr[0][0], -gr[1][0], -gr[2][0]];
+        let gp = [
+            gl[0][0],
+            gl[1][0],
+            gl[2][0] - gr[0][0],
+            -gr[1][0],
+            -gr[2][0],
+        ];
         let gt = [gl[0][2], gl[1][2], gl[2][2] + gr[0][1], gr[1][1], gr[2][1]];
         for (k, g) in [(0, gp), (1, gt)] {
             let blk = 2 * i + k;

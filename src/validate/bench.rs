@@ -45,7 +45,14 @@ pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
         tube.q[2 * i + 1].x = 0.1 * s;
     }
     let mut work = TubeWork::default();
-    project_to_constraints(&mut tube, &mats, p.mass_per_length_fg_per_um, 1e-13, 50, &mut work)?;
+    project_to_constraints(
+        &mut tube,
+        &mats,
+        p.mass_per_length_fg_per_um,
+        1e-13,
+        50,
+        &mut work,
+    )?;
     let cfg = StepConfig {
         dt: p.time_step_us,
         damping_rate: p.damping_rate_per_us,
@@ -189,7 +196,8 @@ pub fn work_precision(
             }
             // Positions by integrating the tangent (trapezoid on the nodes, then projected).
             for i in 1..=n {
-                tube.q[2 * i] = tube.q[2 * i - 2] + (tube.q[2 * i - 1] + tube.q[2 * i + 1]) * (0.5 * le);
+                tube.q[2 * i] =
+                    tube.q[2 * i - 2] + (tube.q[2 * i - 1] + tube.q[2 * i + 1]) * (0.5 * le);
             }
             let mut work = TubeWork::default();
             project_to_constraints(&mut tube, &mats, rho, 1e-12, 100, &mut work)?;
@@ -212,7 +220,11 @@ pub fn work_precision(
             loop {
                 advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
                 steps += 1;
-                let vmax = tube.v.iter().step_by(2).fold(0.0f64, |m, v| m.max(v.norm()));
+                let vmax = tube
+                    .v
+                    .iter()
+                    .step_by(2)
+                    .fold(0.0f64, |m, v| m.max(v.norm()));
                 if (vmax < 1e-10 * len * omega1 && steps > 100) || steps >= max_steps {
                     break;
                 }

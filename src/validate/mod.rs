@@ -155,6 +155,49 @@ pub fn elastica(ratio: f64, n: usize) -> Result<ElasticaResult, NewtonError> {
     })
 }
 
+/// One row of a convergence study: errors at N elements and the observed order against the
+/// previous row (log2 of the error ratio when N doubles).
+#[derive(Debug, Clone, Serialize)]
+pub struct ConvergenceRow {
+    /// Elements.
+    pub elements: usize,
+    /// Relative error of theta0.
+    pub theta0_rel_error: f64,
+    /// Observed order of the theta0 error (None for the first row).
+    pub theta0_order: Option<f64>,
+    /// Tip position error |r_tip - exact| / L.
+    pub tip_error: f64,
+    /// Observed order of the tip error.
+    pub tip_order: Option<f64>,
+}
+
+/// Convergence of the elastica at P = `ratio` Pcr over the element counts `ns` (each the
+/// double of the previous for the orders to mean what they say).
+pub fn convergence(ratio: f64, ns: &[usize]) -> Result<Vec<ConvergenceRow>, NewtonError> {
+    let mut rows: Vec<ConvergenceRow> = Vec::new();
+    for &n in ns {
+        let r = elastica(ratio, n)?;
+        let tip = ((r.x_tip - r.x_tip_exact).powi(2) + (r.y_tip - r.y_tip_exact).powi(2)).sqrt();
+        let order =
+            |prev: f64, now: f64, nprev: usize| (prev / now).ln() / (n as f64 / nprev as f64).ln();
+        let (to, po) = match rows.last() {
+            Some(p) => (
+                Some(order(p.theta0_rel_error, r.theta0_rel_error, p.elements)),
+                Some(order(p.tip_error, tip, p.elements)),
+            ),
+            None => (None, None),
+        };
+        rows.push(ConvergenceRow {
+            elements: n,
+            theta0_rel_error: r.theta0_rel_error,
+            theta0_order: to,
+            tip_error: tip,
+            tip_order: po,
+        });
+    }
+    Ok(rows)
+}
+
 /// Result of `validate moment`.
 #[derive(Debug, Clone, Serialize)]
 pub struct MomentResult {
