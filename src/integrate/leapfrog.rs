@@ -61,6 +61,11 @@ pub struct StepStats {
     pub iterations: u32,
     /// Final max |c_k| / L_e.
     pub residual: f64,
+    /// Force the tube exerts on its base support (node 0 position held or clamped): the
+    /// sum of every force on that node's position block, constraint force included, pN.
+    pub base_force: Vec3,
+    /// Force the tube exerts on its top support (node n held or clamped), pN.
+    pub top_force: Vec3,
 }
 
 /// Why a step failed.
@@ -414,9 +419,30 @@ pub fn advance_tube(
     let s = 2.0 / (h * h);
     tube.lambda.clear();
     tube.lambda.extend(work.mu.iter().map(|m| m * s));
+    // Support forces: the constraint force on a position block is -(1/h^2) sum mu_k dc_k/dr;
+    // node 0 enters element 0's chord with -g[m][0], node n element n-1's with +g[m][0].
+    let inv_h2 = 1.0 / (h * h);
+    let mut base_force = Vec3::zeros();
+    let mut top_force = Vec3::zeros();
+    if tube.base != EndBc::Free {
+        let g = &work.grad[1];
+        // dc/dr_0 = -g: constraint force = -(1/h^2) sum mu (-g).
+        let fc = (g[0][0] * work.mu[0] + g[1][0] * work.mu[1] + g[2][0] * work.mu[2]) * inv_h2;
+        base_force = work.force[0] + fc;
+    }
+    if tube.top != EndBc::Free {
+        let g = &work.grad[ne];
+        let k = 2 * ne - 2;
+        // dc/dr_n = +g: constraint force = -(1/h^2) sum mu g.
+        let fc =
+            -(g[0][0] * work.mu[k] + g[1][0] * work.mu[k + 1] + g[2][0] * work.mu[k + 2]) * inv_h2;
+        top_force = work.force[nb - 2] + fc;
+    }
     Ok(StepStats {
         iterations,
         residual,
+        base_force,
+        top_force,
     })
 }
 
@@ -465,5 +491,6 @@ pub fn project_to_constraints(
     Ok(StepStats {
         iterations,
         residual,
+        ..Default::default()
     })
 }

@@ -1,0 +1,244 @@
+//! One time step of a whole scene: external forces (contact, walls) from a [`ForceField`],
+//! then every tube advanced in parallel by the leapfrog with its constraint projection,
+//! then the punch moved and free ends that reached it stuck.
+//!
+//! The engine holds scratch only (work arrays, force buffers, element matrices, a thread
+//! pool): a step's result is a function of the scene alone, for any thread count, and an
+//! engine may be dropped and rebuilt between any two steps (after a checkpoint restore)
+//! without changing a bit. Tubes are independent within a step, so the parallel loop needs
+//! no reduction; the few scalar sums (punch and base forces) run serially in tube order.
+
+use rayon::prelude::*;
+
+use crate::integrate::EndLoads;
+use crate::integrate::leapfrog::{StepConfig, StepError, TubeWork, advance_tube};
+use crate::model::{ElementMatrices, EndBc, Scene, Vec3};
+
+/// What a force field reports for one evaluation.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct FieldReport {
+    /// Potential energy of the interactions (LJ), aJ.
+    pub energy: f64,
+    /// Force of the turf on the punch through the wall law (upward positive), pN.
+    pub punch_force: f64,
+    /// Evaluations below the LJ capping distance.
+    pub capped: u64,
+    /// Degenerate (coincident) contact evaluations.
+    pub degenerate: u64,
+}
+
+/// Source of the external forces on the tubes.
+pub trait ForceField: Send {
+    /// Add forces (pN on position blocks, generalised forces on tangent blocks) into
+    /// `forces[tube][block]`, which the caller has zeroed.
+    fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport;
+}
+
+/// No external forces (isolated tubes).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct NoField;
+
+impl ForceField for NoField {
+    fn add_forces(&mut self, _scene: &Scene, _forces: &mut [Vec<Vec3>]) -> FieldReport {
+        FieldReport::default()
+    }
+}
+
+/// What one step did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct StepReport {
+    /// Interaction energy at the start of the step, aJ.
+    pub field_energy: f64,
+    /// Total force of the turf on the punch (wall law + stuck tube ends), pN.
+    pub punch_force: f64,
+    /// Total force of the tubes on their base supports, z component, pN.
+    pub base_force_z: f64,
+    /// Worst constraint residual over the tubes.
+    pub max_residual: f64,
+    /// Most projection iterations of any tube.
+    pub max_iterations: u32,
+    /// Tube ends that stuck to the punch in this step.
+    pub newly_stuck: usize,
+    /// Field diagnostics of this step.
+    pub capped: u64,
+    /// Field diagnostics of this step.
+    pub degenerate: u64,
+}
+
+/// Why a step failed.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+pub enum SimError {
+    /// A tube's step failed.
+    #[error("step {step} (t = {time:.6e} us), tube {tube}: {source}")]
+    Step {
+        /// Scene step.
+        step: u64,
+        /// Scene time, us.
+        time: f64,
+        /// Tube index.
+        tube: usize,
+        /// What happened.
+        source: StepError,
+    },
+}
+
+/// Height below the punch face at which a stuck tube end is held: radius plus the LJ
+/// equilibrium wall distance, um.
+pub fn stick_gap(scene: &Scene) -> f64 {
+    0.5 * scene.params.outer_diameter_um + scene.params.lj_r_eq()
+}
+
+/// Scratch for stepping a scene.
+pub struct Engine<F: ForceField> {
+    /// The force field (its own scratch: neighbour lists...).
+    pub field: F,
+    works: Vec<TubeWork>,
+    forces: Vec<Vec<Vec3>>,
+    mats: Vec<ElementMatrices>,
+    pool: Option<rayon::ThreadPool>,
+}
+
+impl<F: ForceField> Engine<F> {
+    /// An engine using rayon's global pool.
+    pub fn new(field: F) -> Self {
+        Engine {
+            field,
+            works: Vec::new(),
+            forces: Vec::new(),
+            mats: Vec::new(),
+            pool: None,
+        }
+    }
+
+    /// An engine with its own pool of `threads` threads (0 = rayon's default).
+    pub fn with_threads(field: F, threads: usize) -> Self {
+        let mut e = Engine::new(field);
+        if threads > 0 {
+            e.pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .ok();
+        }
+        e
+    }
+
+    fn prepare(&mut self, scene: &Scene) {
+        let nt = scene.tubes.len();
+        self.works.resize_with(nt, TubeWork::default);
+        self.forces.resize_with(nt, Vec::new);
+        if self.mats.len() != nt
+            || self
+                .mats
+                .iter()
+                .zip(&scene.tubes)
+                .any(|(m, t)| m.len.to_bits() != t.elem_len.to_bits())
+        {
+            self.mats = scene
+                .tubes
+                .iter()
+                .map(|t| ElementMatrices::new(t.elem_len))
+                .collect();
+        }
+        for (f, t) in self.forces.iter_mut().zip(&scene.tubes) {
+            f.clear();
+            f.resize(t.q.len(), Vec3::zeros());
+        }
+    }
+
+    /// Element matrices of tube `t` (valid after a step or [`Engine::matrices`]).
+    pub fn matrices(&mut self, scene: &Scene) -> &[ElementMatrices] {
+        self.prepare(scene);
+        &self.mats
+    }
+
+    /// Advance the scene by one step.
+    pub fn step(&mut self, scene: &mut Scene) -> Result<StepReport, SimError> {
+        self.prepare(scene);
+        let fr = self.field.add_forces(scene, &mut self.forces);
+        let p = &scene.params;
+        let cfg = StepConfig {
+            dt: p.time_step_us,
+            damping_rate: p.damping_rate_per_us,
+            bending_stiffness: p.bending_stiffness_pn_um2,
+            rho: p.mass_per_length_fg_per_um,
+            tol: p.constraint_tol,
+            max_iter: 50,
+        };
+        let gap = stick_gap(scene);
+        let punch_next = scene.punch.map(|pu| pu.z - pu.speed * cfg.dt);
+        let mats = &self.mats;
+        let forces = &self.forces;
+        let run = |tubes: &mut [crate::model::Tube], works: &mut [TubeWork]| {
+            tubes
+                .par_iter_mut()
+                .zip(works.par_iter_mut())
+                .enumerate()
+                .map(|(i, (tube, work))| {
+                    let held = match (tube.top, punch_next) {
+                        (EndBc::Held, Some(z)) => {
+                            let r = tube.pos(tube.n_elem());
+                            Some(Vec3::new(r.x, r.y, z - gap))
+                        }
+                        _ => None,
+                    };
+                    let loads = EndLoads {
+                        held_position: held,
+                        ..Default::default()
+                    };
+                    advance_tube(tube, &mats[i], &cfg, &forces[i], &loads, work).map_err(|e| (i, e))
+                })
+                .collect::<Vec<_>>()
+        };
+        let results = match &self.pool {
+            Some(pool) => pool.install(|| run(&mut scene.tubes, &mut self.works)),
+            None => run(&mut scene.tubes, &mut self.works),
+        };
+        let mut rep = StepReport {
+            field_energy: fr.energy,
+            punch_force: fr.punch_force,
+            capped: fr.capped,
+            degenerate: fr.degenerate,
+            ..Default::default()
+        };
+        for (i, r) in results.into_iter().enumerate() {
+            match r {
+                Ok(st) => {
+                    rep.max_residual = rep.max_residual.max(st.residual);
+                    rep.max_iterations = rep.max_iterations.max(st.iterations);
+                    rep.base_force_z += st.base_force.z;
+                    if scene.tubes[i].top == EndBc::Held {
+                        rep.punch_force += st.top_force.z;
+                    }
+                }
+                Err((tube, source)) => {
+                    return Err(SimError::Step {
+                        step: scene.step,
+                        time: scene.time,
+                        tube,
+                        source,
+                    });
+                }
+            }
+        }
+        scene.time += cfg.dt;
+        scene.step += 1;
+        scene.diagnostics.lj_capped += fr.capped;
+        scene.diagnostics.degenerate_contacts += fr.degenerate;
+        if let (Some(punch), Some(z)) = (scene.punch.as_mut(), punch_next) {
+            punch.z = z;
+            for t in scene.tubes.iter_mut() {
+                let top = t.q.len() - 2;
+                if t.top == EndBc::Free && t.q[top].z >= z - gap {
+                    t.top = EndBc::Held;
+                    t.q[top].z = z - gap;
+                    t.v[top] = Vec3::new(0.0, 0.0, -punch.speed);
+                    rep.newly_stuck += 1;
+                }
+            }
+            if rep.newly_stuck > 0 && punch.z_first_contact.is_none() {
+                punch.z_first_contact = Some(z);
+            }
+        }
+        Ok(rep)
+    }
+}

@@ -1,0 +1,254 @@
+//! The time-stepping stages: relaxation and flat-punch compression, advanced in chunks of
+//! steps on a [`StageState`] (so a campaign can checkpoint between any two chunks).
+//!
+//! Every decision a stage takes (when to sample, when to snapshot, when it is done) is a
+//! function of the state alone, never of how the work was split into calls, so a resumed
+//! stage gives exactly the bits of an uninterrupted one.
+
+use serde::{Deserialize, Serialize};
+
+use super::engine::{Engine, ForceField, SimError, StepReport, stick_gap};
+use super::stage::{Sample, StageKind, StageState};
+use crate::integrate::leapfrog::kinetic_energy;
+use crate::model::{Punch, Scene};
+
+/// Settings of the relaxation stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RelaxSettings {
+    /// Relaxation time, us (paper: 0.2 us).
+    pub time_us: f64,
+    /// Stop earlier once the equilibrium criterion holds.
+    pub until_equilibrium: bool,
+    /// Equilibrium: kinetic energy below this fraction of the bending energy at three
+    /// consecutive samples.
+    pub equilibrium_ke_fraction: f64,
+    /// Steps between samples of the series.
+    pub sample_every: u64,
+}
+
+impl Default for RelaxSettings {
+    fn default() -> Self {
+        RelaxSettings {
+            time_us: 0.2,
+            until_equilibrium: false,
+            equilibrium_ke_fraction: 1e-4,
+            sample_every: 500,
+        }
+    }
+}
+
+/// Settings of the compression stage.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CompressSettings {
+    /// Punch speed, um/us (= m/s); None takes the model parameter.
+    pub speed_um_per_us: Option<f64>,
+    /// Nominal strain at which the stage stops.
+    pub max_strain: f64,
+    /// Steps between samples of the series.
+    pub sample_every: u64,
+    /// Nominal strains at which the whole scene is kept (binormals before the peak, ...).
+    pub snapshot_every_strain: f64,
+}
+
+impl Default for CompressSettings {
+    fn default() -> Self {
+        CompressSettings {
+            speed_um_per_us: None,
+            max_strain: 0.11,
+            sample_every: 200,
+            snapshot_every_strain: 0.01,
+        }
+    }
+}
+
+/// Total bending energy of a scene, aJ.
+pub fn bending_energy<F: ForceField>(scene: &Scene, engine: &mut Engine<F>) -> f64 {
+    let b = scene.params.bending_stiffness_pn_um2;
+    let mats = engine.matrices(scene);
+    scene
+        .tubes
+        .iter()
+        .zip(mats)
+        .map(|(t, m)| t.bending_energy(m, b))
+        .sum()
+}
+
+/// Total kinetic energy of a scene (half-step velocities), aJ.
+pub fn kinetic<F: ForceField>(scene: &Scene, engine: &mut Engine<F>) -> f64 {
+    let rho = scene.params.mass_per_length_fg_per_um;
+    let mats = engine.matrices(scene);
+    scene
+        .tubes
+        .iter()
+        .zip(mats)
+        .map(|(t, m)| kinetic_energy(t, m, rho))
+        .sum()
+}
+
+/// Nominal strain of a scene with a punch: travel since first contact / height at first
+/// contact (0 before contact).
+pub fn nominal_strain(scene: &Scene) -> f64 {
+    match scene.punch {
+        Some(Punch {
+            z,
+            z_first_contact: Some(z0),
+            ..
+        }) => (z0 - z) / z0,
+        _ => 0.0,
+    }
+}
+
+fn steps_for(time_us: f64, dt: f64) -> u64 {
+    (time_us / dt).round().max(0.0) as u64
+}
+
+/// Start the relaxation of a generated scene. The generated configuration is kept as the
+/// snapshot "generated".
+pub fn start_relax(
+    scene: Scene,
+    s: &RelaxSettings,
+    prev_snapshots: Vec<(String, Scene)>,
+) -> StageState {
+    let total = steps_for(s.time_us, scene.params.time_step_us);
+    let mut snapshots = prev_snapshots;
+    snapshots.push(("generated".into(), scene.clone()));
+    StageState {
+        kind: StageKind::Relax,
+        scene,
+        stage_step: 0,
+        stage_steps_total: total,
+        series: Vec::new(),
+        snapshots,
+        done: total == 0,
+    }
+}
+
+/// Start the compression of a relaxed scene: the punch is placed at the cut-off distance
+/// above the highest tube end, moving down; the relaxed scene is kept as "relaxed".
+pub fn start_compress(
+    mut scene: Scene,
+    s: &CompressSettings,
+    prev_snapshots: Vec<(String, Scene)>,
+) -> StageState {
+    let mut snapshots = prev_snapshots;
+    snapshots.push(("relaxed".into(), scene.clone()));
+    let top = scene
+        .tubes
+        .iter()
+        .map(|t| t.pos(t.n_elem()).z)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let speed = s
+        .speed_um_per_us
+        .unwrap_or(scene.params.punch_speed_um_per_us);
+    let z0 = top + stick_gap(&scene) + scene.params.cutoff_um;
+    scene.punch = Some(Punch {
+        z: z0,
+        speed,
+        z_first_contact: None,
+    });
+    // Steps to first contact plus to the target strain (an estimate: contact may come later).
+    let travel = (z0 - top) + s.max_strain * top;
+    let total = steps_for(travel / speed, scene.params.time_step_us);
+    StageState {
+        kind: StageKind::Compress,
+        scene,
+        stage_step: 0,
+        stage_steps_total: total,
+        series: Vec::new(),
+        snapshots,
+        done: false,
+    }
+}
+
+fn sample<F: ForceField>(
+    st: &StageState,
+    rep: &StepReport,
+    residual: f64,
+    engine: &mut Engine<F>,
+) -> Sample {
+    let scene = &st.scene;
+    let strain = nominal_strain(scene);
+    Sample {
+        time: scene.time,
+        bending_energy: bending_energy(scene, engine),
+        lj_energy: rep.field_energy,
+        kinetic_energy: kinetic(scene, engine),
+        punch_z: scene.punch.map_or(f64::NAN, |p| p.z),
+        punch_force: rep.punch_force,
+        strain,
+        stress: rep.punch_force / scene.cell_area(),
+        constraint_residual: residual,
+    }
+}
+
+/// Advance a relax or compress stage by at most `max_steps` steps. `progress` is called
+/// after every sample with (stage_step, stage_steps_total).
+pub fn advance<F: ForceField>(
+    st: &mut StageState,
+    relax: &RelaxSettings,
+    compress: &CompressSettings,
+    engine: &mut Engine<F>,
+    max_steps: u64,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(), SimError> {
+    let every = match st.kind {
+        StageKind::Relax => relax.sample_every.max(1),
+        StageKind::Compress => compress.sample_every.max(1),
+        _ => return Ok(()),
+    };
+    let mut residual = 0.0f64;
+    let mut taken = 0;
+    while !st.done && taken < max_steps {
+        let rep = engine.step(&mut st.scene)?;
+        st.stage_step += 1;
+        taken += 1;
+        residual = residual.max(rep.max_residual);
+        if st.kind == StageKind::Compress {
+            // Snapshots at every multiple of the snapshot strain.
+            let strain = nominal_strain(&st.scene);
+            let kept = st
+                .snapshots
+                .iter()
+                .filter(|(l, _)| l.starts_with("strain_"))
+                .count();
+            let next = (kept as f64 + 1.0) * compress.snapshot_every_strain;
+            if compress.snapshot_every_strain > 0.0 && strain >= next {
+                st.snapshots
+                    .push((format!("strain_{next:.4}"), st.scene.clone()));
+            }
+            // Done at the target strain, or if the punch reached the substrate without
+            // ever touching a tube (nothing to measure, but no endless loop).
+            let bottomed = st.scene.punch.is_some_and(|p| p.z <= stick_gap(&st.scene));
+            if strain >= compress.max_strain || bottomed {
+                st.done = true;
+            }
+        }
+        if st.stage_step % every == 0 || st.done || st.stage_step == st.stage_steps_total {
+            let s = sample(st, &rep, residual, engine);
+            residual = 0.0;
+            st.series.push(s);
+            progress(st.stage_step, st.stage_steps_total);
+            if st.kind == StageKind::Relax {
+                if st.stage_step >= st.stage_steps_total {
+                    st.done = true;
+                }
+                if relax.until_equilibrium && st.series.len() >= 3 {
+                    let n = st.series.len();
+                    let calm = st.series[n - 3..].iter().all(|s| {
+                        s.kinetic_energy <= relax.equilibrium_ke_fraction * s.bending_energy.abs()
+                    });
+                    if calm {
+                        st.done = true;
+                    }
+                }
+            }
+        }
+        if st.kind == StageKind::Compress && st.stage_step >= st.stage_steps_total && !st.done {
+            // Contact came later than estimated: extend the estimate, keep going.
+            st.stage_steps_total += st.stage_steps_total / 10 + 1;
+        }
+    }
+    Ok(())
+}
