@@ -225,7 +225,7 @@ pub fn advance<F: ForceField>(
                 st.done = true;
             }
         }
-        if st.stage_step % every == 0 || st.done || st.stage_step == st.stage_steps_total {
+        if st.stage_step.is_multiple_of(every) || st.done || st.stage_step == st.stage_steps_total {
             let s = sample(st, &rep, residual, engine);
             residual = 0.0;
             st.series.push(s);
