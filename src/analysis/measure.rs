@@ -1,0 +1,315 @@
+//! Measurements on a compression: initial modulus, first stress peak, post-buckling stress
+//! at strain 0.1, buckling half-wavelength per tube, and the orientation of the binormals
+//! at the half-wavelength points (paper section 4.2, SPEC 7).
+//!
+//! Definitions (all on the recorded series, nominal stress in Pa, nominal strain from first
+//! contact):
+//! - the stress is smoothed by a centred moving average over `SMOOTH` samples before any
+//!   extremum is taken (the dynamic series carries vibration noise);
+//! - modulus E: least-squares slope of stress against strain on the window
+//!   0 < strain <= min(0.02, 0.6 x peak strain), at least 4 samples (the first linear part:
+//!   below the first peak, where tubes are still being picked up by the punch);
+//! - first peak: the running maximum of the smoothed stress at the first sample where the
+//!   smoothed stress falls 5 % below it ("a stress peak followed by a drop"); if it never
+//!   drops, the maximum up to strain 0.1 is reported with `peak_dropped = false`;
+//! - sigma_b: smoothed stress interpolated at strain 0.1;
+//! - half-wavelength of a tube: distance from the punch face down to the first (from the
+//!   top) local minimum of the horizontal tangent magnitude |t_xy| / |t| along the tube,
+//!   sampled at 8 points per element; lambda = 2 x half-wavelength, turf mean and standard
+//!   deviation;
+//! - binormal orientation: at the arc length of each tube's half-wavelength point (from
+//!   the strain-0.1 state) the binormal r' x r'' of the same material point in each snapshot
+//!   is projected on x-y; its angle theta is axial data (the sign of a binormal is
+//!   arbitrary), so the rose uses theta mod pi and the alignment number is the mean
+//!   resultant length of the doubled angles |mean exp(2 i theta)| (0: isotropic, 1: all
+//!   parallel).
+
+use serde::Serialize;
+
+use super::fit::fit_line;
+use crate::model::{Scene, Tube, Vec3};
+use crate::sim::Sample;
+
+/// Samples in the centred moving average of the stress.
+pub const SMOOTH: usize = 5;
+
+/// Strain at which sigma_b is read (paper).
+pub const SIGMA_B_STRAIN: f64 = 0.1;
+
+/// Mechanical response of one compression.
+#[derive(Debug, Clone, Serialize)]
+pub struct Response {
+    /// Initial modulus E, MPa.
+    pub modulus_mpa: f64,
+    /// Strain window of the modulus fit (upper end).
+    pub modulus_window: f64,
+    /// First stress peak, MPa.
+    pub peak_stress_mpa: f64,
+    /// Strain of the first peak.
+    pub peak_strain: f64,
+    /// Whether a drop of 5 % followed the peak.
+    pub peak_dropped: bool,
+    /// Stress at strain 0.1, MPa (NaN if the run stopped earlier).
+    pub sigma_b_mpa: f64,
+}
+
+fn smooth(v: &[f64]) -> Vec<f64> {
+    let h = SMOOTH / 2;
+    (0..v.len())
+        .map(|i| {
+            let lo = i.saturating_sub(h);
+            let hi = (i + h + 1).min(v.len());
+            v[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
+        })
+        .collect()
+}
+
+/// Stress-strain measurements from a compression series (samples after first contact).
+pub fn response(series: &[Sample]) -> Response {
+    let pts: Vec<&Sample> = series.iter().filter(|s| s.strain > 0.0).collect();
+    let strain: Vec<f64> = pts.iter().map(|s| s.strain).collect();
+    let stress = smooth(&pts.iter().map(|s| s.stress).collect::<Vec<_>>());
+    // First peak.
+    let mut best = f64::NEG_INFINITY;
+    let mut best_i = 0;
+    let mut dropped = false;
+    for (i, &s) in stress.iter().enumerate() {
+        if strain[i] > SIGMA_B_STRAIN && !dropped {
+            break;
+        }
+        if s > best {
+            best = s;
+            best_i = i;
+        } else if s < 0.95 * best && best > 0.0 {
+            dropped = true;
+            break;
+        }
+    }
+    let peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
+    // Modulus on the first linear part.
+    let window = (0.6 * peak_strain).min(0.02);
+    let (xs, ys): (Vec<f64>, Vec<f64>) = strain
+        .iter()
+        .zip(&stress)
+        .filter(|(e, _)| **e <= window)
+        .map(|(e, s)| (*e, *s))
+        .unzip();
+    let modulus = if xs.len() >= 4 {
+        fit_line(&xs, &ys).map_or(f64::NAN, |f| f.b)
+    } else {
+        f64::NAN
+    };
+    // sigma_b by linear interpolation.
+    let mut sigma_b = f64::NAN;
+    for i in 1..strain.len() {
+        if strain[i - 1] <= SIGMA_B_STRAIN && strain[i] >= SIGMA_B_STRAIN {
+            let t = (SIGMA_B_STRAIN - strain[i - 1]) / (strain[i] - strain[i - 1]).max(1e-300);
+            sigma_b = stress[i - 1] + t * (stress[i] - stress[i - 1]);
+            break;
+        }
+    }
+    Response {
+        modulus_mpa: modulus * 1e-6,
+        modulus_window: window,
+        peak_stress_mpa: best * 1e-6,
+        peak_strain,
+        peak_dropped: dropped,
+        sigma_b_mpa: sigma_b * 1e-6,
+    }
+}
+
+/// Half-wavelength of one tube below a punch at height `punch_z`: (arc length of the point,
+/// distance below the punch, um), or None if the horizontal tangent has no interior minimum.
+pub fn half_wavelength(tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
+    let ne = tube.n_elem();
+    let per = 8;
+    // Sample from the top down.
+    let mut vals = Vec::with_capacity(ne * per + 1);
+    for k in (0..=ne * per).rev() {
+        let e = (k / per).min(ne - 1);
+        let xi = (k - e * per) as f64 / per as f64;
+        let (r, t, _) = tube.eval(e, xi);
+        let h = t.xy().norm() / t.norm();
+        vals.push((k as f64 * tube.elem_len / per as f64, r.z, h));
+    }
+    for i in 1..vals.len() - 1 {
+        if vals[i].2 < vals[i - 1].2 && vals[i].2 <= vals[i + 1].2 {
+            return Some((vals[i].0, punch_z - vals[i].1));
+        }
+    }
+    None
+}
+
+/// Buckling wavelength over a turf at one state.
+#[derive(Debug, Clone, Serialize)]
+pub struct Wavelength {
+    /// Mean lambda = 2 x half-wavelength, um.
+    pub mean_um: f64,
+    /// Standard deviation over tubes, um.
+    pub std_um: f64,
+    /// Tubes with a half-wavelength point.
+    pub tubes: usize,
+    /// Arc length of each tube's half-wavelength point (None where there is none), um.
+    pub points_s_um: Vec<Option<f64>>,
+}
+
+/// Wavelength of a compressed scene (needs a punch).
+pub fn wavelength(scene: &Scene) -> Wavelength {
+    let z = scene.punch.map_or(f64::NAN, |p| p.z);
+    let per: Vec<Option<(f64, f64)>> = scene.tubes.iter().map(|t| half_wavelength(t, z)).collect();
+    let lam: Vec<f64> = per.iter().flatten().map(|(_, d)| 2.0 * d).collect();
+    let n = lam.len() as f64;
+    let mean = lam.iter().sum::<f64>() / n;
+    let var = lam.iter().map(|l| (l - mean).powi(2)).sum::<f64>() / (n - 1.0).max(1.0);
+    Wavelength {
+        mean_um: mean,
+        std_um: var.sqrt(),
+        tubes: lam.len(),
+        points_s_um: per.iter().map(|p| p.map(|(s, _)| s)).collect(),
+    }
+}
+
+/// Binormal r' x r'' of a tube at arc length s (not normalised; zero where straight).
+pub fn binormal_at(tube: &Tube, s: f64) -> Vec3 {
+    let ne = tube.n_elem();
+    let x = (s / tube.elem_len).clamp(0.0, ne as f64);
+    let e = (x.floor() as usize).min(ne - 1);
+    let (_, t, k) = tube.eval(e, x - e as f64);
+    t.cross(&k)
+}
+
+/// Orientation of the binormals at given material points in one state.
+#[derive(Debug, Clone, Serialize)]
+pub struct Orientation {
+    /// Label of the instant.
+    pub instant: String,
+    /// Mean resultant length of the doubled angles, 0 (isotropic) to 1 (parallel).
+    pub alignment: f64,
+    /// Mean axis angle in [0, pi), rad.
+    pub mean_angle_rad: f64,
+    /// Rose histogram: counts in 18 bins of 10 degrees over [0, 180).
+    pub rose: Vec<u32>,
+}
+
+/// Binormal orientation of `scene` at the arc lengths `points` (one per tube, None skips).
+pub fn orientation(instant: &str, scene: &Scene, points: &[Option<f64>]) -> Orientation {
+    let mut rose = vec![0u32; 18];
+    let (mut c, mut s, mut n) = (0.0, 0.0, 0usize);
+    for (tube, p) in scene.tubes.iter().zip(points) {
+        let Some(sp) = p else { continue };
+        let b = binormal_at(tube, *sp);
+        if b.xy().norm() < 1e-12 {
+            continue;
+        }
+        let th = b.y.atan2(b.x).rem_euclid(std::f64::consts::PI);
+        c += (2.0 * th).cos();
+        s += (2.0 * th).sin();
+        n += 1;
+        let bin = ((th / std::f64::consts::PI * 18.0) as usize).min(17);
+        rose[bin] += 1;
+    }
+    let nf = n.max(1) as f64;
+    Orientation {
+        instant: instant.to_string(),
+        alignment: (c * c + s * s).sqrt() / nf,
+        mean_angle_rad: (0.5 * s.atan2(c)).rem_euclid(std::f64::consts::PI),
+        rose,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn series(f: impl Fn(f64) -> f64) -> Vec<Sample> {
+        (0..=240)
+            .map(|i| {
+                let e = i as f64 * 0.0005;
+                Sample {
+                    strain: e,
+                    stress: f(e),
+                    ..Default::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn modulus_peak_and_sigma_b_of_a_synthetic_curve() {
+        // Linear at 40 MPa up to a peak at 0.04, then a drop to 60 % and a plateau.
+        let s = series(|e| {
+            if e <= 0.04 {
+                40e6 * e
+            } else if e <= 0.05 {
+                1.6e6 * (1.0 - 40.0 * (e - 0.04))
+            } else {
+                0.96e6
+            }
+        });
+        let r = response(&s);
+        assert!((r.modulus_mpa - 40.0).abs() < 0.5, "{}", r.modulus_mpa);
+        assert!((r.peak_strain - 0.04).abs() < 0.002, "{}", r.peak_strain);
+        assert!((r.peak_stress_mpa - 1.6).abs() < 0.05 && r.peak_dropped);
+        assert!((r.sigma_b_mpa - 0.96).abs() < 1e-9, "{}", r.sigma_b_mpa);
+    }
+
+    #[test]
+    fn a_monotone_curve_has_no_dropped_peak() {
+        let r = response(&series(|e| 10e6 * e));
+        assert!(!r.peak_dropped);
+        assert!((r.sigma_b_mpa - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn half_wavelength_of_a_sine_shaped_tube() {
+        // x = A cos(2 pi z / lambda): horizontal tangent magnitude minimum (zero) where
+        // sin(2 pi z / lambda) = 0, i.e. every lambda / 2 below the top crest.
+        let (n, le) = (200, 0.05);
+        let lambda = 2.0;
+        let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
+        for i in 0..=n {
+            let z = i as f64 * le;
+            let k = 2.0 * std::f64::consts::PI / lambda;
+            t.q[2 * i] = Vec3::new(0.01 * (k * z).cos(), 0.0, z);
+            t.q[2 * i + 1] = Vec3::new(-0.01 * k * (k * z).sin(), 0.0, 1.0);
+        }
+        // Top at z = 10 = 5 lambda: a crest where the tangent is vertical; the first
+        // interior minimum below it is at 10 - lambda / 2.
+        let (_, d) = half_wavelength(&t, 10.0).unwrap();
+        assert!((d - lambda / 2.0).abs() < 0.03, "{d}");
+    }
+
+    #[test]
+    fn alignment_is_one_for_parallel_and_small_for_spread_binormals() {
+        // Planar arcs in the x-z plane all have binormal along y.
+        let mut scene = Scene {
+            params: Default::default(),
+            cell: [1.0, 1.0],
+            tubes: Vec::new(),
+            time: 0.0,
+            step: 0,
+            punch: None,
+            generation: Default::default(),
+            diagnostics: Default::default(),
+        };
+        for k in 0..12 {
+            let ang = k as f64 * std::f64::consts::PI / 12.0;
+            let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), 10, 0.1);
+            let dir = Vec3::new(ang.cos(), ang.sin(), 0.0);
+            for i in 0..=10 {
+                let s = i as f64 * 0.1;
+                t.q[2 * i] += dir * (0.1 * s * s);
+                t.q[2 * i + 1] += dir * (0.2 * s);
+            }
+            scene.tubes.push(t);
+        }
+        let pts = vec![Some(0.5); 12];
+        let spread = orientation("x", &scene, &pts);
+        assert!(spread.alignment < 0.1, "{}", spread.alignment);
+        assert_eq!(spread.rose.iter().sum::<u32>(), 12);
+        let first = scene.tubes[0].clone();
+        scene.tubes = vec![first; 12];
+        let par = orientation("x", &scene, &pts);
+        assert!((par.alignment - 1.0).abs() < 1e-12);
+    }
+}
