@@ -12,6 +12,7 @@
 pub mod analysis;
 pub mod cli;
 pub mod integrate;
+pub mod io;
 pub mod model;
 pub mod sim;
 pub mod validate;

@@ -1,0 +1,379 @@
+//! Small, deterministic SVG figures: line/point plots with axes, rose (polar histogram)
+//! plots, and projected pictures of a turf.
+//!
+//! Written here rather than with a plotting crate because reports must be byte-identical
+//! from run to run and machine to machine: every coordinate is printed with a fixed number
+//! of decimals, no fonts are measured or embedded (text is plain SVG `<text>`), and nothing
+//! depends on time or locale.
+
+use std::fmt::Write;
+
+/// How a series is drawn.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Style {
+    /// Polyline.
+    Line,
+    /// Dots.
+    Points,
+    /// Dashed polyline.
+    Dashed,
+}
+
+/// One data series.
+#[derive(Debug, Clone)]
+pub struct Series {
+    /// Legend label.
+    pub label: String,
+    /// (x, y) points; non-finite points are skipped.
+    pub points: Vec<(f64, f64)>,
+    /// Drawing style.
+    pub style: Style,
+}
+
+/// A 2D plot.
+#[derive(Debug, Clone, Default)]
+pub struct Plot {
+    /// Title.
+    pub title: String,
+    /// x axis label (with unit).
+    pub xlabel: String,
+    /// y axis label (with unit).
+    pub ylabel: String,
+    /// Series.
+    pub series: Vec<Series>,
+}
+
+const COLORS: [&str; 8] = [
+    "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
+];
+
+/// "Nice" tick positions covering [lo, hi].
+fn ticks(lo: f64, hi: f64) -> Vec<f64> {
+    let span = (hi - lo).max(1e-300);
+    let raw = span / 5.0;
+    let mag = 10f64.powf(raw.log10().floor());
+    let step = [1.0, 2.0, 5.0, 10.0]
+        .iter()
+        .map(|m| m * mag)
+        .find(|s| span / s <= 6.0)
+        .unwrap_or(10.0 * mag);
+    let start = (lo / step).ceil() as i64;
+    let end = (hi / step).floor() as i64;
+    (start..=end).map(|k| k as f64 * step).collect()
+}
+
+fn fmt_tick(v: f64) -> String {
+    if v == 0.0 {
+        return "0".into();
+    }
+    let a = v.abs();
+    if !(1e-3..1e5).contains(&a) {
+        format!("{v:.1e}")
+    } else if a >= 100.0 {
+        format!("{v:.0}")
+    } else {
+        let s = format!("{v:.3}");
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    }
+}
+
+fn esc(s: &str) -> String {
+    s.replace('&', "&amp;")
+        .replace('<', "&lt;")
+        .replace('>', "&gt;")
+}
+
+impl Plot {
+    /// Render to an SVG document (640 x 420 px).
+    pub fn render(&self) -> String {
+        let (w, h) = (640.0, 420.0);
+        let (ml, mr, mt, mb) = (70.0, 150.0, 30.0, 50.0);
+        let pts = self
+            .series
+            .iter()
+            .flat_map(|s| s.points.iter())
+            .filter(|(x, y)| x.is_finite() && y.is_finite());
+        let (mut x0, mut x1, mut y0, mut y1) = (
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+            f64::INFINITY,
+            f64::NEG_INFINITY,
+        );
+        for &(x, y) in pts {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            y0 = y0.min(y);
+            y1 = y1.max(y);
+        }
+        if !x0.is_finite() {
+            (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
+        }
+        if x1 <= x0 {
+            x1 = x0 + 1.0;
+        }
+        if y1 <= y0 {
+            y1 = y0 + 1.0;
+        }
+        let pad = 0.05 * (y1 - y0);
+        let (y0, y1) = (y0 - pad, y1 + pad);
+        let pw = w - ml - mr;
+        let ph = h - mt - mb;
+        let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
+        let sy = |y: f64| mt + ph - (y - y0) / (y1 - y0) * ph;
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+        );
+        let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="18" text-anchor="middle" font-size="14">{}</text>"#,
+            ml + pw / 2.0,
+            esc(&self.title)
+        );
+        let _ = writeln!(
+            o,
+            r#"<rect x="{ml:.1}" y="{mt:.1}" width="{pw:.1}" height="{ph:.1}" fill="none" stroke="black"/>"#
+        );
+        for t in ticks(x0, x1) {
+            let x = sx(t);
+            let _ = writeln!(
+                o,
+                r##"<line x1="{x:.2}" y1="{:.2}" x2="{x:.2}" y2="{:.2}" stroke="#ccc"/><text x="{x:.2}" y="{:.2}" text-anchor="middle">{}</text>"##,
+                mt,
+                mt + ph,
+                mt + ph + 16.0,
+                fmt_tick(t)
+            );
+        }
+        for t in ticks(y0, y1) {
+            let y = sy(t);
+            let _ = writeln!(
+                o,
+                r##"<line x1="{ml:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="#ccc"/><text x="{:.2}" y="{:.2}" text-anchor="end">{}</text>"##,
+                ml + pw,
+                ml - 5.0,
+                y + 4.0,
+                fmt_tick(t)
+            );
+        }
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            ml + pw / 2.0,
+            h - 10.0,
+            esc(&self.xlabel)
+        );
+        let _ = writeln!(
+            o,
+            r#"<text x="16" y="{:.1}" text-anchor="middle" transform="rotate(-90 16 {:.1})">{}</text>"#,
+            mt + ph / 2.0,
+            mt + ph / 2.0,
+            esc(&self.ylabel)
+        );
+        for (k, s) in self.series.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            let good: Vec<(f64, f64)> = s
+                .points
+                .iter()
+                .copied()
+                .filter(|(x, y)| x.is_finite() && y.is_finite())
+                .collect();
+            match s.style {
+                Style::Points => {
+                    for (x, y) in &good {
+                        let _ = writeln!(
+                            o,
+                            r#"<circle cx="{:.2}" cy="{:.2}" r="3" fill="{c}"/>"#,
+                            sx(*x),
+                            sy(*y)
+                        );
+                    }
+                }
+                Style::Line | Style::Dashed => {
+                    let mut d = String::new();
+                    for (x, y) in &good {
+                        let _ = write!(d, "{:.2},{:.2} ", sx(*x), sy(*y));
+                    }
+                    let dash = if s.style == Style::Dashed {
+                        r#" stroke-dasharray="6,4""#
+                    } else {
+                        ""
+                    };
+                    let _ = writeln!(
+                        o,
+                        r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="1.5"{dash}/>"#,
+                        d.trim_end()
+                    );
+                }
+            }
+            let ly = mt + 14.0 + 16.0 * k as f64;
+            let _ = writeln!(
+                o,
+                r#"<rect x="{:.1}" y="{:.1}" width="12" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
+                ml + pw + 10.0,
+                ly - 4.0,
+                ml + pw + 26.0,
+                ly,
+                esc(&s.label)
+            );
+        }
+        o.push_str("</svg>\n");
+        o
+    }
+}
+
+/// A rose (polar histogram) of axial data over [0, 180) degrees, drawn symmetrically, with
+/// a title; `counts` are the bins (equal width).
+pub fn rose(title: &str, counts: &[u32]) -> String {
+    let (w, h) = (320.0, 340.0);
+    let (cx, cy, rmax) = (160.0, 180.0, 130.0);
+    let max = counts.iter().copied().max().unwrap_or(1).max(1) as f64;
+    let nb = counts.len().max(1);
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
+    let _ = writeln!(
+        o,
+        r#"<text x="{cx}" y="20" text-anchor="middle" font-size="13">{}</text>"#,
+        esc(title)
+    );
+    for f in [0.25, 0.5, 0.75, 1.0] {
+        let _ = writeln!(
+            o,
+            r##"<circle cx="{cx}" cy="{cy}" r="{:.2}" fill="none" stroke="#ccc"/>"##,
+            rmax * f
+        );
+    }
+    for half in [0.0, std::f64::consts::PI] {
+        for (k, &c) in counts.iter().enumerate() {
+            let a0 = half + k as f64 * std::f64::consts::PI / nb as f64;
+            let a1 = a0 + std::f64::consts::PI / nb as f64;
+            let r = rmax * (c as f64 / max).sqrt();
+            let p = |a: f64| (cx + r * a.cos(), cy - r * a.sin());
+            let (x0, y0) = p(a0);
+            let (x1, y1) = p(a1);
+            let _ = writeln!(
+                o,
+                r##"<path d="M {cx} {cy} L {x0:.2} {y0:.2} A {r:.2} {r:.2} 0 0 0 {x1:.2} {y1:.2} Z" fill="#1f77b4" fill-opacity="0.7" stroke="#1f77b4"/>"##
+            );
+        }
+    }
+    let _ = writeln!(
+        o,
+        r#"<text x="{:.0}" y="{:.0}">x</text>"#,
+        cx + rmax + 8.0,
+        cy + 4.0
+    );
+    o.push_str("</svg>\n");
+    o
+}
+
+/// A side view (x-z, or y-z) of tube centre lines: `lines` are polylines of (horizontal,
+/// vertical) coordinates in um; `punch` draws the punch face at that height.
+pub fn turf_picture(title: &str, lines: &[Vec<(f64, f64)>], punch: Option<f64>) -> String {
+    let (mut x0, mut x1, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for l in lines {
+        for &(x, z) in l {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            z1 = z1.max(z);
+        }
+    }
+    if let Some(p) = punch {
+        z1 = z1.max(p);
+    }
+    if !x0.is_finite() {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let scale = 560.0 / (z1.max(1e-9) * 1.05);
+    let w = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
+    let h = 620.0;
+    let sx = |x: f64| 30.0 + (x - x0) * scale;
+    let sz = |z: f64| h - 30.0 - z * scale;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h}" viewBox="0 0 {w:.0} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(o, r#"<rect width="{w:.0}" height="{h}" fill="white"/>"#);
+    let _ = writeln!(
+        o,
+        r#"<text x="{:.1}" y="16" text-anchor="middle">{}</text>"#,
+        w / 2.0,
+        esc(title)
+    );
+    let _ = writeln!(
+        o,
+        r##"<line x1="0" y1="{:.2}" x2="{w:.0}" y2="{:.2}" stroke="#555" stroke-width="3"/>"##,
+        sz(0.0),
+        sz(0.0)
+    );
+    if let Some(p) = punch {
+        let _ = writeln!(
+            o,
+            r##"<line x1="0" y1="{:.2}" x2="{w:.0}" y2="{:.2}" stroke="#d62728" stroke-width="3"/>"##,
+            sz(p),
+            sz(p)
+        );
+    }
+    for (k, l) in lines.iter().enumerate() {
+        let c = COLORS[k % COLORS.len()];
+        let mut d = String::new();
+        for &(x, z) in l {
+            let _ = write!(d, "{:.2},{:.2} ", sx(x), sz(z));
+        }
+        let _ = writeln!(
+            o,
+            r#"<polyline points="{}" fill="none" stroke="{c}" stroke-width="1"/>"#,
+            d.trim_end()
+        );
+    }
+    let _ = writeln!(
+        o,
+        r#"<text x="10" y="{:.0}">scale: {:.2} um per 100 px</text>"#,
+        h - 8.0,
+        100.0 / scale
+    );
+    o.push_str("</svg>\n");
+    o
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn rendering_is_deterministic_and_well_formed() {
+        let p = Plot {
+            title: "stress <strain>".into(),
+            xlabel: "strain".into(),
+            ylabel: "stress (MPa)".into(),
+            series: vec![Series {
+                label: "a".into(),
+                points: vec![(0.0, 0.0), (0.05, 1.2), (0.1, f64::NAN), (0.1, 0.8)],
+                style: Style::Line,
+            }],
+        };
+        let a = p.render();
+        assert_eq!(a, p.render());
+        assert!(a.starts_with("<svg") && a.trim_end().ends_with("</svg>"));
+        assert!(a.contains("stress &lt;strain&gt;"));
+        assert!(!a.contains("NaN"));
+        let r = rose("t", &[1, 0, 3]);
+        assert_eq!(r.matches("<path").count(), 6);
+        let t = turf_picture("t", &[vec![(0.0, 0.0), (0.1, 1.0)]], Some(1.2));
+        assert!(t.contains("polyline"));
+    }
+
+    #[test]
+    fn ticks_are_round_numbers_inside_the_range() {
+        let t = ticks(0.0, 0.11);
+        assert!(t.len() >= 3 && t.iter().all(|v| (0.0..=0.11).contains(v)));
+        assert!((t[1] - t[0] - 0.02).abs() < 1e-12, "{t:?}");
+    }
+}
