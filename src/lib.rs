@@ -11,6 +11,7 @@
 
 pub mod cli;
 pub mod integrate;
+pub mod io;
 pub mod model;
 pub mod sim;
 pub mod validate;

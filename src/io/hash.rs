@@ -1,0 +1,429 @@
+//! Content hashes (independent of the HDF5 encoding) and file hashes.
+//!
+//! The content hash is blake3 over a canonical byte stream: a version tag, then every
+//! field of the object in a fixed order, numbers as little-endian bytes (f64 as its raw
+//! bits, so NaN payloads and the sign of zero count), strings and sequences prefixed by
+//! their length as u64, options by a 0/1 byte, struct fields preceded by their name. The
+//! exact encoding is documented in `docs/files.md`. Two objects with identical bits have
+//! identical hashes; any changed bit changes the hash.
+//!
+//! Every struct is destructured exhaustively, so adding a field to a model struct is a
+//! compile error here until the field is hashed (and in `layout.rs` until it is stored).
+
+use std::io::Read;
+use std::path::Path;
+
+use crate::model::{Diagnostics, EndBc, Generation, ModelParams, Punch, Scene, Tube, Vec3};
+use crate::sim::{Sample, StageState};
+
+use super::IoError;
+use super::flat::{Scalar, flatten};
+
+/// Version tag at the start of every content hash stream; bump when the encoding changes.
+pub const CONTENT_HASH_TAG: &str = "turfsim-content-v1";
+
+/// Canonical encoder feeding blake3 through a buffer (many tiny `update` calls are slow).
+struct Canon {
+    hasher: blake3::Hasher,
+    buf: Vec<u8>,
+}
+
+impl Canon {
+    fn new(kind: &str) -> Canon {
+        let mut c = Canon {
+            hasher: blake3::Hasher::new(),
+            buf: Vec::with_capacity(1 << 16),
+        };
+        c.str(CONTENT_HASH_TAG);
+        c.str(kind);
+        c
+    }
+
+    fn bytes(&mut self, b: &[u8]) {
+        self.buf.extend_from_slice(b);
+        if self.buf.len() >= 1 << 16 {
+            self.hasher.update(&self.buf);
+            self.buf.clear();
+        }
+    }
+
+    fn u8(&mut self, x: u8) {
+        self.bytes(&[x]);
+    }
+
+    fn u64(&mut self, x: u64) {
+        self.bytes(&x.to_le_bytes());
+    }
+
+    fn i64(&mut self, x: i64) {
+        self.bytes(&x.to_le_bytes());
+    }
+
+    fn f64(&mut self, x: f64) {
+        self.bytes(&x.to_bits().to_le_bytes());
+    }
+
+    fn len(&mut self, n: usize) {
+        self.u64(n as u64);
+    }
+
+    fn str(&mut self, s: &str) {
+        self.len(s.len());
+        self.bytes(s.as_bytes());
+    }
+
+    /// A struct field name.
+    fn field(&mut self, name: &str) {
+        self.str(name);
+    }
+
+    fn vec3s(&mut self, v: &[Vec3]) {
+        self.len(v.len());
+        for x in v {
+            self.f64(x[0]);
+            self.f64(x[1]);
+            self.f64(x[2]);
+        }
+    }
+
+    fn f64s(&mut self, v: &[f64]) {
+        self.len(v.len());
+        for &x in v {
+            self.f64(x);
+        }
+    }
+
+    fn opt_f64(&mut self, x: Option<f64>) {
+        match x {
+            None => self.u8(0),
+            Some(v) => {
+                self.u8(1);
+                self.f64(v);
+            }
+        }
+    }
+
+    fn params(&mut self, p: &ModelParams) {
+        let mut fields = params_fields(p);
+        fields.sort_by(|a, b| a.0.cmp(&b.0));
+        self.len(fields.len());
+        for (k, v) in &fields {
+            self.str(k);
+            match v {
+                Scalar::F64(x) => {
+                    self.u8(1);
+                    self.f64(*x);
+                }
+                Scalar::I64(i) => {
+                    self.u8(2);
+                    self.i64(*i);
+                }
+                Scalar::U64(u) => {
+                    self.u8(3);
+                    self.u64(*u);
+                }
+                Scalar::Bool(b) => {
+                    self.u8(4);
+                    self.u8(*b as u8);
+                }
+                Scalar::Str(s) => {
+                    self.u8(5);
+                    self.str(s);
+                }
+            }
+        }
+    }
+
+    fn tube(&mut self, t: &Tube) {
+        let Tube {
+            elem_len,
+            q,
+            v,
+            lambda,
+            base,
+            top,
+        } = t;
+        self.field("elem_len");
+        self.f64(*elem_len);
+        self.field("q");
+        self.vec3s(q);
+        self.field("v");
+        self.vec3s(v);
+        self.field("lambda");
+        self.f64s(lambda);
+        self.field("base");
+        self.u8(bc_code(*base));
+        self.field("top");
+        self.u8(bc_code(*top));
+    }
+
+    fn scene(&mut self, s: &Scene) {
+        let Scene {
+            params,
+            cell,
+            tubes,
+            time,
+            step,
+            punch,
+            generation,
+            diagnostics,
+        } = s;
+        self.field("params");
+        self.params(params);
+        self.field("cell");
+        self.f64(cell[0]);
+        self.f64(cell[1]);
+        self.field("tubes");
+        self.len(tubes.len());
+        for t in tubes {
+            self.tube(t);
+        }
+        self.field("time");
+        self.f64(*time);
+        self.field("step");
+        self.u64(*step);
+        self.field("punch");
+        match punch {
+            None => self.u8(0),
+            Some(Punch {
+                z,
+                speed,
+                z_first_contact,
+            }) => {
+                self.u8(1);
+                self.field("z");
+                self.f64(*z);
+                self.field("speed");
+                self.f64(*speed);
+                self.field("z_first_contact");
+                self.opt_f64(*z_first_contact);
+            }
+        }
+        let Generation {
+            seed_density_per_um2,
+            cone_angle_rad,
+            walk_step_um,
+            seed,
+        } = generation;
+        self.field("generation");
+        self.field("seed_density_per_um2");
+        self.f64(*seed_density_per_um2);
+        self.field("cone_angle_rad");
+        self.f64(*cone_angle_rad);
+        self.field("walk_step_um");
+        self.f64(*walk_step_um);
+        self.field("seed");
+        self.u64(*seed);
+        let Diagnostics {
+            lj_capped,
+            degenerate_contacts,
+        } = diagnostics;
+        self.field("diagnostics");
+        self.field("lj_capped");
+        self.u64(*lj_capped);
+        self.field("degenerate_contacts");
+        self.u64(*degenerate_contacts);
+    }
+
+    fn sample(&mut self, s: &Sample) {
+        let Sample {
+            time,
+            bending_energy,
+            lj_energy,
+            kinetic_energy,
+            punch_z,
+            punch_force,
+            strain,
+            stress,
+            constraint_residual,
+        } = s;
+        for x in [
+            time,
+            bending_energy,
+            lj_energy,
+            kinetic_energy,
+            punch_z,
+            punch_force,
+            strain,
+            stress,
+            constraint_residual,
+        ] {
+            self.f64(*x);
+        }
+    }
+
+    fn state(&mut self, st: &StageState) {
+        let StageState {
+            kind,
+            scene,
+            stage_step,
+            stage_steps_total,
+            series,
+            snapshots,
+            done,
+        } = st;
+        self.field("kind");
+        self.str(kind.name());
+        self.field("scene");
+        self.scene(scene);
+        self.field("stage_step");
+        self.u64(*stage_step);
+        self.field("stage_steps_total");
+        self.u64(*stage_steps_total);
+        self.field("series");
+        self.len(series.len());
+        // Field names once for the series (it may be long), in column order.
+        for name in SAMPLE_FIELDS {
+            self.field(name);
+        }
+        for s in series {
+            self.sample(s);
+        }
+        self.field("snapshots");
+        self.len(snapshots.len());
+        for (label, sc) in snapshots {
+            self.str(label);
+            self.scene(sc);
+        }
+        self.field("done");
+        self.u8(*done as u8);
+    }
+
+    fn finish(mut self) -> String {
+        self.hasher.update(&self.buf);
+        self.hasher.finalize().to_hex().to_string()
+    }
+}
+
+/// Names of the [`Sample`] fields in hashing and storage order.
+const SAMPLE_FIELDS: [&str; 9] = [
+    "time",
+    "bending_energy",
+    "lj_energy",
+    "kinetic_energy",
+    "punch_z",
+    "punch_force",
+    "strain",
+    "stress",
+    "constraint_residual",
+];
+
+/// Integer code of a boundary condition in files and hashes: 0 free, 1 clamped, 2 held.
+pub(crate) fn bc_code(bc: EndBc) -> u8 {
+    match bc {
+        EndBc::Free => 0,
+        EndBc::Clamped => 1,
+        EndBc::Held => 2,
+    }
+}
+
+/// Inverse of [`bc_code`].
+pub(crate) fn bc_from_code(c: u8) -> Option<EndBc> {
+    match c {
+        0 => Some(EndBc::Free),
+        1 => Some(EndBc::Clamped),
+        2 => Some(EndBc::Held),
+        _ => None,
+    }
+}
+
+/// The parameters as exact `(TOML key, value)` pairs, in declaration order.
+///
+/// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table), so
+/// this cannot fail for any value of it; a field of another shape would fail every
+/// round-trip test at once.
+pub(crate) fn params_fields(p: &ModelParams) -> Vec<(String, Scalar)> {
+    flatten(p).expect("ModelParams is a flat struct of scalar fields")
+}
+
+/// Content hash of a scene (blake3 hex of its canonical encoding).
+pub fn scene_content_hash(scene: &Scene) -> String {
+    let mut c = Canon::new("scene");
+    c.scene(scene);
+    c.finish()
+}
+
+/// Content hash of a stage state (blake3 hex of its canonical encoding): the reference
+/// for "bit-identical results". Independent of HDF5 file-format details.
+pub fn state_content_hash(state: &StageState) -> String {
+    let mut c = Canon::new("state");
+    c.state(state);
+    c.finish()
+}
+
+/// blake3 hex of a file's bytes.
+pub fn file_blake3(path: &Path) -> Result<String, IoError> {
+    let fs_err = |op, source| IoError::Fs {
+        path: path.to_path_buf(),
+        op,
+        source,
+    };
+    let mut f = std::fs::File::open(path).map_err(|e| fs_err("open the file for hashing", e))?;
+    let mut hasher = blake3::Hasher::new();
+    let mut buf = vec![0u8; 1 << 16];
+    loop {
+        let n = f
+            .read(&mut buf)
+            .map_err(|e| fs_err("read the file for hashing", e))?;
+        if n == 0 {
+            break;
+        }
+        hasher.update(&buf[..n]);
+    }
+    Ok(hasher.finalize().to_hex().to_string())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn scene() -> Scene {
+        Scene {
+            params: ModelParams::default(),
+            cell: [1.0, 2.0],
+            tubes: vec![Tube::straight(Vec3::zeros(), Vec3::z(), 3, 0.1)],
+            time: 0.5,
+            step: 7,
+            punch: None,
+            generation: Generation::default(),
+            diagnostics: Diagnostics::default(),
+        }
+    }
+
+    #[test]
+    fn every_bit_counts() {
+        let a = scene();
+        let h = scene_content_hash(&a);
+        assert_eq!(h, scene_content_hash(&a.clone()));
+        assert_eq!(h.len(), 64);
+        let mut b = a.clone();
+        b.tubes[0].q[3][1] = f64::from_bits(b.tubes[0].q[3][1].to_bits() ^ 1);
+        assert_ne!(h, scene_content_hash(&b));
+        let mut c = a.clone();
+        c.time = -0.0 + c.time;
+        assert_eq!(h, scene_content_hash(&c));
+        let mut d = a.clone();
+        d.params.friction_mu = f64::NAN;
+        let mut e = a.clone();
+        e.params.friction_mu = f64::from_bits(f64::NAN.to_bits() | 1);
+        assert_ne!(scene_content_hash(&d), scene_content_hash(&e));
+        let mut f = a.clone();
+        f.punch = Some(Punch {
+            z: 0.0,
+            speed: 0.0,
+            z_first_contact: None,
+        });
+        assert_ne!(h, scene_content_hash(&f));
+        let mut g = a;
+        g.tubes[0].top = EndBc::Held;
+        assert_ne!(h, scene_content_hash(&g));
+    }
+
+    #[test]
+    fn bc_codes_round_trip() {
+        for bc in [EndBc::Free, EndBc::Clamped, EndBc::Held] {
+            assert_eq!(bc_from_code(bc_code(bc)), Some(bc));
+        }
+        assert_eq!(bc_from_code(3), None);
+    }
+}
