@@ -338,6 +338,10 @@ fn bit_flipped_file_is_an_error_or_unchanged() {
     .unwrap();
     let e = read_state(&p).unwrap_err();
     assert!(matches!(e, IoError::HashMismatch { .. }), "{e}");
+    eprintln!(
+        "bit flips: {errors} of {} detected, the rest read back unchanged",
+        positions.len()
+    );
     assert!(
         errors > positions.len() / 4,
         "only {errors} of {} flips detected",
@@ -541,6 +545,11 @@ fn fifty_tubes_of_hundred_elements_are_fast() {
     let w = t0.elapsed().as_secs_f64() / reps as f64;
     let t0 = Instant::now();
     for _ in 0..reps {
+        write_state(&p, &st).unwrap();
+    }
+    let wp = t0.elapsed().as_secs_f64() / reps as f64;
+    let t0 = Instant::now();
+    for _ in 0..reps {
         assert_eq!(read_state(&p).unwrap().scene.tubes.len(), 50);
     }
     let r = t0.elapsed().as_secs_f64() / reps as f64;
@@ -551,11 +560,16 @@ fn fifty_tubes_of_hundred_elements_are_fast() {
     let h = t0.elapsed().as_secs_f64() / reps as f64;
     let size = std::fs::metadata(&p).unwrap().len();
     eprintln!(
-        "50x100 state ({size} bytes): atomic write {:.2} ms, read+verify {:.2} ms, content hash {:.2} ms",
+        "50x100 state ({size} bytes): atomic write (2 fsyncs) {:.2} ms, plain write {:.2} ms, \
+         read+verify {:.2} ms, content hash {:.2} ms",
         w * 1e3,
+        wp * 1e3,
         r * 1e3,
         h * 1e3
     );
-    assert!(w < 1.0 && r < 1.0, "write {w} s, read {r} s");
+    assert!(
+        w < 1.0 && wp < 1.0 && r < 1.0,
+        "write {w} s, {wp} s, read {r} s"
+    );
     let _ = io::FORMAT_VERSION;
 }

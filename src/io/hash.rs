@@ -399,9 +399,10 @@ mod tests {
         let mut b = a.clone();
         b.tubes[0].q[3][1] = f64::from_bits(b.tubes[0].q[3][1].to_bits() ^ 1);
         assert_ne!(h, scene_content_hash(&b));
-        let mut c = a.clone();
-        c.time = -0.0 + c.time;
-        assert_eq!(h, scene_content_hash(&c));
+        let (mut c, mut c2) = (a.clone(), a.clone());
+        c.time = 0.0;
+        c2.time = -0.0;
+        assert_ne!(scene_content_hash(&c), scene_content_hash(&c2));
         let mut d = a.clone();
         d.params.friction_mu = f64::NAN;
         let mut e = a.clone();
