@@ -13,7 +13,7 @@
 //!
 //! Precomputed once per element length (all integrals exact, 5-point Gauss-Legendre):
 //! - `k2[a][b] = int phi_a'' phi_b'' ds`: bending energy U = B/2 sum_xyz a.K2.a;
-//! - `k1[m][a][b] = int Q_m phi_a' phi_b' ds`: constraint c_m = sum_xyz a.K1_m.a - qint[m],
+//! - `k1[m][a][b] = int Q_m phi_a' phi_b' ds`: constraint c_m = sum_xyz a.K1_m.a - `qint[m]`,
 //!   where c_m = int Q_m (r'.r' - 1) ds; gradient dc_m/da = 2 K1_m a;
 //! - `qint[m] = int Q_m ds = L [1/6, 2/3, 1/6]`;
 //! - `mass[a][b] = int phi_a phi_b ds` (consistent mass per unit rho) and its HRZ lumping.
@@ -97,13 +97,13 @@ pub struct ElementMatrices {
     pub k1r: [[[f64; 3]; 3]; 3],
 }
 
-/// Reduced first derivatives: r' = psi1[0] D + psi1[1] r'(0) + psi1[2] r'(L).
+/// Reduced first derivatives: `r' = psi1[0] D + psi1[1] r'(0) + psi1[2] r'(L)`.
 pub fn reduced_d1(xi: f64, len: f64) -> [f64; 3] {
     let d = hermite_d1(xi, len);
     [d[2], d[1], d[3]]
 }
 
-/// Reduced second derivatives: r'' = psi2[0] D + psi2[1] r'(0) + psi2[2] r'(L).
+/// Reduced second derivatives: `r'' = psi2[0] D + psi2[1] r'(0) + psi2[2] r'(L)`.
 pub fn reduced_d2(xi: f64, len: f64) -> [f64; 3] {
     let d = hermite_d2(xi, len);
     [d[2], d[1], d[3]]
