@@ -313,3 +313,71 @@ mod tests {
         assert!((par.alignment - 1.0).abs() < 1e-12);
     }
 }
+
+/// Everything `scene measure` reports for a finished (or stopped) compression.
+#[derive(Debug, Clone, Serialize)]
+pub struct Measurements {
+    /// Stress-strain measurements.
+    #[serde(flatten)]
+    pub response: Response,
+    /// Mean buckling wavelength lambda at strain 0.1 (or the last state), um.
+    pub wavelength_um: f64,
+    /// Its standard deviation over tubes, um.
+    pub wavelength_std_um: f64,
+    /// Tubes that had a half-wavelength point.
+    pub wavelength_tubes: usize,
+    /// Nominal strain of the state the wavelength was read at.
+    pub wavelength_strain: f64,
+    /// Binormal orientation at the instants of Fig. 14: generated, relaxed, before the first
+    /// peak, strain 0.1 (those available).
+    pub alignment: Vec<Orientation>,
+}
+
+fn snapshot_strain(label: &str) -> Option<f64> {
+    label.strip_prefix("strain_").and_then(|s| s.parse().ok())
+}
+
+/// Measure a compression stage state (its series and snapshots).
+pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
+    let response = response(&state.series);
+    // Wavelength at strain 0.1: the first snapshot at or beyond it, else the final state.
+    let at = state
+        .snapshots
+        .iter()
+        .filter(|(l, _)| snapshot_strain(l).is_some_and(|e| e >= SIGMA_B_STRAIN - 1e-9))
+        .map(|(_, s)| s)
+        .next()
+        .unwrap_or(&state.scene);
+    let wl = wavelength(at);
+    let instants: Vec<(String, &Scene)> = {
+        let mut v = Vec::new();
+        for name in ["generated", "relaxed"] {
+            if let Some((_, s)) = state.snapshots.iter().find(|(l, _)| l == name) {
+                v.push((name.to_string(), s));
+            }
+        }
+        // Just before the first peak: the last strain snapshot below the peak strain.
+        if let Some((_, s)) = state
+            .snapshots
+            .iter()
+            .filter(|(l, _)| snapshot_strain(l).is_some_and(|e| e < response.peak_strain))
+            .next_back()
+        {
+            v.push(("before_peak".to_string(), s));
+        }
+        v.push(("strain_0.1".to_string(), at));
+        v
+    };
+    let alignment = instants
+        .iter()
+        .map(|(name, s)| orientation(name, s, &wl.points_s_um))
+        .collect();
+    Measurements {
+        response,
+        wavelength_um: wl.mean_um,
+        wavelength_std_um: wl.std_um,
+        wavelength_tubes: wl.tubes,
+        wavelength_strain: crate::sim::stages::nominal_strain(at),
+        alignment,
+    }
+}

@@ -15,6 +15,7 @@
 
 mod atomic;
 mod error;
+pub mod figures;
 mod flat;
 mod hash;
 mod layout;

@@ -1,0 +1,333 @@
+//! `turfsim scene ...`: single-scene commands for users who want one turf.
+
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+use clap::{Args, Subcommand};
+use indicatif::{ProgressBar, ProgressStyle};
+use serde::Serialize;
+
+use crate::analysis::measure::measure_compression;
+use crate::analysis::stats::turf_stats;
+use crate::contact::{ContactEngine, count_contacts};
+use crate::io;
+use crate::model::units::density_to_g_per_cm3;
+use crate::model::{ModelParams, Scene};
+use crate::sim::stages::{advance, start_compress, start_relax};
+use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
+use crate::turf::{TurfSpec, generate};
+
+/// Single-scene commands.
+#[derive(Debug, Subcommand)]
+pub enum SceneCmd {
+    /// Generate a virtual turf by the constrained random walk.
+    Generate(GenerateArgs),
+    /// Relax a scene under bending and van der Waals forces.
+    Relax(RelaxArgs),
+    /// Turf statistics: tortuosity K, line density l, connectivity gamma, height, density.
+    Stats(StatsArgs),
+    /// Compress a relaxed scene with the flat punch.
+    Compress(CompressArgs),
+    /// Measurements of a compression: E, first peak, sigma_b, wavelength, binormals.
+    Measure(StatsArgs),
+    /// Figures of a compression: stress-strain, energies, rose plots, pictures of the turf.
+    Plot(PlotArgs),
+}
+
+/// Options of `scene generate`.
+#[derive(Debug, Args)]
+pub struct GenerateArgs {
+    /// Number of tubes.
+    #[arg(long)]
+    pub tubes: usize,
+    /// Seed density rho_S, tubes per um^2.
+    #[arg(long)]
+    pub seed_density: f64,
+    /// Limiting cone angle alpha, degrees (0, 180].
+    #[arg(long)]
+    pub cone_angle: f64,
+    /// Random seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Elements per tube.
+    #[arg(long, default_value_t = 100)]
+    pub elements: usize,
+    /// Element length, um.
+    #[arg(long, default_value_t = 0.1)]
+    pub element_length_um: f64,
+    /// Random-walk step w, um.
+    #[arg(long, default_value_t = 1.0)]
+    pub walk_step_um: f64,
+    /// Model parameters (TOML with ModelParams keys); defaults are the paper's.
+    #[arg(long)]
+    pub params: Option<PathBuf>,
+    /// Output scene (HDF5).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+/// Options of `scene relax`.
+#[derive(Debug, Args)]
+pub struct RelaxArgs {
+    /// Input scene.
+    pub input: PathBuf,
+    /// Output state (HDF5: relaxed scene plus the energy series).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Relaxation time, us.
+    #[arg(long, default_value_t = 0.2)]
+    pub time: f64,
+    /// Stop when the kinetic energy stays below 1e-4 of the bending energy.
+    #[arg(long)]
+    pub until_equilibrium: bool,
+    /// Threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// Options of `scene stats` and `scene measure`.
+#[derive(Debug, Args)]
+pub struct StatsArgs {
+    /// Input scene or state.
+    pub input: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `scene compress`.
+#[derive(Debug, Args)]
+pub struct CompressArgs {
+    /// Relaxed scene or relax state.
+    pub input: PathBuf,
+    /// Output state (HDF5: final scene, series, snapshots).
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Target nominal strain.
+    #[arg(long, default_value_t = 0.11)]
+    pub strain: f64,
+    /// Punch speed, m/s (= um/us); default the model's 3 m/s.
+    #[arg(long)]
+    pub speed: Option<f64>,
+    /// Threads (0: all cores).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+}
+
+/// Options of `scene plot`.
+#[derive(Debug, Args)]
+pub struct PlotArgs {
+    /// Compression state.
+    pub input: PathBuf,
+    /// Output directory.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Tile the periodic cell n x n in the turf pictures (Fig. 12 uses 3).
+    #[arg(long, default_value_t = 1)]
+    pub tile: usize,
+}
+
+/// `scene stats` output (units in the field names).
+#[derive(Debug, Serialize)]
+pub struct StatsOut {
+    /// Tortuosity K = (1/L) int |kappa| ds, 1/um.
+    #[serde(rename = "K")]
+    pub k: f64,
+    /// Line density l: tube length per volume, 1/um^2.
+    pub line_density: f64,
+    /// Connectivity gamma: contacts per tube length, 1/um.
+    pub connectivity: f64,
+    /// Contacts counted.
+    pub contacts: usize,
+    /// Mean tube height, um.
+    pub mean_height: f64,
+    /// Mass density, g/cm^3.
+    pub mass_density: f64,
+    /// Tubes.
+    pub tubes: usize,
+    /// Periodic cell, um.
+    pub cell_um: [f64; 2],
+}
+
+fn load_params(path: &Option<PathBuf>) -> anyhow::Result<ModelParams> {
+    match path {
+        None => Ok(ModelParams::default()),
+        Some(p) => {
+            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            ModelParams::from_toml_str(&text).with_context(|| format!("in {}", p.display()))
+        }
+    }
+}
+
+/// Statistics of a scene.
+pub fn stats_of(scene: &Scene) -> StatsOut {
+    let s = turf_stats(scene);
+    let c = count_contacts(scene);
+    StatsOut {
+        k: s.tortuosity_per_um,
+        line_density: s.line_density_per_um2,
+        connectivity: c.contacts as f64 / s.total_length_um,
+        contacts: c.contacts,
+        mean_height: s.mean_height_um,
+        mass_density: density_to_g_per_cm3(s.mass_density_fg_per_um3),
+        tubes: scene.tubes.len(),
+        cell_um: scene.cell,
+    }
+}
+
+fn bar(total: u64, what: &str) -> ProgressBar {
+    let pb = ProgressBar::new(total);
+    pb.set_style(
+        ProgressStyle::with_template(
+            "{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}",
+        )
+        .expect("valid template")
+        .progress_chars("=> "),
+    );
+    pb.set_message(what.to_string());
+    pb
+}
+
+fn run_stage(
+    mut st: StageState,
+    relax: &RelaxSettings,
+    compress: &CompressSettings,
+    threads: usize,
+    out: &Path,
+) -> anyhow::Result<StageState> {
+    let mut engine = Engine::with_threads(ContactEngine::new(), threads);
+    let pb = bar(st.stage_steps_total, st.kind.name());
+    let t0 = std::time::Instant::now();
+    while !st.done {
+        advance(&mut st, relax, compress, &mut engine, 2000, &mut |k, total| {
+            pb.set_length(total);
+            pb.set_position(k);
+        })
+        .context("the stage stopped")?;
+    }
+    pb.finish_and_clear();
+    let wall = t0.elapsed().as_secs_f64();
+    io::write_state_atomic(out, &st).with_context(|| format!("writing {}", out.display()))?;
+    eprintln!(
+        "{}: {} steps, t = {:.4} us, {:.1} s wall ({:.0} steps/s), written to {}",
+        st.kind.name(),
+        st.stage_step,
+        st.scene.time,
+        wall,
+        st.stage_step as f64 / wall,
+        out.display()
+    );
+    Ok(st)
+}
+
+/// Run a scene command.
+pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
+    match cmd {
+        SceneCmd::Generate(a) => {
+            let params = load_params(&a.params)?;
+            let mut spec = TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);
+            spec.elements_per_tube = a.elements;
+            spec.element_length_um = a.element_length_um;
+            spec.walk_step_um = a.walk_step_um;
+            let (scene, report) = generate(&spec, &params)?;
+            io::write_scene_atomic(&a.out, &scene).with_context(|| format!("writing {}", a.out.display()))?;
+            let s = stats_of(&scene);
+            eprintln!(
+                "generated {} tubes x {} elements in a {:.4} x {:.4} um cell: K = {:.4} /um, l = {:.2} /um^2, gamma = {:.4} /um; {:?}",
+                s.tubes, a.elements, s.cell_um[0], s.cell_um[1], s.k, s.line_density, s.connectivity, report
+            );
+        }
+        SceneCmd::Relax(a) => {
+            anyhow::ensure!(a.time > 0.0 && a.time.is_finite(), "--time must be > 0 us (got {})", a.time);
+            let scene = io::read_scene(&a.input)?;
+            let relax = RelaxSettings {
+                time_us: a.time,
+                until_equilibrium: a.until_equilibrium,
+                ..Default::default()
+            };
+            let st = start_relax(scene, &relax, Vec::new());
+            run_stage(st, &relax, &CompressSettings::default(), a.threads, &a.out)?;
+        }
+        SceneCmd::Stats(a) => {
+            let scene = io::read_scene(&a.input)?;
+            let s = stats_of(&scene);
+            if a.json {
+                println!("{}", serde_json::to_string(&s)?);
+            } else {
+                println!("tortuosity K          {:.5} 1/um", s.k);
+                println!("line density l        {:.4} 1/um^2", s.line_density);
+                println!("connectivity gamma    {:.5} 1/um ({} contacts)", s.connectivity, s.contacts);
+                println!("mean height           {:.4} um", s.mean_height);
+                println!("mass density          {:.5} g/cm^3", s.mass_density);
+                println!("tubes                 {} in a {:.4} x {:.4} um cell", s.tubes, s.cell_um[0], s.cell_um[1]);
+            }
+        }
+        SceneCmd::Compress(a) => {
+            anyhow::ensure!(
+                a.strain > 0.0 && a.strain < 0.9,
+                "--strain must be in (0, 0.9) (got {})",
+                a.strain
+            );
+            if let Some(v) = a.speed {
+                anyhow::ensure!(v > 0.0 && v.is_finite(), "--speed must be > 0 m/s (got {v})");
+            }
+            let (scene, snaps) = match io::read_state(&a.input) {
+                Ok(st) => (st.scene, st.snapshots),
+                Err(_) => (io::read_scene(&a.input)?, Vec::new()),
+            };
+            let compress = CompressSettings {
+                speed_um_per_us: a.speed,
+                max_strain: a.strain,
+                ..Default::default()
+            };
+            let st = start_compress(scene, &compress, snaps);
+            run_stage(st, &RelaxSettings::default(), &compress, a.threads, &a.out)?;
+        }
+        SceneCmd::Measure(a) => {
+            let st = io::read_state(&a.input)?;
+            anyhow::ensure!(
+                st.kind == StageKind::Compress,
+                "{} holds a {} state; measure needs a compression (run `scene compress` first)",
+                a.input.display(),
+                st.kind.name()
+            );
+            let m = measure_compression(&st);
+            if a.json {
+                println!("{}", serde_json::to_string(&m)?);
+            } else {
+                let r = &m.response;
+                println!("initial modulus E       {:.3} MPa (strain window 0 .. {:.4})", r.modulus_mpa, r.modulus_window);
+                println!(
+                    "first stress peak       {:.4} MPa at strain {:.4}{}",
+                    r.peak_stress_mpa,
+                    r.peak_strain,
+                    if r.peak_dropped { "" } else { " (no drop followed)" }
+                );
+                println!("sigma_b (strain 0.1)    {:.4} MPa, sigma_b / E = {:.4}", r.sigma_b_mpa, r.sigma_b_mpa / r.modulus_mpa);
+                println!(
+                    "wavelength lambda       {:.4} +- {:.4} um over {} tubes (at strain {:.4})",
+                    m.wavelength_um, m.wavelength_std_um, m.wavelength_tubes, m.wavelength_strain
+                );
+                for o in &m.alignment {
+                    println!(
+                        "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
+                        o.instant,
+                        o.alignment,
+                        o.mean_angle_rad.to_degrees()
+                    );
+                }
+            }
+        }
+        SceneCmd::Plot(a) => {
+            let st = io::read_state(&a.input)?;
+            std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+            let files = crate::io::figures::compression_figures(&st, a.tile.max(1));
+            for (name, svg) in files {
+                let p = a.out.join(name);
+                std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
+                println!("{}", p.display());
+            }
+        }
+    }
+    Ok(())
+}
