@@ -344,9 +344,8 @@ pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
     let at = state
         .snapshots
         .iter()
-        .filter(|(l, _)| snapshot_strain(l).is_some_and(|e| e >= SIGMA_B_STRAIN - 1e-9))
+        .find(|(l, _)| snapshot_strain(l).is_some_and(|e| e >= SIGMA_B_STRAIN - 1e-9))
         .map(|(_, s)| s)
-        .next()
         .unwrap_or(&state.scene);
     let wl = wavelength(at);
     let instants: Vec<(String, &Scene)> = {
@@ -360,8 +359,7 @@ pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
         if let Some((_, s)) = state
             .snapshots
             .iter()
-            .filter(|(l, _)| snapshot_strain(l).is_some_and(|e| e < response.peak_strain))
-            .next_back()
+            .rfind(|(l, _)| snapshot_strain(l).is_some_and(|e| e < response.peak_strain))
         {
             v.push(("before_peak".to_string(), s));
         }
