@@ -9,6 +9,7 @@
 // nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod campaign;
 pub mod cli;
 pub mod integrate;
 pub mod model;

@@ -3,6 +3,7 @@
 
 use clap::{Parser, Subcommand};
 
+pub mod campaign;
 pub mod validate;
 
 /// turfsim: carbon-nanotube turf mechanics as checkpointable campaigns.
@@ -20,11 +21,15 @@ pub enum Command {
     /// Validate the elastica core against exact solutions.
     #[command(subcommand)]
     Validate(validate::ValidateCmd),
+    /// Plan, run, resume and inspect parameter-sweep campaigns.
+    #[command(subcommand)]
+    Campaign(campaign::CampaignCmd),
 }
 
 /// Run a parsed command line.
 pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Validate(c) => validate::run(c),
+        Command::Campaign(c) => campaign::run(c),
     }
 }

@@ -1,0 +1,531 @@
+//! The engine: workers claim jobs from the ledger, restore the newest good checkpoint, run
+//! the job's stages through a [`StageExecutor`] and checkpoint as they go.
+//!
+//! Checkpoints are taken when the stage step reaches a multiple of the job's interval and at
+//! every stage end, so an interrupted and resumed job writes the same checkpoints as an
+//! uninterrupted one. The engine knows nothing of the physics beyond the trait.
+
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex};
+use std::time::{Duration, Instant};
+
+use super::ckpt::{self, IoError, TMP_MARKER};
+use super::progress::Progress;
+use super::spec::JobParams;
+use super::store::{CheckpointRow, Claim, Lease, Store, StoreError};
+use crate::sim::{StageKind, StageState};
+
+/// The physics behind a job, seen by the engine. Implemented for real by sim (later) and by
+/// a cheap deterministic fake ([`super::fake::FakeExecutor`]) in tests.
+pub trait StageExecutor: Send + Sync {
+    /// Initial state of stage `kind` for `job`, from the previous stage's final state (None
+    /// for the first stage).
+    fn start(
+        &self,
+        job: &JobParams,
+        kind: StageKind,
+        prev: Option<&StageState>,
+    ) -> anyhow::Result<StageState>;
+    /// Advance by at most `max_steps` steps (sets state.done when finished). Deterministic:
+    /// the result depends only on (job, state) — never on how the work was split into calls,
+    /// nor on `threads`.
+    fn advance(
+        &self,
+        job: &JobParams,
+        state: &mut StageState,
+        max_steps: u64,
+        threads: usize,
+    ) -> anyhow::Result<()>;
+}
+
+/// Engine failures that stop a worker (job-level failures are recorded in the ledger instead).
+#[derive(Debug, thiserror::Error)]
+pub enum EngineError {
+    /// Ledger failure.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// File-system failure outside a job's checkpoints.
+    #[error("{path}: {source}")]
+    Fs {
+        /// Path concerned.
+        path: PathBuf,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// A worker thread panicked.
+    #[error("worker {0} panicked")]
+    Panic(usize),
+}
+
+/// How to run.
+#[derive(Debug, Clone)]
+pub struct RunOptions {
+    /// Worker threads in this process (each runs one job at a time).
+    pub workers: usize,
+    /// Threads each worker hands to the executor.
+    pub threads: usize,
+    /// Lease length; heartbeats renew it every quarter.
+    pub lease: Duration,
+    /// Draw progress bars (false: plain lines).
+    pub bars: bool,
+}
+
+/// What a run did.
+#[derive(Debug, Clone, Default, PartialEq, Eq)]
+pub struct RunSummary {
+    /// Jobs this process finished.
+    pub done: usize,
+    /// Jobs this process marked failed.
+    pub failed: usize,
+    /// Jobs this process gave up because their lease was lost.
+    pub lease_lost: usize,
+}
+
+fn host() -> String {
+    std::fs::read_to_string("/proc/sys/kernel/hostname")
+        .ok()
+        .or_else(|| std::env::var("HOSTNAME").ok())
+        .map(|s| s.trim().to_string())
+        .filter(|s| !s.is_empty())
+        .unwrap_or_else(|| "localhost".to_string())
+}
+
+/// Short form of a job id for messages.
+pub fn short(id: &str) -> &str {
+    &id[..id.len().min(12)]
+}
+
+/// Run every runnable job of the ledger until none is left (jobs held by other live workers
+/// are waited for, and taken over if their lease expires).
+pub fn run(
+    ledger: &Path,
+    exec: Arc<dyn StageExecutor>,
+    opts: &RunOptions,
+) -> Result<RunSummary, EngineError> {
+    let store = Store::open_existing(ledger)?;
+    let st = store.status()?;
+    let total: u64 = ["pending", "running", "done", "failed"]
+        .iter()
+        .map(|s| st.jobs.get(*s).copied().unwrap_or(0))
+        .sum();
+    let done0 = st.jobs.get("done").copied().unwrap_or(0);
+    drop(store);
+    let progress = Arc::new(Progress::new(opts.bars, total, done0, opts.workers.max(1)));
+    let host = host();
+    let pid = std::process::id();
+    let results: Vec<Result<RunSummary, EngineError>> = std::thread::scope(|s| {
+        let handles: Vec<_> = (0..opts.workers.max(1))
+            .map(|w| {
+                let exec = exec.clone();
+                let progress = progress.clone();
+                let name = format!("{host}:{pid}:{w}");
+                s.spawn(move || worker(ledger, &*exec, opts, &name, w, &progress))
+            })
+            .collect();
+        handles
+            .into_iter()
+            .enumerate()
+            .map(|(w, h)| h.join().unwrap_or(Err(EngineError::Panic(w))))
+            .collect()
+    });
+    progress.finish();
+    let mut sum = RunSummary::default();
+    for r in results {
+        let r = r?;
+        sum.done += r.done;
+        sum.failed += r.failed;
+        sum.lease_lost += r.lease_lost;
+    }
+    Ok(sum)
+}
+
+enum Outcome {
+    Done,
+    Failed,
+    LeaseLost,
+}
+
+fn worker(
+    ledger: &Path,
+    exec: &dyn StageExecutor,
+    opts: &RunOptions,
+    name: &str,
+    index: usize,
+    progress: &Progress,
+) -> Result<RunSummary, EngineError> {
+    let mut store = Store::open_existing(ledger)?;
+    let mut sum = RunSummary::default();
+    let poll = (opts.lease / 4).clamp(Duration::from_millis(100), Duration::from_secs(2));
+    loop {
+        match store.claim(name, opts.lease)? {
+            Some(claim) => match run_job(&mut store, ledger, exec, opts, claim, index, progress)? {
+                Outcome::Done => sum.done += 1,
+                Outcome::Failed => sum.failed += 1,
+                Outcome::LeaseLost => sum.lease_lost += 1,
+            },
+            None => {
+                if store.live_leases()? == 0 {
+                    break;
+                }
+                progress.idle(index);
+                std::thread::sleep(poll);
+            }
+        }
+    }
+    Ok(sum)
+}
+
+/// Shared between a job's worker and its heartbeat thread.
+struct Beat {
+    progress: Mutex<Option<(u32, u64, f64)>>,
+    lost: AtomicBool,
+    stop: AtomicBool,
+}
+
+fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
+    let rd = std::fs::read_dir(dir).map_err(|source| EngineError::Fs {
+        path: dir.to_path_buf(),
+        source,
+    })?;
+    for entry in rd.flatten() {
+        let name = entry.file_name();
+        if name.to_string_lossy().contains(TMP_MARKER) {
+            let p = entry.path();
+            match std::fs::remove_file(&p) {
+                Ok(()) => eprintln!(
+                    "note: job {}: removed orphaned temporary file {} (an interrupted checkpoint write)",
+                    short(job),
+                    p.display()
+                ),
+                Err(e) => eprintln!(
+                    "warning: job {}: cannot remove orphaned {}: {e}",
+                    short(job),
+                    p.display()
+                ),
+            }
+        }
+    }
+    Ok(())
+}
+
+/// Newest checkpoint that verifies, falling back (and saying so) past bad or missing ones.
+fn restore(
+    store: &mut Store,
+    root: &Path,
+    job: &str,
+) -> Result<Option<(u32, StageState)>, EngineError> {
+    let rows = store.checkpoints(job)?;
+    let had = !rows.is_empty();
+    for row in rows {
+        let p = root.join(&row.path);
+        let why = match ckpt::file_blake3(&p) {
+            Err(IoError::Os { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+                "file is missing".to_string()
+            }
+            Err(e) => format!("cannot read it: {e}"),
+            Ok(h) if h != row.blake3 => format!(
+                "blake3 mismatch: ledger has {}, file has {} (truncated or altered)",
+                short(&row.blake3),
+                short(&h)
+            ),
+            Ok(_) => match ckpt::read_state(&p) {
+                Ok(s) if s.kind == row.stage && s.stage_step == row.step => {
+                    return Ok(Some((row.ord, s)));
+                }
+                Ok(s) => format!(
+                    "holds {} step {}, ledger says {} step {}",
+                    s.kind.name(),
+                    s.stage_step,
+                    row.stage.name(),
+                    row.step
+                ),
+                Err(e) => e.to_string(),
+            },
+        };
+        eprintln!(
+            "warning: job {}: checkpoint {} ({} step {}) is unusable: {why}; falling back to the previous checkpoint",
+            short(job),
+            p.display(),
+            row.stage.name(),
+            row.step
+        );
+        store.mark_checkpoint_bad(row.id, &why)?;
+    }
+    if had {
+        eprintln!(
+            "warning: job {}: no usable checkpoint left; restarting the job from its first stage",
+            short(job)
+        );
+    }
+    Ok(None)
+}
+
+fn run_job(
+    store: &mut Store,
+    ledger: &Path,
+    exec: &dyn StageExecutor,
+    opts: &RunOptions,
+    claim: Claim,
+    index: usize,
+    progress: &Progress,
+) -> Result<Outcome, EngineError> {
+    let lease = claim.lease.clone();
+    let id = lease.job_id.clone();
+    let root = store.root();
+    let rel_dir = PathBuf::from("jobs").join(&id);
+    let dir = root.join(&rel_dir);
+    std::fs::create_dir_all(&dir).map_err(|source| EngineError::Fs {
+        path: dir.clone(),
+        source,
+    })?;
+    if let Some(w) = &claim.reclaimed_from {
+        eprintln!(
+            "note: job {}: lease of worker {w} expired; taking the job over",
+            short(&id)
+        );
+    }
+    remove_orphans(&dir, &id)?;
+    let resumed = restore(store, &root, &id)?;
+    if let Some((_, s)) = &resumed {
+        progress.line(
+            index,
+            &format!(
+                "job {}: resuming from {} step {}",
+                short(&id),
+                s.kind.name(),
+                s.stage_step
+            ),
+        );
+    }
+
+    let beat = Beat {
+        progress: Mutex::new(None),
+        lost: AtomicBool::new(false),
+        stop: AtomicBool::new(false),
+    };
+    let result = std::thread::scope(|s| {
+        let hb = s.spawn(|| heartbeat(ledger, &lease, opts.lease, &beat));
+        let r = stages(
+            store, exec, opts, &claim, &rel_dir, &root, resumed, &beat, index, progress,
+        );
+        beat.stop.store(true, Ordering::SeqCst);
+        hb.thread().unpark();
+        let _ = hb.join();
+        r
+    });
+    match result {
+        Ok(final_hash) => {
+            store.job_done(&lease, &final_hash)?;
+            progress.job_finished(index, &id, true);
+            Ok(Outcome::Done)
+        }
+        Err(JobError::LeaseLost)
+        | Err(JobError::Engine(EngineError::Store(StoreError::LeaseLost(_)))) => {
+            eprintln!(
+                "warning: job {}: lease lost (another worker took it over); giving it up",
+                short(&id)
+            );
+            progress.job_finished(index, &id, false);
+            Ok(Outcome::LeaseLost)
+        }
+        Err(JobError::Engine(e)) => Err(e),
+        Err(JobError::Job(msg)) => {
+            eprintln!("error: job {}: {msg}", short(&id));
+            match store.job_failed(&lease, &msg) {
+                Ok(()) | Err(StoreError::LeaseLost(_)) => {}
+                Err(e) => return Err(e.into()),
+            }
+            progress.job_finished(index, &id, false);
+            Ok(Outcome::Failed)
+        }
+    }
+}
+
+enum JobError {
+    /// The job itself failed (executor error, checkpoint write error): recorded, run goes on.
+    Job(String),
+    /// The lease went away.
+    LeaseLost,
+    /// Infrastructure failure: stop.
+    Engine(EngineError),
+}
+
+impl From<StoreError> for JobError {
+    fn from(e: StoreError) -> Self {
+        match e {
+            StoreError::LeaseLost(_) => JobError::LeaseLost,
+            e => JobError::Engine(e.into()),
+        }
+    }
+}
+
+fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
+    let mut store = match Store::open_existing(ledger) {
+        Ok(s) => s,
+        Err(e) => {
+            eprintln!("warning: heartbeat cannot open the ledger: {e}");
+            return;
+        }
+    };
+    let every = extend / 4;
+    loop {
+        let t0 = Instant::now();
+        while t0.elapsed() < every {
+            if beat.stop.load(Ordering::SeqCst) {
+                return;
+            }
+            std::thread::park_timeout(every.saturating_sub(t0.elapsed()));
+        }
+        let p = *beat.progress.lock().expect("progress lock");
+        match store.heartbeat(lease, extend, p) {
+            Ok(()) => {}
+            Err(StoreError::LeaseLost(_)) => {
+                beat.lost.store(true, Ordering::SeqCst);
+                return;
+            }
+            Err(e) => eprintln!("warning: heartbeat: {e}"),
+        }
+    }
+}
+
+#[allow(clippy::too_many_arguments)]
+fn stages(
+    store: &mut Store,
+    exec: &dyn StageExecutor,
+    opts: &RunOptions,
+    claim: &Claim,
+    rel_dir: &Path,
+    root: &Path,
+    resumed: Option<(u32, StageState)>,
+    beat: &Beat,
+    index: usize,
+    progress: &Progress,
+) -> Result<String, JobError> {
+    let job = &claim.params;
+    let lease = &claim.lease;
+    let every = claim.ckpt_every.max(1);
+    let n_stages = job.stages.len() as u32;
+    let (first, mut current, mut prev) = match resumed {
+        Some((ord, s)) if s.done => (ord + 1, None, Some(s)),
+        Some((ord, s)) => (ord, Some(s), None),
+        None => (0, None, None),
+    };
+    for ord in first..n_stages {
+        let kind = job.stages[ord as usize];
+        let mut st = match current.take() {
+            Some(s) => s,
+            None => exec
+                .start(job, kind, prev.as_ref())
+                .map_err(|e| JobError::Job(format!("{} start: {e:#}", kind.name())))?,
+        };
+        if st.kind != kind {
+            return Err(JobError::Job(format!(
+                "executor started stage {} when {} was asked for",
+                st.kind.name(),
+                kind.name()
+            )));
+        }
+        store.stage_started(lease, opts.lease, ord, st.stage_step, st.stage_steps_total)?;
+        progress.stage(
+            index,
+            &lease.job_id,
+            kind,
+            st.stage_step,
+            st.stage_steps_total,
+            None,
+        );
+        let mut rate = None;
+        let mut written_at: Option<u64> = None;
+        loop {
+            if st.done {
+                if written_at != Some(st.stage_step) {
+                    checkpoint(store, opts, claim, rel_dir, root, ord, &st, rate)?;
+                }
+                break;
+            }
+            let n = every - st.stage_step % every;
+            let before = st.stage_step;
+            let t0 = Instant::now();
+            exec.advance(job, &mut st, n, opts.threads.max(1))
+                .map_err(|e| {
+                    JobError::Job(format!("{} at step {}: {e:#}", kind.name(), st.stage_step))
+                })?;
+            if beat.lost.load(Ordering::SeqCst) {
+                return Err(JobError::LeaseLost);
+            }
+            let did = st.stage_step.saturating_sub(before);
+            if did == 0 && !st.done {
+                return Err(JobError::Job(format!(
+                    "{}: executor made no progress at step {}",
+                    kind.name(),
+                    st.stage_step
+                )));
+            }
+            let dt = t0.elapsed().as_secs_f64();
+            if dt > 0.0 && did > 0 {
+                rate = Some(did as f64 / dt);
+            }
+            *beat.progress.lock().expect("progress lock") =
+                Some((ord, st.stage_step, rate.unwrap_or(0.0)));
+            if st.done || st.stage_step % every == 0 {
+                checkpoint(store, opts, claim, rel_dir, root, ord, &st, rate)?;
+                written_at = Some(st.stage_step);
+            }
+            progress.stage(
+                index,
+                &lease.job_id,
+                kind,
+                st.stage_step,
+                st.stage_steps_total,
+                rate,
+            );
+        }
+        prev = Some(st);
+    }
+    let last = prev.ok_or_else(|| JobError::Job("job has no stages".into()))?;
+    Ok(ckpt::state_content_hash(&last))
+}
+
+#[allow(clippy::too_many_arguments)]
+fn checkpoint(
+    store: &mut Store,
+    opts: &RunOptions,
+    claim: &Claim,
+    rel_dir: &Path,
+    root: &Path,
+    ord: u32,
+    st: &StageState,
+    rate: Option<f64>,
+) -> Result<(), JobError> {
+    let rel = rel_dir.join(format!(
+        "{ord}-{}-{:010}.ckpt",
+        st.kind.name(),
+        st.stage_step
+    ));
+    let abs = root.join(&rel);
+    let blake3 = ckpt::write_state_atomic(&abs, st)
+        .map_err(|e| JobError::Job(format!("checkpoint write failed: {e}")))?;
+    let row = CheckpointRow {
+        id: 0,
+        ord,
+        stage: st.kind,
+        step: st.stage_step,
+        path: rel.to_string_lossy().into_owned(),
+        blake3,
+        content_hash: ckpt::state_content_hash(st),
+        stage_done: st.done,
+    };
+    let pruned = store.record_checkpoint(
+        &claim.lease,
+        opts.lease,
+        &row,
+        st.stage_steps_total,
+        rate,
+        claim.ckpt_keep,
+    )?;
+    for p in pruned {
+        let _ = std::fs::remove_file(root.join(p));
+    }
+    Ok(())
+}

@@ -1,0 +1,157 @@
+//! What enters a job's identity, and nothing else: the canonical encoding and the job id.
+//!
+//! # Canonical encoding, version 1 (`turfsim-job-canonical/1`)
+//!
+//! UTF-8 text. The first line is the encoding version `turfsim-job-canonical/1`; then one
+//! line `key=value` per parameter, every line ending in `\n`, keys sorted bytewise
+//! (`BTreeMap` order), no spaces. Keys and value forms:
+//!
+//! | key | value |
+//! |---|---|
+//! | `model_version` | `str:` + [`MODEL_VERSION`] |
+//! | `grid.seed_density_per_um2` | f64, 1/um^2 |
+//! | `grid.cone_angle_deg` | f64, degrees (`"pi/3"` and `"60deg"` both give 60) |
+//! | `grid.realization` | u64 |
+//! | `turf.n_tubes`, `turf.elements_per_tube` | u64 |
+//! | `turf.element_length_um`, `turf.walk_step_um`, `turf.min_seed_spacing_um` | f64 |
+//! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides |
+//! | `relax.time_us` | f64 |
+//! | `relax.until_equilibrium` | bool |
+//! | `relax.equilibrium_tol` | f64, only when `until_equilibrium` is true |
+//! | `compress.speed_um_per_us`, `compress.final_strain` | f64, only when the job compresses |
+//! | `stages` | `str:` + stage names joined by `,` (e.g. `generate,relax,analyse`) |
+//!
+//! Value forms: `f64:` + the IEEE-754 bits as 16 lower-case hex digits (`-0.0` is written as
+//! `0.0`; NaN and infinities never get here, the campaign parser rejects them); `u64:` +
+//! decimal; `bool:true` / `bool:false`; `str:` + the string as a JSON string literal.
+//!
+//! Not in the hash, on purpose: the campaign name, file paths, times, the checkpoint interval,
+//! worker and thread counts (results do not depend on them), the report's wants (only the
+//! stages and the compression strain they imply), and the seed (derived from the hash).
+//!
+//! Job id = lower-case hex of blake3(canonical bytes). Job seed = the first 8 bytes of that
+//! hash read as a little-endian u64. Changing anything in this file changes every id: bump
+//! [`ENCODING_VERSION`] when you do, and update the golden id in `tests/campaign.rs`.
+
+use std::collections::BTreeMap;
+
+use super::spec::JobParams;
+
+/// Version line of the canonical encoding.
+pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
+
+/// Version of the physics model. Bump whenever the physics changes any result, so that
+/// jobs computed by an older model are not mistaken for current ones.
+pub const MODEL_VERSION: &str = "turfsim-model/1";
+
+/// A job's identity: the canonical text, its blake3 hex and the derived seed.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JobIdentity {
+    /// The canonical encoding (the bytes that were hashed).
+    pub canonical: String,
+    /// blake3 of `canonical`, 64 lower-case hex digits.
+    pub id: String,
+    /// First 8 bytes of the hash, little-endian.
+    pub seed: u64,
+}
+
+fn f64_value(x: f64) -> String {
+    let x = if x == 0.0 { 0.0 } else { x };
+    format!("f64:{:016x}", x.to_bits())
+}
+
+fn str_value(s: &str) -> String {
+    format!("str:{}", serde_json::Value::String(s.to_string()))
+}
+
+/// The canonical encoding of a job (see the module documentation).
+pub fn canonical(job: &JobParams) -> String {
+    let mut m: BTreeMap<String, String> = BTreeMap::new();
+    let mut put = |k: &str, v: String| {
+        m.insert(k.to_string(), v);
+    };
+    put("model_version", str_value(MODEL_VERSION));
+    put(
+        "grid.seed_density_per_um2",
+        f64_value(job.seed_density_per_um2),
+    );
+    put("grid.cone_angle_deg", f64_value(job.cone_angle_deg));
+    put("grid.realization", format!("u64:{}", job.realization));
+    let t = &job.turf;
+    put("turf.n_tubes", format!("u64:{}", t.n_tubes));
+    put(
+        "turf.elements_per_tube",
+        format!("u64:{}", t.elements_per_tube),
+    );
+    put("turf.element_length_um", f64_value(t.element_length_um));
+    put("turf.walk_step_um", f64_value(t.walk_step_um));
+    put("turf.min_seed_spacing_um", f64_value(t.min_seed_spacing_um));
+    let model = serde_json::to_value(&job.model).expect("ModelParams serialises");
+    for (k, v) in model.as_object().expect("ModelParams is a struct") {
+        let value = match v {
+            serde_json::Value::Number(n) if n.is_u64() => format!("u64:{n}"),
+            serde_json::Value::Number(n) => f64_value(n.as_f64().expect("finite")),
+            serde_json::Value::Bool(b) => format!("bool:{b}"),
+            serde_json::Value::String(s) => str_value(s),
+            other => panic!("model parameter {k} has a form the job hash does not know: {other}"),
+        };
+        put(&format!("model.{k}"), value);
+    }
+    put("relax.time_us", f64_value(job.relax.time_us));
+    put(
+        "relax.until_equilibrium",
+        format!("bool:{}", job.relax.until_equilibrium),
+    );
+    if job.relax.until_equilibrium {
+        put(
+            "relax.equilibrium_tol",
+            f64_value(job.relax.equilibrium_tol),
+        );
+    }
+    if let Some(c) = &job.compress {
+        put("compress.speed_um_per_us", f64_value(c.speed_um_per_us));
+        put("compress.final_strain", f64_value(c.final_strain));
+    }
+    let stages: Vec<&str> = job.stages.iter().map(|s| s.name()).collect();
+    put("stages", str_value(&stages.join(",")));
+
+    let mut out = String::with_capacity(2048);
+    out.push_str(ENCODING_VERSION);
+    out.push('\n');
+    for (k, v) in &m {
+        out.push_str(k);
+        out.push('=');
+        out.push_str(v);
+        out.push('\n');
+    }
+    out
+}
+
+/// Identity of a job: canonical text, id and seed.
+pub fn identity(job: &JobParams) -> JobIdentity {
+    let canonical = canonical(job);
+    let hash = blake3::hash(canonical.as_bytes());
+    let bytes = hash.as_bytes();
+    let mut first = [0u8; 8];
+    first.copy_from_slice(&bytes[..8]);
+    JobIdentity {
+        id: hash.to_hex().to_string(),
+        seed: u64::from_le_bytes(first),
+        canonical,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn float_rule_is_exact_and_signless_at_zero() {
+        assert_eq!(f64_value(25.0), "f64:4039000000000000");
+        assert_eq!(f64_value(-0.0), f64_value(0.0));
+        assert_ne!(
+            f64_value(0.1),
+            f64_value(f64::from_bits(0.1f64.to_bits() + 1))
+        );
+    }
+}

@@ -1,0 +1,49 @@
+//! Campaigns: a grid of jobs planned into a SQLite ledger, run through restartable stages
+//! with content-hashed checkpoints, resumable bit for bit after any interruption.
+//!
+//! - [`spec`]: campaign files (TOML) and their expansion into jobs;
+//! - [`hash`]: what enters a job's id (the canonical encoding);
+//! - [`store`]: the ledger (schema, migrations, leases, status);
+//! - [`ckpt`]: checkpoint files (the storage seam);
+//! - [`engine`]: workers, the [`engine::StageExecutor`] trait, resume;
+//! - [`fake`]: a deterministic stand-in executor for tests;
+//! - [`progress`]: progress display.
+//!
+//! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
+//! to it `jobs/<job id>/<ord>-<stage>-<step>.ckpt`. Checkpoint paths in the ledger are
+//! relative to the ledger's folder, so the folder can be moved as a whole.
+
+pub mod ckpt;
+pub mod engine;
+pub mod fake;
+pub mod hash;
+pub mod progress;
+pub mod spec;
+pub mod store;
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+pub use engine::{RunOptions, RunSummary, StageExecutor};
+pub use spec::{CampaignSpec, JobParams};
+pub use store::Store;
+
+/// Default ledger of a campaign: `runs/<name>/ledger.sqlite` under `base`.
+pub fn default_ledger(base: &Path, campaign_name: &str) -> PathBuf {
+    base.join("runs").join(campaign_name).join("ledger.sqlite")
+}
+
+/// The executor the binary uses: `TURFSIM_EXECUTOR=fake` selects [`fake::FakeExecutor`];
+/// otherwise the physics executor (not merged yet, so this is an error for now).
+pub fn executor_from_env() -> anyhow::Result<Arc<dyn StageExecutor>> {
+    match std::env::var("TURFSIM_EXECUTOR").as_deref() {
+        Ok("fake") => Ok(Arc::new(fake::FakeExecutor::from_env()?)),
+        Ok(other) if !other.is_empty() && other != "physics" => {
+            anyhow::bail!("TURFSIM_EXECUTOR={other}: unknown executor (known: fake, physics)")
+        }
+        _ => anyhow::bail!(
+            "the physics executor (turf generation, relax, compress) is not merged into this \
+             build yet; TURFSIM_EXECUTOR=fake runs the engine with its deterministic test double"
+        ),
+    }
+}

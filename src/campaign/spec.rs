@@ -1,0 +1,866 @@
+//! Campaign files (TOML): parsing, validation with file lines, and expansion into jobs.
+//!
+//! # Format
+//!
+//! ```toml
+//! [campaign]
+//! name = "demo"                      # [A-Za-z0-9_-]+, names the run folder runs/<name>/
+//! description = "free text"          # optional
+//!
+//! [grid]                             # jobs = densities x angles x realizations
+//! seed_density_per_um2 = [50, 100]   # rho_S, 1/um^2, each > 0
+//! cone_angle = ["pi/3", "45deg"]     # alpha in (0, 180] deg; a unit is required:
+//!                                    # "pi", "pi/3", "2pi/3", "2*pi/3", "60deg", "1.0472rad"
+//! realizations = 2                   # independent turfs per grid point (>= 1)
+//!
+//! [turf]
+//! n_tubes = 10                       # >= 1
+//! elements_per_tube = 30             # >= 1
+//! element_length_um = 0.1            # > 0
+//! walk_step_um = 1.0                 # random-walk step w, > 0 (SPEC 6: 1 um)
+//! min_seed_spacing_um = 0.025        # >= 0, default 0.025; infeasible spacings refused
+//!
+//! [model]                            # optional overrides of ModelParams (same key names)
+//! time_step_us = 2e-6
+//!
+//! [relax]
+//! time_us = 0.2                      # relaxation time (the cap when until_equilibrium)
+//! until_equilibrium = false          # optional; stop early on the executor's criterion
+//! equilibrium_tol = 1e-6             # optional, only with until_equilibrium (default 1e-6)
+//!
+//! [compress]                         # optional; default speed 3 m/s
+//! speed_um_per_us = 3.0              # punch speed (= m/s); not settable in [model]
+//! max_strain = 0.3                   # optional: compress to this strain instead
+//!
+//! [checkpoint]                       # optional
+//! every_steps = 1000                 # default 1000
+//! keep = 3                           # mid-stage checkpoints kept per job (default 3)
+//!
+//! [report]
+//! wants = ["table1", "fit18"]        # see WANTS
+//! figures = ["stress_strain"]        # optional, see FIGURES
+//! ```
+//!
+//! Angle forms: a string with a unit (`deg`, `rad`, or a multiple of `pi`). A bare number is
+//! refused, because `1.047` (radians) and `60` (degrees) would both be accepted silently.
+//! Angles are kept in degrees; `k*pi/n` becomes exactly `180*k/n` degrees, so `"pi/3"` and
+//! `"60deg"` are the same job.
+//!
+//! # Stages from the report (SPEC 9)
+//!
+//! Every job generates, relaxes and analyses. It compresses only when some requested item
+//! needs compression, and then to the largest strain any of them needs plus
+//! [`STRAIN_MARGIN`] (so a measurement at strain 0.1 sits inside the recorded curve), or to
+//! `[compress] max_strain` when that is given (it may not be below the need).
+//!
+//! Errors name the key (`grid.cone_angle`) and the line of the file.
+
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
+
+use serde::{Deserialize, Serialize};
+use toml::Spanned;
+
+use super::hash::{self, JobIdentity};
+use crate::model::{ModelParams, ParamError};
+use crate::sim::StageKind;
+
+/// Strain recorded beyond the largest strain a measurement needs.
+pub const STRAIN_MARGIN: f64 = 0.01;
+
+/// Report items (`[report] wants`) and the compression strain each needs (None: none).
+pub const WANTS: &[(&str, Option<f64>, &str)] = &[
+    ("table1", None, "mean curvature before/after relaxation"),
+    ("fit18", None, "fits (18) of K, l, gamma"),
+    ("statistics", None, "K, l, gamma per job"),
+    ("table2", Some(0.05), "mass density and initial modulus E"),
+    (
+        "modulus",
+        Some(0.05),
+        "initial modulus E (first linear part)",
+    ),
+    ("sigma_b", Some(0.1), "post-buckling stress at strain 0.1"),
+    (
+        "fit19",
+        Some(0.1),
+        "wavelength fit (19), lambda at strain 0.1",
+    ),
+    ("lambda", Some(0.1), "buckling wavelength at strain 0.1"),
+    (
+        "binormal",
+        Some(0.1),
+        "binormal orientation up to strain 0.1",
+    ),
+];
+
+/// Figures (`[report] figures`) and the compression strain each needs.
+pub const FIGURES: &[(&str, Option<f64>, &str)] = &[
+    ("turf", None, "rendered turf (Fig. 4, 8)"),
+    ("energies", None, "energies vs time"),
+    (
+        "stress_strain",
+        Some(0.1),
+        "stress-strain curves (Fig. 7, 10)",
+    ),
+    ("sigma_b_vs_l", Some(0.1), "sigma_b vs l (Fig. 9)"),
+    ("lambda_fit", Some(0.1), "lambda fit (Fig. 13)"),
+    ("rose", Some(0.1), "binormal rose plots (Fig. 14)"),
+];
+
+/// Turf generation parameters of a job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct TurfParams {
+    /// Number of tubes in the periodic cell.
+    pub n_tubes: u32,
+    /// Elements per tube.
+    pub elements_per_tube: u32,
+    /// Element length, um.
+    pub element_length_um: f64,
+    /// Random-walk step w, um.
+    pub walk_step_um: f64,
+    /// Minimum distance between seeds, um.
+    pub min_seed_spacing_um: f64,
+}
+
+/// Relaxation settings of a job.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RelaxParams {
+    /// Relaxation time (the upper bound when `until_equilibrium`), us.
+    pub time_us: f64,
+    /// Stop early once the executor's equilibrium criterion holds.
+    pub until_equilibrium: bool,
+    /// Tolerance of that criterion (meaning defined by the executor; ignored otherwise).
+    pub equilibrium_tol: f64,
+}
+
+/// Compression settings of a job (present only when the job compresses).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CompressParams {
+    /// Punch speed, um/us (= m/s). Also written into `model.punch_speed_um_per_us`.
+    pub speed_um_per_us: f64,
+    /// Nominal strain at which compression stops.
+    pub final_strain: f64,
+}
+
+/// Everything that determines one job's results, as handed to the executor.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct JobParams {
+    /// Seed density rho_S, 1/um^2.
+    pub seed_density_per_um2: f64,
+    /// Limiting cone angle alpha, degrees (see [`JobParams::cone_angle_rad`]).
+    pub cone_angle_deg: f64,
+    /// Realization index, 0-based.
+    pub realization: u32,
+    /// Turf generation.
+    pub turf: TurfParams,
+    /// Model parameters after the campaign's overrides.
+    pub model: ModelParams,
+    /// Relaxation.
+    pub relax: RelaxParams,
+    /// Compression (None: this job does not compress).
+    pub compress: Option<CompressParams>,
+    /// Stages this job runs, in order.
+    pub stages: Vec<StageKind>,
+    /// Random seed: first 8 bytes (little-endian) of the job hash. Not itself hashed.
+    pub seed: u64,
+}
+
+impl JobParams {
+    /// The cone angle in radians: `cone_angle_deg.to_radians()`.
+    pub fn cone_angle_rad(&self) -> f64 {
+        self.cone_angle_deg.to_radians()
+    }
+}
+
+/// A job as planned: parameters and identity.
+#[derive(Debug, Clone, PartialEq)]
+pub struct PlannedJob {
+    /// Parameters (with `seed` filled in).
+    pub params: JobParams,
+    /// Canonical encoding, id and seed.
+    pub identity: JobIdentity,
+}
+
+/// A parsed, validated campaign file.
+#[derive(Debug, Clone)]
+pub struct CampaignSpec {
+    /// `[campaign] name`.
+    pub name: String,
+    /// `[campaign] description` (may be empty).
+    pub description: String,
+    /// The file it came from.
+    pub source: PathBuf,
+    /// blake3 of the file's bytes.
+    pub source_blake3: String,
+    /// Jobs in grid order (density, then angle, then realization).
+    pub jobs: Vec<PlannedJob>,
+    /// Checkpoint interval, steps.
+    pub checkpoint_every: u64,
+    /// Mid-stage checkpoints kept per job.
+    pub checkpoint_keep: u32,
+    /// `[report] wants`.
+    pub wants: Vec<String>,
+    /// `[report] figures`.
+    pub figures: Vec<String>,
+    /// Remarks for the user (e.g. a `[compress]` section that nothing needs).
+    pub notes: Vec<String>,
+}
+
+/// Why a campaign file was refused.
+#[derive(Debug, thiserror::Error)]
+pub enum SpecError {
+    /// The file could not be read.
+    #[error("{file}: cannot read: {source}")]
+    Read {
+        /// File name.
+        file: String,
+        /// Cause.
+        source: std::io::Error,
+    },
+    /// Syntax, unknown key, wrong type or an impossible value.
+    #[error("{}", at(file, *line, key, message))]
+    Invalid {
+        /// File name.
+        file: String,
+        /// 1-based line, when known.
+        line: Option<usize>,
+        /// Dotted key (`grid.cone_angle`), empty when the parser gave none.
+        key: String,
+        /// What is wrong.
+        message: String,
+    },
+}
+
+fn at(file: &str, line: Option<usize>, key: &str, message: &str) -> String {
+    let mut s = file.to_string();
+    if let Some(l) = line {
+        s.push_str(&format!(": line {l}"));
+    }
+    if !key.is_empty() {
+        s.push_str(&format!(": `{key}`"));
+    }
+    s.push_str(": ");
+    s.push_str(message);
+    s
+}
+
+// ---- raw file structure (what serde sees) ----
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawFile {
+    campaign: RawCampaign,
+    grid: RawGrid,
+    turf: RawTurf,
+    #[serde(default)]
+    model: BTreeMap<String, Spanned<toml::Value>>,
+    relax: RawRelax,
+    compress: Option<RawCompress>,
+    checkpoint: Option<RawCheckpoint>,
+    report: RawReport,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCampaign {
+    name: Spanned<String>,
+    #[serde(default)]
+    description: String,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawGrid {
+    seed_density_per_um2: Spanned<Vec<Spanned<f64>>>,
+    cone_angle: Spanned<Vec<Spanned<toml::Value>>>,
+    realizations: Spanned<u32>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawTurf {
+    n_tubes: Spanned<u32>,
+    elements_per_tube: Spanned<u32>,
+    element_length_um: Spanned<f64>,
+    walk_step_um: Spanned<f64>,
+    min_seed_spacing_um: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawRelax {
+    time_us: Spanned<f64>,
+    #[serde(default)]
+    until_equilibrium: bool,
+    equilibrium_tol: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCompress {
+    speed_um_per_us: Option<Spanned<f64>>,
+    max_strain: Option<Spanned<f64>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawCheckpoint {
+    every_steps: Option<Spanned<u64>>,
+    keep: Option<Spanned<u32>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawReport {
+    wants: Spanned<Vec<Spanned<String>>>,
+    #[serde(default)]
+    figures: Vec<Spanned<String>>,
+}
+
+/// Default minimum seed spacing, um (SPEC 6).
+pub const DEFAULT_MIN_SEED_SPACING_UM: f64 = 0.025;
+/// Random sequential adsorption jams at this coverage; spacings that need more are refused.
+pub const RSA_JAMMING_COVERAGE: f64 = 0.547;
+/// Coverage above which a spacing is refused as practically infeasible (tries explode near
+/// jamming).
+pub const MAX_SEED_COVERAGE: f64 = 0.5;
+
+struct Ctx<'a> {
+    file: &'a str,
+    text: &'a str,
+}
+
+impl Ctx<'_> {
+    fn line(&self, span: std::ops::Range<usize>) -> usize {
+        let end = span.start.min(self.text.len());
+        self.text[..end].bytes().filter(|&b| b == b'\n').count() + 1
+    }
+
+    fn err<T>(
+        &self,
+        span: Option<std::ops::Range<usize>>,
+        key: &str,
+        msg: String,
+    ) -> Result<T, SpecError> {
+        Err(SpecError::Invalid {
+            file: self.file.to_string(),
+            line: span.map(|s| self.line(s)),
+            key: key.to_string(),
+            message: msg,
+        })
+    }
+
+    fn positive(&self, v: &Spanned<f64>, key: &str, unit: &str) -> Result<f64, SpecError> {
+        let x = *v.get_ref();
+        if x.is_finite() && x > 0.0 {
+            Ok(x)
+        } else {
+            self.err(
+                Some(v.span()),
+                key,
+                format!("must be a finite number > 0 ({unit}), got {x}"),
+            )
+        }
+    }
+}
+
+/// Parse an angle with a unit into degrees.
+pub fn parse_angle_deg(v: &toml::Value) -> Result<f64, String> {
+    let s = match v {
+        toml::Value::String(s) => s.trim().to_string(),
+        toml::Value::Integer(_) | toml::Value::Float(_) => {
+            return Err(format!(
+                "{v} has no unit: write it as a string such as \"60deg\", \"pi/3\" or \"1.0472rad\""
+            ));
+        }
+        other => {
+            return Err(format!(
+                "expected an angle string such as \"pi/3\", got {other}"
+            ));
+        }
+    };
+    let bad = || {
+        format!("cannot read angle \"{s}\": use \"60deg\", \"pi/3\", \"2pi/3\" or \"1.0472rad\"")
+    };
+    let num = |t: &str| -> Result<f64, String> {
+        let t = t.trim();
+        let x: f64 = t.parse().map_err(|_| bad())?;
+        if x.is_finite() { Ok(x) } else { Err(bad()) }
+    };
+    let compact: String = s.chars().filter(|c| !c.is_whitespace()).collect();
+    if let Some(d) = compact.strip_suffix("deg") {
+        return num(d);
+    }
+    if let Some(r) = compact.strip_suffix("rad") {
+        return Ok(num(r)?.to_degrees());
+    }
+    if let Some(i) = compact.find("pi") {
+        let (k, rest) = compact.split_at(i);
+        let rest = &rest[2..];
+        let k = k.strip_suffix('*').unwrap_or(k);
+        let k = if k.is_empty() { 1.0 } else { num(k)? };
+        let n = if rest.is_empty() {
+            1.0
+        } else if let Some(n) = rest.strip_prefix('/') {
+            num(n)?
+        } else {
+            return Err(bad());
+        };
+        if n == 0.0 {
+            return Err(bad());
+        }
+        return Ok(180.0 * k / n);
+    }
+    Err(bad())
+}
+
+fn want_strain(table: &[(&str, Option<f64>, &str)], name: &str) -> Option<Option<f64>> {
+    table
+        .iter()
+        .find(|(n, _, _)| *n == name)
+        .map(|(_, s, _)| *s)
+}
+
+fn names(table: &[(&str, Option<f64>, &str)]) -> String {
+    table
+        .iter()
+        .map(|(n, _, _)| *n)
+        .collect::<Vec<_>>()
+        .join(", ")
+}
+
+fn param_key(e: &ParamError) -> Option<&'static str> {
+    match e {
+        ParamError::NotPositive { key, .. }
+        | ParamError::Negative { key, .. }
+        | ParamError::OutOfRange { key, .. } => Some(key),
+        ParamError::Parse(_) => None,
+    }
+}
+
+impl CampaignSpec {
+    /// Read and parse a campaign file.
+    pub fn from_file(path: &Path) -> Result<CampaignSpec, SpecError> {
+        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
+            file: path.display().to_string(),
+            source,
+        })?;
+        Self::from_str_named(&text, path)
+    }
+
+    /// Parse campaign text; `path` is used in messages and recorded as the source.
+    pub fn from_str_named(text: &str, path: &Path) -> Result<CampaignSpec, SpecError> {
+        let file = path.display().to_string();
+        let cx = Ctx { file: &file, text };
+        let raw: RawFile = match toml::from_str(text) {
+            Ok(r) => r,
+            Err(e) => return cx.err(e.span(), "", e.message().trim().to_string()),
+        };
+
+        // [campaign]
+        let name = raw.campaign.name.get_ref().clone();
+        if name.is_empty()
+            || !name
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+        {
+            return cx.err(
+                Some(raw.campaign.name.span()),
+                "campaign.name",
+                format!(
+                    "\"{name}\" must be non-empty and use only A-Z a-z 0-9 _ - (it names a folder)"
+                ),
+            );
+        }
+
+        // [grid]
+        let g = &raw.grid;
+        let mut densities = Vec::new();
+        if g.seed_density_per_um2.get_ref().is_empty() {
+            return cx.err(
+                Some(g.seed_density_per_um2.span()),
+                "grid.seed_density_per_um2",
+                "is empty".into(),
+            );
+        }
+        for d in g.seed_density_per_um2.get_ref() {
+            let x = cx.positive(d, "grid.seed_density_per_um2", "1/um^2")?;
+            if densities.contains(&x) {
+                return cx.err(
+                    Some(d.span()),
+                    "grid.seed_density_per_um2",
+                    format!("{x} is listed twice"),
+                );
+            }
+            densities.push(x);
+        }
+        let mut angles = Vec::new();
+        if g.cone_angle.get_ref().is_empty() {
+            return cx.err(
+                Some(g.cone_angle.span()),
+                "grid.cone_angle",
+                "is empty".into(),
+            );
+        }
+        for a in g.cone_angle.get_ref() {
+            let deg = match parse_angle_deg(a.get_ref()) {
+                Ok(d) => d,
+                Err(m) => return cx.err(Some(a.span()), "grid.cone_angle", m),
+            };
+            if !(deg > 0.0 && deg <= 180.0) {
+                return cx.err(
+                    Some(a.span()),
+                    "grid.cone_angle",
+                    format!("{} is {deg} deg, outside (0, 180] deg", a.get_ref()),
+                );
+            }
+            if angles.contains(&deg) {
+                return cx.err(
+                    Some(a.span()),
+                    "grid.cone_angle",
+                    format!("{deg} deg is listed twice"),
+                );
+            }
+            angles.push(deg);
+        }
+        let realizations = *g.realizations.get_ref();
+        if realizations == 0 {
+            return cx.err(
+                Some(g.realizations.span()),
+                "grid.realizations",
+                "must be >= 1".into(),
+            );
+        }
+
+        // [turf]
+        let t = &raw.turf;
+        if *t.n_tubes.get_ref() == 0 {
+            return cx.err(
+                Some(t.n_tubes.span()),
+                "turf.n_tubes",
+                "must be >= 1".into(),
+            );
+        }
+        if *t.elements_per_tube.get_ref() == 0 {
+            return cx.err(
+                Some(t.elements_per_tube.span()),
+                "turf.elements_per_tube",
+                "must be >= 1".into(),
+            );
+        }
+        let element_length_um =
+            cx.positive(&t.element_length_um, "turf.element_length_um", "um")?;
+        let walk_step_um = cx.positive(&t.walk_step_um, "turf.walk_step_um", "um")?;
+        let min_seed_spacing_um = match &t.min_seed_spacing_um {
+            None => DEFAULT_MIN_SEED_SPACING_UM,
+            Some(s) => {
+                let x = *s.get_ref();
+                if !(x.is_finite() && x >= 0.0) {
+                    return cx.err(
+                        Some(s.span()),
+                        "turf.min_seed_spacing_um",
+                        format!("must be a finite number >= 0 (um), got {x}"),
+                    );
+                }
+                x
+            }
+        };
+        for &rho in &densities {
+            let coverage = rho * std::f64::consts::PI * (min_seed_spacing_um / 2.0).powi(2);
+            if coverage > MAX_SEED_COVERAGE {
+                let span = t.min_seed_spacing_um.as_ref().map(|s| s.span());
+                return cx.err(
+                    span,
+                    "turf.min_seed_spacing_um",
+                    format!(
+                        "infeasible: spacing {min_seed_spacing_um} um at {rho} seeds/um^2 needs disc coverage {coverage:.3} \
+                         (random sequential adsorption jams at {RSA_JAMMING_COVERAGE}; at most {MAX_SEED_COVERAGE} is accepted)"
+                    ),
+                );
+            }
+        }
+        let turf = TurfParams {
+            n_tubes: *t.n_tubes.get_ref(),
+            elements_per_tube: *t.elements_per_tube.get_ref(),
+            element_length_um,
+            walk_step_um,
+            min_seed_spacing_um,
+        };
+
+        // [report] -> compression need
+        let mut need: Option<f64> = None;
+        let mut need_by = String::new();
+        let wants_raw = raw.report.wants.get_ref();
+        let mut wants = Vec::new();
+        for w in wants_raw {
+            match want_strain(WANTS, w.get_ref()) {
+                None => {
+                    return cx.err(
+                        Some(w.span()),
+                        "report.wants",
+                        format!("unknown item \"{}\"; known: {}", w.get_ref(), names(WANTS)),
+                    );
+                }
+                Some(s) => {
+                    if let Some(s) = s
+                        && need.is_none_or(|n| s > n)
+                    {
+                        need = Some(s);
+                        need_by = w.get_ref().clone();
+                    }
+                }
+            }
+            wants.push(w.get_ref().clone());
+        }
+        let mut figures = Vec::new();
+        for f in &raw.report.figures {
+            match want_strain(FIGURES, f.get_ref()) {
+                None => {
+                    return cx.err(
+                        Some(f.span()),
+                        "report.figures",
+                        format!(
+                            "unknown figure \"{}\"; known: {}",
+                            f.get_ref(),
+                            names(FIGURES)
+                        ),
+                    );
+                }
+                Some(s) => {
+                    if let Some(s) = s
+                        && need.is_none_or(|n| s > n)
+                    {
+                        need = Some(s);
+                        need_by = f.get_ref().clone();
+                    }
+                }
+            }
+            figures.push(f.get_ref().clone());
+        }
+        if wants.is_empty() && figures.is_empty() {
+            return cx.err(
+                Some(raw.report.wants.span()),
+                "report.wants",
+                "is empty: nothing would be computed".into(),
+            );
+        }
+
+        // [compress]
+        let mut notes = Vec::new();
+        let default_speed = ModelParams::default().punch_speed_um_per_us;
+        let compress = match need {
+            None => {
+                if raw.compress.is_some() {
+                    notes.push("no requested item needs compression: [compress] is ignored and no job compresses".to_string());
+                }
+                None
+            }
+            Some(s) => {
+                let (speed, max_strain) = match &raw.compress {
+                    None => (default_speed, None),
+                    Some(c) => (
+                        match &c.speed_um_per_us {
+                            None => default_speed,
+                            Some(v) => cx.positive(v, "compress.speed_um_per_us", "um/us")?,
+                        },
+                        c.max_strain.as_ref(),
+                    ),
+                };
+                let final_strain = match max_strain {
+                    None => s + STRAIN_MARGIN,
+                    Some(m) => {
+                        let x = *m.get_ref();
+                        if !(x.is_finite() && x > 0.0 && x < 1.0) {
+                            return cx.err(
+                                Some(m.span()),
+                                "compress.max_strain",
+                                format!("must be in (0, 1), got {x}"),
+                            );
+                        }
+                        if x < s {
+                            return cx.err(
+                                Some(m.span()),
+                                "compress.max_strain",
+                                format!("{x} stops compression before strain {s}, which `{need_by}` needs"),
+                            );
+                        }
+                        x
+                    }
+                };
+                Some(CompressParams {
+                    speed_um_per_us: speed,
+                    final_strain,
+                })
+            }
+        };
+
+        // [model]
+        let defaults =
+            toml::Value::try_from(ModelParams::default()).expect("ModelParams serialises");
+        let known = defaults.as_table().expect("struct");
+        let mut table = toml::Table::new();
+        for (k, v) in &raw.model {
+            let key = format!("model.{k}");
+            if !known.contains_key(k) {
+                let list: Vec<&str> = known.keys().map(|s| s.as_str()).collect();
+                return cx.err(
+                    Some(v.span()),
+                    &key,
+                    format!("unknown model parameter; known: {}", list.join(", ")),
+                );
+            }
+            if k == "punch_speed_um_per_us" {
+                return cx.err(
+                    Some(v.span()),
+                    &key,
+                    "set the punch speed as [compress] speed_um_per_us".into(),
+                );
+            }
+            let mut one = toml::Table::new();
+            one.insert(k.clone(), v.get_ref().clone());
+            if let Err(e) = toml::Value::Table(one).try_into::<ModelParams>() {
+                return cx.err(Some(v.span()), &key, e.message().trim().to_string());
+            }
+            table.insert(k.clone(), v.get_ref().clone());
+        }
+        let mut model: ModelParams = match toml::Value::Table(table).try_into() {
+            Ok(m) => m,
+            Err(e) => return cx.err(None, "model", e.message().trim().to_string()),
+        };
+        if let Some(c) = &compress {
+            model.punch_speed_um_per_us = c.speed_um_per_us;
+        }
+        if let Err(e) = model.validate() {
+            let key = param_key(&e).unwrap_or("");
+            let span = raw.model.get(key).map(|v| v.span());
+            let key = if key.is_empty() {
+                "model".to_string()
+            } else {
+                format!("model.{key}")
+            };
+            return cx.err(span, &key, e.to_string());
+        }
+
+        // [relax]
+        let r = &raw.relax;
+        let time_us = cx.positive(&r.time_us, "relax.time_us", "us")?;
+        if time_us < model.time_step_us {
+            return cx.err(
+                Some(r.time_us.span()),
+                "relax.time_us",
+                format!(
+                    "{time_us} us is shorter than one time step ({} us)",
+                    model.time_step_us
+                ),
+            );
+        }
+        let equilibrium_tol = match &r.equilibrium_tol {
+            None => 1e-6,
+            Some(v) => {
+                if !r.until_equilibrium {
+                    return cx.err(
+                        Some(v.span()),
+                        "relax.equilibrium_tol",
+                        "only meaningful with until_equilibrium = true".into(),
+                    );
+                }
+                cx.positive(v, "relax.equilibrium_tol", "dimensionless")?
+            }
+        };
+        let relax = RelaxParams {
+            time_us,
+            until_equilibrium: r.until_equilibrium,
+            equilibrium_tol,
+        };
+
+        // [checkpoint]
+        let (mut every, mut keep) = (1000u64, 3u32);
+        if let Some(c) = &raw.checkpoint {
+            if let Some(e) = &c.every_steps {
+                if *e.get_ref() == 0 {
+                    return cx.err(
+                        Some(e.span()),
+                        "checkpoint.every_steps",
+                        "must be >= 1".into(),
+                    );
+                }
+                every = *e.get_ref();
+            }
+            if let Some(k) = &c.keep {
+                if *k.get_ref() == 0 {
+                    return cx.err(Some(k.span()), "checkpoint.keep", "must be >= 1".into());
+                }
+                keep = *k.get_ref();
+            }
+        }
+
+        let mut stages = vec![StageKind::Generate, StageKind::Relax];
+        if compress.is_some() {
+            stages.push(StageKind::Compress);
+        }
+        stages.push(StageKind::Analyse);
+
+        let mut jobs = Vec::new();
+        for &rho in &densities {
+            for &deg in &angles {
+                for realization in 0..realizations {
+                    let mut params = JobParams {
+                        seed_density_per_um2: rho,
+                        cone_angle_deg: deg,
+                        realization,
+                        turf: turf.clone(),
+                        model: model.clone(),
+                        relax: relax.clone(),
+                        compress: compress.clone(),
+                        stages: stages.clone(),
+                        seed: 0,
+                    };
+                    let identity = hash::identity(&params);
+                    params.seed = identity.seed;
+                    jobs.push(PlannedJob { params, identity });
+                }
+            }
+        }
+
+        Ok(CampaignSpec {
+            name,
+            description: raw.campaign.description.clone(),
+            source: path.to_path_buf(),
+            source_blake3: blake3::hash(text.as_bytes()).to_hex().to_string(),
+            jobs,
+            checkpoint_every: every,
+            checkpoint_keep: keep,
+            wants,
+            figures,
+            notes,
+        })
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn angles_with_units() {
+        let s = |x: &str| parse_angle_deg(&toml::Value::String(x.into()));
+        assert_eq!(s("pi/3").unwrap(), 60.0);
+        assert_eq!(s("60deg").unwrap(), 60.0);
+        assert_eq!(s("2*pi/3").unwrap(), 120.0);
+        assert_eq!(s("2pi/3").unwrap(), 120.0);
+        assert_eq!(s("pi").unwrap(), 180.0);
+        assert_eq!(s("pi/8").unwrap(), 22.5);
+        assert!((s("1.0471975511965976rad").unwrap() - 60.0).abs() < 1e-12);
+        assert!(s("pi/0").is_err());
+        assert!(s("sixty").is_err());
+        assert!(
+            parse_angle_deg(&toml::Value::Float(1.047))
+                .unwrap_err()
+                .contains("no unit")
+        );
+    }
+}
