@@ -340,6 +340,31 @@ impl Ctx<'_> {
         self.text[..end].bytes().filter(|&b| b == b'\n').count() + 1
     }
 
+    /// Dotted key of the `key = value` line holding byte `pos` (section from the last
+    /// `[header]` above it); empty when the line is not an assignment.
+    fn key_at(&self, pos: usize) -> String {
+        let pos = pos.min(self.text.len());
+        let start = self.text[..pos].rfind('\n').map_or(0, |i| i + 1);
+        let line = self.text[start..].lines().next().unwrap_or("");
+        let Some((k, _)) = line.split_once('=') else {
+            return String::new();
+        };
+        let k = k.trim();
+        if k.is_empty() || k.starts_with('#') || k.starts_with('[') {
+            return String::new();
+        }
+        let section = self.text[..start]
+            .lines()
+            .rev()
+            .map(str::trim)
+            .find(|l| l.starts_with('[') && !l.starts_with("[["))
+            .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+        match section {
+            Some(sec) if !sec.is_empty() => format!("{sec}.{k}"),
+            _ => k.to_string(),
+        }
+    }
+
     fn err<T>(
         &self,
         span: Option<std::ops::Range<usize>>,
@@ -458,7 +483,10 @@ impl CampaignSpec {
         let cx = Ctx { file: &file, text };
         let raw: RawFile = match toml::from_str(text) {
             Ok(r) => r,
-            Err(e) => return cx.err(e.span(), "", e.message().trim().to_string()),
+            Err(e) => {
+                let key = e.span().map(|sp| cx.key_at(sp.start)).unwrap_or_default();
+                return cx.err(e.span(), &key, e.message().trim().to_string());
+            }
         };
 
         // [campaign]

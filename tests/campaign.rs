@@ -1,0 +1,443 @@
+//! Campaign engine, in process: job identity, planning, the ledger, campaign-file errors,
+//! checkpoints. (Kill, resume and concurrency tests run the binary: tests/campaign_kill.rs.)
+
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Duration;
+
+use turfsim::campaign::ckpt;
+use turfsim::campaign::fake::FakeExecutor;
+use turfsim::campaign::store::{PlanClass, SCHEMA_VERSION, StoreError};
+use turfsim::campaign::{self, CampaignSpec, RunOptions, StageExecutor, Store};
+use turfsim::sim::StageKind;
+
+const TINY: &str = r#"
+[campaign]
+name = "tiny"
+
+[grid]
+seed_density_per_um2 = [50, 100]
+cone_angle = ["pi/3"]
+realizations = 1
+
+[turf]
+n_tubes = 4
+elements_per_tube = 6
+element_length_um = 0.1
+walk_step_um = 1.0
+
+[model]
+time_step_us = 0.001
+
+[relax]
+time_us = 0.05
+
+[compress]
+speed_um_per_us = 1.0
+
+[checkpoint]
+every_steps = 10
+
+[report]
+wants = ["sigma_b"]
+"#;
+
+fn spec(text: &str) -> CampaignSpec {
+    CampaignSpec::from_str_named(text, Path::new("test.toml")).expect("valid campaign")
+}
+
+fn run_all(ledger: &Path) {
+    let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor::default());
+    let opts = RunOptions {
+        workers: 1,
+        threads: 1,
+        lease: Duration::from_secs(30),
+        bars: false,
+    };
+    let sum = campaign::engine::run(ledger, exec, &opts).expect("run");
+    assert_eq!(sum.failed, 0);
+}
+
+/// GOLDEN VALUE. This id pins the canonical encoding (src/campaign/hash.rs), the model
+/// version and the ModelParams defaults. If it changes, every existing ledger's jobs change
+/// identity: only update it together with a bump of ENCODING_VERSION or MODEL_VERSION.
+#[test]
+fn golden_job_id_is_stable() {
+    let s = spec(TINY);
+    let j = &s.jobs[0];
+    assert_eq!(
+        j.identity.id, "fc6241554e65441ba3202876c87d513b66a7d7a75dcd3aaa029c74e3e9858c72",
+        "job hash changed; canonical:\n{}",
+        j.identity.canonical
+    );
+    assert!(
+        j.identity
+            .canonical
+            .starts_with("turfsim-job-canonical/1\n")
+    );
+    assert!(
+        j.identity
+            .canonical
+            .contains("grid.seed_density_per_um2=f64:4049000000000000\n")
+    );
+    assert!(
+        j.identity
+            .canonical
+            .contains("stages=str:\"generate,relax,compress,analyse\"\n")
+    );
+    let first8 = u64::from_str_radix(&j.identity.id[..16], 16).unwrap();
+    assert_eq!(
+        j.params.seed,
+        first8.swap_bytes(),
+        "seed = first 8 hash bytes, little-endian"
+    );
+}
+
+#[test]
+fn identity_ignores_name_paths_and_checkpointing_but_not_physics() {
+    let a = spec(TINY);
+    let renamed = spec(
+        &TINY
+            .replace("name = \"tiny\"", "name = \"other\"")
+            .replace("every_steps = 10", "every_steps = 7")
+            .replace("\"pi/3\"", "\"60deg\""),
+    );
+    let ids = |s: &CampaignSpec| {
+        s.jobs
+            .iter()
+            .map(|j| j.identity.id.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(
+        ids(&a),
+        ids(&renamed),
+        "name, interval and angle spelling must not matter"
+    );
+    let physics = spec(&TINY.replace("time_us = 0.05", "time_us = 0.06"));
+    assert_ne!(ids(&a)[0], ids(&physics)[0]);
+    let model = spec(&TINY.replace(
+        "time_step_us = 0.001",
+        "time_step_us = 0.001\nfriction_mu = 0.5",
+    ));
+    assert_ne!(ids(&a)[0], ids(&model)[0]);
+    // A Table-1-only campaign never compresses, and [compress] then does not enter the id.
+    let t1 = spec(&TINY.replace("[\"sigma_b\"]", "[\"table1\"]"));
+    assert_eq!(
+        t1.jobs[0].params.stages,
+        vec![StageKind::Generate, StageKind::Relax, StageKind::Analyse]
+    );
+    assert!(t1.jobs[0].params.compress.is_none());
+    assert!(!t1.notes.is_empty(), "an unused [compress] is reported");
+    let t1b = spec(
+        &TINY
+            .replace("[\"sigma_b\"]", "[\"table1\"]")
+            .replace("speed_um_per_us = 1.0", "speed_um_per_us = 2.0"),
+    );
+    assert_eq!(t1.jobs[0].identity.id, t1b.jobs[0].identity.id);
+    // Compression stops at the largest need + margin, or at max_strain.
+    assert_eq!(
+        a.jobs[0].params.compress.as_ref().unwrap().final_strain,
+        0.1 + 0.01
+    );
+    let modulus = spec(&TINY.replace("[\"sigma_b\"]", "[\"modulus\"]"));
+    assert_eq!(
+        modulus.jobs[0]
+            .params
+            .compress
+            .as_ref()
+            .unwrap()
+            .final_strain,
+        0.05 + 0.01
+    );
+    let far = spec(&TINY.replace(
+        "speed_um_per_us = 1.0",
+        "speed_um_per_us = 1.0\nmax_strain = 0.3",
+    ));
+    assert_eq!(
+        far.jobs[0].params.compress.as_ref().unwrap().final_strain,
+        0.3
+    );
+    assert_eq!(far.jobs[0].params.model.punch_speed_um_per_us, 1.0);
+}
+
+#[test]
+fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_alone() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("ledger.sqlite");
+    let s = spec(TINY);
+    let mut store = Store::open(&ledger).unwrap();
+    let r = store.plan(&s).unwrap();
+    assert_eq!(r.count(PlanClass::New), 2);
+    let r = store.plan(&s).unwrap();
+    assert_eq!(r.count(PlanClass::New), 0);
+    assert_eq!(r.count(PlanClass::Unchanged), 2);
+    assert_eq!(store.job_summaries().unwrap().len(), 2);
+    drop(store);
+
+    run_all(&ledger);
+    let store = Store::open_existing(&ledger).unwrap();
+    let before = store.job_summaries().unwrap();
+    assert!(
+        before
+            .iter()
+            .all(|(_, st, _, h)| st == "done" && h.is_some())
+    );
+    assert_eq!(store.classify(&s).unwrap().count(PlanClass::Finished), 2);
+    drop(store);
+
+    // Change one physical parameter: two new jobs, the two finished ones retired but kept.
+    let changed = spec(&TINY.replace("time_us = 0.05", "time_us = 0.04"));
+    let mut store = Store::open_existing(&ledger).unwrap();
+    let dry = store.classify(&changed).unwrap();
+    assert_eq!(dry.count(PlanClass::New), 2);
+    assert_eq!(
+        store.job_summaries().unwrap().len(),
+        2,
+        "classify writes nothing"
+    );
+    let r = store.plan(&changed).unwrap();
+    assert_eq!(r.count(PlanClass::New), 2);
+    assert_eq!(r.retired.len(), 2);
+    let after = store.job_summaries().unwrap();
+    assert_eq!(after.len(), 4);
+    assert_eq!(&after[..2], &before[..], "finished jobs untouched");
+    let st = store.status().unwrap();
+    assert_eq!(st.jobs["pending"], 2);
+    assert_eq!(st.jobs["retired"], 2);
+    assert_eq!(
+        st.jobs["done"], 0,
+        "retired jobs are not counted as this plan's"
+    );
+    // Planning the original again brings the finished jobs back as finished.
+    let r = store.plan(&s).unwrap();
+    assert_eq!(r.count(PlanClass::Finished), 2);
+    assert_eq!(store.status().unwrap().jobs["done"], 2);
+}
+
+#[test]
+fn status_counts_stages_in_one_query() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&spec(TINY)).unwrap();
+    let st = store.status().unwrap();
+    assert_eq!(st.stages.len(), 4);
+    assert!(st.stages.iter().all(|c| c.pending == 2 && c.done == 0));
+    assert!(st.running.is_empty() && st.failed.is_empty());
+    // A claimed job shows up as running.
+    let c = store.claim("w", Duration::from_secs(30)).unwrap().unwrap();
+    store
+        .stage_started(&c.lease, Duration::from_secs(30), 0, 0, 0)
+        .unwrap();
+    let st = store.status().unwrap();
+    assert_eq!(st.jobs["running"], 1);
+    assert_eq!(st.running.len(), 1);
+    assert_eq!(st.running[0].stage.as_deref(), Some("generate"));
+    store.job_failed(&c.lease, "boom").unwrap();
+    let st = store.status().unwrap();
+    assert_eq!(st.failed.len(), 1);
+    assert_eq!(st.failed[0].error, "boom");
+    assert_eq!(st.failed[0].stage.as_deref(), Some("generate"));
+    // The lease fence: a stale lease can write nothing.
+    let mut stale = c.lease.clone();
+    stale.attempt += 1;
+    assert!(matches!(
+        store.job_done(&stale, "x"),
+        Err(StoreError::LeaseLost(_))
+    ));
+}
+
+#[test]
+fn an_expired_lease_is_reclaimed_and_the_old_holder_is_fenced_out() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&spec(TINY)).unwrap();
+    let a = store
+        .claim("a", Duration::from_millis(200))
+        .unwrap()
+        .unwrap();
+    let b = store.claim("b", Duration::from_secs(30)).unwrap().unwrap();
+    assert_ne!(
+        a.lease.job_id, b.lease.job_id,
+        "a live lease is not handed out twice"
+    );
+    assert!(store.claim("c", Duration::from_secs(30)).unwrap().is_none());
+    std::thread::sleep(Duration::from_millis(300));
+    let c = store.claim("c", Duration::from_secs(30)).unwrap().unwrap();
+    assert_eq!(c.lease.job_id, a.lease.job_id);
+    assert_eq!(c.reclaimed_from.as_deref(), Some("a"));
+    assert!(matches!(
+        store.heartbeat(&a.lease, Duration::from_secs(30), None),
+        Err(StoreError::LeaseLost(_))
+    ));
+    store
+        .heartbeat(&c.lease, Duration::from_secs(30), None)
+        .unwrap();
+}
+
+#[test]
+fn a_database_from_a_newer_schema_is_refused_and_left_untouched() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    drop(Store::open(&ledger).unwrap());
+    {
+        let c = rusqlite::Connection::open(&ledger).unwrap();
+        c.pragma_update(None, "user_version", SCHEMA_VERSION + 1)
+            .unwrap();
+    }
+    let err = Store::open(&ledger).err().expect("refused");
+    assert!(matches!(err, StoreError::TooNew { found, .. } if found == SCHEMA_VERSION + 1));
+    let msg = err.to_string();
+    assert!(msg.contains("newer than this turfsim knows"), "{msg}");
+    assert!(Store::open_read_only(&ledger).is_err());
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let v: u32 = c
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    assert_eq!(v, SCHEMA_VERSION + 1);
+    // Through the binary: a clear message, non-zero exit.
+    let f = dir.path().join("c.toml");
+    std::fs::write(&f, TINY).unwrap();
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign", "plan"])
+        .arg(&f)
+        .arg("--db")
+        .arg(&ledger)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("schema version 2, newer than this turfsim knows (1)"),
+        "{err}"
+    );
+}
+
+#[test]
+fn fresh_ledger_is_wal_with_all_migrations() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let s = Store::open(&ledger).unwrap();
+    assert_eq!(s.schema_version().unwrap(), SCHEMA_VERSION);
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let mode: String = c
+        .query_row("PRAGMA journal_mode", [], |r| r.get(0))
+        .unwrap();
+    assert_eq!(mode, "wal");
+}
+
+#[test]
+fn bad_campaign_files_give_their_messages() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/bad");
+    let mut n = 0;
+    let mut entries: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .collect();
+    entries.sort();
+    for p in entries {
+        if p.extension().is_none_or(|e| e != "toml") {
+            continue;
+        }
+        let text = std::fs::read_to_string(&p).unwrap();
+        let expected = text
+            .lines()
+            .next()
+            .and_then(|l| l.strip_prefix("# error: "))
+            .unwrap_or_else(|| {
+                panic!("{}: first line must be `# error: <substring>`", p.display())
+            });
+        let err = CampaignSpec::from_file(&p)
+            .err()
+            .unwrap_or_else(|| panic!("{} was accepted", p.display()))
+            .to_string();
+        assert!(
+            err.contains(expected),
+            "{}:\n  expected: {expected}\n  got:      {err}",
+            p.display()
+        );
+        assert!(
+            err.contains(&p.display().to_string()),
+            "message names the file: {err}"
+        );
+        n += 1;
+    }
+    assert!(n >= 20, "corpus has {n} files");
+}
+
+#[test]
+fn shipped_campaigns_parse() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("campaigns");
+    let demo = CampaignSpec::from_file(&root.join("demo.toml")).unwrap();
+    assert_eq!(demo.jobs.len(), 2);
+    let paper = CampaignSpec::from_file(&root.join("paper.toml")).unwrap();
+    assert_eq!(paper.jobs.len(), 3 * 4 * 2);
+    let angles: std::collections::BTreeSet<u64> = paper
+        .jobs
+        .iter()
+        .map(|j| j.params.cone_angle_deg.to_bits())
+        .collect();
+    assert_eq!(angles.len(), 4);
+    assert!(paper.jobs.iter().any(|j| j.params.cone_angle_deg == 22.5));
+    let p = &paper.jobs[0].params;
+    assert_eq!((p.turf.n_tubes, p.turf.elements_per_tube), (50, 100));
+    assert_eq!(p.relax.time_us, 0.2);
+    assert_eq!(p.compress.as_ref().unwrap().speed_um_per_us, 3.0);
+}
+
+#[test]
+fn checkpoint_files_round_trip_exactly_and_detect_damage() {
+    let dir = tempfile::tempdir().unwrap();
+    let s = spec(TINY);
+    let job = &s.jobs[0].params;
+    let exec = FakeExecutor::default();
+    let g = exec.start(job, StageKind::Generate, None).unwrap();
+    let mut r = exec.start(job, StageKind::Relax, Some(&g)).unwrap();
+    exec.advance(job, &mut r, 20, 1).unwrap();
+    assert!(
+        r.series.iter().all(|x| x.punch_z.is_nan()),
+        "NaN must survive the round trip"
+    );
+    let p = dir.path().join("a.ckpt");
+    let h = ckpt::write_state_atomic(&p, &r).unwrap();
+    assert_eq!(h, ckpt::file_blake3(&p).unwrap());
+    let back = ckpt::read_state(&p).unwrap();
+    assert_eq!(
+        ckpt::state_content_hash(&back),
+        ckpt::state_content_hash(&r)
+    );
+    assert_eq!(back.series.len(), r.series.len());
+    let names: Vec<_> = std::fs::read_dir(dir.path())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name())
+        .collect();
+    assert_eq!(names.len(), 1, "no temporary file left: {names:?}");
+
+    let bytes = std::fs::read(&p).unwrap();
+    std::fs::write(&p, &bytes[..bytes.len() - 7]).unwrap();
+    assert!(ckpt::read_state(&p).is_err(), "truncation detected");
+    let mut flipped = bytes.clone();
+    let mid = flipped.len() / 2;
+    flipped[mid] ^= 0x04;
+    std::fs::write(&p, &flipped).unwrap();
+    assert!(ckpt::read_state(&p).is_err(), "bit flip detected");
+}
+
+#[test]
+fn fake_executor_is_independent_of_chunking_and_threads() {
+    let s = spec(TINY);
+    let job = &s.jobs[1].params;
+    let exec = FakeExecutor::default();
+    let g = exec.start(job, StageKind::Generate, None).unwrap();
+    let mut a = exec.start(job, StageKind::Relax, Some(&g)).unwrap();
+    exec.advance(job, &mut a, u64::MAX, 1).unwrap();
+    let mut b = exec.start(job, StageKind::Relax, Some(&g)).unwrap();
+    while !b.done {
+        exec.advance(job, &mut b, 7, 3).unwrap();
+    }
+    assert!(a.done);
+    assert_eq!(ckpt::state_content_hash(&a), ckpt::state_content_hash(&b));
+}

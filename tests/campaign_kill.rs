@@ -1,0 +1,388 @@
+//! Campaign engine through the binary: kill -9 at several points (inside a checkpoint write
+//! too) then resume gives the bits of an uninterrupted run; damaged checkpoints are skipped
+//! with a message; two `campaign run` processes never run a job twice; failures are reported.
+//! All with the fake executor (`TURFSIM_EXECUTOR=fake`).
+
+use std::path::{Path, PathBuf};
+use std::process::{Child, Command, Output, Stdio};
+use std::time::{Duration, Instant};
+
+use turfsim::campaign::Store;
+use turfsim::campaign::store::CheckpointRow;
+use turfsim::sim::StageKind;
+
+fn campaign_text(densities: &str, angles: &str, keep: u32) -> String {
+    format!(
+        r#"
+[campaign]
+name = "k"
+
+[grid]
+seed_density_per_um2 = {densities}
+cone_angle = {angles}
+realizations = 1
+
+[turf]
+n_tubes = 4
+elements_per_tube = 6
+element_length_um = 0.1
+walk_step_um = 1.0
+
+[model]
+time_step_us = 0.001
+
+[relax]
+time_us = 0.3
+
+[compress]
+speed_um_per_us = 1.0
+
+[checkpoint]
+every_steps = 20
+keep = {keep}
+
+[report]
+wants = ["sigma_b"]
+"#
+    )
+}
+
+struct Camp {
+    _dir: tempfile::TempDir,
+    file: PathBuf,
+    ledger: PathBuf,
+}
+
+fn camp(text: &str) -> Camp {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    std::fs::write(&file, text).unwrap();
+    let ledger = dir.path().join("run").join("ledger.sqlite");
+    let c = Camp {
+        _dir: dir,
+        file,
+        ledger,
+    };
+    let out = cmd(&c, &["plan"]).arg(&c.file).output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    c
+}
+
+fn cmd(c: &Camp, args: &[&str]) -> Command {
+    let mut k = Command::new(env!("CARGO_BIN_EXE_turfsim"));
+    k.arg("campaign").args(args).arg("--db").arg(&c.ledger);
+    k.env("TURFSIM_EXECUTOR", "fake")
+        .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
+        .env_remove("TURFSIM_CKPT_PAUSE_MS")
+        .env_remove("TURFSIM_FAKE_FAIL");
+    k
+}
+
+fn spawn_run(c: &Camp, args: &[&str], env: &[(&str, &str)]) -> Child {
+    let mut k = cmd(c, &["run", "--lease-secs", "1"]);
+    k.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
+    for (a, b) in env {
+        k.env(a, b);
+    }
+    k.spawn().unwrap()
+}
+
+fn finish(c: &Camp, verb: &str, args: &[&str]) -> Output {
+    let out = cmd(c, &[verb, "--lease-secs", "1"])
+        .args(args)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{verb} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
+/// (job id, final content hash), every job done.
+fn finals(c: &Camp) -> Vec<(String, String)> {
+    let s = Store::open_existing(&c.ledger).unwrap();
+    s.job_summaries()
+        .unwrap()
+        .into_iter()
+        .map(|(id, state, _, h)| {
+            assert_eq!(state, "done", "job {id}");
+            (id, h.expect("final hash"))
+        })
+        .collect()
+}
+
+fn checkpoints(c: &Camp) -> Vec<(String, CheckpointRow)> {
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let mut all = Vec::new();
+    for (id, ..) in s.job_summaries().unwrap() {
+        for r in s.checkpoints(&id).unwrap() {
+            all.push((id.clone(), r));
+        }
+    }
+    all
+}
+
+fn tmp_files(c: &Camp) -> Vec<PathBuf> {
+    let jobs = c.ledger.parent().unwrap().join("jobs");
+    let mut v = Vec::new();
+    for d in std::fs::read_dir(jobs).into_iter().flatten().flatten() {
+        for f in std::fs::read_dir(d.path()).into_iter().flatten().flatten() {
+            if f.file_name().to_string_lossy().contains(".tmp-") {
+                v.push(f.path());
+            }
+        }
+    }
+    v
+}
+
+fn wait_for(child: &mut Child, what: &str, mut cond: impl FnMut() -> bool) {
+    let t0 = Instant::now();
+    while !cond() {
+        if let Some(st) = child.try_wait().unwrap() {
+            panic!("run exited ({st}) before {what}");
+        }
+        assert!(
+            t0.elapsed() < Duration::from_secs(60),
+            "timed out waiting for {what}"
+        );
+        std::thread::sleep(Duration::from_millis(5));
+    }
+}
+
+fn kill9(mut child: Child) -> String {
+    child.kill().unwrap(); // SIGKILL on Unix
+    let out = child.wait_with_output().unwrap();
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+fn reference(text: &str) -> Vec<(String, String)> {
+    let c = camp(text);
+    finish(&c, "run", &[]);
+    finals(&c)
+}
+
+#[test]
+fn kill9_at_several_points_then_resume_gives_identical_bits() {
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    let slow = [("TURFSIM_FAKE_STEP_SLEEP_US", "1500")];
+
+    // 1. Mid-relax, after a few checkpoints.
+    let mut ch = spawn_run(&c, &[], &slow);
+    wait_for(&mut ch, "3 relax checkpoints", || {
+        checkpoints(&c)
+            .iter()
+            .filter(|(_, r)| r.stage == StageKind::Relax)
+            .count()
+            >= 3
+    });
+    kill9(ch);
+
+    // 2. Inside a checkpoint write: the temporary file exists, the rename has not happened.
+    let mut ch = spawn_run(
+        &c,
+        &["--workers", "2"],
+        &[slow[0], ("TURFSIM_CKPT_PAUSE_MS", "5000")],
+    );
+    wait_for(&mut ch, "a checkpoint write in progress", || {
+        !tmp_files(&c).is_empty()
+    });
+    kill9(ch);
+    let orphans = tmp_files(&c);
+    assert!(!orphans.is_empty(), "the kill left a temporary file");
+
+    // 3. Mid-compression (stage boundary crossed), with another thread count.
+    let mut ch = spawn_run(&c, &["--threads", "2"], &slow);
+    wait_for(&mut ch, "a compress checkpoint", || {
+        checkpoints(&c)
+            .iter()
+            .any(|(_, r)| r.stage == StageKind::Compress && !r.stage_done)
+    });
+    let err3 = kill9(ch);
+
+    // Resume with two workers and two threads each; leases of the dead run expire first.
+    let out = finish(&c, "resume", &["--workers", "2", "--threads", "2"]);
+    let err = format!("{err3}{}", String::from_utf8_lossy(&out.stderr));
+    assert!(err.contains("removed orphaned temporary file"), "{err}");
+    assert!(err.contains("taking the job over"), "{err}");
+    for o in &orphans {
+        assert!(!o.exists(), "orphan {} still there", o.display());
+    }
+    assert!(tmp_files(&c).is_empty());
+    assert_eq!(
+        finals(&c),
+        want,
+        "interrupted + resumed must equal uninterrupted"
+    );
+    // Every checkpoint recorded verifies against its file.
+    for (_, r) in checkpoints(&c) {
+        let p = c.ledger.parent().unwrap().join(&r.path);
+        assert_eq!(turfsim::campaign::ckpt::file_blake3(&p).unwrap(), r.blake3);
+    }
+}
+
+#[test]
+fn truncated_bitflipped_and_missing_checkpoints_are_skipped_with_a_message() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 5);
+    let want = reference(&text);
+    let c = camp(&text);
+    let mut ch = spawn_run(&c, &[], &[("TURFSIM_FAKE_STEP_SLEEP_US", "1500")]);
+    wait_for(&mut ch, "5 relax checkpoints", || {
+        checkpoints(&c)
+            .iter()
+            .filter(|(_, r)| r.stage == StageKind::Relax)
+            .count()
+            >= 5
+    });
+    kill9(ch);
+    let rows: Vec<CheckpointRow> = checkpoints(&c).into_iter().map(|(_, r)| r).collect();
+    assert!(rows.len() >= 4);
+    let root = c.ledger.parent().unwrap();
+    let (newest, second, third, fourth) = (&rows[0], &rows[1], &rows[2], &rows[3]);
+    let p0 = root.join(&newest.path);
+    let len = std::fs::metadata(&p0).unwrap().len();
+    std::fs::OpenOptions::new()
+        .write(true)
+        .open(&p0)
+        .unwrap()
+        .set_len(len / 2)
+        .unwrap();
+    let p1 = root.join(&second.path);
+    let mut b = std::fs::read(&p1).unwrap();
+    let i = b.len() / 3;
+    b[i] ^= 0x10;
+    std::fs::write(&p1, b).unwrap();
+    let p2 = root.join(&third.path);
+    std::fs::remove_file(&p2).unwrap();
+
+    let out = finish(&c, "resume", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    for (p, why) in [
+        (&p0, "blake3 mismatch"),
+        (&p1, "blake3 mismatch"),
+        (&p2, "file is missing"),
+    ] {
+        let line = err
+            .lines()
+            .find(|l| l.contains(&*p.display().to_string()))
+            .unwrap_or_else(|| panic!("no message names {}:\n{err}", p.display()));
+        assert!(line.contains(why), "{line}");
+        assert!(
+            line.contains("falling back to the previous checkpoint"),
+            "{line}"
+        );
+    }
+    let out = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        out.contains(&format!("resuming from relax step {}", fourth.step)),
+        "should resume from the fourth newest: {out}"
+    );
+    assert_eq!(finals(&c), want);
+}
+
+#[test]
+fn two_processes_never_run_a_job_twice() {
+    let text = campaign_text("[25, 50, 100]", "[\"pi/3\", \"pi/4\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    let env = [("TURFSIM_FAKE_STEP_SLEEP_US", "300")];
+    let a = spawn_run(&c, &["--workers", "2"], &env);
+    let b = spawn_run(&c, &["--workers", "2"], &env);
+    for ch in [a, b] {
+        let out = ch.wait_with_output().unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    }
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let jobs = s.job_summaries().unwrap();
+    assert_eq!(jobs.len(), 6);
+    for (id, state, attempt, _) in &jobs {
+        assert_eq!(state, "done");
+        assert_eq!(*attempt, 1, "job {id} was claimed {attempt} times");
+    }
+    assert_eq!(finals(&c), want);
+}
+
+#[test]
+fn a_failing_job_is_reported_and_can_be_retried() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    let out = cmd(&c, &["run"])
+        .env("TURFSIM_FAKE_FAIL", "relax@45")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let st = cmd(&c, &["status", "--json"]).output().unwrap();
+    assert!(st.status.success());
+    let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
+    assert_eq!(v["jobs"]["failed"], 1);
+    assert_eq!(v["failed"][0]["stage"], "relax");
+    let e = v["failed"][0]["error"].as_str().unwrap();
+    assert!(
+        e.contains("relax at step 45") && e.contains("injected failure"),
+        "{e}"
+    );
+    let relax = v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|s| s["stage"] == "relax")
+        .unwrap();
+    assert_eq!(relax["failed"], 1);
+    assert_eq!(v["stages"][0]["done"], 1, "generate finished");
+    let text_status = cmd(&c, &["status"]).output().unwrap();
+    assert!(String::from_utf8_lossy(&text_status.stdout).contains("injected failure"));
+    // Not retried by default; retried (from its checkpoints) on request.
+    finish(&c, "resume", &[]);
+    assert_eq!(
+        Store::open_existing(&c.ledger)
+            .unwrap()
+            .status()
+            .unwrap()
+            .jobs["failed"],
+        1
+    );
+    finish(&c, "run", &["--retry-failed"]);
+    assert_eq!(finals(&c), want);
+}
+
+#[test]
+fn dry_run_writes_nothing_and_run_refuses_without_an_executor() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    std::fs::write(&file, campaign_text("[50]", "[\"pi/3\"]", 3)).unwrap();
+    let ledger = dir.path().join("x").join("ledger.sqlite");
+    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign", "plan", "--dry-run"])
+        .arg(&file)
+        .arg("--db")
+        .arg(&ledger)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    let s = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        s.contains("1 new")
+            && s.contains("generate -> relax -> compress(to strain 0.11) -> analyse"),
+        "{s}"
+    );
+    assert!(!Path::new(&ledger).exists());
+    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign", "run", "--db"])
+        .arg(&ledger)
+        .env_remove("TURFSIM_EXECUTOR")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+}
