@@ -468,7 +468,7 @@ fn stages(
             }
             *beat.progress.lock().expect("progress lock") =
                 Some((ord, st.stage_step, rate.unwrap_or(0.0)));
-            if st.done || st.stage_step % every == 0 {
+            if st.done || st.stage_step.is_multiple_of(every) {
                 checkpoint(store, opts, claim, rel_dir, root, ord, &st, rate)?;
                 written_at = Some(st.stage_step);
             }

@@ -274,7 +274,7 @@ impl StageExecutor for FakeExecutor {
             state.scene.time += dt;
             state.scene.step += 1;
             state.stage_step += 1;
-            if state.stage_step % 10 == 0 || state.kind == StageKind::Analyse {
+            if state.stage_step.is_multiple_of(10) || state.kind == StageKind::Analyse {
                 state.series.push(sample);
             }
             if state.stage_step >= state.stage_steps_total {

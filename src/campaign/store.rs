@@ -277,6 +277,10 @@ pub struct FailedJob {
     pub error: String,
 }
 
+/// (job id, state, attempt (claims so far), final content hash), as listed by
+/// [`Store::job_summaries`].
+pub type JobSummary = (String, String, i64, Option<String>);
+
 /// An open ledger.
 pub struct Store {
     conn: Connection,
@@ -944,7 +948,7 @@ impl Store {
     }
 
     /// (id, state, attempt, final content hash) of every job, in planning order.
-    pub fn job_summaries(&self) -> Result<Vec<(String, String, i64, Option<String>)>, StoreError> {
+    pub fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
         let mut stmt = self
             .conn
             .prepare("SELECT id, state, attempt, final_content_hash FROM jobs ORDER BY seq")
