@@ -10,6 +10,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod analysis;
+pub mod campaign;
 pub mod cli;
 pub mod integrate;
 pub mod io;

@@ -4,6 +4,7 @@
 use clap::{Parser, Subcommand};
 
 pub mod bench;
+pub mod campaign;
 pub mod validate;
 
 /// turfsim: carbon-nanotube turf mechanics as checkpointable campaigns.
@@ -24,6 +25,9 @@ pub enum Command {
     /// Benchmarks and the measurements behind numerical choices (tables).
     #[command(subcommand)]
     Bench(bench::BenchCmd),
+    /// Plan, run, resume and inspect parameter-sweep campaigns.
+    #[command(subcommand)]
+    Campaign(campaign::CampaignCmd),
 }
 
 /// Run a parsed command line.
@@ -31,5 +35,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
     match cli.command {
         Command::Validate(c) => validate::run(c),
         Command::Bench(c) => bench::run(c),
+        Command::Campaign(c) => campaign::run(c),
     }
 }
