@@ -1,10 +1,7 @@
 //! Checkpoint files: the one seam between the campaign engine and the storage format.
 //!
-//! TEMPORARY implementation until the HDF5 `io` module lands; it has exactly that module's
-//! signatures so the swap touches only this file. Format: the magic line
-//! `turfsim-state/postcard/1\n`, then the [`StageState`] in postcard (exact f64 bits, NaN
-//! kept), then the 32-byte blake3 of the postcard payload, so a truncated or altered file is
-//! recognised even without the ledger's hash.
+//! A checkpoint is an HDF5 stage-state file written by [`crate::io`] (layout in
+//! docs/files.md; every file carries its own content hash, checked on every read).
 //!
 //! Writing: a temporary file `<name>.tmp-<pid>-<n>` in the same folder, `fsync`, rename to
 //! `<name>`, `fsync` of the folder. A kill at any moment leaves either the old state of the
@@ -12,16 +9,13 @@
 //!
 //! Test hook: with `TURFSIM_CKPT_PAUSE_MS=n` the writer sleeps n ms between writing the
 //! temporary file and renaming it, so a test can kill a process inside a checkpoint write.
-//! (The HDF5 replacement must keep this hook.)
 
 use std::fs;
-use std::io::Write;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicU64, Ordering};
 
+use crate::io;
 use crate::sim::StageState;
-
-const MAGIC: &[u8] = b"turfsim-state/postcard/1\n";
 
 /// Marker in the names of temporary files (anything containing it is an orphan after a kill).
 pub const TMP_MARKER: &str = ".tmp-";
@@ -54,13 +48,16 @@ fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
     }
 }
 
-fn encode(state: &StageState) -> Vec<u8> {
-    postcard::to_stdvec(state).expect("StageState serialises")
+fn from_io(path: &Path, e: io::IoError) -> IoError {
+    IoError::Corrupt {
+        path: path.to_path_buf(),
+        why: e.to_string(),
+    }
 }
 
 /// blake3 hex of a state's content, independent of the file format.
 pub fn state_content_hash(state: &StageState) -> String {
-    blake3::hash(&encode(state)).to_hex().to_string()
+    io::state_content_hash(state)
 }
 
 /// blake3 hex of a file's bytes.
@@ -76,11 +73,6 @@ static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 /// Write `state` to `path` atomically (tmp, fsync, rename, fsync folder); returns the blake3
 /// hex of the file written.
 pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoError> {
-    let payload = encode(state);
-    let mut bytes = Vec::with_capacity(MAGIC.len() + payload.len() + 32);
-    bytes.extend_from_slice(MAGIC);
-    bytes.extend_from_slice(&payload);
-    bytes.extend_from_slice(blake3::hash(&payload).as_bytes());
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().expect("checkpoint path has a file name");
     let tmp = dir.join(format!(
@@ -89,11 +81,11 @@ pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoE
         std::process::id(),
         TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
-    {
-        let mut f = fs::File::create(&tmp).map_err(os(&tmp))?;
-        f.write_all(&bytes).map_err(os(&tmp))?;
-        f.sync_all().map_err(os(&tmp))?;
-    }
+    io::write_state(&tmp, state).map_err(|e| from_io(&tmp, e))?;
+    fs::File::open(&tmp)
+        .and_then(|f| f.sync_all())
+        .map_err(os(&tmp))?;
+    let hash = file_blake3(&tmp)?;
     if let Some(ms) = std::env::var("TURFSIM_CKPT_PAUSE_MS")
         .ok()
         .and_then(|v| v.parse::<u64>().ok())
@@ -104,27 +96,16 @@ pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoE
     fs::File::open(dir)
         .and_then(|d| d.sync_all())
         .map_err(os(dir))?;
-    Ok(blake3::hash(&bytes).to_hex().to_string())
+    Ok(hash)
 }
 
-/// Read a checkpoint, checking its framing and internal checksum.
+/// Read a checkpoint (the io layer checks format, version and the embedded content hash).
 pub fn read_state(path: &Path) -> Result<StageState, IoError> {
-    let bytes = fs::read(path).map_err(os(path))?;
-    let corrupt = |why: String| IoError::Corrupt {
-        path: path.to_path_buf(),
-        why,
-    };
-    if bytes.len() < MAGIC.len() + 32 || !bytes.starts_with(MAGIC) {
-        return Err(corrupt(format!(
-            "not a turfsim checkpoint or truncated ({} bytes)",
-            bytes.len()
-        )));
+    if !path.exists() {
+        return Err(IoError::Os {
+            path: path.to_path_buf(),
+            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such checkpoint"),
+        });
     }
-    let (payload, sum) = bytes[MAGIC.len()..].split_at(bytes.len() - MAGIC.len() - 32);
-    if blake3::hash(payload).as_bytes() != sum {
-        return Err(corrupt(
-            "internal checksum mismatch (truncated or altered)".into(),
-        ));
-    }
-    postcard::from_bytes(payload).map_err(|e| corrupt(format!("cannot decode state: {e}")))
+    io::read_state(path).map_err(|e| from_io(path, e))
 }
