@@ -9,8 +9,10 @@
 // nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+pub mod analysis;
 pub mod cli;
 pub mod integrate;
 pub mod model;
 pub mod sim;
+pub mod turf;
 pub mod validate;

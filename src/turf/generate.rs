@@ -1,0 +1,406 @@
+//! The turf generator: seeds, constrained random walks, C2 splines, arc-length cutting,
+//! projection onto the inextensibility constraints, and overlap removal.
+//!
+//! Per tube i (in index order, from its own ChaCha stream 1 + i):
+//! 1. control points P_0 = (seed_i, 0), P_1.. by [`crate::turf::walk`], ceil(L/w) + 2 steps;
+//! 2. C2 spline through them ([`crate::turf::spline`]), base tangent per
+//!    [`crate::turf::BaseTangent`];
+//! 3. nodes at arc lengths s_k = k l (k = 0..n) exactly, tangents = unit spline tangents;
+//! 4. projection onto c_k = 0 (`project_to_constraints`, lumped-mass metric, base clamped)
+//!    to `params.constraint_tol`;
+//! 5. overlap check of the projected tube against all accepted tubes and its own periodic
+//!    images ([`crate::turf::overlap`]): every centre-line distance must be >= the clearance
+//!    D + r_eq, i.e. every wall distance at least the LJ equilibrium distance, so no pair
+//!    starts inside the repulsive core (let alone interpenetrating).
+//!    - *Redraw* (first `strict_redraws_per_tube` attempts): on a violation at arc length s
+//!      in spline span k, keep P_0..P_k and redraw the later steps (the span's shape depends
+//!      on P_{k+1}); after every [`BACKTRACK_EVERY`] failures at the same span keep one
+//!      control point fewer. If the walk keeps failing with only the seed kept
+//!      ([`RELOCATE_AFTER`] times), the seed is boxed in by leaning neighbours and is
+//!      moved to a new admissible place (counted).
+//!    - *Repair* (after that): the attempt is pushed locally away from what it touches: for
+//!      each cluster of violating chords, the candidate's nodes move along the separation
+//!      direction by the deficit (clearance x 1.02 - distance) times a smooth bump
+//!      cos^2(pi (s - s_v) / (2 a)), a = [`REPAIR_HALF_WIDTH_UM`], tapered to zero (with
+//!      zero slope) at the clamped base; tangents follow the bump's slope; then project and
+//!      re-check, up to [`REPAIR_SWEEPS`] times. Accepted tubes never move.
+//!    - If neither works, the next redraw follows; after `max_redraws_per_tube` attempts
+//!      the generator fails with [`TurfError::OverlapUnresolved`]: never an endless loop,
+//!      never a silent overlap.
+//!
+//! Why repair at all: literal random walks at rho_S = 100 /um^2 cross each other about
+//! 20 times per tube (measured, docs/turf.md); rejection alone cannot place the last tubes.
+//!
+//! Tube i depends on its own stream and on the accepted tubes 0..i-1, a fixed order, so the
+//! turf is a pure function of (spec, params) on any machine.
+
+use super::overlap::{ChordGrid, Violation};
+use super::rng::{SEED_STREAM, Stream, tube_stream};
+use super::seeds::{max_seed_attempts, periodic_distance, place_seeds};
+use super::spec::{BaseTangent, TurfError, TurfSpec};
+use super::spline::Spline;
+use super::walk::{redraw_from, steps_for};
+use crate::integrate::TubeWork;
+use crate::integrate::leapfrog::project_to_constraints;
+use crate::model::{
+    Diagnostics, ElementMatrices, EndBc, Generation, ModelParams, Scene, Tube, Vec3,
+};
+
+/// Failures at one spline span after which the walk backs up by one more control point.
+pub const BACKTRACK_EVERY: u32 = 8;
+
+/// Failures with only the seed kept after which the seed is relocated.
+pub const RELOCATE_AFTER: u32 = 64;
+
+/// Newton iterations allowed for the projection of a generated tube.
+pub const PROJECTION_MAX_ITER: u32 = 50;
+
+/// Half-width a of the repair bump, um.
+pub const REPAIR_HALF_WIDTH_UM: f64 = 0.5;
+
+/// Push-and-project sweeps of one repair.
+pub const REPAIR_SWEEPS: u32 = 12;
+
+/// What the generator did, for provenance and diagnostics.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct GenerationReport {
+    /// Periodic cell (Lx, Ly), um.
+    pub cell_um: [f64; 2],
+    /// Seed candidates drawn by random sequential adsorption.
+    pub seed_attempts: u64,
+    /// Coverage rho_S pi s^2 / 4 of the minimum spacing.
+    pub seed_coverage: f64,
+    /// Smallest periodic distance between two seeds (after relocations), um (infinite for
+    /// one tube).
+    pub min_seed_distance_um: f64,
+    /// Seeds moved because their tube could not leave the substrate without overlap.
+    pub seeds_relocated: u32,
+    /// Required centre-line clearance D + r_eq, um.
+    pub clearance_um: f64,
+    /// Random-walk steps per tube.
+    pub walk_steps_per_tube: usize,
+    /// Walk redraws over all tubes (overlap removal).
+    pub redraws_total: u64,
+    /// Largest number of redraws of one tube.
+    pub redraws_max_per_tube: u32,
+    /// Tubes that needed at least one redraw.
+    pub tubes_redrawn: usize,
+    /// Tubes accepted after a local repair push.
+    pub tubes_repaired: usize,
+    /// Largest node displacement made by a repair, um.
+    pub max_repair_push_um: f64,
+    /// Smallest centre-line distance between different tubes (or far parts of one tube,
+    /// periodic images included) in the final turf, um; >= clearance by construction.
+    pub min_tube_distance_um: f64,
+    /// Largest inextensibility residual max |c_k| / l after projection (dimensionless).
+    pub max_constraint_residual: f64,
+    /// Largest node displacement made by the final projection of a tube, um.
+    pub max_projection_shift_um: f64,
+    /// Largest number of Newton iterations of a projection.
+    pub max_projection_iterations: u32,
+}
+
+/// Build the (unprojected) tube of `n` elements of length `l` from a spline by arc length.
+pub fn tube_from_spline(spline: &Spline, n: usize, l: f64) -> Tube {
+    let mut q = Vec::with_capacity(2 * (n + 1));
+    for k in 0..=n {
+        let (r, t) = spline.at_arc(k as f64 * l);
+        q.push(r);
+        q.push(t);
+    }
+    Tube {
+        elem_len: l,
+        v: vec![Vec3::zeros(); q.len()],
+        q,
+        lambda: vec![0.0; 2 * n + 1],
+        base: EndBc::Clamped,
+        top: EndBc::Free,
+    }
+}
+
+/// A new seed position at least `spacing` (periodic) from all of `others`, drawn uniformly
+/// from `stream`; None if the attempt budget runs out.
+fn relocate_seed(
+    others: &[[f64; 2]],
+    cell: [f64; 2],
+    spacing: f64,
+    stream: &mut Stream,
+) -> Option<[f64; 2]> {
+    for _ in 0..max_seed_attempts(others.len() + 1) {
+        let p = [stream.uniform(0.0, cell[0]), stream.uniform(0.0, cell[1])];
+        if others
+            .iter()
+            .all(|q| periodic_distance(p, *q, cell) >= spacing)
+        {
+            return Some(p);
+        }
+    }
+    None
+}
+
+/// Base tangent of a walk.
+fn base_tangent(kind: BaseTangent, points: &[Vec3]) -> Vec3 {
+    match kind {
+        BaseTangent::Vertical => Vec3::z(),
+        BaseTangent::FirstStep => (points[1] - points[0]).normalize(),
+    }
+}
+
+/// Shared, read-only context of the tube loop.
+struct Ctx<'a> {
+    mats: ElementMatrices,
+    rho: f64,
+    tol: f64,
+    clearance: f64,
+    grid: &'a ChordGrid,
+}
+
+/// Project a tube; returns (residual, iterations).
+fn project(
+    tube: &mut Tube,
+    ctx: &Ctx,
+    work: &mut TubeWork,
+    index: usize,
+) -> Result<(f64, u32), TurfError> {
+    let s = project_to_constraints(tube, &ctx.mats, ctx.rho, ctx.tol, PROJECTION_MAX_ITER, work)
+        .map_err(|source| TurfError::Projection {
+            tube: index,
+            source,
+        })?;
+    Ok((s.residual, s.iterations))
+}
+
+/// The violations of one cluster (consecutive violating chords touching the same tube)
+/// reduced to the worst one.
+fn clusters(v: &[Violation], gap: f64) -> Vec<Violation> {
+    let mut out: Vec<Violation> = Vec::new();
+    let mut last_s = f64::NEG_INFINITY;
+    for x in v {
+        match out.last_mut() {
+            Some(c) if c.other == x.other && x.s_um - last_s <= gap => {
+                if x.distance_um < c.distance_um {
+                    *c = *x;
+                }
+            }
+            _ => out.push(*x),
+        }
+        last_s = x.s_um;
+    }
+    out
+}
+
+/// Local repair of a candidate: push, project, re-check. Returns the repaired tube and
+/// its largest node displacement, or None.
+fn repair(
+    mut tube: Tube,
+    violations: Vec<Violation>,
+    ctx: &Ctx,
+    work: &mut TubeWork,
+    index: usize,
+) -> Result<Option<(Tube, f64, f64, u32)>, TurfError> {
+    let start: Vec<Vec3> = (0..tube.n_nodes()).map(|k| tube.pos(k)).collect();
+    let a = REPAIR_HALF_WIDTH_UM;
+    let le = tube.elem_len;
+    let mut viol = violations;
+    for _ in 0..REPAIR_SWEEPS {
+        for c in clusters(&viol, 2.0 * le / super::overlap::SUB_CHORDS as f64 + 1e-9) {
+            let delta = 1.02 * ctx.clearance - c.distance_um;
+            for k in 1..tube.n_nodes() {
+                let s = k as f64 * le;
+                let x = (s - c.s_um) / a;
+                if x.abs() >= 1.0 {
+                    continue;
+                }
+                let half = 0.5 * std::f64::consts::PI;
+                let g = (half * x).cos().powi(2);
+                let dg = -half * (2.0 * half * x).sin() / a;
+                // Base taper b(s) = smoothstep(s / a): zero value and slope at s = 0.
+                let y = (s / a).min(1.0);
+                let b = y * y * (3.0 - 2.0 * y);
+                let db = if s < a { 6.0 * y * (1.0 - y) / a } else { 0.0 };
+                tube.q[2 * k] += c.direction * (delta * g * b);
+                let t = tube.q[2 * k + 1] + c.direction * (delta * (dg * b + g * db));
+                tube.q[2 * k + 1] = t.normalize();
+            }
+        }
+        let (res, it) = project(&mut tube, ctx, work, index)?;
+        let (v, _) = ctx.grid.violations(&tube, index, ctx.clearance);
+        if v.is_empty() {
+            let push = (0..tube.n_nodes())
+                .map(|k| (tube.pos(k) - start[k]).norm())
+                .fold(0.0f64, f64::max);
+            return Ok(Some((tube, push, res, it)));
+        }
+        viol = v;
+    }
+    Ok(None)
+}
+
+/// Generate a turf: the scene (time 0, no punch) and a report of what was done.
+pub fn generate(
+    spec: &TurfSpec,
+    params: &ModelParams,
+) -> Result<(Scene, GenerationReport), TurfError> {
+    params.validate()?;
+    spec.validate()?;
+    let clearance = params.outer_diameter_um + params.lj_r_eq();
+    if spec.min_seed_spacing_um < clearance {
+        return Err(TurfError::SpacingBelowClearance {
+            spacing_um: spec.min_seed_spacing_um,
+            clearance_um: clearance,
+        });
+    }
+    let side = spec.cell_side_um();
+    let cell = [side, side];
+    let n = spec.n_tubes;
+    let ne = spec.elements_per_tube;
+    let le = spec.element_length_um;
+    let tube_len = spec.tube_length_um();
+    let w = spec.walk_step_um;
+    let alpha = spec.cone_angle_rad;
+
+    let mut seed_stream = Stream::new(spec.seed, SEED_STREAM);
+    let placement = place_seeds(n, cell, spec.min_seed_spacing_um, &mut seed_stream)?;
+    let mut seeds = placement.points;
+
+    let steps = steps_for(tube_len, w);
+    let mut grid = ChordGrid::new(cell, tube_len, le, clearance);
+    let mut work = TubeWork::default();
+    let mut tubes = Vec::with_capacity(n);
+    let mut report = GenerationReport {
+        cell_um: cell,
+        seed_attempts: placement.attempts,
+        seed_coverage: spec.seed_coverage(),
+        min_seed_distance_um: f64::INFINITY,
+        seeds_relocated: 0,
+        clearance_um: clearance,
+        walk_steps_per_tube: steps,
+        redraws_total: 0,
+        redraws_max_per_tube: 0,
+        tubes_redrawn: 0,
+        tubes_repaired: 0,
+        max_repair_push_um: 0.0,
+        min_tube_distance_um: f64::INFINITY,
+        max_constraint_residual: 0.0,
+        max_projection_shift_um: 0.0,
+        max_projection_iterations: 0,
+    };
+
+    for i in 0..n {
+        let mut stream = Stream::new(spec.seed, tube_stream(i));
+        let mut points = vec![Vec3::new(seeds[i][0], seeds[i][1], 0.0)];
+        redraw_from(&mut points, 1, steps + 1, &mut stream, alpha, w);
+        let mut redraws = 0u32;
+        let mut last_span = usize::MAX;
+        let mut fails_at_span = 0u32;
+        let mut fails_at_seed = 0u32;
+        let ctx = Ctx {
+            mats: ElementMatrices::new(le),
+            rho: params.mass_per_length_fg_per_um,
+            tol: params.constraint_tol,
+            clearance,
+            grid: &grid,
+        };
+        let accepted = loop {
+            let spline = Spline::new(points.clone(), base_tangent(spec.base_tangent, &points));
+            let mut tube = tube_from_spline(&spline, ne, le);
+            let before: Vec<Vec3> = (0..=ne).map(|k| tube.pos(k)).collect();
+            let (res, it) = project(&mut tube, &ctx, &mut work, i)?;
+            let shift = (0..=ne)
+                .map(|k| (tube.pos(k) - before[k]).norm())
+                .fold(0.0f64, f64::max);
+            let (viol, closest) = ctx.grid.violations(&tube, i, clearance);
+            let Some(&first) = viol.first() else {
+                break (tube, shift, res, it);
+            };
+            if redraws >= spec.strict_redraws_per_tube
+                && let Some((t, push, res, it)) = repair(tube, viol, &ctx, &mut work, i)?
+            {
+                report.tubes_repaired += 1;
+                report.max_repair_push_um = report.max_repair_push_um.max(push);
+                break (t, shift, res, it);
+            }
+            redraws += 1;
+            if redraws >= spec.max_redraws_per_tube {
+                return Err(TurfError::OverlapUnresolved {
+                    tube: i,
+                    redraws,
+                    closest_um: closest,
+                    clearance_um: clearance,
+                });
+            }
+            let (span, _) = spline.locate_arc(first.s_um);
+            if span == last_span {
+                fails_at_span += 1;
+            } else {
+                last_span = span;
+                fails_at_span = 1;
+            }
+            let back = (fails_at_span / BACKTRACK_EVERY) as usize;
+            let keep = (span + 1).saturating_sub(back).max(1);
+            if keep == 1 {
+                fails_at_seed += 1;
+            }
+            if fails_at_seed >= RELOCATE_AFTER {
+                // The seed is boxed in (typically accepted tubes lean over it): move it to
+                // a fresh admissible place, drawn from this tube's stream.
+                let others: Vec<[f64; 2]> = seeds
+                    .iter()
+                    .enumerate()
+                    .filter(|&(j, _)| j != i)
+                    .map(|(_, p)| *p)
+                    .collect();
+                let new = relocate_seed(&others, cell, spec.min_seed_spacing_um, &mut stream)
+                    .ok_or(TurfError::OverlapUnresolved {
+                        tube: i,
+                        redraws,
+                        closest_um: closest,
+                        clearance_um: clearance,
+                    })?;
+                seeds[i] = new;
+                report.seeds_relocated += 1;
+                fails_at_seed = 0;
+                last_span = usize::MAX;
+                points.clear();
+                points.push(Vec3::new(new[0], new[1], 0.0));
+            }
+            redraw_from(&mut points, keep, steps + 1, &mut stream, alpha, w);
+        };
+        let (tube, shift, res, it) = accepted;
+        report.max_projection_shift_um = report.max_projection_shift_um.max(shift);
+        report.max_constraint_residual = report.max_constraint_residual.max(res);
+        report.max_projection_iterations = report.max_projection_iterations.max(it);
+        report.redraws_total += redraws as u64;
+        report.redraws_max_per_tube = report.redraws_max_per_tube.max(redraws);
+        if redraws > 0 {
+            report.tubes_redrawn += 1;
+        }
+        grid.insert(&tube, i);
+        tubes.push(tube);
+    }
+    report.min_tube_distance_um = grid.min_distance();
+    for i in 0..n {
+        for j in i + 1..n {
+            report.min_seed_distance_um = report
+                .min_seed_distance_um
+                .min(periodic_distance(seeds[i], seeds[j], cell));
+        }
+    }
+
+    let scene = Scene {
+        params: params.clone(),
+        cell,
+        tubes,
+        time: 0.0,
+        step: 0,
+        punch: None,
+        generation: Generation {
+            seed_density_per_um2: spec.seed_density_per_um2,
+            cone_angle_rad: alpha,
+            walk_step_um: w,
+            seed: spec.seed,
+        },
+        diagnostics: Diagnostics::default(),
+    };
+    Ok((scene, report))
+}
