@@ -1,7 +1,7 @@
 //! Paper Table 1 "(before)": mean curvature of generated (unrelaxed) turfs, 50 tubes,
 //! seeds given on the command line (default 1 2), printed as Markdown.
 //!
-//! `cargo run --release --example table1_before [-- SEED ...] [--first-step]`
+//! `cargo run --release --example table1_before [-- SEED ...] [--vertical]`
 
 use turfsim::model::ModelParams;
 use turfsim::turf::table1::{TABLE1_TUBES, table1_markdown, table1_with};
@@ -14,8 +14,8 @@ fn main() {
         seeds = vec![1, 2];
     }
     let mut spec = TurfSpec::new(TABLE1_TUBES, 50.0, 1.0, 0);
-    if args.iter().any(|a| a == "--first-step") {
-        spec.base_tangent = BaseTangent::FirstStep;
+    if args.iter().any(|a| a == "--vertical") {
+        spec.base_tangent = BaseTangent::Vertical;
     }
     let t0 = std::time::Instant::now();
     let rows = table1_with(&spec, &ModelParams::default(), &seeds).expect("generation failed");

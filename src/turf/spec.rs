@@ -17,12 +17,14 @@ pub const RSA_JAMMING_COVERAGE: f64 = 0.547;
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
 #[serde(rename_all = "snake_case")]
 pub enum BaseTangent {
-    /// Vertical (+z): tubes leave the substrate perpendicular to it (the default; all tubes
-    /// are parallel at their bases, so bases spaced by the minimum seed spacing never touch).
+    /// Along the first random-walk step (the default): the first span is nearly straight,
+    /// and the unrelaxed curvature matches the paper's Table 1 best (docs/turf.md: vertical
+    /// adds 5-10 % to K).
     #[default]
-    Vertical,
-    /// Along the first random-walk step (the spline's chord direction at the base).
     FirstStep,
+    /// Vertical (+z): tubes leave the substrate perpendicular to it; all bases are parallel,
+    /// so bases spaced by the minimum seed spacing never touch near z = 0.
+    Vertical,
 }
 
 fn default_walk_step() -> f64 {
@@ -69,7 +71,7 @@ pub struct TurfSpec {
     /// (SPEC 6; the paper's 0.2 um is infeasible at its own densities).
     #[serde(default = "default_min_spacing")]
     pub min_seed_spacing_um: f64,
-    /// Direction of the clamped base tangent (default vertical).
+    /// Direction of the clamped base tangent (default: first step direction).
     #[serde(default)]
     pub base_tangent: BaseTangent,
     /// Walk redraws per tube that rely on rejection alone; after them every failed attempt
