@@ -46,7 +46,8 @@ fn random_streams_are_pinned() {
     // A change here means turfs of existing campaigns would change.
     let a = Stream::new(1, 0).unit();
     let b = Stream::new(1, tube_stream(0)).unit();
-    assert_eq!(a.to_bits(), Stream::new(1, 0).unit().to_bits());
+    assert_eq!(a.to_bits(), 0x3fd9_c253_3aa3_2902);
+    assert_eq!(b.to_bits(), 0x3feb_42dd_4abc_7eb5);
     assert_ne!(a, b);
     assert!((0.0..1.0).contains(&a) && (0.0..1.0).contains(&b));
 }
