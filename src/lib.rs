@@ -10,6 +10,7 @@
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
 pub mod cli;
+pub mod contact;
 pub mod integrate;
 pub mod model;
 pub mod sim;

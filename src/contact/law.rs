@@ -1,0 +1,272 @@
+//! The scalar contact laws: Lennard-Jones wall-to-wall force P(r) and its energy V(r), the
+//! pseudo-normal force P_m(r) used by friction, and the regularised friction speed law.
+//!
+//! Sign convention (SPEC 3): P > 0 attracts. The energy obeys dV/dr = P and is shifted so
+//! that V(r2) = 0; the force is cut sharply at r2 (a jump of P(r2) = 447 pN, 4.1 % of the
+//! peak attraction, for the default parameters; the energy is continuous there). Below
+//! `r_min` the force is continued linearly with the slope at `r_min` (energy quadratic), so
+//! it stays finite for any wall distance, including negative ones (overlap).
+
+use crate::model::ModelParams;
+
+/// Result of one evaluation of the normal law.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LjEval {
+    /// Force P(r), pN (positive attracts).
+    pub force: f64,
+    /// Energy V(r), aJ, with V(r2) = 0.
+    pub energy: f64,
+    /// True when r < r_min (linear continuation used): a diagnostic event.
+    pub capped: bool,
+}
+
+/// The Lennard-Jones law with its cut-off, linear continuation and pseudo-normal force,
+/// precomputed from [`ModelParams`]. All lengths are wall distances in um.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct LjLaw {
+    /// 24 eps / sigma, pN.
+    pub k: f64,
+    /// sigma, um.
+    pub sigma: f64,
+    /// Cut-off r2, um.
+    pub r2: f64,
+    /// Start of the linear continuation r_min, um.
+    pub r_min: f64,
+    /// Maximum attraction distance r0 = (26/7)^(1/6) sigma, um.
+    pub r0: f64,
+    /// Inflection distance r1 = 6.5^(1/6) sigma, um.
+    pub r1: f64,
+    /// Energy shift: the unshifted energy at r2, aJ.
+    v_shift: f64,
+    /// P(r_min), pN, and P'(r_min), pN/um.
+    p_min: f64,
+    dp_min: f64,
+    /// Unshifted energy at r_min, aJ.
+    v_min: f64,
+    /// P(r0), P(r1), pN.
+    p_r0: f64,
+    p_r1: f64,
+}
+
+impl LjLaw {
+    /// Build from the model parameters.
+    pub fn new(p: &ModelParams) -> Self {
+        let sigma = p.lj_sigma_um;
+        let k = 24.0 * p.lj_eps_over_sigma_pn;
+        let mut law = LjLaw {
+            k,
+            sigma,
+            r2: p.cutoff_um,
+            r_min: p.lj_r_min_um,
+            r0: (26.0f64 / 7.0).powf(1.0 / 6.0) * sigma,
+            r1: 6.5f64.powf(1.0 / 6.0) * sigma,
+            v_shift: 0.0,
+            p_min: 0.0,
+            dp_min: 0.0,
+            v_min: 0.0,
+            p_r0: 0.0,
+            p_r1: 0.0,
+        };
+        law.v_shift = law.raw_energy(law.r2);
+        law.p_min = law.raw_force(law.r_min);
+        law.dp_min = law.raw_slope(law.r_min);
+        law.v_min = law.raw_energy(law.r_min);
+        law.p_r0 = law.raw_force(law.r0);
+        law.p_r1 = law.raw_force(law.r1);
+        law
+    }
+
+    /// The uncut law (13), pN.
+    pub fn raw_force(&self, r: f64) -> f64 {
+        let s = self.sigma / r;
+        let s2 = s * s;
+        let s6 = s2 * s2 * s2;
+        let s7 = s6 * s;
+        self.k * (s7 - 2.0 * s7 * s6)
+    }
+
+    /// dP/dr of the uncut law, pN/um.
+    fn raw_slope(&self, r: f64) -> f64 {
+        let s = self.sigma / r;
+        let s2 = s * s;
+        let s6 = s2 * s2 * s2;
+        let s7 = s6 * s;
+        (self.k / r) * (26.0 * s7 * s6 - 7.0 * s7)
+    }
+
+    /// Uncut, unshifted energy 4 eps [(sigma/r)^12 - (sigma/r)^6] (dV/dr = P), aJ.
+    fn raw_energy(&self, r: f64) -> f64 {
+        let s = self.sigma / r;
+        let s2 = s * s;
+        let s6 = s2 * s2 * s2;
+        (self.k * self.sigma / 6.0) * (s6 * s6 - s6)
+    }
+
+    /// Force and energy at wall distance r (any finite r). Beyond r2 both are zero; callers
+    /// skip r >= r2 before calling, so this is only the definition for completeness.
+    #[inline]
+    pub fn eval(&self, r: f64) -> LjEval {
+        if !(r < self.r2) {
+            return LjEval {
+                force: 0.0,
+                energy: 0.0,
+                capped: false,
+            };
+        }
+        if r >= self.r_min {
+            LjEval {
+                force: self.raw_force(r),
+                energy: self.raw_energy(r) - self.v_shift,
+                capped: false,
+            }
+        } else {
+            let x = r - self.r_min;
+            LjEval {
+                force: self.p_min + self.dp_min * x,
+                energy: self.v_min - self.v_shift + x * (self.p_min + 0.5 * self.dp_min * x),
+                capped: true,
+            }
+        }
+    }
+
+    /// Pseudo-normal force P_m(r) (SPEC 5), pN, >= 0 for every r < r2 with default
+    /// parameters: |P| on [r1, r2), 0 from r2 on, and below r1 the straight line through
+    /// (r1, P(r1)) and (r0, P(r0)) continued to smaller (also negative) r.
+    #[inline]
+    pub fn pseudo_normal(&self, r: f64) -> f64 {
+        if !(r < self.r2) {
+            0.0
+        } else if r >= self.r1 {
+            self.raw_force(r).abs()
+        } else {
+            self.p_r1 + (self.p_r0 - self.p_r1) / (self.r0 - self.r1) * (r - self.r1)
+        }
+    }
+
+    /// Peak attraction P(r0), pN.
+    pub fn peak_force(&self) -> f64 {
+        self.p_r0
+    }
+
+    /// Equilibrium (zero-force) distance 2^(1/6) sigma, um.
+    pub fn r_eq(&self) -> f64 {
+        2f64.powf(1.0 / 6.0) * self.sigma
+    }
+}
+
+/// Regularised friction speed law (SPEC 5): the friction force on a node is
+/// `-mu P_m g(|v_s|) v_s`, where `phi(s) = s g(s)` is the dimensionless magnitude factor
+/// `(s / v0)^beta` for `s >= v_reg` and the straight line `(v_reg / v0)^beta s / v_reg`
+/// below (continuous at v_reg, zero at rest, finite slope). beta = 0 gives plain Coulomb
+/// above v_reg.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct FrictionLaw {
+    /// Friction coefficient mu.
+    pub mu: f64,
+    /// Rate exponent beta.
+    pub beta: f64,
+    /// Reference speed v0, um/us.
+    pub v0: f64,
+    /// Regularisation speed v_reg, um/us.
+    pub v_reg: f64,
+    /// g on [0, v_reg): (v_reg / v0)^beta / v_reg, us/um.
+    g_low: f64,
+}
+
+impl FrictionLaw {
+    /// Build from the model parameters.
+    pub fn new(p: &ModelParams) -> Self {
+        let (beta, v0, v_reg) = (
+            p.friction_beta,
+            p.friction_v0_um_per_us,
+            p.friction_v_reg_um_per_us,
+        );
+        FrictionLaw {
+            mu: p.friction_mu,
+            beta,
+            v0,
+            v_reg,
+            g_low: (v_reg / v0).powf(beta) / v_reg,
+        }
+    }
+
+    /// g(s) = phi(s) / s, us/um: multiply by the sliding velocity to get the direction and
+    /// the magnitude factor at once (no division by |v_s| near rest).
+    #[inline]
+    pub fn g(&self, speed: f64) -> f64 {
+        if speed < self.v_reg {
+            self.g_low
+        } else if self.beta == 0.0 {
+            1.0 / speed
+        } else {
+            (speed / self.v0).powf(self.beta) / speed
+        }
+    }
+
+    /// The dimensionless magnitude factor phi(s) = |friction| / (mu P_m).
+    pub fn phi(&self, speed: f64) -> f64 {
+        self.g(speed) * speed
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn law() -> LjLaw {
+        LjLaw::new(&ModelParams::default())
+    }
+
+    #[test]
+    fn characteristic_points_match_spec() {
+        let l = law();
+        assert!((l.r_eq() - 1.3054e-3).abs() < 1e-7);
+        assert!(l.raw_force(l.r_eq()).abs() < 1e-9 * l.k);
+        assert!((l.r0 - 1.4473e-3).abs() < 1e-7);
+        assert!((l.r1 - 1.5888e-3).abs() < 1e-7);
+        // SPEC 3: P(r0) = 10.784 nN (rounded to 1 pN in the spec).
+        assert!((l.peak_force() - 10784.0).abs() < 1.0, "{}", l.peak_force());
+        // r0 is the maximum: the slope vanishes there.
+        assert!(l.raw_slope(l.r0).abs() < 1e-9 * l.k / l.sigma);
+    }
+
+    #[test]
+    fn energy_is_shifted_and_force_cut_at_r2() {
+        let l = law();
+        let just_in = l.eval(l.r2 * (1.0 - 1e-12));
+        assert!(just_in.energy.abs() < 1e-9, "{}", just_in.energy);
+        assert!(just_in.force > 400.0 && just_in.force < 500.0);
+        let out = l.eval(l.r2);
+        assert_eq!((out.force, out.energy), (0.0, 0.0));
+    }
+
+    #[test]
+    fn linear_continuation_is_c1_and_finite() {
+        let l = law();
+        let a = l.eval(l.r_min);
+        let b = l.eval(l.r_min * (1.0 - 1e-9));
+        assert!(!a.capped && b.capped);
+        assert!((a.force - b.force).abs() < 1e-6 * a.force.abs());
+        assert!((a.energy - b.energy).abs() < 1e-9 * a.energy.abs());
+        for r in [0.0, -0.01, -1.0] {
+            let e = l.eval(r);
+            assert!(e.force.is_finite() && e.energy.is_finite() && e.capped);
+            assert!(e.force < 0.0, "repulsive below r_min");
+        }
+    }
+
+    #[test]
+    fn friction_factor_is_continuous_and_handles_beta_zero() {
+        let mut p = ModelParams::default();
+        let f = FrictionLaw::new(&p);
+        let below = f.phi(f.v_reg * (1.0 - 1e-12));
+        let above = f.phi(f.v_reg);
+        assert!((below - above).abs() < 1e-10, "{below} {above}");
+        assert_eq!(f.phi(0.0), 0.0);
+        assert!((f.phi(1.0) - 1.0).abs() < 1e-15);
+        p.friction_beta = 0.0;
+        let f0 = FrictionLaw::new(&p);
+        assert_eq!(f0.phi(3.0), 1.0);
+        assert!((f0.phi(0.5 * f0.v_reg) - 0.5).abs() < 1e-12);
+    }
+}

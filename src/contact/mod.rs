@@ -1,0 +1,339 @@
+//! Van der Waals contact with friction (SPEC 5, paper section 2.2): node-to-segment
+//! Lennard-Jones forces between tubes, regularised Coulomb friction driven by the
+//! pseudo-normal force, flat walls (substrate and punch), periodic in x and y, and the
+//! contact count used for the connectivity gamma (SPEC 7).
+//!
+//! Model, as implemented (numbers and reasons in docs/contact.md):
+//! - Node A of any tube feels every segment B of another tube (and of its own tube beyond
+//!   the self-exclusion arc length) through the shortest distance from A to B's *chord*
+//!   (the straight line between B's end nodes). Wall distance r = centre distance - D.
+//!   Force on A: `-P(r) d` (d the unit vector from the closest point to A); on B's nodes
+//!   `+P(r) d` split with the chord's linear shape functions (1 - t, t) at the closest
+//!   point. This is exactly the gradient of the pair energy V(r(A, B0, B1)), so linear and
+//!   angular momentum are conserved and the energy is consistent with the force.
+//! - One interaction per local minimum of the distance along tube B: a closest point
+//!   inside a segment always counts; a closest point at a shared node counts once, for the
+//!   segment that starts at that node, and only if the node is a local minimum on both
+//!   sides.
+//! - Friction on A: `-mu P_m(r) g(|v_s|) v_s`, v_s the part of (v_A - v_B(t)) normal to d,
+//!   with the reaction split like the normal force.
+//! - Walls act on nodes (position blocks) with wall distance (side) (z - z_w) - D/2.
+//!
+//! Determinism: the result depends only on the scene, never on the thread count or on when
+//! the neighbour list was built: pairs beyond the cut-off are skipped without touching any
+//! sum, each node's pairs are visited in segment order, nodes are processed in fixed chunks
+//! of [`list::CHUNK`], and the reactions are scattered sequentially in chunk order.
+
+pub mod count;
+pub mod geom;
+pub mod law;
+pub mod list;
+pub mod synth;
+
+use rayon::prelude::*;
+
+use crate::model::{Scene, Vec3};
+pub use count::{ContactCount, count_contacts};
+pub use law::{FrictionLaw, LjEval, LjLaw};
+pub use list::SearchMode;
+use list::{CHUNK, HAS_NEXT, HAS_PREV, Layout, NeighbourList};
+
+/// Centre-line distances below this fraction of D are "coincident": no direction exists,
+/// the pair contributes no force and is counted as degenerate.
+pub const DEGENERATE_FRACTION: f64 = 1e-6;
+
+/// Numerical settings of the contact search (not physics; the physics is in ModelParams).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct ContactConfig {
+    /// Verlet skin, um: the list keeps pairs within D + r2 + skin and is rebuilt when a
+    /// node has moved more than skin / 2 since the last build.
+    pub skin_um: f64,
+    /// Self-contact exclusion, um: node i ignores segments of its own tube whose nearer end
+    /// is less than this arc length away (always including the node's own two segments).
+    pub self_exclusion_um: f64,
+    /// Candidate search: cell list (production) or all pairs (test reference).
+    pub mode: SearchMode,
+}
+
+impl Default for ContactConfig {
+    fn default() -> Self {
+        ContactConfig {
+            skin_um: 0.01,
+            self_exclusion_um: 0.15,
+            mode: SearchMode::CellList,
+        }
+    }
+}
+
+/// What one evaluation found. Energies aJ, forces pN.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct ContactReport {
+    /// Tube-tube Lennard-Jones energy, aJ (sum of V over node-segment interactions).
+    pub lj_energy: f64,
+    /// Wall (substrate + punch) energy, aJ.
+    pub wall_energy: f64,
+    /// Vertical force of the turf on the punch, pN, positive when the turf pushes it up.
+    pub punch_force: f64,
+    /// Vertical force of the substrate on the turf, pN, positive when it pushes the turf up.
+    pub substrate_force: f64,
+    /// Node-segment interactions inside the cut-off.
+    pub interactions: usize,
+    /// Evaluations (pairs and walls) below r_min, force continued linearly. Add to
+    /// `scene.diagnostics.lj_capped`.
+    pub capped: u64,
+    /// Pairs with coincident centre lines (no force). Add to
+    /// `scene.diagnostics.degenerate_contacts`.
+    pub degenerate: u64,
+    /// Whether the neighbour list was rebuilt for this evaluation.
+    pub list_rebuilt: bool,
+}
+
+/// Reaction of one pair on segment B: `-f` split (1 - t, t) over its two nodes.
+#[derive(Debug, Clone, Copy)]
+struct Reaction {
+    seg: u32,
+    t: f64,
+    f: Vec3,
+}
+
+/// Per-chunk output of the parallel phase.
+#[derive(Debug, Clone, Default)]
+struct ChunkOut {
+    reactions: Vec<Reaction>,
+    lj_energy: f64,
+    wall_energy: f64,
+    punch_force: f64,
+    substrate_force: f64,
+    interactions: usize,
+    capped: u64,
+    degenerate: u64,
+}
+
+/// Contact force engine. Holds scratch only (numbering, neighbour list, buffers): a fresh
+/// engine and a long-lived one give identical bits for the same scene.
+#[derive(Debug, Clone, Default)]
+pub struct ContactEngine {
+    /// Search settings.
+    pub config: ContactConfig,
+    layout: Layout,
+    list: NeighbourList,
+    pos: Vec<Vec3>,
+    vel: Vec<Vec3>,
+    acc: Vec<Vec3>,
+    chunks: Vec<ChunkOut>,
+}
+
+impl ContactEngine {
+    /// An engine with the default [`ContactConfig`].
+    pub fn new() -> Self {
+        Self::with_config(ContactConfig::default())
+    }
+
+    /// An engine with explicit search settings.
+    pub fn with_config(config: ContactConfig) -> Self {
+        ContactEngine {
+            config,
+            ..Default::default()
+        }
+    }
+
+    /// Number of neighbour-list builds so far.
+    pub fn list_builds(&self) -> u64 {
+        self.list.builds
+    }
+
+    /// Forget the neighbour list (the next evaluation rebuilds it). Results do not change.
+    pub fn invalidate(&mut self) {
+        self.list.key = None;
+    }
+
+    /// The current candidate pairs (global node, global segment first node), for tests.
+    pub fn candidate_pairs(&self) -> Vec<(usize, usize)> {
+        let n = self.list.offsets.len().saturating_sub(1);
+        (0..n)
+            .flat_map(|g| self.list.of(g).iter().map(move |c| (g, c.seg as usize)))
+            .collect()
+    }
+
+    /// Add tube-tube contact + friction and wall forces into `forces[t][block]` (pN on
+    /// position blocks; tangent blocks untouched) and return energies and counts.
+    /// `forces` must have one vector per tube with at least the tube's block count.
+    pub fn compute(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> ContactReport {
+        let p = &scene.params;
+        let law = LjLaw::new(p);
+        let fric = FrictionLaw::new(p);
+        let d = p.outer_diameter_um;
+        assert_eq!(forces.len(), scene.tubes.len(), "one force vector per tube");
+
+        if !self.layout.matches(scene) {
+            self.layout = Layout::new(scene);
+            self.list.key = None;
+        }
+        let n = self.layout.n_nodes();
+        self.pos.clear();
+        self.vel.clear();
+        for t in &scene.tubes {
+            self.pos.extend(t.q.iter().step_by(2));
+            self.vel.extend(t.v.iter().step_by(2));
+        }
+
+        let cfg = self.config;
+        let key = (
+            scene.cell,
+            d + law.r2 + cfg.skin_um,
+            cfg.self_exclusion_um,
+            cfg.mode,
+        );
+        let rebuilt = self.list.stale(&self.pos, key, cfg.skin_um);
+        if rebuilt {
+            self.list.build(&self.layout, &self.pos, key);
+        }
+
+        let cut = d + law.r2;
+        let cut2 = cut * cut;
+        let degen2 = (DEGENERATE_FRACTION * d).powi(2);
+        let punch_z = scene.punch.map(|pu| pu.z);
+        let with_friction = fric.mu > 0.0;
+
+        self.acc.clear();
+        self.acc.resize(n, Vec3::zeros());
+        self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
+        let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
+        self.chunks
+            .par_iter_mut()
+            .zip(self.acc.par_chunks_mut(CHUNK))
+            .enumerate()
+            .for_each(|(ci, (out, acc))| {
+                *out = ChunkOut {
+                    reactions: std::mem::take(&mut out.reactions),
+                    ..Default::default()
+                };
+                out.reactions.clear();
+                for (k, acc_g) in acc.iter_mut().enumerate() {
+                    let g = ci * CHUNK + k;
+                    let a = pos[g];
+                    let mut f_a = Vec3::zeros();
+                    for c in list.of(g) {
+                        let s = c.seg as usize;
+                        let p0 = Vec3::new(pos[s].x + c.shift[0], pos[s].y + c.shift[1], pos[s].z);
+                        let p1 = Vec3::new(
+                            pos[s + 1].x + c.shift[0],
+                            pos[s + 1].y + c.shift[1],
+                            pos[s + 1].z,
+                        );
+                        let e = p1 - p0;
+                        let w = a - p0;
+                        let d0 = w.dot(&e);
+                        let (t, closest) = if d0 <= 0.0 {
+                            // Closest point: node s. Counted here if it is a local minimum
+                            // on the other side too (or s is an end of the usable chain).
+                            if c.flags & HAS_PREV != 0 {
+                                let pm = Vec3::new(
+                                    pos[s - 1].x + c.shift[0],
+                                    pos[s - 1].y + c.shift[1],
+                                    pos[s - 1].z,
+                                );
+                                if w.dot(&(p0 - pm)) < 0.0 {
+                                    continue;
+                                }
+                            }
+                            (0.0, p0)
+                        } else {
+                            let w1 = a - p1;
+                            if w1.dot(&e) >= 0.0 {
+                                // Closest point: node s + 1; the next segment owns it.
+                                if c.flags & HAS_NEXT != 0 {
+                                    continue;
+                                }
+                                (1.0, p1)
+                            } else {
+                                let t = d0 / e.norm_squared();
+                                (t, p0 + e * t)
+                            }
+                        };
+                        let diff = a - closest;
+                        let dist2 = diff.norm_squared();
+                        if !(dist2 < cut2) {
+                            continue;
+                        }
+                        if dist2 < degen2 {
+                            out.degenerate += 1;
+                            continue;
+                        }
+                        let dist = dist2.sqrt();
+                        let dir = diff / dist;
+                        let lj = law.eval(dist - d);
+                        out.capped += lj.capped as u64;
+                        out.lj_energy += lj.energy;
+                        out.interactions += 1;
+                        let mut f = dir * (-lj.force);
+                        if with_friction {
+                            let vb = vel[s] * (1.0 - t) + vel[s + 1] * t;
+                            let vr = vel[g] - vb;
+                            let vs = vr - dir * vr.dot(&dir);
+                            let pm = law.pseudo_normal(dist - d);
+                            f -= vs * (fric.mu * pm * fric.g(vs.norm()));
+                        }
+                        f_a += f;
+                        out.reactions.push(Reaction { seg: c.seg, t, f });
+                    }
+
+                    // Walls: substrate below (normal +z), punch above (normal -z).
+                    let tube = layout.node_tube[g] as usize;
+                    let is_base = g == layout.start[tube];
+                    if !(is_base && layout.base_clamped[tube]) {
+                        let r = a.z - 0.5 * d;
+                        if r < law.r2 {
+                            let lj = law.eval(r);
+                            out.capped += lj.capped as u64;
+                            out.wall_energy += lj.energy;
+                            out.substrate_force -= lj.force;
+                            f_a.z -= lj.force;
+                        }
+                    }
+                    if let Some(zp) = punch_z {
+                        let r = zp - a.z - 0.5 * d;
+                        if r < law.r2 {
+                            let lj = law.eval(r);
+                            out.capped += lj.capped as u64;
+                            out.wall_energy += lj.energy;
+                            out.punch_force -= lj.force;
+                            f_a.z += lj.force;
+                        }
+                    }
+                    *acc_g = f_a;
+                }
+            });
+
+        // Sequential scatter and reduction in chunk order (fixed, thread-independent).
+        let mut rep = ContactReport {
+            list_rebuilt: rebuilt,
+            ..Default::default()
+        };
+        for out in &self.chunks {
+            for r in &out.reactions {
+                let s = r.seg as usize;
+                let f1 = r.f * r.t;
+                let f0 = r.f - f1;
+                self.acc[s] -= f0;
+                self.acc[s + 1] -= f1;
+            }
+            rep.lj_energy += out.lj_energy;
+            rep.wall_energy += out.wall_energy;
+            rep.punch_force += out.punch_force;
+            rep.substrate_force += out.substrate_force;
+            rep.interactions += out.interactions;
+            rep.capped += out.capped;
+            rep.degenerate += out.degenerate;
+        }
+        for (t, fv) in forces.iter_mut().enumerate() {
+            let s0 = self.layout.start[t];
+            let nn = self.layout.start[t + 1] - s0;
+            assert!(fv.len() >= 2 * nn, "force vector of tube {t} is too short");
+            for i in 0..nn {
+                fv[2 * i] += self.acc[s0 + i];
+            }
+        }
+        rep
+    }
+}
