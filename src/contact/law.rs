@@ -243,11 +243,18 @@ mod tests {
     #[test]
     fn linear_continuation_is_c1_and_finite() {
         let l = law();
+        let dr = 1e-9 * l.r_min;
         let a = l.eval(l.r_min);
-        let b = l.eval(l.r_min * (1.0 - 1e-9));
-        assert!(!a.capped && b.capped);
-        assert!((a.force - b.force).abs() < 1e-6 * a.force.abs());
-        assert!((a.energy - b.energy).abs() < 1e-9 * a.energy.abs());
+        let b = l.eval(l.r_min - dr);
+        let c = l.eval(l.r_min + dr);
+        assert!(!a.capped && b.capped && !c.capped);
+        // Energy and force continuous: the jump over dr is what the slope accounts for.
+        assert!((a.energy - b.energy - a.force * dr).abs() < 1e-6 * a.force.abs() * dr);
+        // Slope continuous: one-sided difference quotients agree (up to P'' dr ~ 1e-8 rel).
+        let (left, right) = ((a.force - b.force) / dr, (c.force - a.force) / dr);
+        assert!((left - right).abs() < 1e-5 * left.abs(), "{left} {right}");
+        // Round-off of the quotient: 1e-16 |P| / dr ~ 1e-8 of P'.
+        assert!((left - l.raw_slope(l.r_min)).abs() < 1e-6 * left.abs());
         for r in [0.0, -0.01, -1.0] {
             let e = l.eval(r);
             assert!(e.force.is_finite() && e.energy.is_finite() && e.capped);
