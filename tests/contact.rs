@@ -554,3 +554,64 @@ fn self_contact_beyond_the_exclusion_is_kept() {
     let (_, rep) = eval(&mut e, &scene);
     assert_eq!(rep.interactions, 0);
 }
+
+#[test]
+fn chord_and_cubic_distances_differ_by_at_most_the_sagitta() {
+    // Arcs of curvature 0.3/um, 100 nm elements: sagitta kappa L^2 / 8 = 0.375 nm.
+    let kappa = 0.3;
+    let le = 0.1;
+    let scene = forest(
+        30,
+        30,
+        le,
+        100.0,
+        Shape::Arc {
+            curvature_per_um: kappa,
+            max_tilt_rad: 0.6,
+        },
+        61,
+    );
+    let p = &scene.params;
+    let law = LjLaw::new(p);
+    let mut engine = ContactEngine::new();
+    let _ = eval(&mut engine, &scene);
+    let layout = turfsim::contact::list::Layout::new(&scene);
+    let (mut n, mut max_dr, mut sum_dr, mut max_dp) = (0usize, 0.0f64, 0.0, 0.0f64);
+    for (g, s) in engine.candidate_pairs() {
+        let (ta, tb) = (layout.node_tube[g] as usize, layout.node_tube[s] as usize);
+        let a = scene.tubes[ta].pos(g - layout.start[ta]);
+        let e = s - layout.start[tb];
+        let tube = &scene.tubes[tb];
+        let sh = image_shift((tube.pos(e) + tube.pos(e + 1)) * 0.5, a, scene.cell);
+        let (p0, p1) = (shifted(tube.pos(e), sh), shifted(tube.pos(e + 1), sh));
+        let r_chord = point_segment_dist2(a, p0, p1).sqrt() - p.outer_diameter_um;
+        if r_chord >= law.r2 {
+            continue;
+        }
+        let mut blocks = tube.element(e);
+        blocks[0] = p0;
+        blocks[2] = p1;
+        let t0 = ((a - p0).dot(&(p1 - p0)) / (p1 - p0).norm_squared()).clamp(0.0, 1.0);
+        let (_, c) = turfsim::contact::geom::closest_on_cubic(a, &blocks, le, t0);
+        let r_cubic = (a - c).norm() - p.outer_diameter_um;
+        let dr = r_chord - r_cubic;
+        n += 1;
+        max_dr = max_dr.max(dr.abs());
+        sum_dr += dr.abs();
+        max_dp = max_dp.max((law.eval(r_chord).force - law.eval(r_cubic).force).abs());
+    }
+    let sagitta = kappa * le * le / 8.0;
+    eprintln!(
+        "chord vs cubic: {n} pairs within r2, max |dr| = {:.4} nm, mean |dr| = {:.4} nm, \
+         sagitta = {:.4} nm, max |dP| = {:.0} pN",
+        max_dr * 1e3,
+        sum_dr / n.max(1) as f64 * 1e3,
+        sagitta * 1e3,
+        max_dp
+    );
+    assert!(n > 10, "too few pairs: {n}");
+    // The Hermite cubic with exact end tangents deviates from the arc by O(L^4 kappa^3),
+    // far below the sagitta; 2 % margin covers that and the chord's own round-off.
+    assert!(max_dr <= 1.02 * sagitta, "{max_dr} vs {sagitta}");
+    assert!(max_dr > 0.0);
+}

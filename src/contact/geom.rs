@@ -5,6 +5,7 @@
 //! wherever (list build, force evaluation, brute-force check) it is called.
 
 use crate::model::Vec3;
+use crate::model::element::{hermite, hermite_d1, hermite_d2};
 
 /// Horizontal shift (x, y; um) that brings the point `p` to the periodic image nearest to
 /// `reference`: `p + shift` is the minimum image. Integer multiples of the cell only.
@@ -86,6 +87,41 @@ pub fn segment_segment(p0: Vec3, p1: Vec3, q0: Vec3, q1: Vec3) -> (f64, f64, f64
     (s, t, (cp - cq).norm_squared())
 }
 
+/// Closest point from `a` to the cubic Hermite centre line of an element (blocks
+/// `[r0, r0', r1, r1']`, length `len`), by Newton's method on (r(xi) - a) . r'(xi) = 0 started
+/// at `xi0` (typically the chord's parameter), clamped to [0, 1]. Returns (xi, point).
+/// Not used by the force evaluation (which uses the chord); kept to measure the difference.
+pub fn closest_on_cubic(a: Vec3, blocks: &[Vec3; 4], len: f64, xi0: f64) -> (f64, Vec3) {
+    let at = |xi: f64| {
+        let (n, d1, d2) = (hermite(xi, len), hermite_d1(xi, len), hermite_d2(xi, len));
+        let mut r = Vec3::zeros();
+        let mut r1 = Vec3::zeros();
+        let mut r2 = Vec3::zeros();
+        for k in 0..4 {
+            r += blocks[k] * n[k];
+            r1 += blocks[k] * d1[k];
+            r2 += blocks[k] * d2[k];
+        }
+        (r, r1, r2)
+    };
+    let mut xi = xi0.clamp(0.0, 1.0);
+    for _ in 0..8 {
+        let (r, r1, r2) = at(xi);
+        let g = (r - a).dot(&r1);
+        let dg = len * (r1.norm_squared() + (r - a).dot(&r2));
+        if !(dg > 0.0) {
+            break;
+        }
+        let next = (xi - g / dg).clamp(0.0, 1.0);
+        let done = (next - xi).abs() < 1e-13;
+        xi = next;
+        if done {
+            break;
+        }
+    }
+    (xi, at(xi).0)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -97,6 +133,23 @@ mod tests {
         assert_eq!(s, [-1.0, 2.0]);
         let p = shifted(Vec3::new(0.95, -1.9, 3.0), s);
         assert!((p.x + 0.05).abs() < 1e-15 && (p.y - 0.1).abs() < 1e-15);
+    }
+
+    #[test]
+    fn cubic_closest_point_on_an_arc() {
+        // Quarter of a unit circle as one element with exact end tangents (scaled by the
+        // arc length per unit xi is done by the Hermite basis: tangents are d/ds).
+        let l = std::f64::consts::FRAC_PI_2 * 0.1;
+        let (r0, r1) = (Vec3::new(0.1, 0.0, 0.0), Vec3::new(0.0, 0.1, 0.0));
+        let b = [r0, Vec3::new(0.0, 1.0, 0.0), r1, Vec3::new(-1.0, 0.0, 0.0)];
+        let a = Vec3::new(0.2, 0.2, 0.0);
+        let (xi, p) = closest_on_cubic(a, &b, l, 0.3);
+        // Nearest point of the true arc: (0.1/sqrt2, 0.1/sqrt2), at xi = 1/2 by symmetry.
+        assert!((xi - 0.5).abs() < 1e-12, "{xi}");
+        // One cubic for a quarter circle sags 1.5 % inside the arc at mid-span (the Hermite
+        // interpolant's error, O(theta^4)); the bound checks the point is on that cubic.
+        assert!((p.norm() - 0.1).abs() < 2e-3, "{}", p.norm());
+        assert!(p.norm() < 0.1);
     }
 
     #[test]

@@ -43,6 +43,14 @@ pub enum Shape {
         /// Cone half-angle, rad.
         half_angle_rad: f64,
     },
+    /// Circular arcs of the given curvature in a random vertical plane, starting at a
+    /// random angle in [-max_tilt_rad, max_tilt_rad] from vertical; exact node tangents.
+    Arc {
+        /// Curvature, 1/um.
+        curvature_per_um: f64,
+        /// Largest initial tilt, rad.
+        max_tilt_rad: f64,
+    },
 }
 
 /// A forest of `n_tubes` tubes of `n_elem` elements of `elem_len` um, seeded uniformly (at
@@ -98,6 +106,23 @@ pub fn forest(
                     let a = dirs[i.saturating_sub(1)];
                     let b = dirs[i.min(n_elem - 1)];
                     t.q[2 * i + 1] = (a + b).normalize();
+                }
+                t
+            }
+            Shape::Arc {
+                curvature_per_um: k,
+                max_tilt_rad,
+            } => {
+                let th0 = rng.range(-max_tilt_rad, max_tilt_rad);
+                let az = rng.range(0.0, std::f64::consts::TAU);
+                let h = Vec3::new(az.cos(), az.sin(), 0.0);
+                let mut t = Tube::straight(base, Vec3::z(), n_elem, elem_len);
+                for i in 0..=n_elem {
+                    let th = th0 + k * elem_len * i as f64;
+                    t.q[2 * i] = base
+                        + h * ((th0.cos() - th.cos()) / k)
+                        + Vec3::z() * ((th.sin() - th0.sin()) / k);
+                    t.q[2 * i + 1] = h * th.sin() + Vec3::z() * th.cos();
                 }
                 t
             }
