@@ -12,6 +12,7 @@
 pub mod analysis;
 pub mod campaign;
 pub mod cli;
+pub mod contact;
 pub mod integrate;
 pub mod io;
 pub mod model;
