@@ -358,7 +358,7 @@ fn a_failing_job_is_reported_and_can_be_retried() {
 }
 
 #[test]
-fn dry_run_writes_nothing_and_run_refuses_without_an_executor() {
+fn dry_run_writes_nothing_and_run_refuses_without_a_plan_or_with_an_unknown_executor() {
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("c.toml");
     std::fs::write(&file, campaign_text("[50]", "[\"pi/3\"]", 3)).unwrap();
@@ -385,4 +385,15 @@ fn dry_run_writes_nothing_and_run_refuses_without_an_executor() {
         .output()
         .unwrap();
     assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("campaign plan"), "{err}");
+    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign", "run", "--db"])
+        .arg(&ledger)
+        .env("TURFSIM_EXECUTOR", "bogus")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("unknown executor"), "{err}");
 }

@@ -4,11 +4,13 @@
 //!
 //! Definitions (all on the recorded series, nominal stress in Pa, nominal strain from first
 //! contact):
-//! - the stress is smoothed by a centred moving average over `SMOOTH` samples before any
-//!   extremum is taken (the dynamic series carries vibration noise);
+//! - the stress is smoothed by a centred moving average over a strain window of
+//!   +- `SMOOTH_STRAIN` before any extremum is taken: tube ends that stick to the punch ring
+//!   (a held end of a curved tube vibrates at ~1.5e3 rad/us, barely damped by the
+//!   mass-proportional damping), a period being ~0.003 in strain at 3 m/s for a 3.5 um turf;
 //! - modulus E: least-squares slope of stress against strain on the window
-//!   0 < strain <= min(0.02, 0.6 x peak strain), at least 4 samples (the first linear part:
-//!   below the first peak, where tubes are still being picked up by the punch);
+//!   0 < strain <= min(0.02, 0.6 x peak strain), at least 4 samples, on the unsmoothed
+//!   stress (the first linear part, below the first peak);
 //! - first peak: the running maximum of the smoothed stress at the first sample where the
 //!   smoothed stress falls 5 % below it ("a stress peak followed by a drop"); if it never
 //!   drops, the maximum up to strain 0.1 is reported with `peak_dropped = false`;
@@ -30,8 +32,8 @@ use super::fit::fit_line;
 use crate::model::{Scene, Tube, Vec3};
 use crate::sim::Sample;
 
-/// Samples in the centred moving average of the stress.
-pub const SMOOTH: usize = 5;
+/// Half-width of the centred moving average of the stress, in nominal strain.
+pub const SMOOTH_STRAIN: f64 = 0.0025;
 
 /// Strain at which sigma_b is read (paper).
 pub const SIGMA_B_STRAIN: f64 = 0.1;
@@ -53,22 +55,31 @@ pub struct Response {
     pub sigma_b_mpa: f64,
 }
 
-fn smooth(v: &[f64]) -> Vec<f64> {
-    let h = SMOOTH / 2;
-    (0..v.len())
-        .map(|i| {
-            let lo = i.saturating_sub(h);
-            let hi = (i + h + 1).min(v.len());
-            v[lo..hi].iter().sum::<f64>() / (hi - lo) as f64
-        })
-        .collect()
+/// Centred moving average of `v` over |strain - strain_i| <= SMOOTH_STRAIN (strain sorted).
+fn smooth(strain: &[f64], v: &[f64]) -> Vec<f64> {
+    let (mut lo, mut hi) = (0usize, 0usize);
+    let mut sum = 0.0;
+    let mut out = Vec::with_capacity(v.len());
+    for i in 0..v.len() {
+        while hi < v.len() && strain[hi] <= strain[i] + SMOOTH_STRAIN {
+            sum += v[hi];
+            hi += 1;
+        }
+        while strain[lo] < strain[i] - SMOOTH_STRAIN {
+            sum -= v[lo];
+            lo += 1;
+        }
+        out.push(sum / (hi - lo) as f64);
+    }
+    out
 }
 
 /// Stress-strain measurements from a compression series (samples after first contact).
 pub fn response(series: &[Sample]) -> Response {
     let pts: Vec<&Sample> = series.iter().filter(|s| s.strain > 0.0).collect();
     let strain: Vec<f64> = pts.iter().map(|s| s.strain).collect();
-    let stress = smooth(&pts.iter().map(|s| s.stress).collect::<Vec<_>>());
+    let raw: Vec<f64> = pts.iter().map(|s| s.stress).collect();
+    let stress = smooth(&strain, &raw);
     // First peak.
     let mut best = f64::NEG_INFINITY;
     let mut best_i = 0;
@@ -88,9 +99,11 @@ pub fn response(series: &[Sample]) -> Response {
     let peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
     // Modulus on the first linear part.
     let window = (0.6 * peak_strain).min(0.02);
+    // (On the raw stress: the regression averages the ringing itself, and the moving average
+    // is biased at the window's lower edge.)
     let (xs, ys): (Vec<f64>, Vec<f64>) = strain
         .iter()
-        .zip(&stress)
+        .zip(&raw)
         .filter(|(e, _)| **e <= window)
         .map(|(e, s)| (*e, *s))
         .unzip();
@@ -249,7 +262,14 @@ mod tests {
         let r = response(&s);
         assert!((r.modulus_mpa - 40.0).abs() < 0.5, "{}", r.modulus_mpa);
         assert!((r.peak_strain - 0.04).abs() < 0.002, "{}", r.peak_strain);
-        assert!((r.peak_stress_mpa - 1.6).abs() < 0.05 && r.peak_dropped);
+        // The +-0.0025 strain moving average blunts the sharp peak: its mean over
+        // [0.0375, 0.0425] is (3875 + 3800) Pa / 0.005 = 1.535 MPa.
+        assert!(
+            (r.peak_stress_mpa - 1.535).abs() < 0.01,
+            "{}",
+            r.peak_stress_mpa
+        );
+        assert!(r.peak_dropped);
         assert!((r.sigma_b_mpa - 0.96).abs() < 1e-9, "{}", r.sigma_b_mpa);
     }
 

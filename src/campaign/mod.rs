@@ -17,6 +17,7 @@ pub mod ckpt;
 pub mod engine;
 pub mod fake;
 pub mod hash;
+pub mod physics;
 pub mod progress;
 pub mod spec;
 pub mod store;
@@ -33,17 +34,14 @@ pub fn default_ledger(base: &Path, campaign_name: &str) -> PathBuf {
     base.join("runs").join(campaign_name).join("ledger.sqlite")
 }
 
-/// The executor the binary uses: `TURFSIM_EXECUTOR=fake` selects [`fake::FakeExecutor`];
-/// otherwise the physics executor (not merged yet, so this is an error for now).
+/// The executor the binary uses: `TURFSIM_EXECUTOR=fake` selects [`fake::FakeExecutor`]
+/// (tests); otherwise the physics executor [`physics::PhysicsExecutor`].
 pub fn executor_from_env() -> anyhow::Result<Arc<dyn StageExecutor>> {
     match std::env::var("TURFSIM_EXECUTOR").as_deref() {
         Ok("fake") => Ok(Arc::new(fake::FakeExecutor::from_env()?)),
         Ok(other) if !other.is_empty() && other != "physics" => {
             anyhow::bail!("TURFSIM_EXECUTOR={other}: unknown executor (known: fake, physics)")
         }
-        _ => anyhow::bail!(
-            "the physics executor (turf generation, relax, compress) is not merged into this \
-             build yet; TURFSIM_EXECUTOR=fake runs the engine with its deterministic test double"
-        ),
+        _ => Ok(Arc::new(physics::PhysicsExecutor)),
     }
 }

@@ -5,6 +5,7 @@ use clap::{Parser, Subcommand};
 
 pub mod bench;
 pub mod campaign;
+pub mod scene;
 pub mod validate;
 
 /// turfsim: carbon-nanotube turf mechanics as checkpointable campaigns.
@@ -25,6 +26,9 @@ pub enum Command {
     /// Benchmarks and the measurements behind numerical choices (tables).
     #[command(subcommand)]
     Bench(bench::BenchCmd),
+    /// Single scenes: generate, relax, statistics, compress, measure, plot.
+    #[command(subcommand)]
+    Scene(scene::SceneCmd),
     /// Plan, run, resume and inspect parameter-sweep campaigns.
     #[command(subcommand)]
     Campaign(campaign::CampaignCmd),
@@ -36,5 +40,6 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Validate(c) => validate::run(c),
         Command::Bench(c) => bench::run(c),
         Command::Campaign(c) => campaign::run(c),
+        Command::Scene(c) => scene::run(c),
     }
 }

@@ -153,7 +153,8 @@ fn load_params(path: &Option<PathBuf>) -> anyhow::Result<ModelParams> {
     match path {
         None => Ok(ModelParams::default()),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             ModelParams::from_toml_str(&text).with_context(|| format!("in {}", p.display()))
         }
     }
@@ -178,11 +179,9 @@ pub fn stats_of(scene: &Scene) -> StatsOut {
 fn bar(total: u64, what: &str) -> ProgressBar {
     let pb = ProgressBar::new(total);
     pb.set_style(
-        ProgressStyle::with_template(
-            "{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}",
-        )
-        .expect("valid template")
-        .progress_chars("=> "),
+        ProgressStyle::with_template("{msg} [{bar:30}] {pos}/{len} steps, {per_sec}, ETA {eta}")
+            .expect("valid template")
+            .progress_chars("=> "),
     );
     pb.set_message(what.to_string());
     pb
@@ -199,10 +198,17 @@ fn run_stage(
     let pb = bar(st.stage_steps_total, st.kind.name());
     let t0 = std::time::Instant::now();
     while !st.done {
-        advance(&mut st, relax, compress, &mut engine, 2000, &mut |k, total| {
-            pb.set_length(total);
-            pb.set_position(k);
-        })
+        advance(
+            &mut st,
+            relax,
+            compress,
+            &mut engine,
+            2000,
+            &mut |k, total| {
+                pb.set_length(total);
+                pb.set_position(k);
+            },
+        )
         .context("the stage stopped")?;
     }
     pb.finish_and_clear();
@@ -225,20 +231,33 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
     match cmd {
         SceneCmd::Generate(a) => {
             let params = load_params(&a.params)?;
-            let mut spec = TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);
+            let mut spec =
+                TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);
             spec.elements_per_tube = a.elements;
             spec.element_length_um = a.element_length_um;
             spec.walk_step_um = a.walk_step_um;
             let (scene, report) = generate(&spec, &params)?;
-            io::write_scene_atomic(&a.out, &scene).with_context(|| format!("writing {}", a.out.display()))?;
+            io::write_scene_atomic(&a.out, &scene)
+                .with_context(|| format!("writing {}", a.out.display()))?;
             let s = stats_of(&scene);
             eprintln!(
                 "generated {} tubes x {} elements in a {:.4} x {:.4} um cell: K = {:.4} /um, l = {:.2} /um^2, gamma = {:.4} /um; {:?}",
-                s.tubes, a.elements, s.cell_um[0], s.cell_um[1], s.k, s.line_density, s.connectivity, report
+                s.tubes,
+                a.elements,
+                s.cell_um[0],
+                s.cell_um[1],
+                s.k,
+                s.line_density,
+                s.connectivity,
+                report
             );
         }
         SceneCmd::Relax(a) => {
-            anyhow::ensure!(a.time > 0.0 && a.time.is_finite(), "--time must be > 0 us (got {})", a.time);
+            anyhow::ensure!(
+                a.time > 0.0 && a.time.is_finite(),
+                "--time must be > 0 us (got {})",
+                a.time
+            );
             let scene = io::read_scene(&a.input)?;
             let relax = RelaxSettings {
                 time_us: a.time,
@@ -256,10 +275,16 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
             } else {
                 println!("tortuosity K          {:.5} 1/um", s.k);
                 println!("line density l        {:.4} 1/um^2", s.line_density);
-                println!("connectivity gamma    {:.5} 1/um ({} contacts)", s.connectivity, s.contacts);
+                println!(
+                    "connectivity gamma    {:.5} 1/um ({} contacts)",
+                    s.connectivity, s.contacts
+                );
                 println!("mean height           {:.4} um", s.mean_height);
                 println!("mass density          {:.5} g/cm^3", s.mass_density);
-                println!("tubes                 {} in a {:.4} x {:.4} um cell", s.tubes, s.cell_um[0], s.cell_um[1]);
+                println!(
+                    "tubes                 {} in a {:.4} x {:.4} um cell",
+                    s.tubes, s.cell_um[0], s.cell_um[1]
+                );
             }
         }
         SceneCmd::Compress(a) => {
@@ -269,7 +294,10 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                 a.strain
             );
             if let Some(v) = a.speed {
-                anyhow::ensure!(v > 0.0 && v.is_finite(), "--speed must be > 0 m/s (got {v})");
+                anyhow::ensure!(
+                    v > 0.0 && v.is_finite(),
+                    "--speed must be > 0 m/s (got {v})"
+                );
             }
             let (scene, snaps) = match io::read_state(&a.input) {
                 Ok(st) => (st.scene, st.snapshots),
@@ -296,14 +324,25 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string(&m)?);
             } else {
                 let r = &m.response;
-                println!("initial modulus E       {:.3} MPa (strain window 0 .. {:.4})", r.modulus_mpa, r.modulus_window);
+                println!(
+                    "initial modulus E       {:.3} MPa (strain window 0 .. {:.4})",
+                    r.modulus_mpa, r.modulus_window
+                );
                 println!(
                     "first stress peak       {:.4} MPa at strain {:.4}{}",
                     r.peak_stress_mpa,
                     r.peak_strain,
-                    if r.peak_dropped { "" } else { " (no drop followed)" }
+                    if r.peak_dropped {
+                        ""
+                    } else {
+                        " (no drop followed)"
+                    }
                 );
-                println!("sigma_b (strain 0.1)    {:.4} MPa, sigma_b / E = {:.4}", r.sigma_b_mpa, r.sigma_b_mpa / r.modulus_mpa);
+                println!(
+                    "sigma_b (strain 0.1)    {:.4} MPa, sigma_b / E = {:.4}",
+                    r.sigma_b_mpa,
+                    r.sigma_b_mpa / r.modulus_mpa
+                );
                 println!(
                     "wavelength lambda       {:.4} +- {:.4} um over {} tubes (at strain {:.4})",
                     m.wavelength_um, m.wavelength_std_um, m.wavelength_tubes, m.wavelength_strain
@@ -320,7 +359,8 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
         }
         SceneCmd::Plot(a) => {
             let st = io::read_state(&a.input)?;
-            std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+            std::fs::create_dir_all(&a.out)
+                .with_context(|| format!("creating {}", a.out.display()))?;
             let files = crate::io::figures::compression_figures(&st, a.tile.max(1));
             for (name, svg) in files {
                 let p = a.out.join(name);

@@ -242,3 +242,15 @@ impl<F: ForceField> Engine<F> {
         Ok(rep)
     }
 }
+
+impl ForceField for crate::contact::ContactEngine {
+    fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport {
+        let r = self.compute(scene, forces);
+        FieldReport {
+            energy: r.lj_energy + r.wall_energy,
+            punch_force: r.punch_force,
+            capped: r.capped,
+            degenerate: r.degenerate,
+        }
+    }
+}

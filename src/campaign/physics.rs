@@ -1,0 +1,161 @@
+//! The physics executor: the campaign's stages run by the real model (turf generation,
+//! relaxation with contact, flat-punch compression, analysis).
+//!
+//! Randomness: the turf of a job is generated from a seed derived from the part of the job
+//! that determines the turf (grid point, realization, turf parameters, and the model
+//! parameters the generator uses), so jobs that differ only in their relaxation or
+//! compression settings share the same turf and can be compared on it. The derivation is
+//! [`turf_seed`]: blake3 over a versioned canonical text (floats as their 64-bit patterns),
+//! first 8 bytes little-endian.
+
+use anyhow::Context;
+
+use super::engine::StageExecutor;
+use super::spec::JobParams;
+use crate::contact::ContactEngine;
+use crate::sim::stages::{advance, start_compress, start_relax};
+use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
+use crate::turf::{TurfSpec, generate};
+
+/// The physics executor (stateless: every call builds its scratch anew, which by the
+/// engine's contract changes no result).
+#[derive(Debug, Default, Clone, Copy)]
+pub struct PhysicsExecutor;
+
+/// Seed of a job's turf (see the module documentation).
+pub fn turf_seed(job: &JobParams) -> u64 {
+    let m = &job.model;
+    let text = format!(
+        "turfsim-turf-seed/1\nseed_density_per_um2={:016x}\ncone_angle_deg={:016x}\nrealization={}\n\
+         n_tubes={}\nelements_per_tube={}\nelement_length_um={:016x}\nwalk_step_um={:016x}\n\
+         min_seed_spacing_um={:016x}\nouter_diameter_um={:016x}\nlj_sigma_um={:016x}\n\
+         mass_per_length_fg_per_um={:016x}\nconstraint_tol={:016x}\n",
+        job.seed_density_per_um2.to_bits(),
+        job.cone_angle_deg.to_bits(),
+        job.realization,
+        job.turf.n_tubes,
+        job.turf.elements_per_tube,
+        job.turf.element_length_um.to_bits(),
+        job.turf.walk_step_um.to_bits(),
+        job.turf.min_seed_spacing_um.to_bits(),
+        m.outer_diameter_um.to_bits(),
+        m.lj_sigma_um.to_bits(),
+        m.mass_per_length_fg_per_um.to_bits(),
+        m.constraint_tol.to_bits(),
+    );
+    let h = blake3::hash(text.as_bytes());
+    u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
+/// The relaxation settings of a job.
+pub fn relax_settings(job: &JobParams) -> RelaxSettings {
+    RelaxSettings {
+        time_us: job.relax.time_us,
+        until_equilibrium: job.relax.until_equilibrium,
+        equilibrium_ke_fraction: if job.relax.until_equilibrium {
+            job.relax.equilibrium_tol
+        } else {
+            RelaxSettings::default().equilibrium_ke_fraction
+        },
+        ..Default::default()
+    }
+}
+
+/// The compression settings of a job.
+pub fn compress_settings(job: &JobParams) -> CompressSettings {
+    let c = job.compress.as_ref();
+    CompressSettings {
+        speed_um_per_us: c.map(|c| c.speed_um_per_us),
+        max_strain: c.map_or(CompressSettings::default().max_strain, |c| c.final_strain),
+        ..Default::default()
+    }
+}
+
+fn turf_spec(job: &JobParams) -> TurfSpec {
+    let mut spec = TurfSpec::new(
+        job.turf.n_tubes as usize,
+        job.seed_density_per_um2,
+        job.cone_angle_rad(),
+        turf_seed(job),
+    );
+    spec.elements_per_tube = job.turf.elements_per_tube as usize;
+    spec.element_length_um = job.turf.element_length_um;
+    spec.walk_step_um = job.turf.walk_step_um;
+    spec.min_seed_spacing_um = job.turf.min_seed_spacing_um;
+    spec
+}
+
+fn finished(kind: StageKind, prev: &StageState) -> StageState {
+    StageState {
+        kind,
+        scene: prev.scene.clone(),
+        stage_step: 0,
+        stage_steps_total: 0,
+        series: prev.series.clone(),
+        snapshots: prev.snapshots.clone(),
+        done: true,
+    }
+}
+
+impl StageExecutor for PhysicsExecutor {
+    fn start(
+        &self,
+        job: &JobParams,
+        kind: StageKind,
+        prev: Option<&StageState>,
+    ) -> anyhow::Result<StageState> {
+        let need_prev =
+            || prev.with_context(|| format!("stage {} needs the previous stage", kind.name()));
+        Ok(match kind {
+            StageKind::Generate => {
+                let (scene, _report) =
+                    generate(&turf_spec(job), &job.model).context("turf generation failed")?;
+                StageState {
+                    kind,
+                    scene,
+                    stage_step: 0,
+                    stage_steps_total: 0,
+                    series: Vec::new(),
+                    snapshots: Vec::new(),
+                    done: true,
+                }
+            }
+            StageKind::Relax => {
+                let p = need_prev()?;
+                start_relax(p.scene.clone(), &relax_settings(job), p.snapshots.clone())
+            }
+            StageKind::Compress => {
+                let p = need_prev()?;
+                start_compress(
+                    p.scene.clone(),
+                    &compress_settings(job),
+                    p.snapshots.clone(),
+                )
+            }
+            StageKind::Analyse => finished(kind, need_prev()?),
+        })
+    }
+
+    fn advance(
+        &self,
+        job: &JobParams,
+        state: &mut StageState,
+        max_steps: u64,
+        threads: usize,
+    ) -> anyhow::Result<()> {
+        if state.done {
+            return Ok(());
+        }
+        let mut engine = Engine::with_threads(ContactEngine::new(), threads);
+        advance(
+            state,
+            &relax_settings(job),
+            &compress_settings(job),
+            &mut engine,
+            max_steps,
+            &mut |_, _| {},
+        )
+        .with_context(|| format!("{} stage", state.kind.name()))?;
+        Ok(())
+    }
+}
