@@ -19,6 +19,7 @@ pub mod fake;
 pub mod hash;
 pub mod physics;
 pub mod progress;
+pub mod report;
 pub mod spec;
 pub mod store;
 

@@ -947,6 +947,50 @@ impl Store {
         Ok(())
     }
 
+    /// Names of the campaigns planned into this ledger, sorted.
+    pub fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare("SELECT name FROM campaigns ORDER BY name")
+            .map_err(self.sql())?;
+        stmt.query_map([], |r| r.get(0))
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())
+    }
+
+    /// The jobs the latest plan of `campaign` lists: (id, params, state, final content
+    /// hash), in planning order.
+    pub fn campaign_jobs(
+        &self,
+        campaign: &str,
+    ) -> Result<Vec<(String, JobParams, String, Option<String>)>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT j.id, j.params_json, j.state, j.final_content_hash FROM jobs j
+                 JOIN campaign_jobs c ON c.job_id = j.id
+                 WHERE c.campaign = ?1 AND c.active = 1 ORDER BY j.seq",
+            )
+            .map_err(self.sql())?;
+        let rows: Vec<(String, String, String, Option<String>)> = stmt
+            .query_map([campaign], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+            })
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())?;
+        rows.into_iter()
+            .map(|(id, json, state, hash)| {
+                let params = stages_of(&json).map_err(|why| StoreError::BadRow {
+                    path: self.path.clone(),
+                    why: format!("job {id}: params_json: {why}"),
+                })?;
+                Ok((id, params, state, hash))
+            })
+            .collect()
+    }
+
     /// (id, state, attempt, final content hash) of every job, in planning order.
     pub fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
         let mut stmt = self

@@ -26,6 +26,19 @@ pub enum CampaignCmd {
     Resume(RunArgs),
     /// Per-stage counts, running jobs and failures.
     Status(StatusArgs),
+    /// Tables, fits and figures of the finished jobs, into results/<campaign>/.
+    Report(ReportArgs),
+}
+
+/// Options of `campaign report`.
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    /// Which ledger.
+    #[command(flatten)]
+    pub target: Target,
+    /// Output folder (default results/<campaign name>).
+    #[arg(long)]
+    pub out: Option<PathBuf>,
 }
 
 /// Which ledger.
@@ -125,7 +138,34 @@ pub fn run(cmd: CampaignCmd) -> anyhow::Result<()> {
         CampaignCmd::Run(a) => run_jobs(a, false),
         CampaignCmd::Resume(a) => run_jobs(a, true),
         CampaignCmd::Status(a) => status(a),
+        CampaignCmd::Report(a) => report(a),
     }
+}
+
+fn report(a: ReportArgs) -> anyhow::Result<()> {
+    let ledger = ledger_of(&a.target)?;
+    let store = campaign::Store::open_existing(&ledger)?;
+    let names = store.campaign_names()?;
+    let name = match names.as_slice() {
+        [one] => one.clone(),
+        [] => bail!("{}: no campaign planned in this ledger", ledger.display()),
+        many => bail!(
+            "{}: several campaigns ({}); one ledger per campaign is expected",
+            ledger.display(),
+            many.join(", ")
+        ),
+    };
+    let out = a
+        .out
+        .unwrap_or_else(|| PathBuf::from("results").join(&name));
+    let files = campaign::report::write_report(&store, &name, &out)?;
+    println!(
+        "report of campaign {name}: {} files in {}",
+        files.len(),
+        out.display()
+    );
+    println!("{}", out.join("report.md").display());
+    Ok(())
 }
 
 fn describe(j: &campaign::spec::PlannedJob) -> String {

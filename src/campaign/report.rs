@@ -1,0 +1,756 @@
+//! `campaign report`: the paper's tables, fits and figures from a campaign's finished jobs,
+//! written to `results/<campaign>/` as Markdown, CSV and SVG.
+//!
+//! Reproducibility: the report is a pure function of the ledger's job list and the
+//! stage-end checkpoints it names (each verified against its recorded blake3 before use);
+//! jobs appear in planning order, numbers are printed with fixed formats, and nothing
+//! depends on time, paths or the machine, so running it twice gives byte-identical files.
+//! Its header lists the campaign hash (blake3 over the sorted job ids and the code version),
+//! the code version, and every job id with the content hash of every stage result it used.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+
+use anyhow::Context;
+
+use super::ckpt;
+use super::hash::MODEL_VERSION;
+use super::spec::JobParams;
+use super::store::Store;
+use crate::analysis::fit::{LineFit, fit_line};
+use crate::analysis::measure::{Measurements, measure_compression};
+use crate::analysis::{TurfStats, turf_stats};
+use crate::contact::count_contacts;
+use crate::io::figures::side_view;
+use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
+use crate::model::units::density_to_g_per_cm3;
+use crate::sim::{StageKind, StageState};
+
+/// Paper Table 1: (alpha in units of pi as (num, den), rho_S, K before, K after), 1/um.
+const PAPER_TABLE1: [((u32, u32), f64, f64, f64); 9] = [
+    ((1, 2), 100.0, 0.644, 0.419),
+    ((1, 2), 50.0, 0.627, 0.405),
+    ((1, 2), 25.0, 0.626, 0.395),
+    ((1, 3), 100.0, 0.452, 0.281),
+    ((1, 3), 50.0, 0.443, 0.271),
+    ((1, 3), 25.0, 0.440, 0.253),
+    ((1, 4), 100.0, 0.351, 0.221),
+    ((1, 4), 50.0, 0.336, 0.198),
+    ((1, 4), 25.0, 0.333, 0.174),
+];
+
+/// One finished job's results.
+#[derive(Debug, Clone)]
+pub struct JobResult {
+    /// Job id (blake3 hex).
+    pub id: String,
+    /// Its parameters.
+    pub params: JobParams,
+    /// (stage, content hash) of every stage result used.
+    pub hashes: Vec<(StageKind, String)>,
+    /// Statistics of the generated turf.
+    pub before: TurfStats,
+    /// Statistics of the relaxed turf.
+    pub after: Option<TurfStats>,
+    /// Connectivity of the relaxed turf, 1/um.
+    pub gamma: Option<f64>,
+    /// Relaxation state (series).
+    pub relax: Option<StageState>,
+    /// Compression state and its measurements.
+    pub compress: Option<(StageState, Measurements)>,
+}
+
+fn load_stage(
+    store: &Store,
+    id: &str,
+    stage: StageKind,
+) -> anyhow::Result<Option<(StageState, String)>> {
+    let rows = store.checkpoints(id)?;
+    let Some(row) = rows.iter().find(|r| r.stage == stage && r.stage_done) else {
+        return Ok(None);
+    };
+    let path = store.root().join(&row.path);
+    let got = ckpt::file_blake3(&path)?;
+    anyhow::ensure!(
+        got == row.blake3,
+        "{}: blake3 {} does not match the ledger's {}; the checkpoint was changed after it was written",
+        path.display(),
+        got,
+        row.blake3
+    );
+    let st = ckpt::read_state(&path)?;
+    Ok(Some((st, row.content_hash.clone())))
+}
+
+/// Load the results of every finished job of `campaign` (planning order). Jobs not done
+/// are listed in the second value.
+pub fn collect(store: &Store, campaign: &str) -> anyhow::Result<(Vec<JobResult>, Vec<String>)> {
+    let mut out = Vec::new();
+    let mut missing = Vec::new();
+    for (id, params, state, _) in store.campaign_jobs(campaign)? {
+        if state != "done" {
+            missing.push(format!("{} ({state})", &id[..12]));
+            continue;
+        }
+        let mut hashes = Vec::new();
+        let (generated, h) = load_stage(store, &id, StageKind::Generate)?
+            .with_context(|| format!("job {id}: no generate checkpoint"))?;
+        hashes.push((StageKind::Generate, h));
+        let before = turf_stats(&generated.scene);
+        let relax = load_stage(store, &id, StageKind::Relax)?;
+        let (after, gamma, relax) = match relax {
+            Some((st, h)) => {
+                hashes.push((StageKind::Relax, h));
+                let s = turf_stats(&st.scene);
+                let g = count_contacts(&st.scene).contacts as f64 / s.total_length_um;
+                (Some(s), Some(g), Some(st))
+            }
+            None => (None, None, None),
+        };
+        let compress = match load_stage(store, &id, StageKind::Compress)? {
+            Some((st, h)) => {
+                hashes.push((StageKind::Compress, h));
+                let m = measure_compression(&st);
+                Some((st, m))
+            }
+            None => None,
+        };
+        out.push(JobResult {
+            id,
+            params,
+            hashes,
+            before,
+            after,
+            gamma,
+            relax,
+            compress,
+        });
+    }
+    Ok((out, missing))
+}
+
+fn f(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "-".to_string()
+    }
+}
+
+/// Value with its standard error, or the value alone when the error is undefined.
+fn pm(v: f64, se: f64, d: usize) -> String {
+    if se.is_finite() {
+        format!("{} +- {}", f(v, d), f(se, d))
+    } else {
+        f(v, d)
+    }
+}
+
+/// A paper value, or "-" where the paper gives none.
+fn g(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "-".to_string()
+    }
+}
+
+fn alpha_label(deg: f64) -> String {
+    for den in 1..=12u32 {
+        for num in 1..=12u32 {
+            if (deg - 180.0 * num as f64 / den as f64).abs() < 1e-9 {
+                return if num == 1 {
+                    format!("pi/{den}")
+                } else {
+                    format!("{num}pi/{den}")
+                };
+            }
+        }
+    }
+    format!("{deg:.2} deg")
+}
+
+fn paper_cell(deg: f64, rho: f64) -> Option<(f64, f64)> {
+    PAPER_TABLE1
+        .iter()
+        .find(|((n, d), r, _, _)| {
+            (deg - 180.0 * *n as f64 / *d as f64).abs() < 1e-9 && (*r - rho).abs() < 1e-9
+        })
+        .map(|(_, _, b, a)| (*b, *a))
+}
+
+fn fit_row(
+    o: &mut String,
+    csv: &mut String,
+    name: &str,
+    fit: Option<LineFit>,
+    paper: (f64, f64),
+    xs: &str,
+) {
+    match fit {
+        Some(ft) => {
+            let _ = writeln!(
+                o,
+                "| {name} | {} | {} | {} | {} | {} | {} | {} |",
+                pm(ft.a, ft.se_a, 4),
+                pm(ft.b, ft.se_b, 6),
+                f(ft.r2, 3),
+                ft.n,
+                g(paper.0),
+                g(paper.1),
+                if ft.n > 2 {
+                    ""
+                } else {
+                    "2 points: exact line, no standard errors"
+                }
+            );
+            let _ = writeln!(
+                csv,
+                "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{}",
+                ft.a, ft.se_a, ft.b, ft.se_b, ft.r2, ft.n, paper.0, paper.1
+            );
+        }
+        None => {
+            let _ = writeln!(
+                o,
+                "| {name} | - | - | - | - | {} | {} | not enough distinct values of {xs} |",
+                g(paper.0),
+                g(paper.1)
+            );
+        }
+    }
+}
+
+/// Write the report of `campaign` into `out`. Returns the files written (sorted).
+pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+    let (jobs, missing) = collect(store, campaign)?;
+    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
+    let mut files: BTreeMap<String, String> = BTreeMap::new();
+    let version = format!("turfsim {} ({MODEL_VERSION})", env!("CARGO_PKG_VERSION"));
+    let mut ids: Vec<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
+    ids.sort();
+    let campaign_hash = blake3::hash(format!("{version}\n{}\n", ids.join("\n")).as_bytes())
+        .to_hex()
+        .to_string();
+
+    let mut md = String::new();
+    let _ = writeln!(md, "# Campaign report: {campaign}\n");
+    let _ = writeln!(md, "- campaign hash: `{campaign_hash}`");
+    let _ = writeln!(md, "- code version: {version}");
+    let _ = writeln!(
+        md,
+        "- finished jobs: {}; not finished: {}",
+        jobs.len(),
+        if missing.is_empty() {
+            "none".to_string()
+        } else {
+            missing.join(", ")
+        }
+    );
+    let _ = writeln!(
+        md,
+        "\nJobs and the content hashes of the stage results used (`io::state_content_hash`):\n"
+    );
+    let _ = writeln!(
+        md,
+        "| job | rho_S (1/um^2) | alpha | realization | stage results |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    for j in &jobs {
+        let hs: Vec<String> = j
+            .hashes
+            .iter()
+            .map(|(k, h)| format!("{}: `{}`", k.name(), &h[..16]))
+            .collect();
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} | {} |",
+            j.id,
+            j.params.seed_density_per_um2,
+            alpha_label(j.params.cone_angle_deg),
+            j.params.realization,
+            hs.join(", ")
+        );
+    }
+
+    // ---- Per-job statistics.
+    let mut csv = String::from(
+        "job,rho_s_per_um2,alpha_deg,realization,K_before_per_um,K_after_per_um,line_density_per_um2,connectivity_per_um,mean_height_um,mass_density_g_per_cm3,E_MPa,peak_stress_MPa,peak_strain,sigma_b_MPa,sigma_b_over_E,lambda_um,lambda_std_um\n",
+    );
+    let _ = writeln!(md, "\n## Turf statistics and mechanical response per job\n");
+    let _ = writeln!(
+        md,
+        "K: tortuosity (1/um), l: line density (1/um^2), gamma: connectivity (1/um), h: mean height (um), rho_m: mass density (g/cm^3), E (MPa), sigma_b at strain 0.1 (MPa), lambda: buckling wavelength (um). Statistics after relaxation.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| job | rho_S | alpha | K before | K after | l | gamma | h | rho_m | E | sigma_b | sigma_b/E | lambda |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
+    for j in &jobs {
+        let a = j.after.as_ref();
+        let l = a.map_or(f64::NAN, |s| s.line_density_per_um2);
+        let (e, pk, pe, sb, lam, lstd) = j.compress.as_ref().map_or(
+            (f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN, f64::NAN),
+            |(_, m)| {
+                (
+                    m.response.modulus_mpa,
+                    m.response.peak_stress_mpa,
+                    m.response.peak_strain,
+                    m.response.sigma_b_mpa,
+                    m.wavelength_um,
+                    m.wavelength_std_um,
+                )
+            },
+        );
+        let rho_m = a.map_or(f64::NAN, |s| {
+            density_to_g_per_cm3(s.mass_density_fg_per_um3)
+        });
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            &j.id[..12],
+            j.params.seed_density_per_um2,
+            alpha_label(j.params.cone_angle_deg),
+            f(j.before.tortuosity_per_um, 4),
+            f(a.map_or(f64::NAN, |s| s.tortuosity_per_um), 4),
+            f(l, 2),
+            f(j.gamma.unwrap_or(f64::NAN), 4),
+            f(a.map_or(f64::NAN, |s| s.mean_height_um), 3),
+            f(rho_m, 5),
+            f(e, 2),
+            f(sb, 4),
+            f(sb / e, 4),
+            f(lam, 3)
+        );
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+            j.id,
+            j.params.seed_density_per_um2,
+            j.params.cone_angle_deg,
+            j.params.realization,
+            j.before.tortuosity_per_um,
+            a.map_or(f64::NAN, |s| s.tortuosity_per_um),
+            l,
+            j.gamma.unwrap_or(f64::NAN),
+            a.map_or(f64::NAN, |s| s.mean_height_um),
+            rho_m,
+            e,
+            pk,
+            pe,
+            sb,
+            sb / e,
+            lam,
+            lstd
+        );
+    }
+    files.insert("jobs.csv".into(), csv);
+
+    // ---- Table 1.
+    let _ = writeln!(
+        md,
+        "\n## Table 1: mean curvature K (1/um), (before) after relaxation\n"
+    );
+    let _ = writeln!(
+        md,
+        "Ours: mean over realizations; paper in the second line of each cell.\n"
+    );
+    let mut alphas: Vec<f64> = jobs.iter().map(|j| j.params.cone_angle_deg).collect();
+    alphas.sort_by(|a, b| b.partial_cmp(a).unwrap());
+    alphas.dedup();
+    let mut rhos: Vec<f64> = jobs.iter().map(|j| j.params.seed_density_per_um2).collect();
+    rhos.sort_by(|a, b| b.partial_cmp(a).unwrap());
+    rhos.dedup();
+    let mut t1csv = String::from(
+        "alpha_deg,rho_s_per_um2,n,K_before_per_um,K_after_per_um,paper_K_before_per_um,paper_K_after_per_um\n",
+    );
+    let header: Vec<String> = rhos.iter().map(|r| format!("rho_S = {r}")).collect();
+    let _ = writeln!(md, "| alpha | {} |", header.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(rhos.len()));
+    for &al in &alphas {
+        let mut cells = Vec::new();
+        for &rh in &rhos {
+            let sel: Vec<&JobResult> = jobs
+                .iter()
+                .filter(|j| j.params.cone_angle_deg == al && j.params.seed_density_per_um2 == rh)
+                .collect();
+            let n = sel.len() as f64;
+            let kb = sel.iter().map(|j| j.before.tortuosity_per_um).sum::<f64>() / n;
+            let ka = sel
+                .iter()
+                .map(|j| j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um))
+                .sum::<f64>()
+                / n;
+            let paper = paper_cell(al, rh);
+            let ps = paper.map_or("paper: -".to_string(), |(b, a)| format!("paper: ({b}) {a}"));
+            cells.push(format!("({}) {}<br>{}", f(kb, 3), f(ka, 3), ps));
+            let _ = writeln!(
+                t1csv,
+                "{al},{rh},{},{:.6e},{:.6e},{},{}",
+                sel.len(),
+                kb,
+                ka,
+                paper.map_or("".to_string(), |p| p.0.to_string()),
+                paper.map_or("".to_string(), |p| p.1.to_string())
+            );
+        }
+        let _ = writeln!(md, "| {} | {} |", alpha_label(al), cells.join(" | "));
+    }
+    files.insert("table1.csv".into(), t1csv);
+
+    // ---- Fits (18).
+    let relaxed: Vec<&JobResult> = jobs.iter().filter(|j| j.after.is_some()).collect();
+    let w_of = |j: &JobResult| j.params.turf.walk_step_um;
+    let x1: Vec<f64> = relaxed
+        .iter()
+        .map(|j| w_of(j).powi(2) * j.params.seed_density_per_um2)
+        .collect();
+    let y1: Vec<f64> = relaxed
+        .iter()
+        .map(|j| j.after.as_ref().unwrap().tortuosity_per_um * w_of(j) / j.params.cone_angle_rad())
+        .collect();
+    let x2: Vec<f64> = relaxed.iter().map(|j| j.params.cone_angle_rad()).collect();
+    let y2: Vec<f64> = relaxed
+        .iter()
+        .map(|j| j.after.as_ref().unwrap().line_density_per_um2 / j.params.seed_density_per_um2)
+        .collect();
+    let y3: Vec<f64> = relaxed.iter().map(|j| j.gamma.unwrap() * w_of(j)).collect();
+    let (f1, f2, f3) = (fit_line(&x1, &y1), fit_line(&x2, &y2), fit_line(&x1, &y3));
+    let mut fcsv = String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b\n");
+    let _ = writeln!(md, "\n## Fits of eq. (18) (relaxed turfs, w = walk step)\n");
+    let _ = writeln!(
+        md,
+        "| relation | a | b | R^2 | points | paper a | paper b | note |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+    fit_row(
+        &mut md,
+        &mut fcsv,
+        "K w / alpha = a + b w^2 rho_S",
+        f1,
+        (0.23, 0.5e-3),
+        "rho_S",
+    );
+    fit_row(
+        &mut md,
+        &mut fcsv,
+        "l / rho_S = a + b alpha",
+        f2,
+        (0.9, 0.14),
+        "alpha",
+    );
+    fit_row(
+        &mut md,
+        &mut fcsv,
+        "gamma w = a + b w^2 rho_S",
+        f3,
+        (0.22, 0.02),
+        "rho_S",
+    );
+
+    // ---- Compression: (19), sigma_b(l), E and sigma_b / E.
+    let comp: Vec<(&JobResult, &Measurements)> = jobs
+        .iter()
+        .filter_map(|j| j.compress.as_ref().map(|(_, m)| (j, m)))
+        .filter(|(j, _)| j.after.is_some())
+        .collect();
+    let _ = writeln!(md, "\n## Compression\n");
+    if comp.is_empty() {
+        let _ = writeln!(
+            md,
+            "No job of this campaign compresses (its report asks for nothing that needs it)."
+        );
+    } else {
+        let l_of = |j: &JobResult| j.after.as_ref().unwrap().line_density_per_um2;
+        let xs: Vec<f64> = comp
+            .iter()
+            .map(|(j, _)| j.gamma.unwrap() / j.after.as_ref().unwrap().tortuosity_per_um)
+            .collect();
+        let ys: Vec<f64> = comp
+            .iter()
+            .map(|(j, m)| m.wavelength_um * l_of(j).sqrt())
+            .collect();
+        let f19 = fit_line(&xs, &ys);
+        let sx: Vec<f64> = comp.iter().map(|(j, _)| l_of(j)).collect();
+        let sy: Vec<f64> = comp.iter().map(|(_, m)| m.response.sigma_b_mpa).collect();
+        let fsb = fit_line(&sx, &sy);
+        let _ = writeln!(
+            md,
+            "Eq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a).\n"
+        );
+        let _ = writeln!(
+            md,
+            "| relation | a | b | R^2 | points | paper a | paper b | note |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
+        fit_row(
+            &mut md,
+            &mut fcsv,
+            "lambda sqrt(l) = a + b gamma / K",
+            f19,
+            (2.22, 1.29),
+            "gamma/K",
+        );
+        fit_row(
+            &mut md,
+            &mut fcsv,
+            "sigma_b (MPa) = a + b l",
+            fsb,
+            (f64::NAN, f64::NAN),
+            "l",
+        );
+        let es: Vec<f64> = comp.iter().map(|(_, m)| m.response.modulus_mpa).collect();
+        let ratio: Vec<f64> = comp
+            .iter()
+            .map(|(_, m)| m.response.sigma_b_mpa / m.response.modulus_mpa)
+            .collect();
+        let range = |v: &[f64]| {
+            let g: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+            if g.is_empty() {
+                "-".to_string()
+            } else {
+                format!(
+                    "{} .. {}",
+                    f(g.iter().copied().fold(f64::INFINITY, f64::min), 4),
+                    f(g.iter().copied().fold(f64::NEG_INFINITY, f64::max), 4)
+                )
+            }
+        };
+        let _ = writeln!(md, "\n| quantity | ours (range over jobs) | paper |");
+        let _ = writeln!(md, "|---|---|---|");
+        let _ = writeln!(md, "| E (MPa) | {} | 20-65 |", range(&es));
+        let _ = writeln!(md, "| sigma_b / E | {} | 0.04-0.07 |", range(&ratio));
+        let dens: Vec<f64> = jobs
+            .iter()
+            .filter(|j| j.params.seed_density_per_um2 == 100.0)
+            .filter_map(|j| {
+                j.after
+                    .as_ref()
+                    .map(|s| density_to_g_per_cm3(s.mass_density_fg_per_um3))
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| mass density at rho_S = 100 (g/cm^3) | {} | 0.02 (+-6 %) |",
+            range(&dens)
+        );
+        let lam: Vec<f64> = comp.iter().map(|(_, m)| m.wavelength_um).collect();
+        let _ = writeln!(md, "| lambda (um) | {} | ~1.1 from (19) |", range(&lam));
+        // Figures of the compression.
+        let mut curves = Vec::new();
+        for (j, _) in &comp {
+            let (st, _) = j.compress.as_ref().unwrap();
+            curves.push(Series {
+                label: format!(
+                    "{} rho={} a={}",
+                    &j.id[..6],
+                    j.params.seed_density_per_um2,
+                    alpha_label(j.params.cone_angle_deg)
+                ),
+                points: st
+                    .series
+                    .iter()
+                    .filter(|s| s.strain > 0.0)
+                    .map(|s| (s.strain, s.stress * 1e-6))
+                    .collect(),
+                style: Style::Line,
+            });
+        }
+        files.insert(
+            "fig_stress_strain.svg".into(),
+            Plot {
+                title: "nominal stress against nominal strain (Fig. 7, 10)".into(),
+                xlabel: "nominal strain".into(),
+                ylabel: "nominal stress (MPa)".into(),
+                series: curves,
+            }
+            .render(),
+        );
+        let mut sb_series = vec![Series {
+            label: "jobs".into(),
+            points: sx.iter().copied().zip(sy.iter().copied()).collect(),
+            style: Style::Points,
+        }];
+        if let Some(ft) = fsb {
+            let (lo, hi) = sx
+                .iter()
+                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                    (a.min(x), b.max(x))
+                });
+            sb_series.push(Series {
+                label: "fit".into(),
+                points: vec![(lo, ft.a + ft.b * lo), (hi, ft.a + ft.b * hi)],
+                style: Style::Dashed,
+            });
+        }
+        files.insert(
+            "fig_sigma_b_vs_l.svg".into(),
+            Plot {
+                title: "post-buckling stress against line density (Fig. 9a)".into(),
+                xlabel: "line density l (1/um^2)".into(),
+                ylabel: "sigma_b (MPa)".into(),
+                series: sb_series,
+            }
+            .render(),
+        );
+        let mut lam_series = vec![Series {
+            label: "jobs".into(),
+            points: xs.iter().copied().zip(ys.iter().copied()).collect(),
+            style: Style::Points,
+        }];
+        let (lo, hi) = xs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
+                (a.min(x), b.max(x))
+            });
+        lam_series.push(Series {
+            label: "paper (19)".into(),
+            points: vec![(lo, 2.22 + 1.29 * lo), (hi, 2.22 + 1.29 * hi)],
+            style: Style::Dashed,
+        });
+        files.insert(
+            "fig_lambda_fit.svg".into(),
+            Plot {
+                title: "wavelength against gamma / K (Fig. 13)".into(),
+                xlabel: "gamma / K".into(),
+                ylabel: "lambda sqrt(l)".into(),
+                series: lam_series,
+            }
+            .render(),
+        );
+        // Rose plots and pictures of the first compressed job.
+        let (j0, m0) = comp[0];
+        let (st0, _) = j0.compress.as_ref().unwrap();
+        let _ = writeln!(
+            md,
+            "\n### Binormal orientation (Fig. 14), job `{}`\n",
+            &j0.id[..12]
+        );
+        let _ = writeln!(
+            md,
+            "| instant | alignment (mean resultant length of doubled angles) | mean axis (deg) |"
+        );
+        let _ = writeln!(md, "|---|---|---|");
+        for o in &m0.alignment {
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} |",
+                o.instant,
+                f(o.alignment, 3),
+                f(o.mean_angle_rad.to_degrees(), 1)
+            );
+            files.insert(
+                format!("fig_rose_{}.svg", o.instant),
+                rose(
+                    &format!("binormals, {}: alignment {:.2}", o.instant, o.alignment),
+                    &o.rose,
+                ),
+            );
+        }
+        let at = st0
+            .snapshots
+            .iter()
+            .find(|(l, _)| l.starts_with("strain_0.1"))
+            .map_or(&st0.scene, |(_, s)| s);
+        files.insert(
+            "fig_turf_strain_0.1.svg".into(),
+            turf_picture(
+                "compressed turf at nominal strain 0.1, 3 x 3 periodic cells (Fig. 8, 12)",
+                &side_view(at, 3),
+                at.punch.map(|p| p.z),
+            ),
+        );
+        let pick = |g: fn(&crate::sim::Sample) -> f64| {
+            st0.series
+                .iter()
+                .map(|s| (s.time, g(s)))
+                .collect::<Vec<_>>()
+        };
+        files.insert(
+            "fig_energies.svg".into(),
+            Plot {
+                title: format!("energies during compression, job {}", &j0.id[..12]),
+                xlabel: "time (us)".into(),
+                ylabel: "energy (aJ)".into(),
+                series: vec![
+                    Series {
+                        label: "bending".into(),
+                        points: pick(|s| s.bending_energy),
+                        style: Style::Line,
+                    },
+                    Series {
+                        label: "LJ".into(),
+                        points: pick(|s| s.lj_energy),
+                        style: Style::Line,
+                    },
+                    Series {
+                        label: "kinetic".into(),
+                        points: pick(|s| s.kinetic_energy),
+                        style: Style::Dashed,
+                    },
+                ],
+            }
+            .render(),
+        );
+    }
+    files.insert("fits.csv".into(), fcsv);
+
+    // ---- Fig. 6: statistics against the generation parameters.
+    for (name, title, xl, yl, x, y) in [
+        (
+            "fig6a_tortuosity.svg",
+            "tortuosity against seed density (Fig. 6a)",
+            "w^2 rho_S",
+            "K w / alpha",
+            &x1,
+            &y1,
+        ),
+        (
+            "fig6b_density.svg",
+            "line density against cone angle (Fig. 6b)",
+            "alpha (rad)",
+            "l / rho_S",
+            &x2,
+            &y2,
+        ),
+        (
+            "fig6c_connectivity.svg",
+            "connectivity against seed density (Fig. 6c)",
+            "w^2 rho_S",
+            "gamma w",
+            &x1,
+            &y3,
+        ),
+    ] {
+        files.insert(
+            name.into(),
+            Plot {
+                title: title.into(),
+                xlabel: xl.into(),
+                ylabel: yl.into(),
+                series: vec![Series {
+                    label: "relaxed turfs".into(),
+                    points: x.iter().copied().zip(y.iter().copied()).collect(),
+                    style: Style::Points,
+                }],
+            }
+            .render(),
+        );
+    }
+
+    let _ = writeln!(md, "\n## Files\n");
+    let names: Vec<String> = files.keys().cloned().collect();
+    for n in &names {
+        let _ = writeln!(md, "- [{n}]({n})");
+    }
+    files.insert("report.md".into(), md);
+    let mut written = Vec::new();
+    for (name, text) in &files {
+        let p = out.join(name);
+        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
+        written.push(p);
+    }
+    Ok(written)
+}
