@@ -153,6 +153,9 @@ pub struct NeighbourList {
     chunk_out: Vec<(Vec<usize>, Vec<Cand>)>,
     cell_start: Vec<usize>,
     cell_items: Vec<u32>,
+    /// Per item of `cell_items`: wrapped midpoint x, y, z and the squared prefilter radius
+    /// (list radius + half chord length, plus a round-off margin).
+    cell_mid: Vec<[f64; 4]>,
 }
 
 impl NeighbourList {
@@ -206,8 +209,7 @@ impl NeighbourList {
                 .min(1 << 20)
         };
         let cell_of = |p: Vec3| -> (usize, usize, usize) {
-            let wx = p.x - (p.x / cell[0]).floor() * cell[0];
-            let wy = p.y - (p.y / cell[1]).floor() * cell[1];
+            let (wx, wy) = (wrap(p.x, cell[0]), wrap(p.y, cell[1]));
             let ix = ((wx / hx) as isize).clamp(0, nx as isize - 1) as usize;
             let iy = ((wy / hy) as isize).clamp(0, ny as isize - 1) as usize;
             let fz = ((p.z - zmin) / h).floor();
@@ -231,17 +233,24 @@ impl NeighbourList {
             }
             self.cell_items.clear();
             self.cell_items.resize(segs.len(), 0);
+            self.cell_mid.clear();
+            self.cell_mid.resize(segs.len(), [0.0; 4]);
             let mut fill = self.cell_start.clone();
             for &s in &segs {
-                let c = flat(cell_of(mid(s as usize)));
+                let m = mid(s as usize);
+                let c = flat(cell_of(m));
+                let half = 0.5 * (pos[s as usize + 1] - pos[s as usize]).norm();
+                let rad = r_list + half + 1e-9;
                 self.cell_items[fill[c]] = s;
+                self.cell_mid[fill[c]] = [wrap(m.x, cell[0]), wrap(m.y, cell[1]), m.z, rad * rad];
                 fill[c] += 1;
             }
         }
 
         let n_chunks = n.div_ceil(CHUNK);
         self.chunk_out.resize_with(n_chunks, Default::default);
-        let (cell_start, cell_items) = (&self.cell_start, &self.cell_items);
+        let (cell_start, cell_items, cell_mid) =
+            (&self.cell_start, &self.cell_items, &self.cell_mid);
         self.chunk_out
             .par_iter_mut()
             .enumerate()
@@ -288,9 +297,29 @@ impl NeighbourList {
                                     }
                                 }
                             }
+                            // Cheap prefilter on wrapped midpoints (no division, no
+                            // rounding) before the exact minimum-image distance.
+                            let (wx, wy) = (wrap(a.x, cell[0]), wrap(a.y, cell[1]));
+                            let (hlx, hly) = (0.5 * cell[0], 0.5 * cell[1]);
                             for &c in &cells {
-                                for &s in &cell_items[cell_start[c]..cell_start[c + 1]] {
-                                    consider(s as usize, out);
+                                for k in cell_start[c]..cell_start[c + 1] {
+                                    let m = &cell_mid[k];
+                                    let mut dx = m[0] - wx;
+                                    if dx > hlx {
+                                        dx -= cell[0];
+                                    } else if dx < -hlx {
+                                        dx += cell[0];
+                                    }
+                                    let mut dy = m[1] - wy;
+                                    if dy > hly {
+                                        dy -= cell[1];
+                                    } else if dy < -hly {
+                                        dy += cell[1];
+                                    }
+                                    let dz = m[2] - a.z;
+                                    if dx * dx + dy * dy + dz * dz < m[3] {
+                                        consider(cell_items[k] as usize, out);
+                                    }
                                 }
                             }
                         }
@@ -322,6 +351,12 @@ impl NeighbourList {
     pub fn of(&self, g: usize) -> &[Cand] {
         &self.cands[self.offsets[g]..self.offsets[g + 1]]
     }
+}
+
+/// x folded into [0, l).
+#[inline]
+fn wrap(x: f64, l: f64) -> f64 {
+    x - (x / l).floor() * l
 }
 
 /// The distinct periodic neighbour indices of cell i among n (up to 3).
