@@ -103,7 +103,7 @@ pub fn collect(store: &Store, campaign: &str) -> anyhow::Result<(Vec<JobResult>,
             Some((st, h)) => {
                 hashes.push((StageKind::Relax, h));
                 let s = turf_stats(&st.scene);
-                let g = count_contacts(&st.scene).contacts as f64 / s.total_length_um;
+                let g = count_contacts(&st.scene).per_tube_length();
                 (Some(s), Some(g), Some(st))
             }
             None => (None, None, None),

@@ -281,6 +281,9 @@ pub struct FailedJob {
 /// [`Store::job_summaries`].
 pub type JobSummary = (String, String, i64, Option<String>);
 
+/// (job id, parameters, state, final content hash), as listed by [`Store::campaign_jobs`].
+pub type CampaignJob = (String, JobParams, String, Option<String>);
+
 /// An open ledger.
 pub struct Store {
     conn: Connection,
@@ -964,7 +967,7 @@ impl Store {
     pub fn campaign_jobs(
         &self,
         campaign: &str,
-    ) -> Result<Vec<(String, JobParams, String, Option<String>)>, StoreError> {
+    ) -> Result<Vec<CampaignJob>, StoreError> {
         let mut stmt = self
             .conn
             .prepare(

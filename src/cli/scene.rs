@@ -135,7 +135,8 @@ pub struct StatsOut {
     pub k: f64,
     /// Line density l: tube length per volume, 1/um^2.
     pub line_density: f64,
-    /// Connectivity gamma: contacts per tube length, 1/um.
+    /// Connectivity gamma: contacts per unit length of a tube (2 x contacts / total tube
+    /// length: every contact lies on two tubes), 1/um.
     pub connectivity: f64,
     /// Contacts counted.
     pub contacts: usize,
@@ -167,7 +168,7 @@ pub fn stats_of(scene: &Scene) -> StatsOut {
     StatsOut {
         k: s.tortuosity_per_um,
         line_density: s.line_density_per_um2,
-        connectivity: c.contacts as f64 / s.total_length_um,
+        connectivity: c.per_tube_length(),
         contacts: c.contacts,
         mean_height: s.mean_height_um,
         mass_density: density_to_g_per_cm3(s.mass_density_fg_per_um3),
