@@ -36,13 +36,27 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
     let mut engine = Engine::new(ContactEngine::new());
     let mut st = start_relax(scene, &relax, Vec::new());
     while !st.done {
-        advance(&mut st, &relax, &compress, &mut engine, 10_000, &mut |_, _| {})
-            .unwrap_or_else(|e| panic!("{name}: relax: {e}"));
+        advance(
+            &mut st,
+            &relax,
+            &compress,
+            &mut engine,
+            10_000,
+            &mut |_, _| {},
+        )
+        .unwrap_or_else(|e| panic!("{name}: relax: {e}"));
     }
     let mut st = start_compress(st.scene, &compress, Vec::new());
     while !st.done {
-        advance(&mut st, &relax, &compress, &mut engine, 10_000, &mut |_, _| {})
-            .unwrap_or_else(|e| panic!("{name}: compress: {e}"));
+        advance(
+            &mut st,
+            &relax,
+            &compress,
+            &mut engine,
+            10_000,
+            &mut |_, _| {},
+        )
+        .unwrap_or_else(|e| panic!("{name}: compress: {e}"));
     }
     let mut w = Worst {
         residual: 0.0,
@@ -52,7 +66,13 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
         strain: turfsim::sim::stages::nominal_strain(&st.scene),
     };
     for s in &st.series {
-        for v in [s.bending_energy, s.kinetic_energy, s.lj_energy, s.stress, s.punch_force] {
+        for v in [
+            s.bending_energy,
+            s.kinetic_energy,
+            s.lj_energy,
+            s.stress,
+            s.punch_force,
+        ] {
             assert!(v.is_finite(), "{name}: non-finite sample at t = {}", s.time);
         }
         w.residual = w.residual.max(s.constraint_residual);
@@ -61,7 +81,10 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
         w.lj = w.lj.max(s.lj_energy.abs());
     }
     for t in &st.scene.tubes {
-        assert!(t.q.iter().all(|v| v.iter().all(|x| x.is_finite())), "{name}: NaN position");
+        assert!(
+            t.q.iter().all(|v| v.iter().all(|x| x.is_finite())),
+            "{name}: NaN position"
+        );
     }
     println!(
         "{name:<22} strain {:.3}  worst residual {:.2e}  max KE {:.3e} aJ  max bending {:.3e} aJ  max |LJ| {:.3e} aJ  LJ capped {}",
@@ -69,7 +92,11 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
     );
     assert!(w.strain >= 0.1, "{name}: stopped at strain {}", w.strain);
     // Every step is projected to the tolerance (the step fails otherwise).
-    assert!(w.residual <= params.constraint_tol, "{name}: residual {}", w.residual);
+    assert!(
+        w.residual <= params.constraint_tol,
+        "{name}: residual {}",
+        w.residual
+    );
     w
 }
 

@@ -964,10 +964,7 @@ impl Store {
 
     /// The jobs the latest plan of `campaign` lists: (id, params, state, final content
     /// hash), in planning order.
-    pub fn campaign_jobs(
-        &self,
-        campaign: &str,
-    ) -> Result<Vec<CampaignJob>, StoreError> {
+    pub fn campaign_jobs(&self, campaign: &str) -> Result<Vec<CampaignJob>, StoreError> {
         let mut stmt = self
             .conn
             .prepare(

@@ -13,6 +13,46 @@ pub enum BenchCmd {
     Mass(JsonArg),
     /// Work against precision: elastica tip error of dynamic relaxation vs wall time over N, dt.
     WorkPrecision(WorkPrecisionArgs),
+    /// Whole-scene steps per second with contact and friction, and the scaling with size
+    /// (each size in its own process so the peak memory is its own).
+    Forest(ForestArgs),
+    /// One size of `bench forest` (used by it; prints one JSON line).
+    #[command(hide = true)]
+    ForestOne(ForestOneArgs),
+}
+
+/// Options of `bench forest`.
+#[derive(Debug, Args)]
+pub struct ForestArgs {
+    /// Tube counts.
+    #[arg(long, value_delimiter = ',', default_value = "25,50,100,200,450")]
+    pub tubes: Vec<usize>,
+    /// Elements per tube.
+    #[arg(long, default_value_t = 100)]
+    pub elements: usize,
+    /// Steps timed per size.
+    #[arg(long, default_value_t = 1000)]
+    pub steps: u64,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// Options of `bench forest-one`.
+#[derive(Debug, Args)]
+pub struct ForestOneArgs {
+    /// Tubes.
+    #[arg(long)]
+    pub tubes: usize,
+    /// Elements per tube.
+    #[arg(long)]
+    pub elements: usize,
+    /// Steps timed.
+    #[arg(long)]
+    pub steps: u64,
+    /// Threads.
+    #[arg(long)]
+    pub threads: usize,
 }
 
 /// Options of `bench step`.
@@ -105,6 +145,67 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
                         r.max_residual
                     );
                 }
+            }
+        }
+        BenchCmd::ForestOne(a) => {
+            let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;
+            println!("{}", serde_json::to_string(&r)?);
+        }
+        BenchCmd::Forest(a) => {
+            let exe = std::env::current_exe()?;
+            println!("machine: {} (threads: {})", machine(), a.threads);
+            println!(
+                "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
+                "tubes",
+                "elements",
+                "steps",
+                "steps/s",
+                "ns/elem-step",
+                "vs 50",
+                "sim us / s",
+                "peak MB"
+            );
+            let mut ref50 = None;
+            for n in a.tubes {
+                let out = std::process::Command::new(&exe)
+                    .args([
+                        "bench",
+                        "forest-one",
+                        "--tubes",
+                        &n.to_string(),
+                        "--elements",
+                    ])
+                    .arg(a.elements.to_string())
+                    .args([
+                        "--steps",
+                        &a.steps.to_string(),
+                        "--threads",
+                        &a.threads.to_string(),
+                    ])
+                    .output()?;
+                anyhow::ensure!(
+                    out.status.success(),
+                    "bench forest-one --tubes {n} failed: {}",
+                    String::from_utf8_lossy(&out.stderr)
+                );
+                let r: bench::ForestBench = serde_json::from_slice(&out.stdout)?;
+                if n == 50 {
+                    ref50 = Some(r.ns_per_element_step);
+                }
+                let rel = ref50.map_or("-".to_string(), |x| {
+                    format!("{:.2}", r.ns_per_element_step / x)
+                });
+                println!(
+                    "{:>6} {:>9} {:>8} {:>11.1} {:>14.1} {:>10} {:>14.4} {:>10.1}",
+                    r.tubes,
+                    r.tubes * r.elements,
+                    r.steps,
+                    r.steps_per_s,
+                    r.ns_per_element_step,
+                    rel,
+                    r.simulated_us_per_s,
+                    r.peak_rss_mb
+                );
             }
         }
         BenchCmd::Mass(a) => {

@@ -244,3 +244,72 @@ pub fn work_precision(
     }
     Ok(rows)
 }
+
+/// One row of the forest benchmark.
+#[derive(Debug, Clone, Serialize, serde::Deserialize)]
+pub struct ForestBench {
+    /// Tubes.
+    pub tubes: usize,
+    /// Elements per tube.
+    pub elements: usize,
+    /// Threads.
+    pub threads: usize,
+    /// Steps timed.
+    pub steps: u64,
+    /// Steps per second (whole scene: contact, friction, walls, all tubes).
+    pub steps_per_s: f64,
+    /// Wall time per element-step, ns.
+    pub ns_per_element_step: f64,
+    /// Simulated time per wall second, us/s.
+    pub simulated_us_per_s: f64,
+    /// Peak resident memory of the process, MB (VmHWM).
+    pub peak_rss_mb: f64,
+}
+
+fn peak_rss_mb() -> f64 {
+    std::fs::read_to_string("/proc/self/status")
+        .ok()
+        .and_then(|s| {
+            s.lines().find(|l| l.starts_with("VmHWM:")).and_then(|l| {
+                l.split_whitespace()
+                    .nth(1)
+                    .and_then(|v| v.parse::<f64>().ok())
+            })
+        })
+        .map_or(f64::NAN, |kb| kb / 1024.0)
+}
+
+/// Generate a turf of `tubes` x `elements` (rho_S = 50 /um^2, alpha = pi/3, seed 1), relax
+/// it briefly so contacts form, then time `steps` steps with contact and friction.
+pub fn forest_speed(
+    tubes: usize,
+    elements: usize,
+    steps: u64,
+    threads: usize,
+) -> anyhow::Result<ForestBench> {
+    let p = ModelParams::default();
+    let mut spec = crate::turf::TurfSpec::new(tubes, 50.0, PI / 3.0, 1);
+    spec.elements_per_tube = elements;
+    let (mut scene, _) = crate::turf::generate(&spec, &p)?;
+    let mut engine =
+        crate::sim::Engine::with_threads(crate::contact::ContactEngine::new(), threads);
+    for _ in 0..500 {
+        engine.step(&mut scene)?;
+    }
+    let start = Instant::now();
+    for _ in 0..steps {
+        engine.step(&mut scene)?;
+    }
+    let wall = start.elapsed().as_secs_f64();
+    let el = scene.n_elements() as f64;
+    Ok(ForestBench {
+        tubes,
+        elements,
+        threads,
+        steps,
+        steps_per_s: steps as f64 / wall,
+        ns_per_element_step: wall / (steps as f64 * el) * 1e9,
+        simulated_us_per_s: steps as f64 * p.time_step_us / wall,
+        peak_rss_mb: peak_rss_mb(),
+    })
+}
