@@ -16,6 +16,8 @@ pub enum BenchCmd {
     /// Whole-scene steps per second with contact and friction, and the scaling with size
     /// (each size in its own process so the peak memory is its own).
     Forest(ForestArgs),
+    /// sigma_b and E against the time step on a reduced turf, with wall time.
+    Timestep(TimestepArgs),
     /// One size of `bench forest` (used by it; prints one JSON line).
     #[command(hide = true)]
     ForestOne(ForestOneArgs),
@@ -33,6 +35,23 @@ pub struct ForestArgs {
     /// Steps timed per size.
     #[arg(long, default_value_t = 1000)]
     pub steps: u64,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+}
+
+/// Options of `bench timestep`.
+#[derive(Debug, Args)]
+pub struct TimestepArgs {
+    /// Tubes of the reduced turf.
+    #[arg(long, default_value_t = 12)]
+    pub tubes: usize,
+    /// Elements per tube (0.1 um each).
+    #[arg(long, default_value_t = 30)]
+    pub elements: usize,
+    /// Time steps, ps (the first is the reference).
+    #[arg(long, value_delimiter = ',', default_value = "1,2,4,8,16")]
+    pub dt_ps: Vec<f64>,
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
@@ -145,6 +164,39 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
                         r.max_residual
                     );
                 }
+            }
+        }
+        BenchCmd::Timestep(a) => {
+            let rows = bench::timestep_study(a.tubes, a.elements, &a.dt_ps, a.threads)?;
+            println!("machine: {} (threads: {})", machine(), a.threads);
+            println!(
+                "reduced turf: {} tubes x {} elements, rho_S = 50 /um^2, alpha = pi/3, compressed at 3 m/s to strain 0.11",
+                a.tubes, a.elements
+            );
+            println!(
+                "{:>7} {:>10} {:>12} {:>16} {:>9}  outcome",
+                "dt (ps)", "E (MPa)", "sigma_b MPa", "sigma_b change", "wall (s)"
+            );
+            let mut best = None;
+            for r in &rows {
+                println!(
+                    "{:>7} {:>10.3} {:>12.5} {:>16.3e} {:>9.2}  {}",
+                    r.dt_ps,
+                    r.modulus_mpa,
+                    r.sigma_b_mpa,
+                    r.sigma_b_rel_change,
+                    r.wall_s,
+                    r.outcome
+                );
+                if r.outcome == "ok" && r.sigma_b_rel_change <= 0.01 {
+                    best = Some(r.dt_ps);
+                }
+            }
+            match best {
+                Some(dt) => {
+                    println!("largest step with sigma_b within 1 % of the smallest step's: {dt} ps")
+                }
+                None => println!("no step keeps sigma_b within 1 %"),
             }
         }
         BenchCmd::ForestOne(a) => {

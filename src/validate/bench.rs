@@ -313,3 +313,94 @@ pub fn forest_speed(
         peak_rss_mb: peak_rss_mb(),
     })
 }
+
+/// One row of the time-step study.
+#[derive(Debug, Clone, Serialize)]
+pub struct TimestepRow {
+    /// Time step, ps.
+    pub dt_ps: f64,
+    /// Outcome: "ok" or the error that stopped the stage.
+    pub outcome: String,
+    /// Initial modulus, MPa.
+    pub modulus_mpa: f64,
+    /// sigma_b at strain 0.1, MPa.
+    pub sigma_b_mpa: f64,
+    /// |sigma_b - sigma_b(smallest dt)| / sigma_b(smallest dt).
+    pub sigma_b_rel_change: f64,
+    /// Wall time of the compression, s.
+    pub wall_s: f64,
+}
+
+/// Compress one relaxed reduced turf (`tubes` x `elements`, rho_S = 50 /um^2,
+/// alpha = pi/3, relaxed 0.01 us at 2 ps) to strain 0.11 at each time step.
+pub fn timestep_study(
+    tubes: usize,
+    elements: usize,
+    dts_ps: &[f64],
+    threads: usize,
+) -> anyhow::Result<Vec<TimestepRow>> {
+    use crate::sim::stages::{advance, start_compress, start_relax};
+    use crate::sim::{CompressSettings, Engine, RelaxSettings};
+    let p = ModelParams::default();
+    let mut spec = crate::turf::TurfSpec::new(tubes, 50.0, PI / 3.0, 1);
+    spec.elements_per_tube = elements;
+    let (scene, _) = crate::turf::generate(&spec, &p)?;
+    let relax = RelaxSettings {
+        time_us: 0.01,
+        ..Default::default()
+    };
+    let mut engine = Engine::with_threads(crate::contact::ContactEngine::new(), threads);
+    let mut st = start_relax(scene, &relax, Vec::new());
+    while !st.done {
+        advance(
+            &mut st,
+            &relax,
+            &CompressSettings::default(),
+            &mut engine,
+            100_000,
+            &mut |_, _| {},
+        )?;
+    }
+    let relaxed = st.scene;
+    let mut rows: Vec<TimestepRow> = Vec::new();
+    for &dt in dts_ps {
+        let mut scene = relaxed.clone();
+        scene.params.time_step_us = crate::model::units::time_from_ps(dt);
+        // Sample at a fixed simulated interval (0.4 ns) whatever the step.
+        let compress = CompressSettings {
+            sample_every: ((4e-4 / scene.params.time_step_us).round() as u64).max(1),
+            ..Default::default()
+        };
+        let mut st = start_compress(scene, &compress, Vec::new());
+        let mut engine = Engine::with_threads(crate::contact::ContactEngine::new(), threads);
+        let start = Instant::now();
+        let mut outcome = "ok".to_string();
+        while !st.done {
+            if let Err(e) = advance(
+                &mut st,
+                &relax,
+                &compress,
+                &mut engine,
+                100_000,
+                &mut |_, _| {},
+            ) {
+                outcome = e.to_string();
+                break;
+            }
+        }
+        let wall = start.elapsed().as_secs_f64();
+        let r = crate::analysis::measure::response(&st.series);
+        let ok = outcome == "ok";
+        let sb = if ok { r.sigma_b_mpa } else { f64::NAN };
+        let base = rows.first().map_or(sb, |r0| r0.sigma_b_mpa);
+        rows.push(TimestepRow {
+            dt_ps: dt,
+            outcome,
+            modulus_mpa: if ok { r.modulus_mpa } else { f64::NAN },
+            sigma_b_mpa: sb,
+            sigma_b_rel_change: (sb - base).abs() / base.abs(),
+            wall_s: wall,
+        });
+    }
+    Ok(rows)
+}
