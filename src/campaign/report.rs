@@ -22,7 +22,7 @@ use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
 use crate::analysis::{TurfStats, turf_stats};
 use crate::contact::count_contacts;
-use crate::io::figures::side_view;
+use crate::io::figures::{energies_plot, side_view};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
 use crate::model::units::density_to_g_per_cm3;
 use crate::sim::{StageKind, StageState};
@@ -662,37 +662,12 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                 at.punch.map(|p| p.z),
             ),
         );
-        let pick = |g: fn(&crate::sim::Sample) -> f64| {
-            st0.series
-                .iter()
-                .map(|s| (s.time, g(s)))
-                .collect::<Vec<_>>()
-        };
         files.insert(
             "fig_energies.svg".into(),
-            Plot {
-                title: format!("energies during compression, job {}", &j0.id[..12]),
-                xlabel: "time (us)".into(),
-                ylabel: "energy (aJ)".into(),
-                series: vec![
-                    Series {
-                        label: "bending".into(),
-                        points: pick(|s| s.bending_energy),
-                        style: Style::Line,
-                    },
-                    Series {
-                        label: "LJ".into(),
-                        points: pick(|s| s.lj_energy),
-                        style: Style::Line,
-                    },
-                    Series {
-                        label: "kinetic".into(),
-                        points: pick(|s| s.kinetic_energy),
-                        style: Style::Dashed,
-                    },
-                ],
-            }
-            .render(),
+            energies_plot(
+                &format!("energies during compression, job {}", &j0.id[..12]),
+                &st0.series,
+            ),
         );
     }
     files.insert("fits.csv".into(), fcsv);

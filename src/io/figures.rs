@@ -30,6 +30,36 @@ pub fn side_view(scene: &Scene, tile: usize) -> Vec<Vec<(f64, f64)>> {
     lines
 }
 
+/// Bending, LJ and kinetic energy against time.
+pub fn energies_plot(title: &str, series: &[crate::sim::Sample]) -> String {
+    let pick = |f: fn(&crate::sim::Sample) -> f64| -> Vec<(f64, f64)> {
+        series.iter().map(|s| (s.time, f(s))).collect()
+    };
+    Plot {
+        title: title.into(),
+        xlabel: "time (us)".into(),
+        ylabel: "energy (aJ)".into(),
+        series: vec![
+            Series {
+                label: "bending".into(),
+                points: pick(|s| s.bending_energy),
+                style: Style::Line,
+            },
+            Series {
+                label: "LJ".into(),
+                points: pick(|s| s.lj_energy),
+                style: Style::Line,
+            },
+            Series {
+                label: "kinetic".into(),
+                points: pick(|s| s.kinetic_energy),
+                style: Style::Dashed,
+            },
+        ],
+    }
+    .render()
+}
+
 /// All figures of a compression state: (file name, SVG text), in a fixed order.
 pub fn compression_figures(st: &StageState, tile: usize) -> Vec<(String, String)> {
     let mut out = Vec::new();
@@ -53,34 +83,9 @@ pub fn compression_figures(st: &StageState, tile: usize) -> Vec<(String, String)
         }
         .render(),
     ));
-    let pick = |f: fn(&crate::sim::Sample) -> f64| -> Vec<(f64, f64)> {
-        st.series.iter().map(|s| (s.time, f(s))).collect()
-    };
     out.push((
         "energies.svg".to_string(),
-        Plot {
-            title: "energies against time".into(),
-            xlabel: "time (us)".into(),
-            ylabel: "energy (aJ)".into(),
-            series: vec![
-                Series {
-                    label: "bending".into(),
-                    points: pick(|s| s.bending_energy),
-                    style: Style::Line,
-                },
-                Series {
-                    label: "LJ".into(),
-                    points: pick(|s| s.lj_energy),
-                    style: Style::Line,
-                },
-                Series {
-                    label: "kinetic".into(),
-                    points: pick(|s| s.kinetic_energy),
-                    style: Style::Dashed,
-                },
-            ],
-        }
-        .render(),
+        energies_plot("energies against time", &st.series),
     ));
     let m = measure_compression(st);
     for o in &m.alignment {

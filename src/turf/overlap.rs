@@ -12,6 +12,7 @@
 //! length wide, periodic in x and y, clamped in z), so a query looks at 27 bins.
 
 use super::seeds::min_image;
+use crate::contact::geom::segment_segment;
 use crate::model::{Tube, Vec3};
 
 /// Chords per element used for distance checks.
@@ -21,55 +22,16 @@ pub const SUB_CHORDS: usize = 4;
 /// compared.
 pub const SELF_EXCLUSION_UM: f64 = 0.1;
 
-/// Closest distance between segments [p0, p1] and [q0, q1] (Ericson, Real-Time Collision
-/// Detection, 5.1.9), um.
+/// Closest distance between segments [p0, p1] and [q0, q1], um.
 pub fn segment_distance(p0: Vec3, p1: Vec3, q0: Vec3, q1: Vec3) -> f64 {
-    let (a, b) = segment_closest(p0, p1, q0, q1);
-    (a - b).norm()
+    segment_segment(p0, p1, q0, q1).2.sqrt()
 }
 
-/// Closest points (on [p0, p1], on [q0, q1]) of two segments.
+/// Closest points (on [p0, p1], on [q0, q1]) of two segments (the contact module's
+/// segment-segment kernel).
 pub fn segment_closest(p0: Vec3, p1: Vec3, q0: Vec3, q1: Vec3) -> (Vec3, Vec3) {
-    let d1 = p1 - p0;
-    let d2 = q1 - q0;
-    let r = p0 - q0;
-    let a = d1.dot(&d1);
-    let e = d2.dot(&d2);
-    let f = d2.dot(&r);
-    let eps = 1e-300;
-    let (s, t);
-    if a <= eps && e <= eps {
-        return (p0, q0);
-    }
-    if a <= eps {
-        s = 0.0;
-        t = (f / e).clamp(0.0, 1.0);
-    } else {
-        let c = d1.dot(&r);
-        if e <= eps {
-            t = 0.0;
-            s = (-c / a).clamp(0.0, 1.0);
-        } else {
-            let b = d1.dot(&d2);
-            let denom = a * e - b * b;
-            let mut s0 = if denom > 1e-14 * a * e {
-                ((b * f - c * e) / denom).clamp(0.0, 1.0)
-            } else {
-                0.0
-            };
-            let mut t0 = (b * s0 + f) / e;
-            if t0 < 0.0 {
-                t0 = 0.0;
-                s0 = (-c / a).clamp(0.0, 1.0);
-            } else if t0 > 1.0 {
-                t0 = 1.0;
-                s0 = ((b - c) / a).clamp(0.0, 1.0);
-            }
-            s = s0;
-            t = t0;
-        }
-    }
-    (p0 + d1 * s, q0 + d2 * t)
+    let (s, t, _) = segment_segment(p0, p1, q0, q1);
+    (p0 + (p1 - p0) * s, q0 + (q1 - q0) * t)
 }
 
 /// A chord of a tube: end points (unwrapped), tube index and position along the tube.
