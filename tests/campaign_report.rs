@@ -1,0 +1,116 @@
+//! The whole pipeline with the real physics on tiny turfs: plan, run, report; the report is
+//! byte-identical when made twice, and names every job and its result hashes.
+
+use std::collections::BTreeMap;
+use std::path::Path;
+use std::process::Command;
+
+const CAMPAIGN: &str = r#"
+[campaign]
+name = "tiny"
+
+[grid]
+seed_density_per_um2 = [50, 100]
+cone_angle = ["pi/3"]
+realizations = 1
+
+# Tubes longer than the walk step w, so every tube is curved: a straight inextensible tube
+# clamped at the base and stuck to the punch cannot shorten at all (the projection cannot
+# converge at 3 m/s), see docs/compression.md.
+[turf]
+n_tubes = 8
+elements_per_tube = 16
+element_length_um = 0.1
+walk_step_um = 1.0
+
+[relax]
+time_us = 0.002
+
+[compress]
+speed_um_per_us = 3.0
+
+[checkpoint]
+every_steps = 2000
+
+[report]
+wants = ["table1", "fit18", "sigma_b"]
+"#;
+
+fn turfsim(dir: &Path, args: &[&str]) -> String {
+    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .current_dir(dir)
+        .args(args)
+        .env_remove("TURFSIM_EXECUTOR")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{args:?}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    String::from_utf8_lossy(&out.stdout).into_owned()
+}
+
+fn read_dir(p: &Path) -> BTreeMap<String, Vec<u8>> {
+    std::fs::read_dir(p)
+        .unwrap()
+        .map(|e| {
+            let e = e.unwrap();
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect()
+}
+
+#[test]
+fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    std::fs::write(dir.path().join("tiny.toml"), CAMPAIGN).unwrap();
+    turfsim(dir.path(), &["campaign", "plan", "tiny.toml"]);
+    turfsim(
+        dir.path(),
+        &["campaign", "run", "tiny.toml", "--workers", "2"],
+    );
+    let status = turfsim(dir.path(), &["campaign", "status", "tiny.toml", "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&status).unwrap();
+    assert_eq!(v["jobs"]["done"], 2, "{status}");
+    turfsim(
+        dir.path(),
+        &["campaign", "report", "tiny.toml", "--out", "a"],
+    );
+    turfsim(
+        dir.path(),
+        &["campaign", "report", "tiny.toml", "--out", "b"],
+    );
+    let a = read_dir(&dir.path().join("a"));
+    let b = read_dir(&dir.path().join("b"));
+    assert_eq!(a, b, "two reports of the same ledger differ");
+    let md = String::from_utf8(a["report.md"].clone()).unwrap();
+    for needle in [
+        "campaign hash",
+        "code version",
+        "Table 1",
+        "Fits of eq. (18)",
+        "sigma_b",
+        "compress: `",
+    ] {
+        assert!(md.contains(needle), "report lacks {needle:?}:\n{md}");
+    }
+    for f in [
+        "table1.csv",
+        "jobs.csv",
+        "fits.csv",
+        "fig_stress_strain.svg",
+    ] {
+        assert!(a.contains_key(f), "missing {f}");
+    }
+    // Every job id of the ledger is in the header.
+    let db = dir.path().join("runs/tiny/ledger.sqlite");
+    let store = turfsim::campaign::Store::open_existing(&db).unwrap();
+    for (id, _, _, hash) in store.campaign_jobs("tiny").unwrap() {
+        assert!(md.contains(&id), "job {id} not in the report");
+        assert!(hash.is_some(), "job {id} has no final hash");
+    }
+}
