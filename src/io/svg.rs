@@ -84,10 +84,10 @@ fn esc(s: &str) -> String {
 }
 
 impl Plot {
-    /// Render to an SVG document (640 x 420 px).
+    /// Render to an SVG document (720 x 420 px, legend on the right).
     pub fn render(&self) -> String {
-        let (w, h) = (640.0, 420.0);
-        let (ml, mr, mt, mb) = (70.0, 150.0, 30.0, 50.0);
+        let (w, h) = (720.0, 420.0);
+        let (ml, mr, mt, mb) = (70.0, 230.0, 30.0, 50.0);
         let pts = self
             .series
             .iter()
