@@ -9,10 +9,14 @@
 //!   (a held end of a curved tube vibrates at ~1.5e3 rad/us, barely damped by the
 //!   mass-proportional damping), a period being ~0.003 in strain at 3 m/s for a 3.5 um turf;
 //! - modulus E: least-squares slope of stress against strain on the window
-//!   0 < strain <= min(0.02, 0.6 x peak strain), at least 4 samples, on the unsmoothed
-//!   stress (the first linear part, below the first peak);
+//!   `SMOOTH_STRAIN` <= strain <= min(0.02, 0.6 x peak strain), at least 4 samples, on the
+//!   unsmoothed stress (the first linear part, below the first peak, past the contact
+//!   spike);
 //! - first peak: the running maximum of the smoothed stress at the first sample where the
-//!   smoothed stress falls 5 % below it ("a stress peak followed by a drop"); if it never
+//!   smoothed stress falls 5 % below it ("a stress peak followed by a drop"), searched from
+//!   strain `PEAK_FROM` on: the first ends that stick hit the punch with its full speed and
+//!   give a spike shorter than the smoothing window (the paper's "small spike following the
+//!   initial contact"), which is not the collective buckling peak; if the stress never
 //!   drops, the maximum up to strain 0.1 is reported with `peak_dropped = false`;
 //! - sigma_b: smoothed stress interpolated at strain 0.1;
 //! - half-wavelength of a tube: distance from the punch face down to the first (from the
@@ -34,6 +38,9 @@ use crate::sim::Sample;
 
 /// Half-width of the centred moving average of the stress, in nominal strain.
 pub const SMOOTH_STRAIN: f64 = 0.0025;
+
+/// Strain from which the first peak is searched (past the initial contact spike).
+pub const PEAK_FROM: f64 = 2.0 * SMOOTH_STRAIN;
 
 /// Strain at which sigma_b is read (paper).
 pub const SIGMA_B_STRAIN: f64 = 0.1;
@@ -85,6 +92,9 @@ pub fn response(series: &[Sample]) -> Response {
     let mut best_i = 0;
     let mut dropped = false;
     for (i, &s) in stress.iter().enumerate() {
+        if strain[i] < PEAK_FROM {
+            continue;
+        }
         if strain[i] > SIGMA_B_STRAIN && !dropped {
             break;
         }
@@ -104,7 +114,7 @@ pub fn response(series: &[Sample]) -> Response {
     let (xs, ys): (Vec<f64>, Vec<f64>) = strain
         .iter()
         .zip(&raw)
-        .filter(|(e, _)| **e <= window)
+        .filter(|(e, _)| **e >= SMOOTH_STRAIN && **e <= window)
         .map(|(e, s)| (*e, *s))
         .unzip();
     let modulus = if xs.len() >= 4 {
@@ -271,6 +281,16 @@ mod tests {
         );
         assert!(r.peak_dropped);
         assert!((r.sigma_b_mpa - 0.96).abs() < 1e-9, "{}", r.sigma_b_mpa);
+    }
+
+    #[test]
+    fn the_initial_contact_spike_is_not_the_first_peak() {
+        // A 5 MPa one-sample spike at first contact, then the synthetic curve above.
+        let mut s = series(|e| if e <= 0.04 { 40e6 * e } else { 1.6e6 });
+        s[1].stress = 5e6;
+        let r = response(&s);
+        assert!(r.peak_strain > 0.03, "{}", r.peak_strain);
+        assert!((r.modulus_mpa - 40.0).abs() < 6.0, "{}", r.modulus_mpa);
     }
 
     #[test]
