@@ -8,12 +8,12 @@
 //!   +- `SMOOTH_STRAIN` before any extremum is taken: tube ends that stick to the punch ring
 //!   (a held end of a curved tube vibrates at ~1.5e3 rad/us, barely damped by the
 //!   mass-proportional damping), a period being ~0.003 in strain at 3 m/s for a 3.5 um turf;
-//! - modulus E: least-squares slope of stress against strain on the window
-//!   `SMOOTH_STRAIN` <= strain <= min(0.02, 0.6 x peak strain), at least 4 samples, on the
-//!   unsmoothed stress (the first linear part, below the first peak, past the contact
-//!   spike);
+//! - modulus E: least-squares slope of stress against strain on the fixed window
+//!   `SMOOTH_STRAIN` <= strain <= `E_WINDOW` (0.0025 .. 0.02), at least 4 samples, on the
+//!   unsmoothed stress (the initial part, past the contact spike; a window tied to the
+//!   peak strain proved fragile on noisy curves where a small early drop counts as a peak);
 //! - first peak: the running maximum of the smoothed stress at the first sample where the
-//!   smoothed stress falls 5 % below it ("a stress peak followed by a drop"), searched from
+//!   smoothed stress falls `PEAK_DROP` (10 %) below it ("a stress peak followed by a drop"), searched from
 //!   strain `PEAK_FROM` on: the first ends that stick hit the punch with its full speed and
 //!   give a spike shorter than the smoothing window (the paper's "small spike following the
 //!   initial contact"), which is not the collective buckling peak; if the stress never
@@ -38,6 +38,12 @@ use crate::sim::Sample;
 
 /// Half-width of the centred moving average of the stress, in nominal strain.
 pub const SMOOTH_STRAIN: f64 = 0.0025;
+
+/// Upper end of the modulus window (strain).
+pub const E_WINDOW: f64 = 0.02;
+
+/// Relative drop of the smoothed stress below its running maximum that marks the first peak.
+pub const PEAK_DROP: f64 = 0.10;
 
 /// Strain from which the first peak is searched (past the initial contact spike).
 pub const PEAK_FROM: f64 = 2.0 * SMOOTH_STRAIN;
@@ -101,14 +107,14 @@ pub fn response(series: &[Sample]) -> Response {
         if s > best {
             best = s;
             best_i = i;
-        } else if s < 0.95 * best && best > 0.0 {
+        } else if s < (1.0 - PEAK_DROP) * best && best > 0.0 {
             dropped = true;
             break;
         }
     }
     let peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
     // Modulus on the first linear part.
-    let window = (0.6 * peak_strain).min(0.02);
+    let window = E_WINDOW;
     // (On the raw stress: the regression averages the ringing itself, and the moving average
     // is biased at the window's lower edge.)
     let (xs, ys): (Vec<f64>, Vec<f64>) = strain
