@@ -334,7 +334,7 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
             } else {
                 let r = &m.response;
                 println!(
-                    "initial modulus E       {:.3} MPa (strain window 0 .. {:.4})",
+                    "initial modulus E       {:.3} MPa (strain window 0.0025 .. {:.4})",
                     r.modulus_mpa, r.modulus_window
                 );
                 println!(
