@@ -32,14 +32,7 @@ fn kernels(c: &mut Criterion) {
         &mut work,
     )
     .unwrap();
-    let cfg = StepConfig {
-        dt: p.time_step_us,
-        damping_rate: p.damping_rate_per_us,
-        bending_stiffness: p.bending_stiffness_pn_um2,
-        rho: p.mass_per_length_fg_per_um,
-        tol: p.constraint_tol,
-        max_iter: 50,
-    };
+    let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
     c.bench_function("leapfrog_step_100_elements", |b| {

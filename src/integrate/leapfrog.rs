@@ -43,6 +43,20 @@ pub struct StepConfig {
     pub max_iter: u32,
 }
 
+impl StepConfig {
+    /// The step settings of a parameter set (50 projection iterations allowed).
+    pub fn from_params(p: &crate::model::ModelParams) -> Self {
+        StepConfig {
+            dt: p.time_step_us,
+            damping_rate: p.damping_rate_per_us,
+            bending_stiffness: p.bending_stiffness_pn_um2,
+            rho: p.mass_per_length_fg_per_um,
+            tol: p.constraint_tol,
+            max_iter: 50,
+        }
+    }
+}
+
 /// End loads on the top node (node n) of one tube.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub struct EndLoads {

@@ -156,14 +156,7 @@ impl<F: ForceField> Engine<F> {
         self.prepare(scene);
         let fr = self.field.add_forces(scene, &mut self.forces);
         let p = &scene.params;
-        let cfg = StepConfig {
-            dt: p.time_step_us,
-            damping_rate: p.damping_rate_per_us,
-            bending_stiffness: p.bending_stiffness_pn_um2,
-            rho: p.mass_per_length_fg_per_um,
-            tol: p.constraint_tol,
-            max_iter: 50,
-        };
+        let cfg = StepConfig::from_params(p);
         let gap = stick_gap(scene);
         let punch_next = scene.punch.map(|pu| pu.z - pu.speed * cfg.dt);
         let mats = &self.mats;

@@ -53,14 +53,7 @@ pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
         50,
         &mut work,
     )?;
-    let cfg = StepConfig {
-        dt: p.time_step_us,
-        damping_rate: p.damping_rate_per_us,
-        bending_stiffness: p.bending_stiffness_pn_um2,
-        rho: p.mass_per_length_fg_per_um,
-        tol: p.constraint_tol,
-        max_iter: 50,
-    };
+    let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
     // Warm up (caches, allocation of the work arrays).
