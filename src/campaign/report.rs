@@ -222,6 +222,41 @@ fn fit_row(
     }
 }
 
+/// Points (x, y) labelled "jobs" and, optionally, the line a + b x over their x range.
+fn scatter_with_line(
+    title: &str,
+    xlabel: &str,
+    ylabel: &str,
+    x: &[f64],
+    y: &[f64],
+    line: Option<(&str, f64, f64)>,
+) -> String {
+    let mut series = vec![Series {
+        label: "jobs".into(),
+        points: x.iter().copied().zip(y.iter().copied()).collect(),
+        style: Style::Points,
+    }];
+    if let Some((label, a, b)) = line {
+        let (lo, hi) = x
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(p, q), &v| {
+                (p.min(v), q.max(v))
+            });
+        series.push(Series {
+            label: label.into(),
+            points: vec![(lo, a + b * lo), (hi, a + b * hi)],
+            style: Style::Dashed,
+        });
+    }
+    Plot {
+        title: title.into(),
+        xlabel: xlabel.into(),
+        ylabel: ylabel.into(),
+        series,
+    }
+    .render()
+}
+
 /// Write the report of `campaign` into `out`. Returns the files written (sorted).
 pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let (jobs, missing) = collect(store, campaign)?;
@@ -568,57 +603,27 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             }
             .render(),
         );
-        let mut sb_series = vec![Series {
-            label: "jobs".into(),
-            points: sx.iter().copied().zip(sy.iter().copied()).collect(),
-            style: Style::Points,
-        }];
-        if let Some(ft) = fsb {
-            let (lo, hi) = sx
-                .iter()
-                .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                    (a.min(x), b.max(x))
-                });
-            sb_series.push(Series {
-                label: "fit".into(),
-                points: vec![(lo, ft.a + ft.b * lo), (hi, ft.a + ft.b * hi)],
-                style: Style::Dashed,
-            });
-        }
         files.insert(
             "fig_sigma_b_vs_l.svg".into(),
-            Plot {
-                title: "post-buckling stress against line density (Fig. 9a)".into(),
-                xlabel: "line density l (1/um^2)".into(),
-                ylabel: "sigma_b (MPa)".into(),
-                series: sb_series,
-            }
-            .render(),
+            scatter_with_line(
+                "post-buckling stress against line density (Fig. 9a)",
+                "line density l (1/um^2)",
+                "sigma_b (MPa)",
+                &sx,
+                &sy,
+                fsb.map(|ft| ("fit", ft.a, ft.b)),
+            ),
         );
-        let mut lam_series = vec![Series {
-            label: "jobs".into(),
-            points: xs.iter().copied().zip(ys.iter().copied()).collect(),
-            style: Style::Points,
-        }];
-        let (lo, hi) = xs
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &x| {
-                (a.min(x), b.max(x))
-            });
-        lam_series.push(Series {
-            label: "paper (19)".into(),
-            points: vec![(lo, 2.22 + 1.29 * lo), (hi, 2.22 + 1.29 * hi)],
-            style: Style::Dashed,
-        });
         files.insert(
             "fig_lambda_fit.svg".into(),
-            Plot {
-                title: "wavelength against gamma / K (Fig. 13)".into(),
-                xlabel: "gamma / K".into(),
-                ylabel: "lambda sqrt(l)".into(),
-                series: lam_series,
-            }
-            .render(),
+            scatter_with_line(
+                "wavelength against gamma / K (Fig. 13)",
+                "gamma / K",
+                "lambda sqrt(l)",
+                &xs,
+                &ys,
+                Some(("paper (19)", 2.22, 1.29)),
+            ),
         );
         // Rose plots and pictures of the first compressed job.
         let (j0, m0) = comp[0];
