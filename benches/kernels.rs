@@ -5,8 +5,8 @@ use criterion::{Criterion, criterion_group, criterion_main};
 use std::hint::black_box;
 
 use turfsim::integrate::EndLoads;
-use turfsim::integrate::leapfrog::{StepConfig, TubeWork, advance_tube, project_to_constraints};
-use turfsim::model::{ElementMatrices, ModelParams, Tube, Vec3};
+use turfsim::integrate::leapfrog::{StepConfig, advance_tube};
+use turfsim::model::{ElementMatrices, ModelParams, Vec3};
 
 fn kernels(c: &mut Criterion) {
     c.bench_function("element_matrices", |b| {
@@ -14,24 +14,7 @@ fn kernels(c: &mut Criterion) {
     });
 
     let p = ModelParams::default();
-    let (n, le) = (100, 0.1);
-    let mats = ElementMatrices::new(le);
-    let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
-    for i in 0..=n {
-        let s = i as f64 / n as f64;
-        tube.q[2 * i].x = 0.5 * s * s;
-        tube.q[2 * i + 1].x = 0.1 * s;
-    }
-    let mut work = TubeWork::default();
-    project_to_constraints(
-        &mut tube,
-        &mats,
-        p.mass_per_length_fg_per_um,
-        1e-13,
-        50,
-        &mut work,
-    )
-    .unwrap();
+    let (mut tube, mats, mut work) = turfsim::validate::bench::bent_tube(100, &p).unwrap();
     let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();

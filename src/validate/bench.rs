@@ -31,10 +31,13 @@ pub struct StepBench {
     pub max_residual: f64,
 }
 
-/// Step one clamped-free tube of `n` elements of 0.1 um (a 10 um CNT at n = 100), released
-/// from a bent shape, at the paper's time step with the default damping, and time it.
-pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
-    let p = ModelParams::default();
+/// The benchmark tube: `n` elements of 0.1 um, clamped, bent into a parabola (tip
+/// deflection 5 % of its length) and projected onto the constraints; with its matrices and
+/// work arrays.
+pub fn bent_tube(
+    n: usize,
+    p: &ModelParams,
+) -> Result<(Tube, ElementMatrices, TubeWork), StepError> {
     let le = 0.1;
     let len = le * n as f64;
     let mats = ElementMatrices::new(le);
@@ -53,6 +56,14 @@ pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
         50,
         &mut work,
     )?;
+    Ok((tube, mats, work))
+}
+
+/// Step one clamped-free tube of `n` elements of 0.1 um (a 10 um CNT at n = 100), released
+/// from a bent shape, at the paper's time step with the default damping, and time it.
+pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
+    let p = ModelParams::default();
+    let (mut tube, mats, mut work) = bent_tube(n, &p)?;
     let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
