@@ -34,30 +34,22 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
         ..Default::default()
     };
     let mut engine = Engine::new(ContactEngine::new());
-    let mut st = start_relax(scene, &relax, Vec::new());
-    while !st.done {
-        advance(
-            &mut st,
-            &relax,
-            &compress,
-            &mut engine,
-            10_000,
-            &mut |_, _| {},
-        )
-        .unwrap_or_else(|e| panic!("{name}: relax: {e}"));
-    }
-    let mut st = start_compress(st.scene, &compress, Vec::new());
-    while !st.done {
-        advance(
-            &mut st,
-            &relax,
-            &compress,
-            &mut engine,
-            10_000,
-            &mut |_, _| {},
-        )
-        .unwrap_or_else(|e| panic!("{name}: compress: {e}"));
-    }
+    let mut finish = |mut st: turfsim::sim::StageState| {
+        while !st.done {
+            advance(
+                &mut st,
+                &relax,
+                &compress,
+                &mut engine,
+                10_000,
+                &mut |_, _| {},
+            )
+            .unwrap_or_else(|e| panic!("{name}: {}: {e}", st.kind.name()));
+        }
+        st
+    };
+    let st = finish(start_relax(scene, &relax, Vec::new()));
+    let st = finish(start_compress(st.scene, &compress, Vec::new()));
     let mut w = Worst {
         residual: 0.0,
         kinetic: 0.0,

@@ -226,29 +226,9 @@ impl Canon {
     }
 
     fn sample(&mut self, s: &Sample) {
-        let Sample {
-            time,
-            bending_energy,
-            lj_energy,
-            kinetic_energy,
-            punch_z,
-            punch_force,
-            strain,
-            stress,
-            constraint_residual,
-        } = s;
-        for x in [
-            time,
-            bending_energy,
-            lj_energy,
-            kinetic_energy,
-            punch_z,
-            punch_force,
-            strain,
-            stress,
-            constraint_residual,
-        ] {
-            self.f64(*x);
+        // The file's column order (one destructuring of Sample, in layout.rs).
+        for x in super::layout::sample_to_row(s) {
+            self.f64(x);
         }
     }
 

@@ -45,7 +45,8 @@ const SERIES_COLUMNS: [(&str, &str); 9] = [
 const BC_CODES: &str =
     "0 = free, 1 = clamped (position and tangent fixed), 2 = held (position prescribed)";
 
-fn sample_to_row(s: &Sample) -> [f64; 9] {
+/// A sample's columns in file order (also the order the content hash uses).
+pub(super) fn sample_to_row(s: &Sample) -> [f64; 9] {
     let Sample {
         time,
         bending_energy,
