@@ -18,8 +18,12 @@ fn kernels(c: &mut Criterion) {
     let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
+    let mut step = 0u64;
     c.bench_function("leapfrog_step_100_elements", |b| {
-        b.iter(|| advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work).unwrap())
+        b.iter(|| {
+            step += 1;
+            advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, step).unwrap()
+        })
     });
     c.bench_function("elastica_newton_10_elements", |b| {
         b.iter(|| turfsim::validate::elastica(black_box(2.54), 10).unwrap())

@@ -36,7 +36,7 @@ time_us = 0.05
 speed_um_per_us = 1.0
 
 [checkpoint]
-every_steps = 10
+every_steps = 16
 
 [report]
 wants = ["sigma_b"]
@@ -66,7 +66,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "fc6241554e65441ba3202876c87d513b66a7d7a75dcd3aaa029c74e3e9858c72",
+        j.identity.id, "53f9a7530272bc0f5ffa315bdf0fa27fd4d95457f13b56c246fd6d24be48a9a8",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );
@@ -99,7 +99,7 @@ fn identity_ignores_name_paths_and_checkpointing_but_not_physics() {
     let renamed = spec(
         &TINY
             .replace("name = \"tiny\"", "name = \"other\"")
-            .replace("every_steps = 10", "every_steps = 7")
+            .replace("every_steps = 16", "every_steps = 24")
             .replace("\"pi/3\"", "\"60deg\""),
     );
     let ids = |s: &CampaignSpec| {

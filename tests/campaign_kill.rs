@@ -38,7 +38,7 @@ time_us = 0.3
 speed_um_per_us = 1.0
 
 [checkpoint]
-every_steps = 20
+every_steps = 24
 keep = {keep}
 
 [report]

@@ -256,6 +256,7 @@ fn damping_removes_energy_and_the_clamp_holds() {
         rho: p.mass_per_length_fg_per_um,
         tol: 1e-12,
         max_iter: 50,
+        jacobian_refresh: p.jacobian_refresh_steps,
     };
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let e = |t: &Tube| {
@@ -271,6 +272,7 @@ fn damping_removes_energy_and_the_clamp_holds() {
             &ext,
             &EndLoads::default(),
             &mut work,
+            k,
         )
         .unwrap();
         if k % 500 == 499 {

@@ -72,7 +72,7 @@ fn stuck_column_buckles_at_the_clamped_pinned_euler_load() {
     let mut forces = Vec::new();
     let mut base = Vec::new();
     for k in 0..steps {
-        let rep = engine.step(&mut scene).unwrap();
+        let rep = engine.step(&mut scene, k).unwrap();
         if k >= steps - steps / 10 {
             forces.push(rep.punch_force);
             base.push(rep.base_force_z);
@@ -113,7 +113,7 @@ fn a_free_end_that_reaches_the_punch_sticks_and_strain_counts_from_first_contact
     let mut engine = Engine::new(NoField);
     let mut stuck_at = None;
     for k in 0..10_000 {
-        let rep = engine.step(&mut scene).unwrap();
+        let rep = engine.step(&mut scene, k).unwrap();
         if rep.newly_stuck > 0 {
             stuck_at = Some(k);
             break;

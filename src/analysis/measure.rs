@@ -87,12 +87,19 @@ fn smooth(strain: &[f64], v: &[f64]) -> Vec<f64> {
     out
 }
 
-/// Stress-strain measurements from a compression series (samples after first contact).
-pub fn response(series: &[Sample]) -> Response {
+/// The samples after first contact as (strain, raw stress in Pa, smoothed stress in Pa):
+/// the curve every measurement of [`response`] is taken on.
+pub fn stress_curve(series: &[Sample]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
     let pts: Vec<&Sample> = series.iter().filter(|s| s.strain > 0.0).collect();
     let strain: Vec<f64> = pts.iter().map(|s| s.strain).collect();
     let raw: Vec<f64> = pts.iter().map(|s| s.stress).collect();
     let stress = smooth(&strain, &raw);
+    (strain, raw, stress)
+}
+
+/// Stress-strain measurements from a compression series (samples after first contact).
+pub fn response(series: &[Sample]) -> Response {
+    let (strain, raw, stress) = stress_curve(series);
     // First peak.
     let mut best = f64::NEG_INFINITY;
     let mut best_i = 0;

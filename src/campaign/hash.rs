@@ -42,7 +42,11 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 
 /// Version of the physics model. Bump whenever the physics changes any result, so that
 /// jobs computed by an older model are not mistaken for current ones.
-pub const MODEL_VERSION: &str = "turfsim-model/1";
+/// - 1: first release.
+/// - 2: the projection refactors J every `jacobian_refresh_steps` steps (a new model
+///   parameter), reordered band solve and constraint sums (last-bit differences), and the
+///   generator's clearance measured in the contact's node-to-chord geometry.
+pub const MODEL_VERSION: &str = "turfsim-model/2";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

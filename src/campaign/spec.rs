@@ -33,7 +33,7 @@
 //! max_strain = 0.3                   # optional: compress to this strain instead
 //!
 //! [checkpoint]                       # optional
-//! every_steps = 1000                 # default 1000
+//! every_steps = 1000                 # default 1000; a multiple of model.jacobian_refresh_steps
 //! keep = 3                           # mid-stage checkpoints kept per job (default 3)
 //!
 //! [report]
@@ -817,6 +817,18 @@ impl CampaignSpec {
                     );
                 }
                 every = *e.get_ref();
+                let k = model.jacobian_refresh_steps;
+                if !every.is_multiple_of(k) {
+                    return cx.err(
+                        Some(e.span()),
+                        "checkpoint.every_steps",
+                        format!(
+                            "must be a multiple of model.jacobian_refresh_steps ({k}): a resumed \
+                             run repeats the uninterrupted one bit for bit only from a step at \
+                             which the projection matrices are refactored"
+                        ),
+                    );
+                }
             }
             if let Some(k) = &c.keep {
                 if *k.get_ref() == 0 {

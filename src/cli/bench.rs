@@ -2,6 +2,7 @@
 
 use clap::{Args, Subcommand};
 
+use crate::model::ModelParams;
 use crate::validate::bench;
 
 /// Benchmarks.
@@ -83,6 +84,9 @@ pub struct StepArgs {
     /// Steps timed per row.
     #[arg(long, default_value_t = 20000)]
     pub steps: u64,
+    /// Steps between refactorisations of J (comma-separated list; default: the model's).
+    #[arg(long, value_delimiter = ',')]
+    pub refresh: Vec<u64>,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -137,32 +141,42 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
             if !a.json {
                 println!("machine: {}", machine());
                 println!(
-                    "{:>8} {:>8} {:>10} {:>9} {:>18} {:>10} {:>10}",
+                    "{:>8} {:>8} {:>10} {:>8} {:>9} {:>18} {:>10} {:>10}",
                     "elements",
                     "steps",
                     "dt (us)",
+                    "refresh",
                     "wall (s)",
                     "element-steps/s",
                     "Newton it",
                     "residual"
                 );
             }
+            let refresh = if a.refresh.is_empty() {
+                vec![ModelParams::default().jacobian_refresh_steps]
+            } else {
+                a.refresh.clone()
+            };
             for n in a.elements {
                 anyhow::ensure!(n >= 1, "--elements must be >= 1");
-                let r = bench::step_speed(n, a.steps)?;
-                if a.json {
-                    println!("{}", serde_json::to_string(&r)?);
-                } else {
-                    println!(
-                        "{:>8} {:>8} {:>10.1e} {:>9.3} {:>18.3e} {:>10.2} {:>10.1e}",
-                        r.elements,
-                        r.steps,
-                        r.dt_us,
-                        r.wall_s,
-                        r.element_steps_per_s,
-                        r.mean_iterations,
-                        r.max_residual
-                    );
+                for &k in &refresh {
+                    anyhow::ensure!(k >= 1, "--refresh must be >= 1");
+                    let r = bench::step_speed(n, a.steps, k)?;
+                    if a.json {
+                        println!("{}", serde_json::to_string(&r)?);
+                    } else {
+                        println!(
+                            "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>18.3e} {:>10.2} {:>10.1e}",
+                            r.elements,
+                            r.steps,
+                            r.dt_us,
+                            r.jacobian_refresh,
+                            r.wall_s,
+                            r.element_steps_per_s,
+                            r.mean_iterations,
+                            r.max_residual
+                        );
+                    }
                 }
             }
         }

@@ -107,30 +107,27 @@ impl Band4 {
     }
 
     /// Solve L D L^T x = b in place after [`Band4::factor`]; `b` has length n.
+    ///
+    /// The last four unknowns live in registers, and the operation on the nearest one comes
+    /// last, so the chain from row to row is one multiply-add long.
     pub fn solve(&self, b: &mut [f64]) {
         let n = self.n;
         debug_assert_eq!(b.len(), n);
-        // Forward: y_k = b_k - sum_j L(k, j) y_j (padded y, zeros outside).
-        let mut y = [0.0; HW];
-        for k in 0..n {
-            let row = &self.rows[k + HW];
-            let mut s = b[k];
-            for d in 1..=HW {
-                s -= row[d] * y[(k + HW - d) % HW];
-            }
-            y[k % HW] = s;
-            b[k] = s;
+        let rows = &self.rows[HW..HW + n];
+        // Forward: y_k = b_k - sum_d L(k, k-d) y_{k-d} (zeros before the start).
+        let (mut y1, mut y2, mut y3, mut y4) = (0.0, 0.0, 0.0, 0.0);
+        for (row, bk) in rows.iter().zip(b.iter_mut()) {
+            let s = *bk - row[4] * y4 - row[3] * y3 - row[2] * y2 - row[1] * y1;
+            (y4, y3, y2, y1) = (y3, y2, y1, s);
+            *bk = s;
         }
-        // Diagonal and back substitution: x_k = y_k / D_k - sum_i L(i, k) x_i, i = k+1..k+4.
-        let mut x = [0.0; HW];
-        for k in (0..n).rev() {
-            let mut s = b[k] * self.rows[k + HW][0];
-            for d in 1..=HW {
-                // L(k + d, k), zero in the padding rows beyond n.
-                s -= self.rows[k + d + HW][d] * x[(k + d) % HW];
-            }
-            x[k % HW] = s;
-            b[k] = s;
+        // Diagonal and back substitution: x_k = y_k / D_k - sum_d L(k+d, k) x_{k+d}, with
+        // L(k+d, k) in row k+d at distance d (the padding rows beyond n hold zeros there).
+        let (mut x1, mut x2, mut x3, mut x4) = (0.0, 0.0, 0.0, 0.0);
+        for (w, bk) in self.rows[HW..].windows(HW + 1).zip(b.iter_mut()).rev() {
+            let s = *bk * w[0][0] - w[4][4] * x4 - w[3][3] * x3 - w[2][2] * x2 - w[1][1] * x1;
+            (x4, x3, x2, x1) = (x3, x2, x1, s);
+            *bk = s;
         }
     }
 }

@@ -23,7 +23,7 @@
 //! would be singular exactly in the configuration every turf tube starts from.
 
 use super::band::Band4;
-use crate::model::element::{ElementMatrices, expand, reduce};
+use crate::model::element::ElementMatrices;
 use crate::model::tube::{EndBc, Tube, Vec3};
 
 /// Numerical settings of a step, internal units.
@@ -41,6 +41,9 @@ pub struct StepConfig {
     pub tol: f64,
     /// Newton iterations allowed before the step is declared failed.
     pub max_iter: u32,
+    /// Steps between refactorisations of the projection matrix J (1 = every step); see
+    /// [`advance_tube`].
+    pub jacobian_refresh: u64,
 }
 
 impl StepConfig {
@@ -53,6 +56,7 @@ impl StepConfig {
             rho: p.mass_per_length_fg_per_um,
             tol: p.constraint_tol,
             max_iter: 50,
+            jacobian_refresh: p.jacobian_refresh_steps,
         }
     }
 }
@@ -109,17 +113,18 @@ pub enum StepError {
     Singular(usize),
 }
 
-/// Scratch memory of one tube's step. Holds no state: a step's result depends only on the
-/// tube and the inputs, never on what this contained before.
+/// Scratch memory of one tube's step. Its only state is the factor of the projection matrix
+/// J between refreshes (see [`advance_tube`]): a step's result depends on the tube, the
+/// inputs, and the configuration at the last refresh.
 #[derive(Debug, Clone, Default)]
 pub struct TubeWork {
     inv_mass: InvMass,
     /// Reduced constraint gradients per element (padded: entry e + 1 is element e, entries
     /// 0 and n + 1 are zero): `grad[e + 1][m][i]` = dc_{2e+m} / d b_i, b = [chord, t0, t1].
     grad: Vec<[[Vec3; 3]; 3]>,
-    /// Per block, the assembled gradients of the five constraints 2i-2 ..= 2i+2 of its node,
-    /// scaled by M^-1/2 (so J = sum_b h_b h_b^T and M^-1 G^T = sqrt(w) h), as [xyz][a].
-    h: Vec<[[f64; 5]; 3]>,
+    /// Per block, M^-1 times the gradients of the five constraints 2i-2 ..= 2i+2 of its
+    /// node, as [xyz][a] (the block's rows of M^-1 G^T); zero for fixed blocks.
+    wg: Vec<[[f64; 5]; 3]>,
     c: Vec<f64>,
     /// Multiplier increments, padded by two zeros on each side.
     dmu: Vec<f64>,
@@ -127,6 +132,17 @@ pub struct TubeWork {
     q_old: Vec<Vec3>,
     force: Vec<Vec3>,
     jac: Band4,
+    /// `jac` holds a factor of J for this tube's size and boundary conditions.
+    jac_key: Option<(usize, EndBc, EndBc)>,
+    /// Refactorisations done (for statistics and tests).
+    pub refactorisations: u64,
+}
+
+impl TubeWork {
+    /// Forget the factor of J: the next step refactors whatever it is told.
+    pub fn invalidate(&mut self) {
+        self.jac_key = None;
+    }
 }
 
 /// Inverse lumped masses of the blocks with the boundary conditions applied: zero for a
@@ -135,8 +151,6 @@ pub struct TubeWork {
 pub struct InvMass {
     /// Scalar inverse mass per block (0 = fixed).
     pub w: Vec<f64>,
-    /// Its square root.
-    pub sw: Vec<f64>,
     /// Blocks whose motion is restricted to an axis (unit vector).
     pub axes: Vec<(usize, Vec3)>,
     /// What `w` was computed for: (blocks, element length bits, rho bits, base, top).
@@ -174,7 +188,6 @@ impl InvMass {
                     self.w[pos] = 0.0;
                 }
             }
-            self.sw = self.w.iter().map(|w| w.sqrt()).collect();
             self.key = Some(key);
         }
         self.axes.clear();
@@ -221,139 +234,275 @@ pub fn add_internal_forces(
     loads: &EndLoads,
     f: &mut [Vec3],
 ) {
-    for e in 0..tube.n_elem() {
-        let s = expand(&mats.bending_action(&reduce(&tube.element(e))));
-        for i in 0..4 {
-            f[2 * e + i] -= s[i] * b_stiff;
-        }
-    }
+    let k = &mats.k2r;
+    // -B K2r, in the reduced basis [chord, t0, t1] spread onto [r0, t0, r1, t1].
+    let mut tail = [Vec3::zeros(); 2];
     let nb = tube.q.len();
-    f[nb - 2] += loads.force;
-    f[nb - 1] += loads.moment.cross(&tube.q[nb - 1]);
-}
-
-/// Reduced constraint gradients of every element at `q` (padded, see [`TubeWork`]).
-fn constraint_gradients(q: &[Vec3], mats: &ElementMatrices, grad: &mut Vec<[[Vec3; 3]; 3]>) {
-    let ne = q.len() / 2 - 1;
-    grad.clear();
-    grad.resize(ne + 2, [[Vec3::zeros(); 3]; 3]);
-    for e in 0..ne {
-        let b = [q[2 * e + 2] - q[2 * e], q[2 * e + 1], q[2 * e + 3]];
-        grad[e + 1] = mats.constraint_gradients(&b);
+    for (e, blk) in tube.q.windows(4).step_by(2).enumerate() {
+        let (d, t0, t1) = (blk[2] - blk[0], blk[1], blk[3]);
+        let s0 = (d * k[0][0] + t0 * k[0][1] + t1 * k[0][2]) * b_stiff;
+        let s1 = (d * k[1][0] + t0 * k[1][1] + t1 * k[1][2]) * b_stiff;
+        let s2 = (d * k[2][0] + t0 * k[2][1] + t1 * k[2][2]) * b_stiff;
+        // Blocks 2e and 2e + 1 are complete after this element (element e - 1 left its
+        // share in `tail`).
+        f[2 * e] += tail[0] + s0;
+        f[2 * e + 1] += tail[1] - s1;
+        tail = [-s0, -s2];
     }
+    f[nb - 2] += tail[0] + loads.force;
+    f[nb - 1] += tail[1] + loads.moment.cross(&tube.q[nb - 1]);
 }
 
-/// Constraint values c (2n + 1) at q; returns max |c| / L_e.
+/// Constraint values c (2n + 1) at q; returns max |c| / L_e (NaN if any value is not
+/// finite).
 fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f64 {
     let ne = q.len() / 2 - 1;
-    c.clear();
     c.resize(2 * ne + 1, 0.0);
-    for e in 0..ne {
-        let b = [q[2 * e + 2] - q[2 * e], q[2 * e + 1], q[2 * e + 3]];
-        let ce = mats.constraint_values(&b);
-        c[2 * e] += ce[0];
-        c[2 * e + 1] += ce[1];
-        c[2 * e + 2] += ce[2];
+    let k = &mats.k1r;
+    let qi = &mats.qint;
+    // c_m = sum_ij k[m][i][j] b_i.b_j - qint[m], the six distinct dot products.
+    let coef = |m: usize| {
+        [
+            k[m][0][0],
+            k[m][1][1],
+            k[m][2][2],
+            2.0 * k[m][0][1],
+            2.0 * k[m][0][2],
+            2.0 * k[m][1][2],
+        ]
+    };
+    let (k0, k1, k2) = (coef(0), coef(1), coef(2));
+    let form = |k: &[f64; 6], d: &[f64; 6]| {
+        k[0] * d[0] + k[1] * d[1] + k[2] * d[2] + k[3] * d[3] + k[4] * d[4] + k[5] * d[5]
+    };
+    let mut tail = 0.0;
+    let mut max = 0.0f64;
+    let mut sum = 0.0f64;
+    // |t|^2 at node e, shared by elements e - 1 and e.
+    let mut tt0 = q[1].dot(&q[1]);
+    for (cc, blk) in c.chunks_exact_mut(2).zip(q.windows(4).step_by(2)) {
+        let (d, t0, t1) = (blk[2] - blk[0], blk[1], blk[3]);
+        let tt1 = t1.dot(&t1);
+        let dots = [d.dot(&d), tt0, tt1, d.dot(&t0), d.dot(&t1), t0.dot(&t1)];
+        tt0 = tt1;
+        cc[0] = tail + (form(&k0, &dots) - qi[0]);
+        cc[1] = form(&k1, &dots) - qi[1];
+        tail = form(&k2, &dots) - qi[2];
+        let (a0, a1) = (cc[0].abs(), cc[1].abs());
+        // (A plain comparison: NaN is caught by the sum below.)
+        max = if a0 > max { a0 } else { max };
+        max = if a1 > max { a1 } else { max };
+        sum += a0 + a1;
     }
-    c.iter().fold(0.0f64, |m, x| m.max(x.abs())) / mats.len
+    c[2 * ne] = tail;
+    max = if tail.abs() > max { tail.abs() } else { max };
+    sum += tail.abs();
+    if !sum.is_finite() {
+        return f64::NAN;
+    }
+    max / mats.len
 }
 
-/// Assemble J = G M^-1 G^T from the element gradients in `work.grad` and factor it.
+/// The gradients of the five constraints 2i-2 ..= 2i+2 with respect to node i's position
+/// and tangent blocks, from the padded element gradients.
 ///
-/// Node i's position block is touched by the constraints 2i-2 ..= 2i+2: those of element
-/// i-1 through its chord (+g[m][0]) and those of element i (-g[m][0]); its tangent block by
-/// element i-1's end tangent (g[m][2]) and element i's start tangent (g[m][1]).
-fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
-    let ne = work.grad.len() - 2;
-    let nb = 2 * (ne + 1);
-    work.jac.reset(2 * ne + 1);
-    // h and sw are fully rewritten for every free block and never read for fixed ones.
-    work.h.resize(nb, [[0.0; 5]; 3]);
-    let TubeWork {
-        grad,
-        h,
-        inv_mass,
-        jac,
-        ..
-    } = work;
-    for i in 0..=ne {
-        let gl = &grad[i];
-        let gr = &grad[i + 1];
-        let gp = [
+/// Node i's position block is touched by the constraints of element i-1 through its chord
+/// (+g[m][0]) and those of element i (-g[m][0]); its tangent block by element i-1's end
+/// tangent (g[m][2]) and element i's start tangent (g[m][1]).
+#[inline(always)]
+fn node_gradients(gl: &[[Vec3; 3]; 3], gr: &[[Vec3; 3]; 3]) -> [[Vec3; 5]; 2] {
+    [
+        [
             gl[0][0],
             gl[1][0],
             gl[2][0] - gr[0][0],
             -gr[1][0],
             -gr[2][0],
-        ];
-        let gt = [gl[0][2], gl[1][2], gl[2][2] + gr[0][1], gr[1][1], gr[2][1]];
-        for (k, g) in [(0, gp), (1, gt)] {
+        ],
+        [gl[0][2], gl[1][2], gl[2][2] + gr[0][1], gr[1][1], gr[2][1]],
+    ]
+}
+
+/// The element gradients at `q` into `work.grad` (padded, see [`TubeWork`]), then the
+/// columns of M^-1 G^T per block into `work.wg`: `wg[blk][xyz][a]` for the five constraints
+/// of the block's node, zero for fixed blocks. (Two passes: measured faster than one.)
+fn gradients(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
+    let ne = q.len() / 2 - 1;
+    let nb = 2 * (ne + 1);
+    let TubeWork {
+        grad, wg, inv_mass, ..
+    } = work;
+    if grad.len() != ne + 2 {
+        grad.clear();
+        grad.resize(ne + 2, [[Vec3::zeros(); 3]; 3]);
+    }
+    for (g, blk) in grad[1..=ne].iter_mut().zip(q.windows(4).step_by(2)) {
+        *g = mats.constraint_gradients(&[blk[2] - blk[0], blk[1], blk[3]]);
+    }
+    wg.resize(nb, [[0.0; 5]; 3]);
+    let to_rows = |g: &[Vec3; 5], w: f64| {
+        let mut r = [[0.0; 5]; 3];
+        for a in 0..5 {
+            r[0][a] = g[a].x * w;
+            r[1][a] = g[a].y * w;
+            r[2][a] = g[a].z * w;
+        }
+        r
+    };
+    for (i, (pair, w)) in wg
+        .chunks_exact_mut(2)
+        .zip(inv_mass.w.chunks_exact(2))
+        .enumerate()
+    {
+        let g = node_gradients(&grad[i], &grad[i + 1]);
+        pair[0] = to_rows(&g[0], w[0]);
+        pair[1] = to_rows(&g[1], w[1]);
+    }
+    // Axis-restricted blocks: M^-1 g = n w (n . g).
+    for &(blk, n) in &inv_mass.axes {
+        let g = node_gradients(&grad[blk / 2], &grad[blk / 2 + 1])[blk % 2];
+        let w = inv_mass.w[blk];
+        let mut r = [[0.0; 5]; 3];
+        for a in 0..5 {
+            let p = n * (w * n.dot(&g[a]));
+            r[0][a] = p.x;
+            r[1][a] = p.y;
+            r[2][a] = p.z;
+        }
+        wg[blk] = r;
+    }
+}
+
+/// Assemble J = G M^-1 G^T = sum_b g_b (M^-1 g_b)^T from `work.grad` and `work.wg`, and
+/// factor it.
+fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
+    let ne = work.grad.len() - 2;
+    work.jac.reset(2 * ne + 1);
+    let TubeWork {
+        grad,
+        wg,
+        inv_mass,
+        jac,
+        ..
+    } = work;
+    for i in 0..=ne {
+        let g = node_gradients(&grad[i], &grad[i + 1]);
+        for (k, gk) in g.iter().enumerate() {
             let blk = 2 * i + k;
-            let s = inv_mass.sw[blk];
-            if s == 0.0 {
+            if inv_mass.fixed(blk) {
                 continue;
             }
-            let mut hh = [[0.0; 5]; 3];
-            match inv_mass.axis(blk) {
-                Some(n) => {
-                    for a in 0..5 {
-                        let p = n * (s * n.dot(&g[a]));
-                        hh[0][a] = p.x;
-                        hh[1][a] = p.y;
-                        hh[2][a] = p.z;
-                    }
-                }
-                None => {
-                    for a in 0..5 {
-                        hh[0][a] = g[a].x * s;
-                        hh[1][a] = g[a].y * s;
-                        hh[2][a] = g[a].z * s;
-                    }
-                }
-            }
-            h[blk] = hh;
+            let hw = &wg[blk];
             // Padded row of constraint 2i-2+a is 2i-2+a+HW = 2i+2+a; its lower band holds
             // the distances 0..=a to the entries 2i+2+b, b <= a.
             for a in 0..5 {
                 let row = jac.row_mut(2 * i + 2 + a);
                 for b in 0..=a {
-                    row[a - b] += hh[0][a] * hh[0][b] + hh[1][a] * hh[1][b] + hh[2][a] * hh[2][b];
+                    row[a - b] += gk[a].x * hw[0][b] + gk[a].y * hw[1][b] + gk[a].z * hw[2][b];
                 }
             }
         }
     }
+    work.refactorisations += 1;
     jac.factor().map_err(StepError::Singular)
 }
 
 /// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G^T dmu.
 fn projection_update(q: &mut [Vec3], work: &mut TubeWork) {
     let nc = work.c.len();
-    work.dmu.clear();
     work.dmu.resize(nc + 4, 0.0);
     work.dmu[2..nc + 2].copy_from_slice(&work.c);
     work.jac.solve(&mut work.dmu[2..nc + 2]);
-    let ne = (nc - 1) / 2;
-    for i in 0..=ne {
-        // dmu index of constraint 2i-2+a is 2i+a (padding of two).
-        let d = &work.dmu[2 * i..2 * i + 5];
-        for k in 0..2 {
-            let blk = 2 * i + k;
-            let s = work.inv_mass.sw[blk];
-            if s == 0.0 {
-                continue;
-            }
-            let hh = &work.h[blk];
-            let mut step = [0.0; 3];
-            for (x, hx) in step.iter_mut().zip(hh) {
-                *x = hx[0] * d[0] + hx[1] * d[1] + hx[2] * d[2] + hx[3] * d[3] + hx[4] * d[4];
-            }
-            q[blk] -= Vec3::new(step[0], step[1], step[2]) * s;
+    // dmu index of constraint 2i-2+a is 2i+a (padding of two); fixed blocks have wg = 0.
+    for ((qq, ww), d) in q
+        .chunks_exact_mut(2)
+        .zip(work.wg.chunks_exact(2))
+        .zip(work.dmu.windows(5).step_by(2))
+    {
+        for (qb, hw) in qq.iter_mut().zip(ww) {
+            let dot =
+                |r: &[f64; 5]| r[0] * d[0] + r[1] * d[1] + r[2] * d[2] + r[3] * d[3] + r[4] * d[4];
+            *qb -= Vec3::new(dot(&hw[0]), dot(&hw[1]), dot(&hw[2]));
         }
     }
 }
 
+/// Predictor positions q* = q_n + h v* (velocities v* already in `tube.v`), with a held
+/// top block put at its prescribed position.
+fn predict(tube: &mut Tube, q_old: &[Vec3], h: f64, loads: &EndLoads) {
+    for ((q, qo), v) in tube.q.iter_mut().zip(q_old).zip(&tube.v) {
+        *q = qo + v * h;
+    }
+    if tube.top == EndBc::Held
+        && let Some(p) = loads.held_position
+    {
+        let nb = tube.q.len();
+        tube.q[nb - 2] = p;
+    }
+}
+
+/// Newton iteration of the projection from the predictor in `tube.q`, accumulating the
+/// multiplier in `work.mu`, with the factor in `work.jac`. `fresh`: that factor is J at this
+/// step's configuration (iteration limit `cfg.max_iter`), else an older one (limit
+/// [`STALE_MAX_ITER`]). Returns (iterations, residual), or the iterations spent and why it
+/// failed.
+fn project(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    work: &mut TubeWork,
+    fresh: bool,
+) -> Result<(u32, f64), (u32, StepError)> {
+    let max_iter = if fresh {
+        cfg.max_iter
+    } else {
+        cfg.max_iter.min(STALE_MAX_ITER)
+    };
+    work.mu.clear();
+    work.mu.resize(2 * tube.n_elem() + 1, 0.0);
+    let mut iterations = 0;
+    let mut residual = constraint_values(&tube.q, mats, &mut work.c);
+    while !(residual <= cfg.tol) {
+        if !residual.is_finite() {
+            return Err((iterations, StepError::NonFinite));
+        }
+        if iterations >= max_iter {
+            return Err((
+                iterations,
+                StepError::NoConvergence {
+                    residual,
+                    iterations,
+                    tol: cfg.tol,
+                },
+            ));
+        }
+        projection_update(&mut tube.q, work);
+        for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
+            *m += d;
+        }
+        iterations += 1;
+        residual = constraint_values(&tube.q, mats, &mut work.c);
+    }
+    Ok((iterations, residual))
+}
+
+/// Newton iterations a step may spend with a J factored at an earlier step before it
+/// refactors J at the current configuration and starts the projection again.
+const STALE_MAX_ITER: u32 = 4;
+
 /// Advance one tube by one step. `ext` is the external force on each block (pN on positions,
 /// pN um on tangents): contact, walls. Returns the projection statistics.
+///
+/// `step` is the index of this step in its stage. The projection matrix J is refactored at
+/// the current configuration when `step` is a multiple of `cfg.jacobian_refresh`, when
+/// `work` holds no factor for this tube's size and boundary conditions, and when the
+/// projection with the older factor has not converged in [`STALE_MAX_ITER`] iterations
+/// (the step then restarts from its predictor). Between refreshes the Newton iteration
+/// uses the older J (a modified Newton method: the same converged state to the tolerance,
+/// reached in a few more iterations at most); the projection direction M^-1 G(q_n)^T is
+/// always the current one. All three rules depend only on the trajectory since the last
+/// multiple of `cfg.jacobian_refresh`, so a run resumed at such a step repeats the
+/// uninterrupted one bit for bit.
 pub fn advance_tube(
     tube: &mut Tube,
     mats: &ElementMatrices,
@@ -361,6 +510,7 @@ pub fn advance_tube(
     ext: &[Vec3],
     loads: &EndLoads,
     work: &mut TubeWork,
+    step: u64,
 ) -> Result<StepStats, StepError> {
     let nb = tube.q.len();
     let ne = tube.n_elem();
@@ -378,53 +528,51 @@ pub fn advance_tube(
     let (c1, c2) = ((1.0 - damp) / (1.0 + damp), h / (1.0 + damp));
     work.q_old.clear();
     work.q_old.extend_from_slice(&tube.q);
-    let mut finite = true;
-    for b in 0..nb {
-        // (An axis-restricted block's velocity already lies on its axis.)
-        let v = if work.inv_mass.fixed(b) {
-            Vec3::zeros()
-        } else {
-            tube.v[b] * c1 + work.inv_mass.apply(b, work.force[b]) * c2
-        };
-        finite &= v.iter().all(|x| x.is_finite());
-        tube.v[b] = v;
-        tube.q[b] += v * h;
+    // Force on an axis-restricted block: its component along the axis (the block's
+    // velocity already lies on the axis).
+    for &(blk, n) in &work.inv_mass.axes {
+        work.force[blk] = n * n.dot(&work.force[blk]);
     }
-    if !finite {
+    let mut check = 0.0;
+    for ((v, f), w) in tube.v.iter_mut().zip(&work.force).zip(&work.inv_mass.w) {
+        *v = *v * c1 + *f * (w * c2);
+        check += v.x + v.y + v.z;
+    }
+    // Fixed blocks do not move (the end blocks are the only ones that can be).
+    for blk in [0, nb - 2] {
+        if work.inv_mass.fixed(blk) {
+            tube.v[blk] = Vec3::zeros();
+        }
+    }
+    if !check.is_finite() {
         return Err(StepError::NonFinite);
     }
-    if tube.top == EndBc::Held
-        && let Some(p) = loads.held_position
-    {
-        tube.q[nb - 2] = p;
-    }
+    predict(tube, &work.q_old, h, loads);
 
     // 4. Projection.
-    constraint_gradients(&work.q_old, mats, &mut work.grad);
-    assemble_jacobian(work)?;
-    work.mu.clear();
-    work.mu.resize(2 * ne + 1, 0.0);
-    let mut iterations = 0;
-    let mut residual = constraint_values(&tube.q, mats, &mut work.c);
-    while !(residual <= cfg.tol) {
-        if !residual.is_finite() {
-            return Err(StepError::NonFinite);
-        }
-        if iterations >= cfg.max_iter {
-            return Err(StepError::NoConvergence {
-                residual,
-                iterations,
-                tol: cfg.tol,
-            });
-        }
-        projection_update(&mut tube.q, work);
-        for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
-            *m += d;
-        }
-        iterations += 1;
-        residual = constraint_values(&tube.q, mats, &mut work.c);
+    let q_old = std::mem::take(&mut work.q_old);
+    gradients(&q_old, mats, work);
+    work.q_old = q_old;
+    let key = Some((nb, tube.base, tube.top));
+    let fresh = step.is_multiple_of(cfg.jacobian_refresh.max(1)) || work.jac_key != key;
+    if fresh {
+        work.jac_key = None;
+        assemble_jacobian(work)?;
+        work.jac_key = key;
     }
-
+    let (iterations, residual) = match project(tube, mats, cfg, work, fresh) {
+        Ok(r) => r,
+        Err((spent, _)) if !fresh => {
+            // The older factor is too far from the current J: refactor and start again.
+            predict(tube, &work.q_old, h, loads);
+            work.jac_key = None;
+            assemble_jacobian(work)?;
+            work.jac_key = key;
+            let (it, res) = project(tube, mats, cfg, work, true).map_err(|(_, e)| e)?;
+            (it + spent, res)
+        }
+        Err((_, e)) => return Err(e),
+    };
     // 5. Velocities and multipliers.
     let inv_h = 1.0 / h;
     for b in 0..nb {
@@ -496,7 +644,8 @@ pub fn project_to_constraints(
             });
         }
         // Full Newton: gradients at the current iterate.
-        constraint_gradients(&tube.q, mats, &mut work.grad);
+        gradients(&tube.q, mats, work);
+        work.jac_key = None;
         assemble_jacobian(work)?;
         projection_update(&mut tube.q, work);
         iterations += 1;

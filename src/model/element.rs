@@ -215,7 +215,8 @@ impl ElementMatrices {
         for (m, gm) in g.iter_mut().enumerate() {
             let k = &self.k1r[m];
             for (i, gi) in gm.iter_mut().enumerate() {
-                *gi = (b[0] * k[i][0] + b[1] * k[i][1] + b[2] * k[i][2]) * 2.0;
+                // (2 k) b: the same bits as 2 (k b), since doubling is exact.
+                *gi = b[0] * (2.0 * k[i][0]) + b[1] * (2.0 * k[i][1]) + b[2] * (2.0 * k[i][2]);
             }
         }
         g

@@ -82,6 +82,10 @@ pub struct ModelParams {
     pub constraint_tol: f64,
     /// Punch speed, um/us (= m/s).
     pub punch_speed_um_per_us: f64,
+    /// Steps between refactorisations of each tube's projection matrix (1 = every step;
+    /// see `integrate::leapfrog::advance_tube`). A numerical setting: the converged states
+    /// differ only within `constraint_tol`. Checkpoints of a campaign fall on multiples of it.
+    pub jacobian_refresh_steps: u64,
 }
 
 impl Default for ModelParams {
@@ -102,6 +106,7 @@ impl Default for ModelParams {
             time_step_us: 2.0e-6,
             constraint_tol: 1.0e-10,
             punch_speed_um_per_us: 3.0,
+            jacobian_refresh_steps: 8,
         }
     }
 }
@@ -175,6 +180,13 @@ impl ModelParams {
                 why: "must exceed the inflection distance r1 = 6.5^(1/6) sigma",
             });
         }
+        if self.jacobian_refresh_steps == 0 {
+            return Err(ParamError::OutOfRange {
+                key: "jacobian_refresh_steps",
+                value: 0.0,
+                why: "must be at least 1 (1 = refactor every step)",
+            });
+        }
         if self.friction_beta >= 1.0 {
             return Err(ParamError::OutOfRange {
                 key: "friction_beta",
@@ -234,6 +246,7 @@ mod tests {
             ("friction_mu = -0.5", "friction_mu"),
             ("lj_r_min_um = 0.01", "lj_r_min_um"),
             ("friction_beta = 1.5", "friction_beta"),
+            ("jacobian_refresh_steps = 0", "jacobian_refresh_steps"),
         ] {
             let e = ModelParams::from_toml_str(text).unwrap_err();
             assert!(e.to_string().contains(key), "{text}: {e}");

@@ -151,8 +151,11 @@ impl<F: ForceField> Engine<F> {
         &self.mats
     }
 
-    /// Advance the scene by one step.
-    pub fn step(&mut self, scene: &mut Scene) -> Result<StepReport, SimError> {
+    /// Advance the scene by one step; `stage_step` is the index of this step in its stage
+    /// (it sets when the tubes refactor their projection matrices, see
+    /// [`crate::integrate::advance_tube`]: a run resumed at a multiple of
+    /// `params.jacobian_refresh_steps` repeats the uninterrupted one bit for bit).
+    pub fn step(&mut self, scene: &mut Scene, stage_step: u64) -> Result<StepReport, SimError> {
         self.prepare(scene);
         let fr = self.field.add_forces(scene, &mut self.forces);
         let p = &scene.params;
@@ -178,7 +181,8 @@ impl<F: ForceField> Engine<F> {
                         held_position: held,
                         ..Default::default()
                     };
-                    advance_tube(tube, &mats[i], &cfg, &forces[i], &loads, work).map_err(|e| (i, e))
+                    advance_tube(tube, &mats[i], &cfg, &forces[i], &loads, work, stage_step)
+                        .map_err(|e| (i, e))
                 })
                 .collect::<Vec<_>>()
         };

@@ -201,7 +201,7 @@ pub fn advance<F: ForceField>(
     let mut residual = 0.0f64;
     let mut taken = 0;
     while !st.done && taken < max_steps {
-        let rep = engine.step(&mut st.scene)?;
+        let rep = engine.step(&mut st.scene, st.stage_step)?;
         st.stage_step += 1;
         taken += 1;
         residual = residual.max(rep.max_residual);

@@ -21,6 +21,8 @@ pub struct StepBench {
     pub steps: u64,
     /// Time step, us.
     pub dt_us: f64,
+    /// Steps between refactorisations of J.
+    pub jacobian_refresh: u64,
     /// Wall time, s.
     pub wall_s: f64,
     /// Element-steps per second.
@@ -60,22 +62,26 @@ pub fn bent_tube(
 }
 
 /// Step one clamped-free tube of `n` elements of 0.1 um (a 10 um CNT at n = 100), released
-/// from a bent shape, at the paper's time step with the default damping, and time it.
-pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
-    let p = ModelParams::default();
+/// from a bent shape, at the paper's time step with the default damping, refactoring J every
+/// `refresh` steps, and time it.
+pub fn step_speed(n: usize, steps: u64, refresh: u64) -> Result<StepBench, StepError> {
+    let p = ModelParams {
+        jacobian_refresh_steps: refresh,
+        ..ModelParams::default()
+    };
     let (mut tube, mats, mut work) = bent_tube(n, &p)?;
     let cfg = StepConfig::from_params(&p);
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
     // Warm up (caches, allocation of the work arrays).
-    for _ in 0..100 {
-        advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+    for k in 0..100 {
+        advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
     }
     let mut iters = 0u64;
     let mut max_res = 0.0f64;
     let start = Instant::now();
-    for _ in 0..steps {
-        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+    for k in 0..steps {
+        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, 100 + k)?;
         iters += st.iterations as u64;
         max_res = max_res.max(st.residual);
     }
@@ -84,6 +90,7 @@ pub fn step_speed(n: usize, steps: u64) -> Result<StepBench, StepError> {
         elements: n,
         steps,
         dt_us: cfg.dt,
+        jacobian_refresh: refresh,
         wall_s: wall,
         element_steps_per_s: (n as u64 * steps) as f64 / wall,
         mean_iterations: iters as f64 / steps as f64,
@@ -212,6 +219,7 @@ pub fn work_precision(
                 rho,
                 tol: 1e-12,
                 max_iter: 50,
+                jacobian_refresh: 1,
             };
             let ext = vec![Vec3::zeros(); tube.q.len()];
             let loads = EndLoads {
@@ -222,7 +230,7 @@ pub fn work_precision(
             let mut steps = 0u64;
             let max_steps = (60.0 / omega1 / dt) as u64;
             loop {
-                advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+                advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, steps)?;
                 steps += 1;
                 let vmax = tube
                     .v
@@ -297,12 +305,12 @@ pub fn forest_speed(
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
     let mut engine =
         crate::sim::Engine::with_threads(crate::contact::ContactEngine::new(), threads);
-    for _ in 0..500 {
-        engine.step(&mut scene)?;
+    for k in 0..500 {
+        engine.step(&mut scene, k)?;
     }
     let start = Instant::now();
-    for _ in 0..steps {
-        engine.step(&mut scene)?;
+    for k in 0..steps {
+        engine.step(&mut scene, 500 + k)?;
     }
     let wall = start.elapsed().as_secs_f64();
     let el = scene.n_elements() as f64;

@@ -381,6 +381,7 @@ pub fn vibration(setup: &VibrationSetup) -> Result<VibrationResult, StepError> {
         rho,
         tol: 1e-12,
         max_iter: 50,
+        jacobian_refresh: ModelParams::default().jacobian_refresh_steps,
     };
     let steps = (setup.periods * 2.0 * PI / omega_exact / dt).ceil() as u64 + 2;
     let ext = vec![Vec3::zeros(); tube.q.len()];
@@ -394,7 +395,7 @@ pub fn vibration(setup: &VibrationSetup) -> Result<VibrationResult, StepError> {
     let mut u_prev = e0;
     for k in 1..=steps {
         v_prev.copy_from_slice(&tube.v);
-        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work)?;
+        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
         max_res = max_res.max(st.residual);
         let x = tube.pos(n).x;
         if prev > 0.0 && x <= 0.0 {
