@@ -367,3 +367,73 @@ fn bad_command_line_values_are_refused_with_a_message() {
         assert!(err.contains(needle), "{args:?}: {err}");
     }
 }
+
+/// Steps a released bent tube (the benchmark tube) `steps` times under a dead lateral tip
+/// force (pN), refactoring J every `refresh` steps; returns the tube, the worst residual
+/// and the refactorisations done.
+fn released_tube(refresh: u64, steps: u64, tip_force: f64) -> (Tube, f64, u64) {
+    let p = ModelParams {
+        jacobian_refresh_steps: refresh,
+        ..ModelParams::default()
+    };
+    let (mut tube, mats, mut work) = validate::bench::bent_tube(40, &p).unwrap();
+    let cfg = StepConfig::from_params(&p);
+    let ext = vec![Vec3::zeros(); tube.q.len()];
+    let loads = EndLoads {
+        force: Vec3::new(0.0, tip_force, 0.0),
+        ..Default::default()
+    };
+    let before = work.refactorisations;
+    let mut worst = 0.0f64;
+    for k in 0..steps {
+        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k).unwrap();
+        assert!(st.residual <= cfg.tol, "step {k}: residual {}", st.residual);
+        worst = worst.max(st.residual);
+    }
+    (tube, worst, work.refactorisations - before)
+}
+
+#[test]
+fn reusing_the_projection_factor_changes_the_trajectory_only_within_the_tolerance() {
+    // Same converged states to the constraint tolerance: after 4000 steps of free motion the
+    // trajectories with J refactored every step and every 8 steps agree to ~1e-9 of the
+    // tube length (the per-step differences are below tol = 1e-10 of an element length
+    // and this motion is not chaotic).
+    let (a, ra, na) = released_tube(1, 4000, 0.0);
+    let (b, rb, nb) = released_tube(8, 4000, 0.0);
+    assert_eq!(na, 4000);
+    assert_eq!(
+        nb, 500,
+        "one refactorisation per 8 steps, no fallback needed here"
+    );
+    let len = 40.0 * 0.1;
+    let dev =
+        a.q.iter()
+            .step_by(2)
+            .zip(b.q.iter().step_by(2))
+            .map(|(x, y)| (x - y).norm())
+            .fold(0.0f64, f64::max);
+    println!("max node distance {dev:.3e} um; worst residuals {ra:.1e} / {rb:.1e}");
+    assert!(dev < 1e-8 * len, "trajectories differ by {dev} um");
+}
+
+#[test]
+fn a_stale_factor_that_does_not_converge_is_replaced_at_once() {
+    // Refresh only every 10^9 steps, and a lateral tip force of 100 B / L^2 that swings the
+    // tube far from its first shape: the first factor soon stops converging within
+    // STALE_MAX_ITER iterations, and the step refactors at its own configuration instead
+    // of failing.
+    let (tube, worst, n) = released_tube(1_000_000_000, 20_000, 1.0e4);
+    let tip = tube.pos(tube.n_elem());
+    println!(
+        "refactorisations over 20000 steps: {n}, worst residual {worst:.1e}, tip y {:.3} um",
+        tip.y
+    );
+    assert!(
+        tip.y > 1.0,
+        "the tube did not swing far: tip y {} um",
+        tip.y
+    );
+    assert!(n > 1, "the stale factor was never replaced");
+    assert!(n < 20_000, "every step refactored: the reuse never worked");
+}
