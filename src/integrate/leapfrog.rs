@@ -8,8 +8,10 @@
 //!    centred in time);
 //! 3. predictor q* = q_n + h v*; held blocks are put at their prescribed position;
 //! 4. projection q_{n+1} = q* - M^-1 G(q_n)^T mu with c(q_{n+1}) = 0, G = dc/dq. Newton on mu
-//!    with the matrix J = G(q_n) M^-1 G(q_n)^T (symmetric, positive definite, half-bandwidth
-//!    4), factored once per step; iterate until max |c| / L_e <= tol;
+//!    from zero, with the matrix
+//!    J = G M^-1 G^T (symmetric, positive definite, half-bandwidth 4) factored at q_n every
+//!    `jacobian_refresh` steps and reused in between (see [`advance_tube`]); iterate until
+//!    max |c| / L_e <= tol;
 //! 5. v_{n+1/2} = (q_{n+1} - q_n) / h, and lambda = 2 mu / h^2 is the multiplier in pN.
 //!
 //! Mass: HRZ-lumped (diagonal), so J is banded and the projection is O(n) per tube; the
@@ -413,11 +415,16 @@ fn projection_update(q: &mut [Vec3], work: &mut TubeWork) {
     work.dmu.resize(nc + 4, 0.0);
     work.dmu[2..nc + 2].copy_from_slice(&work.c);
     work.jac.solve(&mut work.dmu[2..nc + 2]);
-    // dmu index of constraint 2i-2+a is 2i+a (padding of two); fixed blocks have wg = 0.
+    move_along_normals(q, &work.wg, &work.dmu);
+}
+
+/// q -= M^-1 G^T d, for multipliers `d` padded by two zeros on each side (the entry of
+/// constraint 2i-2+a is d[2i+a]); fixed blocks have wg = 0 and do not move.
+fn move_along_normals(q: &mut [Vec3], wg: &[[[f64; 5]; 3]], d: &[f64]) {
     for ((qq, ww), d) in q
         .chunks_exact_mut(2)
-        .zip(work.wg.chunks_exact(2))
-        .zip(work.dmu.windows(5).step_by(2))
+        .zip(wg.chunks_exact(2))
+        .zip(d.windows(5).step_by(2))
     {
         for (qb, hw) in qq.iter_mut().zip(ww) {
             let dot =
@@ -547,12 +554,11 @@ pub fn advance_tube(
     if !check.is_finite() {
         return Err(StepError::NonFinite);
     }
-    predict(tube, &work.q_old, h, loads);
-
     // 4. Projection.
     let q_old = std::mem::take(&mut work.q_old);
     gradients(&q_old, mats, work);
     work.q_old = q_old;
+    predict(tube, &work.q_old, h, loads);
     let key = Some((nb, tube.base, tube.top));
     let fresh = step.is_multiple_of(cfg.jacobian_refresh.max(1)) || work.jac_key != key;
     if fresh {

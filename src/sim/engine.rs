@@ -57,6 +57,8 @@ pub struct StepReport {
     pub max_residual: f64,
     /// Most projection iterations of any tube.
     pub max_iterations: u32,
+    /// Projection iterations summed over the tubes.
+    pub total_iterations: u64,
     /// Tube ends that stuck to the punch in this step.
     pub newly_stuck: usize,
     /// Field diagnostics of this step.
@@ -202,6 +204,7 @@ impl<F: ForceField> Engine<F> {
                 Ok(st) => {
                     rep.max_residual = rep.max_residual.max(st.residual);
                     rep.max_iterations = rep.max_iterations.max(st.iterations);
+                    rep.total_iterations += st.iterations as u64;
                     rep.base_force_z += st.base_force.z;
                     if scene.tubes[i].top == EndBc::Held {
                         rep.punch_force += st.top_force.z;
