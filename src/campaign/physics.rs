@@ -75,7 +75,8 @@ pub fn compress_settings(job: &JobParams) -> CompressSettings {
     }
 }
 
-fn turf_spec(job: &JobParams) -> TurfSpec {
+/// The generator input of a job.
+pub fn turf_spec(job: &JobParams) -> TurfSpec {
     let mut spec = TurfSpec::new(
         job.turf.n_tubes as usize,
         job.seed_density_per_um2,

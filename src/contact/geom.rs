@@ -39,6 +39,55 @@ pub fn point_segment_dist2(a: Vec3, p0: Vec3, p1: Vec3) -> f64 {
     (a - c).norm_squared()
 }
 
+/// Candidate flag: the segment before this one exists and is not self-excluded.
+pub const HAS_PREV: u8 = 1;
+/// Candidate flag: the segment after this one exists and is not self-excluded.
+pub const HAS_NEXT: u8 = 2;
+
+/// The contact geometry of one (node, segment) pair: the closest point of node `a` on the
+/// chord [p0, p1] of a segment, under the rule "one interaction per local minimum of the
+/// distance along the segment's tube" (docs/contact.md, section 2):
+/// - closest point inside the chord: kept, returns (t, p0 + t (p1 - p0)), 0 < t < 1;
+/// - closest point at p0: kept (t = 0) unless the previous segment exists ([`HAS_PREV`] in
+///   `flags`) and p0 is not a minimum towards it; `prev()` gives that previous node (in the
+///   same periodic image as p0) and is called only then;
+/// - closest point at p1: kept (t = 1) only if no next segment exists ([`HAS_NEXT`] not in
+///   `flags`): otherwise the next segment owns that node.
+///
+/// None means the pair is owned by a neighbouring segment. The tests on a shared node are the
+/// same floating-point expression from either side, so exactly one segment keeps it. This is
+/// the one implementation of the node-to-chord distance: the force evaluation, the
+/// neighbour-list diagnostics and the turf generator's clearance check all call it.
+#[inline(always)]
+pub fn node_chord(
+    a: Vec3,
+    p0: Vec3,
+    p1: Vec3,
+    flags: u8,
+    prev: impl FnOnce() -> Vec3,
+) -> Option<(f64, Vec3)> {
+    let e = p1 - p0;
+    let w = a - p0;
+    let d0 = w.dot(&e);
+    if d0 <= 0.0 {
+        // Closest point: node p0. Counted here if it is a local minimum on the other side
+        // too (or p0 is an end of the usable chain).
+        if flags & HAS_PREV != 0 && w.dot(&(p0 - prev())) < 0.0 {
+            return None;
+        }
+        Some((0.0, p0))
+    } else if (a - p1).dot(&e) >= 0.0 {
+        // Closest point: node p1; the next segment owns it.
+        if flags & HAS_NEXT != 0 {
+            return None;
+        }
+        Some((1.0, p1))
+    } else {
+        let t = d0 / e.norm_squared();
+        Some((t, p0 + e * t))
+    }
+}
+
 /// Closest points between segments [p0, p1] and [q0, q1]: parameters (s, t) in [0, 1]^2
 /// and the squared distance. Degenerate (zero-length or parallel) segments are handled by
 /// clamping; the result is always finite for finite input.

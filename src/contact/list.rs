@@ -13,13 +13,10 @@
 
 use rayon::prelude::*;
 
-use super::geom::{image_shift, point_segment_dist2, shifted};
+use super::geom::{image_shift, node_chord, point_segment_dist2, shifted};
 use crate::model::{EndBc, Scene, Vec3};
 
-/// Candidate flag: the segment before this one exists and is not self-excluded.
-pub const HAS_PREV: u8 = 1;
-/// Candidate flag: the segment after this one exists and is not self-excluded.
-pub const HAS_NEXT: u8 = 2;
+pub use super::geom::{HAS_NEXT, HAS_PREV};
 
 /// Nodes per parallel work unit. Fixed (never derived from the thread count) so that the
 /// partition, and with it every summation order, is the same on any number of threads.
@@ -34,6 +31,23 @@ pub struct Cand {
     pub flags: u8,
     /// Horizontal shift (um) of the segment's tube to its image nearest the node.
     pub shift: [f64; 2],
+}
+
+impl Cand {
+    /// Closest point (chord parameter t, point) of node position `a` on this candidate's
+    /// segment image, `pos` the global node positions; None when a neighbouring segment owns
+    /// the pair ([`super::geom::node_chord`]).
+    #[inline(always)]
+    pub fn closest(&self, pos: &[Vec3], a: Vec3) -> Option<(f64, Vec3)> {
+        let s = self.seg as usize;
+        node_chord(
+            a,
+            shifted(pos[s], self.shift),
+            shifted(pos[s + 1], self.shift),
+            self.flags,
+            || shifted(pos[s - 1], self.shift),
+        )
+    }
 }
 
 /// Global numbering of the scene's nodes.
@@ -97,22 +111,42 @@ impl Layout {
 }
 
 /// Static (position-independent) part of the pair rule: is segment `seg` a candidate for
-/// `node` at all, and with which neighbour flags? None when self-excluded. Segments of the
-/// node's own tube are excluded when the arc length from the node to the nearer end of the
-/// segment is below `self_exclusion` (um).
+/// `node` at all, and with which neighbour flags? None when self-excluded (see
+/// [`pair_flags`]).
 #[inline]
 pub fn static_rule(layout: &Layout, node: usize, seg: usize, self_exclusion: f64) -> Option<u8> {
     let tb = layout.node_tube[seg] as usize;
     let (s0, s1) = (layout.start[tb], layout.start[tb + 1]);
-    let j = seg - s0;
-    let n_elem = s1 - s0 - 1;
+    let own = (layout.node_tube[node] as usize == tb).then(|| node - s0);
+    pair_flags(
+        own,
+        seg - s0,
+        s1 - s0 - 1,
+        layout.elem_len[tb],
+        self_exclusion,
+    )
+}
+
+/// The pair rule without a global numbering: segment `j` of a tube of `n_elem` elements of
+/// length `elem_len` against a node that is node `own` of the same tube (Some) or of another
+/// tube (None). Segments of the node's own tube are excluded when the arc length from the
+/// node to the nearer end of the segment is below `self_exclusion` (um); then None.
+/// Otherwise the flags [`HAS_PREV`] / [`HAS_NEXT`]: the neighbouring segment exists and is
+/// not excluded.
+#[inline]
+pub fn pair_flags(
+    own: Option<usize>,
+    j: usize,
+    n_elem: usize,
+    elem_len: f64,
+    self_exclusion: f64,
+) -> Option<u8> {
     let excluded = |jj: usize| -> bool {
-        if layout.node_tube[node] as usize != tb {
+        let Some(i) = own else {
             return false;
-        }
-        let i = node - s0;
+        };
         let gap = if jj >= i { jj - i } else { i - jj - 1 };
-        (gap as f64) * layout.elem_len[tb] < self_exclusion
+        (gap as f64) * elem_len < self_exclusion
     };
     if excluded(j) {
         return None;

@@ -28,6 +28,7 @@ pub mod count;
 pub mod geom;
 pub mod law;
 pub mod list;
+pub mod pairs;
 pub mod synth;
 
 use rayon::prelude::*;
@@ -36,7 +37,8 @@ use crate::model::{Scene, Vec3};
 pub use count::{ContactCount, count_contacts};
 pub use law::{FrictionLaw, LjEval, LjLaw};
 pub use list::SearchMode;
-use list::{CHUNK, HAS_NEXT, HAS_PREV, Layout, NeighbourList};
+use list::{CHUNK, Layout, NeighbourList};
+pub use pairs::{NodeChordPair, node_chord_pairs};
 
 /// Centre-line distances below this fraction of D are "coincident": no direction exists,
 /// the pair contributes no force and is counted as degenerate.
@@ -215,41 +217,8 @@ impl ContactEngine {
                     let mut f_a = Vec3::zeros();
                     for c in list.of(g) {
                         let s = c.seg as usize;
-                        let p0 = Vec3::new(pos[s].x + c.shift[0], pos[s].y + c.shift[1], pos[s].z);
-                        let p1 = Vec3::new(
-                            pos[s + 1].x + c.shift[0],
-                            pos[s + 1].y + c.shift[1],
-                            pos[s + 1].z,
-                        );
-                        let e = p1 - p0;
-                        let w = a - p0;
-                        let d0 = w.dot(&e);
-                        let (t, closest) = if d0 <= 0.0 {
-                            // Closest point: node s. Counted here if it is a local minimum
-                            // on the other side too (or s is an end of the usable chain).
-                            if c.flags & HAS_PREV != 0 {
-                                let pm = Vec3::new(
-                                    pos[s - 1].x + c.shift[0],
-                                    pos[s - 1].y + c.shift[1],
-                                    pos[s - 1].z,
-                                );
-                                if w.dot(&(p0 - pm)) < 0.0 {
-                                    continue;
-                                }
-                            }
-                            (0.0, p0)
-                        } else {
-                            let w1 = a - p1;
-                            if w1.dot(&e) >= 0.0 {
-                                // Closest point: node s + 1; the next segment owns it.
-                                if c.flags & HAS_NEXT != 0 {
-                                    continue;
-                                }
-                                (1.0, p1)
-                            } else {
-                                let t = d0 / e.norm_squared();
-                                (t, p0 + e * t)
-                            }
+                        let Some((t, closest)) = c.closest(pos, a) else {
+                            continue;
                         };
                         let diff = a - closest;
                         let dist2 = diff.norm_squared();
