@@ -15,6 +15,7 @@ use std::time::Instant;
 use turfsim::campaign::physics::{relax_settings, turf_spec};
 use turfsim::campaign::spec::CampaignSpec;
 use turfsim::contact::geom::closest_on_cubic;
+use turfsim::contact::synth::zero_forces;
 use turfsim::contact::{ContactConfig, ContactEngine, LjLaw, NodeChordPair, node_chord_pairs};
 use turfsim::model::{Scene, Vec3};
 use turfsim::sim::Engine;
@@ -115,6 +116,17 @@ fn main() {
         );
         let law = LjLaw::new(&jp.model);
         let pairs = distribution(&scene, &law, "step 0");
+        let mut f = zero_forces(&scene);
+        let r0 = ContactEngine::new().compute(&scene, &mut f);
+        let fmax = f
+            .iter()
+            .flat_map(|t| t.iter().step_by(2))
+            .map(|v| v.norm())
+            .fold(0.0, f64::max);
+        println!(
+            "step 0 contact: LJ energy {:.4e} aJ, capped evaluations {}, largest node force {:.4e} pN",
+            r0.lj_energy, r0.capped, fmax
+        );
         for p in pairs.iter().take(12) {
             println!(
                 "  node {:>2}:{:<3} seg {:>2}:{:<3} t {:.3}  wall chord {:.4} nm  cubic {:.4} nm  sagitta {:.3} nm  z {:.3} um",

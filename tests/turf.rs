@@ -4,6 +4,8 @@
 use std::f64::consts::{FRAC_PI_2, FRAC_PI_3, PI};
 
 use turfsim::analysis::stats::{tube_length_and_curvature, turf_stats};
+use turfsim::contact::synth::zero_forces;
+use turfsim::contact::{ContactConfig, ContactEngine, LjLaw, SearchMode, node_chord_pairs};
 use turfsim::model::{ElementMatrices, EndBc, ModelParams, Scene, Tube, Vec3};
 use turfsim::turf::overlap::segment_distance;
 use turfsim::turf::rng::{Stream, tube_stream};
@@ -176,10 +178,16 @@ fn generated_tubes_are_admissible_have_the_length_and_keep_clear() {
         // (eps = r'.r' - 1 within an element, ~1e-3): a relative 1e-7.
         let (len, _) = tube_length_and_curvature(t);
         assert!((len - 3.0).abs() < 3e-6, "{len}");
-        // Node spacing along the curve is one element length (chord slightly shorter).
+        // Node spacing along the curve is one element length (chord slightly shorter). The
+        // constraints are integrals with quadratic weights whose end nodes are shared, so an
+        // element may be stretched a little while its neighbour is shortened (the length of
+        // the whole tube is held above): over seeds 1-40 of this spec the longest chord was
+        // 3.2e-5 L beyond L with the generator before the node-to-chord check and 6.8e-5 L
+        // after it (nearly straight elements next to shortened ones; this seed gives 2.0e-6
+        // L, where the old output happened to stay below 1e-8 L). Hence 1e-4 L, not 1e-9.
         for k in 0..t.n_elem() {
             let chord = (t.pos(k + 1) - t.pos(k)).norm();
-            assert!(chord <= 0.1 + 1e-9 && chord > 0.099, "{chord}");
+            assert!(chord <= 0.1 * (1.0 + 1e-4) && chord > 0.099, "{chord}");
         }
     }
     assert!(rep.max_constraint_residual <= p.constraint_tol);
@@ -216,6 +224,61 @@ fn generated_tubes_are_admissible_have_the_length_and_keep_clear() {
     // Finer chords sit closer to the cubic: allow the sagitta of the 4-chord check.
     assert!(min_d >= clearance - 1e-3, "{min_d} vs {clearance}");
     assert!(min_d > p.outer_diameter_um, "interpenetration: {min_d}");
+}
+
+/// Regression for the Table 1 jobs that failed early in relaxation: the generator kept the
+/// clearance on the cubic centre lines only, while the contact measures node to element
+/// chord, which cuts a curved element by its sagitta. With the pre-fix generator these
+/// very specs started with node-to-chord wall distances of 0.244 nm (seed 1), -0.180 nm
+/// (seed 2) and 0.507 nm (seed 5), below r_min = 1 nm, i.e. on the capped branch of the
+/// law (measured with `contact::node_chord_pairs`). Now every pair, as the contact module
+/// itself finds it (cell list and all-pairs search), starts at r_eq or more, and the first
+/// force evaluation is not capped.
+#[test]
+fn generated_turf_keeps_r_eq_node_to_chord_as_the_contact_measures_it() {
+    let p = ModelParams::default();
+    let law = LjLaw::new(&p);
+    for seed in [1, 2, 5] {
+        let mut spec = TurfSpec::new(16, 100.0, FRAC_PI_2, seed);
+        spec.elements_per_tube = 30;
+        let (scene, rep) = generate(&spec, &p).unwrap();
+        let mut mins = Vec::new();
+        for mode in [SearchMode::CellList, SearchMode::AllPairs] {
+            let cfg = ContactConfig {
+                mode,
+                ..ContactConfig::default()
+            };
+            let pairs = node_chord_pairs(&scene, &cfg, law.r2);
+            assert!(
+                !pairs.is_empty(),
+                "seed {seed}: a dense turf has close pairs"
+            );
+            mins.push(
+                pairs
+                    .iter()
+                    .map(|q| q.wall_um)
+                    .fold(f64::INFINITY, f64::min),
+            );
+        }
+        assert_eq!(mins[0], mins[1], "seed {seed}");
+        assert!(mins[0] >= law.r_eq(), "seed {seed}: {} um", mins[0]);
+        assert_eq!(rep.min_node_chord_wall_um, mins[0]);
+        let mut f = zero_forces(&scene);
+        let r = ContactEngine::new().compute(&scene, &mut f);
+        assert_eq!(r.capped, 0, "seed {seed}");
+        assert!(r.lj_energy <= 0.0, "seed {seed}: {} aJ", r.lj_energy);
+    }
+}
+
+#[test]
+fn a_cell_too_narrow_for_the_contact_search_is_refused() {
+    // One tube at 100 /um^2: a 0.1 um cell, below 2 (D + r2 + L / 2) = 0.145 um.
+    let e = generate(
+        &TurfSpec::new(1, 100.0, FRAC_PI_2, 1),
+        &ModelParams::default(),
+    )
+    .unwrap_err();
+    assert!(matches!(e, TurfError::CellTooSmall { .. }), "{e}");
 }
 
 fn tube_from_curve(f: impl Fn(f64) -> (Vec3, Vec3), n: usize, le: f64) -> Tube {

@@ -9,9 +9,13 @@
 //! 4. projection onto c_k = 0 (`project_to_constraints`, lumped-mass metric, base clamped)
 //!    to `params.constraint_tol`;
 //! 5. overlap check of the projected tube against all accepted tubes and its own periodic
-//!    images ([`crate::turf::overlap`]): every centre-line distance must be >= the clearance
-//!    D + r_eq, i.e. every wall distance at least the LJ equilibrium distance, so no pair
-//!    starts inside the repulsive core (let alone interpenetrating).
+//!    images ([`crate::turf::overlap`]) in two geometries, both against the clearance
+//!    D + r_eq (centre-line distance; wall distance at least the LJ equilibrium distance):
+//!    the true centre lines (sub-chords of the cubic: no interpenetration, no crossing) and
+//!    the contact's own node-to-chord distance ([`crate::contact::geom::node_chord`]: no
+//!    pair starts inside the repulsive core of the force law as the force law measures it).
+//!    After the last tube the whole turf is checked once more with
+//!    [`crate::contact::node_chord_pairs`] (the force evaluation's neighbour search).
 //!    - *Redraw* (first `strict_redraws_per_tube` attempts): on a violation at arc length s
 //!      in spline span k, keep P_0..P_k and redraw the later steps (the span's shape depends
 //!      on P_{k+1}); after every [`BACKTRACK_EVERY`] failures at the same span keep one
@@ -40,6 +44,7 @@ use super::seeds::{max_seed_attempts, periodic_distance, place_seeds};
 use super::spec::{BaseTangent, TurfError, TurfSpec};
 use super::spline::Spline;
 use super::walk::{redraw_from, steps_for};
+use crate::contact::{ContactConfig, node_chord_pairs};
 use crate::integrate::TubeWork;
 use crate::integrate::leapfrog::project_to_constraints;
 use crate::model::{
@@ -90,8 +95,13 @@ pub struct GenerationReport {
     /// Largest node displacement made by a repair, um.
     pub max_repair_push_um: f64,
     /// Smallest centre-line distance between different tubes (or far parts of one tube,
-    /// periodic images included) in the final turf, um; >= clearance by construction.
+    /// periodic images included) in the final turf, um, on the sub-chords of the cubic
+    /// centre lines; >= clearance by construction.
     pub min_tube_distance_um: f64,
+    /// Smallest node-to-chord wall distance of the final turf as the contact force sees it
+    /// (`contact::node_chord_pairs`), um; >= r_eq by construction, infinite when no pair is
+    /// within the cut-off r2.
+    pub min_node_chord_wall_um: f64,
     /// Largest inextensibility residual max |c_k| / l after projection (dimensionless).
     pub max_constraint_residual: f64,
     /// Largest node displacement made by the final projection of a tube, um.
@@ -255,6 +265,15 @@ pub fn generate(
     let n = spec.n_tubes;
     let ne = spec.elements_per_tube;
     let le = spec.element_length_um;
+    // The contact (and this generator's check of its geometry) uses one periodic image per
+    // segment, which needs the cell to be at least 2 (D + r2 + L / 2) wide.
+    let min_side = 2.0 * (params.outer_diameter_um + params.cutoff_um + 0.5 * le);
+    if side < min_side {
+        return Err(TurfError::CellTooSmall {
+            side_um: side,
+            min_side_um: min_side,
+        });
+    }
     let tube_len = spec.tube_length_um();
     let w = spec.walk_step_um;
     let alpha = spec.cone_angle_rad;
@@ -281,6 +300,7 @@ pub fn generate(
         tubes_repaired: 0,
         max_repair_push_um: 0.0,
         min_tube_distance_um: f64::INFINITY,
+        min_node_chord_wall_um: f64::INFINITY,
         max_constraint_residual: 0.0,
         max_projection_shift_um: 0.0,
         max_projection_iterations: 0,
@@ -402,5 +422,20 @@ pub fn generate(
         },
         diagnostics: Diagnostics::default(),
     };
+    // Independent check with the force evaluation's own neighbour search.
+    let r_eq = params.lj_r_eq();
+    let pairs = node_chord_pairs(&scene, &ContactConfig::default(), params.cutoff_um);
+    if let Some(p) = pairs.iter().min_by(|a, b| a.wall_um.total_cmp(&b.wall_um)) {
+        report.min_node_chord_wall_um = p.wall_um;
+        // 1e-12 um: the same distance compared as a wall rather than a centre distance.
+        if p.wall_um < r_eq - 1e-12 {
+            return Err(TurfError::ClearanceCheckFailed {
+                node_tube: p.node_tube,
+                seg_tube: p.seg_tube,
+                wall_um: p.wall_um,
+                min_wall_um: r_eq,
+            });
+        }
+    }
     Ok((scene, report))
 }

@@ -245,6 +245,32 @@ pub enum TurfError {
         /// Required centre-line clearance D + r_eq, um.
         clearance_um: f64,
     },
+    /// The periodic cell is narrower than the contact's search needs.
+    #[error(
+        "the periodic cell sqrt(n_tubes / seed_density_per_um2) = {side_um:.4} um is narrower than 2 (D + r2 + element_length_um / 2) = {min_side_um:.4} um, below which a tube segment has more than one periodic image in contact range: use more tubes"
+    )]
+    CellTooSmall {
+        /// Cell side, um.
+        side_um: f64,
+        /// Smallest allowed side, um.
+        min_side_um: f64,
+    },
+    /// The final check of the generated turf with the contact's own neighbour search found
+    /// a node-to-chord pair closer than the generator guarantees (an internal error: the
+    /// generator and the contact disagree).
+    #[error(
+        "generated turf fails its final clearance check: a node of tube {node_tube} is {wall_um:.6} um from a chord of tube {seg_tube} (wall distance), below the guaranteed {min_wall_um:.6} um"
+    )]
+    ClearanceCheckFailed {
+        /// Tube of the node.
+        node_tube: usize,
+        /// Tube of the chord.
+        seg_tube: usize,
+        /// Wall distance found, um.
+        wall_um: f64,
+        /// Guaranteed minimum, um.
+        min_wall_um: f64,
+    },
     /// The inextensibility projection of a generated tube failed.
     #[error(
         "projection of generated tube {tube} onto the inextensibility constraints failed: {source}"
