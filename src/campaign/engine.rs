@@ -183,7 +183,8 @@ struct Beat {
     stop: AtomicBool,
 }
 
-fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
+/// Delete temporary files an interrupted checkpoint (or manifest) write left in `dir`.
+pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     let rd = std::fs::read_dir(dir).map_err(|source| EngineError::Fs {
         path: dir.to_path_buf(),
         source,
@@ -209,13 +210,14 @@ fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     Ok(())
 }
 
-/// Newest checkpoint that verifies, falling back (and saying so) past bad or missing ones.
-fn restore(
-    store: &mut Store,
+/// Newest checkpoint of `rows` (newest first) that verifies, falling back (and saying so)
+/// past bad or missing ones; `mark_bad` records each one given up.
+pub fn restore(
     root: &Path,
     job: &str,
+    rows: Vec<CheckpointRow>,
+    mark_bad: &mut dyn FnMut(&CheckpointRow, &str) -> Result<(), EngineError>,
 ) -> Result<Option<(u32, StageState)>, EngineError> {
-    let rows = store.checkpoints(job)?;
     let had = !rows.is_empty();
     for row in rows {
         let p = root.join(&row.path);
@@ -250,7 +252,7 @@ fn restore(
             row.stage.name(),
             row.step
         );
-        store.mark_checkpoint_bad(row.id, &why)?;
+        mark_bad(&row, &why)?;
     }
     if had {
         eprintln!(
@@ -259,6 +261,119 @@ fn restore(
         );
     }
     Ok(None)
+}
+
+/// Make a job's folder `jobs/<id>/` under `root`, clear orphaned temporary files, and
+/// restore its newest good checkpoint of `rows`. Returns the folder relative to `root`.
+pub fn prepare_job(
+    root: &Path,
+    id: &str,
+    rows: Vec<CheckpointRow>,
+    mark_bad: &mut dyn FnMut(&CheckpointRow, &str) -> Result<(), EngineError>,
+) -> Result<(PathBuf, Option<(u32, StageState)>), EngineError> {
+    let rel_dir = PathBuf::from("jobs").join(id);
+    let dir = root.join(&rel_dir);
+    std::fs::create_dir_all(&dir).map_err(|source| EngineError::Fs {
+        path: dir.clone(),
+        source,
+    })?;
+    remove_orphans(&dir, id)?;
+    let resumed = restore(root, id, rows, mark_bad)?;
+    Ok((rel_dir, resumed))
+}
+
+/// Where a running job reports what it does: the ledger (`campaign run`, [`LedgerSink`])
+/// or a manifest file in the job's folder (a Slurm array task, see
+/// [`super::slurm::task`]). The stages themselves run in [`run_stages`], the same for both.
+pub trait JobSink {
+    /// Stage `ord` starts, or resumes, in state `st`.
+    fn stage_started(&mut self, ord: u32, st: &StageState) -> Result<(), JobError>;
+    /// A checkpoint file is complete under its final name: record it. Returns the files
+    /// (relative to the campaign folder) of older checkpoints to delete.
+    fn checkpoint(
+        &mut self,
+        row: &CheckpointRow,
+        steps_total: u64,
+        rate: Option<f64>,
+    ) -> Result<Vec<String>, JobError>;
+    /// Progress after an advance call (stage position, stage step, steps per second).
+    fn progress(&mut self, ord: u32, step: u64, rate: f64);
+    /// Asked right after every advance call, before its checkpoint is written: an error
+    /// stops the job ([`JobError::LeaseLost`]).
+    fn check(&mut self) -> Result<(), JobError> {
+        Ok(())
+    }
+    /// Asked after every advance call once its checkpoint is written (every call ends at a
+    /// checkpoint: an interval multiple or a stage end): `Some(why)` stops the job there
+    /// as [`JobError::Interrupted`], resumable from that checkpoint.
+    fn stop_requested(&mut self) -> Option<String> {
+        None
+    }
+}
+
+/// What [`run_stages`] needs to know of the job.
+#[derive(Debug, Clone, Copy)]
+pub struct JobRun<'a> {
+    /// Job id.
+    pub id: &'a str,
+    /// Parameters.
+    pub params: &'a JobParams,
+    /// Checkpoint interval, steps.
+    pub ckpt_every: u64,
+    /// Campaign folder (the ledger's folder); checkpoint paths are relative to it.
+    pub root: &'a Path,
+    /// The job's folder, relative to `root`.
+    pub rel_dir: &'a Path,
+    /// Threads handed to the executor.
+    pub threads: usize,
+}
+
+struct LedgerSink<'a> {
+    store: &'a mut Store,
+    lease: &'a Lease,
+    extend: Duration,
+    keep: u32,
+    beat: &'a Beat,
+}
+
+impl JobSink for LedgerSink<'_> {
+    fn stage_started(&mut self, ord: u32, st: &StageState) -> Result<(), JobError> {
+        self.store.stage_started(
+            self.lease,
+            self.extend,
+            ord,
+            st.stage_step,
+            st.stage_steps_total,
+        )?;
+        Ok(())
+    }
+
+    fn checkpoint(
+        &mut self,
+        row: &CheckpointRow,
+        steps_total: u64,
+        rate: Option<f64>,
+    ) -> Result<Vec<String>, JobError> {
+        Ok(self.store.record_checkpoint(
+            self.lease,
+            self.extend,
+            row,
+            steps_total,
+            rate,
+            self.keep,
+        )?)
+    }
+
+    fn progress(&mut self, ord: u32, step: u64, rate: f64) {
+        *self.beat.progress.lock().expect("progress lock") = Some((ord, step, rate));
+    }
+
+    fn check(&mut self) -> Result<(), JobError> {
+        if self.beat.lost.load(Ordering::SeqCst) {
+            return Err(JobError::LeaseLost);
+        }
+        Ok(())
+    }
 }
 
 fn run_job(
@@ -273,20 +388,16 @@ fn run_job(
     let lease = claim.lease.clone();
     let id = lease.job_id.clone();
     let root = store.root();
-    let rel_dir = PathBuf::from("jobs").join(&id);
-    let dir = root.join(&rel_dir);
-    std::fs::create_dir_all(&dir).map_err(|source| EngineError::Fs {
-        path: dir.clone(),
-        source,
-    })?;
     if let Some(w) = &claim.reclaimed_from {
         eprintln!(
             "note: job {}: lease of worker {w} expired; taking the job over",
             short(&id)
         );
     }
-    remove_orphans(&dir, &id)?;
-    let resumed = restore(store, &root, &id)?;
+    let rows = store.checkpoints(&id)?;
+    let (rel_dir, resumed) = prepare_job(&root, &id, rows, &mut |row, why| {
+        Ok(store.mark_checkpoint_bad(row.id, why)?)
+    })?;
     if let Some((_, s)) = &resumed {
         progress.line(
             index,
@@ -304,11 +415,24 @@ fn run_job(
         lost: AtomicBool::new(false),
         stop: AtomicBool::new(false),
     };
+    let run = JobRun {
+        id: &id,
+        params: &claim.params,
+        ckpt_every: claim.ckpt_every,
+        root: &root,
+        rel_dir: &rel_dir,
+        threads: opts.threads.max(1),
+    };
     let result = std::thread::scope(|s| {
         let hb = s.spawn(|| heartbeat(ledger, &lease, opts.lease, &beat));
-        let r = stages(
-            store, exec, opts, &claim, &rel_dir, &root, resumed, &beat, index, progress,
-        );
+        let mut sink = LedgerSink {
+            store: &mut *store,
+            lease: &lease,
+            extend: opts.lease,
+            keep: claim.ckpt_keep,
+            beat: &beat,
+        };
+        let r = run_stages(exec, &run, resumed, &mut sink, index, progress);
         beat.stop.store(true, Ordering::SeqCst);
         hb.thread().unpark();
         let _ = hb.join();
@@ -330,7 +454,7 @@ fn run_job(
             Ok(Outcome::LeaseLost)
         }
         Err(JobError::Engine(e)) => Err(e),
-        Err(JobError::Job(msg)) => {
+        Err(JobError::Job(msg)) | Err(JobError::Interrupted(msg)) => {
             eprintln!("error: job {}: {msg}", short(&id));
             match store.job_failed(&lease, &msg) {
                 Ok(()) | Err(StoreError::LeaseLost(_)) => {}
@@ -342,11 +466,16 @@ fn run_job(
     }
 }
 
-enum JobError {
+/// Why [`run_stages`] stopped before the job's end.
+#[derive(Debug)]
+pub enum JobError {
     /// The job itself failed (executor error, checkpoint write error): recorded, run goes on.
     Job(String),
     /// The lease went away.
     LeaseLost,
+    /// Stopped on request (a signal) right after a checkpoint; resumable from it. The text
+    /// says what asked.
+    Interrupted(String),
     /// Infrastructure failure: stop.
     Engine(EngineError),
 }
@@ -389,22 +518,21 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
     }
 }
 
-#[allow(clippy::too_many_arguments)]
-fn stages(
-    store: &mut Store,
+/// Run the job's stages from `resumed` (or from the start) to the end, checkpointing every
+/// `ckpt_every` stage steps and at every stage end, reporting to `sink`. Returns the
+/// content hash of the final state. The one implementation behind `campaign run` and a
+/// Slurm array task: both call the executor with the same step counts, so both give the
+/// same bits.
+pub fn run_stages(
     exec: &dyn StageExecutor,
-    opts: &RunOptions,
-    claim: &Claim,
-    rel_dir: &Path,
-    root: &Path,
+    run: &JobRun,
     resumed: Option<(u32, StageState)>,
-    beat: &Beat,
+    sink: &mut dyn JobSink,
     index: usize,
     progress: &Progress,
 ) -> Result<String, JobError> {
-    let job = &claim.params;
-    let lease = &claim.lease;
-    let every = claim.ckpt_every.max(1);
+    let job = run.params;
+    let every = run.ckpt_every.max(1);
     let n_stages = job.stages.len() as u32;
     let (first, mut current, mut prev) = match resumed {
         Some((ord, s)) if s.done => (ord + 1, None, Some(s)),
@@ -426,10 +554,10 @@ fn stages(
                 kind.name()
             )));
         }
-        store.stage_started(lease, opts.lease, ord, st.stage_step, st.stage_steps_total)?;
+        sink.stage_started(ord, &st)?;
         progress.stage(
             index,
-            &lease.job_id,
+            run.id,
             kind,
             st.stage_step,
             st.stage_steps_total,
@@ -440,20 +568,18 @@ fn stages(
         loop {
             if st.done {
                 if written_at != Some(st.stage_step) {
-                    checkpoint(store, opts, claim, rel_dir, root, ord, &st, rate)?;
+                    checkpoint(sink, run, ord, &st, rate)?;
                 }
                 break;
             }
             let n = every - st.stage_step % every;
             let before = st.stage_step;
             let t0 = Instant::now();
-            exec.advance(job, &mut st, n, opts.threads.max(1))
+            exec.advance(job, &mut st, n, run.threads.max(1))
                 .map_err(|e| {
                     JobError::Job(format!("{} at step {}: {e:#}", kind.name(), st.stage_step))
                 })?;
-            if beat.lost.load(Ordering::SeqCst) {
-                return Err(JobError::LeaseLost);
-            }
+            sink.check()?;
             let did = st.stage_step.saturating_sub(before);
             if did == 0 && !st.done {
                 return Err(JobError::Job(format!(
@@ -466,20 +592,26 @@ fn stages(
             if dt > 0.0 && did > 0 {
                 rate = Some(did as f64 / dt);
             }
-            *beat.progress.lock().expect("progress lock") =
-                Some((ord, st.stage_step, rate.unwrap_or(0.0)));
+            sink.progress(ord, st.stage_step, rate.unwrap_or(0.0));
             if st.done || st.stage_step.is_multiple_of(every) {
-                checkpoint(store, opts, claim, rel_dir, root, ord, &st, rate)?;
+                checkpoint(sink, run, ord, &st, rate)?;
                 written_at = Some(st.stage_step);
             }
             progress.stage(
                 index,
-                &lease.job_id,
+                run.id,
                 kind,
                 st.stage_step,
                 st.stage_steps_total,
                 rate,
             );
+            // Every advance call ends at a checkpoint (an interval multiple or the stage
+            // end), so stopping here loses nothing.
+            if !(st.done && ord + 1 == n_stages)
+                && let Some(why) = sink.stop_requested()
+            {
+                return Err(JobError::Interrupted(why));
+            }
         }
         prev = Some(st);
     }
@@ -487,23 +619,19 @@ fn stages(
     Ok(ckpt::state_content_hash(&last))
 }
 
-#[allow(clippy::too_many_arguments)]
 fn checkpoint(
-    store: &mut Store,
-    opts: &RunOptions,
-    claim: &Claim,
-    rel_dir: &Path,
-    root: &Path,
+    sink: &mut dyn JobSink,
+    run: &JobRun,
     ord: u32,
     st: &StageState,
     rate: Option<f64>,
 ) -> Result<(), JobError> {
-    let rel = rel_dir.join(format!(
+    let rel = run.rel_dir.join(format!(
         "{ord}-{}-{:010}.ckpt",
         st.kind.name(),
         st.stage_step
     ));
-    let abs = root.join(&rel);
+    let abs = run.root.join(&rel);
     let blake3 = ckpt::write_state_atomic(&abs, st)
         .map_err(|e| JobError::Job(format!("checkpoint write failed: {e}")))?;
     let row = CheckpointRow {
@@ -516,16 +644,9 @@ fn checkpoint(
         content_hash: ckpt::state_content_hash(st),
         stage_done: st.done,
     };
-    let pruned = store.record_checkpoint(
-        &claim.lease,
-        opts.lease,
-        &row,
-        st.stage_steps_total,
-        rate,
-        claim.ckpt_keep,
-    )?;
+    let pruned = sink.checkpoint(&row, st.stage_steps_total, rate)?;
     for p in pruned {
-        let _ = std::fs::remove_file(root.join(p));
+        let _ = std::fs::remove_file(run.root.join(p));
     }
     Ok(())
 }
