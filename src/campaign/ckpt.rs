@@ -70,33 +70,56 @@ pub fn file_blake3(path: &Path) -> Result<String, IoError> {
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// Write `state` to `path` atomically (tmp, fsync, rename, fsync folder); returns the blake3
-/// hex of the file written.
-pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoError> {
+/// Write a file atomically: `write` fills a temporary `<name>.tmp-<pid>-<n>` in the same
+/// folder, which is fsynced, hashed and renamed to `path`, then the folder is fsynced.
+/// Returns the blake3 hex of the file written. On failure the temporary file is removed.
+pub fn write_atomic(
+    path: &Path,
+    write: impl FnOnce(&Path) -> Result<(), IoError>,
+) -> Result<String, IoError> {
     let dir = path.parent().unwrap_or(Path::new("."));
-    let name = path.file_name().expect("checkpoint path has a file name");
+    let name = path.file_name().expect("path has a file name");
     let tmp = dir.join(format!(
         "{}{TMP_MARKER}{}-{}",
         name.to_string_lossy(),
         std::process::id(),
         TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
     ));
-    io::write_state(&tmp, state).map_err(|e| from_io(&tmp, e))?;
-    fs::File::open(&tmp)
-        .and_then(|f| f.sync_all())
-        .map_err(os(&tmp))?;
-    let hash = file_blake3(&tmp)?;
-    if let Some(ms) = std::env::var("TURFSIM_CKPT_PAUSE_MS")
-        .ok()
-        .and_then(|v| v.parse::<u64>().ok())
-    {
-        std::thread::sleep(std::time::Duration::from_millis(ms));
+    let result = (|| {
+        write(&tmp)?;
+        fs::File::open(&tmp)
+            .and_then(|f| f.sync_all())
+            .map_err(os(&tmp))?;
+        let hash = file_blake3(&tmp)?;
+        if let Some(ms) = std::env::var("TURFSIM_CKPT_PAUSE_MS")
+            .ok()
+            .and_then(|v| v.parse::<u64>().ok())
+        {
+            std::thread::sleep(std::time::Duration::from_millis(ms));
+        }
+        fs::rename(&tmp, path).map_err(os(path))?;
+        fs::File::open(dir)
+            .and_then(|d| d.sync_all())
+            .map_err(os(dir))?;
+        Ok(hash)
+    })();
+    if result.is_err() {
+        let _ = fs::remove_file(&tmp);
     }
-    fs::rename(&tmp, path).map_err(os(path))?;
-    fs::File::open(dir)
-        .and_then(|d| d.sync_all())
-        .map_err(os(dir))?;
-    Ok(hash)
+    result
+}
+
+/// Write `state` to `path` atomically ([`write_atomic`]); returns the blake3 hex of the
+/// file written.
+pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoError> {
+    write_atomic(path, |tmp| {
+        io::write_state(tmp, state).map_err(|e| from_io(tmp, e))
+    })
+}
+
+/// Write `bytes` to `path` atomically ([`write_atomic`]); returns their blake3 hex.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<String, IoError> {
+    write_atomic(path, |tmp| fs::write(tmp, bytes).map_err(os(tmp)))
 }
 
 /// Read a checkpoint (the io layer checks format, version and the embedded content hash).

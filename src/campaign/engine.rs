@@ -82,7 +82,8 @@ pub struct RunSummary {
     pub lease_lost: usize,
 }
 
-fn host() -> String {
+/// This machine's host name.
+pub fn host() -> String {
     std::fs::read_to_string("/proc/sys/kernel/hostname")
         .ok()
         .or_else(|| std::env::var("HOSTNAME").ok())

@@ -39,7 +39,22 @@
 //! [report]
 //! wants = ["table1", "fit18"]        # see WANTS
 //! figures = ["stress_strain"]        # optional, see FIGURES
+//!
+//! [slurm]                            # optional: `campaign submit --slurm` (docs/slurm.md)
+//! account = "proj123"                # --account
+//! partition = "short"                # --partition
+//! time = "2:00:00"                   # --time, Slurm formats: "30", "H:MM:SS", "D-HH:MM:SS"
+//! cpus_per_task = 2                  # --cpus-per-task, also the threads per job (default 1)
+//! max_parallel = 50                  # array throttle %M (default none)
+//! warn_secs = 300                    # SIGUSR1 this long before the time limit (default 300)
+//! requeue = true                     # --requeue (default true)
+//! job_name = "turf-demo"             # --job-name (default turfsim-<campaign name>)
+//! turfsim = "/home/me/bin/turfsim"   # binary the tasks run (default: the submitting one)
+//! setup = ["module load hdf5"]       # shell lines before the task starts
+//! directives = ["--mem=2G"]          # further #SBATCH options, long form
 //! ```
+//!
+//! `[slurm]` never enters a job's id: where a job runs does not change its results.
 //!
 //! Angle forms: a string with a unit (`deg`, `rad`, or a multiple of `pi`). A bare number is
 //! refused, because `1.047` (radians) and `60` (degrees) would both be accepted silently.
@@ -62,6 +77,7 @@ use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
 use super::hash::{self, JobIdentity};
+use super::slurm::options::{SlurmSettings, check_directive, check_word, parse_time};
 use crate::model::{ModelParams, ParamError};
 use crate::sim::StageKind;
 
@@ -208,6 +224,8 @@ pub struct CampaignSpec {
     pub figures: Vec<String>,
     /// Remarks for the user (e.g. a `[compress]` section that nothing needs).
     pub notes: Vec<String>,
+    /// `[slurm]` (all unset when the table is absent).
+    pub slurm: SlurmSettings,
 }
 
 /// Why a campaign file was refused.
@@ -262,6 +280,25 @@ struct RawFile {
     compress: Option<RawCompress>,
     checkpoint: Option<RawCheckpoint>,
     report: RawReport,
+    slurm: Option<RawSlurm>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSlurm {
+    account: Option<Spanned<String>>,
+    partition: Option<Spanned<String>>,
+    time: Option<Spanned<String>>,
+    cpus_per_task: Option<Spanned<u32>>,
+    max_parallel: Option<Spanned<u32>>,
+    warn_secs: Option<Spanned<u32>>,
+    requeue: Option<bool>,
+    job_name: Option<Spanned<String>>,
+    turfsim: Option<Spanned<String>>,
+    #[serde(default)]
+    setup: Vec<Spanned<String>>,
+    #[serde(default)]
+    directives: Vec<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -854,6 +891,11 @@ impl CampaignSpec {
             }
         }
 
+        let slurm = match &raw.slurm {
+            None => SlurmSettings::default(),
+            Some(r) => slurm_settings(&cx, r)?,
+        };
+
         Ok(CampaignSpec {
             name,
             description: raw.campaign.description.clone(),
@@ -865,8 +907,80 @@ impl CampaignSpec {
             wants,
             figures,
             notes,
+            slurm,
         })
     }
+}
+
+fn slurm_settings(cx: &Ctx, r: &RawSlurm) -> Result<SlurmSettings, SpecError> {
+    let word = |v: &Option<Spanned<String>>, key: &str| -> Result<Option<String>, SpecError> {
+        match v {
+            None => Ok(None),
+            Some(v) => match check_word(v.get_ref()) {
+                Ok(()) => Ok(Some(v.get_ref().clone())),
+                Err(m) => cx.err(Some(v.span()), key, m),
+            },
+        }
+    };
+    let at_least_1 = |v: &Option<Spanned<u32>>, key: &str| -> Result<Option<u32>, SpecError> {
+        match v {
+            Some(x) if *x.get_ref() == 0 => cx.err(Some(x.span()), key, "must be >= 1".into()),
+            _ => Ok(v.as_ref().map(|x| *x.get_ref())),
+        }
+    };
+    let lines = |v: &[Spanned<String>], key: &str| -> Result<Vec<String>, SpecError> {
+        let mut out = Vec::new();
+        for l in v {
+            if l.get_ref().trim().is_empty() || l.get_ref().contains(['\n', '\r']) {
+                return cx.err(
+                    Some(l.span()),
+                    key,
+                    "each entry must be one non-empty line".into(),
+                );
+            }
+            if key == "slurm.directives"
+                && let Err(m) = check_directive(l.get_ref())
+            {
+                return cx.err(Some(l.span()), key, m);
+            }
+            out.push(l.get_ref().clone());
+        }
+        Ok(out)
+    };
+    if let Some(t) = &r.time
+        && let Err(m) = parse_time(t.get_ref())
+    {
+        return cx.err(Some(t.span()), "slurm.time", m);
+    }
+    let s = SlurmSettings {
+        account: word(&r.account, "slurm.account")?,
+        partition: word(&r.partition, "slurm.partition")?,
+        time: r.time.as_ref().map(|t| t.get_ref().clone()),
+        cpus_per_task: at_least_1(&r.cpus_per_task, "slurm.cpus_per_task")?,
+        max_parallel: at_least_1(&r.max_parallel, "slurm.max_parallel")?,
+        warn_secs: at_least_1(&r.warn_secs, "slurm.warn_secs")?,
+        requeue: r.requeue,
+        job_name: word(&r.job_name, "slurm.job_name")?,
+        turfsim: match &r.turfsim {
+            Some(t) if t.get_ref().trim().is_empty() || t.get_ref().contains('\n') => {
+                return cx.err(Some(t.span()), "slurm.turfsim", "must be a path".into());
+            }
+            t => t.as_ref().map(|t| t.get_ref().clone()),
+        },
+        setup: lines(&r.setup, "slurm.setup")?,
+        directives: lines(&r.directives, "slurm.directives")?,
+    };
+    if let Err(m) = s.validate() {
+        // The combination (warning lead against the time limit): point at the time.
+        let (key, span) = if m.starts_with("warn_secs") {
+            ("slurm.warn_secs", r.warn_secs.as_ref().map(|w| w.span()))
+        } else {
+            ("slurm.time", r.time.as_ref().map(|t| t.span()))
+        };
+        let m = m.split_once(": ").map_or(m.clone(), |(_, b)| b.to_string());
+        return cx.err(span, key, m);
+    }
+    Ok(s)
 }
 
 #[cfg(test)]

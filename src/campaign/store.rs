@@ -29,8 +29,10 @@
 //! *File systems.* WAL needs shared memory between the processes using the database, i.e.
 //! one host and a local (or at least lock-correct) file system; NFS and most cluster file
 //! systems do not qualify. Several `campaign run` processes on one machine are safe. Across a
-//! cluster, only one process (the submitting host) updates the ledger; compute nodes just
-//! run jobs (a later issue adds the Slurm path).
+//! cluster, only the submitting host opens the ledger (`campaign submit`, `collect`,
+//! `status`); Slurm array tasks never do: each writes a manifest in its job folder, which
+//! `collect` merges ([`super::slurm`]). A job in a Slurm task that may still run is never
+//! claimed by a local worker (`slurm_tasks.open`).
 //!
 //! *Durability.* `synchronous = FULL`. A checkpoint file is fsynced and renamed before its
 //! row is written, so a row always names a complete file; a file without a row (kill between
@@ -46,14 +48,21 @@ use super::spec::{CampaignSpec, JobParams, PlannedJob};
 use crate::sim::StageKind;
 
 /// The migrations, in order: (user_version after applying, file name, SQL).
-pub const MIGRATIONS: &[(u32, &str, &str)] = &[(
-    1,
-    "0001_init.sql",
-    include_str!("../../schema/0001_init.sql"),
-)];
+pub const MIGRATIONS: &[(u32, &str, &str)] = &[
+    (
+        1,
+        "0001_init.sql",
+        include_str!("../../schema/0001_init.sql"),
+    ),
+    (
+        2,
+        "0002_slurm.sql",
+        include_str!("../../schema/0002_slurm.sql"),
+    ),
+];
 
 /// The schema version this program writes.
-pub const SCHEMA_VERSION: u32 = 1;
+pub const SCHEMA_VERSION: u32 = 2;
 
 const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 
@@ -195,7 +204,7 @@ pub struct Claim {
 }
 
 /// A checkpoint row.
-#[derive(Debug, Clone, PartialEq)]
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
 pub struct CheckpointRow {
     /// Row id.
     pub id: i64,
@@ -286,8 +295,8 @@ pub type CampaignJob = (String, JobParams, String, Option<String>);
 
 /// An open ledger.
 pub struct Store {
-    conn: Connection,
-    path: PathBuf,
+    pub(in crate::campaign) conn: Connection,
+    pub(in crate::campaign) path: PathBuf,
 }
 
 fn stages_of(json: &str) -> Result<JobParams, String> {
@@ -295,7 +304,7 @@ fn stages_of(json: &str) -> Result<JobParams, String> {
 }
 
 impl Store {
-    fn sql(&self) -> impl FnOnce(rusqlite::Error) -> StoreError + '_ {
+    pub(in crate::campaign) fn sql(&self) -> impl FnOnce(rusqlite::Error) -> StoreError + '_ {
         move |source| StoreError::Sql {
             path: self.path.clone(),
             source,
@@ -603,6 +612,7 @@ impl Store {
                 "SELECT seq, state, worker FROM jobs j
                  WHERE (j.state = 'pending' OR (j.state = 'running' AND j.lease_until < ?1))
                    AND EXISTS (SELECT 1 FROM campaign_jobs c WHERE c.job_id = j.id AND c.active = 1)
+                   AND NOT EXISTS (SELECT 1 FROM slurm_tasks t WHERE t.job_id = j.id AND t.open = 1)
                  ORDER BY seq LIMIT 1",
                 [t],
                 |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
@@ -759,25 +769,7 @@ impl Store {
         if !fence(&tx, lease, t, extend).map_err(e)? {
             return Err(StoreError::LeaseLost(lease.job_id.clone()));
         }
-        tx.execute(
-            "INSERT INTO checkpoints (job_id, ord, stage, step, path, blake3, content_hash, stage_done, status, created_at)
-             VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, 'ok', ?9)
-             ON CONFLICT (job_id, ord, step) DO UPDATE SET path = excluded.path, blake3 = excluded.blake3,
-               content_hash = excluded.content_hash, stage_done = excluded.stage_done, status = 'ok',
-               note = NULL, created_at = excluded.created_at",
-            params![
-                lease.job_id,
-                row.ord,
-                row.stage.name(),
-                row.step as i64,
-                row.path,
-                row.blake3,
-                row.content_hash,
-                row.stage_done as i64,
-                t
-            ],
-        )
-        .map_err(e)?;
+        upsert_checkpoint(&tx, &lease.job_id, row, "ok", None, t).map_err(e)?;
         tx.execute(
             "UPDATE job_stages SET step = ?3, steps_total = ?4, rate = COALESCE(?5, rate),
                     state = CASE WHEN ?6 THEN 'done' ELSE 'running' END,
@@ -1102,6 +1094,38 @@ impl Store {
         }
         Ok(st)
     }
+}
+
+/// Insert or replace the row of a checkpoint file (`status`: ok, bad or pruned).
+pub(in crate::campaign) fn upsert_checkpoint(
+    conn: &Connection,
+    job_id: &str,
+    row: &CheckpointRow,
+    status: &str,
+    note: Option<&str>,
+    t: f64,
+) -> rusqlite::Result<()> {
+    conn.execute(
+        "INSERT INTO checkpoints (job_id, ord, stage, step, path, blake3, content_hash, stage_done, status, note, created_at)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6, ?7, ?8, ?9, ?10, ?11)
+         ON CONFLICT (job_id, ord, step) DO UPDATE SET path = excluded.path, blake3 = excluded.blake3,
+           content_hash = excluded.content_hash, stage_done = excluded.stage_done, status = excluded.status,
+           note = excluded.note, created_at = excluded.created_at",
+        params![
+            job_id,
+            row.ord,
+            row.stage.name(),
+            row.step as i64,
+            row.path,
+            row.blake3,
+            row.content_hash,
+            row.stage_done as i64,
+            status,
+            note,
+            t
+        ],
+    )?;
+    Ok(())
 }
 
 /// Extend the lease if still held; false when it is not.

@@ -1,4 +1,4 @@
-//! `turfsim campaign plan|run|resume|status`.
+//! `turfsim campaign plan|run|resume|status|report|submit|collect|task`.
 //!
 //! Which ledger: `--db PATH` if given; else the campaign FILE's default
 //! `runs/<name>/ledger.sqlite` (relative to the current folder); else, when `runs/` holds
@@ -12,6 +12,9 @@ use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 
 use crate::campaign::engine::short;
+use crate::campaign::slurm::{
+    self, ledger::SlurmTaskStatus, options::SlurmSettings, task::TaskOutcome,
+};
 use crate::campaign::store::{PlanClass, Status};
 use crate::campaign::{self, CampaignSpec, RunOptions, Store};
 
@@ -28,6 +31,81 @@ pub enum CampaignCmd {
     Status(StatusArgs),
     /// Tables, fits and figures of the finished jobs, into results/<campaign>/.
     Report(ReportArgs),
+    /// Submit the runnable jobs to a cluster scheduler as a job array (docs/slurm.md).
+    Submit(SubmitArgs),
+    /// Merge what Slurm array tasks wrote, and what Slurm says of them, into the ledger.
+    Collect(CollectArgs),
+    /// Run one Slurm array task (called by the sbatch script that `submit` writes).
+    Task(TaskArgs),
+}
+
+/// Options of `campaign submit`.
+#[derive(Debug, Args)]
+pub struct SubmitArgs {
+    /// Which ledger.
+    #[command(flatten)]
+    pub target: Target,
+    /// Submit to Slurm as a job array (the one scheduler supported).
+    #[arg(long)]
+    pub slurm: bool,
+    /// --partition (overrides [slurm] partition).
+    #[arg(long)]
+    pub partition: Option<String>,
+    /// --time limit of each task, Slurm format ("30", "2:00:00", "1-00:00:00").
+    #[arg(long)]
+    pub time: Option<String>,
+    /// Array throttle: at most M tasks at once.
+    #[arg(long)]
+    pub max_parallel: Option<u32>,
+    /// --account.
+    #[arg(long)]
+    pub account: Option<String>,
+    /// --cpus-per-task, also the threads each job uses.
+    #[arg(long)]
+    pub cpus_per_task: Option<u32>,
+    /// Seconds before the time limit at which tasks get SIGUSR1 (checkpoint and stop).
+    #[arg(long)]
+    pub warn_secs: Option<u32>,
+    /// Print the sbatch script and the jobs it would run; write and submit nothing.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Also submit failed jobs (resumed from their newest good checkpoint).
+    #[arg(long)]
+    pub retry_failed: bool,
+}
+
+/// Options of `campaign collect`.
+#[derive(Debug, Args)]
+pub struct CollectArgs {
+    /// Which ledger.
+    #[command(flatten)]
+    pub target: Target,
+    /// Keep collecting until Slurm runs none of the tasks any more.
+    #[arg(long)]
+    pub wait: bool,
+    /// Seconds between rounds with --wait.
+    #[arg(long, default_value_t = 10.0)]
+    pub poll_secs: f64,
+    /// With --wait: give up (exit 1) after this many seconds.
+    #[arg(long)]
+    pub timeout_secs: Option<f64>,
+}
+
+/// Options of `campaign task` (written into the sbatch script by `submit`).
+#[derive(Debug, Args)]
+pub struct TaskArgs {
+    /// Campaign folder (the ledger's folder).
+    #[arg(long)]
+    pub dir: PathBuf,
+    /// Submission number (`slurm/<n>/`).
+    #[arg(long)]
+    pub submission: i64,
+    /// Array index (SLURM_ARRAY_TASK_ID).
+    #[arg(long)]
+    pub index: u32,
+    /// Threads for the job.
+    #[arg(long, default_value_t = 1)]
+    pub threads: usize,
 }
 
 /// Options of `campaign report`.
@@ -139,7 +217,176 @@ pub fn run(cmd: CampaignCmd) -> anyhow::Result<()> {
         CampaignCmd::Resume(a) => run_jobs(a, true),
         CampaignCmd::Status(a) => status(a),
         CampaignCmd::Report(a) => report(a),
+        CampaignCmd::Submit(a) => submit(a),
+        CampaignCmd::Collect(a) => collect(a),
+        CampaignCmd::Task(a) => task(a),
     }
+}
+
+/// The one campaign planned into the ledger, or the FILE's.
+fn campaign_name(store: &Store, file: Option<&CampaignSpec>) -> anyhow::Result<String> {
+    if let Some(s) = file {
+        return Ok(s.name.clone());
+    }
+    let names = store.campaign_names()?;
+    match names.as_slice() {
+        [one] => Ok(one.clone()),
+        [] => bail!(
+            "{}: no campaign planned in this ledger",
+            store.path().display()
+        ),
+        many => bail!(
+            "{}: several campaigns ({}); give the campaign FILE",
+            store.path().display(),
+            many.join(", ")
+        ),
+    }
+}
+
+fn submit(a: SubmitArgs) -> anyhow::Result<()> {
+    if !a.slurm {
+        bail!("say which scheduler: `campaign submit --slurm` (the one supported)");
+    }
+    let ledger = ledger_of(&a.target)?;
+    let file_spec = match &a.target.file {
+        Some(f) => Some(CampaignSpec::from_file(f)?),
+        None => None,
+    };
+    let cli_settings = SlurmSettings {
+        account: a.account,
+        partition: a.partition,
+        time: a.time,
+        cpus_per_task: a.cpus_per_task,
+        max_parallel: a.max_parallel,
+        warn_secs: a.warn_secs,
+        ..Default::default()
+    };
+    let open = |dry: bool| -> anyhow::Result<Store> {
+        Ok(if dry {
+            Store::open_read_only(&ledger)?
+                .ok_or_else(|| campaign::store::StoreError::Missing(ledger.clone()))?
+        } else {
+            Store::open_existing(&ledger)?
+        })
+    };
+    let mut store = open(a.dry_run)?;
+    let name = campaign_name(&store, file_spec.as_ref())?;
+    // [slurm] from the FILE, else from the file the plan read (if it is still there).
+    let spec = match file_spec {
+        Some(s) => Some(s),
+        None => store
+            .campaign_spec_path(&name)?
+            .map(PathBuf::from)
+            .filter(|p| p.exists())
+            .map(|p| CampaignSpec::from_file(&p))
+            .transpose()?,
+    };
+    let settings = spec
+        .as_ref()
+        .map(|s| s.slurm.clone())
+        .unwrap_or_default()
+        .overridden_by(&cli_settings);
+    if a.dry_run {
+        let (script, ids) = slurm::dry_run(&store, &name, &settings, a.retry_failed)?;
+        println!(
+            "dry run (nothing written, Slurm not asked): campaign {name}: {} job(s) would be submitted",
+            ids.len()
+        );
+        for (i, id) in ids.iter().enumerate() {
+            println!("  task {i}: {}", short(id));
+        }
+        println!("--- sbatch script ---");
+        print!("{script}");
+        return Ok(());
+    }
+    let (rep, subs) = slurm::submit(
+        &mut store,
+        &name,
+        &settings,
+        a.retry_failed,
+        &slurm::queue::Commands,
+    )?;
+    for n in &rep.notes {
+        eprintln!("{n}");
+    }
+    if subs.is_empty() {
+        let st = store.status()?;
+        let n = |k: &str| st.jobs.get(k).copied().unwrap_or(0);
+        println!(
+            "nothing to submit: {} done, {} running, {} failed{}, {} Slurm task(s) still open",
+            n("done"),
+            n("running"),
+            n("failed"),
+            if n("failed") > 0 {
+                " (--retry-failed submits them)"
+            } else {
+                ""
+            },
+            rep.open
+        );
+        return Ok(());
+    }
+    for s in &subs {
+        println!(
+            "submitted array {} ({} task(s){}): {}",
+            s.array_job_id,
+            s.n_tasks,
+            settings
+                .max_parallel
+                .map_or(String::new(), |m| format!(", at most {m} at once")),
+            s.script.display()
+        );
+        println!("  logs: {}/{}_<task>.log", s.logs.display(), s.array_job_id);
+    }
+    println!("watch: turfsim campaign status --db {}", ledger.display());
+    Ok(())
+}
+
+fn collect(a: CollectArgs) -> anyhow::Result<()> {
+    let ledger = ledger_of(&a.target)?;
+    let mut store = Store::open_existing(&ledger)?;
+    let cli = slurm::queue::Commands;
+    if a.wait {
+        if !(a.poll_secs.is_finite() && a.poll_secs >= 0.1) {
+            bail!("--poll-secs must be >= 0.1");
+        }
+        let rep = slurm::collect_until_done(
+            &mut store,
+            &cli,
+            Duration::from_secs_f64(a.poll_secs),
+            a.timeout_secs.map(Duration::from_secs_f64),
+            &mut |l| println!("{l}"),
+        )?;
+        println!(
+            "collected: no Slurm task open ({} manifest write(s) merged in the last round)",
+            rep.merged
+        );
+    } else {
+        let rep = slurm::collect(&mut store, &cli)?;
+        for n in &rep.notes {
+            println!("{n}");
+        }
+        println!(
+            "collected: {} manifest write(s) merged; {} Slurm task(s) open",
+            rep.merged, rep.open
+        );
+    }
+    Ok(())
+}
+
+fn task(a: TaskArgs) -> anyhow::Result<()> {
+    let stop = slurm::task::install_stop_signals()?;
+    let exec = campaign::executor_from_env()?;
+    let root = a.dir.clone();
+    match slurm::task::run_task(&root, a.submission, a.index, a.threads, &*exec, &stop)? {
+        TaskOutcome::Done(h) => println!("task done: final content hash {h}"),
+        TaskOutcome::Interrupted(why) => {
+            println!("task interrupted by {why}: checkpoint written; `campaign submit` resumes it")
+        }
+        TaskOutcome::Superseded(why) => println!("{why}"),
+        TaskOutcome::Failed(msg) => bail!("job failed: {msg}"),
+    }
+    Ok(())
 }
 
 fn report(a: ReportArgs) -> anyhow::Result<()> {
@@ -359,15 +606,84 @@ fn print_status(st: &Status) {
     }
 }
 
+fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
+    if tasks.is_empty() {
+        return;
+    }
+    println!("slurm:");
+    println!(
+        "  {:<10} {:<12}  {:<32} {}",
+        "task", "job", "ledger", "slurm"
+    );
+    for t in tasks {
+        let ours = match (t.job_state.as_str(), &t.stage) {
+            ("running", Some(stage)) => format!(
+                "running {stage} {}/{}",
+                t.step.map_or("-".into(), |x| x.to_string()),
+                t.steps_total.map_or("-".into(), |x| x.to_string())
+            ),
+            (s, _) => match t.manifest_state.as_deref() {
+                Some("interrupted") if s == "pending" => "pending (interrupted)".to_string(),
+                _ => s.to_string(),
+            },
+        };
+        let mut theirs = t.slurm_state.clone().unwrap_or_else(|| "-".into());
+        if let Some(r) = &t.reason {
+            theirs.push_str(&format!(" ({r})"));
+        }
+        if let Some(n) = &t.node {
+            theirs.push_str(&format!(" on {n}"));
+        }
+        if let Some(e) = &t.elapsed {
+            theirs.push_str(&format!(" {e}"));
+        }
+        if t.restarts > 0 {
+            theirs.push_str(&format!(" restarts {}", t.restarts));
+        }
+        if let Some(x) = t.exit_code.as_deref().filter(|x| *x != "0:0") {
+            theirs.push_str(&format!(" exit {x}"));
+        }
+        if !t.open {
+            theirs.push_str(" [closed]");
+        }
+        println!(
+            "  {:<10} {:<12}  {:<32} {}",
+            format!("{}_{}", t.array_job_id.as_deref().unwrap_or("?"), t.task),
+            short(&t.job_id),
+            ours,
+            theirs
+        );
+    }
+    for n in notes {
+        println!("  note: {n}");
+    }
+}
+
 fn status(a: StatusArgs) -> anyhow::Result<()> {
     let ledger = ledger_of(&a.target)?;
     let s = Store::open_read_only(&ledger)?
         .ok_or_else(|| campaign::store::StoreError::Missing(ledger.clone()))?;
+    // Slurm tasks may have written manifests: merge them first (one writer: this host).
+    let mut notes = Vec::new();
+    let s = if s.slurm_open_tasks()? > 0 {
+        drop(s);
+        let mut w = Store::open_existing(&ledger)?;
+        let rep = slurm::collect(&mut w, &slurm::queue::Commands)?;
+        notes = rep.notes;
+        w
+    } else {
+        s
+    };
     let st = s.status()?;
+    let tasks = s.slurm_status()?;
     if a.json {
-        println!("{}", serde_json::to_string_pretty(&st)?);
+        let mut v = serde_json::to_value(&st)?;
+        v["slurm"] = serde_json::to_value(&tasks)?;
+        v["slurm_notes"] = serde_json::to_value(&notes)?;
+        println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_status(&st);
+        print_slurm(&tasks, &notes);
     }
     Ok(())
 }
