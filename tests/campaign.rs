@@ -308,10 +308,11 @@ fn a_database_from_a_newer_schema_is_refused_and_left_untouched() {
         .unwrap();
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
-    assert!(
-        err.contains("schema version 2, newer than this turfsim knows (1)"),
-        "{err}"
+    let want = format!(
+        "schema version {}, newer than this turfsim knows ({SCHEMA_VERSION})",
+        SCHEMA_VERSION + 1
     );
+    assert!(err.contains(&want), "{err}");
 }
 
 #[test]
@@ -440,4 +441,47 @@ fn fake_executor_is_independent_of_chunking_and_threads() {
     }
     assert!(a.done);
     assert_eq!(ckpt::state_content_hash(&a), ckpt::state_content_hash(&b));
+}
+
+#[test]
+fn a_version_1_ledger_is_migrated_in_place_keeping_its_jobs() {
+    use turfsim::campaign::store::MIGRATIONS;
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let s = spec(TINY);
+    {
+        // A ledger as the schema-1 turfsim left it, with the jobs planned.
+        let c = rusqlite::Connection::open(&ledger).unwrap();
+        let _: String = c
+            .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+            .unwrap();
+        c.execute_batch(MIGRATIONS[0].2).unwrap();
+        c.pragma_update(None, "user_version", 1).unwrap();
+        for j in &s.jobs {
+            c.execute(
+                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+                 VALUES (?1, ?2, ?3, 10, 3, 0)",
+                rusqlite::params![
+                    j.identity.id,
+                    j.identity.canonical,
+                    serde_json::to_string(&j.params).unwrap()
+                ],
+            )
+            .unwrap();
+        }
+    }
+    // Read-only opens say what to do; a writable open migrates.
+    let err = Store::open_read_only(&ledger)
+        .err()
+        .expect("needs migration");
+    assert!(
+        matches!(err, StoreError::NeedsMigration { found: 1, .. }),
+        "{err}"
+    );
+    let mut store = Store::open(&ledger).unwrap();
+    assert_eq!(store.schema_version().unwrap(), SCHEMA_VERSION);
+    assert_eq!(store.job_summaries().unwrap().len(), 2);
+    let r = store.plan(&s).unwrap();
+    assert_eq!(r.count(PlanClass::Unchanged), 2);
+    assert_eq!(store.slurm_open_tasks().unwrap(), 0);
 }

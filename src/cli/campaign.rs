@@ -381,7 +381,9 @@ fn task(a: TaskArgs) -> anyhow::Result<()> {
     match slurm::task::run_task(&root, a.submission, a.index, a.threads, &*exec, &stop)? {
         TaskOutcome::Done(h) => println!("task done: final content hash {h}"),
         TaskOutcome::Interrupted(why) => {
-            println!("task interrupted by {why}: checkpoint written; `campaign submit` resumes it")
+            println!(
+                "task interrupted by {why}: checkpoint written; a Slurm requeue, or `campaign submit` after `campaign collect`, resumes it"
+            )
         }
         TaskOutcome::Superseded(why) => println!("{why}"),
         TaskOutcome::Failed(msg) => bail!("job failed: {msg}"),
@@ -611,10 +613,7 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
         return;
     }
     println!("slurm:");
-    println!(
-        "  {:<10} {:<12}  {:<32} {}",
-        "task", "job", "ledger", "slurm"
-    );
+    println!("  {:<10} {:<12}  {:<32} slurm", "task", "job", "ledger");
     for t in tasks {
         let ours = match (t.job_state.as_str(), &t.stage) {
             ("running", Some(stage)) => format!(

@@ -229,6 +229,11 @@ fn read_json<T: for<'de> Deserialize<'de>>(path: &Path) -> Result<Option<T>, Man
         })
 }
 
+/// Order checkpoints newest first (later stage, then later step), as the ledger lists them.
+pub fn newest_first(list: &mut [ManifestCheckpoint]) {
+    list.sort_by_key(|c| std::cmp::Reverse((c.row.ord, c.row.step)));
+}
+
 impl TaskSpec {
     /// Write atomically.
     pub fn write(&self, path: &Path) -> Result<(), ManifestError> {
@@ -284,8 +289,7 @@ impl Manifest {
             status: "ok".into(),
             note: None,
         });
-        self.checkpoints
-            .sort_by(|a, b| (b.row.ord, b.row.step).cmp(&(a.row.ord, a.row.step)));
+        newest_first(&mut self.checkpoints);
         let mut pruned = Vec::new();
         if !row.stage_done {
             let mut kept = 0;
@@ -320,5 +324,71 @@ impl Manifest {
                 c.note = Some(why.to_string());
             }
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::sim::StageKind;
+
+    fn row(ord: u32, stage: StageKind, step: u64, done: bool) -> CheckpointRow {
+        CheckpointRow {
+            id: 0,
+            ord,
+            stage,
+            step,
+            path: format!("jobs/x/{ord}-{}-{step:010}.ckpt", stage.name()),
+            blake3: "b".into(),
+            content_hash: "c".into(),
+            stage_done: done,
+        }
+    }
+
+    #[test]
+    fn checkpoints_are_pruned_as_the_ledger_prunes_them() {
+        let mut m = Manifest {
+            format: MANIFEST_FORMAT.into(),
+            job_id: "x".into(),
+            submission: 1,
+            index: 0,
+            seq: 0,
+            state: TaskState::Running,
+            host: "h".into(),
+            pid: 1,
+            slurm: SlurmIds::default(),
+            started_at: 0.0,
+            updated_at: 0.0,
+            stage: None,
+            checkpoints: Vec::new(),
+            final_content_hash: None,
+            error: None,
+            interrupted_by: None,
+        };
+        assert!(
+            m.record_checkpoint(&row(0, StageKind::Generate, 0, true), 2)
+                .is_empty()
+        );
+        let mut gone = Vec::new();
+        for step in [10, 20, 30, 40] {
+            gone.extend(m.record_checkpoint(&row(1, StageKind::Relax, step, false), 2));
+        }
+        assert_eq!(
+            gone,
+            [
+                "jobs/x/1-relax-0000000010.ckpt",
+                "jobs/x/1-relax-0000000020.ckpt"
+            ]
+        );
+        // A stage end is never pruned; the usable list is newest first.
+        let usable: Vec<u64> = m.usable().iter().map(|r| r.step).collect();
+        assert_eq!(usable, [40, 30, 0]);
+        // Rewriting a checkpoint (same stage and step) replaces its row.
+        m.record_checkpoint(&row(1, StageKind::Relax, 40, false), 2);
+        assert_eq!(m.checkpoints.iter().filter(|c| c.row.step == 40).count(), 1);
+        m.mark_bad(1, 40, "blake3 mismatch");
+        assert_eq!(m.usable()[0].step, 30);
+        let back: Manifest = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
+        assert_eq!(back, m);
     }
 }

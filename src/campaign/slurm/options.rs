@@ -181,7 +181,7 @@ pub fn check_directive(d: &str) -> Result<(), String> {
     }
     if MANAGED_DIRECTIVES.contains(&name) {
         return Err(format!(
-            "\"{d}\": --{name} is set by turfsim itself (use the [slurm] key or command-line option for it)"
+            "\"{d}\": --{name} is written by turfsim itself (docs/slurm.md lists the [slurm] keys)"
         ));
     }
     Ok(())
@@ -251,7 +251,7 @@ mod tests {
         assert!(
             check_directive("--array=0-3")
                 .unwrap_err()
-                .contains("set by turfsim")
+                .contains("written by turfsim")
         );
         let s = SlurmSettings {
             time: Some("5".into()),

@@ -301,16 +301,16 @@ impl SlurmCli for Commands {
     }
 }
 
+/// Tasks by (array job id, task id).
+pub type QueueView = BTreeMap<(String, u32), TaskView>;
+
 /// Slurm's view of the given arrays: every task any tool knows, keyed by (array, task).
 /// `squeue` decides the state while a task is queued; `scontrol` adds requeue counts and
 /// exit codes and knows recently ended tasks; `sacct` fills in the rest where accounting
 /// exists. Err when `squeue` cannot be asked (then nothing may be concluded from absence).
-pub fn view(
-    cli: &dyn SlurmCli,
-    arrays: &[String],
-) -> Result<(BTreeMap<(String, u32), TaskView>, Vec<String>), String> {
+pub fn view(cli: &dyn SlurmCli, arrays: &[String]) -> Result<(QueueView, Vec<String>), String> {
     let mut notes = Vec::new();
-    let mut m: BTreeMap<(String, u32), TaskView> = BTreeMap::new();
+    let mut m = QueueView::new();
     if arrays.is_empty() {
         return Ok((m, notes));
     }

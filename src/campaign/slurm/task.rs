@@ -22,7 +22,7 @@ use anyhow::{Context, bail};
 
 use super::manifest::{
     MANIFEST_FORMAT, Manifest, ManifestCheckpoint, SlurmIds, StageProgress, TaskSpec, TaskState,
-    manifest_path, task_path,
+    manifest_path, newest_first, task_path,
 };
 use crate::campaign::StageExecutor;
 use crate::campaign::engine::{self, JobError, JobRun, JobSink, short};
@@ -177,7 +177,7 @@ fn candidates(spec: &TaskSpec, previous: Option<&Manifest>) -> Vec<ManifestCheck
             });
         }
     }
-    all.sort_by(|a, b| (b.row.ord, b.row.step).cmp(&(a.row.ord, a.row.step)));
+    newest_first(&mut all);
     all
 }
 
@@ -320,7 +320,7 @@ pub fn run_task(
             progress.line(
                 0,
                 &format!(
-                    "job {}: {why}: stopped after the checkpoint{at}; resubmit to resume",
+                    "job {}: {why}: stopped after the checkpoint{at}; the next task for this job resumes from it",
                     short(&id)
                 ),
             );
