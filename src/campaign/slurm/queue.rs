@@ -361,43 +361,54 @@ pub fn view(cli: &dyn SlurmCli, arrays: &[String]) -> Result<(QueueView, Vec<Str
 mod tests {
     use super::*;
 
-    // Captured from Slurm 22.05.8 (Debian 12) on a one-node cluster: array 7 of 4 tasks,
-    // throttle %2, task 1 requeued once.
-    const SQUEUE: &str = "\
-7|2|7|PENDING|JobArrayTaskLimit||0:00
-7|3|7|PENDING|JobArrayTaskLimit||0:00
-7|0|8|RUNNING|None|localhost|0:12
-7|1|9|RUNNING|None|localhost|0:03
-";
-    const SCONTROL: &str = "\
-JobId=7 ArrayJobId=7 ArrayTaskId=2-3 ArrayTaskThrottle=2 JobName=turfsim-demo UserId=root(0) GroupId=root(0) MCS_label=N/A Priority=4294901757 Nice=0 Account=(null) QOS=(null) JobState=PENDING Reason=JobArrayTaskLimit Dependency=(null) Requeue=1 Restarts=0 BatchFlag=1 Reboot=0 ExitCode=0:0 RunTime=00:00:00 TimeLimit=UNLIMITED NodeList= Command=/tmp/a b/submit.sbatch WorkDir=/tmp
-JobId=9 ArrayJobId=7 ArrayTaskId=1 ArrayTaskThrottle=2 JobName=turfsim-demo JobState=RUNNING Reason=None Dependency=(null) Requeue=1 Restarts=1 BatchFlag=1 Reboot=0 ExitCode=0:0 RunTime=00:00:03 NodeList=localhost BatchHost=localhost
-JobId=8 ArrayJobId=7 ArrayTaskId=0 ArrayTaskThrottle=2 JobName=turfsim-demo JobState=RUNNING Reason=None Requeue=1 Restarts=0 ExitCode=0:0 RunTime=00:00:12 NodeList=localhost
-";
+    // Captured from Slurm 22.05.8 (Debian 12): see tests/slurm/README.md.
+    const SQUEUE: &str = include_str!("../../../tests/slurm/squeue_array_running.txt");
+    const SCONTROL: &str = include_str!("../../../tests/slurm/scontrol_array_running.txt");
+    const REQUEUED: &str = include_str!("../../../tests/slurm/scontrol_array_requeued.txt");
+    const FAILED: &str = include_str!("../../../tests/slurm/scontrol_array_failed.txt");
+    const ENDED: &str = include_str!("../../../tests/slurm/squeue_arrays_ended.txt");
 
     #[test]
     fn squeue_lines_one_per_task() {
         let v = parse_squeue(SQUEUE);
         assert_eq!(v.len(), 4);
-        assert_eq!(v[0].task_id, 2);
-        assert_eq!(v[0].state, "PENDING");
-        assert_eq!(v[0].job_id, None);
-        assert_eq!(v[0].reason.as_deref(), Some("JobArrayTaskLimit"));
-        assert_eq!(v[2].job_id.as_deref(), Some("8"));
-        assert_eq!(v[2].node.as_deref(), Some("localhost"));
-        assert_eq!(v[3].reason, None, "None is no reason");
+        let by: BTreeMap<u32, &TaskView> = v.iter().map(|t| (t.task_id, t)).collect();
+        assert_eq!(by[&2].state, "PENDING");
+        assert_eq!(
+            by[&2].job_id, None,
+            "a pending element has no job id of its own"
+        );
+        assert_eq!(by[&2].reason.as_deref(), Some("JobArrayTaskLimit"));
+        assert_eq!(by[&0].job_id.as_deref(), Some("2"));
+        assert_eq!(by[&0].node.as_deref(), Some("localhost"));
+        assert_eq!(by[&0].reason, None, "None is no reason");
+        let ended = parse_squeue(ENDED);
+        assert_eq!(ended.len(), 6);
+        assert!(ended.iter().all(|t| !is_active(&t.state)));
+        assert!(
+            ended
+                .iter()
+                .filter(|t| t.array_job_id == "11")
+                .all(|t| is_failure(&t.state))
+        );
     }
 
     #[test]
-    fn scontrol_ranges_restarts_and_values_with_spaces() {
-        let f = scontrol_fields(SCONTROL.lines().next().unwrap());
+    fn scontrol_ranges_restarts_exit_codes_and_values_with_spaces() {
+        let f = scontrol_fields("JobId=7 ArrayJobId=7 Command=/tmp/a b/submit.sbatch WorkDir=/tmp");
         assert_eq!(f["Command"], "/tmp/a b/submit.sbatch");
         let v = parse_scontrol(SCONTROL);
-        assert_eq!(v.len(), 4);
-        assert_eq!((v[0].task_id, v[1].task_id), (2, 3));
-        assert_eq!(v[2].restarts, Some(1));
-        assert_eq!(v[2].job_id.as_deref(), Some("9"));
-        assert_eq!(v[3].exit_code.as_deref(), Some("0:0"));
+        assert_eq!(v.len(), 4, "2-3%2 is two tasks");
+        let ids: Vec<u32> = v.iter().map(|t| t.task_id).collect();
+        assert_eq!(ids, [2, 3, 1, 0]);
+        assert_eq!(v[0].state, "PENDING");
+        assert_eq!(v[3].job_id.as_deref(), Some("2"));
+        let r = parse_scontrol(REQUEUED);
+        let t1 = r.iter().find(|t| t.task_id == 1).unwrap();
+        assert_eq!((t1.state.as_str(), t1.restarts), ("COMPLETED", Some(1)));
+        let f = parse_scontrol(FAILED);
+        assert_eq!(f.len(), 4);
+        assert!(f.iter().all(|t| t.exit_code.as_deref() == Some("127:0")));
     }
 
     #[test]
@@ -443,10 +454,11 @@ JobId=8 ArrayJobId=7 ArrayTaskId=0 ArrayTaskThrottle=2 JobName=turfsim-demo JobS
 
     #[test]
     fn the_view_merges_squeue_and_scontrol() {
-        let (m, notes) = view(&Canned, &["7".into(), "5".into()]).unwrap();
+        let (m, notes) = view(&Canned, &["1".into(), "5".into()]).unwrap();
         assert_eq!(m.len(), 4);
-        let t1 = &m[&("7".to_string(), 1)];
-        assert_eq!((t1.source, t1.restarts), ("squeue", Some(1)));
+        let t1 = &m[&("1".to_string(), 1)];
+        assert_eq!((t1.source, t1.restarts), ("squeue", Some(0)));
+        assert_eq!(t1.exit_code.as_deref(), Some("0:0"), "from scontrol");
         assert!(
             notes
                 .iter()
