@@ -1096,6 +1096,47 @@ impl Store {
     }
 }
 
+/// A `BEGIN IMMEDIATE` transaction on a ledger, with its error mapping.
+pub(in crate::campaign) struct WriteTx<'a> {
+    /// The transaction.
+    pub tx: rusqlite::Transaction<'a>,
+    path: &'a Path,
+}
+
+impl WriteTx<'_> {
+    /// Maps a SQLite error to this ledger's [`StoreError::Sql`].
+    pub fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + Copy + '_ {
+        move |source| StoreError::Sql {
+            path: self.path.to_path_buf(),
+            source,
+        }
+    }
+
+    /// Commit.
+    pub fn commit(self) -> Result<(), StoreError> {
+        let path = self.path;
+        self.tx.commit().map_err(|source| StoreError::Sql {
+            path: path.to_path_buf(),
+            source,
+        })
+    }
+}
+
+impl Store {
+    /// Begin a short write transaction (the write lock taken at once).
+    pub(in crate::campaign) fn write_tx(&mut self) -> Result<WriteTx<'_>, StoreError> {
+        let path = self.path.as_path();
+        let tx = self
+            .conn
+            .transaction_with_behavior(TransactionBehavior::Immediate)
+            .map_err(|source| StoreError::Sql {
+                path: path.to_path_buf(),
+                source,
+            })?;
+        Ok(WriteTx { tx, path })
+    }
+}
+
 /// Insert or replace the row of a checkpoint file (`status`: ok, bad or pruned).
 pub(in crate::campaign) fn upsert_checkpoint(
     conn: &Connection,

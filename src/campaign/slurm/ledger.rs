@@ -3,7 +3,7 @@
 //! Only the submitting host calls these (see [`super`]); every write is one short
 //! `BEGIN IMMEDIATE` transaction, as in [`crate::campaign::store`].
 
-use rusqlite::{Connection, OptionalExtension, TransactionBehavior, params};
+use rusqlite::{Connection, OptionalExtension, params};
 
 use super::manifest::{Manifest, TaskState};
 use super::queue::{TaskView, is_active, is_failure};
@@ -202,15 +202,9 @@ impl Store {
         retry_failed: bool,
     ) -> Result<Option<Reservation>, StoreError> {
         let path = self.path.clone();
-        let e = |source| StoreError::Sql {
-            path: path.clone(),
-            source,
-        };
         let t = now();
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(e)?;
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
         let rows = runnable(&tx, campaign, retry_failed, max).map_err(e)?;
         if rows.is_empty() {
             return Ok(None);
@@ -262,7 +256,7 @@ impl Store {
                 checkpoints,
             });
         }
-        tx.commit().map_err(e)?;
+        w.commit()?;
         Ok(Some(Reservation { submission, jobs }))
     }
 
@@ -285,15 +279,8 @@ impl Store {
 
     /// sbatch refused the submission: release its jobs.
     pub fn slurm_refused(&mut self, submission: i64, why: &str) -> Result<(), StoreError> {
-        let path = self.path.clone();
-        let e = |source| StoreError::Sql {
-            path: path.clone(),
-            source,
-        };
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(e)?;
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
         tx.execute(
             "UPDATE slurm_submissions SET state = 'refused', note = ?2, closed_at = ?3 WHERE id = ?1",
             params![submission, why, now()],
@@ -304,7 +291,7 @@ impl Store {
             [submission],
         )
         .map_err(e)?;
-        tx.commit().map_err(e)?;
+        w.commit()?;
         Ok(())
     }
 
@@ -355,16 +342,9 @@ impl Store {
         {
             return Ok(false);
         }
-        let path = self.path.clone();
-        let e = |source| StoreError::Sql {
-            path: path.clone(),
-            source,
-        };
         let now_t = now();
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(e)?;
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
         let seq: i64 = tx
             .query_row(
                 "SELECT manifest_seq FROM slurm_tasks WHERE submission = ?1 AND task_index = ?2",
@@ -480,7 +460,7 @@ impl Store {
             ],
         )
         .map_err(e)?;
-        tx.commit().map_err(e)?;
+        w.commit()?;
         Ok(true)
     }
 
@@ -494,16 +474,9 @@ impl Store {
         t: &TaskRow,
         view: Option<&TaskView>,
     ) -> Result<Option<String>, StoreError> {
-        let path = self.path.clone();
-        let e = |source| StoreError::Sql {
-            path: path.clone(),
-            source,
-        };
         let now_t = now();
-        let tx = self
-            .conn
-            .transaction_with_behavior(TransactionBehavior::Immediate)
-            .map_err(e)?;
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
         let state = view.map_or("gone", |v| v.state.as_str());
         tx.execute(
             "UPDATE slurm_tasks SET slurm_state = ?3, slurm_reason = ?4, slurm_node = COALESCE(?5, slurm_node),
@@ -601,7 +574,7 @@ impl Store {
             .map_err(e)?;
             said = (!note.is_empty()).then_some(note);
         }
-        tx.commit().map_err(e)?;
+        w.commit()?;
         Ok(said)
     }
 

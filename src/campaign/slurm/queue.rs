@@ -413,6 +413,7 @@ mod tests {
 
     #[test]
     fn sacct_states_and_ranges() {
+        // sacct -P lines as its manual documents them (no accounting here to capture from).
         let text = "7_0|8|COMPLETED|0:0|localhost|00:00:21\n7_1|9|CANCELLED by 0|0:15|localhost|00:00:05\n7_[2-3]|7|PENDING|0:0|None assigned|00:00:00\n";
         let v = parse_sacct(text);
         assert_eq!(v.len(), 4);
