@@ -205,7 +205,7 @@ impl Store {
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let rows = runnable(&tx, campaign, retry_failed, max).map_err(e)?;
+        let rows = runnable(tx, campaign, retry_failed, max).map_err(e)?;
         if rows.is_empty() {
             return Ok(None);
         }
@@ -246,7 +246,7 @@ impl Store {
                     path: path.clone(),
                     why: format!("job {id}: params_json: {err}"),
                 })?;
-            let checkpoints = checkpoints_in(&tx, &id).map_err(e)?;
+            let checkpoints = checkpoints_in(tx, &id).map_err(e)?;
             jobs.push(Reserved {
                 index: index as u32,
                 job_id: id,
@@ -356,7 +356,7 @@ impl Store {
             return Ok(false);
         }
         for c in &m.checkpoints {
-            upsert_checkpoint(&tx, &t.job_id, &c.row, &c.status, c.note.as_deref(), now_t)
+            upsert_checkpoint(tx, &t.job_id, &c.row, &c.status, c.note.as_deref(), now_t)
                 .map_err(e)?;
         }
         let state: String = tx
