@@ -64,6 +64,7 @@ struct FakeSlurm {
     scripts: RefCell<Vec<PathBuf>>,
     states: RefCell<Queue>,
     down: RefCell<bool>,
+    max_array: RefCell<Option<u32>>,
 }
 
 impl FakeSlurm {
@@ -106,6 +107,9 @@ impl SlurmCli for FakeSlurm {
     }
     fn sacct(&self, _: &[String]) -> Result<String, String> {
         Err("Slurm accounting storage is disabled".into())
+    }
+    fn max_array_size(&self) -> Option<u32> {
+        *self.max_array.borrow()
     }
     fn sbatch(&self, script: &Path) -> Result<String, String> {
         let mut n = self.next.borrow_mut();
@@ -570,4 +574,57 @@ wants = ["table1"]
     let st = states(&c);
     assert_eq!(st[0].1, "done");
     assert_eq!(st[0].2.as_deref(), Some(want.as_str()));
+}
+
+#[test]
+fn a_job_failing_in_its_task_is_failed_with_its_own_error_and_a_second_sigterm_exits_at_once() {
+    let text = campaign_text("[25, 50, 100]", "0.3", "");
+    let c = camp(&text);
+    let ids = job_ids(&c);
+    let fake = FakeSlurm::default();
+    *fake.max_array.borrow_mut() = Some(2);
+    let subs = submit(&c, &fake);
+    assert_eq!(
+        subs.iter().map(|s| s.n_tasks).collect::<Vec<_>>(),
+        [2, 1],
+        "MaxArraySize 2: two arrays"
+    );
+    // Task 100_0: the physics fails at relax step 45.
+    let out = task(&c, 1, 0, "100", &[("TURFSIM_FAKE_FAIL", "relax@45")])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(out.status.code(), Some(1));
+    let m = manifest(&c, &ids[0]).unwrap();
+    assert_eq!(m.state, TaskState::Failed);
+    // Task 100_1: SIGTERM twice: the second does not wait for the checkpoint.
+    let mut t = task(&c, 1, 1, "100", &[("TURFSIM_FAKE_STEP_SLEEP_US", "20000")]);
+    wait_for(&mut t, "a relax checkpoint", || {
+        relax_checkpoints(&manifest(&c, &ids[1])) >= 1
+    });
+    signal(&t, "-TERM");
+    std::thread::sleep(Duration::from_millis(30));
+    signal(&t, "-TERM");
+    // Exit code 1 (signal-hook's conditional shutdown), not the clean interrupt's 0.
+    let st = t.wait().unwrap();
+    assert_eq!(st.code(), Some(1));
+    assert_eq!(manifest(&c, &ids[1]).unwrap().state, TaskState::Running);
+    fake.set("100", 0, "FAILED", "NonZeroExitCode", 0);
+    fake.set("100", 1, "CANCELLED", "None", 0);
+    fake.set("200", 0, "PENDING", "Priority", 0);
+    let rep = collect(&c, &fake);
+    assert_eq!(rep.open, 1);
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let status = s.status().unwrap();
+    assert_eq!(status.failed.len(), 1);
+    assert!(
+        status.failed[0].error.contains("injected failure"),
+        "the manifest's error, not Slurm's: {}",
+        status.failed[0].error
+    );
+    assert_eq!(status.failed[0].stage.as_deref(), Some("relax"));
+    assert_eq!(
+        states(&c)[1].1,
+        "pending",
+        "cancelled mid-interval: resumable"
+    );
 }

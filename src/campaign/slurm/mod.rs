@@ -162,10 +162,10 @@ pub fn submit(
     let root = absolute(&store.root())?;
     script::check_directive_path(&root).map_err(anyhow::Error::msg)?;
     let bin = turfsim_binary(settings)?;
+    // Indices 0 to MaxArraySize - 1: at most MaxArraySize tasks in one array.
     let max = cli
         .max_array_size()
         .unwrap_or(DEFAULT_MAX_ARRAY_SIZE)
-        .saturating_sub(1)
         .max(1) as usize;
     let options_json = serde_json::to_string(settings).expect("settings serialise");
     let mut out = Vec::new();
