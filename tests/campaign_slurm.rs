@@ -43,7 +43,7 @@ time_us = {relax_time}
 speed_um_per_us = 1.0
 
 [checkpoint]
-every_steps = 20
+every_steps = 24
 keep = 3
 
 [report]
@@ -308,7 +308,7 @@ fn submit_writes_script_task_files_and_keeps_local_workers_off_the_jobs() {
     let spec = TaskSpec::read(&task_path(&c.root, &job_ids(&c)[1]))
         .unwrap()
         .unwrap();
-    assert_eq!((spec.submission, spec.index, spec.ckpt_every), (1, 1, 20));
+    assert_eq!((spec.submission, spec.index, spec.ckpt_every), (1, 1, 24));
 
     // Held by open Slurm tasks: no local worker claims them, no second submission takes them.
     let mut s = Store::open_existing(&c.ledger).unwrap();
@@ -354,7 +354,7 @@ fn sigusr1_and_a_requeue_stop_tasks_at_a_checkpoint_and_resubmission_resumes_bit
     assert_eq!(m0.interrupted_by.as_deref(), Some("SIGUSR1"));
     assert_eq!(m0.slurm.array_job_id.as_deref(), Some("100"));
     let stopped_at = m0.stage.as_ref().unwrap().step;
-    assert_eq!(stopped_at % 20, 0, "stopped on a checkpoint");
+    assert_eq!(stopped_at % 24, 0, "stopped on a checkpoint");
 
     // Slurm: task 0 completed (exit 0 after the warning), task 1 requeued and pending.
     fake.set("100", 0, "COMPLETED", "None", 0);
