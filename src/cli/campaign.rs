@@ -274,12 +274,17 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
     // [slurm] from the FILE, else from the file the plan read (if it is still there).
     let spec = match file_spec {
         Some(s) => Some(s),
-        None => store
-            .campaign_spec_path(&name)?
-            .map(PathBuf::from)
-            .filter(|p| p.exists())
-            .map(|p| CampaignSpec::from_file(&p))
-            .transpose()?,
+        None => match store.campaign_spec_path(&name)?.map(PathBuf::from) {
+            Some(p) if p.exists() => Some(CampaignSpec::from_file(&p)?),
+            Some(p) => {
+                eprintln!(
+                    "note: {} (the file campaign {name} was planned from) is not here; no [slurm] table read (give the campaign FILE)",
+                    p.display()
+                );
+                None
+            }
+            None => None,
+        },
     };
     let settings = spec
         .as_ref()
