@@ -7,7 +7,8 @@
 //! (`contact::node_chord_pairs`, the force evaluation's geometry) with the closest pairs,
 //! then N relaxation steps (default 0) on one thread, printing every K steps (default 100)
 //! the capped evaluations, the closest pair, the kinetic energy and the fastest node, and
-//! the error if a step fails.
+//! the error if a step fails. `--detail STEP`: from that step on, every step, with the pairs
+//! closer than 1.1 nm; `--r-min-nm R`: another start of the law's linear branch (same turf).
 
 use std::path::Path;
 use std::time::Instant;
@@ -49,6 +50,14 @@ fn cubic_wall(scene: &Scene, p: &NodeChordPair) -> f64 {
     (a - c).norm() - scene.params.outer_diameter_um
 }
 
+/// "node tube:node - segment tube:segment, t" of a pair.
+fn label(p: &NodeChordPair) -> String {
+    format!(
+        "{}:{} - {}:{} t {:.3}",
+        p.node_tube, p.node, p.seg_tube, p.seg, p.t
+    )
+}
+
 fn distribution(scene: &Scene, law: &LjLaw, label: &str) -> Vec<NodeChordPair> {
     let mut pairs = node_chord_pairs(scene, &ContactConfig::default(), law.r2);
     pairs.sort_by(|a, b| a.wall_um.total_cmp(&b.wall_um));
@@ -71,6 +80,7 @@ fn main() {
     let mut steps = 0u64;
     let mut every = 100u64;
     let mut detail = u64::MAX;
+    let mut r_min_nm: Option<f64> = None;
     let mut rest = Vec::new();
     let mut it = args.iter();
     while let Some(a) = it.next() {
@@ -78,6 +88,9 @@ fn main() {
             "--steps" => steps = it.next().expect("--steps N").parse().expect("N"),
             "--every" => every = it.next().expect("--every K").parse().expect("K"),
             "--detail" => detail = it.next().expect("--detail STEP").parse().expect("STEP"),
+            "--r-min-nm" => {
+                r_min_nm = Some(it.next().expect("--r-min-nm R").parse().expect("R"));
+            }
             _ => rest.push(a.clone()),
         }
     }
@@ -88,7 +101,12 @@ fn main() {
         if !prefixes.is_empty() && !prefixes.iter().any(|p| id.starts_with(p.as_str())) {
             continue;
         }
-        let jp = &job.params;
+        let mut jp = job.params.clone();
+        if let Some(r) = r_min_nm {
+            // Not part of the turf seed: same turf, another capping distance.
+            jp.model.lj_r_min_um = r * 1e-3;
+        }
+        let jp = &jp;
         println!(
             "\n== job {} rho_S {} alpha {} deg realization {}",
             &id[..12],
@@ -96,8 +114,10 @@ fn main() {
             jp.cone_angle_deg,
             jp.realization
         );
+        let spec = turf_spec(jp);
+        println!("turf seed {}", spec.seed);
         let t0 = Instant::now();
-        let (scene, rep) = match generate(&turf_spec(jp), &jp.model) {
+        let (scene, rep) = match generate(&spec, &jp.model) {
             Ok(x) => x,
             Err(e) => {
                 println!("generation failed: {e}");
@@ -129,12 +149,8 @@ fn main() {
         );
         for p in pairs.iter().take(12) {
             println!(
-                "  node {:>2}:{:<3} seg {:>2}:{:<3} t {:.3}  wall chord {:.4} nm  cubic {:.4} nm  sagitta {:.3} nm  z {:.3} um",
-                p.node_tube,
-                p.node,
-                p.seg_tube,
-                p.seg,
-                p.t,
+                "  {:<22} wall: chord {:.4} nm, cubic {:.4} nm; sagitta {:.3} nm; z {:.3} um",
+                label(p),
                 p.wall_um * 1e3,
                 cubic_wall(&scene, p) * 1e3,
                 sagitta(&scene, p.seg_tube, p.seg) * 1e3,
@@ -181,10 +197,7 @@ fn main() {
                 sc.diagnostics.lj_capped - capped_before,
                 below,
                 min.map_or(f64::NAN, |p| p.wall_um * 1e3),
-                min.map_or(String::new(), |p| format!(
-                    "({}:{} - {}:{})",
-                    p.node_tube, p.node, p.seg_tube, p.seg
-                )),
+                min.map_or(String::new(), |p| format!("({})", label(&p))),
                 ke,
                 vmax,
                 at.0,
@@ -197,12 +210,8 @@ fn main() {
                     let vb = sc.tubes[p.seg_tube].v[2 * p.seg] * (1.0 - p.t)
                         + sc.tubes[p.seg_tube].v[2 * p.seg + 2] * p.t;
                     println!(
-                        "    close {}:{} - {}:{} t {:.3} wall {:.4} nm  |v_rel| {:.1} um/us",
-                        p.node_tube,
-                        p.node,
-                        p.seg_tube,
-                        p.seg,
-                        p.t,
+                        "    close {} wall {:.4} nm  |v_rel| {:.1} um/us",
+                        label(p),
                         p.wall_um * 1e3,
                         (va - vb).norm()
                     );

@@ -43,6 +43,26 @@ fn same_seed_same_bits_different_seed_different_turf() {
 }
 
 #[test]
+fn generation_does_not_depend_on_the_thread_count() {
+    // The tubes are grown sequentially; the final clearance check uses the contact's
+    // parallel neighbour search, whose result must not depend on the pool either.
+    let p = ModelParams::default();
+    let mut spec = TurfSpec::new(16, 100.0, FRAC_PI_2, 2);
+    spec.elements_per_tube = 30;
+    let run = |threads: usize| {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .unwrap();
+        pool.install(|| generate(&spec, &p).unwrap())
+    };
+    let (a, ra) = run(1);
+    let (b, rb) = run(3);
+    assert_eq!(bits(&a), bits(&b));
+    assert_eq!(ra, rb);
+}
+
+#[test]
 fn random_streams_are_pinned() {
     // Golden values: the generator's first uniforms for seed 1 (seed stream) and tube 0.
     // A change here means turfs of existing campaigns would change.
