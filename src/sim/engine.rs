@@ -157,7 +157,22 @@ impl<F: ForceField> Engine<F> {
     /// (it sets when the tubes refactor their projection matrices, see
     /// [`crate::integrate::advance_tube`]: a run resumed at a multiple of
     /// `params.jacobian_refresh_steps` repeats the uninterrupted one bit for bit).
+    ///
+    /// With its own pool, the whole step (force field and tubes) runs inside that pool, so
+    /// nothing of it lands on rayon's global pool (whose idle threads would otherwise spin
+    /// beside a one-thread engine).
     pub fn step(&mut self, scene: &mut Scene, stage_step: u64) -> Result<StepReport, SimError> {
+        match self.pool.take() {
+            Some(pool) => {
+                let r = pool.install(|| self.step_here(scene, stage_step));
+                self.pool = Some(pool);
+                r
+            }
+            None => self.step_here(scene, stage_step),
+        }
+    }
+
+    fn step_here(&mut self, scene: &mut Scene, stage_step: u64) -> Result<StepReport, SimError> {
         self.prepare(scene);
         let fr = self.field.add_forces(scene, &mut self.forces);
         let p = &scene.params;
@@ -188,10 +203,7 @@ impl<F: ForceField> Engine<F> {
                 })
                 .collect::<Vec<_>>()
         };
-        let results = match &self.pool {
-            Some(pool) => pool.install(|| run(&mut scene.tubes, &mut self.works)),
-            None => run(&mut scene.tubes, &mut self.works),
-        };
+        let results = run(&mut scene.tubes, &mut self.works);
         let mut rep = StepReport {
             field_energy: fr.energy,
             punch_force: fr.punch_force,
