@@ -437,3 +437,33 @@ fn a_stale_factor_that_does_not_converge_is_replaced_at_once() {
     assert!(n > 1, "the stale factor was never replaced");
     assert!(n < 20_000, "every step refactored: the reuse never worked");
 }
+
+#[test]
+fn a_closed_output_pipe_ends_the_command_quietly() {
+    // `turfsim ... | head -1`: the reader goes away after one line; the command must end
+    // without a panic message (it used to panic in the next println!).
+    use std::io::{BufRead, BufReader};
+    use std::process::Stdio;
+    let mut child = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args([
+            "bench",
+            "step",
+            "--elements",
+            "10,10,10,10,10,10",
+            "--steps",
+            "2000",
+        ])
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let mut first = String::new();
+    BufReader::new(child.stdout.take().unwrap())
+        .read_line(&mut first)
+        .unwrap();
+    assert!(first.starts_with("machine:"), "{first}");
+    // The reader is dropped here: the pipe is closed.
+    let out = child.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "stderr: {err}");
+}

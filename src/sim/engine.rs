@@ -71,7 +71,9 @@ pub struct StepReport {
 #[derive(Debug, Clone, PartialEq, thiserror::Error)]
 pub enum SimError {
     /// A tube's step failed.
-    #[error("step {step} (t = {time:.6e} us), tube {tube}: {source}")]
+    // (`cause`, not `source`: a field named `source` is also the error's source, and
+    // reports that print the chain, as `{:#}` does, would show it twice.)
+    #[error("step {step} (t = {time:.6e} us), tube {tube}: {cause}")]
     Step {
         /// Scene step.
         step: u64,
@@ -80,7 +82,7 @@ pub enum SimError {
         /// Tube index.
         tube: usize,
         /// What happened.
-        source: StepError,
+        cause: StepError,
     },
 }
 
@@ -222,12 +224,12 @@ impl<F: ForceField> Engine<F> {
                         rep.punch_force += st.top_force.z;
                     }
                 }
-                Err((tube, source)) => {
+                Err((tube, cause)) => {
                     return Err(SimError::Step {
                         step: scene.step,
                         time: scene.time,
                         tube,
-                        source,
+                        cause,
                     });
                 }
             }
