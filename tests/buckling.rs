@@ -11,7 +11,7 @@
 use turfsim::analysis::measure::{response, stress_curve};
 use turfsim::contact::ContactEngine;
 use turfsim::model::ModelParams;
-use turfsim::sim::stages::{advance, start_compress, start_relax};
+use turfsim::sim::stages::{finish, start_compress, start_relax};
 use turfsim::sim::{CompressSettings, Engine, RelaxSettings, StageState};
 use turfsim::turf::{TurfSpec, generate};
 
@@ -34,22 +34,13 @@ fn compress_small_turf(seed: u64) -> StageState {
         ..Default::default()
     };
     let mut engine = Engine::new(ContactEngine::new());
-    let mut finish = |mut st: StageState| {
-        while !st.done {
-            advance(
-                &mut st,
-                &relax,
-                &compress,
-                &mut engine,
-                20_000,
-                &mut |_, _| {},
-            )
+    let mut run = |mut st: StageState| {
+        finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {})
             .unwrap_or_else(|e| panic!("seed {seed}: {}: {e}", st.kind.name()));
-        }
         st
     };
-    let st = finish(start_relax(scene, &relax, Vec::new()));
-    finish(start_compress(st.scene, &compress, Vec::new()))
+    let st = run(start_relax(scene, &relax, Vec::new()));
+    run(start_compress(st.scene, &compress, Vec::new()))
 }
 
 #[test]

@@ -6,7 +6,7 @@
 
 use turfsim::contact::ContactEngine;
 use turfsim::model::ModelParams;
-use turfsim::sim::stages::{advance, start_compress, start_relax};
+use turfsim::sim::stages::{finish, start_compress, start_relax};
 use turfsim::sim::{CompressSettings, Engine, RelaxSettings};
 use turfsim::turf::{TurfSpec, generate};
 
@@ -34,22 +34,13 @@ fn run_case(name: &str, rho: f64, alpha_deg: f64, params: ModelParams, speed: f6
         ..Default::default()
     };
     let mut engine = Engine::new(ContactEngine::new());
-    let mut finish = |mut st: turfsim::sim::StageState| {
-        while !st.done {
-            advance(
-                &mut st,
-                &relax,
-                &compress,
-                &mut engine,
-                10_000,
-                &mut |_, _| {},
-            )
+    let mut run = |mut st: turfsim::sim::StageState| {
+        finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {})
             .unwrap_or_else(|e| panic!("{name}: {}: {e}", st.kind.name()));
-        }
         st
     };
-    let st = finish(start_relax(scene, &relax, Vec::new()));
-    let st = finish(start_compress(st.scene, &compress, Vec::new()));
+    let st = run(start_relax(scene, &relax, Vec::new()));
+    let st = run(start_compress(st.scene, &compress, Vec::new()));
     let mut w = Worst {
         residual: 0.0,
         kinetic: 0.0,

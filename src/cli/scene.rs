@@ -13,7 +13,7 @@ use crate::contact::{ContactEngine, count_contacts};
 use crate::io;
 use crate::model::units::density_to_g_per_cm3;
 use crate::model::{ModelParams, Scene};
-use crate::sim::stages::{advance, start_compress, start_relax};
+use crate::sim::stages::{finish, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 use crate::turf::{TurfSpec, generate};
 
@@ -198,20 +198,11 @@ fn run_stage(
     let mut engine = Engine::with_threads(ContactEngine::new(), threads);
     let pb = bar(st.stage_steps_total, st.kind.name());
     let t0 = std::time::Instant::now();
-    while !st.done {
-        advance(
-            &mut st,
-            relax,
-            compress,
-            &mut engine,
-            2000,
-            &mut |k, total| {
-                pb.set_length(total);
-                pb.set_position(k);
-            },
-        )
-        .context("the stage stopped")?;
-    }
+    finish(&mut st, relax, compress, &mut engine, &mut |k, total| {
+        pb.set_length(total);
+        pb.set_position(k);
+    })
+    .context("the stage stopped")?;
     pb.finish_and_clear();
     let wall = t0.elapsed().as_secs_f64();
     io::write_state_atomic(out, &st).with_context(|| format!("writing {}", out.display()))?;

@@ -183,6 +183,18 @@ fn sample<F: ForceField>(
     }
 }
 
+/// Run a relax or compress stage to its end in one call of [`advance`] (so the samples do
+/// not depend on how a caller would cut the run into calls).
+pub fn finish<F: ForceField>(
+    st: &mut StageState,
+    relax: &RelaxSettings,
+    compress: &CompressSettings,
+    engine: &mut Engine<F>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> Result<(), SimError> {
+    advance(st, relax, compress, engine, u64::MAX, progress)
+}
+
 /// Advance a relax or compress stage by at most `max_steps` steps. `progress` is called
 /// after every sample with (stage_step, stage_steps_total).
 pub fn advance<F: ForceField>(

@@ -351,7 +351,7 @@ pub fn timestep_study(
     dts_ps: &[f64],
     threads: usize,
 ) -> anyhow::Result<Vec<TimestepRow>> {
-    use crate::sim::stages::{advance, start_compress, start_relax};
+    use crate::sim::stages::{finish, start_compress, start_relax};
     use crate::sim::{CompressSettings, Engine, RelaxSettings};
     let p = ModelParams::default();
     let mut spec = crate::turf::TurfSpec::new(tubes, 50.0, PI / 3.0, 1);
@@ -363,16 +363,13 @@ pub fn timestep_study(
     };
     let mut engine = Engine::with_threads(crate::contact::ContactEngine::new(), threads);
     let mut st = start_relax(scene, &relax, Vec::new());
-    while !st.done {
-        advance(
-            &mut st,
-            &relax,
-            &CompressSettings::default(),
-            &mut engine,
-            100_000,
-            &mut |_, _| {},
-        )?;
-    }
+    finish(
+        &mut st,
+        &relax,
+        &CompressSettings::default(),
+        &mut engine,
+        &mut |_, _| {},
+    )?;
     let relaxed = st.scene;
     let mut rows: Vec<TimestepRow> = Vec::new();
     for &dt in dts_ps {
@@ -387,18 +384,8 @@ pub fn timestep_study(
         let mut engine = Engine::with_threads(crate::contact::ContactEngine::new(), threads);
         let start = Instant::now();
         let mut outcome = "ok".to_string();
-        while !st.done {
-            if let Err(e) = advance(
-                &mut st,
-                &relax,
-                &compress,
-                &mut engine,
-                100_000,
-                &mut |_, _| {},
-            ) {
-                outcome = e.to_string();
-                break;
-            }
+        if let Err(e) = finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}) {
+            outcome = e.to_string();
         }
         let wall = start.elapsed().as_secs_f64();
         let r = crate::analysis::measure::response(&st.series);
