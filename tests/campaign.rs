@@ -66,7 +66,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "53f9a7530272bc0f5ffa315bdf0fa27fd4d95457f13b56c246fd6d24be48a9a8",
+        j.identity.id, "24a271e9cf48ecfe43c6bb61e63cb0ee5423e7ddf145625e1819c6f58cc56477",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

@@ -121,6 +121,7 @@ fn state(seed: u64, lengths: &[usize], n_samples: usize) -> StageState {
                 constraint_residual: rng.f64().abs() * 1e-12,
             })
             .collect(),
+        residual_since_sample: 3.5e-11,
         snapshots: vec![
             ("strain 0.05".to_owned(), snap),
             (
@@ -368,17 +369,25 @@ fn foreign_or_newer_files_are_refused_clearly() {
 
     let p = dir.path().join("newer.h5");
     write_scene(&p, &s).unwrap();
-    set_root_attr(&p, "format_version", 2u32);
+    let newer = io::FORMAT_VERSION + 1;
+    set_root_attr(&p, "format_version", newer);
     let msg = read_scene(&p).unwrap_err().to_string();
     for part in [
-        "format_version 2",
-        "version 1",
+        format!("format_version {newer}").as_str(),
+        format!("version {}", io::FORMAT_VERSION).as_str(),
         "newer",
         "turfsim-scene",
         "newer.h5",
     ] {
         assert!(msg.contains(part), "{msg:?} lacks {part:?}");
     }
+    // A file of an older layout (checkpoints of an earlier model version) says so.
+    set_root_attr(&p, "format_version", io::FORMAT_VERSION - 1);
+    let msg = read_scene(&p).unwrap_err().to_string();
+    assert!(
+        msg.contains("older") && !msg.contains("newer turfsim"),
+        "{msg}"
+    );
 
     let p = dir.path().join("other.h5");
     write_scene(&p, &s).unwrap();
@@ -495,7 +504,7 @@ fn h5py_reads_our_files() {
     let Some(j) = python_summary(&p) else { return };
     let s = &st.scene;
     assert_eq!(j["format"], "turfsim-state");
-    assert_eq!(j["format_version"], 1);
+    assert_eq!(j["format_version"], io::FORMAT_VERSION);
     assert_eq!(f(&j["time_us"]), Some(s.time));
     assert_eq!(j["step"].as_u64(), Some(s.step));
     assert_eq!(j["seed"].as_u64(), Some(s.generation.seed));

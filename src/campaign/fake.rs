@@ -211,6 +211,7 @@ impl StageExecutor for FakeExecutor {
             stage_step: 0,
             stage_steps_total: total,
             series: Vec::new(),
+            residual_since_sample: 0.0,
             snapshots: Vec::new(),
             done,
         })

@@ -46,7 +46,11 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 /// - 2: the projection refactors J every `jacobian_refresh_steps` steps (a new model
 ///   parameter), reordered band solve and constraint sums (last-bit differences), and the
 ///   generator's clearance measured in the contact's node-to-chord geometry.
-pub const MODEL_VERSION: &str = "turfsim-model/2";
+/// - 3: the projection moves along M^-1 G^T dmu formed per element from the DOFs (no
+///   stored gradients; last-bit differences), the LJ linear branch starts at
+///   `lj_r_min_um` = 1.1 nm (was 1.0 nm: unstable at the paper's time step), and the
+///   sampled constraint residual is carried in the stage state across checkpoint chunks.
+pub const MODEL_VERSION: &str = "turfsim-model/3";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

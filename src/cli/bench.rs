@@ -87,6 +87,9 @@ pub struct StepArgs {
     /// Steps between refactorisations of J (comma-separated list; default: the model's).
     #[arg(long, value_delimiter = ',')]
     pub refresh: Vec<u64>,
+    /// Timed repeats per row; the table gives the fastest and the median.
+    #[arg(long, default_value_t = 3)]
+    pub repeats: u32,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -141,15 +144,20 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
             if !a.json {
                 println!("machine: {}", machine());
                 println!(
-                    "{:>8} {:>8} {:>10} {:>8} {:>9} {:>18} {:>10} {:>10}",
+                    "{:>8} {:>8} {:>10} {:>8} {:>9} {:>16} {:>16} {:>10} {:>10}",
                     "elements",
                     "steps",
                     "dt (us)",
                     "refresh",
                     "wall (s)",
-                    "element-steps/s",
+                    "elem-steps/s",
+                    "median",
                     "Newton it",
                     "residual"
+                );
+                println!(
+                    "(best and median of {} repeats; wall = the fastest repeat)",
+                    a.repeats.max(1)
                 );
             }
             let refresh = if a.refresh.is_empty() {
@@ -159,20 +167,22 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
             };
             for n in a.elements {
                 anyhow::ensure!(n >= 1, "--elements must be >= 1");
+                anyhow::ensure!(a.repeats >= 1, "--repeats must be >= 1");
                 for &k in &refresh {
                     anyhow::ensure!(k >= 1, "--refresh must be >= 1");
-                    let r = bench::step_speed(n, a.steps, k)?;
+                    let r = bench::step_speed(n, a.steps, k, a.repeats)?;
                     if a.json {
                         println!("{}", serde_json::to_string(&r)?);
                     } else {
                         println!(
-                            "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>18.3e} {:>10.2} {:>10.1e}",
+                            "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>16.3e} {:>16.3e} {:>10.2} {:>10.1e}",
                             r.elements,
                             r.steps,
                             r.dt_us,
                             r.jacobian_refresh,
                             r.wall_s,
                             r.element_steps_per_s,
+                            r.element_steps_per_s_median,
                             r.mean_iterations,
                             r.max_residual
                         );

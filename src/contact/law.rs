@@ -86,7 +86,7 @@ impl LjLaw {
     }
 
     /// dP/dr of the uncut law, pN/um.
-    fn raw_slope(&self, r: f64) -> f64 {
+    pub fn raw_slope(&self, r: f64) -> f64 {
         let s = self.sigma / r;
         let s2 = s * s;
         let s6 = s2 * s2 * s2;

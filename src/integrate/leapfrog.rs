@@ -121,12 +121,10 @@ pub enum StepError {
 #[derive(Debug, Clone, Default)]
 pub struct TubeWork {
     inv_mass: InvMass,
-    /// Reduced constraint gradients per element (padded: entry e + 1 is element e, entries
-    /// 0 and n + 1 are zero): `grad[e + 1][m][i]` = dc_{2e+m} / d b_i, b = [chord, t0, t1].
+    /// Reduced constraint gradients per element at the last refactorisation (padded: entry
+    /// e + 1 is element e, entries 0 and n + 1 are zero): `grad[e + 1][m][i]` =
+    /// dc_{2e+m} / d b_i, b = [chord, t0, t1]. Only J's assembly reads them.
     grad: Vec<[[Vec3; 3]; 3]>,
-    /// Per block, M^-1 times the gradients of the five constraints 2i-2 ..= 2i+2 of its
-    /// node, as [xyz][a] (the block's rows of M^-1 G^T); zero for fixed blocks.
-    wg: Vec<[[f64; 5]; 3]>,
     c: Vec<f64>,
     /// Multiplier increments, padded by two zeros on each side.
     dmu: Vec<f64>,
@@ -155,6 +153,8 @@ pub struct InvMass {
     pub w: Vec<f64>,
     /// Blocks whose motion is restricted to an axis (unit vector).
     pub axes: Vec<(usize, Vec3)>,
+    /// `w` with the axis-restricted blocks zeroed (they are applied from `axes`).
+    w_free: Vec<f64>,
     /// What `w` was computed for: (blocks, element length bits, rho bits, base, top).
     key: Option<(usize, u64, u64, EndBc, EndBc)>,
 }
@@ -188,6 +188,12 @@ impl InvMass {
             for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
                 if bc != EndBc::Free {
                     self.w[pos] = 0.0;
+                }
+            }
+            self.w_free.clone_from(&self.w);
+            for (bc, tan) in [(tube.base, 1), (tube.top, nb - 1)] {
+                if bc == EndBc::Clamped {
+                    self.w_free[tan] = 0.0;
                 }
             }
             self.key = Some(key);
@@ -278,8 +284,10 @@ fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f6
         k[0] * d[0] + k[1] * d[1] + k[2] * d[2] + k[3] * d[3] + k[4] * d[4] + k[5] * d[5]
     };
     let mut tail = 0.0;
-    let mut max = 0.0f64;
-    let mut sum = 0.0f64;
+    // max |c| as bits: the bit patterns of non-negative doubles order like the numbers, and
+    // those of infinity and NaN lie above every finite one, so one integer maximum finds
+    // both the largest value and any non-finite one (and needs no float dependency chain).
+    let mut max = 0u64;
     // |t|^2 at node e, shared by elements e - 1 and e.
     let mut tt0 = q[1].dot(&q[1]);
     for (cc, blk) in c.chunks_exact_mut(2).zip(q.windows(4).step_by(2)) {
@@ -290,16 +298,12 @@ fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f6
         cc[0] = tail + (form(&k0, &dots) - qi[0]);
         cc[1] = form(&k1, &dots) - qi[1];
         tail = form(&k2, &dots) - qi[2];
-        let (a0, a1) = (cc[0].abs(), cc[1].abs());
-        // (A plain comparison: NaN is caught by the sum below.)
-        max = if a0 > max { a0 } else { max };
-        max = if a1 > max { a1 } else { max };
-        sum += a0 + a1;
+        max = max.max(cc[0].abs().to_bits()).max(cc[1].abs().to_bits());
     }
     c[2 * ne] = tail;
-    max = if tail.abs() > max { tail.abs() } else { max };
-    sum += tail.abs();
-    if !sum.is_finite() {
+    max = max.max(tail.abs().to_bits());
+    let max = f64::from_bits(max);
+    if !max.is_finite() {
         return f64::NAN;
     }
     max / mats.len
@@ -325,15 +329,10 @@ fn node_gradients(gl: &[[Vec3; 3]; 3], gr: &[[Vec3; 3]; 3]) -> [[Vec3; 5]; 2] {
     ]
 }
 
-/// The element gradients at `q` into `work.grad` (padded, see [`TubeWork`]), then the
-/// columns of M^-1 G^T per block into `work.wg`: `wg[blk][xyz][a]` for the five constraints
-/// of the block's node, zero for fixed blocks. (Two passes: measured faster than one.)
+/// The element gradients at `q` into `work.grad` (padded, see [`TubeWork`]).
 fn gradients(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
     let ne = q.len() / 2 - 1;
-    let nb = 2 * (ne + 1);
-    let TubeWork {
-        grad, wg, inv_mass, ..
-    } = work;
+    let grad = &mut work.grad;
     if grad.len() != ne + 2 {
         grad.clear();
         grad.resize(ne + 2, [[Vec3::zeros(); 3]; 3]);
@@ -341,48 +340,16 @@ fn gradients(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
     for (g, blk) in grad[1..=ne].iter_mut().zip(q.windows(4).step_by(2)) {
         *g = mats.constraint_gradients(&[blk[2] - blk[0], blk[1], blk[3]]);
     }
-    wg.resize(nb, [[0.0; 5]; 3]);
-    let to_rows = |g: &[Vec3; 5], w: f64| {
-        let mut r = [[0.0; 5]; 3];
-        for a in 0..5 {
-            r[0][a] = g[a].x * w;
-            r[1][a] = g[a].y * w;
-            r[2][a] = g[a].z * w;
-        }
-        r
-    };
-    for (i, (pair, w)) in wg
-        .chunks_exact_mut(2)
-        .zip(inv_mass.w.chunks_exact(2))
-        .enumerate()
-    {
-        let g = node_gradients(&grad[i], &grad[i + 1]);
-        pair[0] = to_rows(&g[0], w[0]);
-        pair[1] = to_rows(&g[1], w[1]);
-    }
-    // Axis-restricted blocks: M^-1 g = n w (n . g).
-    for &(blk, n) in &inv_mass.axes {
-        let g = node_gradients(&grad[blk / 2], &grad[blk / 2 + 1])[blk % 2];
-        let w = inv_mass.w[blk];
-        let mut r = [[0.0; 5]; 3];
-        for a in 0..5 {
-            let p = n * (w * n.dot(&g[a]));
-            r[0][a] = p.x;
-            r[1][a] = p.y;
-            r[2][a] = p.z;
-        }
-        wg[blk] = r;
-    }
 }
 
-/// Assemble J = G M^-1 G^T = sum_b g_b (M^-1 g_b)^T from `work.grad` and `work.wg`, and
-/// factor it.
-fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
+/// Assemble J = G M^-1 G^T = sum_b g_b (M^-1 g_b)^T at `q` (the gradients go to
+/// `work.grad`), and factor it.
+fn refactor(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) -> Result<(), StepError> {
+    gradients(q, mats, work);
     let ne = work.grad.len() - 2;
     work.jac.reset(2 * ne + 1);
     let TubeWork {
         grad,
-        wg,
         inv_mass,
         jac,
         ..
@@ -394,13 +361,16 @@ fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
             if inv_mass.fixed(blk) {
                 continue;
             }
-            let hw = &wg[blk];
+            let hw = match inv_mass.axis(blk) {
+                Some(n) => gk.map(|v| n * (inv_mass.w[blk] * n.dot(&v))),
+                None => gk.map(|v| v * inv_mass.w[blk]),
+            };
             // Padded row of constraint 2i-2+a is 2i-2+a+HW = 2i+2+a; its lower band holds
             // the distances 0..=a to the entries 2i+2+b, b <= a.
             for a in 0..5 {
                 let row = jac.row_mut(2 * i + 2 + a);
                 for b in 0..=a {
-                    row[a - b] += gk[a].x * hw[0][b] + gk[a].y * hw[1][b] + gk[a].z * hw[2][b];
+                    row[a - b] += gk[a].dot(&hw[b]);
                 }
             }
         }
@@ -409,28 +379,76 @@ fn assemble_jacobian(work: &mut TubeWork) -> Result<(), StepError> {
     jac.factor().map_err(StepError::Singular)
 }
 
-/// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G^T dmu.
-fn projection_update(q: &mut [Vec3], work: &mut TubeWork) {
+/// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G(q_dir)^T dmu.
+fn projection_update(q: &mut [Vec3], q_dir: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
     let nc = work.c.len();
     work.dmu.resize(nc + 4, 0.0);
     work.dmu[2..nc + 2].copy_from_slice(&work.c);
     work.jac.solve(&mut work.dmu[2..nc + 2]);
-    move_along_normals(q, &work.wg, &work.dmu);
+    move_along_normals(q, q_dir, mats, &work.inv_mass, &work.dmu);
 }
 
-/// q -= M^-1 G^T d, for multipliers `d` padded by two zeros on each side (the entry of
-/// constraint 2i-2+a is d[2i+a]); fixed blocks have wg = 0 and do not move.
-fn move_along_normals(q: &mut [Vec3], wg: &[[[f64; 5]; 3]], d: &[f64]) {
-    for ((qq, ww), d) in q
+/// q -= M^-1 G(q_dir)^T d, for multipliers `d` padded by two zeros on each side (the entry
+/// of constraint k is d[k + 2]); fixed blocks do not move.
+///
+/// Matrix-free: the gradients are linear in the reduced DOFs b (g[m][i] = 2 sum_j
+/// k1r[m][i][j] b_j), so element e's share of G^T d in the reduced basis is S b with the
+/// symmetric S = 2 sum_m d_{2e+m} k1r[m]: 18 multiply-adds for S and 27 for S b, and no
+/// gradient array to fill and read back.
+fn move_along_normals(
+    q: &mut [Vec3],
+    q_dir: &[Vec3],
+    mats: &ElementMatrices,
+    inv_mass: &InvMass,
+    d: &[f64],
+) {
+    let nb = q.len();
+    // The six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m] (doubling is exact).
+    let k = mats.k1r.map(|km| {
+        [
+            2.0 * km[0][0],
+            2.0 * km[1][1],
+            2.0 * km[2][2],
+            2.0 * km[0][1],
+            2.0 * km[0][2],
+            2.0 * km[1][2],
+        ]
+    });
+    // G^T d on blocks 2e + 2 and 2e + 3 from element e, completed by element e + 1.
+    let mut tail = [Vec3::zeros(); 2];
+    // The full G^T d of the tangent blocks 1 and nb - 1 (the clamp axes apply to them).
+    let mut first_tangent = None;
+    let (q_head, q_last) = q.split_at_mut(nb - 2);
+    let (w_head, w_last) = inv_mass.w_free.split_at(nb - 2);
+    for (((qq, ww), blk), dd) in q_head
         .chunks_exact_mut(2)
-        .zip(wg.chunks_exact(2))
-        .zip(d.windows(5).step_by(2))
+        .zip(w_head.chunks_exact(2))
+        .zip(q_dir.windows(4).step_by(2))
+        .zip(d[2..].windows(3).step_by(2))
     {
-        for (qb, hw) in qq.iter_mut().zip(ww) {
-            let dot =
-                |r: &[f64; 5]| r[0] * d[0] + r[1] * d[1] + r[2] * d[2] + r[3] * d[3] + r[4] * d[4];
-            *qb -= Vec3::new(dot(&hw[0]), dot(&hw[1]), dot(&hw[2]));
-        }
+        let (b0, b1, b2) = (blk[2] - blk[0], blk[1], blk[3]);
+        let s = |j: usize| k[0][j] * dd[0] + k[1][j] * dd[1] + k[2][j] * dd[2];
+        let (s00, s11, s22, s01, s02, s12) = (s(0), s(1), s(2), s(3), s(4), s(5));
+        let r0 = b0 * s00 + b1 * s01 + b2 * s02;
+        let r1 = b0 * s01 + b1 * s11 + b2 * s12;
+        let r2 = b0 * s02 + b1 * s12 + b2 * s22;
+        // Reduced [on chord, on t0, on t1] spread onto [r0, t0, r1, t1] = [-r0, r1, r0, r2].
+        let g0 = tail[0] - r0;
+        let g1 = tail[1] + r1;
+        qq[0] -= g0 * ww[0];
+        qq[1] -= g1 * ww[1];
+        first_tangent.get_or_insert(g1);
+        tail = [r0, r2];
+    }
+    q_last[0] -= tail[0] * w_last[0];
+    q_last[1] -= tail[1] * w_last[1];
+    for &(b, n) in &inv_mass.axes {
+        let g = if b == 1 {
+            first_tangent.unwrap_or_default()
+        } else {
+            tail[1]
+        };
+        q[b] -= n * (inv_mass.w[b] * n.dot(&g));
     }
 }
 
@@ -460,6 +478,21 @@ fn project(
     work: &mut TubeWork,
     fresh: bool,
 ) -> Result<(u32, f64), (u32, StepError)> {
+    let q_dir = std::mem::take(&mut work.q_old);
+    let r = project_along(tube, &q_dir, mats, cfg, work, fresh);
+    work.q_old = q_dir;
+    r
+}
+
+/// [`project`] with the projection direction M^-1 G(q_dir)^T.
+fn project_along(
+    tube: &mut Tube,
+    q_dir: &[Vec3],
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    work: &mut TubeWork,
+    fresh: bool,
+) -> Result<(u32, f64), (u32, StepError)> {
     let max_iter = if fresh {
         cfg.max_iter
     } else {
@@ -483,7 +516,7 @@ fn project(
                 },
             ));
         }
-        projection_update(&mut tube.q, work);
+        projection_update(&mut tube.q, q_dir, mats, work);
         for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
             *m += d;
         }
@@ -491,6 +524,21 @@ fn project(
         residual = constraint_values(&tube.q, mats, &mut work.c);
     }
     Ok((iterations, residual))
+}
+
+/// Refactor J at `work.q_old` and record the factor's key.
+fn refactor_at_old(
+    mats: &ElementMatrices,
+    work: &mut TubeWork,
+    key: Option<(usize, EndBc, EndBc)>,
+) -> Result<(), StepError> {
+    work.jac_key = None;
+    let q_old = std::mem::take(&mut work.q_old);
+    let r = refactor(&q_old, mats, work);
+    work.q_old = q_old;
+    r?;
+    work.jac_key = key;
+    Ok(())
 }
 
 /// Newton iterations a step may spend with a J factored at an earlier step before it
@@ -555,25 +603,18 @@ pub fn advance_tube(
         return Err(StepError::NonFinite);
     }
     // 4. Projection.
-    let q_old = std::mem::take(&mut work.q_old);
-    gradients(&q_old, mats, work);
-    work.q_old = q_old;
     predict(tube, &work.q_old, h, loads);
     let key = Some((nb, tube.base, tube.top));
     let fresh = step.is_multiple_of(cfg.jacobian_refresh.max(1)) || work.jac_key != key;
     if fresh {
-        work.jac_key = None;
-        assemble_jacobian(work)?;
-        work.jac_key = key;
+        refactor_at_old(mats, work, key)?;
     }
     let (iterations, residual) = match project(tube, mats, cfg, work, fresh) {
         Ok(r) => r,
         Err((spent, _)) if !fresh => {
             // The older factor is too far from the current J: refactor and start again.
             predict(tube, &work.q_old, h, loads);
-            work.jac_key = None;
-            assemble_jacobian(work)?;
-            work.jac_key = key;
+            refactor_at_old(mats, work, key)?;
             let (it, res) = project(tube, mats, cfg, work, true).map_err(|(_, e)| e)?;
             (it + spent, res)
         }
@@ -592,14 +633,18 @@ pub fn advance_tube(
     let inv_h2 = 1.0 / (h * h);
     let mut base_force = Vec3::zeros();
     let mut top_force = Vec3::zeros();
+    let element_gradients = |e: usize| {
+        let q = &work.q_old[2 * e..2 * e + 4];
+        mats.constraint_gradients(&[q[2] - q[0], q[1], q[3]])
+    };
     if tube.base != EndBc::Free {
-        let g = &work.grad[1];
+        let g = &element_gradients(0);
         // dc/dr_0 = -g: constraint force = -(1/h^2) sum mu (-g).
         let fc = (g[0][0] * work.mu[0] + g[1][0] * work.mu[1] + g[2][0] * work.mu[2]) * inv_h2;
         base_force = work.force[0] + fc;
     }
     if tube.top != EndBc::Free {
-        let g = &work.grad[ne];
+        let g = &element_gradients(ne - 1);
         let k = 2 * ne - 2;
         // dc/dr_n = +g: constraint force = -(1/h^2) sum mu g.
         let fc =
@@ -650,10 +695,10 @@ pub fn project_to_constraints(
             });
         }
         // Full Newton: gradients at the current iterate.
-        gradients(&tube.q, mats, work);
         work.jac_key = None;
-        assemble_jacobian(work)?;
-        projection_update(&mut tube.q, work);
+        let q_dir = tube.q.clone();
+        refactor(&q_dir, mats, work)?;
+        projection_update(&mut tube.q, &q_dir, mats, work);
         iterations += 1;
         residual = constraint_values(&tube.q, mats, &mut work.c);
     }

@@ -42,7 +42,11 @@ pub enum IoError {
     #[error(
         "{}: {format} format_version {found} is not supported: this build reads version {supported}{}",
         path.display(),
-        if *found > *supported as i64 { " (the file was written by a newer turfsim; upgrade)" } else { "" }
+        if *found > *supported as i64 {
+            " (the file was written by a newer turfsim; upgrade)"
+        } else {
+            " (the file was written by an older turfsim, whose results this build does not reproduce; regenerate it, or read it with that version)"
+        }
     )]
     UnsupportedVersion {
         /// The file concerned.

@@ -20,7 +20,7 @@ use super::IoError;
 use super::flat::{Scalar, flatten};
 
 /// Version tag at the start of every content hash stream; bump when the encoding changes.
-pub const CONTENT_HASH_TAG: &str = "turfsim-content-v1";
+pub const CONTENT_HASH_TAG: &str = "turfsim-content-v2";
 
 /// Canonical encoder feeding blake3 through a buffer (many tiny `update` calls are slow).
 struct Canon {
@@ -239,6 +239,7 @@ impl Canon {
             stage_step,
             stage_steps_total,
             series,
+            residual_since_sample,
             snapshots,
             done,
         } = st;
@@ -259,6 +260,8 @@ impl Canon {
         for s in series {
             self.sample(s);
         }
+        self.field("residual_since_sample");
+        self.f64(*residual_since_sample);
         self.field("snapshots");
         self.len(snapshots.len());
         for (label, sc) in snapshots {

@@ -26,7 +26,7 @@ pub const SCENE_FORMAT: &str = "turfsim-scene";
 /// `format` attribute of a stage-state (checkpoint) file.
 pub const STATE_FORMAT: &str = "turfsim-state";
 /// The layout version written, and the newest one this build reads.
-pub const FORMAT_VERSION: u32 = 1;
+pub const FORMAT_VERSION: u32 = 2;
 
 /// Series columns: dataset name and units, in [`Sample`] field order.
 const SERIES_COLUMNS: [(&str, &str); 9] = [
@@ -455,6 +455,7 @@ pub fn write_state(path: &Path, state: &StageState) -> Result<(), IoError> {
         stage_step,
         stage_steps_total,
         series,
+        residual_since_sample,
         snapshots,
         done,
     } = state;
@@ -464,6 +465,7 @@ pub fn write_state(path: &Path, state: &StageState) -> Result<(), IoError> {
     c.put(&f, "stage_step", stage_step)?;
     c.put(&f, "stage_steps_total", stage_steps_total)?;
     c.put(&f, "done", &(*done as u8))?;
+    c.put(&f, "residual_since_sample", residual_since_sample)?;
     write_scene_into(&c, &f, scene)?;
 
     let sg = c.group(&f, "series")?;
@@ -735,6 +737,7 @@ fn read_state_inner(c: &Ctx) -> Result<StageState, IoError> {
         stage_step: c.get(&f, "stage_step")?,
         stage_steps_total: c.get(&f, "stage_steps_total")?,
         series,
+        residual_since_sample: c.get(&f, "residual_since_sample")?,
         snapshots,
         done,
     };

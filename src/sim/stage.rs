@@ -86,6 +86,10 @@ pub struct StageState {
     pub stage_steps_total: u64,
     /// Recorded series (appended at the stage's sampling interval).
     pub series: Vec<Sample>,
+    /// Worst constraint residual (max |c| / L_e) of the steps since the last sample: the
+    /// next sample's `constraint_residual`. Kept in the state so that the series does not
+    /// depend on how a run is cut into calls (checkpoint chunks, interruptions).
+    pub residual_since_sample: f64,
     /// Snapshots kept for later measurements (e.g. binormals at set instants), by label.
     pub snapshots: Vec<(String, Scene)>,
     /// True once the stage has finished.

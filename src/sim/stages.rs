@@ -120,6 +120,7 @@ pub fn start_relax(
         stage_step: 0,
         stage_steps_total: total,
         series: Vec::new(),
+        residual_since_sample: 0.0,
         snapshots,
         done: total == 0,
     }
@@ -157,6 +158,7 @@ pub fn start_compress(
         stage_step: 0,
         stage_steps_total: total,
         series: Vec::new(),
+        residual_since_sample: 0.0,
         snapshots,
         done: false,
     }
@@ -210,13 +212,12 @@ pub fn advance<F: ForceField>(
         StageKind::Compress => compress.sample_every.max(1),
         _ => return Ok(()),
     };
-    let mut residual = 0.0f64;
     let mut taken = 0;
     while !st.done && taken < max_steps {
         let rep = engine.step(&mut st.scene, st.stage_step)?;
         st.stage_step += 1;
         taken += 1;
-        residual = residual.max(rep.max_residual);
+        st.residual_since_sample = st.residual_since_sample.max(rep.max_residual);
         if st.kind == StageKind::Compress {
             // Snapshots at every multiple of the snapshot strain.
             let strain = nominal_strain(&st.scene);
@@ -238,8 +239,8 @@ pub fn advance<F: ForceField>(
             }
         }
         if st.stage_step.is_multiple_of(every) || st.done || st.stage_step == st.stage_steps_total {
-            let s = sample(st, &rep, residual, engine);
-            residual = 0.0;
+            let s = sample(st, &rep, st.residual_since_sample, engine);
+            st.residual_since_sample = 0.0;
             st.series.push(s);
             progress(st.stage_step, st.stage_steps_total);
             if st.kind == StageKind::Relax {

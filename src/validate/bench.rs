@@ -23,10 +23,15 @@ pub struct StepBench {
     pub dt_us: f64,
     /// Steps between refactorisations of J.
     pub jacobian_refresh: u64,
-    /// Wall time, s.
+    /// Timed repeats of `steps` steps each (the trajectory continues from one to the next).
+    pub repeats: u32,
+    /// Wall time of the fastest repeat, s.
     pub wall_s: f64,
-    /// Element-steps per second.
+    /// Element-steps per second of the fastest repeat (the machine is shared: the fastest
+    /// repeat is the one least disturbed by other work).
     pub element_steps_per_s: f64,
+    /// Element-steps per second, median over the repeats.
+    pub element_steps_per_s_median: f64,
     /// Mean Newton iterations of the projection per step.
     pub mean_iterations: f64,
     /// Worst constraint residual.
@@ -63,8 +68,14 @@ pub fn bent_tube(
 
 /// Step one clamped-free tube of `n` elements of 0.1 um (a 10 um CNT at n = 100), released
 /// from a bent shape, at the paper's time step with the default damping, refactoring J every
-/// `refresh` steps, and time it.
-pub fn step_speed(n: usize, steps: u64, refresh: u64) -> Result<StepBench, StepError> {
+/// `refresh` steps, and time `repeats` blocks of `steps` steps.
+pub fn step_speed(
+    n: usize,
+    steps: u64,
+    refresh: u64,
+    repeats: u32,
+) -> Result<StepBench, StepError> {
+    let repeats = repeats.max(1);
     let p = ModelParams {
         jacobian_refresh_steps: refresh,
         ..ModelParams::default()
@@ -79,21 +90,30 @@ pub fn step_speed(n: usize, steps: u64, refresh: u64) -> Result<StepBench, StepE
     }
     let mut iters = 0u64;
     let mut max_res = 0.0f64;
-    let start = Instant::now();
-    for k in 0..steps {
-        let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, 100 + k)?;
-        iters += st.iterations as u64;
-        max_res = max_res.max(st.residual);
+    let mut walls = Vec::with_capacity(repeats as usize);
+    let mut k = 100;
+    for _ in 0..repeats {
+        let start = Instant::now();
+        for _ in 0..steps {
+            let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
+            k += 1;
+            iters += st.iterations as u64;
+            max_res = max_res.max(st.residual);
+        }
+        walls.push(start.elapsed().as_secs_f64());
     }
-    let wall = start.elapsed().as_secs_f64();
+    walls.sort_by(f64::total_cmp);
+    let rate = |wall: f64| (n as u64 * steps) as f64 / wall;
     Ok(StepBench {
         elements: n,
         steps,
         dt_us: cfg.dt,
         jacobian_refresh: refresh,
-        wall_s: wall,
-        element_steps_per_s: (n as u64 * steps) as f64 / wall,
-        mean_iterations: iters as f64 / steps as f64,
+        repeats,
+        wall_s: walls[0],
+        element_steps_per_s: rate(walls[0]),
+        element_steps_per_s_median: rate(walls[walls.len() / 2]),
+        mean_iterations: iters as f64 / (steps * repeats as u64) as f64,
         max_residual: max_res,
     })
 }

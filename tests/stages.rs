@@ -1,0 +1,104 @@
+//! A stage's result does not depend on how its run is cut into `advance` calls (the
+//! campaign engine calls it once per checkpoint chunk): the same series, the same sampled
+//! constraint residuals, the same content hash. Until turfsim-model/2 the worst residual
+//! since the last sample restarted at every call, so chunks that were not multiples of the
+//! sampling interval changed the `constraint_residual` column; it now lives in the state.
+
+use turfsim::contact::ContactEngine;
+use turfsim::io::state_content_hash;
+use turfsim::model::ModelParams;
+use turfsim::sim::stages::{advance, finish, start_compress, start_relax};
+use turfsim::sim::{CompressSettings, Engine, RelaxSettings, StageState};
+use turfsim::turf::{TurfSpec, generate};
+
+fn settings() -> (RelaxSettings, CompressSettings) {
+    let relax = RelaxSettings {
+        time_us: 300.0 * ModelParams::default().time_step_us,
+        sample_every: 25,
+        ..Default::default()
+    };
+    let compress = CompressSettings {
+        max_strain: 0.004,
+        sample_every: 20,
+        ..Default::default()
+    };
+    (relax, compress)
+}
+
+/// Run a stage to its end in chunks of `chunk` steps (u64::MAX: one call).
+fn run(mut st: StageState, chunk: u64) -> StageState {
+    let (relax, compress) = settings();
+    let mut engine = Engine::new(ContactEngine::new());
+    if chunk == u64::MAX {
+        finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).unwrap();
+    } else {
+        while !st.done {
+            advance(
+                &mut st,
+                &relax,
+                &compress,
+                &mut engine,
+                chunk,
+                &mut |_, _| {},
+            )
+            .unwrap();
+        }
+    }
+    st
+}
+
+#[test]
+fn chunked_stages_give_the_bits_of_an_uncut_run() {
+    let mut spec = TurfSpec::new(16, 50.0, std::f64::consts::PI / 3.0, 7);
+    spec.elements_per_tube = 12;
+    let (scene, _) = generate(&spec, &ModelParams::default()).unwrap();
+    let (relax, compress) = settings();
+
+    let whole = run(start_relax(scene.clone(), &relax, Vec::new()), u64::MAX);
+    // 7 and 13 divide neither sampling interval, 8 is the model's refactorisation interval.
+    // (One engine serves all chunks here, so its factor of J survives between calls; a
+    // campaign resumed from a checkpoint starts a new engine, which is why checkpoints must
+    // fall on multiples of the refactorisation interval.)
+    for chunk in [7, 8, 13] {
+        let cut = run(start_relax(scene.clone(), &relax, Vec::new()), chunk);
+        assert_eq!(cut.series.len(), whole.series.len());
+        for (a, b) in cut.series.iter().zip(&whole.series) {
+            assert_eq!(
+                a.constraint_residual.to_bits(),
+                b.constraint_residual.to_bits(),
+                "chunk {chunk}: residual sampled at t = {} us",
+                a.time
+            );
+        }
+        assert_eq!(
+            state_content_hash(&cut),
+            state_content_hash(&whole),
+            "relax in chunks of {chunk}"
+        );
+    }
+    // The residual column is a real measurement: positive and within the tolerance.
+    let tol = ModelParams::default().constraint_tol;
+    assert!(
+        whole
+            .series
+            .iter()
+            .all(|s| s.constraint_residual > 0.0 && s.constraint_residual <= tol),
+        "{:?}",
+        whole
+            .series
+            .iter()
+            .map(|s| s.constraint_residual)
+            .collect::<Vec<_>>()
+    );
+
+    let c_whole = run(
+        start_compress(whole.scene.clone(), &compress, Vec::new()),
+        u64::MAX,
+    );
+    assert!(c_whole.series.len() >= 3, "compression reached the turf");
+    let c_cut = run(
+        start_compress(whole.scene.clone(), &compress, Vec::new()),
+        13,
+    );
+    assert_eq!(state_content_hash(&c_cut), state_content_hash(&c_whole));
+}
