@@ -93,12 +93,12 @@ pub struct StepStats {
 pub enum StepError {
     /// Non-finite numbers appeared (time step beyond stability, or a force blew up).
     #[error(
-        "non-finite state after the step (NaN or infinity): the time step is probably beyond the stability limit; reduce time_step_us"
+        "non-finite state after the step (NaN or infinity): the step was beyond the stability limit for the forces on this tube; reduce time_step_us, or look for what made a force extreme (a contact pressed below lj_r_min_um is counted in the scene's diagnostics.lj_capped; a generated turf with sharp bends)"
     )]
     NonFinite,
     /// The projection did not reach the tolerance.
     #[error(
-        "inextensibility projection did not converge: residual {residual:.3e} after {iterations} iterations (tolerance {tol:.1e}); the step moved the tube too far, reduce time_step_us"
+        "inextensibility projection did not converge: residual {residual:.3e} after {iterations} iterations (tolerance {tol:.1e}); the step moved the tube too far: reduce time_step_us, or look for an extreme force on it (diagnostics.lj_capped counts contacts below lj_r_min_um)"
     )]
     NoConvergence {
         /// Residual reached.
@@ -110,7 +110,7 @@ pub enum StepError {
     },
     /// The constraint Jacobian lost positive definiteness.
     #[error(
-        "constraint Jacobian lost positive definiteness at multiplier {0}: the state is degenerate or the step is beyond the stability limit; reduce time_step_us"
+        "constraint Jacobian lost positive definiteness at multiplier {0}: the tube's shape is degenerate there (a vanishing tangent, an element folded on itself), from a step beyond the stability limit (reduce time_step_us) or from the input geometry"
     )]
     Singular(usize),
 }

@@ -239,7 +239,8 @@ pub fn work_precision(
                 rho,
                 tol: 1e-12,
                 max_iter: 50,
-                jacobian_refresh: 1,
+                // The model's default, so the wall times are those of a production run.
+                jacobian_refresh: p.jacobian_refresh_steps,
             };
             let ext = vec![Vec3::zeros(); tube.q.len()];
             let loads = EndLoads {
