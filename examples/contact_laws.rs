@@ -68,6 +68,9 @@ fn main() -> std::io::Result<()> {
         (law.r2, " = r2"),
     ];
     for (r, name) in named {
+        if name.is_empty() && r == law.r_min {
+            continue; // printed once, as r_min
+        }
         let e = law.eval(r);
         let branch = if r < law.r_min {
             " (linear branch)"

@@ -66,7 +66,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "24a271e9cf48ecfe43c6bb61e63cb0ee5423e7ddf145625e1819c6f58cc56477",
+        j.identity.id, "2b581547668cadf2a04dbf2351cf8038111ac01f0f50f0389059b738b8dbc162",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

@@ -8,7 +8,7 @@ use turfsim::contact::synth::{Shape, forest, randomize_velocities, zero_forces};
 use turfsim::contact::{
     ContactConfig, ContactEngine, ContactReport, LjLaw, SearchMode, count_contacts,
 };
-use turfsim::model::{ModelParams, Punch, Scene, Tube, Vec3};
+use turfsim::model::{EndBc, ModelParams, Punch, Scene, Tube, Vec3};
 
 /// A small kinked forest that has many contacts (and overlaps) at 100 tubes/um^2.
 fn walk_scene(seed: u64) -> Scene {
@@ -614,4 +614,56 @@ fn chord_and_cubic_distances_differ_by_at_most_the_sagitta() {
     // far below the sagitta; 2 % margin covers that and the chord's own round-off.
     assert!(max_dr <= 1.02 * sagitta, "{max_dr} vs {sagitta}");
     assert!(max_dr > 0.0);
+}
+
+#[test]
+fn tube_ends_stuck_to_the_punch_do_not_push_each_other() {
+    // Two parallel vertical tubes whose walls are 0.95 nm apart (below r_min): their top
+    // nodes repel strongly unless both tops are stuck to the punch.
+    let p = ModelParams::default();
+    let gap = 0.95e-3;
+    let make = |held: [bool; 2]| {
+        let tubes = [0.0, p.outer_diameter_um + gap]
+            .iter()
+            .zip(held)
+            .map(|(&x, h)| {
+                let mut t = Tube::straight(Vec3::new(0.5 + x, 0.5, 0.0), Vec3::z(), 10, 0.1);
+                if h {
+                    t.top = EndBc::Held;
+                }
+                t
+            })
+            .collect();
+        let mut s = scene_with(tubes, 2.0);
+        s.punch = Some(Punch {
+            z: 1.0 + 0.5 * p.outer_diameter_um + p.lj_r_eq(),
+            speed: 3.0,
+            z_first_contact: Some(2.0),
+        });
+        s
+    };
+    let top = 20; // position block of node 10
+    let law = LjLaw::new(&p);
+    let (f, rep) = eval(&mut ContactEngine::new(), &make([true, false]));
+    // One stuck end: the pair acts (repulsion along x, of the law's size).
+    assert_eq!(rep.stuck_pairs, 0);
+    let push = law.eval(gap).force;
+    assert!(push < -1e5, "{push}");
+    assert!(
+        f[0][top].x < 0.5 * push && f[1][top].x > -0.5 * push,
+        "{:?} {:?}",
+        f[0][top],
+        f[1][top]
+    );
+    // Both stuck: the two top-node/top-element pairs are skipped, and what is left on the
+    // top nodes (from the next nodes down, 100 nm away along the tube) is tiny.
+    let (f, rep) = eval(&mut ContactEngine::new(), &make([true, true]));
+    assert_eq!(rep.stuck_pairs, 2);
+    for (t, ft) in f.iter().enumerate() {
+        assert!(
+            ft[top].norm() < 1e-6 * push.abs(),
+            "tube {t}: {:?}",
+            ft[top]
+        );
+    }
 }

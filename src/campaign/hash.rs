@@ -47,8 +47,8 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   parameter), reordered band solve and constraint sums (last-bit differences), and the
 ///   generator's clearance measured in the contact's node-to-chord geometry.
 /// - 3: the projection moves along M^-1 G^T dmu formed per element from the DOFs (no
-///   stored gradients; last-bit differences), the LJ linear branch starts at
-///   `lj_r_min_um` = 1.1 nm (was 1.0 nm: unstable at the paper's time step), and the
+///   stored gradients; last-bit differences), tube ends stuck to the punch no longer
+///   interact with each other (they froze below r_min and loaded the punch), and the
 ///   sampled constraint residual is carried in the stage state across checkpoint chunks.
 pub const MODEL_VERSION: &str = "turfsim-model/3";
 

@@ -33,7 +33,7 @@ pub mod synth;
 
 use rayon::prelude::*;
 
-use crate::model::{Scene, Vec3};
+use crate::model::{EndBc, Scene, Vec3};
 pub use count::{ContactCount, count_contacts};
 pub use law::{FrictionLaw, LjEval, LjLaw};
 pub use list::SearchMode;
@@ -86,6 +86,9 @@ pub struct ContactReport {
     /// Pairs with coincident centre lines (no force). Add to
     /// `scene.diagnostics.degenerate_contacts`.
     pub degenerate: u64,
+    /// Pairs skipped because both sides are tube ends stuck to the punch (a stuck top node
+    /// against the top element of another stuck tube; see [`ContactEngine::compute`]).
+    pub stuck_pairs: u64,
     /// Whether the neighbour list was rebuilt for this evaluation.
     pub list_rebuilt: bool,
 }
@@ -109,6 +112,7 @@ struct ChunkOut {
     interactions: usize,
     capped: u64,
     degenerate: u64,
+    stuck_pairs: u64,
 }
 
 /// Contact force engine. Holds scratch only (numbering, neighbour list, buffers): a fresh
@@ -123,6 +127,8 @@ pub struct ContactEngine {
     vel: Vec<Vec3>,
     acc: Vec<Vec3>,
     chunks: Vec<ChunkOut>,
+    /// Per global node: the top node of a tube stuck to the punch.
+    stuck_top: Vec<bool>,
 }
 
 impl ContactEngine {
@@ -160,6 +166,14 @@ impl ContactEngine {
     /// Add tube-tube contact + friction and wall forces into `forces[t][block]` (pN on
     /// position blocks; tangent blocks untouched) and return energies and counts.
     /// `forces` must have one vector per tube with at least the tube's block count.
+    ///
+    /// Tube ends stuck to the punch (top `EndBc::Held`) do not interact with each other: a
+    /// stuck top node and the top element of another stuck tube are skipped (counted in
+    /// `stuck_pairs`). The punch holds both ends rigidly, so their distance is frozen at
+    /// whatever it was when the second one stuck; ends squeezed together against the
+    /// punch face stuck as close as 0.92 nm, below r_min, and then exerted 1-2e6 pN on each
+    /// other at every step for the rest of the compression, into the held ends' reactions
+    /// and so into the measured punch force (docs/contact.md).
     pub fn compute(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> ContactReport {
         let p = &scene.params;
         let law = LjLaw::new(p);
@@ -196,11 +210,20 @@ impl ContactEngine {
         let degen2 = (DEGENERATE_FRACTION * d).powi(2);
         let punch_z = scene.punch.map(|pu| pu.z);
         let with_friction = fric.mu > 0.0;
+        // The global top node of each tube whose top is stuck to the punch.
+        self.stuck_top.clear();
+        self.stuck_top.resize(n, false);
+        for (t, tube) in scene.tubes.iter().enumerate() {
+            if tube.top == EndBc::Held {
+                self.stuck_top[self.layout.start[t + 1] - 1] = true;
+            }
+        }
 
         self.acc.clear();
         self.acc.resize(n, Vec3::zeros());
         self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
         let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
+        let stuck_top = &self.stuck_top;
         self.chunks
             .par_iter_mut()
             .zip(self.acc.par_chunks_mut(CHUNK))
@@ -217,6 +240,10 @@ impl ContactEngine {
                     let mut f_a = Vec3::zeros();
                     for c in list.of(g) {
                         let s = c.seg as usize;
+                        if stuck_top[g] && stuck_top[s + 1] {
+                            out.stuck_pairs += 1;
+                            continue;
+                        }
                         let Some((t, closest)) = c.closest(pos, a) else {
                             continue;
                         };
@@ -294,6 +321,7 @@ impl ContactEngine {
             rep.interactions += out.interactions;
             rep.capped += out.capped;
             rep.degenerate += out.degenerate;
+            rep.stuck_pairs += out.stuck_pairs;
         }
         for (t, fv) in forces.iter_mut().enumerate() {
             let s0 = self.layout.start[t];

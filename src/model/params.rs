@@ -97,7 +97,7 @@ impl Default for ModelParams {
             lj_eps_over_sigma_pn: 4500.0,
             lj_sigma_um: 1.163e-3,
             cutoff_um: 2.54e-3,
-            lj_r_min_um: 1.1e-3,
+            lj_r_min_um: 1.0e-3,
             friction_mu: 1.0,
             friction_beta: 0.1,
             friction_v0_um_per_us: 1.0,

@@ -23,7 +23,7 @@ pub struct StepBench {
     pub dt_us: f64,
     /// Steps between refactorisations of J.
     pub jacobian_refresh: u64,
-    /// Timed repeats of `steps` steps each (the trajectory continues from one to the next).
+    /// Timed repeats of `steps` steps each, each from the same initial state.
     pub repeats: u32,
     /// Wall time of the fastest repeat, s.
     pub wall_s: f64,
@@ -80,23 +80,23 @@ pub fn step_speed(
         jacobian_refresh_steps: refresh,
         ..ModelParams::default()
     };
-    let (mut tube, mats, mut work) = bent_tube(n, &p)?;
     let cfg = StepConfig::from_params(&p);
-    let ext = vec![Vec3::zeros(); tube.q.len()];
     let loads = EndLoads::default();
-    // Warm up (caches, allocation of the work arrays).
-    for k in 0..100 {
-        advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
-    }
     let mut iters = 0u64;
     let mut max_res = 0.0f64;
     let mut walls = Vec::with_capacity(repeats as usize);
-    let mut k = 100;
+    // Every repeat steps the same trajectory from the same released shape (the tube comes
+    // to rest under damping, and a tube at rest needs fewer projection iterations).
     for _ in 0..repeats {
+        let (mut tube, mats, mut work) = bent_tube(n, &p)?;
+        let ext = vec![Vec3::zeros(); tube.q.len()];
+        // Warm up (caches, allocation of the work arrays).
+        for k in 0..100 {
+            advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
+        }
         let start = Instant::now();
-        for _ in 0..steps {
-            let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, k)?;
-            k += 1;
+        for k in 0..steps {
+            let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, 100 + k)?;
             iters += st.iterations as u64;
             max_res = max_res.max(st.residual);
         }
