@@ -206,19 +206,17 @@ impl InvMass {
         }
     }
 
-    /// M^-1 v for block b.
+    /// M^-1 v for each v of block b (the block's axis looked up once).
     #[inline(always)]
-    pub fn apply(&self, b: usize, v: Vec3) -> Vec3 {
+    pub fn apply<const N: usize>(&self, b: usize, vs: [Vec3; N]) -> [Vec3; N] {
         let w = self.w[b];
         if w == 0.0 {
-            return Vec3::zeros();
+            return [Vec3::zeros(); N];
         }
-        for &(ab, n) in &self.axes {
-            if ab == b {
-                return n * (w * n.dot(&v));
-            }
+        match self.axis(b) {
+            Some(n) => vs.map(|v| n * (w * n.dot(&v))),
+            None => vs.map(|v| v * w),
         }
-        v * w
     }
 
     /// The axis of an axis-restricted block.
@@ -361,10 +359,7 @@ fn refactor(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) -> Result<(
             if inv_mass.fixed(blk) {
                 continue;
             }
-            let hw = match inv_mass.axis(blk) {
-                Some(n) => gk.map(|v| n * (inv_mass.w[blk] * n.dot(&v))),
-                None => gk.map(|v| v * inv_mass.w[blk]),
-            };
+            let hw = inv_mass.apply(blk, *gk);
             // Padded row of constraint 2i-2+a is 2i-2+a+HW = 2i+2+a; its lower band holds
             // the distances 0..=a to the entries 2i+2+b, b <= a.
             for a in 0..5 {
@@ -442,13 +437,13 @@ fn move_along_normals(
     }
     q_last[0] -= tail[0] * w_last[0];
     q_last[1] -= tail[1] * w_last[1];
-    for &(b, n) in &inv_mass.axes {
+    for &(b, _) in &inv_mass.axes {
         let g = if b == 1 {
             first_tangent.unwrap_or_default()
         } else {
             tail[1]
         };
-        q[b] -= n * (inv_mass.w[b] * n.dot(&g));
+        q[b] -= inv_mass.apply(b, [g])[0];
     }
 }
 
