@@ -370,6 +370,64 @@ mod tests {
         assert!(t.contains("polyline"));
     }
 
+    /// A plot with every pre-existing feature (all three styles, a skipped non-finite point,
+    /// escaped text, more series than one colour) and a degenerate one (a single point).
+    fn legacy_plots() -> [Plot; 2] {
+        let wave: Vec<(f64, f64)> = (0..25)
+            .map(|i| {
+                let x = i as f64 * 0.01;
+                (x, (7.0 * x).sin() * 3.0 + 1.5)
+            })
+            .collect();
+        let a = Plot {
+            title: "legacy <all styles> & more".into(),
+            xlabel: "strain".into(),
+            ylabel: "stress (MPa)".into(),
+            series: vec![
+                Series {
+                    label: "line".into(),
+                    points: wave.clone(),
+                    style: Style::Line,
+                },
+                Series {
+                    label: "points".into(),
+                    points: vec![(0.02, -1.0), (f64::NAN, 2.0), (0.2, 4.25)],
+                    style: Style::Points,
+                },
+                Series {
+                    label: "dashed".into(),
+                    points: vec![(0.0, 0.5), (0.24, 3.0)],
+                    style: Style::Dashed,
+                },
+            ],
+        };
+        let b = Plot {
+            title: "one point".into(),
+            xlabel: "x".into(),
+            ylabel: "y".into(),
+            series: vec![Series {
+                label: "p".into(),
+                points: vec![(2.0, 2.0)],
+                style: Style::Points,
+            }],
+        };
+        [a, b]
+    }
+
+    #[test]
+    fn legacy_plots_render_byte_identically_to_the_pre_band_renderer() {
+        // Recorded from the renderer as it was before bands, error bars and y_range were
+        // added (commit 4df4ff1): plots that use none of them must keep their exact bytes.
+        let expected = [
+            "eae76476367f229946c03f1c6613af3f7544e6827511c154e288bf726bac4e30",
+            "e3e28537441d2e67af60bfaaafa9847a00e3482a6ea007d16dcbd98791f5fc26",
+        ];
+        for (p, want) in legacy_plots().iter().zip(expected) {
+            let got = blake3::hash(p.render().as_bytes()).to_hex().to_string();
+            assert_eq!(got, want, "{}", p.title);
+        }
+    }
+
     #[test]
     fn ticks_are_round_numbers_inside_the_range() {
         let t = ticks(0.0, 0.11);
