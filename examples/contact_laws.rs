@@ -24,6 +24,7 @@ fn main() -> std::io::Result<()> {
                     .map(|&r| (nm(r), law.eval(r).force * 1e-3))
                     .collect(),
                 style: Style::Line,
+                ..Default::default()
             },
             Series {
                 label: "P_m(r)".into(),
@@ -32,8 +33,10 @@ fn main() -> std::io::Result<()> {
                     .map(|&r| (nm(r), law.pseudo_normal(r) * 1e-3))
                     .collect(),
                 style: Style::Dashed,
+                ..Default::default()
             },
         ],
+        ..Default::default()
     };
     std::fs::create_dir_all("docs/figures")?;
     std::fs::write("docs/figures/contact_laws.svg", p.render())?;

@@ -235,6 +235,7 @@ fn scatter_with_line(
         label: "jobs".into(),
         points: x.iter().copied().zip(y.iter().copied()).collect(),
         style: Style::Points,
+        ..Default::default()
     }];
     if let Some((label, a, b)) = line {
         let (lo, hi) = x
@@ -246,6 +247,7 @@ fn scatter_with_line(
             label: label.into(),
             points: vec![(lo, a + b * lo), (hi, a + b * hi)],
             style: Style::Dashed,
+            ..Default::default()
         });
     }
     Plot {
@@ -253,6 +255,7 @@ fn scatter_with_line(
         xlabel: xlabel.into(),
         ylabel: ylabel.into(),
         series,
+        ..Default::default()
     }
     .render()
 }
@@ -591,6 +594,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                     .map(|s| (s.strain, s.stress * 1e-6))
                     .collect(),
                 style: Style::Line,
+                ..Default::default()
             });
         }
         files.insert(
@@ -600,6 +604,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                 xlabel: "nominal strain".into(),
                 ylabel: "nominal stress (MPa)".into(),
                 series: curves,
+                ..Default::default()
             }
             .render(),
         );
@@ -714,7 +719,9 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                     label: "relaxed turfs".into(),
                     points: x.iter().copied().zip(y.iter().copied()).collect(),
                     style: Style::Points,
+                    ..Default::default()
                 }],
+                ..Default::default()
             }
             .render(),
         );

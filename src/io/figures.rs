@@ -44,18 +44,22 @@ pub fn energies_plot(title: &str, series: &[crate::sim::Sample]) -> String {
                 label: "bending".into(),
                 points: pick(|s| s.bending_energy),
                 style: Style::Line,
+                ..Default::default()
             },
             Series {
                 label: "LJ".into(),
                 points: pick(|s| s.lj_energy),
                 style: Style::Line,
+                ..Default::default()
             },
             Series {
                 label: "kinetic".into(),
                 points: pick(|s| s.kinetic_energy),
                 style: Style::Dashed,
+                ..Default::default()
             },
         ],
+        ..Default::default()
     }
     .render()
 }
@@ -79,7 +83,9 @@ pub fn compression_figures(st: &StageState, tile: usize) -> Vec<(String, String)
                 label: "stress".into(),
                 points: ss,
                 style: Style::Line,
+                ..Default::default()
             }],
+            ..Default::default()
         }
         .render(),
     ));

@@ -5,22 +5,38 @@
 //! from run to run and machine to machine: every coordinate is printed with a fixed number
 //! of decimals, no fonts are measured or embedded (text is plain SVG `<text>`), and nothing
 //! depends on time or locale.
+//!
+//! Uncertainty (ensemble intervals, see `crate::analysis::ensemble`) is drawn from one
+//! field, [`Series::bounds`]: per point the absolute lower and upper y of its interval,
+//! which [`Style::Band`] shades as a band around a centre line and [`Style::ErrorBars`]
+//! draws as capped vertical bars. Absolute bounds rather than offsets from y, because
+//! bootstrap intervals are asymmetric and come as (lo, hi). A plot that uses neither style
+//! nor [`Plot::y_range`] renders to the same bytes as before these were added.
 
 use std::fmt::Write;
 
 /// How a series is drawn.
-#[derive(Debug, Clone, Copy, PartialEq)]
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
 pub enum Style {
     /// Polyline.
+    #[default]
     Line,
     /// Dots.
     Points,
     /// Dashed polyline.
     Dashed,
+    /// A shaded band between the lower and the upper [`Series::bounds`] (a polygon in the
+    /// series colour at fill opacity 0.25, no stroke; needs at least two drawable points),
+    /// drawn before, so under, every other series of the plot; and the centre polyline
+    /// through `points`, drawn like [`Style::Line`].
+    Band,
+    /// Dots at `points`, each with a vertical bar from its lower to its upper
+    /// [`Series::bounds`] and a short horizontal cap at both ends.
+    ErrorBars,
 }
 
 /// One data series.
-#[derive(Debug, Clone)]
+#[derive(Debug, Clone, Default)]
 pub struct Series {
     /// Legend label.
     pub label: String,
@@ -28,6 +44,10 @@ pub struct Series {
     pub points: Vec<(f64, f64)>,
     /// Drawing style.
     pub style: Style,
+    /// Of [`Style::Band`] and [`Style::ErrorBars`] only (ignored otherwise): for point i,
+    /// `bounds[i]` = (lower y, upper y) of its interval, absolute values. Such a series
+    /// draws point i only if it has bounds and x, y and both bounds are finite.
+    pub bounds: Vec<(f64, f64)>,
 }
 
 /// A 2D plot.
@@ -41,7 +61,24 @@ pub struct Plot {
     pub ylabel: String,
     /// Series.
     pub series: Vec<Series>,
+    /// Fixed y axis range (lower, upper), used exactly (no padding) when both are finite and
+    /// lower < upper, and the series are then clipped to the plot's height; None (or an
+    /// unusable range) = automatic: every drawn point and bound, padded by 5 %.
+    pub y_range: Option<(f64, f64)>,
 }
+
+/// The points of a Band or ErrorBars series that are drawn: (x, y, lower, upper), all finite.
+fn bounded(s: &Series) -> Vec<(f64, f64, f64, f64)> {
+    s.points
+        .iter()
+        .zip(&s.bounds)
+        .map(|(&(x, y), &(lo, hi))| (x, y, lo, hi))
+        .filter(|(x, y, lo, hi)| x.is_finite() && y.is_finite() && lo.is_finite() && hi.is_finite())
+        .collect()
+}
+
+/// Half width of an error bar's cap, px.
+const CAP_HALF_WIDTH: f64 = 4.0;
 
 const COLORS: [&str; 8] = [
     "#1f77b4", "#d62728", "#2ca02c", "#ff7f0e", "#9467bd", "#8c564b", "#e377c2", "#17becf",
@@ -88,22 +125,37 @@ impl Plot {
     pub fn render(&self) -> String {
         let (w, h) = (720.0, 420.0);
         let (ml, mr, mt, mb) = (70.0, 230.0, 30.0, 50.0);
-        let pts = self
-            .series
-            .iter()
-            .flat_map(|s| s.points.iter())
-            .filter(|(x, y)| x.is_finite() && y.is_finite());
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,
             f64::INFINITY,
             f64::NEG_INFINITY,
         );
-        for &(x, y) in pts {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            y0 = y0.min(y);
-            y1 = y1.max(y);
+        for s in &self.series {
+            let mut add = |x: f64, y: f64| {
+                x0 = x0.min(x);
+                x1 = x1.max(x);
+                y0 = y0.min(y);
+                y1 = y1.max(y);
+            };
+            match s.style {
+                Style::Line | Style::Points | Style::Dashed => {
+                    for &(x, y) in s
+                        .points
+                        .iter()
+                        .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    {
+                        add(x, y);
+                    }
+                }
+                Style::Band | Style::ErrorBars => {
+                    for (x, y, lo, hi) in bounded(s) {
+                        add(x, y);
+                        add(x, lo);
+                        add(x, hi);
+                    }
+                }
+            }
         }
         if !x0.is_finite() {
             (x0, x1, y0, y1) = (0.0, 1.0, 0.0, 1.0);
@@ -114,8 +166,16 @@ impl Plot {
         if y1 <= y0 {
             y1 = y0 + 1.0;
         }
-        let pad = 0.05 * (y1 - y0);
-        let (y0, y1) = (y0 - pad, y1 + pad);
+        let fixed = self
+            .y_range
+            .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi);
+        let (y0, y1) = match fixed {
+            Some(r) => r,
+            None => {
+                let pad = 0.05 * (y1 - y0);
+                (y0 - pad, y1 + pad)
+            }
+        };
         let pw = w - ml - mr;
         let ph = h - mt - mb;
         let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
@@ -172,14 +232,57 @@ impl Plot {
             mt + ph / 2.0,
             esc(&self.ylabel)
         );
+        // With a fixed range, data outside it must not cover the title or the tick labels:
+        // series are clipped to the plot's height (not its width, which is automatic and so
+        // only cuts the dots and caps at the ends).
+        let (clip_open, clip_close) = if fixed.is_some() {
+            let _ = writeln!(
+                o,
+                r#"<defs><clipPath id="plot-area"><rect x="0" y="{mt:.1}" width="{w}" height="{ph:.1}"/></clipPath></defs>"#
+            );
+            ("<g clip-path=\"url(#plot-area)\">\n", "</g>\n")
+        } else {
+            ("", "")
+        };
+        // Bands first, so that every line and dot is drawn on top of them.
+        for (k, s) in self.series.iter().enumerate() {
+            if s.style != Style::Band {
+                continue;
+            }
+            let c = COLORS[k % COLORS.len()];
+            let b = bounded(s);
+            if b.len() < 2 {
+                continue;
+            }
+            let mut d = String::new();
+            for &(x, _, _, hi) in &b {
+                let _ = write!(d, "{:.2},{:.2} ", sx(x), sy(hi));
+            }
+            for &(x, _, lo, _) in b.iter().rev() {
+                let _ = write!(d, "{:.2},{:.2} ", sx(x), sy(lo));
+            }
+            o.push_str(clip_open);
+            let _ = writeln!(
+                o,
+                r#"<polygon points="{}" fill="{c}" fill-opacity="0.25" stroke="none"/>"#,
+                d.trim_end()
+            );
+            o.push_str(clip_close);
+        }
         for (k, s) in self.series.iter().enumerate() {
             let c = COLORS[k % COLORS.len()];
-            let good: Vec<(f64, f64)> = s
-                .points
-                .iter()
-                .copied()
-                .filter(|(x, y)| x.is_finite() && y.is_finite())
-                .collect();
+            let good: Vec<(f64, f64)> = match s.style {
+                Style::Band | Style::ErrorBars => {
+                    bounded(s).iter().map(|&(x, y, _, _)| (x, y)).collect()
+                }
+                _ => s
+                    .points
+                    .iter()
+                    .copied()
+                    .filter(|(x, y)| x.is_finite() && y.is_finite())
+                    .collect(),
+            };
+            o.push_str(clip_open);
             match s.style {
                 Style::Points => {
                     for (x, y) in &good {
@@ -191,7 +294,22 @@ impl Plot {
                         );
                     }
                 }
-                Style::Line | Style::Dashed => {
+                Style::ErrorBars => {
+                    for (x, y, lo, hi) in bounded(s) {
+                        let (px, plo, phi) = (sx(x), sy(lo), sy(hi));
+                        let (l, r) = (px - CAP_HALF_WIDTH, px + CAP_HALF_WIDTH);
+                        let _ = writeln!(
+                            o,
+                            r#"<line x1="{px:.2}" y1="{plo:.2}" x2="{px:.2}" y2="{phi:.2}" stroke="{c}"/><line x1="{l:.2}" y1="{plo:.2}" x2="{r:.2}" y2="{plo:.2}" stroke="{c}"/><line x1="{l:.2}" y1="{phi:.2}" x2="{r:.2}" y2="{phi:.2}" stroke="{c}"/>"#
+                        );
+                        let _ = writeln!(
+                            o,
+                            r#"<circle cx="{px:.2}" cy="{:.2}" r="3" fill="{c}"/>"#,
+                            sy(y)
+                        );
+                    }
+                }
+                Style::Line | Style::Dashed | Style::Band => {
                     let mut d = String::new();
                     for (x, y) in &good {
                         let _ = write!(d, "{:.2},{:.2} ", sx(*x), sy(*y));
@@ -208,7 +326,16 @@ impl Plot {
                     );
                 }
             }
+            o.push_str(clip_close);
             let ly = mt + 14.0 + 16.0 * k as f64;
+            if s.style == Style::Band {
+                let _ = writeln!(
+                    o,
+                    r#"<rect x="{:.1}" y="{:.1}" width="12" height="10" fill="{c}" fill-opacity="0.25"/>"#,
+                    ml + pw + 10.0,
+                    ly - 7.5
+                );
+            }
             let _ = writeln!(
                 o,
                 r#"<rect x="{:.1}" y="{:.1}" width="12" height="3" fill="{c}"/><text x="{:.1}" y="{:.1}">{}</text>"#,
@@ -357,7 +484,9 @@ mod tests {
                 label: "a".into(),
                 points: vec![(0.0, 0.0), (0.05, 1.2), (0.1, f64::NAN), (0.1, 0.8)],
                 style: Style::Line,
+                ..Default::default()
             }],
+            ..Default::default()
         };
         let a = p.render();
         assert_eq!(a, p.render());
@@ -388,18 +517,22 @@ mod tests {
                     label: "line".into(),
                     points: wave.clone(),
                     style: Style::Line,
+                    ..Default::default()
                 },
                 Series {
                     label: "points".into(),
                     points: vec![(0.02, -1.0), (f64::NAN, 2.0), (0.2, 4.25)],
                     style: Style::Points,
+                    ..Default::default()
                 },
                 Series {
                     label: "dashed".into(),
                     points: vec![(0.0, 0.5), (0.24, 3.0)],
                     style: Style::Dashed,
+                    ..Default::default()
                 },
             ],
+            ..Default::default()
         };
         let b = Plot {
             title: "one point".into(),
@@ -409,7 +542,9 @@ mod tests {
                 label: "p".into(),
                 points: vec![(2.0, 2.0)],
                 style: Style::Points,
+                ..Default::default()
             }],
+            ..Default::default()
         };
         [a, b]
     }
@@ -425,6 +560,138 @@ mod tests {
         for (p, want) in legacy_plots().iter().zip(expected) {
             let got = blake3::hash(p.render().as_bytes()).to_hex().to_string();
             assert_eq!(got, want, "{}", p.title);
+        }
+    }
+
+    /// The numbers of every `attr="..."` of the elements named `tag`, in order.
+    fn attr_values(svg: &str, tag: &str, attr: &str) -> Vec<f64> {
+        let open = format!("<{tag} ");
+        let key = format!(" {attr}=\"");
+        svg.split(open.as_str())
+            .skip(1)
+            .filter_map(|el| {
+                // A leading space, so that the first attribute matches the key too.
+                let el = format!(" {}", &el[..el.find("/>").unwrap()]);
+                let start = el.find(key.as_str())? + key.len();
+                Some(el[start..start + el[start..].find('"').unwrap()].to_string())
+            })
+            .flat_map(|v| {
+                v.split([' ', ','])
+                    .map(|t| t.parse::<f64>().unwrap())
+                    .collect::<Vec<_>>()
+            })
+            .collect()
+    }
+
+    /// Five points of y = x^2 on [0, 1] with the asymmetric interval [y - 0.1, y + 3],
+    /// one of them with a NaN lower bound, as `style`; and a plain line drawn before it.
+    fn interval_plot(style: Style) -> Plot {
+        let xs = [0.0, 0.25, 0.5, 0.75, 1.0];
+        let points: Vec<(f64, f64)> = xs.iter().map(|&x| (x, x * x)).collect();
+        let mut bounds: Vec<(f64, f64)> = xs.iter().map(|&x| (x * x - 0.1, x * x + 3.0)).collect();
+        bounds[2].0 = f64::NAN;
+        Plot {
+            title: "interval".into(),
+            series: vec![
+                Series {
+                    label: "line".into(),
+                    points: vec![(0.0, 0.2), (1.0, 0.4)],
+                    ..Default::default()
+                },
+                Series {
+                    label: "mean and 95 % interval".into(),
+                    points,
+                    style,
+                    bounds,
+                },
+            ],
+            ..Default::default()
+        }
+    }
+
+    /// Plot frame in px: (left, right, top, bottom) of the default layout.
+    const FRAME: (f64, f64, f64, f64) = (70.0, 490.0, 30.0, 370.0);
+
+    #[test]
+    fn band_is_a_translucent_polygon_under_the_lines_inside_the_frame() {
+        let svg = interval_plot(Style::Band).render();
+        assert_eq!(svg.matches("<polygon").count(), 1);
+        // Four drawable points (the NaN bound drops one): upper and lower curve, 8 vertices.
+        let v = attr_values(&svg, "polygon", "points");
+        assert_eq!(v.len(), 2 * 8, "{v:?}");
+        let poly = &svg[svg.find("<polygon").unwrap()..];
+        let poly = &poly[..poly.find("/>").unwrap()];
+        assert!(poly.contains(r##"fill="#d62728" fill-opacity="0.25" stroke="none""##));
+        // Drawn before the first series' line, although listed after it.
+        assert!(svg.find("<polygon").unwrap() < svg.find("<polyline").unwrap());
+        // The centre line through the 4 drawable points, after the plain line.
+        let lines = attr_values(&svg, "polyline", "points");
+        assert_eq!(lines.len(), 2 * (2 + 4));
+        // The axis covers the bounds: the upper curve (y up to 4) stays inside the frame.
+        let (l, r, t, b) = FRAME;
+        for p in v.chunks(2) {
+            assert!((l..=r).contains(&p[0]) && (t..=b).contains(&p[1]), "{p:?}");
+        }
+        assert!(v.iter().skip(1).step_by(2).any(|&y| y < t + 20.0));
+        // A band of one drawable point has no area: no polygon.
+        let mut one = interval_plot(Style::Band);
+        one.series[1].bounds.truncate(1);
+        assert_eq!(one.render().matches("<polygon").count(), 0);
+    }
+
+    #[test]
+    fn error_bars_are_three_lines_and_a_dot_per_point_inside_the_frame() {
+        let svg = interval_plot(Style::ErrorBars).render();
+        // Grid lines are grey; the series' own lines are in its colour (#d62728).
+        let own = svg.matches(r##"stroke="#d62728"/>"##).count();
+        assert_eq!(own, 3 * 4);
+        assert_eq!(svg.matches("<circle").count(), 4);
+        let (l, r, t, b) = FRAME;
+        let ys = attr_values(&svg, "line", "y1");
+        assert!(ys.iter().all(|y| (t..=b).contains(y)), "{ys:?}");
+        let xs = attr_values(&svg, "line", "x1");
+        assert!(xs.iter().all(|x| (l - 4.0..=r).contains(x)), "{xs:?}");
+        // Asymmetric: the bar of x = 1 (y = 1, bounds 0.9 and 4) is longer above the dot.
+        let cy = *attr_values(&svg, "circle", "cy").last().unwrap();
+        let bar: Vec<f64> = svg
+            .lines()
+            .rfind(|s| s.contains(r##"stroke="#d62728"/>"##))
+            .map(|s| attr_values(s, "line", "y1"))
+            .unwrap();
+        let (lo_px, hi_px) = (bar[0], bar[2]);
+        assert!(
+            hi_px < cy && cy < lo_px && cy - hi_px > 10.0 * (lo_px - cy),
+            "{bar:?} {cy}"
+        );
+        assert!(!svg.contains("<polygon") && !svg.contains("NaN"));
+    }
+
+    #[test]
+    fn fixed_y_range_sets_the_ticks_and_clips_the_series() {
+        let mut p = interval_plot(Style::ErrorBars);
+        let auto = p.render();
+        assert!(!auto.contains("clip-path"));
+        p.y_range = Some((0.0, 1.0));
+        let svg = p.render();
+        // Tick labels 0, 0.2, ..., 1 only: the bounds (up to 4) no longer stretch the axis.
+        let labels: Vec<String> = svg
+            .lines()
+            .filter(|s| s.contains(r#"text-anchor="end""#))
+            .map(|s| s[s.rfind("\">").unwrap() + 2..s.rfind("</text>").unwrap()].to_string())
+            .collect();
+        assert_eq!(labels, ["0", "0.2", "0.4", "0.6", "0.8", "1"]);
+        // The y = 1 point sits exactly on the top of the frame (no padding).
+        let cy = *attr_values(&svg, "circle", "cy").last().unwrap();
+        assert_eq!(cy, FRAME.2);
+        assert_eq!(svg.matches("<clipPath").count(), 1);
+        assert_eq!(
+            svg.matches(r##"<g clip-path="url(#plot-area)">"##).count(),
+            2
+        );
+        // Unusable ranges fall back to the automatic axis, bytes and all.
+        for bad in [(1.0, 1.0), (2.0, 1.0), (f64::NAN, 1.0)] {
+            p.y_range = Some(bad);
+            assert_eq!(p.render(), auto);
         }
     }
 
