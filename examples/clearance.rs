@@ -20,7 +20,7 @@ use turfsim::contact::synth::zero_forces;
 use turfsim::contact::{ContactConfig, ContactEngine, LjLaw, NodeChordPair, node_chord_pairs};
 use turfsim::model::{Scene, Vec3};
 use turfsim::sim::Engine;
-use turfsim::sim::stages::{advance, kinetic, start_relax};
+use turfsim::sim::stages::{advance, start_relax};
 use turfsim::turf::generate;
 
 /// Largest |cubic(xi) - chord(xi)| over an element (sampled), um.
@@ -190,7 +190,8 @@ fn main() {
                 .min_by(|a, b| a.wall_um.total_cmp(&b.wall_um))
                 .copied();
             let below = close.iter().filter(|p| p.wall_um < law.r_min).count();
-            let ke = kinetic(sc, &mut engine);
+            // Kinetic energy of the last step (the series' instantaneous value).
+            let ke = st.series.last().map_or(f64::NAN, |s| s.kinetic_energy);
             println!(
                 "step {:>6}: capped +{:<5} pairs<r_min {:<3} min wall {:>8.4} nm {}  KE {:.3e} aJ  vmax {:.3e} um/us at {}:{}",
                 st.stage_step,

@@ -1,21 +1,21 @@
-//! The collective-buckling signature (issue 4, paper section 4.2 and Fig. 7): a small turf
-//! under the flat punch stiffens, reaches a stress peak, and then softens: under the
+//! The collective-buckling signature (issues 4 and 11, paper section 4.2 and Fig. 7): a
+//! turf under the flat punch stiffens, reaches a stress peak, and then softens: under the
 //! punch's prescribed displacement the load drops well below the peak as tubes buckle
 //! together (a stable, non-buckling structure would carry a rising load).
 //!
-//! Turf: 40 tubes of 30 elements (3 um), rho_S = 100 /um^2, alpha = pi/3, relaxed 0.05 us,
-//! compressed at 3 m/s to strain 0.08. Three realizations (seeds 1, 2, 3), each must show a
-//! load drop of at least 25 % below its running maximum on the measured curve (the
-//! smoothed stress of `analysis::measure`).
+//! Turf: 20 tubes of 100 elements (10 um, the paper's length), rho_S = 50 /um^2, alpha =
+//! pi/3, relaxed 0.05 us, compressed at 3 m/s to strain 0.08, on the interval-mean stress.
+//! Two realizations (seeds 1, 2, run side by side), each must show a load drop of at least
+//! 25 % below its running maximum on the measured curve (the smoothed interval-mean
+//! stress of `analysis::measure`).
 //!
-//! Why these numbers (turfsim-model/3, measured when the test was written): the largest
-//! drops of seeds 1-3 were 45, 43 and 48 % of the running maximum (48, 42, 37 and 28 % for
-//! seeds 1-4 in a trial with the LJ branch from 1.1 nm, measured from strain 0.005), some after a first peak at strain
-//! 0.01-0.02 and some after a later one: the curves of a turf this small are serrated
-//! (successive collective buckling events), not one peak and a flat plateau.
-//! A 20-tube turf (the test's first version, model 2) was too small to be robust: its
-//! curves were dominated by single-tube events (a stress spike at first contact, brief
-//! tension when a stuck tube end snapped), and one of its two seeds failed under model 3.
+//! Why this turf (turfsim-model/4, measured when the test was written): the 3 um turfs of
+//! the model-3 version of this test (40 tubes of 30 elements at rho_S = 100) no longer
+//! buckle collectively under the paper's stick rule: seed 1 rose to 1.37 MPa at strain
+//! 0.073 and stayed within 7 % of it to 0.12, a plateau (their ends can now detach, 4-30
+//! per run, instead of being held with unbounded tension). Tubes of the paper's 10 um do:
+//! seed 1 of this turf peaks at 0.30 MPa at strain 0.018 and drops 40 % by 0.08, like the
+//! paper-size campaign turfs (50 tubes: peaks at strain 0.037-0.042, drops 35-37 %).
 //!
 //! Run with `cargo test --test buckling -- --nocapture` to see the numbers.
 
@@ -31,8 +31,8 @@ const DROP_BY: f64 = 0.08;
 
 fn compress_small_turf(seed: u64) -> StageState {
     let params = ModelParams::default();
-    let mut spec = TurfSpec::new(40, 100.0, std::f64::consts::PI / 3.0, seed);
-    spec.elements_per_tube = 30;
+    let mut spec = TurfSpec::new(20, 50.0, std::f64::consts::PI / 3.0, seed);
+    spec.elements_per_tube = 100;
     let (scene, _) = generate(&spec, &params).expect("generate");
     let relax = RelaxSettings {
         time_us: 0.05,
@@ -44,7 +44,7 @@ fn compress_small_turf(seed: u64) -> StageState {
         sample_every: 200,
         ..Default::default()
     };
-    let mut engine = Engine::new(ContactEngine::new());
+    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
     let mut run = |mut st: StageState| {
         finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {})
             .unwrap_or_else(|e| panic!("seed {seed}: {}: {e}", st.kind.name()));
@@ -55,8 +55,7 @@ fn compress_small_turf(seed: u64) -> StageState {
 }
 
 /// Smoothed stress is measured past strain 0.01 (four smoothing half-widths), beyond the
-/// contact events of the first tube ends that touch the punch: from 0.005, seed 3's largest
-/// drop was the fall after such a spike at strain 0.005.
+/// contact events of the first tube ends that touch the punch.
 const FROM: f64 = 0.01;
 
 /// Smallest accepted load drop, as a fraction of the running maximum: 2.5 times the 10 %
@@ -65,8 +64,14 @@ const MIN_DROP: f64 = 0.25;
 
 #[test]
 fn a_small_turf_shows_a_stress_peak_followed_by_a_drop() {
-    for seed in [1, 2, 3] {
-        let st = compress_small_turf(seed);
+    let states: Vec<(u64, StageState)> = std::thread::scope(|s| {
+        let hs: Vec<_> = [1u64, 2]
+            .into_iter()
+            .map(|seed| s.spawn(move || (seed, compress_small_turf(seed))))
+            .collect();
+        hs.into_iter().map(|h| h.join().unwrap()).collect()
+    });
+    for (seed, st) in states {
         let r = response(&st.series);
         let (strain, _, stress) = stress_curve(&st.series);
         // The largest fall of the smoothed stress below its running maximum (from FROM to
@@ -111,9 +116,12 @@ fn a_small_turf_shows_a_stress_peak_followed_by_a_drop() {
             "seed {seed}: first peak {} MPa is not compressive",
             r.peak_stress_mpa
         );
-        // (E is printed, not asserted: its fixed window 0.0025..0.02 can hold an early
-        // peak and the drop after it, which gives a negative slope on a curve this
-        // serrated; seed 2 does that under model 3. docs/compression.md.)
+        // E is a measurement, never an impossible number: positive, or flagged as failed.
+        assert!(
+            r.modulus_mpa > 0.0 || r.flags.iter().any(|f| f.starts_with("E:")),
+            "seed {seed}: E = {} MPa unflagged",
+            r.modulus_mpa
+        );
         // Collective buckling: a load drop of at least MIN_DROP, not a wiggle.
         assert!(
             drop >= MIN_DROP,

@@ -66,7 +66,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "2b581547668cadf2a04dbf2351cf8038111ac01f0f50f0389059b738b8dbc162",
+        j.identity.id, "df3c257dcc4f3c3a14966159190a93a01b920cdbebf15721cd23ced080b20285",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

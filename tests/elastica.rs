@@ -257,6 +257,8 @@ fn damping_removes_energy_and_the_clamp_holds() {
         tol: 1e-12,
         max_iter: 50,
         jacobian_refresh: p.jacobian_refresh_steps,
+        // Plain HRZ masses, the ones `kinetic_energy` sums.
+        top_mass_factor: 1.0,
     };
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let e = |t: &Tube| {

@@ -91,6 +91,8 @@ fn scene(seed: u64, lengths: &[usize], punch: bool) -> Scene {
         diagnostics: Diagnostics {
             lj_capped: 17,
             degenerate_contacts: 3,
+            punch_attachments: 9,
+            punch_detachments: u64::MAX - 4,
         },
     }
 }
@@ -119,9 +121,29 @@ fn state(seed: u64, lengths: &[usize], n_samples: usize) -> StageState {
                 strain: i as f64 * 1e-3,
                 stress: rng.f64() * 1e5,
                 constraint_residual: rng.f64().abs() * 1e-12,
+                support_force: rng.f64() * 1e3,
+                bending_energy_mean: rng.f64(),
+                lj_energy_mean: rng.f64(),
+                kinetic_energy_mean: rng.f64(),
+                punch_force_mean: rng.f64() * 1e3,
+                support_force_mean: rng.f64() * 1e3,
+                strain_mean: i as f64 * 1e-3,
+                stress_mean: rng.f64() * 1e5,
+                stuck_ends: i as f64,
+                punch_attachments: 2.0 * i as f64,
+                punch_detachments: i as f64,
             })
             .collect(),
-        residual_since_sample: 3.5e-11,
+        interval: turfsim::sim::IntervalSums {
+            steps: 17,
+            bending_energy: rng.f64(),
+            lj_energy: rng.f64(),
+            kinetic_energy: rng.f64(),
+            punch_force: rng.f64(),
+            support_force: rng.f64(),
+            strain: rng.f64(),
+            max_residual: 3.5e-11,
+        },
         snapshots: vec![
             ("strain 0.05".to_owned(), snap),
             (

@@ -1,5 +1,5 @@
-//! The punch path against physics: a single clamped tube whose top is stuck to the punch
-//! (position follows the punch, tangent free) buckles at the clamped-pinned Euler load
+//! The punch path against physics: a single clamped tube whose top is rigidly held by the
+//! punch (`EndBc::Held`: position follows the punch, tangent free) buckles at the clamped-pinned Euler load
 //! 20.19 B / L^2, and in the quasi-static state the punch force balances the base reaction.
 
 use turfsim::model::{EndBc, ModelParams, Punch, Scene, Tube, Vec3};
@@ -122,7 +122,8 @@ fn a_free_end_that_reaches_the_punch_sticks_and_strain_counts_from_first_contact
     let k = stuck_at.expect("the tube end must stick");
     // 0.01 um at 3 um/us with dt = 1e-6 us: about 3333 steps.
     assert!((3300..3400).contains(&k), "stuck at step {k}");
-    assert_eq!(scene.tubes[0].top, EndBc::Held);
+    // The default (the paper's) rule: stuck without slip, z free.
+    assert_eq!(scene.tubes[0].top, EndBc::Stuck);
     let zc = scene.punch.unwrap().z_first_contact.unwrap();
     assert!((zc - scene.punch.unwrap().z).abs() < 1e-15);
 }

@@ -153,6 +153,46 @@ pub fn interval_with(values: &[f64], seed: u64, resamples: usize) -> Interval {
     }
 }
 
+/// Interval of the difference of two ensemble means, mean(a) - mean(b): each bootstrap
+/// resample draws |a| values from a and |b| from b independently, with replacement
+/// ([`BOOTSTRAP_RESAMPLES`] resamples keyed by `seed`; non-finite values excluded). `n` is
+/// the smaller of the two counts, `std` the standard error of the difference from the
+/// bootstrap; NaN parts when either side has fewer than two values.
+pub fn diff_interval(a: &[f64], b: &[f64], seed: u64) -> Interval {
+    let fa: Vec<f64> = a.iter().copied().filter(|x| x.is_finite()).collect();
+    let fb: Vec<f64> = b.iter().copied().filter(|x| x.is_finite()).collect();
+    let mean = mean_of(&fa) - mean_of(&fb);
+    let n = fa.len().min(fb.len());
+    let (mut std, mut lo, mut hi) = (f64::NAN, f64::NAN, f64::NAN);
+    if n >= 2 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let draw = |v: &[f64], rng: &mut ChaCha8Rng| {
+            let mut s = 0.0;
+            for _ in 0..v.len() {
+                s += v[below(rng, v.len())];
+            }
+            s / v.len() as f64
+        };
+        let mut d: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+            .map(|_| {
+                let x = draw(&fa, &mut rng);
+                x - draw(&fb, &mut rng)
+            })
+            .collect();
+        std = sample_std(&d);
+        d.sort_by(f64::total_cmp);
+        lo = quantile_sorted(&d, P_LO);
+        hi = quantile_sorted(&d, P_HI);
+    }
+    Interval {
+        n,
+        mean,
+        std,
+        lo,
+        hi,
+    }
+}
+
 /// Bootstrap intervals of the coefficients of y = a + b x fitted (with
 /// [`crate::analysis::fit::fit_line`]) over grid points: `groups[g]` holds the (x, y) of
 /// every realization at grid point g.
@@ -509,5 +549,21 @@ mod tests {
         let h = blake3::hash(b"c0ffee\nmodulus");
         let first: [u8; 8] = h.as_bytes()[..8].try_into().unwrap();
         assert_eq!(s, u64::from_le_bytes(first));
+    }
+
+    #[test]
+    fn difference_interval_separates_shifted_ensembles_and_not_equal_ones() {
+        // Two ensembles of 8 whose means differ by 10 standard deviations: the interval of
+        // the difference excludes 0 and holds the true shift; two draws of one
+        // distribution give an interval that contains 0.
+        let base: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7).sin()).collect();
+        let shifted: Vec<f64> = base.iter().map(|x| x + 7.0).collect();
+        let d = diff_interval(&shifted, &base, 11);
+        assert!((d.mean - 7.0).abs() < 1e-12);
+        assert!(d.lo > 0.0 && d.lo < 7.0 && d.hi > 7.0, "{d:?}");
+        let other: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7 + 0.35).sin()).collect();
+        let e = diff_interval(&other, &base, 11);
+        assert!(e.lo < 0.0 && e.hi > 0.0, "{e:?}");
+        assert!(diff_interval(&[1.0], &base, 1).lo.is_nan());
     }
 }

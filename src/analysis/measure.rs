@@ -1,28 +1,39 @@
-//! Measurements on a compression: initial modulus, first stress peak, post-buckling stress
-//! at strain 0.1, buckling half-wavelength per tube, and the orientation of the binormals
-//! at the half-wavelength points (paper section 4.2, SPEC 7).
+//! Measurements on a compression: initial modulus, first stress peak and the load drop
+//! after it, post-buckling stress at strain 0.1, the quasi-static balance, buckling
+//! half-wavelength per tube, and the orientation of the binormals at the half-wavelength
+//! points (paper section 4.2, SPEC 7). Definitions and the measurements behind them:
+//! docs/compression.md.
 //!
-//! Definitions (all on the recorded series, nominal stress in Pa, nominal strain from first
-//! contact):
-//! - the stress is smoothed by a centred moving average over a strain window of
-//!   +- `SMOOTH_STRAIN` before any extremum is taken: tube ends that stick to the punch ring
-//!   (a held end of a curved tube vibrates at ~1.5e3 rad/us, barely damped by the
-//!   mass-proportional damping), a period being ~0.003 in strain at 3 m/s for a 3.5 um turf;
-//! - modulus E: least-squares slope of stress against strain on the fixed window
-//!   `SMOOTH_STRAIN` <= strain <= `E_WINDOW` (0.0025 .. 0.02), at least 4 samples, on the
-//!   unsmoothed stress (the initial part, past the contact spike; a window tied to the
-//!   peak strain proved fragile on noisy curves where a small early drop counts as a peak);
-//! - first peak: the running maximum of the smoothed stress at the first sample where the
-//!   smoothed stress falls `PEAK_DROP` (10 %) below it ("a stress peak followed by a drop"), searched from
-//!   strain `PEAK_FROM` on: the first ends that stick hit the punch with its full speed and
-//!   give a spike shorter than the smoothing window (the paper's "small spike following the
-//!   initial contact"), which is not the collective buckling peak; if the stress never
-//!   drops, the maximum up to strain 0.1 is reported with `peak_dropped = false`;
-//! - sigma_b: smoothed stress interpolated at strain 0.1;
+//! Every measurement is taken on the interval means of the series (`strain_mean`,
+//! `stress_mean`: the punch force averaged over every step of a sample interval), never on
+//! single-step values, which alias the fast ringing of the stuck ends into noise of either
+//! sign. On that curve (samples after first contact, nominal stress in Pa):
+//! - the stress is smoothed by a centred moving average over +- `SMOOTH_STRAIN` before any
+//!   extremum is taken (the slower ringing, periods of ~0.003 in strain, survives the
+//!   interval mean);
+//! - first peak: the running maximum of the smoothed stress at the first sample where it
+//!   falls `PEAK_DROP` (10 %) below it, searched from strain `PEAK_FROM` on; if the stress
+//!   never drops, the maximum up to strain 0.1 with `peak_dropped = false`;
+//! - load drop: (peak - lowest smoothed stress after the peak up to strain 0.1) / peak;
+//! - modulus E (the initial tangent modulus): least-squares slope of the mean stress
+//!   against strain on the rising branch between the first samples at which the smoothed
+//!   stress reaches `E_FRACTIONS` (20 % and 60 %) of the first peak. Fractions of the
+//!   peak, rather than a fixed strain window, skip the toe (ends engage one by one; a
+//!   fixed window starting at 0.0025 mixes it in) and stay below the rounding of the peak
+//!   (at pi/4 the peak itself fell inside the fixed window). Three other definitions are
+//!   kept beside it for comparison (`modulus_fixed_window_mpa`: the old 0.0025..0.02
+//!   window; `modulus_steepest_mpa`: the largest slope over any 0.005 strain before the
+//!   peak; `modulus_secant_mpa`: peak stress over peak strain);
+//! - sigma_b: mean of the mean stress over strain 0.1 +- `SIGMA_B_HALF_WINDOW`;
+//! - balance: |mean punch force - mean support force| / |mean punch force| over the samples
+//!   past strain 0.01 (support: base clamps plus substrate wall; quasi-statically equal);
+//! - a value whose sign is physically impossible (E <= 0, a tensile sigma_b, a peak <= 0)
+//!   is not a measurement but a failure of it: it is set to NaN and its cause is written
+//!   into `flags`, so no table or fit uses it;
 //! - half-wavelength of a tube: distance from the punch face down to the first (from the
 //!   top) local minimum of the horizontal tangent magnitude |t_xy| / |t| along the tube,
-//!   sampled at 8 points per element; lambda = 2 x half-wavelength, turf mean and standard
-//!   deviation;
+//!   sampled at 8 points per element; lambda = 2 x half-wavelength, turf mean, standard
+//!   deviation and quartiles over tubes;
 //! - binormal orientation: at the arc length of each tube's half-wavelength point (from
 //!   the strain-0.1 state) the binormal r' x r'' of the same material point in each snapshot
 //!   is projected on x-y; its angle theta is axial data (the sign of a binormal is
@@ -39,8 +50,14 @@ use crate::sim::Sample;
 /// Half-width of the centred moving average of the stress, in nominal strain.
 pub const SMOOTH_STRAIN: f64 = 0.0025;
 
-/// Upper end of the modulus window (strain).
+/// Upper end of the fixed modulus window of `modulus_fixed_window_mpa` (strain).
 pub const E_WINDOW: f64 = 0.02;
+
+/// Fractions of the first peak stress between which E is fitted on the rising branch.
+pub const E_FRACTIONS: (f64, f64) = (0.2, 0.6);
+
+/// Strain span of the windows of `modulus_steepest_mpa`.
+pub const STEEPEST_SPAN: f64 = 0.005;
 
 /// Relative drop of the smoothed stress below its running maximum that marks the first peak.
 pub const PEAK_DROP: f64 = 0.10;
@@ -51,21 +68,44 @@ pub const PEAK_FROM: f64 = 2.0 * SMOOTH_STRAIN;
 /// Strain at which sigma_b is read (paper).
 pub const SIGMA_B_STRAIN: f64 = 0.1;
 
+/// Half-width of the strain window around `SIGMA_B_STRAIN` that sigma_b averages over.
+pub const SIGMA_B_HALF_WINDOW: f64 = 0.005;
+
+/// Strain from which the quasi-static balance is taken.
+pub const BALANCE_FROM: f64 = 0.01;
+
 /// Mechanical response of one compression.
 #[derive(Debug, Clone, Serialize)]
 pub struct Response {
-    /// Initial modulus E, MPa.
+    /// Initial modulus E, MPa (fit between `E_FRACTIONS` of the first peak); NaN when the
+    /// measurement failed (see `flags`).
     pub modulus_mpa: f64,
-    /// Strain window of the modulus fit (upper end).
-    pub modulus_window: f64,
-    /// First stress peak, MPa.
+    /// Strain range of the modulus fit.
+    pub modulus_strains: (f64, f64),
+    /// Alternative: least-squares slope on the fixed window 0.0025..0.02, MPa.
+    pub modulus_fixed_window_mpa: f64,
+    /// Alternative: largest least-squares slope over `STEEPEST_SPAN` of strain before the
+    /// first peak, MPa.
+    pub modulus_steepest_mpa: f64,
+    /// Alternative: secant from the origin to the first peak, MPa.
+    pub modulus_secant_mpa: f64,
+    /// First stress peak (smoothed), MPa.
     pub peak_stress_mpa: f64,
     /// Strain of the first peak.
     pub peak_strain: f64,
-    /// Whether a drop of 5 % followed the peak.
+    /// Whether a drop of `PEAK_DROP` followed the peak.
     pub peak_dropped: bool,
-    /// Stress at strain 0.1, MPa (NaN if the run stopped earlier).
+    /// Relative load drop after the first peak (up to strain 0.1).
+    pub load_drop: f64,
+    /// Post-buckling stress at strain 0.1 (window +- `SIGMA_B_HALF_WINDOW`), MPa; NaN if
+    /// the run stopped earlier or the measurement failed.
     pub sigma_b_mpa: f64,
+    /// |mean punch - mean support| / |mean punch| past strain `BALANCE_FROM`.
+    pub balance: f64,
+    /// Largest strain of the curve.
+    pub max_strain: f64,
+    /// Failed measurements, each with its cause (empty when all succeeded).
+    pub flags: Vec<String>,
 }
 
 /// Centred moving average of `v` over |strain - strain_i| <= SMOOTH_STRAIN (strain sorted).
@@ -87,19 +127,36 @@ fn smooth(strain: &[f64], v: &[f64]) -> Vec<f64> {
     out
 }
 
-/// The samples after first contact as (strain, raw stress in Pa, smoothed stress in Pa):
-/// the curve every measurement of [`response`] is taken on.
+/// The samples after first contact as (strain, interval-mean stress in Pa, smoothed
+/// stress in Pa): the curve every measurement of [`response`] is taken on.
 pub fn stress_curve(series: &[Sample]) -> (Vec<f64>, Vec<f64>, Vec<f64>) {
-    let pts: Vec<&Sample> = series.iter().filter(|s| s.strain > 0.0).collect();
-    let strain: Vec<f64> = pts.iter().map(|s| s.strain).collect();
-    let raw: Vec<f64> = pts.iter().map(|s| s.stress).collect();
+    let pts: Vec<&Sample> = series.iter().filter(|s| s.strain_mean > 0.0).collect();
+    let strain: Vec<f64> = pts.iter().map(|s| s.strain_mean).collect();
+    let raw: Vec<f64> = pts.iter().map(|s| s.stress_mean).collect();
     let stress = smooth(&strain, &raw);
     (strain, raw, stress)
+}
+
+/// Least-squares slope of the points with `lo <= strain <= hi` (at least 4), Pa.
+fn slope_between(strain: &[f64], stress: &[f64], lo: f64, hi: f64) -> f64 {
+    let (xs, ys): (Vec<f64>, Vec<f64>) = strain
+        .iter()
+        .zip(stress)
+        .filter(|(e, _)| **e >= lo && **e <= hi)
+        .map(|(e, s)| (*e, *s))
+        .unzip();
+    if xs.len() >= 4 {
+        fit_line(&xs, &ys).map_or(f64::NAN, |f| f.b)
+    } else {
+        f64::NAN
+    }
 }
 
 /// Stress-strain measurements from a compression series (samples after first contact).
 pub fn response(series: &[Sample]) -> Response {
     let (strain, raw, stress) = stress_curve(series);
+    let mut flags = Vec::new();
+    let max_strain = strain.last().copied().unwrap_or(0.0);
     // First peak.
     let mut best = f64::NEG_INFINITY;
     let mut best_i = 0;
@@ -119,38 +176,130 @@ pub fn response(series: &[Sample]) -> Response {
             break;
         }
     }
-    let peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
-    // Modulus on the first linear part.
-    let window = E_WINDOW;
-    // (On the raw stress: the regression averages the ringing itself, and the moving average
-    // is biased at the window's lower edge.)
-    let (xs, ys): (Vec<f64>, Vec<f64>) = strain
-        .iter()
-        .zip(&raw)
-        .filter(|(e, _)| **e >= SMOOTH_STRAIN && **e <= window)
-        .map(|(e, s)| (*e, *s))
-        .unzip();
-    let modulus = if xs.len() >= 4 {
-        fit_line(&xs, &ys).map_or(f64::NAN, |f| f.b)
+    let mut peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
+    let mut peak = best;
+    if !(peak > 0.0) {
+        flags.push(format!(
+            "peak: no compressive stress maximum past strain {PEAK_FROM} (largest smoothed stress {:.3e} Pa)",
+            best
+        ));
+        peak = f64::NAN;
+        peak_strain = f64::NAN;
+    }
+    // Load drop after the peak, up to strain 0.1.
+    let load_drop = if peak.is_finite() {
+        let low = stress[best_i..]
+            .iter()
+            .zip(&strain[best_i..])
+            .filter(|(_, e)| **e <= SIGMA_B_STRAIN)
+            .map(|(s, _)| *s)
+            .fold(f64::INFINITY, f64::min);
+        (peak - low) / peak
     } else {
         f64::NAN
     };
-    // sigma_b by linear interpolation.
-    let mut sigma_b = f64::NAN;
-    for i in 1..strain.len() {
-        if strain[i - 1] <= SIGMA_B_STRAIN && strain[i] >= SIGMA_B_STRAIN {
-            let t = (SIGMA_B_STRAIN - strain[i - 1]) / (strain[i] - strain[i - 1]).max(1e-300);
-            sigma_b = stress[i - 1] + t * (stress[i] - stress[i - 1]);
-            break;
+    // Modulus between fractions of the peak on the rising branch.
+    let mut strains = (f64::NAN, f64::NAN);
+    let mut modulus = f64::NAN;
+    if peak.is_finite() {
+        // The rising branch from the end of the first smoothing window (a contact spike
+        // inside it would otherwise start the fit at strain 0).
+        let first = |frac: f64| {
+            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
+        };
+        match (first(E_FRACTIONS.0), first(E_FRACTIONS.1)) {
+            (Some(a), Some(b)) => {
+                strains = (strain[a], strain[b]);
+                modulus = slope_between(&strain, &raw, strain[a], strain[b]);
+                if modulus.is_nan() {
+                    flags.push(format!(
+                        "E: fewer than 4 samples between {} and {} % of the peak (strain {:.4} to {:.4}); a shorter sample interval is needed",
+                        E_FRACTIONS.0 * 100.0,
+                        E_FRACTIONS.1 * 100.0,
+                        strain[a],
+                        strain[b]
+                    ));
+                }
+            }
+            _ => flags.push("E: the rising branch does not reach the fit fractions".into()),
+        }
+    } else {
+        flags.push("E: no first peak to scale the fit window by".into());
+    }
+    if modulus.is_finite() && modulus <= 0.0 {
+        flags.push(format!(
+            "E: slope {:.3} MPa <= 0 between strain {:.4} and {:.4} (the mean stress falls on the rising branch: a pipeline defect, not physics)",
+            modulus * 1e-6,
+            strains.0,
+            strains.1
+        ));
+        modulus = f64::NAN;
+    }
+    let fixed = slope_between(&strain, &raw, SMOOTH_STRAIN, E_WINDOW);
+    // Steepest slope over STEEPEST_SPAN windows starting at each sample before the peak.
+    let mut steepest = f64::NAN;
+    if peak_strain.is_finite() {
+        for &e in &strain {
+            if e + STEEPEST_SPAN > peak_strain {
+                break;
+            }
+            let sl = slope_between(&strain, &raw, e, e + STEEPEST_SPAN);
+            if sl.is_finite() && !(sl <= steepest) {
+                steepest = sl;
+            }
         }
     }
+    let secant = peak / peak_strain;
+    // sigma_b: mean over the window around strain 0.1.
+    let win: Vec<f64> = strain
+        .iter()
+        .zip(&raw)
+        .filter(|(e, _)| (**e - SIGMA_B_STRAIN).abs() <= SIGMA_B_HALF_WINDOW)
+        .map(|(_, s)| *s)
+        .collect();
+    let mut sigma_b = f64::NAN;
+    if max_strain < SIGMA_B_STRAIN + SIGMA_B_HALF_WINDOW || win.is_empty() {
+        flags.push(format!(
+            "sigma_b: the run ends at strain {max_strain:.4}, before {:.3}",
+            SIGMA_B_STRAIN + SIGMA_B_HALF_WINDOW
+        ));
+    } else {
+        let m = win.iter().sum::<f64>() / win.len() as f64;
+        if m < 0.0 {
+            flags.push(format!(
+                "sigma_b: tensile mean stress {:.4} MPa at strain {SIGMA_B_STRAIN} (the punch is pulled down: a pipeline defect, not physics)",
+                m * 1e-6
+            ));
+        } else {
+            sigma_b = m;
+        }
+    }
+    // Quasi-static balance.
+    let (mut fp, mut fs, mut n) = (0.0, 0.0, 0usize);
+    for s in series.iter().filter(|s| s.strain_mean >= BALANCE_FROM) {
+        fp += s.punch_force_mean;
+        fs += s.support_force_mean;
+        n += 1;
+    }
+    let balance = if n > 0 {
+        (fp - fs).abs() / fp.abs()
+    } else {
+        f64::NAN
+    };
     Response {
         modulus_mpa: modulus * 1e-6,
-        modulus_window: window,
-        peak_stress_mpa: best * 1e-6,
+        modulus_strains: strains,
+        modulus_fixed_window_mpa: fixed * 1e-6,
+        modulus_steepest_mpa: steepest * 1e-6,
+        modulus_secant_mpa: secant * 1e-6,
+        peak_stress_mpa: peak * 1e-6,
         peak_strain,
         peak_dropped: dropped,
+        load_drop,
         sigma_b_mpa: sigma_b * 1e-6,
+        balance,
+        max_strain,
+        flags,
     }
 }
 
@@ -187,6 +336,25 @@ pub struct Wavelength {
     pub tubes: usize,
     /// Arc length of each tube's half-wavelength point (None where there is none), um.
     pub points_s_um: Vec<Option<f64>>,
+    /// lambda of each tube that has a half-wavelength point, um (tube order).
+    pub per_tube_um: Vec<f64>,
+}
+
+/// Quartiles (25, 50, 75 %) of `v` by linear interpolation between order statistics
+/// (NaN for an empty slice).
+pub fn quartiles(v: &[f64]) -> [f64; 3] {
+    let mut s: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
+    if s.is_empty() {
+        return [f64::NAN; 3];
+    }
+    s.sort_by(f64::total_cmp);
+    let at = |p: f64| {
+        let x = p * (s.len() - 1) as f64;
+        let (i, t) = (x.floor() as usize, x - x.floor());
+        let j = (i + 1).min(s.len() - 1);
+        s[i] + t * (s[j] - s[i])
+    };
+    [at(0.25), at(0.5), at(0.75)]
 }
 
 /// Wavelength of a compressed scene (needs a punch).
@@ -202,6 +370,7 @@ pub fn wavelength(scene: &Scene) -> Wavelength {
         std_um: var.sqrt(),
         tubes: lam.len(),
         points_s_um: per.iter().map(|p| p.map(|(s, _)| s)).collect(),
+        per_tube_um: lam,
     }
 }
 
@@ -261,9 +430,15 @@ mod tests {
         (0..=240)
             .map(|i| {
                 let e = i as f64 * 0.0005;
+                // The single-step values are garbage of either sign: every measurement
+                // must read the interval means.
                 Sample {
                     strain: e,
-                    stress: f(e),
+                    stress: if i % 2 == 0 { -5e6 } else { 5e6 },
+                    strain_mean: e,
+                    stress_mean: f(e),
+                    punch_force_mean: f(e),
+                    support_force_mean: f(e) * 0.99,
                     ..Default::default()
                 }
             })
@@ -294,13 +469,53 @@ mod tests {
         );
         assert!(r.peak_dropped);
         assert!((r.sigma_b_mpa - 0.96).abs() < 1e-9, "{}", r.sigma_b_mpa);
+        // The curve is flat there, so the window's edges do not matter.
+        // Smoothed minimum after the peak is the plateau: a 40 % drop.
+        assert!(
+            (r.load_drop - (1.0 - 0.96 / 1.535)).abs() < 0.01,
+            "{}",
+            r.load_drop
+        );
+        assert!((r.balance - 0.01).abs() < 1e-9, "{}", r.balance);
+        assert!(r.flags.is_empty(), "{:?}", r.flags);
+        // The alternatives on a straight rising branch agree with E.
+        assert!((r.modulus_steepest_mpa - 40.0).abs() < 0.5);
+        assert!((r.modulus_fixed_window_mpa - 40.0).abs() < 0.5);
+    }
+
+    #[test]
+    fn impossible_signs_are_flagged_failures_not_numbers() {
+        // A curve that rises, peaks and then turns tensile: sigma_b < 0 must be a flag.
+        let r = response(&series(|e| {
+            if e <= 0.04 {
+                40e6 * e
+            } else {
+                1.6e6 - 60e6 * (e - 0.04)
+            }
+        }));
+        assert!(r.sigma_b_mpa.is_nan());
+        assert!(
+            r.flags.iter().any(|f| f.starts_with("sigma_b: tensile")),
+            "{:?}",
+            r.flags
+        );
+        assert!(r.modulus_mpa > 0.0);
+        // A curve that never becomes compressive has no peak and no modulus.
+        let r = response(&series(|e| -1e6 * e));
+        assert!(r.modulus_mpa.is_nan() && r.peak_stress_mpa.is_nan());
+        assert!(
+            r.flags.iter().any(|f| f.starts_with("peak:")),
+            "{:?}",
+            r.flags
+        );
+        assert!(r.flags.iter().any(|f| f.starts_with("E:")), "{:?}", r.flags);
     }
 
     #[test]
     fn the_initial_contact_spike_is_not_the_first_peak() {
         // A 5 MPa one-sample spike at first contact, then the synthetic curve above.
         let mut s = series(|e| if e <= 0.04 { 40e6 * e } else { 1.6e6 });
-        s[1].stress = 5e6;
+        s[1].stress_mean = 5e6;
         let r = response(&s);
         assert!(r.peak_strain > 0.03, "{}", r.peak_strain);
         assert!((r.modulus_mpa - 40.0).abs() < 6.0, "{}", r.modulus_mpa);
@@ -310,7 +525,10 @@ mod tests {
     fn a_monotone_curve_has_no_dropped_peak() {
         let r = response(&series(|e| 10e6 * e));
         assert!(!r.peak_dropped);
-        assert!((r.sigma_b_mpa - 1.0).abs() < 1e-9);
+        // sigma_b averages the samples within 0.1 +- 0.005; the edge samples at 0.095 and
+        // 0.105 fall in or out by rounding, which moves the mean of a 10 MPa slope by at
+        // most half a sample spacing (0.00025) x 10 MPa.
+        assert!((r.sigma_b_mpa - 1.0).abs() < 2.5e-3, "{}", r.sigma_b_mpa);
     }
 
     #[test]
@@ -379,6 +597,10 @@ pub struct Measurements {
     pub wavelength_std_um: f64,
     /// Tubes that had a half-wavelength point.
     pub wavelength_tubes: usize,
+    /// Quartiles of lambda over tubes, um.
+    pub wavelength_quartiles_um: [f64; 3],
+    /// lambda of each tube with a half-wavelength point, um.
+    pub wavelength_per_tube_um: Vec<f64>,
     /// Nominal strain of the state the wavelength was read at.
     pub wavelength_strain: f64,
     /// Binormal orientation at the instants of Fig. 14: generated, relaxed, before the first
@@ -428,6 +650,8 @@ pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
         wavelength_um: wl.mean_um,
         wavelength_std_um: wl.std_um,
         wavelength_tubes: wl.tubes,
+        wavelength_quartiles_um: quartiles(&wl.per_tube_um),
+        wavelength_per_tube_um: wl.per_tube_um.clone(),
         wavelength_strain: crate::sim::stages::nominal_strain(at),
         alignment,
     }

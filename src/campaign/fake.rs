@@ -211,7 +211,7 @@ impl StageExecutor for FakeExecutor {
             stage_step: 0,
             stage_steps_total: total,
             series: Vec::new(),
-            residual_since_sample: 0.0,
+            interval: Default::default(),
             snapshots: Vec::new(),
             done,
         })

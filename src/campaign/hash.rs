@@ -50,7 +50,12 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   stored gradients; last-bit differences), tube ends stuck to the punch no longer
 ///   interact with each other (they froze below r_min and loaded the punch), and the
 ///   sampled constraint residual is carried in the stage state across checkpoint chunks.
-pub const MODEL_VERSION: &str = "turfsim-model/3";
+/// - 4: the paper's stick rule (a stuck end keeps x, y; z under the LJ wall law; detaches
+///   past the cut-off and may stick again; stuck ends interact, only rigidly held ones are
+///   exempt from each other), the top node's mass doubled
+///   (`top_mass_factor`), and interval-mean series (forces and energies averaged over
+///   every step of a sample interval).
+pub const MODEL_VERSION: &str = "turfsim-model/4";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

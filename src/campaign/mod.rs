@@ -20,6 +20,7 @@ pub mod hash;
 pub mod physics;
 pub mod progress;
 pub mod report;
+mod report_compression;
 pub mod slurm;
 pub mod spec;
 pub mod store;

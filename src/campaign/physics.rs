@@ -97,7 +97,7 @@ fn finished(kind: StageKind, prev: &StageState) -> StageState {
         stage_step: 0,
         stage_steps_total: 0,
         series: prev.series.clone(),
-        residual_since_sample: 0.0,
+        interval: Default::default(),
         snapshots: prev.snapshots.clone(),
         done: true,
     }
@@ -131,7 +131,7 @@ impl StageExecutor for PhysicsExecutor {
                     stage_step: 0,
                     stage_steps_total: 0,
                     series: Vec::new(),
-                    residual_since_sample: 0.0,
+                    interval: Default::default(),
                     snapshots: Vec::new(),
                     done: true,
                 }

@@ -180,6 +180,18 @@ fn paper_cell(deg: f64, rho: f64) -> Option<(f64, f64)> {
         .map(|(_, _, b, a)| (*b, *a))
 }
 
+/// [`fit_line`] on the points whose coordinates are both finite (failed measurements are
+/// NaN and enter no fit).
+fn fit_line_finite(x: &[f64], y: &[f64]) -> Option<LineFit> {
+    let (fx, fy): (Vec<f64>, Vec<f64>) = x
+        .iter()
+        .zip(y)
+        .filter(|(a, b)| a.is_finite() && b.is_finite())
+        .map(|(a, b)| (*a, *b))
+        .unzip();
+    fit_line(&fx, &fy)
+}
+
 fn fit_row(
     o: &mut String,
     csv: &mut String,
@@ -207,7 +219,7 @@ fn fit_row(
             );
             let _ = writeln!(
                 csv,
-                "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{}",
+                "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},,,,",
                 ft.a, ft.se_a, ft.b, ft.se_b, ft.r2, ft.n, paper.0, paper.1
             );
         }
@@ -456,7 +468,10 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         .collect();
     let y3: Vec<f64> = relaxed.iter().map(|j| j.gamma.unwrap() * w_of(j)).collect();
     let (f1, f2, f3) = (fit_line(&x1, &y1), fit_line(&x2, &y2), fit_line(&x1, &y3));
-    let mut fcsv = String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b\n");
+    // se_*: standard errors of the least-squares fit (18), or bootstrap standard
+    // deviations (the compression fits, which also give the 95 % interval ends).
+    let mut fcsv =
+        String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b,a_lo95,a_hi95,b_lo95,b_hi95\n");
     let _ = writeln!(md, "\n## Fits of eq. (18) (relaxed turfs, w = walk step)\n");
     let _ = writeln!(
         md,
@@ -510,72 +525,17 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             .iter()
             .map(|(j, m)| m.wavelength_um * l_of(j).sqrt())
             .collect();
-        let f19 = fit_line(&xs, &ys);
         let sx: Vec<f64> = comp.iter().map(|(j, _)| l_of(j)).collect();
         let sy: Vec<f64> = comp.iter().map(|(_, m)| m.response.sigma_b_mpa).collect();
-        let fsb = fit_line(&sx, &sy);
-        let _ = writeln!(
-            md,
-            "Eq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a).\n"
-        );
-        let _ = writeln!(
-            md,
-            "| relation | a | b | R^2 | points | paper a | paper b | note |"
-        );
-        let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-        fit_row(
+        let fsb = fit_line_finite(&sx, &sy);
+        super::report_compression::write_compression(
             &mut md,
+            &mut files,
             &mut fcsv,
-            "lambda sqrt(l) = a + b gamma / K",
-            f19,
-            (2.22, 1.29),
-            "gamma/K",
+            &comp,
+            &campaign_hash,
+            &alpha_label,
         );
-        fit_row(
-            &mut md,
-            &mut fcsv,
-            "sigma_b (MPa) = a + b l",
-            fsb,
-            (f64::NAN, f64::NAN),
-            "l",
-        );
-        let es: Vec<f64> = comp.iter().map(|(_, m)| m.response.modulus_mpa).collect();
-        let ratio: Vec<f64> = comp
-            .iter()
-            .map(|(_, m)| m.response.sigma_b_mpa / m.response.modulus_mpa)
-            .collect();
-        let range = |v: &[f64]| {
-            let g: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
-            if g.is_empty() {
-                "-".to_string()
-            } else {
-                format!(
-                    "{} .. {}",
-                    f(g.iter().copied().fold(f64::INFINITY, f64::min), 4),
-                    f(g.iter().copied().fold(f64::NEG_INFINITY, f64::max), 4)
-                )
-            }
-        };
-        let _ = writeln!(md, "\n| quantity | ours (range over jobs) | paper |");
-        let _ = writeln!(md, "|---|---|---|");
-        let _ = writeln!(md, "| E (MPa) | {} | 20-65 |", range(&es));
-        let _ = writeln!(md, "| sigma_b / E | {} | 0.04-0.07 |", range(&ratio));
-        let dens: Vec<f64> = jobs
-            .iter()
-            .filter(|j| j.params.seed_density_per_um2 == 100.0)
-            .filter_map(|j| {
-                j.after
-                    .as_ref()
-                    .map(|s| density_to_g_per_cm3(s.mass_density_fg_per_um3))
-            })
-            .collect();
-        let _ = writeln!(
-            md,
-            "| mass density at rho_S = 100 (g/cm^3) | {} | 0.02 (+-6 %) |",
-            range(&dens)
-        );
-        let lam: Vec<f64> = comp.iter().map(|(_, m)| m.wavelength_um).collect();
-        let _ = writeln!(md, "| lambda (um) | {} | ~1.1 from (19) |", range(&lam));
         // Figures of the compression.
         let mut curves = Vec::new();
         for (j, _) in &comp {
@@ -590,8 +550,8 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                 points: st
                     .series
                     .iter()
-                    .filter(|s| s.strain > 0.0)
-                    .map(|s| (s.strain, s.stress * 1e-6))
+                    .filter(|s| s.strain_mean > 0.0)
+                    .map(|s| (s.strain_mean, s.stress_mean * 1e-6))
                     .collect(),
                 style: Style::Line,
                 ..Default::default()
@@ -600,7 +560,8 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         files.insert(
             "fig_stress_strain.svg".into(),
             Plot {
-                title: "nominal stress against nominal strain (Fig. 7, 10)".into(),
+                title: "interval-mean nominal stress against nominal strain, per job (Fig. 7, 10)"
+                    .into(),
                 xlabel: "nominal strain".into(),
                 ylabel: "nominal stress (MPa)".into(),
                 series: curves,

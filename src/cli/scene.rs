@@ -324,28 +324,54 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                 println!("{}", serde_json::to_string(&m)?);
             } else {
                 let r = &m.response;
+                let num = |v: f64, d: usize| {
+                    if v.is_finite() {
+                        format!("{v:.d$}")
+                    } else {
+                        "- (failed, see below)".to_string()
+                    }
+                };
                 println!(
-                    "initial modulus E       {:.3} MPa (strain window 0.0025 .. {:.4})",
-                    r.modulus_mpa, r.modulus_window
+                    "initial modulus E       {} MPa (fit on strain {:.4} .. {:.4}: {} to {} % of the first peak)",
+                    num(r.modulus_mpa, 3),
+                    r.modulus_strains.0,
+                    r.modulus_strains.1,
+                    crate::analysis::measure::E_FRACTIONS.0 * 100.0,
+                    crate::analysis::measure::E_FRACTIONS.1 * 100.0
                 );
                 println!(
-                    "first stress peak       {:.4} MPa at strain {:.4}{}",
-                    r.peak_stress_mpa,
+                    "  other definitions     fixed window 0.0025..0.02: {:.3} MPa, steepest 0.005: {:.3} MPa, secant to the peak: {:.3} MPa",
+                    r.modulus_fixed_window_mpa, r.modulus_steepest_mpa, r.modulus_secant_mpa
+                );
+                println!(
+                    "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
+                    num(r.peak_stress_mpa, 4),
                     r.peak_strain,
                     if r.peak_dropped {
                         ""
                     } else {
                         " (no drop followed)"
-                    }
+                    },
+                    r.load_drop * 100.0
                 );
                 println!(
-                    "sigma_b (strain 0.1)    {:.4} MPa, sigma_b / E = {:.4}",
-                    r.sigma_b_mpa,
-                    r.sigma_b_mpa / r.modulus_mpa
+                    "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
+                    num(r.sigma_b_mpa, 4),
+                    num(r.sigma_b_mpa / r.modulus_mpa, 4)
                 );
                 println!(
-                    "wavelength lambda       {:.4} +- {:.4} um over {} tubes (at strain {:.4})",
-                    m.wavelength_um, m.wavelength_std_um, m.wavelength_tubes, m.wavelength_strain
+                    "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
+                    r.balance * 100.0
+                );
+                println!(
+                    "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
+                    m.wavelength_um,
+                    m.wavelength_std_um,
+                    m.wavelength_tubes,
+                    m.wavelength_quartiles_um[0],
+                    m.wavelength_quartiles_um[1],
+                    m.wavelength_quartiles_um[2],
+                    m.wavelength_strain
                 );
                 for o in &m.alignment {
                     println!(
@@ -354,6 +380,9 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                         o.alignment,
                         o.mean_angle_rad.to_degrees()
                     );
+                }
+                for f in &r.flags {
+                    println!("failed measurement      {f}");
                 }
             }
         }

@@ -86,8 +86,8 @@ pub struct ContactReport {
     /// Pairs with coincident centre lines (no force). Add to
     /// `scene.diagnostics.degenerate_contacts`.
     pub degenerate: u64,
-    /// Pairs skipped because both sides are tube ends stuck to the punch (a stuck top node
-    /// against the top element of another stuck tube; see [`ContactEngine::compute`]).
+    /// Pairs skipped because both sides are tube ends rigidly held by the punch (a held top
+    /// node against the top element of another held tube; see [`ContactEngine::compute`]).
     pub stuck_pairs: u64,
     /// Whether the neighbour list was rebuilt for this evaluation.
     pub list_rebuilt: bool,
@@ -167,13 +167,20 @@ impl ContactEngine {
     /// position blocks; tangent blocks untouched) and return energies and counts.
     /// `forces` must have one vector per tube with at least the tube's block count.
     ///
-    /// Tube ends stuck to the punch (top `EndBc::Held`) do not interact with each other: a
-    /// stuck top node and the top element of another stuck tube are skipped (counted in
-    /// `stuck_pairs`). The punch holds both ends rigidly, so their distance is frozen at
-    /// whatever it was when the second one stuck; ends squeezed together against the
-    /// punch face stuck as close as 0.92 nm, below r_min, and then exerted 1-2e6 pN on each
-    /// other at every step for the rest of the compression, into the held ends' reactions
-    /// and so into the measured punch force (docs/contact.md).
+    /// Tube ends rigidly held by the punch (top `EndBc::Held`, `punch_stick = "rigid"`) do
+    /// not interact with each other: a held top node and the top element of another held
+    /// tube are skipped (counted in `stuck_pairs`). The punch holds both ends rigidly, so
+    /// their distance is frozen at whatever it was when the second one stuck; ends squeezed
+    /// together against the punch face stuck as close as 0.92 nm, below r_min, and then
+    /// exerted 1-2e6 pN on each other at every step for the rest of the compression, into
+    /// the held ends' reactions and so into the measured punch force (docs/contact.md).
+    ///
+    /// Ends stuck under the paper's rule (`EndBc::Stuck`: x, y fixed, z free, and they can
+    /// detach) do interact: skipping them let a stuck end sink through the top element of
+    /// another (their heights are free), and when one detached the pair came back into
+    /// force 5-7 nm deep in overlap and the step blew up (docs/compression.md). Between two
+    /// stuck ends frozen closer than r_min laterally, the force's x, y parts act on blocks
+    /// that cannot move in x, y, and the punch force measures z only.
     pub fn compute(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> ContactReport {
         let p = &scene.params;
         let law = LjLaw::new(p);

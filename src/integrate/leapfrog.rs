@@ -46,6 +46,9 @@ pub struct StepConfig {
     /// Steps between refactorisations of the projection matrix J (1 = every step); see
     /// [`advance_tube`].
     pub jacobian_refresh: u64,
+    /// Lumped mass of the top node's position block as a multiple of its HRZ value
+    /// (`ModelParams::top_mass_factor`; 1 = plain HRZ).
+    pub top_mass_factor: f64,
 }
 
 impl StepConfig {
@@ -59,6 +62,7 @@ impl StepConfig {
             tol: p.constraint_tol,
             max_iter: 50,
             jacobian_refresh: p.jacobian_refresh_steps,
+            top_mass_factor: p.top_mass_factor,
         }
     }
 }
@@ -84,8 +88,13 @@ pub struct StepStats {
     /// Force the tube exerts on its base support (node 0 position held or clamped): the
     /// sum of every force on that node's position block, constraint force included, pN.
     pub base_force: Vec3,
-    /// Force the tube exerts on its top support (node n held or clamped), pN.
+    /// Force the tube exerts on its top support (node n held or clamped), pN; for a stuck
+    /// end only its x, y part is a support force (z is free).
     pub top_force: Vec3,
+    /// Bending energy at q_n (the configuration the forces were evaluated at), aJ.
+    pub bending_energy: f64,
+    /// Kinetic energy at the new half-step velocities v_{n+1/2}, aJ.
+    pub kinetic_energy: f64,
 }
 
 /// Why a step failed.
@@ -146,24 +155,28 @@ impl TubeWork {
 }
 
 /// Inverse lumped masses of the blocks with the boundary conditions applied: zero for a
-/// fixed block, and a rank-one restriction to its axis for the tangent of a clamped end.
+/// fixed block, and a rank-one restriction to its axis for the tangent of a clamped end and
+/// for the position of an end stuck to the punch (axis z: no slip in x, y).
 #[derive(Debug, Clone, Default)]
 pub struct InvMass {
     /// Scalar inverse mass per block (0 = fixed).
     pub w: Vec<f64>,
+    /// Lumped mass per block (boundary conditions not applied), for the kinetic energy.
+    pub m: Vec<f64>,
     /// Blocks whose motion is restricted to an axis (unit vector).
     pub axes: Vec<(usize, Vec3)>,
     /// `w` with the axis-restricted blocks zeroed (they are applied from `axes`).
     w_free: Vec<f64>,
-    /// What `w` was computed for: (blocks, element length bits, rho bits, base, top).
-    key: Option<(usize, u64, u64, EndBc, EndBc)>,
+    /// What `w` was computed for: (blocks, element length bits, rho bits, top mass factor
+    /// bits, base, top).
+    key: Option<(usize, u64, u64, u64, EndBc, EndBc)>,
 }
 
 impl InvMass {
-    /// Build for a tube.
-    pub fn new(tube: &Tube, mats: &ElementMatrices, rho: f64) -> Self {
+    /// Build for a tube (`top_factor`: see [`StepConfig::top_mass_factor`]).
+    pub fn new(tube: &Tube, mats: &ElementMatrices, rho: f64, top_factor: f64) -> Self {
         let mut m = InvMass::default();
-        m.update(tube, mats, rho);
+        m.update(tube, mats, rho, top_factor);
         m
     }
 
@@ -171,22 +184,29 @@ impl InvMass {
     /// The scalar masses depend only on the element length, rho and the boundary
     /// conditions and are cached; the clamp axes are recomputed from the state every time
     /// (so a restored state gives the same bits as an uninterrupted run).
-    pub fn update(&mut self, tube: &Tube, mats: &ElementMatrices, rho: f64) {
+    pub fn update(&mut self, tube: &Tube, mats: &ElementMatrices, rho: f64, top_factor: f64) {
         let nb = tube.q.len();
-        let key = (nb, mats.len.to_bits(), rho.to_bits(), tube.base, tube.top);
+        let key = (
+            nb,
+            mats.len.to_bits(),
+            rho.to_bits(),
+            top_factor.to_bits(),
+            tube.base,
+            tube.top,
+        );
         if self.key != Some(key) {
-            self.w.clear();
-            self.w.resize(nb, 0.0);
+            self.m.clear();
+            self.m.resize(nb, 0.0);
             for e in 0..tube.n_elem() {
                 for k in 0..4 {
-                    self.w[2 * e + k] += rho * mats.lumped[k];
+                    self.m[2 * e + k] += rho * mats.lumped[k];
                 }
             }
-            for m in self.w.iter_mut() {
-                *m = 1.0 / *m;
-            }
+            self.m[nb - 2] *= top_factor;
+            self.w.clear();
+            self.w.extend(self.m.iter().map(|m| 1.0 / m));
             for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
-                if bc != EndBc::Free {
+                if matches!(bc, EndBc::Clamped | EndBc::Held) {
                     self.w[pos] = 0.0;
                 }
             }
@@ -196,9 +216,19 @@ impl InvMass {
                     self.w_free[tan] = 0.0;
                 }
             }
+            for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
+                if bc == EndBc::Stuck {
+                    self.w_free[pos] = 0.0;
+                }
+            }
             self.key = Some(key);
         }
         self.axes.clear();
+        for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
+            if bc == EndBc::Stuck {
+                self.axes.push((pos, Vec3::z()));
+            }
+        }
         for (bc, tan) in [(tube.base, 1), (tube.top, nb - 1)] {
             if bc == EndBc::Clamped {
                 self.axes.push((tan, tube.q[tan].normalize()));
@@ -233,14 +263,18 @@ impl InvMass {
 }
 
 /// Add the internal bending force -B K2 a of every element and the end loads to `f`.
+///
+/// Returns the bending energy 1/2 B sum_e b_e . K2r b_e at q, aJ (from the same products,
+/// so it costs three dot products per element).
 pub fn add_internal_forces(
     tube: &Tube,
     mats: &ElementMatrices,
     b_stiff: f64,
     loads: &EndLoads,
     f: &mut [Vec3],
-) {
+) -> f64 {
     let k = &mats.k2r;
+    let mut energy = 0.0;
     // -B K2r, in the reduced basis [chord, t0, t1] spread onto [r0, t0, r1, t1].
     let mut tail = [Vec3::zeros(); 2];
     let nb = tube.q.len();
@@ -249,6 +283,7 @@ pub fn add_internal_forces(
         let s0 = (d * k[0][0] + t0 * k[0][1] + t1 * k[0][2]) * b_stiff;
         let s1 = (d * k[1][0] + t0 * k[1][1] + t1 * k[1][2]) * b_stiff;
         let s2 = (d * k[2][0] + t0 * k[2][1] + t1 * k[2][2]) * b_stiff;
+        energy += d.dot(&s0) + t0.dot(&s1) + t1.dot(&s2);
         // Blocks 2e and 2e + 1 are complete after this element (element e - 1 left its
         // share in `tail`).
         f[2 * e] += tail[0] + s0;
@@ -257,6 +292,7 @@ pub fn add_internal_forces(
     }
     f[nb - 2] += tail[0] + loads.force;
     f[nb - 1] += tail[1] + loads.moment.cross(&tube.q[nb - 1]);
+    0.5 * energy
 }
 
 /// Constraint values c (2n + 1) at q; returns max |c| / L_e (NaN if any value is not
@@ -440,6 +476,8 @@ fn move_along_normals(
     for &(b, _) in &inv_mass.axes {
         let g = if b == 1 {
             first_tangent.unwrap_or_default()
+        } else if b == nb - 2 {
+            tail[0]
         } else {
             tail[1]
         };
@@ -565,13 +603,15 @@ pub fn advance_tube(
     let nb = tube.q.len();
     let ne = tube.n_elem();
     let h = cfg.dt;
-    work.inv_mass.update(tube, mats, cfg.rho);
+    work.inv_mass
+        .update(tube, mats, cfg.rho, cfg.top_mass_factor);
 
     // 1. Forces at q_n.
     work.force.clear();
     work.force.extend_from_slice(ext);
     work.force.resize(nb, Vec3::zeros());
-    add_internal_forces(tube, mats, cfg.bending_stiffness, loads, &mut work.force);
+    let bending_energy =
+        add_internal_forces(tube, mats, cfg.bending_stiffness, loads, &mut work.force);
 
     // 2.-3. Damped velocity update and predictor.
     let damp = 0.5 * cfg.damping_rate * h;
@@ -617,8 +657,10 @@ pub fn advance_tube(
     };
     // 5. Velocities and multipliers.
     let inv_h = 1.0 / h;
+    let mut ke2 = 0.0;
     for b in 0..nb {
         tube.v[b] = (tube.q[b] - work.q_old[b]) * inv_h;
+        ke2 += work.inv_mass.m[b] * tube.v[b].norm_squared();
     }
     let s = 2.0 / (h * h);
     tube.lambda.clear();
@@ -651,6 +693,8 @@ pub fn advance_tube(
         residual,
         base_force,
         top_force,
+        bending_energy,
+        kinetic_energy: 0.5 * ke2,
     })
 }
 
@@ -675,7 +719,7 @@ pub fn project_to_constraints(
     max_iter: u32,
     work: &mut TubeWork,
 ) -> Result<StepStats, StepError> {
-    work.inv_mass.update(tube, mats, rho);
+    work.inv_mass.update(tube, mats, rho, 1.0);
     let mut iterations = 0;
     let mut residual = constraint_values(&tube.q, mats, &mut work.c);
     while !(residual <= tol) {

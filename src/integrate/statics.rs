@@ -55,6 +55,7 @@ fn dof_map(tube: &Tube) -> (Vec<Vec<(usize, Vec3)>>, usize) {
                 axis[tan] = Some(tube.q[tan].normalize());
             }
             EndBc::Held => axis[pos] = None,
+            EndBc::Stuck => axis[pos] = Some(Vec3::z()),
             EndBc::Free => {}
         }
     }

@@ -30,7 +30,7 @@ pub fn side_view(scene: &Scene, tile: usize) -> Vec<Vec<(f64, f64)>> {
     lines
 }
 
-/// Bending, LJ and kinetic energy against time.
+/// Bending, LJ and kinetic energy against time (interval means).
 pub fn energies_plot(title: &str, series: &[crate::sim::Sample]) -> String {
     let pick = |f: fn(&crate::sim::Sample) -> f64| -> Vec<(f64, f64)> {
         series.iter().map(|s| (s.time, f(s))).collect()
@@ -42,19 +42,19 @@ pub fn energies_plot(title: &str, series: &[crate::sim::Sample]) -> String {
         series: vec![
             Series {
                 label: "bending".into(),
-                points: pick(|s| s.bending_energy),
+                points: pick(|s| s.bending_energy_mean),
                 style: Style::Line,
                 ..Default::default()
             },
             Series {
                 label: "LJ".into(),
-                points: pick(|s| s.lj_energy),
+                points: pick(|s| s.lj_energy_mean),
                 style: Style::Line,
                 ..Default::default()
             },
             Series {
                 label: "kinetic".into(),
-                points: pick(|s| s.kinetic_energy),
+                points: pick(|s| s.kinetic_energy_mean),
                 style: Style::Dashed,
                 ..Default::default()
             },
@@ -67,24 +67,32 @@ pub fn energies_plot(title: &str, series: &[crate::sim::Sample]) -> String {
 /// All figures of a compression state: (file name, SVG text), in a fixed order.
 pub fn compression_figures(st: &StageState, tile: usize) -> Vec<(String, String)> {
     let mut out = Vec::new();
-    let ss: Vec<(f64, f64)> = st
-        .series
+    let after: Vec<&crate::sim::Sample> = st.series.iter().filter(|s| s.strain > 0.0).collect();
+    let ss: Vec<(f64, f64)> = after
         .iter()
-        .filter(|s| s.strain > 0.0)
-        .map(|s| (s.strain, s.stress * 1e-6))
+        .map(|s| (s.strain_mean, s.stress_mean * 1e-6))
         .collect();
+    let single: Vec<(f64, f64)> = after.iter().map(|s| (s.strain, s.stress * 1e-6)).collect();
     out.push((
         "stress_strain.svg".to_string(),
         Plot {
             title: "nominal stress against nominal strain".into(),
             xlabel: "nominal strain".into(),
             ylabel: "nominal stress (MPa)".into(),
-            series: vec![Series {
-                label: "stress".into(),
-                points: ss,
-                style: Style::Line,
-                ..Default::default()
-            }],
+            series: vec![
+                Series {
+                    label: "single-step samples".into(),
+                    points: single,
+                    style: Style::Points,
+                    ..Default::default()
+                },
+                Series {
+                    label: "interval mean".into(),
+                    points: ss,
+                    style: Style::Line,
+                    ..Default::default()
+                },
+            ],
             ..Default::default()
         }
         .render(),

@@ -14,13 +14,13 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::model::{Diagnostics, EndBc, Generation, ModelParams, Punch, Scene, Tube, Vec3};
-use crate::sim::{Sample, StageState};
+use crate::sim::{IntervalSums, Sample, StageState};
 
 use super::IoError;
 use super::flat::{Scalar, flatten};
 
 /// Version tag at the start of every content hash stream; bump when the encoding changes.
-pub const CONTENT_HASH_TAG: &str = "turfsim-content-v2";
+pub const CONTENT_HASH_TAG: &str = "turfsim-content-v3";
 
 /// Canonical encoder feeding blake3 through a buffer (many tiny `update` calls are slow).
 struct Canon {
@@ -217,12 +217,18 @@ impl Canon {
         let Diagnostics {
             lj_capped,
             degenerate_contacts,
+            punch_attachments,
+            punch_detachments,
         } = diagnostics;
         self.field("diagnostics");
         self.field("lj_capped");
         self.u64(*lj_capped);
         self.field("degenerate_contacts");
         self.u64(*degenerate_contacts);
+        self.field("punch_attachments");
+        self.u64(*punch_attachments);
+        self.field("punch_detachments");
+        self.u64(*punch_detachments);
     }
 
     fn sample(&mut self, s: &Sample) {
@@ -239,7 +245,7 @@ impl Canon {
             stage_step,
             stage_steps_total,
             series,
-            residual_since_sample,
+            interval,
             snapshots,
             done,
         } = st;
@@ -260,8 +266,29 @@ impl Canon {
         for s in series {
             self.sample(s);
         }
-        self.field("residual_since_sample");
-        self.f64(*residual_since_sample);
+        let IntervalSums {
+            steps,
+            bending_energy,
+            lj_energy,
+            kinetic_energy,
+            punch_force,
+            support_force,
+            strain,
+            max_residual,
+        } = interval;
+        self.field("interval");
+        self.u64(*steps);
+        for x in [
+            bending_energy,
+            lj_energy,
+            kinetic_energy,
+            punch_force,
+            support_force,
+            strain,
+            max_residual,
+        ] {
+            self.f64(*x);
+        }
         self.field("snapshots");
         self.len(snapshots.len());
         for (label, sc) in snapshots {
@@ -279,7 +306,7 @@ impl Canon {
 }
 
 /// Names of the [`Sample`] fields in hashing and storage order.
-const SAMPLE_FIELDS: [&str; 9] = [
+const SAMPLE_FIELDS: [&str; super::layout::N_SERIES] = [
     "time",
     "bending_energy",
     "lj_energy",
@@ -289,14 +316,27 @@ const SAMPLE_FIELDS: [&str; 9] = [
     "strain",
     "stress",
     "constraint_residual",
+    "support_force",
+    "bending_energy_mean",
+    "lj_energy_mean",
+    "kinetic_energy_mean",
+    "punch_force_mean",
+    "support_force_mean",
+    "strain_mean",
+    "stress_mean",
+    "stuck_ends",
+    "punch_attachments",
+    "punch_detachments",
 ];
 
-/// Integer code of a boundary condition in files and hashes: 0 free, 1 clamped, 2 held.
+/// Integer code of a boundary condition in files and hashes: 0 free, 1 clamped, 2 held,
+/// 3 stuck.
 pub(crate) fn bc_code(bc: EndBc) -> u8 {
     match bc {
         EndBc::Free => 0,
         EndBc::Clamped => 1,
         EndBc::Held => 2,
+        EndBc::Stuck => 3,
     }
 }
 
@@ -306,6 +346,7 @@ pub(crate) fn bc_from_code(c: u8) -> Option<EndBc> {
         0 => Some(EndBc::Free),
         1 => Some(EndBc::Clamped),
         2 => Some(EndBc::Held),
+        3 => Some(EndBc::Stuck),
         _ => None,
     }
 }
@@ -405,9 +446,9 @@ mod tests {
 
     #[test]
     fn bc_codes_round_trip() {
-        for bc in [EndBc::Free, EndBc::Clamped, EndBc::Held] {
+        for bc in [EndBc::Free, EndBc::Clamped, EndBc::Held, EndBc::Stuck] {
             assert_eq!(bc_from_code(bc_code(bc)), Some(bc));
         }
-        assert_eq!(bc_from_code(3), None);
+        assert_eq!(bc_from_code(4), None);
     }
 }

@@ -15,7 +15,7 @@ use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 
 use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
-use crate::sim::{Sample, StageKind, StageState};
+use crate::sim::{IntervalSums, Sample, StageKind, StageState};
 
 use super::IoError;
 use super::flat::Scalar;
@@ -26,10 +26,14 @@ pub const SCENE_FORMAT: &str = "turfsim-scene";
 /// `format` attribute of a stage-state (checkpoint) file.
 pub const STATE_FORMAT: &str = "turfsim-state";
 /// The layout version written, and the newest one this build reads.
-pub const FORMAT_VERSION: u32 = 2;
+pub const FORMAT_VERSION: u32 = 3;
 
-/// Series columns: dataset name and units, in [`Sample`] field order.
-const SERIES_COLUMNS: [(&str, &str); 9] = [
+/// Number of series columns (fields of [`Sample`]).
+pub(super) const N_SERIES: usize = 20;
+
+/// Series columns: dataset name and units, in [`Sample`] field order. Columns named
+/// `*_mean` are interval means (see [`Sample`]); the others are instantaneous.
+const SERIES_COLUMNS: [(&str, &str); N_SERIES] = [
     ("time_us", "us"),
     ("bending_energy_aJ", "aJ"),
     ("lj_energy_aJ", "aJ"),
@@ -39,14 +43,24 @@ const SERIES_COLUMNS: [(&str, &str); 9] = [
     ("strain", "1"),
     ("stress_Pa", "Pa"),
     ("constraint_residual", "1"),
+    ("support_force_pN", "pN"),
+    ("bending_energy_mean_aJ", "aJ"),
+    ("lj_energy_mean_aJ", "aJ"),
+    ("kinetic_energy_mean_aJ", "aJ"),
+    ("punch_force_mean_pN", "pN"),
+    ("support_force_mean_pN", "pN"),
+    ("strain_mean", "1"),
+    ("stress_mean_Pa", "Pa"),
+    ("stuck_ends", "count"),
+    ("punch_attachments", "count"),
+    ("punch_detachments", "count"),
 ];
 
 /// Description of the boundary-condition codes, stored with `base_bc` and `top_bc`.
-const BC_CODES: &str =
-    "0 = free, 1 = clamped (position and tangent fixed), 2 = held (position prescribed)";
+const BC_CODES: &str = "0 = free, 1 = clamped (position and tangent fixed), 2 = held (position prescribed), 3 = stuck (x, y fixed, z free)";
 
 /// A sample's columns in file order (also the order the content hash uses).
-pub(super) fn sample_to_row(s: &Sample) -> [f64; 9] {
+pub(super) fn sample_to_row(s: &Sample) -> [f64; N_SERIES] {
     let Sample {
         time,
         bending_energy,
@@ -57,6 +71,17 @@ pub(super) fn sample_to_row(s: &Sample) -> [f64; 9] {
         strain,
         stress,
         constraint_residual,
+        support_force,
+        bending_energy_mean,
+        lj_energy_mean,
+        kinetic_energy_mean,
+        punch_force_mean,
+        support_force_mean,
+        strain_mean,
+        stress_mean,
+        stuck_ends,
+        punch_attachments,
+        punch_detachments,
     } = *s;
     [
         time,
@@ -68,10 +93,21 @@ pub(super) fn sample_to_row(s: &Sample) -> [f64; 9] {
         strain,
         stress,
         constraint_residual,
+        support_force,
+        bending_energy_mean,
+        lj_energy_mean,
+        kinetic_energy_mean,
+        punch_force_mean,
+        support_force_mean,
+        strain_mean,
+        stress_mean,
+        stuck_ends,
+        punch_attachments,
+        punch_detachments,
     ]
 }
 
-fn row_to_sample(r: [f64; 9]) -> Sample {
+fn row_to_sample(r: [f64; N_SERIES]) -> Sample {
     Sample {
         time: r[0],
         bending_energy: r[1],
@@ -82,6 +118,17 @@ fn row_to_sample(r: [f64; 9]) -> Sample {
         strain: r[6],
         stress: r[7],
         constraint_residual: r[8],
+        support_force: r[9],
+        bending_energy_mean: r[10],
+        lj_energy_mean: r[11],
+        kinetic_energy_mean: r[12],
+        punch_force_mean: r[13],
+        support_force_mean: r[14],
+        strain_mean: r[15],
+        stress_mean: r[16],
+        stuck_ends: r[17],
+        punch_attachments: r[18],
+        punch_detachments: r[19],
     }
 }
 
@@ -411,10 +458,14 @@ fn write_scene_into(c: &Ctx, g: &Group, scene: &Scene) -> Result<(), IoError> {
     let Diagnostics {
         lj_capped,
         degenerate_contacts,
+        punch_attachments,
+        punch_detachments,
     } = diagnostics;
     let dg = c.group(g, "diagnostics")?;
     c.put(&dg, "lj_capped", lj_capped)?;
     c.put(&dg, "degenerate_contacts", degenerate_contacts)?;
+    c.put(&dg, "punch_attachments", punch_attachments)?;
+    c.put(&dg, "punch_detachments", punch_detachments)?;
     write_tubes(c, g, tubes)
 }
 
@@ -455,7 +506,7 @@ pub fn write_state(path: &Path, state: &StageState) -> Result<(), IoError> {
         stage_step,
         stage_steps_total,
         series,
-        residual_since_sample,
+        interval,
         snapshots,
         done,
     } = state;
@@ -465,12 +516,30 @@ pub fn write_state(path: &Path, state: &StageState) -> Result<(), IoError> {
     c.put(&f, "stage_step", stage_step)?;
     c.put(&f, "stage_steps_total", stage_steps_total)?;
     c.put(&f, "done", &(*done as u8))?;
-    c.put(&f, "residual_since_sample", residual_since_sample)?;
+    let IntervalSums {
+        steps,
+        bending_energy,
+        lj_energy,
+        kinetic_energy,
+        punch_force,
+        support_force,
+        strain,
+        max_residual,
+    } = interval;
+    let ig = c.group(&f, "interval")?;
+    c.put(&ig, "steps", steps)?;
+    c.put(&ig, "bending_energy_sum_aJ", bending_energy)?;
+    c.put(&ig, "lj_energy_sum_aJ", lj_energy)?;
+    c.put(&ig, "kinetic_energy_sum_aJ", kinetic_energy)?;
+    c.put(&ig, "punch_force_sum_pN", punch_force)?;
+    c.put(&ig, "support_force_sum_pN", support_force)?;
+    c.put(&ig, "strain_sum", strain)?;
+    c.put(&ig, "max_residual", max_residual)?;
     write_scene_into(&c, &f, scene)?;
 
     let sg = c.group(&f, "series")?;
     c.put(&sg, "n_samples", &(series.len() as u64))?;
-    let rows: Vec<[f64; 9]> = series.iter().map(sample_to_row).collect();
+    let rows: Vec<[f64; N_SERIES]> = series.iter().map(sample_to_row).collect();
     for (j, (name, units)) in SERIES_COLUMNS.iter().enumerate() {
         let col: Vec<f64> = rows.iter().map(|r| r[j]).collect();
         c.dataset(&sg, name, &[col.len()], &col, units)?;
@@ -618,6 +687,8 @@ fn read_scene_from(c: &Ctx, g: &Group) -> Result<Scene, IoError> {
         diagnostics: Diagnostics {
             lj_capped: c.get(&dg, "lj_capped")?,
             degenerate_contacts: c.get(&dg, "degenerate_contacts")?,
+            punch_attachments: c.get(&dg, "punch_attachments")?,
+            punch_detachments: c.get(&dg, "punch_detachments")?,
         },
     })
 }
@@ -737,7 +808,19 @@ fn read_state_inner(c: &Ctx) -> Result<StageState, IoError> {
         stage_step: c.get(&f, "stage_step")?,
         stage_steps_total: c.get(&f, "stage_steps_total")?,
         series,
-        residual_since_sample: c.get(&f, "residual_since_sample")?,
+        interval: {
+            let ig = c.open_group(&f, "interval")?;
+            IntervalSums {
+                steps: c.get(&ig, "steps")?,
+                bending_energy: c.get(&ig, "bending_energy_sum_aJ")?,
+                lj_energy: c.get(&ig, "lj_energy_sum_aJ")?,
+                kinetic_energy: c.get(&ig, "kinetic_energy_sum_aJ")?,
+                punch_force: c.get(&ig, "punch_force_sum_pN")?,
+                support_force: c.get(&ig, "support_force_sum_pN")?,
+                strain: c.get(&ig, "strain_sum")?,
+                max_residual: c.get(&ig, "max_residual")?,
+            }
+        },
         snapshots,
         done,
     };

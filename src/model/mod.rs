@@ -8,6 +8,6 @@ pub mod tube;
 pub mod units;
 
 pub use element::ElementMatrices;
-pub use params::{ModelParams, ParamError};
+pub use params::{ModelParams, ParamError, PunchStick};
 pub use scene::{Diagnostics, Generation, Punch, Scene};
 pub use tube::{EndBc, Tube, Vec3};

@@ -86,6 +86,26 @@ pub struct ModelParams {
     /// see `integrate::leapfrog::advance_tube`). A numerical setting: the converged states
     /// differ only within `constraint_tol`. Checkpoints of a campaign fall on multiples of it.
     pub jacobian_refresh_steps: u64,
+    /// How a free tube end that reaches the punch sticks to it (SPEC 4): `lateral` (the
+    /// paper: no slip in x, y; z under the LJ wall law, so it can detach and stick again)
+    /// or `rigid` (x, y and z held at the punch, the rule of model 3, kept for comparison).
+    pub punch_stick: PunchStick,
+    /// Lumped mass of each tube's top node as a multiple of its HRZ value (half an interior
+    /// node's), dimensionless. The top node alone meets the punch; at 1 its contact with a
+    /// wall on the LJ linear branch has omega dt = 2.77 at 2 ps (beyond the leapfrog's 2),
+    /// at 2 (an interior node's mass) 1.96. Measured in docs/compression.md.
+    pub top_mass_factor: f64,
+}
+
+/// The stick rule at the punch (see [`ModelParams::punch_stick`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum PunchStick {
+    /// No slip in x, y; the normal force is the LJ wall law (the paper's rule).
+    #[default]
+    Lateral,
+    /// The end is held in x, y and z at the punch (model 3's rule).
+    Rigid,
 }
 
 impl Default for ModelParams {
@@ -107,6 +127,8 @@ impl Default for ModelParams {
             constraint_tol: 1.0e-10,
             punch_speed_um_per_us: 3.0,
             jacobian_refresh_steps: 8,
+            punch_stick: PunchStick::Lateral,
+            top_mass_factor: 2.0,
         }
     }
 }
@@ -164,6 +186,13 @@ impl ModelParams {
         positive("time_step_us", self.time_step_us, "us")?;
         positive("constraint_tol", self.constraint_tol, "dimensionless")?;
         non_negative("punch_speed_um_per_us", self.punch_speed_um_per_us, "um/us")?;
+        if !(self.top_mass_factor.is_finite() && (1.0..=16.0).contains(&self.top_mass_factor)) {
+            return Err(ParamError::OutOfRange {
+                key: "top_mass_factor",
+                value: self.top_mass_factor,
+                why: "must be a finite number from 1 (the HRZ mass) to 16",
+            });
+        }
         let r_eq = 2f64.powf(1.0 / 6.0) * self.lj_sigma_um;
         if self.lj_r_min_um >= r_eq {
             return Err(ParamError::OutOfRange {

@@ -39,6 +39,10 @@ pub struct Diagnostics {
     pub lj_capped: u64,
     /// Contact evaluations with (near) coincident centre lines (no direction; force skipped).
     pub degenerate_contacts: u64,
+    /// Tube ends that stuck to the punch (first contacts and re-sticks), cumulative.
+    pub punch_attachments: u64,
+    /// Stuck ends that detached from the punch (pulled past the cut-off), cumulative.
+    pub punch_detachments: u64,
 }
 
 /// The whole simulated system.

@@ -24,8 +24,20 @@ pub enum EndBc {
     Free,
     /// Position and tangent fixed.
     Clamped,
-    /// Position prescribed (by the stepper's caller, e.g. stuck to the punch); tangent free.
+    /// Position prescribed (by the stepper's caller: the rigid punch hold kept for
+    /// comparison, `punch_stick = "rigid"`); tangent free.
     Held,
+    /// Stuck to the punch without slip (the paper's rule, `punch_stick = "lateral"`): x and y
+    /// fixed where the end stuck, z free under the LJ wall law (so the end can detach);
+    /// tangent free.
+    Stuck,
+}
+
+impl EndBc {
+    /// Held or stuck: the end is attached to the punch.
+    pub fn on_punch(self) -> bool {
+        matches!(self, EndBc::Held | EndBc::Stuck)
+    }
 }
 
 /// One tube: state only (positions, velocities, multipliers, boundary conditions).

@@ -12,7 +12,7 @@ use rayon::prelude::*;
 
 use crate::integrate::EndLoads;
 use crate::integrate::leapfrog::{StepConfig, StepError, TubeWork, advance_tube};
-use crate::model::{ElementMatrices, EndBc, Scene, Vec3};
+use crate::model::{ElementMatrices, EndBc, PunchStick, Scene, Vec3};
 
 /// What a force field reports for one evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -21,6 +21,8 @@ pub struct FieldReport {
     pub energy: f64,
     /// Force of the turf on the punch through the wall law (upward positive), pN.
     pub punch_force: f64,
+    /// Force of the substrate wall on the turf's nodes (upward positive), pN.
+    pub substrate_force: f64,
     /// Evaluations below the LJ capping distance.
     pub capped: u64,
     /// Degenerate (coincident) contact evaluations.
@@ -49,10 +51,23 @@ impl ForceField for NoField {
 pub struct StepReport {
     /// Interaction energy at the start of the step, aJ.
     pub field_energy: f64,
-    /// Total force of the turf on the punch (wall law + stuck tube ends), pN.
+    /// Total force of the turf on the punch (wall law, plus the reactions of rigidly held
+    /// ends), upward positive, pN.
     pub punch_force: f64,
     /// Total force of the tubes on their base supports, z component, pN.
     pub base_force_z: f64,
+    /// Total upward force of the supports on the turf: the base clamps' reactions
+    /// (-`base_force_z`) plus the substrate wall's LJ force, pN. Quasi-statically it
+    /// balances `punch_force`.
+    pub support_force: f64,
+    /// Bending energy at the start of the step, aJ.
+    pub bending_energy: f64,
+    /// Kinetic energy at the new half-step velocities, aJ.
+    pub kinetic_energy: f64,
+    /// Tube ends on the punch after the step.
+    pub stuck_ends: usize,
+    /// Stuck ends that detached in this step.
+    pub newly_detached: usize,
     /// Worst constraint residual over the tubes.
     pub max_residual: f64,
     /// Most projection iterations of any tube.
@@ -86,8 +101,8 @@ pub enum SimError {
     },
 }
 
-/// Height below the punch face at which a stuck tube end is held: radius plus the LJ
-/// equilibrium wall distance, um.
+/// Height below the punch face at which a free tube end sticks (and a rigidly held one is
+/// held): radius plus the LJ equilibrium wall distance, um.
 pub fn stick_gap(scene: &Scene) -> f64 {
     0.5 * scene.params.outer_diameter_um + scene.params.lj_r_eq()
 }
@@ -189,6 +204,7 @@ impl<F: ForceField> Engine<F> {
                 .zip(works.par_iter_mut())
                 .enumerate()
                 .map(|(i, (tube, work))| {
+                    // Only a rigid hold prescribes the position; a stuck end moves in z.
                     let held = match (tube.top, punch_next) {
                         (EndBc::Held, Some(z)) => {
                             let r = tube.pos(tube.n_elem());
@@ -220,6 +236,8 @@ impl<F: ForceField> Engine<F> {
                     rep.max_iterations = rep.max_iterations.max(st.iterations);
                     rep.total_iterations += st.iterations as u64;
                     rep.base_force_z += st.base_force.z;
+                    rep.bending_energy += st.bending_energy;
+                    rep.kinetic_energy += st.kinetic_energy;
                     if scene.tubes[i].top == EndBc::Held {
                         rep.punch_force += st.top_force.z;
                     }
@@ -234,25 +252,48 @@ impl<F: ForceField> Engine<F> {
                 }
             }
         }
+        rep.support_force = fr.substrate_force - rep.base_force_z;
         scene.time += cfg.dt;
         scene.step += 1;
         scene.diagnostics.lj_capped += fr.capped;
         scene.diagnostics.degenerate_contacts += fr.degenerate;
         if let (Some(punch), Some(z)) = (scene.punch.as_mut(), punch_next) {
             punch.z = z;
+            // Stick where the wall force vanishes (wall distance r_eq); a stuck end detaches
+            // only past the cut-off r2, where the wall no longer acts (hysteresis r_eq..r2).
+            let release = z - 0.5 * p.outer_diameter_um - p.cutoff_um;
             for t in scene.tubes.iter_mut() {
                 let top = t.q.len() - 2;
-                if t.top == EndBc::Free && t.q[top].z >= z - gap {
-                    t.top = EndBc::Held;
-                    t.q[top].z = z - gap;
-                    t.v[top] = Vec3::new(0.0, 0.0, -punch.speed);
-                    rep.newly_stuck += 1;
+                match t.top {
+                    EndBc::Free if t.q[top].z >= z - gap => {
+                        match p.punch_stick {
+                            PunchStick::Rigid => {
+                                t.top = EndBc::Held;
+                                t.q[top].z = z - gap;
+                                t.v[top] = Vec3::new(0.0, 0.0, -punch.speed);
+                            }
+                            PunchStick::Lateral => {
+                                t.top = EndBc::Stuck;
+                                t.v[top].x = 0.0;
+                                t.v[top].y = 0.0;
+                            }
+                        }
+                        rep.newly_stuck += 1;
+                    }
+                    EndBc::Stuck if t.q[top].z < release => {
+                        t.top = EndBc::Free;
+                        rep.newly_detached += 1;
+                    }
+                    _ => {}
                 }
             }
             if rep.newly_stuck > 0 && punch.z_first_contact.is_none() {
                 punch.z_first_contact = Some(z);
             }
+            scene.diagnostics.punch_attachments += rep.newly_stuck as u64;
+            scene.diagnostics.punch_detachments += rep.newly_detached as u64;
         }
+        rep.stuck_ends = scene.tubes.iter().filter(|t| t.top.on_punch()).count();
         Ok(rep)
     }
 }
@@ -263,6 +304,7 @@ impl ForceField for crate::contact::ContactEngine {
         FieldReport {
             energy: r.lj_energy + r.wall_energy,
             punch_force: r.punch_force,
+            substrate_force: r.substrate_force,
             capped: r.capped,
             degenerate: r.degenerate,
         }

@@ -6,5 +6,5 @@ pub mod stage;
 pub mod stages;
 
 pub use engine::{Engine, FieldReport, ForceField, NoField, SimError, StepReport};
-pub use stage::{Sample, StageKind, StageState};
+pub use stage::{IntervalSums, Sample, StageKind, StageState};
 pub use stages::{CompressSettings, RelaxSettings};

@@ -51,26 +51,88 @@ impl StageKind {
 }
 
 /// One sample of the time series a stage records, internal units.
+///
+/// Two kinds of value: *instantaneous* ones, of the last step before the sample, and
+/// *interval means* (`*_mean`), the average over every step since the previous sample,
+/// accumulated step by step in [`IntervalSums`]. The punch force of a compressed turf rings
+/// at periods of a few steps to a few hundred (stuck ends, contacts snapping); one value
+/// per interval aliases that ringing into noise of either sign, the mean does not. Forces
+/// and potential energies are those of the configuration q_n a step starts from (where
+/// the forces were evaluated), the kinetic energy is at the step's new half-step
+/// velocities, strain is that of the punch position of q_n for the means and of the state
+/// after the step for `strain`.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
 pub struct Sample {
-    /// Simulated time, us.
+    /// Simulated time (after the step), us.
     pub time: f64,
     /// Bending (strain) energy, aJ.
     pub bending_energy: f64,
-    /// Lennard-Jones energy, aJ.
+    /// Lennard-Jones energy (tube-tube and walls), aJ.
     pub lj_energy: f64,
     /// Kinetic energy, aJ.
     pub kinetic_energy: f64,
-    /// Punch height, um (NaN without a punch).
+    /// Punch height (after the step), um (NaN without a punch).
     pub punch_z: f64,
-    /// Punch force (downward positive reaction of the turf on the punch), pN.
+    /// Punch force (upward positive force of the turf on the punch), pN.
     pub punch_force: f64,
-    /// Nominal strain (0 before first contact).
+    /// Nominal strain after the step (0 before first contact).
     pub strain: f64,
     /// Nominal stress = punch force / cell area, Pa.
     pub stress: f64,
     /// Worst constraint residual since the previous sample.
     pub constraint_residual: f64,
+    /// Upward force of the supports (base clamps + substrate wall) on the turf, pN.
+    pub support_force: f64,
+    /// Interval mean of the bending energy, aJ.
+    pub bending_energy_mean: f64,
+    /// Interval mean of the LJ energy, aJ.
+    pub lj_energy_mean: f64,
+    /// Interval mean of the kinetic energy, aJ.
+    pub kinetic_energy_mean: f64,
+    /// Interval mean of the punch force, pN.
+    pub punch_force_mean: f64,
+    /// Interval mean of the support force, pN.
+    pub support_force_mean: f64,
+    /// Interval mean of the nominal strain.
+    pub strain_mean: f64,
+    /// Interval mean of the nominal stress (punch force mean / cell area), Pa.
+    pub stress_mean: f64,
+    /// Tube ends on the punch at the sample (a count).
+    pub stuck_ends: f64,
+    /// Attachments of tube ends to the punch since the scene began (a count).
+    pub punch_attachments: f64,
+    /// Detachments of tube ends from the punch since the scene began (a count).
+    pub punch_detachments: f64,
+}
+
+/// Running sums over the steps since the last sample, from which the interval means of the
+/// next [`Sample`] are formed. Kept in the [`StageState`] (and its checkpoints), so a series
+/// does not depend on how a run is cut into calls. Summed in step order.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize, Default)]
+pub struct IntervalSums {
+    /// Steps summed.
+    pub steps: u64,
+    /// Sum of the bending energy, aJ.
+    pub bending_energy: f64,
+    /// Sum of the LJ energy, aJ.
+    pub lj_energy: f64,
+    /// Sum of the kinetic energy, aJ.
+    pub kinetic_energy: f64,
+    /// Sum of the punch force, pN.
+    pub punch_force: f64,
+    /// Sum of the support force, pN.
+    pub support_force: f64,
+    /// Sum of the nominal strain.
+    pub strain: f64,
+    /// Worst constraint residual (max |c| / L_e).
+    pub max_residual: f64,
+}
+
+impl IntervalSums {
+    /// Mean of a sum over the interval (NaN for an empty interval).
+    pub fn mean(&self, sum: f64) -> f64 {
+        sum / self.steps as f64
+    }
 }
 
 /// Everything a stage needs to continue: the scene plus the stage's own progress.
@@ -86,10 +148,10 @@ pub struct StageState {
     pub stage_steps_total: u64,
     /// Recorded series (appended at the stage's sampling interval).
     pub series: Vec<Sample>,
-    /// Worst constraint residual (max |c| / L_e) of the steps since the last sample: the
-    /// next sample's `constraint_residual`. Kept in the state so that the series does not
-    /// depend on how a run is cut into calls (checkpoint chunks, interruptions).
-    pub residual_since_sample: f64,
+    /// Sums over the steps since the last sample: the next sample's interval means and
+    /// worst constraint residual. Kept in the state so that the series does not depend on
+    /// how a run is cut into calls (checkpoint chunks, interruptions).
+    pub interval: IntervalSums,
     /// Snapshots kept for later measurements (e.g. binormals at set instants), by label.
     pub snapshots: Vec<(String, Scene)>,
     /// True once the stage has finished.

@@ -8,8 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::engine::{Engine, ForceField, SimError, StepReport, stick_gap};
-use super::stage::{Sample, StageKind, StageState};
-use crate::integrate::leapfrog::kinetic_energy;
+use super::stage::{IntervalSums, Sample, StageKind, StageState};
 use crate::model::{Punch, Scene};
 
 /// Settings of the relaxation stage.
@@ -75,18 +74,6 @@ pub fn bending_energy<F: ForceField>(scene: &Scene, engine: &mut Engine<F>) -> f
         .sum()
 }
 
-/// Total kinetic energy of a scene (half-step velocities), aJ.
-pub fn kinetic<F: ForceField>(scene: &Scene, engine: &mut Engine<F>) -> f64 {
-    let rho = scene.params.mass_per_length_fg_per_um;
-    let mats = engine.matrices(scene);
-    scene
-        .tubes
-        .iter()
-        .zip(mats)
-        .map(|(t, m)| kinetic_energy(t, m, rho))
-        .sum()
-}
-
 /// Nominal strain of a scene with a punch: travel since first contact / height at first
 /// contact (0 before contact).
 pub fn nominal_strain(scene: &Scene) -> f64 {
@@ -120,7 +107,7 @@ pub fn start_relax(
         stage_step: 0,
         stage_steps_total: total,
         series: Vec::new(),
-        residual_since_sample: 0.0,
+        interval: IntervalSums::default(),
         snapshots,
         done: total == 0,
     }
@@ -158,31 +145,53 @@ pub fn start_compress(
         stage_step: 0,
         stage_steps_total: total,
         series: Vec::new(),
-        residual_since_sample: 0.0,
+        interval: IntervalSums::default(),
         snapshots,
         done: false,
     }
 }
 
-fn sample<F: ForceField>(
-    st: &StageState,
-    rep: &StepReport,
-    residual: f64,
-    engine: &mut Engine<F>,
-) -> Sample {
+/// The sample that closes an interval: instantaneous values of the last step `rep` and
+/// the means of `st.interval` (which the caller then resets).
+fn sample(st: &StageState, rep: &StepReport) -> Sample {
     let scene = &st.scene;
-    let strain = nominal_strain(scene);
+    let acc = &st.interval;
+    let area = scene.cell_area();
+    let d = &scene.diagnostics;
     Sample {
         time: scene.time,
-        bending_energy: bending_energy(scene, engine),
+        bending_energy: rep.bending_energy,
         lj_energy: rep.field_energy,
-        kinetic_energy: kinetic(scene, engine),
+        kinetic_energy: rep.kinetic_energy,
         punch_z: scene.punch.map_or(f64::NAN, |p| p.z),
         punch_force: rep.punch_force,
-        strain,
-        stress: rep.punch_force / scene.cell_area(),
-        constraint_residual: residual,
+        strain: nominal_strain(scene),
+        stress: rep.punch_force / area,
+        constraint_residual: acc.max_residual,
+        support_force: rep.support_force,
+        bending_energy_mean: acc.mean(acc.bending_energy),
+        lj_energy_mean: acc.mean(acc.lj_energy),
+        kinetic_energy_mean: acc.mean(acc.kinetic_energy),
+        punch_force_mean: acc.mean(acc.punch_force),
+        support_force_mean: acc.mean(acc.support_force),
+        strain_mean: acc.mean(acc.strain),
+        stress_mean: acc.mean(acc.punch_force) / area,
+        stuck_ends: rep.stuck_ends as f64,
+        punch_attachments: d.punch_attachments as f64,
+        punch_detachments: d.punch_detachments as f64,
     }
+}
+
+/// Add one step to the interval sums (`strain`: the strain the step's forces belong to).
+fn accumulate(acc: &mut IntervalSums, rep: &StepReport, strain: f64) {
+    acc.steps += 1;
+    acc.bending_energy += rep.bending_energy;
+    acc.lj_energy += rep.field_energy;
+    acc.kinetic_energy += rep.kinetic_energy;
+    acc.punch_force += rep.punch_force;
+    acc.support_force += rep.support_force;
+    acc.strain += strain;
+    acc.max_residual = acc.max_residual.max(rep.max_residual);
 }
 
 /// Run a relax or compress stage to its end in one call of [`advance`] (so the samples do
@@ -214,10 +223,11 @@ pub fn advance<F: ForceField>(
     };
     let mut taken = 0;
     while !st.done && taken < max_steps {
+        let strain_before = nominal_strain(&st.scene);
         let rep = engine.step(&mut st.scene, st.stage_step)?;
         st.stage_step += 1;
         taken += 1;
-        st.residual_since_sample = st.residual_since_sample.max(rep.max_residual);
+        accumulate(&mut st.interval, &rep, strain_before);
         if st.kind == StageKind::Compress {
             // Snapshots at every multiple of the snapshot strain.
             let strain = nominal_strain(&st.scene);
@@ -239,8 +249,8 @@ pub fn advance<F: ForceField>(
             }
         }
         if st.stage_step.is_multiple_of(every) || st.done || st.stage_step == st.stage_steps_total {
-            let s = sample(st, &rep, st.residual_since_sample, engine);
-            st.residual_since_sample = 0.0;
+            let s = sample(st, &rep);
+            st.interval = IntervalSums::default();
             st.series.push(s);
             progress(st.stage_step, st.stage_steps_total);
             if st.kind == StageKind::Relax {
@@ -250,7 +260,8 @@ pub fn advance<F: ForceField>(
                 if relax.until_equilibrium && st.series.len() >= 3 {
                     let n = st.series.len();
                     let calm = st.series[n - 3..].iter().all(|s| {
-                        s.kinetic_energy <= relax.equilibrium_ke_fraction * s.bending_energy.abs()
+                        s.kinetic_energy_mean
+                            <= relax.equilibrium_ke_fraction * s.bending_energy_mean.abs()
                     });
                     if calm {
                         st.done = true;

@@ -241,6 +241,9 @@ pub fn work_precision(
                 max_iter: 50,
                 // The model's default, so the wall times are those of a production run.
                 jacobian_refresh: p.jacobian_refresh_steps,
+                // A lone tube under a dead load: the top mass changes the path to
+                // equilibrium, not the equilibrium; plain HRZ as in the validation.
+                top_mass_factor: 1.0,
             };
             let ext = vec![Vec3::zeros(); tube.q.len()];
             let loads = EndLoads {

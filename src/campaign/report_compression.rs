@@ -1,0 +1,700 @@
+//! The compression part of `campaign report`: per-job measurements with their failures,
+//! ensembles per grid point (mean, standard deviation and a 95 % bootstrap interval of
+//! every quantity), the comparison with the paper (Table 2, sigma_b / E, eq. (19), the
+//! Fig. 10 ordering, Fig. 14 alignment), fits with bootstrap intervals, and the figures
+//! (ensemble stress-strain bands, also normalised by l as in Fig. 10; sigma_b against l
+//! with error bars as in Fig. 9a).
+//!
+//! Determinism: every bootstrap seed is [`seed_for`] of the campaign hash and a label
+//! naming the quantity and grid point, so the report is byte-identical from run to run.
+//! A measurement that failed (flagged in `analysis::measure`) enters no mean, interval or
+//! fit: tables count it under "failed" and list its cause.
+
+use std::collections::BTreeMap;
+use std::fmt::Write as _;
+
+use super::report::JobResult;
+use crate::analysis::ensemble::{Interval, diff_interval, fit_interval, interval, seed_for};
+use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
+use crate::io::svg::{Plot, Series, Style};
+use crate::model::units::density_to_g_per_cm3;
+
+/// Strain step of the common grid the ensemble curves are interpolated on.
+const CURVE_STEP: f64 = 0.001;
+
+/// One grid point: (rho_S, alpha in degrees) and its jobs with compression results.
+struct Point<'a> {
+    rho: f64,
+    alpha_deg: f64,
+    jobs: Vec<(&'a JobResult, &'a Measurements)>,
+}
+
+impl Point<'_> {
+    fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
+        format!("rho_S = {}, alpha = {}", self.rho, alpha(self.alpha_deg))
+    }
+
+    fn key(&self) -> String {
+        format!("{}|{}", self.rho, self.alpha_deg)
+    }
+
+    fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
+        self.jobs.iter().map(|(j, m)| f(j, m)).collect()
+    }
+}
+
+/// A quantity reported per grid point.
+struct Quantity {
+    name: &'static str,
+    unit: &'static str,
+    decimals: usize,
+    get: fn(&JobResult, &Measurements) -> f64,
+}
+
+fn l_of(j: &JobResult) -> f64 {
+    j.after
+        .as_ref()
+        .map_or(f64::NAN, |s| s.line_density_per_um2)
+}
+
+fn k_of(j: &JobResult) -> f64 {
+    j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um)
+}
+
+fn alignment_at(m: &Measurements, instant: &str) -> f64 {
+    m.alignment
+        .iter()
+        .find(|o| o.instant == instant)
+        .map_or(f64::NAN, |o| o.alignment)
+}
+
+const QUANTITIES: [Quantity; 13] = [
+    Quantity {
+        name: "E",
+        unit: "MPa",
+        decimals: 2,
+        get: |_, m| m.response.modulus_mpa,
+    },
+    Quantity {
+        name: "first peak",
+        unit: "MPa",
+        decimals: 3,
+        get: |_, m| m.response.peak_stress_mpa,
+    },
+    Quantity {
+        name: "peak strain",
+        unit: "1",
+        decimals: 4,
+        get: |_, m| m.response.peak_strain,
+    },
+    Quantity {
+        name: "load drop after the peak",
+        unit: "1",
+        decimals: 3,
+        get: |_, m| m.response.load_drop,
+    },
+    Quantity {
+        name: "sigma_b",
+        unit: "MPa",
+        decimals: 4,
+        get: |_, m| m.response.sigma_b_mpa,
+    },
+    Quantity {
+        name: "sigma_b / E",
+        unit: "1",
+        decimals: 4,
+        get: |_, m| m.response.sigma_b_mpa / m.response.modulus_mpa,
+    },
+    Quantity {
+        name: "lambda (turf mean)",
+        unit: "um",
+        decimals: 3,
+        get: |_, m| m.wavelength_um,
+    },
+    Quantity {
+        name: "lambda (turf median)",
+        unit: "um",
+        decimals: 3,
+        get: |_, m| m.wavelength_quartiles_um[1],
+    },
+    Quantity {
+        name: "mass density",
+        unit: "g/cm^3",
+        decimals: 5,
+        get: |j, _| {
+            j.after.as_ref().map_or(f64::NAN, |s| {
+                density_to_g_per_cm3(s.mass_density_fg_per_um3)
+            })
+        },
+    },
+    Quantity {
+        name: "K after relaxation",
+        unit: "1/um",
+        decimals: 4,
+        get: |j, _| k_of(j),
+    },
+    Quantity {
+        name: "l",
+        unit: "1/um^2",
+        decimals: 2,
+        get: |j, _| l_of(j),
+    },
+    Quantity {
+        name: "gamma",
+        unit: "1/um",
+        decimals: 4,
+        get: |j, _| j.gamma.unwrap_or(f64::NAN),
+    },
+    Quantity {
+        name: "quasi-static balance",
+        unit: "1",
+        decimals: 4,
+        get: |_, m| m.response.balance,
+    },
+];
+
+/// Instants of Fig. 14, in order.
+const INSTANTS: [&str; 4] = ["generated", "relaxed", "before_peak", "strain_0.1"];
+
+/// A value or "-".
+fn num(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "-".to_string()
+    }
+}
+
+/// A value, or "failed" when its measurement failed.
+fn num_or_failed(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "failed".to_string()
+    }
+}
+
+/// Mean and interval of the values on a common strain grid: (strain, mean, lo, hi) where
+/// at least two curves reach the strain.
+fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)> {
+    let max = curves
+        .iter()
+        .filter_map(|c| c.last().map(|p| p.0))
+        .fold(0.0f64, f64::max);
+    let steps = (max / CURVE_STEP).floor() as usize;
+    let mut out = Vec::new();
+    for k in 1..=steps {
+        let e = k as f64 * CURVE_STEP;
+        let vals: Vec<f64> = curves.iter().map(|c| interpolate(c, e)).collect();
+        let iv = interval(&vals, seed.wrapping_add(k as u64));
+        if iv.n >= 1 {
+            out.push((e, iv));
+        }
+    }
+    out
+}
+
+/// Linear interpolation of a curve sorted by x at x = e (NaN outside it).
+fn interpolate(c: &[(f64, f64)], e: f64) -> f64 {
+    let i = c.partition_point(|p| p.0 < e);
+    if i == 0 || i >= c.len() {
+        return f64::NAN;
+    }
+    let (a, b) = (c[i - 1], c[i]);
+    let t = (e - a.0) / (b.0 - a.0).max(1e-300);
+    a.1 + t * (b.1 - a.1)
+}
+
+/// Write the compression section into `md` and its files into `files`; fits go into the
+/// fits CSV `fcsv`. `comp` are the jobs with a compression and a relaxed state, in
+/// planning order. `alpha` prints an angle.
+pub(super) fn write_compression(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    fcsv: &mut String,
+    comp: &[(&JobResult, &Measurements)],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    // Grid points in planning order.
+    let mut points: Vec<Point> = Vec::new();
+    for &(j, m) in comp {
+        let (rho, al) = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
+        match points
+            .iter_mut()
+            .find(|p| p.rho == rho && p.alpha_deg == al)
+        {
+            Some(p) => p.jobs.push((j, m)),
+            None => points.push(Point {
+                rho,
+                alpha_deg: al,
+                jobs: vec![(j, m)],
+            }),
+        }
+    }
+    let seed = |label: &str| seed_for(campaign_hash, label);
+
+    per_job_table(md, files, comp, alpha);
+
+    // ---- Ensembles per grid point.
+    let _ = writeln!(md, "\n### Ensembles per grid point\n");
+    let _ = writeln!(
+        md,
+        "Each cell: mean [95 % bootstrap interval of the mean] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Bootstrap: 2000 resamples of the realizations, percentile interval, seed from the campaign hash. Failed measurements (previous table) are left out.\n"
+    );
+    let mut ecsv = String::from("rho_s_per_um2,alpha_deg,quantity,unit,n,mean,std,lo95,hi95\n");
+    let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
+    let _ = writeln!(md, "| quantity | {} |", header.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
+    let mut rows: Vec<(String, usize, Vec<Interval>)> = QUANTITIES
+        .iter()
+        .map(|q| {
+            let ivs = points
+                .iter()
+                .map(|p| interval(&p.values(&q.get), seed(&format!("{}@{}", q.name, p.key()))))
+                .collect();
+            (format!("{} ({})", q.name, q.unit), q.decimals, ivs)
+        })
+        .collect();
+    for inst in INSTANTS {
+        let ivs = points
+            .iter()
+            .map(|p| {
+                interval(
+                    &p.values(&|_, m| alignment_at(m, inst)),
+                    seed(&format!("alignment {inst}@{}", p.key())),
+                )
+            })
+            .collect();
+        rows.push((format!("binormal alignment, {inst} (1)"), 3, ivs));
+    }
+    for (name, d, ivs) in &rows {
+        let cells: Vec<String> = ivs.iter().map(|iv| iv.fmt(*d)).collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        for (p, iv) in points.iter().zip(ivs) {
+            let _ = writeln!(
+                ecsv,
+                "{},{},\"{}\",,{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, name, iv.n, iv.mean, iv.std, iv.lo, iv.hi
+            );
+        }
+    }
+    files.insert("ensembles.csv".into(), ecsv);
+
+    modulus_definitions(md, &points, alpha);
+    paper_comparison(md, &points, &rows, campaign_hash, alpha);
+    fits(md, fcsv, &points, campaign_hash);
+    figures(files, &points, campaign_hash, alpha);
+}
+
+/// Per-job table: every measurement, failures named, with the balance and stick counts.
+fn per_job_table(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    comp: &[(&JobResult, &Measurements)],
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let _ = writeln!(md, "\n### Measurements per job\n");
+    let _ = writeln!(
+        md,
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: fit between 20 and 60 % of the first peak on the rising branch (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
+    let mut csv = String::from(
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fixed_window_MPa,E_steepest_MPa,E_secant_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+    );
+    let mut causes = Vec::new();
+    for &(j, m) in comp {
+        let r = &m.response;
+        let (st, _) = j.compress.as_ref().unwrap();
+        let d = &st.scene.diagnostics;
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} / {} |",
+            &j.id[..12],
+            j.params.seed_density_per_um2,
+            alpha(j.params.cone_angle_deg),
+            num_or_failed(r.modulus_mpa, 2),
+            num_or_failed(r.peak_stress_mpa, 3),
+            num(r.peak_strain, 4),
+            num(r.load_drop, 3),
+            num_or_failed(r.sigma_b_mpa, 4),
+            num_or_failed(r.sigma_b_mpa / r.modulus_mpa, 4),
+            num(m.wavelength_um, 3),
+            num(m.wavelength_quartiles_um[1], 3),
+            num(r.balance, 4),
+            d.punch_attachments,
+            d.punch_detachments
+        );
+        for f in &r.flags {
+            causes.push(format!("- `{}`: {f}", &j.id[..12]));
+        }
+        let q = m.wavelength_quartiles_um;
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
+            j.id,
+            j.params.seed_density_per_um2,
+            j.params.cone_angle_deg,
+            j.params.realization,
+            r.modulus_mpa,
+            r.modulus_fixed_window_mpa,
+            r.modulus_steepest_mpa,
+            r.modulus_secant_mpa,
+            r.peak_stress_mpa,
+            r.peak_strain,
+            r.load_drop,
+            r.sigma_b_mpa,
+            r.sigma_b_mpa / r.modulus_mpa,
+            m.wavelength_um,
+            q[0],
+            q[1],
+            q[2],
+            r.balance,
+            d.punch_attachments,
+            d.punch_detachments,
+            r.flags.join("; ").replace('"', "'")
+        );
+    }
+    if causes.is_empty() {
+        let _ = writeln!(md, "\nNo measurement failed.");
+    } else {
+        let _ = writeln!(md, "\nFailed measurements and their causes:\n");
+        for c in causes {
+            let _ = writeln!(md, "{c}");
+        }
+    }
+    files.insert("compression_jobs.csv".into(), csv);
+}
+
+/// The spread of four definitions of E across realizations (coefficient of variation per
+/// grid point): the measurement behind the choice of the reported definition.
+fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) -> String) {
+    let _ = writeln!(md, "\n### Definitions of E and their spread\n");
+    let _ = writeln!(
+        md,
+        "Coefficient of variation (sd / mean) over realizations of four definitions of the initial modulus, on the same curves; mean in MPa in brackets. The reported E is the first. A value <= 0 counts as failed here too.\n"
+    );
+    let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
+    let _ = writeln!(md, "| definition | {} |", header.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
+    type Get = fn(&Measurements) -> f64;
+    let defs: [(&str, Get); 4] = [
+        ("fit between 20 and 60 % of the peak (reported)", |m| {
+            m.response.modulus_mpa
+        }),
+        ("fixed window 0.0025..0.02", |m| {
+            m.response.modulus_fixed_window_mpa
+        }),
+        ("steepest 0.005 of strain before the peak", |m| {
+            m.response.modulus_steepest_mpa
+        }),
+        ("secant origin to peak", |m| m.response.modulus_secant_mpa),
+    ];
+    for (name, get) in defs {
+        let cells: Vec<String> = points
+            .iter()
+            .map(|p| {
+                let v: Vec<f64> = p
+                    .jobs
+                    .iter()
+                    .map(|(_, m)| get(m))
+                    .filter(|x| x.is_finite() && *x > 0.0)
+                    .collect();
+                let n = v.len() as f64;
+                let mean = v.iter().sum::<f64>() / n;
+                let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+                let failed = p.jobs.len() - v.len();
+                format!(
+                    "{} ({}){}",
+                    num(sd / mean, 2),
+                    num(mean, 1),
+                    if failed > 0 {
+                        format!(", {failed} failed")
+                    } else {
+                        String::new()
+                    }
+                )
+            })
+            .collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+}
+
+/// Ours against the paper: Table 2's E and density, sigma_b / E, (19), Fig. 10 and 14.
+fn paper_comparison(
+    md: &mut String,
+    points: &[Point],
+    rows: &[(String, usize, Vec<Interval>)],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let row = |name: &str| rows.iter().find(|r| r.0.starts_with(name)).unwrap();
+    let _ = writeln!(md, "\n### Against the paper\n");
+    let _ = writeln!(
+        md,
+        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
+    let (e, dens, ratio, lam) = (
+        row("E ("),
+        row("mass density"),
+        row("sigma_b / E"),
+        row("lambda (turf mean)"),
+    );
+    for (i, p) in points.iter().enumerate() {
+        // Eq. (19), dimensionless reading (SPEC 8): lambda sqrt(l) = 2.22 + 1.29 gamma / K.
+        let pred: Vec<f64> = p.values(&|j, _| {
+            let (g, k, l) = (j.gamma.unwrap_or(f64::NAN), k_of(j), l_of(j));
+            (2.22 + 1.29 * g / k) / l.sqrt()
+        });
+        let pred = interval(
+            &pred,
+            seed_for(campaign_hash, &format!("lambda19@{}", p.key())),
+        );
+        let paper_e = if p.rho == 100.0 { "20-65" } else { "-" };
+        let paper_d = if p.rho == 100.0 { "0.02 (+-6 %)" } else { "-" };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {paper_e} | {} | {paper_d} | {} | 0.04-0.07 | {} | {} |",
+            p.label(alpha),
+            e.2[i].fmt(e.1),
+            dens.2[i].fmt(dens.1),
+            ratio.2[i].fmt(ratio.1),
+            lam.2[i].fmt(lam.1),
+            pred.fmt(3)
+        );
+    }
+    // Fig. 10 ordering: at each density, the more tortuous turf (larger alpha, larger K)
+    // should have the lower initial modulus.
+    let _ = writeln!(
+        md,
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, with its 95 % bootstrap interval (independent resampling of the two ensembles).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| rho_S | alphas | K (1/um), more / less tortuous | E difference (MPa) | paper's ordering holds |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let mut rhos: Vec<f64> = points.iter().map(|p| p.rho).collect();
+    rhos.dedup();
+    for rho in rhos {
+        let mut at: Vec<&Point> = points.iter().filter(|p| p.rho == rho).collect();
+        if at.len() < 2 {
+            continue;
+        }
+        at.sort_by(|a, b| b.alpha_deg.total_cmp(&a.alpha_deg));
+        let (hi, lo) = (at[0], at[at.len() - 1]);
+        let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
+        let d = diff_interval(
+            &hi.values(&get_e),
+            &lo.values(&get_e),
+            seed_for(campaign_hash, &format!("fig10@{rho}")),
+        );
+        let mean_k = |p: &Point| {
+            let v = p.values(&|j, _| k_of(j));
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let verdict = if d.hi < 0.0 {
+            "yes (interval below 0)"
+        } else if d.lo > 0.0 {
+            "no: reversed (interval above 0)"
+        } else if d.lo.is_nan() {
+            "too few realizations"
+        } else {
+            "not resolved (interval contains 0)"
+        };
+        let _ = writeln!(
+            md,
+            "| {rho} | {} vs {} | {} / {} | {} | {verdict} |",
+            alpha(hi.alpha_deg),
+            alpha(lo.alpha_deg),
+            num(mean_k(hi), 3),
+            num(mean_k(lo), 3),
+            d.fmt(2)
+        );
+    }
+}
+
+/// Fits over the ensembles: (19) and sigma_b against l, with stratified bootstrap
+/// intervals of the coefficients.
+fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &str) {
+    let _ = writeln!(
+        md,
+        "\n### Fits with bootstrap intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval] from 2000 resamples of the realizations within each grid point (the grid is kept).\n"
+    );
+    let _ = writeln!(
+        md,
+        "| relation | a | b | R^2 | points | paper a | paper b |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
+    type XY = fn(&JobResult, &Measurements) -> (f64, f64);
+    let rels: [(&str, XY, (f64, f64)); 2] = [
+        (
+            "lambda sqrt(l) = a + b gamma / K",
+            |j, m| {
+                (
+                    j.gamma.unwrap_or(f64::NAN) / k_of(j),
+                    m.wavelength_um * l_of(j).sqrt(),
+                )
+            },
+            (2.22, 1.29),
+        ),
+        (
+            "sigma_b (MPa) = a + b l",
+            |j, m| (l_of(j), m.response.sigma_b_mpa),
+            (f64::NAN, f64::NAN),
+        ),
+    ];
+    for (name, xy, paper) in rels {
+        let groups: Vec<Vec<(f64, f64)>> = points
+            .iter()
+            .map(|p| p.jobs.iter().map(|(j, m)| xy(j, m)).collect())
+            .collect();
+        match fit_interval(&groups, seed_for(campaign_hash, name)) {
+            Some(fi) => {
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {} | {} | {} | {} | {} |",
+                    fi.a.fmt(4),
+                    fi.b.fmt(5),
+                    num(fi.fit.r2, 3),
+                    fi.fit.n,
+                    num(paper.0, 2),
+                    num(paper.1, 2)
+                );
+                let _ = writeln!(
+                    fcsv,
+                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                    fi.fit.a,
+                    fi.a.std,
+                    fi.fit.b,
+                    fi.b.std,
+                    fi.fit.r2,
+                    fi.fit.n,
+                    paper.0,
+                    paper.1,
+                    fi.a.lo,
+                    fi.a.hi,
+                    fi.b.lo,
+                    fi.b.hi
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "| {name} | - | - | - | - | {} | {} |",
+                    num(paper.0, 2),
+                    num(paper.1, 2)
+                );
+            }
+        }
+    }
+}
+
+/// Ensemble figures: stress-strain mean and band per grid point (also divided by l), and
+/// sigma_b against l with error bars.
+fn figures(
+    files: &mut BTreeMap<String, String>,
+    points: &[Point],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let mut bands = Vec::new();
+    let mut bands_l = Vec::new();
+    for p in points {
+        let curves: Vec<Vec<(f64, f64)>> = p
+            .jobs
+            .iter()
+            .map(|(j, _)| {
+                let (st, _) = j.compress.as_ref().unwrap();
+                let (strain, _, smooth) = stress_curve(&st.series);
+                strain
+                    .into_iter()
+                    .zip(smooth)
+                    .map(|(e, s)| (e, s * 1e-6))
+                    .collect()
+            })
+            .collect();
+        let curve = ensemble_curve(
+            &curves,
+            seed_for(campaign_hash, &format!("curve@{}", p.key())),
+        );
+        let l = {
+            let v = p.values(&|j, _| l_of(j));
+            v.iter().sum::<f64>() / v.len() as f64
+        };
+        let mk = |scale: f64| Series {
+            label: format!("{} (n = {})", p.label(alpha), p.jobs.len()),
+            points: curve.iter().map(|(e, iv)| (*e, iv.mean / scale)).collect(),
+            bounds: curve
+                .iter()
+                .map(|(_, iv)| (iv.lo / scale, iv.hi / scale))
+                .collect(),
+            style: Style::Band,
+        };
+        bands.push(mk(1.0));
+        bands_l.push(mk(l));
+    }
+    files.insert(
+        "fig_stress_strain_ensemble.svg".into(),
+        Plot {
+            title: "ensemble mean of the smoothed interval-mean stress, 95 % band (Fig. 7, 10)"
+                .into(),
+            xlabel: "nominal strain".into(),
+            ylabel: "nominal stress (MPa)".into(),
+            series: bands,
+            ..Default::default()
+        }
+        .render(),
+    );
+    files.insert(
+        "fig_stress_strain_per_l.svg".into(),
+        Plot {
+            title: "stress divided by the line density l, ensemble mean and 95 % band (Fig. 10)"
+                .into(),
+            xlabel: "nominal strain".into(),
+            ylabel: "stress / l (MPa um^2)".into(),
+            series: bands_l,
+            ..Default::default()
+        }
+        .render(),
+    );
+    // sigma_b against l: one point per grid point, error bars = 95 % interval of sigma_b.
+    let pts: Vec<(f64, Interval)> = points
+        .iter()
+        .map(|p| {
+            let l = p.values(&|j, _| l_of(j));
+            let lm = l.iter().sum::<f64>() / l.len() as f64;
+            (
+                lm,
+                interval(
+                    &p.values(&|_, m| m.response.sigma_b_mpa),
+                    seed_for(campaign_hash, &format!("sigma_b@{}", p.key())),
+                ),
+            )
+        })
+        .collect();
+    files.insert(
+        "fig_sigma_b_vs_l_ensemble.svg".into(),
+        Plot {
+            title: format!(
+                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % intervals (Fig. 9a)"
+            ),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "sigma_b (MPa)".into(),
+            series: vec![Series {
+                label: "grid points".into(),
+                points: pts.iter().map(|(l, iv)| (*l, iv.mean)).collect(),
+                bounds: pts.iter().map(|(_, iv)| (iv.lo, iv.hi)).collect(),
+                style: Style::ErrorBars,
+            }],
+            ..Default::default()
+        }
+        .render(),
+    );
+}
