@@ -372,7 +372,7 @@ fn bad_campaign_files_give_their_messages() {
 fn shipped_campaigns_parse() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("campaigns");
     let demo = CampaignSpec::from_file(&root.join("demo.toml")).unwrap();
-    assert_eq!(demo.jobs.len(), 4);
+    assert_eq!(demo.jobs.len(), 8);
     let paper = CampaignSpec::from_file(&root.join("paper.toml")).unwrap();
     assert_eq!(paper.jobs.len(), 3 * 4 * 2);
     let angles: std::collections::BTreeSet<u64> = paper

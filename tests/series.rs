@@ -79,7 +79,11 @@ fn interval_means_stay_compressive_where_single_step_samples_alias_to_tension() 
     );
     // And every measurement reads the means: no impossible sign is reported as a number.
     // (NaN, a flagged failure, is allowed; a number <= 0 is not.)
-    assert!(r.modulus_mpa.is_nan() || r.modulus_mpa > 0.0, "E {}", r.modulus_mpa);
+    assert!(
+        r.modulus_mpa.is_nan() || r.modulus_mpa > 0.0,
+        "E {}",
+        r.modulus_mpa
+    );
     assert!(
         r.peak_stress_mpa.is_nan() || r.peak_stress_mpa > 0.0,
         "peak {}",

@@ -23,7 +23,8 @@
 //!   (at pi/4 the peak itself fell inside the fixed window). Three other definitions are
 //!   kept beside it for comparison (`modulus_fixed_window_mpa`: the old 0.0025..0.02
 //!   window; `modulus_steepest_mpa`: the largest slope over any 0.005 strain before the
-//!   peak; `modulus_secant_mpa`: peak stress over peak strain);
+//!   peak; `modulus_secant_mpa`: peak stress over peak strain; `modulus_threshold_mpa`:
+//!   the slope over 0.01 of strain from where the stress first reaches 10 % of the peak);
 //! - sigma_b: mean of the mean stress over strain 0.1 +- `SIGMA_B_HALF_WINDOW`;
 //! - balance: |mean punch force - mean support force| / |mean punch force| over the samples
 //!   past strain 0.01 (support: base clamps plus substrate wall; quasi-statically equal);
@@ -55,6 +56,13 @@ pub const E_WINDOW: f64 = 0.02;
 
 /// Fractions of the first peak stress between which E is fitted on the rising branch.
 pub const E_FRACTIONS: (f64, f64) = (0.2, 0.6);
+
+/// Load threshold (fraction of the first peak) that sets the strain origin of
+/// `modulus_threshold_mpa`.
+pub const THRESHOLD_FRACTION: f64 = 0.1;
+
+/// Strain span of the fit of `modulus_threshold_mpa`.
+pub const THRESHOLD_SPAN: f64 = 0.01;
 
 /// Strain span of the windows of `modulus_steepest_mpa`.
 pub const STEEPEST_SPAN: f64 = 0.005;
@@ -89,6 +97,10 @@ pub struct Response {
     pub modulus_steepest_mpa: f64,
     /// Alternative: secant from the origin to the first peak, MPa.
     pub modulus_secant_mpa: f64,
+    /// Alternative: least-squares slope over `THRESHOLD_SPAN` of strain from the strain
+    /// origin where the smoothed stress first reaches `THRESHOLD_FRACTION` of the peak
+    /// (ending earlier, at 80 % of the peak, on curves that peak sooner), MPa.
+    pub modulus_threshold_mpa: f64,
     /// First stress peak (smoothed), MPa.
     pub peak_stress_mpa: f64,
     /// Strain of the first peak.
@@ -239,7 +251,7 @@ pub fn response(series: &[Sample]) -> Response {
     // Steepest slope over STEEPEST_SPAN windows starting at each sample before the peak.
     let mut steepest = f64::NAN;
     if peak_strain.is_finite() {
-        for &e in &strain {
+        for &e in strain.iter().filter(|e| **e >= SMOOTH_STRAIN) {
             if e + STEEPEST_SPAN > peak_strain {
                 break;
             }
@@ -250,6 +262,17 @@ pub fn response(series: &[Sample]) -> Response {
         }
     }
     let secant = peak / peak_strain;
+    // From a load-threshold strain origin.
+    let mut threshold = f64::NAN;
+    if peak.is_finite() {
+        let reach = |frac: f64| {
+            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
+        };
+        if let (Some(a), Some(b)) = (reach(THRESHOLD_FRACTION), reach(0.8)) {
+            let hi = (strain[a] + THRESHOLD_SPAN).min(strain[b]);
+            threshold = slope_between(&strain, &raw, strain[a], hi);
+        }
+    }
     // sigma_b: mean over the window around strain 0.1.
     let win: Vec<f64> = strain
         .iter()
@@ -258,10 +281,14 @@ pub fn response(series: &[Sample]) -> Response {
         .map(|(_, s)| *s)
         .collect();
     let mut sigma_b = f64::NAN;
-    if max_strain < SIGMA_B_STRAIN + SIGMA_B_HALF_WINDOW || win.is_empty() {
+    if max_strain < SIGMA_B_STRAIN + SIGMA_B_HALF_WINDOW {
         flags.push(format!(
             "sigma_b: the run ends at strain {max_strain:.4}, before {:.3}",
             SIGMA_B_STRAIN + SIGMA_B_HALF_WINDOW
+        ));
+    } else if win.is_empty() {
+        flags.push(format!(
+            "sigma_b: no sample within strain {SIGMA_B_STRAIN} +- {SIGMA_B_HALF_WINDOW} (sample interval too long)"
         ));
     } else {
         let m = win.iter().sum::<f64>() / win.len() as f64;
@@ -292,6 +319,7 @@ pub fn response(series: &[Sample]) -> Response {
         modulus_fixed_window_mpa: fixed * 1e-6,
         modulus_steepest_mpa: steepest * 1e-6,
         modulus_secant_mpa: secant * 1e-6,
+        modulus_threshold_mpa: threshold * 1e-6,
         peak_stress_mpa: peak * 1e-6,
         peak_strain,
         peak_dropped: dropped,

@@ -502,6 +502,59 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         (0.22, 0.02),
         "rho_S",
     );
+    // The same fits with stratified bootstrap intervals over the realizations of each grid
+    // point (the grid is kept; `analysis::ensemble::fit_interval`).
+    let _ = writeln!(
+        md,
+        "\nThe same fits, coefficient [95 % bootstrap interval] from 2000 resamples of the realizations within each grid point:\n"
+    );
+    let _ = writeln!(md, "| relation | a | b | grid points |");
+    let _ = writeln!(md, "|---|---|---|---|");
+    let mut keys: Vec<(f64, f64)> = Vec::new();
+    for j in &relaxed {
+        let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
+        if !keys.contains(&k) {
+            keys.push(k);
+        }
+    }
+    for (name, ys) in [
+        ("K w / alpha = a + b w^2 rho_S", &y1),
+        ("l / rho_S = a + b alpha", &y2),
+        ("gamma w = a + b w^2 rho_S", &y3),
+    ] {
+        let xs = if name.starts_with("l /") { &x2 } else { &x1 };
+        let groups: Vec<Vec<(f64, f64)>> = keys
+            .iter()
+            .map(|k| {
+                relaxed
+                    .iter()
+                    .enumerate()
+                    .filter(|(_, j)| (j.params.seed_density_per_um2, j.params.cone_angle_deg) == *k)
+                    .map(|(i, _)| (xs[i], ys[i]))
+                    .collect()
+            })
+            .collect();
+        let cell = |iv: &crate::analysis::ensemble::Interval, d: usize| {
+            format!("{} [{}, {}]", f(iv.mean, d), f(iv.lo, d), f(iv.hi, d))
+        };
+        match crate::analysis::ensemble::fit_interval(
+            &groups,
+            crate::analysis::ensemble::seed_for(&campaign_hash, name),
+        ) {
+            Some(fi) => {
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {} | {} |",
+                    cell(&fi.a, 4),
+                    cell(&fi.b, 6),
+                    keys.len()
+                );
+            }
+            None => {
+                let _ = writeln!(md, "| {name} | - | - | {} |", keys.len());
+            }
+        }
+    }
 
     // ---- Compression: (19), sigma_b(l), E and sigma_b / E.
     let comp: Vec<(&JobResult, &Measurements)> = jobs

@@ -174,9 +174,11 @@ fn num_or_failed(v: f64, d: usize) -> String {
     }
 }
 
-/// Mean and interval of the values on a common strain grid: (strain, mean, lo, hi) where
-/// at least two curves reach the strain.
+/// Mean and interval of the values on a common strain grid, where every curve (at most
+/// `need`) reaches the strain: a mean over a changing set of realizations would jump
+/// where one ends.
 fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)> {
+    let need = curves.len();
     let max = curves
         .iter()
         .filter_map(|c| c.last().map(|p| p.0))
@@ -187,7 +189,7 @@ fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)>
         let e = k as f64 * CURVE_STEP;
         let vals: Vec<f64> = curves.iter().map(|c| interpolate(c, e)).collect();
         let iv = interval(&vals, seed.wrapping_add(k as u64));
-        if iv.n >= 1 {
+        if iv.n >= need && iv.n >= 1 {
             out.push((e, iv));
         }
     }
@@ -197,8 +199,11 @@ fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)>
 /// Linear interpolation of a curve sorted by x at x = e (NaN outside it).
 fn interpolate(c: &[(f64, f64)], e: f64) -> f64 {
     let i = c.partition_point(|p| p.0 < e);
-    if i == 0 || i >= c.len() {
+    if i >= c.len() {
         return f64::NAN;
+    }
+    if i == 0 {
+        return if c[0].0 == e { c[0].1 } else { f64::NAN };
     }
     let (a, b) = (c[i - 1], c[i]);
     let t = (e - a.0) / (b.0 - a.0).max(1e-300);
@@ -246,14 +251,14 @@ pub(super) fn write_compression(
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
     let _ = writeln!(md, "| quantity | {} |", header.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
-    let mut rows: Vec<(String, usize, Vec<Interval>)> = QUANTITIES
+    let mut rows: Vec<(String, &str, usize, Vec<Interval>)> = QUANTITIES
         .iter()
         .map(|q| {
             let ivs = points
                 .iter()
                 .map(|p| interval(&p.values(&q.get), seed(&format!("{}@{}", q.name, p.key()))))
                 .collect();
-            (format!("{} ({})", q.name, q.unit), q.decimals, ivs)
+            (q.name.to_string(), q.unit, q.decimals, ivs)
         })
         .collect();
     for inst in INSTANTS {
@@ -266,16 +271,16 @@ pub(super) fn write_compression(
                 )
             })
             .collect();
-        rows.push((format!("binormal alignment, {inst} (1)"), 3, ivs));
+        rows.push((format!("binormal alignment, {inst}"), "1", 3, ivs));
     }
-    for (name, d, ivs) in &rows {
+    for (name, unit, d, ivs) in &rows {
         let cells: Vec<String> = ivs.iter().map(|iv| iv.fmt(*d)).collect();
-        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        let _ = writeln!(md, "| {name} ({unit}) | {} |", cells.join(" | "));
         for (p, iv) in points.iter().zip(ivs) {
             let _ = writeln!(
                 ecsv,
-                "{},{},\"{}\",,{},{:.6e},{:.6e},{:.6e},{:.6e}",
-                p.rho, p.alpha_deg, name, iv.n, iv.mean, iv.std, iv.lo, iv.hi
+                "{},{},\"{}\",{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, name, unit, iv.n, iv.mean, iv.std, iv.lo, iv.hi
             );
         }
     }
@@ -305,7 +310,7 @@ fn per_job_table(
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut csv = String::from(
-        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fixed_window_MPa,E_steepest_MPa,E_secant_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fixed_window_MPa,E_steepest_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
     );
     let mut causes = Vec::new();
     for &(j, m) in comp {
@@ -336,7 +341,7 @@ fn per_job_table(
         let q = m.wavelength_quartiles_um;
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
+            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
             j.id,
             j.params.seed_density_per_um2,
             j.params.cone_angle_deg,
@@ -345,6 +350,7 @@ fn per_job_table(
             r.modulus_fixed_window_mpa,
             r.modulus_steepest_mpa,
             r.modulus_secant_mpa,
+            r.modulus_threshold_mpa,
             r.peak_stress_mpa,
             r.peak_strain,
             r.load_drop,
@@ -377,13 +383,13 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
     let _ = writeln!(md, "\n### Definitions of E and their spread\n");
     let _ = writeln!(
         md,
-        "Coefficient of variation (sd / mean) over realizations of four definitions of the initial modulus, on the same curves; mean in MPa in brackets. The reported E is the first. A value <= 0 counts as failed here too.\n"
+        "Coefficient of variation (sd / mean) over realizations of five definitions of the initial modulus, on the same curves; mean in MPa in brackets. The reported E is the first. A value <= 0 counts as failed here too.\n"
     );
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
     let _ = writeln!(md, "| definition | {} |", header.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
     type Get = fn(&Measurements) -> f64;
-    let defs: [(&str, Get); 4] = [
+    let defs: [(&str, Get); 5] = [
         ("fit between 20 and 60 % of the peak (reported)", |m| {
             m.response.modulus_mpa
         }),
@@ -394,6 +400,9 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
             m.response.modulus_steepest_mpa
         }),
         ("secant origin to peak", |m| m.response.modulus_secant_mpa),
+        ("0.01 of strain from 10 % of the peak", |m| {
+            m.response.modulus_threshold_mpa
+        }),
     ];
     for (name, get) in defs {
         let cells: Vec<String> = points
@@ -429,11 +438,14 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
 fn paper_comparison(
     md: &mut String,
     points: &[Point],
-    rows: &[(String, usize, Vec<Interval>)],
+    rows: &[(String, &str, usize, Vec<Interval>)],
     campaign_hash: &str,
     alpha: &dyn Fn(f64) -> String,
 ) {
-    let row = |name: &str| rows.iter().find(|r| r.0.starts_with(name)).unwrap();
+    let row = |name: &str| {
+        let r = rows.iter().find(|r| r.0 == name).unwrap();
+        (r.2, &r.3)
+    };
     let _ = writeln!(md, "\n### Against the paper\n");
     let _ = writeln!(
         md,
@@ -441,7 +453,7 @@ fn paper_comparison(
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
     let (e, dens, ratio, lam) = (
-        row("E ("),
+        row("E"),
         row("mass density"),
         row("sigma_b / E"),
         row("lambda (turf mean)"),
@@ -462,10 +474,10 @@ fn paper_comparison(
             md,
             "| {} | {} | {paper_e} | {} | {paper_d} | {} | 0.04-0.07 | {} | {} |",
             p.label(alpha),
-            e.2[i].fmt(e.1),
-            dens.2[i].fmt(dens.1),
-            ratio.2[i].fmt(ratio.1),
-            lam.2[i].fmt(lam.1),
+            e.1[i].fmt(e.0),
+            dens.1[i].fmt(dens.0),
+            ratio.1[i].fmt(ratio.0),
+            lam.1[i].fmt(lam.0),
             pred.fmt(3)
         );
     }
@@ -481,6 +493,7 @@ fn paper_comparison(
     );
     let _ = writeln!(md, "|---|---|---|---|---|");
     let mut rhos: Vec<f64> = points.iter().map(|p| p.rho).collect();
+    rhos.sort_by(f64::total_cmp);
     rhos.dedup();
     for rho in rhos {
         let mut at: Vec<&Point> = points.iter().filter(|p| p.rho == rho).collect();

@@ -84,6 +84,11 @@ use crate::sim::StageKind;
 /// Strain recorded beyond the largest strain a measurement needs.
 pub const STRAIN_MARGIN: f64 = 0.01;
 
+/// Least strain past a needed one at which an explicit `compress.max_strain` may stop: the
+/// half-width of the measurement windows (sigma_b averages strain 0.1 +- 0.005) plus half a
+/// sample interval's worth of strain for the interval means.
+pub const WINDOW_MARGIN: f64 = 0.006;
+
 /// Report items (`[report] wants`) and the compression strain each needs (None: none).
 pub const WANTS: &[(&str, Option<f64>, &str)] = &[
     ("table1", None, "mean curvature before/after relaxation"),
@@ -751,6 +756,19 @@ impl CampaignSpec {
                                 Some(m.span()),
                                 "compress.max_strain",
                                 format!("{x} stops compression before strain {s}, which `{need_by}` needs"),
+                            );
+                        }
+                        // The measurements average over windows that reach past the strain
+                        // they are read at (sigma_b: +- 0.005), and interval means trail
+                        // the stop by half a sample interval.
+                        if x < s + WINDOW_MARGIN {
+                            return cx.err(
+                                Some(m.span()),
+                                "compress.max_strain",
+                                format!(
+                                    "{x} stops compression inside the measurement window of `{need_by}` (strain {s} +- 0.005): use at least {:.3}",
+                                    s + WINDOW_MARGIN
+                                ),
                             );
                         }
                         x

@@ -340,8 +340,11 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                     crate::analysis::measure::E_FRACTIONS.1 * 100.0
                 );
                 println!(
-                    "  other definitions     fixed window 0.0025..0.02: {:.3} MPa, steepest 0.005: {:.3} MPa, secant to the peak: {:.3} MPa",
-                    r.modulus_fixed_window_mpa, r.modulus_steepest_mpa, r.modulus_secant_mpa
+                    "  other definitions     fixed window 0.0025..0.02: {:.3} MPa, steepest 0.005: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+                    r.modulus_fixed_window_mpa,
+                    r.modulus_steepest_mpa,
+                    r.modulus_secant_mpa,
+                    r.modulus_threshold_mpa
                 );
                 println!(
                     "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",

@@ -216,18 +216,17 @@ impl InvMass {
                     self.w_free[tan] = 0.0;
                 }
             }
-            for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
-                if bc == EndBc::Stuck {
-                    self.w_free[pos] = 0.0;
-                }
+            // Only a top end sticks to the punch (a stuck base would need its own gradient
+            // branch in `move_along_normals`).
+            debug_assert!(tube.base != EndBc::Stuck, "a tube base cannot be stuck");
+            if tube.top == EndBc::Stuck {
+                self.w_free[nb - 2] = 0.0;
             }
             self.key = Some(key);
         }
         self.axes.clear();
-        for (bc, pos) in [(tube.base, 0), (tube.top, nb - 2)] {
-            if bc == EndBc::Stuck {
-                self.axes.push((pos, Vec3::z()));
-            }
+        if tube.top == EndBc::Stuck {
+            self.axes.push((nb - 2, Vec3::z()));
         }
         for (bc, tan) in [(tube.base, 1), (tube.top, nb - 1)] {
             if bc == EndBc::Clamped {
@@ -618,6 +617,9 @@ pub fn advance_tube(
     let (c1, c2) = ((1.0 - damp) / (1.0 + damp), h / (1.0 + damp));
     work.q_old.clear();
     work.q_old.extend_from_slice(&tube.q);
+    // The whole force on the top position block, for its support force (a stuck end's
+    // block is axis-restricted just below).
+    let top_applied = work.force[nb - 2];
     // Force on an axis-restricted block: its component along the axis (the block's
     // velocity already lies on the axis).
     for &(blk, n) in &work.inv_mass.axes {
@@ -686,7 +688,7 @@ pub fn advance_tube(
         // dc/dr_n = +g: constraint force = -(1/h^2) sum mu g.
         let fc =
             -(g[0][0] * work.mu[k] + g[1][0] * work.mu[k + 1] + g[2][0] * work.mu[k + 2]) * inv_h2;
-        top_force = work.force[nb - 2] + fc;
+        top_force = top_applied + fc;
     }
     Ok(StepStats {
         iterations,
@@ -698,7 +700,9 @@ pub fn advance_tube(
     })
 }
 
-/// Kinetic energy 1/2 sum m |v|^2 with the lumped masses, aJ (velocities at the half step).
+/// Kinetic energy 1/2 sum m |v|^2 with the plain HRZ lumped masses (`top_mass_factor` 1),
+/// aJ (velocities at the half step). A step reports the kinetic energy with the masses it
+/// used ([`StepStats::kinetic_energy`]).
 pub fn kinetic_energy(tube: &Tube, mats: &ElementMatrices, rho: f64) -> f64 {
     let mut ke = 0.0;
     for e in 0..tube.n_elem() {
