@@ -12,7 +12,9 @@
 //!   extremum is taken (the slower ringing, periods of ~0.003 in strain, survives the
 //!   interval mean);
 //! - first peak: the running maximum of the smoothed stress at the first sample where it
-//!   falls `PEAK_DROP` (10 %) below it, searched from strain `PEAK_FROM` on; if the stress
+//!   falls `PEAK_DROP` (10 %) below it, searched from strain `PEAK_FROM` on, counting only
+//!   maxima of at least `PEAK_MIN_FRACTION` (half) of the largest stress before strain 0.1
+//!   (smaller ones are contact transients: the search restarts after them); if the stress
 //!   never drops, the maximum up to strain 0.1 with `peak_dropped = false`;
 //! - load drop: (peak - lowest smoothed stress after the peak up to strain 0.1) / peak;
 //! - modulus E (the initial tangent modulus): least-squares slope of the mean stress
@@ -69,6 +71,12 @@ pub const STEEPEST_SPAN: f64 = 0.005;
 
 /// Relative drop of the smoothed stress below its running maximum that marks the first peak.
 pub const PEAK_DROP: f64 = 0.10;
+
+/// Smallest first peak, as a fraction of the largest smoothed stress before strain 0.1: a
+/// running maximum followed by a 10 % fall that carries less is a contact transient (one
+/// end's impact at first contact carries 10-30 % of a 50-tube turf's load), not the
+/// collective buckling peak.
+pub const PEAK_MIN_FRACTION: f64 = 0.5;
 
 /// Strain from which the first peak is searched (past the initial contact spike).
 pub const PEAK_FROM: f64 = 2.0 * SMOOTH_STRAIN;
@@ -169,7 +177,16 @@ pub fn response(series: &[Sample]) -> Response {
     let (strain, raw, stress) = stress_curve(series);
     let mut flags = Vec::new();
     let max_strain = strain.last().copied().unwrap_or(0.0);
-    // First peak.
+    // First peak: the first running maximum followed by a PEAK_DROP fall that carries at
+    // least PEAK_MIN_FRACTION of the largest stress before strain 0.1; a fall after a
+    // smaller maximum (a contact transient) restarts the search there.
+    let in_search = |i: usize| strain[i] >= PEAK_FROM && strain[i] <= SIGMA_B_STRAIN;
+    let (mut gmax, mut gmax_i) = (f64::NEG_INFINITY, 0);
+    for (i, &s) in stress.iter().enumerate() {
+        if in_search(i) && s > gmax {
+            (gmax, gmax_i) = (s, i);
+        }
+    }
     let mut best = f64::NEG_INFINITY;
     let mut best_i = 0;
     let mut dropped = false;
@@ -177,16 +194,23 @@ pub fn response(series: &[Sample]) -> Response {
         if strain[i] < PEAK_FROM {
             continue;
         }
-        if strain[i] > SIGMA_B_STRAIN && !dropped {
+        if strain[i] > SIGMA_B_STRAIN {
             break;
         }
         if s > best {
             best = s;
             best_i = i;
         } else if s < (1.0 - PEAK_DROP) * best && best > 0.0 {
-            dropped = true;
-            break;
+            if best >= PEAK_MIN_FRACTION * gmax {
+                dropped = true;
+                break;
+            }
+            best = s;
+            best_i = i;
         }
+    }
+    if !dropped {
+        (best, best_i) = (gmax, gmax_i);
     }
     let mut peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
     let mut peak = best;
@@ -225,7 +249,7 @@ pub fn response(series: &[Sample]) -> Response {
                 modulus = slope_between(&strain, &raw, strain[a], strain[b]);
                 if modulus.is_nan() {
                     flags.push(format!(
-                        "E: fewer than 4 samples between {} and {} % of the peak (strain {:.4} to {:.4}); a shorter sample interval is needed",
+                        "E: fewer than 4 samples between {} and {} % of the peak (strain {:.4} to {:.4}): the stress passed both within the contact transient of the first ends, no rising branch to fit",
                         E_FRACTIONS.0 * 100.0,
                         E_FRACTIONS.1 * 100.0,
                         strain[a],
@@ -240,7 +264,7 @@ pub fn response(series: &[Sample]) -> Response {
     }
     if modulus.is_finite() && modulus <= 0.0 {
         flags.push(format!(
-            "E: slope {:.3} MPa <= 0 between strain {:.4} and {:.4} (the mean stress falls on the rising branch: a pipeline defect, not physics)",
+            "E: slope {:.3} MPa <= 0 between strain {:.4} and {:.4}: the smoothed stress reached these fractions of the peak in the contact transient of the first ends and fell after it, no rising branch to fit",
             modulus * 1e-6,
             strains.0,
             strains.1
@@ -294,7 +318,7 @@ pub fn response(series: &[Sample]) -> Response {
         let m = win.iter().sum::<f64>() / win.len() as f64;
         if m < 0.0 {
             flags.push(format!(
-                "sigma_b: tensile mean stress {:.4} MPa at strain {SIGMA_B_STRAIN} (the punch is pulled down: a pipeline defect, not physics)",
+                "sigma_b: tensile mean stress {:.4} MPa at strain {SIGMA_B_STRAIN}: a turf under compression does not pull the punch down on average; look for a defect in the series before reading it as adhesion",
                 m * 1e-6
             ));
         } else {
@@ -547,6 +571,28 @@ mod tests {
         let r = response(&s);
         assert!(r.peak_strain > 0.03, "{}", r.peak_strain);
         assert!((r.modulus_mpa - 40.0).abs() < 6.0, "{}", r.modulus_mpa);
+    }
+
+    #[test]
+    fn a_contact_transient_is_not_the_first_peak() {
+        // A 0.3 MPa bump at strain 0.006-0.012 that falls by half, then the 40 MPa rise to
+        // 1.6 MPa at 0.04 and the drop: the first peak is the second one (the bump's fall
+        // is a 10 % drop, but after less than half of the largest stress).
+        let r = response(&series(|e| {
+            if e < 0.006 {
+                0.0
+            } else if e < 0.012 {
+                0.3e6
+            } else if e < 0.02 {
+                0.15e6
+            } else if e <= 0.04 {
+                40e6 * e
+            } else {
+                0.96e6
+            }
+        }));
+        assert!(r.peak_dropped);
+        assert!((r.peak_strain - 0.04).abs() < 0.003, "{}", r.peak_strain);
     }
 
     #[test]
