@@ -17,16 +17,17 @@
 //!   (smaller ones are contact transients: the search restarts after them); if the stress
 //!   never drops, the maximum up to strain 0.1 with `peak_dropped = false`;
 //! - load drop: (peak - lowest smoothed stress after the peak up to strain 0.1) / peak;
-//! - modulus E (the initial tangent modulus): least-squares slope of the mean stress
-//!   against strain on the rising branch between the first samples at which the smoothed
-//!   stress reaches `E_FRACTIONS` (20 % and 60 %) of the first peak. Fractions of the
-//!   peak, rather than a fixed strain window, skip the toe (ends engage one by one; a
-//!   fixed window starting at 0.0025 mixes it in) and stay below the rounding of the peak
-//!   (at pi/4 the peak itself fell inside the fixed window). Three other definitions are
-//!   kept beside it for comparison (`modulus_fixed_window_mpa`: the old 0.0025..0.02
-//!   window; `modulus_steepest_mpa`: the largest slope over any 0.005 strain before the
-//!   peak; `modulus_secant_mpa`: peak stress over peak strain; `modulus_threshold_mpa`:
-//!   the slope over 0.01 of strain from where the stress first reaches 10 % of the peak);
+//! - modulus E (the initial tangent modulus): the steepest least-squares slope of the
+//!   mean stress against strain over `STEEPEST_SPAN` (0.005) of strain, over windows
+//!   starting at every sample from strain `SMOOTH_STRAIN` (past the first ends' contact)
+//!   and ending before the first peak: the slope of the linear part of the rising branch,
+//!   past the toe (ends engage one by one) and before the rounding at the peak. Chosen by
+//!   its spread over realizations among five definitions computed on the same curves (the
+//!   others: `modulus_fraction_mpa`, between 20 and 60 % of the peak;
+//!   `modulus_fixed_window_mpa`, model 3's 0.0025..0.02; `modulus_secant_mpa`, peak
+//!   stress over peak strain; `modulus_threshold_mpa`, 0.01 of strain from where the
+//!   stress first reaches 10 % of the peak): on the compression campaign at rho_S = 100 it
+//!   had the smallest coefficient of variation (docs/compression.md);
 //! - sigma_b: mean of the mean stress over strain 0.1 +- `SIGMA_B_HALF_WINDOW`;
 //! - balance: |mean punch force - mean support force| / |mean punch force| over the samples
 //!   past strain 0.01 (support: base clamps plus substrate wall; quasi-statically equal);
@@ -66,7 +67,7 @@ pub const THRESHOLD_FRACTION: f64 = 0.1;
 /// Strain span of the fit of `modulus_threshold_mpa`.
 pub const THRESHOLD_SPAN: f64 = 0.01;
 
-/// Strain span of the windows of `modulus_steepest_mpa`.
+/// Strain span of the windows of the modulus E (`modulus_mpa`).
 pub const STEEPEST_SPAN: f64 = 0.005;
 
 /// Relative drop of the smoothed stress below its running maximum that marks the first peak.
@@ -93,16 +94,17 @@ pub const BALANCE_FROM: f64 = 0.01;
 /// Mechanical response of one compression.
 #[derive(Debug, Clone, Serialize)]
 pub struct Response {
-    /// Initial modulus E, MPa (fit between `E_FRACTIONS` of the first peak); NaN when the
-    /// measurement failed (see `flags`).
+    /// Initial tangent modulus E, MPa: the steepest least-squares slope over
+    /// `STEEPEST_SPAN` of strain before the first peak; NaN when the measurement failed
+    /// (see `flags`).
     pub modulus_mpa: f64,
-    /// Strain range of the modulus fit.
+    /// Strain window of that steepest slope.
     pub modulus_strains: (f64, f64),
+    /// Alternative: least-squares slope between the first samples at `E_FRACTIONS` (20 and
+    /// 60 %) of the first peak, MPa.
+    pub modulus_fraction_mpa: f64,
     /// Alternative: least-squares slope on the fixed window 0.0025..0.02, MPa.
     pub modulus_fixed_window_mpa: f64,
-    /// Alternative: largest least-squares slope over `STEEPEST_SPAN` of strain before the
-    /// first peak, MPa.
-    pub modulus_steepest_mpa: f64,
     /// Alternative: secant from the origin to the first peak, MPa.
     pub modulus_secant_mpa: f64,
     /// Alternative: least-squares slope over `THRESHOLD_SPAN` of strain from the strain
@@ -234,57 +236,48 @@ pub fn response(series: &[Sample]) -> Response {
     } else {
         f64::NAN
     };
-    // Modulus between fractions of the peak on the rising branch.
-    let mut strains = (f64::NAN, f64::NAN);
+    // E, the initial tangent modulus: the steepest least-squares slope over STEEPEST_SPAN
+    // of strain on the rising branch, windows starting at every sample from the end of the
+    // first smoothing window (past the first ends' contact) and ending before the peak.
     let mut modulus = f64::NAN;
-    if peak.is_finite() {
-        // The rising branch from the end of the first smoothing window (a contact spike
-        // inside it would otherwise start the fit at strain 0).
-        let first = |frac: f64| {
-            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
-        };
-        match (first(E_FRACTIONS.0), first(E_FRACTIONS.1)) {
-            (Some(a), Some(b)) => {
-                strains = (strain[a], strain[b]);
-                modulus = slope_between(&strain, &raw, strain[a], strain[b]);
-                if modulus.is_nan() {
-                    flags.push(format!(
-                        "E: fewer than 4 samples between {} and {} % of the peak (strain {:.4} to {:.4}): the stress passed both within the contact transient of the first ends, no rising branch to fit",
-                        E_FRACTIONS.0 * 100.0,
-                        E_FRACTIONS.1 * 100.0,
-                        strain[a],
-                        strain[b]
-                    ));
-                }
-            }
-            _ => flags.push("E: the rising branch does not reach the fit fractions".into()),
-        }
-    } else {
-        flags.push("E: no first peak to scale the fit window by".into());
-    }
-    if modulus.is_finite() && modulus <= 0.0 {
-        flags.push(format!(
-            "E: slope {:.3} MPa <= 0 between strain {:.4} and {:.4}: the smoothed stress reached these fractions of the peak in the contact transient of the first ends and fell after it, no rising branch to fit",
-            modulus * 1e-6,
-            strains.0,
-            strains.1
-        ));
-        modulus = f64::NAN;
-    }
-    let fixed = slope_between(&strain, &raw, SMOOTH_STRAIN, E_WINDOW);
-    // Steepest slope over STEEPEST_SPAN windows starting at each sample before the peak.
-    let mut steepest = f64::NAN;
+    let mut strains = (f64::NAN, f64::NAN);
     if peak_strain.is_finite() {
         for &e in strain.iter().filter(|e| **e >= SMOOTH_STRAIN) {
             if e + STEEPEST_SPAN > peak_strain {
                 break;
             }
             let sl = slope_between(&strain, &raw, e, e + STEEPEST_SPAN);
-            if sl.is_finite() && !(sl <= steepest) {
-                steepest = sl;
+            if sl.is_finite() && !(sl <= modulus) {
+                modulus = sl;
+                strains = (e, e + STEEPEST_SPAN);
             }
         }
+        if modulus.is_nan() {
+            flags.push(format!(
+                "E: the first peak (strain {peak_strain:.4}) comes before a {STEEPEST_SPAN} strain window past {SMOOTH_STRAIN} holds 4 samples: no rising branch to fit"
+            ));
+        }
+    } else {
+        flags.push("E: no first peak to end the rising branch at".into());
     }
+    if modulus.is_finite() && modulus <= 0.0 {
+        flags.push(format!(
+            "E: the steepest slope before the first peak is {:.3} MPa <= 0: the stress never rises there, no rising branch to fit",
+            modulus * 1e-6
+        ));
+        modulus = f64::NAN;
+    }
+    // Alternatives (comparison only; NaN where they do not apply, no flags).
+    let mut fraction = f64::NAN;
+    if peak.is_finite() {
+        let first = |frac: f64| {
+            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
+        };
+        if let (Some(a), Some(b)) = (first(E_FRACTIONS.0), first(E_FRACTIONS.1)) {
+            fraction = slope_between(&strain, &raw, strain[a], strain[b]);
+        }
+    }
+    let fixed = slope_between(&strain, &raw, SMOOTH_STRAIN, E_WINDOW);
     let secant = peak / peak_strain;
     // From a load-threshold strain origin.
     let mut threshold = f64::NAN;
@@ -340,8 +333,8 @@ pub fn response(series: &[Sample]) -> Response {
     Response {
         modulus_mpa: modulus * 1e-6,
         modulus_strains: strains,
+        modulus_fraction_mpa: fraction * 1e-6,
         modulus_fixed_window_mpa: fixed * 1e-6,
-        modulus_steepest_mpa: steepest * 1e-6,
         modulus_secant_mpa: secant * 1e-6,
         modulus_threshold_mpa: threshold * 1e-6,
         peak_stress_mpa: peak * 1e-6,
@@ -531,7 +524,7 @@ mod tests {
         assert!((r.balance - 0.01).abs() < 1e-9, "{}", r.balance);
         assert!(r.flags.is_empty(), "{:?}", r.flags);
         // The alternatives on a straight rising branch agree with E.
-        assert!((r.modulus_steepest_mpa - 40.0).abs() < 0.5);
+        assert!((r.modulus_fraction_mpa - 40.0).abs() < 0.5);
         assert!((r.modulus_fixed_window_mpa - 40.0).abs() < 0.5);
     }
 

@@ -302,7 +302,7 @@ fn per_job_table(
     let _ = writeln!(md, "\n### Measurements per job\n");
     let _ = writeln!(
         md,
-        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: fit between 20 and 60 % of the first peak on the rising branch (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial tangent modulus, the steepest slope over 0.005 of strain before the first peak (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
     );
     let _ = writeln!(
         md,
@@ -310,7 +310,7 @@ fn per_job_table(
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut csv = String::from(
-        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fixed_window_MPa,E_steepest_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
     );
     let mut causes = Vec::new();
     for &(j, m) in comp {
@@ -347,8 +347,8 @@ fn per_job_table(
             j.params.cone_angle_deg,
             j.params.realization,
             r.modulus_mpa,
+            r.modulus_fraction_mpa,
             r.modulus_fixed_window_mpa,
-            r.modulus_steepest_mpa,
             r.modulus_secant_mpa,
             r.modulus_threshold_mpa,
             r.peak_stress_mpa,
@@ -390,14 +390,14 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
     type Get = fn(&Measurements) -> f64;
     let defs: [(&str, Get); 5] = [
-        ("fit between 20 and 60 % of the peak (reported)", |m| {
+        ("steepest 0.005 of strain before the peak (reported)", |m| {
             m.response.modulus_mpa
+        }),
+        ("fit between 20 and 60 % of the peak", |m| {
+            m.response.modulus_fraction_mpa
         }),
         ("fixed window 0.0025..0.02", |m| {
             m.response.modulus_fixed_window_mpa
-        }),
-        ("steepest 0.005 of strain before the peak", |m| {
-            m.response.modulus_steepest_mpa
         }),
         ("secant origin to peak", |m| m.response.modulus_secant_mpa),
         ("0.01 of strain from 10 % of the peak", |m| {

@@ -332,17 +332,15 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                     }
                 };
                 println!(
-                    "initial modulus E       {} MPa (fit on strain {:.4} .. {:.4}: {} to {} % of the first peak)",
+                    "initial modulus E       {} MPa (steepest slope over 0.005 of strain before the first peak: strain {:.4} .. {:.4})",
                     num(r.modulus_mpa, 3),
                     r.modulus_strains.0,
-                    r.modulus_strains.1,
-                    crate::analysis::measure::E_FRACTIONS.0 * 100.0,
-                    crate::analysis::measure::E_FRACTIONS.1 * 100.0
+                    r.modulus_strains.1
                 );
                 println!(
-                    "  other definitions     fixed window 0.0025..0.02: {:.3} MPa, steepest 0.005: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+                    "  other definitions     20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+                    r.modulus_fraction_mpa,
                     r.modulus_fixed_window_mpa,
-                    r.modulus_steepest_mpa,
                     r.modulus_secant_mpa,
                     r.modulus_threshold_mpa
                 );
