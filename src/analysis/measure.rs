@@ -26,8 +26,10 @@
 //!   others: `modulus_fraction_mpa`, between 20 and 60 % of the peak;
 //!   `modulus_fixed_window_mpa`, model 3's 0.0025..0.02; `modulus_secant_mpa`, peak
 //!   stress over peak strain; `modulus_threshold_mpa`, 0.01 of strain from where the
-//!   stress first reaches 10 % of the peak): on the compression campaign at rho_S = 100 it
-//!   had the smallest coefficient of variation (docs/compression.md);
+//!   stress first reaches 10 % of the peak): on the compression campaign at rho_S = 100 (6
+//!   realizations per angle) it had the smallest coefficient of variation of the four
+//!   tangent definitions, 0.23 and 0.38 (the secant's, 0.20 and 0.28, is smaller, but a
+//!   secant to the peak is not an initial tangent modulus; docs/compression.md);
 //! - sigma_b: mean of the mean stress over strain 0.1 +- `SIGMA_B_HALF_WINDOW`;
 //! - balance: |mean punch force - mean support force| / |mean punch force| over the samples
 //!   past strain 0.01 (support: base clamps plus substrate wall; quasi-statically equal);
