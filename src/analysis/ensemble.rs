@@ -132,14 +132,9 @@ pub fn interval_with(values: &[f64], seed: u64, resamples: usize) -> Interval {
     let (mut lo, mut hi) = (f64::NAN, f64::NAN);
     if n >= 2 && resamples > 0 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut means = Vec::with_capacity(resamples);
-        for _ in 0..resamples {
-            let mut s = 0.0;
-            for _ in 0..n {
-                s += v[below(&mut rng, n)];
-            }
-            means.push(s / n as f64);
-        }
+        let mut means: Vec<f64> = (0..resamples)
+            .map(|_| resample_mean(&v, &mut rng))
+            .collect();
         means.sort_by(f64::total_cmp);
         lo = quantile_sorted(&means, P_LO);
         hi = quantile_sorted(&means, P_HI);
@@ -166,17 +161,10 @@ pub fn diff_interval(a: &[f64], b: &[f64], seed: u64) -> Interval {
     let (mut std, mut lo, mut hi) = (f64::NAN, f64::NAN, f64::NAN);
     if n >= 2 {
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let draw = |v: &[f64], rng: &mut ChaCha8Rng| {
-            let mut s = 0.0;
-            for _ in 0..v.len() {
-                s += v[below(rng, v.len())];
-            }
-            s / v.len() as f64
-        };
         let mut d: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
             .map(|_| {
-                let x = draw(&fa, &mut rng);
-                x - draw(&fb, &mut rng)
+                let x = resample_mean(&fa, &mut rng);
+                x - resample_mean(&fb, &mut rng)
             })
             .collect();
         std = sample_std(&d);
@@ -259,6 +247,16 @@ pub fn fit_interval(groups: &[Vec<(f64, f64)>], seed: u64) -> Option<FitInterval
         a: coef(fit.a, aa),
         b: coef(fit.b, bb),
     })
+}
+
+/// Mean of one bootstrap resample of `v` (|v| draws with replacement, summed in draw order).
+fn resample_mean(v: &[f64], rng: &mut ChaCha8Rng) -> f64 {
+    let n = v.len();
+    let mut s = 0.0;
+    for _ in 0..n {
+        s += v[below(rng, n)];
+    }
+    s / n as f64
 }
 
 /// Arithmetic mean in input order; NaN when empty.

@@ -269,29 +269,25 @@ pub fn response(series: &[Sample]) -> Response {
         ));
         modulus = f64::NAN;
     }
-    // Alternatives (comparison only; NaN where they do not apply, no flags).
-    let mut fraction = f64::NAN;
-    if peak.is_finite() {
-        let first = |frac: f64| {
-            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
-        };
-        if let (Some(a), Some(b)) = (first(E_FRACTIONS.0), first(E_FRACTIONS.1)) {
-            fraction = slope_between(&strain, &raw, strain[a], strain[b]);
-        }
-    }
+    // Alternatives (comparison only; NaN where they do not apply, no flags). `reach(f)`: the
+    // first sample of the rising branch, from the end of the first smoothing window, where
+    // the smoothed stress reaches f of the peak (None without a peak: NaN compares false).
+    let reach =
+        |frac: f64| (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak);
+    let fraction = match (reach(E_FRACTIONS.0), reach(E_FRACTIONS.1)) {
+        (Some(a), Some(b)) => slope_between(&strain, &raw, strain[a], strain[b]),
+        _ => f64::NAN,
+    };
     let fixed = slope_between(&strain, &raw, SMOOTH_STRAIN, E_WINDOW);
     let secant = peak / peak_strain;
     // From a load-threshold strain origin.
-    let mut threshold = f64::NAN;
-    if peak.is_finite() {
-        let reach = |frac: f64| {
-            (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
-        };
-        if let (Some(a), Some(b)) = (reach(THRESHOLD_FRACTION), reach(0.8)) {
+    let threshold = match (reach(THRESHOLD_FRACTION), reach(0.8)) {
+        (Some(a), Some(b)) => {
             let hi = (strain[a] + THRESHOLD_SPAN).min(strain[b]);
-            threshold = slope_between(&strain, &raw, strain[a], hi);
+            slope_between(&strain, &raw, strain[a], hi)
         }
-    }
+        _ => f64::NAN,
+    };
     // sigma_b: mean over the window around strain 0.1.
     let win: Vec<f64> = strain
         .iter()
