@@ -6,6 +6,7 @@ use clap::{Parser, Subcommand};
 pub mod bench;
 pub mod campaign;
 pub mod scene;
+pub mod sweep;
 pub mod validate;
 
 /// turfsim: carbon-nanotube turf mechanics as checkpointable campaigns.

@@ -32,6 +32,9 @@ pub enum SceneCmd {
     Measure(StatsArgs),
     /// Figures of a compression: stress-strain, energies, rose plots, pictures of the turf.
     Plot(PlotArgs),
+    /// Paired compressions of the same relaxed turfs, one per value of a model parameter,
+    /// with per-value ensembles and paired differences (intervals).
+    Sweep(super::sweep::SweepArgs),
 }
 
 /// Options of `scene generate`.
@@ -287,6 +290,7 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                 );
             }
         }
+        SceneCmd::Sweep(a) => super::sweep::run(a)?,
         SceneCmd::Compress(a) => {
             anyhow::ensure!(
                 a.strain > 0.0 && a.strain < 0.9,

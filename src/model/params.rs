@@ -157,6 +157,41 @@ impl ModelParams {
         Ok(p)
     }
 
+    /// A copy with one key replaced by a TOML literal (`time_step_us`, `1e-6`; `punch_stick`,
+    /// `"rigid"` or `rigid`), validated. Unknown keys and ill-typed values are refused with
+    /// the parser's message.
+    pub fn with_override(&self, key: &str, value: &str) -> Result<Self, ParamError> {
+        let mut table =
+            toml::Table::try_from(self).map_err(|e| ParamError::Parse(e.to_string()))?;
+        if !table.contains_key(key) {
+            let keys: Vec<&str> = table.keys().map(String::as_str).collect();
+            return Err(ParamError::Parse(format!(
+                "unknown model parameter `{key}` (one of: {})",
+                keys.join(", ")
+            )));
+        }
+        let parse = |text: &str| {
+            toml::from_str::<toml::Table>(&format!("v = {text}"))
+                .ok()
+                .and_then(|mut t| t.remove("v"))
+        };
+        // A bare word (`rigid`) is read as a string.
+        let v = parse(value)
+            .or_else(|| parse(&format!("\"{value}\"")))
+            .ok_or_else(|| ParamError::Parse(format!("`{value}` is not a value for `{key}`")))?;
+        // Integers where floats are expected (`punch_speed_um_per_us = 10`) become floats.
+        let v = match (&table[key], v) {
+            (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+            (_, v) => v,
+        };
+        table.insert(key.to_string(), v);
+        let p: ModelParams = table
+            .try_into()
+            .map_err(|e: toml::de::Error| ParamError::Parse(format!("`{key} = {value}`: {e}")))?;
+        p.validate()?;
+        Ok(p)
+    }
+
     /// Reject non-physical values, naming the key.
     pub fn validate(&self) -> Result<(), ParamError> {
         positive("outer_diameter_um", self.outer_diameter_um, "um")?;
@@ -280,6 +315,44 @@ mod tests {
             let e = ModelParams::from_toml_str(text).unwrap_err();
             assert!(e.to_string().contains(key), "{text}: {e}");
         }
+    }
+
+    #[test]
+    fn one_key_overridden_the_rest_kept() {
+        let base = ModelParams {
+            friction_mu: 0.5,
+            ..ModelParams::default()
+        };
+        let p = base.with_override("time_step_us", "1e-6").unwrap();
+        assert_eq!(p.time_step_us, 1e-6);
+        assert_eq!(
+            p.friction_mu, 0.5,
+            "a key not named keeps the scene's value"
+        );
+        // An integer literal for a float key, a bare word for an enum.
+        let p = base.with_override("punch_speed_um_per_us", "10").unwrap();
+        assert_eq!(p.punch_speed_um_per_us, 10.0);
+        let p = base.with_override("punch_stick", "rigid").unwrap();
+        assert_eq!(p.punch_stick, PunchStick::Rigid);
+        let p = base.with_override("punch_stick", "\"lateral\"").unwrap();
+        assert_eq!(p.punch_stick, PunchStick::Lateral);
+        // Refused: an unknown key (named, with the valid ones), a bad enum value, a value
+        // outside the valid range.
+        let e = base
+            .with_override("time_step", "1e-6")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("time_step") && e.contains("time_step_us"), "{e}");
+        let e = base
+            .with_override("punch_stick", "glued")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("punch_stick"), "{e}");
+        let e = base
+            .with_override("time_step_us", "-1e-6")
+            .unwrap_err()
+            .to_string();
+        assert!(e.contains("time_step_us"), "{e}");
     }
 
     #[test]

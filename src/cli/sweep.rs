@@ -1,0 +1,492 @@
+//! `turfsim scene sweep`: paired compressions. The same relaxed turfs are compressed once per
+//! value of one model parameter, everything else equal, and the observables are compared
+//! turf by turf. A compressed turf is chaotic (realizations of one grid point spread by tens
+//! of per cent), so an effect of the parameter is only visible in paired differences over
+//! several turfs, with their intervals; that is what the table prints.
+
+use std::path::{Path, PathBuf};
+use std::sync::Mutex;
+use std::sync::atomic::{AtomicUsize, Ordering};
+
+use anyhow::{Context, bail};
+use clap::Args;
+
+use crate::analysis::ensemble::{Interval, interval, seed_for};
+use crate::analysis::measure::{Measurements, measure_compression};
+use crate::contact::ContactEngine;
+use crate::io;
+use crate::model::ModelParams;
+use crate::sim::stages::{finish, start_compress};
+use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
+
+/// Options of `scene sweep`.
+#[derive(Debug, Args)]
+pub struct SweepArgs {
+    /// Relaxed scenes or relax states, one per turf (for a campaign's turfs:
+    /// runs/<name>/jobs/<id>/1-relax-*.ckpt).
+    #[arg(required = true)]
+    pub inputs: Vec<PathBuf>,
+    /// The model parameter to vary and its values, KEY=V1,V2,... (a ModelParams key, as in a
+    /// campaign's [model] table). The first value is the reference the others are paired
+    /// against.
+    #[arg(long)]
+    pub set: String,
+    /// Folder for the compression states and sweep.csv. A state already there for the same
+    /// turf and parameters is reused, so an interrupted sweep continues where it stopped.
+    #[arg(long)]
+    pub out_dir: PathBuf,
+    /// Target nominal strain.
+    #[arg(long, default_value_t = 0.11)]
+    pub strain: f64,
+    /// Finished compressions of the same turfs at the reference value (for example a
+    /// campaign's final runs/<name>/jobs/<id>/2-compress-*.ckpt), one per input in the same
+    /// order, used instead of recomputing the reference. Each is checked: a finished
+    /// compression whose relaxed snapshot is the input's scene, with the same parameters.
+    #[arg(long, num_args = 1..)]
+    pub reference_states: Vec<PathBuf>,
+    /// Compressions run at once, each on one thread.
+    #[arg(long, default_value_t = 2)]
+    pub jobs: usize,
+}
+
+/// One compression of the sweep.
+struct Run {
+    input: usize,
+    value: usize,
+    out: PathBuf,
+    params: ModelParams,
+}
+
+/// What one compression gave.
+#[derive(Clone)]
+struct Outcome {
+    m: Measurements,
+    wall_s: f64,
+}
+
+/// The observables compared, with their units and print precision.
+const COLUMNS: [(&str, &str, usize); 7] = [
+    ("E", "MPa", 2),
+    ("first peak", "MPa", 3),
+    ("peak strain", "1", 4),
+    ("load drop", "1", 3),
+    ("sigma_b", "MPa", 4),
+    ("lambda", "um", 3),
+    ("wall", "s", 0),
+];
+
+fn values_of(o: &Outcome) -> [f64; 7] {
+    let r = &o.m.response;
+    [
+        r.modulus_mpa,
+        r.peak_stress_mpa,
+        r.peak_strain,
+        r.load_drop,
+        r.sigma_b_mpa,
+        o.m.wavelength_um,
+        o.wall_s,
+    ]
+}
+
+/// Parse KEY=V1,V2,...
+fn parse_set(s: &str) -> anyhow::Result<(String, Vec<String>)> {
+    let Some((key, vals)) = s.split_once('=') else {
+        bail!("--set must read KEY=V1,V2,... (got `{s}`)");
+    };
+    let values: Vec<String> = vals
+        .split(',')
+        .map(|v| v.trim().to_string())
+        .filter(|v| !v.is_empty())
+        .collect();
+    if values.len() < 2 {
+        bail!("--set {key}=...: give at least two values, the reference first (got `{vals}`)");
+    }
+    Ok((key.trim().to_string(), values))
+}
+
+/// A file-name-safe form of a parameter value.
+fn tag(v: &str) -> String {
+    v.chars()
+        .map(|c| {
+            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                c
+            } else {
+                '_'
+            }
+        })
+        .collect()
+}
+
+/// A finished compression state at `path` made with `params`, if there is one.
+fn reusable(path: &Path, params: &ModelParams, strain: f64) -> Option<StageState> {
+    let st = io::read_state(path).ok()?;
+    (st.kind == StageKind::Compress && st.done && st.scene.params == *params)
+        .then_some(st)
+        .filter(|st| st.series.last().is_some_and(|s| s.strain >= strain - 1e-9))
+}
+
+/// Steps between samples that keep the strain per sample of the defaults (200 steps of 2 ps
+/// at 3 m/s): at another speed or step the E window and the sigma_b window then hold the
+/// same number of samples, and only the parameter under study differs.
+fn sample_every_for(p: &ModelParams) -> u64 {
+    let d = ModelParams::default();
+    let reference =
+        CompressSettings::default().sample_every as f64 * d.punch_speed_um_per_us * d.time_step_us;
+    ((reference / (p.punch_speed_um_per_us * p.time_step_us)).round() as u64).max(1)
+}
+
+fn wall_file(out: &Path) -> PathBuf {
+    out.with_extension("wall_s")
+}
+
+/// Check that `src` is the reference compression of `input` under `run`'s parameters and
+/// copy it to `run.out` (nothing to do when a reusable state is there already).
+fn adopt_reference(src: &Path, input: &Path, run: &Run, strain: f64) -> anyhow::Result<()> {
+    if reusable(&run.out, &run.params, strain).is_some() {
+        return Ok(());
+    }
+    let what = || {
+        format!(
+            "--reference-states {} for {}",
+            src.display(),
+            input.display()
+        )
+    };
+    let st = reusable(src, &run.params, strain).with_context(|| {
+        format!(
+            "{}: not a finished compression to strain {strain} with the reference parameters",
+            what()
+        )
+    })?;
+    let scene = match io::read_state(input) {
+        Ok(s) => s.scene,
+        Err(_) => io::read_scene(input)?,
+    };
+    let relaxed = st
+        .snapshots
+        .iter()
+        .find(|(label, _)| label == "relaxed")
+        .map(|(_, s)| io::scene_content_hash(s));
+    anyhow::ensure!(
+        relaxed.as_deref() == Some(io::scene_content_hash(&scene).as_str()),
+        "{}: its relaxed snapshot is not the input's scene (another turf?)",
+        what()
+    );
+    std::fs::copy(src, &run.out)
+        .with_context(|| format!("copying {} to {}", src.display(), run.out.display()))?;
+    Ok(())
+}
+
+fn compress_one(
+    scene_in: &Path,
+    run: &Run,
+    strain: f64,
+    log: &dyn Fn(String),
+) -> anyhow::Result<Outcome> {
+    if let Some(st) = reusable(&run.out, &run.params, strain) {
+        let wall_s = std::fs::read_to_string(wall_file(&run.out))
+            .ok()
+            .and_then(|t| t.trim().parse().ok())
+            .unwrap_or(f64::NAN);
+        log(format!("{}: reused", run.out.display()));
+        return Ok(Outcome {
+            m: measure_compression(&st),
+            wall_s,
+        });
+    }
+    let (mut scene, snaps) = match io::read_state(scene_in) {
+        Ok(st) => (st.scene, st.snapshots),
+        Err(_) => (io::read_scene(scene_in)?, Vec::new()),
+    };
+    scene.params = run.params.clone();
+    let compress = CompressSettings {
+        max_strain: strain,
+        sample_every: sample_every_for(&run.params),
+        ..Default::default()
+    };
+    let mut st = start_compress(scene, &compress, snaps);
+    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
+    let t0 = std::time::Instant::now();
+    let mut next = 0.0;
+    finish(
+        &mut st,
+        &RelaxSettings::default(),
+        &compress,
+        &mut engine,
+        &mut |k, total| {
+            let f = k as f64 / total.max(1) as f64;
+            if f >= next {
+                log(format!(
+                    "{}: step {k}/{total} ({:.0} steps/s)",
+                    run.out.display(),
+                    k as f64 / t0.elapsed().as_secs_f64().max(1e-9)
+                ));
+                next += 0.25;
+            }
+        },
+    )
+    .with_context(|| {
+        format!(
+            "compressing {} for {}",
+            scene_in.display(),
+            run.out.display()
+        )
+    })?;
+    // Kept as written to the side file, so a reused state prints the same table.
+    let wall_s: f64 = format!("{:.3}", t0.elapsed().as_secs_f64())
+        .parse()
+        .expect("a formatted number parses");
+    io::write_state_atomic(&run.out, &st)
+        .with_context(|| format!("writing {}", run.out.display()))?;
+    std::fs::write(wall_file(&run.out), format!("{wall_s}\n"))?;
+    log(format!("{}: done in {wall_s:.0} s", run.out.display()));
+    Ok(Outcome {
+        m: measure_compression(&st),
+        wall_s,
+    })
+}
+
+fn cell(i: &Interval, d: usize) -> String {
+    if !i.mean.is_finite() {
+        return "-".into();
+    }
+    if i.lo.is_finite() {
+        format!("{:.d$} [{:.d$}, {:.d$}]", i.mean, i.lo, i.hi)
+    } else {
+        format!("{:.d$}", i.mean)
+    }
+}
+
+/// Run `scene sweep`.
+pub fn run(a: SweepArgs) -> anyhow::Result<()> {
+    let (key, values) = parse_set(&a.set)?;
+    anyhow::ensure!(
+        a.strain > 0.0 && a.strain < 0.9,
+        "--strain must be in (0, 0.9) (got {})",
+        a.strain
+    );
+    anyhow::ensure!(a.jobs >= 1, "--jobs must be at least 1");
+    std::fs::create_dir_all(&a.out_dir)
+        .with_context(|| format!("creating {}", a.out_dir.display()))?;
+    // Each turf is named by its content hash: the same turf reuses its states whatever its
+    // path or its place on the command line.
+    let mut names = Vec::new();
+    let mut runs = Vec::new();
+    for (i, input) in a.inputs.iter().enumerate() {
+        let scene = match io::read_state(input) {
+            Ok(st) => st.scene,
+            Err(_) => io::read_scene(input)
+                .with_context(|| format!("{} is neither a scene nor a state", input.display()))?,
+        };
+        let hash = io::file_blake3(input)?;
+        let name = hash[..12].to_string();
+        for (j, v) in values.iter().enumerate() {
+            let params = scene
+                .params
+                .with_override(&key, v)
+                .with_context(|| format!("--set {key}={v} on {}", input.display()))?;
+            let out = a
+                .out_dir
+                .join(format!("{name}.{}-{}.h5", tag(&key), tag(v)));
+            runs.push(Run {
+                input: i,
+                value: j,
+                out,
+                params,
+            });
+        }
+        names.push(name);
+    }
+    if !a.reference_states.is_empty() {
+        anyhow::ensure!(
+            a.reference_states.len() == a.inputs.len(),
+            "--reference-states: {} file(s) for {} input(s); give one per input, in order",
+            a.reference_states.len(),
+            a.inputs.len()
+        );
+        for run in runs.iter().filter(|r| r.value == 0) {
+            let src = &a.reference_states[run.input];
+            adopt_reference(src, &a.inputs[run.input], run, a.strain)?;
+        }
+    }
+    let n_runs = runs.len();
+    eprintln!(
+        "sweep: {} turf(s) x {} value(s) of {key} = {} compressions to strain {}, {} at once",
+        a.inputs.len(),
+        values.len(),
+        n_runs,
+        a.strain,
+        a.jobs.min(n_runs)
+    );
+    let next = AtomicUsize::new(0);
+    let results: Mutex<Vec<Option<anyhow::Result<Outcome>>>> =
+        Mutex::new((0..n_runs).map(|_| None).collect());
+    let log = |s: String| eprintln!("[sweep] {s}");
+    std::thread::scope(|sc| {
+        for _ in 0..a.jobs.min(n_runs) {
+            sc.spawn(|| {
+                loop {
+                    let k = next.fetch_add(1, Ordering::Relaxed);
+                    if k >= n_runs {
+                        break;
+                    }
+                    let r = compress_one(&a.inputs[runs[k].input], &runs[k], a.strain, &log);
+                    results.lock().expect("no worker panicked")[k] = Some(r);
+                }
+            });
+        }
+    });
+    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; values.len()]; names.len()];
+    let mut failures = Vec::new();
+    for (run, r) in runs
+        .iter()
+        .zip(results.into_inner().expect("no worker panicked"))
+    {
+        match r.expect("every run was taken") {
+            Ok(o) => outcomes[run.input][run.value] = Some(o),
+            Err(e) => failures.push(format!("{}: {e:#}", run.out.display())),
+        }
+    }
+
+    // Per-run table (CSV) beside the states.
+    let mut csv = String::from(
+        "input,turf,value,modulus_mpa,peak_stress_mpa,peak_strain,load_drop,sigma_b_mpa,lambda_um,wall_s,flags\n",
+    );
+    for (i, per) in outcomes.iter().enumerate() {
+        for (j, o) in per.iter().enumerate() {
+            if let Some(o) = o {
+                let v = values_of(o);
+                let flags = o.m.response.flags.join("; ").replace(',', ";");
+                csv.push_str(&format!(
+                    "{},{},{},{}\n",
+                    a.inputs[i].display(),
+                    names[i],
+                    values[j],
+                    v.iter()
+                        .map(|x| format!("{x}"))
+                        .chain([flags])
+                        .collect::<Vec<_>>()
+                        .join(",")
+                ));
+            }
+        }
+    }
+    let csv_path = a.out_dir.join("sweep.csv");
+    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+
+    // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
+    let sweep_id = format!(
+        "{}|{key}|{}|{}",
+        names.join(","),
+        values.join(","),
+        a.strain
+    );
+    let head: Vec<String> = COLUMNS
+        .iter()
+        .map(|(n, u, _)| format!("{n} ({u})"))
+        .collect();
+    println!(
+        "Paired compressions of {} relaxed turf(s) to strain {}, differing only in `{key}`. Each cell: mean [95 % bootstrap interval of the mean] over the turfs; failed measurements left out.\n",
+        names.len(),
+        a.strain
+    );
+    println!("| {key} | runs | {} |", head.join(" | "));
+    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
+    for (j, v) in values.iter().enumerate() {
+        let row: Vec<String> = (0..COLUMNS.len())
+            .map(|c| {
+                let xs: Vec<f64> = outcomes
+                    .iter()
+                    .filter_map(|per| per[j].as_ref().map(|o| values_of(o)[c]))
+                    .collect();
+                cell(
+                    &interval(&xs, seed_for(&sweep_id, &format!("{v}/{c}"))),
+                    COLUMNS[c].2,
+                )
+            })
+            .collect();
+        let n = outcomes.iter().filter(|per| per[j].is_some()).count();
+        println!("| {v} | {n} | {} |", row.join(" | "));
+    }
+    println!(
+        "\nPaired differences against `{key} = {}`, turf by turf: mean [95 % interval]; in brackets after it, the mean difference relative to the reference mean. An interval that excludes 0 is an effect of `{key}` resolved by these turfs.\n",
+        values[0]
+    );
+    println!("| {key} | pairs | {} |", head.join(" | "));
+    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
+    for (j, v) in values.iter().enumerate().skip(1) {
+        let mut pairs = 0;
+        let row: Vec<String> = (0..COLUMNS.len())
+            .map(|c| {
+                let (mut d, mut base) = (Vec::new(), Vec::new());
+                for per in &outcomes {
+                    if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
+                        let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
+                        if x0.is_finite() && x.is_finite() {
+                            d.push(x - x0);
+                            base.push(x0);
+                        }
+                    }
+                }
+                pairs = pairs.max(d.len());
+                let i = interval(&d, seed_for(&sweep_id, &format!("diff {v}/{c}")));
+                let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
+                if i.mean.is_finite() {
+                    format!("{} ({:+.0} %)", cell(&i, COLUMNS[c].2), 100.0 * rel)
+                } else {
+                    "-".into()
+                }
+            })
+            .collect();
+        println!("| {v} | {pairs} | {} |", row.join(" | "));
+    }
+    for (i, per) in outcomes.iter().enumerate() {
+        for (j, o) in per.iter().enumerate() {
+            if let Some(o) = o.as_ref().filter(|o| !o.m.response.flags.is_empty()) {
+                println!(
+                    "\nmeasurement flag, turf {} at {key} = {}: {}",
+                    names[i],
+                    values[j],
+                    o.m.response.flags.join("; ")
+                );
+            }
+        }
+    }
+    println!(
+        "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
+        csv_path.display()
+    );
+    if !failures.is_empty() {
+        bail!(
+            "{} of {} compressions failed:\n  {}",
+            failures.len(),
+            n_runs,
+            failures.join("\n  ")
+        );
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn set_is_parsed_and_checked() {
+        let (k, v) = parse_set("time_step_us=2e-6, 1e-6").unwrap();
+        assert_eq!(k, "time_step_us");
+        assert_eq!(v, vec!["2e-6", "1e-6"]);
+        assert!(parse_set("time_step_us").is_err());
+        assert!(
+            parse_set("time_step_us=2e-6").is_err(),
+            "one value compares nothing"
+        );
+        assert_eq!(tag("\"rigid\""), "_rigid_");
+        let d = ModelParams::default();
+        assert_eq!(sample_every_for(&d), 200);
+        let fast = d.with_override("punch_speed_um_per_us", "10").unwrap();
+        assert_eq!(sample_every_for(&fast), 60);
+        let fine = d.with_override("time_step_us", "1e-6").unwrap();
+        assert_eq!(sample_every_for(&fine), 400);
+    }
+}

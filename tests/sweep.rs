@@ -1,0 +1,185 @@
+//! `turfsim scene sweep`: paired compressions that differ in one model parameter. What makes
+//! them paired is checked here: the reference run is the plain `scene compress` of the same
+//! turf bit for bit, a second call reuses the states instead of recomputing, and a reference
+//! state of another turf is refused.
+
+use std::path::Path;
+use std::process::{Command, Output};
+
+fn turfsim(dir: &Path, args: &[&str]) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .current_dir(dir)
+        .args(args)
+        .output()
+        .expect("turfsim runs")
+}
+
+fn ok(dir: &Path, args: &[&str]) -> (String, String) {
+    let out = turfsim(dir, args);
+    let (so, se) = (
+        String::from_utf8_lossy(&out.stdout).to_string(),
+        String::from_utf8_lossy(&out.stderr).to_string(),
+    );
+    assert!(out.status.success(), "turfsim {args:?} failed:\n{se}");
+    (so, se)
+}
+
+fn small_relaxed_turf(dir: &Path, seed: &str) -> String {
+    let g = format!("g{seed}.h5");
+    let r = format!("r{seed}.h5");
+    ok(
+        dir,
+        &[
+            "scene",
+            "generate",
+            "--tubes",
+            "10",
+            "--seed-density",
+            "50",
+            "--cone-angle",
+            "60",
+            "--seed",
+            seed,
+            "--elements",
+            "20",
+            "--out",
+            &g,
+        ],
+    );
+    ok(
+        dir,
+        &[
+            "scene",
+            "relax",
+            &g,
+            "--time",
+            "0.002",
+            "--threads",
+            "1",
+            "--out",
+            &r,
+        ],
+    );
+    r
+}
+
+#[test]
+fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let r1 = small_relaxed_turf(dir, "3");
+    let r2 = small_relaxed_turf(dir, "4");
+
+    // The reference as a plain compression.
+    ok(
+        dir,
+        &[
+            "scene",
+            "compress",
+            &r1,
+            "--strain",
+            "0.03",
+            "--threads",
+            "1",
+            "--out",
+            "c1.h5",
+        ],
+    );
+    let sweep = |out_dir: &str, extra: &[&str]| {
+        let mut args = vec![
+            "scene",
+            "sweep",
+            r1.as_str(),
+            "--set",
+            "punch_speed_um_per_us=3,6",
+            "--strain",
+            "0.03",
+            "--out-dir",
+            out_dir,
+            "--jobs",
+            "2",
+        ];
+        args.extend_from_slice(extra);
+        turfsim(dir, &args)
+    };
+    let first = sweep("sw", &[]);
+    let se = String::from_utf8_lossy(&first.stderr).to_string();
+    assert!(first.status.success(), "{se}");
+    let table = String::from_utf8_lossy(&first.stdout).to_string();
+    assert!(
+        table.contains("| punch_speed_um_per_us | runs |"),
+        "{table}"
+    );
+    assert!(table.contains("Paired differences"), "{table}");
+    let reference: Vec<_> = std::fs::read_dir(dir.join("sw"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| p.to_string_lossy().ends_with("punch_speed_um_per_us-3.h5"))
+        .collect();
+    assert_eq!(reference.len(), 1, "one reference state per turf");
+    // Only the parameter differs: the reference run is the plain compression, bit for bit.
+    let m_plain = ok(dir, &["scene", "measure", "--json", "c1.h5"]).0;
+    let m_ref = ok(
+        dir,
+        &["scene", "measure", "--json", reference[0].to_str().unwrap()],
+    )
+    .0;
+    assert_eq!(
+        m_plain, m_ref,
+        "the sweep's reference run is the plain compression"
+    );
+    let csv = std::fs::read_to_string(dir.join("sw/sweep.csv")).unwrap();
+    assert_eq!(
+        csv.lines().count(),
+        1 + 2,
+        "a header and one row per run:\n{csv}"
+    );
+
+    // A second call reuses both states and prints the same table.
+    let again = sweep("sw", &[]);
+    let se2 = String::from_utf8_lossy(&again.stderr).to_string();
+    assert!(again.status.success(), "{se2}");
+    assert_eq!(se2.matches(": reused").count(), 2, "{se2}");
+    assert_eq!(String::from_utf8_lossy(&again.stdout), table);
+
+    // The plain compression adopted as the reference is reused, not recomputed...
+    let adopted = sweep("sw2", &["--reference-states", "c1.h5"]);
+    let se3 = String::from_utf8_lossy(&adopted.stderr).to_string();
+    assert!(adopted.status.success(), "{se3}");
+    assert_eq!(se3.matches(": reused").count(), 1, "{se3}");
+    // ...but a compression of another turf is refused.
+    ok(
+        dir,
+        &[
+            "scene",
+            "compress",
+            &r2,
+            "--strain",
+            "0.03",
+            "--threads",
+            "1",
+            "--out",
+            "c2.h5",
+        ],
+    );
+    let wrong = sweep("sw3", &["--reference-states", "c2.h5"]);
+    assert!(!wrong.status.success());
+    let msg = String::from_utf8_lossy(&wrong.stderr);
+    assert!(msg.contains("not the input's scene"), "{msg}");
+    // A bad parameter is named before any work.
+    let bad = turfsim(
+        dir,
+        &[
+            "scene",
+            "sweep",
+            &r1,
+            "--set",
+            "time_step=1e-6,2e-6",
+            "--out-dir",
+            "sw4",
+        ],
+    );
+    assert!(!bad.status.success());
+    let msg = String::from_utf8_lossy(&bad.stderr);
+    assert!(msg.contains("unknown model parameter `time_step`"), "{msg}");
+}
