@@ -485,3 +485,52 @@ fn a_version_1_ledger_is_migrated_in_place_keeping_its_jobs() {
     assert_eq!(r.count(PlanClass::Unchanged), 2);
     assert_eq!(store.slurm_open_tasks().unwrap(), 0);
 }
+
+/// Issue 13, item 1: a stage's bits may not depend on where its chunks end, and a chunk
+/// starts with a fresh refactorisation, so every chunk must end on a multiple of the
+/// refresh interval, also with the default checkpoint interval (1000 was not a multiple of a
+/// refresh of 16: the same job gave two content hashes for `every_steps` unset and 2000).
+#[test]
+fn the_default_checkpoint_interval_is_a_multiple_of_the_refresh_interval() {
+    for (refresh, expected) in [
+        (8u64, 1000u64),
+        (16, 1008),
+        (7, 1001),
+        (1000, 1000),
+        (1500, 1500),
+    ] {
+        let text = TINY
+            .replace("[checkpoint]\nevery_steps = 16\n", "")
+            .replace(
+                "time_step_us = 0.001",
+                &format!("time_step_us = 0.001\njacobian_refresh_steps = {refresh}"),
+            );
+        let s = spec(&text);
+        assert_eq!(s.checkpoint_every, expected, "refresh {refresh}");
+        assert!(s.checkpoint_every.is_multiple_of(refresh));
+    }
+}
+
+/// Issue 13, item 14: the migrations are numbered 1, 2, ... in order, each is a file of
+/// schema/ named after its number, every file of schema/ is a migration, and the version
+/// this program writes is the last one's.
+#[test]
+fn migrations_are_consecutive_cover_the_schema_folder_and_set_the_version() {
+    use turfsim::campaign::store::MIGRATIONS;
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("schema");
+    for (i, (n, name, sql)) in MIGRATIONS.iter().enumerate() {
+        assert_eq!(*n as usize, i + 1, "{name}");
+        assert!(name.starts_with(&format!("{n:04}_")), "{name}");
+        assert_eq!(&std::fs::read_to_string(dir.join(name)).unwrap(), sql);
+    }
+    let mut files: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().to_string())
+        .filter(|f| f.ends_with(".sql"))
+        .collect();
+    files.sort();
+    let listed: Vec<String> = MIGRATIONS.iter().map(|m| m.1.to_string()).collect();
+    assert_eq!(files, listed, "every schema/*.sql file is a migration");
+    assert_eq!(SCHEMA_VERSION, MIGRATIONS.last().unwrap().0);
+}

@@ -397,3 +397,42 @@ fn dry_run_writes_nothing_and_run_refuses_without_a_plan_or_with_an_unknown_exec
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("unknown executor"), "{err}");
 }
+
+/// Issue 13, item 4: out-of-range option values are refused with a message naming the
+/// option (`--lease-secs 1e20` panicked converting to a Duration, rc 101; `--workers 10000`
+/// spent 91 s on a finished campaign).
+#[test]
+fn out_of_range_run_options_are_refused_not_panicked_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    std::fs::write(&file, campaign_text("[50]", "[\"pi/3\"]", 3)).unwrap();
+    let ledger = dir.path().join("ledger.sqlite");
+    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign", "plan"])
+        .arg(&file)
+        .arg("--db")
+        .arg(&ledger)
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    for (args, named) in [
+        (vec!["--lease-secs", "1e20"], "--lease-secs"),
+        (vec!["--lease-secs", "nan"], "--lease-secs"),
+        (vec!["--workers", "10000"], "--workers"),
+        (vec!["--threads", "100000"], "--threads"),
+    ] {
+        let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
+            .args(["campaign", "run", "--db"])
+            .arg(&ledger)
+            .args(&args)
+            .env("TURFSIM_EXECUTOR", "fake")
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(
+            err.contains(named) && !err.contains("panicked"),
+            "{args:?}: {err}"
+        );
+    }
+}

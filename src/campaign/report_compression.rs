@@ -68,7 +68,7 @@ fn alignment_at(m: &Measurements, instant: &str) -> f64 {
         .map_or(f64::NAN, |o| o.alignment)
 }
 
-const QUANTITIES: [Quantity; 13] = [
+const QUANTITIES: [Quantity; 14] = [
     Quantity {
         name: "E",
         unit: "MPa",
@@ -104,6 +104,12 @@ const QUANTITIES: [Quantity; 13] = [
         unit: "1",
         decimals: 4,
         get: |_, m| m.response.sigma_b_mpa / m.response.modulus_mpa,
+    },
+    Quantity {
+        name: "first peak / E",
+        unit: "1",
+        decimals: 4,
+        get: |_, m| m.response.peak_stress_mpa / m.response.modulus_mpa,
     },
     Quantity {
         name: "lambda (turf mean)",
@@ -449,13 +455,14 @@ fn paper_comparison(
     let _ = writeln!(md, "\n### Against the paper\n");
     let _ = writeln!(
         md,
-        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |"
+        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | first peak / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |"
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|");
-    let (e, dens, ratio, lam) = (
+    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
+    let (e, dens, ratio, peak_ratio, lam) = (
         row("E"),
         row("mass density"),
         row("sigma_b / E"),
+        row("first peak / E"),
         row("lambda (turf mean)"),
     );
     for (i, p) in points.iter().enumerate() {
@@ -472,15 +479,20 @@ fn paper_comparison(
         let paper_d = if p.rho == 100.0 { "0.02 (+-6 %)" } else { "-" };
         let _ = writeln!(
             md,
-            "| {} | {} | {paper_e} | {} | {paper_d} | {} | 0.04-0.07 | {} | {} |",
+            "| {} | {} | {paper_e} | {} | {paper_d} | {} | {} | 0.04-0.07 | {} | {} |",
             p.label(alpha),
             e.1[i].fmt(e.0),
             dens.1[i].fmt(dens.0),
             ratio.1[i].fmt(ratio.0),
+            peak_ratio.1[i].fmt(peak_ratio.0),
             lam.1[i].fmt(lam.0),
             pred.fmt(3)
         );
     }
+    let _ = writeln!(
+        md,
+        "\nThe paper's sigma / E = 0.04-0.07 (end of its Section 4.2.1) is the estimate of Zbib et al.'s collective-buckling model for the buckling stress, which the paper says agrees with its results; SPEC 8 reads it as sigma_b / E at strain 0.1. Both ratios are printed. Since the secant modulus is the first peak over its strain, first peak / E = peak strain x (secant / E): a curve straight up to its peak would give the peak strain itself.\n"
+    );
     // Fig. 10 ordering: at each density, the more tortuous turf (larger alpha, larger K)
     // should have the lower initial modulus.
     let _ = writeln!(

@@ -33,7 +33,8 @@
 //! max_strain = 0.3                   # optional: compress to this strain instead
 //!
 //! [checkpoint]                       # optional
-//! every_steps = 1000                 # default 1000; a multiple of model.jacobian_refresh_steps
+//! every_steps = 1000                 # a multiple of model.jacobian_refresh_steps; default 1000
+//!                                    # rounded up to one (1008 at a refresh of 16)
 //! keep = 3                           # mid-stage checkpoints kept per job (default 3)
 //!
 //! [report]
@@ -362,6 +363,10 @@ struct RawReport {
     #[serde(default)]
     figures: Vec<Spanned<String>>,
 }
+
+/// Default steps between checkpoints, rounded up to a multiple of
+/// `model.jacobian_refresh_steps` (1000 at the default refresh of 8).
+pub const DEFAULT_CHECKPOINT_EVERY: u64 = 1000;
 
 /// Default minimum seed spacing, um (SPEC 6).
 pub const DEFAULT_MIN_SEED_SPACING_UM: f64 = 0.025;
@@ -861,7 +866,11 @@ impl CampaignSpec {
         };
 
         // [checkpoint]
-        let (mut every, mut keep) = (1000u64, 3u32);
+        // The default interval is the first multiple of the refresh interval from
+        // DEFAULT_CHECKPOINT_EVERY: chunks of a stage end only where the projection matrices
+        // are refactored anyway, so the bits do not depend on where a run was cut.
+        let k = model.jacobian_refresh_steps;
+        let (mut every, mut keep) = (DEFAULT_CHECKPOINT_EVERY.div_ceil(k) * k, 3u32);
         if let Some(c) = &raw.checkpoint {
             if let Some(e) = &c.every_steps {
                 if *e.get_ref() == 0 {
@@ -872,7 +881,6 @@ impl CampaignSpec {
                     );
                 }
                 every = *e.get_ref();
-                let k = model.jacobian_refresh_steps;
                 if !every.is_multiple_of(k) {
                     return cx.err(
                         Some(e.span()),

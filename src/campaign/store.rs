@@ -61,8 +61,9 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
     ),
 ];
 
-/// The schema version this program writes.
-pub const SCHEMA_VERSION: u32 = 2;
+/// The schema version this program writes: the last migration's, so a new migration cannot
+/// be added without it (it would otherwise be skipped on ledgers at the old version).
+pub const SCHEMA_VERSION: u32 = MIGRATIONS[MIGRATIONS.len() - 1].0;
 
 const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 

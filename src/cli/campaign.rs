@@ -352,16 +352,13 @@ fn collect(a: CollectArgs) -> anyhow::Result<()> {
     let mut store = Store::open_existing(&ledger)?;
     let cli = slurm::queue::Commands;
     if a.wait {
-        if !(a.poll_secs.is_finite() && a.poll_secs >= 0.1) {
-            bail!("--poll-secs must be >= 0.1");
-        }
-        let rep = slurm::collect_until_done(
-            &mut store,
-            &cli,
-            Duration::from_secs_f64(a.poll_secs),
-            a.timeout_secs.map(Duration::from_secs_f64),
-            &mut |l| println!("{l}"),
-        )?;
+        let poll = seconds("--poll-secs", a.poll_secs, 0.1)?;
+        let timeout = a
+            .timeout_secs
+            .map(|t| seconds("--timeout-secs", t, 0.0))
+            .transpose()?;
+        let rep =
+            slurm::collect_until_done(&mut store, &cli, poll, timeout, &mut |l| println!("{l}"))?;
         println!(
             "collected: no Slurm task open ({} manifest write(s) merged in the last round)",
             rep.merged
@@ -506,14 +503,35 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Most workers or threads per job one `campaign run` takes.
+const MAX_WORKERS: usize = 256;
+
+/// Longest interval a seconds option takes: one week.
+const MAX_SECS: f64 = 7.0 * 86400.0;
+
+/// A seconds option as a Duration, refused outside [min, one week] (a Duration cannot hold
+/// every f64, and a lease or poll of years is a typo).
+fn seconds(name: &str, v: f64, min: f64) -> anyhow::Result<Duration> {
+    if !(v.is_finite() && v >= min && v <= MAX_SECS) {
+        bail!("{name} must be between {min} and {MAX_SECS} s (one week); got {v}");
+    }
+    Ok(Duration::from_secs_f64(v))
+}
+
 fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
     let ledger = ledger_of(&a.target)?;
     if a.workers == 0 || a.threads == 0 {
         bail!("--workers and --threads must be >= 1");
     }
-    if !(a.lease_secs.is_finite() && a.lease_secs >= 0.2) {
-        bail!("--lease-secs must be >= 0.2");
+    if a.workers > MAX_WORKERS || a.threads > MAX_WORKERS {
+        bail!(
+            "--workers {} --threads {}: at most {MAX_WORKERS} each (this machine has {} core(s); more workers than jobs or cores only add contention)",
+            a.workers,
+            a.threads,
+            std::thread::available_parallelism().map_or(1, |n| n.get())
+        );
     }
+    let lease = seconds("--lease-secs", a.lease_secs, 0.2)?;
     let exec = campaign::executor_from_env()?;
     {
         let mut s = Store::open_existing(&ledger)?;
@@ -537,7 +555,7 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
     let opts = RunOptions {
         workers: a.workers,
         threads: a.threads,
-        lease: Duration::from_secs_f64(a.lease_secs),
+        lease,
         bars: std::io::stdout().is_terminal(),
     };
     let sum = campaign::engine::run(&ledger, exec, &opts)
