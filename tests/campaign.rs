@@ -534,3 +534,55 @@ fn migrations_are_consecutive_cover_the_schema_folder_and_set_the_version() {
     assert_eq!(files, listed, "every schema/*.sql file is a migration");
     assert_eq!(SCHEMA_VERSION, MIGRATIONS.last().unwrap().0);
 }
+
+/// Issue 13, item 6: a job whose stage panics is marked failed with the panic's message and
+/// the run goes on to the next job (the heartbeat thread kept `campaign run` waiting
+/// forever). Run in a thread with a deadline, so the old behaviour fails instead of hanging.
+#[test]
+fn a_panicking_job_fails_with_its_message_and_the_run_goes_on() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("ledger.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&spec(TINY)).unwrap();
+    drop(store);
+    let (tx, rx) = std::sync::mpsc::channel();
+    let l = ledger.clone();
+    std::thread::spawn(move || {
+        let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor {
+            panic_at: Some((StageKind::Relax, 5)),
+            ..FakeExecutor::default()
+        });
+        let opts = RunOptions {
+            workers: 1,
+            threads: 1,
+            lease: Duration::from_secs(30),
+            bars: false,
+        };
+        let _ = tx.send(campaign::engine::run(&l, exec, &opts).map_err(|e| e.to_string()));
+    });
+    let sum = rx
+        .recv_timeout(Duration::from_secs(120))
+        .expect("the run ends (it hung on a panicking job before)")
+        .expect("the run itself succeeds");
+    assert_eq!((sum.done, sum.failed), (0, 2), "both jobs panic in relax");
+    let store = Store::open_existing(&ledger).unwrap();
+    let summaries = store.job_summaries().unwrap();
+    assert!(
+        summaries.iter().all(|(_, st, _, _)| st == "failed"),
+        "{summaries:?}"
+    );
+    let conn = rusqlite::Connection::open(&ledger).unwrap();
+    let errors: Vec<String> = conn
+        .prepare("SELECT error FROM jobs ORDER BY seq")
+        .unwrap()
+        .query_map([], |r| r.get(0))
+        .unwrap()
+        .map(|r| r.unwrap())
+        .collect();
+    for e in &errors {
+        assert!(
+            e.contains("panicked") && e.contains("injected panic"),
+            "{e}"
+        );
+    }
+}

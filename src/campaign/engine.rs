@@ -433,7 +433,12 @@ fn run_job(
             keep: claim.ckpt_keep,
             beat: &beat,
         };
-        let r = run_stages(exec, &run, resumed, &mut sink, index, progress);
+        // A panic in a stage (a bug) fails this job with its message; the heartbeat is
+        // stopped either way, so the run goes on instead of waiting for it forever.
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            run_stages(exec, &run, resumed, &mut sink, index, progress)
+        }))
+        .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))));
         beat.stop.store(true, Ordering::SeqCst);
         hb.thread().unpark();
         let _ = hb.join();
@@ -465,6 +470,16 @@ fn run_job(
             Ok(Outcome::Failed)
         }
     }
+}
+
+/// The text of a caught panic.
+fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
+    let text = payload
+        .downcast_ref::<&str>()
+        .map(|s| s.to_string())
+        .or_else(|| payload.downcast_ref::<String>().cloned())
+        .unwrap_or_else(|| "(no message)".to_string());
+    format!("a stage panicked (a bug in turfsim; please report it): {text}")
 }
 
 /// Why [`run_stages`] stopped before the job's end.

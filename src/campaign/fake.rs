@@ -10,7 +10,8 @@
 //!
 //! Environment (read by [`FakeExecutor::from_env`]): `TURFSIM_FAKE_STEP_SLEEP_US` sleeps that
 //! long per step (so a test can kill mid-stage); `TURFSIM_FAKE_FAIL=relax@30` fails at that
-//! stage step.
+//! stage step; `TURFSIM_FAKE_PANIC=relax@30` panics there (a bug in a stage, for the engine's
+//! panic handling).
 
 use std::time::Duration;
 
@@ -28,6 +29,21 @@ pub struct FakeExecutor {
     pub step_sleep: Duration,
     /// Fail at (stage, step).
     pub fail_at: Option<(StageKind, u64)>,
+    /// Panic at (stage, step).
+    pub panic_at: Option<(StageKind, u64)>,
+}
+
+/// `stage@step` from the environment variable `var`, if set.
+fn stage_step_from_env(var: &str) -> anyhow::Result<Option<(StageKind, u64)>> {
+    let Ok(v) = std::env::var(var) else {
+        return Ok(None);
+    };
+    let (s, n) = v
+        .split_once('@')
+        .ok_or_else(|| anyhow!("{var}={v}: expected stage@step"))?;
+    let k = StageKind::from_name(s).ok_or_else(|| anyhow!("{var}={v}: unknown stage"))?;
+    let n = n.parse().map_err(|_| anyhow!("{var}={v}: bad step"))?;
+    Ok(Some((k, n)))
 }
 
 struct SplitMix(u64);
@@ -55,24 +71,12 @@ impl FakeExecutor {
             ),
             Err(_) => Duration::ZERO,
         };
-        let fail_at = match std::env::var("TURFSIM_FAKE_FAIL") {
-            Ok(v) => {
-                let (s, n) = v
-                    .split_once('@')
-                    .ok_or_else(|| anyhow!("TURFSIM_FAKE_FAIL={v}: expected stage@step"))?;
-                let k = StageKind::from_name(s)
-                    .ok_or_else(|| anyhow!("TURFSIM_FAKE_FAIL={v}: unknown stage"))?;
-                Some((
-                    k,
-                    n.parse()
-                        .map_err(|_| anyhow!("TURFSIM_FAKE_FAIL={v}: bad step"))?,
-                ))
-            }
-            Err(_) => None,
-        };
+        let fail_at = stage_step_from_env("TURFSIM_FAKE_FAIL")?;
+        let panic_at = stage_step_from_env("TURFSIM_FAKE_PANIC")?;
         Ok(FakeExecutor {
             step_sleep,
             fail_at,
+            panic_at,
         })
     }
 }
@@ -231,6 +235,9 @@ impl StageExecutor for FakeExecutor {
             }
             if self.fail_at == Some((state.kind, state.stage_step)) {
                 bail!("injected failure (TURFSIM_FAKE_FAIL)");
+            }
+            if self.panic_at == Some((state.kind, state.stage_step)) {
+                panic!("injected panic (TURFSIM_FAKE_PANIC)");
             }
             if !self.step_sleep.is_zero() {
                 std::thread::sleep(self.step_sleep);
