@@ -1,0 +1,46 @@
+//! The command line's own outputs: shell completions and manual pages from the clap
+//! definitions (so they cannot drift from the options).
+
+use std::process::Command;
+
+fn turfsim(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(args)
+        .output()
+        .expect("turfsim runs")
+}
+
+#[test]
+fn completions_know_the_subcommands_and_their_options() {
+    for shell in ["bash", "zsh", "fish"] {
+        let out = turfsim(&["completions", shell]);
+        assert!(out.status.success(), "{shell}");
+        let text = String::from_utf8_lossy(&out.stdout);
+        for word in ["campaign", "sweep", "reference-states", "lease-secs"] {
+            assert!(text.contains(word), "{shell} completions lack {word}");
+        }
+    }
+    let out = turfsim(&["completions", "tcsh-and-more"]);
+    assert!(!out.status.success(), "an unknown shell is refused");
+}
+
+#[test]
+fn man_pages_cover_every_subcommand() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = turfsim(&["man", "--out", dir.path().to_str().unwrap()]);
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    for page in [
+        "turfsim.1",
+        "turfsim-campaign-run.1",
+        "turfsim-scene-sweep.1",
+        "turfsim-bench.1",
+    ] {
+        let text = std::fs::read_to_string(dir.path().join(page))
+            .unwrap_or_else(|e| panic!("{page}: {e}"));
+        assert!(text.starts_with(".ie") || text.contains(".TH"), "{page} is roff");
+    }
+    let sweep = std::fs::read_to_string(dir.path().join("turfsim-scene-sweep.1")).unwrap();
+    assert!(sweep.contains("reference"), "options are documented on the page");
+    let top = turfsim(&["man"]);
+    assert!(String::from_utf8_lossy(&top.stdout).contains(".TH"));
+}
