@@ -28,7 +28,11 @@ fn completions_know_the_subcommands_and_their_options() {
 fn man_pages_cover_every_subcommand() {
     let dir = tempfile::tempdir().unwrap();
     let out = turfsim(&["man", "--out", dir.path().to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     for page in [
         "turfsim.1",
         "turfsim-campaign-run.1",
@@ -37,10 +41,16 @@ fn man_pages_cover_every_subcommand() {
     ] {
         let text = std::fs::read_to_string(dir.path().join(page))
             .unwrap_or_else(|e| panic!("{page}: {e}"));
-        assert!(text.starts_with(".ie") || text.contains(".TH"), "{page} is roff");
+        assert!(
+            text.starts_with(".ie") || text.contains(".TH"),
+            "{page} is roff"
+        );
     }
     let sweep = std::fs::read_to_string(dir.path().join("turfsim-scene-sweep.1")).unwrap();
-    assert!(sweep.contains("reference"), "options are documented on the page");
+    assert!(
+        sweep.contains("reference"),
+        "options are documented on the page"
+    );
     let top = turfsim(&["man"]);
     assert!(String::from_utf8_lossy(&top.stdout).contains(".TH"));
 }

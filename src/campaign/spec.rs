@@ -364,6 +364,9 @@ struct RawReport {
     figures: Vec<Spanned<String>>,
 }
 
+/// Most steps one stage may take (at 2 ps, 20 ms of simulated time: months of computing).
+pub const MAX_STAGE_STEPS: f64 = 1e10;
+
 /// Default steps between checkpoints, rounded up to a multiple of
 /// `model.jacobian_refresh_steps` (1000 at the default refresh of 8).
 pub const DEFAULT_CHECKPOINT_EVERY: u64 = 1000;
@@ -434,9 +437,20 @@ impl Ctx<'_> {
             self.err(
                 Some(v.span()),
                 key,
-                format!("must be a finite number > 0 ({unit}), got {x}"),
+                format!("must be a finite number > 0 ({unit}), got {}", short_num(x)),
             )
         }
+    }
+}
+
+/// A number for a message: plain when short, in exponent form when it would print as
+/// hundreds of digits (1e300).
+pub fn short_num(x: f64) -> String {
+    let plain = format!("{x}");
+    if plain.len() <= 16 {
+        plain
+    } else {
+        format!("{x:e}")
     }
 }
 
@@ -638,7 +652,7 @@ impl CampaignSpec {
                     return cx.err(
                         Some(s.span()),
                         "turf.min_seed_spacing_um",
-                        format!("must be a finite number >= 0 (um), got {x}"),
+                        format!("must be a finite number >= 0 (um), got {}", short_num(x)),
                     );
                 }
                 x
@@ -753,7 +767,7 @@ impl CampaignSpec {
                             return cx.err(
                                 Some(m.span()),
                                 "compress.max_strain",
-                                format!("must be in (0, 1), got {x}"),
+                                format!("must be in (0, 1), got {}", short_num(x)),
                             );
                         }
                         if x < s {
@@ -845,6 +859,40 @@ impl CampaignSpec {
                     model.time_step_us
                 ),
             );
+        }
+        // Step counts: a stage of more steps than MAX_STAGE_STEPS is a typo (1e300 us), not
+        // a run anyone can wait for, and its count would not fit the step counters.
+        let relax_steps = time_us / model.time_step_us;
+        if relax_steps > MAX_STAGE_STEPS {
+            return cx.err(
+                Some(r.time_us.span()),
+                "relax.time_us",
+                format!(
+                    "{time_us:.4e} us is {relax_steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
+                    model.time_step_us
+                ),
+            );
+        }
+        if let Some(c) = &compress {
+            // The punch travels at most the tube length times the strain (plus the gap).
+            let length = turf.elements_per_tube as f64 * turf.element_length_um;
+            let travel = length * c.final_strain + model.cutoff_um;
+            let steps = travel / c.speed_um_per_us / model.time_step_us;
+            if steps > MAX_STAGE_STEPS {
+                let span = raw
+                    .compress
+                    .as_ref()
+                    .and_then(|c| c.speed_um_per_us.as_ref())
+                    .map(|v| v.span());
+                return cx.err(
+                    span,
+                    "compress.speed_um_per_us",
+                    format!(
+                        "{:.4e} um/us moves the punch {travel:.3} um in up to {steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
+                        c.speed_um_per_us, model.time_step_us
+                    ),
+                );
+            }
         }
         let equilibrium_tol = match &r.equilibrium_tol {
             None => 1e-6,
