@@ -586,3 +586,16 @@ fn a_panicking_job_fails_with_its_message_and_the_run_goes_on() {
         );
     }
 }
+
+/// Issue 13, item 16: the README shows the real demo campaign file (its old sample lacked
+/// keys, and copying it failed with `missing field walk_step_um`).
+#[test]
+fn the_readme_shows_the_shipped_demo_campaign_file() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
+    let readme = std::fs::read_to_string(root.join("README.md")).unwrap();
+    let demo = std::fs::read_to_string(root.join("campaigns/demo.toml")).unwrap();
+    assert!(
+        readme.contains(&format!("```toml\n{demo}```")),
+        "README's demo.toml block differs from campaigns/demo.toml"
+    );
+}

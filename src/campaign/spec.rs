@@ -364,6 +364,12 @@ struct RawReport {
     figures: Vec<Spanned<String>>,
 }
 
+/// Longest campaign name (it names folders, Slurm jobs and files).
+pub const MAX_NAME_LEN: usize = 64;
+
+/// Smallest cone angle, degrees: below it the walk is straight to rounding.
+pub const MIN_CONE_ANGLE_DEG: f64 = 0.01;
+
 /// Most steps one stage may take (at 2 ps, 20 ms of simulated time: months of computing).
 pub const MAX_STAGE_STEPS: f64 = 1e10;
 
@@ -553,15 +559,20 @@ impl CampaignSpec {
         // [campaign]
         let name = raw.campaign.name.get_ref().clone();
         if name.is_empty()
+            || name.len() > MAX_NAME_LEN
+            || !name.starts_with(|c: char| c.is_ascii_alphanumeric())
             || !name
                 .chars()
                 .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
         {
+            let shown: String = name.chars().take(40).collect();
+            let more = if name.chars().count() > 40 { "..." } else { "" };
             return cx.err(
                 Some(raw.campaign.name.span()),
                 "campaign.name",
                 format!(
-                    "\"{name}\" must be non-empty and use only A-Z a-z 0-9 _ - (it names a folder)"
+                    "\"{shown}{more}\" ({} characters) must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ -, starting with a letter or digit (it names folders and is passed on command lines)",
+                    name.chars().count()
                 ),
             );
         }
@@ -600,11 +611,15 @@ impl CampaignSpec {
                 Ok(d) => d,
                 Err(m) => return cx.err(Some(a.span()), "grid.cone_angle", m),
             };
-            if !(deg > 0.0 && deg <= 180.0) {
+            if !(deg >= MIN_CONE_ANGLE_DEG && deg <= 180.0) {
                 return cx.err(
                     Some(a.span()),
                     "grid.cone_angle",
-                    format!("{} is {deg} deg, outside (0, 180] deg", a.get_ref()),
+                    format!(
+                        "{} is {} deg, outside [{MIN_CONE_ANGLE_DEG}, 180] deg",
+                        a.get_ref(),
+                        short_num(deg)
+                    ),
                 );
             }
             if angles.contains(&deg) {
