@@ -611,7 +611,7 @@ impl CampaignSpec {
                 Ok(d) => d,
                 Err(m) => return cx.err(Some(a.span()), "grid.cone_angle", m),
             };
-            if !(deg >= MIN_CONE_ANGLE_DEG && deg <= 180.0) {
+            if !(MIN_CONE_ANGLE_DEG..=180.0).contains(&deg) {
                 return cx.err(
                     Some(a.span()),
                     "grid.cone_angle",
