@@ -114,7 +114,7 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     let reference: Vec<_> = std::fs::read_dir(dir.join("sw"))
         .unwrap()
         .map(|e| e.unwrap().path())
-        .filter(|p| p.to_string_lossy().ends_with("punch_speed_um_per_us-3.h5"))
+        .filter(|p| p.to_string_lossy().ends_with(".input.h5"))
         .collect();
     assert_eq!(reference.len(), 1, "one reference state per turf");
     // Only the parameter differs: the reference run is the plain compression, bit for bit.

@@ -31,6 +31,10 @@ pub struct SweepArgs {
     /// against.
     #[arg(long)]
     pub set: String,
+    /// Parameters held at another value than the inputs' in every run of the sweep,
+    /// KEY=VALUE, repeatable (for example the punch speed while the friction is varied).
+    #[arg(long = "with", value_name = "KEY=VALUE")]
+    pub with: Vec<String>,
     /// Folder for the compression states and sweep.csv. A state already there for the same
     /// turf and parameters is reused, so an interrupted sweep continues where it stopped.
     #[arg(long)]
@@ -260,6 +264,19 @@ fn cell(i: &Interval, d: usize) -> String {
 /// Run `scene sweep`.
 pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     let (key, values) = parse_set(&a.set)?;
+    let with: Vec<(String, String)> = a
+        .with
+        .iter()
+        .map(|w| {
+            w.split_once('=')
+                .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+                .with_context(|| format!("--with must read KEY=VALUE (got `{w}`)"))
+        })
+        .collect::<anyhow::Result<_>>()?;
+    anyhow::ensure!(
+        with.iter().all(|(k, _)| *k != key),
+        "--with {key}=... and --set {key}=...: a parameter is either held or varied"
+    );
     anyhow::ensure!(
         a.strain > 0.0 && a.strain < 0.9,
         "--strain must be in (0, 0.9) (got {})",
@@ -280,14 +297,31 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         };
         let hash = io::file_blake3(input)?;
         let name = hash[..12].to_string();
+        let mut held = scene.params.clone();
+        let mut held_parts = Vec::new();
+        for (k, v) in &with {
+            let p = held
+                .with_override(k, v)
+                .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
+            if p != held {
+                held_parts.push(format!("{}-{}", tag(k), tag(v)));
+            }
+            held = p;
+        }
         for (j, v) in values.iter().enumerate() {
-            let params = scene
-                .params
+            let params = held
                 .with_override(&key, v)
                 .with_context(|| format!("--set {key}={v} on {}", input.display()))?;
-            let out = a
-                .out_dir
-                .join(format!("{name}.{}-{}.h5", tag(&key), tag(v)));
+            // Named by what differs from the input, so a run with the same parameters is
+            // found again by any sweep ("input" when nothing differs).
+            let mut parts = held_parts.clone();
+            if params != held {
+                parts.push(format!("{}-{}", tag(&key), tag(v)));
+            }
+            if parts.is_empty() {
+                parts.push("input".to_string());
+            }
+            let out = a.out_dir.join(format!("{name}.{}.h5", parts.join(".")));
             runs.push(Run {
                 input: i,
                 value: j,
@@ -376,8 +410,9 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
 
     // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
     let sweep_id = format!(
-        "{}|{key}|{}|{}",
+        "{}|{}|{key}|{}|{}",
         names.join(","),
+        a.with.join(","),
         values.join(","),
         a.strain
     );
@@ -385,8 +420,14 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         .iter()
         .map(|(n, u, _)| format!("{n} ({u})"))
         .collect();
+    let held_text = if with.is_empty() {
+        String::new()
+    } else {
+        let w: Vec<String> = with.iter().map(|(k, v)| format!("`{k} = {v}`")).collect();
+        format!(", all with {}", w.join(", "))
+    };
     println!(
-        "Paired compressions of {} relaxed turf(s) to strain {}, differing only in `{key}`. Each cell: mean [95 % bootstrap interval of the mean] over the turfs; failed measurements left out.\n",
+        "Paired compressions of {} relaxed turf(s) to strain {}{held_text}, differing only in `{key}`. Each cell: mean [95 % bootstrap interval of the mean] over the turfs; failed measurements left out.\n",
         names.len(),
         a.strain
     );

@@ -24,6 +24,11 @@
 //! sum, each node's pairs are visited in segment order, nodes are processed in fixed chunks
 //! of [`list::CHUNK`], and the reactions are scattered sequentially in chunk order.
 
+/// Largest fraction of a pair's relative sliding velocity its friction may remove in one
+/// step under `friction_stick_limit`: 1/2, so that even a node in two such contacts does not
+/// reverse its sliding.
+pub const STICK_FRACTION: f64 = 0.5;
+
 pub mod count;
 pub mod geom;
 pub mod law;
@@ -217,6 +222,12 @@ impl ContactEngine {
         let degen2 = (DEGENERATE_FRACTION * d).powi(2);
         let punch_z = scene.punch.map(|pu| pu.z);
         let with_friction = fric.mu > 0.0;
+        // Friction stick limit (ModelParams::friction_stick_limit): the friction coefficient
+        // k of a pair (force -k v_s) is kept below STICK_FRACTION m_eff / dt.
+        let stick_cap = p
+            .friction_stick_limit
+            .then(|| STICK_FRACTION / p.time_step_us);
+        let rho = p.mass_per_length_fg_per_um;
         // The global top node of each tube whose top is stuck to the punch.
         self.stuck_top.clear();
         self.stuck_top.resize(n, false);
@@ -275,7 +286,16 @@ impl ContactEngine {
                             let vr = vel[g] - vb;
                             let vs = vr - dir * vr.dot(&dir);
                             let pm = law.pseudo_normal(dist - d);
-                            f -= vs * (fric.mu * pm * fric.g(vs.norm()));
+                            let mut k = fric.mu * pm * fric.g(vs.norm());
+                            if let Some(cap) = stick_cap {
+                                // Reduced mass of A against the point t of B's chord,
+                                // from interior-node masses rho * element length.
+                                let ma = rho * layout.elem_len[layout.node_tube[g] as usize];
+                                let mb = rho * layout.elem_len[layout.node_tube[s] as usize];
+                                let inv = 1.0 / ma + ((1.0 - t).powi(2) + t * t) / mb;
+                                k = k.min(cap / inv);
+                            }
+                            f -= vs * k;
                         }
                         f_a += f;
                         out.reactions.push(Reaction { seg: c.seg, t, f });

@@ -95,6 +95,16 @@ pub struct ModelParams {
     /// wall on the LJ linear branch has omega dt = 2.77 at 2 ps (beyond the leapfrog's 2),
     /// at 2 (an interior node's mass) 1.96. Measured in docs/compression.md.
     pub top_mass_factor: f64,
+    /// Limit each contact's friction so that one step removes at most half of the pair's
+    /// relative sliding velocity and never reverses it: mu P_m g(|v_s|) is capped at
+    /// m_eff / (2 dt), with m_eff the pair's reduced (interior-node) mass. Off (model 4):
+    /// at 2 ps the friction impulse of one step (mu P_m dt / m ~ 1.5 m/s) overshoots the
+    /// regularisation speed (1 mm/s) by three orders, so contacts never stick; they chatter,
+    /// sliding at ~2.6 m/s in a turf at rest (docs/compression.md). The cap binds only where
+    /// the discrete step would overshoot, so it converges to the same law as dt -> 0.
+    /// Left out of job identities and files when off.
+    #[serde(skip_serializing_if = "std::ops::Not::not")]
+    pub friction_stick_limit: bool,
 }
 
 /// The stick rule at the punch (see [`ModelParams::punch_stick`]).
@@ -129,6 +139,7 @@ impl Default for ModelParams {
             jacobian_refresh_steps: 8,
             punch_stick: PunchStick::Lateral,
             top_mass_factor: 2.0,
+            friction_stick_limit: false,
         }
     }
 }
@@ -163,8 +174,14 @@ impl ModelParams {
     pub fn with_override(&self, key: &str, value: &str) -> Result<Self, ParamError> {
         let mut table =
             toml::Table::try_from(self).map_err(|e| ParamError::Parse(e.to_string()))?;
-        if !table.contains_key(key) {
-            let keys: Vec<&str> = table.keys().map(String::as_str).collect();
+        // Every key, also those left out of the table at their default.
+        let every = ModelParams {
+            friction_stick_limit: true,
+            ..ModelParams::default()
+        };
+        let all = toml::Table::try_from(&every).map_err(|e| ParamError::Parse(e.to_string()))?;
+        if !all.contains_key(key) {
+            let keys: Vec<&str> = all.keys().map(String::as_str).collect();
             return Err(ParamError::Parse(format!(
                 "unknown model parameter `{key}` (one of: {})",
                 keys.join(", ")
@@ -180,7 +197,7 @@ impl ModelParams {
             .or_else(|| parse(&format!("\"{value}\"")))
             .ok_or_else(|| ParamError::Parse(format!("`{value}` is not a value for `{key}`")))?;
         // Integers where floats are expected (`punch_speed_um_per_us = 10`) become floats.
-        let v = match (&table[key], v) {
+        let v = match (&all[key], v) {
             (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
             (_, v) => v,
         };
@@ -332,6 +349,11 @@ mod tests {
         // An integer literal for a float key, a bare word for an enum.
         let p = base.with_override("punch_speed_um_per_us", "10").unwrap();
         assert_eq!(p.punch_speed_um_per_us, 10.0);
+        let p = base.with_override("friction_stick_limit", "true").unwrap();
+        assert!(
+            p.friction_stick_limit,
+            "a key left out at its default can be set"
+        );
         let p = base.with_override("punch_stick", "rigid").unwrap();
         assert_eq!(p.punch_stick, PunchStick::Rigid);
         let p = base.with_override("punch_stick", "\"lateral\"").unwrap();
