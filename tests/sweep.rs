@@ -1,7 +1,7 @@
-//! `turfsim scene sweep`: paired compressions that differ in one model parameter. What makes
-//! them paired is checked here: the reference run is the plain `scene compress` of the same
-//! turf bit for bit, a second call reuses the states instead of recomputing, and a reference
-//! state of another turf is refused.
+//! `turfsim scene sweep` (paired compressions that differ in one model parameter) and `scene
+//! export` (VTK). What makes the sweep's runs paired is checked: the reference run is the
+//! plain `scene compress` of the same turf bit for bit, a second call reuses the states
+//! instead of recomputing, and a reference state of another turf is refused.
 
 use std::path::Path;
 use std::process::{Command, Output};
@@ -182,4 +182,85 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     assert!(!bad.status.success());
     let msg = String::from_utf8_lossy(&bad.stderr);
     assert!(msg.contains("unknown model parameter `time_step`"), "{msg}");
+}
+
+/// Issue 14, A.1: `scene export` writes VTK that VTK's own reader opens with the right
+/// counts (python `vtk` from pip; skipped with a notice when it is not installed).
+#[test]
+fn vtk_export_is_read_by_vtk_with_the_right_counts() {
+    let tmp = tempfile::tempdir().unwrap();
+    let dir = tmp.path();
+    let r = small_relaxed_turf(dir, "5");
+    ok(
+        dir,
+        &[
+            "scene",
+            "compress",
+            &r,
+            "--strain",
+            "0.02",
+            "--threads",
+            "1",
+            "--out",
+            "c.h5",
+        ],
+    );
+    ok(
+        dir,
+        &["scene", "export", "c.h5", "--out", "vtk", "--samples", "4"],
+    );
+    let script = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/py/read_vtk.py");
+    let out = Command::new("python3")
+        .arg(&script)
+        .arg(dir.join("vtk"))
+        .output()
+        .expect("python3 runs");
+    if out.status.code() == Some(3) {
+        eprintln!(
+            "NOTICE: VTK interoperability test skipped: {}",
+            String::from_utf8_lossy(&out.stderr).trim()
+        );
+        return;
+    }
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let tubes = j["tubes"].as_array().unwrap();
+    // generated, relaxed, strain_0.01, strain_0.02, and the final state.
+    assert!(tubes.len() >= 4, "{j}");
+    for t in tubes {
+        // 10 tubes of 20 elements, 4 points per element plus the end.
+        assert_eq!(t["points"], 10 * (20 * 4 + 1), "{t}");
+        assert_eq!(t["lines"], 10, "{t}");
+        let names: Vec<&str> = t["arrays"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|a| a.as_str().unwrap())
+            .collect();
+        assert_eq!(
+            names,
+            ["arc_length_um", "curvature_per_um", "stuck", "tube"]
+        );
+    }
+    let last = tubes.last().unwrap();
+    assert!(
+        last["stuck"].as_u64().unwrap() >= 1,
+        "ends on the punch at strain 0.02: {last}"
+    );
+    let walls = j["walls"].as_array().unwrap();
+    assert_eq!(
+        walls.first().unwrap()["polys"],
+        1,
+        "generated: the substrate only"
+    );
+    assert_eq!(
+        walls.last().unwrap()["polys"],
+        2,
+        "compressed: substrate and punch"
+    );
+    assert_eq!(j["pvd"].as_array().unwrap().len(), tubes.len());
 }

@@ -32,6 +32,9 @@ pub enum SceneCmd {
     Measure(StatsArgs),
     /// Figures of a compression: stress-strain, energies, rose plots, pictures of the turf.
     Plot(PlotArgs),
+    /// VTK files for ParaView / OVITO: the tubes of a scene or state and of each of its
+    /// snapshots (.vtp), substrate and punch (.vtp), and .pvd time series of both.
+    Export(ExportArgs),
     /// Paired compressions of the same relaxed turfs, one per value of a model parameter,
     /// with per-value ensembles and paired differences (intervals).
     Sweep(super::sweep::SweepArgs),
@@ -115,6 +118,19 @@ pub struct CompressArgs {
     /// Threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+}
+
+/// Options of `scene export`.
+#[derive(Debug, Args)]
+pub struct ExportArgs {
+    /// Scene or state (a state's snapshots are exported too, in time order).
+    pub input: PathBuf,
+    /// Output folder: NN-<label>.vtp, NN-<label>-walls.vtp, turf.pvd, walls.pvd.
+    #[arg(long)]
+    pub out: PathBuf,
+    /// Points per element along the Hermite centre line.
+    #[arg(long, default_value_t = 8)]
+    pub samples: usize,
 }
 
 /// Options of `scene plot`.
@@ -221,6 +237,62 @@ fn run_stage(
     Ok(st)
 }
 
+/// `scene export`: VTK files of a scene or state and its snapshots.
+fn export(a: &ExportArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        (1..=64).contains(&a.samples),
+        "--samples must be 1..64 points per element (got {})",
+        a.samples
+    );
+    let mut scenes: Vec<(String, Scene)> = match io::read_state(&a.input) {
+        Ok(st) => {
+            let mut v = st.snapshots;
+            v.push((format!("{}-final", st.kind.name()), st.scene));
+            v
+        }
+        Err(_) => vec![(
+            "scene".to_string(),
+            io::read_scene(&a.input)
+                .with_context(|| format!("{} is neither a scene nor a state", a.input.display()))?,
+        )],
+    };
+    // Stable in time order: snapshots are kept in the order they were taken.
+    scenes.sort_by(|x, y| x.1.time.total_cmp(&y.1.time));
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let (mut tubes, mut walls) = (Vec::new(), Vec::new());
+    for (i, (label, scene)) in scenes.iter().enumerate() {
+        let safe: String = label
+            .chars()
+            .map(|c| {
+                if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
+                    c
+                } else {
+                    '_'
+                }
+            })
+            .collect();
+        let (ft, fw) = (
+            format!("{i:02}-{safe}.vtp"),
+            format!("{i:02}-{safe}-walls.vtp"),
+        );
+        io::write_bytes_atomic(
+            &a.out.join(&ft),
+            io::vtk::tubes_vtp(scene, a.samples).as_bytes(),
+        )?;
+        io::write_bytes_atomic(&a.out.join(&fw), io::vtk::walls_vtp(scene).as_bytes())?;
+        tubes.push((scene.time, ft));
+        walls.push((scene.time, fw));
+    }
+    io::write_bytes_atomic(&a.out.join("turf.pvd"), io::vtk::pvd(&tubes).as_bytes())?;
+    io::write_bytes_atomic(&a.out.join("walls.pvd"), io::vtk::pvd(&walls).as_bytes())?;
+    eprintln!(
+        "{} state(s) written to {} (open turf.pvd and walls.pvd in ParaView; time in us)",
+        scenes.len(),
+        a.out.display()
+    );
+    Ok(())
+}
+
 /// Run a scene command.
 pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
     match cmd {
@@ -291,6 +363,7 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
             }
         }
         SceneCmd::Sweep(a) => super::sweep::run(a)?,
+        SceneCmd::Export(a) => export(&a)?,
         SceneCmd::Compress(a) => {
             anyhow::ensure!(
                 a.strain > 0.0 && a.strain < 0.9,

@@ -77,3 +77,11 @@ pub fn write_state_atomic(path: &Path, state: &StageState) -> Result<String, IoE
 pub fn write_scene_atomic(path: &Path, scene: &Scene) -> Result<String, IoError> {
     atomically(path, |tmp| layout::write_scene(tmp, scene))
 }
+
+/// Atomic write of bytes (text outputs: VTK files, tables), as [`write_state_atomic`].
+/// Returns the blake3 hex of the file.
+pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<String, IoError> {
+    atomically(path, |tmp| {
+        std::fs::write(tmp, bytes).map_err(fs_err(tmp, "write the file"))
+    })
+}

@@ -20,8 +20,9 @@ mod flat;
 mod hash;
 mod layout;
 pub mod svg;
+pub mod vtk;
 
-pub use atomic::{tmp_path, write_scene_atomic, write_state_atomic};
+pub use atomic::{tmp_path, write_bytes_atomic, write_scene_atomic, write_state_atomic};
 pub use error::IoError;
 pub use hash::{CONTENT_HASH_TAG, file_blake3, scene_content_hash, state_content_hash};
 pub use layout::{
