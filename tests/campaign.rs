@@ -599,3 +599,36 @@ fn the_readme_shows_the_shipped_demo_campaign_file() {
         "README's demo.toml block differs from campaigns/demo.toml"
     );
 }
+
+/// Issue 13, item 7: a job folder replaced by a regular file fails that job with a message
+/// naming the path (it aborted the whole run with `File exists (os error 17)`).
+#[test]
+fn a_job_folder_that_is_a_file_fails_that_job_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("ledger.sqlite");
+    let s = spec(TINY);
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&s).unwrap();
+    drop(store);
+    std::fs::create_dir_all(dir.path().join("jobs")).unwrap();
+    let blocked = dir.path().join("jobs").join(&s.jobs[0].identity.id);
+    std::fs::write(&blocked, "not a folder\n").unwrap();
+    let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor::default());
+    let opts = RunOptions {
+        workers: 1,
+        threads: 1,
+        lease: Duration::from_secs(30),
+        bars: false,
+    };
+    let sum = campaign::engine::run(&ledger, exec, &opts).expect("the run goes on");
+    assert_eq!((sum.done, sum.failed), (1, 1));
+    let conn = rusqlite::Connection::open(&ledger).unwrap();
+    let err: String = conn
+        .query_row(
+            "SELECT error FROM jobs WHERE id = ?1",
+            [&s.jobs[0].identity.id],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert!(err.contains(&blocked.display().to_string()), "{err}");
+}

@@ -396,9 +396,28 @@ fn run_job(
         );
     }
     let rows = store.checkpoints(&id)?;
-    let (rel_dir, resumed) = prepare_job(&root, &id, rows, &mut |row, why| {
+    let prepared = prepare_job(&root, &id, rows, &mut |row, why| {
         Ok(store.mark_checkpoint_bad(row.id, why)?)
-    })?;
+    });
+    let (rel_dir, resumed) = match prepared {
+        Ok(p) => p,
+        // The job's own folder is unusable (a regular file in its place, no permission):
+        // that job fails with a message naming the path; the run goes on with the others.
+        Err(EngineError::Fs { path, source }) => {
+            let msg = format!(
+                "cannot use the job folder {}: {source} (move away whatever is at that path, then run again with --retry-failed)",
+                path.display()
+            );
+            eprintln!("error: job {}: {msg}", short(&id));
+            match store.job_failed(&lease, &msg) {
+                Ok(()) | Err(StoreError::LeaseLost(_)) => {}
+                Err(e) => return Err(e.into()),
+            }
+            progress.job_finished(index, &id, false);
+            return Ok(Outcome::Failed);
+        }
+        Err(e) => return Err(e),
+    };
     if let Some((_, s)) = &resumed {
         progress.line(
             index,
