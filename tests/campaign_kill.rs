@@ -436,3 +436,48 @@ fn out_of_range_run_options_are_refused_not_panicked_on() {
         );
     }
 }
+
+/// Issue 13, item 2: a campaign file edited after `plan` is noticed by every command that
+/// reads it (status, run, report exited 0 and answered with the old grid); a comment-only
+/// edit is not a change; planning again clears it.
+#[test]
+fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    let ledger = dir.path().join("ledger.sqlite");
+    std::fs::write(&file, campaign_text("[50, 100]", "[\"pi/3\"]", 3)).unwrap();
+    let cmd = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_turfsim"))
+            .args(["campaign"])
+            .args(args)
+            .arg(&file)
+            .arg("--db")
+            .arg(&ledger)
+            .env("TURFSIM_EXECUTOR", "fake")
+            .output()
+            .unwrap()
+    };
+    assert!(cmd(&["plan"]).status.success());
+    // A comment changes the bytes, not the jobs.
+    let text = format!("# a note\n{}", campaign_text("[50, 100]", "[\"pi/3\"]", 3));
+    std::fs::write(&file, text).unwrap();
+    assert!(
+        cmd(&["status"]).status.success(),
+        "a comment is not a change"
+    );
+    // A changed grid is.
+    std::fs::write(&file, campaign_text("[50, 75]", "[\"pi/3\"]", 3)).unwrap();
+    for sub in ["status", "run", "report"] {
+        let out = cmd(&[sub]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{sub} accepted an edited file");
+        assert!(
+            err.contains("no longer matches the plan")
+                && err.contains("1 job(s) the plan does not have")
+                && err.contains("campaign plan"),
+            "{sub}: {err}"
+        );
+    }
+    assert!(cmd(&["plan"]).status.success());
+    assert!(cmd(&["status"]).status.success(), "planned again");
+}

@@ -530,6 +530,31 @@ impl Store {
         Self::classify_in(&self.conn, &self.path, spec)
     }
 
+    /// How the campaign's current plan in this ledger differs from `spec`: (jobs of `spec`
+    /// the plan does not list, jobs the plan lists that `spec` does not). (0, 0) when the
+    /// file describes exactly the planned jobs (comments and formatting do not matter).
+    pub fn plan_difference(&self, spec: &CampaignSpec) -> Result<(usize, usize), StoreError> {
+        let e = |source| StoreError::Sql {
+            path: self.path.clone(),
+            source,
+        };
+        let mut stmt = self
+            .conn
+            .prepare("SELECT job_id FROM campaign_jobs WHERE campaign = ?1 AND active = 1")
+            .map_err(e)?;
+        let active: std::collections::BTreeSet<String> = stmt
+            .query_map([&spec.name], |r| r.get(0))
+            .map_err(e)?
+            .collect::<Result<_, _>>()
+            .map_err(e)?;
+        let wanted: std::collections::BTreeSet<String> =
+            spec.jobs.iter().map(|j| j.identity.id.clone()).collect();
+        Ok((
+            wanted.difference(&active).count(),
+            active.difference(&wanted).count(),
+        ))
+    }
+
     /// Plan `spec`: add new jobs, keep existing ones (finished ones untouched), make the
     /// campaign's job list exactly this plan's. Idempotent.
     pub fn plan(&mut self, spec: &CampaignSpec) -> Result<PlanReport, StoreError> {

@@ -175,15 +175,31 @@ pub struct StatusArgs {
 }
 
 fn ledger_of(t: &Target) -> anyhow::Result<PathBuf> {
-    if let Some(db) = &t.db {
-        return Ok(db.clone());
-    }
     if let Some(f) = &t.file {
         let spec = CampaignSpec::from_file(f)?;
-        return Ok(campaign::default_ledger(
-            std::path::Path::new("."),
-            &spec.name,
-        ));
+        let ledger = match &t.db {
+            Some(db) => db.clone(),
+            None => campaign::default_ledger(std::path::Path::new("."), &spec.name),
+        };
+        // A file edited after `plan` must not be answered with the old plan's jobs.
+        if ledger.exists() {
+            let store = Store::open_existing(&ledger)?;
+            let (new, gone) = store.plan_difference(&spec)?;
+            if new > 0 || gone > 0 {
+                bail!(
+                    "{} no longer matches the plan in {}: it describes {new} job(s) the plan does not have, and the plan has {gone} the file no longer describes (edited after `plan`?); run `turfsim campaign plan {}{}` first",
+                    f.display(),
+                    ledger.display(),
+                    f.display(),
+                    t.db.as_ref()
+                        .map_or(String::new(), |d| format!(" --db {}", d.display()))
+                );
+            }
+        }
+        return Ok(ledger);
+    }
+    if let Some(db) = &t.db {
+        return Ok(db.clone());
     }
     let mut found = Vec::new();
     if let Ok(rd) = std::fs::read_dir("runs") {
