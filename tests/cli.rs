@@ -54,3 +54,35 @@ fn man_pages_cover_every_subcommand() {
     let top = turfsim(&["man"]);
     assert!(String::from_utf8_lossy(&top.stdout).contains(".TH"));
 }
+
+/// Issue 13, item 15: an error's cause is printed once (it was printed twice: "No such
+/// file or directory (os error 2): No such file or directory (os error 2)", "database disk
+/// image is malformed: database disk image is malformed").
+#[test]
+fn an_errors_cause_is_printed_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let missing = dir.path().join("absent.toml");
+    let absent_h5 = dir.path().join("absent.h5");
+    let garbage = dir.path().join("ledger.sqlite");
+    std::fs::write(&garbage, vec![0x5a_u8; 8192]).unwrap();
+    let cases: [(Vec<&str>, &str); 3] = [
+        (
+            vec!["campaign", "plan", missing.to_str().unwrap()],
+            "No such file or directory",
+        ),
+        (
+            vec!["scene", "stats", absent_h5.to_str().unwrap()],
+            "No such file or directory",
+        ),
+        (
+            vec!["campaign", "status", "--db", garbage.to_str().unwrap()],
+            "not a database",
+        ),
+    ];
+    for (args, cause) in cases {
+        let out = turfsim(&args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{args:?}");
+        assert_eq!(err.matches(cause).count(), 1, "{args:?}: {err}");
+    }
+}

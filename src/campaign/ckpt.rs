@@ -24,12 +24,12 @@ pub const TMP_MARKER: &str = ".tmp-";
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// Operating-system failure.
-    #[error("{path}: {source}")]
+    #[error("{path}: {cause}")]
     Os {
         /// File concerned.
         path: PathBuf,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (in the message, so not the error's `source`).
+        cause: std::io::Error,
     },
     /// The file is not a complete, intact checkpoint.
     #[error("{path}: {why}")]
@@ -42,9 +42,9 @@ pub enum IoError {
 }
 
 fn os(path: &Path) -> impl FnOnce(std::io::Error) -> IoError + '_ {
-    move |source| IoError::Os {
+    move |cause| IoError::Os {
         path: path.to_path_buf(),
-        source,
+        cause,
     }
 }
 
@@ -127,7 +127,7 @@ pub fn read_state(path: &Path) -> Result<StageState, IoError> {
     if !path.exists() {
         return Err(IoError::Os {
             path: path.to_path_buf(),
-            source: std::io::Error::new(std::io::ErrorKind::NotFound, "no such checkpoint"),
+            cause: std::io::Error::new(std::io::ErrorKind::NotFound, "no such checkpoint"),
         });
     }
     io::read_state(path).map_err(|e| from_io(path, e))

@@ -46,12 +46,13 @@ pub enum EngineError {
     #[error(transparent)]
     Store(#[from] StoreError),
     /// File-system failure outside a job's checkpoints.
-    #[error("{path}: {source}")]
+    // The cause is in the message, not the `source` (it printed twice under `{:#}`).
+    #[error("{path}: {cause}")]
     Fs {
         /// Path concerned.
         path: PathBuf,
         /// Cause.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// A worker thread panicked.
     #[error("worker {0} panicked")]
@@ -188,7 +189,7 @@ struct Beat {
 pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     let rd = std::fs::read_dir(dir).map_err(|source| EngineError::Fs {
         path: dir.to_path_buf(),
-        source,
+        cause: source,
     })?;
     for entry in rd.flatten() {
         let name = entry.file_name();
@@ -223,7 +224,7 @@ pub fn restore(
     for row in rows {
         let p = root.join(&row.path);
         let why = match ckpt::file_blake3(&p) {
-            Err(IoError::Os { source, .. }) if source.kind() == std::io::ErrorKind::NotFound => {
+            Err(IoError::Os { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
                 "file is missing".to_string()
             }
             Err(e) => format!("cannot read it: {e}"),
@@ -276,7 +277,7 @@ pub fn prepare_job(
     let dir = root.join(&rel_dir);
     std::fs::create_dir_all(&dir).map_err(|source| EngineError::Fs {
         path: dir.clone(),
-        source,
+        cause: source,
     })?;
     remove_orphans(&dir, id)?;
     let resumed = restore(root, id, rows, mark_bad)?;
@@ -403,9 +404,9 @@ fn run_job(
         Ok(p) => p,
         // The job's own folder is unusable (a regular file in its place, no permission):
         // that job fails with a message naming the path; the run goes on with the others.
-        Err(EngineError::Fs { path, source }) => {
+        Err(EngineError::Fs { path, cause }) => {
             let msg = format!(
-                "cannot use the job folder {}: {source} (move away whatever is at that path, then run again with --retry-failed)",
+                "cannot use the job folder {}: {cause} (move away whatever is at that path, then run again with --retry-failed)",
                 path.display()
             );
             eprintln!("error: job {}: {msg}", short(&id));

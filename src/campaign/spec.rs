@@ -238,12 +238,12 @@ pub struct CampaignSpec {
 #[derive(Debug, thiserror::Error)]
 pub enum SpecError {
     /// The file could not be read.
-    #[error("{file}: cannot read: {source}")]
+    #[error("{file}: cannot read: {cause}")]
     Read {
         /// File name.
         file: String,
-        /// Cause.
-        source: std::io::Error,
+        /// Cause (in the message, so not the error's `source`).
+        cause: std::io::Error,
     },
     /// Syntax, unknown key, wrong type or an impossible value.
     #[error("{}", at(file, *line, key, message))]
@@ -537,9 +537,9 @@ fn param_key(e: &ParamError) -> Option<&'static str> {
 impl CampaignSpec {
     /// Read and parse a campaign file.
     pub fn from_file(path: &Path) -> Result<CampaignSpec, SpecError> {
-        let text = std::fs::read_to_string(path).map_err(|source| SpecError::Read {
+        let text = std::fs::read_to_string(path).map_err(|cause| SpecError::Read {
             file: path.display().to_string(),
-            source,
+            cause,
         })?;
         Self::from_str_named(&text, path)
     }

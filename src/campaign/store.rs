@@ -71,12 +71,14 @@ const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 #[derive(Debug, thiserror::Error)]
 pub enum StoreError {
     /// SQLite failed.
-    #[error("ledger {path}: {source}")]
+    // The cause is printed in the message and is deliberately not the error's `source`:
+    // as both, `{:#}` printed it twice ("malformed: malformed").
+    #[error("ledger {path}: {cause}")]
     Sql {
         /// Database file.
         path: PathBuf,
         /// Cause.
-        source: rusqlite::Error,
+        cause: rusqlite::Error,
     },
     /// The database was written by a newer turfsim.
     #[error(
@@ -308,14 +310,14 @@ impl Store {
     pub(in crate::campaign) fn sql(&self) -> impl FnOnce(rusqlite::Error) -> StoreError + '_ {
         move |source| StoreError::Sql {
             path: self.path.clone(),
-            source,
+            cause: source,
         }
     }
 
     fn configure(conn: &Connection, path: &Path) -> Result<(), StoreError> {
         let e = |source| StoreError::Sql {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         };
         conn.busy_timeout(BUSY_TIMEOUT).map_err(e)?;
         conn.pragma_update(None, "foreign_keys", "ON").map_err(e)?;
@@ -327,7 +329,7 @@ impl Store {
         conn.pragma_query_value(None, "user_version", |r| r.get(0))
             .map_err(|source| StoreError::Sql {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             })
     }
 
@@ -338,12 +340,12 @@ impl Store {
         {
             std::fs::create_dir_all(dir).map_err(|e| StoreError::Sql {
                 path: path.to_path_buf(),
-                source: rusqlite::Error::ToSqlConversionFailure(Box::new(e)),
+                cause: rusqlite::Error::ToSqlConversionFailure(Box::new(e)),
             })?;
         }
         let conn = Connection::open(path).map_err(|source| StoreError::Sql {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })?;
         let mut s = Store {
             conn,
@@ -369,13 +371,13 @@ impl Store {
         let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY).map_err(
             |source| StoreError::Sql {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             },
         )?;
         conn.busy_timeout(BUSY_TIMEOUT)
             .map_err(|source| StoreError::Sql {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             })?;
         let v = Self::user_version(&conn, path)?;
         if v > SCHEMA_VERSION {
@@ -402,7 +404,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         // Refuse a newer database before changing anything, even pragmas.
         self.conn.busy_timeout(BUSY_TIMEOUT).map_err(e)?;
@@ -481,7 +483,7 @@ impl Store {
     ) -> Result<PlanReport, StoreError> {
         let e = |source| StoreError::Sql {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         };
         let mut jobs = Vec::new();
         let mut planned = BTreeSet::new();
@@ -536,7 +538,7 @@ impl Store {
     pub fn plan_difference(&self, spec: &CampaignSpec) -> Result<(usize, usize), StoreError> {
         let e = |source| StoreError::Sql {
             path: self.path.clone(),
-            source,
+            cause: source,
         };
         let mut stmt = self
             .conn
@@ -561,7 +563,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -599,7 +601,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let tx = self
             .conn
@@ -626,7 +628,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -709,7 +711,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -743,7 +745,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -785,7 +787,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -891,7 +893,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let tx = self
             .conn
@@ -911,7 +913,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -942,7 +944,7 @@ impl Store {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
-            source,
+            cause: source,
         };
         let t = now();
         let tx = self
@@ -1134,7 +1136,7 @@ impl WriteTx<'_> {
     pub fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + Copy + '_ {
         move |source| StoreError::Sql {
             path: self.path.to_path_buf(),
-            source,
+            cause: source,
         }
     }
 
@@ -1143,7 +1145,7 @@ impl WriteTx<'_> {
         let path = self.path;
         self.tx.commit().map_err(|source| StoreError::Sql {
             path: path.to_path_buf(),
-            source,
+            cause: source,
         })
     }
 }
@@ -1157,7 +1159,7 @@ impl Store {
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(|source| StoreError::Sql {
                 path: path.to_path_buf(),
-                source,
+                cause: source,
             })?;
         Ok(WriteTx { tx, path })
     }

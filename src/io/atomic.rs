@@ -20,7 +20,7 @@ pub fn tmp_path(path: &Path) -> PathBuf {
 
 fn fs_err(path: &Path, op: &'static str) -> impl FnOnce(std::io::Error) -> IoError {
     let path = path.to_path_buf();
-    move |source| IoError::Fs { path, op, source }
+    move |cause| IoError::Fs { path, op, cause }
 }
 
 /// Write with `write` to the temporary name, make it durable and move it into place.

@@ -8,25 +8,26 @@ use hdf5_metno as hdf5;
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// A file-system operation (create, open, read, fsync, rename, remove) failed.
-    #[error("{}: cannot {op}: {source}", path.display())]
+    // The cause is in the message, not the `source` (it printed twice under `{:#}`).
+    #[error("{}: cannot {op}: {cause}", path.display())]
     Fs {
         /// The file or directory concerned.
         path: PathBuf,
         /// What was being done, e.g. "fsync the file".
         op: &'static str,
         /// The operating-system error.
-        source: std::io::Error,
+        cause: std::io::Error,
     },
     /// The HDF5 library refused an operation (unreadable, truncated or damaged file,
     /// missing object, wrong type).
-    #[error("{}: HDF5 error while {what}: {source} (file missing, truncated or corrupt?)", path.display())]
+    #[error("{}: HDF5 error while {what}: {cause} (file missing, truncated or corrupt?)", path.display())]
     Hdf5 {
         /// The file concerned.
         path: PathBuf,
         /// What was being read or written, e.g. "reading dataset `tubes/positions_um`".
         what: String,
-        /// The library's error.
-        source: hdf5::Error,
+        /// The library's error (in the message, so not the error's `source`).
+        cause: hdf5::Error,
     },
     /// The file is HDF5 but not the kind of turfsim file asked for.
     #[error("{}: not a {expected:?} file: root attribute `format` is {found}", path.display())]

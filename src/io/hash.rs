@@ -380,7 +380,7 @@ pub fn file_blake3(path: &Path) -> Result<String, IoError> {
     let fs_err = |op, source| IoError::Fs {
         path: path.to_path_buf(),
         op,
-        source,
+        cause: source,
     };
     let mut f = std::fs::File::open(path).map_err(|e| fs_err("open the file for hashing", e))?;
     let mut hasher = blake3::Hasher::new();

@@ -143,10 +143,10 @@ impl Ctx<'_> {
     }
 
     fn h5<T>(&self, r: hdf5::Result<T>, what: impl FnOnce() -> String) -> Result<T, IoError> {
-        r.map_err(|source| IoError::Hdf5 {
+        r.map_err(|cause| IoError::Hdf5 {
             path: self.pb(),
             what: what(),
-            source,
+            cause,
         })
     }
 
@@ -699,7 +699,7 @@ fn open_checked(c: &Ctx, accept: &[&str]) -> Result<(File, String), IoError> {
         return Err(IoError::Fs {
             path: c.pb(),
             op: "open the file",
-            source,
+            cause: source,
         });
     }
     let f = c.h5(File::open(c.path), || "opening the file".to_owned())?;

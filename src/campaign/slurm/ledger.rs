@@ -172,7 +172,7 @@ impl Store {
     fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + '_ {
         move |source| StoreError::Sql {
             path: self.path.clone(),
-            source,
+            cause: source,
         }
     }
 

@@ -234,7 +234,7 @@ pub fn dry_run(
         )
         .map_err(|source| super::store::StoreError::Sql {
             path: store.path().to_path_buf(),
-            source,
+            cause: source,
         })?;
     let dir = submission_dir(&root, next);
     let bin = turfsim_binary(settings)?;
