@@ -318,6 +318,9 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             if params != held {
                 parts.push(format!("{}-{}", tag(&key), tag(v)));
             }
+            // In key order, so the same parameters give the same name whichever were held
+            // and which varied.
+            parts.sort();
             if parts.is_empty() {
                 parts.push("input".to_string());
             }
