@@ -65,6 +65,8 @@ struct FakeSlurm {
     states: RefCell<Queue>,
     down: RefCell<bool>,
     max_array: RefCell<Option<u32>>,
+    /// Run once when the queue is next asked (a task that ends at that very moment).
+    on_squeue: RefCell<Option<Box<dyn FnOnce()>>>,
 }
 
 impl FakeSlurm {
@@ -78,6 +80,9 @@ impl FakeSlurm {
 
 impl SlurmCli for FakeSlurm {
     fn squeue(&self, arrays: &[String]) -> Result<String, String> {
+        if let Some(f) = self.on_squeue.borrow_mut().take() {
+            f();
+        }
         if *self.down.borrow() {
             return Err("squeue: Unable to contact slurm controller (connect failure)".into());
         }
@@ -627,4 +632,31 @@ fn a_job_failing_in_its_task_is_failed_with_its_own_error_and_a_second_sigterm_e
         "pending",
         "cancelled mid-interval: resumable"
     );
+}
+
+/// A task that finishes its job between `collect`'s reading of the manifests and its
+/// question to Slurm: Slurm says COMPLETED while the manifest read a moment earlier said
+/// running. The job is done, not "unfinished, pending again" (seen in CI's Slurm check
+/// under load: the finished job was left pending and the comparison failed).
+#[test]
+fn a_task_that_ends_while_collect_runs_is_taken_as_finished() {
+    let text = campaign_text("[50]", "0.3", "");
+    let c = camp(&text);
+    let ids = job_ids(&c);
+    let fake = FakeSlurm::default();
+    submit(&c, &fake);
+    let mut t0 = task(&c, 1, 0, "100", &[("TURFSIM_FAKE_STEP_SLEEP_US", "2000")]);
+    wait_for(&mut t0, "a relax checkpoint", || {
+        relax_checkpoints(&manifest(&c, &ids[0])) >= 1
+    });
+    // The task ends (and writes its final manifest) when the queue is asked.
+    *fake.on_squeue.borrow_mut() = Some(Box::new(move || {
+        let out = finish(t0);
+        assert!(out.contains("task done"), "{out}");
+    }));
+    // squeue runs the hook first, then reports the state set here.
+    fake.set("100", 0, "COMPLETED", "None", 0);
+    let rep = collect(&c, &fake);
+    assert_eq!(rep.open, 0, "{:?}", rep.notes);
+    assert_eq!(states(&c)[0].1, "done", "{:?}", rep.notes);
 }

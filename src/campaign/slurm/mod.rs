@@ -317,6 +317,15 @@ pub fn collect(store: &mut Store, cli: &dyn SlurmCli) -> anyhow::Result<CollectR
                     None if stale.contains(&t.submission) => None,
                     None => continue,
                 };
+                // A task that ended after its manifest was merged above wrote its last
+                // manifest since: read it again before deciding how the task ended (else a
+                // finished job is taken for an interrupted one).
+                if v.is_none_or(|v| !queue::is_active(&v.state))
+                    && let Some(m) = read_manifest(&root, t, &mut Vec::new())
+                    && store.slurm_merge_manifest(t, &m)?
+                {
+                    rep.merged += 1;
+                }
                 if let Some(line) = store.slurm_observe(t, v)? {
                     rep.notes.push(line);
                 }
