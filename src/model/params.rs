@@ -100,9 +100,12 @@ pub struct ModelParams {
     /// m_eff / (2 dt), with m_eff the pair's reduced (interior-node) mass. Off (model 4):
     /// at 2 ps the friction impulse of one step (mu P_m dt / m ~ 1.5 m/s) overshoots the
     /// regularisation speed (1 mm/s) by three orders, so contacts never stick; they chatter,
-    /// sliding at ~2.6 m/s in a turf at rest (docs/compression.md). The cap binds only where
-    /// the discrete step would overshoot, so it converges to the same law as dt -> 0.
-    /// Left out of job identities and files when off.
+    /// sliding at ~2.6 m/s in a turf at rest (docs/compression.md). The cap tends to
+    /// infinity as dt -> 0, so it converges to the same law; but at 2 ps it also binds on
+    /// contacts that really slide slower than ~3 m/s, replacing Coulomb's mu P_m by the
+    /// viscous m_eff |v_s| / (2 dt): an experiment, not a fix (a Coulomb projection of the
+    /// predicted sliding velocity would be one). Left out of job identities and files when
+    /// off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub friction_stick_limit: bool,
 }
