@@ -46,15 +46,23 @@ fn spec(text: &str) -> CampaignSpec {
     CampaignSpec::from_str_named(text, Path::new("test.toml")).expect("valid campaign")
 }
 
-fn run_all(ledger: &Path) {
-    let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor::default());
+/// One worker, one thread, a 30 s lease: run every job of `ledger` with `exec`.
+fn run_with(
+    ledger: &Path,
+    exec: FakeExecutor,
+) -> Result<campaign::engine::RunSummary, campaign::engine::EngineError> {
+    let exec: Arc<dyn StageExecutor> = Arc::new(exec);
     let opts = RunOptions {
         workers: 1,
         threads: 1,
         lease: Duration::from_secs(30),
         bars: false,
     };
-    let sum = campaign::engine::run(ledger, exec, &opts).expect("run");
+    campaign::engine::run(ledger, exec, &opts)
+}
+
+fn run_all(ledger: &Path) {
+    let sum = run_with(ledger, FakeExecutor::default()).expect("run");
     assert_eq!(sum.failed, 0);
 }
 
@@ -548,17 +556,11 @@ fn a_panicking_job_fails_with_its_message_and_the_run_goes_on() {
     let (tx, rx) = std::sync::mpsc::channel();
     let l = ledger.clone();
     std::thread::spawn(move || {
-        let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor {
+        let exec = FakeExecutor {
             panic_at: Some((StageKind::Relax, 5)),
             ..FakeExecutor::default()
-        });
-        let opts = RunOptions {
-            workers: 1,
-            threads: 1,
-            lease: Duration::from_secs(30),
-            bars: false,
         };
-        let _ = tx.send(campaign::engine::run(&l, exec, &opts).map_err(|e| e.to_string()));
+        let _ = tx.send(run_with(&l, exec).map_err(|e| e.to_string()));
     });
     let sum = rx
         .recv_timeout(Duration::from_secs(120))
@@ -613,14 +615,7 @@ fn a_job_folder_that_is_a_file_fails_that_job_only() {
     std::fs::create_dir_all(dir.path().join("jobs")).unwrap();
     let blocked = dir.path().join("jobs").join(&s.jobs[0].identity.id);
     std::fs::write(&blocked, "not a folder\n").unwrap();
-    let exec: Arc<dyn StageExecutor> = Arc::new(FakeExecutor::default());
-    let opts = RunOptions {
-        workers: 1,
-        threads: 1,
-        lease: Duration::from_secs(30),
-        bars: false,
-    };
-    let sum = campaign::engine::run(&ledger, exec, &opts).expect("the run goes on");
+    let sum = run_with(&ledger, FakeExecutor::default()).expect("the run goes on");
     assert_eq!((sum.done, sum.failed), (1, 1));
     let conn = rusqlite::Connection::open(&ledger).unwrap();
     let err: String = conn

@@ -43,23 +43,14 @@ pub fn tubes_vtp(scene: &Scene, samples: usize) -> String {
         }
         let _ = write!(offs, "{n} ");
     }
-    let mut x = String::new();
-    let _ = writeln!(
-        x,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n<PolyData>\n<Piece NumberOfPoints=\"{n}\" NumberOfVerts=\"0\" NumberOfLines=\"{}\" NumberOfStrips=\"0\" NumberOfPolys=\"0\">",
-        scene.tubes.len()
-    );
+    let mut x = piece_open(n, scene.tubes.len(), 0);
     let _ = writeln!(x, "<PointData Scalars=\"curvature_per_um\">");
     array(&mut x, "Int32", "tube", 1, &tube_id);
     array(&mut x, "Float64", "arc_length_um", 1, &s_um);
     array(&mut x, "Float64", "curvature_per_um", 1, &curv);
     array(&mut x, "UInt8", "stuck", 1, &stuck);
-    let _ = writeln!(x, "</PointData>\n<Points>");
-    array(&mut x, "Float64", "position_um", 3, &pts);
-    let _ = writeln!(x, "</Points>\n<Lines>");
-    array(&mut x, "Int64", "connectivity", 1, &conn);
-    array(&mut x, "Int64", "offsets", 1, &offs);
-    let _ = writeln!(x, "</Lines>\n</Piece>\n</PolyData>\n</VTKFile>");
+    let _ = writeln!(x, "</PointData>");
+    piece_close(&mut x, &pts, "Lines", &conn, &offs);
     x
 }
 
@@ -81,23 +72,30 @@ pub fn walls_vtp(scene: &Scene) -> String {
         let _ = write!(offs, "{} ", b + 4);
         let _ = write!(kind, "{i} ");
     }
-    let mut x = String::new();
-    let _ = writeln!(
-        x,
-        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n<PolyData>\n<Piece NumberOfPoints=\"{}\" NumberOfVerts=\"0\" NumberOfLines=\"0\" NumberOfStrips=\"0\" NumberOfPolys=\"{}\">",
-        4 * zs.len(),
-        zs.len()
-    );
+    let mut x = piece_open(4 * zs.len(), 0, zs.len());
     // 0: substrate, 1: punch.
     let _ = writeln!(x, "<CellData Scalars=\"wall\">");
     array(&mut x, "Int32", "wall", 1, &kind);
-    let _ = writeln!(x, "</CellData>\n<Points>");
-    array(&mut x, "Float64", "position_um", 3, &pts);
-    let _ = writeln!(x, "</Points>\n<Polys>");
-    array(&mut x, "Int64", "connectivity", 1, &conn);
-    array(&mut x, "Int64", "offsets", 1, &offs);
-    let _ = writeln!(x, "</Polys>\n</Piece>\n</PolyData>\n</VTKFile>");
+    let _ = writeln!(x, "</CellData>");
+    piece_close(&mut x, &pts, "Polys", &conn, &offs);
     x
+}
+
+/// The file's head up to the opening of its one Piece.
+fn piece_open(points: usize, lines: usize, polys: usize) -> String {
+    format!(
+        "<?xml version=\"1.0\"?>\n<VTKFile type=\"PolyData\" version=\"1.0\" byte_order=\"LittleEndian\">\n<PolyData>\n<Piece NumberOfPoints=\"{points}\" NumberOfVerts=\"0\" NumberOfLines=\"{lines}\" NumberOfStrips=\"0\" NumberOfPolys=\"{polys}\">\n"
+    )
+}
+
+/// Points, the cells of `kind` (`Lines` or `Polys`) and the file's end.
+fn piece_close(x: &mut String, pts: &str, kind: &str, conn: &str, offs: &str) {
+    let _ = writeln!(x, "<Points>");
+    array(x, "Float64", "position_um", 3, pts);
+    let _ = writeln!(x, "</Points>\n<{kind}>");
+    array(x, "Int64", "connectivity", 1, conn);
+    array(x, "Int64", "offsets", 1, offs);
+    let _ = writeln!(x, "</{kind}>\n</Piece>\n</PolyData>\n</VTKFile>");
 }
 
 /// A `.pvd` collection: (time in us, file name relative to the collection) per entry.
