@@ -481,3 +481,54 @@ fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
     assert!(cmd(&["plan"]).status.success());
     assert!(cmd(&["status"]).status.success(), "planned again");
 }
+
+#[test]
+fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_kept() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    // A pauses 2 s inside each checkpoint write (after the temporary file is complete,
+    // before the rename); it is stopped there, so its lease (1 s) expires.
+    let mut a = cmd(&c, &["run", "--lease-secs", "1"])
+        .env("TURFSIM_FAKE_STEP_SLEEP_US", "1500")
+        .env("TURFSIM_CKPT_PAUSE_MS", "2000")
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    wait_for(&mut a, "a temporary checkpoint file", || {
+        !tmp_files(&c).is_empty()
+    });
+    let pid = a.id() as libc::pid_t;
+    // SAFETY: signals to our own child process.
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGSTOP) }, 0);
+    let live_tmp = tmp_files(&c);
+    // B takes the job over once A's lease has expired, and finishes it.
+    let out = finish(&c, "run", &[]);
+    let err_b = String::from_utf8_lossy(&out.stderr).into_owned();
+    assert!(err_b.contains("taking the job over"), "{err_b}");
+    assert!(err_b.contains("kept temporary file"), "{err_b}");
+    for p in &live_tmp {
+        assert!(
+            p.exists(),
+            "B deleted A's live temporary file {}",
+            p.display()
+        );
+    }
+    assert_eq!(finals(&c), want);
+    assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
+    let out = a.wait_with_output().unwrap();
+    let (so, se) = (
+        String::from_utf8_lossy(&out.stdout),
+        String::from_utf8_lossy(&out.stderr),
+    );
+    assert!(out.status.success(), "A failed:\n{so}\n{se}");
+    assert!(se.contains("lease lost"), "{se}");
+    assert!(so.contains("0 failed, 1 given up"), "{so}");
+    assert!(tmp_files(&c).is_empty(), "{:?}", tmp_files(&c));
+    assert_eq!(
+        finals(&c),
+        want,
+        "A's give-up changed nothing in the ledger"
+    );
+}

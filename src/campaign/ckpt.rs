@@ -3,9 +3,10 @@
 //! A checkpoint is an HDF5 stage-state file written by [`crate::io`] (layout in
 //! docs/files.md; every file carries its own content hash, checked on every read).
 //!
-//! Writing: a temporary file `<name>.tmp-<pid>-<n>` in the same folder, `fsync`, rename to
-//! `<name>`, `fsync` of the folder. A kill at any moment leaves either the old state of the
-//! folder plus perhaps a `.tmp-` file (deleted on resume) or the complete new file.
+//! Writing: a temporary file `<name>.tmp-<pid>-<n>-<host>` in the same folder, `fsync`,
+//! rename to `<name>`, `fsync` of the folder. A kill at any moment leaves either the old
+//! state of the folder plus perhaps a `.tmp-` file (deleted on resume once its writer is
+//! certainly gone, [`TmpWriter::orphaned`]) or the complete new file.
 //!
 //! Test hook: with `TURFSIM_CKPT_PAUSE_MS=n` the writer sleeps n ms between writing the
 //! temporary file and renaming it, so a test can kill a process inside a checkpoint write.
@@ -17,8 +18,46 @@ use std::sync::atomic::{AtomicU64, Ordering};
 use crate::io;
 use crate::sim::StageState;
 
-/// Marker in the names of temporary files (anything containing it is an orphan after a kill).
+/// Marker in the names of temporary files (`<name>.tmp-<pid>-<n>-<host>`).
 pub const TMP_MARKER: &str = ".tmp-";
+
+/// Files from another host are taken for orphans only when older than this (their writer's
+/// liveness cannot be checked from here; no checkpoint write takes a day).
+pub const FOREIGN_TMP_AGE: std::time::Duration = std::time::Duration::from_secs(24 * 3600);
+
+/// Who wrote a temporary file, read from its name.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct TmpWriter {
+    /// Process id.
+    pub pid: u32,
+    /// Host name (None in names written before session 6, which carried no host).
+    pub host: Option<String>,
+}
+
+impl TmpWriter {
+    /// Parse a file name `<name>.tmp-<pid>-<n>[-<host>]`; None when it is no temporary file
+    /// or the part after the marker does not parse (such a file is left alone).
+    pub fn of(file_name: &str) -> Option<TmpWriter> {
+        let at = file_name.rfind(TMP_MARKER)?;
+        let rest = &file_name[at + TMP_MARKER.len()..];
+        let mut parts = rest.splitn(3, '-');
+        let pid = parts.next()?.parse::<u32>().ok()?;
+        parts.next()?.parse::<u64>().ok()?;
+        let host = parts.next().filter(|h| !h.is_empty()).map(str::to_string);
+        Some(TmpWriter { pid, host })
+    }
+
+    /// Whether the writer is certainly gone: a process of this host that no longer exists
+    /// (a paused or still-running writer keeps its file, and renames or removes it
+    /// itself), or, for another host's file, one older than [`FOREIGN_TMP_AGE`].
+    pub fn orphaned(&self, age: Option<std::time::Duration>) -> bool {
+        let here = super::host::host();
+        match &self.host {
+            Some(h) if *h != here => age.is_some_and(|a| a >= FOREIGN_TMP_AGE),
+            _ => self.pid != std::process::id() && !super::host::pid_alive(self.pid),
+        }
+    }
+}
 
 /// Checkpoint read/write failures.
 #[derive(Debug, thiserror::Error)]
@@ -70,8 +109,8 @@ pub fn file_blake3(path: &Path) -> Result<String, IoError> {
 
 static TMP_COUNTER: AtomicU64 = AtomicU64::new(0);
 
-/// Write a file atomically: `write` fills a temporary `<name>.tmp-<pid>-<n>` in the same
-/// folder, which is fsynced, hashed and renamed to `path`, then the folder is fsynced.
+/// Write a file atomically: `write` fills a temporary `<name>.tmp-<pid>-<n>-<host>` in the
+/// same folder, which is fsynced, hashed and renamed to `path`, then the folder is fsynced.
 /// Returns the blake3 hex of the file written. On failure the temporary file is removed.
 pub fn write_atomic(
     path: &Path,
@@ -80,10 +119,11 @@ pub fn write_atomic(
     let dir = path.parent().unwrap_or(Path::new("."));
     let name = path.file_name().expect("path has a file name");
     let tmp = dir.join(format!(
-        "{}{TMP_MARKER}{}-{}",
+        "{}{TMP_MARKER}{}-{}-{}",
         name.to_string_lossy(),
         std::process::id(),
-        TMP_COUNTER.fetch_add(1, Ordering::Relaxed)
+        TMP_COUNTER.fetch_add(1, Ordering::Relaxed),
+        super::host::host()
     ));
     let result = (|| {
         write(&tmp)?;
@@ -131,4 +171,39 @@ pub fn read_state(path: &Path) -> Result<StageState, IoError> {
         });
     }
     io::read_state(path).map_err(|e| from_io(path, e))
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn temporary_names_say_who_wrote_them_and_only_gone_writers_are_orphans() {
+        let w = TmpWriter::of("0-relax-0000000024.ckpt.tmp-4242-7-node-a1.cluster").unwrap();
+        assert_eq!(w.pid, 4242);
+        assert_eq!(w.host.as_deref(), Some("node-a1.cluster"));
+        let old = TmpWriter::of("manifest.json.tmp-17-0").unwrap();
+        assert_eq!((old.pid, old.host), (17, None));
+        assert_eq!(TmpWriter::of("0-relax-0000000024.ckpt"), None);
+        assert_eq!(TmpWriter::of("x.tmp-notapid-0"), None);
+        let here = super::super::host::host();
+        // This process is alive; a pid beyond the kernel's limit (2^22) cannot exist.
+        let me = TmpWriter {
+            pid: std::process::id(),
+            host: Some(here.clone()),
+        };
+        assert!(!me.orphaned(None));
+        let gone = TmpWriter {
+            pid: 4_194_304 + 17,
+            host: Some(here),
+        };
+        assert!(gone.orphaned(None));
+        let foreign = TmpWriter {
+            pid: 1,
+            host: Some("elsewhere-not-this-host".into()),
+        };
+        assert!(!foreign.orphaned(Some(std::time::Duration::from_secs(3600))));
+        assert!(foreign.orphaned(Some(FOREIGN_TMP_AGE)));
+        assert!(!foreign.orphaned(None));
+    }
 }

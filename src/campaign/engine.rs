@@ -10,7 +10,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
-use super::ckpt::{self, IoError, TMP_MARKER};
+use super::ckpt::{self, IoError, TmpWriter};
 use super::progress::Progress;
 use super::spec::JobParams;
 use super::store::{CheckpointRow, Claim, Lease, Store, StoreError};
@@ -83,15 +83,7 @@ pub struct RunSummary {
     pub lease_lost: usize,
 }
 
-/// This machine's host name.
-pub fn host() -> String {
-    std::fs::read_to_string("/proc/sys/kernel/hostname")
-        .ok()
-        .or_else(|| std::env::var("HOSTNAME").ok())
-        .map(|s| s.trim().to_string())
-        .filter(|s| !s.is_empty())
-        .unwrap_or_else(|| "localhost".to_string())
-}
+pub use super::host::host;
 
 /// Short form of a job id for messages.
 pub fn short(id: &str) -> &str {
@@ -185,7 +177,10 @@ struct Beat {
     stop: AtomicBool,
 }
 
-/// Delete temporary files an interrupted checkpoint (or manifest) write left in `dir`.
+/// Delete the temporary files in `dir` that an interrupted checkpoint (or manifest) write
+/// left, when their writer is certainly gone ([`TmpWriter::orphaned`]). A temporary file of
+/// a live process (a run paused past its lease, whose job this one takes over) is kept:
+/// that process renames it or removes it itself, and then finds its lease lost.
 pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     let rd = std::fs::read_dir(dir).map_err(|source| EngineError::Fs {
         path: dir.to_path_buf(),
@@ -193,20 +188,36 @@ pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     })?;
     for entry in rd.flatten() {
         let name = entry.file_name();
-        if name.to_string_lossy().contains(TMP_MARKER) {
-            let p = entry.path();
-            match std::fs::remove_file(&p) {
-                Ok(()) => eprintln!(
-                    "note: job {}: removed orphaned temporary file {} (an interrupted checkpoint write)",
-                    short(job),
-                    p.display()
-                ),
-                Err(e) => eprintln!(
-                    "warning: job {}: cannot remove orphaned {}: {e}",
-                    short(job),
-                    p.display()
-                ),
-            }
+        let Some(writer) = TmpWriter::of(&name.to_string_lossy()) else {
+            continue;
+        };
+        let p = entry.path();
+        let age = entry
+            .metadata()
+            .ok()
+            .and_then(|m| m.modified().ok())
+            .and_then(|t| t.elapsed().ok());
+        if !writer.orphaned(age) {
+            eprintln!(
+                "note: job {}: kept temporary file {}: its writer (pid {} on {}) may still be alive",
+                short(job),
+                p.display(),
+                writer.pid,
+                writer.host.as_deref().unwrap_or("this host")
+            );
+            continue;
+        }
+        match std::fs::remove_file(&p) {
+            Ok(()) => eprintln!(
+                "note: job {}: removed orphaned temporary file {} (an interrupted checkpoint write)",
+                short(job),
+                p.display()
+            ),
+            Err(e) => eprintln!(
+                "warning: job {}: cannot remove orphaned {}: {e}",
+                short(job),
+                p.display()
+            ),
         }
     }
     Ok(())
@@ -481,13 +492,23 @@ fn run_job(
         }
         Err(JobError::Engine(e)) => Err(e),
         Err(JobError::Job(msg)) | Err(JobError::Interrupted(msg)) => {
-            eprintln!("error: job {}: {msg}", short(&id));
-            match store.job_failed(&lease, &msg) {
-                Ok(()) | Err(StoreError::LeaseLost(_)) => {}
-                Err(e) => return Err(e.into()),
-            }
             progress.job_finished(index, &id, false);
-            Ok(Outcome::Failed)
+            match store.job_failed(&lease, &msg) {
+                Ok(()) => {
+                    eprintln!("error: job {}: {msg}", short(&id));
+                    Ok(Outcome::Failed)
+                }
+                // The job is another worker's now (this run was paused past its lease, for
+                // example): what went wrong here is not the job's failure.
+                Err(StoreError::LeaseLost(_)) => {
+                    eprintln!(
+                        "warning: job {}: lease lost (another worker took it over); giving it up (what stopped it here: {msg})",
+                        short(&id)
+                    );
+                    Ok(Outcome::LeaseLost)
+                }
+                Err(e) => Err(e.into()),
+            }
         }
     }
 }

@@ -7,6 +7,7 @@
 //! - [`ckpt`]: checkpoint files (the storage seam);
 //! - [`engine`]: workers, the [`engine::StageExecutor`] trait, resume;
 //! - [`fake`]: a deterministic stand-in executor for tests;
+//! - [`host`]: host name and process liveness (whose temporary file is orphaned);
 //! - [`progress`]: progress display.
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
@@ -17,6 +18,7 @@ pub mod ckpt;
 pub mod engine;
 pub mod fake;
 pub mod hash;
+pub mod host;
 pub mod physics;
 pub mod progress;
 pub mod report;
