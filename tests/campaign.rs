@@ -233,7 +233,10 @@ fn status_counts_stages_in_one_query() {
     assert!(st.stages.iter().all(|c| c.pending == 2 && c.done == 0));
     assert!(st.running.is_empty() && st.failed.is_empty());
     // A claimed job shows up as running.
-    let c = store.claim("w", Duration::from_secs(30)).unwrap().unwrap();
+    let c = store
+        .claim("w", Duration::from_secs(30), "fake")
+        .unwrap()
+        .unwrap();
     store
         .stage_started(&c.lease, Duration::from_secs(30), 0, 0, 0)
         .unwrap();
@@ -262,17 +265,28 @@ fn an_expired_lease_is_reclaimed_and_the_old_holder_is_fenced_out() {
     let mut store = Store::open(&ledger).unwrap();
     store.plan(&spec(TINY)).unwrap();
     let a = store
-        .claim("a", Duration::from_millis(200))
+        .claim("a", Duration::from_millis(200), "fake")
         .unwrap()
         .unwrap();
-    let b = store.claim("b", Duration::from_secs(30)).unwrap().unwrap();
+    let b = store
+        .claim("b", Duration::from_secs(30), "fake")
+        .unwrap()
+        .unwrap();
     assert_ne!(
         a.lease.job_id, b.lease.job_id,
         "a live lease is not handed out twice"
     );
-    assert!(store.claim("c", Duration::from_secs(30)).unwrap().is_none());
+    assert!(
+        store
+            .claim("c", Duration::from_secs(30), "fake")
+            .unwrap()
+            .is_none()
+    );
     std::thread::sleep(Duration::from_millis(300));
-    let c = store.claim("c", Duration::from_secs(30)).unwrap().unwrap();
+    let c = store
+        .claim("c", Duration::from_secs(30), "fake")
+        .unwrap()
+        .unwrap();
     assert_eq!(c.lease.job_id, a.lease.job_id);
     assert_eq!(c.reclaimed_from.as_deref(), Some("a"));
     assert!(matches!(
@@ -626,4 +640,39 @@ fn a_job_folder_that_is_a_file_fails_that_job_only() {
         )
         .unwrap();
     assert!(err.contains(&blocked.display().to_string()), "{err}");
+}
+
+#[test]
+fn a_ledger_takes_the_results_of_one_executor_only() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&spec(TINY)).unwrap();
+    let name = store.campaign_names().unwrap().remove(0);
+    let a = store
+        .claim("a", Duration::from_secs(30), "physics")
+        .unwrap()
+        .unwrap();
+    let mix = store.claim("b", Duration::from_secs(30), "fake");
+    let Err(StoreError::ExecutorMix { recorded, this, .. }) = mix else {
+        panic!("a fake claim on a physics ledger was not refused: {mix:?}");
+    };
+    assert_eq!((recorded.as_str(), this.as_str()), ("physics", "fake"));
+    assert!(matches!(
+        store.check_executor("fake"),
+        Err(StoreError::ExecutorMix { .. })
+    ));
+    assert!(matches!(
+        store.slurm_reserve(&name, "{}", 10, false, "fake"),
+        Err(StoreError::ExecutorMix { .. })
+    ));
+    let st = store.status().unwrap();
+    assert_eq!(st.jobs["pending"], 1, "nothing changed by the refusals");
+    assert_eq!(st.jobs["running"], 1);
+    // The same executor goes on.
+    let b = store
+        .claim("b", Duration::from_secs(30), "physics")
+        .unwrap()
+        .unwrap();
+    assert_ne!(a.lease.job_id, b.lease.job_id);
 }

@@ -532,3 +532,36 @@ fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_k
         "A's give-up changed nothing in the ledger"
     );
 }
+
+#[test]
+fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let c = camp(&text);
+    finish(&c, "run", &[]);
+    let out = cmd(&c, &["run"])
+        .env_remove("TURFSIM_EXECUTOR")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("holds jobs run by the `fake` executor; this run uses `physics`"),
+        "{err}"
+    );
+    let report_dir = c.ledger.parent().unwrap().join("report");
+    let out = cmd(&c, &["report"])
+        .arg("--out")
+        .arg(&report_dir)
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let md = std::fs::read_to_string(report_dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("executor: fake: not simulation results"),
+        "{md}"
+    );
+}

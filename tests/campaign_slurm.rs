@@ -155,8 +155,13 @@ fn settings(c: &Camp) -> SlurmSettings {
 }
 
 fn submit(c: &Camp, fake: &FakeSlurm) -> Vec<slurm::Submitted> {
+    submit_as(c, fake, "fake")
+}
+
+/// Submit for `executor` (recorded with the jobs; the tasks must run that one).
+fn submit_as(c: &Camp, fake: &FakeSlurm, executor: &str) -> Vec<slurm::Submitted> {
     let mut s = Store::open_existing(&c.ledger).unwrap();
-    slurm::submit(&mut s, "s", &settings(c), false, fake)
+    slurm::submit(&mut s, "s", &settings(c), false, fake, executor)
         .unwrap()
         .1
 }
@@ -317,7 +322,11 @@ fn submit_writes_script_task_files_and_keeps_local_workers_off_the_jobs() {
 
     // Held by open Slurm tasks: no local worker claims them, no second submission takes them.
     let mut s = Store::open_existing(&c.ledger).unwrap();
-    assert!(s.claim("local", Duration::from_secs(30)).unwrap().is_none());
+    assert!(
+        s.claim("local", Duration::from_secs(30), "fake")
+            .unwrap()
+            .is_none()
+    );
     // Slurm lists them as pending: they stay open, and a second submission takes nothing.
     fake.set("100", 0, "PENDING", "JobArrayTaskLimit", 0);
     fake.set("100", 1, "PENDING", "JobArrayTaskLimit", 0);
@@ -484,7 +493,7 @@ fn reconciliation_failed_timed_out_vanished_and_unreachable_tasks() {
     fake.set("200", 0, "PENDING", "Priority", 0);
     fake.set("200", 1, "PENDING", "Priority", 0);
     let mut s = Store::open_existing(&c.ledger).unwrap();
-    let (_, more) = slurm::submit(&mut s, "s", &settings(&c), true, &fake).unwrap();
+    let (_, more) = slurm::submit(&mut s, "s", &settings(&c), true, &fake, "fake").unwrap();
     assert_eq!(more[0].n_tasks, 1, "--retry-failed");
 }
 
@@ -547,7 +556,7 @@ wants = ["table1"]
     let c = camp(text);
     let id = job_ids(&c)[0].clone();
     let fake = FakeSlurm::default();
-    submit(&c, &fake);
+    submit_as(&c, &fake, "physics");
     let physics = |sub: i64, array: &str| {
         let mut k = Command::new(env!("CARGO_BIN_EXE_turfsim"));
         k.args(["campaign", "task", "--dir"])
@@ -571,7 +580,7 @@ wants = ["table1"]
     assert_eq!(m.state, TaskState::Interrupted, "{out}");
     fake.set("100", 0, "COMPLETED", "None", 0);
     collect(&c, &fake);
-    submit(&c, &fake);
+    submit_as(&c, &fake, "physics");
     let out = finish(physics(2, "200"));
     assert!(out.contains("resuming from relax step"), "{out}");
     fake.set("200", 0, "COMPLETED", "None", 0);

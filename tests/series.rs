@@ -104,3 +104,11 @@ fn interval_mean_punch_force_balances_the_supports() {
         assert!(r.balance < 0.05, "{stick:?}: imbalance {}", r.balance);
     }
 }
+
+#[test]
+fn an_empty_series_gives_no_numbers_and_says_why_instead_of_panicking() {
+    let r = response(&[]);
+    assert!(r.modulus_mpa.is_nan() && r.sigma_b_mpa.is_nan() && r.peak_stress_mpa.is_nan());
+    assert!(r.modulus_fraction_mpa.is_nan() && r.modulus_threshold_mpa.is_nan());
+    assert!(!r.flags.is_empty(), "an empty series is flagged");
+}

@@ -272,8 +272,10 @@ pub fn response(series: &[Sample]) -> Response {
     // Alternatives (comparison only; NaN where they do not apply, no flags). `reach(f)`: the
     // first sample of the rising branch, from the end of the first smoothing window, where
     // the smoothed stress reaches f of the peak (None without a peak: NaN compares false).
-    let reach =
-        |frac: f64| (0..=best_i).find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak);
+    let reach = |frac: f64| {
+        (0..strain.len().min(best_i + 1))
+            .find(|&i| strain[i] >= SMOOTH_STRAIN && stress[i] >= frac * peak)
+    };
     let fraction = match (reach(E_FRACTIONS.0), reach(E_FRACTIONS.1)) {
         (Some(a), Some(b)) => slope_between(&strain, &raw, strain[a], strain[b]),
         _ => f64::NAN,

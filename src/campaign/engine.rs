@@ -19,6 +19,9 @@ use crate::sim::{StageKind, StageState};
 /// The physics behind a job, seen by the engine. Implemented for real by sim (later) and by
 /// a cheap deterministic fake ([`super::fake::FakeExecutor`]) in tests.
 pub trait StageExecutor: Send + Sync {
+    /// The executor's name, recorded in the ledger with every job it runs (`physics`,
+    /// `fake`): one ledger never mixes two executors' results.
+    fn name(&self) -> &'static str;
     /// Initial state of stage `kind` for `job`, from the previous stage's final state (None
     /// for the first stage).
     fn start(
@@ -98,6 +101,7 @@ pub fn run(
     opts: &RunOptions,
 ) -> Result<RunSummary, EngineError> {
     let store = Store::open_existing(ledger)?;
+    store.check_executor(exec.name())?;
     let st = store.status()?;
     let total: u64 = ["pending", "running", "done", "failed"]
         .iter()
@@ -152,7 +156,7 @@ fn worker(
     let mut sum = RunSummary::default();
     let poll = (opts.lease / 4).clamp(Duration::from_millis(100), Duration::from_secs(2));
     loop {
-        match store.claim(name, opts.lease)? {
+        match store.claim(name, opts.lease, exec.name())? {
             Some(claim) => match run_job(&mut store, ledger, exec, opts, claim, index, progress)? {
                 Outcome::Done => sum.done += 1,
                 Outcome::Failed => sum.failed += 1,

@@ -137,6 +137,10 @@ fn top_z(scene: &Scene) -> f64 {
 }
 
 impl StageExecutor for FakeExecutor {
+    fn name(&self) -> &'static str {
+        "fake"
+    }
+
     fn start(
         &self,
         job: &JobParams,

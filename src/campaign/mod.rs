@@ -42,11 +42,20 @@ pub fn default_ledger(base: &Path, campaign_name: &str) -> PathBuf {
 /// The executor the binary uses: `TURFSIM_EXECUTOR=fake` selects [`fake::FakeExecutor`]
 /// (tests); otherwise the physics executor [`physics::PhysicsExecutor`].
 pub fn executor_from_env() -> anyhow::Result<Arc<dyn StageExecutor>> {
+    Ok(match executor_name_from_env()? {
+        "fake" => Arc::new(fake::FakeExecutor::from_env()?),
+        _ => Arc::new(physics::PhysicsExecutor),
+    })
+}
+
+/// The name of the executor `TURFSIM_EXECUTOR` selects (`physics` when unset or empty), as
+/// [`StageExecutor::name`] gives it.
+pub fn executor_name_from_env() -> anyhow::Result<&'static str> {
     match std::env::var("TURFSIM_EXECUTOR").as_deref() {
-        Ok("fake") => Ok(Arc::new(fake::FakeExecutor::from_env()?)),
+        Ok("fake") => Ok("fake"),
         Ok(other) if !other.is_empty() && other != "physics" => {
             anyhow::bail!("TURFSIM_EXECUTOR={other}: unknown executor (known: fake, physics)")
         }
-        _ => Ok(Arc::new(physics::PhysicsExecutor)),
+        _ => Ok("physics"),
     }
 }

@@ -104,6 +104,10 @@ fn finished(kind: StageKind, prev: &StageState) -> StageState {
 }
 
 impl StageExecutor for PhysicsExecutor {
+    fn name(&self) -> &'static str {
+        "physics"
+    }
+
     fn start(
         &self,
         job: &JobParams,

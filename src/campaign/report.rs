@@ -288,6 +288,14 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     let _ = writeln!(md, "# Campaign report: {campaign}\n");
     let _ = writeln!(md, "- campaign hash: `{campaign_hash}`");
     let _ = writeln!(md, "- code version: {version}");
+    let executors = store.executors()?;
+    if executors.iter().any(|e| e != "physics") {
+        let _ = writeln!(
+            md,
+            "- **executor: {}: not simulation results** (the engine's test stand-in)",
+            executors.join(", ")
+        );
+    }
     let _ = writeln!(
         md,
         "- finished jobs: {}; not finished: {}",

@@ -59,6 +59,11 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
         "0002_slurm.sql",
         include_str!("../../schema/0002_slurm.sql"),
     ),
+    (
+        3,
+        "0003_executor.sql",
+        include_str!("../../schema/0003_executor.sql"),
+    ),
 ];
 
 /// The schema version this program writes: the last migration's, so a new migration cannot
@@ -117,6 +122,21 @@ pub enum StoreError {
     Conflict {
         /// Job id.
         id: String,
+    },
+    /// Another executor's results are in the ledger (test results must never mix with
+    /// physics results under the same job ids).
+    #[error(
+        "ledger {path} holds jobs run by the `{recorded}` executor; this run uses `{this}`, and \
+         one ledger takes the results of one executor only. Use another --db for it, or unset \
+         TURFSIM_EXECUTOR (the physics executor) if that was meant. Nothing was changed."
+    )]
+    ExecutorMix {
+        /// Database file.
+        path: PathBuf,
+        /// The executor recorded in the ledger.
+        recorded: String,
+        /// The executor of this run.
+        this: String,
     },
     /// A stored row could not be decoded.
     #[error("ledger {path}: bad row: {why}")]
@@ -623,8 +643,14 @@ impl Store {
     }
 
     /// Claim the next runnable job (pending, or running with an expired lease) of any
-    /// campaign's current plan, for `lease`.
-    pub fn claim(&mut self, worker: &str, lease: Duration) -> Result<Option<Claim>, StoreError> {
+    /// campaign's current plan, for `lease`, to be run by `executor` (recorded with the job;
+    /// refused with [`StoreError::ExecutorMix`] when the ledger holds another's jobs).
+    pub fn claim(
+        &mut self,
+        worker: &str,
+        lease: Duration,
+        executor: &str,
+    ) -> Result<Option<Claim>, StoreError> {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
@@ -635,6 +661,7 @@ impl Store {
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(e)?;
+        check_executor(&tx, &path, executor)?;
         let prev: Option<(i64, String, Option<String>)> = tx
             .query_row(
                 "SELECT seq, state, worker FROM jobs j
@@ -653,10 +680,10 @@ impl Store {
         let (id, params_json, every, keep, attempt): (String, String, i64, i64, i64) = tx
             .query_row(
                 "UPDATE jobs SET state = 'running', worker = ?2, attempt = attempt + 1,
-                        lease_until = ?3, heartbeat_at = ?4, error = NULL
+                        lease_until = ?3, heartbeat_at = ?4, error = NULL, executor = ?5
                  WHERE seq = ?1 AND (state = 'pending' OR (state = 'running' AND lease_until < ?4))
                  RETURNING id, params_json, ckpt_every, ckpt_keep, attempt",
-                params![seq, worker, t + lease.as_secs_f64(), t],
+                params![seq, worker, t + lease.as_secs_f64(), t, executor],
                 |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
             )
             .map_err(e)?;
@@ -686,6 +713,28 @@ impl Store {
             },
             previous_state,
         }))
+    }
+
+    /// Refuse `executor` when the ledger records another one for any job
+    /// ([`StoreError::ExecutorMix`]); a run checks this before it starts.
+    pub fn check_executor(&self, executor: &str) -> Result<(), StoreError> {
+        check_executor(&self.conn, &self.path, executor)
+    }
+
+    /// The executors recorded in the ledger (sorted; empty when no job has started).
+    pub fn executors(&self) -> Result<Vec<String>, StoreError> {
+        let mut q = self
+            .conn
+            .prepare(
+                "SELECT DISTINCT executor FROM jobs WHERE executor IS NOT NULL ORDER BY executor",
+            )
+            .map_err(self.e())?;
+        let rows = q
+            .query_map([], |r| r.get::<_, String>(0))
+            .map_err(self.e())?
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(self.e())?;
+        Ok(rows)
     }
 
     /// Number of current-plan jobs held by a live lease (another worker is on them).
@@ -1121,6 +1170,34 @@ impl Store {
             st.jobs.entry(s.to_string()).or_insert(0);
         }
         Ok(st)
+    }
+}
+
+/// Refuse `executor` when the ledger records another one for any job (inside the write
+/// transaction that then records it).
+pub(in crate::campaign) fn check_executor(
+    conn: &Connection,
+    path: &Path,
+    executor: &str,
+) -> Result<(), StoreError> {
+    let other: Option<String> = conn
+        .query_row(
+            "SELECT executor FROM jobs WHERE executor IS NOT NULL AND executor <> ?1 LIMIT 1",
+            [executor],
+            |r| r.get(0),
+        )
+        .optional()
+        .map_err(|source| StoreError::Sql {
+            path: path.to_path_buf(),
+            cause: source,
+        })?;
+    match other {
+        Some(recorded) => Err(StoreError::ExecutorMix {
+            path: path.to_path_buf(),
+            recorded,
+            this: executor.to_string(),
+        }),
+        None => Ok(()),
     }
 }
 

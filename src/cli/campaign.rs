@@ -326,6 +326,7 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
         &settings,
         a.retry_failed,
         &slurm::queue::Commands,
+        campaign::executor_name_from_env()?,
     )?;
     for n in &rep.notes {
         eprintln!("{n}");

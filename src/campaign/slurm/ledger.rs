@@ -8,7 +8,9 @@ use rusqlite::{Connection, OptionalExtension, params};
 use super::manifest::{Manifest, TaskState};
 use super::queue::{TaskView, is_active, is_failure};
 use crate::campaign::spec::JobParams;
-use crate::campaign::store::{CheckpointRow, Store, StoreError, now, upsert_checkpoint};
+use crate::campaign::store::{
+    CheckpointRow, Store, StoreError, check_executor, now, upsert_checkpoint,
+};
 use crate::sim::StageKind;
 
 /// A job reserved for a submission.
@@ -169,7 +171,7 @@ fn runnable(
 }
 
 impl Store {
-    fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + '_ {
+    pub(in crate::campaign) fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + '_ {
         move |source| StoreError::Sql {
             path: self.path.clone(),
             cause: source,
@@ -200,11 +202,13 @@ impl Store {
         options_json: &str,
         max: usize,
         retry_failed: bool,
+        executor: &str,
     ) -> Result<Option<Reservation>, StoreError> {
         let path = self.path.clone();
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
+        check_executor(tx, &path, executor)?;
         let rows = runnable(tx, campaign, retry_failed, max).map_err(e)?;
         if rows.is_empty() {
             return Ok(None);
@@ -233,6 +237,11 @@ impl Store {
                 "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL, error = NULL
                  WHERE id = ?1 AND state <> 'pending'",
                 [&id],
+            )
+            .map_err(e)?;
+            tx.execute(
+                "UPDATE jobs SET executor = ?2 WHERE id = ?1",
+                params![id, executor],
             )
             .map_err(e)?;
             tx.execute(
@@ -342,6 +351,32 @@ impl Store {
         {
             return Ok(false);
         }
+        // A task that ran another executor than the one recorded at submission (the
+        // environment changed under it): its results are not taken, the job fails.
+        let recorded: Option<String> = self
+            .conn
+            .query_row(
+                "SELECT executor FROM jobs WHERE id = ?1",
+                [&t.job_id],
+                |r| r.get(0),
+            )
+            .map_err(self.e())?;
+        let refused;
+        let m = match (&m.executor, &recorded) {
+            (Some(ran), Some(rec)) if ran != rec => {
+                refused = Manifest {
+                    state: TaskState::Failed,
+                    error: Some(format!(
+                        "the task ran the `{ran}` executor, but the job was submitted for `{rec}`; its results were not taken (check TURFSIM_EXECUTOR where the tasks run)"
+                    )),
+                    checkpoints: Vec::new(),
+                    final_content_hash: None,
+                    ..m.clone()
+                };
+                &refused
+            }
+            _ => m,
+        };
         let now_t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());

@@ -177,6 +177,10 @@ pub struct Manifest {
     pub error: Option<String>,
     /// What stopped the task (state interrupted): the signal.
     pub interrupted_by: Option<String>,
+    /// The executor the task ran ([`crate::campaign::StageExecutor::name`]); absent in
+    /// manifests written before ledger schema 3.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub executor: Option<String>,
 }
 
 /// Reading or writing the files failed.
@@ -364,6 +368,7 @@ mod tests {
             final_content_hash: None,
             error: None,
             interrupted_by: None,
+            executor: None,
         };
         assert!(
             m.record_checkpoint(&row(0, StageKind::Generate, 0, true), 2)

@@ -147,13 +147,16 @@ fn write_files(
 }
 
 /// Submit every runnable job of `campaign` as Slurm job arrays (one per MaxArraySize
-/// jobs), after a [`collect`]. Returns what was submitted (nothing when no job is runnable).
+/// jobs), after a [`collect`], to be run by `executor` (recorded with each job; the tasks
+/// run the executor `TURFSIM_EXECUTOR` names, exported into the script). Returns what was
+/// submitted (nothing when no job is runnable).
 pub fn submit(
     store: &mut Store,
     campaign: &str,
     settings: &SlurmSettings,
     retry_failed: bool,
     cli: &dyn SlurmCli,
+    executor: &str,
 ) -> anyhow::Result<(CollectReport, Vec<Submitted>)> {
     settings
         .validate()
@@ -169,7 +172,7 @@ pub fn submit(
         .max(1) as usize;
     let options_json = serde_json::to_string(settings).expect("settings serialise");
     let mut out = Vec::new();
-    while let Some(r) = store.slurm_reserve(campaign, &options_json, max, retry_failed)? {
+    while let Some(r) = store.slurm_reserve(campaign, &options_json, max, retry_failed, executor)? {
         let script = match write_files(&root, campaign, &r, settings, &bin) {
             Ok(s) => s,
             Err(e) => {

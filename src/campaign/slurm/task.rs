@@ -245,6 +245,7 @@ pub fn run_task(
         final_content_hash: None,
         error: None,
         interrupted_by: None,
+        executor: Some(exec.name().to_string()),
     };
     if let Some(p) = &previous
         && p.state == TaskState::Done
