@@ -16,7 +16,9 @@ const TINY: &str = r#"
 name = "tiny"
 
 [grid]
-seed_density_per_um2 = [50, 100]
+# 50 first: the golden job id is of the first job. Not 100: 4 tubes at 100 /um^2 make a
+# cell below the contact minimum (0.2 against 0.245 um), refused at plan time.
+seed_density_per_um2 = [50, 25]
 cone_angle = ["pi/3"]
 realizations = 1
 

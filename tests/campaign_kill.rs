@@ -23,7 +23,7 @@ cone_angle = {angles}
 realizations = 1
 
 [turf]
-n_tubes = 4
+n_tubes = 8
 elements_per_tube = 6
 element_length_um = 0.1
 walk_step_um = 1.0

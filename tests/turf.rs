@@ -406,3 +406,32 @@ fn generated_turf_statistics_are_plausible() {
             && st.line_density_per_um2 < 50.0 / (FRAC_PI_3 / 2.0).cos() + 1.0
     );
 }
+
+#[test]
+fn the_generator_refuses_exactly_the_cells_the_contact_code_cannot_work_in() {
+    // One rule (contact::min_cell_side_um) for the generator, the contact search, the
+    // contact count and a campaign's plan: a cell just above it generates and every
+    // contact routine runs on it; just below it, the generator refuses.
+    let p = ModelParams::default();
+    let le = 0.1;
+    let min = turfsim::contact::min_turf_cell_side_um(&p, le);
+    let n = 4usize;
+    let at = |side: f64| {
+        let mut s = TurfSpec::new(n, n as f64 / (side * side), FRAC_PI_3, 3);
+        s.elements_per_tube = 8;
+        s.element_length_um = le;
+        s.min_seed_spacing_um = 0.025;
+        generate(&s, &p)
+    };
+    let (scene, _) = at(min * 1.001).expect("a cell just above the minimum generates");
+    let _ = turfsim::contact::count_contacts(&scene);
+    let mut f = zero_forces(&scene);
+    let _ = ContactEngine::with_config(ContactConfig::default()).compute(&scene, &mut f);
+    match at(min * 0.999) {
+        Err(TurfError::CellTooSmall { min_side_um, .. }) => assert_eq!(min_side_um, min),
+        other => panic!(
+            "a cell just below the minimum was not refused: {:?}",
+            other.err()
+        ),
+    }
+}

@@ -373,6 +373,26 @@ pub const MIN_CONE_ANGLE_DEG: f64 = 0.01;
 /// Most steps one stage may take (at 2 ps, 20 ms of simulated time: months of computing).
 pub const MAX_STAGE_STEPS: f64 = 1e10;
 
+/// Most jobs one campaign file may plan (the paper's grid with 24 realizations per point is
+/// ~250; each planned job costs a ledger row and a folder).
+pub const MAX_JOBS: u64 = 100_000;
+
+/// Memory a job needs per element, bytes, with [`JOB_BASE_BYTES`] on top: measured peak
+/// resident memory of `bench forest` (docs/performance.md: 14.9 MB at 2 500 elements, 89 MB
+/// at 45 000, i.e. 1.75 kB per element), rounded up.
+pub const JOB_BYTES_PER_ELEMENT: f64 = 2048.0;
+
+/// Memory a job needs beside its elements, bytes (the program, HDF5, thread stacks).
+pub const JOB_BASE_BYTES: f64 = 16.0 * 1024.0 * 1024.0;
+
+/// Physical memory of this machine, bytes (None where /proc/meminfo is not readable).
+pub fn machine_memory_bytes() -> Option<f64> {
+    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
+    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
+    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
+    Some(kib * 1024.0)
+}
+
 /// Default steps between checkpoints, rounded up to a multiple of
 /// `model.jacobian_refresh_steps` (1000 at the default refresh of 8).
 pub const DEFAULT_CHECKPOINT_EVERY: u64 = 1000;
@@ -639,6 +659,20 @@ impl CampaignSpec {
                 "must be >= 1".into(),
             );
         }
+        // Counted before anything is expanded: a typo of 10^7 realizations must not
+        // allocate 10^7 jobs to find out.
+        let n_jobs = densities.len() as u64 * angles.len() as u64 * realizations as u64;
+        if n_jobs > MAX_JOBS {
+            return cx.err(
+                Some(g.realizations.span()),
+                "grid.realizations",
+                format!(
+                    "{} densities x {} angles x {realizations} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
+                    densities.len(),
+                    angles.len()
+                ),
+            );
+        }
 
         // [turf]
         let t = &raw.turf;
@@ -860,6 +894,45 @@ impl CampaignSpec {
                 format!("model.{key}")
             };
             return cx.err(span, &key, e.to_string());
+        }
+
+        // The periodic cell at every density, by the contact code's one rule
+        // (contact::min_cell_side_um), so no stage refuses later what plan accepted.
+        let min_side = crate::contact::min_turf_cell_side_um(&model, turf.element_length_um);
+        for &rho in &densities {
+            let side = (turf.n_tubes as f64 / rho).sqrt();
+            if side < min_side {
+                return cx.err(
+                    Some(t.n_tubes.span()),
+                    "turf.n_tubes",
+                    format!(
+                        "{} tubes at {} seeds/um^2 make a periodic cell of side {side:.4} um; the contact search needs at least {min_side:.4} um (one periodic image per segment): use at least {} tubes at this density",
+                        turf.n_tubes,
+                        short_num(rho),
+                        (min_side * min_side * rho).ceil()
+                    ),
+                );
+            }
+        }
+        // Memory one job needs, against this machine's.
+        let elements = turf.n_tubes as f64 * turf.elements_per_tube as f64;
+        let job_bytes = JOB_BASE_BYTES + JOB_BYTES_PER_ELEMENT * elements;
+        if let Some(have) = machine_memory_bytes()
+            && job_bytes > have
+        {
+            return cx.err(
+                Some(t.elements_per_tube.span()),
+                "turf.elements_per_tube",
+                format!(
+                    "{} tubes x {} elements = {} elements need about {:.3e} bytes ({:.1} GiB) per job, more than this machine's {:.1} GiB",
+                    turf.n_tubes,
+                    turf.elements_per_tube,
+                    short_num(elements),
+                    job_bytes,
+                    job_bytes / 1024f64.powi(3),
+                    have / 1024f64.powi(3)
+                ),
+            );
         }
 
         // [relax]

@@ -57,10 +57,10 @@ pub fn count_contacts(scene: &Scene) -> ContactCount {
     let mid = |s: usize| (pos[s] + pos[s + 1]) * 0.5;
     let le_max = layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
     let h = cut + le_max;
+    let min = super::min_cell_side_um(cut, 0.0, le_max);
     assert!(
-        cell[0] >= 2.0 * h && cell[1] >= 2.0 * h,
-        "periodic cell {cell:?} um too small for contact counting (needs {} um)",
-        2.0 * h
+        cell[0] >= min && cell[1] >= min,
+        "periodic cell {cell:?} um too small for contact counting (needs {min} um)"
     );
     let nx = ((cell[0] / h).floor() as usize).max(1);
     let ny = ((cell[1] / h).floor() as usize).max(1);

@@ -217,15 +217,8 @@ impl NeighbourList {
 
         // Cell list over segment midpoints (wrapped into the cell in x and y).
         let le_max = layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
+        // The caller checked the cell against super::min_cell_side_um (2 h at most).
         let h = r_list + 0.5 * le_max;
-        assert!(
-            cell[0] >= 2.0 * h && cell[1] >= 2.0 * h,
-            "periodic cell {:?} um is too small for the contact search: each side must be at \
-             least 2 (D + r2 + skin + elem_len / 2) = {} um so that at most one image of a \
-             segment is in range",
-            cell,
-            2.0 * h
-        );
         let nx = ((cell[0] / h).floor() as usize).max(1);
         let ny = ((cell[1] / h).floor() as usize).max(1);
         let (hx, hy) = (cell[0] / nx as f64, cell[1] / ny as f64);

@@ -45,6 +45,26 @@ pub use list::SearchMode;
 use list::{CHUNK, Layout, NeighbourList};
 pub use pairs::{NodeChordPair, node_chord_pairs};
 
+/// The smallest periodic cell side (um) the contact code works in, for contacts within
+/// `range_um` (centre-line distance D + r2), a neighbour-list skin `skin_um` and elements
+/// up to `elem_len_um` long: each search sees at most one periodic image of a segment. The
+/// node-to-chord list bins segment midpoints by `range + skin + L / 2`; the contact count
+/// bins segment pairs by `range + L`; the cell must be twice the larger. The one rule used
+/// by the generator, the contact engine, the count and a campaign's plan.
+pub fn min_cell_side_um(range_um: f64, skin_um: f64, elem_len_um: f64) -> f64 {
+    2.0 * (range_um + (skin_um + 0.5 * elem_len_um).max(elem_len_um))
+}
+
+/// [`min_cell_side_um`] for a turf of `params` with elements of `elem_len_um` and the
+/// default contact configuration (what a scene run by turfsim needs).
+pub fn min_turf_cell_side_um(params: &crate::model::ModelParams, elem_len_um: f64) -> f64 {
+    min_cell_side_um(
+        params.outer_diameter_um + params.cutoff_um,
+        ContactConfig::default().skin_um,
+        elem_len_um,
+    )
+}
+
 /// Centre-line distances below this fraction of D are "coincident": no direction exists,
 /// the pair contributes no force and is counted as degenerate.
 pub const DEGENERATE_FRACTION: f64 = 1e-6;
@@ -214,6 +234,14 @@ impl ContactEngine {
         );
         let rebuilt = self.list.stale(&self.pos, key, cfg.skin_um);
         if rebuilt {
+            let le_max = self.layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
+            let min = min_cell_side_um(d + law.r2, cfg.skin_um, le_max);
+            assert!(
+                scene.cell[0] >= min && scene.cell[1] >= min,
+                "periodic cell {:?} um is too small for the contact search: each side must be \
+                 at least {min} um (min_cell_side_um)",
+                scene.cell
+            );
             self.list.build(&self.layout, &self.pos, key);
         }
 

@@ -44,7 +44,7 @@ use super::seeds::{max_seed_attempts, periodic_distance, place_seeds};
 use super::spec::{BaseTangent, TurfError, TurfSpec};
 use super::spline::Spline;
 use super::walk::{redraw_from, steps_for};
-use crate::contact::{ContactConfig, node_chord_pairs};
+use crate::contact::{ContactConfig, min_turf_cell_side_um, node_chord_pairs};
 use crate::integrate::TubeWork;
 use crate::integrate::leapfrog::project_to_constraints;
 use crate::model::{
@@ -266,8 +266,8 @@ pub fn generate(
     let ne = spec.elements_per_tube;
     let le = spec.element_length_um;
     // The contact (and this generator's check of its geometry) uses one periodic image per
-    // segment, which needs the cell to be at least 2 (D + r2 + L / 2) wide.
-    let min_side = 2.0 * (params.outer_diameter_um + params.cutoff_um + 0.5 * le);
+    // segment: the one rule of contact::min_cell_side_um.
+    let min_side = min_turf_cell_side_um(params, le);
     if side < min_side {
         return Err(TurfError::CellTooSmall {
             side_um: side,
