@@ -565,3 +565,64 @@ fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
         "{md}"
     );
 }
+
+#[test]
+fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replaces_it_whole() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let c = camp(&text);
+    finish(&c, "run", &[]);
+    let dir = c.ledger.parent().unwrap().join("report");
+    let report = |c: &Camp| cmd(c, &["report"]).arg("--out").arg(&dir).output().unwrap();
+    let out = report(&c);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let first: Vec<(String, Vec<u8>)> = {
+        let mut v: Vec<_> = std::fs::read_dir(&dir)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    std::fs::read(e.path()).unwrap(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    };
+    // One of the report's own names taken by a folder (the last one written in name
+    // order): writing file by file in place failed there, after the other files had been
+    // replaced. Now the new report is written aside and swapped in whole; the old folder,
+    // holding something that is not a report file, is kept beside it.
+    let last = first.last().unwrap().0.clone();
+    std::fs::remove_file(dir.join(&last)).unwrap();
+    std::fs::create_dir(dir.join(&last)).unwrap();
+    let out = report(&c);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("it is kept as"), "{err}");
+    assert!(dir.join(&last).is_file());
+    let mut names: Vec<String> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    names.sort();
+    let want: Vec<String> = first.iter().map(|(n, _)| n.clone()).collect();
+    assert_eq!(names, want);
+    let parent: Vec<String> = std::fs::read_dir(dir.parent().unwrap())
+        .unwrap()
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .filter(|n| n.starts_with("report"))
+        .collect();
+    assert_eq!(
+        parent.len(),
+        2,
+        "the report and the kept old one: {parent:?}"
+    );
+    assert!(!parent.iter().any(|n| n.contains(".tmp-")), "{parent:?}");
+}

@@ -162,6 +162,173 @@ pub fn write_bytes_atomic(path: &Path, bytes: &[u8]) -> Result<String, IoError> 
     write_atomic(path, |tmp| fs::write(tmp, bytes).map_err(os(tmp)))
 }
 
+/// Write the folder `out` holding exactly `files` (name -> bytes) as one change: the files
+/// go into a sibling temporary folder `<out>.tmp-<pid>-<n>-<host>`, each fsynced, which
+/// then takes the place of `out` (on Linux by an atomic exchange, `renameat2`
+/// RENAME_EXCHANGE; elsewhere by two renames, between which `out` is briefly absent but
+/// never mixed). A failure at any point (a full disk) leaves the old folder as it was.
+/// The old folder is deleted when it holds only files of the names in `files` (the
+/// previous write of the same report); anything else in it (a sub-folder, a user's note,
+/// a figure this write no longer makes) keeps it, renamed to `<out>.previous-<unix time>`,
+/// which is returned. Temporary folders of earlier writers
+/// that are certainly gone ([`TmpWriter::orphaned`]) are removed first.
+pub fn write_folder_atomic(
+    out: &Path,
+    files: &std::collections::BTreeMap<String, Vec<u8>>,
+) -> Result<Option<PathBuf>, IoError> {
+    let parent = match out.parent() {
+        Some(p) if !p.as_os_str().is_empty() => p.to_path_buf(),
+        _ => PathBuf::from("."),
+    };
+    let name = out
+        .file_name()
+        .ok_or_else(|| IoError::Os {
+            path: out.to_path_buf(),
+            cause: std::io::Error::new(std::io::ErrorKind::InvalidInput, "no folder name"),
+        })?
+        .to_string_lossy()
+        .into_owned();
+    fs::create_dir_all(&parent).map_err(os(&parent))?;
+    if let Ok(rd) = fs::read_dir(&parent) {
+        for e in rd.flatten() {
+            let n = e.file_name().to_string_lossy().into_owned();
+            if let Some(rest) = n.strip_prefix(&name)
+                && rest.starts_with(TMP_MARKER)
+                && let Some(w) = TmpWriter::of(&n)
+            {
+                let age = e
+                    .metadata()
+                    .ok()
+                    .and_then(|m| m.modified().ok())
+                    .and_then(|t| t.elapsed().ok());
+                if w.orphaned(age) {
+                    let _ = fs::remove_dir_all(e.path());
+                }
+            }
+        }
+    }
+    let tmp = parent.join(format!(
+        "{name}{TMP_MARKER}{}-{}-{}",
+        std::process::id(),
+        TMP_COUNTER.fetch_add(1, Ordering::Relaxed),
+        super::host::host()
+    ));
+    let result = (|| {
+        fs::create_dir(&tmp).map_err(os(&tmp))?;
+        for (n, bytes) in files {
+            let p = tmp.join(n);
+            fs::write(&p, bytes).map_err(os(&p))?;
+            fs::File::open(&p)
+                .and_then(|f| f.sync_all())
+                .map_err(os(&p))?;
+        }
+        fs::File::open(&tmp)
+            .and_then(|d| d.sync_all())
+            .map_err(os(&tmp))?;
+        let names = files.keys().map(String::as_str).collect();
+        swap_in(&tmp, out, &names)
+    })();
+    let kept = match result {
+        Ok(k) => k,
+        Err(e) => {
+            let _ = fs::remove_dir_all(&tmp);
+            return Err(e);
+        }
+    };
+    fs::File::open(&parent)
+        .and_then(|d| d.sync_all())
+        .map_err(os(&parent))?;
+    Ok(kept)
+}
+
+/// Put the complete folder `tmp` in the place of `out`; what to do with the old one as
+/// [`write_folder_atomic`] says.
+fn swap_in(
+    tmp: &Path,
+    out: &Path,
+    names: &std::collections::BTreeSet<&str>,
+) -> Result<Option<PathBuf>, IoError> {
+    match fs::symlink_metadata(out) {
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => {
+            fs::rename(tmp, out).map_err(os(out))?;
+            return Ok(None);
+        }
+        Err(e) => return Err(os(out)(e)),
+        Ok(m) if !m.is_dir() => {
+            return Err(IoError::Os {
+                path: out.to_path_buf(),
+                cause: std::io::Error::new(
+                    std::io::ErrorKind::AlreadyExists,
+                    "exists and is not a folder",
+                ),
+            });
+        }
+        Ok(_) => {}
+    }
+    // After this, `tmp` names the old folder.
+    if !exchange(tmp, out) {
+        let aside = tmp.with_extension("old");
+        fs::rename(out, &aside).map_err(os(out))?;
+        if let Err(e) = fs::rename(tmp, out) {
+            let _ = fs::rename(&aside, out);
+            return Err(os(out)(e));
+        }
+        fs::rename(&aside, tmp).map_err(os(tmp))?;
+    }
+    let only_ours = fs::read_dir(tmp)
+        .map(|rd| {
+            rd.flatten().all(|e| {
+                e.file_type().is_ok_and(|t| t.is_file())
+                    && names.contains(e.file_name().to_string_lossy().as_ref())
+            })
+        })
+        .unwrap_or(false);
+    if only_ours {
+        fs::remove_dir_all(tmp).map_err(os(tmp))?;
+        return Ok(None);
+    }
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs());
+    let mut keep = PathBuf::from(format!("{}.previous-{secs}", out.display()));
+    let mut k = 1;
+    while keep.exists() {
+        keep = PathBuf::from(format!("{}.previous-{secs}-{k}", out.display()));
+        k += 1;
+    }
+    fs::rename(tmp, &keep).map_err(os(tmp))?;
+    Ok(Some(keep))
+}
+
+/// Atomically exchange two paths (Linux renameat2 RENAME_EXCHANGE); false where the
+/// system or file system cannot.
+#[cfg(target_os = "linux")]
+fn exchange(a: &Path, b: &Path) -> bool {
+    use std::os::unix::ffi::OsStrExt;
+    let (Ok(ca), Ok(cb)) = (
+        std::ffi::CString::new(a.as_os_str().as_bytes()),
+        std::ffi::CString::new(b.as_os_str().as_bytes()),
+    ) else {
+        return false;
+    };
+    // SAFETY: two valid NUL-terminated paths relative to the working directory.
+    let r = unsafe {
+        libc::renameat2(
+            libc::AT_FDCWD,
+            ca.as_ptr(),
+            libc::AT_FDCWD,
+            cb.as_ptr(),
+            libc::RENAME_EXCHANGE,
+        )
+    };
+    r == 0
+}
+
+#[cfg(not(target_os = "linux"))]
+fn exchange(_a: &Path, _b: &Path) -> bool {
+    false
+}
+
 /// Read a checkpoint (the io layer checks format, version and the embedded content hash).
 pub fn read_state(path: &Path) -> Result<StageState, IoError> {
     if !path.exists() {
@@ -205,5 +372,66 @@ mod tests {
         assert!(!foreign.orphaned(Some(std::time::Duration::from_secs(3600))));
         assert!(foreign.orphaned(Some(FOREIGN_TMP_AGE)));
         assert!(!foreign.orphaned(None));
+    }
+
+    fn listing(dir: &Path) -> Vec<(String, Vec<u8>)> {
+        let mut v: Vec<_> = fs::read_dir(dir)
+            .unwrap()
+            .flatten()
+            .map(|e| {
+                (
+                    e.file_name().to_string_lossy().into_owned(),
+                    fs::read(e.path()).unwrap_or_default(),
+                )
+            })
+            .collect();
+        v.sort();
+        v
+    }
+
+    fn names(dir: &Path) -> Vec<String> {
+        listing(dir).into_iter().map(|(n, _)| n).collect()
+    }
+
+    #[test]
+    fn a_folder_is_replaced_whole_or_not_at_all() {
+        use std::collections::BTreeMap;
+        let d = tempfile::tempdir().unwrap();
+        let out = d.path().join("report");
+        let set = |tag: &str| -> BTreeMap<String, Vec<u8>> {
+            ["a.csv", "b.svg", "report.md"]
+                .iter()
+                .map(|n| (n.to_string(), format!("{tag} {n}").into_bytes()))
+                .collect()
+        };
+        assert_eq!(write_folder_atomic(&out, &set("one")).unwrap(), None);
+        let first = listing(&out);
+        assert_eq!(first.len(), 3);
+        // A failure after some files are written (here: a name the folder cannot hold, as
+        // a full disk would fail) leaves the old folder exactly as it was, and no temporary.
+        let mut bad = set("two");
+        bad.insert("zz/missing-folder".into(), b"x".to_vec());
+        assert!(write_folder_atomic(&out, &bad).is_err());
+        assert_eq!(listing(&out), first, "old report untouched");
+        assert_eq!(names(d.path()), ["report"], "no temporary folder left");
+        // The same names again: replaced in place, nothing kept.
+        assert_eq!(write_folder_atomic(&out, &set("three")).unwrap(), None);
+        assert_eq!(listing(&out)[0].1, b"three a.csv");
+        assert_eq!(names(d.path()), ["report"]);
+        // Something that is not this report's in the folder: the old folder is kept aside.
+        fs::write(out.join("my-notes.txt"), b"mine").unwrap();
+        let kept = write_folder_atomic(&out, &set("four")).unwrap().unwrap();
+        assert!(names(&kept).contains(&"my-notes.txt".to_string()));
+        assert_eq!(names(&out), ["a.csv", "b.svg", "report.md"]);
+        assert_eq!(listing(&out)[2].1, b"four report.md");
+        // A dead writer's temporary folder is cleared by the next write.
+        let stale = d.path().join(format!(
+            "report{TMP_MARKER}{}-0-{}",
+            4_194_304 + 5,
+            super::super::host::host()
+        ));
+        fs::create_dir(&stale).unwrap();
+        write_folder_atomic(&out, &set("five")).unwrap();
+        assert!(!stale.exists());
     }
 }

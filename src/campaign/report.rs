@@ -275,7 +275,6 @@ fn scatter_with_line(
 /// Write the report of `campaign` into `out`. Returns the files written (sorted).
 pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let (jobs, missing) = collect(store, campaign)?;
-    std::fs::create_dir_all(out).with_context(|| format!("creating {}", out.display()))?;
     let mut files: BTreeMap<String, String> = BTreeMap::new();
     let version = format!("turfsim {} ({MODEL_VERSION})", env!("CARGO_PKG_VERSION"));
     let mut ids: Vec<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
@@ -755,11 +754,19 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         let _ = writeln!(md, "- [{n}]({n})");
     }
     files.insert("report.md".into(), md);
-    let mut written = Vec::new();
-    for (name, text) in &files {
-        let p = out.join(name);
-        std::fs::write(&p, text).with_context(|| format!("writing {}", p.display()))?;
-        written.push(p);
+    // All files or none: a full disk leaves the previous report as it was.
+    let bytes: BTreeMap<String, Vec<u8>> = files
+        .into_iter()
+        .map(|(n, t)| (n, t.into_bytes()))
+        .collect();
+    let kept = super::ckpt::write_folder_atomic(out, &bytes)
+        .with_context(|| format!("writing the report folder {}", out.display()))?;
+    if let Some(k) = kept {
+        eprintln!(
+            "note: the previous {} held more than report files; it is kept as {}",
+            out.display(),
+            k.display()
+        );
     }
-    Ok(written)
+    Ok(bytes.keys().map(|n| out.join(n)).collect())
 }
