@@ -678,3 +678,25 @@ fn a_ledger_takes_the_results_of_one_executor_only() {
         .unwrap();
     assert_ne!(a.lease.job_id, b.lease.job_id);
 }
+
+#[test]
+fn ledger_errors_say_what_happened_and_what_to_do() {
+    let err = |code: i32| {
+        StoreError::Sql {
+            path: PathBuf::from("/data/camp/ledger.sqlite"),
+            cause: rusqlite::Error::SqliteFailure(rusqlite::ffi::Error::new(code), None),
+        }
+        .to_string()
+    };
+    let ro = err(rusqlite::ffi::SQLITE_READONLY);
+    assert!(ro.contains("/data/camp is not writable"), "{ro}");
+    assert!(ro.contains("status included"), "{ro}");
+    let full = err(rusqlite::ffi::SQLITE_FULL);
+    assert!(
+        full.contains("the disk holding /data/camp is full"),
+        "{full}"
+    );
+    assert!(full.contains("the ledger is intact"), "{full}");
+    // The cause is printed once.
+    assert_eq!(full.matches("full").count(), 2, "{full}");
+}

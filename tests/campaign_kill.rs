@@ -626,3 +626,118 @@ fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replac
     );
     assert!(!parent.iter().any(|n| n.contains(".tmp-")), "{parent:?}");
 }
+
+#[test]
+fn an_empty_or_damaged_ledger_is_refused_by_every_command_with_what_to_do() {
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
+    let c = camp(&text);
+    finish(&c, "run", &[]);
+    let bytes = std::fs::read(&c.ledger).unwrap();
+    let page = 4096;
+    assert!(bytes.len() >= 4 * page, "ledger of {} bytes", bytes.len());
+    let check = |c: &Camp, what: &str| {
+        for verb in ["run", "resume", "status", "report"] {
+            let out = cmd(c, &[verb]).output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            assert!(!out.status.success(), "{what}: {verb} exited 0: {err}");
+            assert!(err.contains("is damaged"), "{what}: {verb}: {err}");
+            assert!(err.contains("Nothing was changed"), "{what}: {verb}: {err}");
+        }
+        let out = cmd(c, &["plan"]).arg(&c.file).output().unwrap();
+        assert!(!out.status.success(), "{what}: plan");
+    };
+    // Garbage over the pages after the first two (the header and schema stay readable).
+    let mut bad = bytes.clone();
+    let mut x: u32 = 12345;
+    for b in &mut bad[2 * page..] {
+        x = x.wrapping_mul(1_103_515_245).wrapping_add(12345);
+        *b = (x >> 16) as u8;
+    }
+    std::fs::write(&c.ledger, &bad).unwrap();
+    check(&c, "garbage pages");
+    assert_eq!(std::fs::read(&c.ledger).unwrap(), bad, "left as it was");
+    // Zero bytes: once turned into an empty ledger by `run` ("0 done").
+    std::fs::write(&c.ledger, b"").unwrap();
+    check(&c, "zero bytes");
+    assert_eq!(
+        std::fs::metadata(&c.ledger).unwrap().len(),
+        0,
+        "left as it was"
+    );
+}
+
+/// A small tmpfs mounted for the test (None where this user may not mount: the test then
+/// says so and passes without checking).
+struct SmallDisk(PathBuf, #[allow(dead_code)] tempfile::TempDir);
+
+impl SmallDisk {
+    fn mount(bytes: u64) -> Option<SmallDisk> {
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("disk");
+        std::fs::create_dir(&p).unwrap();
+        let ok = Command::new("mount")
+            .args(["-t", "tmpfs", "-o", &format!("size={bytes}"), "tmpfs"])
+            .arg(&p)
+            .stderr(Stdio::null())
+            .status()
+            .is_ok_and(|s| s.success());
+        ok.then_some(SmallDisk(p, d))
+    }
+}
+
+impl Drop for SmallDisk {
+    fn drop(&mut self) {
+        let _ = Command::new("umount").arg(&self.0).status();
+    }
+}
+
+#[test]
+fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
+    let Some(disk) = SmallDisk::mount(4 << 20) else {
+        println!("NOTICE: cannot mount a tmpfs here; the full-disk test did not run");
+        return;
+    };
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let file = disk.0.join("c.toml");
+    std::fs::write(&file, &text).unwrap();
+    let c = Camp {
+        _dir: tempfile::tempdir().unwrap(),
+        file,
+        ledger: disk.0.join("run").join("ledger.sqlite"),
+    };
+    let out = cmd(&c, &["plan"]).arg(&c.file).output().unwrap();
+    assert!(out.status.success());
+    // Fill the disk but for a few kB, then run.
+    let free = {
+        let o = Command::new("df")
+            .args(["-B1", "--output=avail"])
+            .arg(&disk.0)
+            .output()
+            .unwrap();
+        String::from_utf8_lossy(&o.stdout)
+            .lines()
+            .nth(1)
+            .unwrap()
+            .trim()
+            .parse::<u64>()
+            .unwrap()
+    };
+    let filler = disk.0.join("filler");
+    std::fs::write(&filler, vec![0u8; (free - 8192) as usize]).unwrap();
+    let out = cmd(&c, &["run"]).output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "{err}");
+    assert!(
+        err.contains("the disk is full") || err.contains("is full: free some space"),
+        "{err}"
+    );
+    assert!(
+        !err.contains("18446744073709551615 ") || err.contains("the disk is full"),
+        "{err}"
+    );
+    // Space again: the job runs to the bits of an undisturbed run.
+    std::fs::remove_file(&filler).unwrap();
+    finish(&c, "run", &["--retry-failed"]);
+    assert_eq!(finals(&c), want);
+}

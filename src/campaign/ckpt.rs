@@ -70,6 +70,19 @@ pub enum IoError {
         /// Cause (in the message, so not the error's `source`).
         cause: std::io::Error,
     },
+    /// A write failed on a (nearly) full disk.
+    #[error(
+        "{path}: the disk is full ({free_bytes} bytes free): {cause}. Free some space, then \
+         resume: the files written before this one are intact"
+    )]
+    DiskFull {
+        /// File concerned.
+        path: PathBuf,
+        /// Bytes still available to this user on its file system.
+        free_bytes: u64,
+        /// The failure as reported (HDF5's own text about a short write, for one).
+        cause: String,
+    },
     /// The file is not a complete, intact checkpoint.
     #[error("{path}: {why}")]
     Corrupt {
@@ -146,7 +159,32 @@ pub fn write_atomic(
     if result.is_err() {
         let _ = fs::remove_file(&tmp);
     }
-    result
+    result.map_err(|e| on_full_disk(dir, path, e))
+}
+
+/// Below this many free bytes a failed write is reported as a full disk.
+pub const FULL_DISK_BYTES: u64 = 64 * 1024 * 1024;
+
+/// A failed write into `dir` on a nearly full disk becomes [`IoError::DiskFull`], whatever
+/// the layer below said (HDF5 reports a short write as "bytes actually written =
+/// 18446744073709551615").
+fn on_full_disk(dir: &Path, path: &Path, e: IoError) -> IoError {
+    let full = match &e {
+        IoError::Os { cause, .. } => cause.raw_os_error() == Some(libc::ENOSPC),
+        _ => false,
+    };
+    match super::host::free_bytes(dir) {
+        Some(free) if full || free < FULL_DISK_BYTES => IoError::DiskFull {
+            path: path.to_path_buf(),
+            free_bytes: free,
+            cause: match e {
+                IoError::Os { cause, .. } => cause.to_string(),
+                IoError::Corrupt { why, .. } => why,
+                IoError::DiskFull { cause, .. } => cause,
+            },
+        },
+        _ => e,
+    }
 }
 
 /// Write `state` to `path` atomically ([`write_atomic`]); returns the blake3 hex of the
@@ -232,7 +270,7 @@ pub fn write_folder_atomic(
         Ok(k) => k,
         Err(e) => {
             let _ = fs::remove_dir_all(&tmp);
-            return Err(e);
+            return Err(on_full_disk(&parent, out, e));
         }
     };
     fs::File::open(&parent)

@@ -78,7 +78,7 @@ pub enum StoreError {
     /// SQLite failed.
     // The cause is printed in the message and is deliberately not the error's `source`:
     // as both, `{:#}` printed it twice ("malformed: malformed").
-    #[error("ledger {path}: {cause}")]
+    #[error("ledger {path}: {cause}{hint}", hint = sql_hint(.cause, .path))]
     Sql {
         /// Database file.
         path: PathBuf,
@@ -123,6 +123,20 @@ pub enum StoreError {
         /// Job id.
         id: String,
     },
+    /// The file is not an intact ledger (empty, or failing SQLite's integrity check).
+    #[error(
+        "ledger {path} is damaged: {why}. Nothing was changed. Restore it from a backup; or \
+         recover what SQLite can still read with `sqlite3 {path} .recover | sqlite3 \
+         {path}.recovered` and use that with --db (checkpoints are verified against it on \
+         resume); or, to start over, move it away and run `campaign plan` again (finished \
+         jobs then run again)"
+    )]
+    Damaged {
+        /// Database file.
+        path: PathBuf,
+        /// What the check found.
+        why: String,
+    },
     /// Another executor's results are in the ledger (test results must never mix with
     /// physics results under the same job ids).
     #[error(
@@ -146,6 +160,58 @@ pub enum StoreError {
         /// What is wrong.
         why: String,
     },
+}
+
+/// Whether a ledger file exists at `path`, refusing an empty one ([`StoreError::Damaged`]:
+/// SQLite would take it for a new database).
+fn not_empty(path: &Path) -> Result<bool, StoreError> {
+    match std::fs::metadata(path) {
+        Ok(m) if m.len() == 0 => Err(StoreError::Damaged {
+            path: path.to_path_buf(),
+            why: "the file is empty (0 bytes), not a ledger (a failed copy or a truncated file?)"
+                .into(),
+        }),
+        Ok(_) => Ok(true),
+        Err(_) => Ok(false),
+    }
+}
+
+/// What to do about a SQLite failure, for the messages (empty when there is nothing to add).
+fn sql_hint(e: &rusqlite::Error, path: &Path) -> String {
+    use rusqlite::ErrorCode as C;
+    let dir = path
+        .parent()
+        .filter(|d| !d.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    match e.sqlite_error_code() {
+        Some(C::ReadOnly) => format!(
+            " (the ledger or its folder {} is not writable: every command writes to the ledger, \
+             status included, since SQLite's WAL mode keeps -wal and -shm files beside it; make \
+             the folder writable, or copy the campaign folder somewhere writable and use --db)",
+            dir.display()
+        ),
+        Some(C::DiskFull) | Some(C::SystemIoFailure)
+            if e.sqlite_error_code() == Some(C::DiskFull)
+                || super::host::free_bytes(dir)
+                    .is_some_and(|f| f < super::ckpt::FULL_DISK_BYTES) =>
+        {
+            format!(
+                " (the disk holding {} is full: free some space and run the command again; the \
+                 change was rolled back, the ledger is intact)",
+                dir.display()
+            )
+        }
+        Some(C::DatabaseCorrupt) | Some(C::NotADatabase) => {
+            " (the file is damaged or not a ledger: restore it from a backup, or try \
+             `sqlite3 FILE .recover` into a new file)"
+                .to_string()
+        }
+        Some(C::CannotOpen) => format!(
+            " (it cannot be opened: does {} exist and may this user read and write it?)",
+            dir.display()
+        ),
+        _ => String::new(),
+    }
 }
 
 /// Seconds since the Unix epoch.
@@ -363,6 +429,7 @@ impl Store {
                 cause: rusqlite::Error::ToSqlConversionFailure(Box::new(e)),
             })?;
         }
+        let existed = not_empty(path)?;
         let conn = Connection::open(path).map_err(|source| StoreError::Sql {
             path: path.to_path_buf(),
             cause: source,
@@ -371,8 +438,55 @@ impl Store {
             conn,
             path: path.to_path_buf(),
         };
+        if existed {
+            s.check_integrity()?;
+        }
         s.migrate()?;
         Ok(s)
+    }
+
+    /// SQLite's `PRAGMA quick_check` (milliseconds for a campaign's ledger): a damaged file
+    /// is refused with [`StoreError::Damaged`] before anything reads or writes it.
+    pub fn check_integrity(&self) -> Result<(), StoreError> {
+        self.conn
+            .busy_timeout(BUSY_TIMEOUT)
+            .map_err(|source| StoreError::Sql {
+                path: self.path.clone(),
+                cause: source,
+            })?;
+        let damaged = |why: String| StoreError::Damaged {
+            path: self.path.clone(),
+            why,
+        };
+        let rows: Vec<String> =
+            match self
+                .conn
+                .prepare("PRAGMA quick_check(5)")
+                .and_then(|mut q| {
+                    q.query_map([], |r| r.get::<_, String>(0))?
+                        .collect::<Result<Vec<_>, _>>()
+                }) {
+                Ok(r) => r,
+                Err(e)
+                    if matches!(
+                        e.sqlite_error_code(),
+                        Some(rusqlite::ErrorCode::DatabaseCorrupt)
+                            | Some(rusqlite::ErrorCode::NotADatabase)
+                    ) =>
+                {
+                    return Err(damaged(e.to_string()));
+                }
+                Err(e) => {
+                    return Err(StoreError::Sql {
+                        path: self.path.clone(),
+                        cause: e,
+                    });
+                }
+            };
+        if rows.len() == 1 && rows[0] == "ok" {
+            return Ok(());
+        }
+        Err(damaged(format!("integrity check: {}", rows.join("; "))))
     }
 
     /// Open an existing ledger (error if missing) and migrate it.
@@ -399,6 +513,13 @@ impl Store {
                 path: path.to_path_buf(),
                 cause: source,
             })?;
+        not_empty(path)?;
+        let store = Store {
+            conn,
+            path: path.to_path_buf(),
+        };
+        store.check_integrity()?;
+        let conn = store.conn;
         let v = Self::user_version(&conn, path)?;
         if v > SCHEMA_VERSION {
             return Err(StoreError::TooNew {
