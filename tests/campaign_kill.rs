@@ -92,7 +92,13 @@ fn spawn_run(c: &Camp, args: &[&str], env: &[(&str, &str)]) -> Child {
 }
 
 fn finish(c: &Camp, verb: &str, args: &[&str]) -> Output {
-    let out = cmd(c, &[verb, "--lease-secs", "1"])
+    let lease: &[&str] = if matches!(verb, "run" | "resume") {
+        &["--lease-secs", "1"]
+    } else {
+        &[]
+    };
+    let out = cmd(c, &[verb])
+        .args(lease)
         .args(args)
         .output()
         .unwrap();
@@ -739,5 +745,65 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
     // Space again: the job runs to the bits of an undisturbed run.
     std::fs::remove_file(&filler).unwrap();
     finish(&c, "run", &["--retry-failed"]);
+    assert_eq!(finals(&c), want);
+}
+
+#[test]
+fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    finish(&c, "run", &[]);
+    let report = |c: &Camp| {
+        cmd(c, &["report"])
+            .arg("--out")
+            .arg(c.ledger.parent().unwrap().join("report"))
+            .output()
+            .unwrap()
+    };
+    assert!(report(&c).status.success());
+    // Damage the relax stage end of the first job (a later stage end stays good: the job
+    // must still be redone from before the damaged one).
+    let (job, row) = checkpoints(&c)
+        .into_iter()
+        .find(|(_, r)| r.stage == StageKind::Relax && r.stage_done)
+        .unwrap();
+    let p = c.ledger.parent().unwrap().join(&row.path);
+    let mut b = std::fs::read(&p).unwrap();
+    let i = b.len() / 2;
+    b[i] ^= 0x01;
+    std::fs::write(&p, b).unwrap();
+    let out = report(&c);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(err.contains("campaign redo --damaged"), "{err}");
+
+    let out = finish(&c, "redo", &["--damaged"]);
+    let so = String::from_utf8_lossy(&out.stdout);
+    assert!(
+        so.contains(&row.path) && so.contains("blake3 mismatch"),
+        "{so}"
+    );
+    assert!(so.contains("1 job(s) queued"), "{so}");
+    assert!(
+        so.contains(&format!("job {}: queued; resumes from", &job[..12])),
+        "{so}"
+    );
+    let out = finish(&c, "run", &[]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("not reproducible"), "{err}");
+    assert_eq!(finals(&c), want);
+    let out = report(&c);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    // Nothing left to redo; a named job is redone from its last stage end at once.
+    let out = finish(&c, "redo", &["--damaged"]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("nothing to redo"));
+    let out = finish(&c, "redo", &["--job", &job[..8]]);
+    assert!(String::from_utf8_lossy(&out.stdout).contains("1 job(s) queued"));
+    finish(&c, "run", &[]);
     assert_eq!(finals(&c), want);
 }

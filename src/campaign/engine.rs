@@ -227,6 +227,96 @@ pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
     Ok(())
 }
 
+/// What is wrong with checkpoint `row`'s file under `root` (missing, unreadable, bytes
+/// other than the ledger's blake3), or None when its bytes are the ones written.
+pub fn file_damage(root: &Path, row: &CheckpointRow) -> Option<String> {
+    match ckpt::file_blake3(&root.join(&row.path)) {
+        Err(IoError::Os { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
+            Some("file is missing".to_string())
+        }
+        Err(e) => Some(format!("cannot read it: {e}")),
+        Ok(h) if h != row.blake3 => Some(format!(
+            "blake3 mismatch: ledger has {}, file has {} (truncated or altered)",
+            short(&row.blake3),
+            short(&h)
+        )),
+        Ok(_) => None,
+    }
+}
+
+/// What [`redo`] did with one job.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Redo {
+    /// Job id.
+    pub job_id: String,
+    /// Damaged checkpoints found: (file relative to the campaign folder, what is wrong).
+    pub damaged: Vec<(String, String)>,
+    /// Where the next run resumes it: (stage, step) of the newest good checkpoint, None
+    /// for the start.
+    pub resumes_from: Option<(StageKind, u64)>,
+    /// False when a live worker or an open Slurm task holds the job (nothing was changed).
+    pub queued: bool,
+}
+
+/// Verify the checkpoint files of `jobs` (None: of every done job, and queue only those
+/// with a damaged file), mark damaged ones bad and set the jobs back to pending, so the
+/// next `campaign run` redoes each from its newest good checkpoint (and checks that it
+/// ends at the recorded final hash). Named jobs are queued even when every file is good:
+/// they then finish at once from their last stage end.
+pub fn redo(store: &mut Store, jobs: Option<&[String]>) -> Result<Vec<Redo>, EngineError> {
+    let root = store.root();
+    let candidates: Vec<String> = match jobs {
+        Some(ids) => ids.to_vec(),
+        None => store
+            .job_summaries()?
+            .into_iter()
+            .filter(|(_, state, ..)| state == "done")
+            .map(|(id, ..)| id)
+            .collect(),
+    };
+    let mut out = Vec::new();
+    for id in candidates {
+        // Newest first; every stage end must be intact for the report, so the job resumes
+        // from before its oldest damaged checkpoint, and the (good) ones after it are
+        // superseded: the redo writes them again, bit for bit, and they are ok again.
+        let rows = store.checkpoints(&id)?;
+        let damage: Vec<Option<String>> = rows.iter().map(|r| file_damage(&root, r)).collect();
+        let oldest_bad = damage.iter().rposition(Option::is_some);
+        if jobs.is_none() && oldest_bad.is_none() {
+            continue;
+        }
+        let cut = oldest_bad.map_or(0, |k| k + 1);
+        let mut bad = Vec::new();
+        let mut damaged = Vec::new();
+        for (row, why) in rows[..cut].iter().zip(&damage) {
+            match why {
+                Some(why) => {
+                    bad.push((row.id, why.clone()));
+                    damaged.push((row.path.clone(), why.clone()));
+                }
+                None => bad.push((
+                    row.id,
+                    "superseded: the job is redone from before a damaged checkpoint".to_string(),
+                )),
+            }
+        }
+        let resume = rows.get(cut);
+        let from_ord = match (oldest_bad, resume) {
+            (Some(k), _) => rows[k].ord,
+            (None, Some(r)) => r.ord,
+            (None, None) => 0,
+        };
+        let queued = store.redo_job(&id, &bad, from_ord)?;
+        out.push(Redo {
+            job_id: id,
+            damaged,
+            resumes_from: resume.map(|r| (r.stage, r.step)),
+            queued,
+        });
+    }
+    Ok(out)
+}
+
 /// Newest checkpoint of `rows` (newest first) that verifies, falling back (and saying so)
 /// past bad or missing ones; `mark_bad` records each one given up.
 pub fn restore(
@@ -238,17 +328,9 @@ pub fn restore(
     let had = !rows.is_empty();
     for row in rows {
         let p = root.join(&row.path);
-        let why = match ckpt::file_blake3(&p) {
-            Err(IoError::Os { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
-                "file is missing".to_string()
-            }
-            Err(e) => format!("cannot read it: {e}"),
-            Ok(h) if h != row.blake3 => format!(
-                "blake3 mismatch: ledger has {}, file has {} (truncated or altered)",
-                short(&row.blake3),
-                short(&h)
-            ),
-            Ok(_) => match ckpt::read_state(&p) {
+        let why = match file_damage(root, &row) {
+            Some(why) => why,
+            None => match ckpt::read_state(&p) {
                 Ok(s) if s.kind == row.stage && s.stage_step == row.step => {
                     return Ok(Some((row.ord, s)));
                 }
@@ -481,7 +563,15 @@ fn run_job(
     });
     match result {
         Ok(final_hash) => {
-            store.job_done(&lease, &final_hash)?;
+            if let Some(before) = store.job_done(&lease, &final_hash)? {
+                eprintln!(
+                    "warning: job {}: redone to final content hash {}, but it ended at {} before: \
+                     the result is not reproducible (a defect; please report it with both hashes)",
+                    short(&id),
+                    short(&final_hash),
+                    short(&before)
+                );
+            }
             progress.job_finished(index, &id, true);
             Ok(Outcome::Done)
         }

@@ -74,10 +74,12 @@ fn load_stage(
     let got = ckpt::file_blake3(&path)?;
     anyhow::ensure!(
         got == row.blake3,
-        "{}: blake3 {} does not match the ledger's {}; the checkpoint was changed after it was written",
+        "{}: blake3 {} does not match the ledger's {}; the checkpoint was changed after it was written. \
+         `turfsim campaign redo --damaged --db {}` queues its job to be redone from its newest good checkpoint, then `campaign run`",
         path.display(),
         got,
-        row.blake3
+        row.blake3,
+        store.path().display()
     );
     let st = ckpt::read_state(&path)?;
     Ok(Some((st, row.content_hash.clone())))

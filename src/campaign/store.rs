@@ -1079,7 +1079,15 @@ impl Store {
     }
 
     /// Mark the job done with the content hash of its final state.
-    pub fn job_done(&mut self, lease: &Lease, final_content_hash: &str) -> Result<(), StoreError> {
+    ///
+    /// Returns the final hash the job had before when it differs from this one (a job
+    /// redone by [`Store::redo_job`] must end where it ended: anything else is a
+    /// reproducibility defect the caller reports).
+    pub fn job_done(
+        &mut self,
+        lease: &Lease,
+        final_content_hash: &str,
+    ) -> Result<Option<String>, StoreError> {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
             path: path.clone(),
@@ -1090,6 +1098,15 @@ impl Store {
             .conn
             .transaction_with_behavior(TransactionBehavior::Immediate)
             .map_err(e)?;
+        let before: Option<String> = tx
+            .query_row(
+                "SELECT final_content_hash FROM jobs WHERE id = ?1",
+                [&lease.job_id],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(e)?
+            .flatten();
         let n = tx
             .execute(
                 "UPDATE jobs SET state = 'done', final_content_hash = ?4, finished_at = ?5, lease_until = NULL
@@ -1106,7 +1123,57 @@ impl Store {
         )
         .map_err(e)?;
         tx.commit().map_err(e)?;
-        Ok(())
+        Ok(before.filter(|b| b != final_content_hash))
+    }
+
+    /// Set a finished (or failed) job back to pending so that the next run redoes it from
+    /// its newest good checkpoint; `bad` are its checkpoints found damaged (id, why), marked
+    /// bad first; stages from `from_ord` on are pending again. The recorded final hash is
+    /// kept: the redone job is checked against it ([`Store::job_done`]). Refused (false)
+    /// for a job held by a live worker or an open Slurm task.
+    pub fn redo_job(
+        &mut self,
+        job_id: &str,
+        bad: &[(i64, String)],
+        from_ord: u32,
+    ) -> Result<bool, StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let busy: bool = tx
+            .query_row(
+                "SELECT (state = 'running' AND COALESCE(lease_until, 0) >= ?2)
+                     OR EXISTS (SELECT 1 FROM slurm_tasks s WHERE s.job_id = ?1 AND s.open = 1)
+                 FROM jobs WHERE id = ?1",
+                params![job_id, t],
+                |r| r.get(0),
+            )
+            .map_err(e)?;
+        if busy {
+            return Ok(false);
+        }
+        for (id, why) in bad {
+            tx.execute(
+                "UPDATE checkpoints SET status = 'bad', note = ?2 WHERE id = ?1",
+                params![id, why],
+            )
+            .map_err(e)?;
+        }
+        tx.execute(
+            "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL, error = NULL,
+                    finished_at = NULL
+             WHERE id = ?1",
+            [job_id],
+        )
+        .map_err(e)?;
+        tx.execute(
+            "UPDATE job_stages SET state = 'pending', finished_at = NULL, rate = NULL
+             WHERE job_id = ?1 AND ord >= ?2",
+            params![job_id, from_ord],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        Ok(true)
     }
 
     /// Mark the job failed with its error (the running stage, if any, too).

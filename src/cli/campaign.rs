@@ -37,6 +37,23 @@ pub enum CampaignCmd {
     Collect(CollectArgs),
     /// Run one Slurm array task (called by the sbatch script that `submit` writes).
     Task(TaskArgs),
+    /// Verify checkpoint files and queue jobs to be redone from their newest good
+    /// checkpoint (a damaged stage-end file of a finished job; then `run`).
+    Redo(RedoArgs),
+}
+
+/// Options of `campaign redo`.
+#[derive(Debug, Args)]
+pub struct RedoArgs {
+    /// Which ledger.
+    #[command(flatten)]
+    pub target: Target,
+    /// Redo this job (its id, or a unique prefix of 6 or more characters); repeatable.
+    #[arg(long = "job", value_name = "ID")]
+    pub jobs: Vec<String>,
+    /// Redo every finished job with a damaged or missing checkpoint file.
+    #[arg(long, conflicts_with = "jobs")]
+    pub damaged: bool,
 }
 
 /// Options of `campaign submit`.
@@ -236,6 +253,7 @@ pub fn run(cmd: CampaignCmd) -> anyhow::Result<()> {
         CampaignCmd::Submit(a) => submit(a),
         CampaignCmd::Collect(a) => collect(a),
         CampaignCmd::Task(a) => task(a),
+        CampaignCmd::Redo(a) => redo(a),
     }
 }
 
@@ -696,6 +714,69 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
     for n in notes {
         println!("  note: {n}");
     }
+}
+
+fn redo(a: RedoArgs) -> anyhow::Result<()> {
+    if a.jobs.is_empty() && !a.damaged {
+        bail!("say which jobs: --job ID (repeatable) or --damaged");
+    }
+    let ledger = ledger_of(&a.target)?;
+    let mut store = Store::open_existing(&ledger)?;
+    let ids: Vec<String> = store
+        .job_summaries()?
+        .into_iter()
+        .map(|(id, ..)| id)
+        .collect();
+    let mut named = Vec::new();
+    for want in &a.jobs {
+        if want.len() < 6 {
+            bail!("job {want:?}: give at least 6 characters of its id");
+        }
+        let hits: Vec<&String> = ids
+            .iter()
+            .filter(|id| id.starts_with(want.as_str()))
+            .collect();
+        match hits.as_slice() {
+            [one] => named.push((*one).clone()),
+            [] => bail!("no job {want} in {}", ledger.display()),
+            many => bail!("job {want} is ambiguous: {} jobs start so", many.len()),
+        }
+    }
+    let done = campaign::engine::redo(&mut store, (!a.damaged).then_some(named.as_slice()))?;
+    if done.is_empty() {
+        println!("every finished job's checkpoint files are intact: nothing to redo");
+        return Ok(());
+    }
+    let mut queued = 0;
+    for r in &done {
+        for (path, why) in &r.damaged {
+            println!("job {}: {path}: {why}", short(&r.job_id));
+        }
+        if !r.queued {
+            println!(
+                "job {}: held by a running worker or an open Slurm task; not changed",
+                short(&r.job_id)
+            );
+            continue;
+        }
+        queued += 1;
+        match r.resumes_from {
+            Some((stage, step)) => println!(
+                "job {}: queued; resumes from {} step {step}",
+                short(&r.job_id),
+                stage.name()
+            ),
+            None => println!(
+                "job {}: queued; restarts from its first stage",
+                short(&r.job_id)
+            ),
+        }
+    }
+    println!(
+        "{queued} job(s) queued: run `turfsim campaign run --db {}` to redo them (each is checked against its recorded final hash)",
+        ledger.display()
+    );
+    Ok(())
 }
 
 fn status(a: StatusArgs) -> anyhow::Result<()> {
