@@ -102,3 +102,44 @@ fn chunked_stages_give_the_bits_of_an_uncut_run() {
     );
     assert_eq!(state_content_hash(&c_cut), state_content_hash(&c_whole));
 }
+
+/// `advance` runs the steps between two samples inside the engine's own thread pool (one
+/// hand-over per sample, not per step). Whether the engine has its own pool, with one or two
+/// threads, and however the run is cut, the state has the same bits, and `progress` is
+/// still called once per sample, outside the pool, at the sample's step.
+#[test]
+fn stages_inside_an_own_pool_give_the_bits_of_the_global_pool_and_report_every_sample() {
+    let mut spec = TurfSpec::new(12, 50.0, std::f64::consts::PI / 3.0, 3);
+    spec.elements_per_tube = 10;
+    let (scene, _) = generate(&spec, &ModelParams::default()).unwrap();
+    let (relax, compress) = settings();
+    let whole = run(start_relax(scene.clone(), &relax, Vec::new()), u64::MAX);
+    for (threads, chunk) in [(1, u64::MAX), (2, u64::MAX), (2, 7)] {
+        let mut engine = Engine::with_threads(ContactEngine::new(), threads);
+        let mut st = start_relax(scene.clone(), &relax, Vec::new());
+        let mut calls = Vec::new();
+        while !st.done {
+            advance(
+                &mut st,
+                &relax,
+                &compress,
+                &mut engine,
+                chunk,
+                &mut |step, _| calls.push(step),
+            )
+            .unwrap();
+        }
+        assert_eq!(
+            state_content_hash(&st),
+            state_content_hash(&whole),
+            "{threads} threads, chunks of {chunk}"
+        );
+        let sampled: Vec<u64> = (1..=st.series.len() as u64)
+            .map(|k| (k * relax.sample_every).min(st.stage_steps_total))
+            .collect();
+        assert_eq!(calls, sampled, "{threads} threads, chunks of {chunk}");
+        assert_eq!(engine.counters.steps, st.stage_step);
+        assert_eq!(engine.counters.tube_steps, st.stage_step * 12);
+        assert!(engine.counters.iterations >= engine.counters.tube_steps);
+    }
+}

@@ -19,6 +19,9 @@ pub enum BenchCmd {
     Forest(ForestArgs),
     /// sigma_b and E against the time step on a reduced turf, with wall time.
     Timestep(TimestepArgs),
+    /// Wall time of one whole job per stage (generate, relax, compress, analyse), by
+    /// default the paper's: 50 tubes x 100 elements, relax 0.2 us, 3 m/s to strain 0.11.
+    Job(JobArgs),
     /// One size of `bench forest` (used by it; prints one JSON line).
     #[command(hide = true)]
     ForestOne(ForestOneArgs),
@@ -39,6 +42,49 @@ pub struct ForestArgs {
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+}
+
+/// Options of `bench job`.
+#[derive(Debug, Args)]
+pub struct JobArgs {
+    /// Tubes.
+    #[arg(long, default_value_t = 50)]
+    pub tubes: usize,
+    /// Elements per tube (0.1 um each).
+    #[arg(long, default_value_t = 100)]
+    pub elements: usize,
+    /// Seed density rho_S, /um^2.
+    #[arg(long, default_value_t = 50.0)]
+    pub seed_density: f64,
+    /// Cone angle alpha, degrees.
+    #[arg(long, default_value_t = 60.0)]
+    pub cone_angle: f64,
+    /// Turf seed.
+    #[arg(long, default_value_t = 1)]
+    pub seed: u64,
+    /// Relaxation time, us.
+    #[arg(long, default_value_t = 0.2)]
+    pub relax: f64,
+    /// Punch speed, m/s.
+    #[arg(long, default_value_t = 3.0)]
+    pub speed: f64,
+    /// Target nominal strain.
+    #[arg(long, default_value_t = 0.11)]
+    pub strain: f64,
+    /// Threads.
+    #[arg(long, default_value_t = 2)]
+    pub threads: usize,
+    /// Verlet skin of the contact search, nm (default: the contact engine's); results do
+    /// not depend on it, only the cost does.
+    #[arg(long)]
+    pub skin_nm: Option<f64>,
+    /// End the relaxation at the equilibrium criterion (kinetic energy below 1e-4 of the
+    /// bending energy at three consecutive samples) if it holds before --relax.
+    #[arg(long)]
+    pub until_equilibrium: bool,
+    /// Print JSON lines instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `bench timestep`.
@@ -222,6 +268,91 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
                 }
                 None => println!("no step keeps sigma_b within 1 %"),
             }
+        }
+        BenchCmd::Job(a) => {
+            anyhow::ensure!(
+                a.cone_angle > 0.0 && a.cone_angle <= 180.0,
+                "--cone-angle must be in (0, 180] degrees"
+            );
+            let spec = bench::JobBenchSpec {
+                tubes: a.tubes,
+                elements: a.elements,
+                seed_density: a.seed_density,
+                cone_angle: a.cone_angle.to_radians(),
+                seed: a.seed,
+                relax_us: a.relax,
+                speed: a.speed,
+                strain: a.strain,
+                threads: a.threads,
+                skin_um: a.skin_nm.map(|nm| nm * 1e-3),
+                until_equilibrium: a.until_equilibrium,
+            };
+            let rows = bench::job_time(&spec)?;
+            if a.json {
+                for r in &rows {
+                    println!("{}", serde_json::to_string(r)?);
+                }
+                return Ok(());
+            }
+            println!("machine: {} (threads: {})", machine(), a.threads);
+            println!(
+                "job: {} tubes x {} elements, rho_S = {} /um^2, alpha = {} deg, seed {}, relax {} us{}, {} m/s to strain {}",
+                a.tubes,
+                a.elements,
+                a.seed_density,
+                a.cone_angle,
+                a.seed,
+                a.relax,
+                if a.until_equilibrium {
+                    " or to equilibrium"
+                } else {
+                    ""
+                },
+                a.speed,
+                a.strain
+            );
+            println!(
+                "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
+                "stage",
+                "steps",
+                "wall (s)",
+                "steps/s",
+                "sim us/s",
+                "contact s",
+                "tubes s",
+                "other s",
+                "it/tube",
+                "lists"
+            );
+            let mut total = 0.0;
+            for r in &rows {
+                total += r.wall_s;
+                let rate = |x: f64| {
+                    if r.steps > 0 {
+                        format!("{:.1}", x / r.wall_s)
+                    } else {
+                        "-".into()
+                    }
+                };
+                println!(
+                    "{:>9} {:>8} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
+                    r.stage,
+                    r.steps,
+                    r.wall_s,
+                    rate(r.steps as f64),
+                    if r.steps > 0 {
+                        format!("{:.4}", r.simulated_us / r.wall_s)
+                    } else {
+                        "-".into()
+                    },
+                    r.field_s,
+                    r.tubes_s,
+                    r.wall_s - r.field_s - r.tubes_s,
+                    r.iterations_per_tube_step,
+                    r.list_builds
+                );
+            }
+            println!("{:>9} {:>8} {:>9.2}", "total", "", total);
         }
         BenchCmd::ForestOne(a) => {
             let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;

@@ -107,10 +107,28 @@ pub fn stick_gap(scene: &Scene) -> f64 {
     0.5 * scene.params.outer_diameter_um + scene.params.lj_r_eq()
 }
 
+/// Where an engine's steps spent their time, summed since it was built (for the benchmarks;
+/// no result depends on it).
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct EngineCounters {
+    /// Steps taken.
+    pub steps: u64,
+    /// Tube-steps taken (tubes x steps).
+    pub tube_steps: u64,
+    /// Projection iterations summed over the tube-steps.
+    pub iterations: u64,
+    /// Wall time in the force field (contact, walls), s.
+    pub field_s: f64,
+    /// Wall time advancing the tubes (forces, leapfrog, projection), s.
+    pub tubes_s: f64,
+}
+
 /// Scratch for stepping a scene.
 pub struct Engine<F: ForceField> {
     /// The force field (its own scratch: neighbour lists...).
     pub field: F,
+    /// Time and work counters.
+    pub counters: EngineCounters,
     works: Vec<TubeWork>,
     forces: Vec<Vec<Vec3>>,
     mats: Vec<ElementMatrices>,
@@ -122,6 +140,7 @@ impl<F: ForceField> Engine<F> {
     pub fn new(field: F) -> Self {
         Engine {
             field,
+            counters: EngineCounters::default(),
             works: Vec::new(),
             forces: Vec::new(),
             mats: Vec::new(),
@@ -170,6 +189,25 @@ impl<F: ForceField> Engine<F> {
         &self.mats
     }
 
+    /// Run `f` on this engine inside its own pool, so that the steps `f` takes skip the
+    /// hand-over into the pool ([`Engine::step`] otherwise installs every step, waking a
+    /// pool thread and putting the caller to sleep). Results are the same bits either way;
+    /// without an own pool `f` runs here.
+    pub fn in_pool<R: Send>(&mut self, f: impl FnOnce(&mut Self) -> R + Send) -> R
+    where
+        Self: Send,
+    {
+        match self.pool.take() {
+            Some(pool) => {
+                // Inside, `self.pool` is None: `step` runs on the pool thread directly.
+                let r = pool.install(|| f(self));
+                self.pool = Some(pool);
+                r
+            }
+            None => f(self),
+        }
+    }
+
     /// Advance the scene by one step; `stage_step` is the index of this step in its stage
     /// (it sets when the tubes refactor their projection matrices, see
     /// [`crate::integrate::advance_tube`]: a run resumed at a multiple of
@@ -191,7 +229,9 @@ impl<F: ForceField> Engine<F> {
 
     fn step_here(&mut self, scene: &mut Scene, stage_step: u64) -> Result<StepReport, SimError> {
         self.prepare(scene);
+        let t0 = std::time::Instant::now();
         let fr = self.field.add_forces(scene, &mut self.forces);
+        let t1 = std::time::Instant::now();
         let p = &scene.params;
         let cfg = StepConfig::from_params(p);
         let gap = stick_gap(scene);
@@ -222,6 +262,11 @@ impl<F: ForceField> Engine<F> {
                 .collect::<Vec<_>>()
         };
         let results = run(&mut scene.tubes, &mut self.works);
+        let t2 = std::time::Instant::now();
+        self.counters.field_s += (t1 - t0).as_secs_f64();
+        self.counters.tubes_s += (t2 - t1).as_secs_f64();
+        self.counters.steps += 1;
+        self.counters.tube_steps += scene.tubes.len() as u64;
         let mut rep = StepReport {
             field_energy: fr.energy,
             punch_force: fr.punch_force,
@@ -252,6 +297,7 @@ impl<F: ForceField> Engine<F> {
                 }
             }
         }
+        self.counters.iterations += rep.total_iterations;
         rep.support_force = fr.substrate_force - rep.base_force_z;
         scene.time += cfg.dt;
         scene.step += 1;

@@ -223,56 +223,85 @@ pub fn advance<F: ForceField>(
     };
     let mut taken = 0;
     while !st.done && taken < max_steps {
-        let strain_before = nominal_strain(&st.scene);
-        let rep = engine.step(&mut st.scene, st.stage_step)?;
-        st.stage_step += 1;
-        taken += 1;
-        accumulate(&mut st.interval, &rep, strain_before);
-        if st.kind == StageKind::Compress {
-            // Snapshots at every multiple of the snapshot strain.
-            let strain = nominal_strain(&st.scene);
-            let kept = st
-                .snapshots
-                .iter()
-                .filter(|(l, _)| l.starts_with("strain_"))
-                .count();
-            let next = (kept as f64 + 1.0) * compress.snapshot_every_strain;
-            if compress.snapshot_every_strain > 0.0 && strain >= next {
-                st.snapshots
-                    .push((format!("strain_{next:.4}"), st.scene.clone()));
+        // The steps up to the next sample run inside the engine's pool (one hand-over per
+        // sample instead of one per step); `progress` is called here, outside.
+        let budget = max_steps - taken;
+        let (n, sampled) = engine.in_pool(|engine| {
+            let mut n = 0;
+            while !st.done && n < budget {
+                n += 1;
+                if step_once(st, relax, compress, engine, every)? {
+                    return Ok((n, true));
+                }
             }
-            // Done at the target strain, or if the punch reached the substrate without
-            // ever touching a tube (nothing to measure, but no endless loop).
-            let bottomed = st.scene.punch.is_some_and(|p| p.z <= stick_gap(&st.scene));
-            if strain >= compress.max_strain || bottomed {
-                st.done = true;
-            }
-        }
-        if st.stage_step.is_multiple_of(every) || st.done || st.stage_step == st.stage_steps_total {
-            let s = sample(st, &rep);
-            st.interval = IntervalSums::default();
-            st.series.push(s);
+            Ok::<_, SimError>((n, false))
+        })?;
+        taken += n;
+        if sampled {
             progress(st.stage_step, st.stage_steps_total);
-            if st.kind == StageKind::Relax {
-                if st.stage_step >= st.stage_steps_total {
-                    st.done = true;
-                }
-                if relax.until_equilibrium && st.series.len() >= 3 {
-                    let n = st.series.len();
-                    let calm = st.series[n - 3..].iter().all(|s| {
-                        s.kinetic_energy_mean
-                            <= relax.equilibrium_ke_fraction * s.bending_energy_mean.abs()
-                    });
-                    if calm {
-                        st.done = true;
-                    }
-                }
-            }
-        }
-        if st.kind == StageKind::Compress && st.stage_step >= st.stage_steps_total && !st.done {
-            // Contact came later than estimated: extend the estimate, keep going.
-            st.stage_steps_total += st.stage_steps_total / 10 + 1;
         }
     }
     Ok(())
+}
+
+/// One step of a relax or compress stage, with its sums, snapshots, samples and end
+/// conditions; returns whether a sample was taken.
+fn step_once<F: ForceField>(
+    st: &mut StageState,
+    relax: &RelaxSettings,
+    compress: &CompressSettings,
+    engine: &mut Engine<F>,
+    every: u64,
+) -> Result<bool, SimError> {
+    let mut sampled = false;
+    let strain_before = nominal_strain(&st.scene);
+    let rep = engine.step(&mut st.scene, st.stage_step)?;
+    st.stage_step += 1;
+    accumulate(&mut st.interval, &rep, strain_before);
+    if st.kind == StageKind::Compress {
+        // Snapshots at every multiple of the snapshot strain.
+        let strain = nominal_strain(&st.scene);
+        let kept = st
+            .snapshots
+            .iter()
+            .filter(|(l, _)| l.starts_with("strain_"))
+            .count();
+        let next = (kept as f64 + 1.0) * compress.snapshot_every_strain;
+        if compress.snapshot_every_strain > 0.0 && strain >= next {
+            st.snapshots
+                .push((format!("strain_{next:.4}"), st.scene.clone()));
+        }
+        // Done at the target strain, or if the punch reached the substrate without
+        // ever touching a tube (nothing to measure, but no endless loop).
+        let bottomed = st.scene.punch.is_some_and(|p| p.z <= stick_gap(&st.scene));
+        if strain >= compress.max_strain || bottomed {
+            st.done = true;
+        }
+    }
+    if st.stage_step.is_multiple_of(every) || st.done || st.stage_step == st.stage_steps_total {
+        let s = sample(st, &rep);
+        st.interval = IntervalSums::default();
+        st.series.push(s);
+        sampled = true;
+        if st.kind == StageKind::Relax {
+            if st.stage_step >= st.stage_steps_total {
+                st.done = true;
+            }
+            if relax.until_equilibrium && st.series.len() >= 3 {
+                let n = st.series.len();
+                let calm = st.series[n - 3..].iter().all(|s| {
+                    s.kinetic_energy_mean
+                        <= relax.equilibrium_ke_fraction * s.bending_energy_mean.abs()
+                });
+                if calm {
+                    st.done = true;
+                }
+            }
+        }
+    }
+    if st.kind == StageKind::Compress && st.stage_step >= st.stage_steps_total && !st.done {
+        // Contact came later than estimated: extend the estimate, keep going.
+        st.stage_steps_total += st.stage_steps_total / 10 + 1;
+    }
+    Ok(sampled)
 }

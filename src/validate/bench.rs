@@ -329,14 +329,17 @@ pub fn forest_speed(
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
     let mut engine =
         crate::sim::Engine::with_threads(crate::contact::ContactEngine::new(), threads);
-    for k in 0..500 {
-        engine.step(&mut scene, k)?;
-    }
-    let start = Instant::now();
-    for k in 0..steps {
-        engine.step(&mut scene, 500 + k)?;
-    }
-    let wall = start.elapsed().as_secs_f64();
+    // Inside the engine's pool, as the stages run (`sim::stages::advance`).
+    let wall = engine.in_pool(|engine| {
+        for k in 0..500 {
+            engine.step(&mut scene, k)?;
+        }
+        let start = Instant::now();
+        for k in 0..steps {
+            engine.step(&mut scene, 500 + k)?;
+        }
+        Ok::<_, crate::sim::SimError>(start.elapsed().as_secs_f64())
+    })?;
     let el = scene.n_elements() as f64;
     Ok(ForestBench {
         tubes,
@@ -425,5 +428,120 @@ pub fn timestep_study(
             wall_s: wall,
         });
     }
+    Ok(rows)
+}
+
+/// One stage of the paper-job benchmark.
+#[derive(Debug, Clone, Serialize)]
+pub struct JobStageRow {
+    /// Stage name.
+    pub stage: &'static str,
+    /// Time steps taken (0 for generate and analyse).
+    pub steps: u64,
+    /// Wall time of the stage, s.
+    pub wall_s: f64,
+    /// Simulated time of the stage, us.
+    pub simulated_us: f64,
+    /// Wall time in the force field (contact, walls), s.
+    pub field_s: f64,
+    /// Wall time advancing the tubes (bending forces, leapfrog, projection), s.
+    pub tubes_s: f64,
+    /// Mean projection iterations per tube-step.
+    pub iterations_per_tube_step: f64,
+    /// Neighbour-list builds.
+    pub list_builds: u64,
+}
+
+/// Settings of the paper-job benchmark (`turfsim bench job`).
+#[derive(Debug, Clone)]
+pub struct JobBenchSpec {
+    /// Tubes.
+    pub tubes: usize,
+    /// Elements per tube (0.1 um each).
+    pub elements: usize,
+    /// Seed density, /um^2.
+    pub seed_density: f64,
+    /// Cone angle, rad.
+    pub cone_angle: f64,
+    /// Turf seed.
+    pub seed: u64,
+    /// Relaxation time, us.
+    pub relax_us: f64,
+    /// Punch speed, um/us (= m/s).
+    pub speed: f64,
+    /// Target strain.
+    pub strain: f64,
+    /// Threads.
+    pub threads: usize,
+    /// Verlet skin of the contact search, um (None: the default).
+    pub skin_um: Option<f64>,
+    /// End the relaxation early at the equilibrium criterion (`RelaxSettings`), opt-in.
+    pub until_equilibrium: bool,
+}
+
+/// Run one job the way a campaign does (generate, relax, compress, analyse; default model,
+/// sampling and snapshots), timing each stage, and return a row per stage.
+pub fn job_time(j: &JobBenchSpec) -> anyhow::Result<Vec<JobStageRow>> {
+    use crate::sim::stages::{finish, start_compress, start_relax};
+    use crate::sim::{CompressSettings, Engine, RelaxSettings};
+    let p = ModelParams::default();
+    let mut spec = crate::turf::TurfSpec::new(j.tubes, j.seed_density, j.cone_angle, j.seed);
+    spec.elements_per_tube = j.elements;
+    let mut rows = Vec::new();
+    let idle = |stage, wall| JobStageRow {
+        stage,
+        steps: 0,
+        wall_s: wall,
+        simulated_us: 0.0,
+        field_s: 0.0,
+        tubes_s: 0.0,
+        iterations_per_tube_step: 0.0,
+        list_builds: 0,
+    };
+    let start = Instant::now();
+    let (scene, _) = crate::turf::generate(&spec, &p)?;
+    rows.push(idle("generate", start.elapsed().as_secs_f64()));
+    let relax = RelaxSettings {
+        time_us: j.relax_us,
+        until_equilibrium: j.until_equilibrium,
+        ..Default::default()
+    };
+    let compress = CompressSettings {
+        speed_um_per_us: Some(j.speed),
+        max_strain: j.strain,
+        ..Default::default()
+    };
+    let mut state = start_relax(scene, &relax, Vec::new());
+    for (name, stage) in [("relax", 0), ("compress", 1)] {
+        if stage == 1 {
+            state = start_compress(state.scene, &compress, state.snapshots);
+        }
+        // A fresh engine per stage, as the campaign's stage runner builds one.
+        let mut contact = crate::contact::ContactConfig::default();
+        if let Some(skin) = j.skin_um {
+            contact.skin_um = skin;
+        }
+        let field = crate::contact::ContactEngine::with_config(contact);
+        let mut engine = Engine::with_threads(field, j.threads);
+        let t0 = state.scene.time;
+        let start = Instant::now();
+        finish(&mut state, &relax, &compress, &mut engine, &mut |_, _| {})?;
+        let c = engine.counters;
+        rows.push(JobStageRow {
+            stage: name,
+            steps: c.steps,
+            wall_s: start.elapsed().as_secs_f64(),
+            simulated_us: state.scene.time - t0,
+            field_s: c.field_s,
+            tubes_s: c.tubes_s,
+            iterations_per_tube_step: c.iterations as f64 / c.tube_steps.max(1) as f64,
+            list_builds: engine.field.list_builds(),
+        });
+    }
+    let start = Instant::now();
+    let m = crate::analysis::measure::measure_compression(&state);
+    let stats = crate::analysis::stats::turf_stats(&state.scene);
+    std::hint::black_box((m, stats));
+    rows.push(idle("analyse", start.elapsed().as_secs_f64()));
     Ok(rows)
 }
