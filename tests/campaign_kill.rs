@@ -97,11 +97,7 @@ fn finish(c: &Camp, verb: &str, args: &[&str]) -> Output {
     } else {
         &[]
     };
-    let out = cmd(c, &[verb])
-        .args(lease)
-        .args(args)
-        .output()
-        .unwrap();
+    let out = cmd(c, &[verb]).args(lease).args(args).output().unwrap();
     assert!(
         out.status.success(),
         "{verb} failed: {}",
@@ -804,6 +800,27 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     assert!(String::from_utf8_lossy(&out.stdout).contains("nothing to redo"));
     let out = finish(&c, "redo", &["--job", &job[..8]]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("1 job(s) queued"));
+    finish(&c, "run", &[]);
+    assert_eq!(finals(&c), want);
+}
+
+#[test]
+fn a_run_whose_wal_file_is_deleted_under_it_stops_and_another_run_finishes_the_jobs() {
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
+    let want = reference(&text);
+    let c = camp(&text);
+    let mut a = spawn_run(&c, &[], &[("TURFSIM_FAKE_STEP_SLEEP_US", "1500")]);
+    wait_for(&mut a, "a first checkpoint", || !checkpoints(&c).is_empty());
+    let mut wal = c.ledger.clone().into_os_string();
+    wal.push("-wal");
+    std::fs::remove_file(&wal).unwrap();
+    let out = a.wait_with_output().unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "A went on without its WAL: {err}");
+    assert!(
+        err.contains("was deleted or replaced while this run had it open"),
+        "{err}"
+    );
     finish(&c, "run", &[]);
     assert_eq!(finals(&c), want);
 }

@@ -669,3 +669,39 @@ fn a_task_that_ends_while_collect_runs_is_taken_as_finished() {
     assert_eq!(rep.open, 0, "{:?}", rep.notes);
     assert_eq!(states(&c)[0].1, "done", "{:?}", rep.notes);
 }
+
+#[test]
+fn a_panicking_stage_in_a_task_fails_its_job_with_the_message() {
+    let text = campaign_text("[50]", "0.3", "");
+    let c = camp(&text);
+    let ids = job_ids(&c);
+    let fake = FakeSlurm::default();
+    submit(&c, &fake);
+    // A stage panics (a bug): the task fails the job with the panic's message in its
+    // manifest and exits 1, not with Rust's panic code 101 and a manifest saying "running".
+    let out = task(&c, 1, 0, "100", &[("TURFSIM_FAKE_PANIC", "relax@30")])
+        .wait_with_output()
+        .unwrap();
+    assert_eq!(
+        out.status.code(),
+        Some(1),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let m = manifest(&c, &ids[0]).unwrap();
+    assert_eq!(m.state, TaskState::Failed);
+    let e = m.error.clone().unwrap_or_default();
+    assert!(
+        e.contains("a stage panicked") && e.contains("injected panic"),
+        "{e}"
+    );
+    fake.set("100", 0, "FAILED", "NonZeroExitCode", 0);
+    collect(&c, &fake);
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    assert_eq!(st.failed.len(), 1);
+    assert!(
+        st.failed[0].error.contains("a stage panicked"),
+        "{}",
+        st.failed[0].error
+    );
+}

@@ -153,9 +153,13 @@ fn worker(
     progress: &Progress,
 ) -> Result<RunSummary, EngineError> {
     let mut store = Store::open_existing(ledger)?;
+    let files = store.file_identity();
     let mut sum = RunSummary::default();
     let poll = (opts.lease / 4).clamp(Duration::from_millis(100), Duration::from_secs(2));
     loop {
+        if !store.files_unchanged(&files) {
+            return Err(StoreError::FilesReplaced(ledger.to_path_buf()).into());
+        }
         match store.claim(name, opts.lease, exec.name())? {
             Some(claim) => match run_job(&mut store, ledger, exec, opts, claim, index, progress)? {
                 Outcome::Done => sum.done += 1,
@@ -552,10 +556,7 @@ fn run_job(
         };
         // A panic in a stage (a bug) fails this job with its message; the heartbeat is
         // stopped either way, so the run goes on instead of waiting for it forever.
-        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-            run_stages(exec, &run, resumed, &mut sink, index, progress)
-        }))
-        .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))));
+        let r = run_stages_catching(exec, &run, resumed, &mut sink, index, progress);
         beat.stop.store(true, Ordering::SeqCst);
         hb.thread().unpark();
         let _ = hb.join();
@@ -607,6 +608,22 @@ fn run_job(
     }
 }
 
+/// [`run_stages`], with a panic in a stage (a bug) turned into that job's failure
+/// ([`JobError::Job`] with the panic's message), for `campaign run` and Slurm tasks alike.
+pub fn run_stages_catching(
+    exec: &dyn StageExecutor,
+    run: &JobRun,
+    resumed: Option<(u32, StageState)>,
+    sink: &mut dyn JobSink,
+    index: usize,
+    progress: &Progress,
+) -> Result<String, JobError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        run_stages(exec, run, resumed, sink, index, progress)
+    }))
+    .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))))
+}
+
 /// The text of a caught panic.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
     let text = payload
@@ -649,6 +666,7 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
         }
     };
     let every = extend / 4;
+    let files = store.file_identity();
     loop {
         let t0 = Instant::now();
         while t0.elapsed() < every {
@@ -656,6 +674,15 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
                 return;
             }
             std::thread::park_timeout(every.saturating_sub(t0.elapsed()));
+        }
+        if !store.files_unchanged(&files) {
+            eprintln!(
+                "warning: job {}: {}",
+                short(&lease.job_id),
+                StoreError::FilesReplaced(ledger.to_path_buf())
+            );
+            beat.lost.store(true, Ordering::SeqCst);
+            return;
         }
         let p = *beat.progress.lock().expect("progress lock");
         match store.heartbeat(lease, extend, p) {

@@ -152,6 +152,15 @@ pub enum StoreError {
         /// The executor of this run.
         this: String,
     },
+    /// The ledger's files were deleted or replaced under this process (see
+    /// [`Store::files_unchanged`]).
+    #[error(
+        "ledger {0}: its file or its -wal file was deleted or replaced while this run had it \
+         open; what this run writes would no longer reach other runs, so it stops (its jobs \
+         are given up; another run may take them). Never delete a ledger's -wal or -shm file \
+         while a command uses it; check `campaign status`, then run again"
+    )]
+    FilesReplaced(PathBuf),
     /// A stored row could not be decoded.
     #[error("ledger {path}: bad row: {why}")]
     BadRow {
@@ -212,6 +221,13 @@ fn sql_hint(e: &rusqlite::Error, path: &Path) -> String {
         ),
         _ => String::new(),
     }
+}
+
+/// Identity of a ledger's files ([`Store::file_identity`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct LedgerFiles {
+    db: Option<(u64, u64)>,
+    wal: Option<(u64, u64)>,
 }
 
 /// Seconds since the Unix epoch.
@@ -443,6 +459,28 @@ impl Store {
         }
         s.migrate()?;
         Ok(s)
+    }
+
+    /// The identity (device, inode) of the ledger file and of its `-wal` file now, for
+    /// [`Store::files_unchanged`].
+    pub fn file_identity(&self) -> LedgerFiles {
+        use std::os::unix::fs::MetadataExt;
+        let id = |p: &Path| std::fs::metadata(p).ok().map(|m| (m.dev(), m.ino()));
+        let mut wal = self.path.clone().into_os_string();
+        wal.push("-wal");
+        LedgerFiles {
+            db: id(&self.path),
+            wal: id(Path::new(&wal)),
+        }
+    }
+
+    /// Whether the ledger's files are still the ones `before` saw. SQLite keeps the WAL
+    /// file while any connection is open; deleted or replaced under an open connection,
+    /// that connection goes on in a private copy no other process sees (a second run would
+    /// take its jobs again), so a run that finds this stops.
+    pub fn files_unchanged(&self, before: &LedgerFiles) -> bool {
+        let now = self.file_identity();
+        now.db == before.db && (before.wal.is_none() || now.wal == before.wal)
     }
 
     /// SQLite's `PRAGMA quick_check` (milliseconds for a campaign's ledger): a damaged file
