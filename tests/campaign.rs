@@ -255,7 +255,7 @@ fn status_counts_stages_in_one_query() {
     let mut stale = c.lease.clone();
     stale.attempt += 1;
     assert!(matches!(
-        store.job_done(&stale, "x"),
+        store.job_done(&stale, "x", &[]),
         Err(StoreError::LeaseLost(_))
     ));
 }

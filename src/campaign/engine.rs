@@ -22,6 +22,11 @@ pub trait StageExecutor: Send + Sync {
     /// The executor's name, recorded in the ledger with every job it runs (`physics`,
     /// `fake`): one ledger never mixes two executors' results.
     fn name(&self) -> &'static str;
+    /// What an `[ensemble]` may target, measured on a job's final state (names from
+    /// [`super::spec::OBSERVABLES`]; NaN where undefined). Recorded with the job's result.
+    fn observables(&self, _job: &JobParams, _last: &StageState) -> Vec<(String, f64)> {
+        Vec::new()
+    }
     /// Initial state of stage `kind` for `job`, from the previous stage's final state (None
     /// for the first stage).
     fn start(
@@ -100,8 +105,10 @@ pub fn run(
     exec: Arc<dyn StageExecutor>,
     opts: &RunOptions,
 ) -> Result<RunSummary, EngineError> {
-    let store = Store::open_existing(ledger)?;
+    let mut store = Store::open_existing(ledger)?;
     store.check_executor(exec.name())?;
+    // Settle first: a run killed between a job's end and its point's growth resumes here.
+    store.settle_ensembles()?;
     let st = store.status()?;
     let total: u64 = ["pending", "running", "done", "failed"]
         .iter()
@@ -563,8 +570,9 @@ fn run_job(
         r
     });
     match result {
-        Ok(final_hash) => {
-            if let Some(before) = store.job_done(&lease, &final_hash)? {
+        Ok(end) => {
+            let final_hash = end.hash;
+            if let Some(before) = store.job_done(&lease, &final_hash, &end.observables)? {
                 eprintln!(
                     "warning: job {}: redone to final content hash {}, but it ended at {} before: \
                      the result is not reproducible (a defect; please report it with both hashes)",
@@ -574,6 +582,8 @@ fn run_job(
                 );
             }
             progress.job_finished(index, &id, true);
+            // An ensemble point may now have all its realizations: it grows or settles.
+            store.settle_ensembles()?;
             Ok(Outcome::Done)
         }
         Err(JobError::LeaseLost)
@@ -617,7 +627,7 @@ pub fn run_stages_catching(
     sink: &mut dyn JobSink,
     index: usize,
     progress: &Progress,
-) -> Result<String, JobError> {
+) -> Result<JobEnd, JobError> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
         run_stages(exec, run, resumed, sink, index, progress)
     }))
@@ -698,7 +708,7 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
 
 /// Run the job's stages from `resumed` (or from the start) to the end, checkpointing every
 /// `ckpt_every` stage steps and at every stage end, reporting to `sink`. Returns the
-/// content hash of the final state. The one implementation behind `campaign run` and a
+/// content hash and the observables of the final state. The one implementation behind `campaign run` and a
 /// Slurm array task: both call the executor with the same step counts, so both give the
 /// same bits.
 pub fn run_stages(
@@ -708,7 +718,7 @@ pub fn run_stages(
     sink: &mut dyn JobSink,
     index: usize,
     progress: &Progress,
-) -> Result<String, JobError> {
+) -> Result<JobEnd, JobError> {
     let job = run.params;
     let every = run.ckpt_every.max(1);
     let n_stages = job.stages.len() as u32;
@@ -794,7 +804,19 @@ pub fn run_stages(
         prev = Some(st);
     }
     let last = prev.ok_or_else(|| JobError::Job("job has no stages".into()))?;
-    Ok(ckpt::state_content_hash(&last))
+    Ok(JobEnd {
+        hash: ckpt::state_content_hash(&last),
+        observables: exec.observables(job, &last),
+    })
+}
+
+/// How a job ended ([`run_stages`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct JobEnd {
+    /// Content hash of the final state.
+    pub hash: String,
+    /// [`StageExecutor::observables`] of the final state.
+    pub observables: Vec<(String, f64)>,
 }
 
 fn checkpoint(

@@ -141,6 +141,17 @@ impl StageExecutor for FakeExecutor {
         "fake"
     }
 
+    /// Pseudo-measurements drawn from the job's seed (uniform, +-30 % around 1 for every
+    /// observable): deterministic, and spread like an ensemble, so that adaptive ensembles
+    /// can be tested without physics.
+    fn observables(&self, job: &JobParams, _last: &StageState) -> Vec<(String, f64)> {
+        let mut rng = SplitMix(job.seed ^ 0x0b5e_7ab1_e5ee_d000);
+        super::spec::OBSERVABLES
+            .iter()
+            .map(|(name, _)| (name.to_string(), 1.0 + 0.6 * (rng.unit() - 0.5)))
+            .collect()
+    }
+
     fn start(
         &self,
         job: &JobParams,

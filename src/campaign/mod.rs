@@ -6,6 +6,7 @@
 //! - [`store`]: the ledger (schema, migrations, leases, status);
 //! - [`ckpt`]: checkpoint files (the storage seam);
 //! - [`engine`]: workers, the [`engine::StageExecutor`] trait, resume;
+//! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
 //! - [`fake`]: a deterministic stand-in executor for tests;
 //! - [`host`]: host name and process liveness (whose temporary file is orphaned);
 //! - [`progress`]: progress display.
@@ -16,6 +17,7 @@
 
 pub mod ckpt;
 pub mod engine;
+pub mod ensemble;
 pub mod fake;
 pub mod hash;
 pub mod host;

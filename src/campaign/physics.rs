@@ -17,10 +17,6 @@ use crate::sim::stages::{advance, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 use crate::turf::{TurfSpec, generate};
 
-/// Smallest periodic cell side the physics accepts, um: contact counting looks 0.245 um
-/// around a segment (with 0.1 um elements) and must not see a tube's own periodic image.
-pub const MIN_CELL_UM: f64 = 0.25;
-
 /// The physics executor (stateless: every call builds its scratch anew, which by the
 /// engine's contract changes no result).
 #[derive(Debug, Default, Clone, Copy)]
@@ -108,6 +104,23 @@ impl StageExecutor for PhysicsExecutor {
         "physics"
     }
 
+    /// The compression observables of the report (measure_compression on the final
+    /// state, which carries the compression's series and snapshots): E, sigma_b and the
+    /// first peak in MPa, the mean half-wavelength in um. None for a job without
+    /// compression.
+    fn observables(&self, job: &JobParams, last: &StageState) -> Vec<(String, f64)> {
+        if job.compress.is_none() || last.series.is_empty() {
+            return Vec::new();
+        }
+        let m = crate::analysis::measure::measure_compression(last);
+        vec![
+            ("modulus".to_string(), m.response.modulus_mpa),
+            ("sigma_b".to_string(), m.response.sigma_b_mpa),
+            ("first_peak".to_string(), m.response.peak_stress_mpa),
+            ("wavelength".to_string(), m.wavelength_um),
+        ]
+    }
+
     fn start(
         &self,
         job: &JobParams,
@@ -118,15 +131,6 @@ impl StageExecutor for PhysicsExecutor {
             || prev.with_context(|| format!("stage {} needs the previous stage", kind.name()));
         Ok(match kind {
             StageKind::Generate => {
-                let side = (job.turf.n_tubes as f64 / job.seed_density_per_um2).sqrt();
-                anyhow::ensure!(
-                    side >= MIN_CELL_UM,
-                    "too few tubes for {} seeds/um^2: the periodic cell would be {side:.3} um wide, \
-                     below the {MIN_CELL_UM} um that contact counting needs (a tube must not meet \
-                     its own image); use at least {} tubes",
-                    job.seed_density_per_um2,
-                    (MIN_CELL_UM * MIN_CELL_UM * job.seed_density_per_um2).ceil()
-                );
                 let (scene, _report) =
                     generate(&turf_spec(job), &job.model).context("turf generation failed")?;
                 StageState {

@@ -307,6 +307,74 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             missing.join(", ")
         }
     );
+    if let Some(ens) = store.ensemble_of(campaign)? {
+        let points: Vec<_> = store
+            .ensemble_points()?
+            .into_iter()
+            .filter(|p| p.campaign == campaign)
+            .collect();
+        let targets: Vec<String> = ens
+            .target
+            .iter()
+            .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
+            .collect();
+        let _ = writeln!(
+            md,
+            "\n## Adaptive ensembles\n\nTargets (relative 95 % half-width of the mean): {}; realizations from {} to {} in steps of {} (src/campaign/ensemble.rs).\n",
+            targets.join(", "),
+            ens.min,
+            ens.max,
+            ens.batch
+        );
+        let _ = writeln!(
+            md,
+            "| rho_S (1/um^2) | alpha (deg) | realizations | status | half-widths at the last evaluation |"
+        );
+        let _ = writeln!(md, "|---|---|---|---|---|");
+        let mut hit_max = 0;
+        for p in &points {
+            let d = &p.decision;
+            if d.status == super::ensemble::PointStatus::MaxReached {
+                hit_max += 1;
+            }
+            let widths: Vec<String> = d
+                .widths
+                .iter()
+                .map(|w| {
+                    format!(
+                        "{} {}",
+                        w.name,
+                        if w.half_width_rel.is_finite() {
+                            format!("{:.1} %", 100.0 * w.half_width_rel)
+                        } else {
+                            "-".into()
+                        }
+                    )
+                })
+                .collect();
+            let _ = writeln!(
+                md,
+                "| {} | {:.3} | {} of {} done | {} | {} |",
+                p.seed_density_per_um2,
+                p.cone_angle_deg,
+                p.done,
+                d.planned,
+                if d.status == super::ensemble::PointStatus::MaxReached {
+                    "**max reached**"
+                } else {
+                    d.status.name()
+                },
+                widths.join(", ")
+            );
+        }
+        if hit_max > 0 {
+            let _ = writeln!(
+                md,
+                "\n{hit_max} point(s) reached the maximum of {} realizations with an interval still wider than its target: their intervals below are wider than asked.",
+                ens.max
+            );
+        }
+    }
     let _ = writeln!(
         md,
         "\nJobs and the content hashes of the stage results used (`io::state_content_hash`):\n"

@@ -11,7 +11,15 @@
 //! seed_density_per_um2 = [50, 100]   # rho_S, 1/um^2, each > 0
 //! cone_angle = ["pi/3", "45deg"]     # alpha in (0, 180] deg; a unit is required:
 //!                                    # "pi", "pi/3", "2pi/3", "2*pi/3", "60deg", "1.0472rad"
-//! realizations = 2                   # independent turfs per grid point (>= 1)
+//! realizations = 2                   # independent turfs per grid point (>= 1);
+//!                                    # omitted with [ensemble]
+//!
+//! [ensemble]                         # optional: adaptive ensembles (campaign/ensemble.rs)
+//! target = { sigma_b = 0.1, modulus = 0.15 }  # relative 95 % half-widths, in (0, 1];
+//!                                    # observables: see OBSERVABLES; needs [compress]
+//! min = 4                            # realizations every point starts with (>= 2)
+//! max = 24                           # most a point grows to (>= min)
+//! batch = 2                          # realizations added per growth step (default 2)
 //!
 //! [turf]
 //! n_tubes = 10                       # >= 1
@@ -192,6 +200,18 @@ pub struct JobParams {
 }
 
 impl JobParams {
+    /// The job of realization `r` of the same grid point, with its identity and seed.
+    pub fn with_realization(&self, r: u32) -> PlannedJob {
+        let mut params = JobParams {
+            realization: r,
+            seed: 0,
+            ..self.clone()
+        };
+        let identity = hash::identity(&params);
+        params.seed = identity.seed;
+        PlannedJob { params, identity }
+    }
+
     /// The cone angle in radians: `cone_angle_deg.to_radians()`.
     pub fn cone_angle_rad(&self) -> f64 {
         self.cone_angle_deg.to_radians()
@@ -232,6 +252,36 @@ pub struct CampaignSpec {
     pub notes: Vec<String>,
     /// `[slurm]` (all unset when the table is absent).
     pub slurm: SlurmSettings,
+    /// `[ensemble]`: grid points grow realizations until their intervals are narrow enough
+    /// (None: `grid.realizations` fixed realizations).
+    pub ensemble: Option<Ensemble>,
+}
+
+/// Observables an `[ensemble] target` may name (recorded per job by the executor,
+/// [`crate::campaign::StageExecutor::observables`]), with what they are.
+pub const OBSERVABLES: &[(&str, &str)] = &[
+    ("modulus", "initial modulus E, MPa"),
+    ("sigma_b", "post-buckling stress at strain 0.1, MPa"),
+    ("first_peak", "first peak stress, MPa"),
+    ("wavelength", "buckling half-wavelength, um"),
+];
+
+/// Adaptive ensembles (`[ensemble]`): every grid point starts with `min` realizations;
+/// once realizations 0..k-1 of a point are all done, the point grows by `batch` (up to
+/// `max`) while the 95 % interval of any target observable is wider than its target
+/// (relative half-width, |hi - lo| / 2 / |mean|). The decision at k depends only on those
+/// k results, so the realizations a point ends with are the same for any worker count,
+/// interruption or scheduler.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Ensemble {
+    /// Relative 95 % half-width targets by observable ([`OBSERVABLES`]).
+    pub target: BTreeMap<String, f64>,
+    /// Realizations every point starts with (>= 2).
+    pub min: u32,
+    /// Most realizations a point may grow to.
+    pub max: u32,
+    /// Realizations added at each growth step (default 2).
+    pub batch: u32,
 }
 
 /// Why a campaign file was refused.
@@ -287,6 +337,16 @@ struct RawFile {
     checkpoint: Option<RawCheckpoint>,
     report: RawReport,
     slurm: Option<RawSlurm>,
+    ensemble: Option<RawEnsemble>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawEnsemble {
+    target: Spanned<BTreeMap<String, Spanned<f64>>>,
+    min: Spanned<u32>,
+    max: Spanned<u32>,
+    batch: Option<Spanned<u32>>,
 }
 
 #[derive(Deserialize)]
@@ -320,7 +380,7 @@ struct RawCampaign {
 struct RawGrid {
     seed_density_per_um2: Spanned<Vec<Spanned<f64>>>,
     cone_angle: Spanned<Vec<Spanned<toml::Value>>>,
-    realizations: Spanned<u32>,
+    realizations: Option<Spanned<u32>>,
 }
 
 #[derive(Deserialize)]
@@ -651,23 +711,124 @@ impl CampaignSpec {
             }
             angles.push(deg);
         }
-        let realizations = *g.realizations.get_ref();
-        if realizations == 0 {
-            return cx.err(
-                Some(g.realizations.span()),
-                "grid.realizations",
-                "must be >= 1".into(),
-            );
-        }
+        // [ensemble] (read here: it sets the realizations).
+        let ensemble = match &raw.ensemble {
+            None => None,
+            Some(e) => {
+                if let Some(r) = &g.realizations {
+                    return cx.err(
+                        Some(r.span()),
+                        "grid.realizations",
+                        "with [ensemble] the realizations are [ensemble] min to max; remove grid.realizations".into(),
+                    );
+                }
+                let min = *e.min.get_ref();
+                let max = *e.max.get_ref();
+                if min < 2 {
+                    return cx.err(
+                        Some(e.min.span()),
+                        "ensemble.min",
+                        "must be >= 2 (an interval needs two realizations)".into(),
+                    );
+                }
+                if max < min {
+                    return cx.err(
+                        Some(e.max.span()),
+                        "ensemble.max",
+                        format!("must be >= ensemble.min ({min})"),
+                    );
+                }
+                let batch = match &e.batch {
+                    None => 2,
+                    Some(b) if *b.get_ref() == 0 => {
+                        return cx.err(Some(b.span()), "ensemble.batch", "must be >= 1".into());
+                    }
+                    Some(b) => *b.get_ref(),
+                };
+                if e.target.get_ref().is_empty() {
+                    return cx.err(
+                        Some(e.target.span()),
+                        "ensemble.target",
+                        format!(
+                            "name at least one observable: {}",
+                            OBSERVABLES
+                                .iter()
+                                .map(|o| o.0)
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    );
+                }
+                let mut target = BTreeMap::new();
+                for (k, v) in e.target.get_ref() {
+                    if !OBSERVABLES.iter().any(|o| o.0 == k) {
+                        return cx.err(
+                            Some(v.span()),
+                            "ensemble.target",
+                            format!(
+                                "unknown observable \"{k}\"; known: {}",
+                                OBSERVABLES
+                                    .iter()
+                                    .map(|o| o.0)
+                                    .collect::<Vec<_>>()
+                                    .join(", ")
+                            ),
+                        );
+                    }
+                    let x = *v.get_ref();
+                    if !(x > 0.0 && x <= 1.0) {
+                        return cx.err(
+                            Some(v.span()),
+                            "ensemble.target",
+                            format!(
+                                "{k}: a relative half-width in (0, 1] (0.1 = +-10 % of the mean), got {}",
+                                short_num(x)
+                            ),
+                        );
+                    }
+                    target.insert(k.clone(), x);
+                }
+                if raw.compress.is_none() {
+                    return cx.err(
+                        Some(e.target.span()),
+                        "ensemble.target",
+                        "the observables are measured in compression: add a [compress] section"
+                            .into(),
+                    );
+                }
+                Some(Ensemble {
+                    target,
+                    min,
+                    max,
+                    batch,
+                })
+            }
+        };
+        let realizations = match (&g.realizations, &ensemble) {
+            (Some(r), _) if *r.get_ref() == 0 => {
+                return cx.err(Some(r.span()), "grid.realizations", "must be >= 1".into());
+            }
+            (Some(r), _) => *r.get_ref(),
+            (None, Some(e)) => e.min,
+            (None, None) => {
+                return cx.err(
+                    None,
+                    "grid.realizations",
+                    "missing: how many realizations per grid point (or an [ensemble] section)"
+                        .into(),
+                );
+            }
+        };
         // Counted before anything is expanded: a typo of 10^7 realizations must not
-        // allocate 10^7 jobs to find out.
-        let n_jobs = densities.len() as u64 * angles.len() as u64 * realizations as u64;
+        // allocate 10^7 jobs to find out (an ensemble counts at its maximum).
+        let most = ensemble.as_ref().map_or(realizations, |e| e.max);
+        let n_jobs = densities.len() as u64 * angles.len() as u64 * most as u64;
         if n_jobs > MAX_JOBS {
             return cx.err(
-                Some(g.realizations.span()),
+                g.realizations.as_ref().map(|r| r.span()),
                 "grid.realizations",
                 format!(
-                    "{} densities x {} angles x {realizations} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
+                    "{} densities x {} angles x {most} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
                     densities.len(),
                     angles.len()
                 ),
@@ -1082,7 +1243,23 @@ impl CampaignSpec {
             figures,
             notes,
             slurm,
+            ensemble,
         })
+    }
+
+    /// Ids of every job this file describes: its planned jobs, and with an `[ensemble]`
+    /// every realization up to the maximum (the ones a point may grow to).
+    pub fn described_ids(&self) -> std::collections::BTreeSet<String> {
+        let mut ids: std::collections::BTreeSet<String> =
+            self.jobs.iter().map(|j| j.identity.id.clone()).collect();
+        if let Some(e) = &self.ensemble {
+            for j in self.jobs.iter().filter(|j| j.params.realization == 0) {
+                for r in e.min..e.max {
+                    ids.insert(j.params.with_realization(r).identity.id);
+                }
+            }
+        }
+        ids
     }
 }
 

@@ -64,6 +64,11 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
         "0003_executor.sql",
         include_str!("../../schema/0003_executor.sql"),
     ),
+    (
+        4,
+        "0004_ensembles.sql",
+        include_str!("../../schema/0004_ensembles.sql"),
+    ),
 ];
 
 /// The schema version this program writes: the last migration's, so a new migration cannot
@@ -730,9 +735,11 @@ impl Store {
             .map_err(e)?;
         let wanted: std::collections::BTreeSet<String> =
             spec.jobs.iter().map(|j| j.identity.id.clone()).collect();
+        // An ensemble's grown realizations are described by the file too.
+        let described = spec.described_ids();
         Ok((
             wanted.difference(&active).count(),
-            active.difference(&wanted).count(),
+            active.difference(&described).count(),
         ))
     }
 
@@ -771,7 +778,34 @@ impl Store {
             )
             .map_err(e)?;
         }
+        match &spec.ensemble {
+            Some(ens) => {
+                tx.execute(
+                    "INSERT INTO ensembles (campaign, config_json) VALUES (?1, ?2)
+                     ON CONFLICT (campaign) DO UPDATE SET config_json = excluded.config_json",
+                    params![
+                        spec.name,
+                        serde_json::to_string(ens).expect("Ensemble serialises")
+                    ],
+                )
+                .map_err(e)?;
+                // Realizations grown before stay the campaign's; settling below decides
+                // which of them the (perhaps new) targets keep active.
+                for id in spec.described_ids() {
+                    tx.execute(
+                        "UPDATE campaign_jobs SET active = 1 WHERE campaign = ?1 AND job_id = ?2",
+                        params![spec.name, id],
+                    )
+                    .map_err(e)?;
+                }
+            }
+            None => {
+                tx.execute("DELETE FROM ensembles WHERE campaign = ?1", [&spec.name])
+                    .map_err(e)?;
+            }
+        }
         tx.commit().map_err(e)?;
+        self.settle_ensembles()?;
         Ok(report)
     }
 
@@ -1125,6 +1159,7 @@ impl Store {
         &mut self,
         lease: &Lease,
         final_content_hash: &str,
+        observables: &[(String, f64)],
     ) -> Result<Option<String>, StoreError> {
         let path = self.path.clone();
         let e = |source| StoreError::Sql {
@@ -1155,6 +1190,7 @@ impl Store {
         if n != 1 {
             return Err(StoreError::LeaseLost(lease.job_id.clone()));
         }
+        record_observables(&tx, &lease.job_id, observables).map_err(e)?;
         tx.execute(
             "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2) WHERE job_id = ?1",
             params![lease.job_id, t],
@@ -1275,7 +1311,8 @@ impl Store {
             .map_err(self.sql())?
             .collect::<Result<_, _>>()
             .map_err(self.sql())?;
-        rows.into_iter()
+        let mut jobs = rows
+            .into_iter()
             .map(|(id, json, state, hash)| {
                 let params = stages_of(&json).map_err(|why| StoreError::BadRow {
                     path: self.path.clone(),
@@ -1283,7 +1320,22 @@ impl Store {
                 })?;
                 Ok((id, params, state, hash))
             })
-            .collect()
+            .collect::<Result<Vec<CampaignJob>, StoreError>>()?;
+        // Grid points in the order their first jobs were planned, realizations in order
+        // within each: the planning order for a fixed plan, and for an adaptive ensemble
+        // independent of when each point grew (which depends on timing).
+        let mut rank: Vec<(u64, u64)> = Vec::new();
+        for (_, p, ..) in &jobs {
+            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
+            if !rank.contains(&k) {
+                rank.push(k);
+            }
+        }
+        jobs.sort_by_key(|(_, p, ..)| {
+            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
+            (rank.iter().position(|r| *r == k), p.realization)
+        });
+        Ok(jobs)
     }
 
     /// (id, state, attempt, final content hash) of every job, in planning order.
@@ -1516,6 +1568,47 @@ fn fence(conn: &Connection, lease: &Lease, t: f64, extend: Duration) -> rusqlite
     Ok(n == 1)
 }
 
+/// Replace the recorded observables of `job_id` (NaN stored as NULL).
+pub(in crate::campaign) fn record_observables(
+    tx: &Connection,
+    job_id: &str,
+    observables: &[(String, f64)],
+) -> rusqlite::Result<()> {
+    tx.execute("DELETE FROM job_observables WHERE job_id = ?1", [job_id])?;
+    for (name, v) in observables {
+        tx.execute(
+            "INSERT INTO job_observables (job_id, name, value) VALUES (?1, ?2, ?3)",
+            params![job_id, name, v.is_finite().then_some(*v)],
+        )?;
+    }
+    Ok(())
+}
+
+/// Insert job `j` (and its stages) unless a job of its id exists.
+pub(in crate::campaign) fn insert_planned_job(
+    tx: &Connection,
+    j: &PlannedJob,
+    every: i64,
+    keep: i64,
+    t: f64,
+) -> rusqlite::Result<()> {
+    let json = serde_json::to_string(&j.params).expect("JobParams serialises");
+    let n = tx.execute(
+        "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+         VALUES (?1, ?2, ?3, ?4, ?5, ?6) ON CONFLICT (id) DO NOTHING",
+        params![j.identity.id, j.identity.canonical, json, every, keep, t],
+    )?;
+    if n == 1 {
+        for (ord, s) in j.params.stages.iter().enumerate() {
+            tx.execute(
+                "INSERT INTO job_stages (job_id, ord, stage) VALUES (?1, ?2, ?3)",
+                params![j.identity.id, ord as i64, s.name()],
+            )?;
+        }
+    }
+    Ok(())
+}
+
 fn insert_job(
     tx: &Connection,
     j: &PlannedJob,
@@ -1525,25 +1618,13 @@ fn insert_job(
 ) -> rusqlite::Result<()> {
     match class {
         PlanClass::New => {
-            let json = serde_json::to_string(&j.params).expect("JobParams serialises");
-            tx.execute(
-                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
-                 VALUES (?1, ?2, ?3, ?4, ?5, ?6)",
-                params![
-                    j.identity.id,
-                    j.identity.canonical,
-                    json,
-                    spec.checkpoint_every as i64,
-                    spec.checkpoint_keep,
-                    t
-                ],
+            insert_planned_job(
+                tx,
+                j,
+                spec.checkpoint_every as i64,
+                spec.checkpoint_keep as i64,
+                t,
             )?;
-            for (ord, s) in j.params.stages.iter().enumerate() {
-                tx.execute(
-                    "INSERT INTO job_stages (job_id, ord, stage) VALUES (?1, ?2, ?3)",
-                    params![j.identity.id, ord as i64, s.name()],
-                )?;
-            }
         }
         PlanClass::Unchanged | PlanClass::Failed => {
             // Checkpoint policy may change between plans; it does not change results.

@@ -796,14 +796,60 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
     };
     let st = s.status()?;
     let tasks = s.slurm_status()?;
+    let points = s.ensemble_points()?;
     if a.json {
         let mut v = serde_json::to_value(&st)?;
         v["slurm"] = serde_json::to_value(&tasks)?;
         v["slurm_notes"] = serde_json::to_value(&notes)?;
+        v["ensembles"] = serde_json::to_value(&points)?;
         println!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_status(&st);
         print_slurm(&tasks, &notes);
+        print_ensembles(&points);
     }
     Ok(())
+}
+
+/// One line per ensemble point: realizations done of planned (and the maximum), the
+/// relative 95 % half-width of each target at the last evaluation, and where it stands.
+fn print_ensembles(points: &[campaign::ensemble::PointReport]) {
+    if points.is_empty() {
+        return;
+    }
+    println!("ensembles (relative 95 % half-width / target, at the last k all done):");
+    for p in points {
+        let d = &p.decision;
+        let widths: Vec<String> = d
+            .widths
+            .iter()
+            .map(|w| {
+                let hw = if w.half_width_rel.is_finite() {
+                    format!("{:.1} %", 100.0 * w.half_width_rel)
+                } else {
+                    "-".to_string()
+                };
+                format!("{} {hw} / {:.0} %", w.name, 100.0 * w.target)
+            })
+            .collect();
+        println!(
+            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done (max {:>3}), {}: {}{}",
+            p.seed_density_per_um2,
+            p.cone_angle_deg,
+            p.done,
+            d.planned,
+            p.max,
+            d.status.name(),
+            if widths.is_empty() {
+                "no evaluation yet".to_string()
+            } else {
+                widths.join(", ")
+            },
+            if d.evaluated_at > 0 {
+                format!(" (k = {})", d.evaluated_at)
+            } else {
+                String::new()
+            }
+        );
+    }
 }

@@ -298,13 +298,10 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
     match cmd {
         SceneCmd::Generate(a) => {
             let params = load_params(&a.params)?;
-            let min = crate::campaign::physics::MIN_CELL_UM;
             anyhow::ensure!(
-                a.seed_density > 0.0 && (a.tubes as f64 / a.seed_density).sqrt() >= min,
-                "--tubes {} at --seed-density {} gives a periodic cell narrower than {min} um (contact counting would see a tube's own image); use at least {} tubes",
-                a.tubes,
-                a.seed_density,
-                (min * min * a.seed_density).ceil()
+                a.seed_density > 0.0,
+                "--seed-density must be > 0 (seeds/um^2), got {}",
+                a.seed_density
             );
             let mut spec =
                 TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);

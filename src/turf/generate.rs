@@ -270,6 +270,7 @@ pub fn generate(
     let min_side = min_turf_cell_side_um(params, le);
     if side < min_side {
         return Err(TurfError::CellTooSmall {
+            n_tubes: spec.n_tubes,
             side_um: side,
             min_side_um: min_side,
         });

@@ -247,9 +247,11 @@ pub enum TurfError {
     },
     /// The periodic cell is narrower than the contact's search needs.
     #[error(
-        "the periodic cell sqrt(n_tubes / seed_density_per_um2) = {side_um:.4} um is narrower than 2 (D + r2 + element_length_um / 2) = {min_side_um:.4} um, below which a tube segment has more than one periodic image in contact range: use more tubes"
+        "the periodic cell sqrt(n_tubes / seed_density_per_um2) = {side_um:.4} um is narrower than the {min_side_um:.4} um the contact code needs (contact::min_cell_side_um: one periodic image of a segment in range): use at least {} tubes at this density", needed_tubes(*n_tubes, *side_um, *min_side_um)
     )]
     CellTooSmall {
+        /// Tubes asked for.
+        n_tubes: usize,
         /// Cell side, um.
         side_um: f64,
         /// Smallest allowed side, um.
@@ -284,4 +286,10 @@ pub enum TurfError {
     /// The model parameters are invalid.
     #[error(transparent)]
     Params(#[from] ParamError),
+}
+
+/// Tubes a cell of `min_side_um` needs at the density at which `n_tubes` made a cell of
+/// `side_um` (for the message of [`TurfError::CellTooSmall`]).
+fn needed_tubes(n_tubes: usize, side_um: f64, min_side_um: f64) -> u64 {
+    (n_tubes as f64 * (min_side_um / side_um).powi(2)).ceil() as u64
 }

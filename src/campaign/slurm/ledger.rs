@@ -9,7 +9,7 @@ use super::manifest::{Manifest, TaskState};
 use super::queue::{TaskView, is_active, is_failure};
 use crate::campaign::spec::JobParams;
 use crate::campaign::store::{
-    CheckpointRow, Store, StoreError, check_executor, now, upsert_checkpoint,
+    CheckpointRow, Store, StoreError, check_executor, now, record_observables, upsert_checkpoint,
 };
 use crate::sim::StageKind;
 
@@ -455,6 +455,7 @@ impl Store {
                         params![t.job_id, now_t],
                     )
                     .map_err(e)?;
+                    record_observables(tx, &t.job_id, &m.observables).map_err(e)?;
                     tx.execute(
                         "UPDATE jobs SET state = 'done', worker = ?2, final_content_hash = ?3,
                                 finished_at = ?4, lease_until = NULL, error = NULL, heartbeat_at = ?4

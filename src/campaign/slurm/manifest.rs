@@ -181,6 +181,9 @@ pub struct Manifest {
     /// manifests written before ledger schema 3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub executor: Option<String>,
+    /// [`crate::campaign::StageExecutor::observables`] of the final state (state done).
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub observables: Vec<(String, f64)>,
 }
 
 /// Reading or writing the files failed.
@@ -369,6 +372,7 @@ mod tests {
             error: None,
             interrupted_by: None,
             executor: None,
+            observables: Vec::new(),
         };
         assert!(
             m.record_checkpoint(&row(0, StageKind::Generate, 0, true), 2)

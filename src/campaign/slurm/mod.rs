@@ -336,6 +336,9 @@ pub fn collect(store: &mut Store, cli: &dyn SlurmCli) -> anyhow::Result<CollectR
         }
     }
     rep.open = store.slurm_open_tasks()?;
+    // Finished tasks may complete an ensemble point's realizations: it grows (the new
+    // jobs go out with the next submit) or settles.
+    store.settle_ensembles()?;
     Ok(rep)
 }
 

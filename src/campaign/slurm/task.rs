@@ -246,6 +246,7 @@ pub fn run_task(
         error: None,
         interrupted_by: None,
         executor: Some(exec.name().to_string()),
+        observables: Vec::new(),
     };
     if let Some(p) = &previous
         && p.state == TaskState::Done
@@ -306,11 +307,12 @@ pub fn run_task(
     sink.write().map_err(job_error)?;
     let result = engine::run_stages_catching(exec, &run, resumed, &mut sink, 0, &progress);
     let outcome = match result {
-        Ok(hash) => {
+        Ok(end) => {
             sink.manifest.state = TaskState::Done;
-            sink.manifest.final_content_hash = Some(hash.clone());
+            sink.manifest.final_content_hash = Some(end.hash.clone());
+            sink.manifest.observables = end.observables.clone();
             progress.job_finished(0, &id, true);
-            TaskOutcome::Done(hash)
+            TaskOutcome::Done(end.hash)
         }
         Err(JobError::Interrupted(why)) => {
             sink.manifest.state = TaskState::Interrupted;

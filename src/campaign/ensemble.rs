@@ -1,0 +1,412 @@
+//! Adaptive ensembles (`[ensemble]` in a campaign file): a grid point grows realizations
+//! until the 95 % interval of each target observable is narrow enough, or a maximum count.
+//!
+//! The rule ([`decide`]): walk k = min, min + batch, ... (capped at max). At each k, if
+//! realizations 0..k-1 are not all done, the point waits with k planned. If they are, the
+//! 95 % bootstrap interval of the mean ([`crate::analysis::ensemble::interval`], seeded from
+//! the point's first job id and the observable, so the same values give the same bits) of
+//! every target observable is computed over those k results; if every relative half-width
+//! is at most its target the point has converged at k; if k = max it stops there (the
+//! report says so); otherwise the walk goes on. The outcome depends only on the results
+//! of realizations 0..k-1, which are themselves deterministic, so the realizations a point
+//! ends with, and the report, are the same for any worker count, any interruption, a local
+//! run or Slurm. [`Store::settle_ensembles`] applies it to the ledger: the jobs of
+//! realizations below the planned k are made (same ids as a fixed plan of that many) and
+//! active, those at or above it inactive (a re-plan with another target settles again).
+
+use std::collections::BTreeMap;
+
+use std::path::Path;
+
+use rusqlite::{Connection, params};
+use serde::Serialize;
+
+use super::spec::{Ensemble, JobParams};
+use super::store::{Store, StoreError, insert_planned_job, now};
+use crate::analysis::ensemble::{interval, seed_for};
+
+/// Where a point stands.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum PointStatus {
+    /// Some of its planned realizations are not done yet.
+    Waiting,
+    /// Every target interval is within its target.
+    Converged,
+    /// It reached `max` with some interval still wider than its target.
+    MaxReached,
+}
+
+impl PointStatus {
+    /// Lower-case name.
+    pub fn name(self) -> &'static str {
+        match self {
+            PointStatus::Waiting => "waiting",
+            PointStatus::Converged => "converged",
+            PointStatus::MaxReached => "max reached",
+        }
+    }
+}
+
+/// One target observable at the last evaluation.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Width {
+    /// Observable.
+    pub name: String,
+    /// Realizations with a finite value.
+    pub n: usize,
+    /// Mean.
+    pub mean: f64,
+    /// Relative 95 % half-width (NaN with fewer than 2 finite values).
+    pub half_width_rel: f64,
+    /// Its target.
+    pub target: f64,
+}
+
+/// The rule's outcome for one point.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct Decision {
+    /// Realizations planned (0..planned).
+    pub planned: u32,
+    /// Status.
+    pub status: PointStatus,
+    /// Widths at the last k whose realizations were all done (empty before the first).
+    pub widths: Vec<Width>,
+    /// That k (0 before the first evaluation).
+    pub evaluated_at: u32,
+}
+
+/// The rule of the module header. `results[r]` holds realization r's observables when it
+/// is done (None: not done or not planned yet); `key` seeds the bootstrap (the point's
+/// first job id).
+pub fn decide(cfg: &Ensemble, results: &[Option<BTreeMap<String, f64>>], key: &str) -> Decision {
+    let mut k = cfg.min.min(cfg.max);
+    let mut widths = Vec::new();
+    let mut evaluated_at = 0;
+    loop {
+        let done = (0..k as usize).all(|r| results.get(r).is_some_and(Option::is_some));
+        if !done {
+            return Decision {
+                planned: k,
+                status: PointStatus::Waiting,
+                widths,
+                evaluated_at,
+            };
+        }
+        widths = cfg
+            .target
+            .iter()
+            .map(|(name, &target)| {
+                let values: Vec<f64> = (0..k as usize)
+                    .map(|r| {
+                        results[r]
+                            .as_ref()
+                            .and_then(|o| o.get(name).copied())
+                            .unwrap_or(f64::NAN)
+                    })
+                    .collect();
+                let iv = interval(&values, seed_for(key, &format!("ensemble {name} k={k}")));
+                Width {
+                    name: name.clone(),
+                    n: iv.n,
+                    mean: iv.mean,
+                    half_width_rel: iv.half_width_rel(),
+                    target,
+                }
+            })
+            .collect();
+        evaluated_at = k;
+        // NaN (too few finite values) is never within a target.
+        if widths.iter().all(|w| w.half_width_rel <= w.target) {
+            return Decision {
+                planned: k,
+                status: PointStatus::Converged,
+                widths,
+                evaluated_at,
+            };
+        }
+        if k >= cfg.max {
+            return Decision {
+                planned: k,
+                status: PointStatus::MaxReached,
+                widths,
+                evaluated_at,
+            };
+        }
+        k = (k + cfg.batch.max(1)).min(cfg.max);
+    }
+}
+
+/// One grid point of an ensemble campaign, as [`Store::settle_ensembles`] left it.
+#[derive(Debug, Clone, PartialEq, Serialize)]
+pub struct PointReport {
+    /// Campaign.
+    pub campaign: String,
+    /// Seed density, 1/um^2.
+    pub seed_density_per_um2: f64,
+    /// Cone angle, degrees.
+    pub cone_angle_deg: f64,
+    /// Realizations done (of the planned ones).
+    pub done: u32,
+    /// The rule's outcome.
+    pub decision: Decision,
+    /// The configured maximum.
+    pub max: u32,
+}
+
+/// A job of an ensemble campaign as read from the ledger.
+struct Row {
+    id: String,
+    params: JobParams,
+    done: bool,
+    every: i64,
+    keep: i64,
+}
+
+/// A point as evaluated from the ledger: its report, its realization-0 job (the template
+/// of the others, with its checkpoint policy) and its jobs (id, realization).
+struct Evaluated {
+    report: PointReport,
+    template: JobParams,
+    every: i64,
+    keep: i64,
+    jobs: Vec<(String, u32)>,
+}
+
+/// Evaluate every point of every ensemble campaign (reads only).
+fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError> {
+    let e = |source| StoreError::Sql {
+        path: path.to_path_buf(),
+        cause: source,
+    };
+    let configs: Vec<(String, String)> = {
+        let mut q = conn
+            .prepare("SELECT campaign, config_json FROM ensembles ORDER BY campaign")
+            .map_err(e)?;
+        q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .map_err(e)?
+            .collect::<Result<_, _>>()
+            .map_err(e)?
+    };
+    let mut out = Vec::new();
+    for (campaign, json) in configs {
+        let cfg: Ensemble = serde_json::from_str(&json).map_err(|why| StoreError::BadRow {
+            path: path.to_path_buf(),
+            why: format!("ensembles.config_json of {campaign}: {why}"),
+        })?;
+        let mut rows = Vec::new();
+        {
+            let mut q = conn
+                .prepare(
+                    "SELECT j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep FROM jobs j
+                     JOIN campaign_jobs c ON c.job_id = j.id
+                     WHERE c.campaign = ?1 ORDER BY j.seq",
+                )
+                .map_err(e)?;
+            let raw: Vec<(String, String, String, i64, i64)> = q
+                .query_map([&campaign], |r| {
+                    Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
+                })
+                .map_err(e)?
+                .collect::<Result<_, _>>()
+                .map_err(e)?;
+            for (id, pj, state, every, keep) in raw {
+                let params: JobParams =
+                    serde_json::from_str(&pj).map_err(|why| StoreError::BadRow {
+                        path: path.to_path_buf(),
+                        why: format!("job {id}: params_json: {why}"),
+                    })?;
+                rows.push(Row {
+                    id,
+                    params,
+                    done: state == "done",
+                    every,
+                    keep,
+                });
+            }
+        }
+        // Points in planning order, keyed by (density, angle) bits.
+        let mut order: Vec<(u64, u64)> = Vec::new();
+        let mut points: BTreeMap<(u64, u64), Vec<&Row>> = BTreeMap::new();
+        for r in &rows {
+            let k = (
+                r.params.seed_density_per_um2.to_bits(),
+                r.params.cone_angle_deg.to_bits(),
+            );
+            if !points.contains_key(&k) {
+                order.push(k);
+            }
+            points.entry(k).or_default().push(r);
+        }
+        let mut q = conn
+            .prepare("SELECT name, value FROM job_observables WHERE job_id = ?1")
+            .map_err(e)?;
+        for k in order {
+            let jobs = &points[&k];
+            let Some(first) = jobs.iter().find(|r| r.params.realization == 0) else {
+                continue;
+            };
+            let mut results: Vec<Option<BTreeMap<String, f64>>> =
+                vec![None; cfg.max.max(1) as usize];
+            for r in jobs.iter().filter(|r| r.done) {
+                let i = r.params.realization as usize;
+                if i < results.len() {
+                    let obs: BTreeMap<String, f64> = q
+                        .query_map([&r.id], |row| {
+                            Ok((
+                                row.get::<_, String>(0)?,
+                                row.get::<_, Option<f64>>(1)?.unwrap_or(f64::NAN),
+                            ))
+                        })
+                        .map_err(e)?
+                        .collect::<Result<_, _>>()
+                        .map_err(e)?;
+                    results[i] = Some(obs);
+                }
+            }
+            let decision = decide(&cfg, &results, &first.id);
+            let done = jobs
+                .iter()
+                .filter(|r| r.done && r.params.realization < decision.planned)
+                .count() as u32;
+            out.push(Evaluated {
+                report: PointReport {
+                    campaign: campaign.clone(),
+                    seed_density_per_um2: first.params.seed_density_per_um2,
+                    cone_angle_deg: first.params.cone_angle_deg,
+                    done,
+                    decision,
+                    max: cfg.max,
+                },
+                template: first.params.clone(),
+                every: first.every,
+                keep: first.keep,
+                jobs: jobs
+                    .iter()
+                    .map(|r| (r.id.clone(), r.params.realization))
+                    .collect(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+impl Store {
+    /// The `[ensemble]` of `campaign` as planned (None: fixed realizations).
+    pub fn ensemble_of(&self, campaign: &str) -> Result<Option<Ensemble>, StoreError> {
+        use rusqlite::OptionalExtension;
+        let json: Option<String> = self
+            .conn
+            .query_row(
+                "SELECT config_json FROM ensembles WHERE campaign = ?1",
+                [campaign],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(self.sql())?;
+        json.map(|j| {
+            serde_json::from_str(&j).map_err(|e| StoreError::BadRow {
+                path: self.path.clone(),
+                why: format!("ensembles.config_json of {campaign}: {e}"),
+            })
+        })
+        .transpose()
+    }
+
+    /// Every ensemble point as the rule sees it now (reads only; `campaign status`).
+    pub fn ensemble_points(&self) -> Result<Vec<PointReport>, StoreError> {
+        Ok(evaluate(&self.conn, &self.path)?
+            .into_iter()
+            .map(|p| p.report)
+            .collect())
+    }
+
+    /// Apply the rule of [`decide`] to every grid point of every ensemble campaign: make
+    /// and activate the jobs of the planned realizations, deactivate the others. Idempotent;
+    /// called at plan, at the start of a run, after every finished job, and by `collect`.
+    /// Returns each point's state (campaign, then planning order).
+    pub fn settle_ensembles(&mut self) -> Result<Vec<PointReport>, StoreError> {
+        let t = now();
+        let path = self.path.clone();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let points = evaluate(tx, &path)?;
+        let mut out = Vec::new();
+        for p in points {
+            let planned = p.report.decision.planned;
+            for r in 0..planned {
+                let job = p.template.with_realization(r);
+                insert_planned_job(tx, &job, p.every, p.keep, t).map_err(e)?;
+                tx.execute(
+                    "INSERT INTO campaign_jobs (campaign, job_id, active) VALUES (?1, ?2, 1)
+                     ON CONFLICT (campaign, job_id) DO UPDATE SET active = 1",
+                    params![p.report.campaign, job.identity.id],
+                )
+                .map_err(e)?;
+            }
+            for (id, r) in &p.jobs {
+                if *r >= planned {
+                    tx.execute(
+                        "UPDATE campaign_jobs SET active = 0 WHERE campaign = ?1 AND job_id = ?2",
+                        params![p.report.campaign, id],
+                    )
+                    .map_err(e)?;
+                }
+            }
+            out.push(p.report);
+        }
+        w.commit()?;
+        Ok(out)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn cfg(target: f64, min: u32, max: u32, batch: u32) -> Ensemble {
+        Ensemble {
+            target: [("sigma_b".to_string(), target)].into_iter().collect(),
+            min,
+            max,
+            batch,
+        }
+    }
+
+    fn obs(v: f64) -> Option<BTreeMap<String, f64>> {
+        Some([("sigma_b".to_string(), v)].into_iter().collect())
+    }
+
+    #[test]
+    fn a_point_waits_grows_converges_or_stops_at_the_maximum() {
+        let c = cfg(0.05, 3, 9, 2);
+        // Nothing done: 3 planned, waiting.
+        let d = decide(&c, &[], "k");
+        assert_eq!((d.planned, d.status), (3, PointStatus::Waiting));
+        // Three identical values: zero width, converged at 3.
+        let same = vec![obs(1.0), obs(1.0), obs(1.0)];
+        let d = decide(&c, &same, "k");
+        assert_eq!((d.planned, d.status), (3, PointStatus::Converged));
+        // Spread values: grows by 2 and waits for realizations 3 and 4.
+        let spread = vec![obs(1.0), obs(2.0), obs(0.5)];
+        let d = decide(&c, &spread, "k");
+        assert_eq!(
+            (d.planned, d.status, d.evaluated_at),
+            (5, PointStatus::Waiting, 3)
+        );
+        assert!(d.widths[0].half_width_rel > 0.05);
+        // Still spread at 9 = max: stops there, says so.
+        let many: Vec<_> = (0..9)
+            .map(|i| obs(if i % 2 == 0 { 1.0 } else { 2.0 }))
+            .collect();
+        let d = decide(&c, &many, "k");
+        assert_eq!((d.planned, d.status), (9, PointStatus::MaxReached));
+        // A missing observable (NaN) never counts as converged.
+        let nan = vec![obs(f64::NAN), obs(f64::NAN), obs(f64::NAN)];
+        assert_eq!(decide(&c, &nan, "k").planned, 5);
+        // The outcome depends on realizations 0..k-1 only: a later result changes nothing.
+        let mut more = same.clone();
+        more.push(obs(100.0));
+        assert_eq!(decide(&c, &more, "k"), decide(&c, &same, "k"));
+    }
+}
