@@ -398,7 +398,14 @@ fn shipped_campaigns_parse() {
     let demo = CampaignSpec::from_file(&root.join("demo.toml")).unwrap();
     assert_eq!(demo.jobs.len(), 8);
     let paper = CampaignSpec::from_file(&root.join("paper.toml")).unwrap();
-    assert_eq!(paper.jobs.len(), 3 * 4 * 2);
+    // An adaptive ensemble: 4 realizations per point to start with, up to 24.
+    assert_eq!(paper.jobs.len(), 3 * 4 * 4);
+    let ens = paper
+        .ensemble
+        .as_ref()
+        .expect("paper.toml has an [ensemble]");
+    assert_eq!((ens.min, ens.max), (4, 24));
+    assert_eq!(paper.described_ids().len(), 3 * 4 * 24);
     let angles: std::collections::BTreeSet<u64> = paper
         .jobs
         .iter()
