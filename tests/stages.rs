@@ -7,7 +7,7 @@
 use turfsim::contact::ContactEngine;
 use turfsim::io::state_content_hash;
 use turfsim::model::ModelParams;
-use turfsim::sim::stages::{advance, finish, start_compress, start_relax};
+use turfsim::sim::stages::{advance, start_compress, start_relax};
 use turfsim::sim::{CompressSettings, Engine, RelaxSettings, StageState};
 use turfsim::turf::{TurfSpec, generate};
 
@@ -25,33 +25,40 @@ fn settings() -> (RelaxSettings, CompressSettings) {
     (relax, compress)
 }
 
+/// A generated turf of `tubes` x `elements` (rho_S = 50 /um^2, alpha = pi/3).
+fn turf(tubes: usize, elements: usize, seed: u64) -> turfsim::model::Scene {
+    let mut spec = TurfSpec::new(tubes, 50.0, std::f64::consts::PI / 3.0, seed);
+    spec.elements_per_tube = elements;
+    generate(&spec, &ModelParams::default()).unwrap().0
+}
+
 /// Run a stage to its end in chunks of `chunk` steps (u64::MAX: one call).
-fn run(mut st: StageState, chunk: u64) -> StageState {
+fn run(st: StageState, chunk: u64) -> StageState {
+    run_on(
+        st,
+        chunk,
+        &mut Engine::new(ContactEngine::new()),
+        &mut |_, _| {},
+    )
+}
+
+/// [`run`] on a given engine, with a progress callback.
+fn run_on(
+    mut st: StageState,
+    chunk: u64,
+    engine: &mut Engine<ContactEngine>,
+    progress: &mut dyn FnMut(u64, u64),
+) -> StageState {
     let (relax, compress) = settings();
-    let mut engine = Engine::new(ContactEngine::new());
-    if chunk == u64::MAX {
-        finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).unwrap();
-    } else {
-        while !st.done {
-            advance(
-                &mut st,
-                &relax,
-                &compress,
-                &mut engine,
-                chunk,
-                &mut |_, _| {},
-            )
-            .unwrap();
-        }
+    while !st.done {
+        advance(&mut st, &relax, &compress, engine, chunk, progress).unwrap();
     }
     st
 }
 
 #[test]
 fn chunked_stages_give_the_bits_of_an_uncut_run() {
-    let mut spec = TurfSpec::new(16, 50.0, std::f64::consts::PI / 3.0, 7);
-    spec.elements_per_tube = 12;
-    let (scene, _) = generate(&spec, &ModelParams::default()).unwrap();
+    let scene = turf(16, 12, 7);
     let (relax, compress) = settings();
 
     let whole = run(start_relax(scene.clone(), &relax, Vec::new()), u64::MAX);
@@ -109,26 +116,18 @@ fn chunked_stages_give_the_bits_of_an_uncut_run() {
 /// still called once per sample, outside the pool, at the sample's step.
 #[test]
 fn stages_inside_an_own_pool_give_the_bits_of_the_global_pool_and_report_every_sample() {
-    let mut spec = TurfSpec::new(12, 50.0, std::f64::consts::PI / 3.0, 3);
-    spec.elements_per_tube = 10;
-    let (scene, _) = generate(&spec, &ModelParams::default()).unwrap();
-    let (relax, compress) = settings();
+    let scene = turf(12, 10, 3);
+    let (relax, _) = settings();
     let whole = run(start_relax(scene.clone(), &relax, Vec::new()), u64::MAX);
     for (threads, chunk) in [(1, u64::MAX), (2, u64::MAX), (2, 7)] {
         let mut engine = Engine::with_threads(ContactEngine::new(), threads);
-        let mut st = start_relax(scene.clone(), &relax, Vec::new());
         let mut calls = Vec::new();
-        while !st.done {
-            advance(
-                &mut st,
-                &relax,
-                &compress,
-                &mut engine,
-                chunk,
-                &mut |step, _| calls.push(step),
-            )
-            .unwrap();
-        }
+        let st = run_on(
+            start_relax(scene.clone(), &relax, Vec::new()),
+            chunk,
+            &mut engine,
+            &mut |step, _| calls.push(step),
+        );
         assert_eq!(
             state_content_hash(&st),
             state_content_hash(&whole),
