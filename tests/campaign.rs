@@ -707,3 +707,66 @@ fn ledger_errors_say_what_happened_and_what_to_do() {
     // The cause is printed once.
     assert_eq!(full.matches("full").count(), 2, "{full}");
 }
+
+#[test]
+fn a_kept_engine_gives_the_bits_of_a_fresh_one_per_chunk() {
+    // The physics executor keeps each worker thread's engine between advance calls of the
+    // same stage; a resumed job starts with a fresh one. Both must give the same bits.
+    let text = r#"
+[campaign]
+name = "keep"
+
+[grid]
+seed_density_per_um2 = [50]
+cone_angle = ["pi/3"]
+realizations = 1
+
+[turf]
+n_tubes = 8
+elements_per_tube = 16
+element_length_um = 0.1
+walk_step_um = 1.0
+
+[relax]
+time_us = 0.002
+
+[compress]
+speed_um_per_us = 10.0
+
+[checkpoint]
+every_steps = 96
+
+[report]
+wants = ["modulus"]
+"#;
+    let s = spec(text);
+    let job = &s.jobs[0].params;
+    let ex = campaign::physics::PhysicsExecutor;
+    let generated = ex.start(job, StageKind::Generate, None).unwrap();
+    let relax_then_compress = |fresh_every_chunk: bool, threads: usize| {
+        campaign::physics::PhysicsExecutor::forget_kept_engine();
+        let mut prev = generated.clone();
+        let mut hashes = Vec::new();
+        for kind in [StageKind::Relax, StageKind::Compress] {
+            let mut st = ex.start(job, kind, Some(&prev)).unwrap();
+            while !st.done {
+                let n = 96 - st.stage_step % 96;
+                ex.advance(job, &mut st, n, threads).unwrap();
+                if fresh_every_chunk {
+                    campaign::physics::PhysicsExecutor::forget_kept_engine();
+                }
+            }
+            hashes.push(ckpt::state_content_hash(&st));
+            prev = st;
+        }
+        hashes
+    };
+    let kept = relax_then_compress(false, 1);
+    assert_eq!(
+        kept,
+        relax_then_compress(true, 1),
+        "kept against fresh, 1 thread"
+    );
+    assert_eq!(kept, relax_then_compress(false, 2), "kept, 2 threads");
+    assert_eq!(kept, relax_then_compress(true, 2), "fresh, 2 threads");
+}

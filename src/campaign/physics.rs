@@ -17,10 +17,33 @@ use crate::sim::stages::{advance, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 use crate::turf::{TurfSpec, generate};
 
-/// The physics executor (stateless: every call builds its scratch anew, which by the
-/// engine's contract changes no result).
+/// The physics executor. Its only state is the engine (thread pool, neighbour list, work
+/// arrays) each worker thread used last, kept for the next advance call that continues the
+/// same job's stage where it stopped; anything else gets a fresh engine. By the engine's
+/// contract (refactorisations at multiples of the refresh interval of the stage step, and
+/// chunks that end only at such multiples) this changes no result: an interrupted and
+/// resumed job, which starts with a fresh engine, gives the same bits
+/// (`a_kept_engine_gives_the_bits_of_a_fresh_one_per_chunk`).
 #[derive(Debug, Default, Clone, Copy)]
 pub struct PhysicsExecutor;
+
+/// A worker thread's engine between advance calls, with the call it can continue:
+/// (job seed, stage, stage step, threads).
+struct Kept {
+    key: (u64, StageKind, u64, usize),
+    engine: Engine<ContactEngine>,
+}
+
+thread_local! {
+    static KEPT: std::cell::RefCell<Option<Kept>> = const { std::cell::RefCell::new(None) };
+}
+
+impl PhysicsExecutor {
+    /// Drop this thread's kept engine (the next advance call builds a fresh one).
+    pub fn forget_kept_engine() {
+        KEPT.with(|k| k.borrow_mut().take());
+    }
+}
 
 /// Seed of a job's turf (see the module documentation).
 pub fn turf_seed(job: &JobParams) -> u64 {
@@ -170,7 +193,12 @@ impl StageExecutor for PhysicsExecutor {
         if state.done {
             return Ok(());
         }
-        let mut engine = Engine::with_threads(ContactEngine::new(), threads);
+        let key = (job.seed, state.kind, state.stage_step, threads);
+        let mut engine = KEPT
+            .with(|k| k.borrow_mut().take())
+            .filter(|k| k.key == key)
+            .map(|k| k.engine)
+            .unwrap_or_else(|| Engine::with_threads(ContactEngine::new(), threads));
         advance(
             state,
             &relax_settings(job),
@@ -180,6 +208,14 @@ impl StageExecutor for PhysicsExecutor {
             &mut |_, _| {},
         )
         .with_context(|| format!("{} stage", state.kind.name()))?;
+        if !state.done {
+            KEPT.with(|k| {
+                *k.borrow_mut() = Some(Kept {
+                    key: (job.seed, state.kind, state.stage_step, threads),
+                    engine,
+                })
+            });
+        }
         Ok(())
     }
 }
