@@ -113,4 +113,47 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         assert!(md.contains(&id), "job {id} not in the report");
         assert!(hash.is_some(), "job {id} has no final hash");
     }
+    // The observables recorded with each job (what an [ensemble] decides on) are the
+    // report's own numbers for that job (the same measurement, on the final state).
+    drop(store);
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let csv = String::from_utf8(a["compression_jobs.csv"].clone()).unwrap();
+    let mut lines = csv.lines();
+    let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+    let col = |name: &str| head.iter().position(|h| *h == name).unwrap();
+    let mut compared = 0;
+    for line in lines {
+        let cells: Vec<&str> = line.split(',').collect();
+        let job = cells[col("job")];
+        for (obs, column) in [
+            ("modulus", "E_MPa"),
+            ("first_peak", "peak_stress_MPa"),
+            ("sigma_b", "sigma_b_MPa"),
+            ("wavelength", "lambda_mean_um"),
+        ] {
+            let recorded: Option<f64> = conn
+                .query_row(
+                    "SELECT value FROM job_observables WHERE job_id = ?1 AND name = ?2",
+                    [job, obs],
+                    |r| r.get(0),
+                )
+                .unwrap();
+            let reported: f64 = cells[col(column)].parse().unwrap_or(f64::NAN);
+            match recorded {
+                None => assert!(
+                    reported.is_nan(),
+                    "{job} {obs}: none recorded, {reported} reported"
+                ),
+                Some(v) => {
+                    // The CSV prints 7 significant digits.
+                    assert!(
+                        (v - reported).abs() <= 1e-6 * v.abs().max(1e-30),
+                        "{job} {obs}: recorded {v}, reported {reported}"
+                    );
+                }
+            }
+            compared += 1;
+        }
+    }
+    assert_eq!(compared, 2 * 4, "two jobs, four observables each");
 }

@@ -455,7 +455,12 @@ impl Store {
                         params![t.job_id, now_t],
                     )
                     .map_err(e)?;
-                    record_observables(tx, &t.job_id, &m.observables).map_err(e)?;
+                    let obs: Vec<(String, f64)> = m
+                        .observables
+                        .iter()
+                        .map(|(n, v)| (n.clone(), v.unwrap_or(f64::NAN)))
+                        .collect();
+                    record_observables(tx, &t.job_id, &obs).map_err(e)?;
                     tx.execute(
                         "UPDATE jobs SET state = 'done', worker = ?2, final_content_hash = ?3,
                                 finished_at = ?4, lease_until = NULL, error = NULL, heartbeat_at = ?4

@@ -181,9 +181,10 @@ pub struct Manifest {
     /// manifests written before ledger schema 3.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub executor: Option<String>,
-    /// [`crate::campaign::StageExecutor::observables`] of the final state (state done).
+    /// [`crate::campaign::StageExecutor::observables`] of the final state (state done);
+    /// None for an undefined measurement (JSON has no NaN).
     #[serde(default, skip_serializing_if = "Vec::is_empty")]
-    pub observables: Vec<(String, f64)>,
+    pub observables: Vec<(String, Option<f64>)>,
 }
 
 /// Reading or writing the files failed.
@@ -397,6 +398,16 @@ mod tests {
         assert_eq!(m.checkpoints.iter().filter(|c| c.row.step == 40).count(), 1);
         m.mark_bad(1, 40, "blake3 mismatch");
         assert_eq!(m.usable()[0].step, 30);
+        // Observables round-trip, an undefined one (a failed measurement) included: JSON
+        // has no NaN (written as null, it once made the manifest unreadable).
+        m.observables = vec![("sigma_b".into(), Some(0.25)), ("modulus".into(), None)];
+        let d = tempfile::tempdir().unwrap();
+        let p = d.path().join("manifest.json");
+        m.write(&p).unwrap();
+        assert_eq!(
+            Manifest::read(&p).unwrap().unwrap().observables,
+            m.observables
+        );
         let back: Manifest = serde_json::from_str(&serde_json::to_string(&m).unwrap()).unwrap();
         assert_eq!(back, m);
     }

@@ -310,7 +310,11 @@ pub fn run_task(
         Ok(end) => {
             sink.manifest.state = TaskState::Done;
             sink.manifest.final_content_hash = Some(end.hash.clone());
-            sink.manifest.observables = end.observables.clone();
+            sink.manifest.observables = end
+                .observables
+                .iter()
+                .map(|(n, v)| (n.clone(), v.is_finite().then_some(*v)))
+                .collect();
             progress.job_finished(0, &id, true);
             TaskOutcome::Done(end.hash)
         }
