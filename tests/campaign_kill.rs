@@ -143,6 +143,20 @@ fn tmp_files(c: &Camp) -> Vec<PathBuf> {
     v
 }
 
+/// The campaign folder's report folder (`<ledger folder>/report`).
+fn report_dir(c: &Camp) -> PathBuf {
+    c.ledger.parent().unwrap().join("report")
+}
+
+/// `campaign report --out` [`report_dir`], its output whatever the exit status.
+fn report(c: &Camp) -> Output {
+    cmd(c, &["report"])
+        .arg("--out")
+        .arg(report_dir(c))
+        .output()
+        .unwrap()
+}
+
 fn wait_for(child: &mut Child, what: &str, mut cond: impl FnMut() -> bool) {
     let t0 = Instant::now();
     while !cond() {
@@ -550,18 +564,13 @@ fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
         err.contains("holds jobs run by the `fake` executor; this run uses `physics`"),
         "{err}"
     );
-    let report_dir = c.ledger.parent().unwrap().join("report");
-    let out = cmd(&c, &["report"])
-        .arg("--out")
-        .arg(&report_dir)
-        .output()
-        .unwrap();
+    let out = report(&c);
     assert!(
         out.status.success(),
         "{}",
         String::from_utf8_lossy(&out.stderr)
     );
-    let md = std::fs::read_to_string(report_dir.join("report.md")).unwrap();
+    let md = std::fs::read_to_string(report_dir(&c).join("report.md")).unwrap();
     assert!(
         md.contains("executor: fake: not simulation results"),
         "{md}"
@@ -573,8 +582,7 @@ fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replac
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
     let c = camp(&text);
     finish(&c, "run", &[]);
-    let dir = c.ledger.parent().unwrap().join("report");
-    let report = |c: &Camp| cmd(c, &["report"]).arg("--out").arg(&dir).output().unwrap();
+    let dir = report_dir(&c);
     let out = report(&c);
     assert!(
         out.status.success(),
@@ -750,13 +758,6 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let want = reference(&text);
     let c = camp(&text);
     finish(&c, "run", &[]);
-    let report = |c: &Camp| {
-        cmd(c, &["report"])
-            .arg("--out")
-            .arg(c.ledger.parent().unwrap().join("report"))
-            .output()
-            .unwrap()
-    };
     assert!(report(&c).status.success());
     // Damage the relax stage end of the first job (a later stage end stays good: the job
     // must still be redone from before the damaged one).

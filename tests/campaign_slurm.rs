@@ -710,37 +710,8 @@ fn a_panicking_stage_in_a_task_fails_its_job_with_the_message() {
 fn an_adaptive_ensemble_run_as_slurm_arrays_ends_with_the_realizations_and_bits_of_a_local_run() {
     let text = campaign_text("[50, 100]", "0.3", "").replace("realizations = 1\n", "")
         + "\n[ensemble]\ntarget = { sigma_b = 0.1 }\nmin = 3\nmax = 9\nbatch = 3\n";
-    // Local reference.
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("s.toml");
-    std::fs::write(&file, &text).unwrap();
-    let local = dir.path().join("l.sqlite");
-    for args in [vec!["plan", file.to_str().unwrap()], vec!["run"]] {
-        let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
-            .arg("campaign")
-            .args(&args)
-            .arg("--db")
-            .arg(&local)
-            .env("TURFSIM_EXECUTOR", "fake")
-            .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    let finals = |ledger: &Path| -> Vec<(String, String, Option<String>)> {
-        Store::open_existing(ledger)
-            .unwrap()
-            .campaign_jobs("s")
-            .unwrap()
-            .into_iter()
-            .map(|(id, _, state, h)| (id, state, h))
-            .collect()
-    };
-    let want = finals(&local);
+    let mut want = local_reference(&text);
+    want.sort();
     assert!(want.len() > 6, "the reference grew: {} jobs", want.len());
 
     // Slurm: submit, run every task, collect (which grows the points), until nothing is left.
@@ -763,5 +734,14 @@ fn an_adaptive_ensemble_run_as_slurm_arrays_ends_with_the_realizations_and_bits_
         collect(&c, &fake);
     }
     assert!(rounds >= 2, "the points grew between submissions");
-    assert_eq!(finals(&c.ledger), want);
+    // The same jobs (the order of planning differs: a point grows when its tasks end).
+    let mut got: Vec<(String, String)> = states(&c)
+        .into_iter()
+        .map(|(id, state, h)| {
+            assert_eq!(state, "done", "job {id}");
+            (id, h.unwrap())
+        })
+        .collect();
+    got.sort();
+    assert_eq!(got, want);
 }

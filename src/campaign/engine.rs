@@ -563,7 +563,7 @@ fn run_job(
         };
         // A panic in a stage (a bug) fails this job with its message; the heartbeat is
         // stopped either way, so the run goes on instead of waiting for it forever.
-        let r = run_stages_catching(exec, &run, resumed, &mut sink, index, progress);
+        let r = run_stages(exec, &run, resumed, &mut sink, index, progress);
         beat.stop.store(true, Ordering::SeqCst);
         hb.thread().unpark();
         let _ = hb.join();
@@ -616,22 +616,6 @@ fn run_job(
             }
         }
     }
-}
-
-/// [`run_stages`], with a panic in a stage (a bug) turned into that job's failure
-/// ([`JobError::Job`] with the panic's message), for `campaign run` and Slurm tasks alike.
-pub fn run_stages_catching(
-    exec: &dyn StageExecutor,
-    run: &JobRun,
-    resumed: Option<(u32, StageState)>,
-    sink: &mut dyn JobSink,
-    index: usize,
-    progress: &Progress,
-) -> Result<JobEnd, JobError> {
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        run_stages(exec, run, resumed, sink, index, progress)
-    }))
-    .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))))
 }
 
 /// The text of a caught panic.
@@ -708,10 +692,25 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
 
 /// Run the job's stages from `resumed` (or from the start) to the end, checkpointing every
 /// `ckpt_every` stage steps and at every stage end, reporting to `sink`. Returns the
-/// content hash and the observables of the final state. The one implementation behind `campaign run` and a
-/// Slurm array task: both call the executor with the same step counts, so both give the
-/// same bits.
+/// content hash and the observables of the final state. The one implementation behind
+/// `campaign run` and a Slurm array task: both call the executor with the same step
+/// counts, so both give the same bits. A panic in a stage (a bug) becomes that job's
+/// failure ([`JobError::Job`] with the panic's message), so the run or task goes on.
 pub fn run_stages(
+    exec: &dyn StageExecutor,
+    run: &JobRun,
+    resumed: Option<(u32, StageState)>,
+    sink: &mut dyn JobSink,
+    index: usize,
+    progress: &Progress,
+) -> Result<JobEnd, JobError> {
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        stages(exec, run, resumed, sink, index, progress)
+    }))
+    .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))))
+}
+
+fn stages(
     exec: &dyn StageExecutor,
     run: &JobRun,
     resumed: Option<(u32, StageState)>,

@@ -305,7 +305,7 @@ pub fn run_task(
         stop,
     };
     sink.write().map_err(job_error)?;
-    let result = engine::run_stages_catching(exec, &run, resumed, &mut sink, 0, &progress);
+    let result = engine::run_stages(exec, &run, resumed, &mut sink, 0, &progress);
     let outcome = match result {
         Ok(end) => {
             sink.manifest.state = TaskState::Done;
