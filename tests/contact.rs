@@ -667,3 +667,144 @@ fn tube_ends_stuck_to_the_punch_do_not_push_each_other() {
         );
     }
 }
+
+/// The hand-made configuration of the finite-difference test: three tubes and both walls,
+/// every branch of the assembled evaluation inside its smooth region.
+/// - Tube B (5 elements, clamped base on the substrate) stands beside the horizontal tube A
+///   and touches A's segment 0 at t = 0.35 with its node 2, 0.9 nm wall to wall (below
+///   r_min: the linear continuation); B's top node is 1.2 nm below the punch (repulsive).
+/// - Tube C (3 elements, free base) touches A's segment 2 at t = 0.6 from the other side,
+///   1.5 nm wall to wall, across the periodic boundary (A runs from x = 0.75 to 1.14 in a
+///   1 um cell, C stands at x ~ 0); C's free base node is 1.8 nm above the substrate.
+/// - B's clamped base node lies on the substrate inside the wall law's range and must feel
+///   nothing.
+///
+/// B and C cross A at right angles (their lines are normal to both A and the contact
+/// normal), so no other node comes within 40 nm of a chord of another tube: exactly the
+/// two designed node-to-chord pairs, each with its closest point well inside the chord.
+fn fd_scene() -> Scene {
+    let p = ModelParams::default();
+    let (l, d) = (0.1, p.outer_diameter_um);
+    let perp = |v: Vec3, e: Vec3| (v - e * v.dot(&e)).normalize();
+    let ea = Vec3::new(1.0, 0.15, 0.05).normalize();
+    let a = Tube::straight(Vec3::new(0.75, 0.40, 0.20), ea, 4, 0.1);
+    let a_at = |s: f64| a.pos(0) + ea * (s * l);
+
+    let n1 = perp(Vec3::new(0.1, 1.0, 0.2), ea);
+    let b2 = a_at(0.35) + n1 * (d + 0.9e-3);
+    let mut b = Tube::straight(b2 - ea.cross(&n1) * (2.0 * l), ea.cross(&n1), 5, l);
+    b.base = EndBc::Clamped;
+
+    let n2 = -perp(Vec3::new(-0.1, 1.0, -0.15), ea);
+    let m2 = -ea.cross(&n2);
+    let c1 = a_at(2.6) + n2 * (d + 1.5e-3) - Vec3::x();
+    let mut c = Tube::straight(c1 - m2 * l, m2, 3, l);
+    c.q[0] = Vec3::new(c1.x, c1.y, 0.5 * d + 1.8e-3);
+    c.base = EndBc::Free;
+
+    let punch_z = b.pos(5).z + 0.5 * d + 1.2e-3;
+    let mut scene = scene_with(vec![a, b, c], 1.0);
+    scene.params.friction_mu = 0.0;
+    scene.punch = Some(Punch {
+        z: punch_z,
+        speed: 3.0,
+        z_first_contact: None,
+    });
+    scene
+}
+
+/// Total contact energy (tube-tube + walls), aJ.
+fn contact_energy(scene: &Scene) -> f64 {
+    let (_, r) = eval(&mut ContactEngine::new(), scene);
+    r.lj_energy + r.wall_energy
+}
+
+#[test]
+fn assembled_contact_and_wall_forces_are_the_energy_gradient() {
+    let scene = fd_scene();
+    let p = &scene.params;
+    let (f, rep) = eval(&mut ContactEngine::new(), &scene);
+    // The configuration is what fd_scene says: two pairs (one capped), one node near each
+    // wall (the punch one regular), B's clamped base excluded.
+    assert_eq!(rep.interactions, 2, "{rep:?}");
+    assert_eq!(rep.capped, 1, "{rep:?}");
+    assert_eq!((rep.degenerate, rep.stuck_pairs), (0, 0));
+    assert!(
+        rep.punch_force > 0.0 && rep.substrate_force < 0.0,
+        "{rep:?}"
+    );
+    assert!(scene.tubes[1].pos(0).z < 0.5 * p.outer_diameter_um + p.cutoff_um);
+    assert_eq!(f[1][0], Vec3::zeros(), "clamped base feels no substrate");
+
+    // Central differences of the energy along every position DOF. The step actually taken
+    // is (x + h) - (x - h) as rounded, so the coordinates' round-off does not enter.
+    let h = 1e-8; // um
+    let mut worst: f64 = 0.0;
+    let mut largest: f64 = 0.0;
+    for (t, tube) in scene.tubes.iter().enumerate() {
+        for i in 0..tube.n_nodes() {
+            for (k, &got) in f[t][2 * i].iter().enumerate() {
+                let x = tube.q[2 * i][k];
+                let mut plus = scene.clone();
+                plus.tubes[t].q[2 * i][k] = x + h;
+                let mut minus = scene.clone();
+                minus.tubes[t].q[2 * i][k] = x - h;
+                let step = (x + h) - (x - h);
+                let fd = -(contact_energy(&plus) - contact_energy(&minus)) / step;
+                let err = (fd - got).abs();
+                // Tolerance: the truncation error |V'''| h^2 / 6 is 2.5e-4 pN for the punch
+                // node at 1.2 nm (P'' = 1.5e13 pN/um^2 there) and zero on the capped pair's
+                // quadratic branch; the round-off is that of the distance (1e-16 um from
+                // coordinates of order 1 um) times |P| / 2h: 1.5e-2 pN on the capped pair's
+                // 3e6 pN, 5e-9 of it (measured: at most 6e-3 pN, 3.5e-8 of any force).
+                // 1e-7 of the force plus 1e-3 pN is 20 times both; a misplaced reaction or a
+                // wrong sign is off by the force itself.
+                assert!(
+                    err <= 1e-7 * got.abs() + 1e-3,
+                    "tube {t} node {i} axis {k}: force {got} pN, -dE/dx {fd} pN"
+                );
+                worst = worst.max(err / got.abs().max(1.0));
+                largest = largest.max(got.abs());
+            }
+            // Tangent blocks: no force, and the energy does not depend on them.
+            assert_eq!(f[t][2 * i + 1], Vec3::zeros());
+            let mut turned = scene.clone();
+            turned.tubes[t].q[2 * i + 1] = Vec3::new(0.3, -0.4, 0.8);
+            assert_eq!(contact_energy(&turned), rep.lj_energy + rep.wall_energy);
+        }
+    }
+    eprintln!("largest force {largest:.3e} pN, worst relative error {worst:.2e}");
+    // The test tests something: the capped pair's force is of order 1e6 pN.
+    assert!(largest > 1e5, "{largest}");
+
+    // Momentum: the forces of each pair sum to zero; with both pairs and the walls, the
+    // total is the walls' external force, substrate_force - punch_force along z.
+    let sum = |f: &[Vec<Vec3>]| -> (Vec3, f64) {
+        let mut s = Vec3::zeros();
+        let mut abs = 0.0;
+        for b in f.iter().flat_map(|v| v.iter().step_by(2)) {
+            s += b;
+            abs += b.norm();
+        }
+        (s, abs)
+    };
+    for (name, tubes) in [("A-B", [0, 1]), ("A-C", [0, 2])] {
+        let mut pair = scene.clone();
+        pair.tubes = tubes.iter().map(|&t| scene.tubes[t].clone()).collect();
+        pair.punch = None;
+        pair.tubes[1].base = EndBc::Clamped;
+        let (fp, rp) = eval(&mut ContactEngine::new(), &pair);
+        assert_eq!(
+            (rp.interactions, rp.wall_energy),
+            (1, 0.0),
+            "{name}: {rp:?}"
+        );
+        let (s, abs) = sum(&fp);
+        // Round-off only: the three contributions of a pair cancel to ~1e-16 of its force.
+        assert!(s.norm() < 1e-13 * abs, "{name}: {s:?} of {abs}");
+        assert!(abs > 0.0);
+    }
+    let (mut s, abs) = sum(&f);
+    s.z -= rep.substrate_force - rep.punch_force;
+    assert!(s.norm() < 1e-13 * abs, "all: {s:?} of {abs}");
+}
