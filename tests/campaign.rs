@@ -11,6 +11,9 @@ use turfsim::campaign::store::{PlanClass, SCHEMA_VERSION, StoreError};
 use turfsim::campaign::{self, CampaignSpec, RunOptions, StageExecutor, Store};
 use turfsim::sim::StageKind;
 
+mod common;
+use common::PhysicsCampaign;
+
 const TINY: &str = r#"
 [campaign]
 name = "tiny"
@@ -712,34 +715,16 @@ fn ledger_errors_say_what_happened_and_what_to_do() {
 fn a_kept_engine_gives_the_bits_of_a_fresh_one_per_chunk() {
     // The physics executor keeps each worker thread's engine between advance calls of the
     // same stage; a resumed job starts with a fresh one. Both must give the same bits.
-    let text = r#"
-[campaign]
-name = "keep"
-
-[grid]
-seed_density_per_um2 = [50]
-cone_angle = ["pi/3"]
-realizations = 1
-
-[turf]
-n_tubes = 8
-elements_per_tube = 16
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[relax]
-time_us = 0.002
-
-[compress]
-speed_um_per_us = 10.0
-
-[checkpoint]
-every_steps = 96
-
-[report]
-wants = ["modulus"]
-"#;
-    let s = spec(text);
+    let text = PhysicsCampaign {
+        name: "keep",
+        densities: "[50]",
+        relax_time_us: "0.002",
+        compress_speed: Some("10.0"),
+        every_steps: 96,
+        wants: r#"["modulus"]"#,
+    }
+    .toml();
+    let s = spec(&text);
     let job = &s.jobs[0].params;
     let ex = campaign::physics::PhysicsExecutor;
     let generated = ex.start(job, StageKind::Generate, None).unwrap();

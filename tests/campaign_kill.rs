@@ -5,85 +5,27 @@
 
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
-use std::time::{Duration, Instant};
 
 use turfsim::campaign::Store;
 use turfsim::campaign::store::CheckpointRow;
 use turfsim::sim::StageKind;
 
+mod common;
+use common::{Camp, FakeCampaign, fake_reference, final_hashes, wait_for};
+
 fn campaign_text(densities: &str, angles: &str, keep: u32) -> String {
-    format!(
-        r#"
-[campaign]
-name = "k"
-
-[grid]
-seed_density_per_um2 = {densities}
-cone_angle = {angles}
-realizations = 1
-
-[turf]
-n_tubes = 8
-elements_per_tube = 6
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[model]
-time_step_us = 0.001
-
-[relax]
-time_us = 0.3
-
-[compress]
-speed_um_per_us = 1.0
-
-[checkpoint]
-every_steps = 24
-keep = {keep}
-
-[report]
-wants = ["sigma_b"]
-"#
-    )
-}
-
-struct Camp {
-    _dir: tempfile::TempDir,
-    file: PathBuf,
-    ledger: PathBuf,
-}
-
-fn camp(text: &str) -> Camp {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("c.toml");
-    std::fs::write(&file, text).unwrap();
-    let ledger = dir.path().join("run").join("ledger.sqlite");
-    let c = Camp {
-        _dir: dir,
-        file,
-        ledger,
-    };
-    let out = cmd(&c, &["plan"]).arg(&c.file).output().unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    c
-}
-
-fn cmd(c: &Camp, args: &[&str]) -> Command {
-    let mut k = Command::new(env!("CARGO_BIN_EXE_turfsim"));
-    k.arg("campaign").args(args).arg("--db").arg(&c.ledger);
-    k.env("TURFSIM_EXECUTOR", "fake")
-        .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
-        .env_remove("TURFSIM_CKPT_PAUSE_MS")
-        .env_remove("TURFSIM_FAKE_FAIL");
-    k
+    FakeCampaign {
+        name: "k",
+        densities,
+        angles,
+        keep,
+        ..Default::default()
+    }
+    .toml()
 }
 
 fn spawn_run(c: &Camp, args: &[&str], env: &[(&str, &str)]) -> Child {
-    let mut k = cmd(c, &["run", "--lease-secs", "1"]);
+    let mut k = c.cmd(&["run", "--lease-secs", "1"]);
     k.args(args).stdout(Stdio::null()).stderr(Stdio::piped());
     for (a, b) in env {
         k.env(a, b);
@@ -97,26 +39,13 @@ fn finish(c: &Camp, verb: &str, args: &[&str]) -> Output {
     } else {
         &[]
     };
-    let out = cmd(c, &[verb]).args(lease).args(args).output().unwrap();
+    let out = c.cmd(&[verb]).args(lease).args(args).output().unwrap();
     assert!(
         out.status.success(),
         "{verb} failed: {}",
         String::from_utf8_lossy(&out.stderr)
     );
     out
-}
-
-/// (job id, final content hash), every job done.
-fn finals(c: &Camp) -> Vec<(String, String)> {
-    let s = Store::open_existing(&c.ledger).unwrap();
-    s.job_summaries()
-        .unwrap()
-        .into_iter()
-        .map(|(id, state, _, h)| {
-            assert_eq!(state, "done", "job {id}");
-            (id, h.expect("final hash"))
-        })
-        .collect()
 }
 
 fn checkpoints(c: &Camp) -> Vec<(String, CheckpointRow)> {
@@ -150,25 +79,11 @@ fn report_dir(c: &Camp) -> PathBuf {
 
 /// `campaign report --out` [`report_dir`], its output whatever the exit status.
 fn report(c: &Camp) -> Output {
-    cmd(c, &["report"])
+    c.cmd(&["report"])
         .arg("--out")
         .arg(report_dir(c))
         .output()
         .unwrap()
-}
-
-fn wait_for(child: &mut Child, what: &str, mut cond: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !cond() {
-        if let Some(st) = child.try_wait().unwrap() {
-            panic!("run exited ({st}) before {what}");
-        }
-        assert!(
-            t0.elapsed() < Duration::from_secs(60),
-            "timed out waiting for {what}"
-        );
-        std::thread::sleep(Duration::from_millis(5));
-    }
 }
 
 fn kill9(mut child: Child) -> String {
@@ -177,17 +92,11 @@ fn kill9(mut child: Child) -> String {
     String::from_utf8_lossy(&out.stderr).into_owned()
 }
 
-fn reference(text: &str) -> Vec<(String, String)> {
-    let c = camp(text);
-    finish(&c, "run", &[]);
-    finals(&c)
-}
-
 #[test]
 fn kill9_at_several_points_then_resume_gives_identical_bits() {
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     let slow = [("TURFSIM_FAKE_STEP_SLEEP_US", "1500")];
 
     // 1. Mid-relax, after a few checkpoints.
@@ -233,7 +142,7 @@ fn kill9_at_several_points_then_resume_gives_identical_bits() {
     }
     assert!(tmp_files(&c).is_empty());
     assert_eq!(
-        finals(&c),
+        final_hashes(&c.ledger),
         want,
         "interrupted + resumed must equal uninterrupted"
     );
@@ -247,8 +156,8 @@ fn kill9_at_several_points_then_resume_gives_identical_bits() {
 #[test]
 fn truncated_bitflipped_and_missing_checkpoints_are_skipped_with_a_message() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 5);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     let mut ch = spawn_run(&c, &[], &[("TURFSIM_FAKE_STEP_SLEEP_US", "1500")]);
     wait_for(&mut ch, "5 relax checkpoints", || {
         checkpoints(&c)
@@ -300,14 +209,14 @@ fn truncated_bitflipped_and_missing_checkpoints_are_skipped_with_a_message() {
         out.contains(&format!("resuming from relax step {}", fourth.step)),
         "should resume from the fourth newest: {out}"
     );
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }
 
 #[test]
 fn two_processes_never_run_a_job_twice() {
     let text = campaign_text("[25, 50, 100]", "[\"pi/3\", \"pi/4\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     let env = [("TURFSIM_FAKE_STEP_SLEEP_US", "300")];
     let a = spawn_run(&c, &["--workers", "2"], &env);
     let b = spawn_run(&c, &["--workers", "2"], &env);
@@ -326,20 +235,21 @@ fn two_processes_never_run_a_job_twice() {
         assert_eq!(state, "done");
         assert_eq!(*attempt, 1, "job {id} was claimed {attempt} times");
     }
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }
 
 #[test]
 fn a_failing_job_is_reported_and_can_be_retried() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
-    let out = cmd(&c, &["run"])
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
+    let out = c
+        .cmd(&["run"])
         .env("TURFSIM_FAKE_FAIL", "relax@45")
         .output()
         .unwrap();
     assert!(!out.status.success());
-    let st = cmd(&c, &["status", "--json"]).output().unwrap();
+    let st = c.cmd(&["status", "--json"]).output().unwrap();
     assert!(st.status.success());
     let v: serde_json::Value = serde_json::from_slice(&st.stdout).unwrap();
     assert_eq!(v["jobs"]["failed"], 1);
@@ -357,7 +267,7 @@ fn a_failing_job_is_reported_and_can_be_retried() {
         .unwrap();
     assert_eq!(relax["failed"], 1);
     assert_eq!(v["stages"][0]["done"], 1, "generate finished");
-    let text_status = cmd(&c, &["status"]).output().unwrap();
+    let text_status = c.cmd(&["status"]).output().unwrap();
     assert!(String::from_utf8_lossy(&text_status.stdout).contains("injected failure"));
     // Not retried by default; retried (from its checkpoints) on request.
     finish(&c, "resume", &[]);
@@ -370,7 +280,7 @@ fn a_failing_job_is_reported_and_can_be_retried() {
         1
     );
     finish(&c, "run", &["--retry-failed"]);
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }
 
 #[test]
@@ -501,11 +411,12 @@ fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
 #[test]
 fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_kept() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     // A pauses 2 s inside each checkpoint write (after the temporary file is complete,
     // before the rename); it is stopped there, so its lease (1 s) expires.
-    let mut a = cmd(&c, &["run", "--lease-secs", "1"])
+    let mut a = c
+        .cmd(&["run", "--lease-secs", "1"])
         .env("TURFSIM_FAKE_STEP_SLEEP_US", "1500")
         .env("TURFSIM_CKPT_PAUSE_MS", "2000")
         .stdout(Stdio::piped())
@@ -531,7 +442,7 @@ fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_k
             p.display()
         );
     }
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
     assert_eq!(unsafe { libc::kill(pid, libc::SIGCONT) }, 0);
     let out = a.wait_with_output().unwrap();
     let (so, se) = (
@@ -543,7 +454,7 @@ fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_k
     assert!(so.contains("0 failed, 1 given up"), "{so}");
     assert!(tmp_files(&c).is_empty(), "{:?}", tmp_files(&c));
     assert_eq!(
-        finals(&c),
+        final_hashes(&c.ledger),
         want,
         "A's give-up changed nothing in the ledger"
     );
@@ -552,9 +463,10 @@ fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_k
 #[test]
 fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
-    let c = camp(&text);
+    let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
-    let out = cmd(&c, &["run"])
+    let out = c
+        .cmd(&["run"])
         .env_remove("TURFSIM_EXECUTOR")
         .output()
         .unwrap();
@@ -580,7 +492,7 @@ fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
 #[test]
 fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replaces_it_whole() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
-    let c = camp(&text);
+    let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
     let dir = report_dir(&c);
     let out = report(&c);
@@ -640,20 +552,20 @@ fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replac
 #[test]
 fn an_empty_or_damaged_ledger_is_refused_by_every_command_with_what_to_do() {
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
-    let c = camp(&text);
+    let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
     let bytes = std::fs::read(&c.ledger).unwrap();
     let page = 4096;
     assert!(bytes.len() >= 4 * page, "ledger of {} bytes", bytes.len());
     let check = |c: &Camp, what: &str| {
         for verb in ["run", "resume", "status", "report"] {
-            let out = cmd(c, &[verb]).output().unwrap();
+            let out = c.cmd(&[verb]).output().unwrap();
             let err = String::from_utf8_lossy(&out.stderr);
             assert!(!out.status.success(), "{what}: {verb} exited 0: {err}");
             assert!(err.contains("is damaged"), "{what}: {verb}: {err}");
             assert!(err.contains("Nothing was changed"), "{what}: {verb}: {err}");
         }
-        let out = cmd(c, &["plan"]).arg(&c.file).output().unwrap();
+        let out = c.cmd(&["plan"]).arg(&c.file).output().unwrap();
         assert!(!out.status.success(), "{what}: plan");
     };
     // Garbage over the pages after the first two (the header and schema stay readable).
@@ -708,15 +620,15 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
         return;
     };
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
+    let want = fake_reference(&text);
     let file = disk.0.join("c.toml");
     std::fs::write(&file, &text).unwrap();
     let c = Camp {
-        _dir: tempfile::tempdir().unwrap(),
+        dir: tempfile::tempdir().unwrap(),
         file,
         ledger: disk.0.join("run").join("ledger.sqlite"),
     };
-    let out = cmd(&c, &["plan"]).arg(&c.file).output().unwrap();
+    let out = c.cmd(&["plan"]).arg(&c.file).output().unwrap();
     assert!(out.status.success());
     // Fill the disk but for a few kB, then run.
     let free = {
@@ -735,7 +647,7 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
     };
     let filler = disk.0.join("filler");
     std::fs::write(&filler, vec![0u8; (free - 8192) as usize]).unwrap();
-    let out = cmd(&c, &["run"]).output().unwrap();
+    let out = c.cmd(&["run"]).output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(
@@ -749,14 +661,14 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
     // Space again: the job runs to the bits of an undisturbed run.
     std::fs::remove_file(&filler).unwrap();
     finish(&c, "run", &["--retry-failed"]);
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }
 
 #[test]
 fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
     assert!(report(&c).status.success());
     // Damage the relax stage end of the first job (a later stage end stays good: the job
@@ -789,7 +701,7 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let out = finish(&c, "run", &[]);
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("not reproducible"), "{err}");
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
     let out = report(&c);
     assert!(
         out.status.success(),
@@ -802,14 +714,14 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let out = finish(&c, "redo", &["--job", &job[..8]]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("1 job(s) queued"));
     finish(&c, "run", &[]);
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }
 
 #[test]
 fn a_run_whose_wal_file_is_deleted_under_it_stops_and_another_run_finishes_the_jobs() {
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
-    let want = reference(&text);
-    let c = camp(&text);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
     let mut a = spawn_run(&c, &[], &[("TURFSIM_FAKE_STEP_SLEEP_US", "1500")]);
     wait_for(&mut a, "a first checkpoint", || !checkpoints(&c).is_empty());
     let mut wal = c.ledger.clone().into_os_string();
@@ -823,5 +735,5 @@ fn a_run_whose_wal_file_is_deleted_under_it_stops_and_another_run_finishes_the_j
         "{err}"
     );
     finish(&c, "run", &[]);
-    assert_eq!(finals(&c), want);
+    assert_eq!(final_hashes(&c.ledger), want);
 }

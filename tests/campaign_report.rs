@@ -3,52 +3,20 @@
 
 use std::collections::BTreeMap;
 use std::path::Path;
-use std::process::Command;
 
-const CAMPAIGN: &str = r#"
-[campaign]
-name = "tiny"
+mod common;
+use common::{PhysicsCampaign, turfsim_physics};
 
-[grid]
-seed_density_per_um2 = [50, 100]
-cone_angle = ["pi/3"]
-realizations = 1
-
-# Tubes longer than the walk step w, so every tube is curved: a straight inextensible tube
-# clamped at the base and stuck to the punch cannot shorten at all (the projection cannot
-# converge at 3 m/s), see docs/compression.md.
-[turf]
-n_tubes = 8
-elements_per_tube = 16
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[relax]
-time_us = 0.002
-
-[compress]
-speed_um_per_us = 3.0
-
-[checkpoint]
-every_steps = 2000
-
-[report]
-wants = ["table1", "fit18", "sigma_b"]
-"#;
-
-fn turfsim(dir: &Path, args: &[&str]) -> String {
-    let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
-        .current_dir(dir)
-        .args(args)
-        .env_remove("TURFSIM_EXECUTOR")
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{args:?}: {}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    String::from_utf8_lossy(&out.stdout).into_owned()
+fn campaign() -> String {
+    PhysicsCampaign {
+        name: "tiny",
+        densities: "[50, 100]",
+        relax_time_us: "0.002",
+        compress_speed: Some("3.0"),
+        every_steps: 2000,
+        wants: r#"["table1", "fit18", "sigma_b"]"#,
+    }
+    .toml()
 }
 
 fn read_dir(p: &Path) -> BTreeMap<String, Vec<u8>> {
@@ -67,20 +35,20 @@ fn read_dir(p: &Path) -> BTreeMap<String, Vec<u8>> {
 #[test]
 fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     let dir = tempfile::tempdir().unwrap();
-    std::fs::write(dir.path().join("tiny.toml"), CAMPAIGN).unwrap();
-    turfsim(dir.path(), &["campaign", "plan", "tiny.toml"]);
-    turfsim(
+    std::fs::write(dir.path().join("tiny.toml"), campaign()).unwrap();
+    turfsim_physics(dir.path(), &["campaign", "plan", "tiny.toml"]);
+    turfsim_physics(
         dir.path(),
         &["campaign", "run", "tiny.toml", "--workers", "2"],
     );
-    let status = turfsim(dir.path(), &["campaign", "status", "tiny.toml", "--json"]);
+    let status = turfsim_physics(dir.path(), &["campaign", "status", "tiny.toml", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&status).unwrap();
     assert_eq!(v["jobs"]["done"], 2, "{status}");
-    turfsim(
+    turfsim_physics(
         dir.path(),
         &["campaign", "report", "tiny.toml", "--out", "a"],
     );
-    turfsim(
+    turfsim_physics(
         dir.path(),
         &["campaign", "report", "tiny.toml", "--out", "b"],
     );

@@ -8,7 +8,7 @@ use std::cell::RefCell;
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Stdio};
-use std::time::{Duration, Instant};
+use std::time::Duration;
 
 use turfsim::campaign::slurm::manifest::{Manifest, TaskSpec, TaskState, manifest_path, task_path};
 use turfsim::campaign::slurm::options::SlurmSettings;
@@ -16,41 +16,18 @@ use turfsim::campaign::slurm::queue::SlurmCli;
 use turfsim::campaign::slurm::{self, task::tasks_path};
 use turfsim::campaign::{CampaignSpec, Store};
 
+mod common;
+use common::{FakeCampaign, PhysicsCampaign, fake_reference, turfsim_physics, wait_for};
+
 fn campaign_text(densities: &str, relax_time: &str, slurm: &str) -> String {
-    format!(
-        r#"
-[campaign]
-name = "s"
-
-[grid]
-seed_density_per_um2 = {densities}
-cone_angle = ["pi/3"]
-realizations = 1
-
-[turf]
-n_tubes = 8
-elements_per_tube = 6
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[model]
-time_step_us = 0.001
-
-[relax]
-time_us = {relax_time}
-
-[compress]
-speed_um_per_us = 1.0
-
-[checkpoint]
-every_steps = 24
-keep = 3
-
-[report]
-wants = ["sigma_b"]
-{slurm}
-"#
-    )
+    FakeCampaign {
+        name: "s",
+        densities,
+        relax_time_us: relax_time,
+        tail: &format!("{slurm}\n"),
+        ..Default::default()
+    }
+    .toml()
 }
 
 /// (array, task) -> (state, reason, restarts).
@@ -228,17 +205,6 @@ fn signal(ch: &Child, sig: &str) {
     assert!(ok.success());
 }
 
-fn wait_for(ch: &mut Child, what: &str, mut cond: impl FnMut() -> bool) {
-    let t0 = Instant::now();
-    while !cond() {
-        if let Some(st) = ch.try_wait().unwrap() {
-            panic!("task exited ({st}) before {what}");
-        }
-        assert!(t0.elapsed() < Duration::from_secs(60), "timed out: {what}");
-        std::thread::sleep(Duration::from_millis(5));
-    }
-}
-
 fn relax_checkpoints(m: &Option<Manifest>) -> usize {
     m.as_ref().map_or(0, |m| {
         m.checkpoints
@@ -246,40 +212,6 @@ fn relax_checkpoints(m: &Option<Manifest>) -> usize {
             .filter(|c| c.row.stage.name() == "relax")
             .count()
     })
-}
-
-/// Final content hashes of an uninterrupted local `campaign run` of the same campaign.
-fn local_reference(text: &str) -> Vec<(String, String)> {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("c.toml");
-    std::fs::write(&file, text).unwrap();
-    let ledger = dir.path().join("l.sqlite");
-    for verb in ["plan", "run"] {
-        let mut k = Command::new(env!("CARGO_BIN_EXE_turfsim"));
-        k.args(["campaign", verb]);
-        if verb == "plan" {
-            k.arg(&file);
-        }
-        let out = k
-            .arg("--db")
-            .arg(&ledger)
-            .env("TURFSIM_EXECUTOR", "fake")
-            .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    }
-    Store::open_existing(&ledger)
-        .unwrap()
-        .job_summaries()
-        .unwrap()
-        .into_iter()
-        .map(|(id, _, _, h)| (id, h.unwrap()))
-        .collect()
 }
 
 #[test]
@@ -341,7 +273,7 @@ fn submit_writes_script_task_files_and_keeps_local_workers_off_the_jobs() {
 #[test]
 fn sigusr1_and_a_requeue_stop_tasks_at_a_checkpoint_and_resubmission_resumes_bit_identically() {
     let text = campaign_text("[50, 100]", "0.3", "");
-    let want = local_reference(&text);
+    let want = fake_reference(&text);
     let c = camp(&text);
     let ids = job_ids(&c);
     let fake = FakeSlurm::default();
@@ -500,51 +432,25 @@ fn reconciliation_failed_timed_out_vanished_and_unreachable_tasks() {
 #[test]
 fn a_real_physics_task_interrupted_by_sigusr1_resumes_to_the_local_bits() {
     // Tiny real turf (as tests/campaign_report.rs): one job, relax + compress.
-    let text = r#"
-[campaign]
-name = "s"
-
-[grid]
-seed_density_per_um2 = [50]
-cone_angle = ["pi/3"]
-realizations = 1
-
-[turf]
-n_tubes = 8
-elements_per_tube = 16
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[relax]
-time_us = 0.004
-
-[checkpoint]
-every_steps = 200
-
-[report]
-wants = ["table1"]
-"#;
+    let text = PhysicsCampaign {
+        name: "s",
+        densities: "[50]",
+        relax_time_us: "0.004",
+        compress_speed: None,
+        every_steps: 200,
+        wants: r#"["table1"]"#,
+    }
+    .toml();
     let dir = tempfile::tempdir().unwrap();
     let file = dir.path().join("c.toml");
-    std::fs::write(&file, text).unwrap();
-    let run = |args: &[&str], db: &Path| {
-        let out = Command::new(env!("CARGO_BIN_EXE_turfsim"))
-            .args(["campaign"])
-            .args(args)
-            .arg("--db")
-            .arg(db)
-            .env_remove("TURFSIM_EXECUTOR")
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
-        );
-    };
+    std::fs::write(&file, &text).unwrap();
     let local = dir.path().join("local").join("l.sqlite");
-    run(&["plan", file.to_str().unwrap()], &local);
-    run(&["run"], &local);
+    let db = local.to_str().unwrap();
+    turfsim_physics(
+        dir.path(),
+        &["campaign", "plan", file.to_str().unwrap(), "--db", db],
+    );
+    turfsim_physics(dir.path(), &["campaign", "run", "--db", db]);
     let want = Store::open_existing(&local)
         .unwrap()
         .job_summaries()
@@ -553,7 +459,7 @@ wants = ["table1"]
         .clone()
         .unwrap();
 
-    let c = camp(text);
+    let c = camp(&text);
     let id = job_ids(&c)[0].clone();
     let fake = FakeSlurm::default();
     submit_as(&c, &fake, "physics");
@@ -710,7 +616,7 @@ fn a_panicking_stage_in_a_task_fails_its_job_with_the_message() {
 fn an_adaptive_ensemble_run_as_slurm_arrays_ends_with_the_realizations_and_bits_of_a_local_run() {
     let text = campaign_text("[50, 100]", "0.3", "").replace("realizations = 1\n", "")
         + "\n[ensemble]\ntarget = { sigma_b = 0.1 }\nmin = 3\nmax = 9\nbatch = 3\n";
-    let mut want = local_reference(&text);
+    let mut want = fake_reference(&text);
     want.sort();
     assert!(want.len() > 6, "the reference grew: {} jobs", want.len());
 

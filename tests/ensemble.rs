@@ -2,82 +2,30 @@
 //! their intervals meet the target or the maximum, and the realizations each point ends
 //! with, the results and the report are the same for 1 or 3 workers and after a kill -9.
 
-use std::path::{Path, PathBuf};
-use std::process::{Command, Output, Stdio};
+use std::path::Path;
+use std::process::Stdio;
 use std::time::{Duration, Instant};
 
 use turfsim::campaign::Store;
 
-const TEXT: &str = r#"
-[campaign]
-name = "ens"
+mod common;
+use common::{Camp, FakeCampaign, ok};
 
-[grid]
-seed_density_per_um2 = [50, 100]
-cone_angle = ["pi/3"]
-
-[ensemble]
-target = { sigma_b = 0.1 }
-min = 3
-max = 12
-batch = 3
-
-[turf]
-n_tubes = 8
-elements_per_tube = 6
-element_length_um = 0.1
-walk_step_um = 1.0
-
-[model]
-time_step_us = 0.001
-
-[relax]
-time_us = 0.3
-
-[compress]
-speed_um_per_us = 1.0
-
-[checkpoint]
-every_steps = 24
-keep = 2
-
-[report]
-wants = ["sigma_b"]
-"#;
-
-struct Camp {
-    dir: tempfile::TempDir,
-    ledger: PathBuf,
-}
-
-fn cmd(c: &Camp, args: &[&str]) -> Command {
-    let mut k = Command::new(env!("CARGO_BIN_EXE_turfsim"));
-    k.arg("campaign").args(args).arg("--db").arg(&c.ledger);
-    k.env("TURFSIM_EXECUTOR", "fake")
-        .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
-        .env_remove("TURFSIM_CKPT_PAUSE_MS");
-    k
-}
-
-fn ok(out: Output) -> Output {
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
-    out
+/// The campaign: two points growing to sigma_b within 10 % (3 to 12 realizations, 3 at a
+/// time).
+fn text() -> String {
+    FakeCampaign {
+        name: "ens",
+        densities: "[50, 100]",
+        sampling: "\n[ensemble]\ntarget = { sigma_b = 0.1 }\nmin = 3\nmax = 12\nbatch = 3",
+        keep: 2,
+        ..Default::default()
+    }
+    .toml()
 }
 
 fn camp() -> Camp {
-    let dir = tempfile::tempdir().unwrap();
-    let file = dir.path().join("ens.toml");
-    std::fs::write(&file, TEXT).unwrap();
-    let c = Camp {
-        ledger: dir.path().join("run").join("ledger.sqlite"),
-        dir,
-    };
-    ok(cmd(&c, &["plan"]).arg(&file).output().unwrap());
-    c
+    Camp::planned("ens.toml", &text())
 }
 
 /// (active job ids with their final hashes, sorted; report.md).
@@ -97,7 +45,7 @@ fn outcome(c: &Camp) -> (Vec<(String, String, String)>, String) {
         .collect();
     jobs.sort();
     let out = c.dir.path().join("report");
-    ok(cmd(c, &["report"]).arg("--out").arg(&out).output().unwrap());
+    ok(c.cmd(&["report"]).arg("--out").arg(&out).output().unwrap());
     (
         jobs,
         std::fs::read_to_string(out.join("report.md")).unwrap(),
@@ -113,7 +61,7 @@ fn realizations(jobs: &[(String, String, String)], density: &str) -> usize {
 #[test]
 fn points_grow_to_their_target_the_same_for_any_worker_count_and_after_a_kill() {
     let one = camp();
-    ok(cmd(&one, &["run", "--workers", "1"]).output().unwrap());
+    ok(one.cmd(&["run", "--workers", "1"]).output().unwrap());
     let (jobs, report) = outcome(&one);
     assert!(
         jobs.iter().all(|(_, _, s)| s.starts_with("done ")),
@@ -123,23 +71,24 @@ fn points_grow_to_their_target_the_same_for_any_worker_count_and_after_a_kill() 
     assert!(a > 3 || b > 3, "no point grew: {a}, {b}");
     assert!(a <= 12 && b <= 12 && a % 3 == 0 && b % 3 == 0, "{a}, {b}");
     assert!(report.contains("## Adaptive ensembles"), "{report}");
-    let status = ok(cmd(&one, &["status"]).output().unwrap());
+    let status = ok(one.cmd(&["status"]).output().unwrap());
     let text = String::from_utf8_lossy(&status.stdout);
     assert!(
         text.contains("converged") || text.contains("max reached"),
         "{text}"
     );
-    let json = ok(cmd(&one, &["status", "--json"]).output().unwrap());
+    let json = ok(one.cmd(&["status", "--json"]).output().unwrap());
     let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
     assert_eq!(v["ensembles"].as_array().unwrap().len(), 2);
 
     let three = camp();
-    ok(cmd(&three, &["run", "--workers", "3"]).output().unwrap());
+    ok(three.cmd(&["run", "--workers", "3"]).output().unwrap());
     assert_eq!(outcome(&three), (jobs.clone(), report.clone()), "3 workers");
 
     // kill -9 in the middle, then resume.
     let killed = camp();
-    let mut ch = cmd(&killed, &["run", "--workers", "2", "--lease-secs", "1"])
+    let mut ch = killed
+        .cmd(&["run", "--workers", "2", "--lease-secs", "1"])
         .env("TURFSIM_FAKE_STEP_SLEEP_US", "300")
         .stdout(Stdio::null())
         .stderr(Stdio::null())
@@ -164,7 +113,8 @@ fn points_grow_to_their_target_the_same_for_any_worker_count_and_after_a_kill() 
     }
     ch.kill().unwrap();
     ch.wait().unwrap();
-    ok(cmd(&killed, &["resume", "--lease-secs", "1"])
+    ok(killed
+        .cmd(&["resume", "--lease-secs", "1"])
         .output()
         .unwrap());
     assert_eq!(outcome(&killed), (jobs, report), "after kill -9 and resume");
@@ -173,12 +123,12 @@ fn points_grow_to_their_target_the_same_for_any_worker_count_and_after_a_kill() 
 #[test]
 fn a_replan_with_a_looser_target_keeps_only_the_realizations_it_needs() {
     let c = camp();
-    ok(cmd(&c, &["run"]).output().unwrap());
+    ok(c.cmd(&["run"]).output().unwrap());
     let (before, _) = outcome(&c);
-    let loose = TEXT.replace("sigma_b = 0.1", "sigma_b = 0.9");
+    let loose = text().replace("sigma_b = 0.1", "sigma_b = 0.9");
     let file = c.dir.path().join("ens.toml");
     std::fs::write(&file, loose).unwrap();
-    ok(cmd(&c, &["plan"]).arg(&file).output().unwrap());
+    ok(c.cmd(&["plan"]).arg(&file).output().unwrap());
     let (after, report) = outcome(&c);
     // At +-90 % the first 3 realizations of each point suffice; the others stay in the
     // ledger, inactive, and come back if the target is tightened again.
@@ -186,8 +136,8 @@ fn a_replan_with_a_looser_target_keeps_only_the_realizations_it_needs() {
     assert_eq!(realizations(&after, "100"), 3);
     assert!(after.iter().all(|j| before.contains(j)));
     assert!(report.contains("| converged |"), "{report}");
-    std::fs::write(&file, TEXT).unwrap();
-    ok(cmd(&c, &["plan"]).arg(&file).output().unwrap());
+    std::fs::write(&file, text()).unwrap();
+    ok(c.cmd(&["plan"]).arg(&file).output().unwrap());
     assert_eq!(
         outcome(&c).0,
         before,
