@@ -395,6 +395,147 @@ fn bad_campaign_files_give_their_messages() {
     assert!(n >= 20, "corpus has {n} files");
 }
 
+/// Every file of `tests/campaigns/good/` parses, and means what its header says: lines
+/// `# expect KEY: VALUE` at the top, `jobs` required (see [`check_expectation`]).
+#[test]
+fn good_campaign_files_parse_and_mean_what_they_say() {
+    let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/campaigns/good");
+    let mut entries: Vec<_> = std::fs::read_dir(&dir)
+        .unwrap()
+        .flatten()
+        .map(|e| e.path())
+        .filter(|p| p.extension().is_some_and(|e| e == "toml"))
+        .collect();
+    entries.sort();
+    for p in &entries {
+        let text = std::fs::read_to_string(p).unwrap();
+        let spec = CampaignSpec::from_file(p)
+            .unwrap_or_else(|e| panic!("{} was refused: {e}", p.display()));
+        let expectations: Vec<(&str, &str)> = text
+            .lines()
+            .map_while(|l| l.strip_prefix("# expect "))
+            .map(|l| {
+                l.split_once(": ")
+                    .unwrap_or_else(|| panic!("{}: `# expect KEY: VALUE`, got {l}", p.display()))
+            })
+            .collect();
+        assert!(
+            expectations.first().is_some_and(|(k, _)| *k == "jobs"),
+            "{}: the first line must be `# expect jobs: N`",
+            p.display()
+        );
+        for (key, value) in expectations {
+            check_expectation(&spec, &dir, key, value);
+        }
+        // Parsing is deterministic: the same jobs, ids and seeds again.
+        let again = CampaignSpec::from_file(p).unwrap();
+        let ids = |s: &CampaignSpec| -> Vec<(String, u64)> {
+            s.jobs
+                .iter()
+                .map(|j| (j.identity.id.clone(), j.params.seed))
+                .collect()
+        };
+        assert_eq!(ids(&spec), ids(&again), "{}", p.display());
+    }
+    assert!(entries.len() >= 10, "corpus has {} files", entries.len());
+}
+
+/// One `# expect KEY: VALUE` of a good campaign file against its parsed `spec`:
+/// - `jobs: N`: the number of jobs planned;
+/// - `angles_deg: A, B, ...`: the jobs' cone angles in grid order, one per grid angle
+///   (first density, first realization), in degrees to 1e-12 relative;
+/// - `stages: generate, relax, ...`, `final_strain: X | none`: of every job;
+/// - `every_steps: N`, `keep: N`: the checkpoint policy;
+/// - `ensemble: MIN MAX BATCH`;
+/// - `slurm: key=value, ...`: `[slurm]` settings (lists: their one entry);
+/// - `note: TEXT`: some note of the plan contains TEXT;
+/// - `same_jobs_as: FILE`: the same job ids, in order, as FILE of the corpus.
+fn check_expectation(spec: &CampaignSpec, dir: &Path, key: &str, value: &str) {
+    let file = spec.source.display();
+    let list = |v: &str| -> Vec<String> { v.split(", ").map(str::to_string).collect() };
+    match key {
+        "jobs" => assert_eq!(spec.jobs.len(), value.parse::<usize>().unwrap(), "{file}"),
+        "angles_deg" => {
+            let first = &spec.jobs[0].params;
+            let got: Vec<f64> = spec
+                .jobs
+                .iter()
+                .map(|j| &j.params)
+                .filter(|p| {
+                    p.seed_density_per_um2 == first.seed_density_per_um2 && p.realization == 0
+                })
+                .map(|p| p.cone_angle_deg)
+                .collect();
+            let want: Vec<f64> = list(value).iter().map(|a| a.parse().unwrap()).collect();
+            assert_eq!(got.len(), want.len(), "{file}: {got:?}");
+            for (g, w) in got.iter().zip(&want) {
+                assert!(
+                    (g - w).abs() <= 1e-12 * w.abs(),
+                    "{file}: {got:?} vs {want:?}"
+                );
+            }
+        }
+        "stages" => {
+            for j in &spec.jobs {
+                let got: Vec<&str> = j.params.stages.iter().map(|s| s.name()).collect();
+                assert_eq!(got.join(", "), value, "{file}");
+            }
+        }
+        "final_strain" => {
+            for j in &spec.jobs {
+                let got = j.params.compress.as_ref().map(|c| c.final_strain);
+                let want = (value != "none").then(|| value.parse::<f64>().unwrap());
+                match (got, want) {
+                    (Some(g), Some(w)) => assert!((g - w).abs() < 1e-12, "{file}: {g} vs {w}"),
+                    (g, w) => assert_eq!(g, w, "{file}"),
+                }
+            }
+        }
+        "every_steps" => assert_eq!(spec.checkpoint_every.to_string(), value, "{file}"),
+        "keep" => assert_eq!(spec.checkpoint_keep.to_string(), value, "{file}"),
+        "ensemble" => {
+            let e = spec.ensemble.as_ref().expect("an [ensemble]");
+            assert_eq!(format!("{} {} {}", e.min, e.max, e.batch), value, "{file}");
+        }
+        "slurm" => {
+            let s = &spec.slurm;
+            let show = |o: &Option<String>| o.clone().unwrap_or_default();
+            let num = |o: Option<u32>| o.map(|n| n.to_string()).unwrap_or_default();
+            for pair in list(value) {
+                let (k, v) = pair.split_once('=').unwrap();
+                let got = match k {
+                    "account" => show(&s.account),
+                    "partition" => show(&s.partition),
+                    "time" => show(&s.time),
+                    "cpus_per_task" => num(s.cpus_per_task),
+                    "max_parallel" => num(s.max_parallel),
+                    "warn_secs" => num(s.warn_secs),
+                    "requeue" => s.requeue.map(|b| b.to_string()).unwrap_or_default(),
+                    "job_name" => show(&s.job_name),
+                    "turfsim" => show(&s.turfsim),
+                    "setup" => s.setup.join("; "),
+                    "directives" => s.directives.join("; "),
+                    _ => panic!("{file}: unknown slurm key {k}"),
+                };
+                assert_eq!(got, v, "{file}: slurm.{k}");
+            }
+        }
+        "note" => assert!(
+            spec.notes.iter().any(|n| n.contains(value)),
+            "{file}: no note contains {value:?}: {:?}",
+            spec.notes
+        ),
+        "same_jobs_as" => {
+            let other = CampaignSpec::from_file(&dir.join(value)).unwrap();
+            let ids = |s: &CampaignSpec| -> Vec<String> {
+                s.jobs.iter().map(|j| j.identity.id.clone()).collect()
+            };
+            assert_eq!(ids(spec), ids(&other), "{file} against {value}");
+        }
+        _ => panic!("{file}: unknown expectation {key:?}"),
+    }
+}
+
 #[test]
 fn shipped_campaigns_parse() {
     let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("campaigns");
