@@ -449,6 +449,7 @@ fn good_campaign_files_parse_and_mean_what_they_say() {
 /// - `ensemble: MIN MAX BATCH`;
 /// - `slurm: key=value, ...`: `[slurm]` settings (lists: their one entry);
 /// - `note: TEXT`: some note of the plan contains TEXT;
+/// - `variants: A, B, ...`: the `[[variant]]` labels of the first grid point's jobs, in order;
 /// - `same_jobs_as: FILE`: the same job ids, in order, as FILE of the corpus.
 fn check_expectation(spec: &CampaignSpec, dir: &Path, key: &str, value: &str) {
     let file = spec.source.display();
@@ -525,6 +526,21 @@ fn check_expectation(spec: &CampaignSpec, dir: &Path, key: &str, value: &str) {
             "{file}: no note contains {value:?}: {:?}",
             spec.notes
         ),
+        "variants" => {
+            let first = &spec.jobs[0].params;
+            let got: Vec<&str> = spec
+                .jobs
+                .iter()
+                .map(|j| &j.params)
+                .filter(|p| {
+                    p.seed_density_per_um2 == first.seed_density_per_um2
+                        && p.cone_angle_deg == first.cone_angle_deg
+                        && p.realization == 0
+                })
+                .map(|p| p.variant.as_str())
+                .collect();
+            assert_eq!(got.join(", "), value, "{file}");
+        }
         "same_jobs_as" => {
             let other = CampaignSpec::from_file(&dir.join(value)).unwrap();
             let ids = |s: &CampaignSpec| -> Vec<String> {
@@ -534,6 +550,89 @@ fn check_expectation(spec: &CampaignSpec, dir: &Path, key: &str, value: &str) {
         }
         _ => panic!("{file}: unknown expectation {key:?}"),
     }
+}
+
+/// `[[variant]]` tables: each variant is the whole campaign with its overrides, jobs are
+/// interleaved (point, realization, variant) and labelled, the label is not part of a
+/// job's identity, model-only variants relax the reference's very turfs, and a default
+/// spelled out (`walk_angles = "uniform_phi"`) leaves every id as it was.
+#[test]
+fn variants_interleave_pair_their_turfs_and_keep_the_reference_ids() {
+    let base = TINY.replace("[\"sigma_b\"]", "[\"table1\"]");
+    let with = format!(
+        "{base}\n[[variant]]\nname = \"reference\"\n\n[[variant]]\nname = \"stiff_lj\"\n\
+         model = {{ lj_eps_over_sigma_pn = 9000.0 }}\n\n[[variant]]\nname = \"cone\"\n\
+         turf = {{ walk_angles = \"uniform_cone\" }}\n\n[[variant]]\nname = \"long\"\n\
+         turf = {{ elements_per_tube = 12, element_length_um = 0.05 }}\n"
+    );
+    let plain = spec(&base);
+    let v = spec(&with);
+    assert_eq!(plain.jobs.len(), 2);
+    assert_eq!(v.jobs.len(), 2 * 4);
+    let names = ["reference", "stiff_lj", "cone", "long"];
+    for (i, j) in v.jobs.iter().enumerate() {
+        assert_eq!(j.params.variant, names[i % 4], "job {i}");
+        let r = &v.jobs[i - i % 4].params;
+        assert_eq!(
+            (
+                j.params.seed_density_per_um2,
+                j.params.cone_angle_deg,
+                j.params.realization
+            ),
+            (r.seed_density_per_um2, r.cone_angle_deg, r.realization),
+            "a point's variants sit together"
+        );
+    }
+    // The reference is the file without variants, id for id; the label is not hashed.
+    for (k, p) in plain.jobs.iter().enumerate() {
+        assert_eq!(v.jobs[4 * k].identity.id, p.identity.id);
+        assert_eq!(v.jobs[4 * k].identity.canonical, p.identity.canonical);
+        assert!(p.params.variant.is_empty());
+    }
+    let ids: std::collections::BTreeSet<&str> =
+        v.jobs.iter().map(|j| j.identity.id.as_str()).collect();
+    assert_eq!(ids.len(), v.jobs.len(), "every variant is its own job");
+    use turfsim::campaign::physics::turf_seed;
+    for k in 0..2 {
+        let [r, lj, cone, long] = [0, 1, 2, 3].map(|o| &v.jobs[4 * k + o].params);
+        assert_eq!(
+            turf_seed(r),
+            turf_seed(lj),
+            "a model-only variant relaxes the same turf"
+        );
+        assert_eq!(lj.model.lj_eps_over_sigma_pn, 9000.0);
+        assert_eq!(
+            r.model.lj_eps_over_sigma_pn,
+            plain.jobs[k].params.model.lj_eps_over_sigma_pn
+        );
+        // The angle reading changes the turf (and so the id) but not the generator's stream.
+        assert_eq!(turf_seed(r), turf_seed(cone));
+        assert_ne!(r.turf.walk_angles, cone.turf.walk_angles);
+        assert_ne!(
+            turf_seed(r),
+            turf_seed(long),
+            "other elements make another turf"
+        );
+        assert_eq!(
+            (long.turf.elements_per_tube, long.turf.element_length_um),
+            (12, 0.05)
+        );
+        let canonical = |o: usize| &v.jobs[4 * k + o].identity.canonical;
+        assert!(canonical(2).contains("turf.walk_angles=str:\"uniform_cone\""));
+        assert!(!canonical(0).contains("walk_angles"));
+    }
+    // The default spelled out is the default: same ids.
+    let spelled = spec(&base.replace(
+        "walk_step_um = 1.0",
+        "walk_step_um = 1.0\nwalk_angles = \"uniform_phi\"",
+    ));
+    let id = |s: &CampaignSpec| {
+        s.jobs
+            .iter()
+            .map(|j| j.identity.id.clone())
+            .collect::<Vec<_>>()
+    };
+    assert_eq!(id(&spelled), id(&plain));
 }
 
 #[test]
@@ -561,6 +660,11 @@ fn shipped_campaigns_parse() {
     assert_eq!((p.turf.n_tubes, p.turf.elements_per_tube), (50, 100));
     assert_eq!(p.relax.time_us, 0.2);
     assert_eq!(p.compress.as_ref().unwrap().speed_um_per_us, 3.0);
+    // Issue 15's sensitivity study: 12 variants of 2 angles x 3 realizations.
+    let sens = CampaignSpec::from_file(&root.join("sensitivity.toml")).unwrap();
+    assert_eq!(sens.jobs.len(), 12 * 2 * 3);
+    assert_eq!(sens.jobs[0].params.variant, "reference");
+    assert_eq!(sens.jobs[11].params.variant, "elements_200nm");
 }
 
 #[test]
@@ -659,6 +763,98 @@ fn a_version_1_ledger_is_migrated_in_place_keeping_its_jobs() {
     let r = store.plan(&s).unwrap();
     assert_eq!(r.count(PlanClass::Unchanged), 2);
     assert_eq!(store.slurm_open_tasks().unwrap(), 0);
+}
+
+/// A `[[variant]]` label belongs to the campaign, not to the job: a campaign with variants
+/// and one without share the reference's jobs (same ids), and each sees its own labels. A
+/// schema-4 ledger, which kept the label in the job's parameters, is migrated with the
+/// labels moved to the campaign.
+#[test]
+fn variant_labels_belong_to_the_planning_campaign() {
+    use turfsim::campaign::store::MIGRATIONS;
+    let base = TINY.replace("[\"sigma_b\"]", "[\"table1\"]");
+    let with = spec(&format!(
+        "{}\n[[variant]]\nname = \"reference\"\n\n[[variant]]\nname = \"no_friction\"\n\
+         model = {{ friction_mu = 0.0 }}\n",
+        base.replace("name = \"tiny\"", "name = \"with\"")
+    ));
+    let plain = spec(&base);
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&with).unwrap();
+    let r = store.plan(&plain).unwrap();
+    assert_eq!(
+        r.count(PlanClass::Unchanged),
+        2,
+        "the reference's jobs are shared"
+    );
+    let labels = |store: &Store, c: &str| -> Vec<(String, String)> {
+        store
+            .campaign_jobs(c)
+            .unwrap()
+            .into_iter()
+            .map(|(id, p, ..)| (id, p.variant))
+            .collect()
+    };
+    let w = labels(&store, "with");
+    let names: Vec<&str> = w.iter().map(|(_, v)| v.as_str()).collect();
+    assert_eq!(
+        names,
+        ["reference", "no_friction", "reference", "no_friction"]
+    );
+    let p = labels(&store, "tiny");
+    assert_eq!(p.len(), 2);
+    for (k, (id, v)) in p.iter().enumerate() {
+        assert!(v.is_empty(), "{v}");
+        assert_eq!(id, &w[2 * k].0);
+    }
+    drop(store);
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let labelled: i64 = c
+        .query_row(
+            "SELECT COUNT(*) FROM jobs WHERE params_json LIKE '%variant%'",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(labelled, 0, "no label is stored with a job");
+    drop(c);
+
+    // Schema 4 stored the label in params_json; the migration moves it.
+    let old = dir.path().join("v4.sqlite");
+    {
+        let c = rusqlite::Connection::open(&old).unwrap();
+        for (v, _, sql) in &MIGRATIONS[..4] {
+            c.execute_batch(sql).unwrap();
+            c.pragma_update(None, "user_version", v).unwrap();
+        }
+        c.execute(
+            "INSERT INTO campaigns (name, spec_path, spec_blake3, planned_at) VALUES ('with', 'w.toml', '', 0)",
+            [],
+        )
+        .unwrap();
+        for j in &with.jobs {
+            c.execute(
+                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+                 VALUES (?1, ?2, ?3, 16, 3, 0)",
+                rusqlite::params![
+                    j.identity.id,
+                    j.identity.canonical,
+                    serde_json::to_string(&j.params).unwrap()
+                ],
+            )
+            .unwrap();
+            c.execute(
+                "INSERT INTO campaign_jobs (campaign, job_id, active) VALUES ('with', ?1, 1)",
+                [&j.identity.id],
+            )
+            .unwrap();
+        }
+    }
+    let store = Store::open(&old).unwrap();
+    assert_eq!(store.schema_version().unwrap(), SCHEMA_VERSION);
+    assert_eq!(labels(&store, "with"), w);
 }
 
 /// Issue 13, item 1: a stage's bits may not depend on where its chunks end, and a chunk

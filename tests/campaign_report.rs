@@ -125,3 +125,73 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     }
     assert_eq!(compared, 2 * 4, "two jobs, four observables each");
 }
+
+/// A campaign with `[[variant]]` tables, real physics: the main tables are the reference's,
+/// a Variants section and its CSVs list every variant at every point, every job is in the
+/// header, and the report is byte-identical when made twice.
+#[test]
+fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
+    let dir = tempfile::tempdir().unwrap();
+    let mut text = PhysicsCampaign {
+        name: "var",
+        densities: "[50, 100]",
+        relax_time_us: "0.002",
+        compress_speed: None,
+        every_steps: 2000,
+        wants: r#"["table1", "fit18"]"#,
+    }
+    .toml();
+    text.push_str(
+        "\n[[variant]]\nname = \"reference\"\n\n[[variant]]\nname = \"no_friction\"\n\
+         model = { friction_mu = 0.0 }\n\n[[variant]]\nname = \"cone\"\n\
+         turf = { walk_angles = \"uniform_cone\" }\n",
+    );
+    std::fs::write(dir.path().join("var.toml"), &text).unwrap();
+    turfsim_physics(dir.path(), &["campaign", "plan", "var.toml"]);
+    turfsim_physics(
+        dir.path(),
+        &["campaign", "run", "var.toml", "--workers", "2"],
+    );
+    turfsim_physics(
+        dir.path(),
+        &["campaign", "report", "var.toml", "--out", "a"],
+    );
+    turfsim_physics(
+        dir.path(),
+        &["campaign", "report", "var.toml", "--out", "b"],
+    );
+    let a = read_dir(&dir.path().join("a"));
+    assert_eq!(a, read_dir(&dir.path().join("b")), "two reports differ");
+    let md = String::from_utf8(a["report.md"].clone()).unwrap();
+    assert!(
+        md.contains("## Variants: relaxed turfs against the reference \"reference\""),
+        "{md}"
+    );
+    for v in ["no_friction", "cone"] {
+        assert!(md.contains(&format!("| {v} |")), "no row for {v}:\n{md}");
+    }
+    // variants.csv: one row per point and variant (2 densities x 3 variants).
+    let csv = String::from_utf8(a["variants.csv"].clone()).unwrap();
+    let rows: Vec<&str> = csv.lines().skip(1).collect();
+    assert_eq!(rows.len(), 2 * 3, "{csv}");
+    for v in ["reference", "no_friction", "cone"] {
+        assert_eq!(
+            rows.iter()
+                .filter(|r| r.split(',').nth(2) == Some(v))
+                .count(),
+            2,
+            "{v}: {csv}"
+        );
+    }
+    assert!(a.contains_key("variants_fit18.csv"));
+    // Table 1 holds the reference's two points only.
+    let t1 = String::from_utf8(a["table1.csv"].clone()).unwrap();
+    assert_eq!(t1.lines().count(), 1 + 2, "{t1}");
+    let db = dir.path().join("runs/var/ledger.sqlite");
+    let store = turfsim::campaign::Store::open_existing(&db).unwrap();
+    let jobs = store.campaign_jobs("var").unwrap();
+    assert_eq!(jobs.len(), 6);
+    for (id, ..) in jobs {
+        assert!(md.contains(&id), "job {id} not in the report");
+    }
+}

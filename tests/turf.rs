@@ -12,7 +12,7 @@ use turfsim::turf::rng::{Stream, tube_stream};
 use turfsim::turf::seeds::{min_image, periodic_distance, place_seeds};
 use turfsim::turf::spline::Spline;
 use turfsim::turf::walk::{draw_step, redraw_from};
-use turfsim::turf::{TurfError, TurfSpec, generate};
+use turfsim::turf::{TurfError, TurfSpec, WalkAngles, generate};
 
 fn small_spec(seed: u64) -> TurfSpec {
     let mut s = TurfSpec::new(12, 50.0, FRAC_PI_3, seed);
@@ -146,13 +146,13 @@ fn walk_steps_respect_the_cone() {
     for alpha in [FRAC_PI_2, FRAC_PI_3, PI] {
         let mut s = Stream::new(9, tube_stream(2));
         let mut pts = vec![Vec3::zeros()];
-        redraw_from(&mut pts, 1, 400, &mut s, alpha, 1.0);
+        redraw_from(&mut pts, 1, 400, &mut s, alpha, 1.0, WalkAngles::UniformPhi);
         for w in pts.windows(2) {
             let d = w[1] - w[0];
             assert!((d.norm() - 1.0).abs() < 1e-12);
             assert!((d.z / d.norm()).acos() <= 0.5 * alpha + 1e-12);
         }
-        let _ = draw_step(&mut s, alpha, 1.0);
+        let _ = draw_step(&mut s, alpha, 1.0, WalkAngles::UniformPhi);
     }
 }
 
@@ -160,7 +160,15 @@ fn walk_steps_respect_the_cone() {
 fn spline_is_c2_at_the_control_points() {
     let mut s = Stream::new(3, 1);
     let mut pts = vec![Vec3::new(0.2, 0.3, 0.0)];
-    redraw_from(&mut pts, 1, 13, &mut s, FRAC_PI_2, 1.0);
+    redraw_from(
+        &mut pts,
+        1,
+        13,
+        &mut s,
+        FRAC_PI_2,
+        1.0,
+        WalkAngles::UniformPhi,
+    );
     let sp = Spline::new(pts, Vec3::z());
     // One-sided difference quotients of r' (d/dt) on each side of every interior knot.
     let delta = 1e-5;

@@ -22,6 +22,9 @@
 //! The percentile interval of a mean is about mean +- 1.96 sd sqrt((n-1)/n) / sqrt(n): for
 //! small n it is narrower than the Student-t interval and covers a little less than 95 %
 //! (about 90 % at n = 10 for normal data). It is reported as what it is, not corrected.
+//! Where n is a handful (3 realizations of a sensitivity study), [`t_interval`] gives the
+//! Student-t interval mean +- t(0.975, n-1) sd / sqrt(n) instead, which assumes normality
+//! but does not shrink at small n.
 //!
 //! Determinism: the resampling indices come from ChaCha8 keyed by an explicit seed (64 bits,
 //! `SeedableRng::seed_from_u64`), integers below n are drawn from `next_u64` by the
@@ -259,6 +262,53 @@ fn resample_mean(v: &[f64], rng: &mut ChaCha8Rng) -> f64 {
     s / n as f64
 }
 
+/// Two-sided 95 % quantiles t(0.975, df) of Student's t for df = 1..=30 (standard
+/// tables; df 1 and 2 are the closed forms tan(0.475 pi) and 0.95 sqrt(2 / 0.0975)).
+const T975: [f64; 30] = [
+    12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228, 2.201, 2.179, 2.160,
+    2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086, 2.080, 2.074, 2.069, 2.064, 2.060, 2.056,
+    2.052, 2.048, 2.045, 2.042,
+];
+
+/// t(0.975, df): the table up to 30, beyond it the Cornish-Fisher expansion to 1/df^3,
+/// `z + (z^3 + z) / (4 df) + (5z^5 + 16z^3 + 3z) / (96 df^2) + (3z^7 + 19z^5 + 17z^3 - 15z) /
+/// (384 df^3)` with z = 1.959964: 2.03951 at df = 31, as the exact value.
+pub fn t975(df: usize) -> f64 {
+    match df {
+        0 => f64::NAN,
+        1..=30 => T975[df - 1],
+        _ => {
+            let z = 1.959964f64;
+            let n = df as f64;
+            z + (z.powi(3) + z) / (4.0 * n)
+                + (5.0 * z.powi(5) + 16.0 * z.powi(3) + 3.0 * z) / (96.0 * n * n)
+                + (3.0 * z.powi(7) + 19.0 * z.powi(5) + 17.0 * z.powi(3) - 15.0 * z)
+                    / (384.0 * n * n * n)
+        }
+    }
+}
+
+/// Mean, sample standard deviation and the 95 % Student-t interval
+/// mean +- t(0.975, n-1) sd / sqrt(n) of the finite `values` (NaN ends when n < 2).
+pub fn t_interval(values: &[f64]) -> Interval {
+    let v: Vec<f64> = values.iter().copied().filter(|x| x.is_finite()).collect();
+    let n = v.len();
+    let mean = mean_of(&v);
+    let std = sample_std(&v);
+    let h = if n >= 2 {
+        t975(n - 1) * std / (n as f64).sqrt()
+    } else {
+        f64::NAN
+    };
+    Interval {
+        n,
+        mean,
+        std,
+        lo: mean - h,
+        hi: mean + h,
+    }
+}
+
 /// Arithmetic mean in input order; NaN when empty.
 fn mean_of(v: &[f64]) -> f64 {
     if v.is_empty() {
@@ -308,6 +358,37 @@ fn below(rng: &mut ChaCha8Rng, n: usize) -> usize {
 
 #[cfg(test)]
 mod tests {
+
+    #[test]
+    fn t_quantiles_match_their_closed_forms_and_the_normal_limit() {
+        // df = 1: Cauchy, tan(pi (0.975 - 0.5)); df = 2: (2p - 1) sqrt(2 / (4 p (1 - p))).
+        let p: f64 = 0.975;
+        let cauchy = (std::f64::consts::PI * (p - 0.5)).tan();
+        let two = (2.0 * p - 1.0) * (2.0 / (4.0 * p * (1.0 - p))).sqrt();
+        assert!((t975(1) - cauchy).abs() < 1e-3, "{}", cauchy);
+        assert!((t975(2) - two).abs() < 1e-3, "{}", two);
+        // Decreasing in df, continuous at the end of the table, towards 1.96.
+        for df in 1..200 {
+            assert!(t975(df + 1) < t975(df), "df {df}");
+        }
+        // Exact t(0.975, 31) = 2.039513, t(0.975, 60) = 2.000298 (standard tables).
+        assert!((t975(31) - 2.039513).abs() < 1e-4, "{}", t975(31));
+        assert!((t975(60) - 2.000298).abs() < 1e-4, "{}", t975(60));
+        assert!((t975(100_000) - 1.95996).abs() < 1e-4);
+        assert!(t975(0).is_nan());
+    }
+
+    #[test]
+    fn a_t_interval_is_mean_plus_minus_t_se() {
+        let iv = t_interval(&[1.0, 2.0, 3.0, f64::NAN]);
+        assert_eq!(iv.n, 3);
+        assert_eq!(iv.mean, 2.0);
+        assert!((iv.hi - 2.0 - 4.303 / 3f64.sqrt()).abs() < 1e-12);
+        assert!((iv.lo + iv.hi - 4.0).abs() < 1e-12);
+        let one = t_interval(&[5.0]);
+        assert!(one.lo.is_nan() && one.hi.is_nan() && one.mean == 5.0);
+    }
+
     use super::*;
 
     /// Normal deviates by Box-Muller from ChaCha8 (both of each pair are used).

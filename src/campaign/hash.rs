@@ -14,6 +14,7 @@
 //! | `grid.realization` | u64 |
 //! | `turf.n_tubes`, `turf.elements_per_tube` | u64 |
 //! | `turf.element_length_um`, `turf.walk_step_um`, `turf.min_seed_spacing_um` | f64 |
+//! | `turf.walk_angles` | `str:` + the name, only when it is not the default `uniform_phi` |
 //! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides |
 //! | `relax.time_us` | f64 |
 //! | `relax.until_equilibrium` | bool |
@@ -27,7 +28,8 @@
 //!
 //! Not in the hash, on purpose: the campaign name, file paths, times, the checkpoint interval,
 //! worker and thread counts (results do not depend on them), the report's wants (only the
-//! stages and the compression strain they imply), and the seed (derived from the hash).
+//! stages and the compression strain they imply), the seed (derived from the hash) and a
+//! `[[variant]]`'s name (a label; the parameters it sets are in the hash).
 //!
 //! Job id = lower-case hex of blake3(canonical bytes). Job seed = the first 8 bytes of that
 //! hash read as a little-endian u64. Changing anything in this file changes every id: bump
@@ -99,6 +101,9 @@ pub fn canonical(job: &JobParams) -> String {
     put("turf.element_length_um", f64_value(t.element_length_um));
     put("turf.walk_step_um", f64_value(t.walk_step_um));
     put("turf.min_seed_spacing_um", f64_value(t.min_seed_spacing_um));
+    if !t.walk_angles.is_default() {
+        put("turf.walk_angles", str_value(t.walk_angles.name()));
+    }
     let model = serde_json::to_value(&job.model).expect("ModelParams serialises");
     for (k, v) in model.as_object().expect("ModelParams is a struct") {
         let value = match v {

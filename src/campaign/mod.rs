@@ -25,6 +25,7 @@ pub mod physics;
 pub mod progress;
 pub mod report;
 mod report_compression;
+mod report_variants;
 pub mod slurm;
 pub mod spec;
 pub mod store;

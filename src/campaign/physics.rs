@@ -6,7 +6,8 @@
 //! parameters the generator uses), so jobs that differ only in their relaxation or
 //! compression settings share the same turf and can be compared on it. The derivation is
 //! [`turf_seed`]: blake3 over a versioned canonical text (floats as their 64-bit patterns),
-//! first 8 bytes little-endian.
+//! first 8 bytes little-endian. The walk's angle reading (`turf.walk_angles`) is left out
+//! on purpose: both readings then draw the same random numbers, which pairs their turfs.
 
 use anyhow::Context;
 
@@ -106,6 +107,7 @@ pub fn turf_spec(job: &JobParams) -> TurfSpec {
     spec.element_length_um = job.turf.element_length_um;
     spec.walk_step_um = job.turf.walk_step_um;
     spec.min_seed_spacing_um = job.turf.min_seed_spacing_um;
+    spec.walk_angles = job.turf.walk_angles;
     spec
 }
 

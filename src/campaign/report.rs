@@ -18,6 +18,7 @@ use super::ckpt;
 use super::hash::MODEL_VERSION;
 use super::spec::JobParams;
 use super::store::Store;
+use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
 use crate::analysis::{TurfStats, turf_stats};
@@ -140,6 +141,16 @@ fn f(v: f64, d: usize) -> String {
     }
 }
 
+/// `mean +- half-width` of an interval, or the mean alone when it has no interval.
+pub(super) fn t_pm(iv: &crate::analysis::ensemble::Interval, d: usize) -> String {
+    let h = 0.5 * (iv.hi - iv.lo);
+    if h.is_finite() {
+        format!("{} +- {}", f(iv.mean, d), f(h, d))
+    } else {
+        f(iv.mean, d)
+    }
+}
+
 /// Value with its standard error, or the value alone when the error is undefined.
 fn pm(v: f64, se: f64, d: usize) -> String {
     if se.is_finite() {
@@ -155,6 +166,15 @@ fn g(v: f64) -> String {
         format!("{v}")
     } else {
         "-".to_string()
+    }
+}
+
+/// ` (variant)` after a job id in campaigns with `[[variant]]` tables, else nothing.
+fn variant_tag(j: &JobResult) -> String {
+    if j.params.variant.is_empty() {
+        String::new()
+    } else {
+        format!(" ({})", j.params.variant)
     }
 }
 
@@ -276,10 +296,18 @@ fn scatter_with_line(
 
 /// Write the report of `campaign` into `out`. Returns the files written (sorted).
 pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
-    let (jobs, missing) = collect(store, campaign)?;
+    let (all_jobs, missing) = collect(store, campaign)?;
+    // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
+    // first); the variants section compares them all.
+    let variants = super::report_variants::variant_names(&all_jobs);
+    let jobs: Vec<JobResult> = all_jobs
+        .iter()
+        .filter(|j| variants.first() == Some(&j.params.variant))
+        .cloned()
+        .collect();
     let mut files: BTreeMap<String, String> = BTreeMap::new();
     let version = format!("turfsim {} ({MODEL_VERSION})", env!("CARGO_PKG_VERSION"));
-    let mut ids: Vec<&str> = jobs.iter().map(|j| j.id.as_str()).collect();
+    let mut ids: Vec<&str> = all_jobs.iter().map(|j| j.id.as_str()).collect();
     ids.sort();
     let campaign_hash = blake3::hash(format!("{version}\n{}\n", ids.join("\n")).as_bytes())
         .to_hex()
@@ -300,7 +328,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     let _ = writeln!(
         md,
         "- finished jobs: {}; not finished: {}",
-        jobs.len(),
+        all_jobs.len(),
         if missing.is_empty() {
             "none".to_string()
         } else {
@@ -384,7 +412,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         "| job | rho_S (1/um^2) | alpha | realization | stage results |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|");
-    for j in &jobs {
+    for j in &all_jobs {
         let hs: Vec<String> = j
             .hashes
             .iter()
@@ -392,8 +420,9 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             .collect();
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} |",
+            "| `{}`{} | {} | {} | {} | {} |",
             j.id,
+            variant_tag(j),
             j.params.seed_density_per_um2,
             alpha_label(j.params.cone_angle_deg),
             j.params.realization,
@@ -415,7 +444,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         "| job | rho_S | alpha | K before | K after | l | gamma | h | rho_m | E | sigma_b | sigma_b/E | lambda |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for j in &jobs {
+    for j in &all_jobs {
         let a = j.after.as_ref();
         let l = a.map_or(f64::NAN, |s| s.line_density_per_um2);
         let (e, pk, pe, sb, lam, lstd) = j.compress.as_ref().map_or(
@@ -436,8 +465,9 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         });
         let _ = writeln!(
             md,
-            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| `{}`{} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             &j.id[..12],
+            variant_tag(j),
             j.params.seed_density_per_um2,
             alpha_label(j.params.cone_angle_deg),
             f(j.before.tortuosity_per_um, 4),
@@ -482,7 +512,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     );
     let _ = writeln!(
         md,
-        "Ours: mean over realizations; paper in the second line of each cell.\n"
+        "Ours: mean +- 95 % Student-t half-width over the realizations (the mean alone for one); paper in the second line of each cell.\n"
     );
     let mut alphas: Vec<f64> = jobs.iter().map(|j| j.params.cone_angle_deg).collect();
     alphas.sort_by(|a, b| b.partial_cmp(a).unwrap());
@@ -491,7 +521,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     rhos.sort_by(|a, b| b.partial_cmp(a).unwrap());
     rhos.dedup();
     let mut t1csv = String::from(
-        "alpha_deg,rho_s_per_um2,n,K_before_per_um,K_after_per_um,paper_K_before_per_um,paper_K_after_per_um\n",
+        "alpha_deg,rho_s_per_um2,n,K_before_per_um,K_after_per_um,paper_K_before_per_um,paper_K_after_per_um,K_before_lo95,K_before_hi95,K_after_lo95,K_after_hi95\n",
     );
     let header: Vec<String> = rhos.iter().map(|r| format!("rho_S = {r}")).collect();
     let _ = writeln!(md, "| alpha | {} |", header.join(" | "));
@@ -503,24 +533,33 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                 .iter()
                 .filter(|j| j.params.cone_angle_deg == al && j.params.seed_density_per_um2 == rh)
                 .collect();
-            let n = sel.len() as f64;
-            let kb = sel.iter().map(|j| j.before.tortuosity_per_um).sum::<f64>() / n;
-            let ka = sel
-                .iter()
-                .map(|j| j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um))
-                .sum::<f64>()
-                / n;
+            let kb = t_interval(
+                &sel.iter()
+                    .map(|j| j.before.tortuosity_per_um)
+                    .collect::<Vec<_>>(),
+            );
+            // A job not relaxed counts as NaN and so is left out of the mean; the csv's n
+            // counts the jobs of the cell.
+            let ka = t_interval(
+                &sel.iter()
+                    .map(|j| j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um))
+                    .collect::<Vec<_>>(),
+            );
             let paper = paper_cell(al, rh);
             let ps = paper.map_or("paper: -".to_string(), |(b, a)| format!("paper: ({b}) {a}"));
-            cells.push(format!("({}) {}<br>{}", f(kb, 3), f(ka, 3), ps));
+            cells.push(format!("({}) {}<br>{}", t_pm(&kb, 3), t_pm(&ka, 3), ps));
             let _ = writeln!(
                 t1csv,
-                "{al},{rh},{},{:.6e},{:.6e},{},{}",
+                "{al},{rh},{},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
                 sel.len(),
-                kb,
-                ka,
+                kb.mean,
+                ka.mean,
                 paper.map_or("".to_string(), |p| p.0.to_string()),
-                paper.map_or("".to_string(), |p| p.1.to_string())
+                paper.map_or("".to_string(), |p| p.1.to_string()),
+                kb.lo,
+                kb.hi,
+                ka.lo,
+                ka.hi
             );
         }
         let _ = writeln!(md, "| {} | {} |", alpha_label(al), cells.join(" | "));
@@ -631,6 +670,10 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
                 let _ = writeln!(md, "| {name} | - | - | {} |", keys.len());
             }
         }
+    }
+
+    if variants.len() > 1 {
+        super::report_variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
     }
 
     // ---- Compression: (19), sigma_b(l), E and sigma_b / E.

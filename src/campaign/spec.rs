@@ -27,6 +27,9 @@
 //! element_length_um = 0.1            # > 0
 //! walk_step_um = 1.0                 # random-walk step w, > 0 (SPEC 6: 1 um)
 //! min_seed_spacing_um = 0.025        # >= 0, default 0.025; infeasible spacings refused
+//! walk_angles = "uniform_phi"        # optional: eq. (16) as printed, phi uniform in
+//!                                    # [0, alpha/2] (default); "uniform_cone": directions
+//!                                    # uniform over the cone's solid angle
 //!
 //! [model]                            # optional overrides of ModelParams (same key names)
 //! time_step_us = 2e-6
@@ -61,7 +64,21 @@
 //! turfsim = "/home/me/bin/turfsim"   # binary the tasks run (default: the submitting one)
 //! setup = ["module load hdf5"]       # shell lines before the task starts
 //! directives = ["--mem=2G"]          # further #SBATCH options, long form
+//!
+//! [[variant]]                        # optional, repeatable: the campaign once per variant
+//! name = "reference"                 # label (A-Z a-z 0-9 _ - . + =); the first is the
+//!                                    # report's reference
+//! [[variant]]
+//! name = "stiff_lj"
+//! model = { lj_eps_over_sigma_pn = 9000.0 }   # laid over [model]
+//! turf = { walk_angles = "uniform_cone" }     # laid over [turf]
 //! ```
+//!
+//! `[[variant]]`: every variant is validated as the whole file would be with its overrides;
+//! jobs are interleaved (grid point, realization, variant). The label never enters a job's
+//! id (a variant without overrides has the ids of the file without variants), and
+//! model-only variants relax the first variant's very turfs (paired). Not yet combinable
+//! with `[ensemble]` or with wants that need compression.
 //!
 //! `[slurm]` never enters a job's id: where a job runs does not change its results.
 //!
@@ -89,6 +106,7 @@ use super::hash::{self, JobIdentity};
 use super::slurm::options::{SlurmSettings, check_directive, check_word, parse_time};
 use crate::model::{ModelParams, ParamError};
 use crate::sim::StageKind;
+use crate::turf::WalkAngles;
 
 /// Strain recorded beyond the largest strain a measurement needs.
 pub const STRAIN_MARGIN: f64 = 0.01;
@@ -151,6 +169,10 @@ pub struct TurfParams {
     pub walk_step_um: f64,
     /// Minimum distance between seeds, um.
     pub min_seed_spacing_um: f64,
+    /// How the walk's polar angle is drawn (default uniform phi; in the job hash only when
+    /// it is not the default, so older jobs keep their ids).
+    #[serde(default, skip_serializing_if = "WalkAngles::is_default")]
+    pub walk_angles: WalkAngles,
 }
 
 /// Relaxation settings of a job.
@@ -197,6 +219,10 @@ pub struct JobParams {
     pub stages: Vec<StageKind>,
     /// Random seed: first 8 bytes (little-endian) of the job hash. Not itself hashed.
     pub seed: u64,
+    /// The `[[variant]]` this job belongs to (empty without variants). A label for the
+    /// report, not hashed: the parameters it changes are.
+    #[serde(default, skip_serializing_if = "String::is_empty")]
+    pub variant: String,
 }
 
 impl JobParams {
@@ -338,6 +364,18 @@ struct RawFile {
     report: RawReport,
     slurm: Option<RawSlurm>,
     ensemble: Option<RawEnsemble>,
+    #[serde(default)]
+    variant: Vec<RawVariant>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawVariant {
+    name: Spanned<String>,
+    #[serde(default)]
+    model: BTreeMap<String, Spanned<toml::Value>>,
+    #[serde(default)]
+    turf: BTreeMap<String, Spanned<toml::Value>>,
 }
 
 #[derive(Deserialize)]
@@ -391,6 +429,7 @@ struct RawTurf {
     element_length_um: Spanned<f64>,
     walk_step_um: Spanned<f64>,
     min_seed_spacing_um: Option<Spanned<f64>>,
+    walk_angles: Option<Spanned<String>>,
 }
 
 #[derive(Deserialize)]
@@ -635,7 +674,20 @@ impl CampaignSpec {
                 return cx.err(e.span(), &key, e.message().trim().to_string());
             }
         };
+        if raw.variant.is_empty() {
+            Self::from_raw(&cx, &raw, text, path)
+        } else {
+            Self::with_variants(&cx, &raw, text, path)
+        }
+    }
 
+    /// A campaign without `[[variant]]` tables, from its parsed file.
+    fn from_raw(
+        cx: &Ctx,
+        raw: &RawFile,
+        text: &str,
+        path: &Path,
+    ) -> Result<CampaignSpec, SpecError> {
         // [campaign]
         let name = raw.campaign.name.get_ref().clone();
         if name.is_empty()
@@ -882,12 +934,29 @@ impl CampaignSpec {
                 );
             }
         }
+        let walk_angles = match &t.walk_angles {
+            None => WalkAngles::default(),
+            Some(a) => match WalkAngles::from_name(a.get_ref()) {
+                Some(w) => w,
+                None => {
+                    return cx.err(
+                        Some(a.span()),
+                        "turf.walk_angles",
+                        format!(
+                            "\"{}\": one of \"uniform_phi\" (eq. 16 as written, the default) or \"uniform_cone\" (uniform over the cone's solid angle)",
+                            a.get_ref()
+                        ),
+                    );
+                }
+            },
+        };
         let turf = TurfParams {
             n_tubes: *t.n_tubes.get_ref(),
             elements_per_tube: *t.elements_per_tube.get_ref(),
             element_length_um,
             walk_step_um,
             min_seed_spacing_um,
+            walk_angles,
         };
 
         // [report] -> compression need
@@ -1218,6 +1287,7 @@ impl CampaignSpec {
                         compress: compress.clone(),
                         stages: stages.clone(),
                         seed: 0,
+                        variant: String::new(),
                     };
                     let identity = hash::identity(&params);
                     params.seed = identity.seed;
@@ -1228,7 +1298,7 @@ impl CampaignSpec {
 
         let slurm = match &raw.slurm {
             None => SlurmSettings::default(),
-            Some(r) => slurm_settings(&cx, r)?,
+            Some(r) => slurm_settings(cx, r)?,
         };
 
         Ok(CampaignSpec {
@@ -1245,6 +1315,149 @@ impl CampaignSpec {
             slurm,
             ensemble,
         })
+    }
+
+    /// A campaign with `[[variant]]` tables: the file is expanded once per variant, with the
+    /// variant's `model` and `turf` entries laid over `[model]` and `[turf]`, and every
+    /// variant is validated as the whole campaign would be. Jobs are interleaved (grid
+    /// point, realization, then variant), so a partly run campaign has every variant at the
+    /// same realizations. Model-only variants share their turfs with the first variant:
+    /// the generator's seed does not depend on model parameters that do not shape the turf
+    /// (`campaign::physics::turf_seed`), so the variants are paired turf by turf.
+    fn with_variants(
+        cx: &Ctx,
+        raw: &RawFile,
+        text: &str,
+        path: &Path,
+    ) -> Result<CampaignSpec, SpecError> {
+        let first = &raw.variant[0].name;
+        if raw.ensemble.is_some() {
+            return cx.err(
+                Some(first.span()),
+                "variant",
+                "[[variant]] and [ensemble] together are not supported yet (an ensemble point would mix variants): use grid.realizations".into(),
+            );
+        }
+        let mut names: Vec<&str> = Vec::new();
+        for v in &raw.variant {
+            let n = v.name.get_ref().as_str();
+            if n.is_empty()
+                || n.len() > MAX_NAME_LEN
+                || !n
+                    .chars()
+                    .all(|c| c.is_ascii_alphanumeric() || "_-.+=".contains(c))
+            {
+                return cx.err(
+                    Some(v.name.span()),
+                    "variant.name",
+                    format!(
+                        "\"{n}\" must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ - . + ="
+                    ),
+                );
+            }
+            if names.contains(&n) {
+                return cx.err(
+                    Some(v.name.span()),
+                    "variant.name",
+                    format!("\"{n}\" is used twice"),
+                );
+            }
+            names.push(n);
+        }
+        let doc: toml::Table = toml::from_str(text).expect("the file parsed once already");
+        let mut specs: Vec<CampaignSpec> = Vec::new();
+        for v in &raw.variant {
+            let name = v.name.get_ref();
+            let mut d = doc.clone();
+            d.remove("variant");
+            for (section, entries) in [("model", &v.model), ("turf", &v.turf)] {
+                let table = d
+                    .entry(section)
+                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                    .as_table_mut()
+                    .expect("[model] and [turf] are tables (the file parsed)");
+                for (k, val) in entries {
+                    table.insert(k.clone(), val.get_ref().clone());
+                }
+            }
+            let sub = toml::to_string(&d).expect("a TOML table serialises");
+            let spec = match Self::from_str_named(&sub, path) {
+                Ok(spec) => spec,
+                Err(SpecError::Invalid { key, message, .. }) => {
+                    // Point at the override when the complaint is about one, else at the
+                    // variant's name (the combination is what fails).
+                    let own = |prefix: &str, m: &BTreeMap<String, Spanned<toml::Value>>| {
+                        key.strip_prefix(prefix)
+                            .and_then(|k| m.get(k))
+                            .map(|x| x.span())
+                    };
+                    let span = own("model.", &v.model)
+                        .or_else(|| own("turf.", &v.turf))
+                        .unwrap_or_else(|| v.name.span());
+                    return cx.err(
+                        Some(span),
+                        &format!("variant.{key}"),
+                        format!("in variant \"{name}\": {message}"),
+                    );
+                }
+                Err(e) => return Err(e),
+            };
+            if spec.jobs[0].params.compress.is_some() {
+                return cx.err(
+                    Some(first.span()),
+                    "variant",
+                    "campaigns with [[variant]] report relaxation items only for now (table1, fit18, statistics, turf, energies): the compression report groups jobs by grid point alone. For paired compressions use `turfsim scene sweep`".into(),
+                );
+            }
+            if let Some(s0) = specs.first()
+                && s0.checkpoint_every != spec.checkpoint_every
+            {
+                return cx.err(
+                    Some(v.name.span()),
+                    "variant",
+                    format!(
+                        "in variant \"{name}\": checkpoints every {} steps, the first variant every {}; set [checkpoint] every_steps to a multiple of every variant's model.jacobian_refresh_steps",
+                        spec.checkpoint_every, s0.checkpoint_every
+                    ),
+                );
+            }
+            specs.push(spec);
+        }
+        let n_jobs: usize = specs.iter().map(|s| s.jobs.len()).sum();
+        if n_jobs as u64 > MAX_JOBS {
+            return cx.err(
+                Some(first.span()),
+                "variant",
+                format!(
+                    "{} variants make {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
+                    specs.len()
+                ),
+            );
+        }
+        let per = specs[0].jobs.len();
+        let mut jobs = Vec::with_capacity(n_jobs);
+        let mut owner: BTreeMap<String, &str> = BTreeMap::new();
+        for i in 0..per {
+            for (spec, name) in specs.iter().zip(&names) {
+                let mut job = spec.jobs[i].clone();
+                if let Some(other) = owner.insert(job.identity.id.clone(), name) {
+                    let span = raw.variant.iter().find(|v| v.name.get_ref() == name);
+                    return cx.err(
+                        span.map(|v| v.name.span()),
+                        "variant",
+                        format!(
+                            "variants \"{other}\" and \"{name}\" plan the same jobs (their parameters are identical)"
+                        ),
+                    );
+                }
+                job.params.variant = name.to_string();
+                jobs.push(job);
+            }
+        }
+        let mut spec = specs.swap_remove(0);
+        spec.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        spec.jobs = jobs;
+        Ok(spec)
     }
 
     /// Ids of every job this file describes: its planned jobs, and with an `[ensemble]`

@@ -69,6 +69,11 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
         "0004_ensembles.sql",
         include_str!("../../schema/0004_ensembles.sql"),
     ),
+    (
+        5,
+        "0005_variants.sql",
+        include_str!("../../schema/0005_variants.sql"),
+    ),
 ];
 
 /// The schema version this program writes: the last migration's, so a new migration cannot
@@ -772,9 +777,9 @@ impl Store {
         for (j, (_, class)) in spec.jobs.iter().zip(&report.jobs) {
             insert_job(&tx, j, *class, spec, t).map_err(e)?;
             tx.execute(
-                "INSERT INTO campaign_jobs (campaign, job_id, active) VALUES (?1, ?2, 1)
-                 ON CONFLICT (campaign, job_id) DO UPDATE SET active = 1",
-                params![spec.name, j.identity.id],
+                "INSERT INTO campaign_jobs (campaign, job_id, active, variant) VALUES (?1, ?2, 1, ?3)
+                 ON CONFLICT (campaign, job_id) DO UPDATE SET active = 1, variant = excluded.variant",
+                params![spec.name, j.identity.id, j.params.variant],
             )
             .map_err(e)?;
         }
@@ -1294,30 +1299,33 @@ impl Store {
     }
 
     /// The jobs the latest plan of `campaign` lists: (id, params, state, final content
-    /// hash), in planning order.
+    /// hash), in planning order. `params.variant` is the label this campaign gives the job
+    /// (campaign_jobs.variant), whatever the parameters stored with the job say: a job
+    /// shared by two campaigns may carry a label in one and none in the other.
     pub fn campaign_jobs(&self, campaign: &str) -> Result<Vec<CampaignJob>, StoreError> {
         let mut stmt = self
             .conn
             .prepare(
-                "SELECT j.id, j.params_json, j.state, j.final_content_hash FROM jobs j
+                "SELECT j.id, j.params_json, j.state, j.final_content_hash, c.variant FROM jobs j
                  JOIN campaign_jobs c ON c.job_id = j.id
                  WHERE c.campaign = ?1 AND c.active = 1 ORDER BY j.seq",
             )
             .map_err(self.sql())?;
-        let rows: Vec<(String, String, String, Option<String>)> = stmt
+        let rows: Vec<(String, String, String, Option<String>, String)> = stmt
             .query_map([campaign], |r| {
-                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
             })
             .map_err(self.sql())?
             .collect::<Result<_, _>>()
             .map_err(self.sql())?;
         let mut jobs = rows
             .into_iter()
-            .map(|(id, json, state, hash)| {
-                let params = stages_of(&json).map_err(|why| StoreError::BadRow {
+            .map(|(id, json, state, hash, variant)| {
+                let mut params = stages_of(&json).map_err(|why| StoreError::BadRow {
                     path: self.path.clone(),
                     why: format!("job {id}: params_json: {why}"),
                 })?;
+                params.variant = variant;
                 Ok((id, params, state, hash))
             })
             .collect::<Result<Vec<CampaignJob>, StoreError>>()?;
@@ -1584,7 +1592,8 @@ pub(in crate::campaign) fn record_observables(
     Ok(())
 }
 
-/// Insert job `j` (and its stages) unless a job of its id exists.
+/// Insert job `j` (and its stages) unless a job of its id exists. Its `[[variant]]` label is
+/// not stored with it: that is the planning campaign's (campaign_jobs.variant).
 pub(in crate::campaign) fn insert_planned_job(
     tx: &Connection,
     j: &PlannedJob,
@@ -1592,7 +1601,9 @@ pub(in crate::campaign) fn insert_planned_job(
     keep: i64,
     t: f64,
 ) -> rusqlite::Result<()> {
-    let json = serde_json::to_string(&j.params).expect("JobParams serialises");
+    let mut params = j.params.clone();
+    params.variant.clear();
+    let json = serde_json::to_string(&params).expect("JobParams serialises");
     let n = tx.execute(
         "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
          VALUES (?1, ?2, ?3, ?4, ?5, ?6) ON CONFLICT (id) DO NOTHING",

@@ -64,6 +64,10 @@ pub struct GenerateArgs {
     /// Random-walk step w, um.
     #[arg(long, default_value_t = 1.0)]
     pub walk_step_um: f64,
+    /// How the walk's polar angle is drawn: uniform_phi (eq. 16 as written) or uniform_cone
+    /// (uniform over the cone's solid angle).
+    #[arg(long, default_value = "uniform_phi", value_parser = ["uniform_phi", "uniform_cone"])]
+    pub walk_angles: String,
     /// Model parameters (TOML with ModelParams keys); defaults are the paper's.
     #[arg(long)]
     pub params: Option<PathBuf>,
@@ -157,8 +161,12 @@ pub struct StatsOut {
     /// Connectivity gamma: contacts per unit length of a tube (2 x contacts / total tube
     /// length: every contact lies on two tubes), 1/um.
     pub connectivity: f64,
-    /// Contacts counted.
+    /// Contacts counted (merged runs of close segment pairs, each once).
     pub contacts: usize,
+    /// Close segment pairs before merging (wall distance below the cut-off r2).
+    pub close_pairs: usize,
+    /// Total tube length in the cell, um (gamma = 2 contacts / this).
+    pub tube_length_um: f64,
     /// Mean tube height, um.
     pub mean_height: f64,
     /// Mass density, g/cm^3.
@@ -189,6 +197,8 @@ pub fn stats_of(scene: &Scene) -> StatsOut {
         line_density: s.line_density_per_um2,
         connectivity: c.per_tube_length(),
         contacts: c.contacts,
+        close_pairs: c.close_pairs,
+        tube_length_um: c.tube_length_um,
         mean_height: s.mean_height_um,
         mass_density: density_to_g_per_cm3(s.mass_density_fg_per_um3),
         tubes: scene.tubes.len(),
@@ -308,6 +318,8 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
             spec.elements_per_tube = a.elements;
             spec.element_length_um = a.element_length_um;
             spec.walk_step_um = a.walk_step_um;
+            spec.walk_angles =
+                crate::turf::WalkAngles::from_name(&a.walk_angles).expect("clap checked the name");
             let (scene, report) = generate(&spec, &params)?;
             io::write_scene_atomic(&a.out, &scene)
                 .with_context(|| format!("writing {}", a.out.display()))?;
@@ -348,8 +360,8 @@ pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
                 println!("tortuosity K          {:.5} 1/um", s.k);
                 println!("line density l        {:.4} 1/um^2", s.line_density);
                 println!(
-                    "connectivity gamma    {:.5} 1/um ({} contacts)",
-                    s.connectivity, s.contacts
+                    "connectivity gamma    {:.5} 1/um ({} contacts, {} close segment pairs, {:.2} um of tube)",
+                    s.connectivity, s.contacts, s.close_pairs, s.tube_length_um
                 );
                 println!("mean height           {:.4} um", s.mean_height);
                 println!("mass density          {:.5} g/cm^3", s.mass_density);

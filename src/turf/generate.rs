@@ -310,7 +310,15 @@ pub fn generate(
     for i in 0..n {
         let mut stream = Stream::new(spec.seed, tube_stream(i));
         let mut points = vec![Vec3::new(seeds[i][0], seeds[i][1], 0.0)];
-        redraw_from(&mut points, 1, steps + 1, &mut stream, alpha, w);
+        redraw_from(
+            &mut points,
+            1,
+            steps + 1,
+            &mut stream,
+            alpha,
+            w,
+            spec.walk_angles,
+        );
         let mut redraws = 0u32;
         let mut last_span = usize::MAX;
         let mut fails_at_span = 0u32;
@@ -385,7 +393,15 @@ pub fn generate(
                 points.clear();
                 points.push(Vec3::new(new[0], new[1], 0.0));
             }
-            redraw_from(&mut points, keep, steps + 1, &mut stream, alpha, w);
+            redraw_from(
+                &mut points,
+                keep,
+                steps + 1,
+                &mut stream,
+                alpha,
+                w,
+                spec.walk_angles,
+            );
         };
         let (tube, shift, res, it) = accepted;
         report.max_projection_shift_um = report.max_projection_shift_um.max(shift);

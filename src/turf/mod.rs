@@ -17,3 +17,4 @@ pub mod walk;
 
 pub use generate::{GenerationReport, generate, tube_from_spline};
 pub use spec::{BaseTangent, RSA_JAMMING_COVERAGE, TurfError, TurfSpec};
+pub use walk::WalkAngles;

@@ -6,6 +6,7 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::walk::WalkAngles;
 use crate::integrate::StepError;
 use crate::model::ParamError;
 
@@ -74,6 +75,9 @@ pub struct TurfSpec {
     /// Direction of the clamped base tangent (default: first step direction).
     #[serde(default)]
     pub base_tangent: BaseTangent,
+    /// How the walk's polar angle is drawn (default: uniform phi, eq. 16 as written).
+    #[serde(default)]
+    pub walk_angles: WalkAngles,
     /// Walk redraws per tube that rely on rejection alone; after them every failed attempt
     /// is first offered to the local repair push (see [`crate::turf::generate`]; default 100).
     #[serde(default = "default_strict_redraws")]
@@ -98,6 +102,7 @@ impl TurfSpec {
             element_length_um: default_element_length(),
             min_seed_spacing_um: default_min_spacing(),
             base_tangent: BaseTangent::default(),
+            walk_angles: WalkAngles::default(),
             strict_redraws_per_tube: default_strict_redraws(),
             max_redraws_per_tube: default_max_redraws(),
             seed,
