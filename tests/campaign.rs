@@ -7,7 +7,7 @@ use std::time::Duration;
 
 use turfsim::campaign::ckpt;
 use turfsim::campaign::fake::FakeExecutor;
-use turfsim::campaign::store::{PlanClass, SCHEMA_VERSION, StoreError};
+use turfsim::campaign::store::{JobState, PlanClass, SCHEMA_VERSION, StoreError};
 use turfsim::campaign::{self, CampaignSpec, RunOptions, StageExecutor, Store};
 use turfsim::sim::StageKind;
 
@@ -193,7 +193,7 @@ fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_al
     assert!(
         before
             .iter()
-            .all(|(_, st, _, h)| st == "done" && h.is_some())
+            .all(|j| j.state == JobState::Done && j.final_hash.is_some())
     );
     assert_eq!(store.classify(&s).unwrap().count(PlanClass::Finished), 2);
     drop(store);
@@ -794,7 +794,7 @@ fn variant_labels_belong_to_the_planning_campaign() {
             .campaign_jobs(c)
             .unwrap()
             .into_iter()
-            .map(|(id, p, ..)| (id, p.variant))
+            .map(|j| (j.id, j.params.variant))
             .collect()
     };
     let w = labels(&store, "with");
@@ -933,7 +933,7 @@ fn a_panicking_job_fails_with_its_message_and_the_run_goes_on() {
     let store = Store::open_existing(&ledger).unwrap();
     let summaries = store.job_summaries().unwrap();
     assert!(
-        summaries.iter().all(|(_, st, _, _)| st == "failed"),
+        summaries.iter().all(|j| j.state == JobState::Failed),
         "{summaries:?}"
     );
     let conn = rusqlite::Connection::open(&ledger).unwrap();

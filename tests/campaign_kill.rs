@@ -7,7 +7,7 @@ use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output, Stdio};
 
 use turfsim::campaign::Store;
-use turfsim::campaign::store::CheckpointRow;
+use turfsim::campaign::store::{CheckpointRow, JobState};
 use turfsim::sim::StageKind;
 
 mod common;
@@ -51,9 +51,9 @@ fn finish(c: &Camp, verb: &str, args: &[&str]) -> Output {
 fn checkpoints(c: &Camp) -> Vec<(String, CheckpointRow)> {
     let s = Store::open_existing(&c.ledger).unwrap();
     let mut all = Vec::new();
-    for (id, ..) in s.job_summaries().unwrap() {
-        for r in s.checkpoints(&id).unwrap() {
-            all.push((id.clone(), r));
+    for j in s.job_summaries().unwrap() {
+        for r in s.checkpoints(&j.id).unwrap() {
+            all.push((j.id.clone(), r));
         }
     }
     all
@@ -231,9 +231,9 @@ fn two_processes_never_run_a_job_twice() {
     let s = Store::open_existing(&c.ledger).unwrap();
     let jobs = s.job_summaries().unwrap();
     assert_eq!(jobs.len(), 6);
-    for (id, state, attempt, _) in &jobs {
-        assert_eq!(state, "done");
-        assert_eq!(*attempt, 1, "job {id} was claimed {attempt} times");
+    for j in &jobs {
+        assert_eq!(j.state, JobState::Done);
+        assert_eq!(j.attempt, 1, "job {} was claimed {} times", j.id, j.attempt);
     }
     assert_eq!(final_hashes(&c.ledger), want);
 }

@@ -77,9 +77,9 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
-    for (id, _, _, hash) in store.campaign_jobs("tiny").unwrap() {
-        assert!(md.contains(&id), "job {id} not in the report");
-        assert!(hash.is_some(), "job {id} has no final hash");
+    for j in store.campaign_jobs("tiny").unwrap() {
+        assert!(md.contains(&j.id), "job {} not in the report", j.id);
+        assert!(j.final_hash.is_some(), "job {} has no final hash", j.id);
     }
     // The observables recorded with each job (what an [ensemble] decides on) are the
     // report's own numbers for that job (the same measurement, on the final state).
@@ -191,7 +191,7 @@ fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
     let jobs = store.campaign_jobs("var").unwrap();
     assert_eq!(jobs.len(), 6);
-    for (id, ..) in jobs {
-        assert!(md.contains(&id), "job {id} not in the report");
+    for j in jobs {
+        assert!(md.contains(&j.id), "job {} not in the report", j.id);
     }
 }

@@ -188,12 +188,13 @@ fn manifest(c: &Camp, id: &str) -> Option<Manifest> {
     Manifest::read(&manifest_path(&c.root, id)).unwrap()
 }
 
+/// (job id, state as stored, final content hash) of every job.
 fn states(c: &Camp) -> Vec<(String, String, Option<String>)> {
     let s = Store::open_existing(&c.ledger).unwrap();
     s.job_summaries()
         .unwrap()
         .into_iter()
-        .map(|(id, st, _, h)| (id, st, h))
+        .map(|j| (j.id, j.state.name().to_string(), j.final_hash))
         .collect()
 }
 
@@ -455,7 +456,7 @@ fn a_real_physics_task_interrupted_by_sigusr1_resumes_to_the_local_bits() {
         .unwrap()
         .job_summaries()
         .unwrap()[0]
-        .3
+        .final_hash
         .clone()
         .unwrap();
 

@@ -35,11 +35,11 @@ fn outcome(c: &Camp) -> (Vec<(String, String, String)>, String) {
         .campaign_jobs("ens")
         .unwrap()
         .into_iter()
-        .map(|(id, p, state, h)| {
+        .map(|j| {
             (
-                format!("{}/{}", p.seed_density_per_um2, p.realization),
-                id,
-                format!("{state} {}", h.unwrap_or_default()),
+                format!("{}/{}", j.params.seed_density_per_um2, j.params.realization),
+                j.id,
+                format!("{} {}", j.state, j.final_hash.unwrap_or_default()),
             )
         })
         .collect();

@@ -13,7 +13,7 @@ use std::time::{Duration, Instant};
 use super::ckpt::{self, IoError, TmpWriter};
 use super::progress::Progress;
 use super::spec::JobParams;
-use super::store::{CheckpointRow, Claim, Lease, Store, StoreError};
+use super::store::{CheckpointRow, Claim, JobState, Lease, StageProgress, Store, StoreError};
 use crate::sim::{StageKind, StageState};
 
 /// The physics behind a job, seen by the engine. Implemented for real by sim (later) and by
@@ -110,11 +110,8 @@ pub fn run(
     // Settle first: a run killed between a job's end and its point's growth resumes here.
     store.settle_ensembles()?;
     let st = store.status()?;
-    let total: u64 = ["pending", "running", "done", "failed"]
-        .iter()
-        .map(|s| st.jobs.get(*s).copied().unwrap_or(0))
-        .sum();
-    let done0 = st.jobs.get("done").copied().unwrap_or(0);
+    let total: u64 = JobState::ALL.iter().map(|s| st.count(*s)).sum();
+    let done0 = st.count(JobState::Done);
     drop(store);
     let progress = Arc::new(Progress::new(opts.bars, total, done0, opts.workers.max(1)));
     let host = host();
@@ -187,7 +184,7 @@ fn worker(
 
 /// Shared between a job's worker and its heartbeat thread.
 struct Beat {
-    progress: Mutex<Option<(u32, u64, f64)>>,
+    progress: Mutex<Option<StageProgress>>,
     lost: AtomicBool,
     stop: AtomicBool,
 }
@@ -281,8 +278,8 @@ pub fn redo(store: &mut Store, jobs: Option<&[String]>) -> Result<Vec<Redo>, Eng
         None => store
             .job_summaries()?
             .into_iter()
-            .filter(|(_, state, ..)| state == "done")
-            .map(|(id, ..)| id)
+            .filter(|j| j.state == JobState::Done)
+            .map(|j| j.id)
             .collect(),
     };
     let mut out = Vec::new();
@@ -475,7 +472,8 @@ impl JobSink for LedgerSink<'_> {
     }
 
     fn progress(&mut self, ord: u32, step: u64, rate: f64) {
-        *self.beat.progress.lock().expect("progress lock") = Some((ord, step, rate));
+        *self.beat.progress.lock().expect("progress lock") =
+            Some(StageProgress { ord, step, rate });
     }
 
     fn check(&mut self) -> Result<(), JobError> {

@@ -22,7 +22,7 @@ use rusqlite::{Connection, params};
 use serde::Serialize;
 
 use super::spec::{Ensemble, JobParams};
-use super::store::{Store, StoreError, insert_planned_job, now};
+use super::store::{JobState, Store, StoreError, insert_planned_job, now, sql_error};
 use crate::analysis::ensemble::{interval, seed_for};
 
 /// Where a point stands.
@@ -175,10 +175,7 @@ struct Evaluated {
 
 /// Evaluate every point of every ensemble campaign (reads only).
 fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError> {
-    let e = |source| StoreError::Sql {
-        path: path.to_path_buf(),
-        cause: source,
-    };
+    let e = sql_error(path);
     let configs: Vec<(String, String)> = {
         let mut q = conn
             .prepare("SELECT campaign, config_json FROM ensembles ORDER BY campaign")
@@ -203,7 +200,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                      WHERE c.campaign = ?1 ORDER BY j.seq",
                 )
                 .map_err(e)?;
-            let raw: Vec<(String, String, String, i64, i64)> = q
+            let raw: Vec<(String, String, JobState, i64, i64)> = q
                 .query_map([&campaign], |r| {
                     Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
                 })
@@ -219,7 +216,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                 rows.push(Row {
                     id,
                     params,
-                    done: state == "done",
+                    done: state == JobState::Done,
                     every,
                     keep,
                 });
@@ -327,10 +324,9 @@ impl Store {
     /// Returns each point's state (campaign, then planning order).
     pub fn settle_ensembles(&mut self) -> Result<Vec<PointReport>, StoreError> {
         let t = now();
-        let path = self.path.clone();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let points = evaluate(tx, &path)?;
+        let points = evaluate(tx, w.path())?;
         let mut out = Vec::new();
         for p in points {
             let planned = p.report.decision.planned;

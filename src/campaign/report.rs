@@ -17,7 +17,7 @@ use anyhow::Context;
 use super::ckpt;
 use super::hash::MODEL_VERSION;
 use super::spec::JobParams;
-use super::store::Store;
+use super::store::{CampaignJob, JobState, Store};
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
@@ -91,8 +91,11 @@ fn load_stage(
 pub fn collect(store: &Store, campaign: &str) -> anyhow::Result<(Vec<JobResult>, Vec<String>)> {
     let mut out = Vec::new();
     let mut missing = Vec::new();
-    for (id, params, state, _) in store.campaign_jobs(campaign)? {
-        if state != "done" {
+    for job in store.campaign_jobs(campaign)? {
+        let CampaignJob {
+            id, params, state, ..
+        } = job;
+        if state != JobState::Done {
             missing.push(format!("{} ({state})", &id[..12]));
             continue;
         }

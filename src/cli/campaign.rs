@@ -15,7 +15,7 @@ use crate::campaign::engine::short;
 use crate::campaign::slurm::{
     self, ledger::SlurmTaskStatus, options::SlurmSettings, task::TaskOutcome,
 };
-use crate::campaign::store::{PlanClass, Status};
+use crate::campaign::store::{JobState, PlanClass, Status};
 use crate::campaign::{self, CampaignSpec, RunOptions, Store};
 
 /// Campaign commands.
@@ -201,12 +201,14 @@ fn ledger_of(t: &Target) -> anyhow::Result<PathBuf> {
         // A file edited after `plan` must not be answered with the old plan's jobs.
         if ledger.exists() {
             let store = Store::open_existing(&ledger)?;
-            let (new, gone) = store.plan_difference(&spec)?;
-            if new > 0 || gone > 0 {
+            let d = store.plan_difference(&spec)?;
+            if !d.is_empty() {
                 bail!(
-                    "{} no longer matches the plan in {}: it describes {new} job(s) the plan does not have, and the plan has {gone} the file no longer describes (edited after `plan`?); run `turfsim campaign plan {}{}` first",
+                    "{} no longer matches the plan in {}: it describes {} job(s) the plan does not have, and the plan has {} the file no longer describes (edited after `plan`?); run `turfsim campaign plan {}{}` first",
                     f.display(),
                     ledger.display(),
+                    d.unplanned,
+                    d.undescribed,
                     f.display(),
                     t.db.as_ref()
                         .map_or(String::new(), |d| format!(" --db {}", d.display()))
@@ -351,13 +353,13 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
     }
     if subs.is_empty() {
         let st = store.status()?;
-        let n = |k: &str| st.jobs.get(k).copied().unwrap_or(0);
+        let n = |k| st.count(k);
         println!(
             "nothing to submit: {} done, {} running, {} failed{}, {} Slurm task(s) still open",
-            n("done"),
-            n("running"),
-            n("failed"),
-            if n("failed") > 0 {
+            n(JobState::Done),
+            n(JobState::Running),
+            n(JobState::Failed),
+            if n(JobState::Failed) > 0 {
                 " (--retry-failed submits them)"
             } else {
                 ""
@@ -578,12 +580,12 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
         }
         if resume {
             let st = s.status()?;
-            let n = |k: &str| st.jobs.get(k).copied().unwrap_or(0);
+            let n = |k| st.count(k);
             println!(
                 "resuming: {} pending, {} running (taken over once their lease expires), {} failed (not retried without --retry-failed)",
-                n("pending"),
-                n("running"),
-                n("failed")
+                n(JobState::Pending),
+                n(JobState::Running),
+                n(JobState::Failed)
             );
         }
     }
@@ -609,23 +611,27 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
 }
 
 fn print_status(st: &Status) {
-    let n = |k: &str| st.jobs.get(k).copied().unwrap_or(0);
+    let n = |k| st.count(k);
     println!("ledger: {}", st.ledger);
     println!(
         "jobs: {} pending, {} running, {} done, {} failed{}",
-        n("pending"),
-        n("running"),
-        n("done"),
-        n("failed"),
-        if n("retired") > 0 {
-            format!(" ({} retired, not run)", n("retired"))
+        n(JobState::Pending),
+        n(JobState::Running),
+        n(JobState::Done),
+        n(JobState::Failed),
+        if st.retired() > 0 {
+            format!(" ({} retired, not run)", st.retired())
         } else {
             String::new()
         }
     );
     println!(
         "{:<10} {:>8} {:>8} {:>8} {:>8}",
-        "stage", "pending", "running", "done", "failed"
+        "stage",
+        JobState::Pending,
+        JobState::Running,
+        JobState::Done,
+        JobState::Failed
     );
     for s in &st.stages {
         println!(
@@ -673,14 +679,16 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
     println!("slurm:");
     println!("  {:<10} {:<12}  {:<32} slurm", "task", "job", "ledger");
     for t in tasks {
-        let ours = match (t.job_state.as_str(), &t.stage) {
-            ("running", Some(stage)) => format!(
+        let ours = match (t.job_state, &t.stage) {
+            (JobState::Running, Some(stage)) => format!(
                 "running {stage} {}/{}",
                 t.step.map_or("-".into(), |x| x.to_string()),
                 t.steps_total.map_or("-".into(), |x| x.to_string())
             ),
             (s, _) => match t.manifest_state.as_deref() {
-                Some("interrupted") if s == "pending" => "pending (interrupted)".to_string(),
+                Some("interrupted") if s == JobState::Pending => {
+                    "pending (interrupted)".to_string()
+                }
                 _ => s.to_string(),
             },
         };
@@ -722,11 +730,7 @@ fn redo(a: RedoArgs) -> anyhow::Result<()> {
     }
     let ledger = ledger_of(&a.target)?;
     let mut store = Store::open_existing(&ledger)?;
-    let ids: Vec<String> = store
-        .job_summaries()?
-        .into_iter()
-        .map(|(id, ..)| id)
-        .collect();
+    let ids: Vec<String> = store.job_summaries()?.into_iter().map(|j| j.id).collect();
     let mut named = Vec::new();
     for want in &a.jobs {
         if want.len() < 6 {

@@ -10,6 +10,7 @@ use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};
 
 use turfsim::campaign::Store;
+use turfsim::campaign::store::JobState;
 
 /// A small campaign for the fake executor (`TURFSIM_EXECUTOR=fake`): 8 tubes of 6
 /// elements, a 1 ns step, compression at 1 m/s, a checkpoint every 24 steps, `sigma_b`
@@ -233,9 +234,9 @@ pub fn final_hashes(ledger: &Path) -> Vec<(String, String)> {
     s.job_summaries()
         .unwrap()
         .into_iter()
-        .map(|(id, state, _, h)| {
-            assert_eq!(state, "done", "job {id}");
-            (id, h.expect("final hash"))
+        .map(|j| {
+            assert_eq!(j.state, JobState::Done, "job {}", j.id);
+            (j.id, j.final_hash.expect("final hash"))
         })
         .collect()
 }

@@ -9,7 +9,8 @@ use super::manifest::{Manifest, TaskState};
 use super::queue::{TaskView, is_active, is_failure};
 use crate::campaign::spec::JobParams;
 use crate::campaign::store::{
-    CheckpointRow, Store, StoreError, check_executor, now, record_observables, upsert_checkpoint,
+    CheckpointRow, JobState, Store, StoreError, check_executor, now, record_observables,
+    upsert_checkpoint,
 };
 use crate::sim::StageKind;
 
@@ -57,7 +58,7 @@ pub struct TaskRow {
     /// State of that manifest.
     pub manifest_state: Option<String>,
     /// The job's state in the ledger.
-    pub job_state: String,
+    pub job_state: JobState,
 }
 
 impl TaskRow {
@@ -97,7 +98,7 @@ pub struct SlurmTaskStatus {
     /// Slurm may still run it.
     pub open: bool,
     /// The job's state in the ledger.
-    pub job_state: String,
+    pub job_state: JobState,
     /// Running stage, step and steps in all (ledger).
     pub stage: Option<String>,
     /// Stage step.
@@ -155,29 +156,37 @@ const RUNNABLE: &str = "
        AND NOT EXISTS (SELECT 1 FROM slurm_tasks t WHERE t.job_id = j.id AND t.open = 1)
      ORDER BY j.seq LIMIT ?4";
 
-type RunnableRow = (String, String, i64, i64);
+/// A job a submission may take ([`RUNNABLE`]).
+struct Runnable {
+    /// Job id.
+    id: String,
+    /// Its parameters, as stored (`jobs.params_json`).
+    params_json: String,
+    /// Checkpoint interval, steps (as stored).
+    ckpt_every: i64,
+    /// Mid-stage checkpoints kept (as stored).
+    ckpt_keep: i64,
+}
 
 fn runnable(
     conn: &Connection,
     campaign: &str,
     retry_failed: bool,
     max: usize,
-) -> rusqlite::Result<Vec<RunnableRow>> {
+) -> rusqlite::Result<Vec<Runnable>> {
     let mut stmt = conn.prepare(RUNNABLE)?;
     let rows = stmt.query_map(params![campaign, now(), retry_failed, max as i64], |r| {
-        Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?))
+        Ok(Runnable {
+            id: r.get(0)?,
+            params_json: r.get(1)?,
+            ckpt_every: r.get(2)?,
+            ckpt_keep: r.get(3)?,
+        })
     })?;
     rows.collect()
 }
 
 impl Store {
-    pub(in crate::campaign) fn e(&self) -> impl Fn(rusqlite::Error) -> StoreError + '_ {
-        move |source| StoreError::Sql {
-            path: self.path.clone(),
-            cause: source,
-        }
-    }
-
     /// Ids of the jobs a submission would take now: pending (or held by a dead local
     /// worker; failed ones too with `retry_failed`), in no open Slurm task.
     pub fn slurm_runnable(
@@ -187,9 +196,9 @@ impl Store {
     ) -> Result<Vec<String>, StoreError> {
         Ok(
             runnable(&self.conn, campaign, retry_failed, i64::MAX as usize)
-                .map_err(self.e())?
+                .map_err(self.sql())?
                 .into_iter()
-                .map(|r| r.0)
+                .map(|r| r.id)
                 .collect(),
         )
     }
@@ -204,11 +213,10 @@ impl Store {
         retry_failed: bool,
         executor: &str,
     ) -> Result<Option<Reservation>, StoreError> {
-        let path = self.path.clone();
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        check_executor(tx, &path, executor)?;
+        check_executor(tx, w.path(), executor)?;
         let rows = runnable(tx, campaign, retry_failed, max).map_err(e)?;
         if rows.is_empty() {
             return Ok(None);
@@ -226,7 +234,13 @@ impl Store {
         )
         .map_err(e)?;
         let mut jobs = Vec::new();
-        for (index, (id, json, every, keep)) in rows.into_iter().enumerate() {
+        for (index, r) in rows.into_iter().enumerate() {
+            let Runnable {
+                id,
+                params_json,
+                ckpt_every,
+                ckpt_keep,
+            } = r;
             tx.execute(
                 "INSERT INTO slurm_tasks (submission, task_index, job_id) VALUES (?1, ?2, ?3)",
                 params![submission, index as i64, id],
@@ -251,8 +265,8 @@ impl Store {
             )
             .map_err(e)?;
             let params: JobParams =
-                serde_json::from_str(&json).map_err(|err| StoreError::BadRow {
-                    path: path.clone(),
+                serde_json::from_str(&params_json).map_err(|err| StoreError::BadRow {
+                    path: w.path().to_path_buf(),
                     why: format!("job {id}: params_json: {err}"),
                 })?;
             let checkpoints = checkpoints_in(tx, &id).map_err(e)?;
@@ -260,8 +274,8 @@ impl Store {
                 index: index as u32,
                 job_id: id,
                 params,
-                ckpt_every: every.max(1) as u64,
-                ckpt_keep: keep.max(1) as u32,
+                ckpt_every: ckpt_every.max(1) as u64,
+                ckpt_keep: ckpt_keep.max(1) as u32,
                 checkpoints,
             });
         }
@@ -282,7 +296,7 @@ impl Store {
                  WHERE id = ?1",
                 params![submission, array_job_id, cluster],
             )
-            .map_err(self.e())?;
+            .map_err(self.sql())?;
         Ok(())
     }
 
@@ -321,7 +335,7 @@ impl Store {
                          (SELECT MAX(u.submission) FROM slurm_tasks u WHERE u.job_id = t.job_id)))
                   ORDER BY t.submission, t.task_index",
             )
-            .map_err(self.e())?;
+            .map_err(self.sql())?;
         let rows = stmt
             .query_map([], |r| {
                 Ok(TaskRow {
@@ -335,8 +349,8 @@ impl Store {
                     job_state: r.get(7)?,
                 })
             })
-            .map_err(self.e())?;
-        rows.collect::<Result<_, _>>().map_err(self.e())
+            .map_err(self.sql())?;
+        rows.collect::<Result<_, _>>().map_err(self.sql())
     }
 
     /// Merge a task's manifest (if it is newer than the last merged write of that task):
@@ -360,7 +374,7 @@ impl Store {
                 [&t.job_id],
                 |r| r.get(0),
             )
-            .map_err(self.e())?;
+            .map_err(self.sql())?;
         let refused;
         let m = match (&m.executor, &recorded) {
             (Some(ran), Some(rec)) if ran != rec => {
@@ -394,97 +408,14 @@ impl Store {
             upsert_checkpoint(tx, &t.job_id, &c.row, &c.status, c.note.as_deref(), now_t)
                 .map_err(e)?;
         }
-        let state: String = tx
+        let state: JobState = tx
             .query_row("SELECT state FROM jobs WHERE id = ?1", [&t.job_id], |r| {
                 r.get(0)
             })
             .map_err(e)?;
         // A closed task's late news of running changes nothing: Slurm no longer runs it.
-        if state != "done" && (t.open || m.state != TaskState::Running) {
-            let worker = format!(
-                "slurm {}_{} on {}",
-                m.slurm
-                    .array_job_id
-                    .as_deref()
-                    .or(t.array_job_id.as_deref())
-                    .unwrap_or("?"),
-                t.index,
-                m.host
-            );
-            if let Some(p) = &m.stage {
-                tx.execute(
-                    "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?3)
-                     WHERE job_id = ?1 AND ord < ?2 AND state <> 'done'",
-                    params![t.job_id, p.ord, now_t],
-                )
-                .map_err(e)?;
-                let stage_state = match (m.state, p.done) {
-                    (TaskState::Done, _) | (_, true) => "done",
-                    (TaskState::Running, false) => "running",
-                    (TaskState::Failed, false) => "failed",
-                    (TaskState::Interrupted, false) => "pending",
-                };
-                tx.execute(
-                    "UPDATE job_stages SET state = ?3, step = ?4, steps_total = ?5, rate = COALESCE(?6, rate),
-                            started_at = COALESCE(started_at, ?7),
-                            finished_at = CASE WHEN ?3 = 'done' THEN COALESCE(finished_at, ?7) ELSE NULL END
-                     WHERE job_id = ?1 AND ord = ?2",
-                    params![
-                        t.job_id,
-                        p.ord,
-                        stage_state,
-                        p.step as i64,
-                        p.steps_total as i64,
-                        p.rate,
-                        now_t
-                    ],
-                )
-                .map_err(e)?;
-            }
-            match m.state {
-                TaskState::Running => tx.execute(
-                    "UPDATE jobs SET state = 'running', worker = ?2, heartbeat_at = ?3, lease_until = NULL,
-                            error = NULL
-                     WHERE id = ?1",
-                    params![t.job_id, worker, m.updated_at],
-                ),
-                TaskState::Done => {
-                    tx.execute(
-                        "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2)
-                         WHERE job_id = ?1",
-                        params![t.job_id, now_t],
-                    )
-                    .map_err(e)?;
-                    let obs: Vec<(String, f64)> = m
-                        .observables
-                        .iter()
-                        .map(|(n, v)| (n.clone(), v.unwrap_or(f64::NAN)))
-                        .collect();
-                    record_observables(tx, &t.job_id, &obs).map_err(e)?;
-                    tx.execute(
-                        "UPDATE jobs SET state = 'done', worker = ?2, final_content_hash = ?3,
-                                finished_at = ?4, lease_until = NULL, error = NULL, heartbeat_at = ?4
-                         WHERE id = ?1",
-                        params![t.job_id, worker, m.final_content_hash, m.updated_at],
-                    )
-                }
-                TaskState::Failed => tx.execute(
-                    "UPDATE jobs SET state = 'failed', worker = ?2, error = ?3, finished_at = ?4,
-                            lease_until = NULL
-                     WHERE id = ?1",
-                    params![
-                        t.job_id,
-                        worker,
-                        m.error.as_deref().unwrap_or("failed"),
-                        m.updated_at
-                    ],
-                ),
-                TaskState::Interrupted => tx.execute(
-                    "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL WHERE id = ?1",
-                    [&t.job_id],
-                ),
-            }
-            .map_err(e)?;
+        if state != JobState::Done && (t.open || m.state != TaskState::Running) {
+            merge_task_state(tx, t, m, now_t).map_err(e)?;
         }
         tx.execute(
             "UPDATE slurm_tasks SET manifest_seq = ?3, manifest_state = ?4,
@@ -542,7 +473,7 @@ impl Store {
         .map_err(e)?;
         let mut said = None;
         if t.open && !is_active(state) {
-            let (manifest_state, job_state): (Option<String>, String) = tx
+            let (manifest_state, job_state): (Option<String>, JobState) = tx
                 .query_row(
                     "SELECT t.manifest_state, j.state FROM slurm_tasks t JOIN jobs j ON j.id = t.job_id
                      WHERE t.submission = ?1 AND t.task_index = ?2",
@@ -558,9 +489,9 @@ impl Store {
             } else {
                 format!("ended {state}{exit}")
             };
-            let note = if job_state == "done" || job_state == "failed" {
+            let note = if matches!(job_state, JobState::Done | JobState::Failed) {
                 // The manifest said how it ended; nothing to add unless Slurm disagrees.
-                if job_state == "done" && state == "COMPLETED" {
+                if job_state == JobState::Done && state == "COMPLETED" {
                     String::new()
                 } else {
                     format!("task {} {how}", t.slurm_name())
@@ -628,7 +559,7 @@ impl Store {
                 |r| r.get(0),
             )
             .optional()
-            .map_err(self.e())
+            .map_err(self.sql())
     }
 
     /// Submissions still marked reserved (sbatch's answer never recorded) for longer than
@@ -639,11 +570,11 @@ impl Store {
             .prepare(
                 "SELECT id FROM slurm_submissions WHERE state = 'reserved' AND submitted_at < ?1",
             )
-            .map_err(self.e())?;
+            .map_err(self.sql())?;
         let rows = stmt
             .query_map([now() - secs], |r| r.get(0))
-            .map_err(self.e())?;
-        rows.collect::<Result<_, _>>().map_err(self.e())
+            .map_err(self.sql())?;
+        rows.collect::<Result<_, _>>().map_err(self.sql())
     }
 
     /// Open tasks.
@@ -653,7 +584,7 @@ impl Store {
                 r.get::<_, i64>(0)
             })
             .map(|n| n as u64)
-            .map_err(self.e())
+            .map_err(self.sql())
     }
 
     /// Whether any submission was ever made (read-only opens of an old ledger: false).
@@ -664,7 +595,7 @@ impl Store {
             })
             .optional()
             .map(|v| v.unwrap_or(false))
-            .map_err(self.e())
+            .map_err(self.sql())
     }
 
     /// Tasks of the submissions that are still open, and of the latest one: Slurm's state
@@ -687,7 +618,7 @@ impl Store {
                      OR s.id = (SELECT MAX(id) FROM slurm_submissions)
                   ORDER BY t.submission, t.task_index",
             )
-            .map_err(self.e())?;
+            .map_err(self.sql())?;
         let rows = stmt
             .query_map([now()], |r| {
                 Ok(SlurmTaskStatus {
@@ -713,7 +644,100 @@ impl Store {
                     note: r.get(19)?,
                 })
             })
-            .map_err(self.e())?;
-        rows.collect::<Result<_, _>>().map_err(self.e())
+            .map_err(self.sql())?;
+        rows.collect::<Result<_, _>>().map_err(self.sql())
     }
+}
+
+/// The ledger's side of a merged manifest `m` of task `t` (checkpoints aside): the stage it
+/// reached (earlier stages done), and the job's state with its worker, observables and
+/// final hash or error.
+fn merge_task_state(
+    tx: &Connection,
+    t: &TaskRow,
+    m: &Manifest,
+    now_t: f64,
+) -> rusqlite::Result<()> {
+    let worker = format!(
+        "slurm {}_{} on {}",
+        m.slurm
+            .array_job_id
+            .as_deref()
+            .or(t.array_job_id.as_deref())
+            .unwrap_or("?"),
+        t.index,
+        m.host
+    );
+    if let Some(p) = &m.stage {
+        tx.execute(
+            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?3)
+             WHERE job_id = ?1 AND ord < ?2 AND state <> 'done'",
+            params![t.job_id, p.ord, now_t],
+        )?;
+        let stage_state = match (m.state, p.done) {
+            (TaskState::Done, _) | (_, true) => JobState::Done,
+            (TaskState::Running, false) => JobState::Running,
+            (TaskState::Failed, false) => JobState::Failed,
+            (TaskState::Interrupted, false) => JobState::Pending,
+        };
+        tx.execute(
+            "UPDATE job_stages SET state = ?3, step = ?4, steps_total = ?5, rate = COALESCE(?6, rate),
+                    started_at = COALESCE(started_at, ?7),
+                    finished_at = CASE WHEN ?8 THEN COALESCE(finished_at, ?7) ELSE NULL END
+             WHERE job_id = ?1 AND ord = ?2",
+            params![
+                t.job_id,
+                p.ord,
+                stage_state,
+                p.step as i64,
+                p.steps_total as i64,
+                p.rate,
+                now_t,
+                stage_state == JobState::Done
+            ],
+        )?;
+    }
+    match m.state {
+        TaskState::Running => tx.execute(
+            "UPDATE jobs SET state = 'running', worker = ?2, heartbeat_at = ?3, lease_until = NULL,
+                    error = NULL
+             WHERE id = ?1",
+            params![t.job_id, worker, m.updated_at],
+        ),
+        TaskState::Done => {
+            tx.execute(
+                "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2)
+                 WHERE job_id = ?1",
+                params![t.job_id, now_t],
+            )?;
+            let obs: Vec<(String, f64)> = m
+                .observables
+                .iter()
+                .map(|(n, v)| (n.clone(), v.unwrap_or(f64::NAN)))
+                .collect();
+            record_observables(tx, &t.job_id, &obs)?;
+            tx.execute(
+                "UPDATE jobs SET state = 'done', worker = ?2, final_content_hash = ?3,
+                        finished_at = ?4, lease_until = NULL, error = NULL, heartbeat_at = ?4
+                 WHERE id = ?1",
+                params![t.job_id, worker, m.final_content_hash, m.updated_at],
+            )
+        }
+        TaskState::Failed => tx.execute(
+            "UPDATE jobs SET state = 'failed', worker = ?2, error = ?3, finished_at = ?4,
+                    lease_until = NULL
+             WHERE id = ?1",
+            params![
+                t.job_id,
+                worker,
+                m.error.as_deref().unwrap_or("failed"),
+                m.updated_at
+            ],
+        ),
+        TaskState::Interrupted => tx.execute(
+            "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL WHERE id = ?1",
+            [&t.job_id],
+        ),
+    }?;
+    Ok(())
 }

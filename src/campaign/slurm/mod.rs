@@ -52,6 +52,7 @@ use self::script::{ScriptInput, sbatch_script};
 use self::task::{submission_dir, tasks_path};
 use super::Store;
 use super::ckpt;
+use super::store::JobState;
 
 /// Largest array when Slurm cannot be asked (its default MaxArraySize is 1001).
 pub const DEFAULT_MAX_ARRAY_SIZE: u32 = 1001;
@@ -235,10 +236,7 @@ pub fn dry_run(
             [],
             |r| r.get(0),
         )
-        .map_err(|source| super::store::StoreError::Sql {
-            path: store.path().to_path_buf(),
-            cause: source,
-        })?;
+        .map_err(store.sql())?;
     let dir = submission_dir(&root, next);
     let bin = turfsim_binary(settings)?;
     let executor = std::env::var("TURFSIM_EXECUTOR").ok();
@@ -359,13 +357,13 @@ pub fn collect_until_done(
             say(n);
         }
         let st = store.status()?;
-        let n = |k: &str| st.jobs.get(k).copied().unwrap_or(0);
+        let n = |k| st.count(k);
         let line = format!(
             "jobs: {} pending, {} running, {} done, {} failed; Slurm tasks open: {}",
-            n("pending"),
-            n("running"),
-            n("done"),
-            n("failed"),
+            n(JobState::Pending),
+            n(JobState::Running),
+            n(JobState::Done),
+            n(JobState::Failed),
             rep.open
         );
         if line != last {

@@ -1,0 +1,357 @@
+//! Claims and leases: a worker claims a job ([`Claim`]) under a [`Lease`] that heartbeats
+//! extend and that fences its every write; the end of a job (done with its final hash and
+//! observables, or failed); a finished job set back to be redone; the executor recorded
+//! with the jobs.
+
+use std::path::Path;
+use std::time::Duration;
+
+use rusqlite::{Connection, OptionalExtension, params};
+
+use super::{JobState, Store, StoreError, now, sql_error, stages_of};
+use crate::campaign::spec::JobParams;
+
+/// A worker's hold on a job; every write is fenced on it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct Lease {
+    /// Job id.
+    pub job_id: String,
+    /// Worker name (host:pid:index).
+    pub worker: String,
+    /// Claim number (fence token).
+    pub attempt: i64,
+}
+
+/// A claimed job.
+#[derive(Debug, Clone)]
+pub struct Claim {
+    /// The lease.
+    pub lease: Lease,
+    /// Parameters.
+    pub params: JobParams,
+    /// Checkpoint interval, steps.
+    pub ckpt_every: u64,
+    /// Mid-stage checkpoints kept.
+    pub ckpt_keep: u32,
+    /// The worker whose expired lease this claim took over, if any.
+    pub reclaimed_from: Option<String>,
+    /// State before the claim (pending, or running under an expired lease).
+    pub previous_state: JobState,
+}
+
+/// Where the running stage of a leased job stands, recorded by a heartbeat.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StageProgress {
+    /// Stage position in the job's stage list.
+    pub ord: u32,
+    /// Stage step reached.
+    pub step: u64,
+    /// Steps per second.
+    pub rate: f64,
+}
+
+impl Store {
+    /// Claim the next runnable job (pending, or running with an expired lease) of any
+    /// campaign's current plan, for `lease`, to be run by `executor` (recorded with the job;
+    /// refused with [`StoreError::ExecutorMix`] when the ledger holds another's jobs).
+    pub fn claim(
+        &mut self,
+        worker: &str,
+        lease: Duration,
+        executor: &str,
+    ) -> Result<Option<Claim>, StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        check_executor(tx, w.path(), executor)?;
+        let prev: Option<(i64, JobState, Option<String>)> = tx
+            .query_row(
+                "SELECT seq, state, worker FROM jobs j
+                 WHERE (j.state = 'pending' OR (j.state = 'running' AND j.lease_until < ?1))
+                   AND EXISTS (SELECT 1 FROM campaign_jobs c WHERE c.job_id = j.id AND c.active = 1)
+                   AND NOT EXISTS (SELECT 1 FROM slurm_tasks t WHERE t.job_id = j.id AND t.open = 1)
+                 ORDER BY seq LIMIT 1",
+                [t],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+            )
+            .optional()
+            .map_err(e)?;
+        let Some((seq, previous_state, previous_worker)) = prev else {
+            return Ok(None);
+        };
+        let (id, params_json, every, keep, attempt): (String, String, i64, i64, i64) = tx
+            .query_row(
+                "UPDATE jobs SET state = 'running', worker = ?2, attempt = attempt + 1,
+                        lease_until = ?3, heartbeat_at = ?4, error = NULL, executor = ?5
+                 WHERE seq = ?1 AND (state = 'pending' OR (state = 'running' AND lease_until < ?4))
+                 RETURNING id, params_json, ckpt_every, ckpt_keep, attempt",
+                params![seq, worker, t + lease.as_secs_f64(), t, executor],
+                |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
+            )
+            .map_err(e)?;
+        tx.execute(
+            "UPDATE job_stages SET state = 'pending', rate = NULL WHERE job_id = ?1 AND state IN ('running', 'failed')",
+            [&id],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        let params = stages_of(&params_json).map_err(|why| StoreError::BadRow {
+            path: self.path.clone(),
+            why: format!("job {id}: params_json: {why}"),
+        })?;
+        Ok(Some(Claim {
+            lease: Lease {
+                job_id: id,
+                worker: worker.to_string(),
+                attempt,
+            },
+            params,
+            ckpt_every: every.max(1) as u64,
+            ckpt_keep: keep.max(1) as u32,
+            reclaimed_from: if previous_state == JobState::Running {
+                previous_worker
+            } else {
+                None
+            },
+            previous_state,
+        }))
+    }
+
+    /// Refuse `executor` when the ledger records another one for any job
+    /// ([`StoreError::ExecutorMix`]); a run checks this before it starts.
+    pub fn check_executor(&self, executor: &str) -> Result<(), StoreError> {
+        check_executor(&self.conn, &self.path, executor)
+    }
+
+    /// The executors recorded in the ledger (sorted; empty when no job has started).
+    pub fn executors(&self) -> Result<Vec<String>, StoreError> {
+        let mut q = self
+            .conn
+            .prepare(
+                "SELECT DISTINCT executor FROM jobs WHERE executor IS NOT NULL ORDER BY executor",
+            )
+            .map_err(self.sql())?;
+        let rows = q
+            .query_map([], |r| r.get::<_, String>(0))
+            .map_err(self.sql())?
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(self.sql())?;
+        Ok(rows)
+    }
+
+    /// Number of current-plan jobs held by a live lease (another worker is on them).
+    pub fn live_leases(&self) -> Result<u64, StoreError> {
+        self.conn
+            .query_row(
+                "SELECT COUNT(*) FROM jobs j WHERE j.state = 'running' AND j.lease_until >= ?1
+                   AND EXISTS (SELECT 1 FROM campaign_jobs c WHERE c.job_id = j.id AND c.active = 1)",
+                [now()],
+                |r| r.get::<_, i64>(0),
+            )
+            .map(|n| n as u64)
+            .map_err(self.sql())
+    }
+
+    /// Extend the lease and record progress; Err(LeaseLost) if the lease is gone.
+    pub fn heartbeat(
+        &mut self,
+        lease: &Lease,
+        extend: Duration,
+        progress: Option<StageProgress>,
+    ) -> Result<(), StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        if !fence(tx, lease, t, extend).map_err(e)? {
+            return Err(StoreError::LeaseLost(lease.job_id.clone()));
+        }
+        if let Some(StageProgress { ord, step, rate }) = progress {
+            tx.execute(
+                "UPDATE job_stages SET step = ?3, rate = ?4 WHERE job_id = ?1 AND ord = ?2 AND state = 'running'",
+                params![lease.job_id, ord, step as i64, rate],
+            )
+            .map_err(e)?;
+        }
+        w.commit()?;
+        Ok(())
+    }
+
+    /// Mark the job done with the content hash of its final state.
+    ///
+    /// Returns the final hash the job had before when it differs from this one (a job
+    /// redone by [`Store::redo_job`] must end where it ended: anything else is a
+    /// reproducibility defect the caller reports).
+    pub fn job_done(
+        &mut self,
+        lease: &Lease,
+        final_content_hash: &str,
+        observables: &[(String, f64)],
+    ) -> Result<Option<String>, StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let before: Option<String> = tx
+            .query_row(
+                "SELECT final_content_hash FROM jobs WHERE id = ?1",
+                [&lease.job_id],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(e)?
+            .flatten();
+        let n = tx
+            .execute(
+                "UPDATE jobs SET state = 'done', final_content_hash = ?4, finished_at = ?5, lease_until = NULL
+                 WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
+                params![lease.job_id, lease.worker, lease.attempt, final_content_hash, t],
+            )
+            .map_err(e)?;
+        if n != 1 {
+            return Err(StoreError::LeaseLost(lease.job_id.clone()));
+        }
+        record_observables(tx, &lease.job_id, observables).map_err(e)?;
+        tx.execute(
+            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2) WHERE job_id = ?1",
+            params![lease.job_id, t],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        Ok(before.filter(|b| b != final_content_hash))
+    }
+
+    /// Set a finished (or failed) job back to pending so that the next run redoes it from
+    /// its newest good checkpoint; `bad` are its checkpoints found damaged (id, why), marked
+    /// bad first; stages from `from_ord` on are pending again. The recorded final hash is
+    /// kept: the redone job is checked against it ([`Store::job_done`]). Refused (false)
+    /// for a job held by a live worker or an open Slurm task.
+    pub fn redo_job(
+        &mut self,
+        job_id: &str,
+        bad: &[(i64, String)],
+        from_ord: u32,
+    ) -> Result<bool, StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let busy: bool = tx
+            .query_row(
+                "SELECT (state = 'running' AND COALESCE(lease_until, 0) >= ?2)
+                     OR EXISTS (SELECT 1 FROM slurm_tasks s WHERE s.job_id = ?1 AND s.open = 1)
+                 FROM jobs WHERE id = ?1",
+                params![job_id, t],
+                |r| r.get(0),
+            )
+            .map_err(e)?;
+        if busy {
+            return Ok(false);
+        }
+        for (id, why) in bad {
+            tx.execute(
+                "UPDATE checkpoints SET status = 'bad', note = ?2 WHERE id = ?1",
+                params![id, why],
+            )
+            .map_err(e)?;
+        }
+        tx.execute(
+            "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL, error = NULL,
+                    finished_at = NULL
+             WHERE id = ?1",
+            [job_id],
+        )
+        .map_err(e)?;
+        tx.execute(
+            "UPDATE job_stages SET state = 'pending', finished_at = NULL, rate = NULL
+             WHERE job_id = ?1 AND ord >= ?2",
+            params![job_id, from_ord],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        Ok(true)
+    }
+
+    /// Mark the job failed with its error (the running stage, if any, too).
+    pub fn job_failed(&mut self, lease: &Lease, error: &str) -> Result<(), StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let n = tx
+            .execute(
+                "UPDATE jobs SET state = 'failed', error = ?4, finished_at = ?5, lease_until = NULL
+                 WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
+                params![lease.job_id, lease.worker, lease.attempt, error, t],
+            )
+            .map_err(e)?;
+        if n != 1 {
+            return Err(StoreError::LeaseLost(lease.job_id.clone()));
+        }
+        tx.execute(
+            "UPDATE job_stages SET state = 'failed' WHERE job_id = ?1 AND state = 'running'",
+            [&lease.job_id],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        Ok(())
+    }
+}
+
+/// Refuse `executor` when the ledger records another one for any job (inside the write
+/// transaction that then records it).
+pub(in crate::campaign) fn check_executor(
+    conn: &Connection,
+    path: &Path,
+    executor: &str,
+) -> Result<(), StoreError> {
+    let other: Option<String> = conn
+        .query_row(
+            "SELECT executor FROM jobs WHERE executor IS NOT NULL AND executor <> ?1 LIMIT 1",
+            [executor],
+            |r| r.get(0),
+        )
+        .optional()
+        .map_err(sql_error(path))?;
+    match other {
+        Some(recorded) => Err(StoreError::ExecutorMix {
+            path: path.to_path_buf(),
+            recorded,
+            this: executor.to_string(),
+        }),
+        None => Ok(()),
+    }
+}
+
+/// Extend the lease if still held; false when it is not.
+pub(super) fn fence(
+    conn: &Connection,
+    lease: &Lease,
+    t: f64,
+    extend: Duration,
+) -> rusqlite::Result<bool> {
+    let n = conn.execute(
+        "UPDATE jobs SET lease_until = ?4, heartbeat_at = ?5
+         WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
+        params![
+            lease.job_id,
+            lease.worker,
+            lease.attempt,
+            t + extend.as_secs_f64(),
+            t
+        ],
+    )?;
+    Ok(n == 1)
+}
+
+/// Replace the recorded observables of `job_id` (NaN stored as NULL).
+pub(in crate::campaign) fn record_observables(
+    tx: &Connection,
+    job_id: &str,
+    observables: &[(String, f64)],
+) -> rusqlite::Result<()> {
+    tx.execute("DELETE FROM job_observables WHERE job_id = ?1", [job_id])?;
+    for (name, v) in observables {
+        tx.execute(
+            "INSERT INTO job_observables (job_id, name, value) VALUES (?1, ?2, ?3)",
+            params![job_id, name, v.is_finite().then_some(*v)],
+        )?;
+    }
+    Ok(())
+}

@@ -1,0 +1,295 @@
+//! Reads: the ledger's [`Status`] (one query), the jobs of a campaign's current plan
+//! ([`CampaignJob`], for reports) and every job in planning order ([`JobSummary`], for
+//! redo and tests).
+
+use std::collections::BTreeMap;
+
+use super::{JobState, Store, StoreError, now, stages_of};
+use crate::campaign::spec::JobParams;
+use crate::sim::StageKind;
+
+/// Status of the ledger, from one query.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct Status {
+    /// Ledger file.
+    pub ledger: String,
+    /// Job counts by state (pending, running, done, failed; `retired` for jobs no current plan lists).
+    pub jobs: BTreeMap<String, u64>,
+    /// Per stage (pipeline order): counts by state.
+    pub stages: Vec<StageCounts>,
+    /// Running jobs.
+    pub running: Vec<RunningJob>,
+    /// Failed jobs.
+    pub failed: Vec<FailedJob>,
+}
+
+impl Status {
+    /// Jobs of the current plans in `state`.
+    pub fn count(&self, state: JobState) -> u64 {
+        self.jobs.get(state.name()).copied().unwrap_or(0)
+    }
+
+    /// Jobs no current plan lists.
+    pub fn retired(&self) -> u64 {
+        self.jobs.get("retired").copied().unwrap_or(0)
+    }
+}
+
+/// Counts of one stage.
+#[derive(Debug, Clone, Default, serde::Serialize)]
+pub struct StageCounts {
+    /// Stage name.
+    pub stage: String,
+    /// Not started.
+    pub pending: u64,
+    /// In progress.
+    pub running: u64,
+    /// Finished.
+    pub done: u64,
+    /// Failed.
+    pub failed: u64,
+}
+
+/// A running job.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct RunningJob {
+    /// Job id.
+    pub id: String,
+    /// Current stage (None between stages).
+    pub stage: Option<String>,
+    /// Stage step.
+    pub step: Option<u64>,
+    /// Stage steps in all.
+    pub steps_total: Option<u64>,
+    /// Steps per second.
+    pub rate: Option<f64>,
+    /// Worker.
+    pub worker: Option<String>,
+    /// Seconds since the last heartbeat.
+    pub heartbeat_age_s: Option<f64>,
+    /// The lease has expired (the worker is probably dead; the job will be reclaimed).
+    pub lease_expired: bool,
+}
+
+/// A failed job.
+#[derive(Debug, Clone, serde::Serialize)]
+pub struct FailedJob {
+    /// Job id.
+    pub id: String,
+    /// Stage that failed (None if before any stage).
+    pub stage: Option<String>,
+    /// The error.
+    pub error: String,
+}
+
+/// A job as listed by [`Store::job_summaries`].
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct JobSummary {
+    /// Job id.
+    pub id: String,
+    /// State.
+    pub state: JobState,
+    /// Claims so far.
+    pub attempt: i64,
+    /// Content hash of the final state (done jobs; kept while a job is redone).
+    pub final_hash: Option<String>,
+}
+
+/// A job of a campaign's current plan, as listed by [`Store::campaign_jobs`].
+#[derive(Debug, Clone)]
+pub struct CampaignJob {
+    /// Job id.
+    pub id: String,
+    /// Parameters.
+    pub params: JobParams,
+    /// State.
+    pub state: JobState,
+    /// Content hash of the final state (done jobs; kept while a job is redone).
+    pub final_hash: Option<String>,
+}
+
+impl Store {
+    /// Names of the campaigns planned into this ledger, sorted.
+    pub fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare("SELECT name FROM campaigns ORDER BY name")
+            .map_err(self.sql())?;
+        stmt.query_map([], |r| r.get(0))
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())
+    }
+
+    /// The jobs the latest plan of `campaign` lists, in planning order. `params.variant` is
+    /// the label this campaign gives the job (campaign_jobs.variant), whatever the
+    /// parameters stored with the job say: a job shared by two campaigns may carry a label
+    /// in one and none in the other.
+    pub fn campaign_jobs(&self, campaign: &str) -> Result<Vec<CampaignJob>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT j.id, j.params_json, j.state, j.final_content_hash, c.variant FROM jobs j
+                 JOIN campaign_jobs c ON c.job_id = j.id
+                 WHERE c.campaign = ?1 AND c.active = 1 ORDER BY j.seq",
+            )
+            .map_err(self.sql())?;
+        let rows: Vec<(String, String, JobState, Option<String>, String)> = stmt
+            .query_map([campaign], |r| {
+                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
+            })
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())?;
+        let mut jobs = rows
+            .into_iter()
+            .map(|(id, json, state, final_hash, variant)| {
+                let mut params = stages_of(&json).map_err(|why| StoreError::BadRow {
+                    path: self.path.clone(),
+                    why: format!("job {id}: params_json: {why}"),
+                })?;
+                params.variant = variant;
+                Ok(CampaignJob {
+                    id,
+                    params,
+                    state,
+                    final_hash,
+                })
+            })
+            .collect::<Result<Vec<CampaignJob>, StoreError>>()?;
+        // Grid points in the order their first jobs were planned, realizations in order
+        // within each: the planning order for a fixed plan, and for an adaptive ensemble
+        // independent of when each point grew (which depends on timing).
+        let mut rank: Vec<(u64, u64)> = Vec::new();
+        for CampaignJob { params: p, .. } in &jobs {
+            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
+            if !rank.contains(&k) {
+                rank.push(k);
+            }
+        }
+        jobs.sort_by_key(|CampaignJob { params: p, .. }| {
+            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
+            (rank.iter().position(|r| *r == k), p.realization)
+        });
+        Ok(jobs)
+    }
+
+    /// Every job, in planning order.
+    pub fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare("SELECT id, state, attempt, final_content_hash FROM jobs ORDER BY seq")
+            .map_err(self.sql())?;
+        stmt.query_map([], |r| {
+            Ok(JobSummary {
+                id: r.get(0)?,
+                state: r.get(1)?,
+                attempt: r.get(2)?,
+                final_hash: r.get(3)?,
+            })
+        })
+        .map_err(self.sql())?
+        .collect::<Result<_, _>>()
+        .map_err(self.sql())
+    }
+
+    /// Ledger status, from a single SQL query.
+    pub fn status(&self) -> Result<Status, StoreError> {
+        const Q: &str = "
+            WITH active AS (SELECT DISTINCT job_id FROM campaign_jobs WHERE active = 1)
+            SELECT 'stage' AS kind, s.stage AS a, s.state AS b, COUNT(*) AS n, NULL AS step,
+                   NULL AS total, NULL AS rate, NULL AS worker, NULL AS age, NULL AS expired
+              FROM job_stages s JOIN active ON active.job_id = s.job_id
+             GROUP BY s.stage, s.state
+            UNION ALL
+            SELECT 'job', CASE WHEN j.id IN (SELECT job_id FROM active) THEN j.state ELSE 'retired' END,
+                   NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
+              FROM jobs j GROUP BY 2
+            UNION ALL
+            SELECT 'running', j.id, s.stage, NULL, s.step, s.steps_total, s.rate, j.worker,
+                   ?1 - j.heartbeat_at, j.lease_until < ?1
+              FROM jobs j LEFT JOIN job_stages s ON s.job_id = j.id AND s.state = 'running'
+             WHERE j.state = 'running'
+            UNION ALL
+            SELECT 'failed', j.id,
+                   (SELECT f.stage FROM job_stages f WHERE f.job_id = j.id AND f.state = 'failed' ORDER BY f.ord LIMIT 1),
+                   NULL, NULL, NULL, NULL, j.worker, NULL, j.error
+              FROM jobs j WHERE j.state = 'failed'";
+        let mut stmt = self.conn.prepare(Q).map_err(self.sql())?;
+        let mut rows = stmt.query([now()]).map_err(self.sql())?;
+        let mut st = Status {
+            ledger: self.path.display().to_string(),
+            ..Default::default()
+        };
+        let mut stages: Vec<StageCounts> = StageKind::ALL
+            .iter()
+            .map(|k| StageCounts {
+                stage: k.name().to_string(),
+                ..Default::default()
+            })
+            .collect();
+        let mut seen = [false; 4];
+        while let Some(r) = rows.next().map_err(self.sql())? {
+            let kind: String = r.get(0).map_err(self.sql())?;
+            match kind.as_str() {
+                "stage" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let state: JobState = r.get(2).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
+                        seen[i] = true;
+                        let c = &mut stages[i];
+                        match state {
+                            JobState::Pending => c.pending += n as u64,
+                            JobState::Running => c.running += n as u64,
+                            JobState::Done => c.done += n as u64,
+                            JobState::Failed => c.failed += n as u64,
+                        }
+                    }
+                }
+                "job" => {
+                    let state: String = r.get(1).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    st.jobs.insert(state, n as u64);
+                }
+                "running" => st.running.push(RunningJob {
+                    id: r.get(1).map_err(self.sql())?,
+                    stage: r.get(2).map_err(self.sql())?,
+                    step: r
+                        .get::<_, Option<i64>>(4)
+                        .map_err(self.sql())?
+                        .map(|x| x as u64),
+                    steps_total: r
+                        .get::<_, Option<i64>>(5)
+                        .map_err(self.sql())?
+                        .map(|x| x as u64),
+                    rate: r.get(6).map_err(self.sql())?,
+                    worker: r.get(7).map_err(self.sql())?,
+                    heartbeat_age_s: r.get(8).map_err(self.sql())?,
+                    lease_expired: r
+                        .get::<_, Option<bool>>(9)
+                        .map_err(self.sql())?
+                        .unwrap_or(false),
+                }),
+                _ => st.failed.push(FailedJob {
+                    id: r.get(1).map_err(self.sql())?,
+                    stage: r.get(2).map_err(self.sql())?,
+                    error: r
+                        .get::<_, Option<String>>(9)
+                        .map_err(self.sql())?
+                        .unwrap_or_default(),
+                }),
+            }
+        }
+        st.stages = stages
+            .into_iter()
+            .zip(seen)
+            .filter(|(_, s)| *s)
+            .map(|(c, _)| c)
+            .collect();
+        for s in JobState::ALL {
+            st.jobs.entry(s.name().to_string()).or_insert(0);
+        }
+        Ok(st)
+    }
+}
