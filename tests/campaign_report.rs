@@ -191,7 +191,48 @@ fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
     let jobs = store.campaign_jobs("var").unwrap();
     assert_eq!(jobs.len(), 6);
-    for j in jobs {
+    for j in &jobs {
         assert!(md.contains(&j.id), "job {} not in the report", j.id);
     }
+    drop(store);
+
+    // The same file without variants, planned into the same ledger, shares the reference's
+    // jobs (nothing to run) and reports them as a plain campaign; FILE says which to report.
+    let plain =
+        text[..text.find("[[variant]]").unwrap()].replace("name = \"var\"", "name = \"plain\"");
+    std::fs::write(dir.path().join("plain.toml"), &plain).unwrap();
+    let db_arg = ["--db", db.to_str().unwrap()];
+    let with_db = |args: &[&str]| -> String {
+        let mut v = args.to_vec();
+        v.extend(db_arg);
+        turfsim_physics(dir.path(), &v)
+    };
+    let planned = with_db(&["campaign", "plan", "plain.toml"]);
+    assert!(!planned.contains("new "), "{planned}");
+    with_db(&["campaign", "run", "plain.toml"]);
+    with_db(&["campaign", "report", "plain.toml", "--out", "p"]);
+    with_db(&["campaign", "report", "var.toml", "--out", "a2"]);
+    assert_eq!(
+        a,
+        read_dir(&dir.path().join("a2")),
+        "the variants report is unchanged"
+    );
+    let p = read_dir(&dir.path().join("p"));
+    let pmd = String::from_utf8(p["report.md"].clone()).unwrap();
+    assert!(!pmd.contains("## Variants"), "{pmd}");
+    assert!(!p.contains_key("variants.csv"));
+    assert_eq!(p["table1.csv"], a["table1.csv"], "the reference's Table 1");
+    for j in jobs.iter().filter(|j| j.params.variant == "reference") {
+        assert!(pmd.contains(&j.id), "job {} not in the plain report", j.id);
+    }
+    // Without FILE, a ledger of two campaigns is ambiguous.
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .current_dir(dir.path())
+        .args(["campaign", "report"])
+        .args(db_arg)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("several campaigns (plain, var)"), "{err}");
 }

@@ -517,8 +517,20 @@ fn a_job_failing_in_its_task_is_failed_with_its_own_error_and_a_second_sigterm_e
     assert_eq!(out.status.code(), Some(1));
     let m = manifest(&c, &ids[0]).unwrap();
     assert_eq!(m.state, TaskState::Failed);
-    // Task 100_1: SIGTERM twice: the second does not wait for the checkpoint.
-    let mut t = task(&c, 1, 1, "100", &[("TURFSIM_FAKE_STEP_SLEEP_US", "20000")]);
+    // Task 100_1: SIGTERM twice: the second does not wait for the checkpoint. Every
+    // checkpoint write pauses 3 s before its rename, so the interrupt's own checkpoint is
+    // still being written when the second signal comes (without the pause the clean exit
+    // could win the race under load: exit 0, seen in 1 of 3 runs at load 5).
+    let mut t = task(
+        &c,
+        1,
+        1,
+        "100",
+        &[
+            ("TURFSIM_FAKE_STEP_SLEEP_US", "20000"),
+            ("TURFSIM_CKPT_PAUSE_MS", "3000"),
+        ],
+    );
     wait_for(&mut t, "a relax checkpoint", || {
         relax_checkpoints(&manifest(&c, &ids[1])) >= 1
     });

@@ -433,16 +433,19 @@ fn task(a: TaskArgs) -> anyhow::Result<()> {
 fn report(a: ReportArgs) -> anyhow::Result<()> {
     let ledger = ledger_of(&a.target)?;
     let store = campaign::Store::open_existing(&ledger)?;
-    let names = store.campaign_names()?;
-    let name = match names.as_slice() {
-        [one] => one.clone(),
-        [] => bail!("{}: no campaign planned in this ledger", ledger.display()),
-        many => bail!(
-            "{}: several campaigns ({}); one ledger per campaign is expected",
-            ledger.display(),
-            many.join(", ")
-        ),
+    // A ledger may hold several campaigns (they share the jobs they have in common): the
+    // FILE names the one to report.
+    let file_spec = match &a.target.file {
+        Some(f) => Some(CampaignSpec::from_file(f)?),
+        None => None,
     };
+    let name = campaign_name(&store, file_spec.as_ref())?;
+    if !store.campaign_names()?.contains(&name) {
+        bail!(
+            "{}: campaign {name} is not planned in this ledger; `campaign plan` it first",
+            ledger.display()
+        );
+    }
     let out = a
         .out
         .unwrap_or_else(|| PathBuf::from("results").join(&name));
