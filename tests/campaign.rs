@@ -55,7 +55,7 @@ fn spec(text: &str) -> CampaignSpec {
 fn run_with(
     ledger: &Path,
     exec: FakeExecutor,
-) -> Result<campaign::engine::RunSummary, campaign::engine::EngineError> {
+) -> Result<campaign::workers::RunSummary, campaign::workers::EngineError> {
     let exec: Arc<dyn StageExecutor> = Arc::new(exec);
     let opts = RunOptions {
         workers: 1,
@@ -63,7 +63,7 @@ fn run_with(
         lease: Duration::from_secs(30),
         bars: false,
     };
-    campaign::engine::run(ledger, exec, &opts)
+    campaign::workers::run(ledger, exec, &opts)
 }
 
 fn run_all(ledger: &Path) {
@@ -71,7 +71,7 @@ fn run_all(ledger: &Path) {
     assert_eq!(sum.failed, 0);
 }
 
-/// GOLDEN VALUE. This id pins the canonical encoding (src/campaign/hash.rs), the model
+/// GOLDEN VALUE. This id pins the canonical encoding (src/campaign/identity.rs), the model
 /// version and the ModelParams defaults. If it changes, every existing ledger's jobs change
 /// identity: only update it together with a bump of ENCODING_VERSION or MODEL_VERSION.
 #[test]

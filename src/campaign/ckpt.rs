@@ -1,4 +1,5 @@
-//! Checkpoint files: the one seam between the campaign engine and the storage format.
+//! Checkpoint files: the one seam between the campaign's worker pool and the storage
+//! format.
 //!
 //! A checkpoint is an HDF5 stage-state file written by [`crate::io`] (layout in
 //! docs/files.md; every file carries its own content hash, checked on every read).

@@ -1,5 +1,5 @@
-//! A cheap deterministic stand-in for the physics, for tests of the engine (selected in the
-//! binary by `TURFSIM_EXECUTOR=fake`).
+//! A cheap deterministic stand-in for the physics, for tests of the worker pool (selected
+//! in the binary by `TURFSIM_EXECUTOR=fake`).
 //!
 //! generate: straight tilted tubes at seeds drawn from the job seed (splitmix64), done at
 //! once. relax: `round(time_us / time_step_us)` steps of a nonlinear update of every
@@ -10,15 +10,15 @@
 //!
 //! Environment (read by [`FakeExecutor::from_env`]): `TURFSIM_FAKE_STEP_SLEEP_US` sleeps that
 //! long per step (so a test can kill mid-stage); `TURFSIM_FAKE_FAIL=relax@30` fails at that
-//! stage step; `TURFSIM_FAKE_PANIC=relax@30` panics there (a bug in a stage, for the engine's
+//! stage step; `TURFSIM_FAKE_PANIC=relax@30` panics there (a bug in a stage, for the pool's
 //! panic handling).
 
 use std::time::Duration;
 
 use anyhow::{anyhow, bail};
 
-use super::engine::StageExecutor;
 use super::spec::JobParams;
+use super::workers::StageExecutor;
 use crate::model::{Diagnostics, Generation, Punch, Scene, Tube, Vec3};
 use crate::sim::{Sample, StageKind, StageState};
 

@@ -2,10 +2,10 @@
 //! with content-hashed checkpoints, resumable bit for bit after any interruption.
 //!
 //! - [`spec`]: campaign files (TOML) and their expansion into jobs;
-//! - [`hash`]: what enters a job's id (the canonical encoding);
+//! - [`identity`]: what enters a job's id (the canonical encoding);
 //! - [`store`]: the ledger (schema, migrations, leases, status);
 //! - [`ckpt`]: checkpoint files (the storage seam);
-//! - [`engine`]: workers, the [`engine::StageExecutor`] trait, resume;
+//! - [`workers`]: the worker pool, the [`workers::StageExecutor`] trait, resume;
 //! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
 //! - [`fake`]: a deterministic stand-in executor for tests;
 //! - [`host`]: host name and process liveness (whose temporary file is orphaned);
@@ -16,11 +16,10 @@
 //! relative to the ledger's folder, so the folder can be moved as a whole.
 
 pub mod ckpt;
-pub mod engine;
 pub mod ensemble;
 pub mod fake;
-pub mod hash;
 pub mod host;
+pub mod identity;
 pub mod physics;
 pub mod progress;
 pub mod report;
@@ -29,13 +28,14 @@ mod report_variants;
 pub mod slurm;
 pub mod spec;
 pub mod store;
+pub mod workers;
 
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-pub use engine::{RunOptions, RunSummary, StageExecutor};
 pub use spec::{CampaignSpec, JobParams};
 pub use store::Store;
+pub use workers::{RunOptions, RunSummary, StageExecutor};
 
 /// Default ledger of a campaign: `runs/<name>/ledger.sqlite` under `base`.
 pub fn default_ledger(base: &Path, campaign_name: &str) -> PathBuf {

@@ -11,8 +11,8 @@
 
 use anyhow::Context;
 
-use super::engine::StageExecutor;
 use super::spec::JobParams;
+use super::workers::StageExecutor;
 use crate::contact::ContactEngine;
 use crate::sim::stages::{advance, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};

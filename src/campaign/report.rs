@@ -15,7 +15,7 @@ use std::path::{Path, PathBuf};
 use anyhow::Context;
 
 use super::ckpt;
-use super::hash::MODEL_VERSION;
+use super::identity::MODEL_VERSION;
 use super::spec::JobParams;
 use super::store::{CampaignJob, JobState, Store};
 use crate::analysis::ensemble::t_interval;

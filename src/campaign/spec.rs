@@ -102,7 +102,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 use toml::Spanned;
 
-use super::hash::{self, JobIdentity};
+use super::identity::{self, JobIdentity};
 use super::slurm::options::{SlurmSettings, check_directive, check_word, parse_time};
 use crate::model::{ModelParams, ParamError};
 use crate::sim::StageKind;
@@ -233,7 +233,7 @@ impl JobParams {
             seed: 0,
             ..self.clone()
         };
-        let identity = hash::identity(&params);
+        let identity = identity::identity(&params);
         params.seed = identity.seed;
         PlannedJob { params, identity }
     }
@@ -1289,7 +1289,7 @@ impl CampaignSpec {
                         seed: 0,
                         variant: String::new(),
                     };
-                    let identity = hash::identity(&params);
+                    let identity = identity::identity(&params);
                     params.seed = identity.seed;
                     jobs.push(PlannedJob { params, identity });
                 }

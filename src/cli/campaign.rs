@@ -11,11 +11,11 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 
-use crate::campaign::engine::short;
 use crate::campaign::slurm::{
     self, ledger::SlurmTaskStatus, options::SlurmSettings, task::TaskOutcome,
 };
 use crate::campaign::store::{JobState, PlanClass, Status};
+use crate::campaign::workers::short;
 use crate::campaign::{self, CampaignSpec, RunOptions, Store};
 
 /// Campaign commands.
@@ -598,7 +598,7 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
         lease,
         bars: std::io::stdout().is_terminal(),
     };
-    let sum = campaign::engine::run(&ledger, exec, &opts)
+    let sum = campaign::workers::run(&ledger, exec, &opts)
         .with_context(|| format!("running jobs of {}", ledger.display()))?;
     println!(
         "this run: {} done, {} failed, {} given up (lease lost)",
@@ -749,7 +749,7 @@ fn redo(a: RedoArgs) -> anyhow::Result<()> {
             many => bail!("job {want} is ambiguous: {} jobs start so", many.len()),
         }
     }
-    let done = campaign::engine::redo(&mut store, (!a.damaged).then_some(named.as_slice()))?;
+    let done = campaign::workers::redo(&mut store, (!a.damaged).then_some(named.as_slice()))?;
     if done.is_empty() {
         println!("every finished job's checkpoint files are intact: nothing to redo");
         return Ok(());

@@ -1,10 +1,14 @@
 //! Simulation stages (relax, compress) over whole scenes, and the observers that record
 //! their series. Physics only: no storage, no command line.
+//!
+//! - [`engine`]: one time step of a whole scene (parallel tubes, contact, punch);
+//! - [`stages`]: the relax and compress stages, started, advanced in chunks and finished;
+//! - [`state`]: the stage state they advance and a checkpoint stores (kind, series, scene).
 
 pub mod engine;
-pub mod stage;
 pub mod stages;
+pub mod state;
 
 pub use engine::{Engine, FieldReport, ForceField, NoField, SimError, StepReport};
-pub use stage::{IntervalSums, Sample, StageKind, StageState};
 pub use stages::{CompressSettings, RelaxSettings};
+pub use state::{IntervalSums, Sample, StageKind, StageState};

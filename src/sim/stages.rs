@@ -8,7 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::engine::{Engine, ForceField, SimError, StepReport, stick_gap};
-use super::stage::{IntervalSums, Sample, StageKind, StageState};
+use super::state::{IntervalSums, Sample, StageKind, StageState};
 use crate::model::{Punch, Scene};
 
 /// Settings of the relaxation stage.

@@ -2,7 +2,7 @@
 //!
 //! Reads line I of `slurm/N/tasks.txt` (a job id) and that job's `task.json`, restores the
 //! newest good checkpoint (from its previous manifest, else those the ledger knew), runs
-//! the remaining stages through [`engine::run_stages`] — the same code as `campaign run` —
+//! the remaining stages through [`workers::run_stages`] — the same code as `campaign run` —
 //! and reports to `manifest.json` instead of the ledger. It never opens the ledger.
 //!
 //! Signals: SIGUSR1 (Slurm's warning before the time limit, `--signal=B:USR1@s`), SIGTERM
@@ -25,10 +25,10 @@ use super::manifest::{
     manifest_path, newest_first, task_path,
 };
 use crate::campaign::StageExecutor;
-use crate::campaign::engine::{self, JobError, JobRun, JobSink, short};
-use crate::campaign::hash;
+use crate::campaign::identity;
 use crate::campaign::progress::Progress;
 use crate::campaign::store::{CheckpointRow, now};
+use crate::campaign::workers::{self, JobError, JobRun, JobSink, short};
 use crate::sim::StageState;
 
 /// How a task ended.
@@ -208,13 +208,13 @@ pub fn run_task(
             spec.submission
         )));
     }
-    let identity = hash::identity(&spec.params);
+    let identity = identity::identity(&spec.params);
     if identity.id != id {
         bail!(
             "{}: the parameters hash to {}, not to the job id {id}: this turfsim ({}) is not the one that planned the job; set [slurm] turfsim to a matching binary",
             tp.display(),
             short(&identity.id),
-            hash::MODEL_VERSION
+            identity::MODEL_VERSION
         );
     }
     let mp = manifest_path(root, &id);
@@ -235,7 +235,7 @@ pub fn run_task(
             .filter(|m| m.submission == submission && m.index == index)
             .map_or(0, |m| m.seq),
         state: TaskState::Running,
-        host: engine::host(),
+        host: workers::host(),
         pid: std::process::id(),
         slurm: SlurmIds::from_env(),
         started_at: now(),
@@ -270,7 +270,7 @@ pub fn run_task(
         .map(|c| c.row.clone())
         .collect();
     let mut bad: Vec<(u32, u64, String)> = Vec::new();
-    let (rel_dir, resumed) = engine::prepare_job(root, &id, rows, &mut |row, why| {
+    let (rel_dir, resumed) = workers::prepare_job(root, &id, rows, &mut |row, why| {
         bad.push((row.ord, row.step, why.to_string()));
         Ok(())
     })?;
@@ -305,7 +305,7 @@ pub fn run_task(
         stop,
     };
     sink.write().map_err(job_error)?;
-    let result = engine::run_stages(exec, &run, resumed, &mut sink, 0, &progress);
+    let result = workers::run_stages(exec, &run, resumed, &mut sink, 0, &progress);
     let outcome = match result {
         Ok(end) => {
             sink.manifest.state = TaskState::Done;

@@ -1,9 +1,10 @@
-//! The engine: workers claim jobs from the ledger, restore the newest good checkpoint, run
-//! the job's stages through a [`StageExecutor`] and checkpoint as they go.
+//! The worker pool of `campaign run`: workers claim jobs from the ledger, restore the newest
+//! good checkpoint, run the job's stages through a [`StageExecutor`] and checkpoint as they
+//! go; also resume, redo and orphan clean-up.
 //!
 //! Checkpoints are taken when the stage step reaches a multiple of the job's interval and at
 //! every stage end, so an interrupted and resumed job writes the same checkpoints as an
-//! uninterrupted one. The engine knows nothing of the physics beyond the trait.
+//! uninterrupted one. The pool knows nothing of the physics beyond the trait.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -16,8 +17,9 @@ use super::spec::JobParams;
 use super::store::{CheckpointRow, Claim, JobState, Lease, StageProgress, Store, StoreError};
 use crate::sim::{StageKind, StageState};
 
-/// The physics behind a job, seen by the engine. Implemented for real by sim (later) and by
-/// a cheap deterministic fake ([`super::fake::FakeExecutor`]) in tests.
+/// The physics behind a job, seen by the worker pool. Implemented for real by
+/// [`super::physics::PhysicsExecutor`] and by a cheap deterministic fake
+/// ([`super::fake::FakeExecutor`]) in tests.
 pub trait StageExecutor: Send + Sync {
     /// The executor's name, recorded in the ledger with every job it runs (`physics`,
     /// `fake`): one ledger never mixes two executors' results.

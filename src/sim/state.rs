@@ -1,4 +1,7 @@
-//! The stage interface between the physics and the campaign engine.
+//! The stage state: what a stage is ([`StageKind`]), its recorded series ([`Sample`],
+//! [`IntervalSums`]) and the complete [`StageState`] a stage continues from; the interface
+//! between the physics and the campaign's worker pool. The stepping itself is in
+//! [`super::stages`].
 //!
 //! A job runs the stages generate -> relax -> compress -> analyse (only those its report
 //! needs). A stage is started from the previous stage's final state, advanced in chunks of
