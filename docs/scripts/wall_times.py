@@ -1,5 +1,5 @@
 """Wall time of each finished job of a campaign from its ledger (job_stages started_at and
-finished_at, all stages), grouped by [[variant]] label and cone angle: mean, min and max
+finished_at, all stages), grouped by [[variant]] label, seed density and cone angle: mean, min and max
 seconds per job, and the relaxation's mean steps per second. The report leaves wall times
 out (it must be byte-identical from run to run); this is where docs/turf.md takes them.
 
@@ -24,12 +24,14 @@ rows = db.execute(
 groups = {}
 for variant, params, wall, rate in rows:
     p = json.loads(params)
-    v = variant or p.get("variant", "")
-    groups.setdefault((v, p["cone_angle_deg"]), []).append((wall, rate or float("nan")))
-print("| variant | alpha (deg) | jobs | wall s per job: mean [min, max] | relax steps/s |")
-print("|---|---|---|---|---|")
-for (v, a), xs in groups.items():
+    # Schema 5 keeps the label per campaign; schema 4 kept it in the job's parameters.
+    v = variant if "variant" in cols else p.get("variant", "")
+    key = (v, p["seed_density_per_um2"], p["cone_angle_deg"])
+    groups.setdefault(key, []).append((wall, rate or float("nan")))
+print("| variant | rho_S (1/um^2) | alpha (deg) | jobs | wall s per job: mean [min, max] | relax steps/s |")
+print("|---|---|---|---|---|---|")
+for (v, rho, a), xs in groups.items():
     w = [x[0] for x in xs]
     r = [x[1] for x in xs]
-    print(f"| {v or '-'} | {a:g} | {len(xs)} | {sum(w) / len(w):.0f} [{min(w):.0f}, {max(w):.0f}] "
+    print(f"| {v or '-'} | {rho:g} | {a:g} | {len(xs)} | {sum(w) / len(w):.0f} [{min(w):.0f}, {max(w):.0f}] "
           f"| {sum(r) / len(r):.0f} |")
