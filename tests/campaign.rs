@@ -71,6 +71,37 @@ fn run_all(ledger: &Path) {
     assert_eq!(sum.failed, 0);
 }
 
+/// A WAL ledger at schema `version`: the first `version` migrations applied, as the
+/// turfsim of that schema left it.
+fn ledger_at_version(path: &Path, version: u32) -> rusqlite::Connection {
+    use turfsim::campaign::store::MIGRATIONS;
+    let c = rusqlite::Connection::open(path).unwrap();
+    let _: String = c
+        .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+        .unwrap();
+    for (v, _, sql) in &MIGRATIONS[..version as usize] {
+        c.execute_batch(sql).unwrap();
+        c.pragma_update(None, "user_version", v).unwrap();
+    }
+    c
+}
+
+/// Insert planned job `j` into an old ledger's jobs table by hand (parameters as serde
+/// writes them, checkpoints every `every` steps, 3 kept).
+fn insert_raw_job(c: &rusqlite::Connection, j: &turfsim::campaign::spec::PlannedJob, every: i64) {
+    c.execute(
+        "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+         VALUES (?1, ?2, ?3, ?4, 3, 0)",
+        rusqlite::params![
+            j.identity.id,
+            j.identity.canonical,
+            serde_json::to_string(&j.params).unwrap(),
+            every
+        ],
+    )
+    .unwrap();
+}
+
 /// GOLDEN VALUE. This id pins the canonical encoding (src/campaign/identity.rs), the model
 /// version and the ModelParams defaults. If it changes, every existing ledger's jobs change
 /// identity: only update it together with a bump of ENCODING_VERSION or MODEL_VERSION.
@@ -724,29 +755,14 @@ fn fake_executor_is_independent_of_chunking_and_threads() {
 
 #[test]
 fn a_version_1_ledger_is_migrated_in_place_keeping_its_jobs() {
-    use turfsim::campaign::store::MIGRATIONS;
     let dir = tempfile::tempdir().unwrap();
     let ledger = dir.path().join("l.sqlite");
     let s = spec(TINY);
     {
         // A ledger as the schema-1 turfsim left it, with the jobs planned.
-        let c = rusqlite::Connection::open(&ledger).unwrap();
-        let _: String = c
-            .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
-            .unwrap();
-        c.execute_batch(MIGRATIONS[0].2).unwrap();
-        c.pragma_update(None, "user_version", 1).unwrap();
+        let c = ledger_at_version(&ledger, 1);
         for j in &s.jobs {
-            c.execute(
-                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
-                 VALUES (?1, ?2, ?3, 10, 3, 0)",
-                rusqlite::params![
-                    j.identity.id,
-                    j.identity.canonical,
-                    serde_json::to_string(&j.params).unwrap()
-                ],
-            )
-            .unwrap();
+            insert_raw_job(&c, j, 10);
         }
     }
     // Read-only opens say what to do; a writable open migrates.
@@ -771,7 +787,6 @@ fn a_version_1_ledger_is_migrated_in_place_keeping_its_jobs() {
 /// labels moved to the campaign.
 #[test]
 fn variant_labels_belong_to_the_planning_campaign() {
-    use turfsim::campaign::store::MIGRATIONS;
     let base = TINY.replace("[\"sigma_b\"]", "[\"table1\"]");
     let with = spec(&format!(
         "{}\n[[variant]]\nname = \"reference\"\n\n[[variant]]\nname = \"no_friction\"\n\
@@ -824,27 +839,15 @@ fn variant_labels_belong_to_the_planning_campaign() {
     // Schema 4 stored the label in params_json; the migration moves it.
     let old = dir.path().join("v4.sqlite");
     {
-        let c = rusqlite::Connection::open(&old).unwrap();
-        for (v, _, sql) in &MIGRATIONS[..4] {
-            c.execute_batch(sql).unwrap();
-            c.pragma_update(None, "user_version", v).unwrap();
-        }
+        let c = ledger_at_version(&old, 4);
         c.execute(
             "INSERT INTO campaigns (name, spec_path, spec_blake3, planned_at) VALUES ('with', 'w.toml', '', 0)",
             [],
         )
         .unwrap();
         for j in &with.jobs {
-            c.execute(
-                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
-                 VALUES (?1, ?2, ?3, 16, 3, 0)",
-                rusqlite::params![
-                    j.identity.id,
-                    j.identity.canonical,
-                    serde_json::to_string(&j.params).unwrap()
-                ],
-            )
-            .unwrap();
+            // Schema 4 kept the job's parameters whole, its variant label with them.
+            insert_raw_job(&c, j, 16);
             c.execute(
                 "INSERT INTO campaign_jobs (campaign, job_id, active) VALUES ('with', ?1, 1)",
                 [&j.identity.id],
