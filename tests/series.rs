@@ -111,4 +111,12 @@ fn an_empty_series_gives_no_numbers_and_says_why_instead_of_panicking() {
     assert!(r.modulus_mpa.is_nan() && r.sigma_b_mpa.is_nan() && r.peak_stress_mpa.is_nan());
     assert!(r.modulus_fraction_mpa.is_nan() && r.modulus_threshold_mpa.is_nan());
     assert!(!r.flags.is_empty(), "an empty series is flagged");
+    // The flag says what is missing, with no infinity in it (it once printed "-inf Pa").
+    let peak = r
+        .flags
+        .iter()
+        .find(|f| f.starts_with("peak:"))
+        .expect("a peak flag");
+    assert!(peak.contains("no sample between strain"), "{peak}");
+    assert!(r.flags.iter().all(|f| !f.contains("inf")), "{:?}", r.flags);
 }

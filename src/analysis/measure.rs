@@ -219,10 +219,15 @@ pub fn response(series: &[Sample]) -> Response {
     let mut peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
     let mut peak = best;
     if !(peak > 0.0) {
-        flags.push(format!(
-            "peak: no compressive stress maximum past strain {PEAK_FROM} (largest smoothed stress {:.3e} Pa)",
-            best
-        ));
+        flags.push(if best.is_finite() {
+            format!(
+                "peak: no compressive stress maximum past strain {PEAK_FROM} (largest smoothed stress {best:.3e} Pa)"
+            )
+        } else {
+            format!(
+                "peak: no sample between strain {PEAK_FROM} and {SIGMA_B_STRAIN} (the compression ends at strain {max_strain:.4})"
+            )
+        });
         peak = f64::NAN;
         peak_strain = f64::NAN;
     }
