@@ -4,8 +4,8 @@
 //! `cargo run --release --example table1_before [-- SEED ...] [--vertical]`
 
 use turfsim::model::ModelParams;
-use turfsim::turf::table1::{TABLE1_TUBES, table1_markdown, table1_with};
 use turfsim::turf::{BaseTangent, TurfSpec};
+use turfsim::validate::table1::{TABLE1_TUBES, table1_markdown, table1_with};
 
 fn main() {
     let args: Vec<String> = std::env::args().skip(1).collect();

@@ -2,8 +2,9 @@
 //! Mesarovic), as inextensible elastica finite elements with van der Waals contact and
 //! friction, run as checkpointable research campaigns.
 //!
-//! Physics modules (`model`, `integrate`, `contact`, `turf`, `sim`, `analysis`, `validate`)
-//! never import storage or command-line code; `io`, `campaign` and `cli` sit on top.
+//! Physics modules (`model`, `numerics`, `integrate`, `contact`, `turf`, `sim`, `analysis`,
+//! `validate`) never import storage or command-line code; `io`, `campaign` and `cli` sit on
+//! top.
 #![warn(missing_docs)]
 // Index loops mirror the element equations (a, b over shape functions, m over multiplier
 // nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
@@ -16,6 +17,7 @@ pub mod contact;
 pub mod integrate;
 pub mod io;
 pub mod model;
+pub mod numerics;
 pub mod sim;
 pub mod turf;
 pub mod validate;

@@ -19,7 +19,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::units::density_to_g_per_cm3;
 use crate::model::{Scene, Tube};
-use crate::turf::spline::gauss8;
+use crate::numerics::gauss8;
 
 /// Geometric statistics of a turf.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

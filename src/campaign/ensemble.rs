@@ -21,7 +21,8 @@ use std::path::Path;
 use rusqlite::{Connection, params};
 use serde::Serialize;
 
-use super::spec::{Ensemble, JobParams};
+use super::job::JobParams;
+use super::spec::Ensemble;
 use super::store::{JobState, Store, StoreError, insert_planned_job, now, sql_error};
 use crate::analysis::ensemble::{interval, seed_for};
 

@@ -17,7 +17,7 @@ use std::time::Duration;
 
 use anyhow::{anyhow, bail};
 
-use super::spec::JobParams;
+use super::job::JobParams;
 use super::workers::StageExecutor;
 use crate::model::{Diagnostics, Generation, Punch, Scene, Tube, Vec3};
 use crate::sim::{Sample, StageKind, StageState};

@@ -37,7 +37,7 @@
 
 use std::collections::BTreeMap;
 
-use super::spec::JobParams;
+use super::job::JobParams;
 
 /// Version line of the canonical encoding.
 pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
@@ -157,6 +157,11 @@ pub fn identity(job: &JobParams) -> JobIdentity {
         seed: u64::from_le_bytes(first),
         canonical,
     }
+}
+
+/// Short form of a job id (or any hash) for messages: its first 12 hex digits.
+pub fn short(id: &str) -> &str {
+    &id[..id.len().min(12)]
 }
 
 #[cfg(test)]

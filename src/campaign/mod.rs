@@ -1,7 +1,9 @@
 //! Campaigns: a grid of jobs planned into a SQLite ledger, run through restartable stages
 //! with content-hashed checkpoints, resumable bit for bit after any interruption.
 //!
-//! - [`spec`]: campaign files (TOML) and their expansion into jobs;
+//! - [`spec`]: campaign files (TOML): parsing and validation, section by section;
+//! - [`job`]: what one job is (the parameters that determine its results);
+//! - [`plan`]: grid expansion (density x angle x realization into planned jobs);
 //! - [`identity`]: what enters a job's id (the canonical encoding);
 //! - [`store`]: the ledger (schema, migrations, leases, status);
 //! - [`ckpt`]: checkpoint files (the storage seam);
@@ -20,7 +22,9 @@ pub mod ensemble;
 pub mod fake;
 pub mod host;
 pub mod identity;
+pub mod job;
 pub mod physics;
+pub mod plan;
 pub mod progress;
 pub mod report;
 mod report_compression;
@@ -33,7 +37,8 @@ pub mod workers;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 
-pub use spec::{CampaignSpec, JobParams};
+pub use job::JobParams;
+pub use spec::CampaignSpec;
 pub use store::Store;
 pub use workers::{RunOptions, RunSummary, StageExecutor};
 

@@ -11,7 +11,7 @@
 
 use anyhow::Context;
 
-use super::spec::JobParams;
+use super::job::JobParams;
 use super::workers::StageExecutor;
 use crate::contact::ContactEngine;
 use crate::sim::stages::{advance, start_compress, start_relax};

@@ -7,7 +7,7 @@ use std::time::{Duration, Instant};
 
 use indicatif::{MultiProgress, ProgressBar, ProgressDrawTarget, ProgressStyle};
 
-use super::workers::short;
+use super::identity::short;
 use crate::sim::StageKind;
 
 const PLAIN_EVERY: Duration = Duration::from_secs(5);

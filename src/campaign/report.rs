@@ -16,7 +16,7 @@ use anyhow::Context;
 
 use super::ckpt;
 use super::identity::MODEL_VERSION;
-use super::spec::JobParams;
+use super::job::JobParams;
 use super::store::{CampaignJob, JobState, Store};
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};

@@ -1,4 +1,5 @@
-//! Campaign files (TOML): parsing, validation with file lines, and expansion into jobs.
+//! Campaign files (TOML): parsing, validation with file lines, and expansion into jobs
+//! (by [`super::plan`]; a job's parameters are [`super::job`]'s).
 //!
 //! # Format
 //!
@@ -99,10 +100,12 @@
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 
-use serde::{Deserialize, Serialize};
+use serde::Deserialize;
 use toml::Spanned;
 
-use super::identity::{self, JobIdentity};
+pub use super::job::{CompressParams, JobParams, RelaxParams, TurfParams};
+pub use super::plan::PlannedJob;
+use super::plan::expand_grid;
 use super::slurm::options::{SlurmSettings, check_directive, check_word, parse_time};
 use crate::model::{ModelParams, ParamError};
 use crate::sim::StageKind;
@@ -154,104 +157,6 @@ pub const FIGURES: &[(&str, Option<f64>, &str)] = &[
     ("lambda_fit", Some(0.1), "lambda fit (Fig. 13)"),
     ("rose", Some(0.1), "binormal rose plots (Fig. 14)"),
 ];
-
-/// Turf generation parameters of a job.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct TurfParams {
-    /// Number of tubes in the periodic cell.
-    pub n_tubes: u32,
-    /// Elements per tube.
-    pub elements_per_tube: u32,
-    /// Element length, um.
-    pub element_length_um: f64,
-    /// Random-walk step w, um.
-    pub walk_step_um: f64,
-    /// Minimum distance between seeds, um.
-    pub min_seed_spacing_um: f64,
-    /// How the walk's polar angle is drawn (default uniform phi; in the job hash only when
-    /// it is not the default, so older jobs keep their ids).
-    #[serde(default, skip_serializing_if = "WalkAngles::is_default")]
-    pub walk_angles: WalkAngles,
-}
-
-/// Relaxation settings of a job.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct RelaxParams {
-    /// Relaxation time (the upper bound when `until_equilibrium`), us.
-    pub time_us: f64,
-    /// Stop early once the executor's equilibrium criterion holds.
-    pub until_equilibrium: bool,
-    /// Tolerance of that criterion (meaning defined by the executor; ignored otherwise).
-    pub equilibrium_tol: f64,
-}
-
-/// Compression settings of a job (present only when the job compresses).
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct CompressParams {
-    /// Punch speed, um/us (= m/s). Also written into `model.punch_speed_um_per_us`.
-    pub speed_um_per_us: f64,
-    /// Nominal strain at which compression stops.
-    pub final_strain: f64,
-}
-
-/// Everything that determines one job's results, as handed to the executor.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(deny_unknown_fields)]
-pub struct JobParams {
-    /// Seed density rho_S, 1/um^2.
-    pub seed_density_per_um2: f64,
-    /// Limiting cone angle alpha, degrees (see [`JobParams::cone_angle_rad`]).
-    pub cone_angle_deg: f64,
-    /// Realization index, 0-based.
-    pub realization: u32,
-    /// Turf generation.
-    pub turf: TurfParams,
-    /// Model parameters after the campaign's overrides.
-    pub model: ModelParams,
-    /// Relaxation.
-    pub relax: RelaxParams,
-    /// Compression (None: this job does not compress).
-    pub compress: Option<CompressParams>,
-    /// Stages this job runs, in order.
-    pub stages: Vec<StageKind>,
-    /// Random seed: first 8 bytes (little-endian) of the job hash. Not itself hashed.
-    pub seed: u64,
-    /// The `[[variant]]` this job belongs to (empty without variants). A label for the
-    /// report, not hashed: the parameters it changes are.
-    #[serde(default, skip_serializing_if = "String::is_empty")]
-    pub variant: String,
-}
-
-impl JobParams {
-    /// The job of realization `r` of the same grid point, with its identity and seed.
-    pub fn with_realization(&self, r: u32) -> PlannedJob {
-        let mut params = JobParams {
-            realization: r,
-            seed: 0,
-            ..self.clone()
-        };
-        let identity = identity::identity(&params);
-        params.seed = identity.seed;
-        PlannedJob { params, identity }
-    }
-
-    /// The cone angle in radians: `cone_angle_deg.to_radians()`.
-    pub fn cone_angle_rad(&self) -> f64 {
-        self.cone_angle_deg.to_radians()
-    }
-}
-
-/// A job as planned: parameters and identity.
-#[derive(Debug, Clone, PartialEq)]
-pub struct PlannedJob {
-    /// Parameters (with `seed` filled in).
-    pub params: JobParams,
-    /// Canonical encoding, id and seed.
-    pub identity: JobIdentity,
-}
 
 /// A parsed, validated campaign file.
 #[derive(Debug, Clone)]
@@ -1273,28 +1178,19 @@ impl CampaignSpec {
         }
         stages.push(StageKind::Analyse);
 
-        let mut jobs = Vec::new();
-        for &rho in &densities {
-            for &deg in &angles {
-                for realization in 0..realizations {
-                    let mut params = JobParams {
-                        seed_density_per_um2: rho,
-                        cone_angle_deg: deg,
-                        realization,
-                        turf: turf.clone(),
-                        model: model.clone(),
-                        relax: relax.clone(),
-                        compress: compress.clone(),
-                        stages: stages.clone(),
-                        seed: 0,
-                        variant: String::new(),
-                    };
-                    let identity = identity::identity(&params);
-                    params.seed = identity.seed;
-                    jobs.push(PlannedJob { params, identity });
-                }
-            }
-        }
+        let template = JobParams {
+            seed_density_per_um2: densities[0],
+            cone_angle_deg: angles[0],
+            realization: 0,
+            turf,
+            model,
+            relax,
+            compress,
+            stages,
+            seed: 0,
+            variant: String::new(),
+        };
+        let jobs = expand_grid(&densities, &angles, realizations, &template);
 
         let slurm = match &raw.slurm {
             None => SlurmSettings::default(),

@@ -12,8 +12,9 @@ use std::sync::{Arc, Mutex};
 use std::time::{Duration, Instant};
 
 use super::ckpt::{self, IoError, TmpWriter};
+use super::identity::short;
+use super::job::JobParams;
 use super::progress::Progress;
-use super::spec::JobParams;
 use super::store::{CheckpointRow, Claim, JobState, Lease, StageProgress, Store, StoreError};
 use crate::sim::{StageKind, StageState};
 
@@ -94,11 +95,6 @@ pub struct RunSummary {
 }
 
 pub use super::host::host;
-
-/// Short form of a job id for messages.
-pub fn short(id: &str) -> &str {
-    &id[..id.len().min(12)]
-}
 
 /// Run every runnable job of the ledger until none is left (jobs held by other live workers
 /// are waited for, and taken over if their lease expires).

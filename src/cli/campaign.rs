@@ -11,11 +11,11 @@ use std::time::Duration;
 use anyhow::{Context, bail};
 use clap::{Args, Subcommand};
 
+use crate::campaign::identity::short;
 use crate::campaign::slurm::{
     self, ledger::SlurmTaskStatus, options::SlurmSettings, task::TaskOutcome,
 };
 use crate::campaign::store::{JobState, PlanClass, Status};
-use crate::campaign::workers::short;
 use crate::campaign::{self, CampaignSpec, RunOptions, Store};
 
 /// Campaign commands.

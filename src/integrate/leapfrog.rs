@@ -25,8 +25,9 @@
 //! would be singular exactly in the configuration every turf tube starts from.
 
 use super::band::Band4;
+use crate::model::Vec3;
 use crate::model::element::ElementMatrices;
-use crate::model::tube::{EndBc, Tube, Vec3};
+use crate::model::tube::{EndBc, Tube};
 
 /// Numerical settings of a step, internal units.
 #[derive(Debug, Clone, Copy, PartialEq)]

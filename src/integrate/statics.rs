@@ -16,8 +16,9 @@
 use nalgebra::{DMatrix, DVector};
 
 use super::leapfrog::EndLoads;
+use crate::model::Vec3;
 use crate::model::element::ElementMatrices;
-use crate::model::tube::{EndBc, Tube, Vec3};
+use crate::model::tube::{EndBc, Tube};
 
 /// Result of a Newton solve.
 #[derive(Debug, Clone, Copy, PartialEq)]

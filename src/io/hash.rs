@@ -13,11 +13,12 @@
 use std::io::Read;
 use std::path::Path;
 
-use crate::model::{Diagnostics, EndBc, Generation, ModelParams, Punch, Scene, Tube, Vec3};
+use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
 use crate::sim::{IntervalSums, Sample, StageState};
 
 use super::IoError;
-use super::flat::{Scalar, flatten};
+use super::flat::Scalar;
+use super::schema::{SAMPLE_FIELDS, bc_code, params_fields, sample_to_row};
 
 /// Version tag at the start of every content hash stream; bump when the encoding changes.
 pub const CONTENT_HASH_TAG: &str = "turfsim-content-v3";
@@ -232,8 +233,8 @@ impl Canon {
     }
 
     fn sample(&mut self, s: &Sample) {
-        // The file's column order (one destructuring of Sample, in layout.rs).
-        for x in super::layout::sample_to_row(s) {
+        // The file's column order (one destructuring of Sample, in schema.rs).
+        for x in sample_to_row(s) {
             self.f64(x);
         }
     }
@@ -305,61 +306,6 @@ impl Canon {
     }
 }
 
-/// Names of the [`Sample`] fields in hashing and storage order.
-const SAMPLE_FIELDS: [&str; super::layout::N_SERIES] = [
-    "time",
-    "bending_energy",
-    "lj_energy",
-    "kinetic_energy",
-    "punch_z",
-    "punch_force",
-    "strain",
-    "stress",
-    "constraint_residual",
-    "support_force",
-    "bending_energy_mean",
-    "lj_energy_mean",
-    "kinetic_energy_mean",
-    "punch_force_mean",
-    "support_force_mean",
-    "strain_mean",
-    "stress_mean",
-    "stuck_ends",
-    "punch_attachments",
-    "punch_detachments",
-];
-
-/// Integer code of a boundary condition in files and hashes: 0 free, 1 clamped, 2 held,
-/// 3 stuck.
-pub(crate) fn bc_code(bc: EndBc) -> u8 {
-    match bc {
-        EndBc::Free => 0,
-        EndBc::Clamped => 1,
-        EndBc::Held => 2,
-        EndBc::Stuck => 3,
-    }
-}
-
-/// Inverse of [`bc_code`].
-pub(crate) fn bc_from_code(c: u8) -> Option<EndBc> {
-    match c {
-        0 => Some(EndBc::Free),
-        1 => Some(EndBc::Clamped),
-        2 => Some(EndBc::Held),
-        3 => Some(EndBc::Stuck),
-        _ => None,
-    }
-}
-
-/// The parameters as exact `(TOML key, value)` pairs, in declaration order.
-///
-/// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table), so
-/// this cannot fail for any value of it; a field of another shape would fail every
-/// round-trip test at once.
-pub(crate) fn params_fields(p: &ModelParams) -> Vec<(String, Scalar)> {
-    flatten(p).expect("ModelParams is a flat struct of scalar fields")
-}
-
 /// Content hash of a scene (blake3 hex of its canonical encoding).
 pub fn scene_content_hash(scene: &Scene) -> String {
     let mut c = Canon::new("scene");
@@ -400,6 +346,7 @@ pub fn file_blake3(path: &Path) -> Result<String, IoError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::model::EndBc;
 
     fn scene() -> Scene {
         Scene {
@@ -442,13 +389,5 @@ mod tests {
         let mut g = a;
         g.tubes[0].top = EndBc::Held;
         assert_ne!(h, scene_content_hash(&g));
-    }
-
-    #[test]
-    fn bc_codes_round_trip() {
-        for bc in [EndBc::Free, EndBc::Clamped, EndBc::Held, EndBc::Stuck] {
-            assert_eq!(bc_from_code(bc_code(bc)), Some(bc));
-        }
-        assert_eq!(bc_from_code(4), None);
     }
 }

@@ -15,11 +15,15 @@ use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 
 use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
-use crate::sim::{IntervalSums, Sample, StageKind, StageState};
+use crate::sim::{IntervalSums, StageKind, StageState};
 
 use super::IoError;
 use super::flat::Scalar;
-use super::hash::{bc_code, bc_from_code, params_fields, scene_content_hash, state_content_hash};
+use super::hash::{scene_content_hash, state_content_hash};
+use super::schema::{
+    BC_CODES, N_SERIES, SERIES_COLUMNS, bc_code, bc_from_code, params_fields, row_to_sample,
+    sample_to_row,
+};
 
 /// `format` attribute of a scene file.
 pub const SCENE_FORMAT: &str = "turfsim-scene";
@@ -27,110 +31,6 @@ pub const SCENE_FORMAT: &str = "turfsim-scene";
 pub const STATE_FORMAT: &str = "turfsim-state";
 /// The layout version written, and the newest one this build reads.
 pub const FORMAT_VERSION: u32 = 3;
-
-/// Number of series columns (fields of [`Sample`]).
-pub(super) const N_SERIES: usize = 20;
-
-/// Series columns: dataset name and units, in [`Sample`] field order. Columns named
-/// `*_mean` are interval means (see [`Sample`]); the others are instantaneous.
-const SERIES_COLUMNS: [(&str, &str); N_SERIES] = [
-    ("time_us", "us"),
-    ("bending_energy_aJ", "aJ"),
-    ("lj_energy_aJ", "aJ"),
-    ("kinetic_energy_aJ", "aJ"),
-    ("punch_z_um", "um"),
-    ("punch_force_pN", "pN"),
-    ("strain", "1"),
-    ("stress_Pa", "Pa"),
-    ("constraint_residual", "1"),
-    ("support_force_pN", "pN"),
-    ("bending_energy_mean_aJ", "aJ"),
-    ("lj_energy_mean_aJ", "aJ"),
-    ("kinetic_energy_mean_aJ", "aJ"),
-    ("punch_force_mean_pN", "pN"),
-    ("support_force_mean_pN", "pN"),
-    ("strain_mean", "1"),
-    ("stress_mean_Pa", "Pa"),
-    ("stuck_ends", "count"),
-    ("punch_attachments", "count"),
-    ("punch_detachments", "count"),
-];
-
-/// Description of the boundary-condition codes, stored with `base_bc` and `top_bc`.
-const BC_CODES: &str = "0 = free, 1 = clamped (position and tangent fixed), 2 = held (position prescribed), 3 = stuck (x, y fixed, z free)";
-
-/// A sample's columns in file order (also the order the content hash uses).
-pub(super) fn sample_to_row(s: &Sample) -> [f64; N_SERIES] {
-    let Sample {
-        time,
-        bending_energy,
-        lj_energy,
-        kinetic_energy,
-        punch_z,
-        punch_force,
-        strain,
-        stress,
-        constraint_residual,
-        support_force,
-        bending_energy_mean,
-        lj_energy_mean,
-        kinetic_energy_mean,
-        punch_force_mean,
-        support_force_mean,
-        strain_mean,
-        stress_mean,
-        stuck_ends,
-        punch_attachments,
-        punch_detachments,
-    } = *s;
-    [
-        time,
-        bending_energy,
-        lj_energy,
-        kinetic_energy,
-        punch_z,
-        punch_force,
-        strain,
-        stress,
-        constraint_residual,
-        support_force,
-        bending_energy_mean,
-        lj_energy_mean,
-        kinetic_energy_mean,
-        punch_force_mean,
-        support_force_mean,
-        strain_mean,
-        stress_mean,
-        stuck_ends,
-        punch_attachments,
-        punch_detachments,
-    ]
-}
-
-fn row_to_sample(r: [f64; N_SERIES]) -> Sample {
-    Sample {
-        time: r[0],
-        bending_energy: r[1],
-        lj_energy: r[2],
-        kinetic_energy: r[3],
-        punch_z: r[4],
-        punch_force: r[5],
-        strain: r[6],
-        stress: r[7],
-        constraint_residual: r[8],
-        support_force: r[9],
-        bending_energy_mean: r[10],
-        lj_energy_mean: r[11],
-        kinetic_energy_mean: r[12],
-        punch_force_mean: r[13],
-        support_force_mean: r[14],
-        strain_mean: r[15],
-        stress_mean: r[16],
-        stuck_ends: r[17],
-        punch_attachments: r[18],
-        punch_detachments: r[19],
-    }
-}
 
 /// Context for one file: turns library errors into [`IoError`]s naming the file.
 struct Ctx<'a> {

@@ -19,6 +19,7 @@ pub mod figures;
 mod flat;
 mod hash;
 mod layout;
+mod schema;
 pub mod svg;
 pub mod vtk;
 

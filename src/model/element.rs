@@ -181,7 +181,7 @@ impl ElementMatrices {
     }
 }
 
-use super::tube::Vec3;
+use super::vec3::Vec3;
 
 impl ElementMatrices {
     /// Constraint values int Q_m (r'.r' - 1) ds of one element from its reduced DOFs, um.

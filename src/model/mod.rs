@@ -1,4 +1,5 @@
-//! The physical model: units, parameters, the Hermite elastica element and tubes.
+//! The physical model: units, parameters, the 3-vector type, the Hermite elastica element
+//! and tubes.
 //! Physics only: nothing here knows about storage, campaigns or the command line.
 
 pub mod element;
@@ -6,8 +7,10 @@ pub mod params;
 pub mod scene;
 pub mod tube;
 pub mod units;
+pub mod vec3;
 
 pub use element::ElementMatrices;
 pub use params::{ModelParams, ParamError, PunchStick};
 pub use scene::{Diagnostics, Generation, Punch, Scene};
-pub use tube::{EndBc, Tube, Vec3};
+pub use tube::{EndBc, Tube};
+pub use vec3::Vec3;

@@ -12,9 +12,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::element::{ElementMatrices, hermite, hermite_d1, hermite_d2, reduce};
-
-/// Cartesian 3-vector, um or um/us.
-pub type Vec3 = nalgebra::Vector3<f64>;
+use super::vec3::Vec3;
 
 /// Boundary condition at a tube end.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]

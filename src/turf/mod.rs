@@ -12,7 +12,6 @@ pub mod rng;
 pub mod seeds;
 pub mod spec;
 pub mod spline;
-pub mod table1;
 pub mod walk;
 
 pub use generate::{GenerationReport, generate, tube_from_spline};

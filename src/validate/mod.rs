@@ -5,9 +5,14 @@
 //! Geometry of all three: the tube stands on the origin along +z, clamped at the base; the
 //! lateral direction is x. Reported tip coordinates are normalised by the length L:
 //! `x_tip` = lateral deflection / L, `y_tip` = axial (vertical) position / L.
+//!
+//! Beside them: [`elliptic`] (the exact solutions' elliptic integrals), [`bench`]
+//! (benchmarks of the kernels and of whole turfs) and [`table1`] (the turf generator
+//! against the paper's Table 1 before relaxation).
 
 pub mod bench;
 pub mod elliptic;
+pub mod table1;
 
 use std::f64::consts::PI;
 use std::time::Instant;

@@ -7,7 +7,7 @@ use rusqlite::{Connection, OptionalExtension, params};
 
 use super::manifest::{Manifest, TaskState};
 use super::queue::{TaskView, is_active, is_failure};
-use crate::campaign::spec::JobParams;
+use crate::campaign::job::JobParams;
 use crate::campaign::store::{
     CheckpointRow, JobState, Store, StoreError, check_executor, now, record_observables,
     upsert_checkpoint,

@@ -13,7 +13,7 @@ use std::path::{Path, PathBuf};
 use serde::{Deserialize, Serialize};
 
 use crate::campaign::ckpt;
-use crate::campaign::spec::JobParams;
+use crate::campaign::job::JobParams;
 use crate::campaign::store::CheckpointRow;
 
 /// Format tag of `task.json`.

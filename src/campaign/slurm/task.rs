@@ -25,10 +25,10 @@ use super::manifest::{
     manifest_path, newest_first, task_path,
 };
 use crate::campaign::StageExecutor;
-use crate::campaign::identity;
+use crate::campaign::identity::{self, short};
 use crate::campaign::progress::Progress;
 use crate::campaign::store::{CheckpointRow, now};
-use crate::campaign::workers::{self, JobError, JobRun, JobSink, short};
+use crate::campaign::workers::{self, JobError, JobRun, JobSink};
 use crate::sim::StageState;
 
 /// How a task ended.

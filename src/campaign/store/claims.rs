@@ -9,7 +9,7 @@ use std::time::Duration;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::{JobState, Store, StoreError, now, sql_error, stages_of};
-use crate::campaign::spec::JobParams;
+use crate::campaign::job::JobParams;
 
 /// A worker's hold on a job; every write is fenced on it.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -64,7 +64,7 @@ use std::path::{Path, PathBuf};
 
 use rusqlite::{Connection, TransactionBehavior};
 
-use super::spec::JobParams;
+use super::job::JobParams;
 
 pub use self::checkpoints::CheckpointRow;
 pub(in crate::campaign) use self::checkpoints::upsert_checkpoint;

@@ -9,7 +9,8 @@ use std::path::Path;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::{JobState, Store, StoreError, now, sql_error};
-use crate::campaign::spec::{CampaignSpec, PlannedJob};
+use crate::campaign::plan::PlannedJob;
+use crate::campaign::spec::CampaignSpec;
 
 /// How a planned job relates to the ledger.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]

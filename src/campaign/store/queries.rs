@@ -5,7 +5,7 @@
 use std::collections::BTreeMap;
 
 use super::{JobState, Store, StoreError, now, stages_of};
-use crate::campaign::spec::JobParams;
+use crate::campaign::job::JobParams;
 use crate::sim::StageKind;
 
 /// Status of the ledger, from one query.

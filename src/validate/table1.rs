@@ -1,10 +1,11 @@
-//! Paper Table 1 "(before)": mean curvature K of generated, unrelaxed turfs for
-//! alpha in {pi/2, pi/3, pi/4} x rho_S in {100, 50, 25} /um^2, 50 tubes, beside the paper.
+//! The turf generator against paper Table 1 "(before)": mean curvature K of generated,
+//! unrelaxed turfs for alpha in {pi/2, pi/3, pi/4} x rho_S in {100, 50, 25} /um^2, 50
+//! tubes, beside the paper. It sits here, above the generator ([`crate::turf`]) and the
+//! statistics ([`crate::analysis::stats`]) it combines.
 
-use super::generate::generate;
-use super::spec::{TurfError, TurfSpec};
 use crate::analysis::stats::turf_stats;
 use crate::model::ModelParams;
+use crate::turf::{TurfError, TurfSpec, generate};
 
 /// Tubes per turf in the table.
 pub const TABLE1_TUBES: usize = 50;
