@@ -298,6 +298,11 @@ fn scatter_with_line(
 }
 
 /// Write the report of `campaign` into `out`. Returns the files written (sorted).
+///
+/// One function per output, in the order they appear in `report.md`: the header, the
+/// adaptive ensembles, the jobs and their content hashes, the per-job statistics
+/// (`jobs.csv`), Table 1 (`table1.csv`), the fits (18), the variants, the compression
+/// (`fits.csv` rows and figures), Fig. 6 and the list of files.
 pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
     let (all_jobs, missing) = collect(store, campaign)?;
     // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
@@ -317,6 +322,47 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         .to_string();
 
     let mut md = String::new();
+    write_header(
+        &mut md,
+        store,
+        campaign,
+        &campaign_hash,
+        &version,
+        all_jobs.len(),
+        &missing,
+    )?;
+    write_ensembles(&mut md, store, campaign)?;
+    write_job_hashes(&mut md, &all_jobs);
+    files.insert("jobs.csv".into(), write_job_statistics(&mut md, &all_jobs));
+    files.insert("table1.csv".into(), write_table1(&mut md, &jobs));
+    let points = Fit18Points::of(&jobs);
+    // se_*: standard errors of the least-squares fit (18), or bootstrap standard
+    // deviations (the compression fits, which also give the 95 % interval ends).
+    let mut fcsv =
+        String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b,a_lo95,a_hi95,b_lo95,b_hi95\n");
+    write_fits18(&mut md, &mut fcsv, &points);
+    write_fits18_bootstrap(&mut md, &points, &campaign_hash);
+    if variants.len() > 1 {
+        super::report_variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
+    }
+    write_compression_section(&mut md, &mut files, &mut fcsv, &jobs, &campaign_hash);
+    files.insert("fits.csv".into(), fcsv);
+    write_fig6(&mut files, &points);
+    write_files_list(&mut md, &files);
+    files.insert("report.md".into(), md);
+    write_files(out, files)
+}
+
+/// The report's head: campaign hash, code version, executor, finished jobs.
+fn write_header(
+    md: &mut String,
+    store: &Store,
+    campaign: &str,
+    campaign_hash: &str,
+    version: &str,
+    finished: usize,
+    missing: &[String],
+) -> anyhow::Result<()> {
     let _ = writeln!(md, "# Campaign report: {campaign}\n");
     let _ = writeln!(md, "- campaign hash: `{campaign_hash}`");
     let _ = writeln!(md, "- code version: {version}");
@@ -331,81 +377,93 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     let _ = writeln!(
         md,
         "- finished jobs: {}; not finished: {}",
-        all_jobs.len(),
+        finished,
         if missing.is_empty() {
             "none".to_string()
         } else {
             missing.join(", ")
         }
     );
-    if let Some(ens) = store.ensemble_of(campaign)? {
-        let points: Vec<_> = store
-            .ensemble_points()?
-            .into_iter()
-            .filter(|p| p.campaign == campaign)
-            .collect();
-        let targets: Vec<String> = ens
-            .target
+    Ok(())
+}
+
+/// "Adaptive ensembles": each grid point's realizations, status and half-widths (nothing
+/// for a campaign without `[ensemble]`).
+fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> anyhow::Result<()> {
+    let Some(ens) = store.ensemble_of(campaign)? else {
+        return Ok(());
+    };
+    let points: Vec<_> = store
+        .ensemble_points()?
+        .into_iter()
+        .filter(|p| p.campaign == campaign)
+        .collect();
+    let targets: Vec<String> = ens
+        .target
+        .iter()
+        .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
+        .collect();
+    let _ = writeln!(
+        md,
+        "\n## Adaptive ensembles\n\nTargets (relative 95 % half-width of the mean): {}; realizations from {} to {} in steps of {} (src/campaign/ensemble.rs).\n",
+        targets.join(", "),
+        ens.min,
+        ens.max,
+        ens.batch
+    );
+    let _ = writeln!(
+        md,
+        "| rho_S (1/um^2) | alpha (deg) | realizations | status | half-widths at the last evaluation |"
+    );
+    let _ = writeln!(md, "|---|---|---|---|---|");
+    let mut hit_max = 0;
+    for p in &points {
+        let d = &p.decision;
+        if d.status == super::ensemble::PointStatus::MaxReached {
+            hit_max += 1;
+        }
+        let widths: Vec<String> = d
+            .widths
             .iter()
-            .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
+            .map(|w| {
+                format!(
+                    "{} {}",
+                    w.name,
+                    if w.half_width_rel.is_finite() {
+                        format!("{:.1} %", 100.0 * w.half_width_rel)
+                    } else {
+                        "-".into()
+                    }
+                )
+            })
             .collect();
         let _ = writeln!(
             md,
-            "\n## Adaptive ensembles\n\nTargets (relative 95 % half-width of the mean): {}; realizations from {} to {} in steps of {} (src/campaign/ensemble.rs).\n",
-            targets.join(", "),
-            ens.min,
-            ens.max,
-            ens.batch
+            "| {} | {:.3} | {} of {} done | {} | {} |",
+            p.seed_density_per_um2,
+            p.cone_angle_deg,
+            p.done,
+            d.planned,
+            if d.status == super::ensemble::PointStatus::MaxReached {
+                "**max reached**"
+            } else {
+                d.status.name()
+            },
+            widths.join(", ")
         );
+    }
+    if hit_max > 0 {
         let _ = writeln!(
             md,
-            "| rho_S (1/um^2) | alpha (deg) | realizations | status | half-widths at the last evaluation |"
+            "\n{hit_max} point(s) reached the maximum of {} realizations with an interval still wider than its target: their intervals below are wider than asked.",
+            ens.max
         );
-        let _ = writeln!(md, "|---|---|---|---|---|");
-        let mut hit_max = 0;
-        for p in &points {
-            let d = &p.decision;
-            if d.status == super::ensemble::PointStatus::MaxReached {
-                hit_max += 1;
-            }
-            let widths: Vec<String> = d
-                .widths
-                .iter()
-                .map(|w| {
-                    format!(
-                        "{} {}",
-                        w.name,
-                        if w.half_width_rel.is_finite() {
-                            format!("{:.1} %", 100.0 * w.half_width_rel)
-                        } else {
-                            "-".into()
-                        }
-                    )
-                })
-                .collect();
-            let _ = writeln!(
-                md,
-                "| {} | {:.3} | {} of {} done | {} | {} |",
-                p.seed_density_per_um2,
-                p.cone_angle_deg,
-                p.done,
-                d.planned,
-                if d.status == super::ensemble::PointStatus::MaxReached {
-                    "**max reached**"
-                } else {
-                    d.status.name()
-                },
-                widths.join(", ")
-            );
-        }
-        if hit_max > 0 {
-            let _ = writeln!(
-                md,
-                "\n{hit_max} point(s) reached the maximum of {} realizations with an interval still wider than its target: their intervals below are wider than asked.",
-                ens.max
-            );
-        }
     }
+    Ok(())
+}
+
+/// The jobs and the content hashes of the stage results used.
+fn write_job_hashes(md: &mut String, all_jobs: &[JobResult]) {
     let _ = writeln!(
         md,
         "\nJobs and the content hashes of the stage results used (`io::state_content_hash`):\n"
@@ -415,7 +473,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         "| job | rho_S (1/um^2) | alpha | realization | stage results |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|");
-    for j in &all_jobs {
+    for j in all_jobs {
         let hs: Vec<String> = j
             .hashes
             .iter()
@@ -432,8 +490,10 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             hs.join(", ")
         );
     }
+}
 
-    // ---- Per-job statistics.
+/// "Turf statistics and mechanical response per job"; returns `jobs.csv`.
+fn write_job_statistics(md: &mut String, all_jobs: &[JobResult]) -> String {
     let mut csv = String::from(
         "job,rho_s_per_um2,alpha_deg,realization,K_before_per_um,K_after_per_um,line_density_per_um2,connectivity_per_um,mean_height_um,mass_density_g_per_cm3,E_MPa,peak_stress_MPa,peak_strain,sigma_b_MPa,sigma_b_over_E,lambda_um,lambda_std_um\n",
     );
@@ -447,7 +507,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         "| job | rho_S | alpha | K before | K after | l | gamma | h | rho_m | E | sigma_b | sigma_b/E | lambda |"
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
-    for j in &all_jobs {
+    for j in all_jobs {
         let a = j.after.as_ref();
         let l = a.map_or(f64::NAN, |s| s.line_density_per_um2);
         let (e, pk, pe, sb, lam, lstd) = j.compress.as_ref().map_or(
@@ -506,9 +566,12 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             lstd
         );
     }
-    files.insert("jobs.csv".into(), csv);
+    csv
+}
 
-    // ---- Table 1.
+/// Table 1 (mean curvature before and after relaxation, beside the paper); returns
+/// `table1.csv`.
+fn write_table1(md: &mut String, jobs: &[JobResult]) -> String {
     let _ = writeln!(
         md,
         "\n## Table 1: mean curvature K (1/um), (before) after relaxation\n"
@@ -567,30 +630,63 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         }
         let _ = writeln!(md, "| {} | {} |", alpha_label(al), cells.join(" | "));
     }
-    files.insert("table1.csv".into(), t1csv);
+    t1csv
+}
 
-    // ---- Fits (18).
-    let relaxed: Vec<&JobResult> = jobs.iter().filter(|j| j.after.is_some()).collect();
-    let w_of = |j: &JobResult| j.params.turf.walk_step_um;
-    let x1: Vec<f64> = relaxed
-        .iter()
-        .map(|j| w_of(j).powi(2) * j.params.seed_density_per_um2)
-        .collect();
-    let y1: Vec<f64> = relaxed
-        .iter()
-        .map(|j| j.after.as_ref().unwrap().tortuosity_per_um * w_of(j) / j.params.cone_angle_rad())
-        .collect();
-    let x2: Vec<f64> = relaxed.iter().map(|j| j.params.cone_angle_rad()).collect();
-    let y2: Vec<f64> = relaxed
-        .iter()
-        .map(|j| j.after.as_ref().unwrap().line_density_per_um2 / j.params.seed_density_per_um2)
-        .collect();
-    let y3: Vec<f64> = relaxed.iter().map(|j| j.gamma.unwrap() * w_of(j)).collect();
-    let (f1, f2, f3) = (fit_line(&x1, &y1), fit_line(&x2, &y2), fit_line(&x1, &y3));
-    // se_*: standard errors of the least-squares fit (18), or bootstrap standard
-    // deviations (the compression fits, which also give the 95 % interval ends).
-    let mut fcsv =
-        String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b,a_lo95,a_hi95,b_lo95,b_hi95\n");
+/// The points of the fits (18) and of Fig. 6, one per relaxed job (w = walk step).
+struct Fit18Points<'a> {
+    /// The relaxed jobs, in report order.
+    relaxed: Vec<&'a JobResult>,
+    /// w^2 rho_S.
+    x1: Vec<f64>,
+    /// K w / alpha.
+    y1: Vec<f64>,
+    /// alpha, rad.
+    x2: Vec<f64>,
+    /// l / rho_S.
+    y2: Vec<f64>,
+    /// gamma w.
+    y3: Vec<f64>,
+}
+
+impl<'a> Fit18Points<'a> {
+    fn of(jobs: &'a [JobResult]) -> Fit18Points<'a> {
+        let relaxed: Vec<&JobResult> = jobs.iter().filter(|j| j.after.is_some()).collect();
+        let w_of = |j: &JobResult| j.params.turf.walk_step_um;
+        let x1: Vec<f64> = relaxed
+            .iter()
+            .map(|j| w_of(j).powi(2) * j.params.seed_density_per_um2)
+            .collect();
+        let y1: Vec<f64> = relaxed
+            .iter()
+            .map(|j| {
+                j.after.as_ref().unwrap().tortuosity_per_um * w_of(j) / j.params.cone_angle_rad()
+            })
+            .collect();
+        let x2: Vec<f64> = relaxed.iter().map(|j| j.params.cone_angle_rad()).collect();
+        let y2: Vec<f64> = relaxed
+            .iter()
+            .map(|j| j.after.as_ref().unwrap().line_density_per_um2 / j.params.seed_density_per_um2)
+            .collect();
+        let y3: Vec<f64> = relaxed.iter().map(|j| j.gamma.unwrap() * w_of(j)).collect();
+        Fit18Points {
+            relaxed,
+            x1,
+            y1,
+            x2,
+            y2,
+            y3,
+        }
+    }
+}
+
+/// "Fits of eq. (18)": the least-squares lines beside the paper's (rows also in `fcsv`).
+fn write_fits18(md: &mut String, fcsv: &mut String, p: &Fit18Points) {
+    let (f1, f2, f3) = (
+        fit_line(&p.x1, &p.y1),
+        fit_line(&p.x2, &p.y2),
+        fit_line(&p.x1, &p.y3),
+    );
     let _ = writeln!(md, "\n## Fits of eq. (18) (relaxed turfs, w = walk step)\n");
     let _ = writeln!(
         md,
@@ -598,31 +694,42 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     );
     let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
     fit_row(
-        &mut md,
-        &mut fcsv,
+        md,
+        fcsv,
         "K w / alpha = a + b w^2 rho_S",
         f1,
         (0.23, 0.5e-3),
         "rho_S",
     );
     fit_row(
-        &mut md,
-        &mut fcsv,
+        md,
+        fcsv,
         "l / rho_S = a + b alpha",
         f2,
         (0.9, 0.14),
         "alpha",
     );
     fit_row(
-        &mut md,
-        &mut fcsv,
+        md,
+        fcsv,
         "gamma w = a + b w^2 rho_S",
         f3,
         (0.22, 0.02),
         "rho_S",
     );
-    // The same fits with stratified bootstrap intervals over the realizations of each grid
-    // point (the grid is kept; `analysis::ensemble::fit_interval`).
+}
+
+/// The fits (18) again, with stratified bootstrap intervals over the realizations of each
+/// grid point (the grid is kept; `analysis::ensemble::fit_interval`).
+fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str) {
+    let Fit18Points {
+        relaxed,
+        x1,
+        y1,
+        x2,
+        y2,
+        y3,
+    } = p;
     let _ = writeln!(
         md,
         "\nThe same fits, coefficient [95 % bootstrap interval] from 2000 resamples of the realizations within each grid point:\n"
@@ -630,18 +737,18 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
     let _ = writeln!(md, "| relation | a | b | grid points |");
     let _ = writeln!(md, "|---|---|---|---|");
     let mut keys: Vec<(f64, f64)> = Vec::new();
-    for j in &relaxed {
+    for j in relaxed {
         let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
         if !keys.contains(&k) {
             keys.push(k);
         }
     }
     for (name, ys) in [
-        ("K w / alpha = a + b w^2 rho_S", &y1),
-        ("l / rho_S = a + b alpha", &y2),
-        ("gamma w = a + b w^2 rho_S", &y3),
+        ("K w / alpha = a + b w^2 rho_S", y1),
+        ("l / rho_S = a + b alpha", y2),
+        ("gamma w = a + b w^2 rho_S", y3),
     ] {
-        let xs = if name.starts_with("l /") { &x2 } else { &x1 };
+        let xs = if name.starts_with("l /") { x2 } else { x1 };
         let groups: Vec<Vec<(f64, f64)>> = keys
             .iter()
             .map(|k| {
@@ -658,7 +765,7 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
         };
         match crate::analysis::ensemble::fit_interval(
             &groups,
-            crate::analysis::ensemble::seed_for(&campaign_hash, name),
+            crate::analysis::ensemble::seed_for(campaign_hash, name),
         ) {
             Some(fi) => {
                 let _ = writeln!(
@@ -674,12 +781,18 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             }
         }
     }
+}
 
-    if variants.len() > 1 {
-        super::report_variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
-    }
-
-    // ---- Compression: (19), sigma_b(l), E and sigma_b / E.
+/// "Compression": (19), sigma_b(l), E and sigma_b / E (`report_compression.rs`, rows also
+/// in `fcsv`), the compression figures and the binormal orientation of the first
+/// compressed job.
+fn write_compression_section(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    fcsv: &mut String,
+    jobs: &[JobResult],
+    campaign_hash: &str,
+) {
     let comp: Vec<(&JobResult, &Measurements)> = jobs
         .iter()
         .filter_map(|j| j.compress.as_ref().map(|(_, m)| (j, m)))
@@ -691,159 +804,175 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             md,
             "No job of this campaign compresses (its report asks for nothing that needs it)."
         );
-    } else {
-        let l_of = |j: &JobResult| j.after.as_ref().unwrap().line_density_per_um2;
-        let xs: Vec<f64> = comp
-            .iter()
-            .map(|(j, _)| j.gamma.unwrap() / j.after.as_ref().unwrap().tortuosity_per_um)
-            .collect();
-        let ys: Vec<f64> = comp
-            .iter()
-            .map(|(j, m)| m.wavelength_um * l_of(j).sqrt())
-            .collect();
-        let sx: Vec<f64> = comp.iter().map(|(j, _)| l_of(j)).collect();
-        let sy: Vec<f64> = comp.iter().map(|(_, m)| m.response.sigma_b_mpa).collect();
-        let fsb = fit_line_finite(&sx, &sy);
-        super::report_compression::write_compression(
-            &mut md,
-            &mut files,
-            &mut fcsv,
-            &comp,
-            &campaign_hash,
-            &alpha_label,
-        );
-        // Figures of the compression.
-        let mut curves = Vec::new();
-        for (j, _) in &comp {
-            let (st, _) = j.compress.as_ref().unwrap();
-            curves.push(Series {
-                label: format!(
-                    "{} rho={} a={}",
-                    &j.id[..6],
-                    j.params.seed_density_per_um2,
-                    alpha_label(j.params.cone_angle_deg)
-                ),
-                points: st
-                    .series
-                    .iter()
-                    .filter(|s| s.strain_mean > 0.0)
-                    .map(|s| (s.strain_mean, s.stress_mean * 1e-6))
-                    .collect(),
-                style: Style::Line,
-                ..Default::default()
-            });
+        return;
+    }
+    super::report_compression::write_compression(
+        md,
+        files,
+        fcsv,
+        &comp,
+        campaign_hash,
+        &alpha_label,
+    );
+    compression_figures(files, &comp);
+    write_first_compressed_job(md, files, comp[0]);
+}
+
+/// Stress-strain curves, sigma_b against l, and the wavelength fit (19).
+fn compression_figures(files: &mut BTreeMap<String, String>, comp: &[(&JobResult, &Measurements)]) {
+    let l_of = |j: &JobResult| j.after.as_ref().unwrap().line_density_per_um2;
+    let xs: Vec<f64> = comp
+        .iter()
+        .map(|(j, _)| j.gamma.unwrap() / j.after.as_ref().unwrap().tortuosity_per_um)
+        .collect();
+    let ys: Vec<f64> = comp
+        .iter()
+        .map(|(j, m)| m.wavelength_um * l_of(j).sqrt())
+        .collect();
+    let sx: Vec<f64> = comp.iter().map(|(j, _)| l_of(j)).collect();
+    let sy: Vec<f64> = comp.iter().map(|(_, m)| m.response.sigma_b_mpa).collect();
+    let fsb = fit_line_finite(&sx, &sy);
+    let mut curves = Vec::new();
+    for (j, _) in comp {
+        let (st, _) = j.compress.as_ref().unwrap();
+        curves.push(Series {
+            label: format!(
+                "{} rho={} a={}",
+                &j.id[..6],
+                j.params.seed_density_per_um2,
+                alpha_label(j.params.cone_angle_deg)
+            ),
+            points: st
+                .series
+                .iter()
+                .filter(|s| s.strain_mean > 0.0)
+                .map(|s| (s.strain_mean, s.stress_mean * 1e-6))
+                .collect(),
+            style: Style::Line,
+            ..Default::default()
+        });
+    }
+    files.insert(
+        "fig_stress_strain.svg".into(),
+        Plot {
+            title: "interval-mean nominal stress against nominal strain, per job (Fig. 7, 10)"
+                .into(),
+            xlabel: "nominal strain".into(),
+            ylabel: "nominal stress (MPa)".into(),
+            series: curves,
+            ..Default::default()
         }
-        files.insert(
-            "fig_stress_strain.svg".into(),
-            Plot {
-                title: "interval-mean nominal stress against nominal strain, per job (Fig. 7, 10)"
-                    .into(),
-                xlabel: "nominal strain".into(),
-                ylabel: "nominal stress (MPa)".into(),
-                series: curves,
-                ..Default::default()
-            }
-            .render(),
-        );
-        files.insert(
-            "fig_sigma_b_vs_l.svg".into(),
-            scatter_with_line(
-                "post-buckling stress against line density (Fig. 9a)",
-                "line density l (1/um^2)",
-                "sigma_b (MPa)",
-                &sx,
-                &sy,
-                fsb.map(|ft| ("fit", ft.a, ft.b)),
-            ),
-        );
-        files.insert(
-            "fig_lambda_fit.svg".into(),
-            scatter_with_line(
-                "wavelength against gamma / K (Fig. 13)",
-                "gamma / K",
-                "lambda sqrt(l)",
-                &xs,
-                &ys,
-                Some(("paper (19)", 2.22, 1.29)),
-            ),
-        );
-        // Rose plots and pictures of the first compressed job.
-        let (j0, m0) = comp[0];
-        let (st0, _) = j0.compress.as_ref().unwrap();
+        .render(),
+    );
+    files.insert(
+        "fig_sigma_b_vs_l.svg".into(),
+        scatter_with_line(
+            "post-buckling stress against line density (Fig. 9a)",
+            "line density l (1/um^2)",
+            "sigma_b (MPa)",
+            &sx,
+            &sy,
+            fsb.map(|ft| ("fit", ft.a, ft.b)),
+        ),
+    );
+    files.insert(
+        "fig_lambda_fit.svg".into(),
+        scatter_with_line(
+            "wavelength against gamma / K (Fig. 13)",
+            "gamma / K",
+            "lambda sqrt(l)",
+            &xs,
+            &ys,
+            Some(("paper (19)", 2.22, 1.29)),
+        ),
+    );
+}
+
+/// The first compressed job: "Binormal orientation" and its rose plots, its turf at strain
+/// 0.1 and its energies during compression.
+fn write_first_compressed_job(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    (j0, m0): (&JobResult, &Measurements),
+) {
+    let (st0, _) = j0.compress.as_ref().unwrap();
+    let _ = writeln!(
+        md,
+        "\n### Binormal orientation (Fig. 14), job `{}`\n",
+        &j0.id[..12]
+    );
+    let _ = writeln!(
+        md,
+        "| instant | alignment (mean resultant length of doubled angles) | mean axis (deg) |"
+    );
+    let _ = writeln!(md, "|---|---|---|");
+    for o in &m0.alignment {
         let _ = writeln!(
             md,
-            "\n### Binormal orientation (Fig. 14), job `{}`\n",
-            &j0.id[..12]
-        );
-        let _ = writeln!(
-            md,
-            "| instant | alignment (mean resultant length of doubled angles) | mean axis (deg) |"
-        );
-        let _ = writeln!(md, "|---|---|---|");
-        for o in &m0.alignment {
-            let _ = writeln!(
-                md,
-                "| {} | {} | {} |",
-                o.instant,
-                f(o.alignment, 3),
-                f(o.mean_angle_rad.to_degrees(), 1)
-            );
-            files.insert(
-                format!("fig_rose_{}.svg", o.instant),
-                rose(
-                    &format!("binormals, {}: alignment {:.2}", o.instant, o.alignment),
-                    &o.rose,
-                ),
-            );
-        }
-        let at = st0
-            .snapshots
-            .iter()
-            .find(|(l, _)| l.starts_with("strain_0.1"))
-            .map_or(&st0.scene, |(_, s)| s);
-        files.insert(
-            "fig_turf_strain_0.1.svg".into(),
-            turf_picture(
-                "compressed turf at nominal strain 0.1, 3 x 3 periodic cells (Fig. 8, 12)",
-                &side_view(at, 3),
-                at.punch.map(|p| p.z),
-            ),
+            "| {} | {} | {} |",
+            o.instant,
+            f(o.alignment, 3),
+            f(o.mean_angle_rad.to_degrees(), 1)
         );
         files.insert(
-            "fig_energies.svg".into(),
-            energies_plot(
-                &format!("energies during compression, job {}", &j0.id[..12]),
-                &st0.series,
+            format!("fig_rose_{}.svg", o.instant),
+            rose(
+                &format!("binormals, {}: alignment {:.2}", o.instant, o.alignment),
+                &o.rose,
             ),
         );
     }
-    files.insert("fits.csv".into(), fcsv);
+    let at = st0
+        .snapshots
+        .iter()
+        .find(|(l, _)| l.starts_with("strain_0.1"))
+        .map_or(&st0.scene, |(_, s)| s);
+    files.insert(
+        "fig_turf_strain_0.1.svg".into(),
+        turf_picture(
+            "compressed turf at nominal strain 0.1, 3 x 3 periodic cells (Fig. 8, 12)",
+            &side_view(at, 3),
+            at.punch.map(|p| p.z),
+        ),
+    );
+    files.insert(
+        "fig_energies.svg".into(),
+        energies_plot(
+            &format!("energies during compression, job {}", &j0.id[..12]),
+            &st0.series,
+        ),
+    );
+}
 
-    // ---- Fig. 6: statistics against the generation parameters.
+/// Fig. 6: the statistics against the generation parameters.
+fn write_fig6(files: &mut BTreeMap<String, String>, p: &Fit18Points) {
+    let Fit18Points {
+        x1, y1, x2, y2, y3, ..
+    } = p;
     for (name, title, xl, yl, x, y) in [
         (
             "fig6a_tortuosity.svg",
             "tortuosity against seed density (Fig. 6a)",
             "w^2 rho_S",
             "K w / alpha",
-            &x1,
-            &y1,
+            x1,
+            y1,
         ),
         (
             "fig6b_density.svg",
             "line density against cone angle (Fig. 6b)",
             "alpha (rad)",
             "l / rho_S",
-            &x2,
-            &y2,
+            x2,
+            y2,
         ),
         (
             "fig6c_connectivity.svg",
             "connectivity against seed density (Fig. 6c)",
             "w^2 rho_S",
             "gamma w",
-            &x1,
-            &y3,
+            x1,
+            y3,
         ),
     ] {
         files.insert(
@@ -863,14 +992,20 @@ pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result
             .render(),
         );
     }
+}
 
+/// "Files": a link to every other file of the report.
+fn write_files_list(md: &mut String, files: &BTreeMap<String, String>) {
     let _ = writeln!(md, "\n## Files\n");
     let names: Vec<String> = files.keys().cloned().collect();
     for n in &names {
         let _ = writeln!(md, "- [{n}]({n})");
     }
-    files.insert("report.md".into(), md);
-    // All files or none: a full disk leaves the previous report as it was.
+}
+
+/// Write the report's files into `out`, all or none: a full disk leaves the previous
+/// report as it was.
+fn write_files(out: &Path, files: BTreeMap<String, String>) -> anyhow::Result<Vec<PathBuf>> {
     let bytes: BTreeMap<String, Vec<u8>> = files
         .into_iter()
         .map(|(n, t)| (n, t.into_bytes()))

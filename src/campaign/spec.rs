@@ -586,591 +586,32 @@ impl CampaignSpec {
         }
     }
 
-    /// A campaign without `[[variant]]` tables, from its parsed file.
+    /// A campaign without `[[variant]]` tables, from its parsed file: one function per
+    /// section, in the order the checks run (the first error found is the one reported).
     fn from_raw(
         cx: &Ctx,
         raw: &RawFile,
         text: &str,
         path: &Path,
     ) -> Result<CampaignSpec, SpecError> {
-        // [campaign]
-        let name = raw.campaign.name.get_ref().clone();
-        if name.is_empty()
-            || name.len() > MAX_NAME_LEN
-            || !name.starts_with(|c: char| c.is_ascii_alphanumeric())
-            || !name
-                .chars()
-                .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
-        {
-            let shown: String = name.chars().take(40).collect();
-            let more = if name.chars().count() > 40 { "..." } else { "" };
-            return cx.err(
-                Some(raw.campaign.name.span()),
-                "campaign.name",
-                format!(
-                    "\"{shown}{more}\" ({} characters) must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ -, starting with a letter or digit (it names folders and is passed on command lines)",
-                    name.chars().count()
-                ),
-            );
-        }
-
-        // [grid]
-        let g = &raw.grid;
-        let mut densities = Vec::new();
-        if g.seed_density_per_um2.get_ref().is_empty() {
-            return cx.err(
-                Some(g.seed_density_per_um2.span()),
-                "grid.seed_density_per_um2",
-                "is empty".into(),
-            );
-        }
-        for d in g.seed_density_per_um2.get_ref() {
-            let x = cx.positive(d, "grid.seed_density_per_um2", "1/um^2")?;
-            if densities.contains(&x) {
-                return cx.err(
-                    Some(d.span()),
-                    "grid.seed_density_per_um2",
-                    format!("{x} is listed twice"),
-                );
-            }
-            densities.push(x);
-        }
-        let mut angles = Vec::new();
-        if g.cone_angle.get_ref().is_empty() {
-            return cx.err(
-                Some(g.cone_angle.span()),
-                "grid.cone_angle",
-                "is empty".into(),
-            );
-        }
-        for a in g.cone_angle.get_ref() {
-            let deg = match parse_angle_deg(a.get_ref()) {
-                Ok(d) => d,
-                Err(m) => return cx.err(Some(a.span()), "grid.cone_angle", m),
-            };
-            if !(MIN_CONE_ANGLE_DEG..=180.0).contains(&deg) {
-                return cx.err(
-                    Some(a.span()),
-                    "grid.cone_angle",
-                    format!(
-                        "{} is {} deg, outside [{MIN_CONE_ANGLE_DEG}, 180] deg",
-                        a.get_ref(),
-                        short_num(deg)
-                    ),
-                );
-            }
-            if angles.contains(&deg) {
-                return cx.err(
-                    Some(a.span()),
-                    "grid.cone_angle",
-                    format!("{deg} deg is listed twice"),
-                );
-            }
-            angles.push(deg);
-        }
-        // [ensemble] (read here: it sets the realizations).
-        let ensemble = match &raw.ensemble {
-            None => None,
-            Some(e) => {
-                if let Some(r) = &g.realizations {
-                    return cx.err(
-                        Some(r.span()),
-                        "grid.realizations",
-                        "with [ensemble] the realizations are [ensemble] min to max; remove grid.realizations".into(),
-                    );
-                }
-                let min = *e.min.get_ref();
-                let max = *e.max.get_ref();
-                if min < 2 {
-                    return cx.err(
-                        Some(e.min.span()),
-                        "ensemble.min",
-                        "must be >= 2 (an interval needs two realizations)".into(),
-                    );
-                }
-                if max < min {
-                    return cx.err(
-                        Some(e.max.span()),
-                        "ensemble.max",
-                        format!("must be >= ensemble.min ({min})"),
-                    );
-                }
-                let batch = match &e.batch {
-                    None => 2,
-                    Some(b) if *b.get_ref() == 0 => {
-                        return cx.err(Some(b.span()), "ensemble.batch", "must be >= 1".into());
-                    }
-                    Some(b) => *b.get_ref(),
-                };
-                if e.target.get_ref().is_empty() {
-                    return cx.err(
-                        Some(e.target.span()),
-                        "ensemble.target",
-                        format!(
-                            "name at least one observable: {}",
-                            OBSERVABLES
-                                .iter()
-                                .map(|o| o.0)
-                                .collect::<Vec<_>>()
-                                .join(", ")
-                        ),
-                    );
-                }
-                let mut target = BTreeMap::new();
-                for (k, v) in e.target.get_ref() {
-                    if !OBSERVABLES.iter().any(|o| o.0 == k) {
-                        return cx.err(
-                            Some(v.span()),
-                            "ensemble.target",
-                            format!(
-                                "unknown observable \"{k}\"; known: {}",
-                                OBSERVABLES
-                                    .iter()
-                                    .map(|o| o.0)
-                                    .collect::<Vec<_>>()
-                                    .join(", ")
-                            ),
-                        );
-                    }
-                    let x = *v.get_ref();
-                    if !(x > 0.0 && x <= 1.0) {
-                        return cx.err(
-                            Some(v.span()),
-                            "ensemble.target",
-                            format!(
-                                "{k}: a relative half-width in (0, 1] (0.1 = +-10 % of the mean), got {}",
-                                short_num(x)
-                            ),
-                        );
-                    }
-                    target.insert(k.clone(), x);
-                }
-                if raw.compress.is_none() {
-                    return cx.err(
-                        Some(e.target.span()),
-                        "ensemble.target",
-                        "the observables are measured in compression: add a [compress] section"
-                            .into(),
-                    );
-                }
-                Some(Ensemble {
-                    target,
-                    min,
-                    max,
-                    batch,
-                })
-            }
-        };
-        let realizations = match (&g.realizations, &ensemble) {
-            (Some(r), _) if *r.get_ref() == 0 => {
-                return cx.err(Some(r.span()), "grid.realizations", "must be >= 1".into());
-            }
-            (Some(r), _) => *r.get_ref(),
-            (None, Some(e)) => e.min,
-            (None, None) => {
-                return cx.err(
-                    None,
-                    "grid.realizations",
-                    "missing: how many realizations per grid point (or an [ensemble] section)"
-                        .into(),
-                );
-            }
-        };
-        // Counted before anything is expanded: a typo of 10^7 realizations must not
-        // allocate 10^7 jobs to find out (an ensemble counts at its maximum).
-        let most = ensemble.as_ref().map_or(realizations, |e| e.max);
-        let n_jobs = densities.len() as u64 * angles.len() as u64 * most as u64;
-        if n_jobs > MAX_JOBS {
-            return cx.err(
-                g.realizations.as_ref().map(|r| r.span()),
-                "grid.realizations",
-                format!(
-                    "{} densities x {} angles x {most} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
-                    densities.len(),
-                    angles.len()
-                ),
-            );
-        }
-
-        // [turf]
-        let t = &raw.turf;
-        if *t.n_tubes.get_ref() == 0 {
-            return cx.err(
-                Some(t.n_tubes.span()),
-                "turf.n_tubes",
-                "must be >= 1".into(),
-            );
-        }
-        if *t.elements_per_tube.get_ref() == 0 {
-            return cx.err(
-                Some(t.elements_per_tube.span()),
-                "turf.elements_per_tube",
-                "must be >= 1".into(),
-            );
-        }
-        let element_length_um =
-            cx.positive(&t.element_length_um, "turf.element_length_um", "um")?;
-        let walk_step_um = cx.positive(&t.walk_step_um, "turf.walk_step_um", "um")?;
-        let min_seed_spacing_um = match &t.min_seed_spacing_um {
-            None => DEFAULT_MIN_SEED_SPACING_UM,
-            Some(s) => {
-                let x = *s.get_ref();
-                if !(x.is_finite() && x >= 0.0) {
-                    return cx.err(
-                        Some(s.span()),
-                        "turf.min_seed_spacing_um",
-                        format!("must be a finite number >= 0 (um), got {}", short_num(x)),
-                    );
-                }
-                x
-            }
-        };
-        for &rho in &densities {
-            let coverage = rho * std::f64::consts::PI * (min_seed_spacing_um / 2.0).powi(2);
-            if coverage > MAX_SEED_COVERAGE {
-                let span = t.min_seed_spacing_um.as_ref().map(|s| s.span());
-                return cx.err(
-                    span,
-                    "turf.min_seed_spacing_um",
-                    format!(
-                        "infeasible: spacing {min_seed_spacing_um} um at {rho} seeds/um^2 needs disc coverage {coverage:.3} \
-                         (random sequential adsorption jams at {RSA_JAMMING_COVERAGE}; at most {MAX_SEED_COVERAGE} is accepted)"
-                    ),
-                );
-            }
-        }
-        let walk_angles = match &t.walk_angles {
-            None => WalkAngles::default(),
-            Some(a) => match WalkAngles::from_name(a.get_ref()) {
-                Some(w) => w,
-                None => {
-                    return cx.err(
-                        Some(a.span()),
-                        "turf.walk_angles",
-                        format!(
-                            "\"{}\": one of \"uniform_phi\" (eq. 16 as written, the default) or \"uniform_cone\" (uniform over the cone's solid angle)",
-                            a.get_ref()
-                        ),
-                    );
-                }
-            },
-        };
-        let turf = TurfParams {
-            n_tubes: *t.n_tubes.get_ref(),
-            elements_per_tube: *t.elements_per_tube.get_ref(),
-            element_length_um,
-            walk_step_um,
-            min_seed_spacing_um,
-            walk_angles,
-        };
-
-        // [report] -> compression need
-        let mut need: Option<f64> = None;
-        let mut need_by = String::new();
-        let wants_raw = raw.report.wants.get_ref();
-        let mut wants = Vec::new();
-        for w in wants_raw {
-            match want_strain(WANTS, w.get_ref()) {
-                None => {
-                    return cx.err(
-                        Some(w.span()),
-                        "report.wants",
-                        format!("unknown item \"{}\"; known: {}", w.get_ref(), names(WANTS)),
-                    );
-                }
-                Some(s) => {
-                    if let Some(s) = s
-                        && need.is_none_or(|n| s > n)
-                    {
-                        need = Some(s);
-                        need_by = w.get_ref().clone();
-                    }
-                }
-            }
-            wants.push(w.get_ref().clone());
-        }
-        let mut figures = Vec::new();
-        for f in &raw.report.figures {
-            match want_strain(FIGURES, f.get_ref()) {
-                None => {
-                    return cx.err(
-                        Some(f.span()),
-                        "report.figures",
-                        format!(
-                            "unknown figure \"{}\"; known: {}",
-                            f.get_ref(),
-                            names(FIGURES)
-                        ),
-                    );
-                }
-                Some(s) => {
-                    if let Some(s) = s
-                        && need.is_none_or(|n| s > n)
-                    {
-                        need = Some(s);
-                        need_by = f.get_ref().clone();
-                    }
-                }
-            }
-            figures.push(f.get_ref().clone());
-        }
-        if wants.is_empty() && figures.is_empty() {
-            return cx.err(
-                Some(raw.report.wants.span()),
-                "report.wants",
-                "is empty: nothing would be computed".into(),
-            );
-        }
-
-        // [compress]
+        let name = parse_campaign_name(cx, &raw.campaign)?;
+        let densities = parse_densities(cx, &raw.grid)?;
+        let angles = parse_angles(cx, &raw.grid)?;
+        let ensemble = parse_ensemble(cx, raw)?;
+        let realizations = parse_realizations(cx, &raw.grid, &ensemble, &densities, &angles)?;
+        let turf = parse_turf(cx, &raw.turf, &densities)?;
+        let ReportNeeds {
+            wants,
+            figures,
+            need,
+            need_by,
+        } = parse_report(cx, &raw.report)?;
         let mut notes = Vec::new();
-        let default_speed = ModelParams::default().punch_speed_um_per_us;
-        let compress = match need {
-            None => {
-                if raw.compress.is_some() {
-                    notes.push("no requested item needs compression: [compress] is ignored and no job compresses".to_string());
-                }
-                None
-            }
-            Some(s) => {
-                let (speed, max_strain) = match &raw.compress {
-                    None => (default_speed, None),
-                    Some(c) => (
-                        match &c.speed_um_per_us {
-                            None => default_speed,
-                            Some(v) => cx.positive(v, "compress.speed_um_per_us", "um/us")?,
-                        },
-                        c.max_strain.as_ref(),
-                    ),
-                };
-                let final_strain = match max_strain {
-                    None => s + STRAIN_MARGIN,
-                    Some(m) => {
-                        let x = *m.get_ref();
-                        if !(x.is_finite() && x > 0.0 && x < 1.0) {
-                            return cx.err(
-                                Some(m.span()),
-                                "compress.max_strain",
-                                format!("must be in (0, 1), got {}", short_num(x)),
-                            );
-                        }
-                        if x < s {
-                            return cx.err(
-                                Some(m.span()),
-                                "compress.max_strain",
-                                format!("{x} stops compression before strain {s}, which `{need_by}` needs"),
-                            );
-                        }
-                        // The measurements average over windows that reach past the strain
-                        // they are read at (sigma_b: +- 0.005), and interval means trail
-                        // the stop by half a sample interval.
-                        if x < s + WINDOW_MARGIN {
-                            return cx.err(
-                                Some(m.span()),
-                                "compress.max_strain",
-                                format!(
-                                    "{x} stops compression inside the measurement window of `{need_by}` (strain {s} +- 0.005): use at least {:.3}",
-                                    s + WINDOW_MARGIN
-                                ),
-                            );
-                        }
-                        x
-                    }
-                };
-                Some(CompressParams {
-                    speed_um_per_us: speed,
-                    final_strain,
-                })
-            }
-        };
-
-        // [model]
-        let defaults =
-            toml::Value::try_from(ModelParams::default()).expect("ModelParams serialises");
-        let known = defaults.as_table().expect("struct");
-        let mut table = toml::Table::new();
-        for (k, v) in &raw.model {
-            let key = format!("model.{k}");
-            if !known.contains_key(k) {
-                let list: Vec<&str> = known.keys().map(|s| s.as_str()).collect();
-                return cx.err(
-                    Some(v.span()),
-                    &key,
-                    format!("unknown model parameter; known: {}", list.join(", ")),
-                );
-            }
-            if k == "punch_speed_um_per_us" {
-                return cx.err(
-                    Some(v.span()),
-                    &key,
-                    "set the punch speed as [compress] speed_um_per_us".into(),
-                );
-            }
-            let mut one = toml::Table::new();
-            one.insert(k.clone(), v.get_ref().clone());
-            if let Err(e) = toml::Value::Table(one).try_into::<ModelParams>() {
-                return cx.err(Some(v.span()), &key, e.message().trim().to_string());
-            }
-            table.insert(k.clone(), v.get_ref().clone());
-        }
-        let mut model: ModelParams = match toml::Value::Table(table).try_into() {
-            Ok(m) => m,
-            Err(e) => return cx.err(None, "model", e.message().trim().to_string()),
-        };
-        if let Some(c) = &compress {
-            model.punch_speed_um_per_us = c.speed_um_per_us;
-        }
-        if let Err(e) = model.validate() {
-            let key = param_key(&e).unwrap_or("");
-            let span = raw.model.get(key).map(|v| v.span());
-            let key = if key.is_empty() {
-                "model".to_string()
-            } else {
-                format!("model.{key}")
-            };
-            return cx.err(span, &key, e.to_string());
-        }
-
-        // The periodic cell at every density, by the contact code's one rule
-        // (contact::min_cell_side_um), so no stage refuses later what plan accepted.
-        let min_side = crate::contact::min_turf_cell_side_um(&model, turf.element_length_um);
-        for &rho in &densities {
-            let side = (turf.n_tubes as f64 / rho).sqrt();
-            if side < min_side {
-                return cx.err(
-                    Some(t.n_tubes.span()),
-                    "turf.n_tubes",
-                    format!(
-                        "{} tubes at {} seeds/um^2 make a periodic cell of side {side:.4} um; the contact search needs at least {min_side:.4} um (one periodic image per segment): use at least {} tubes at this density",
-                        turf.n_tubes,
-                        short_num(rho),
-                        (min_side * min_side * rho).ceil()
-                    ),
-                );
-            }
-        }
-        // Memory one job needs, against this machine's.
-        let elements = turf.n_tubes as f64 * turf.elements_per_tube as f64;
-        let job_bytes = JOB_BASE_BYTES + JOB_BYTES_PER_ELEMENT * elements;
-        if let Some(have) = machine_memory_bytes()
-            && job_bytes > have
-        {
-            return cx.err(
-                Some(t.elements_per_tube.span()),
-                "turf.elements_per_tube",
-                format!(
-                    "{} tubes x {} elements = {} elements need about {:.3e} bytes ({:.1} GiB) per job, more than this machine's {:.1} GiB",
-                    turf.n_tubes,
-                    turf.elements_per_tube,
-                    short_num(elements),
-                    job_bytes,
-                    job_bytes / 1024f64.powi(3),
-                    have / 1024f64.powi(3)
-                ),
-            );
-        }
-
-        // [relax]
-        let r = &raw.relax;
-        let time_us = cx.positive(&r.time_us, "relax.time_us", "us")?;
-        if time_us < model.time_step_us {
-            return cx.err(
-                Some(r.time_us.span()),
-                "relax.time_us",
-                format!(
-                    "{time_us} us is shorter than one time step ({} us)",
-                    model.time_step_us
-                ),
-            );
-        }
-        // Step counts: a stage of more steps than MAX_STAGE_STEPS is a typo (1e300 us), not
-        // a run anyone can wait for, and its count would not fit the step counters.
-        let relax_steps = time_us / model.time_step_us;
-        if relax_steps > MAX_STAGE_STEPS {
-            return cx.err(
-                Some(r.time_us.span()),
-                "relax.time_us",
-                format!(
-                    "{time_us:.4e} us is {relax_steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
-                    model.time_step_us
-                ),
-            );
-        }
-        if let Some(c) = &compress {
-            // The punch travels at most the tube length times the strain (plus the gap).
-            let length = turf.elements_per_tube as f64 * turf.element_length_um;
-            let travel = length * c.final_strain + model.cutoff_um;
-            let steps = travel / c.speed_um_per_us / model.time_step_us;
-            if steps > MAX_STAGE_STEPS {
-                let span = raw
-                    .compress
-                    .as_ref()
-                    .and_then(|c| c.speed_um_per_us.as_ref())
-                    .map(|v| v.span());
-                return cx.err(
-                    span,
-                    "compress.speed_um_per_us",
-                    format!(
-                        "{:.4e} um/us moves the punch {travel:.3} um in up to {steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
-                        c.speed_um_per_us, model.time_step_us
-                    ),
-                );
-            }
-        }
-        let equilibrium_tol = match &r.equilibrium_tol {
-            None => 1e-6,
-            Some(v) => {
-                if !r.until_equilibrium {
-                    return cx.err(
-                        Some(v.span()),
-                        "relax.equilibrium_tol",
-                        "only meaningful with until_equilibrium = true".into(),
-                    );
-                }
-                cx.positive(v, "relax.equilibrium_tol", "dimensionless")?
-            }
-        };
-        let relax = RelaxParams {
-            time_us,
-            until_equilibrium: r.until_equilibrium,
-            equilibrium_tol,
-        };
-
-        // [checkpoint]
-        // The default interval is the first multiple of the refresh interval from
-        // DEFAULT_CHECKPOINT_EVERY: chunks of a stage end only where the projection matrices
-        // are refactored anyway, so the bits do not depend on where a run was cut.
-        let k = model.jacobian_refresh_steps;
-        let (mut every, mut keep) = (DEFAULT_CHECKPOINT_EVERY.div_ceil(k) * k, 3u32);
-        if let Some(c) = &raw.checkpoint {
-            if let Some(e) = &c.every_steps {
-                if *e.get_ref() == 0 {
-                    return cx.err(
-                        Some(e.span()),
-                        "checkpoint.every_steps",
-                        "must be >= 1".into(),
-                    );
-                }
-                every = *e.get_ref();
-                if !every.is_multiple_of(k) {
-                    return cx.err(
-                        Some(e.span()),
-                        "checkpoint.every_steps",
-                        format!(
-                            "must be a multiple of model.jacobian_refresh_steps ({k}): a resumed \
-                             run repeats the uninterrupted one bit for bit only from a step at \
-                             which the projection matrices are refactored"
-                        ),
-                    );
-                }
-            }
-            if let Some(k) = &c.keep {
-                if *k.get_ref() == 0 {
-                    return cx.err(Some(k.span()), "checkpoint.keep", "must be >= 1".into());
-                }
-                keep = *k.get_ref();
-            }
-        }
+        let compress = parse_compress(cx, raw, need, &need_by, &mut notes)?;
+        let model = parse_model(cx, raw, &compress)?;
+        check_cell_and_memory(cx, &raw.turf, &turf, &model, &densities)?;
+        let relax = parse_relax(cx, raw, &turf, &model, &compress)?;
+        let (every, keep) = parse_checkpoint(cx, raw, &model)?;
 
         let mut stages = vec![StageKind::Generate, StageKind::Relax];
         if compress.is_some() {
@@ -1370,6 +811,673 @@ impl CampaignSpec {
         }
         ids
     }
+}
+
+/// `[campaign] name`: it names folders and Slurm jobs and is passed on command lines.
+fn parse_campaign_name(cx: &Ctx, c: &RawCampaign) -> Result<String, SpecError> {
+    let name = c.name.get_ref().clone();
+    if name.is_empty()
+        || name.len() > MAX_NAME_LEN
+        || !name.starts_with(|c: char| c.is_ascii_alphanumeric())
+        || !name
+            .chars()
+            .all(|c| c.is_ascii_alphanumeric() || c == '_' || c == '-')
+    {
+        let shown: String = name.chars().take(40).collect();
+        let more = if name.chars().count() > 40 { "..." } else { "" };
+        return cx.err(
+            Some(c.name.span()),
+            "campaign.name",
+            format!(
+                "\"{shown}{more}\" ({} characters) must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ -, starting with a letter or digit (it names folders and is passed on command lines)",
+                name.chars().count()
+            ),
+        );
+    }
+    Ok(name)
+}
+
+/// `[grid] seed_density_per_um2`: finite, positive, distinct.
+fn parse_densities(cx: &Ctx, g: &RawGrid) -> Result<Vec<f64>, SpecError> {
+    let mut densities = Vec::new();
+    if g.seed_density_per_um2.get_ref().is_empty() {
+        return cx.err(
+            Some(g.seed_density_per_um2.span()),
+            "grid.seed_density_per_um2",
+            "is empty".into(),
+        );
+    }
+    for d in g.seed_density_per_um2.get_ref() {
+        let x = cx.positive(d, "grid.seed_density_per_um2", "1/um^2")?;
+        if densities.contains(&x) {
+            return cx.err(
+                Some(d.span()),
+                "grid.seed_density_per_um2",
+                format!("{x} is listed twice"),
+            );
+        }
+        densities.push(x);
+    }
+    Ok(densities)
+}
+
+/// `[grid] cone_angle`: angles with a unit, in degrees, within range, distinct.
+fn parse_angles(cx: &Ctx, g: &RawGrid) -> Result<Vec<f64>, SpecError> {
+    let mut angles = Vec::new();
+    if g.cone_angle.get_ref().is_empty() {
+        return cx.err(
+            Some(g.cone_angle.span()),
+            "grid.cone_angle",
+            "is empty".into(),
+        );
+    }
+    for a in g.cone_angle.get_ref() {
+        let deg = match parse_angle_deg(a.get_ref()) {
+            Ok(d) => d,
+            Err(m) => return cx.err(Some(a.span()), "grid.cone_angle", m),
+        };
+        if !(MIN_CONE_ANGLE_DEG..=180.0).contains(&deg) {
+            return cx.err(
+                Some(a.span()),
+                "grid.cone_angle",
+                format!(
+                    "{} is {} deg, outside [{MIN_CONE_ANGLE_DEG}, 180] deg",
+                    a.get_ref(),
+                    short_num(deg)
+                ),
+            );
+        }
+        if angles.contains(&deg) {
+            return cx.err(
+                Some(a.span()),
+                "grid.cone_angle",
+                format!("{deg} deg is listed twice"),
+            );
+        }
+        angles.push(deg);
+    }
+    Ok(angles)
+}
+
+/// `[ensemble]` (None without one); read before the realizations, which it sets.
+fn parse_ensemble(cx: &Ctx, raw: &RawFile) -> Result<Option<Ensemble>, SpecError> {
+    let g = &raw.grid;
+    let ensemble = match &raw.ensemble {
+        None => None,
+        Some(e) => {
+            if let Some(r) = &g.realizations {
+                return cx.err(
+                    Some(r.span()),
+                    "grid.realizations",
+                    "with [ensemble] the realizations are [ensemble] min to max; remove grid.realizations".into(),
+                );
+            }
+            let min = *e.min.get_ref();
+            let max = *e.max.get_ref();
+            if min < 2 {
+                return cx.err(
+                    Some(e.min.span()),
+                    "ensemble.min",
+                    "must be >= 2 (an interval needs two realizations)".into(),
+                );
+            }
+            if max < min {
+                return cx.err(
+                    Some(e.max.span()),
+                    "ensemble.max",
+                    format!("must be >= ensemble.min ({min})"),
+                );
+            }
+            let batch = match &e.batch {
+                None => 2,
+                Some(b) if *b.get_ref() == 0 => {
+                    return cx.err(Some(b.span()), "ensemble.batch", "must be >= 1".into());
+                }
+                Some(b) => *b.get_ref(),
+            };
+            if e.target.get_ref().is_empty() {
+                return cx.err(
+                    Some(e.target.span()),
+                    "ensemble.target",
+                    format!(
+                        "name at least one observable: {}",
+                        OBSERVABLES
+                            .iter()
+                            .map(|o| o.0)
+                            .collect::<Vec<_>>()
+                            .join(", ")
+                    ),
+                );
+            }
+            let mut target = BTreeMap::new();
+            for (k, v) in e.target.get_ref() {
+                if !OBSERVABLES.iter().any(|o| o.0 == k) {
+                    return cx.err(
+                        Some(v.span()),
+                        "ensemble.target",
+                        format!(
+                            "unknown observable \"{k}\"; known: {}",
+                            OBSERVABLES
+                                .iter()
+                                .map(|o| o.0)
+                                .collect::<Vec<_>>()
+                                .join(", ")
+                        ),
+                    );
+                }
+                let x = *v.get_ref();
+                if !(x > 0.0 && x <= 1.0) {
+                    return cx.err(
+                        Some(v.span()),
+                        "ensemble.target",
+                        format!(
+                            "{k}: a relative half-width in (0, 1] (0.1 = +-10 % of the mean), got {}",
+                            short_num(x)
+                        ),
+                    );
+                }
+                target.insert(k.clone(), x);
+            }
+            if raw.compress.is_none() {
+                return cx.err(
+                    Some(e.target.span()),
+                    "ensemble.target",
+                    "the observables are measured in compression: add a [compress] section".into(),
+                );
+            }
+            Some(Ensemble {
+                target,
+                min,
+                max,
+                batch,
+            })
+        }
+    };
+    Ok(ensemble)
+}
+
+/// `[grid] realizations` (or the ensemble's minimum), and the number of jobs the grid may
+/// plan, counted before anything is expanded.
+fn parse_realizations(
+    cx: &Ctx,
+    g: &RawGrid,
+    ensemble: &Option<Ensemble>,
+    densities: &[f64],
+    angles: &[f64],
+) -> Result<u32, SpecError> {
+    let realizations = match (&g.realizations, &ensemble) {
+        (Some(r), _) if *r.get_ref() == 0 => {
+            return cx.err(Some(r.span()), "grid.realizations", "must be >= 1".into());
+        }
+        (Some(r), _) => *r.get_ref(),
+        (None, Some(e)) => e.min,
+        (None, None) => {
+            return cx.err(
+                None,
+                "grid.realizations",
+                "missing: how many realizations per grid point (or an [ensemble] section)".into(),
+            );
+        }
+    };
+    // Counted before anything is expanded: a typo of 10^7 realizations must not
+    // allocate 10^7 jobs to find out (an ensemble counts at its maximum).
+    let most = ensemble.as_ref().map_or(realizations, |e| e.max);
+    let n_jobs = densities.len() as u64 * angles.len() as u64 * most as u64;
+    if n_jobs > MAX_JOBS {
+        return cx.err(
+            g.realizations.as_ref().map(|r| r.span()),
+            "grid.realizations",
+            format!(
+                "{} densities x {} angles x {most} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
+                densities.len(),
+                angles.len()
+            ),
+        );
+    }
+    Ok(realizations)
+}
+
+/// `[turf]`, with the seed spacing checked against every density.
+fn parse_turf(cx: &Ctx, t: &RawTurf, densities: &[f64]) -> Result<TurfParams, SpecError> {
+    if *t.n_tubes.get_ref() == 0 {
+        return cx.err(
+            Some(t.n_tubes.span()),
+            "turf.n_tubes",
+            "must be >= 1".into(),
+        );
+    }
+    if *t.elements_per_tube.get_ref() == 0 {
+        return cx.err(
+            Some(t.elements_per_tube.span()),
+            "turf.elements_per_tube",
+            "must be >= 1".into(),
+        );
+    }
+    let element_length_um = cx.positive(&t.element_length_um, "turf.element_length_um", "um")?;
+    let walk_step_um = cx.positive(&t.walk_step_um, "turf.walk_step_um", "um")?;
+    let min_seed_spacing_um = match &t.min_seed_spacing_um {
+        None => DEFAULT_MIN_SEED_SPACING_UM,
+        Some(s) => {
+            let x = *s.get_ref();
+            if !(x.is_finite() && x >= 0.0) {
+                return cx.err(
+                    Some(s.span()),
+                    "turf.min_seed_spacing_um",
+                    format!("must be a finite number >= 0 (um), got {}", short_num(x)),
+                );
+            }
+            x
+        }
+    };
+    for &rho in densities {
+        let coverage = rho * std::f64::consts::PI * (min_seed_spacing_um / 2.0).powi(2);
+        if coverage > MAX_SEED_COVERAGE {
+            let span = t.min_seed_spacing_um.as_ref().map(|s| s.span());
+            return cx.err(
+                span,
+                "turf.min_seed_spacing_um",
+                format!(
+                    "infeasible: spacing {min_seed_spacing_um} um at {rho} seeds/um^2 needs disc coverage {coverage:.3} \
+                     (random sequential adsorption jams at {RSA_JAMMING_COVERAGE}; at most {MAX_SEED_COVERAGE} is accepted)"
+                ),
+            );
+        }
+    }
+    let walk_angles = match &t.walk_angles {
+        None => WalkAngles::default(),
+        Some(a) => match WalkAngles::from_name(a.get_ref()) {
+            Some(w) => w,
+            None => {
+                return cx.err(
+                    Some(a.span()),
+                    "turf.walk_angles",
+                    format!(
+                        "\"{}\": one of \"uniform_phi\" (eq. 16 as written, the default) or \"uniform_cone\" (uniform over the cone's solid angle)",
+                        a.get_ref()
+                    ),
+                );
+            }
+        },
+    };
+    let turf = TurfParams {
+        n_tubes: *t.n_tubes.get_ref(),
+        elements_per_tube: *t.elements_per_tube.get_ref(),
+        element_length_um,
+        walk_step_um,
+        min_seed_spacing_um,
+        walk_angles,
+    };
+    Ok(turf)
+}
+
+/// What `[report]` asks for, and the largest compression strain it needs.
+struct ReportNeeds {
+    /// `[report] wants`.
+    wants: Vec<String>,
+    /// `[report] figures`.
+    figures: Vec<String>,
+    /// The largest strain a wanted item or figure needs (None: nothing compresses).
+    need: Option<f64>,
+    /// The item or figure that needs it.
+    need_by: String,
+}
+
+/// `[report]`: known items and figures, at least one of them.
+fn parse_report(cx: &Ctx, report: &RawReport) -> Result<ReportNeeds, SpecError> {
+    let mut need: Option<f64> = None;
+    let mut need_by = String::new();
+    let wants_raw = report.wants.get_ref();
+    let mut wants = Vec::new();
+    for w in wants_raw {
+        match want_strain(WANTS, w.get_ref()) {
+            None => {
+                return cx.err(
+                    Some(w.span()),
+                    "report.wants",
+                    format!("unknown item \"{}\"; known: {}", w.get_ref(), names(WANTS)),
+                );
+            }
+            Some(s) => {
+                if let Some(s) = s
+                    && need.is_none_or(|n| s > n)
+                {
+                    need = Some(s);
+                    need_by = w.get_ref().clone();
+                }
+            }
+        }
+        wants.push(w.get_ref().clone());
+    }
+    let mut figures = Vec::new();
+    for f in &report.figures {
+        match want_strain(FIGURES, f.get_ref()) {
+            None => {
+                return cx.err(
+                    Some(f.span()),
+                    "report.figures",
+                    format!(
+                        "unknown figure \"{}\"; known: {}",
+                        f.get_ref(),
+                        names(FIGURES)
+                    ),
+                );
+            }
+            Some(s) => {
+                if let Some(s) = s
+                    && need.is_none_or(|n| s > n)
+                {
+                    need = Some(s);
+                    need_by = f.get_ref().clone();
+                }
+            }
+        }
+        figures.push(f.get_ref().clone());
+    }
+    if wants.is_empty() && figures.is_empty() {
+        return cx.err(
+            Some(report.wants.span()),
+            "report.wants",
+            "is empty: nothing would be computed".into(),
+        );
+    }
+    Ok(ReportNeeds {
+        wants,
+        figures,
+        need,
+        need_by,
+    })
+}
+
+/// `[compress]` for the strain the report needs (None when nothing needs compression; a
+/// `[compress]` section then only earns a note).
+fn parse_compress(
+    cx: &Ctx,
+    raw: &RawFile,
+    need: Option<f64>,
+    need_by: &str,
+    notes: &mut Vec<String>,
+) -> Result<Option<CompressParams>, SpecError> {
+    let default_speed = ModelParams::default().punch_speed_um_per_us;
+    let compress = match need {
+        None => {
+            if raw.compress.is_some() {
+                notes.push("no requested item needs compression: [compress] is ignored and no job compresses".to_string());
+            }
+            None
+        }
+        Some(s) => {
+            let (speed, max_strain) = match &raw.compress {
+                None => (default_speed, None),
+                Some(c) => (
+                    match &c.speed_um_per_us {
+                        None => default_speed,
+                        Some(v) => cx.positive(v, "compress.speed_um_per_us", "um/us")?,
+                    },
+                    c.max_strain.as_ref(),
+                ),
+            };
+            let final_strain = match max_strain {
+                None => s + STRAIN_MARGIN,
+                Some(m) => {
+                    let x = *m.get_ref();
+                    if !(x.is_finite() && x > 0.0 && x < 1.0) {
+                        return cx.err(
+                            Some(m.span()),
+                            "compress.max_strain",
+                            format!("must be in (0, 1), got {}", short_num(x)),
+                        );
+                    }
+                    if x < s {
+                        return cx.err(
+                            Some(m.span()),
+                            "compress.max_strain",
+                            format!(
+                                "{x} stops compression before strain {s}, which `{need_by}` needs"
+                            ),
+                        );
+                    }
+                    // The measurements average over windows that reach past the strain
+                    // they are read at (sigma_b: +- 0.005), and interval means trail
+                    // the stop by half a sample interval.
+                    if x < s + WINDOW_MARGIN {
+                        return cx.err(
+                            Some(m.span()),
+                            "compress.max_strain",
+                            format!(
+                                "{x} stops compression inside the measurement window of `{need_by}` (strain {s} +- 0.005): use at least {:.3}",
+                                s + WINDOW_MARGIN
+                            ),
+                        );
+                    }
+                    x
+                }
+            };
+            Some(CompressParams {
+                speed_um_per_us: speed,
+                final_strain,
+            })
+        }
+    };
+    Ok(compress)
+}
+
+/// `[model]`: overrides of the ModelParams defaults by their names, with the punch speed
+/// from `[compress]`, validated as a whole.
+fn parse_model(
+    cx: &Ctx,
+    raw: &RawFile,
+    compress: &Option<CompressParams>,
+) -> Result<ModelParams, SpecError> {
+    let defaults = toml::Value::try_from(ModelParams::default()).expect("ModelParams serialises");
+    let known = defaults.as_table().expect("struct");
+    let mut table = toml::Table::new();
+    for (k, v) in &raw.model {
+        let key = format!("model.{k}");
+        if !known.contains_key(k) {
+            let list: Vec<&str> = known.keys().map(|s| s.as_str()).collect();
+            return cx.err(
+                Some(v.span()),
+                &key,
+                format!("unknown model parameter; known: {}", list.join(", ")),
+            );
+        }
+        if k == "punch_speed_um_per_us" {
+            return cx.err(
+                Some(v.span()),
+                &key,
+                "set the punch speed as [compress] speed_um_per_us".into(),
+            );
+        }
+        let mut one = toml::Table::new();
+        one.insert(k.clone(), v.get_ref().clone());
+        if let Err(e) = toml::Value::Table(one).try_into::<ModelParams>() {
+            return cx.err(Some(v.span()), &key, e.message().trim().to_string());
+        }
+        table.insert(k.clone(), v.get_ref().clone());
+    }
+    let mut model: ModelParams = match toml::Value::Table(table).try_into() {
+        Ok(m) => m,
+        Err(e) => return cx.err(None, "model", e.message().trim().to_string()),
+    };
+    if let Some(c) = compress {
+        model.punch_speed_um_per_us = c.speed_um_per_us;
+    }
+    if let Err(e) = model.validate() {
+        let key = param_key(&e).unwrap_or("");
+        let span = raw.model.get(key).map(|v| v.span());
+        let key = if key.is_empty() {
+            "model".to_string()
+        } else {
+            format!("model.{key}")
+        };
+        return cx.err(span, &key, e.to_string());
+    }
+    Ok(model)
+}
+
+/// The periodic cell at every density against the contact search's minimum, and the
+/// memory of one job against this machine's.
+fn check_cell_and_memory(
+    cx: &Ctx,
+    t: &RawTurf,
+    turf: &TurfParams,
+    model: &ModelParams,
+    densities: &[f64],
+) -> Result<(), SpecError> {
+    // The periodic cell at every density, by the contact code's one rule
+    // (contact::min_cell_side_um), so no stage refuses later what plan accepted.
+    let min_side = crate::contact::min_turf_cell_side_um(model, turf.element_length_um);
+    for &rho in densities {
+        let side = (turf.n_tubes as f64 / rho).sqrt();
+        if side < min_side {
+            return cx.err(
+                Some(t.n_tubes.span()),
+                "turf.n_tubes",
+                format!(
+                    "{} tubes at {} seeds/um^2 make a periodic cell of side {side:.4} um; the contact search needs at least {min_side:.4} um (one periodic image per segment): use at least {} tubes at this density",
+                    turf.n_tubes,
+                    short_num(rho),
+                    (min_side * min_side * rho).ceil()
+                ),
+            );
+        }
+    }
+    // Memory one job needs, against this machine's.
+    let elements = turf.n_tubes as f64 * turf.elements_per_tube as f64;
+    let job_bytes = JOB_BASE_BYTES + JOB_BYTES_PER_ELEMENT * elements;
+    if let Some(have) = machine_memory_bytes()
+        && job_bytes > have
+    {
+        return cx.err(
+            Some(t.elements_per_tube.span()),
+            "turf.elements_per_tube",
+            format!(
+                "{} tubes x {} elements = {} elements need about {:.3e} bytes ({:.1} GiB) per job, more than this machine's {:.1} GiB",
+                turf.n_tubes,
+                turf.elements_per_tube,
+                short_num(elements),
+                job_bytes,
+                job_bytes / 1024f64.powi(3),
+                have / 1024f64.powi(3)
+            ),
+        );
+    }
+    Ok(())
+}
+
+/// `[relax]`, with the step counts of relaxation and compression bounded.
+fn parse_relax(
+    cx: &Ctx,
+    raw: &RawFile,
+    turf: &TurfParams,
+    model: &ModelParams,
+    compress: &Option<CompressParams>,
+) -> Result<RelaxParams, SpecError> {
+    let r = &raw.relax;
+    let time_us = cx.positive(&r.time_us, "relax.time_us", "us")?;
+    if time_us < model.time_step_us {
+        return cx.err(
+            Some(r.time_us.span()),
+            "relax.time_us",
+            format!(
+                "{time_us} us is shorter than one time step ({} us)",
+                model.time_step_us
+            ),
+        );
+    }
+    // Step counts: a stage of more steps than MAX_STAGE_STEPS is a typo (1e300 us), not
+    // a run anyone can wait for, and its count would not fit the step counters.
+    let relax_steps = time_us / model.time_step_us;
+    if relax_steps > MAX_STAGE_STEPS {
+        return cx.err(
+            Some(r.time_us.span()),
+            "relax.time_us",
+            format!(
+                "{time_us:.4e} us is {relax_steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
+                model.time_step_us
+            ),
+        );
+    }
+    if let Some(c) = compress {
+        // The punch travels at most the tube length times the strain (plus the gap).
+        let length = turf.elements_per_tube as f64 * turf.element_length_um;
+        let travel = length * c.final_strain + model.cutoff_um;
+        let steps = travel / c.speed_um_per_us / model.time_step_us;
+        if steps > MAX_STAGE_STEPS {
+            let span = raw
+                .compress
+                .as_ref()
+                .and_then(|c| c.speed_um_per_us.as_ref())
+                .map(|v| v.span());
+            return cx.err(
+                span,
+                "compress.speed_um_per_us",
+                format!(
+                    "{:.4e} um/us moves the punch {travel:.3} um in up to {steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
+                    c.speed_um_per_us, model.time_step_us
+                ),
+            );
+        }
+    }
+    let equilibrium_tol = match &r.equilibrium_tol {
+        None => 1e-6,
+        Some(v) => {
+            if !r.until_equilibrium {
+                return cx.err(
+                    Some(v.span()),
+                    "relax.equilibrium_tol",
+                    "only meaningful with until_equilibrium = true".into(),
+                );
+            }
+            cx.positive(v, "relax.equilibrium_tol", "dimensionless")?
+        }
+    };
+    let relax = RelaxParams {
+        time_us,
+        until_equilibrium: r.until_equilibrium,
+        equilibrium_tol,
+    };
+    Ok(relax)
+}
+
+/// `[checkpoint]`: the interval (a multiple of the projection's refresh interval) and the
+/// mid-stage checkpoints kept.
+fn parse_checkpoint(cx: &Ctx, raw: &RawFile, model: &ModelParams) -> Result<(u64, u32), SpecError> {
+    // The default interval is the first multiple of the refresh interval from
+    // DEFAULT_CHECKPOINT_EVERY: chunks of a stage end only where the projection matrices
+    // are refactored anyway, so the bits do not depend on where a run was cut.
+    let k = model.jacobian_refresh_steps;
+    let (mut every, mut keep) = (DEFAULT_CHECKPOINT_EVERY.div_ceil(k) * k, 3u32);
+    if let Some(c) = &raw.checkpoint {
+        if let Some(e) = &c.every_steps {
+            if *e.get_ref() == 0 {
+                return cx.err(
+                    Some(e.span()),
+                    "checkpoint.every_steps",
+                    "must be >= 1".into(),
+                );
+            }
+            every = *e.get_ref();
+            if !every.is_multiple_of(k) {
+                return cx.err(
+                    Some(e.span()),
+                    "checkpoint.every_steps",
+                    format!(
+                        "must be a multiple of model.jacobian_refresh_steps ({k}): a resumed \
+                         run repeats the uninterrupted one bit for bit only from a step at \
+                         which the projection matrices are refactored"
+                    ),
+                );
+            }
+        }
+        if let Some(k) = &c.keep {
+            if *k.get_ref() == 0 {
+                return cx.err(Some(k.span()), "checkpoint.keep", "must be >= 1".into());
+            }
+            keep = *k.get_ref();
+        }
+    }
+    Ok((every, keep))
 }
 
 fn slurm_settings(cx: &Ctx, r: &RawSlurm) -> Result<SlurmSettings, SpecError> {
