@@ -181,41 +181,7 @@ pub fn response(series: &[Sample]) -> Response {
     let (strain, raw, stress) = stress_curve(series);
     let mut flags = Vec::new();
     let max_strain = strain.last().copied().unwrap_or(0.0);
-    // First peak: the first running maximum followed by a PEAK_DROP fall that carries at
-    // least PEAK_MIN_FRACTION of the largest stress before strain 0.1; a fall after a
-    // smaller maximum (a contact transient) restarts the search there.
-    let in_search = |i: usize| strain[i] >= PEAK_FROM && strain[i] <= SIGMA_B_STRAIN;
-    let (mut gmax, mut gmax_i) = (f64::NEG_INFINITY, 0);
-    for (i, &s) in stress.iter().enumerate() {
-        if in_search(i) && s > gmax {
-            (gmax, gmax_i) = (s, i);
-        }
-    }
-    let mut best = f64::NEG_INFINITY;
-    let mut best_i = 0;
-    let mut dropped = false;
-    for (i, &s) in stress.iter().enumerate() {
-        if strain[i] < PEAK_FROM {
-            continue;
-        }
-        if strain[i] > SIGMA_B_STRAIN {
-            break;
-        }
-        if s > best {
-            best = s;
-            best_i = i;
-        } else if s < (1.0 - PEAK_DROP) * best && best > 0.0 {
-            if best >= PEAK_MIN_FRACTION * gmax {
-                dropped = true;
-                break;
-            }
-            best = s;
-            best_i = i;
-        }
-    }
-    if !dropped {
-        (best, best_i) = (gmax, gmax_i);
-    }
+    let (best, best_i, dropped) = first_peak(&strain, &stress);
     let mut peak_strain = strain.get(best_i).copied().unwrap_or(f64::NAN);
     let mut peak = best;
     if !(peak > 0.0) {
@@ -295,10 +261,72 @@ pub fn response(series: &[Sample]) -> Response {
         }
         _ => f64::NAN,
     };
-    // sigma_b: mean over the window around strain 0.1.
+    let sigma_b = sigma_b(&strain, &raw, max_strain, &mut flags);
+    let balance = balance(series);
+    Response {
+        modulus_mpa: modulus * 1e-6,
+        modulus_strains: strains,
+        modulus_fraction_mpa: fraction * 1e-6,
+        modulus_fixed_window_mpa: fixed * 1e-6,
+        modulus_secant_mpa: secant * 1e-6,
+        modulus_threshold_mpa: threshold * 1e-6,
+        peak_stress_mpa: peak * 1e-6,
+        peak_strain,
+        peak_dropped: dropped,
+        load_drop,
+        sigma_b_mpa: sigma_b * 1e-6,
+        balance,
+        max_strain,
+        flags,
+    }
+}
+
+/// The first peak: (stress, its sample, whether a drop followed). The first running maximum
+/// followed by a PEAK_DROP fall that carries at least PEAK_MIN_FRACTION of the largest
+/// stress before strain 0.1; a fall after a smaller maximum (a contact transient) restarts
+/// the search there. Without such a fall, the largest stress before strain 0.1.
+fn first_peak(strain: &[f64], stress: &[f64]) -> (f64, usize, bool) {
+    let in_search = |i: usize| strain[i] >= PEAK_FROM && strain[i] <= SIGMA_B_STRAIN;
+    let (mut gmax, mut gmax_i) = (f64::NEG_INFINITY, 0);
+    for (i, &s) in stress.iter().enumerate() {
+        if in_search(i) && s > gmax {
+            (gmax, gmax_i) = (s, i);
+        }
+    }
+    let mut best = f64::NEG_INFINITY;
+    let mut best_i = 0;
+    let mut dropped = false;
+    for (i, &s) in stress.iter().enumerate() {
+        if strain[i] < PEAK_FROM {
+            continue;
+        }
+        if strain[i] > SIGMA_B_STRAIN {
+            break;
+        }
+        if s > best {
+            best = s;
+            best_i = i;
+        } else if s < (1.0 - PEAK_DROP) * best && best > 0.0 {
+            if best >= PEAK_MIN_FRACTION * gmax {
+                dropped = true;
+                break;
+            }
+            best = s;
+            best_i = i;
+        }
+    }
+    if !dropped {
+        (best, best_i) = (gmax, gmax_i);
+    }
+    (best, best_i, dropped)
+}
+
+/// sigma_b: the mean stress over the window around strain 0.1 (NaN, with a flag, when the
+/// run ends before the window, no sample falls in it, or the mean is tensile).
+fn sigma_b(strain: &[f64], raw: &[f64], max_strain: f64, flags: &mut Vec<String>) -> f64 {
     let win: Vec<f64> = strain
         .iter()
-        .zip(&raw)
+        .zip(raw)
         .filter(|(e, _)| (**e - SIGMA_B_STRAIN).abs() <= SIGMA_B_HALF_WINDOW)
         .map(|(_, s)| *s)
         .collect();
@@ -323,33 +351,22 @@ pub fn response(series: &[Sample]) -> Response {
             sigma_b = m;
         }
     }
-    // Quasi-static balance.
+    sigma_b
+}
+
+/// Quasi-static balance: |punch - support| / |punch| of the interval-mean forces from
+/// strain BALANCE_FROM on.
+fn balance(series: &[Sample]) -> f64 {
     let (mut fp, mut fs, mut n) = (0.0, 0.0, 0usize);
     for s in series.iter().filter(|s| s.strain_mean >= BALANCE_FROM) {
         fp += s.punch_force_mean;
         fs += s.support_force_mean;
         n += 1;
     }
-    let balance = if n > 0 {
+    if n > 0 {
         (fp - fs).abs() / fp.abs()
     } else {
         f64::NAN
-    };
-    Response {
-        modulus_mpa: modulus * 1e-6,
-        modulus_strains: strains,
-        modulus_fraction_mpa: fraction * 1e-6,
-        modulus_fixed_window_mpa: fixed * 1e-6,
-        modulus_secant_mpa: secant * 1e-6,
-        modulus_threshold_mpa: threshold * 1e-6,
-        peak_stress_mpa: peak * 1e-6,
-        peak_strain,
-        peak_dropped: dropped,
-        load_drop,
-        sigma_b_mpa: sigma_b * 1e-6,
-        balance,
-        max_strain,
-        flags,
     }
 }
 

@@ -186,281 +186,295 @@ fn machine() -> String {
 /// Run a benchmark.
 pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
     match cmd {
-        BenchCmd::Step(a) => {
-            if !a.json {
-                println!("machine: {}", machine());
-                println!(
-                    "{:>8} {:>8} {:>10} {:>8} {:>9} {:>16} {:>16} {:>10} {:>10}",
-                    "elements",
-                    "steps",
-                    "dt (us)",
-                    "refresh",
-                    "wall (s)",
-                    "elem-steps/s",
-                    "median",
-                    "Newton it",
-                    "residual"
-                );
-                println!(
-                    "(best and median of {} repeats; wall = the fastest repeat)",
-                    a.repeats.max(1)
-                );
-            }
-            let refresh = if a.refresh.is_empty() {
-                vec![ModelParams::default().jacobian_refresh_steps]
-            } else {
-                a.refresh.clone()
-            };
-            for n in a.elements {
-                anyhow::ensure!(n >= 1, "--elements must be >= 1");
-                anyhow::ensure!(a.repeats >= 1, "--repeats must be >= 1");
-                for &k in &refresh {
-                    anyhow::ensure!(k >= 1, "--refresh must be >= 1");
-                    let r = bench::step_speed(n, a.steps, k, a.repeats)?;
-                    if a.json {
-                        println!("{}", serde_json::to_string(&r)?);
-                    } else {
-                        println!(
-                            "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>16.3e} {:>16.3e} {:>10.2} {:>10.1e}",
-                            r.elements,
-                            r.steps,
-                            r.dt_us,
-                            r.jacobian_refresh,
-                            r.wall_s,
-                            r.element_steps_per_s,
-                            r.element_steps_per_s_median,
-                            r.mean_iterations,
-                            r.max_residual
-                        );
-                    }
-                }
-            }
-        }
-        BenchCmd::Timestep(a) => {
-            let rows = bench::timestep_study(a.tubes, a.elements, &a.dt_ps, a.threads)?;
-            println!("machine: {} (threads: {})", machine(), a.threads);
-            println!(
-                "reduced turf: {} tubes x {} elements, rho_S = 50 /um^2, alpha = pi/3, compressed at 3 m/s to strain 0.11",
-                a.tubes, a.elements
-            );
-            println!(
-                "{:>7} {:>10} {:>12} {:>16} {:>9}  outcome",
-                "dt (ps)", "E (MPa)", "sigma_b MPa", "sigma_b change", "wall (s)"
-            );
-            let mut best = None;
-            for r in &rows {
-                println!(
-                    "{:>7} {:>10.3} {:>12.5} {:>16.3e} {:>9.2}  {}",
-                    r.dt_ps,
-                    r.modulus_mpa,
-                    r.sigma_b_mpa,
-                    r.sigma_b_rel_change,
-                    r.wall_s,
-                    r.outcome
-                );
-                if r.outcome == "ok" && r.sigma_b_rel_change <= 0.01 {
-                    best = Some(r.dt_ps);
-                }
-            }
-            match best {
-                Some(dt) => {
-                    println!("largest step with sigma_b within 1 % of the smallest step's: {dt} ps")
-                }
-                None => println!("no step keeps sigma_b within 1 %"),
-            }
-        }
-        BenchCmd::Job(a) => {
-            anyhow::ensure!(
-                a.cone_angle > 0.0 && a.cone_angle <= 180.0,
-                "--cone-angle must be in (0, 180] degrees"
-            );
-            let spec = bench::JobBenchSpec {
-                tubes: a.tubes,
-                elements: a.elements,
-                seed_density: a.seed_density,
-                cone_angle: a.cone_angle.to_radians(),
-                seed: a.seed,
-                relax_us: a.relax,
-                speed: a.speed,
-                strain: a.strain,
-                threads: a.threads,
-                skin_um: a.skin_nm.map(|nm| nm * 1e-3),
-                until_equilibrium: a.until_equilibrium,
-            };
-            let rows = bench::job_time(&spec)?;
+        BenchCmd::Step(a) => bench_step(a),
+        BenchCmd::Timestep(a) => bench_timestep(a),
+        BenchCmd::Job(a) => bench_job(a),
+        BenchCmd::ForestOne(a) => bench_forest_one(a),
+        BenchCmd::Forest(a) => bench_forest(a),
+        BenchCmd::Mass(a) => bench_mass(a),
+        BenchCmd::WorkPrecision(a) => bench_work_precision(a),
+    }
+}
+
+/// `bench step`: element-steps per second of one tube with the constraint enforced.
+fn bench_step(a: StepArgs) -> anyhow::Result<()> {
+    if !a.json {
+        println!("machine: {}", machine());
+        println!(
+            "{:>8} {:>8} {:>10} {:>8} {:>9} {:>16} {:>16} {:>10} {:>10}",
+            "elements",
+            "steps",
+            "dt (us)",
+            "refresh",
+            "wall (s)",
+            "elem-steps/s",
+            "median",
+            "Newton it",
+            "residual"
+        );
+        println!(
+            "(best and median of {} repeats; wall = the fastest repeat)",
+            a.repeats.max(1)
+        );
+    }
+    let refresh = if a.refresh.is_empty() {
+        vec![ModelParams::default().jacobian_refresh_steps]
+    } else {
+        a.refresh.clone()
+    };
+    for n in a.elements {
+        anyhow::ensure!(n >= 1, "--elements must be >= 1");
+        anyhow::ensure!(a.repeats >= 1, "--repeats must be >= 1");
+        for &k in &refresh {
+            anyhow::ensure!(k >= 1, "--refresh must be >= 1");
+            let r = bench::step_speed(n, a.steps, k, a.repeats)?;
             if a.json {
-                for r in &rows {
-                    println!("{}", serde_json::to_string(r)?);
-                }
-                return Ok(());
-            }
-            println!("machine: {} (threads: {})", machine(), a.threads);
-            println!(
-                "job: {} tubes x {} elements, rho_S = {} /um^2, alpha = {} deg, seed {}, relax {} us{}, {} m/s to strain {}",
-                a.tubes,
-                a.elements,
-                a.seed_density,
-                a.cone_angle,
-                a.seed,
-                a.relax,
-                if a.until_equilibrium {
-                    " or to equilibrium"
-                } else {
-                    ""
-                },
-                a.speed,
-                a.strain
-            );
-            println!(
-                "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
-                "stage",
-                "steps",
-                "wall (s)",
-                "steps/s",
-                "sim us/s",
-                "contact s",
-                "tubes s",
-                "other s",
-                "it/tube",
-                "lists"
-            );
-            let mut total = 0.0;
-            for r in &rows {
-                total += r.wall_s;
-                let rate = |x: f64| {
-                    if r.steps > 0 {
-                        format!("{:.1}", x / r.wall_s)
-                    } else {
-                        "-".into()
-                    }
-                };
+                println!("{}", serde_json::to_string(&r)?);
+            } else {
                 println!(
-                    "{:>9} {:>8} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
-                    r.stage,
+                    "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>16.3e} {:>16.3e} {:>10.2} {:>10.1e}",
+                    r.elements,
                     r.steps,
+                    r.dt_us,
+                    r.jacobian_refresh,
                     r.wall_s,
-                    rate(r.steps as f64),
-                    if r.steps > 0 {
-                        format!("{:.4}", r.simulated_us / r.wall_s)
-                    } else {
-                        "-".into()
-                    },
-                    r.field_s,
-                    r.tubes_s,
-                    r.wall_s - r.field_s - r.tubes_s,
-                    r.iterations_per_tube_step,
-                    r.list_builds
+                    r.element_steps_per_s,
+                    r.element_steps_per_s_median,
+                    r.mean_iterations,
+                    r.max_residual
                 );
             }
-            println!("{:>9} {:>8} {:>9.2}", "total", "", total);
         }
-        BenchCmd::ForestOne(a) => {
-            let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;
+    }
+    Ok(())
+}
+
+/// `bench timestep`: sigma_b and E against the time step on a reduced turf.
+fn bench_timestep(a: TimestepArgs) -> anyhow::Result<()> {
+    let rows = bench::timestep_study(a.tubes, a.elements, &a.dt_ps, a.threads)?;
+    println!("machine: {} (threads: {})", machine(), a.threads);
+    println!(
+        "reduced turf: {} tubes x {} elements, rho_S = 50 /um^2, alpha = pi/3, compressed at 3 m/s to strain 0.11",
+        a.tubes, a.elements
+    );
+    println!(
+        "{:>7} {:>10} {:>12} {:>16} {:>9}  outcome",
+        "dt (ps)", "E (MPa)", "sigma_b MPa", "sigma_b change", "wall (s)"
+    );
+    let mut best = None;
+    for r in &rows {
+        println!(
+            "{:>7} {:>10.3} {:>12.5} {:>16.3e} {:>9.2}  {}",
+            r.dt_ps, r.modulus_mpa, r.sigma_b_mpa, r.sigma_b_rel_change, r.wall_s, r.outcome
+        );
+        if r.outcome == "ok" && r.sigma_b_rel_change <= 0.01 {
+            best = Some(r.dt_ps);
+        }
+    }
+    match best {
+        Some(dt) => {
+            println!("largest step with sigma_b within 1 % of the smallest step's: {dt} ps")
+        }
+        None => println!("no step keeps sigma_b within 1 %"),
+    }
+    Ok(())
+}
+
+/// `bench job`: wall time of one whole job per stage.
+fn bench_job(a: JobArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.cone_angle > 0.0 && a.cone_angle <= 180.0,
+        "--cone-angle must be in (0, 180] degrees"
+    );
+    let spec = bench::JobBenchSpec {
+        tubes: a.tubes,
+        elements: a.elements,
+        seed_density: a.seed_density,
+        cone_angle: a.cone_angle.to_radians(),
+        seed: a.seed,
+        relax_us: a.relax,
+        speed: a.speed,
+        strain: a.strain,
+        threads: a.threads,
+        skin_um: a.skin_nm.map(|nm| nm * 1e-3),
+        until_equilibrium: a.until_equilibrium,
+    };
+    let rows = bench::job_time(&spec)?;
+    if a.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+        return Ok(());
+    }
+    println!("machine: {} (threads: {})", machine(), a.threads);
+    println!(
+        "job: {} tubes x {} elements, rho_S = {} /um^2, alpha = {} deg, seed {}, relax {} us{}, {} m/s to strain {}",
+        a.tubes,
+        a.elements,
+        a.seed_density,
+        a.cone_angle,
+        a.seed,
+        a.relax,
+        if a.until_equilibrium {
+            " or to equilibrium"
+        } else {
+            ""
+        },
+        a.speed,
+        a.strain
+    );
+    println!(
+        "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
+        "stage",
+        "steps",
+        "wall (s)",
+        "steps/s",
+        "sim us/s",
+        "contact s",
+        "tubes s",
+        "other s",
+        "it/tube",
+        "lists"
+    );
+    let mut total = 0.0;
+    for r in &rows {
+        total += r.wall_s;
+        let rate = |x: f64| {
+            if r.steps > 0 {
+                format!("{:.1}", x / r.wall_s)
+            } else {
+                "-".into()
+            }
+        };
+        println!(
+            "{:>9} {:>8} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
+            r.stage,
+            r.steps,
+            r.wall_s,
+            rate(r.steps as f64),
+            if r.steps > 0 {
+                format!("{:.4}", r.simulated_us / r.wall_s)
+            } else {
+                "-".into()
+            },
+            r.field_s,
+            r.tubes_s,
+            r.wall_s - r.field_s - r.tubes_s,
+            r.iterations_per_tube_step,
+            r.list_builds
+        );
+    }
+    println!("{:>9} {:>8} {:>9.2}", "total", "", total);
+    Ok(())
+}
+
+/// `bench forest-one`: one size of `bench forest`, as one JSON line.
+fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
+    let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;
+    println!("{}", serde_json::to_string(&r)?);
+    Ok(())
+}
+
+/// `bench forest`: whole-scene steps per second and the scaling with size, each size in
+/// its own process.
+fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
+    let exe = std::env::current_exe()?;
+    println!("machine: {} (threads: {})", machine(), a.threads);
+    println!(
+        "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
+        "tubes", "elements", "steps", "steps/s", "ns/elem-step", "vs 50", "sim us / s", "peak MB"
+    );
+    let mut ref50 = None;
+    for n in a.tubes {
+        let out = std::process::Command::new(&exe)
+            .args([
+                "bench",
+                "forest-one",
+                "--tubes",
+                &n.to_string(),
+                "--elements",
+            ])
+            .arg(a.elements.to_string())
+            .args([
+                "--steps",
+                &a.steps.to_string(),
+                "--threads",
+                &a.threads.to_string(),
+            ])
+            .output()?;
+        anyhow::ensure!(
+            out.status.success(),
+            "bench forest-one --tubes {n} failed: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let r: bench::ForestBench = serde_json::from_slice(&out.stdout)?;
+        if n == 50 {
+            ref50 = Some(r.ns_per_element_step);
+        }
+        let rel = ref50.map_or("-".to_string(), |x| {
+            format!("{:.2}", r.ns_per_element_step / x)
+        });
+        println!(
+            "{:>6} {:>9} {:>8} {:>11.1} {:>14.1} {:>10} {:>14.4} {:>10.1}",
+            r.tubes,
+            r.tubes * r.elements,
+            r.steps,
+            r.steps_per_s,
+            r.ns_per_element_step,
+            rel,
+            r.simulated_us_per_s,
+            r.peak_rss_mb
+        );
+    }
+    Ok(())
+}
+
+/// `bench mass`: lumped against consistent mass.
+fn bench_mass(a: JsonArg) -> anyhow::Result<()> {
+    let rows = bench::mass_comparison(10.0, &[5, 10, 20, 50, 100]);
+    if !a.json {
+        println!("clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)");
+        println!(
+            "{:>8} {:>11} {:>16} {:>16} {:>16}",
+            "elements", "mass", "omega1 rel.err", "omega_max rad/us", "2/omega_max us"
+        );
+    }
+    for r in rows {
+        if a.json {
             println!("{}", serde_json::to_string(&r)?);
-        }
-        BenchCmd::Forest(a) => {
-            let exe = std::env::current_exe()?;
-            println!("machine: {} (threads: {})", machine(), a.threads);
+        } else {
             println!(
-                "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
-                "tubes",
-                "elements",
-                "steps",
-                "steps/s",
-                "ns/elem-step",
-                "vs 50",
-                "sim us / s",
-                "peak MB"
+                "{:>8} {:>11} {:>16.3e} {:>16.4e} {:>16.4e}",
+                r.elements, r.mass, r.omega1_rel_error, r.omega_max, r.dt_stable_us
             );
-            let mut ref50 = None;
-            for n in a.tubes {
-                let out = std::process::Command::new(&exe)
-                    .args([
-                        "bench",
-                        "forest-one",
-                        "--tubes",
-                        &n.to_string(),
-                        "--elements",
-                    ])
-                    .arg(a.elements.to_string())
-                    .args([
-                        "--steps",
-                        &a.steps.to_string(),
-                        "--threads",
-                        &a.threads.to_string(),
-                    ])
-                    .output()?;
-                anyhow::ensure!(
-                    out.status.success(),
-                    "bench forest-one --tubes {n} failed: {}",
-                    String::from_utf8_lossy(&out.stderr)
-                );
-                let r: bench::ForestBench = serde_json::from_slice(&out.stdout)?;
-                if n == 50 {
-                    ref50 = Some(r.ns_per_element_step);
-                }
-                let rel = ref50.map_or("-".to_string(), |x| {
-                    format!("{:.2}", r.ns_per_element_step / x)
-                });
-                println!(
-                    "{:>6} {:>9} {:>8} {:>11.1} {:>14.1} {:>10} {:>14.4} {:>10.1}",
-                    r.tubes,
-                    r.tubes * r.elements,
-                    r.steps,
-                    r.steps_per_s,
-                    r.ns_per_element_step,
-                    rel,
-                    r.simulated_us_per_s,
-                    r.peak_rss_mb
-                );
-            }
         }
-        BenchCmd::Mass(a) => {
-            let rows = bench::mass_comparison(10.0, &[5, 10, 20, 50, 100]);
-            if !a.json {
-                println!(
-                    "clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)"
-                );
-                println!(
-                    "{:>8} {:>11} {:>16} {:>16} {:>16}",
-                    "elements", "mass", "omega1 rel.err", "omega_max rad/us", "2/omega_max us"
-                );
-            }
-            for r in rows {
-                if a.json {
-                    println!("{}", serde_json::to_string(&r)?);
-                } else {
-                    println!(
-                        "{:>8} {:>11} {:>16.3e} {:>16.4e} {:>16.4e}",
-                        r.elements, r.mass, r.omega1_rel_error, r.omega_max, r.dt_stable_us
-                    );
-                }
-            }
-        }
-        BenchCmd::WorkPrecision(a) => {
-            anyhow::ensure!(a.load_ratio > 1.0, "--load-ratio must be > 1");
-            let rows = bench::work_precision(a.load_ratio, &a.elements, &a.dt_fractions)?;
-            if !a.json {
-                println!("machine: {}", machine());
-                println!(
-                    "dynamic relaxation of the elastica, P = {} Pcr, L = 1 um, damping 2 omega1",
-                    a.load_ratio
-                );
-                println!(
-                    "{:>8} {:>11} {:>14} {:>10} {:>9}",
-                    "elements", "dt (us)", "tip rel.err", "steps", "wall (s)"
-                );
-            }
-            for r in rows {
-                if a.json {
-                    println!("{}", serde_json::to_string(&r)?);
-                } else {
-                    println!(
-                        "{:>8} {:>11.3e} {:>14.3e} {:>10} {:>9.3}",
-                        r.elements, r.dt_us, r.tip_rel_error, r.steps, r.wall_s
-                    );
-                }
-            }
+    }
+    Ok(())
+}
+
+/// `bench work-precision`: elastica tip error against wall time over N and dt.
+fn bench_work_precision(a: WorkPrecisionArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.load_ratio > 1.0, "--load-ratio must be > 1");
+    let rows = bench::work_precision(a.load_ratio, &a.elements, &a.dt_fractions)?;
+    if !a.json {
+        println!("machine: {}", machine());
+        println!(
+            "dynamic relaxation of the elastica, P = {} Pcr, L = 1 um, damping 2 omega1",
+            a.load_ratio
+        );
+        println!(
+            "{:>8} {:>11} {:>14} {:>10} {:>9}",
+            "elements", "dt (us)", "tip rel.err", "steps", "wall (s)"
+        );
+    }
+    for r in rows {
+        if a.json {
+            println!("{}", serde_json::to_string(&r)?);
+        } else {
+            println!(
+                "{:>8} {:>11.3e} {:>14.3e} {:>10} {:>9.3}",
+                r.elements, r.dt_us, r.tip_rel_error, r.steps, r.wall_s
+            );
         }
     }
     Ok(())

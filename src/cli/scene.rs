@@ -306,184 +306,205 @@ fn export(a: &ExportArgs) -> anyhow::Result<()> {
 /// Run a scene command.
 pub fn run(cmd: SceneCmd) -> anyhow::Result<()> {
     match cmd {
-        SceneCmd::Generate(a) => {
-            let params = load_params(&a.params)?;
-            anyhow::ensure!(
-                a.seed_density > 0.0,
-                "--seed-density must be > 0 (seeds/um^2), got {}",
-                a.seed_density
-            );
-            let mut spec =
-                TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);
-            spec.elements_per_tube = a.elements;
-            spec.element_length_um = a.element_length_um;
-            spec.walk_step_um = a.walk_step_um;
-            spec.walk_angles =
-                crate::turf::WalkAngles::from_name(&a.walk_angles).expect("clap checked the name");
-            let (scene, report) = generate(&spec, &params)?;
-            io::write_scene_atomic(&a.out, &scene)
-                .with_context(|| format!("writing {}", a.out.display()))?;
-            let s = stats_of(&scene);
-            eprintln!(
-                "generated {} tubes x {} elements in a {:.4} x {:.4} um cell: K = {:.4} /um, l = {:.2} /um^2, gamma = {:.4} /um; {:?}",
-                s.tubes,
-                a.elements,
-                s.cell_um[0],
-                s.cell_um[1],
-                s.k,
-                s.line_density,
-                s.connectivity,
-                report
-            );
-        }
-        SceneCmd::Relax(a) => {
-            anyhow::ensure!(
-                a.time > 0.0 && a.time.is_finite(),
-                "--time must be > 0 us (got {})",
-                a.time
-            );
-            let scene = io::read_scene(&a.input)?;
-            let relax = RelaxSettings {
-                time_us: a.time,
-                until_equilibrium: a.until_equilibrium,
-                ..Default::default()
-            };
-            let st = start_relax(scene, &relax, Vec::new());
-            run_stage(st, &relax, &CompressSettings::default(), a.threads, &a.out)?;
-        }
-        SceneCmd::Stats(a) => {
-            let scene = io::read_scene(&a.input)?;
-            let s = stats_of(&scene);
-            if a.json {
-                println!("{}", serde_json::to_string(&s)?);
+        SceneCmd::Generate(a) => scene_generate(a),
+        SceneCmd::Relax(a) => scene_relax(a),
+        SceneCmd::Stats(a) => scene_stats(a),
+        SceneCmd::Sweep(a) => super::sweep::run(a),
+        SceneCmd::Export(a) => export(&a),
+        SceneCmd::Compress(a) => scene_compress(a),
+        SceneCmd::Measure(a) => scene_measure(a),
+        SceneCmd::Plot(a) => scene_plot(a),
+    }
+}
+
+/// `scene generate`: a virtual turf by the constrained random walk.
+fn scene_generate(a: GenerateArgs) -> anyhow::Result<()> {
+    let params = load_params(&a.params)?;
+    anyhow::ensure!(
+        a.seed_density > 0.0,
+        "--seed-density must be > 0 (seeds/um^2), got {}",
+        a.seed_density
+    );
+    let mut spec = TurfSpec::new(a.tubes, a.seed_density, a.cone_angle.to_radians(), a.seed);
+    spec.elements_per_tube = a.elements;
+    spec.element_length_um = a.element_length_um;
+    spec.walk_step_um = a.walk_step_um;
+    spec.walk_angles =
+        crate::turf::WalkAngles::from_name(&a.walk_angles).expect("clap checked the name");
+    let (scene, report) = generate(&spec, &params)?;
+    io::write_scene_atomic(&a.out, &scene)
+        .with_context(|| format!("writing {}", a.out.display()))?;
+    let s = stats_of(&scene);
+    eprintln!(
+        "generated {} tubes x {} elements in a {:.4} x {:.4} um cell: K = {:.4} /um, l = {:.2} /um^2, gamma = {:.4} /um; {:?}",
+        s.tubes,
+        a.elements,
+        s.cell_um[0],
+        s.cell_um[1],
+        s.k,
+        s.line_density,
+        s.connectivity,
+        report
+    );
+    Ok(())
+}
+
+/// `scene relax`: relax a scene under bending and van der Waals forces.
+fn scene_relax(a: RelaxArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.time > 0.0 && a.time.is_finite(),
+        "--time must be > 0 us (got {})",
+        a.time
+    );
+    let scene = io::read_scene(&a.input)?;
+    let relax = RelaxSettings {
+        time_us: a.time,
+        until_equilibrium: a.until_equilibrium,
+        ..Default::default()
+    };
+    let st = start_relax(scene, &relax, Vec::new());
+    run_stage(st, &relax, &CompressSettings::default(), a.threads, &a.out)?;
+    Ok(())
+}
+
+/// `scene stats`: turf statistics of a scene or state.
+fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
+    let scene = io::read_scene(&a.input)?;
+    let s = stats_of(&scene);
+    if a.json {
+        println!("{}", serde_json::to_string(&s)?);
+    } else {
+        println!("tortuosity K          {:.5} 1/um", s.k);
+        println!("line density l        {:.4} 1/um^2", s.line_density);
+        println!(
+            "connectivity gamma    {:.5} 1/um ({} contacts, {} close segment pairs, {:.2} um of tube)",
+            s.connectivity, s.contacts, s.close_pairs, s.tube_length_um
+        );
+        println!("mean height           {:.4} um", s.mean_height);
+        println!("mass density          {:.5} g/cm^3", s.mass_density);
+        println!(
+            "tubes                 {} in a {:.4} x {:.4} um cell",
+            s.tubes, s.cell_um[0], s.cell_um[1]
+        );
+    }
+    Ok(())
+}
+
+/// `scene compress`: compress a relaxed scene with the flat punch.
+fn scene_compress(a: CompressArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(
+        a.strain > 0.0 && a.strain < 0.9,
+        "--strain must be in (0, 0.9) (got {})",
+        a.strain
+    );
+    if let Some(v) = a.speed {
+        anyhow::ensure!(
+            v > 0.0 && v.is_finite(),
+            "--speed must be > 0 m/s (got {v})"
+        );
+    }
+    let (scene, snaps) = match io::read_state(&a.input) {
+        Ok(st) => (st.scene, st.snapshots),
+        Err(_) => (io::read_scene(&a.input)?, Vec::new()),
+    };
+    let compress = CompressSettings {
+        speed_um_per_us: a.speed,
+        max_strain: a.strain,
+        ..Default::default()
+    };
+    let st = start_compress(scene, &compress, snaps);
+    run_stage(st, &RelaxSettings::default(), &compress, a.threads, &a.out)?;
+    Ok(())
+}
+
+/// `scene measure`: the measurements of a compression.
+fn scene_measure(a: StatsArgs) -> anyhow::Result<()> {
+    let st = io::read_state(&a.input)?;
+    anyhow::ensure!(
+        st.kind == StageKind::Compress,
+        "{} holds a {} state; measure needs a compression (run `scene compress` first)",
+        a.input.display(),
+        st.kind.name()
+    );
+    let m = measure_compression(&st);
+    if a.json {
+        println!("{}", serde_json::to_string(&m)?);
+    } else {
+        let r = &m.response;
+        let num = |v: f64, d: usize| {
+            if v.is_finite() {
+                format!("{v:.d$}")
             } else {
-                println!("tortuosity K          {:.5} 1/um", s.k);
-                println!("line density l        {:.4} 1/um^2", s.line_density);
-                println!(
-                    "connectivity gamma    {:.5} 1/um ({} contacts, {} close segment pairs, {:.2} um of tube)",
-                    s.connectivity, s.contacts, s.close_pairs, s.tube_length_um
-                );
-                println!("mean height           {:.4} um", s.mean_height);
-                println!("mass density          {:.5} g/cm^3", s.mass_density);
-                println!(
-                    "tubes                 {} in a {:.4} x {:.4} um cell",
-                    s.tubes, s.cell_um[0], s.cell_um[1]
-                );
+                "- (failed, see below)".to_string()
             }
-        }
-        SceneCmd::Sweep(a) => super::sweep::run(a)?,
-        SceneCmd::Export(a) => export(&a)?,
-        SceneCmd::Compress(a) => {
-            anyhow::ensure!(
-                a.strain > 0.0 && a.strain < 0.9,
-                "--strain must be in (0, 0.9) (got {})",
-                a.strain
-            );
-            if let Some(v) = a.speed {
-                anyhow::ensure!(
-                    v > 0.0 && v.is_finite(),
-                    "--speed must be > 0 m/s (got {v})"
-                );
-            }
-            let (scene, snaps) = match io::read_state(&a.input) {
-                Ok(st) => (st.scene, st.snapshots),
-                Err(_) => (io::read_scene(&a.input)?, Vec::new()),
-            };
-            let compress = CompressSettings {
-                speed_um_per_us: a.speed,
-                max_strain: a.strain,
-                ..Default::default()
-            };
-            let st = start_compress(scene, &compress, snaps);
-            run_stage(st, &RelaxSettings::default(), &compress, a.threads, &a.out)?;
-        }
-        SceneCmd::Measure(a) => {
-            let st = io::read_state(&a.input)?;
-            anyhow::ensure!(
-                st.kind == StageKind::Compress,
-                "{} holds a {} state; measure needs a compression (run `scene compress` first)",
-                a.input.display(),
-                st.kind.name()
-            );
-            let m = measure_compression(&st);
-            if a.json {
-                println!("{}", serde_json::to_string(&m)?);
+        };
+        println!(
+            "initial modulus E       {} MPa (steepest slope over 0.005 of strain before the first peak: strain {:.4} .. {:.4})",
+            num(r.modulus_mpa, 3),
+            r.modulus_strains.0,
+            r.modulus_strains.1
+        );
+        println!(
+            "  other definitions     20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+            r.modulus_fraction_mpa,
+            r.modulus_fixed_window_mpa,
+            r.modulus_secant_mpa,
+            r.modulus_threshold_mpa
+        );
+        println!(
+            "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
+            num(r.peak_stress_mpa, 4),
+            r.peak_strain,
+            if r.peak_dropped {
+                ""
             } else {
-                let r = &m.response;
-                let num = |v: f64, d: usize| {
-                    if v.is_finite() {
-                        format!("{v:.d$}")
-                    } else {
-                        "- (failed, see below)".to_string()
-                    }
-                };
-                println!(
-                    "initial modulus E       {} MPa (steepest slope over 0.005 of strain before the first peak: strain {:.4} .. {:.4})",
-                    num(r.modulus_mpa, 3),
-                    r.modulus_strains.0,
-                    r.modulus_strains.1
-                );
-                println!(
-                    "  other definitions     20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
-                    r.modulus_fraction_mpa,
-                    r.modulus_fixed_window_mpa,
-                    r.modulus_secant_mpa,
-                    r.modulus_threshold_mpa
-                );
-                println!(
-                    "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
-                    num(r.peak_stress_mpa, 4),
-                    r.peak_strain,
-                    if r.peak_dropped {
-                        ""
-                    } else {
-                        " (no drop followed)"
-                    },
-                    r.load_drop * 100.0
-                );
-                println!(
-                    "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
-                    num(r.sigma_b_mpa, 4),
-                    num(r.sigma_b_mpa / r.modulus_mpa, 4)
-                );
-                println!(
-                    "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
-                    r.balance * 100.0
-                );
-                println!(
-                    "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
-                    m.wavelength_um,
-                    m.wavelength_std_um,
-                    m.wavelength_tubes,
-                    m.wavelength_quartiles_um[0],
-                    m.wavelength_quartiles_um[1],
-                    m.wavelength_quartiles_um[2],
-                    m.wavelength_strain
-                );
-                for o in &m.alignment {
-                    println!(
-                        "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
-                        o.instant,
-                        o.alignment,
-                        o.mean_angle_rad.to_degrees()
-                    );
-                }
-                for f in &r.flags {
-                    println!("failed measurement      {f}");
-                }
-            }
+                " (no drop followed)"
+            },
+            r.load_drop * 100.0
+        );
+        println!(
+            "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
+            num(r.sigma_b_mpa, 4),
+            num(r.sigma_b_mpa / r.modulus_mpa, 4)
+        );
+        println!(
+            "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
+            r.balance * 100.0
+        );
+        println!(
+            "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
+            m.wavelength_um,
+            m.wavelength_std_um,
+            m.wavelength_tubes,
+            m.wavelength_quartiles_um[0],
+            m.wavelength_quartiles_um[1],
+            m.wavelength_quartiles_um[2],
+            m.wavelength_strain
+        );
+        for o in &m.alignment {
+            println!(
+                "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
+                o.instant,
+                o.alignment,
+                o.mean_angle_rad.to_degrees()
+            );
         }
-        SceneCmd::Plot(a) => {
-            let st = io::read_state(&a.input)?;
-            std::fs::create_dir_all(&a.out)
-                .with_context(|| format!("creating {}", a.out.display()))?;
-            let files = crate::io::figures::compression_figures(&st, a.tile.max(1));
-            for (name, svg) in files {
-                let p = a.out.join(name);
-                std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
-                println!("{}", p.display());
-            }
+        for f in &r.flags {
+            println!("failed measurement      {f}");
         }
+    }
+    Ok(())
+}
+
+/// `scene plot`: the figures of a compression.
+fn scene_plot(a: PlotArgs) -> anyhow::Result<()> {
+    let st = io::read_state(&a.input)?;
+    std::fs::create_dir_all(&a.out).with_context(|| format!("creating {}", a.out.display()))?;
+    let files = crate::io::figures::compression_figures(&st, a.tile.max(1));
+    for (name, svg) in files {
+        let p = a.out.join(name);
+        std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
+        println!("{}", p.display());
     }
     Ok(())
 }

@@ -285,55 +285,7 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.jobs >= 1, "--jobs must be at least 1");
     std::fs::create_dir_all(&a.out_dir)
         .with_context(|| format!("creating {}", a.out_dir.display()))?;
-    // Each turf is named by its content hash: the same turf reuses its states whatever its
-    // path or its place on the command line.
-    let mut names = Vec::new();
-    let mut runs = Vec::new();
-    for (i, input) in a.inputs.iter().enumerate() {
-        let scene = match io::read_state(input) {
-            Ok(st) => st.scene,
-            Err(_) => io::read_scene(input)
-                .with_context(|| format!("{} is neither a scene nor a state", input.display()))?,
-        };
-        let hash = io::file_blake3(input)?;
-        let name = hash[..12].to_string();
-        let mut held = scene.params.clone();
-        let mut held_parts = Vec::new();
-        for (k, v) in &with {
-            let p = held
-                .with_override(k, v)
-                .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
-            if p != held {
-                held_parts.push(format!("{}-{}", tag(k), tag(v)));
-            }
-            held = p;
-        }
-        for (j, v) in values.iter().enumerate() {
-            let params = held
-                .with_override(&key, v)
-                .with_context(|| format!("--set {key}={v} on {}", input.display()))?;
-            // Named by what differs from the input, so a run with the same parameters is
-            // found again by any sweep ("input" when nothing differs).
-            let mut parts = held_parts.clone();
-            if params != held {
-                parts.push(format!("{}-{}", tag(&key), tag(v)));
-            }
-            // In key order, so the same parameters give the same name whichever were held
-            // and which varied.
-            parts.sort();
-            if parts.is_empty() {
-                parts.push("input".to_string());
-            }
-            let out = a.out_dir.join(format!("{name}.{}.h5", parts.join(".")));
-            runs.push(Run {
-                input: i,
-                value: j,
-                out,
-                params,
-            });
-        }
-        names.push(name);
-    }
+    let (names, runs) = plan_runs(&a, &key, &values, &with)?;
     if !a.reference_states.is_empty() {
         anyhow::ensure!(
             a.reference_states.len() == a.inputs.len(),
@@ -355,6 +307,93 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         a.strain,
         a.jobs.min(n_runs)
     );
+    let (outcomes, failures) = compress_all(&a, &runs, names.len(), values.len());
+    let csv_path = write_runs_csv(&a, &names, &values, &outcomes)?;
+    print_tables(&a, &key, &values, &with, &names, &outcomes);
+    println!(
+        "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
+        csv_path.display()
+    );
+    if !failures.is_empty() {
+        bail!(
+            "{} of {} compressions failed:\n  {}",
+            failures.len(),
+            n_runs,
+            failures.join("\n  ")
+        );
+    }
+    Ok(())
+}
+
+/// The compressions of a sweep, input by input and value by value, each named by the
+/// input's content hash and what differs from it; with the turfs' names.
+fn plan_runs(
+    a: &SweepArgs,
+    key: &str,
+    values: &[String],
+    with: &[(String, String)],
+) -> anyhow::Result<(Vec<String>, Vec<Run>)> {
+    // Each turf is named by its content hash: the same turf reuses its states whatever its
+    // path or its place on the command line.
+    let mut names = Vec::new();
+    let mut runs = Vec::new();
+    for (i, input) in a.inputs.iter().enumerate() {
+        let scene = match io::read_state(input) {
+            Ok(st) => st.scene,
+            Err(_) => io::read_scene(input)
+                .with_context(|| format!("{} is neither a scene nor a state", input.display()))?,
+        };
+        let hash = io::file_blake3(input)?;
+        let name = hash[..12].to_string();
+        let mut held = scene.params.clone();
+        let mut held_parts = Vec::new();
+        for (k, v) in with {
+            let p = held
+                .with_override(k, v)
+                .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
+            if p != held {
+                held_parts.push(format!("{}-{}", tag(k), tag(v)));
+            }
+            held = p;
+        }
+        for (j, v) in values.iter().enumerate() {
+            let params = held
+                .with_override(key, v)
+                .with_context(|| format!("--set {key}={v} on {}", input.display()))?;
+            // Named by what differs from the input, so a run with the same parameters is
+            // found again by any sweep ("input" when nothing differs).
+            let mut parts = held_parts.clone();
+            if params != held {
+                parts.push(format!("{}-{}", tag(key), tag(v)));
+            }
+            // In key order, so the same parameters give the same name whichever were held
+            // and which varied.
+            parts.sort();
+            if parts.is_empty() {
+                parts.push("input".to_string());
+            }
+            let out = a.out_dir.join(format!("{name}.{}.h5", parts.join(".")));
+            runs.push(Run {
+                input: i,
+                value: j,
+                out,
+                params,
+            });
+        }
+        names.push(name);
+    }
+    Ok((names, runs))
+}
+
+/// Run every compression on `a.jobs` threads; the outcomes by input and value, and the
+/// failures.
+fn compress_all(
+    a: &SweepArgs,
+    runs: &[Run],
+    n_inputs: usize,
+    n_values: usize,
+) -> (Vec<Vec<Option<Outcome>>>, Vec<String>) {
+    let n_runs = runs.len();
     let next = AtomicUsize::new(0);
     let results: Mutex<Vec<Option<anyhow::Result<Outcome>>>> =
         Mutex::new((0..n_runs).map(|_| None).collect());
@@ -373,7 +412,7 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             });
         }
     });
-    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; values.len()]; names.len()];
+    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; n_values]; n_inputs];
     let mut failures = Vec::new();
     for (run, r) in runs
         .iter()
@@ -384,8 +423,16 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             Err(e) => failures.push(format!("{}: {e:#}", run.out.display())),
         }
     }
+    (outcomes, failures)
+}
 
-    // Per-run table (CSV) beside the states.
+/// The per-run table `sweep.csv` beside the states; returns its path.
+fn write_runs_csv(
+    a: &SweepArgs,
+    names: &[String],
+    values: &[String],
+    outcomes: &[Vec<Option<Outcome>>],
+) -> anyhow::Result<PathBuf> {
     let mut csv = String::from(
         "input,turf,value,modulus_mpa,peak_stress_mpa,peak_strain,load_drop,sigma_b_mpa,lambda_um,wall_s,flags\n",
     );
@@ -410,7 +457,19 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     }
     let csv_path = a.out_dir.join("sweep.csv");
     std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
+    Ok(csv_path)
+}
 
+/// The tables on standard output: per-value means, paired differences against the first
+/// value, and the runs whose measurements carry flags.
+fn print_tables(
+    a: &SweepArgs,
+    key: &str,
+    values: &[String],
+    with: &[(String, String)],
+    names: &[String],
+    outcomes: &[Vec<Option<Outcome>>],
+) {
     // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
     let sweep_id = format!(
         "{}|{}|{key}|{}|{}",
@@ -452,38 +511,7 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         let n = outcomes.iter().filter(|per| per[j].is_some()).count();
         println!("| {v} | {n} | {} |", row.join(" | "));
     }
-    println!(
-        "\nPaired differences against `{key} = {}`, turf by turf: mean [95 % interval]; in brackets after it, the mean difference relative to the reference mean. An interval that excludes 0 is an effect of `{key}` resolved by these turfs.\n",
-        values[0]
-    );
-    println!("| {key} | pairs | {} |", head.join(" | "));
-    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
-    for (j, v) in values.iter().enumerate().skip(1) {
-        let mut pairs = 0;
-        let row: Vec<String> = (0..COLUMNS.len())
-            .map(|c| {
-                let (mut d, mut base) = (Vec::new(), Vec::new());
-                for per in &outcomes {
-                    if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
-                        let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
-                        if x0.is_finite() && x.is_finite() {
-                            d.push(x - x0);
-                            base.push(x0);
-                        }
-                    }
-                }
-                pairs = pairs.max(d.len());
-                let i = interval(&d, seed_for(&sweep_id, &format!("diff {v}/{c}")));
-                let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
-                if i.mean.is_finite() {
-                    format!("{} ({:+.0} %)", cell(&i, COLUMNS[c].2), 100.0 * rel)
-                } else {
-                    "-".into()
-                }
-            })
-            .collect();
-        println!("| {v} | {pairs} | {} |", row.join(" | "));
-    }
+    print_differences(key, values, &head, &sweep_id, outcomes);
     for (i, per) in outcomes.iter().enumerate() {
         for (j, o) in per.iter().enumerate() {
             if let Some(o) = o.as_ref().filter(|o| !o.m.response.flags.is_empty()) {
@@ -496,19 +524,48 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             }
         }
     }
+}
+
+/// Paired differences against the first value, turf by turf.
+fn print_differences(
+    key: &str,
+    values: &[String],
+    head: &[String],
+    sweep_id: &str,
+    outcomes: &[Vec<Option<Outcome>>],
+) {
     println!(
-        "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
-        csv_path.display()
+        "\nPaired differences against `{key} = {}`, turf by turf: mean [95 % interval]; in brackets after it, the mean difference relative to the reference mean. An interval that excludes 0 is an effect of `{key}` resolved by these turfs.\n",
+        values[0]
     );
-    if !failures.is_empty() {
-        bail!(
-            "{} of {} compressions failed:\n  {}",
-            failures.len(),
-            n_runs,
-            failures.join("\n  ")
-        );
+    println!("| {key} | pairs | {} |", head.join(" | "));
+    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
+    for (j, v) in values.iter().enumerate().skip(1) {
+        let mut pairs = 0;
+        let row: Vec<String> = (0..COLUMNS.len())
+            .map(|c| {
+                let (mut d, mut base) = (Vec::new(), Vec::new());
+                for per in outcomes {
+                    if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
+                        let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
+                        if x0.is_finite() && x.is_finite() {
+                            d.push(x - x0);
+                            base.push(x0);
+                        }
+                    }
+                }
+                pairs = pairs.max(d.len());
+                let i = interval(&d, seed_for(sweep_id, &format!("diff {v}/{c}")));
+                let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
+                if i.mean.is_finite() {
+                    format!("{} ({:+.0} %)", cell(&i, COLUMNS[c].2), 100.0 * rel)
+                } else {
+                    "-".into()
+                }
+            })
+            .collect();
+        println!("| {v} | {pairs} | {} |", row.join(" | "));
     }
-    Ok(())
 }
 
 #[cfg(test)]

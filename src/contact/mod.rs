@@ -213,37 +213,8 @@ impl ContactEngine {
         let d = p.outer_diameter_um;
         assert_eq!(forces.len(), scene.tubes.len(), "one force vector per tube");
 
-        if !self.layout.matches(scene) {
-            self.layout = Layout::new(scene);
-            self.list.key = None;
-        }
+        let rebuilt = self.gather_and_list(scene, d, &law);
         let n = self.layout.n_nodes();
-        self.pos.clear();
-        self.vel.clear();
-        for t in &scene.tubes {
-            self.pos.extend(t.q.iter().step_by(2));
-            self.vel.extend(t.v.iter().step_by(2));
-        }
-
-        let cfg = self.config;
-        let key = (
-            scene.cell,
-            d + law.r2 + cfg.skin_um,
-            cfg.self_exclusion_um,
-            cfg.mode,
-        );
-        let rebuilt = self.list.stale(&self.pos, key, cfg.skin_um);
-        if rebuilt {
-            let le_max = self.layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
-            let min = min_cell_side_um(d + law.r2, cfg.skin_um, le_max);
-            assert!(
-                scene.cell[0] >= min && scene.cell[1] >= min,
-                "periodic cell {:?} um is too small for the contact search: each side must be \
-                 at least {min} um (min_cell_side_um)",
-                scene.cell
-            );
-            self.list.build(&self.layout, &self.pos, key);
-        }
 
         let cut = d + law.r2;
         let cut2 = cut * cut;
@@ -356,7 +327,48 @@ impl ContactEngine {
                 }
             });
 
-        // Sequential scatter and reduction in chunk order (fixed, thread-independent).
+        self.scatter(forces, rebuilt)
+    }
+
+    /// Gather the nodes' positions and velocities (a new layout when the scene's tubes
+    /// changed), and rebuild the neighbour list when it is stale; true if it was rebuilt.
+    fn gather_and_list(&mut self, scene: &Scene, d: f64, law: &LjLaw) -> bool {
+        if !self.layout.matches(scene) {
+            self.layout = Layout::new(scene);
+            self.list.key = None;
+        }
+        self.pos.clear();
+        self.vel.clear();
+        for t in &scene.tubes {
+            self.pos.extend(t.q.iter().step_by(2));
+            self.vel.extend(t.v.iter().step_by(2));
+        }
+        let cfg = self.config;
+        let key = (
+            scene.cell,
+            d + law.r2 + cfg.skin_um,
+            cfg.self_exclusion_um,
+            cfg.mode,
+        );
+        let rebuilt = self.list.stale(&self.pos, key, cfg.skin_um);
+        if rebuilt {
+            let le_max = self.layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
+            let min = min_cell_side_um(d + law.r2, cfg.skin_um, le_max);
+            assert!(
+                scene.cell[0] >= min && scene.cell[1] >= min,
+                "periodic cell {:?} um is too small for the contact search: each side must be \
+                 at least {min} um (min_cell_side_um)",
+                scene.cell
+            );
+            self.list.build(&self.layout, &self.pos, key);
+        }
+        rebuilt
+    }
+
+    /// Sequential scatter of the node-to-chord reactions onto the chord ends and reduction
+    /// of the chunks' sums, in chunk order (fixed, thread-independent); the accumulated
+    /// node forces added to `forces`.
+    fn scatter(&mut self, forces: &mut [Vec<Vec3>], rebuilt: bool) -> ContactReport {
         let mut rep = ContactReport {
             list_rebuilt: rebuilt,
             ..Default::default()

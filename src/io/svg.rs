@@ -120,11 +120,75 @@ fn esc(s: &str) -> String {
         .replace('>', "&gt;")
 }
 
+/// The frame of a plot: page size, margins, the plot area and the data ranges it maps.
+struct Frame {
+    w: f64,
+    h: f64,
+    ml: f64,
+    mt: f64,
+    pw: f64,
+    ph: f64,
+    x0: f64,
+    x1: f64,
+    y0: f64,
+    y1: f64,
+}
+
+impl Frame {
+    /// Page x of data x.
+    fn sx(&self, x: f64) -> f64 {
+        self.ml + (x - self.x0) / (self.x1 - self.x0) * self.pw
+    }
+
+    /// Page y of data y.
+    fn sy(&self, y: f64) -> f64 {
+        self.mt + self.ph - (y - self.y0) / (self.y1 - self.y0) * self.ph
+    }
+}
+
 impl Plot {
     /// Render to an SVG document (720 x 420 px, legend on the right).
     pub fn render(&self) -> String {
         let (w, h) = (720.0, 420.0);
         let (ml, mr, mt, mb) = (70.0, 230.0, 30.0, 50.0);
+        let (x0, x1, y0, y1, fixed) = self.ranges();
+        let pw = w - ml - mr;
+        let ph = h - mt - mb;
+        let fr = Frame {
+            w,
+            h,
+            ml,
+            mt,
+            pw,
+            ph,
+            x0,
+            x1,
+            y0,
+            y1,
+        };
+        let mut o = String::new();
+        self.axes(&mut o, &fr);
+        // With a fixed range, data outside it must not cover the title or the tick labels:
+        // series are clipped to the plot's height (not its width, which is automatic and so
+        // only cuts the dots and caps at the ends).
+        let clip = if fixed.is_some() {
+            let _ = writeln!(
+                o,
+                r#"<defs><clipPath id="plot-area"><rect x="0" y="{mt:.1}" width="{w}" height="{ph:.1}"/></clipPath></defs>"#
+            );
+            ("<g clip-path=\"url(#plot-area)\">\n", "</g>\n")
+        } else {
+            ("", "")
+        };
+        self.bands(&mut o, &fr, clip);
+        self.lines_and_legend(&mut o, &fr, clip);
+        o.push_str("</svg>\n");
+        o
+    }
+
+    /// The data ranges (x0, x1, y0, y1), y padded by 5 % unless [`Plot::y_range`] fixes it
+    /// (then also returned).
+    fn ranges(&self) -> (f64, f64, f64, f64, Option<(f64, f64)>) {
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,
@@ -176,11 +240,23 @@ impl Plot {
                 (y0 - pad, y1 + pad)
             }
         };
-        let pw = w - ml - mr;
-        let ph = h - mt - mb;
-        let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
-        let sy = |y: f64| mt + ph - (y - y0) / (y1 - y0) * ph;
-        let mut o = String::new();
+        (x0, x1, y0, y1, fixed)
+    }
+
+    /// The page, title, plot box, ticks and axis labels.
+    fn axes(&self, o: &mut String, fr: &Frame) {
+        let Frame {
+            w,
+            h,
+            ml,
+            mt,
+            pw,
+            ph,
+            x0,
+            x1,
+            y0,
+            y1,
+        } = *fr;
         let _ = writeln!(
             o,
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
@@ -197,7 +273,7 @@ impl Plot {
             r#"<rect x="{ml:.1}" y="{mt:.1}" width="{pw:.1}" height="{ph:.1}" fill="none" stroke="black"/>"#
         );
         for t in ticks(x0, x1) {
-            let x = sx(t);
+            let x = fr.sx(t);
             let _ = writeln!(
                 o,
                 r##"<line x1="{x:.2}" y1="{:.2}" x2="{x:.2}" y2="{:.2}" stroke="#ccc"/><text x="{x:.2}" y="{:.2}" text-anchor="middle">{}</text>"##,
@@ -208,7 +284,7 @@ impl Plot {
             );
         }
         for t in ticks(y0, y1) {
-            let y = sy(t);
+            let y = fr.sy(t);
             let _ = writeln!(
                 o,
                 r##"<line x1="{ml:.2}" y1="{y:.2}" x2="{:.2}" y2="{y:.2}" stroke="#ccc"/><text x="{:.2}" y="{:.2}" text-anchor="end">{}</text>"##,
@@ -232,19 +308,10 @@ impl Plot {
             mt + ph / 2.0,
             esc(&self.ylabel)
         );
-        // With a fixed range, data outside it must not cover the title or the tick labels:
-        // series are clipped to the plot's height (not its width, which is automatic and so
-        // only cuts the dots and caps at the ends).
-        let (clip_open, clip_close) = if fixed.is_some() {
-            let _ = writeln!(
-                o,
-                r#"<defs><clipPath id="plot-area"><rect x="0" y="{mt:.1}" width="{w}" height="{ph:.1}"/></clipPath></defs>"#
-            );
-            ("<g clip-path=\"url(#plot-area)\">\n", "</g>\n")
-        } else {
-            ("", "")
-        };
-        // Bands first, so that every line and dot is drawn on top of them.
+    }
+
+    /// Bands first, so that every line and dot is drawn on top of them.
+    fn bands(&self, o: &mut String, fr: &Frame, (clip_open, clip_close): (&str, &str)) {
         for (k, s) in self.series.iter().enumerate() {
             if s.style != Style::Band {
                 continue;
@@ -256,10 +323,10 @@ impl Plot {
             }
             let mut d = String::new();
             for &(x, _, _, hi) in &b {
-                let _ = write!(d, "{:.2},{:.2} ", sx(x), sy(hi));
+                let _ = write!(d, "{:.2},{:.2} ", fr.sx(x), fr.sy(hi));
             }
             for &(x, _, lo, _) in b.iter().rev() {
-                let _ = write!(d, "{:.2},{:.2} ", sx(x), sy(lo));
+                let _ = write!(d, "{:.2},{:.2} ", fr.sx(x), fr.sy(lo));
             }
             o.push_str(clip_open);
             let _ = writeln!(
@@ -269,6 +336,11 @@ impl Plot {
             );
             o.push_str(clip_close);
         }
+    }
+
+    /// Every series' points, error bars or line, and its legend entry.
+    fn lines_and_legend(&self, o: &mut String, fr: &Frame, (clip_open, clip_close): (&str, &str)) {
+        let (ml, mt, pw) = (fr.ml, fr.mt, fr.pw);
         for (k, s) in self.series.iter().enumerate() {
             let c = COLORS[k % COLORS.len()];
             let good: Vec<(f64, f64)> = match s.style {
@@ -289,14 +361,14 @@ impl Plot {
                         let _ = writeln!(
                             o,
                             r#"<circle cx="{:.2}" cy="{:.2}" r="3" fill="{c}"/>"#,
-                            sx(*x),
-                            sy(*y)
+                            fr.sx(*x),
+                            fr.sy(*y)
                         );
                     }
                 }
                 Style::ErrorBars => {
                     for (x, y, lo, hi) in bounded(s) {
-                        let (px, plo, phi) = (sx(x), sy(lo), sy(hi));
+                        let (px, plo, phi) = (fr.sx(x), fr.sy(lo), fr.sy(hi));
                         let (l, r) = (px - CAP_HALF_WIDTH, px + CAP_HALF_WIDTH);
                         let _ = writeln!(
                             o,
@@ -305,14 +377,14 @@ impl Plot {
                         let _ = writeln!(
                             o,
                             r#"<circle cx="{px:.2}" cy="{:.2}" r="3" fill="{c}"/>"#,
-                            sy(y)
+                            fr.sy(y)
                         );
                     }
                 }
                 Style::Line | Style::Dashed | Style::Band => {
                     let mut d = String::new();
                     for (x, y) in &good {
-                        let _ = write!(d, "{:.2},{:.2} ", sx(*x), sy(*y));
+                        let _ = write!(d, "{:.2},{:.2} ", fr.sx(*x), fr.sy(*y));
                     }
                     let dash = if s.style == Style::Dashed {
                         r#" stroke-dasharray="6,4""#
@@ -346,8 +418,6 @@ impl Plot {
                 esc(&s.label)
             );
         }
-        o.push_str("</svg>\n");
-        o
     }
 }
 

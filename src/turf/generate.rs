@@ -251,30 +251,10 @@ pub fn generate(
     spec: &TurfSpec,
     params: &ModelParams,
 ) -> Result<(Scene, GenerationReport), TurfError> {
-    params.validate()?;
-    spec.validate()?;
-    let clearance = params.outer_diameter_um + params.lj_r_eq();
-    if spec.min_seed_spacing_um < clearance {
-        return Err(TurfError::SpacingBelowClearance {
-            spacing_um: spec.min_seed_spacing_um,
-            clearance_um: clearance,
-        });
-    }
-    let side = spec.cell_side_um();
-    let cell = [side, side];
+    let (clearance, cell) = checked_cell(spec, params)?;
     let n = spec.n_tubes;
     let ne = spec.elements_per_tube;
     let le = spec.element_length_um;
-    // The contact (and this generator's check of its geometry) uses one periodic image per
-    // segment: the one rule of contact::min_cell_side_um.
-    let min_side = min_turf_cell_side_um(params, le);
-    if side < min_side {
-        return Err(TurfError::CellTooSmall {
-            n_tubes: spec.n_tubes,
-            side_um: side,
-            min_side_um: min_side,
-        });
-    }
     let tube_len = spec.tube_length_um();
     let w = spec.walk_step_um;
     let alpha = spec.cone_angle_rad;
@@ -287,25 +267,7 @@ pub fn generate(
     let mut grid = ChordGrid::new(cell, tube_len, le, clearance);
     let mut work = TubeWork::default();
     let mut tubes = Vec::with_capacity(n);
-    let mut report = GenerationReport {
-        cell_um: cell,
-        seed_attempts: placement.attempts,
-        seed_coverage: spec.seed_coverage(),
-        min_seed_distance_um: f64::INFINITY,
-        seeds_relocated: 0,
-        clearance_um: clearance,
-        walk_steps_per_tube: steps,
-        redraws_total: 0,
-        redraws_max_per_tube: 0,
-        tubes_redrawn: 0,
-        tubes_repaired: 0,
-        max_repair_push_um: 0.0,
-        min_tube_distance_um: f64::INFINITY,
-        min_node_chord_wall_um: f64::INFINITY,
-        max_constraint_residual: 0.0,
-        max_projection_shift_um: 0.0,
-        max_projection_iterations: 0,
-    };
+    let mut report = empty_report(spec, cell, placement.attempts, clearance, steps);
 
     for i in 0..n {
         let mut stream = Stream::new(spec.seed, tube_stream(i));
@@ -416,13 +378,7 @@ pub fn generate(
         tubes.push(tube);
     }
     report.min_tube_distance_um = grid.min_distance();
-    for i in 0..n {
-        for j in i + 1..n {
-            report.min_seed_distance_um = report
-                .min_seed_distance_um
-                .min(periodic_distance(seeds[i], seeds[j], cell));
-        }
-    }
+    report.min_seed_distance_um = min_seed_distance(&seeds, cell);
 
     let scene = Scene {
         params: params.clone(),
@@ -439,9 +395,89 @@ pub fn generate(
         },
         diagnostics: Diagnostics::default(),
     };
-    // Independent check with the force evaluation's own neighbour search.
+    check_clearance(&scene, params, &mut report)?;
+    Ok((scene, report))
+}
+
+/// The parameters and spec validated, the clearance between tubes (outer diameter plus the
+/// LJ equilibrium gap, the least seed spacing) and the periodic cell, checked against the
+/// contact's minimum cell side.
+fn checked_cell(spec: &TurfSpec, params: &ModelParams) -> Result<(f64, [f64; 2]), TurfError> {
+    params.validate()?;
+    spec.validate()?;
+    let clearance = params.outer_diameter_um + params.lj_r_eq();
+    if spec.min_seed_spacing_um < clearance {
+        return Err(TurfError::SpacingBelowClearance {
+            spacing_um: spec.min_seed_spacing_um,
+            clearance_um: clearance,
+        });
+    }
+    let side = spec.cell_side_um();
+    let cell = [side, side];
+    let le = spec.element_length_um;
+    // The contact (and this generator's check of its geometry) uses one periodic image per
+    // segment: the one rule of contact::min_cell_side_um.
+    let min_side = min_turf_cell_side_um(params, le);
+    if side < min_side {
+        return Err(TurfError::CellTooSmall {
+            n_tubes: spec.n_tubes,
+            side_um: side,
+            min_side_um: min_side,
+        });
+    }
+    Ok((clearance, cell))
+}
+
+/// The least periodic distance between two seeds (infinite for fewer than two).
+fn min_seed_distance(seeds: &[[f64; 2]], cell: [f64; 2]) -> f64 {
+    let n = seeds.len();
+    let mut min = f64::INFINITY;
+    for i in 0..n {
+        for j in i + 1..n {
+            min = min.min(periodic_distance(seeds[i], seeds[j], cell));
+        }
+    }
+    min
+}
+
+/// The report before any tube is grown.
+fn empty_report(
+    spec: &TurfSpec,
+    cell: [f64; 2],
+    seed_attempts: u64,
+    clearance: f64,
+    steps: usize,
+) -> GenerationReport {
+    GenerationReport {
+        cell_um: cell,
+        seed_attempts,
+        seed_coverage: spec.seed_coverage(),
+        min_seed_distance_um: f64::INFINITY,
+        seeds_relocated: 0,
+        clearance_um: clearance,
+        walk_steps_per_tube: steps,
+        redraws_total: 0,
+        redraws_max_per_tube: 0,
+        tubes_redrawn: 0,
+        tubes_repaired: 0,
+        max_repair_push_um: 0.0,
+        min_tube_distance_um: f64::INFINITY,
+        min_node_chord_wall_um: f64::INFINITY,
+        max_constraint_residual: 0.0,
+        max_projection_shift_um: 0.0,
+        max_projection_iterations: 0,
+    }
+}
+
+/// Independent check with the force evaluation's own neighbour search: no node nearer a
+/// chord of another tube than the LJ equilibrium distance (the closest recorded).
+fn check_clearance(
+    scene: &Scene,
+    params: &ModelParams,
+    report: &mut GenerationReport,
+) -> Result<(), TurfError> {
     let r_eq = params.lj_r_eq();
-    let pairs = node_chord_pairs(&scene, &ContactConfig::default(), params.cutoff_um);
+    let pairs = node_chord_pairs(scene, &ContactConfig::default(), params.cutoff_um);
     if let Some(p) = pairs.iter().min_by(|a, b| a.wall_um.total_cmp(&b.wall_um)) {
         report.min_node_chord_wall_um = p.wall_um;
         // 1e-12 um: the same distance compared as a wall rather than a centre distance.
@@ -454,5 +490,5 @@ pub fn generate(
             });
         }
     }
-    Ok((scene, report))
+    Ok(())
 }

@@ -191,16 +191,7 @@ pub fn run_task(
     exec: &dyn StageExecutor,
     stop: &AtomicUsize,
 ) -> anyhow::Result<TaskOutcome> {
-    let id = job_of(root, submission, index)?;
-    let tp = task_path(root, &id);
-    let spec = TaskSpec::read(&tp)?.with_context(|| format!("{}: missing", tp.display()))?;
-    if spec.job_id != id {
-        bail!(
-            "{}: is for job {}, tasks.txt says {id}",
-            tp.display(),
-            spec.job_id
-        );
-    }
+    let (id, tp, spec) = read_task(root, submission, index)?;
     if spec.submission != submission {
         return Ok(TaskOutcome::Superseded(format!(
             "job {} was handed to submission {} after this task's submission {submission}; this task does nothing",
@@ -208,46 +199,8 @@ pub fn run_task(
             spec.submission
         )));
     }
-    let identity = identity::identity(&spec.params);
-    if identity.id != id {
-        bail!(
-            "{}: the parameters hash to {}, not to the job id {id}: this turfsim ({}) is not the one that planned the job; set [slurm] turfsim to a matching binary",
-            tp.display(),
-            short(&identity.id),
-            identity::MODEL_VERSION
-        );
-    }
-    let mp = manifest_path(root, &id);
-    let previous = match Manifest::read(&mp) {
-        Ok(m) => m.filter(|m| m.job_id == id),
-        Err(e) => {
-            eprintln!("warning: {e}; starting from the checkpoints the ledger knew");
-            None
-        }
-    };
-    let mut manifest = Manifest {
-        format: MANIFEST_FORMAT.into(),
-        job_id: id.clone(),
-        submission,
-        index,
-        seq: previous
-            .as_ref()
-            .filter(|m| m.submission == submission && m.index == index)
-            .map_or(0, |m| m.seq),
-        state: TaskState::Running,
-        host: workers::host(),
-        pid: std::process::id(),
-        slurm: SlurmIds::from_env(),
-        started_at: now(),
-        updated_at: now(),
-        stage: None,
-        checkpoints: candidates(&spec, previous.as_ref()),
-        final_content_hash: None,
-        error: None,
-        interrupted_by: None,
-        executor: Some(exec.name().to_string()),
-        observables: Vec::new(),
-    };
+    check_identity(&tp, &id, &spec)?;
+    let (mp, previous, mut manifest) = start_manifest(root, &id, submission, index, &spec, exec);
     if let Some(p) = &previous
         && p.state == TaskState::Done
         && p.final_content_hash.is_some()
@@ -306,7 +259,96 @@ pub fn run_task(
     };
     sink.write().map_err(job_error)?;
     let result = workers::run_stages(exec, &run, resumed, &mut sink, 0, &progress);
-    let outcome = match result {
+    let outcome = task_outcome(result, &mut sink, &progress, &id);
+    sink.write().map_err(job_error)?;
+    Ok(outcome)
+}
+
+/// The job of task `index` of `submission` and its task file, checked against tasks.txt.
+fn read_task(
+    root: &Path,
+    submission: i64,
+    index: u32,
+) -> anyhow::Result<(String, PathBuf, TaskSpec)> {
+    let id = job_of(root, submission, index)?;
+    let tp = task_path(root, &id);
+    let spec = TaskSpec::read(&tp)?.with_context(|| format!("{}: missing", tp.display()))?;
+    if spec.job_id != id {
+        bail!(
+            "{}: is for job {}, tasks.txt says {id}",
+            tp.display(),
+            spec.job_id
+        );
+    }
+    Ok((id, tp, spec))
+}
+
+/// The task's parameters hash to its job's id: this binary is the one that planned the job.
+fn check_identity(tp: &Path, id: &str, spec: &TaskSpec) -> anyhow::Result<()> {
+    let identity = identity::identity(&spec.params);
+    if identity.id != id {
+        bail!(
+            "{}: the parameters hash to {}, not to the job id {id}: this turfsim ({}) is not the one that planned the job; set [slurm] turfsim to a matching binary",
+            tp.display(),
+            short(&identity.id),
+            identity::MODEL_VERSION
+        );
+    }
+    Ok(())
+}
+
+/// The manifest path, the previous manifest of the job (if readable) and this task's new
+/// manifest, running, with the checkpoints it may resume from.
+fn start_manifest(
+    root: &Path,
+    id: &str,
+    submission: i64,
+    index: u32,
+    spec: &TaskSpec,
+    exec: &dyn StageExecutor,
+) -> (PathBuf, Option<Manifest>, Manifest) {
+    let mp = manifest_path(root, id);
+    let previous = match Manifest::read(&mp) {
+        Ok(m) => m.filter(|m| m.job_id == id),
+        Err(e) => {
+            eprintln!("warning: {e}; starting from the checkpoints the ledger knew");
+            None
+        }
+    };
+    let manifest = Manifest {
+        format: MANIFEST_FORMAT.into(),
+        job_id: id.to_string(),
+        submission,
+        index,
+        seq: previous
+            .as_ref()
+            .filter(|m| m.submission == submission && m.index == index)
+            .map_or(0, |m| m.seq),
+        state: TaskState::Running,
+        host: workers::host(),
+        pid: std::process::id(),
+        slurm: SlurmIds::from_env(),
+        started_at: now(),
+        updated_at: now(),
+        stage: None,
+        checkpoints: candidates(spec, previous.as_ref()),
+        final_content_hash: None,
+        error: None,
+        interrupted_by: None,
+        executor: Some(exec.name().to_string()),
+        observables: Vec::new(),
+    };
+    (mp, previous, manifest)
+}
+
+/// How the stages ended, recorded in the manifest and said on the progress line.
+fn task_outcome(
+    result: Result<workers::JobEnd, JobError>,
+    sink: &mut ManifestSink,
+    progress: &Progress,
+    id: &str,
+) -> TaskOutcome {
+    match result {
         Ok(end) => {
             sink.manifest.state = TaskState::Done;
             sink.manifest.final_content_hash = Some(end.hash.clone());
@@ -315,7 +357,7 @@ pub fn run_task(
                 .iter()
                 .map(|(n, v)| (n.clone(), v.is_finite().then_some(*v)))
                 .collect();
-            progress.job_finished(0, &id, true);
+            progress.job_finished(0, id, true);
             TaskOutcome::Done(end.hash)
         }
         Err(JobError::Interrupted(why)) => {
@@ -328,7 +370,7 @@ pub fn run_task(
                 0,
                 &format!(
                     "job {}: {why}: stopped after the checkpoint{at}; the next task for this job resumes from it",
-                    short(&id)
+                    short(id)
                 ),
             );
             TaskOutcome::Interrupted(why)
@@ -337,12 +379,10 @@ pub fn run_task(
             let msg = job_error(e).to_string();
             sink.manifest.state = TaskState::Failed;
             sink.manifest.error = Some(msg.clone());
-            eprintln!("error: job {}: {msg}", short(&id));
+            eprintln!("error: job {}: {msg}", short(id));
             TaskOutcome::Failed(msg)
         }
-    };
-    sink.write().map_err(job_error)?;
-    Ok(outcome)
+    }
 }
 
 fn job_error(e: JobError) -> anyhow::Error {
