@@ -100,7 +100,7 @@ pub struct Response {
     /// `STEEPEST_SPAN` of strain before the first peak; NaN when the measurement failed
     /// (see `flags`).
     pub modulus_mpa: f64,
-    /// Strain window of that steepest slope.
+    /// Strain window (start, end) of that steepest slope, nominal strain (dimensionless).
     pub modulus_strains: (f64, f64),
     /// Alternative: least-squares slope between the first samples at `E_FRACTIONS` (20 and
     /// 60 %) of the first peak, MPa.
@@ -115,18 +115,20 @@ pub struct Response {
     pub modulus_threshold_mpa: f64,
     /// First stress peak (smoothed), MPa.
     pub peak_stress_mpa: f64,
-    /// Strain of the first peak.
+    /// Nominal strain of the first peak (dimensionless).
     pub peak_strain: f64,
     /// Whether a drop of `PEAK_DROP` followed the peak.
     pub peak_dropped: bool,
-    /// Relative load drop after the first peak (up to strain 0.1).
+    /// Relative load drop after the first peak (up to strain 0.1): (peak - lowest smoothed
+    /// stress after it) / peak, dimensionless.
     pub load_drop: f64,
     /// Post-buckling stress at strain 0.1 (window +- `SIGMA_B_HALF_WINDOW`), MPa; NaN if
     /// the run stopped earlier or the measurement failed.
     pub sigma_b_mpa: f64,
-    /// |mean punch - mean support| / |mean punch| past strain `BALANCE_FROM`.
+    /// Quasi-static balance: |mean punch force - mean support force| / |mean punch force|
+    /// past strain `BALANCE_FROM` (0.01), dimensionless.
     pub balance: f64,
-    /// Largest strain of the curve.
+    /// Largest nominal strain of the curve (dimensionless).
     pub max_strain: f64,
     /// Failed measurements, each with its cause (empty when all succeeded).
     pub flags: Vec<String>,
@@ -453,13 +455,16 @@ pub fn binormal_at(tube: &Tube, s: f64) -> Vec3 {
 /// Orientation of the binormals at given material points in one state.
 #[derive(Debug, Clone, Serialize)]
 pub struct Orientation {
-    /// Label of the instant.
+    /// Label of the instant (`generated`, `relaxed`, `before_peak`, `strain_0.1`: the
+    /// state the wavelength is read at, the final state of a run that ends earlier).
     pub instant: String,
-    /// Mean resultant length of the doubled angles, 0 (isotropic) to 1 (parallel).
+    /// Mean resultant length of the doubled angles, dimensionless: 0 (isotropic) to 1
+    /// (parallel).
     pub alignment: f64,
-    /// Mean axis angle in [0, pi), rad.
+    /// Mean axis angle of the binormals projected on the substrate plane (x-y), from the
+    /// x axis, in [0, pi), rad.
     pub mean_angle_rad: f64,
-    /// Rose histogram: counts in 18 bins of 10 degrees over [0, 180).
+    /// Rose histogram: counts of tubes in 18 bins of 10 degrees over [0, 180).
     pub rose: Vec<u32>,
 }
 
@@ -684,13 +689,13 @@ pub struct Measurements {
     pub wavelength_um: f64,
     /// Its standard deviation over tubes, um.
     pub wavelength_std_um: f64,
-    /// Tubes that had a half-wavelength point.
+    /// Number of tubes that had a half-wavelength point.
     pub wavelength_tubes: usize,
     /// Quartiles of lambda over tubes, um.
     pub wavelength_quartiles_um: [f64; 3],
     /// lambda of each tube with a half-wavelength point, um.
     pub wavelength_per_tube_um: Vec<f64>,
-    /// Nominal strain of the state the wavelength was read at.
+    /// Nominal strain of the state the wavelength was read at (dimensionless).
     pub wavelength_strain: f64,
     /// Binormal orientation at the instants of Fig. 14: generated, relaxed, before the first
     /// peak, strain 0.1 (those available).

@@ -56,11 +56,13 @@ pub struct Width {
     pub name: String,
     /// Realizations with a finite value.
     pub n: usize,
-    /// Mean.
+    /// Mean over those realizations, in the observable's unit (MPa for modulus, sigma_b and
+    /// first_peak; um for wavelength: [`super::spec::OBSERVABLES`]).
     pub mean: f64,
-    /// Relative 95 % half-width (NaN with fewer than 2 finite values).
+    /// Relative 95 % half-width, (hi - lo) / 2 / |mean|, dimensionless (NaN, null in JSON,
+    /// with fewer than 2 finite values).
     pub half_width_rel: f64,
-    /// Its target.
+    /// Its target, a relative half-width (dimensionless).
     pub target: f64,
 }
 

@@ -42,6 +42,9 @@ pub struct ForestArgs {
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Print JSON lines (one object per size, as each finishes) instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `bench job`.
@@ -102,6 +105,9 @@ pub struct TimestepArgs {
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Print JSON lines (one object per time step) instead of a table.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Options of `bench forest-one`.
@@ -252,6 +258,12 @@ fn bench_step(a: StepArgs) -> anyhow::Result<()> {
 /// `bench timestep`: sigma_b and E against the time step on a reduced turf.
 fn bench_timestep(a: TimestepArgs) -> anyhow::Result<()> {
     let rows = bench::timestep_study(a.tubes, a.elements, &a.dt_ps, a.threads)?;
+    if a.json {
+        for r in &rows {
+            println!("{}", serde_json::to_string(r)?);
+        }
+        return Ok(());
+    }
     println!("machine: {} (threads: {})", machine(), a.threads);
     println!(
         "reduced turf: {} tubes x {} elements, rho_S = 50 /um^2, alpha = pi/3, compressed at 3 m/s to strain 0.11",
@@ -379,11 +391,20 @@ fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
 /// its own process.
 fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
-    println!("machine: {} (threads: {})", machine(), a.threads);
-    println!(
-        "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
-        "tubes", "elements", "steps", "steps/s", "ns/elem-step", "vs 50", "sim us / s", "peak MB"
-    );
+    if !a.json {
+        println!("machine: {} (threads: {})", machine(), a.threads);
+        println!(
+            "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
+            "tubes",
+            "elements",
+            "steps",
+            "steps/s",
+            "ns/elem-step",
+            "vs 50",
+            "sim us / s",
+            "peak MB"
+        );
+    }
     let mut ref50 = None;
     for n in a.tubes {
         let out = std::process::Command::new(&exe)
@@ -408,6 +429,10 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
             String::from_utf8_lossy(&out.stderr)
         );
         let r: bench::ForestBench = serde_json::from_slice(&out.stdout)?;
+        if a.json {
+            println!("{}", serde_json::to_string(&r)?);
+            continue;
+        }
         if n == 50 {
             ref50 = Some(r.ns_per_element_step);
         }

@@ -157,6 +157,52 @@ pub struct PlanArgs {
     /// Show which jobs would be new, unchanged or finished, and their stages; write nothing.
     #[arg(long)]
     pub dry_run: bool,
+    /// Print one JSON object (docs/json.md) instead of the job table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `campaign plan --json` output: the plan (or, with `--dry-run`, what it would be).
+#[derive(Debug, serde::Serialize)]
+pub struct PlanOut {
+    /// Campaign name (`[campaign] name`).
+    pub campaign: String,
+    /// True with `--dry-run`: nothing was written, the classes say what planning would do.
+    pub dry_run: bool,
+    /// Ledger file.
+    pub ledger: String,
+    /// Jobs by class: `new`, `unchanged`, `finished`, `failed`, and `retired` (jobs the
+    /// campaign's previous plan listed and this one does not).
+    pub counts: std::collections::BTreeMap<&'static str, usize>,
+    /// The campaign's jobs in grid order (density, then angle, then realization).
+    pub jobs: Vec<PlanJobOut>,
+    /// Ids of the retired jobs (kept in the ledger, no longer run).
+    pub retired: Vec<String>,
+    /// Remarks on the campaign file (also printed on standard error as `note: ...`).
+    pub notes: Vec<String>,
+}
+
+/// One job of [`PlanOut`].
+#[derive(Debug, serde::Serialize)]
+pub struct PlanJobOut {
+    /// How the job relates to the ledger: `new` (not in it yet), `unchanged` (in it, not
+    /// finished), `finished` (done: left alone), `failed` (needs `--retry-failed`).
+    pub class: &'static str,
+    /// Job id: blake3 of the job's parameters, 64 hex digits.
+    pub id: String,
+    /// Seed density rho_S, 1/um^2.
+    pub seed_density_per_um2: f64,
+    /// Limiting cone angle alpha, degrees.
+    pub cone_angle_deg: f64,
+    /// Realization index, 0-based.
+    pub realization: u32,
+    /// Stages the job runs, in order (`generate`, `relax`, `compress`, `analyse`).
+    pub stages: Vec<&'static str>,
+    /// Nominal strain at which compression stops (dimensionless; null when the job does
+    /// not compress).
+    pub final_strain: Option<f64>,
+    /// The `[[variant]]` the job belongs to (empty without variants).
+    pub variant: String,
 }
 
 /// Options of `campaign run` / `campaign resume`.
@@ -505,6 +551,44 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
             Store::open(&ledger).with_context(|| format!("opening ledger {}", ledger.display()))?;
         s.plan(&spec)?
     };
+    if a.json {
+        let classes = [
+            PlanClass::New,
+            PlanClass::Unchanged,
+            PlanClass::Finished,
+            PlanClass::Failed,
+        ];
+        let mut counts: std::collections::BTreeMap<&'static str, usize> = classes
+            .iter()
+            .map(|&c| (c.name(), report.count(c)))
+            .collect();
+        counts.insert("retired", report.retired.len());
+        let out = PlanOut {
+            campaign: spec.name.clone(),
+            dry_run: a.dry_run,
+            ledger: ledger.display().to_string(),
+            counts,
+            jobs: spec
+                .jobs
+                .iter()
+                .zip(&report.jobs)
+                .map(|(j, (_, class))| PlanJobOut {
+                    class: class.name(),
+                    id: j.identity.id.clone(),
+                    seed_density_per_um2: j.params.seed_density_per_um2,
+                    cone_angle_deg: j.params.cone_angle_deg,
+                    realization: j.params.realization,
+                    stages: j.params.stages.iter().map(|s| s.name()).collect(),
+                    final_strain: j.params.compress.as_ref().map(|c| c.final_strain),
+                    variant: j.params.variant.clone(),
+                })
+                .collect(),
+            retired: report.retired.clone(),
+            notes: spec.notes.clone(),
+        };
+        println!("{}", serde_json::to_string(&out)?);
+        return Ok(());
+    }
     println!(
         "{}campaign {}: {} jobs: {} new, {} unchanged, {} finished, {} failed; {} retired",
         if a.dry_run {

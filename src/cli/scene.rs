@@ -161,19 +161,19 @@ pub struct StatsOut {
     /// Connectivity gamma: contacts per unit length of a tube (2 x contacts / total tube
     /// length: every contact lies on two tubes), 1/um.
     pub connectivity: f64,
-    /// Contacts counted (merged runs of close segment pairs, each once).
+    /// Contacts counted (merged runs of close segment pairs, each once): a count.
     pub contacts: usize,
-    /// Close segment pairs before merging (wall distance below the cut-off r2).
+    /// Close segment pairs before merging (wall distance below the cut-off r2): a count.
     pub close_pairs: usize,
     /// Total tube length in the cell, um (gamma = 2 contacts / this).
     pub tube_length_um: f64,
-    /// Mean tube height, um.
+    /// Mean tube height (over tubes, of the top node's height above its base), um.
     pub mean_height: f64,
     /// Mass density, g/cm^3.
     pub mass_density: f64,
-    /// Tubes.
+    /// Number of tubes.
     pub tubes: usize,
-    /// Periodic cell, um.
+    /// Side lengths (x, y) of the periodic cell, um.
     pub cell_um: [f64; 2],
 }
 

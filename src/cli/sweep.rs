@@ -4,12 +4,14 @@
 //! of per cent), so an effect of the parameter is only visible in paired differences over
 //! several turfs, with their intervals; that is what the table prints.
 
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Mutex;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
 use anyhow::{Context, bail};
 use clap::Args;
+use serde::Serialize;
 
 use crate::analysis::ensemble::{Interval, interval, seed_for};
 use crate::analysis::measure::{Measurements, measure_compression};
@@ -51,6 +53,110 @@ pub struct SweepArgs {
     /// Compressions run at once, each on one thread.
     #[arg(long, default_value_t = 2)]
     pub jobs: usize,
+    /// Print one JSON object (docs/json.md) instead of the tables.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// `scene sweep --json` output.
+#[derive(Debug, Serialize)]
+pub struct SweepOut {
+    /// The varied model parameter (a ModelParams key).
+    pub parameter: String,
+    /// Its values as given to `--set`, the reference first.
+    pub values: Vec<String>,
+    /// Parameters held at another value in every run (`--with KEY=VALUE`), KEY -> VALUE.
+    pub held: BTreeMap<String, String>,
+    /// Target nominal strain (dimensionless).
+    pub strain: f64,
+    /// The turfs, in input order: first 12 hex digits of each input file's blake3.
+    pub turfs: Vec<String>,
+    /// The per-run CSV written beside the states.
+    pub csv: String,
+    /// Every compression that finished, by input then value (the rows of the CSV).
+    pub runs: Vec<SweepRunOut>,
+    /// Per value and observable: the mean over the turfs with its 95 % bootstrap interval
+    /// (the first table).
+    pub means: Vec<SweepMeanOut>,
+    /// Per value after the reference and observable: the mean paired difference against
+    /// the reference value, turf by turf, with its 95 % bootstrap interval (the second
+    /// table).
+    pub differences: Vec<SweepDiffOut>,
+    /// Compressions that failed, `state file: error` (the command then exits with 1).
+    pub failures: Vec<String>,
+}
+
+/// One compression of [`SweepOut`].
+#[derive(Debug, Serialize)]
+pub struct SweepRunOut {
+    /// The input file (relaxed scene or relax state).
+    pub input: String,
+    /// The turf: first 12 hex digits of the input's blake3.
+    pub turf: String,
+    /// The value of the varied parameter.
+    pub value: String,
+    /// Initial modulus E, MPa (null when the measurement failed).
+    pub modulus_mpa: f64,
+    /// First stress peak, MPa.
+    pub peak_stress_mpa: f64,
+    /// Nominal strain of the first peak (dimensionless).
+    pub peak_strain: f64,
+    /// Relative load drop after the first peak (dimensionless fraction).
+    pub load_drop: f64,
+    /// Post-buckling stress sigma_b at strain 0.1, MPa (null when the run ends before).
+    pub sigma_b_mpa: f64,
+    /// Mean buckling wavelength lambda, um.
+    pub lambda_um: f64,
+    /// Wall time of the compression, s (null for a reused state without its side file).
+    pub wall_s: f64,
+    /// Failed measurements, each with its cause.
+    pub flags: Vec<String>,
+}
+
+/// One cell of the first table of [`SweepOut`].
+#[derive(Debug, Serialize)]
+pub struct SweepMeanOut {
+    /// The value of the varied parameter.
+    pub value: String,
+    /// Observable: the field of [`SweepRunOut`] it averages (`modulus_mpa`, ...).
+    pub observable: &'static str,
+    /// Its unit (`MPa`, `um`, `s`; `1` for a dimensionless one).
+    pub unit: &'static str,
+    /// Compressions that finished at this value.
+    pub runs: usize,
+    /// Of those, the ones with a finite value of this observable.
+    pub n: usize,
+    /// Mean over the turfs, in `unit` (null when n = 0).
+    pub mean: f64,
+    /// Sample standard deviation, in `unit` (null when n < 2).
+    pub std: f64,
+    /// Lower end of the 95 % bootstrap interval of the mean, in `unit` (null when n < 2).
+    pub lo: f64,
+    /// Upper end of that interval, in `unit` (null when n < 2).
+    pub hi: f64,
+}
+
+/// One cell of the second table of [`SweepOut`].
+#[derive(Debug, Serialize)]
+pub struct SweepDiffOut {
+    /// The value of the varied parameter (never the reference).
+    pub value: String,
+    /// Observable: the field of [`SweepRunOut`] it differences (`modulus_mpa`, ...).
+    pub observable: &'static str,
+    /// Its unit (`MPa`, `um`, `s`; `1` for a dimensionless one).
+    pub unit: &'static str,
+    /// Pairs: turfs with a finite value at both this value and the reference.
+    pub n: usize,
+    /// Mean of (value at this parameter value - value at the reference), in `unit`.
+    pub mean: f64,
+    /// Sample standard deviation of the differences, in `unit` (null when n < 2).
+    pub std: f64,
+    /// Lower end of the 95 % bootstrap interval of the mean difference, in `unit`.
+    pub lo: f64,
+    /// Upper end of that interval, in `unit`.
+    pub hi: f64,
+    /// The mean difference over the pairs' reference mean (dimensionless; 0.1 = +10 %).
+    pub relative: f64,
 }
 
 /// One compression of the sweep.
@@ -77,6 +183,17 @@ const COLUMNS: [(&str, &str, usize); 7] = [
     ("sigma_b", "MPa", 4),
     ("lambda", "um", 3),
     ("wall", "s", 0),
+];
+
+/// The names of [`COLUMNS`] in JSON (the fields of [`SweepRunOut`] and the CSV columns).
+const OBSERVABLE_FIELDS: [&str; 7] = [
+    "modulus_mpa",
+    "peak_stress_mpa",
+    "peak_strain",
+    "load_drop",
+    "sigma_b_mpa",
+    "lambda_um",
+    "wall_s",
 ];
 
 fn values_of(o: &Outcome) -> [f64; 7] {
@@ -309,11 +426,28 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     );
     let (outcomes, failures) = compress_all(&a, &runs, names.len(), values.len());
     let csv_path = write_runs_csv(&a, &names, &values, &outcomes)?;
-    print_tables(&a, &key, &values, &with, &names, &outcomes);
-    println!(
-        "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
-        csv_path.display()
-    );
+    let t = tables(&a, &key, &values, &names, &outcomes);
+    if a.json {
+        let out = SweepOut {
+            parameter: key.clone(),
+            values: values.clone(),
+            held: with.iter().cloned().collect(),
+            strain: a.strain,
+            turfs: names.clone(),
+            csv: csv_path.display().to_string(),
+            runs: run_rows(&a, &names, &values, &outcomes),
+            means: mean_rows(&values, &t),
+            differences: difference_rows(&values, &t),
+            failures: failures.clone(),
+        };
+        println!("{}", serde_json::to_string(&out)?);
+    } else {
+        print_tables(&a, &key, &values, &with, &names, &outcomes, &t);
+        println!(
+            "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
+            csv_path.display()
+        );
+    }
     if !failures.is_empty() {
         bail!(
             "{} of {} compressions failed:\n  {}",
@@ -460,6 +594,78 @@ fn write_runs_csv(
     Ok(csv_path)
 }
 
+/// The intervals of both tables.
+struct Tables {
+    /// Per value, per column of [`COLUMNS`]: the mean over the turfs.
+    means: Vec<Vec<Interval>>,
+    /// Per value after the first, per column: the paired difference against the first
+    /// value, the mean difference relative to the reference mean, and the pairs.
+    diffs: Vec<Vec<(Interval, f64, usize)>>,
+    /// Per value: the compressions that finished.
+    runs: Vec<usize>,
+}
+
+/// The intervals of the tables, from the outcomes by input and value.
+fn tables(
+    a: &SweepArgs,
+    key: &str,
+    values: &[String],
+    names: &[String],
+    outcomes: &[Vec<Option<Outcome>>],
+) -> Tables {
+    // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
+    let sweep_id = format!(
+        "{}|{}|{key}|{}|{}",
+        names.join(","),
+        a.with.join(","),
+        values.join(","),
+        a.strain
+    );
+    let means = values
+        .iter()
+        .enumerate()
+        .map(|(j, v)| {
+            (0..COLUMNS.len())
+                .map(|c| {
+                    let xs: Vec<f64> = outcomes
+                        .iter()
+                        .filter_map(|per| per[j].as_ref().map(|o| values_of(o)[c]))
+                        .collect();
+                    interval(&xs, seed_for(&sweep_id, &format!("{v}/{c}")))
+                })
+                .collect()
+        })
+        .collect();
+    let diffs = values
+        .iter()
+        .enumerate()
+        .skip(1)
+        .map(|(j, v)| {
+            (0..COLUMNS.len())
+                .map(|c| {
+                    let (mut d, mut base) = (Vec::new(), Vec::new());
+                    for per in outcomes {
+                        if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
+                            let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
+                            if x0.is_finite() && x.is_finite() {
+                                d.push(x - x0);
+                                base.push(x0);
+                            }
+                        }
+                    }
+                    let i = interval(&d, seed_for(&sweep_id, &format!("diff {v}/{c}")));
+                    let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
+                    (i, rel, d.len())
+                })
+                .collect()
+        })
+        .collect();
+    let runs = (0..values.len())
+        .map(|j| outcomes.iter().filter(|per| per[j].is_some()).count())
+        .collect();
+    Tables { means, diffs, runs }
+}
+
 /// The tables on standard output: per-value means, paired differences against the first
 /// value, and the runs whose measurements carry flags.
 fn print_tables(
@@ -469,15 +675,8 @@ fn print_tables(
     with: &[(String, String)],
     names: &[String],
     outcomes: &[Vec<Option<Outcome>>],
+    t: &Tables,
 ) {
-    // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
-    let sweep_id = format!(
-        "{}|{}|{key}|{}|{}",
-        names.join(","),
-        a.with.join(","),
-        values.join(","),
-        a.strain
-    );
     let head: Vec<String> = COLUMNS
         .iter()
         .map(|(n, u, _)| format!("{n} ({u})"))
@@ -497,21 +696,11 @@ fn print_tables(
     println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
     for (j, v) in values.iter().enumerate() {
         let row: Vec<String> = (0..COLUMNS.len())
-            .map(|c| {
-                let xs: Vec<f64> = outcomes
-                    .iter()
-                    .filter_map(|per| per[j].as_ref().map(|o| values_of(o)[c]))
-                    .collect();
-                cell(
-                    &interval(&xs, seed_for(&sweep_id, &format!("{v}/{c}"))),
-                    COLUMNS[c].2,
-                )
-            })
+            .map(|c| cell(&t.means[j][c], COLUMNS[c].2))
             .collect();
-        let n = outcomes.iter().filter(|per| per[j].is_some()).count();
-        println!("| {v} | {n} | {} |", row.join(" | "));
+        println!("| {v} | {} | {} |", t.runs[j], row.join(" | "));
     }
-    print_differences(key, values, &head, &sweep_id, outcomes);
+    print_differences(key, values, &head, t);
     for (i, per) in outcomes.iter().enumerate() {
         for (j, o) in per.iter().enumerate() {
             if let Some(o) = o.as_ref().filter(|o| !o.m.response.flags.is_empty()) {
@@ -527,38 +716,21 @@ fn print_tables(
 }
 
 /// Paired differences against the first value, turf by turf.
-fn print_differences(
-    key: &str,
-    values: &[String],
-    head: &[String],
-    sweep_id: &str,
-    outcomes: &[Vec<Option<Outcome>>],
-) {
+fn print_differences(key: &str, values: &[String], head: &[String], t: &Tables) {
     println!(
         "\nPaired differences against `{key} = {}`, turf by turf: mean [95 % interval]; in brackets after it, the mean difference relative to the reference mean. An interval that excludes 0 is an effect of `{key}` resolved by these turfs.\n",
         values[0]
     );
     println!("| {key} | pairs | {} |", head.join(" | "));
     println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
-    for (j, v) in values.iter().enumerate().skip(1) {
-        let mut pairs = 0;
-        let row: Vec<String> = (0..COLUMNS.len())
-            .map(|c| {
-                let (mut d, mut base) = (Vec::new(), Vec::new());
-                for per in outcomes {
-                    if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
-                        let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
-                        if x0.is_finite() && x.is_finite() {
-                            d.push(x - x0);
-                            base.push(x0);
-                        }
-                    }
-                }
-                pairs = pairs.max(d.len());
-                let i = interval(&d, seed_for(sweep_id, &format!("diff {v}/{c}")));
-                let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
+    for (v, per) in values.iter().skip(1).zip(&t.diffs) {
+        let pairs = per.iter().map(|d| d.2).max().unwrap_or(0);
+        let row: Vec<String> = per
+            .iter()
+            .enumerate()
+            .map(|(c, (i, rel, _))| {
                 if i.mean.is_finite() {
-                    format!("{} ({:+.0} %)", cell(&i, COLUMNS[c].2), 100.0 * rel)
+                    format!("{} ({:+.0} %)", cell(i, COLUMNS[c].2), 100.0 * rel)
                 } else {
                     "-".into()
                 }
@@ -566,6 +738,78 @@ fn print_differences(
             .collect();
         println!("| {v} | {pairs} | {} |", row.join(" | "));
     }
+}
+
+/// The rows of `sweep.csv` for `--json`.
+fn run_rows(
+    a: &SweepArgs,
+    names: &[String],
+    values: &[String],
+    outcomes: &[Vec<Option<Outcome>>],
+) -> Vec<SweepRunOut> {
+    let mut rows = Vec::new();
+    for (i, per) in outcomes.iter().enumerate() {
+        for (j, o) in per.iter().enumerate() {
+            let Some(o) = o else { continue };
+            let v = values_of(o);
+            rows.push(SweepRunOut {
+                input: a.inputs[i].display().to_string(),
+                turf: names[i].clone(),
+                value: values[j].clone(),
+                modulus_mpa: v[0],
+                peak_stress_mpa: v[1],
+                peak_strain: v[2],
+                load_drop: v[3],
+                sigma_b_mpa: v[4],
+                lambda_um: v[5],
+                wall_s: v[6],
+                flags: o.m.response.flags.clone(),
+            });
+        }
+    }
+    rows
+}
+
+/// The cells of the first table for `--json`, value by value, observable by observable.
+fn mean_rows(values: &[String], t: &Tables) -> Vec<SweepMeanOut> {
+    let mut rows = Vec::new();
+    for (j, per) in t.means.iter().enumerate() {
+        for (c, i) in per.iter().enumerate() {
+            rows.push(SweepMeanOut {
+                value: values[j].clone(),
+                observable: OBSERVABLE_FIELDS[c],
+                unit: COLUMNS[c].1,
+                runs: t.runs[j],
+                n: i.n,
+                mean: i.mean,
+                std: i.std,
+                lo: i.lo,
+                hi: i.hi,
+            });
+        }
+    }
+    rows
+}
+
+/// The cells of the second table for `--json`.
+fn difference_rows(values: &[String], t: &Tables) -> Vec<SweepDiffOut> {
+    let mut rows = Vec::new();
+    for (v, per) in values.iter().skip(1).zip(&t.diffs) {
+        for (c, (i, rel, _)) in per.iter().enumerate() {
+            rows.push(SweepDiffOut {
+                value: v.clone(),
+                observable: OBSERVABLE_FIELDS[c],
+                unit: COLUMNS[c].1,
+                n: i.n,
+                mean: i.mean,
+                std: i.std,
+                lo: i.lo,
+                hi: i.hi,
+                relative: *rel,
+            });
+        }
+    }
+    rows
 }
 
 #[cfg(test)]

@@ -34,7 +34,7 @@ pub struct StepBench {
     pub element_steps_per_s_median: f64,
     /// Mean Newton iterations of the projection per step.
     pub mean_iterations: f64,
-    /// Worst constraint residual.
+    /// Worst constraint residual over the timed steps, max |c_k| / L_e (dimensionless).
     pub max_residual: f64,
 }
 
@@ -125,7 +125,8 @@ pub struct MassRow {
     pub elements: usize,
     /// "lumped" or "consistent".
     pub mass: &'static str,
-    /// Relative error of the first bending frequency against Euler-Bernoulli.
+    /// Relative error of the first bending frequency against Euler-Bernoulli
+    /// (dimensionless).
     pub omega1_rel_error: f64,
     /// Highest bending frequency of the discrete tube, rad/us.
     pub omega_max: f64,
@@ -187,7 +188,7 @@ pub struct WorkPrecisionRow {
     pub elements: usize,
     /// Time step, us.
     pub dt_us: f64,
-    /// Relative error of the tip deflection against the exact elastica.
+    /// Relative error of the tip deflection against the exact elastica (dimensionless).
     pub tip_rel_error: f64,
     /// Steps to reach the static state.
     pub steps: u64,
@@ -360,11 +361,12 @@ pub struct TimestepRow {
     pub dt_ps: f64,
     /// Outcome: "ok" or the error that stopped the stage.
     pub outcome: String,
-    /// Initial modulus, MPa.
+    /// Initial modulus, MPa (NaN, null in JSON, when the measurement failed).
     pub modulus_mpa: f64,
-    /// sigma_b at strain 0.1, MPa.
+    /// sigma_b at strain 0.1, MPa (NaN when the stage stopped or the measurement failed).
     pub sigma_b_mpa: f64,
-    /// |sigma_b - sigma_b(smallest dt)| / sigma_b(smallest dt).
+    /// |sigma_b - sigma_b(first dt)| / sigma_b(first dt), dimensionless (the first time
+    /// step given is the reference).
     pub sigma_b_rel_change: f64,
     /// Wall time of the compression, s.
     pub wall_s: f64,
@@ -434,7 +436,7 @@ pub fn timestep_study(
 /// One stage of the paper-job benchmark.
 #[derive(Debug, Clone, Serialize)]
 pub struct JobStageRow {
-    /// Stage name.
+    /// Stage name (generate, relax, compress, analyse).
     pub stage: &'static str,
     /// Time steps taken (0 for generate and analyse).
     pub steps: u64,

@@ -62,25 +62,26 @@ pub struct ElasticaResult {
     pub theta0_deg: f64,
     /// Exact end angle, deg.
     pub theta0_exact_deg: f64,
-    /// |theta0 - exact| / exact.
+    /// |theta0 - exact| / exact (dimensionless).
     pub theta0_rel_error: f64,
     /// Computed pi - theta0, deg.
     pub pi_minus_theta0_deg: f64,
     /// Exact pi - theta0, deg.
     pub pi_minus_theta0_exact_deg: f64,
-    /// Relative error of pi - theta0.
+    /// Relative error of pi - theta0 (dimensionless).
     pub pi_minus_theta0_rel_error: f64,
-    /// Computed lateral tip deflection / L.
+    /// Computed lateral tip deflection / L (dimensionless).
     pub x_tip: f64,
-    /// Exact lateral tip deflection / L.
+    /// Exact lateral tip deflection / L (dimensionless).
     pub x_tip_exact: f64,
-    /// Relative error of x_tip.
+    /// Relative error of x_tip (dimensionless).
     pub x_tip_rel_error: f64,
-    /// Computed axial tip position / L.
+    /// Computed axial tip position / L (dimensionless).
     pub y_tip: f64,
-    /// Exact axial tip position / L.
+    /// Exact axial tip position / L (dimensionless).
     pub y_tip_exact: f64,
-    /// |y_tip - exact| (absolute: y_tip crosses zero near P/Pcr = 2.18).
+    /// |y_tip - exact|, of the tip position / L (absolute: y_tip crosses zero near
+    /// P/Pcr = 2.18).
     pub y_tip_abs_error: f64,
     /// Load steps of the continuation.
     pub continuation_steps: u32,
@@ -166,13 +167,14 @@ pub fn elastica(ratio: f64, n: usize) -> Result<ElasticaResult, NewtonError> {
 pub struct ConvergenceRow {
     /// Elements.
     pub elements: usize,
-    /// Relative error of theta0.
+    /// Relative error of theta0 (dimensionless).
     pub theta0_rel_error: f64,
-    /// Observed order of the theta0 error (None for the first row).
+    /// Observed order of the theta0 error (dimensionless; None, null in JSON, for the
+    /// first row).
     pub theta0_order: Option<f64>,
-    /// Tip position error |r_tip - exact| / L.
+    /// Tip position error |r_tip - exact| / L (dimensionless).
     pub tip_error: f64,
-    /// Observed order of the tip error.
+    /// Observed order of the tip error (dimensionless; None for the first row).
     pub tip_order: Option<f64>,
 }
 
@@ -206,19 +208,19 @@ pub fn convergence(ratio: f64, ns: &[usize]) -> Result<Vec<ConvergenceRow>, Newt
 /// Result of `validate moment`.
 #[derive(Debug, Clone, Serialize)]
 pub struct MomentResult {
-    /// M L / B.
+    /// M L / B (dimensionless; the exact arc's end angle in radians).
     pub moment_ratio: f64,
     /// Number of elements.
     pub elements: usize,
-    /// Computed lateral tip position / L.
+    /// Computed lateral tip position / L (dimensionless).
     pub x_tip: f64,
-    /// Exact (1 - cos m) / m.
+    /// Exact (1 - cos m) / m (dimensionless).
     pub x_tip_exact: f64,
-    /// Computed axial tip position / L.
+    /// Computed axial tip position / L (dimensionless).
     pub y_tip: f64,
-    /// Exact sin(m) / m.
+    /// Exact sin(m) / m (dimensionless).
     pub y_tip_exact: f64,
-    /// Distance between computed and exact tip / L.
+    /// Distance between computed and exact tip / L (dimensionless).
     pub tip_error: f64,
     /// Computed end angle, deg.
     pub theta_tip_deg: f64,
@@ -312,14 +314,15 @@ pub struct VibrationResult {
     pub omega: f64,
     /// Euler-Bernoulli 1.8751^2 sqrt(B / (rho L^4)), rad/us.
     pub omega_exact: f64,
-    /// |omega - exact| / exact.
+    /// |omega - exact| / exact (dimensionless).
     pub rel_error: f64,
-    /// Worst constraint residual max |c| / L_e over the run.
+    /// Worst constraint residual max |c| / L_e over the run (dimensionless).
     pub max_constraint_residual: f64,
-    /// Largest |E - E0| / E0 of kinetic + bending energy over the run (undamped; kinetic
-    /// energy from the mean of the two half-step velocities around each step).
+    /// Largest |E - E0| / E0 of kinetic + bending energy over the run (dimensionless;
+    /// undamped; kinetic energy from the mean of the two half-step velocities around each
+    /// step).
     pub energy_drift: f64,
-    /// Zero crossings used.
+    /// Zero crossings of the tip deflection used (a count).
     pub crossings: usize,
     /// Wall time, s.
     pub wall_s: f64,

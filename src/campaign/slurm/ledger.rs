@@ -99,11 +99,11 @@ pub struct SlurmTaskStatus {
     pub open: bool,
     /// The job's state in the ledger.
     pub job_state: JobState,
-    /// Running stage, step and steps in all (ledger).
+    /// Running stage (ledger).
     pub stage: Option<String>,
-    /// Stage step.
+    /// Steps of that stage done (ledger).
     pub step: Option<u64>,
-    /// Stage steps in all.
+    /// Steps of that stage in all (ledger).
     pub steps_total: Option<u64>,
     /// What the task's manifest said last (running, done, failed, interrupted).
     pub manifest_state: Option<String>,
@@ -115,11 +115,11 @@ pub struct SlurmTaskStatus {
     pub reason: Option<String>,
     /// Node.
     pub node: Option<String>,
-    /// Run time.
+    /// Run time as Slurm prints it ([D-]HH:MM:SS or MM:SS).
     pub elapsed: Option<String>,
-    /// Requeues seen.
+    /// Requeues seen (a count).
     pub restarts: i64,
-    /// Exit code.
+    /// Exit code as Slurm prints it, `code:signal`.
     pub exit_code: Option<String>,
     /// Which tool answered (squeue, scontrol, sacct, none).
     pub seen_by: Option<String>,

@@ -57,13 +57,13 @@ pub struct RunningJob {
     pub id: String,
     /// Current stage (None between stages).
     pub stage: Option<String>,
-    /// Stage step.
+    /// Steps of the current stage done (as of the last heartbeat).
     pub step: Option<u64>,
-    /// Stage steps in all.
+    /// Steps of the current stage in all.
     pub steps_total: Option<u64>,
-    /// Steps per second.
+    /// Stage steps per second of wall time, as the worker last reported it.
     pub rate: Option<f64>,
-    /// Worker.
+    /// Worker that holds the job, `host:pid:n` (n: its number in that process).
     pub worker: Option<String>,
     /// Seconds since the last heartbeat.
     pub heartbeat_age_s: Option<f64>,
