@@ -110,12 +110,19 @@ pub fn write_variants(
          variants relax the reference's own turfs (paired), turf variants other turfs. A \
          difference whose interval excludes 0 is a measured effect (src/campaign/report_variants.rs).\n"
     );
-    let mut csv = String::from("rho_s_per_um2,alpha_deg,variant,n");
-    for (k, _) in QUANTITIES {
-        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
-    }
-    csv.push_str(",dK_after_per_um,dK_after_lo95,dK_after_hi95,dK_ratio,dK_ratio_lo95,dK_ratio_hi95,changes\n");
+    let points = grid_points(jobs);
+    files.insert(
+        "variants.csv".into(),
+        write_point_tables(jobs, &names, &points, md),
+    );
+    files.insert(
+        "variants_fit18.csv".into(),
+        write_fits(jobs, &names, &points, campaign_hash, md),
+    );
+}
 
+/// The grid points (rho_S, alpha in degrees) in the order their first jobs come.
+fn grid_points(jobs: &[JobResult]) -> Vec<(f64, f64)> {
     let mut points: Vec<(f64, f64)> = Vec::new();
     for j in jobs {
         let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
@@ -123,7 +130,24 @@ pub fn write_variants(
             points.push(k);
         }
     }
-    for &(rho, deg) in &points {
+    points
+}
+
+/// One table per grid point: each variant's quantities and its paired differences from the
+/// reference (`names[0]`), into `md`; returns the same as `variants.csv`.
+fn write_point_tables(
+    jobs: &[JobResult],
+    names: &[String],
+    points: &[(f64, f64)],
+    md: &mut String,
+) -> String {
+    let reference = &names[0];
+    let mut csv = String::from("rho_s_per_um2,alpha_deg,variant,n");
+    for (k, _) in QUANTITIES {
+        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
+    }
+    csv.push_str(",dK_after_per_um,dK_after_lo95,dK_after_hi95,dK_ratio,dK_ratio_lo95,dK_ratio_hi95,changes\n");
+    for &(rho, deg) in points {
         let at: Vec<&JobResult> = jobs
             .iter()
             .filter(|j| (j.params.seed_density_per_um2, j.params.cone_angle_deg) == (rho, deg))
@@ -141,7 +165,7 @@ pub fn write_variants(
             QUANTITIES.map(|q| q.1).join(" | "),
             "---|".repeat(QUANTITIES.len())
         );
-        for v in &names {
+        for v in names {
             let mine = of(v);
             let Some(first) = mine.first() else { continue };
             let sets = refs.first().map_or("-".to_string(), |r| changes(r, first));
@@ -192,9 +216,18 @@ pub fn write_variants(
         }
         md.push('\n');
     }
-    files.insert("variants.csv".into(), csv);
+    csv
+}
 
-    // Eq. (18) per variant, where the variant's grid spans two or more x values.
+/// Eq. (18) per variant, where the variant's grid spans two or more x values, into `md`;
+/// returns the same as `variants_fit18.csv`. `campaign_hash` seeds the bootstrap.
+fn write_fits(
+    jobs: &[JobResult],
+    names: &[String],
+    points: &[(f64, f64)],
+    campaign_hash: &str,
+    md: &mut String,
+) -> String {
     let _ = writeln!(
         md,
         "### Fits of eq. (18) per variant\n\nCoefficient [95 % stratified bootstrap interval] over the variant's grid points; a relation needs two or more distinct x values (densities for K and gamma, angles for l), '-' otherwise.\n"
@@ -204,7 +237,7 @@ pub fn write_variants(
         "| variant | K w / alpha = a + b w^2 rho_S: a, b | l / rho_S = a + b alpha: a, b | gamma w = a + b w^2 rho_S: a, b |\n|---|---|---|---|"
     );
     let mut fcsv = String::from("variant,relation,a,a_lo95,a_hi95,b,b_lo95,b_hi95,n\n");
-    for v in &names {
+    for v in names {
         let mine: Vec<&JobResult> = jobs
             .iter()
             .filter(|j| &j.params.variant == v && j.after.is_some())
@@ -229,7 +262,7 @@ pub fn write_variants(
                 }
             };
             let mut groups: Vec<Vec<(f64, f64)>> = Vec::new();
-            for &(rho, deg) in &points {
+            for &(rho, deg) in points {
                 let g: Vec<(f64, f64)> = mine
                     .iter()
                     .filter(|j| {
@@ -269,5 +302,5 @@ pub fn write_variants(
         }
         let _ = writeln!(md, "| {v} | {} |", cells.join(" | "));
     }
-    files.insert("variants_fit18.csv".into(), fcsv);
+    fcsv
 }
