@@ -204,6 +204,40 @@ fn identity_ignores_name_paths_and_checkpointing_but_not_physics() {
     assert_eq!(far.jobs[0].params.model.punch_speed_um_per_us, 1.0);
 }
 
+/// Every ModelParams key can be set in `[model]`, also one left out of job identities at
+/// its default (`friction_stick_limit`, documented in docs/compression.md as a campaign
+/// setting and refused as unknown before the campaign parser took its key list from
+/// `ModelParams::keys`): off it leaves the id as it was, on it enters the id.
+#[test]
+fn every_model_key_can_be_set_and_a_default_left_out_of_ids_stays_out() {
+    let a = spec(TINY);
+    let off = spec(&TINY.replace(
+        "time_step_us = 0.001",
+        "time_step_us = 0.001\nfriction_stick_limit = false",
+    ));
+    let on = spec(&TINY.replace(
+        "time_step_us = 0.001",
+        "time_step_us = 0.001\nfriction_stick_limit = true",
+    ));
+    assert_eq!(a.jobs[0].identity.id, off.jobs[0].identity.id);
+    assert!(
+        !a.jobs[0]
+            .identity
+            .canonical
+            .contains("friction_stick_limit")
+    );
+    assert!(on.jobs[0].params.model.friction_stick_limit);
+    assert!(
+        on.jobs[0]
+            .identity
+            .canonical
+            .contains("\nmodel.friction_stick_limit=bool:true\n"),
+        "{}",
+        on.jobs[0].identity.canonical
+    );
+    assert_ne!(a.jobs[0].identity.id, on.jobs[0].identity.id);
+}
+
 #[test]
 fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_alone() {
     let dir = tempfile::tempdir().unwrap();

@@ -15,7 +15,7 @@
 //! | `turf.n_tubes`, `turf.elements_per_tube` | u64 |
 //! | `turf.element_length_um`, `turf.walk_step_um`, `turf.min_seed_spacing_um` | f64 |
 //! | `turf.walk_angles` | `str:` + the name, only when it is not the default `uniform_phi` |
-//! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides |
+//! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides ([`crate::model::ModelParams::fields`]: a field skipped at its default is left out) |
 //! | `relax.time_us` | f64 |
 //! | `relax.until_equilibrium` | bool |
 //! | `relax.equilibrium_tol` | f64, only when `until_equilibrium` is true |
@@ -36,6 +36,8 @@
 //! [`ENCODING_VERSION`] when you do, and update the golden id in `tests/campaign.rs`.
 
 use std::collections::BTreeMap;
+
+use crate::model::fields::Scalar;
 
 use super::job::JobParams;
 
@@ -104,14 +106,13 @@ pub fn canonical(job: &JobParams) -> String {
     if !t.walk_angles.is_default() {
         put("turf.walk_angles", str_value(t.walk_angles.name()));
     }
-    let model = serde_json::to_value(&job.model).expect("ModelParams serialises");
-    for (k, v) in model.as_object().expect("ModelParams is a struct") {
+    for (k, v) in job.model.fields() {
         let value = match v {
-            serde_json::Value::Number(n) if n.is_u64() => format!("u64:{n}"),
-            serde_json::Value::Number(n) => f64_value(n.as_f64().expect("finite")),
-            serde_json::Value::Bool(b) => format!("bool:{b}"),
-            serde_json::Value::String(s) => str_value(s),
-            other => panic!("model parameter {k} has a form the job hash does not know: {other}"),
+            Scalar::F64(x) => f64_value(x),
+            Scalar::U64(u) => format!("u64:{u}"),
+            Scalar::Bool(b) => format!("bool:{b}"),
+            Scalar::Str(s) => str_value(&s),
+            other => panic!("model parameter {k} has a form the job hash does not know: {other:?}"),
         };
         put(&format!("model.{k}"), value);
     }

@@ -1268,13 +1268,12 @@ fn parse_model(
     raw: &RawFile,
     compress: &Option<CompressParams>,
 ) -> Result<ModelParams, SpecError> {
-    let defaults = toml::Value::try_from(ModelParams::default()).expect("ModelParams serialises");
-    let known = defaults.as_table().expect("struct");
+    let known = ModelParams::keys();
     let mut table = toml::Table::new();
     for (k, v) in &raw.model {
         let key = format!("model.{k}");
-        if !known.contains_key(k) {
-            let list: Vec<&str> = known.keys().map(|s| s.as_str()).collect();
+        if !known.contains(k) {
+            let list: Vec<&str> = known.iter().map(|s| s.as_str()).collect();
             return cx.err(
                 Some(v.span()),
                 &key,

@@ -17,8 +17,8 @@ use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec
 use crate::sim::{IntervalSums, Sample, StageState};
 
 use super::IoError;
-use super::flat::Scalar;
-use super::schema::{SAMPLE_FIELDS, bc_code, params_fields, sample_to_row};
+use super::schema::{SAMPLE_FIELDS, bc_code, sample_to_row};
+use crate::model::fields::Scalar;
 
 /// Version tag at the start of every content hash stream; bump when the encoding changes.
 pub const CONTENT_HASH_TAG: &str = "turfsim-content-v3";
@@ -105,7 +105,7 @@ impl Canon {
     }
 
     fn params(&mut self, p: &ModelParams) {
-        let mut fields = params_fields(p);
+        let mut fields = p.fields();
         fields.sort_by(|a, b| a.0.cmp(&b.0));
         self.len(fields.len());
         for (k, v) in &fields {

@@ -18,12 +18,11 @@ use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec
 use crate::sim::{IntervalSums, StageKind, StageState};
 
 use super::IoError;
-use super::flat::Scalar;
 use super::hash::{scene_content_hash, state_content_hash};
 use super::schema::{
-    BC_CODES, N_SERIES, SERIES_COLUMNS, bc_code, bc_from_code, params_fields, row_to_sample,
-    sample_to_row,
+    BC_CODES, N_SERIES, SERIES_COLUMNS, bc_code, bc_from_code, row_to_sample, sample_to_row,
 };
+use crate::model::fields::Scalar;
 
 /// `format` attribute of a scene file.
 pub const SCENE_FORMAT: &str = "turfsim-scene";
@@ -226,7 +225,7 @@ fn write_params(c: &Ctx, g: &Group, params: &ModelParams) -> Result<(), IoError>
         .map_err(|e| c.invalid(format!("parameters not representable as TOML: {e}")))?;
     c.put_str(g, "params_toml", &text)?;
     let pg = c.group(g, "params")?;
-    for (k, v) in params_fields(params) {
+    for (k, v) in params.fields() {
         match v {
             Scalar::F64(x) => c.put(&pg, &k, &x)?,
             Scalar::I64(i) => c.put(&pg, &k, &i)?,

@@ -16,7 +16,6 @@
 mod atomic;
 mod error;
 pub mod figures;
-mod flat;
 mod hash;
 mod layout;
 mod schema;

@@ -1,12 +1,11 @@
 //! What the file layout ([`super::layout`]) and the content hash ([`super::hash`]) agree
 //! on: the series columns of a [`Sample`] in their one order, the boundary-condition codes,
-//! and the model parameters as `(key, value)` pairs. Changing anything here changes the
+//! and (from [`crate::model::ModelParams::fields`]) the model parameters as `(key, value)`
+//! pairs. Changing anything here changes the
 //! files and the hashes (see `docs/files.md`).
 
-use crate::model::{EndBc, ModelParams};
+use crate::model::EndBc;
 use crate::sim::Sample;
-
-use super::flat::{Scalar, flatten};
 
 /// Number of series columns (fields of [`Sample`]).
 pub(super) const N_SERIES: usize = 20;
@@ -156,15 +155,6 @@ pub(super) fn bc_from_code(c: u8) -> Option<EndBc> {
         3 => Some(EndBc::Stuck),
         _ => None,
     }
-}
-
-/// The parameters as exact `(TOML key, value)` pairs, in declaration order.
-///
-/// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table), so
-/// this cannot fail for any value of it; a field of another shape would fail every
-/// round-trip test at once.
-pub(super) fn params_fields(p: &ModelParams) -> Vec<(String, Scalar)> {
-    flatten(p).expect("ModelParams is a flat struct of scalar fields")
 }
 
 #[cfg(test)]

@@ -3,6 +3,7 @@
 //! Physics only: nothing here knows about storage, campaigns or the command line.
 
 pub mod element;
+pub(crate) mod fields;
 pub mod params;
 pub mod scene;
 pub mod tube;

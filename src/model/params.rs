@@ -8,6 +8,8 @@
 
 use serde::{Deserialize, Serialize};
 
+use super::fields::{Scalar, flatten};
+
 /// Why a parameter set was refused.
 #[derive(Debug, thiserror::Error, PartialEq)]
 pub enum ParamError {
@@ -164,6 +166,34 @@ fn non_negative(key: &'static str, value: f64, unit: &'static str) -> Result<(),
 }
 
 impl ModelParams {
+    /// Every field as an exact `(TOML key, value)` pair, in declaration order: the one
+    /// reflection of the struct, from which job ids, content hashes and the typed HDF5
+    /// attributes are built (f64 bits untouched, u64 whole). A field skipped at its default
+    /// (`friction_stick_limit` when off) is left out, so adding such a field changes no id.
+    ///
+    /// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table),
+    /// so this cannot fail for any value of it; a field of another shape would fail every
+    /// round-trip test at once.
+    pub(crate) fn fields(&self) -> Vec<(String, Scalar)> {
+        flatten(self).expect("ModelParams is a flat struct of scalar fields")
+    }
+
+    /// Every field, also those [`ModelParams::fields`] leaves out at their default.
+    fn all_fields() -> Vec<(String, Scalar)> {
+        ModelParams {
+            friction_stick_limit: true,
+            ..ModelParams::default()
+        }
+        .fields()
+    }
+
+    /// The TOML key of every field, sorted (for messages that list them).
+    pub fn keys() -> Vec<String> {
+        let mut keys: Vec<String> = Self::all_fields().into_iter().map(|(k, _)| k).collect();
+        keys.sort();
+        keys
+    }
+
     /// Parse from TOML text (unknown keys rejected) and validate.
     pub fn from_toml_str(text: &str) -> Result<Self, ParamError> {
         let p: ModelParams = toml::from_str(text).map_err(|e| ParamError::Parse(e.to_string()))?;
@@ -177,19 +207,15 @@ impl ModelParams {
     pub fn with_override(&self, key: &str, value: &str) -> Result<Self, ParamError> {
         let mut table =
             toml::Table::try_from(self).map_err(|e| ParamError::Parse(e.to_string()))?;
-        // Every key, also those left out of the table at their default.
-        let every = ModelParams {
-            friction_stick_limit: true,
-            ..ModelParams::default()
-        };
-        let all = toml::Table::try_from(&every).map_err(|e| ParamError::Parse(e.to_string()))?;
-        if !all.contains_key(key) {
-            let keys: Vec<&str> = all.keys().map(String::as_str).collect();
+        let Some(kind) = Self::all_fields()
+            .into_iter()
+            .find_map(|(k, v)| (k == key).then_some(v))
+        else {
             return Err(ParamError::Parse(format!(
                 "unknown model parameter `{key}` (one of: {})",
-                keys.join(", ")
+                Self::keys().join(", ")
             )));
-        }
+        };
         let parse = |text: &str| {
             toml::from_str::<toml::Table>(&format!("v = {text}"))
                 .ok()
@@ -200,8 +226,8 @@ impl ModelParams {
             .or_else(|| parse(&format!("\"{value}\"")))
             .ok_or_else(|| ParamError::Parse(format!("`{value}` is not a value for `{key}`")))?;
         // Integers where floats are expected (`punch_speed_um_per_us = 10`) become floats.
-        let v = match (&all[key], v) {
-            (toml::Value::Float(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
+        let v = match (kind, v) {
+            (Scalar::F64(_), toml::Value::Integer(i)) => toml::Value::Float(i as f64),
             (_, v) => v,
         };
         table.insert(key.to_string(), v);

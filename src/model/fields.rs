@@ -1,8 +1,9 @@
 //! A minimal serde serializer that flattens a struct of scalar fields into `(name, value)`
-//! pairs with the exact values (f64 bits untouched, u64 kept whole). Used for the model
-//! parameters, which are stored both as TOML text and as one typed HDF5 attribute per
-//! field, and hashed field by field. The TOML value serializer cannot serve here: it
-//! discards the sign of NaN and has no u64.
+//! pairs with the exact values (f64 bits untouched, u64 kept whole): the one reflection of
+//! [`super::ModelParams`] ([`super::ModelParams::fields`]), from which the job identity,
+//! the content hashes and the typed HDF5 attributes are built. The TOML and JSON value
+//! serializers cannot serve here: TOML discards the sign of NaN and has no u64, JSON has
+//! no NaN.
 
 use serde::Serialize;
 use serde::ser::{self, Impossible};
@@ -80,6 +81,56 @@ impl ser::SerializeStruct for StructSer<'_> {
     }
 }
 
+/// The compound forms (sequences, tuples, maps, enums with data), which neither a struct of
+/// scalars nor one of its fields may take.
+macro_rules! compounds_unsupported {
+    () => {
+        fn serialize_newtype_variant<T: ?Sized + Serialize>(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: &T,
+        ) -> Result<Self::Ok, FlatError> {
+            unsupported("an enum with data")
+        }
+        fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, FlatError> {
+            unsupported("a sequence")
+        }
+        fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, FlatError> {
+            unsupported("a tuple")
+        }
+        fn serialize_tuple_struct(
+            self,
+            _: &'static str,
+            _: usize,
+        ) -> Result<Self::SerializeTupleStruct, FlatError> {
+            unsupported("a tuple struct")
+        }
+        fn serialize_tuple_variant(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: usize,
+        ) -> Result<Self::SerializeTupleVariant, FlatError> {
+            unsupported("an enum with data")
+        }
+        fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, FlatError> {
+            unsupported("a map")
+        }
+        fn serialize_struct_variant(
+            self,
+            _: &'static str,
+            _: u32,
+            _: &'static str,
+            _: usize,
+        ) -> Result<Self::SerializeStructVariant, FlatError> {
+            unsupported("an enum with data")
+        }
+    };
+}
+
 macro_rules! top_unsupported {
     ($($f:ident($($t:ty),*)),* $(,)?) => {
         $(fn $f(self, $(_: $t),*) -> Result<(), FlatError> {
@@ -134,49 +185,16 @@ impl<'a> ser::Serializer for StructSer<'a> {
     ) -> Result<(), FlatError> {
         unsupported("a newtype struct")
     }
-    fn serialize_newtype_variant<T: ?Sized + Serialize>(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: &T,
-    ) -> Result<(), FlatError> {
-        unsupported("an enum")
-    }
-    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, FlatError> {
-        unsupported("a sequence")
-    }
-    fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, FlatError> {
-        unsupported("a tuple")
-    }
-    fn serialize_tuple_struct(
-        self,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleStruct, FlatError> {
-        unsupported("a tuple struct")
-    }
-    fn serialize_tuple_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleVariant, FlatError> {
-        unsupported("an enum")
-    }
-    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, FlatError> {
-        unsupported("a map")
-    }
-    fn serialize_struct_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeStructVariant, FlatError> {
-        unsupported("an enum")
-    }
+    compounds_unsupported!();
+}
+
+/// `fn serialize_x(self, v: T) -> R` giving `Scalar::Form(v.into())`, for each `x(T) => Form`.
+macro_rules! scalar_as {
+    ($($f:ident($t:ty) => $form:ident),* $(,)?) => {
+        $(fn $f(self, v: $t) -> R {
+            Ok(Some(Scalar::$form(v.into())))
+        })*
+    };
 }
 
 /// Serializes one field value; `None` for an absent option.
@@ -195,39 +213,20 @@ impl ser::Serializer for ScalarSer {
     type SerializeStruct = Impossible<Option<Scalar>, FlatError>;
     type SerializeStructVariant = Impossible<Option<Scalar>, FlatError>;
 
-    fn serialize_bool(self, v: bool) -> R {
-        Ok(Some(Scalar::Bool(v)))
-    }
-    fn serialize_i8(self, v: i8) -> R {
-        self.serialize_i64(v.into())
-    }
-    fn serialize_i16(self, v: i16) -> R {
-        self.serialize_i64(v.into())
-    }
-    fn serialize_i32(self, v: i32) -> R {
-        self.serialize_i64(v.into())
-    }
-    fn serialize_i64(self, v: i64) -> R {
-        Ok(Some(Scalar::I64(v)))
-    }
-    fn serialize_u8(self, v: u8) -> R {
-        self.serialize_u64(v.into())
-    }
-    fn serialize_u16(self, v: u16) -> R {
-        self.serialize_u64(v.into())
-    }
-    fn serialize_u32(self, v: u32) -> R {
-        self.serialize_u64(v.into())
-    }
-    fn serialize_u64(self, v: u64) -> R {
-        Ok(Some(Scalar::U64(v)))
-    }
-    fn serialize_f32(self, v: f32) -> R {
-        self.serialize_f64(v.into())
-    }
-    fn serialize_f64(self, v: f64) -> R {
-        Ok(Some(Scalar::F64(v)))
-    }
+    // Narrow numbers widen into the three exact forms.
+    scalar_as!(
+        serialize_bool(bool) => Bool,
+        serialize_i8(i8) => I64,
+        serialize_i16(i16) => I64,
+        serialize_i32(i32) => I64,
+        serialize_i64(i64) => I64,
+        serialize_u8(u8) => U64,
+        serialize_u16(u16) => U64,
+        serialize_u32(u32) => U64,
+        serialize_u64(u64) => U64,
+        serialize_f32(f32) => F64,
+        serialize_f64(f64) => F64,
+    );
     fn serialize_char(self, v: char) -> R {
         Ok(Some(Scalar::Str(v.to_string())))
     }
@@ -255,55 +254,13 @@ impl ser::Serializer for ScalarSer {
     fn serialize_newtype_struct<T: ?Sized + Serialize>(self, _: &'static str, v: &T) -> R {
         v.serialize(ScalarSer)
     }
-    fn serialize_newtype_variant<T: ?Sized + Serialize>(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: &T,
-    ) -> R {
-        unsupported("an enum with data")
-    }
-    fn serialize_seq(self, _: Option<usize>) -> Result<Self::SerializeSeq, FlatError> {
-        unsupported("a sequence")
-    }
-    fn serialize_tuple(self, _: usize) -> Result<Self::SerializeTuple, FlatError> {
-        unsupported("a tuple")
-    }
-    fn serialize_tuple_struct(
-        self,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleStruct, FlatError> {
-        unsupported("a tuple struct")
-    }
-    fn serialize_tuple_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeTupleVariant, FlatError> {
-        unsupported("an enum with data")
-    }
-    fn serialize_map(self, _: Option<usize>) -> Result<Self::SerializeMap, FlatError> {
-        unsupported("a map")
-    }
+    compounds_unsupported!();
     fn serialize_struct(
         self,
         _: &'static str,
         _: usize,
     ) -> Result<Self::SerializeStruct, FlatError> {
         unsupported("a nested struct")
-    }
-    fn serialize_struct_variant(
-        self,
-        _: &'static str,
-        _: u32,
-        _: &'static str,
-        _: usize,
-    ) -> Result<Self::SerializeStructVariant, FlatError> {
-        unsupported("an enum with data")
     }
 }
 
