@@ -9,7 +9,7 @@ use std::time::Instant;
 use hdf5_metno as hdf5;
 use turfsim::io::{
     self, IoError, file_blake3, read_scene, read_state, scene_content_hash, state_content_hash,
-    tmp_path, write_scene, write_scene_atomic, write_state, write_state_atomic,
+    write_scene, write_scene_atomic, write_state, write_state_atomic,
 };
 use turfsim::model::{Diagnostics, EndBc, Generation, ModelParams, Punch, Scene, Tube, Vec3};
 use turfsim::sim::{Sample, StageKind, StageState};
@@ -235,11 +235,9 @@ fn special_floats_round_trip_bit_exact() {
 fn atomic_write_leaves_no_tmp_and_returns_the_file_hash() {
     let dir = tmpdir();
     let p = dir.path().join("ck.h5");
-    // A stale temporary from a killed writer is simply replaced.
-    std::fs::write(tmp_path(&p), b"torn").unwrap();
     let s1 = state(3, &[4, 6], 10);
     let h1 = write_state_atomic(&p, &s1).unwrap();
-    assert!(!tmp_path(&p).exists(), "temporary left behind");
+    assert_eq!(names(dir.path()), ["ck.h5"], "temporary left behind");
     assert_eq!(h1, file_blake3(&p).unwrap());
     assert_eq!(read_state(&p).unwrap(), s1);
     // Replacing an existing checkpoint.
@@ -252,12 +250,17 @@ fn atomic_write_leaves_no_tmp_and_returns_the_file_hash() {
     let sp = dir.path().join("scene.h5");
     let hs = write_scene_atomic(&sp, &s2.scene).unwrap();
     assert_eq!(hs, file_blake3(&sp).unwrap());
-    assert!(!tmp_path(&sp).exists());
-    let names: Vec<_> = std::fs::read_dir(dir.path())
+    assert_eq!(names(dir.path()), ["ck.h5", "scene.h5"]);
+}
+
+/// The files in `dir`, sorted.
+fn names(dir: &Path) -> Vec<String> {
+    let mut names: Vec<_> = std::fs::read_dir(dir)
         .unwrap()
         .map(|e| e.unwrap().file_name().into_string().unwrap())
         .collect();
-    assert_eq!(names.len(), 2, "{names:?}");
+    names.sort();
+    names
 }
 
 #[test]
@@ -271,7 +274,7 @@ fn failed_atomic_write_keeps_the_old_file() {
     let e = write_state_atomic(&p, &bad).unwrap_err();
     assert!(matches!(e, IoError::Invalid { .. }), "{e}");
     assert!(e.to_string().contains("tube 0"), "{e}");
-    assert!(!tmp_path(&p).exists());
+    assert_eq!(names(dir.path()), ["ck.h5"], "temporary left behind");
     assert_eq!(file_blake3(&p).unwrap(), h);
 }
 

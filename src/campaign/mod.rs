@@ -20,7 +20,6 @@
 pub mod ckpt;
 pub mod ensemble;
 pub mod fake;
-pub mod host;
 pub mod identity;
 pub mod job;
 pub mod physics;

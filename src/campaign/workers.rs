@@ -94,7 +94,7 @@ pub struct RunSummary {
     pub lease_lost: usize,
 }
 
-pub use super::host::host;
+pub use crate::io::host::host;
 
 /// Run every runnable job of the ledger until none is left (jobs held by other live workers
 /// are waited for, and taken over if their lease expires).
@@ -237,7 +237,7 @@ pub fn remove_orphans(dir: &Path, job: &str) -> Result<(), EngineError> {
 /// other than the ledger's blake3), or None when its bytes are the ones written.
 pub fn file_damage(root: &Path, row: &CheckpointRow) -> Option<String> {
     match ckpt::file_blake3(&root.join(&row.path)) {
-        Err(IoError::Os { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
+        Err(IoError::Fs { cause, .. }) if cause.kind() == std::io::ErrorKind::NotFound => {
             Some("file is missing".to_string())
         }
         Err(e) => Some(format!("cannot read it: {e}")),

@@ -1,10 +1,11 @@
-//! The error type of the storage layer: every variant names the file and the problem.
+//! The error type of the storage layer (scene, stage-state and checkpoint files, atomic
+//! writes): every variant names the file and the problem.
 
 use std::path::PathBuf;
 
 use hdf5_metno as hdf5;
 
-/// Why reading or writing a scene or stage-state file failed.
+/// Why reading or writing a scene, stage-state (checkpoint) or output file failed.
 #[derive(Debug, thiserror::Error)]
 pub enum IoError {
     /// A file-system operation (create, open, read, fsync, rename, remove) failed.
@@ -17,6 +18,20 @@ pub enum IoError {
         op: &'static str,
         /// The operating-system error.
         cause: std::io::Error,
+    },
+    /// A write failed on a (nearly) full disk.
+    #[error(
+        "{}: the disk is full ({free_bytes} bytes free): {cause}. Free some space, then \
+         resume: the files written before this one are intact",
+        path.display()
+    )]
+    DiskFull {
+        /// File concerned.
+        path: PathBuf,
+        /// Bytes still available to this user on its file system.
+        free_bytes: u64,
+        /// The failure as reported (HDF5's own text about a short write, for one).
+        cause: String,
     },
     /// The HDF5 library refused an operation (unreadable, truncated or damaged file,
     /// missing object, wrong type).

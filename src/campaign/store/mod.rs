@@ -201,8 +201,8 @@ fn sql_hint(e: &rusqlite::Error, path: &Path) -> String {
         ),
         Some(C::DiskFull) | Some(C::SystemIoFailure)
             if e.sqlite_error_code() == Some(C::DiskFull)
-                || crate::campaign::host::free_bytes(dir)
-                    .is_some_and(|f| f < crate::campaign::ckpt::FULL_DISK_BYTES) =>
+                || crate::io::host::free_bytes(dir)
+                    .is_some_and(|f| f < crate::io::FULL_DISK_BYTES) =>
         {
             format!(
                 " (the disk holding {} is full: free some space and run the command again; the \
