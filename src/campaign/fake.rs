@@ -15,10 +15,9 @@
 
 use std::time::Duration;
 
-use anyhow::{anyhow, bail};
-
+use super::EnvError;
 use super::job::JobParams;
-use super::workers::StageExecutor;
+use super::workers::{StageError, StageExecutor};
 use crate::model::{Diagnostics, Generation, Punch, Scene, Tube, Vec3};
 use crate::sim::{Sample, StageKind, StageState};
 
@@ -34,15 +33,16 @@ pub struct FakeExecutor {
 }
 
 /// `stage@step` from the environment variable `var`, if set.
-fn stage_step_from_env(var: &str) -> anyhow::Result<Option<(StageKind, u64)>> {
+fn stage_step_from_env(var: &str) -> Result<Option<(StageKind, u64)>, EnvError> {
     let Ok(v) = std::env::var(var) else {
         return Ok(None);
     };
+    let bad = |why: &str| EnvError(format!("{var}={v}: {why}"));
     let (s, n) = v
         .split_once('@')
-        .ok_or_else(|| anyhow!("{var}={v}: expected stage@step"))?;
-    let k = StageKind::from_name(s).ok_or_else(|| anyhow!("{var}={v}: unknown stage"))?;
-    let n = n.parse().map_err(|_| anyhow!("{var}={v}: bad step"))?;
+        .ok_or_else(|| bad("expected stage@step"))?;
+    let k = StageKind::from_name(s).ok_or_else(|| bad("unknown stage"))?;
+    let n = n.parse().map_err(|_| bad("bad step"))?;
     Ok(Some((k, n)))
 }
 
@@ -63,12 +63,11 @@ impl SplitMix {
 
 impl FakeExecutor {
     /// Configured from the environment (see the module documentation).
-    pub fn from_env() -> anyhow::Result<FakeExecutor> {
+    pub fn from_env() -> Result<FakeExecutor, EnvError> {
         let step_sleep = match std::env::var("TURFSIM_FAKE_STEP_SLEEP_US") {
-            Ok(v) => Duration::from_micros(
-                v.parse()
-                    .map_err(|_| anyhow!("TURFSIM_FAKE_STEP_SLEEP_US={v}: not an integer"))?,
-            ),
+            Ok(v) => Duration::from_micros(v.parse().map_err(|_| {
+                EnvError(format!("TURFSIM_FAKE_STEP_SLEEP_US={v}: not an integer"))
+            })?),
             Err(_) => Duration::ZERO,
         };
         let fail_at = stage_step_from_env("TURFSIM_FAKE_FAIL")?;
@@ -157,7 +156,7 @@ impl StageExecutor for FakeExecutor {
         job: &JobParams,
         kind: StageKind,
         prev: Option<&StageState>,
-    ) -> anyhow::Result<StageState> {
+    ) -> Result<StageState, StageError> {
         let dt = job.model.time_step_us;
         let (scene, total, done) = match kind {
             StageKind::Generate => {
@@ -197,16 +196,19 @@ impl StageExecutor for FakeExecutor {
                 (scene, 0, true)
             }
             StageKind::Relax => {
-                let p = prev.ok_or_else(|| anyhow!("relax needs the generated turf"))?;
+                let p = prev.ok_or(StageError::MissingInput {
+                    stage: "relax",
+                    what: "the generated turf",
+                })?;
                 let n = ((job.relax.time_us / dt).round() as u64).max(1);
                 (p.scene.clone(), n, false)
             }
             StageKind::Compress => {
-                let p = prev.ok_or_else(|| anyhow!("compress needs the relaxed turf"))?;
-                let c = job
-                    .compress
-                    .as_ref()
-                    .ok_or_else(|| anyhow!("job has no compression settings"))?;
+                let p = prev.ok_or(StageError::MissingInput {
+                    stage: "compress",
+                    what: "the relaxed turf",
+                })?;
+                let c = job.compress.as_ref().ok_or(StageError::NoCompression)?;
                 let mut scene = p.scene.clone();
                 let z0 = top_z(&scene);
                 scene.punch = Some(Punch {
@@ -220,7 +222,10 @@ impl StageExecutor for FakeExecutor {
                 (scene, n, false)
             }
             StageKind::Analyse => {
-                let p = prev.ok_or_else(|| anyhow!("analyse needs a state"))?;
+                let p = prev.ok_or(StageError::MissingInput {
+                    stage: "analyse",
+                    what: "a state",
+                })?;
                 (p.scene.clone(), 1, false)
             }
         };
@@ -242,14 +247,14 @@ impl StageExecutor for FakeExecutor {
         state: &mut StageState,
         max_steps: u64,
         threads: usize,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), StageError> {
         let dt = job.model.time_step_us;
         for _ in 0..max_steps {
             if state.done {
                 break;
             }
             if self.fail_at == Some((state.kind, state.stage_step)) {
-                bail!("injected failure (TURFSIM_FAKE_FAIL)");
+                return Err(StageError::Injected("TURFSIM_FAKE_FAIL"));
             }
             if self.panic_at == Some((state.kind, state.stage_step)) {
                 panic!("injected panic (TURFSIM_FAKE_PANIC)");
@@ -272,11 +277,10 @@ impl StageExecutor for FakeExecutor {
                     });
                 }
                 StageKind::Compress => {
-                    let punch = state
-                        .scene
-                        .punch
-                        .as_mut()
-                        .ok_or_else(|| anyhow!("no punch"))?;
+                    let punch = state.scene.punch.as_mut().ok_or(StageError::MissingInput {
+                        stage: "compress",
+                        what: "a punch",
+                    })?;
                     punch.z -= punch.speed * dt;
                     let (z, z0) = (punch.z, punch.z_first_contact.unwrap_or(punch.z));
                     let f = for_tubes(&mut state.scene.tubes, threads, |t| compress_tube(t, z));

@@ -10,7 +10,6 @@
 //! - [`workers`]: the worker pool, the [`workers::StageExecutor`] trait, resume;
 //! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
 //! - [`fake`]: a deterministic stand-in executor for tests;
-//! - [`host`]: host name and process liveness (whose temporary file is orphaned);
 //! - [`progress`]: progress display.
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
@@ -46,9 +45,15 @@ pub fn default_ledger(base: &Path, campaign_name: &str) -> PathBuf {
     base.join("runs").join(campaign_name).join("ledger.sqlite")
 }
 
+/// An environment variable that selects or configures the executor has a value it cannot
+/// take; the message names the variable and the value.
+#[derive(Debug, thiserror::Error)]
+#[error("{0}")]
+pub struct EnvError(pub String);
+
 /// The executor the binary uses: `TURFSIM_EXECUTOR=fake` selects [`fake::FakeExecutor`]
 /// (tests); otherwise the physics executor [`physics::PhysicsExecutor`].
-pub fn executor_from_env() -> anyhow::Result<Arc<dyn StageExecutor>> {
+pub fn executor_from_env() -> Result<Arc<dyn StageExecutor>, EnvError> {
     Ok(match executor_name_from_env()? {
         "fake" => Arc::new(fake::FakeExecutor::from_env()?),
         _ => Arc::new(physics::PhysicsExecutor),
@@ -57,12 +62,12 @@ pub fn executor_from_env() -> anyhow::Result<Arc<dyn StageExecutor>> {
 
 /// The name of the executor `TURFSIM_EXECUTOR` selects (`physics` when unset or empty), as
 /// [`StageExecutor::name`] gives it.
-pub fn executor_name_from_env() -> anyhow::Result<&'static str> {
+pub fn executor_name_from_env() -> Result<&'static str, EnvError> {
     match std::env::var("TURFSIM_EXECUTOR").as_deref() {
         Ok("fake") => Ok("fake"),
-        Ok(other) if !other.is_empty() && other != "physics" => {
-            anyhow::bail!("TURFSIM_EXECUTOR={other}: unknown executor (known: fake, physics)")
-        }
+        Ok(other) if !other.is_empty() && other != "physics" => Err(EnvError(format!(
+            "TURFSIM_EXECUTOR={other}: unknown executor (known: fake, physics)"
+        ))),
         _ => Ok("physics"),
     }
 }

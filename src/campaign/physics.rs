@@ -9,10 +9,8 @@
 //! first 8 bytes little-endian. The walk's angle reading (`turf.walk_angles`) is left out
 //! on purpose: both readings then draw the same random numbers, which pairs their turfs.
 
-use anyhow::Context;
-
 use super::job::JobParams;
-use super::workers::StageExecutor;
+use super::workers::{StageError, StageExecutor};
 use crate::contact::ContactEngine;
 use crate::sim::stages::{advance, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
@@ -151,13 +149,17 @@ impl StageExecutor for PhysicsExecutor {
         job: &JobParams,
         kind: StageKind,
         prev: Option<&StageState>,
-    ) -> anyhow::Result<StageState> {
-        let need_prev =
-            || prev.with_context(|| format!("stage {} needs the previous stage", kind.name()));
+    ) -> Result<StageState, StageError> {
+        let need_prev = || {
+            prev.ok_or(StageError::MissingInput {
+                stage: kind.name(),
+                what: "the previous stage",
+            })
+        };
         Ok(match kind {
             StageKind::Generate => {
                 let (scene, _report) =
-                    generate(&turf_spec(job), &job.model).context("turf generation failed")?;
+                    generate(&turf_spec(job), &job.model).map_err(StageError::Generate)?;
                 StageState {
                     kind,
                     scene,
@@ -191,7 +193,7 @@ impl StageExecutor for PhysicsExecutor {
         state: &mut StageState,
         max_steps: u64,
         threads: usize,
-    ) -> anyhow::Result<()> {
+    ) -> Result<(), StageError> {
         if state.done {
             return Ok(());
         }
@@ -209,7 +211,10 @@ impl StageExecutor for PhysicsExecutor {
             max_steps,
             &mut |_, _| {},
         )
-        .with_context(|| format!("{} stage", state.kind.name()))?;
+        .map_err(|cause| StageError::Step {
+            stage: state.kind.name(),
+            cause,
+        })?;
         if !state.done {
             KEPT.with(|k| {
                 *k.borrow_mut() = Some(Kept {

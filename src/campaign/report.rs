@@ -12,12 +12,10 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use anyhow::Context;
-
 use super::ckpt;
 use super::identity::MODEL_VERSION;
 use super::job::JobParams;
-use super::store::{CampaignJob, JobState, Store};
+use super::store::{CampaignJob, JobState, Store, StoreError};
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
@@ -40,6 +38,46 @@ const PAPER_TABLE1: [((u32, u32), f64, f64, f64); 9] = [
     ((1, 4), 50.0, 0.336, 0.198),
     ((1, 4), 25.0, 0.333, 0.174),
 ];
+
+/// Why a report could not be made.
+#[derive(Debug, thiserror::Error)]
+pub enum ReportError {
+    /// The ledger could not be read.
+    #[error(transparent)]
+    Store(#[from] StoreError),
+    /// A checkpoint could not be read.
+    #[error(transparent)]
+    Io(#[from] crate::io::IoError),
+    /// A checkpoint's bytes are not those the ledger recorded.
+    #[error(
+        "{}: blake3 {got} does not match the ledger's {recorded}; the checkpoint was changed after it was written. \
+         `turfsim campaign redo --damaged --db {}` queues its job to be redone from its newest good checkpoint, then `campaign run`",
+        path.display(),
+        ledger.display()
+    )]
+    Changed {
+        /// The checkpoint.
+        path: PathBuf,
+        /// blake3 of its bytes now.
+        got: String,
+        /// blake3 the ledger recorded.
+        recorded: String,
+        /// The ledger.
+        ledger: PathBuf,
+    },
+    /// A finished job has no generate checkpoint (the ledger lost a row).
+    #[error("job {0}: no generate checkpoint")]
+    NoGenerate(String),
+    /// The report folder could not be written (the previous report is left as it was).
+    // The cause is in the message, not the `source` (it printed twice under `{:#}`).
+    #[error("writing the report folder {}: {cause}", out.display())]
+    Write {
+        /// The report folder.
+        out: PathBuf,
+        /// What failed.
+        cause: crate::io::IoError,
+    },
+}
 
 /// One finished job's results.
 #[derive(Debug, Clone)]
@@ -66,29 +104,31 @@ fn load_stage(
     store: &Store,
     id: &str,
     stage: StageKind,
-) -> anyhow::Result<Option<(StageState, String)>> {
+) -> Result<Option<(StageState, String)>, ReportError> {
     let rows = store.checkpoints(id)?;
     let Some(row) = rows.iter().find(|r| r.stage == stage && r.stage_done) else {
         return Ok(None);
     };
     let path = store.root().join(&row.path);
     let got = ckpt::file_blake3(&path)?;
-    anyhow::ensure!(
-        got == row.blake3,
-        "{}: blake3 {} does not match the ledger's {}; the checkpoint was changed after it was written. \
-         `turfsim campaign redo --damaged --db {}` queues its job to be redone from its newest good checkpoint, then `campaign run`",
-        path.display(),
-        got,
-        row.blake3,
-        store.path().display()
-    );
+    if got != row.blake3 {
+        return Err(ReportError::Changed {
+            path,
+            got,
+            recorded: row.blake3.clone(),
+            ledger: store.path().to_path_buf(),
+        });
+    }
     let st = ckpt::read_state(&path)?;
     Ok(Some((st, row.content_hash.clone())))
 }
 
 /// Load the results of every finished job of `campaign` (planning order). Jobs not done
 /// are listed in the second value.
-pub fn collect(store: &Store, campaign: &str) -> anyhow::Result<(Vec<JobResult>, Vec<String>)> {
+pub fn collect(
+    store: &Store,
+    campaign: &str,
+) -> Result<(Vec<JobResult>, Vec<String>), ReportError> {
     let mut out = Vec::new();
     let mut missing = Vec::new();
     for job in store.campaign_jobs(campaign)? {
@@ -101,7 +141,7 @@ pub fn collect(store: &Store, campaign: &str) -> anyhow::Result<(Vec<JobResult>,
         }
         let mut hashes = Vec::new();
         let (generated, h) = load_stage(store, &id, StageKind::Generate)?
-            .with_context(|| format!("job {id}: no generate checkpoint"))?;
+            .ok_or_else(|| ReportError::NoGenerate(id.clone()))?;
         hashes.push((StageKind::Generate, h));
         let before = turf_stats(&generated.scene);
         let relax = load_stage(store, &id, StageKind::Relax)?;
@@ -303,7 +343,11 @@ fn scatter_with_line(
 /// adaptive ensembles, the jobs and their content hashes, the per-job statistics
 /// (`jobs.csv`), Table 1 (`table1.csv`), the fits (18), the variants, the compression
 /// (`fits.csv` rows and figures), Fig. 6 and the list of files.
-pub fn write_report(store: &Store, campaign: &str, out: &Path) -> anyhow::Result<Vec<PathBuf>> {
+pub fn write_report(
+    store: &Store,
+    campaign: &str,
+    out: &Path,
+) -> Result<Vec<PathBuf>, ReportError> {
     let (all_jobs, missing) = collect(store, campaign)?;
     // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
     // first); the variants section compares them all.
@@ -362,7 +406,7 @@ fn write_header(
     version: &str,
     finished: usize,
     missing: &[String],
-) -> anyhow::Result<()> {
+) -> Result<(), ReportError> {
     let _ = writeln!(md, "# Campaign report: {campaign}\n");
     let _ = writeln!(md, "- campaign hash: `{campaign_hash}`");
     let _ = writeln!(md, "- code version: {version}");
@@ -389,7 +433,7 @@ fn write_header(
 
 /// "Adaptive ensembles": each grid point's realizations, status and half-widths (nothing
 /// for a campaign without `[ensemble]`).
-fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> anyhow::Result<()> {
+fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(), StoreError> {
     let Some(ens) = store.ensemble_of(campaign)? else {
         return Ok(());
     };
@@ -1005,13 +1049,16 @@ fn write_files_list(md: &mut String, files: &BTreeMap<String, String>) {
 
 /// Write the report's files into `out`, all or none: a full disk leaves the previous
 /// report as it was.
-fn write_files(out: &Path, files: BTreeMap<String, String>) -> anyhow::Result<Vec<PathBuf>> {
+fn write_files(out: &Path, files: BTreeMap<String, String>) -> Result<Vec<PathBuf>, ReportError> {
     let bytes: BTreeMap<String, Vec<u8>> = files
         .into_iter()
         .map(|(n, t)| (n, t.into_bytes()))
         .collect();
-    let kept = super::ckpt::write_folder_atomic(out, &bytes)
-        .with_context(|| format!("writing the report folder {}", out.display()))?;
+    let kept =
+        super::ckpt::write_folder_atomic(out, &bytes).map_err(|cause| ReportError::Write {
+            out: out.to_path_buf(),
+            cause,
+        })?;
     if let Some(k) = kept {
         eprintln!(
             "note: the previous {} held more than report files; it is kept as {}",

@@ -37,7 +37,7 @@ pub trait StageExecutor: Send + Sync {
         job: &JobParams,
         kind: StageKind,
         prev: Option<&StageState>,
-    ) -> anyhow::Result<StageState>;
+    ) -> Result<StageState, StageError>;
     /// Advance by at most `max_steps` steps (sets state.done when finished). Deterministic:
     /// the result depends only on (job, state) — never on how the work was split into calls,
     /// nor on `threads`.
@@ -47,7 +47,39 @@ pub trait StageExecutor: Send + Sync {
         state: &mut StageState,
         max_steps: u64,
         threads: usize,
-    ) -> anyhow::Result<()>;
+    ) -> Result<(), StageError>;
+}
+
+/// Why an executor could not start or advance a stage: the job fails with this message
+/// (recorded in the ledger), the run goes on.
+#[derive(Debug, thiserror::Error)]
+pub enum StageError {
+    /// The stage needs what an earlier stage makes, and was not given it.
+    #[error("stage {stage} needs {what}")]
+    MissingInput {
+        /// The stage's name.
+        stage: &'static str,
+        /// What it needs.
+        what: &'static str,
+    },
+    /// The turf generator refused the job's turf.
+    // Causes are in the messages, not the `source` (they printed twice under `{:#}`).
+    #[error("turf generation failed: {0}")]
+    Generate(crate::turf::TurfError),
+    /// A step of the simulation failed.
+    #[error("{stage} stage: {cause}")]
+    Step {
+        /// The stage's name.
+        stage: &'static str,
+        /// What failed.
+        cause: crate::sim::SimError,
+    },
+    /// The job compresses nothing, yet the compress stage was asked for.
+    #[error("job has no compression settings")]
+    NoCompression,
+    /// A failure injected by the test executor ([`super::fake::FakeExecutor`]).
+    #[error("injected failure ({0})")]
+    Injected(&'static str),
 }
 
 /// Engine failures that stop a worker (job-level failures are recorded in the ledger instead).
