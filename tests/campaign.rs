@@ -730,6 +730,21 @@ fn shipped_campaigns_parse() {
     assert_eq!(sens.jobs.len(), 12 * 2 * 3);
     assert_eq!(sens.jobs[0].params.variant, "reference");
     assert_eq!(sens.jobs[11].params.variant, "elements_200nm");
+    // Issue 12's convergence campaigns: one setting each, 4 realizations, compressed.
+    for (file, tubes, elements) in [("cell_100.toml", 100, 100), ("elem_200nm.toml", 50, 50)] {
+        let c = CampaignSpec::from_file(&root.join("convergence").join(file)).unwrap();
+        assert_eq!(c.jobs.len(), 4, "{file}");
+        let p = &c.jobs[0].params;
+        assert_eq!(
+            (p.turf.n_tubes, p.turf.elements_per_tube),
+            (tubes, elements)
+        );
+        assert_eq!(
+            p.turf.n_tubes as f64 * p.turf.elements_per_tube as f64 * p.turf.element_length_um,
+            tubes as f64 * 10.0
+        );
+        assert!(p.compress.is_some(), "{file}");
+    }
 }
 
 #[test]

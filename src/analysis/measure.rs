@@ -517,6 +517,49 @@ mod tests {
             .collect()
     }
 
+    /// A stage recorded from per-step values, sampled every `every` steps and at its last
+    /// step, as `sim::stages` does.
+    fn sampled(steps: usize, every: usize, dt: f64, f: impl Fn(usize) -> f64) -> Vec<Sample> {
+        let mut out = Vec::new();
+        let (mut sum, mut n) = (0.0, 0usize);
+        for i in 1..=steps {
+            sum += f(i);
+            n += 1;
+            if i % every == 0 || i == steps {
+                let m = sum / n as f64;
+                out.push(Sample {
+                    time: i as f64 * dt,
+                    stress: f(i),
+                    stress_mean: m,
+                    strain_mean: 2.0 * m,
+                    constraint_residual: i as f64,
+                    ..Default::default()
+                });
+                (sum, n) = (0.0, 0);
+            }
+        }
+        out
+    }
+
+    #[test]
+    fn coarsening_a_series_gives_the_series_sampled_at_the_longer_interval() {
+        // A ringing signal with a drift; 1010 steps so that both samplings end on a
+        // partial interval (1010 = 5 x 200 + 10 = 1 x 800 + 210).
+        let f = |i: usize| (i as f64 * 0.7).sin() * 3.0 + i as f64 * 1e-3;
+        let fine = sampled(1010, 200, 2e-6, f);
+        let coarse = sampled(1010, 800, 2e-6, f);
+        let merged = coarsen(&fine, 4);
+        assert_eq!(merged.len(), coarse.len());
+        for (m, c) in merged.iter().zip(&coarse) {
+            assert!((m.stress_mean - c.stress_mean).abs() < 1e-12, "{m:?} {c:?}");
+            assert!((m.strain_mean - c.strain_mean).abs() < 1e-12);
+            assert_eq!(m.time, c.time);
+            assert_eq!(m.stress, c.stress);
+            assert_eq!(m.constraint_residual, c.constraint_residual);
+        }
+        assert_eq!(coarsen(&fine, 1), fine);
+    }
+
     #[test]
     fn modulus_peak_and_sigma_b_of_a_synthetic_curve() {
         // Linear at 40 MPa up to a peak at 0.04, then a drop to 60 % and a plateau.
@@ -704,6 +747,56 @@ pub struct Measurements {
 
 fn snapshot_strain(label: &str) -> Option<f64> {
     label.strip_prefix("strain_").and_then(|s| s.parse().ok())
+}
+
+/// The series as a run sampling every `k` intervals would have recorded it: consecutive
+/// groups of `k` samples merged into one, for a sample-interval study on runs already made
+/// (docs/performance.md). The interval means of a group are averaged with the weight of
+/// each sample's interval (its time since the previous sample; the first sample of the
+/// series takes its successor's interval), which is the mean over the merged interval up
+/// to rounding; the instantaneous values, the time and the counts are the group's last
+/// sample's, the residual the group's worst. A final partial group is merged too, as a run
+/// samples at its last step. `k` = 0 or 1 returns the series unchanged.
+pub fn coarsen(series: &[Sample], k: usize) -> Vec<Sample> {
+    if k <= 1 || series.is_empty() {
+        return series.to_vec();
+    }
+    let interval = |i: usize| -> f64 {
+        match i {
+            0 if series.len() > 1 => series[1].time - series[0].time,
+            0 => 1.0,
+            _ => series[i].time - series[i - 1].time,
+        }
+    };
+    let mut out = Vec::with_capacity(series.len().div_ceil(k));
+    for (g, group) in series.chunks(k).enumerate() {
+        let weights: Vec<f64> = (0..group.len()).map(|j| interval(g * k + j)).collect();
+        let total: f64 = weights.iter().sum();
+        let mean = |f: fn(&Sample) -> f64| -> f64 {
+            group
+                .iter()
+                .zip(&weights)
+                .map(|(s, w)| f(s) * w)
+                .sum::<f64>()
+                / total
+        };
+        let last = group[group.len() - 1];
+        out.push(Sample {
+            bending_energy_mean: mean(|s| s.bending_energy_mean),
+            lj_energy_mean: mean(|s| s.lj_energy_mean),
+            kinetic_energy_mean: mean(|s| s.kinetic_energy_mean),
+            punch_force_mean: mean(|s| s.punch_force_mean),
+            support_force_mean: mean(|s| s.support_force_mean),
+            strain_mean: mean(|s| s.strain_mean),
+            stress_mean: mean(|s| s.stress_mean),
+            constraint_residual: group
+                .iter()
+                .map(|s| s.constraint_residual)
+                .fold(0.0, f64::max),
+            ..last
+        });
+    }
+    out
 }
 
 /// Measure a compression stage state (its series and snapshots).

@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::analysis::measure::measure_compression;
+use crate::analysis::measure::{coarsen, measure_compression};
 use crate::analysis::stats::turf_stats;
 use crate::contact::{ContactEngine, count_contacts};
 use crate::io;
@@ -29,7 +29,7 @@ pub enum SceneCmd {
     /// Compress a relaxed scene with the flat punch.
     Compress(CompressArgs),
     /// Measurements of a compression: E, first peak, sigma_b, wavelength, binormals.
-    Measure(StatsArgs),
+    Measure(MeasureArgs),
     /// Figures of a compression: stress-strain, energies, rose plots, pictures of the turf.
     Plot(PlotArgs),
     /// VTK files for ParaView / OVITO: the tubes of a scene or state and of each of its
@@ -100,6 +100,21 @@ pub struct RelaxArgs {
 pub struct StatsArgs {
     /// Input scene or state.
     pub input: PathBuf,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
+}
+
+/// Options of `scene measure`.
+#[derive(Debug, Args)]
+pub struct MeasureArgs {
+    /// Input compression state.
+    pub input: PathBuf,
+    /// Measure the series as if it had been sampled every K intervals (consecutive groups
+    /// of K samples merged, interval means averaged): a sample-interval study on a run
+    /// already made (docs/performance.md). 1 = as recorded.
+    #[arg(long, default_value_t = 1, value_name = "K")]
+    pub coarsen: usize,
     /// Print one JSON object.
     #[arg(long)]
     pub json: bool,
@@ -418,14 +433,16 @@ fn scene_compress(a: CompressArgs) -> anyhow::Result<()> {
 }
 
 /// `scene measure`: the measurements of a compression.
-fn scene_measure(a: StatsArgs) -> anyhow::Result<()> {
-    let st = io::read_state(&a.input)?;
+fn scene_measure(a: MeasureArgs) -> anyhow::Result<()> {
+    anyhow::ensure!(a.coarsen >= 1, "--coarsen must be >= 1 (got 0)");
+    let mut st = io::read_state(&a.input)?;
     anyhow::ensure!(
         st.kind == StageKind::Compress,
         "{} holds a {} state; measure needs a compression (run `scene compress` first)",
         a.input.display(),
         st.kind.name()
     );
+    st.series = coarsen(&st.series, a.coarsen);
     let m = measure_compression(&st);
     if a.json {
         println!("{}", serde_json::to_string(&m)?);

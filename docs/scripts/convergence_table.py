@@ -1,0 +1,140 @@
+#!/usr/bin/env python3
+"""Convergence tables of issue 12 (docs/performance.md) from compression states.
+
+Each setting is a group of compression states (HDF5, `scene compress`, `scene sweep` or a
+campaign's final `2-compress-*.ckpt`); every state is measured with
+`turfsim scene measure --json` (optionally `--coarsen K`). Per setting: the mean of each
+observable over the group with its 95 % Student-t interval (mean +- t_{0.975,n-1} s /
+sqrt(n)), and the mean wall time per run (from the `.wall_s` file `scene sweep` writes
+beside each state, when there is one). When the groups are paired (the same turfs, in the
+same order), also the turf-by-turf relative differences from the first group, mean and
+Student-t interval, in per cent.
+
+    convergence_table.py [--turfsim BIN] [--paired] --group LABEL FILE... [--group ...]
+    convergence_table.py [--turfsim BIN] --coarsen 1,2,4,8 FILE...
+
+The second form is the sample-interval study: the same runs measured as if sampled every
+K intervals (paired by construction). Prints Markdown tables.
+"""
+
+import argparse
+import json
+import math
+import os
+import subprocess
+import sys
+
+# Two-sided 95 % Student-t quantiles t_{0.975, df}, df = 1..30 (standard tables).
+T975 = [12.706, 4.303, 3.182, 2.776, 2.571, 2.447, 2.365, 2.306, 2.262, 2.228,
+        2.201, 2.179, 2.160, 2.145, 2.131, 2.120, 2.110, 2.101, 2.093, 2.086,
+        2.080, 2.074, 2.069, 2.064, 2.060, 2.056, 2.052, 2.048, 2.045, 2.042]
+
+OBS = [
+    ("E (MPa)", "modulus_mpa", 2),
+    ("first peak (MPa)", "peak_stress_mpa", 3),
+    ("peak strain", "peak_strain", 4),
+    ("load drop", "load_drop", 3),
+    ("sigma_b (MPa)", "sigma_b_mpa", 4),
+    ("lambda (um)", "wavelength_um", 3),
+]
+
+
+def t975(df):
+    return T975[df - 1] if df <= 30 else 1.96 + 2.4 / df
+
+
+def interval(v):
+    v = [x for x in v if x is not None and math.isfinite(x)]
+    n = len(v)
+    if n == 0:
+        return None
+    m = sum(v) / n
+    if n == 1:
+        return (m, None, 1)
+    s = math.sqrt(sum((x - m) ** 2 for x in v) / (n - 1))
+    return (m, t975(n - 1) * s / math.sqrt(n), n)
+
+
+def fmt(iv, d):
+    if iv is None:
+        return "-"
+    m, h, n = iv
+    if h is None:
+        return f"{m:.{d}f} (n=1)"
+    return f"{m:.{d}f} +- {h:.{d}f}"
+
+
+def measure(binary, path, k=1):
+    args = [binary, "scene", "measure", path, "--json"]
+    if k != 1:
+        args += ["--coarsen", str(k)]
+    out = subprocess.run(args, check=True, capture_output=True, text=True).stdout
+    return json.loads(out)
+
+
+def wall(path):
+    w = os.path.splitext(path)[0] + ".wall_s"
+    try:
+        with open(w) as f:
+            return float(f.read().split()[0])
+    except (OSError, ValueError, IndexError):
+        return None
+
+
+def table(groups, paired, walls):
+    """groups: list of (label, [measurement dicts]); walls: list of [seconds or None]."""
+    head = "| setting | runs | " + " | ".join(o[0] for o in OBS) + " | wall per run (s) |"
+    print(head)
+    print("|" + "---|" * (len(OBS) + 3))
+    for (label, ms), ws in zip(groups, walls):
+        cells = [fmt(interval([m.get(key) for m in ms]), d) for _, key, d in OBS]
+        wv = [w for w in ws if w is not None]
+        wcell = f"{sum(wv) / len(wv):.0f}" if wv else "-"
+        print(f"| {label} | {len(ms)} | " + " | ".join(cells) + f" | {wcell} |")
+    if not paired or len(groups) < 2:
+        return
+    ref_label, ref = groups[0]
+    print()
+    print(f"| paired difference from {ref_label}, % | pairs | "
+          + " | ".join(o[0] for o in OBS) + " |")
+    print("|" + "---|" * (len(OBS) + 2))
+    for label, ms in groups[1:]:
+        cells = []
+        for _, key, _ in OBS:
+            rel = []
+            for a, b in zip(ref, ms):
+                x, y = a.get(key), b.get(key)
+                if x is None or y is None or not math.isfinite(x) or not math.isfinite(y) or x == 0:
+                    continue
+                rel.append(100.0 * (y - x) / abs(x))
+            cells.append(fmt(interval(rel), 1))
+        print(f"| {label} | {min(len(ref), len(ms))} | " + " | ".join(cells) + " |")
+
+
+def main():
+    ap = argparse.ArgumentParser(description=__doc__, formatter_class=argparse.RawDescriptionHelpFormatter)
+    ap.add_argument("--turfsim", default="turfsim")
+    ap.add_argument("--paired", action="store_true")
+    ap.add_argument("--coarsen")
+    ap.add_argument("--group", nargs="+", action="append", metavar=("LABEL", "FILE"))
+    ap.add_argument("files", nargs="*")
+    a = ap.parse_args()
+    if a.coarsen:
+        ks = [int(k) for k in a.coarsen.split(",")]
+        groups = [(f"sample every {k} x 200 steps", [measure(a.turfsim, f, k) for f in a.files]) for k in ks]
+        table(groups, True, [[None] * len(a.files)] * len(ks))
+        return
+    if not a.group:
+        sys.exit("give --group LABEL FILE... (or --coarsen K,... FILE...)")
+    groups, walls = [], []
+    for g in a.group:
+        label, files = g[0], g[1:]
+        if not files:
+            sys.exit(f"group {label} has no files")
+        groups.append((label, [measure(a.turfsim, f) for f in files]))
+        walls.append([wall(f) for f in files])
+    table(groups, a.paired, walls)
+
+
+if __name__ == "__main__":
+    main()
