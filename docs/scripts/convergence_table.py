@@ -10,8 +10,14 @@ beside each state, when there is one). When the groups are paired (the same turf
 same order), also the turf-by-turf relative differences from the first group, mean and
 Student-t interval, in per cent.
 
-    convergence_table.py [--turfsim BIN] [--paired] --group LABEL FILE... [--group ...]
+    convergence_table.py [--turfsim BIN] [--paired [--x X1,X2,...]] --group LABEL FILE... [--group ...]
     convergence_table.py [--turfsim BIN] --coarsen 1,2,4,8 FILE...
+
+With `--x` (one number per group: the setting's value, e.g. dt in ps) a third table gives
+the trend: per turf the least-squares slope of the observable against x over all groups,
+relative to the turf's first-group value (% per unit of x), and its mean over turfs with
+a Student-t interval. It uses every run at once, so it resolves a steady dependence that
+the pairwise differences, each from one pair per turf, leave inside their intervals.
 
 The second form is the sample-interval study: the same runs measured as if sampled every
 K intervals (paired by construction). Prints Markdown tables.
@@ -81,6 +87,31 @@ def wall(path):
         return None
 
 
+def trend(groups, xs):
+    ref = groups[0][1]
+    print()
+    print("| trend, % of the first group per unit of x | turfs | "
+          + " | ".join(o[0] for o in OBS) + " |")
+    print("|" + "---|" * (len(OBS) + 2))
+    cells = []
+    n_turfs = min(len(ms) for _, ms in groups)
+    for _, key, _ in OBS:
+        slopes = []
+        for t in range(n_turfs):
+            pts = [(x, ms[t].get(key)) for x, (_, ms) in zip(xs, groups)]
+            pts = [(x, y) for x, y in pts if y is not None and math.isfinite(y)]
+            y0 = ref[t].get(key)
+            if len(pts) < 3 or y0 is None or not math.isfinite(y0) or y0 == 0:
+                continue
+            mx = sum(x for x, _ in pts) / len(pts)
+            my = sum(y for _, y in pts) / len(pts)
+            sxx = sum((x - mx) ** 2 for x, _ in pts)
+            sxy = sum((x - mx) * (y - my) for x, y in pts)
+            slopes.append(100.0 * sxy / sxx / abs(y0))
+        cells.append(fmt(interval(slopes), 1))
+    print(f"| slope | {n_turfs} | " + " | ".join(cells) + " |")
+
+
 def table(groups, paired, walls):
     """groups: list of (label, [measurement dicts]); walls: list of [seconds or None]."""
     head = "| setting | runs | " + " | ".join(o[0] for o in OBS) + " | wall per run (s) |"
@@ -116,6 +147,7 @@ def main():
     ap.add_argument("--turfsim", default="turfsim")
     ap.add_argument("--paired", action="store_true")
     ap.add_argument("--coarsen")
+    ap.add_argument("--x", help="numeric value of each group's setting, comma-separated")
     ap.add_argument("--group", nargs="+", action="append", metavar=("LABEL", "FILE"))
     ap.add_argument("files", nargs="*")
     a = ap.parse_args()
@@ -134,6 +166,11 @@ def main():
         groups.append((label, [measure(a.turfsim, f) for f in files]))
         walls.append([wall(f) for f in files])
     table(groups, a.paired, walls)
+    if a.x:
+        xs = [float(x) for x in a.x.split(",")]
+        if len(xs) != len(groups) or not a.paired:
+            sys.exit("--x needs --paired and one value per group")
+        trend(groups, xs)
 
 
 if __name__ == "__main__":
