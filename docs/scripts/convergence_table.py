@@ -45,6 +45,11 @@ OBS = [
 ]
 
 
+def bare(name):
+    """The observable's name without its unit (differences and trends are in %)."""
+    return name.split(" (")[0]
+
+
 def t975(df):
     return T975[df - 1] if df <= 30 else 1.96 + 2.4 / df
 
@@ -91,7 +96,7 @@ def trend(groups, xs):
     ref = groups[0][1]
     print()
     print("| trend, % of the first group per unit of x | turfs | "
-          + " | ".join(o[0] for o in OBS) + " |")
+          + " | ".join(bare(o[0]) for o in OBS) + " |")
     print("|" + "---|" * (len(OBS) + 2))
     cells = []
     n_turfs = min(len(ms) for _, ms in groups)
@@ -127,7 +132,7 @@ def table(groups, paired, walls):
     ref_label, ref = groups[0]
     print()
     print(f"| paired difference from {ref_label}, % | pairs | "
-          + " | ".join(o[0] for o in OBS) + " |")
+          + " | ".join(bare(o[0]) for o in OBS) + " |")
     print("|" + "---|" * (len(OBS) + 2))
     for label, ms in groups[1:]:
         cells = []
