@@ -731,7 +731,11 @@ fn shipped_campaigns_parse() {
     assert_eq!(sens.jobs[0].params.variant, "reference");
     assert_eq!(sens.jobs[11].params.variant, "elements_200nm");
     // Issue 12's convergence campaigns: one setting each, 4 realizations, compressed.
-    for (file, tubes, elements) in [("cell_100.toml", 100, 100), ("elem_200nm.toml", 50, 50)] {
+    for (file, tubes, elements) in [
+        ("cell_100.toml", 100, 100),
+        ("cell_200.toml", 200, 100),
+        ("elem_200nm.toml", 50, 50),
+    ] {
         let c = CampaignSpec::from_file(&root.join("convergence").join(file)).unwrap();
         assert_eq!(c.jobs.len(), 4, "{file}");
         let p = &c.jobs[0].params;
