@@ -86,6 +86,17 @@ fn report(c: &Camp) -> Output {
         .unwrap()
 }
 
+/// `campaign report`, which must succeed.
+fn report_ok(c: &Camp) -> Output {
+    let out = report(c);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out
+}
+
 fn kill9(mut child: Child) -> String {
     child.kill().unwrap(); // SIGKILL on Unix
     let out = child.wait_with_output().unwrap();
@@ -476,12 +487,7 @@ fn a_physics_run_on_a_ledger_of_fake_results_is_refused() {
         err.contains("holds jobs run by the `fake` executor; this run uses `physics`"),
         "{err}"
     );
-    let out = report(&c);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    report_ok(&c);
     let md = std::fs::read_to_string(report_dir(&c).join("report.md")).unwrap();
     assert!(
         md.contains("executor: fake: not simulation results"),
@@ -495,12 +501,7 @@ fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replac
     let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
     let dir = report_dir(&c);
-    let out = report(&c);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    report_ok(&c);
     let first: Vec<(String, Vec<u8>)> = {
         let mut v: Vec<_> = std::fs::read_dir(&dir)
             .unwrap()
@@ -670,7 +671,7 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let want = fake_reference(&text);
     let c = Camp::planned("c.toml", &text);
     finish(&c, "run", &[]);
-    assert!(report(&c).status.success());
+    report_ok(&c);
     // Damage the relax stage end of the first job (a later stage end stays good: the job
     // must still be redone from before the damaged one).
     let (job, row) = checkpoints(&c)
@@ -702,12 +703,7 @@ fn a_damaged_stage_end_of_a_finished_job_is_redone_to_the_same_bits() {
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!err.contains("not reproducible"), "{err}");
     assert_eq!(final_hashes(&c.ledger), want);
-    let out = report(&c);
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    report_ok(&c);
     // Nothing left to redo; a named job is redone from its last stage end at once.
     let out = finish(&c, "redo", &["--damaged"]);
     assert!(String::from_utf8_lossy(&out.stdout).contains("nothing to redo"));

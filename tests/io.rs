@@ -454,19 +454,31 @@ fn foreign_or_newer_files_are_refused_clearly() {
     assert_names_file(&e, &p);
 }
 
+/// A scene of two tubes (2 and 3 elements; `punch`: with a punch) written to `name` in
+/// `dir`, then its dataset `dataset` changed in place by `edit`, as another tool would.
+fn edited_scene(
+    dir: &tempfile::TempDir,
+    name: &str,
+    punch: bool,
+    dataset: &str,
+    edit: impl FnOnce(&hdf5::Dataset),
+) -> PathBuf {
+    let p = dir.path().join(name);
+    write_scene(&p, &scene(2, &[2, 3], punch)).unwrap();
+    let f = hdf5::File::open_rw(&p).unwrap();
+    edit(&f.dataset(dataset).unwrap());
+    f.close().unwrap();
+    p
+}
+
 #[test]
 fn data_edited_behind_our_back_is_detected() {
     let dir = tmpdir();
-    let s = scene(2, &[2, 3], true);
-    let p = dir.path().join("edited.h5");
-    write_scene(&p, &s).unwrap();
-    {
-        let f = hdf5::File::open_rw(&p).unwrap();
-        let ds = f.dataset("tubes/positions_um").unwrap();
+    let p = edited_scene(&dir, "edited.h5", true, "tubes/positions_um", |ds| {
         let mut v: Vec<f64> = ds.read_raw().unwrap();
         v[4] += 1e-9;
         ds.write_raw(&v).unwrap();
-    }
+    });
     let e = read_scene(&p).unwrap_err();
     assert!(matches!(e, IoError::HashMismatch { .. }), "{e}");
     assert_names_file(&e, &p);
@@ -475,14 +487,9 @@ fn data_edited_behind_our_back_is_detected() {
 #[test]
 fn inconsistent_offsets_are_reported_not_panicked() {
     let dir = tmpdir();
-    let s = scene(2, &[2, 3], false);
-    let p = dir.path().join("offsets.h5");
-    write_scene(&p, &s).unwrap();
-    {
-        let f = hdf5::File::open_rw(&p).unwrap();
-        let ds = f.dataset("tubes/node_offsets").unwrap();
+    let p = edited_scene(&dir, "offsets.h5", false, "tubes/node_offsets", |ds| {
         ds.write_raw(&[0u64, u64::MAX, 7][..]).unwrap();
-    }
+    });
     let e = read_scene(&p).unwrap_err();
     let msg = e.to_string();
     assert!(

@@ -23,16 +23,7 @@ fn column_scene(n: usize, len: f64, imperfection: f64, dt: f64, damping: f64) ->
         damping_rate_per_us: damping,
         ..Default::default()
     };
-    let mut scene = Scene {
-        params,
-        cell: [1.0, 1.0],
-        tubes: vec![tube],
-        time: 0.0,
-        step: 0,
-        punch: None,
-        generation: Default::default(),
-        diagnostics: Default::default(),
-    };
+    let mut scene = Scene::new(params, [1.0, 1.0], vec![tube]);
     let mut work = turfsim::integrate::TubeWork::default();
     let mats = turfsim::model::ElementMatrices::new(le);
     turfsim::integrate::leapfrog::project_to_constraints(

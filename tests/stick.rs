@@ -12,16 +12,7 @@ use turfsim::sim::Engine;
 fn leaning_tube(n: usize, lean: f64, wall_nm: f64, speed: f64, params: ModelParams) -> Scene {
     let dir = Vec3::new(lean.sin(), 0.0, lean.cos());
     let tube = Tube::straight(Vec3::new(0.5, 0.5, 0.0), dir, n, 0.1);
-    let mut scene = Scene {
-        params,
-        cell: [5.0, 5.0],
-        tubes: vec![tube],
-        time: 0.0,
-        step: 0,
-        punch: None,
-        generation: Default::default(),
-        diagnostics: Default::default(),
-    };
+    let mut scene = Scene::new(params, [5.0, 5.0], vec![tube]);
     let top = scene.tubes[0].pos(n).z;
     let z = top + 0.5 * scene.params.outer_diameter_um + wall_nm * 1e-3;
     scene.punch = Some(Punch {

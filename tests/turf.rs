@@ -12,7 +12,7 @@ use turfsim::turf::rng::{Stream, tube_stream};
 use turfsim::turf::seeds::{min_image, periodic_distance, place_seeds};
 use turfsim::turf::spline::Spline;
 use turfsim::turf::walk::{draw_step, redraw_from};
-use turfsim::turf::{TurfError, TurfSpec, WalkAngles, generate};
+use turfsim::turf::{TurfError, TurfSpec, WalkAngles, generate, tube_from_curve};
 
 fn small_spec(seed: u64) -> TurfSpec {
     let mut s = TurfSpec::new(12, 50.0, FRAC_PI_3, seed);
@@ -307,23 +307,6 @@ fn a_cell_too_narrow_for_the_contact_search_is_refused() {
     )
     .unwrap_err();
     assert!(matches!(e, TurfError::CellTooSmall { .. }), "{e}");
-}
-
-fn tube_from_curve(f: impl Fn(f64) -> (Vec3, Vec3), n: usize, le: f64) -> Tube {
-    let mut q = Vec::new();
-    for k in 0..=n {
-        let (r, t) = f(k as f64 * le);
-        q.push(r);
-        q.push(t);
-    }
-    Tube {
-        elem_len: le,
-        v: vec![Vec3::zeros(); q.len()],
-        q,
-        lambda: vec![0.0; 2 * n + 1],
-        base: EndBc::Clamped,
-        top: EndBc::Free,
-    }
 }
 
 fn scene_of(tubes: Vec<Tube>, cell: [f64; 2]) -> Scene {

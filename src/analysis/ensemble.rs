@@ -138,9 +138,7 @@ pub fn interval_with(values: &[f64], seed: u64, resamples: usize) -> Interval {
         let mut means: Vec<f64> = (0..resamples)
             .map(|_| resample_mean(&v, &mut rng))
             .collect();
-        means.sort_by(f64::total_cmp);
-        lo = quantile_sorted(&means, P_LO);
-        hi = quantile_sorted(&means, P_HI);
+        (lo, hi) = percentile_interval(&mut means);
     }
     Interval {
         n,
@@ -171,9 +169,7 @@ pub fn diff_interval(a: &[f64], b: &[f64], seed: u64) -> Interval {
             })
             .collect();
         std = sample_std(&d);
-        d.sort_by(f64::total_cmp);
-        lo = quantile_sorted(&d, P_LO);
-        hi = quantile_sorted(&d, P_HI);
+        (lo, hi) = percentile_interval(&mut d);
     }
     Interval {
         n,
@@ -236,13 +232,13 @@ pub fn fit_interval(groups: &[Vec<(f64, f64)>], seed: u64) -> Option<FitInterval
     }
     let coef = |centre: f64, mut reps: Vec<f64>| {
         let std = sample_std(&reps);
-        reps.sort_by(f64::total_cmp);
+        let (lo, hi) = percentile_interval(&mut reps);
         Interval {
             n,
             mean: centre,
             std,
-            lo: quantile_sorted(&reps, P_LO),
-            hi: quantile_sorted(&reps, P_HI),
+            lo,
+            hi,
         }
     };
     Some(FitInterval {
@@ -325,6 +321,13 @@ fn sample_std(v: &[f64]) -> f64 {
     let m = mean_of(v);
     let ss: f64 = v.iter().map(|x| (x - m) * (x - m)).sum();
     (ss / (v.len() - 1) as f64).sqrt()
+}
+
+/// The 95 % percentile interval (quantiles [`P_LO`], [`P_HI`]) of bootstrap replicates,
+/// which it sorts.
+fn percentile_interval(reps: &mut [f64]) -> (f64, f64) {
+    reps.sort_by(f64::total_cmp);
+    (quantile_sorted(reps, P_LO), quantile_sorted(reps, P_HI))
 }
 
 /// Quantile of probability `p` of ascending `sorted` values, type 7 (see the module header).

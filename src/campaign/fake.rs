@@ -229,16 +229,7 @@ impl StageExecutor for FakeExecutor {
                 (p.scene.clone(), 1, false)
             }
         };
-        Ok(StageState {
-            kind,
-            scene,
-            stage_step: 0,
-            stage_steps_total: total,
-            series: Vec::new(),
-            interval: Default::default(),
-            snapshots: Vec::new(),
-            done,
-        })
+        Ok(StageState::at_start(kind, scene, total, Vec::new(), done))
     }
 
     fn advance(

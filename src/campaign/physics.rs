@@ -160,16 +160,7 @@ impl StageExecutor for PhysicsExecutor {
             StageKind::Generate => {
                 let (scene, _report) =
                     generate(&turf_spec(job), &job.model).map_err(StageError::Generate)?;
-                StageState {
-                    kind,
-                    scene,
-                    stage_step: 0,
-                    stage_steps_total: 0,
-                    series: Vec::new(),
-                    interval: Default::default(),
-                    snapshots: Vec::new(),
-                    done: true,
-                }
+                StageState::at_start(kind, scene, 0, Vec::new(), true)
             }
             StageKind::Relax => {
                 let p = need_prev()?;

@@ -14,10 +14,10 @@ use std::io::Read;
 use std::path::Path;
 
 use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
-use crate::sim::{IntervalSums, Sample, StageState};
+use crate::sim::{Sample, StageState};
 
 use super::IoError;
-use super::schema::{SAMPLE_FIELDS, bc_code, sample_to_row};
+use super::schema::{SAMPLE_FIELDS, bc_code, interval_to_row, sample_to_row};
 use crate::model::fields::Scalar;
 
 /// Version tag at the start of every content hash stream; bump when the encoding changes.
@@ -76,6 +76,24 @@ impl Canon {
     /// A struct field name.
     fn field(&mut self, name: &str) {
         self.str(name);
+    }
+
+    /// A named f64 field: the name, then the value.
+    fn f64_at(&mut self, name: &str, x: f64) {
+        self.field(name);
+        self.f64(x);
+    }
+
+    /// A named u64 field: the name, then the value.
+    fn u64_at(&mut self, name: &str, x: u64) {
+        self.field(name);
+        self.u64(x);
+    }
+
+    /// A named optional f64 field: the name, then the value.
+    fn opt_f64_at(&mut self, name: &str, x: Option<f64>) {
+        self.field(name);
+        self.opt_f64(x);
     }
 
     fn vec3s(&mut self, v: &[Vec3]) {
@@ -144,8 +162,7 @@ impl Canon {
             base,
             top,
         } = t;
-        self.field("elem_len");
-        self.f64(*elem_len);
+        self.f64_at("elem_len", *elem_len);
         self.field("q");
         self.vec3s(q);
         self.field("v");
@@ -179,10 +196,8 @@ impl Canon {
         for t in tubes {
             self.tube(t);
         }
-        self.field("time");
-        self.f64(*time);
-        self.field("step");
-        self.u64(*step);
+        self.f64_at("time", *time);
+        self.u64_at("step", *step);
         self.field("punch");
         match punch {
             None => self.u8(0),
@@ -192,12 +207,9 @@ impl Canon {
                 z_first_contact,
             }) => {
                 self.u8(1);
-                self.field("z");
-                self.f64(*z);
-                self.field("speed");
-                self.f64(*speed);
-                self.field("z_first_contact");
-                self.opt_f64(*z_first_contact);
+                self.f64_at("z", *z);
+                self.f64_at("speed", *speed);
+                self.opt_f64_at("z_first_contact", *z_first_contact);
             }
         }
         let Generation {
@@ -207,14 +219,10 @@ impl Canon {
             seed,
         } = generation;
         self.field("generation");
-        self.field("seed_density_per_um2");
-        self.f64(*seed_density_per_um2);
-        self.field("cone_angle_rad");
-        self.f64(*cone_angle_rad);
-        self.field("walk_step_um");
-        self.f64(*walk_step_um);
-        self.field("seed");
-        self.u64(*seed);
+        self.f64_at("seed_density_per_um2", *seed_density_per_um2);
+        self.f64_at("cone_angle_rad", *cone_angle_rad);
+        self.f64_at("walk_step_um", *walk_step_um);
+        self.u64_at("seed", *seed);
         let Diagnostics {
             lj_capped,
             degenerate_contacts,
@@ -222,14 +230,10 @@ impl Canon {
             punch_detachments,
         } = diagnostics;
         self.field("diagnostics");
-        self.field("lj_capped");
-        self.u64(*lj_capped);
-        self.field("degenerate_contacts");
-        self.u64(*degenerate_contacts);
-        self.field("punch_attachments");
-        self.u64(*punch_attachments);
-        self.field("punch_detachments");
-        self.u64(*punch_detachments);
+        self.u64_at("lj_capped", *lj_capped);
+        self.u64_at("degenerate_contacts", *degenerate_contacts);
+        self.u64_at("punch_attachments", *punch_attachments);
+        self.u64_at("punch_detachments", *punch_detachments);
     }
 
     fn sample(&mut self, s: &Sample) {
@@ -254,10 +258,8 @@ impl Canon {
         self.str(kind.name());
         self.field("scene");
         self.scene(scene);
-        self.field("stage_step");
-        self.u64(*stage_step);
-        self.field("stage_steps_total");
-        self.u64(*stage_steps_total);
+        self.u64_at("stage_step", *stage_step);
+        self.u64_at("stage_steps_total", *stage_steps_total);
         self.field("series");
         self.len(series.len());
         // Field names once for the series (it may be long), in column order.
@@ -267,28 +269,11 @@ impl Canon {
         for s in series {
             self.sample(s);
         }
-        let IntervalSums {
-            steps,
-            bending_energy,
-            lj_energy,
-            kinetic_energy,
-            punch_force,
-            support_force,
-            strain,
-            max_residual,
-        } = interval;
         self.field("interval");
-        self.u64(*steps);
-        for x in [
-            bending_energy,
-            lj_energy,
-            kinetic_energy,
-            punch_force,
-            support_force,
-            strain,
-            max_residual,
-        ] {
-            self.f64(*x);
+        let (steps, sums) = interval_to_row(interval);
+        self.u64(steps);
+        for x in sums {
+            self.f64(x);
         }
         self.field("snapshots");
         self.len(snapshots.len());

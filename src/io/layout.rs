@@ -15,12 +15,13 @@ use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 
 use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
-use crate::sim::{IntervalSums, StageKind, StageState};
+use crate::sim::{StageKind, StageState};
 
 use super::IoError;
 use super::hash::{scene_content_hash, state_content_hash};
 use super::schema::{
-    BC_CODES, N_SERIES, SERIES_COLUMNS, bc_code, bc_from_code, row_to_sample, sample_to_row,
+    BC_CODES, INTERVAL_SUMS, N_SERIES, SERIES_COLUMNS, bc_code, bc_from_code, interval_to_row,
+    row_to_interval, row_to_sample, sample_to_row,
 };
 use crate::model::fields::Scalar;
 
@@ -415,25 +416,12 @@ pub fn write_state(path: &Path, state: &StageState) -> Result<(), IoError> {
     c.put(&f, "stage_step", stage_step)?;
     c.put(&f, "stage_steps_total", stage_steps_total)?;
     c.put(&f, "done", &(*done as u8))?;
-    let IntervalSums {
-        steps,
-        bending_energy,
-        lj_energy,
-        kinetic_energy,
-        punch_force,
-        support_force,
-        strain,
-        max_residual,
-    } = interval;
     let ig = c.group(&f, "interval")?;
-    c.put(&ig, "steps", steps)?;
-    c.put(&ig, "bending_energy_sum_aJ", bending_energy)?;
-    c.put(&ig, "lj_energy_sum_aJ", lj_energy)?;
-    c.put(&ig, "kinetic_energy_sum_aJ", kinetic_energy)?;
-    c.put(&ig, "punch_force_sum_pN", punch_force)?;
-    c.put(&ig, "support_force_sum_pN", support_force)?;
-    c.put(&ig, "strain_sum", strain)?;
-    c.put(&ig, "max_residual", max_residual)?;
+    let (steps, sums) = interval_to_row(interval);
+    c.put(&ig, "steps", &steps)?;
+    for (name, x) in INTERVAL_SUMS.iter().zip(sums) {
+        c.put(&ig, name, &x)?;
+    }
     write_scene_into(&c, &f, scene)?;
 
     let sg = c.group(&f, "series")?;
@@ -709,16 +697,12 @@ fn read_state_inner(c: &Ctx) -> Result<StageState, IoError> {
         series,
         interval: {
             let ig = c.open_group(&f, "interval")?;
-            IntervalSums {
-                steps: c.get(&ig, "steps")?,
-                bending_energy: c.get(&ig, "bending_energy_sum_aJ")?,
-                lj_energy: c.get(&ig, "lj_energy_sum_aJ")?,
-                kinetic_energy: c.get(&ig, "kinetic_energy_sum_aJ")?,
-                punch_force: c.get(&ig, "punch_force_sum_pN")?,
-                support_force: c.get(&ig, "support_force_sum_pN")?,
-                strain: c.get(&ig, "strain_sum")?,
-                max_residual: c.get(&ig, "max_residual")?,
+            let steps = c.get(&ig, "steps")?;
+            let mut sums = [0.0; INTERVAL_SUMS.len()];
+            for (x, name) in sums.iter_mut().zip(INTERVAL_SUMS) {
+                *x = c.get(&ig, name)?;
             }
+            row_to_interval(steps, sums)
         },
         snapshots,
         done,

@@ -5,135 +5,96 @@
 //! files and the hashes (see `docs/files.md`).
 
 use crate::model::EndBc;
-use crate::sim::Sample;
+use crate::sim::{IntervalSums, Sample};
 
-/// Number of series columns (fields of [`Sample`]).
-pub(super) const N_SERIES: usize = 20;
+/// The series columns, listed once: each [`Sample`] field with its dataset name and unit,
+/// in file (and hashing) order. Defines [`N_SERIES`], [`SERIES_COLUMNS`],
+/// [`SAMPLE_FIELDS`], [`sample_to_row`] and [`row_to_sample`]; the destructuring in
+/// `sample_to_row` makes the compiler refuse a list that misses a field.
+macro_rules! series_columns {
+    ($($field:ident => ($name:literal, $unit:literal)),* $(,)?) => {
+        /// Number of series columns (fields of [`Sample`]).
+        pub(super) const N_SERIES: usize = [$($name),*].len();
 
-/// Series columns: dataset name and units, in [`Sample`] field order. Columns named
-/// `*_mean` are interval means (see [`Sample`]); the others are instantaneous.
-pub(super) const SERIES_COLUMNS: [(&str, &str); N_SERIES] = [
-    ("time_us", "us"),
-    ("bending_energy_aJ", "aJ"),
-    ("lj_energy_aJ", "aJ"),
-    ("kinetic_energy_aJ", "aJ"),
-    ("punch_z_um", "um"),
-    ("punch_force_pN", "pN"),
-    ("strain", "1"),
-    ("stress_Pa", "Pa"),
-    ("constraint_residual", "1"),
-    ("support_force_pN", "pN"),
-    ("bending_energy_mean_aJ", "aJ"),
-    ("lj_energy_mean_aJ", "aJ"),
-    ("kinetic_energy_mean_aJ", "aJ"),
-    ("punch_force_mean_pN", "pN"),
-    ("support_force_mean_pN", "pN"),
-    ("strain_mean", "1"),
-    ("stress_mean_Pa", "Pa"),
-    ("stuck_ends", "count"),
-    ("punch_attachments", "count"),
-    ("punch_detachments", "count"),
-];
+        /// Series columns: dataset name and units, in [`Sample`] field order. Columns
+        /// named `*_mean` are interval means (see [`Sample`]); the others are
+        /// instantaneous.
+        pub(super) const SERIES_COLUMNS: [(&str, &str); N_SERIES] = [$(($name, $unit)),*];
+
+        /// Names of the [`Sample`] fields in hashing and storage order.
+        pub(super) const SAMPLE_FIELDS: [&str; N_SERIES] = [$(stringify!($field)),*];
+
+        /// A sample's columns in file order (also the order the content hash uses).
+        pub(super) fn sample_to_row(s: &Sample) -> [f64; N_SERIES] {
+            let Sample { $($field),* } = *s;
+            [$($field),*]
+        }
+
+        /// The sample of a row of columns in file order.
+        pub(super) fn row_to_sample(r: [f64; N_SERIES]) -> Sample {
+            let [$($field),*] = r;
+            Sample { $($field),* }
+        }
+    };
+}
+
+series_columns!(
+    time => ("time_us", "us"),
+    bending_energy => ("bending_energy_aJ", "aJ"),
+    lj_energy => ("lj_energy_aJ", "aJ"),
+    kinetic_energy => ("kinetic_energy_aJ", "aJ"),
+    punch_z => ("punch_z_um", "um"),
+    punch_force => ("punch_force_pN", "pN"),
+    strain => ("strain", "1"),
+    stress => ("stress_Pa", "Pa"),
+    constraint_residual => ("constraint_residual", "1"),
+    support_force => ("support_force_pN", "pN"),
+    bending_energy_mean => ("bending_energy_mean_aJ", "aJ"),
+    lj_energy_mean => ("lj_energy_mean_aJ", "aJ"),
+    kinetic_energy_mean => ("kinetic_energy_mean_aJ", "aJ"),
+    punch_force_mean => ("punch_force_mean_pN", "pN"),
+    support_force_mean => ("support_force_mean_pN", "pN"),
+    strain_mean => ("strain_mean", "1"),
+    stress_mean => ("stress_mean_Pa", "Pa"),
+    stuck_ends => ("stuck_ends", "count"),
+    punch_attachments => ("punch_attachments", "count"),
+    punch_detachments => ("punch_detachments", "count"),
+);
+
+/// The sums of an [`IntervalSums`] after its step count, listed once: each field with its
+/// attribute name in the file's `interval` group, in file (and hashing) order. Defines
+/// [`INTERVAL_SUMS`], [`interval_to_row`] and [`row_to_interval`].
+macro_rules! interval_sums {
+    ($($field:ident => $name:literal),* $(,)?) => {
+        /// Attribute names of the sums, in file and hashing order.
+        pub(super) const INTERVAL_SUMS: [&str; [$($name),*].len()] = [$($name),*];
+
+        /// The step count and the sums in file order.
+        pub(super) fn interval_to_row(i: &IntervalSums) -> (u64, [f64; INTERVAL_SUMS.len()]) {
+            let IntervalSums { steps, $($field),* } = *i;
+            (steps, [$($field),*])
+        }
+
+        /// The interval sums of a step count and the sums in file order.
+        pub(super) fn row_to_interval(steps: u64, r: [f64; INTERVAL_SUMS.len()]) -> IntervalSums {
+            let [$($field),*] = r;
+            IntervalSums { steps, $($field),* }
+        }
+    };
+}
+
+interval_sums!(
+    bending_energy => "bending_energy_sum_aJ",
+    lj_energy => "lj_energy_sum_aJ",
+    kinetic_energy => "kinetic_energy_sum_aJ",
+    punch_force => "punch_force_sum_pN",
+    support_force => "support_force_sum_pN",
+    strain => "strain_sum",
+    max_residual => "max_residual",
+);
 
 /// Description of the boundary-condition codes, stored with `base_bc` and `top_bc`.
 pub(super) const BC_CODES: &str = "0 = free, 1 = clamped (position and tangent fixed), 2 = held (position prescribed), 3 = stuck (x, y fixed, z free)";
-
-/// A sample's columns in file order (also the order the content hash uses).
-pub(super) fn sample_to_row(s: &Sample) -> [f64; N_SERIES] {
-    let Sample {
-        time,
-        bending_energy,
-        lj_energy,
-        kinetic_energy,
-        punch_z,
-        punch_force,
-        strain,
-        stress,
-        constraint_residual,
-        support_force,
-        bending_energy_mean,
-        lj_energy_mean,
-        kinetic_energy_mean,
-        punch_force_mean,
-        support_force_mean,
-        strain_mean,
-        stress_mean,
-        stuck_ends,
-        punch_attachments,
-        punch_detachments,
-    } = *s;
-    [
-        time,
-        bending_energy,
-        lj_energy,
-        kinetic_energy,
-        punch_z,
-        punch_force,
-        strain,
-        stress,
-        constraint_residual,
-        support_force,
-        bending_energy_mean,
-        lj_energy_mean,
-        kinetic_energy_mean,
-        punch_force_mean,
-        support_force_mean,
-        strain_mean,
-        stress_mean,
-        stuck_ends,
-        punch_attachments,
-        punch_detachments,
-    ]
-}
-
-pub(super) fn row_to_sample(r: [f64; N_SERIES]) -> Sample {
-    Sample {
-        time: r[0],
-        bending_energy: r[1],
-        lj_energy: r[2],
-        kinetic_energy: r[3],
-        punch_z: r[4],
-        punch_force: r[5],
-        strain: r[6],
-        stress: r[7],
-        constraint_residual: r[8],
-        support_force: r[9],
-        bending_energy_mean: r[10],
-        lj_energy_mean: r[11],
-        kinetic_energy_mean: r[12],
-        punch_force_mean: r[13],
-        support_force_mean: r[14],
-        strain_mean: r[15],
-        stress_mean: r[16],
-        stuck_ends: r[17],
-        punch_attachments: r[18],
-        punch_detachments: r[19],
-    }
-}
-
-/// Names of the [`Sample`] fields in hashing and storage order.
-pub(super) const SAMPLE_FIELDS: [&str; N_SERIES] = [
-    "time",
-    "bending_energy",
-    "lj_energy",
-    "kinetic_energy",
-    "punch_z",
-    "punch_force",
-    "strain",
-    "stress",
-    "constraint_residual",
-    "support_force",
-    "bending_energy_mean",
-    "lj_energy_mean",
-    "kinetic_energy_mean",
-    "punch_force_mean",
-    "support_force_mean",
-    "strain_mean",
-    "stress_mean",
-    "stuck_ends",
-    "punch_attachments",
-    "punch_detachments",
-];
 
 /// Integer code of a boundary condition in files and hashes: 0 free, 1 clamped, 2 held,
 /// 3 stuck.

@@ -45,8 +45,8 @@ pub struct Diagnostics {
     pub punch_detachments: u64,
 }
 
-/// The whole simulated system.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+/// The whole simulated system. The default is an empty scene in a cell of no size.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Scene {
     /// Model parameters.
     pub params: ModelParams,
@@ -67,6 +67,17 @@ pub struct Scene {
 }
 
 impl Scene {
+    /// A scene of `tubes` in a periodic cell of `cell` (um) at time 0, step 0, with no
+    /// punch, no generation record and zero diagnostics.
+    pub fn new(params: ModelParams, cell: [f64; 2], tubes: Vec<Tube>) -> Scene {
+        Scene {
+            params,
+            cell,
+            tubes,
+            ..Scene::default()
+        }
+    }
+
     /// Cell area, um^2.
     pub fn cell_area(&self) -> f64 {
         self.cell[0] * self.cell[1]

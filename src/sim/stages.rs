@@ -101,16 +101,7 @@ pub fn start_relax(
     let total = steps_for(s.time_us, scene.params.time_step_us);
     let mut snapshots = prev_snapshots;
     snapshots.push(("generated".into(), scene.clone()));
-    StageState {
-        kind: StageKind::Relax,
-        scene,
-        stage_step: 0,
-        stage_steps_total: total,
-        series: Vec::new(),
-        interval: IntervalSums::default(),
-        snapshots,
-        done: total == 0,
-    }
+    StageState::at_start(StageKind::Relax, scene, total, snapshots, total == 0)
 }
 
 /// Start the compression of a relaxed scene: the punch is placed at the cut-off distance
@@ -139,16 +130,7 @@ pub fn start_compress(
     // Steps to first contact plus to the target strain (an estimate: contact may come later).
     let travel = (z0 - top) + s.max_strain * top;
     let total = steps_for(travel / speed, scene.params.time_step_us);
-    StageState {
-        kind: StageKind::Compress,
-        scene,
-        stage_step: 0,
-        stage_steps_total: total,
-        series: Vec::new(),
-        interval: IntervalSums::default(),
-        snapshots,
-        done: false,
-    }
+    StageState::at_start(StageKind::Compress, scene, total, snapshots, false)
 }
 
 /// The sample that closes an interval: instantaneous values of the last step `rep` and

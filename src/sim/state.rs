@@ -160,3 +160,26 @@ pub struct StageState {
     /// True once the stage has finished.
     pub done: bool,
 }
+
+impl StageState {
+    /// A stage at its step 0 that will take `stage_steps_total` steps: no series yet, empty
+    /// interval sums.
+    pub fn at_start(
+        kind: StageKind,
+        scene: Scene,
+        stage_steps_total: u64,
+        snapshots: Vec<(String, Scene)>,
+        done: bool,
+    ) -> StageState {
+        StageState {
+            kind,
+            scene,
+            stage_step: 0,
+            stage_steps_total,
+            series: Vec::new(),
+            interval: IntervalSums::default(),
+            snapshots,
+            done,
+        }
+    }
+}

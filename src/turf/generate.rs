@@ -112,9 +112,15 @@ pub struct GenerationReport {
 
 /// Build the (unprojected) tube of `n` elements of length `l` from a spline by arc length.
 pub fn tube_from_spline(spline: &Spline, n: usize, l: f64) -> Tube {
+    tube_from_curve(|s| spline.at_arc(s), n, l)
+}
+
+/// The (unprojected) clamped-free tube of `n` elements of length `l` whose nodes and
+/// tangents are `curve(s)` = (position, unit tangent) at arc lengths s = 0, l, ..., n l.
+pub fn tube_from_curve(curve: impl Fn(f64) -> (Vec3, Vec3), n: usize, l: f64) -> Tube {
     let mut q = Vec::with_capacity(2 * (n + 1));
     for k in 0..=n {
-        let (r, t) = spline.at_arc(k as f64 * l);
+        let (r, t) = curve(k as f64 * l);
         q.push(r);
         q.push(t);
     }
@@ -335,19 +341,14 @@ pub fn generate(
             if fails_at_seed >= RELOCATE_AFTER {
                 // The seed is boxed in (typically accepted tubes lean over it): move it to
                 // a fresh admissible place, drawn from this tube's stream.
-                let others: Vec<[f64; 2]> = seeds
-                    .iter()
-                    .enumerate()
-                    .filter(|&(j, _)| j != i)
-                    .map(|(_, p)| *p)
-                    .collect();
-                let new = relocate_seed(&others, cell, spec.min_seed_spacing_um, &mut stream)
-                    .ok_or(TurfError::OverlapUnresolved {
+                let new = move_seed(&seeds, i, cell, spec.min_seed_spacing_um, &mut stream).ok_or(
+                    TurfError::OverlapUnresolved {
                         tube: i,
                         redraws,
                         closest_um: closest,
                         clearance_um: clearance,
-                    })?;
+                    },
+                )?;
                 seeds[i] = new;
                 report.seeds_relocated += 1;
                 fails_at_seed = 0;
@@ -366,21 +367,56 @@ pub fn generate(
             );
         };
         let (tube, shift, res, it) = accepted;
-        report.max_projection_shift_um = report.max_projection_shift_um.max(shift);
-        report.max_constraint_residual = report.max_constraint_residual.max(res);
-        report.max_projection_iterations = report.max_projection_iterations.max(it);
-        report.redraws_total += redraws as u64;
-        report.redraws_max_per_tube = report.redraws_max_per_tube.max(redraws);
-        if redraws > 0 {
-            report.tubes_redrawn += 1;
-        }
+        record_accepted(&mut report, shift, res, it, redraws);
         grid.insert(&tube, i);
         tubes.push(tube);
     }
     report.min_tube_distance_um = grid.min_distance();
     report.min_seed_distance_um = min_seed_distance(&seeds, cell);
 
-    let scene = Scene {
+    let scene = generated_scene(spec, params, cell, tubes);
+    check_clearance(&scene, params, &mut report)?;
+    Ok((scene, report))
+}
+
+/// A new admissible place for seed `i`, boxed in (typically by accepted tubes leaning over
+/// it), drawn from its tube's stream; None if there is none.
+fn move_seed(
+    seeds: &[[f64; 2]],
+    i: usize,
+    cell: [f64; 2],
+    min_spacing_um: f64,
+    stream: &mut Stream,
+) -> Option<[f64; 2]> {
+    let others: Vec<[f64; 2]> = seeds
+        .iter()
+        .enumerate()
+        .filter(|&(j, _)| j != i)
+        .map(|(_, p)| *p)
+        .collect();
+    relocate_seed(&others, cell, min_spacing_um, stream)
+}
+
+/// An accepted tube's projection and redraws, into the report.
+fn record_accepted(report: &mut GenerationReport, shift: f64, res: f64, it: u32, redraws: u32) {
+    report.max_projection_shift_um = report.max_projection_shift_um.max(shift);
+    report.max_constraint_residual = report.max_constraint_residual.max(res);
+    report.max_projection_iterations = report.max_projection_iterations.max(it);
+    report.redraws_total += redraws as u64;
+    report.redraws_max_per_tube = report.redraws_max_per_tube.max(redraws);
+    if redraws > 0 {
+        report.tubes_redrawn += 1;
+    }
+}
+
+/// The generated turf as a scene: time 0, no punch, the generation parameters recorded.
+fn generated_scene(
+    spec: &TurfSpec,
+    params: &ModelParams,
+    cell: [f64; 2],
+    tubes: Vec<crate::model::Tube>,
+) -> Scene {
+    Scene {
         params: params.clone(),
         cell,
         tubes,
@@ -389,14 +425,12 @@ pub fn generate(
         punch: None,
         generation: Generation {
             seed_density_per_um2: spec.seed_density_per_um2,
-            cone_angle_rad: alpha,
-            walk_step_um: w,
+            cone_angle_rad: spec.cone_angle_rad,
+            walk_step_um: spec.walk_step_um,
             seed: spec.seed,
         },
         diagnostics: Diagnostics::default(),
-    };
-    check_clearance(&scene, params, &mut report)?;
-    Ok((scene, report))
+    }
 }
 
 /// The parameters and spec validated, the clearance between tubes (outer diameter plus the

@@ -14,6 +14,6 @@ pub mod spec;
 pub mod spline;
 pub mod walk;
 
-pub use generate::{GenerationReport, generate, tube_from_spline};
+pub use generate::{GenerationReport, generate, tube_from_curve, tube_from_spline};
 pub use spec::{BaseTangent, RSA_JAMMING_COVERAGE, TurfError, TurfSpec};
 pub use walk::WalkAngles;

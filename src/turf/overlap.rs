@@ -300,15 +300,21 @@ impl ChordGrid {
         }
     }
 
-    fn closest(&self, a: &Chord, b: &Chord) -> (f64, Vec3) {
+    /// The periodic shift that brings chord `b` to the image nearest chord `a` (by their
+    /// midpoints).
+    fn image_shift(&self, a: &Chord, b: &Chord) -> Vec3 {
         let ma = 0.5 * (a.p0 + a.p1);
         let mb = 0.5 * (b.p0 + b.p1);
         let d = mb - ma;
-        let shift = Vec3::new(
+        Vec3::new(
             min_image(d.x, self.cell[0]) - d.x,
             min_image(d.y, self.cell[1]) - d.y,
             0.0,
-        );
+        )
+    }
+
+    fn closest(&self, a: &Chord, b: &Chord) -> (f64, Vec3) {
+        let shift = self.image_shift(a, b);
         let (ca, cb) = segment_closest(a.p0, a.p1, b.p0 + shift, b.p1 + shift);
         let sep = ca - cb;
         let dist = sep.norm();
@@ -326,14 +332,7 @@ impl ChordGrid {
     }
 
     fn distance(&self, a: &Chord, b: &Chord) -> f64 {
-        let ma = 0.5 * (a.p0 + a.p1);
-        let mb = 0.5 * (b.p0 + b.p1);
-        let d = mb - ma;
-        let shift = Vec3::new(
-            min_image(d.x, self.cell[0]) - d.x,
-            min_image(d.y, self.cell[1]) - d.y,
-            0.0,
-        );
+        let shift = self.image_shift(a, b);
         segment_distance(a.p0, a.p1, b.p0 + shift, b.p1 + shift)
     }
 

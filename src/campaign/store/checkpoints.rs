@@ -7,8 +7,7 @@ use std::time::Duration;
 
 use rusqlite::{Connection, params};
 
-use super::claims::fence;
-use super::{JobState, Lease, Store, StoreError, now};
+use super::{JobState, Lease, Store, StoreError};
 use crate::sim::StageKind;
 
 /// A checkpoint row.
@@ -42,12 +41,8 @@ impl Store {
         step: u64,
         steps_total: u64,
     ) -> Result<(), StoreError> {
-        let t = now();
-        let w = self.write_tx()?;
+        let (w, t) = self.fenced_tx(lease, extend)?;
         let (tx, e) = (&w.tx, w.e());
-        if !fence(tx, lease, t, extend).map_err(e)? {
-            return Err(StoreError::LeaseLost(lease.job_id.clone()));
-        }
         tx.execute(
             "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?3)
              WHERE job_id = ?1 AND ord < ?2 AND state <> 'done'",
@@ -77,12 +72,8 @@ impl Store {
         rate: Option<f64>,
         keep: u32,
     ) -> Result<Vec<String>, StoreError> {
-        let t = now();
-        let w = self.write_tx()?;
+        let (w, t) = self.fenced_tx(lease, extend)?;
         let (tx, e) = (&w.tx, w.e());
-        if !fence(tx, lease, t, extend).map_err(e)? {
-            return Err(StoreError::LeaseLost(lease.job_id.clone()));
-        }
         upsert_checkpoint(tx, &lease.job_id, row, "ok", None, t).map_err(e)?;
         let stage_state = if row.stage_done {
             JobState::Done

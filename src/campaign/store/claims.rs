@@ -159,12 +159,8 @@ impl Store {
         extend: Duration,
         progress: Option<StageProgress>,
     ) -> Result<(), StoreError> {
-        let t = now();
-        let w = self.write_tx()?;
+        let (w, _) = self.fenced_tx(lease, extend)?;
         let (tx, e) = (&w.tx, w.e());
-        if !fence(tx, lease, t, extend).map_err(e)? {
-            return Err(StoreError::LeaseLost(lease.job_id.clone()));
-        }
         if let Some(StageProgress { ord, step, rate }) = progress {
             tx.execute(
                 "UPDATE job_stages SET step = ?3, rate = ?4 WHERE job_id = ?1 AND ord = ?2 AND state = 'running'",
@@ -199,16 +195,15 @@ impl Store {
             .optional()
             .map_err(e)?
             .flatten();
-        let n = tx
-            .execute(
-                "UPDATE jobs SET state = 'done', final_content_hash = ?4, finished_at = ?5, lease_until = NULL
-                 WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
-                params![lease.job_id, lease.worker, lease.attempt, final_content_hash, t],
-            )
-            .map_err(e)?;
-        if n != 1 {
-            return Err(StoreError::LeaseLost(lease.job_id.clone()));
-        }
+        end_held_job(
+            tx,
+            lease,
+            JobState::Done,
+            "final_content_hash",
+            &final_content_hash,
+            t,
+        )
+        .map_err(e)??;
         record_observables(tx, &lease.job_id, observables).map_err(e)?;
         tx.execute(
             "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2) WHERE job_id = ?1",
@@ -274,16 +269,7 @@ impl Store {
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let n = tx
-            .execute(
-                "UPDATE jobs SET state = 'failed', error = ?4, finished_at = ?5, lease_until = NULL
-                 WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
-                params![lease.job_id, lease.worker, lease.attempt, error, t],
-            )
-            .map_err(e)?;
-        if n != 1 {
-            return Err(StoreError::LeaseLost(lease.job_id.clone()));
-        }
+        end_held_job(tx, lease, JobState::Failed, "error", &error, t).map_err(e)??;
         tx.execute(
             "UPDATE job_stages SET state = 'failed' WHERE job_id = ?1 AND state = 'running'",
             [&lease.job_id],
@@ -317,6 +303,50 @@ pub(in crate::campaign) fn check_executor(
         }),
         None => Ok(()),
     }
+}
+
+impl Store {
+    /// A write transaction of the holder of `lease`, which is extended by `extend` first,
+    /// and the time it was taken at; [`StoreError::LeaseLost`] when the lease is no longer
+    /// held (expired and taken over), so a fenced-out worker writes nothing.
+    pub(super) fn fenced_tx(
+        &mut self,
+        lease: &Lease,
+        extend: Duration,
+    ) -> Result<(super::WriteTx<'_>, f64), StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        if !fence(&w.tx, lease, t, extend).map_err(w.e())? {
+            return Err(StoreError::LeaseLost(lease.job_id.clone()));
+        }
+        Ok((w, t))
+    }
+}
+
+/// End the job held by `lease` in `state` (done or failed) at time `t`, setting `column`
+/// (its final content hash, or its error) to `value`; `Err(LeaseLost)` inside when the
+/// lease no longer holds it (nothing is changed then).
+fn end_held_job(
+    tx: &Connection,
+    lease: &Lease,
+    state: JobState,
+    column: &str,
+    value: &dyn rusqlite::ToSql,
+    t: f64,
+) -> rusqlite::Result<Result<(), StoreError>> {
+    let n = tx.execute(
+        &format!(
+            "UPDATE jobs SET state = '{}', {column} = ?4, finished_at = ?5, lease_until = NULL
+             WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
+            state.name()
+        ),
+        params![lease.job_id, lease.worker, lease.attempt, value, t],
+    )?;
+    Ok(if n == 1 {
+        Ok(())
+    } else {
+        Err(StoreError::LeaseLost(lease.job_id.clone()))
+    })
 }
 
 /// Extend the lease if still held; false when it is not.
