@@ -32,29 +32,30 @@ fn read_dir(p: &Path) -> BTreeMap<String, Vec<u8>> {
         .collect()
 }
 
+/// Plan and run the campaign `file` in `dir` (2 workers), report it twice (into `a` and
+/// `b`), and check the two reports are byte-identical; returns the first one's files.
+fn run_and_report_twice(dir: &Path, file: &str) -> BTreeMap<String, Vec<u8>> {
+    turfsim_physics(dir, &["campaign", "plan", file]);
+    turfsim_physics(dir, &["campaign", "run", file, "--workers", "2"]);
+    turfsim_physics(dir, &["campaign", "report", file, "--out", "a"]);
+    turfsim_physics(dir, &["campaign", "report", file, "--out", "b"]);
+    let a = read_dir(&dir.join("a"));
+    assert_eq!(
+        a,
+        read_dir(&dir.join("b")),
+        "two reports of the same ledger differ"
+    );
+    a
+}
+
 #[test]
 fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     let dir = tempfile::tempdir().unwrap();
     std::fs::write(dir.path().join("tiny.toml"), campaign()).unwrap();
-    turfsim_physics(dir.path(), &["campaign", "plan", "tiny.toml"]);
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "run", "tiny.toml", "--workers", "2"],
-    );
+    let a = run_and_report_twice(dir.path(), "tiny.toml");
     let status = turfsim_physics(dir.path(), &["campaign", "status", "tiny.toml", "--json"]);
     let v: serde_json::Value = serde_json::from_str(&status).unwrap();
     assert_eq!(v["jobs"]["done"], 2, "{status}");
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "report", "tiny.toml", "--out", "a"],
-    );
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "report", "tiny.toml", "--out", "b"],
-    );
-    let a = read_dir(&dir.path().join("a"));
-    let b = read_dir(&dir.path().join("b"));
-    assert_eq!(a, b, "two reports of the same ledger differ");
     let md = String::from_utf8(a["report.md"].clone()).unwrap();
     for needle in [
         "campaign hash",
@@ -74,6 +75,7 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     ] {
         assert!(a.contains_key(f), "missing {f}");
     }
+    figures_carry_units_and_the_papers_values(&a);
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
@@ -147,21 +149,7 @@ fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
          turf = { walk_angles = \"uniform_cone\" }\n",
     );
     std::fs::write(dir.path().join("var.toml"), &text).unwrap();
-    turfsim_physics(dir.path(), &["campaign", "plan", "var.toml"]);
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "run", "var.toml", "--workers", "2"],
-    );
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "report", "var.toml", "--out", "a"],
-    );
-    turfsim_physics(
-        dir.path(),
-        &["campaign", "report", "var.toml", "--out", "b"],
-    );
-    let a = read_dir(&dir.path().join("a"));
-    assert_eq!(a, read_dir(&dir.path().join("b")), "two reports differ");
+    let a = run_and_report_twice(dir.path(), "var.toml");
     let md = String::from_utf8(a["report.md"].clone()).unwrap();
     assert!(
         md.contains("## Variants: relaxed turfs against the reference \"reference\""),
@@ -235,4 +223,50 @@ fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("several campaigns (plain, var)"), "{err}");
+}
+
+/// The report's figures: a unit on every axis, and the paper's values beside ours where the
+/// paper has them (this campaign: rho_S = 50 and 100 at pi/3, two cells of Table 1).
+fn figures_carry_units_and_the_papers_values(files: &BTreeMap<String, Vec<u8>>) {
+    let text = |f: &str| String::from_utf8(files[f].clone()).unwrap();
+    let mut plots = 0;
+    for (name, bytes) in files {
+        let svg = String::from_utf8_lossy(bytes);
+        // Plots with axes: the y label is the rotated text, the x label the one at the
+        // page's foot (y = 410).
+        let Some(y) = svg.lines().find(|l| l.contains("rotate(-90")) else {
+            continue;
+        };
+        let x = svg
+            .lines()
+            .find(|l| l.contains(r#"y="410.0" text-anchor="middle""#));
+        for label in [Some(y), x] {
+            let label = label.unwrap_or_else(|| panic!("{name}: no x label"));
+            assert!(label.ends_with(")</text>"), "{name}: no unit in {label}");
+        }
+        plots += 1;
+    }
+    assert!(plots >= 10, "{plots} plots");
+    // Table 1: one open circle per cell the paper has, before and after relaxation.
+    for f in ["fig_table1_before.svg", "fig_table1_after.svg"] {
+        assert_eq!(text(f).matches(r#"r="4" fill="none""#).count(), 2, "{f}");
+    }
+    // Fig. 6 and 13: the paper's (18) and (19) lines, dashed, beside our least squares.
+    for (f, eq) in [
+        ("fig6a_tortuosity.svg", "paper (18)"),
+        ("fig6b_density.svg", "paper (18)"),
+        ("fig6c_connectivity.svg", "paper (18)"),
+        ("fig_lambda_fit.svg", "paper (19)"),
+    ] {
+        let svg = text(f);
+        assert!(svg.contains(eq) && svg.contains("stroke-dasharray"), "{f}");
+    }
+    // The paper's E and sigma / E ranges, shaded.
+    for (f, label) in [
+        ("fig_modulus_vs_l.svg", "paper at rho_S = 100 (Tab. 2)"),
+        ("fig_sigma_b_over_E.svg", "paper sigma / E (Sec. 4.2.1)"),
+    ] {
+        let svg = text(f);
+        assert!(svg.contains(label) && svg.contains("<polygon"), "{f}");
+    }
 }

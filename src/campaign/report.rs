@@ -79,6 +79,9 @@ pub enum ReportError {
     },
 }
 
+/// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).
+pub(super) const PAPER_EQ19: (f64, f64) = (2.22, 1.29);
+
 /// One finished job's results.
 #[derive(Debug, Clone)]
 pub struct JobResult {
@@ -203,6 +206,14 @@ fn pm(v: f64, se: f64, d: usize) -> String {
     }
 }
 
+/// A Markdown table's head: the header row `head` (`| a | b |`) and its separator row, one
+/// `---|` per column.
+pub(super) fn table_head(md: &mut String, head: &str) {
+    let columns = head.matches('|').count().saturating_sub(1);
+    let _ = writeln!(md, "{head}");
+    let _ = writeln!(md, "|{}", "---|".repeat(columns));
+}
+
 /// A paper value, or "-" where the paper gives none.
 fn g(v: f64) -> String {
     if v.is_finite() {
@@ -299,14 +310,48 @@ fn fit_row(
     }
 }
 
-/// Points (x, y) labelled "jobs" and, optionally, the line a + b x over their x range.
-fn scatter_with_line(
-    title: &str,
-    xlabel: &str,
-    ylabel: &str,
+/// The lines a + b x over the x range of `x`: ours (least squares, solid) and the paper's
+/// (dashed, labelled `paper` + `eq`), each where there is one.
+fn fit_lines(
+    x: &[f64],
+    ours: Option<(f64, f64)>,
+    paper: Option<(f64, f64)>,
+    eq: &str,
+) -> Vec<Series> {
+    let (lo, hi) = x
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(p, q), &v| {
+            (p.min(v), q.max(v))
+        });
+    if !(lo <= hi) {
+        return Vec::new();
+    }
+    let line = |label: String, (a, b): (f64, f64), style, quoted| Series {
+        label,
+        points: vec![(lo, a + b * lo), (hi, a + b * hi)],
+        style,
+        quoted,
+        ..Default::default()
+    };
+    let mut out = Vec::new();
+    if let Some(ab) = ours {
+        out.push(line("least squares".into(), ab, Style::Line, false));
+    }
+    if let Some(ab) = paper {
+        out.push(line(format!("paper {eq}"), ab, Style::Dashed, true));
+    }
+    out
+}
+
+/// Points (x, y) labelled "jobs", with our least-squares line and the paper's where given.
+fn scatter_with_lines(
+    (title, xlabel, ylabel): (&str, &str, &str),
     x: &[f64],
     y: &[f64],
-    line: Option<(&str, f64, f64)>,
+    ours: Option<(f64, f64)>,
+    paper: Option<(f64, f64)>,
+    eq: &str,
 ) -> String {
     let mut series = vec![Series {
         label: "jobs".into(),
@@ -314,19 +359,7 @@ fn scatter_with_line(
         style: Style::Points,
         ..Default::default()
     }];
-    if let Some((label, a, b)) = line {
-        let (lo, hi) = x
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(p, q), &v| {
-                (p.min(v), q.max(v))
-            });
-        series.push(Series {
-            label: label.into(),
-            points: vec![(lo, a + b * lo), (hi, a + b * hi)],
-            style: Style::Dashed,
-            ..Default::default()
-        });
-    }
+    series.extend(fit_lines(x, ours, paper, eq));
     Plot {
         title: title.into(),
         xlabel: xlabel.into(),
@@ -379,6 +412,7 @@ pub fn write_report(
     write_job_hashes(&mut md, &all_jobs);
     files.insert("jobs.csv".into(), write_job_statistics(&mut md, &all_jobs));
     files.insert("table1.csv".into(), write_table1(&mut md, &jobs));
+    write_table1_figures(&mut files, &jobs);
     let points = Fit18Points::of(&jobs);
     // se_*: standard errors of the least-squares fit (18), or bootstrap standard
     // deviations (the compression fits, which also give the 95 % interval ends).
@@ -455,11 +489,10 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
         ens.max,
         ens.batch
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| rho_S (1/um^2) | alpha (deg) | realizations | status | half-widths at the last evaluation |"
+        "| rho_S (1/um^2) | alpha (deg) | realizations | status | half-widths at the last evaluation |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|");
     let mut hit_max = 0;
     for p in &points {
         let d = &p.decision;
@@ -512,11 +545,10 @@ fn write_job_hashes(md: &mut String, all_jobs: &[JobResult]) {
         md,
         "\nJobs and the content hashes of the stage results used (`io::state_content_hash`):\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| job | rho_S (1/um^2) | alpha | realization | stage results |"
+        "| job | rho_S (1/um^2) | alpha | realization | stage results |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|");
     for j in all_jobs {
         let hs: Vec<String> = j
             .hashes
@@ -546,11 +578,10 @@ fn write_job_statistics(md: &mut String, all_jobs: &[JobResult]) -> String {
         md,
         "K: tortuosity (1/um), l: line density (1/um^2), gamma: connectivity (1/um), h: mean height (um), rho_m: mass density (g/cm^3), E (MPa), sigma_b at strain 0.1 (MPa), lambda: buckling wavelength (um). Statistics after relaxation.\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| job | rho_S | alpha | K before | K after | l | gamma | h | rho_m | E | sigma_b | sigma_b/E | lambda |"
+        "| job | rho_S | alpha | K before | K after | l | gamma | h | rho_m | E | sigma_b | sigma_b/E | lambda |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|---|");
     for j in all_jobs {
         let a = j.after.as_ref();
         let l = a.map_or(f64::NAN, |s| s.line_density_per_um2);
@@ -624,12 +655,7 @@ fn write_table1(md: &mut String, jobs: &[JobResult]) -> String {
         md,
         "Ours: mean +- 95 % Student-t half-width over the realizations (the mean alone for one); paper in the second line of each cell.\n"
     );
-    let mut alphas: Vec<f64> = jobs.iter().map(|j| j.params.cone_angle_deg).collect();
-    alphas.sort_by(|a, b| b.partial_cmp(a).unwrap());
-    alphas.dedup();
-    let mut rhos: Vec<f64> = jobs.iter().map(|j| j.params.seed_density_per_um2).collect();
-    rhos.sort_by(|a, b| b.partial_cmp(a).unwrap());
-    rhos.dedup();
+    let (alphas, rhos) = grid_axes(jobs);
     let mut t1csv = String::from(
         "alpha_deg,rho_s_per_um2,n,K_before_per_um,K_after_per_um,paper_K_before_per_um,paper_K_after_per_um,K_before_lo95,K_before_hi95,K_after_lo95,K_after_hi95\n",
     );
@@ -677,109 +703,209 @@ fn write_table1(md: &mut String, jobs: &[JobResult]) -> String {
     t1csv
 }
 
-/// The points of the fits (18) and of Fig. 6, one per relaxed job (w = walk step).
+/// The cone angles (deg) and seed densities (1/um^2) of the jobs, each once, largest first
+/// (Table 1's order).
+fn grid_axes(jobs: &[JobResult]) -> (Vec<f64>, Vec<f64>) {
+    let mut alphas: Vec<f64> = jobs.iter().map(|j| j.params.cone_angle_deg).collect();
+    alphas.sort_by(|a, b| b.partial_cmp(a).unwrap());
+    alphas.dedup();
+    let mut rhos: Vec<f64> = jobs.iter().map(|j| j.params.seed_density_per_um2).collect();
+    rhos.sort_by(|a, b| b.partial_cmp(a).unwrap());
+    rhos.dedup();
+    (alphas, rhos)
+}
+
+/// Table 1 as two figures, K before and after relaxation against rho_S: per cone angle
+/// ours (mean, 95 % Student-t interval over the realizations, as in the table) and the
+/// paper's value (open circles) where it has one.
+fn write_table1_figures(files: &mut BTreeMap<String, String>, jobs: &[JobResult]) {
+    let (alphas, rhos) = grid_axes(jobs);
+    // (file, before or after, our K of a job, the paper's of its (before, after) pair)
+    type Panel = (
+        &'static str,
+        &'static str,
+        fn(&JobResult) -> f64,
+        fn((f64, f64)) -> f64,
+    );
+    let panels: [Panel; 2] = [
+        (
+            "fig_table1_before.svg",
+            "before",
+            |j| j.before.tortuosity_per_um,
+            |p| p.0,
+        ),
+        (
+            "fig_table1_after.svg",
+            "after",
+            |j| j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um),
+            |p| p.1,
+        ),
+    ];
+    for (name, when, k, paper_k) in panels {
+        let mut series = Vec::new();
+        for &al in &alphas {
+            let ivs: Vec<(f64, crate::analysis::ensemble::Interval)> = rhos
+                .iter()
+                .map(|&rh| {
+                    let ks: Vec<f64> = jobs
+                        .iter()
+                        .filter(|j| {
+                            j.params.cone_angle_deg == al && j.params.seed_density_per_um2 == rh
+                        })
+                        .map(k)
+                        .collect();
+                    (rh, t_interval(&ks))
+                })
+                .collect();
+            series.push(Series {
+                label: format!("alpha = {}: ours", alpha_label(al)),
+                points: ivs.iter().map(|(r, iv)| (*r, iv.mean)).collect(),
+                // One realization has no interval: a bar of zero length at the mean.
+                bounds: ivs
+                    .iter()
+                    .map(|(_, iv)| {
+                        if iv.lo.is_finite() {
+                            (iv.lo, iv.hi)
+                        } else {
+                            (iv.mean, iv.mean)
+                        }
+                    })
+                    .collect(),
+                style: Style::ErrorBars,
+                ..Default::default()
+            });
+            let paper: Vec<(f64, f64)> = rhos
+                .iter()
+                .filter_map(|&rh| paper_cell(al, rh).map(|p| (rh, paper_k(p))))
+                .collect();
+            if !paper.is_empty() {
+                series.push(Series {
+                    label: format!("alpha = {}: paper", alpha_label(al)),
+                    points: paper,
+                    style: Style::Hollow,
+                    quoted: true,
+                    ..Default::default()
+                });
+            }
+        }
+        files.insert(
+            name.into(),
+            Plot {
+                title: format!("Table 1: mean curvature K {when} relaxation, ours and the paper's"),
+                xlabel: "seed density rho_S (1/um^2)".into(),
+                ylabel: format!("K {when} relaxation (1/um)"),
+                series,
+                ..Default::default()
+            }
+            .render(),
+        );
+    }
+}
+
+/// One relation of eq. (18): what is fitted, the paper's coefficients, its Fig. 6 panel
+/// and its points, one per relaxed job (w = walk step).
+struct Relation18 {
+    /// The relation, `y = a + b x`.
+    name: &'static str,
+    /// The paper's (a, b) (eq. (18)).
+    paper: (f64, f64),
+    /// The generation parameter x varies with (for "not enough distinct values of ...").
+    varies: &'static str,
+    /// Fig. 6 panel: file, title, x and y axis labels (with units).
+    figure: (&'static str, &'static str, &'static str, &'static str),
+    /// x of each relaxed job.
+    x: Vec<f64>,
+    /// y of each relaxed job.
+    y: Vec<f64>,
+}
+
+/// The points of the fits (18) and of Fig. 6.
 struct Fit18Points<'a> {
     /// The relaxed jobs, in report order.
     relaxed: Vec<&'a JobResult>,
-    /// w^2 rho_S.
-    x1: Vec<f64>,
-    /// K w / alpha.
-    y1: Vec<f64>,
-    /// alpha, rad.
-    x2: Vec<f64>,
-    /// l / rho_S.
-    y2: Vec<f64>,
-    /// gamma w.
-    y3: Vec<f64>,
+    /// (18a) K w / alpha against w^2 rho_S, (18b) l / rho_S against alpha, (18c) gamma w
+    /// against w^2 rho_S.
+    relations: [Relation18; 3],
 }
 
 impl<'a> Fit18Points<'a> {
     fn of(jobs: &'a [JobResult]) -> Fit18Points<'a> {
         let relaxed: Vec<&JobResult> = jobs.iter().filter(|j| j.after.is_some()).collect();
         let w_of = |j: &JobResult| j.params.turf.walk_step_um;
-        let x1: Vec<f64> = relaxed
-            .iter()
-            .map(|j| w_of(j).powi(2) * j.params.seed_density_per_um2)
-            .collect();
-        let y1: Vec<f64> = relaxed
-            .iter()
-            .map(|j| {
-                j.after.as_ref().unwrap().tortuosity_per_um * w_of(j) / j.params.cone_angle_rad()
-            })
-            .collect();
-        let x2: Vec<f64> = relaxed.iter().map(|j| j.params.cone_angle_rad()).collect();
-        let y2: Vec<f64> = relaxed
-            .iter()
-            .map(|j| j.after.as_ref().unwrap().line_density_per_um2 / j.params.seed_density_per_um2)
-            .collect();
-        let y3: Vec<f64> = relaxed.iter().map(|j| j.gamma.unwrap() * w_of(j)).collect();
-        Fit18Points {
-            relaxed,
-            x1,
-            y1,
-            x2,
-            y2,
-            y3,
-        }
+        let each =
+            |f: &dyn Fn(&JobResult) -> f64| relaxed.iter().map(|j| f(j)).collect::<Vec<f64>>();
+        let w2_rho = each(&|j| w_of(j).powi(2) * j.params.seed_density_per_um2);
+        let relations = [
+            Relation18 {
+                name: "K w / alpha = a + b w^2 rho_S",
+                paper: (0.23, 0.5e-3),
+                varies: "rho_S",
+                figure: (
+                    "fig6a_tortuosity.svg",
+                    "tortuosity against seed density (Fig. 6a)",
+                    "w^2 rho_S (1)",
+                    "K w / alpha (1)",
+                ),
+                x: w2_rho.clone(),
+                y: each(&|j| {
+                    j.after.as_ref().unwrap().tortuosity_per_um * w_of(j)
+                        / j.params.cone_angle_rad()
+                }),
+            },
+            Relation18 {
+                name: "l / rho_S = a + b alpha",
+                paper: (0.9, 0.14),
+                varies: "alpha",
+                figure: (
+                    "fig6b_density.svg",
+                    "line density against cone angle (Fig. 6b)",
+                    "alpha (rad)",
+                    "l / rho_S (1)",
+                ),
+                x: each(&|j| j.params.cone_angle_rad()),
+                y: each(&|j| {
+                    j.after.as_ref().unwrap().line_density_per_um2 / j.params.seed_density_per_um2
+                }),
+            },
+            Relation18 {
+                name: "gamma w = a + b w^2 rho_S",
+                paper: (0.22, 0.02),
+                varies: "rho_S",
+                figure: (
+                    "fig6c_connectivity.svg",
+                    "connectivity against seed density (Fig. 6c)",
+                    "w^2 rho_S (1)",
+                    "gamma w (1)",
+                ),
+                x: w2_rho,
+                y: each(&|j| j.gamma.unwrap() * w_of(j)),
+            },
+        ];
+        Fit18Points { relaxed, relations }
     }
 }
 
 /// "Fits of eq. (18)": the least-squares lines beside the paper's (rows also in `fcsv`).
 fn write_fits18(md: &mut String, fcsv: &mut String, p: &Fit18Points) {
-    let (f1, f2, f3) = (
-        fit_line(&p.x1, &p.y1),
-        fit_line(&p.x2, &p.y2),
-        fit_line(&p.x1, &p.y3),
-    );
     let _ = writeln!(md, "\n## Fits of eq. (18) (relaxed turfs, w = walk step)\n");
-    let _ = writeln!(
+    table_head(
         md,
-        "| relation | a | b | R^2 | points | paper a | paper b | note |"
+        "| relation | a | b | R^2 | points | paper a | paper b | note |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-    fit_row(
-        md,
-        fcsv,
-        "K w / alpha = a + b w^2 rho_S",
-        f1,
-        (0.23, 0.5e-3),
-        "rho_S",
-    );
-    fit_row(
-        md,
-        fcsv,
-        "l / rho_S = a + b alpha",
-        f2,
-        (0.9, 0.14),
-        "alpha",
-    );
-    fit_row(
-        md,
-        fcsv,
-        "gamma w = a + b w^2 rho_S",
-        f3,
-        (0.22, 0.02),
-        "rho_S",
-    );
+    for r in &p.relations {
+        fit_row(md, fcsv, r.name, fit_line(&r.x, &r.y), r.paper, r.varies);
+    }
 }
 
 /// The fits (18) again, with stratified bootstrap intervals over the realizations of each
 /// grid point (the grid is kept; `analysis::ensemble::fit_interval`).
 fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str) {
-    let Fit18Points {
-        relaxed,
-        x1,
-        y1,
-        x2,
-        y2,
-        y3,
-    } = p;
+    let relaxed = &p.relaxed;
     let _ = writeln!(
         md,
         "\nThe same fits, coefficient [95 % bootstrap interval] from 2000 resamples of the realizations within each grid point:\n"
     );
-    let _ = writeln!(md, "| relation | a | b | grid points |");
-    let _ = writeln!(md, "|---|---|---|---|");
+    table_head(md, "| relation | a | b | grid points |");
     let mut keys: Vec<(f64, f64)> = Vec::new();
     for j in relaxed {
         let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
@@ -787,12 +913,8 @@ fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str)
             keys.push(k);
         }
     }
-    for (name, ys) in [
-        ("K w / alpha = a + b w^2 rho_S", y1),
-        ("l / rho_S = a + b alpha", y2),
-        ("gamma w = a + b w^2 rho_S", y3),
-    ] {
-        let xs = if name.starts_with("l /") { x2 } else { x1 };
+    for r in &p.relations {
+        let (name, xs, ys) = (r.name, &r.x, &r.y);
         let groups: Vec<Vec<(f64, f64)>> = keys
             .iter()
             .map(|k| {
@@ -901,7 +1023,7 @@ fn compression_figures(files: &mut BTreeMap<String, String>, comp: &[(&JobResult
         Plot {
             title: "interval-mean nominal stress against nominal strain, per job (Fig. 7, 10)"
                 .into(),
-            xlabel: "nominal strain".into(),
+            xlabel: "nominal strain (1)".into(),
             ylabel: "nominal stress (MPa)".into(),
             series: curves,
             ..Default::default()
@@ -910,24 +1032,32 @@ fn compression_figures(files: &mut BTreeMap<String, String>, comp: &[(&JobResult
     );
     files.insert(
         "fig_sigma_b_vs_l.svg".into(),
-        scatter_with_line(
-            "post-buckling stress against line density (Fig. 9a)",
-            "line density l (1/um^2)",
-            "sigma_b (MPa)",
+        scatter_with_lines(
+            (
+                "post-buckling stress against line density (Fig. 9a)",
+                "line density l (1/um^2)",
+                "sigma_b (MPa)",
+            ),
             &sx,
             &sy,
-            fsb.map(|ft| ("fit", ft.a, ft.b)),
+            fsb.map(|ft| (ft.a, ft.b)),
+            None,
+            "",
         ),
     );
     files.insert(
         "fig_lambda_fit.svg".into(),
-        scatter_with_line(
-            "wavelength against gamma / K (Fig. 13)",
-            "gamma / K",
-            "lambda sqrt(l)",
+        scatter_with_lines(
+            (
+                "wavelength against gamma / K (Fig. 13)",
+                "gamma / K (1)",
+                "lambda sqrt(l) (1)",
+            ),
             &xs,
             &ys,
-            Some(("paper (19)", 2.22, 1.29)),
+            fit_line_finite(&xs, &ys).map(|ft| (ft.a, ft.b)),
+            Some(PAPER_EQ19),
+            "(19)",
         ),
     );
 }
@@ -945,11 +1075,10 @@ fn write_first_compressed_job(
         "\n### Binormal orientation (Fig. 14), job `{}`\n",
         &j0.id[..12]
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| instant | alignment (mean resultant length of doubled angles) | mean axis (deg) |"
+        "| instant | alignment (mean resultant length of doubled angles) | mean axis (deg) |",
     );
-    let _ = writeln!(md, "|---|---|---|");
     for o in &m0.alignment {
         let _ = writeln!(
             md,
@@ -988,49 +1117,26 @@ fn write_first_compressed_job(
     );
 }
 
-/// Fig. 6: the statistics against the generation parameters.
+/// Fig. 6: the statistics against the generation parameters, each with our least-squares
+/// line and the paper's (18) over the same x range.
 fn write_fig6(files: &mut BTreeMap<String, String>, p: &Fit18Points) {
-    let Fit18Points {
-        x1, y1, x2, y2, y3, ..
-    } = p;
-    for (name, title, xl, yl, x, y) in [
-        (
-            "fig6a_tortuosity.svg",
-            "tortuosity against seed density (Fig. 6a)",
-            "w^2 rho_S",
-            "K w / alpha",
-            x1,
-            y1,
-        ),
-        (
-            "fig6b_density.svg",
-            "line density against cone angle (Fig. 6b)",
-            "alpha (rad)",
-            "l / rho_S",
-            x2,
-            y2,
-        ),
-        (
-            "fig6c_connectivity.svg",
-            "connectivity against seed density (Fig. 6c)",
-            "w^2 rho_S",
-            "gamma w",
-            x1,
-            y3,
-        ),
-    ] {
+    for r in &p.relations {
+        let (name, title, xl, yl) = r.figure;
+        let mut series = vec![Series {
+            label: "relaxed turfs".into(),
+            points: r.x.iter().copied().zip(r.y.iter().copied()).collect(),
+            style: Style::Points,
+            ..Default::default()
+        }];
+        let ours = fit_line(&r.x, &r.y).map(|ft| (ft.a, ft.b));
+        series.extend(fit_lines(&r.x, ours, Some(r.paper), "(18)"));
         files.insert(
             name.into(),
             Plot {
                 title: title.into(),
                 xlabel: xl.into(),
                 ylabel: yl.into(),
-                series: vec![Series {
-                    label: "relaxed turfs".into(),
-                    points: x.iter().copied().zip(y.iter().copied()).collect(),
-                    style: Style::Points,
-                    ..Default::default()
-                }],
+                series,
                 ..Default::default()
             }
             .render(),

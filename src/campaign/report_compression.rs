@@ -13,11 +13,21 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report::JobResult;
+use super::report::{JobResult, PAPER_EQ19, table_head};
 use crate::analysis::ensemble::{Interval, diff_interval, fit_interval, interval, seed_for};
 use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
+
+/// The paper's initial modulus at Table 2's density (rho_S = 100 /um^2): 20-65 MPa.
+const PAPER_E_MPA: (f64, f64) = (20.0, 65.0);
+
+/// The seed density of the paper's Table 2, 1/um^2: its E and mass density are of it.
+const PAPER_TABLE2_RHO: f64 = 100.0;
+
+/// The paper's sigma / E = 0.04-0.07 (end of its Section 4.2.1; Zbib et al.'s estimate for
+/// the buckling stress, read as sigma_b / E by SPEC 8).
+const PAPER_SIGMA_OVER_E: (f64, f64) = (0.04, 0.07);
 
 /// Strain step of the common grid the ensemble curves are interpolated on.
 const CURVE_STEP: f64 = 0.001;
@@ -68,95 +78,48 @@ fn alignment_at(m: &Measurements, instant: &str) -> f64 {
         .map_or(f64::NAN, |o| o.alignment)
 }
 
+/// A [`Quantity`]: name, unit, decimals, how to get it.
+const fn q(
+    name: &'static str,
+    unit: &'static str,
+    decimals: usize,
+    get: fn(&JobResult, &Measurements) -> f64,
+) -> Quantity {
+    Quantity {
+        name,
+        unit,
+        decimals,
+        get,
+    }
+}
+
 const QUANTITIES: [Quantity; 14] = [
-    Quantity {
-        name: "E",
-        unit: "MPa",
-        decimals: 2,
-        get: |_, m| m.response.modulus_mpa,
-    },
-    Quantity {
-        name: "first peak",
-        unit: "MPa",
-        decimals: 3,
-        get: |_, m| m.response.peak_stress_mpa,
-    },
-    Quantity {
-        name: "peak strain",
-        unit: "1",
-        decimals: 4,
-        get: |_, m| m.response.peak_strain,
-    },
-    Quantity {
-        name: "load drop after the peak",
-        unit: "1",
-        decimals: 3,
-        get: |_, m| m.response.load_drop,
-    },
-    Quantity {
-        name: "sigma_b",
-        unit: "MPa",
-        decimals: 4,
-        get: |_, m| m.response.sigma_b_mpa,
-    },
-    Quantity {
-        name: "sigma_b / E",
-        unit: "1",
-        decimals: 4,
-        get: |_, m| m.response.sigma_b_mpa / m.response.modulus_mpa,
-    },
-    Quantity {
-        name: "first peak / E",
-        unit: "1",
-        decimals: 4,
-        get: |_, m| m.response.peak_stress_mpa / m.response.modulus_mpa,
-    },
-    Quantity {
-        name: "lambda (turf mean)",
-        unit: "um",
-        decimals: 3,
-        get: |_, m| m.wavelength_um,
-    },
-    Quantity {
-        name: "lambda (turf median)",
-        unit: "um",
-        decimals: 3,
-        get: |_, m| m.wavelength_quartiles_um[1],
-    },
-    Quantity {
-        name: "mass density",
-        unit: "g/cm^3",
-        decimals: 5,
-        get: |j, _| {
-            j.after.as_ref().map_or(f64::NAN, |s| {
-                density_to_g_per_cm3(s.mass_density_fg_per_um3)
-            })
-        },
-    },
-    Quantity {
-        name: "K after relaxation",
-        unit: "1/um",
-        decimals: 4,
-        get: |j, _| k_of(j),
-    },
-    Quantity {
-        name: "l",
-        unit: "1/um^2",
-        decimals: 2,
-        get: |j, _| l_of(j),
-    },
-    Quantity {
-        name: "gamma",
-        unit: "1/um",
-        decimals: 4,
-        get: |j, _| j.gamma.unwrap_or(f64::NAN),
-    },
-    Quantity {
-        name: "quasi-static balance",
-        unit: "1",
-        decimals: 4,
-        get: |_, m| m.response.balance,
-    },
+    q("E", "MPa", 2, |_, m| m.response.modulus_mpa),
+    q("first peak", "MPa", 3, |_, m| m.response.peak_stress_mpa),
+    q("peak strain", "1", 4, |_, m| m.response.peak_strain),
+    q("load drop after the peak", "1", 3, |_, m| {
+        m.response.load_drop
+    }),
+    q("sigma_b", "MPa", 4, |_, m| m.response.sigma_b_mpa),
+    q("sigma_b / E", "1", 4, |_, m| {
+        m.response.sigma_b_mpa / m.response.modulus_mpa
+    }),
+    q("first peak / E", "1", 4, |_, m| {
+        m.response.peak_stress_mpa / m.response.modulus_mpa
+    }),
+    q("lambda (turf mean)", "um", 3, |_, m| m.wavelength_um),
+    q("lambda (turf median)", "um", 3, |_, m| {
+        m.wavelength_quartiles_um[1]
+    }),
+    q("mass density", "g/cm^3", 5, |j, _| {
+        j.after.as_ref().map_or(f64::NAN, |s| {
+            density_to_g_per_cm3(s.mass_density_fg_per_um3)
+        })
+    }),
+    q("K after relaxation", "1/um", 4, |j, _| k_of(j)),
+    q("l", "1/um^2", 2, |j, _| l_of(j)),
+    q("gamma", "1/um", 4, |j, _| j.gamma.unwrap_or(f64::NAN)),
+    q("quasi-static balance", "1", 4, |_, m| m.response.balance),
 ];
 
 /// Instants of Fig. 14, in order.
@@ -296,6 +259,7 @@ pub(super) fn write_compression(
     paper_comparison(md, &points, &rows, campaign_hash, alpha);
     fits(md, fcsv, &points, campaign_hash);
     figures(files, &points, campaign_hash, alpha);
+    paper_range_figures(files, &points, &rows);
 }
 
 /// Per-job table: every measurement, failures named, with the balance and stick counts.
@@ -310,11 +274,10 @@ fn per_job_table(
         md,
         "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial tangent modulus, the steepest slope over 0.005 of strain before the first peak (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |"
+        "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|---|---|");
     let mut csv = String::from(
         "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
     );
@@ -453,11 +416,10 @@ fn paper_comparison(
         (r.2, &r.3)
     };
     let _ = writeln!(md, "\n### Against the paper\n");
-    let _ = writeln!(
+    table_head(
         md,
-        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | first peak / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |"
+        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | first peak / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|---|---|");
     let (e, dens, ratio, peak_ratio, lam) = (
         row("E"),
         row("mass density"),
@@ -467,24 +429,35 @@ fn paper_comparison(
     );
     for (i, p) in points.iter().enumerate() {
         // Eq. (19), dimensionless reading (SPEC 8): lambda sqrt(l) = 2.22 + 1.29 gamma / K.
+        let (a19, b19) = PAPER_EQ19;
         let pred: Vec<f64> = p.values(&|j, _| {
             let (g, k, l) = (j.gamma.unwrap_or(f64::NAN), k_of(j), l_of(j));
-            (2.22 + 1.29 * g / k) / l.sqrt()
+            (a19 + b19 * g / k) / l.sqrt()
         });
         let pred = interval(
             &pred,
             seed_for(campaign_hash, &format!("lambda19@{}", p.key())),
         );
-        let paper_e = if p.rho == 100.0 { "20-65" } else { "-" };
-        let paper_d = if p.rho == 100.0 { "0.02 (+-6 %)" } else { "-" };
+        let paper_e = if p.rho == PAPER_TABLE2_RHO {
+            format!("{}-{}", PAPER_E_MPA.0, PAPER_E_MPA.1)
+        } else {
+            "-".into()
+        };
+        let paper_d = if p.rho == PAPER_TABLE2_RHO {
+            "0.02 (+-6 %)"
+        } else {
+            "-"
+        };
         let _ = writeln!(
             md,
-            "| {} | {} | {paper_e} | {} | {paper_d} | {} | {} | 0.04-0.07 | {} | {} |",
+            "| {} | {} | {paper_e} | {} | {paper_d} | {} | {} | {}-{} | {} | {} |",
             p.label(alpha),
             e.1[i].fmt(e.0),
             dens.1[i].fmt(dens.0),
             ratio.1[i].fmt(ratio.0),
             peak_ratio.1[i].fmt(peak_ratio.0),
+            PAPER_SIGMA_OVER_E.0,
+            PAPER_SIGMA_OVER_E.1,
             lam.1[i].fmt(lam.0),
             pred.fmt(3)
         );
@@ -499,11 +472,10 @@ fn paper_comparison(
         md,
         "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, with its 95 % bootstrap interval (independent resampling of the two ensembles).\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| rho_S | alphas | K (1/um), more / less tortuous | E difference (MPa) | paper's ordering holds |"
+        "| rho_S | alphas | K (1/um), more / less tortuous | E difference (MPa) | paper's ordering holds |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|");
     let mut rhos: Vec<f64> = points.iter().map(|p| p.rho).collect();
     rhos.sort_by(f64::total_cmp);
     rhos.dedup();
@@ -552,11 +524,10 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
         md,
         "\n### Fits with bootstrap intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval] from 2000 resamples of the realizations within each grid point (the grid is kept).\n"
     );
-    let _ = writeln!(
+    table_head(
         md,
-        "| relation | a | b | R^2 | points | paper a | paper b |"
+        "| relation | a | b | R^2 | points | paper a | paper b |",
     );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|");
     type XY = fn(&JobResult, &Measurements) -> (f64, f64);
     let rels: [(&str, XY, (f64, f64)); 2] = [
         (
@@ -567,7 +538,7 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
                     m.wavelength_um * l_of(j).sqrt(),
                 )
             },
-            (2.22, 1.29),
+            PAPER_EQ19,
         ),
         (
             "sigma_b (MPa) = a + b l",
@@ -661,6 +632,7 @@ fn figures(
                 .map(|(_, iv)| (iv.lo / scale, iv.hi / scale))
                 .collect(),
             style: Style::Band,
+            quoted: false,
         };
         bands.push(mk(1.0));
         bands_l.push(mk(l));
@@ -670,7 +642,7 @@ fn figures(
         Plot {
             title: "ensemble mean of the smoothed interval-mean stress, 95 % band (Fig. 7, 10)"
                 .into(),
-            xlabel: "nominal strain".into(),
+            xlabel: "nominal strain (1)".into(),
             ylabel: "nominal stress (MPa)".into(),
             series: bands,
             ..Default::default()
@@ -682,7 +654,7 @@ fn figures(
         Plot {
             title: "stress divided by the line density l, ensemble mean and 95 % band (Fig. 10)"
                 .into(),
-            xlabel: "nominal strain".into(),
+            xlabel: "nominal strain (1)".into(),
             ylabel: "stress / l (MPa um^2)".into(),
             series: bands_l,
             ..Default::default()
@@ -717,7 +689,96 @@ fn figures(
                 points: pts.iter().map(|(l, iv)| (*l, iv.mean)).collect(),
                 bounds: pts.iter().map(|(_, iv)| (iv.lo, iv.hi)).collect(),
                 style: Style::ErrorBars,
+                quoted: false,
             }],
+            ..Default::default()
+        }
+        .render(),
+    );
+}
+
+/// E, and sigma_b / E and first peak / E, per grid point (95 % intervals, those of the
+/// ensemble table) against l, beside the paper's ranges: E = 20-65 MPa at Table 2's
+/// density (over the l of our points at that density), sigma / E = 0.04-0.07.
+fn paper_range_figures(
+    files: &mut BTreeMap<String, String>,
+    points: &[Point],
+    rows: &[(String, &str, usize, Vec<Interval>)],
+) {
+    let l: Vec<f64> = points
+        .iter()
+        .map(|p| {
+            let v = p.values(&|j, _| l_of(j));
+            v.iter().sum::<f64>() / v.len() as f64
+        })
+        .collect();
+    let ours = |name: &str, label: &str| {
+        let ivs = &rows.iter().find(|r| r.0 == name).unwrap().3;
+        Series {
+            label: label.into(),
+            points: l.iter().zip(ivs).map(|(x, iv)| (*x, iv.mean)).collect(),
+            bounds: ivs.iter().map(|iv| (iv.lo, iv.hi)).collect(),
+            style: Style::ErrorBars,
+            ..Default::default()
+        }
+    };
+    // A quoted range over [lo, hi] of l, widened to be visible where lo = hi.
+    let (x_lo, x_hi) = l
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let pad = 0.02 * (x_hi - x_lo).max(1.0);
+    let span = |label: String, (lo, hi): (f64, f64), (a, b): (f64, f64)| Series {
+        label,
+        points: vec![(a - pad, lo), (b + pad, lo)],
+        bounds: vec![(lo, hi), (lo, hi)],
+        style: Style::Span,
+        quoted: true,
+    };
+    let mut e = vec![ours("E", "ours (95 % interval)")];
+    let at_table2: Vec<f64> = points
+        .iter()
+        .zip(&l)
+        .filter(|(p, _)| p.rho == PAPER_TABLE2_RHO)
+        .map(|(_, x)| *x)
+        .collect();
+    if let (Some(a), Some(b)) = (
+        at_table2.iter().copied().reduce(f64::min),
+        at_table2.iter().copied().reduce(f64::max),
+    ) {
+        e.push(span(
+            format!("paper at rho_S = {PAPER_TABLE2_RHO} (Tab. 2)"),
+            PAPER_E_MPA,
+            (a, b),
+        ));
+    }
+    files.insert(
+        "fig_modulus_vs_l.svg".into(),
+        Plot {
+            title: "initial modulus E against line density, beside the paper's".into(),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "E (MPa)".into(),
+            series: e,
+            ..Default::default()
+        }
+        .render(),
+    );
+    files.insert(
+        "fig_sigma_b_over_E.svg".into(),
+        Plot {
+            title: "sigma_b / E and first peak / E against line density, beside the paper's".into(),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "stress / E (1)".into(),
+            series: vec![
+                ours("sigma_b / E", "sigma_b / E (95 % interval)"),
+                ours("first peak / E", "first peak / E (95 % interval)"),
+                span(
+                    "paper sigma / E (Sec. 4.2.1)".into(),
+                    PAPER_SIGMA_OVER_E,
+                    (x_lo, x_hi),
+                ),
+            ],
             ..Default::default()
         }
         .render(),

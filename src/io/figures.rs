@@ -77,7 +77,7 @@ pub fn compression_figures(st: &StageState, tile: usize) -> Vec<(String, String)
         "stress_strain.svg".to_string(),
         Plot {
             title: "nominal stress against nominal strain".into(),
-            xlabel: "nominal strain".into(),
+            xlabel: "nominal strain (1)".into(),
             ylabel: "nominal stress (MPa)".into(),
             series: vec![
                 Series {

@@ -33,6 +33,12 @@ pub enum Style {
     /// Dots at `points`, each with a vertical bar from its lower to its upper
     /// [`Series::bounds`] and a short horizontal cap at both ends.
     ErrorBars,
+    /// Open circles: values quoted from elsewhere (the paper's), drawn beside ours.
+    Hollow,
+    /// A shaded range between the lower and the upper [`Series::bounds`], as
+    /// [`Style::Band`] but without a centre line (the y of `points` is not used): a range
+    /// quoted from elsewhere, such as the paper's E = 20-65 MPa.
+    Span,
 }
 
 /// One data series.
@@ -48,6 +54,9 @@ pub struct Series {
     /// `bounds[i]` = (lower y, upper y) of its interval, absolute values. Such a series
     /// draws point i only if it has bounds and x, y and both bounds are finite.
     pub bounds: Vec<(f64, f64)>,
+    /// Values quoted from elsewhere (the paper's), drawn beside ours: never judged
+    /// outliers, so always inside the automatic axis ([`robust_range`] judges the others).
+    pub quoted: bool,
 }
 
 /// A 2D plot.
@@ -67,14 +76,83 @@ pub struct Plot {
     pub y_range: Option<(f64, f64)>,
 }
 
-/// The points of a Band or ErrorBars series that are drawn: (x, y, lower, upper), all finite.
+/// The points of a Band, ErrorBars or Span series that are drawn: (x, y, lower, upper), all
+/// finite (y, unused by a Span, may be anything there).
 fn bounded(s: &Series) -> Vec<(f64, f64, f64, f64)> {
     s.points
         .iter()
         .zip(&s.bounds)
         .map(|(&(x, y), &(lo, hi))| (x, y, lo, hi))
-        .filter(|(x, y, lo, hi)| x.is_finite() && y.is_finite() && lo.is_finite() && hi.is_finite())
+        .filter(|(x, y, lo, hi)| {
+            x.is_finite()
+                && (s.style == Style::Span || y.is_finite())
+                && lo.is_finite()
+                && hi.is_finite()
+        })
         .collect()
+}
+
+/// The y values of a series that its drawing covers (and so the axis must show): the
+/// points of a line or dots; the points and both bounds of a band or error bars; the
+/// bounds of a span. With their x.
+fn drawn_ys(s: &Series) -> Vec<(f64, f64)> {
+    match s.style {
+        Style::Line | Style::Points | Style::Dashed | Style::Hollow => s
+            .points
+            .iter()
+            .copied()
+            .filter(|(x, y)| x.is_finite() && y.is_finite())
+            .collect(),
+        Style::Band | Style::ErrorBars => bounded(s)
+            .into_iter()
+            .flat_map(|(x, y, lo, hi)| [(x, y), (x, lo), (x, hi)])
+            .collect(),
+        Style::Span => bounded(s)
+            .into_iter()
+            .flat_map(|(x, _, lo, hi)| [(x, lo), (x, hi)])
+            .collect(),
+    }
+}
+
+/// Tukey's "far out" fences: a y value beyond Q1 - 3 IQR or Q3 + 3 IQR of the values a
+/// plot draws (those not [`Series::quoted`]) is an outlier, which does not stretch the
+/// automatic axis.
+const FENCE_IQR: f64 = 3.0;
+
+/// Below this many y values no value is judged an outlier.
+const MIN_VALUES_FOR_FENCES: usize = 8;
+
+/// Quantile `p` of sorted values (linear between order statistics, R's type 7).
+fn quantile(sorted: &[f64], p: f64) -> f64 {
+    let h = (sorted.len() - 1) as f64 * p;
+    let i = h.floor() as usize;
+    let j = (i + 1).min(sorted.len() - 1);
+    sorted[i] + (h - i as f64) * (sorted[j] - sorted[i])
+}
+
+/// The range of the finite values `ys` without their outliers ([`FENCE_IQR`]), when some
+/// value is one: (smallest, largest) of the values inside the fences. None when no value
+/// lies outside them, or when there are too few values ([`MIN_VALUES_FOR_FENCES`]) or no
+/// spread (IQR = 0) to judge, so a plot without outliers keeps its axis (and its bytes).
+pub fn robust_range(ys: &[f64]) -> Option<(f64, f64)> {
+    let mut v: Vec<f64> = ys.iter().copied().filter(|y| y.is_finite()).collect();
+    if v.len() < MIN_VALUES_FOR_FENCES {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let (q1, q3) = (quantile(&v, 0.25), quantile(&v, 0.75));
+    let iqr = q3 - q1;
+    if iqr <= 0.0 {
+        return None;
+    }
+    let (flo, fhi) = (q1 - FENCE_IQR * iqr, q3 + FENCE_IQR * iqr);
+    let inside = || v.iter().copied().filter(|y| (flo..=fhi).contains(y));
+    if inside().count() == v.len() {
+        return None;
+    }
+    let lo = inside().fold(f64::INFINITY, f64::min);
+    let hi = inside().fold(f64::NEG_INFINITY, f64::max);
+    Some((lo, hi))
 }
 
 /// Half width of an error bar's cap, px.
@@ -151,7 +229,7 @@ impl Plot {
     pub fn render(&self) -> String {
         let (w, h) = (720.0, 420.0);
         let (ml, mr, mt, mb) = (70.0, 230.0, 30.0, 50.0);
-        let (x0, x1, y0, y1, fixed) = self.ranges();
+        let (x0, x1, y0, y1, clipped) = self.ranges();
         let pw = w - ml - mr;
         let ph = h - mt - mb;
         let fr = Frame {
@@ -168,10 +246,11 @@ impl Plot {
         };
         let mut o = String::new();
         self.axes(&mut o, &fr);
-        // With a fixed range, data outside it must not cover the title or the tick labels:
-        // series are clipped to the plot's height (not its width, which is automatic and so
-        // only cuts the dots and caps at the ends).
-        let clip = if fixed.is_some() {
+        // With a fixed range, or outliers left out of the automatic one, data outside it
+        // must not cover the title or the tick labels: series are clipped to the plot's
+        // height (not its width, which is automatic and so only cuts the dots and caps at
+        // the ends), and what lies beyond is marked at the edge.
+        let clip = if clipped {
             let _ = writeln!(
                 o,
                 r#"<defs><clipPath id="plot-area"><rect x="0" y="{mt:.1}" width="{w}" height="{ph:.1}"/></clipPath></defs>"#
@@ -182,42 +261,35 @@ impl Plot {
         };
         self.bands(&mut o, &fr, clip);
         self.lines_and_legend(&mut o, &fr, clip);
+        if clipped {
+            self.beyond(&mut o, &fr);
+        }
         o.push_str("</svg>\n");
         o
     }
 
-    /// The data ranges (x0, x1, y0, y1), y padded by 5 % unless [`Plot::y_range`] fixes it
-    /// (then also returned).
-    fn ranges(&self) -> (f64, f64, f64, f64, Option<(f64, f64)>) {
+    /// The data ranges (x0, x1, y0, y1) and whether the series are clipped to the plot's
+    /// height: y padded by 5 % unless [`Plot::y_range`] fixes it; automatic y covers every
+    /// drawn value but the outliers ([`robust_range`]), which are then clipped and marked.
+    fn ranges(&self) -> (f64, f64, f64, f64, bool) {
         let (mut x0, mut x1, mut y0, mut y1) = (
             f64::INFINITY,
             f64::NEG_INFINITY,
             f64::INFINITY,
             f64::NEG_INFINITY,
         );
+        let mut ys = Vec::new();
+        let (mut q0, mut q1) = (f64::INFINITY, f64::NEG_INFINITY);
         for s in &self.series {
-            let mut add = |x: f64, y: f64| {
+            for (x, y) in drawn_ys(s) {
                 x0 = x0.min(x);
                 x1 = x1.max(x);
                 y0 = y0.min(y);
                 y1 = y1.max(y);
-            };
-            match s.style {
-                Style::Line | Style::Points | Style::Dashed => {
-                    for &(x, y) in s
-                        .points
-                        .iter()
-                        .filter(|(x, y)| x.is_finite() && y.is_finite())
-                    {
-                        add(x, y);
-                    }
-                }
-                Style::Band | Style::ErrorBars => {
-                    for (x, y, lo, hi) in bounded(s) {
-                        add(x, y);
-                        add(x, lo);
-                        add(x, hi);
-                    }
+                if s.quoted {
+                    (q0, q1) = (q0.min(y), q1.max(y));
+                } else {
+                    ys.push(y);
                 }
             }
         }
@@ -227,36 +299,26 @@ impl Plot {
         if x1 <= x0 {
             x1 = x0 + 1.0;
         }
-        if y1 <= y0 {
-            y1 = y0 + 1.0;
-        }
         let fixed = self
             .y_range
             .filter(|(lo, hi)| lo.is_finite() && hi.is_finite() && lo < hi);
-        let (y0, y1) = match fixed {
-            Some(r) => r,
-            None => {
-                let pad = 0.05 * (y1 - y0);
-                (y0 - pad, y1 + pad)
-            }
-        };
-        (x0, x1, y0, y1, fixed)
+        if let Some((lo, hi)) = fixed {
+            return (x0, x1, lo, hi, true);
+        }
+        let robust = robust_range(&ys);
+        if let Some((lo, hi)) = robust {
+            (y0, y1) = (lo.min(q0), hi.max(q1));
+        }
+        if y1 <= y0 {
+            y1 = y0 + 1.0;
+        }
+        let pad = 0.05 * (y1 - y0);
+        (x0, x1, y0 - pad, y1 + pad, robust.is_some())
     }
 
     /// The page, title, plot box, ticks and axis labels.
     fn axes(&self, o: &mut String, fr: &Frame) {
-        let Frame {
-            w,
-            h,
-            ml,
-            mt,
-            pw,
-            ph,
-            x0,
-            x1,
-            y0,
-            y1,
-        } = *fr;
+        let (w, h, ml, mt, pw, ph) = (fr.w, fr.h, fr.ml, fr.mt, fr.pw, fr.ph);
         let _ = writeln!(
             o,
             r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
@@ -272,7 +334,7 @@ impl Plot {
             o,
             r#"<rect x="{ml:.1}" y="{mt:.1}" width="{pw:.1}" height="{ph:.1}" fill="none" stroke="black"/>"#
         );
-        for t in ticks(x0, x1) {
+        for t in ticks(fr.x0, fr.x1) {
             let x = fr.sx(t);
             let _ = writeln!(
                 o,
@@ -283,7 +345,7 @@ impl Plot {
                 fmt_tick(t)
             );
         }
-        for t in ticks(y0, y1) {
+        for t in ticks(fr.y0, fr.y1) {
             let y = fr.sy(t);
             let _ = writeln!(
                 o,
@@ -313,7 +375,7 @@ impl Plot {
     /// Bands first, so that every line and dot is drawn on top of them.
     fn bands(&self, o: &mut String, fr: &Frame, (clip_open, clip_close): (&str, &str)) {
         for (k, s) in self.series.iter().enumerate() {
-            if s.style != Style::Band {
+            if !matches!(s.style, Style::Band | Style::Span) {
                 continue;
             }
             let c = COLORS[k % COLORS.len()];
@@ -356,6 +418,17 @@ impl Plot {
             };
             o.push_str(clip_open);
             match s.style {
+                Style::Span => {}
+                Style::Hollow => {
+                    for (x, y) in &good {
+                        let _ = writeln!(
+                            o,
+                            r#"<circle cx="{:.2}" cy="{:.2}" r="4" fill="none" stroke="{c}" stroke-width="1.5"/>"#,
+                            fr.sx(*x),
+                            fr.sy(*y)
+                        );
+                    }
+                }
                 Style::Points => {
                     for (x, y) in &good {
                         let _ = writeln!(
@@ -400,7 +473,7 @@ impl Plot {
             }
             o.push_str(clip_close);
             let ly = mt + 14.0 + 16.0 * k as f64;
-            if s.style == Style::Band {
+            if matches!(s.style, Style::Band | Style::Span) {
                 let _ = writeln!(
                     o,
                     r#"<rect x="{:.1}" y="{:.1}" width="12" height="10" fill="{c}" fill-opacity="0.25"/>"#,
@@ -417,6 +490,72 @@ impl Plot {
                 ly,
                 esc(&s.label)
             );
+        }
+    }
+
+    /// What lies beyond the y axis (outliers, or values outside a fixed range): for each
+    /// series and side, a triangle in its colour on the frame's edge at the x of its most
+    /// extreme value; and below the legend, per side, how many values and the extreme.
+    fn beyond(&self, o: &mut String, fr: &Frame) {
+        let (ml, mt, pw, ph) = (fr.ml, fr.mt, fr.pw, fr.ph);
+        // (count, extreme value) above and below, over all series.
+        let mut sides = [(0usize, f64::NEG_INFINITY), (0usize, f64::INFINITY)];
+        for (k, s) in self.series.iter().enumerate() {
+            let c = COLORS[k % COLORS.len()];
+            let ys = drawn_ys(s);
+            let above = ys
+                .iter()
+                .filter(|(_, y)| *y > fr.y1)
+                .max_by(|a, b| a.1.total_cmp(&b.1));
+            let below = ys
+                .iter()
+                .filter(|(_, y)| *y < fr.y0)
+                .min_by(|a, b| a.1.total_cmp(&b.1));
+            for (side, extreme) in [(0, above), (1, below)] {
+                let Some(&(x, y)) = extreme else {
+                    continue;
+                };
+                let n = ys
+                    .iter()
+                    .filter(|(_, v)| if side == 0 { *v > fr.y1 } else { *v < fr.y0 })
+                    .count();
+                sides[side].0 += n;
+                sides[side].1 = if side == 0 {
+                    sides[side].1.max(y)
+                } else {
+                    sides[side].1.min(y)
+                };
+                let px = fr.sx(x).clamp(ml, ml + pw);
+                let (tip, base) = if side == 0 {
+                    (mt + 1.0, mt + 9.0)
+                } else {
+                    (mt + ph - 1.0, mt + ph - 9.0)
+                };
+                let _ = writeln!(
+                    o,
+                    r#"<path d="M {px:.2} {tip:.2} L {:.2} {base:.2} L {:.2} {base:.2} Z" fill="{c}"/>"#,
+                    px - 5.0,
+                    px + 5.0
+                );
+            }
+        }
+        let mut ly = mt + 14.0 + 16.0 * self.series.len() as f64 + 8.0;
+        for (side, (n, extreme)) in sides.iter().enumerate() {
+            if *n == 0 {
+                continue;
+            }
+            let (mark, word) = if side == 0 {
+                ("\u{25b2}", "above the axis, up to")
+            } else {
+                ("\u{25bc}", "below the axis, down to")
+            };
+            let _ = writeln!(
+                o,
+                r#"<text x="{:.1}" y="{ly:.1}">{mark} {n} {word} {}</text>"#,
+                ml + pw + 10.0,
+                fmt_tick(*extreme)
+            );
+            ly += 16.0;
         }
     }
 }
@@ -673,6 +812,7 @@ mod tests {
                     points,
                     style,
                     bounds,
+                    quoted: false,
                 },
             ],
             ..Default::default()
@@ -763,6 +903,131 @@ mod tests {
             p.y_range = Some(bad);
             assert_eq!(p.render(), auto);
         }
+    }
+
+    /// The y tick labels of a rendered plot.
+    fn y_tick_labels(svg: &str) -> Vec<String> {
+        svg.lines()
+            .filter(|s| s.contains(r#"text-anchor="end""#))
+            .map(|s| s[s.rfind("\">").unwrap() + 2..s.rfind("</text>").unwrap()].to_string())
+            .collect()
+    }
+
+    #[test]
+    fn one_outlier_does_not_set_the_axis_and_is_clipped_and_marked() {
+        // 20 jobs' values between 1 and 2, and one at 1000 (a failed fit, say).
+        let mut points: Vec<(f64, f64)> =
+            (0..20).map(|i| (i as f64, 1.0 + 0.05 * i as f64)).collect();
+        let plot = |points: Vec<(f64, f64)>| Plot {
+            title: "t".into(),
+            xlabel: "job (1)".into(),
+            ylabel: "E (MPa)".into(),
+            series: vec![Series {
+                label: "jobs".into(),
+                points,
+                style: Style::Points,
+                ..Default::default()
+            }],
+            ..Default::default()
+        };
+        let clean = plot(points.clone()).render();
+        assert!(!clean.contains("clip-path") && !clean.contains("the axis"));
+        points.push((7.5, 1000.0));
+        points.push((8.5, 0.0)); // inside the fences (Q1 - 3 IQR = -0.18): kept on the axis
+        let svg = plot(points).render();
+        let labels = y_tick_labels(&svg);
+        let top: f64 = labels.last().unwrap().parse().unwrap();
+        let bottom: f64 = labels[0].parse().unwrap();
+        assert!(top <= 2.0 && bottom <= 0.0, "{labels:?}");
+        // Clipped to the plot area, and one triangle at the top edge at x = 7.5, in the
+        // series colour, with the count and the value beside the legend.
+        assert_eq!(
+            svg.matches(r##"<g clip-path="url(#plot-area)">"##).count(),
+            1
+        );
+        let marks: Vec<&str> = svg
+            .lines()
+            .filter(|l| l.starts_with("<path d=\"M"))
+            .collect();
+        assert_eq!(marks.len(), 1, "{marks:?}");
+        assert!(marks[0].contains(r##"fill="#1f77b4""##));
+        // `M x y L ...`: the tip's x and y.
+        let tip: Vec<f64> = marks[0]
+            .split(['"', ' '])
+            .filter_map(|t| t.parse().ok())
+            .collect();
+        let (l, r, t, _) = FRAME;
+        // x runs from 0 to 19: the outlier's x, 7.5, is 7.5 / 19 of the way across.
+        assert!(
+            (tip[0] - (l + 7.5 / 19.0 * (r - l))).abs() < 0.01,
+            "{tip:?}"
+        );
+        assert_eq!(tip[1], t + 1.0, "{tip:?}");
+        assert!(
+            svg.contains("\u{25b2} 1 above the axis, up to 1000"),
+            "{svg}"
+        );
+        assert!(!svg.contains("below the axis"));
+    }
+
+    #[test]
+    fn outliers_are_judged_only_with_enough_values_and_spread() {
+        assert_eq!(robust_range(&[1.0, 2.0, 3.0, 100.0]), None, "too few");
+        assert_eq!(robust_range(&[1.0; 12]), None, "no spread");
+        let mut v: Vec<f64> = (0..10).map(|i| i as f64).collect();
+        assert_eq!(robust_range(&v), None, "no outlier");
+        v.push(-100.0);
+        v.push(f64::NAN);
+        assert_eq!(robust_range(&v), Some((0.0, 9.0)));
+    }
+
+    #[test]
+    fn reference_values_are_open_circles_and_ranges_shaded_without_a_line() {
+        let p = Plot {
+            title: "ours and the paper's".into(),
+            xlabel: "rho_S (1/um^2)".into(),
+            ylabel: "E (MPa)".into(),
+            series: vec![
+                Series {
+                    label: "paper".into(),
+                    points: vec![(50.0, 30.0), (100.0, 60.0)],
+                    style: Style::Hollow,
+                    quoted: true,
+                    ..Default::default()
+                },
+                Series {
+                    label: "paper range".into(),
+                    points: vec![(90.0, f64::NAN), (110.0, f64::NAN)],
+                    bounds: vec![(20.0, 65.0), (20.0, 65.0)],
+                    style: Style::Span,
+                    quoted: true,
+                },
+                // Ours: ten values near 1 and one far out.
+                Series {
+                    label: "ours".into(),
+                    points: (0..10)
+                        .map(|i| (50.0 + 5.0 * i as f64, 1.0 + 0.1 * i as f64))
+                        .chain([(80.0, 1.0e4)])
+                        .collect(),
+                    style: Style::Points,
+                    ..Default::default()
+                },
+            ],
+            ..Default::default()
+        };
+        let svg = p.render();
+        assert_eq!(svg.matches(r##"fill="none" stroke="#1f77b4""##).count(), 2);
+        assert_eq!(svg.matches("<polygon").count(), 1);
+        assert!(!svg.contains("<polyline"));
+        // The quoted values set the axis with ours (20 to 65 and 1 to 1.9 are inside it),
+        // never judged outliers themselves; our 1e4 is one (clipped and marked).
+        let labels = y_tick_labels(&svg);
+        let (lo, hi): (f64, f64) = (
+            labels[0].parse().unwrap(),
+            labels.last().unwrap().parse().unwrap(),
+        );
+        assert!(lo <= 1.0 && (60.0..1000.0).contains(&hi), "{labels:?}");
+        assert!(svg.contains("1 above the axis, up to 10000"), "{svg}");
     }
 
     #[test]
