@@ -12,6 +12,35 @@ use std::time::{Duration, Instant};
 use turfsim::campaign::Store;
 use turfsim::campaign::store::JobState;
 
+/// What every test campaign file starts with: `[campaign]` (its name), `[grid]` (densities,
+/// angles and the `sampling` lines after them, as written) and `[turf]`: 8 tubes of
+/// `elements` elements of 0.1 um on a 1 um walk step.
+fn campaign_head(
+    name: &str,
+    densities: &str,
+    angles: &str,
+    sampling: &str,
+    elements: u32,
+) -> String {
+    format!(
+        r#"
+[campaign]
+name = "{name}"
+
+[grid]
+seed_density_per_um2 = {densities}
+cone_angle = {angles}
+{sampling}
+
+[turf]
+n_tubes = 8
+elements_per_tube = {elements}
+element_length_um = 0.1
+walk_step_um = 1.0
+"#
+    )
+}
+
 /// A small campaign for the fake executor (`TURFSIM_EXECUTOR=fake`): 8 tubes of 6
 /// elements, a 1 ns step, compression at 1 m/s, a checkpoint every 24 steps, `sigma_b`
 /// wanted. [`FakeCampaign::toml`] writes it; the fields are what the tests vary.
@@ -60,22 +89,9 @@ impl FakeCampaign<'_> {
             keep,
             tail,
         } = self;
+        let head = campaign_head(name, densities, angles, sampling, 6);
         format!(
-            r#"
-[campaign]
-name = "{name}"
-
-[grid]
-seed_density_per_um2 = {densities}
-cone_angle = {angles}
-{sampling}
-
-[turf]
-n_tubes = 8
-elements_per_tube = 6
-element_length_um = 0.1
-walk_step_um = 1.0
-
+            r#"{head}
 [model]
 time_step_us = 0.001
 
@@ -131,22 +147,9 @@ impl PhysicsCampaign<'_> {
         let compress = compress_speed
             .map(|v| format!("[compress]\nspeed_um_per_us = {v}\n\n"))
             .unwrap_or_default();
+        let head = campaign_head(name, densities, r#"["pi/3"]"#, "realizations = 1", 16);
         format!(
-            r#"
-[campaign]
-name = "{name}"
-
-[grid]
-seed_density_per_um2 = {densities}
-cone_angle = ["pi/3"]
-realizations = 1
-
-[turf]
-n_tubes = 8
-elements_per_tube = 16
-element_length_um = 0.1
-walk_step_um = 1.0
-
+            r#"{head}
 [relax]
 time_us = {relax_time_us}
 
