@@ -31,6 +31,7 @@
 //! checkpoint. A task that finds its `task.json` taken over by a newer submission does
 //! nothing.
 
+mod error;
 pub mod ledger;
 pub mod manifest;
 pub mod options;
@@ -42,8 +43,7 @@ use std::collections::BTreeSet;
 use std::path::{Path, PathBuf};
 use std::time::{Duration, Instant};
 
-use anyhow::{Context, bail};
-
+pub use self::error::SlurmError;
 use self::ledger::TaskRow;
 use self::manifest::{Manifest, TASK_FORMAT, TaskSpec, manifest_path, task_path};
 use self::options::SlurmSettings;
@@ -88,15 +88,27 @@ pub struct CollectReport {
     pub open: u64,
 }
 
-fn absolute(p: &Path) -> anyhow::Result<PathBuf> {
-    std::fs::canonicalize(p).with_context(|| format!("resolving {}", p.display()))
+fn absolute(p: &Path) -> Result<PathBuf, SlurmError> {
+    std::fs::canonicalize(p).map_err(|cause| SlurmError::Fs {
+        what: "resolving",
+        path: p.to_path_buf(),
+        cause,
+    })
+}
+
+fn create_dir(dir: &Path) -> Result<(), SlurmError> {
+    std::fs::create_dir_all(dir).map_err(|cause| SlurmError::Fs {
+        what: "creating",
+        path: dir.to_path_buf(),
+        cause,
+    })
 }
 
 /// The turfsim binary the tasks run: `[slurm] turfsim`, else this one.
-pub fn turfsim_binary(settings: &SlurmSettings) -> anyhow::Result<PathBuf> {
+pub fn turfsim_binary(settings: &SlurmSettings) -> Result<PathBuf, SlurmError> {
     match &settings.turfsim {
         Some(p) => Ok(PathBuf::from(p)),
-        None => absolute(&std::env::current_exe().context("finding this turfsim binary")?),
+        None => absolute(&std::env::current_exe().map_err(SlurmError::CurrentExe)?),
     }
 }
 
@@ -106,10 +118,9 @@ fn write_files(
     r: &ledger::Reservation,
     settings: &SlurmSettings,
     bin: &Path,
-) -> anyhow::Result<PathBuf> {
+) -> Result<PathBuf, SlurmError> {
     let dir = submission_dir(root, r.submission);
-    std::fs::create_dir_all(dir.join("logs"))
-        .with_context(|| format!("creating {}", dir.display()))?;
+    create_dir(&dir.join("logs"))?;
     let mut list = String::new();
     for j in &r.jobs {
         list.push_str(&j.job_id);
@@ -125,8 +136,7 @@ fn write_files(
             checkpoints: j.checkpoints.clone(),
         };
         let p = task_path(root, &j.job_id);
-        std::fs::create_dir_all(p.parent().expect("job folder"))
-            .with_context(|| format!("creating the folder of {}", p.display()))?;
+        create_dir(p.parent().expect("job folder"))?;
         spec.write(&p)?;
     }
     ckpt::write_bytes_atomic(&tasks_path(root, r.submission), list.as_bytes())?;
@@ -141,7 +151,7 @@ fn write_files(
         executor: executor.as_deref().filter(|e| !e.is_empty()),
         settings,
     })
-    .map_err(anyhow::Error::msg)?;
+    .map_err(SlurmError::Script)?;
     let script = dir.join("submit.sbatch");
     ckpt::write_bytes_atomic(&script, text.as_bytes())?;
     Ok(script)
@@ -158,13 +168,11 @@ pub fn submit(
     retry_failed: bool,
     cli: &dyn SlurmCli,
     executor: &str,
-) -> anyhow::Result<(CollectReport, Vec<Submitted>)> {
-    settings
-        .validate()
-        .map_err(|m| anyhow::anyhow!("[slurm] {m}"))?;
+) -> Result<(CollectReport, Vec<Submitted>), SlurmError> {
+    settings.validate().map_err(SlurmError::Settings)?;
     let report = collect(store, cli)?;
     let root = absolute(&store.root())?;
-    script::check_directive_path(&root).map_err(anyhow::Error::msg)?;
+    script::check_directive_path(&root).map_err(SlurmError::Script)?;
     let bin = turfsim_binary(settings)?;
     // Indices 0 to MaxArraySize - 1: at most MaxArraySize tasks in one array.
     let max = cli
@@ -177,19 +185,22 @@ pub fn submit(
         let script = match write_files(&root, campaign, &r, settings, &bin) {
             Ok(s) => s,
             Err(e) => {
-                store.slurm_refused(r.submission, &format!("{e:#}"))?;
-                return Err(e.context(format!("preparing submission {}", r.submission)));
+                store.slurm_refused(r.submission, &e.to_string())?;
+                return Err(SlurmError::Prepare {
+                    submission: r.submission,
+                    cause: Box::new(e),
+                });
             }
         };
         let answer = match cli.sbatch(&script) {
             Ok(a) => a,
             Err(e) => {
                 store.slurm_refused(r.submission, &e)?;
-                bail!(
-                    "sbatch refused submission {} ({}): {e}\nits jobs are free again; nothing else changed",
-                    r.submission,
-                    script.display()
-                );
+                return Err(SlurmError::Refused {
+                    submission: r.submission,
+                    script,
+                    why: e,
+                });
             }
         };
         let (id, cluster) = match answer.split_once(';') {
@@ -201,7 +212,7 @@ pub fn submit(
                 r.submission,
                 &format!("unexpected sbatch answer {answer:?}"),
             )?;
-            bail!("sbatch answered {answer:?}, not a job id");
+            return Err(SlurmError::BadAnswer(answer));
         }
         store.slurm_submitted(r.submission, &id, cluster.as_deref())?;
         out.push(Submitted {
@@ -223,10 +234,8 @@ pub fn dry_run(
     campaign: &str,
     settings: &SlurmSettings,
     retry_failed: bool,
-) -> anyhow::Result<(String, Vec<String>)> {
-    settings
-        .validate()
-        .map_err(|m| anyhow::anyhow!("[slurm] {m}"))?;
+) -> Result<(String, Vec<String>), SlurmError> {
+    settings.validate().map_err(SlurmError::Settings)?;
     let ids = store.slurm_runnable(campaign, retry_failed)?;
     let root = absolute(&store.root())?;
     let next: i64 = store
@@ -250,7 +259,7 @@ pub fn dry_run(
         executor: executor.as_deref().filter(|e| !e.is_empty()),
         settings,
     })
-    .map_err(anyhow::Error::msg)?;
+    .map_err(SlurmError::Script)?;
     Ok((text, ids))
 }
 
@@ -265,7 +274,7 @@ fn read_manifest(root: &Path, t: &TaskRow, notes: &mut Vec<String>) -> Option<Ma
 }
 
 /// Merge what the tasks wrote and what Slurm says into the ledger (see the module docs).
-pub fn collect(store: &mut Store, cli: &dyn SlurmCli) -> anyhow::Result<CollectReport> {
+pub fn collect(store: &mut Store, cli: &dyn SlurmCli) -> Result<CollectReport, SlurmError> {
     let root = store.root();
     let mut rep = CollectReport::default();
     // A submitting process that died between reserving and recording sbatch's answer:
@@ -348,7 +357,7 @@ pub fn collect_until_done(
     poll: Duration,
     timeout: Option<Duration>,
     say: &mut dyn FnMut(&str),
-) -> anyhow::Result<CollectReport> {
+) -> Result<CollectReport, SlurmError> {
     let t0 = Instant::now();
     let mut last = String::new();
     loop {
@@ -376,11 +385,10 @@ pub fn collect_until_done(
         if let Some(limit) = timeout
             && t0.elapsed() >= limit
         {
-            bail!(
-                "{} Slurm task(s) still open after {:.0} s",
-                rep.open,
-                limit.as_secs_f64()
-            );
+            return Err(SlurmError::StillOpen {
+                open: rep.open,
+                secs: limit.as_secs_f64(),
+            });
         }
         std::thread::sleep(poll);
     }

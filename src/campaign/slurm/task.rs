@@ -18,7 +18,7 @@ use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::sync::atomic::{AtomicUsize, Ordering};
 
-use anyhow::{Context, bail};
+use super::error::SlurmError;
 
 use super::manifest::{
     MANIFEST_FORMAT, Manifest, ManifestCheckpoint, SlurmIds, StageProgress, TaskSpec, TaskState,
@@ -45,17 +45,19 @@ pub enum TaskOutcome {
 }
 
 /// Signals that ask a task to stop, and the flag they set (the signal number).
-pub fn install_stop_signals() -> anyhow::Result<Arc<AtomicUsize>> {
+pub fn install_stop_signals() -> Result<Arc<AtomicUsize>, SlurmError> {
     use signal_hook::consts::{SIGINT, SIGTERM, SIGUSR1};
     let flag = Arc::new(AtomicUsize::new(0));
     // A second SIGTERM/SIGINT while the first is pending exits at once.
     let first = Arc::new(std::sync::atomic::AtomicBool::new(false));
     for sig in [SIGTERM, SIGINT] {
-        signal_hook::flag::register_conditional_shutdown(sig, 1, first.clone())?;
-        signal_hook::flag::register(sig, first.clone())?;
+        signal_hook::flag::register_conditional_shutdown(sig, 1, first.clone())
+            .map_err(SlurmError::Signals)?;
+        signal_hook::flag::register(sig, first.clone()).map_err(SlurmError::Signals)?;
     }
     for sig in [SIGUSR1, SIGTERM, SIGINT] {
-        signal_hook::flag::register_usize(sig, flag.clone(), sig as usize)?;
+        signal_hook::flag::register_usize(sig, flag.clone(), sig as usize)
+            .map_err(SlurmError::Signals)?;
     }
     Ok(flag)
 }
@@ -72,16 +74,22 @@ pub fn signal_name(n: usize) -> String {
 }
 
 /// The job id on line `index` (0-based) of `slurm/<submission>/tasks.txt`.
-pub fn job_of(root: &Path, submission: i64, index: u32) -> anyhow::Result<String> {
+pub fn job_of(root: &Path, submission: i64, index: u32) -> Result<String, SlurmError> {
     let list = tasks_path(root, submission);
-    let text =
-        std::fs::read_to_string(&list).with_context(|| format!("reading {}", list.display()))?;
+    let text = std::fs::read_to_string(&list).map_err(|cause| SlurmError::Fs {
+        what: "reading",
+        path: list.clone(),
+        cause,
+    })?;
     let id = text
         .lines()
         .nth(index as usize)
         .map(str::trim)
         .filter(|l| !l.is_empty())
-        .with_context(|| format!("{}: no line for task index {index}", list.display()))?;
+        .ok_or_else(|| SlurmError::Task {
+            path: list.clone(),
+            why: format!("no line for task index {index}"),
+        })?;
     Ok(id.to_string())
 }
 
@@ -190,7 +198,7 @@ pub fn run_task(
     threads: usize,
     exec: &dyn StageExecutor,
     stop: &AtomicUsize,
-) -> anyhow::Result<TaskOutcome> {
+) -> Result<TaskOutcome, SlurmError> {
     let (id, tp, spec) = read_task(root, submission, index)?;
     if spec.submission != submission {
         return Ok(TaskOutcome::Superseded(format!(
@@ -269,30 +277,35 @@ fn read_task(
     root: &Path,
     submission: i64,
     index: u32,
-) -> anyhow::Result<(String, PathBuf, TaskSpec)> {
+) -> Result<(String, PathBuf, TaskSpec), SlurmError> {
     let id = job_of(root, submission, index)?;
     let tp = task_path(root, &id);
-    let spec = TaskSpec::read(&tp)?.with_context(|| format!("{}: missing", tp.display()))?;
+    let task = |why: String| SlurmError::Task {
+        path: tp.clone(),
+        why,
+    };
+    let spec = TaskSpec::read(&tp)?.ok_or_else(|| task("missing".into()))?;
     if spec.job_id != id {
-        bail!(
-            "{}: is for job {}, tasks.txt says {id}",
-            tp.display(),
+        return Err(task(format!(
+            "is for job {}, tasks.txt says {id}",
             spec.job_id
-        );
+        )));
     }
     Ok((id, tp, spec))
 }
 
 /// The task's parameters hash to its job's id: this binary is the one that planned the job.
-fn check_identity(tp: &Path, id: &str, spec: &TaskSpec) -> anyhow::Result<()> {
+fn check_identity(tp: &Path, id: &str, spec: &TaskSpec) -> Result<(), SlurmError> {
     let identity = identity::identity(&spec.params);
     if identity.id != id {
-        bail!(
-            "{}: the parameters hash to {}, not to the job id {id}: this turfsim ({}) is not the one that planned the job; set [slurm] turfsim to a matching binary",
-            tp.display(),
-            short(&identity.id),
-            identity::MODEL_VERSION
-        );
+        return Err(SlurmError::Task {
+            path: tp.to_path_buf(),
+            why: format!(
+                "the parameters hash to {}, not to the job id {id}: this turfsim ({}) is not the one that planned the job; set [slurm] turfsim to a matching binary",
+                short(&identity.id),
+                identity::MODEL_VERSION
+            ),
+        });
     }
     Ok(())
 }
@@ -385,10 +398,10 @@ fn task_outcome(
     }
 }
 
-fn job_error(e: JobError) -> anyhow::Error {
+fn job_error(e: JobError) -> SlurmError {
     match e {
-        JobError::Job(m) | JobError::Interrupted(m) => anyhow::anyhow!(m),
-        JobError::LeaseLost => anyhow::anyhow!("lease lost"),
-        JobError::Engine(e) => anyhow::Error::new(e),
+        JobError::Job(m) | JobError::Interrupted(m) => SlurmError::Job(m),
+        JobError::LeaseLost => SlurmError::Job("lease lost".into()),
+        JobError::Engine(e) => SlurmError::Engine(e),
     }
 }
