@@ -85,6 +85,10 @@ pub struct JobArgs {
     /// bending energy at three consecutive samples) if it holds before --relax.
     #[arg(long)]
     pub until_equilibrium: bool,
+    /// Constraint tolerance of the relaxation and compression, max |c| / L_e (default: the
+    /// model's 1e-10; the generated turf is the same either way): run time against error.
+    #[arg(long)]
+    pub constraint_tol: Option<f64>,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -294,6 +298,12 @@ fn bench_timestep(a: TimestepArgs) -> anyhow::Result<()> {
 
 /// `bench job`: wall time of one whole job per stage.
 fn bench_job(a: JobArgs) -> anyhow::Result<()> {
+    if let Some(tol) = a.constraint_tol {
+        anyhow::ensure!(
+            tol > 0.0 && tol.is_finite(),
+            "--constraint-tol must be > 0 (got {tol})"
+        );
+    }
     anyhow::ensure!(
         a.cone_angle > 0.0 && a.cone_angle <= 180.0,
         "--cone-angle must be in (0, 180] degrees"
@@ -310,6 +320,7 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         threads: a.threads,
         skin_um: a.skin_nm.map(|nm| nm * 1e-3),
         until_equilibrium: a.until_equilibrium,
+        constraint_tol: a.constraint_tol,
     };
     let rows = bench::job_time(&spec)?;
     if a.json {

@@ -192,6 +192,79 @@ pub struct NeighbourList {
     cell_mid: Vec<[f64; 4]>,
 }
 
+/// Midpoint of segment s (nodes s and s + 1).
+#[inline]
+fn seg_mid(pos: &[Vec3], s: usize) -> Vec3 {
+    (pos[s] + pos[s + 1]) * 0.5
+}
+
+/// The cells of one build: at least `h` = r_list + half the longest element on a side,
+/// `nx` x `ny` across the periodic cell (positions wrapped into it) and `nz` from the
+/// lowest segment midpoint up.
+#[derive(Debug, Clone, Copy)]
+struct Grid {
+    cell: [f64; 2],
+    h: f64,
+    nx: usize,
+    ny: usize,
+    nz: usize,
+    hx: f64,
+    hy: f64,
+    zmin: f64,
+}
+
+impl Grid {
+    fn new(layout: &Layout, pos: &[Vec3], segs: &[u32], cell: [f64; 2], r_list: f64) -> Grid {
+        let le_max = layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
+        // The caller checked the cell against super::min_cell_side_um (2 h at most).
+        let h = r_list + 0.5 * le_max;
+        let nx = ((cell[0] / h).floor() as usize).max(1);
+        let ny = ((cell[1] / h).floor() as usize).max(1);
+        let (zmin, zmax) = segs
+            .iter()
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| {
+                let z = seg_mid(pos, s as usize).z;
+                (a.min(z), b.max(z))
+            });
+        let nz = if segs.is_empty() {
+            1
+        } else {
+            (((zmax - zmin) / h).floor() as usize)
+                .saturating_add(1)
+                .min(1 << 20)
+        };
+        Grid {
+            cell,
+            h,
+            nx,
+            ny,
+            nz,
+            hx: cell[0] / nx as f64,
+            hy: cell[1] / ny as f64,
+            zmin,
+        }
+    }
+
+    /// The cell (ix, iy, iz) of a point (wrapped in x and y, clamped in z).
+    fn cell_of(&self, p: Vec3) -> (usize, usize, usize) {
+        let (wx, wy) = (wrap(p.x, self.cell[0]), wrap(p.y, self.cell[1]));
+        let ix = ((wx / self.hx) as isize).clamp(0, self.nx as isize - 1) as usize;
+        let iy = ((wy / self.hy) as isize).clamp(0, self.ny as isize - 1) as usize;
+        let fz = ((p.z - self.zmin) / self.h).floor();
+        let iz = if fz.is_nan() || fz < 0.0 {
+            0
+        } else {
+            (fz as usize).min(self.nz - 1)
+        };
+        (ix, iy, iz)
+    }
+
+    /// Flat index of a cell.
+    fn flat(&self, c: (usize, usize, usize)) -> usize {
+        (c.2 * self.ny + c.1) * self.nx + c.0
+    }
+}
+
 impl NeighbourList {
     /// Does the list need rebuilding for these positions and parameters?
     pub fn stale(&self, pos: &[Vec3], key: ([f64; 2], f64, f64, SearchMode), skin: f64) -> bool {
@@ -206,78 +279,67 @@ impl NeighbourList {
 
     /// Rebuild from the current node positions.
     pub fn build(&mut self, layout: &Layout, pos: &[Vec3], key: ([f64; 2], f64, f64, SearchMode)) {
-        let (cell, r_list, self_excl, mode) = key;
-        let n = pos.len();
-        let r_list2 = r_list * r_list;
-        let segs: Vec<u32> = (0..n)
+        let (cell, r_list, _, mode) = key;
+        let segs: Vec<u32> = (0..pos.len())
             .filter(|&g| layout.is_segment(g))
             .map(|g| g as u32)
             .collect();
-        let mid = |s: usize| (pos[s] + pos[s + 1]) * 0.5;
-
-        // Cell list over segment midpoints (wrapped into the cell in x and y).
-        let le_max = layout.elem_len.iter().fold(0.0f64, |m, &l| m.max(l));
-        // The caller checked the cell against super::min_cell_side_um (2 h at most).
-        let h = r_list + 0.5 * le_max;
-        let nx = ((cell[0] / h).floor() as usize).max(1);
-        let ny = ((cell[1] / h).floor() as usize).max(1);
-        let (hx, hy) = (cell[0] / nx as f64, cell[1] / ny as f64);
-        let (zmin, zmax) = segs
-            .iter()
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &s| {
-                let z = mid(s as usize).z;
-                (a.min(z), b.max(z))
-            });
-        let nz = if segs.is_empty() {
-            1
-        } else {
-            (((zmax - zmin) / h).floor() as usize)
-                .saturating_add(1)
-                .min(1 << 20)
-        };
-        let cell_of = |p: Vec3| -> (usize, usize, usize) {
-            let (wx, wy) = (wrap(p.x, cell[0]), wrap(p.y, cell[1]));
-            let ix = ((wx / hx) as isize).clamp(0, nx as isize - 1) as usize;
-            let iy = ((wy / hy) as isize).clamp(0, ny as isize - 1) as usize;
-            let fz = ((p.z - zmin) / h).floor();
-            let iz = if fz.is_nan() || fz < 0.0 {
-                0
-            } else {
-                (fz as usize).min(nz - 1)
-            };
-            (ix, iy, iz)
-        };
-        let flat = |c: (usize, usize, usize)| (c.2 * ny + c.1) * nx + c.0;
+        let grid = Grid::new(layout, pos, &segs, cell, r_list);
         if mode == SearchMode::CellList {
-            let n_cells = nx * ny * nz;
-            self.cell_start.clear();
-            self.cell_start.resize(n_cells + 1, 0);
-            for &s in &segs {
-                self.cell_start[flat(cell_of(mid(s as usize))) + 1] += 1;
-            }
-            for c in 0..n_cells {
-                self.cell_start[c + 1] += self.cell_start[c];
-            }
-            self.cell_items.clear();
-            self.cell_items.resize(segs.len(), 0);
-            self.cell_mid.clear();
-            self.cell_mid.resize(segs.len(), [0.0; 4]);
-            let mut fill = self.cell_start.clone();
-            for &s in &segs {
-                let m = mid(s as usize);
-                let c = flat(cell_of(m));
-                let half = 0.5 * (pos[s as usize + 1] - pos[s as usize]).norm();
-                let rad = r_list + half + 1e-9;
-                self.cell_items[fill[c]] = s;
-                self.cell_mid[fill[c]] = [wrap(m.x, cell[0]), wrap(m.y, cell[1]), m.z, rad * rad];
-                fill[c] += 1;
-            }
+            self.bin_segments(&grid, pos, &segs, r_list);
         }
+        self.search(layout, pos, &segs, &grid, key);
+        self.gather(pos, key);
+    }
 
+    /// Sort the segments into the cells of `grid` by midpoint (counting sort: cell order,
+    /// then segment order), with each midpoint wrapped into the cell and the squared
+    /// radius within which a node may be a candidate of the segment.
+    fn bin_segments(&mut self, grid: &Grid, pos: &[Vec3], segs: &[u32], r_list: f64) {
+        let n_cells = grid.nx * grid.ny * grid.nz;
+        self.cell_start.clear();
+        self.cell_start.resize(n_cells + 1, 0);
+        for &s in segs {
+            self.cell_start[grid.flat(grid.cell_of(seg_mid(pos, s as usize))) + 1] += 1;
+        }
+        for c in 0..n_cells {
+            self.cell_start[c + 1] += self.cell_start[c];
+        }
+        self.cell_items.clear();
+        self.cell_items.resize(segs.len(), 0);
+        self.cell_mid.clear();
+        self.cell_mid.resize(segs.len(), [0.0; 4]);
+        let mut fill = self.cell_start.clone();
+        let cell = grid.cell;
+        for &s in segs {
+            let m = seg_mid(pos, s as usize);
+            let c = grid.flat(grid.cell_of(m));
+            let half = 0.5 * (pos[s as usize + 1] - pos[s as usize]).norm();
+            let rad = r_list + half + 1e-9;
+            self.cell_items[fill[c]] = s;
+            self.cell_mid[fill[c]] = [wrap(m.x, cell[0]), wrap(m.y, cell[1]), m.z, rad * rad];
+            fill[c] += 1;
+        }
+    }
+
+    /// The candidates of every node, per chunk of `CHUNK` nodes in parallel into
+    /// `chunk_out` (each node's sorted by segment).
+    fn search(
+        &mut self,
+        layout: &Layout,
+        pos: &[Vec3],
+        segs: &[u32],
+        grid: &Grid,
+        key: ([f64; 2], f64, f64, SearchMode),
+    ) {
+        let (cell, r_list, self_excl, mode) = key;
+        let n = pos.len();
+        let r_list2 = r_list * r_list;
         let n_chunks = n.div_ceil(CHUNK);
         self.chunk_out.resize_with(n_chunks, Default::default);
         let (cell_start, cell_items, cell_mid) =
             (&self.cell_start, &self.cell_items, &self.cell_mid);
+        let (nx, ny, nz) = (grid.nx, grid.ny, grid.nz);
         self.chunk_out
             .par_iter_mut()
             .enumerate()
@@ -292,7 +354,7 @@ impl NeighbourList {
                         let Some(flags) = static_rule(layout, g, s, self_excl) else {
                             return;
                         };
-                        let shift = image_shift(mid(s), a, cell);
+                        let shift = image_shift(seg_mid(pos, s), a, cell);
                         let d2 = point_segment_dist2(
                             a,
                             shifted(pos[s], shift),
@@ -308,19 +370,19 @@ impl NeighbourList {
                     };
                     match mode {
                         SearchMode::AllPairs => {
-                            for &s in &segs {
+                            for &s in segs {
                                 consider(s as usize, out);
                             }
                         }
                         SearchMode::CellList => {
-                            let (ix, iy, iz) = cell_of(a);
+                            let (ix, iy, iz) = grid.cell_of(a);
                             cells.clear();
                             let xs = neighbours(ix, nx);
                             let ys = neighbours(iy, ny);
                             for z in iz.saturating_sub(1)..=(iz + 1).min(nz - 1) {
                                 for &y in ys.iter().flatten() {
                                     for &x in xs.iter().flatten() {
-                                        cells.push(flat((x, y, z)));
+                                        cells.push(grid.flat((x, y, z)));
                                     }
                                 }
                             }
@@ -355,9 +417,13 @@ impl NeighbourList {
                     counts.push(out.len() - first);
                 }
             });
+    }
 
+    /// Concatenate the chunks' candidates in node order and record what the list was built
+    /// for.
+    fn gather(&mut self, pos: &[Vec3], key: ([f64; 2], f64, f64, SearchMode)) {
         self.offsets.clear();
-        self.offsets.reserve(n + 1);
+        self.offsets.reserve(pos.len() + 1);
         self.offsets.push(0);
         self.cands.clear();
         for (counts, out) in &self.chunk_out {

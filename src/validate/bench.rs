@@ -12,6 +12,17 @@ use crate::integrate::leapfrog::{StepConfig, TubeWork, advance_tube, project_to_
 use crate::integrate::{EndLoads, StepError};
 use crate::model::{ElementMatrices, ModelParams, Tube, Vec3};
 
+/// Why a benchmark that simulates a turf could not run.
+#[derive(Debug, thiserror::Error)]
+pub enum BenchError {
+    /// The turf could not be generated.
+    #[error("generating the benchmark turf: {0}")]
+    Turf(#[from] crate::turf::TurfError),
+    /// A step of the benchmark scene failed.
+    #[error("simulating the benchmark scene: {0}")]
+    Sim(#[from] crate::sim::SimError),
+}
+
 /// One row of the stepping benchmark.
 #[derive(Debug, Clone, Serialize)]
 pub struct StepBench {
@@ -323,7 +334,7 @@ pub fn forest_speed(
     elements: usize,
     steps: u64,
     threads: usize,
-) -> anyhow::Result<ForestBench> {
+) -> Result<ForestBench, BenchError> {
     let p = ModelParams::default();
     let mut spec = crate::turf::TurfSpec::new(tubes, 50.0, PI / 3.0, 1);
     spec.elements_per_tube = elements;
@@ -379,7 +390,7 @@ pub fn timestep_study(
     elements: usize,
     dts_ps: &[f64],
     threads: usize,
-) -> anyhow::Result<Vec<TimestepRow>> {
+) -> Result<Vec<TimestepRow>, BenchError> {
     use crate::sim::stages::{finish, start_compress, start_relax};
     use crate::sim::{CompressSettings, Engine, RelaxSettings};
     let p = ModelParams::default();
@@ -479,11 +490,13 @@ pub struct JobBenchSpec {
     pub skin_um: Option<f64>,
     /// End the relaxation early at the equilibrium criterion (`RelaxSettings`), opt-in.
     pub until_equilibrium: bool,
+    /// Constraint tolerance on max |c| / L_e (None: the model's default, 1e-10).
+    pub constraint_tol: Option<f64>,
 }
 
 /// Run one job the way a campaign does (generate, relax, compress, analyse; default model,
 /// sampling and snapshots), timing each stage, and return a row per stage.
-pub fn job_time(j: &JobBenchSpec) -> anyhow::Result<Vec<JobStageRow>> {
+pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
     use crate::sim::stages::{finish, start_compress, start_relax};
     use crate::sim::{CompressSettings, Engine, RelaxSettings};
     let p = ModelParams::default();
@@ -501,8 +514,12 @@ pub fn job_time(j: &JobBenchSpec) -> anyhow::Result<Vec<JobStageRow>> {
         list_builds: 0,
     };
     let start = Instant::now();
-    let (scene, _) = crate::turf::generate(&spec, &p)?;
+    let (mut scene, _) = crate::turf::generate(&spec, &p)?;
     rows.push(idle("generate", start.elapsed().as_secs_f64()));
+    // The tolerance of the dynamics only: the generated turf is the default's.
+    if let Some(tol) = j.constraint_tol {
+        scene.params.constraint_tol = tol;
+    }
     let relax = RelaxSettings {
         time_us: j.relax_us,
         until_equilibrium: j.until_equilibrium,
