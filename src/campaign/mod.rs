@@ -25,6 +25,7 @@ pub mod physics;
 pub mod plan;
 pub mod progress;
 pub mod report;
+mod report_common;
 mod report_compression;
 mod report_variants;
 pub mod slurm;

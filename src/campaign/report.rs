@@ -14,12 +14,13 @@ use std::path::{Path, PathBuf};
 
 use super::ckpt;
 use super::identity::MODEL_VERSION;
-use super::job::JobParams;
+pub use super::report_common::JobResult;
+use super::report_common::{PAPER_EQ19, f, t_pm, table_head};
 use super::store::{CampaignJob, JobState, Store, StoreError};
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
-use crate::analysis::{TurfStats, turf_stats};
+use crate::analysis::turf_stats;
 use crate::contact::count_contacts;
 use crate::io::figures::{energies_plot, side_view};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
@@ -77,30 +78,6 @@ pub enum ReportError {
         /// What failed.
         cause: crate::io::IoError,
     },
-}
-
-/// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).
-pub(super) const PAPER_EQ19: (f64, f64) = (2.22, 1.29);
-
-/// One finished job's results.
-#[derive(Debug, Clone)]
-pub struct JobResult {
-    /// Job id (blake3 hex).
-    pub id: String,
-    /// Its parameters.
-    pub params: JobParams,
-    /// (stage, content hash) of every stage result used.
-    pub hashes: Vec<(StageKind, String)>,
-    /// Statistics of the generated turf.
-    pub before: TurfStats,
-    /// Statistics of the relaxed turf.
-    pub after: Option<TurfStats>,
-    /// Connectivity of the relaxed turf, 1/um.
-    pub gamma: Option<f64>,
-    /// Relaxation state (series).
-    pub relax: Option<StageState>,
-    /// Compression state and its measurements.
-    pub compress: Option<(StageState, Measurements)>,
 }
 
 fn load_stage(
@@ -179,24 +156,6 @@ pub fn collect(
     Ok((out, missing))
 }
 
-fn f(v: f64, d: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.d$}")
-    } else {
-        "-".to_string()
-    }
-}
-
-/// `mean +- half-width` of an interval, or the mean alone when it has no interval.
-pub(super) fn t_pm(iv: &crate::analysis::ensemble::Interval, d: usize) -> String {
-    let h = 0.5 * (iv.hi - iv.lo);
-    if h.is_finite() {
-        format!("{} +- {}", f(iv.mean, d), f(h, d))
-    } else {
-        f(iv.mean, d)
-    }
-}
-
 /// Value with its standard error, or the value alone when the error is undefined.
 fn pm(v: f64, se: f64, d: usize) -> String {
     if se.is_finite() {
@@ -204,14 +163,6 @@ fn pm(v: f64, se: f64, d: usize) -> String {
     } else {
         f(v, d)
     }
-}
-
-/// A Markdown table's head: the header row `head` (`| a | b |`) and its separator row, one
-/// `---|` per column.
-pub(super) fn table_head(md: &mut String, head: &str) {
-    let columns = head.matches('|').count().saturating_sub(1);
-    let _ = writeln!(md, "{head}");
-    let _ = writeln!(md, "|{}", "---|".repeat(columns));
 }
 
 /// A paper value, or "-" where the paper gives none.

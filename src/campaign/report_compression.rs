@@ -13,7 +13,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report::{JobResult, PAPER_EQ19, table_head};
+use super::report_common::{JobResult, PAPER_EQ19, table_head};
 use crate::analysis::ensemble::{Interval, diff_interval, fit_interval, interval, seed_for};
 use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
 use crate::io::svg::{Plot, Series, Style};

@@ -17,7 +17,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report::{JobResult, t_pm};
+use super::report_common::{JobResult, t_pm};
 use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval};
 
 /// Names of the variants in the order their first jobs were planned (the first is the
