@@ -1,30 +1,35 @@
-//! Ensemble statistics: a mean with a bootstrap confidence interval, and bootstrap intervals
-//! of the coefficients of a straight-line fit over a fixed design of grid points.
+//! Ensemble statistics: a mean with a Student-t confidence interval, the difference of two
+//! means with Welch's interval, and bootstrap intervals of the coefficients of a
+//! straight-line fit over a fixed design of grid points.
 //!
 //! A campaign runs several realizations (turf seeds) of each parameter point; a report
 //! quotes a measured quantity as the ensemble mean with a 95 % interval, because a handful
-//! of realizations says little about the spread and nothing about its shape. The bootstrap
-//! makes no normality assumption about the quantity.
+//! of realizations says little about the spread and nothing about its shape.
 //!
 //! Definitions:
 //! - `n`: the number of finite values (non-finite values, a failed measurement's NaN, are
 //!   excluded before anything is computed);
 //! - `mean`: the arithmetic mean, summed in input order;
 //! - `std`: the sample standard deviation, with n - 1 in the denominator;
-//! - bootstrap: [`BOOTSTRAP_RESAMPLES`] resamples of size n drawn with replacement; the
-//!   statistic (the mean, or the fitted coefficients) is recomputed on each;
-//! - `lo`, `hi`: the 95 % *percentile* interval, the 2.5 % and 97.5 % quantiles of the
-//!   resampled statistic. Quantile rule: sort the B values with `f64::total_cmp` and, for
-//!   probability p, interpolate linearly between the order statistics at the zero-based
-//!   positions floor(h) and floor(h) + 1, h = (B - 1) p (Hyndman and Fan's type 7, numpy's
-//!   default "linear"); symmetric in p and 1 - p.
+//! - [`t_interval`], the interval of an ensemble mean everywhere in the reports and in the
+//!   adaptive-ensemble rule: mean +- t(0.975, n-1) sd / sqrt(n). It assumes normality of
+//!   the mean but, unlike the percentile bootstrap, does not shrink at small n;
+//! - [`welch_interval`]: the same for the difference of two independent ensemble means;
+//! - bootstrap ([`fit_interval`], and [`interval`] for comparison): [`BOOTSTRAP_RESAMPLES`]
+//!   resamples of size n drawn with replacement; the statistic (the mean, or the fitted
+//!   coefficients) is recomputed on each;
+//! - `lo`, `hi` of a bootstrap: the 95 % *percentile* interval, the 2.5 % and 97.5 %
+//!   quantiles of the resampled statistic. Quantile rule: sort the B values with
+//!   `f64::total_cmp` and, for probability p, interpolate linearly between the order
+//!   statistics at the zero-based positions floor(h) and floor(h) + 1, h = (B - 1) p
+//!   (Hyndman and Fan's type 7, numpy's default "linear"); symmetric in p and 1 - p.
 //!
-//! The percentile interval of a mean is about mean +- 1.96 sd sqrt((n-1)/n) / sqrt(n): for
-//! small n it is narrower than the Student-t interval and covers a little less than 95 %
-//! (about 90 % at n = 10 for normal data). It is reported as what it is, not corrected.
-//! Where n is a handful (3 realizations of a sensitivity study), [`t_interval`] gives the
-//! Student-t interval mean +- t(0.975, n-1) sd / sqrt(n) instead, which assumes normality
-//! but does not shrink at small n.
+//! Why not the bootstrap for a mean: the percentile interval of a mean is about
+//! mean +- 1.96 sd sqrt((n-1)/n) / sqrt(n), narrower than the Student-t interval, and it
+//! covers less than 95 %: about 90 % at n = 10 and 81 % at n = 4 for normal data (tested
+//! below). An adaptive ensemble starts at 4 realizations and stops when the interval is
+//! narrow enough, so an interval that undercovers there stops it early on a lucky draw; the
+//! reports used it until 2026-12-17 (issue 12).
 //!
 //! Determinism: the resampling indices come from ChaCha8 keyed by an explicit seed (64 bits,
 //! `SeedableRng::seed_from_u64`), integers below n are drawn from `next_u64` by the
@@ -47,7 +52,8 @@ const P_LO: f64 = 0.025;
 /// Upper probability of the percentile interval.
 const P_HI: f64 = 0.975;
 
-/// A central value with its spread and a 95 % bootstrap interval (see the module header).
+/// A central value with its spread and a 95 % interval (Student-t, Welch or bootstrap: see
+/// the function that made it and the module header).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct Interval {
     /// Number of finite values (of [`fit_interval`]: number of fitted points).
@@ -58,9 +64,9 @@ pub struct Interval {
     /// Sample standard deviation, n - 1 (of [`fit_interval`]: standard deviation of the
     /// bootstrap replicates). NaN when n < 2.
     pub std: f64,
-    /// Lower end of the 95 % bootstrap percentile interval. NaN when n < 2.
+    /// Lower end of the 95 % interval. NaN when n < 2.
     pub lo: f64,
-    /// Upper end of the 95 % bootstrap percentile interval. NaN when n < 2.
+    /// Upper end of the 95 % interval. NaN when n < 2.
     pub hi: f64,
 }
 
@@ -120,7 +126,8 @@ pub fn seed_for(campaign_hash: &str, label: &str) -> u64 {
 }
 
 /// Mean, sample standard deviation and 95 % bootstrap percentile interval of the mean of the
-/// finite `values`, with [`BOOTSTRAP_RESAMPLES`] resamples keyed by `seed`.
+/// finite `values`, with [`BOOTSTRAP_RESAMPLES`] resamples keyed by `seed`. Reports use
+/// [`t_interval`] (the module header says why); this one stays for comparison.
 pub fn interval(values: &[f64], seed: u64) -> Interval {
     interval_with(values, seed, BOOTSTRAP_RESAMPLES)
 }
@@ -149,27 +156,30 @@ pub fn interval_with(values: &[f64], seed: u64, resamples: usize) -> Interval {
     }
 }
 
-/// Interval of the difference of two ensemble means, mean(a) - mean(b): each bootstrap
-/// resample draws |a| values from a and |b| from b independently, with replacement
-/// ([`BOOTSTRAP_RESAMPLES`] resamples keyed by `seed`; non-finite values excluded). `n` is
-/// the smaller of the two counts, `std` the standard error of the difference from the
-/// bootstrap; NaN parts when either side has fewer than two values.
-pub fn diff_interval(a: &[f64], b: &[f64], seed: u64) -> Interval {
+/// Interval of the difference of two ensemble means, mean(a) - mean(b), from independent
+/// samples: Welch's interval d +- t(0.975, nu) se with se = sqrt(s_a^2 / n_a + s_b^2 / n_b)
+/// and nu the Welch-Satterthwaite degrees of freedom, rounded down (t falls with nu, so
+/// rounding down widens the interval a little: conservative). Non-finite values are
+/// excluded; `n` is the smaller of the two counts and `std` the standard error se; NaN
+/// parts when either side has fewer than two values. Like [`t_interval`] it does not
+/// shrink at small n, as a percentile bootstrap of the difference does.
+pub fn welch_interval(a: &[f64], b: &[f64]) -> Interval {
     let fa: Vec<f64> = a.iter().copied().filter(|x| x.is_finite()).collect();
     let fb: Vec<f64> = b.iter().copied().filter(|x| x.is_finite()).collect();
     let mean = mean_of(&fa) - mean_of(&fb);
     let n = fa.len().min(fb.len());
     let (mut std, mut lo, mut hi) = (f64::NAN, f64::NAN, f64::NAN);
     if n >= 2 {
-        let mut rng = ChaCha8Rng::seed_from_u64(seed);
-        let mut d: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
-            .map(|_| {
-                let x = resample_mean(&fa, &mut rng);
-                x - resample_mean(&fb, &mut rng)
-            })
-            .collect();
-        std = sample_std(&d);
-        (lo, hi) = percentile_interval(&mut d);
+        let (na, nb) = (fa.len() as f64, fb.len() as f64);
+        let (va, vb) = (sample_std(&fa).powi(2) / na, sample_std(&fb).powi(2) / nb);
+        std = (va + vb).sqrt();
+        let h = if std > 0.0 {
+            let nu = (va + vb).powi(2) / (va * va / (na - 1.0) + vb * vb / (nb - 1.0));
+            t975((nu.floor() as usize).max(1)) * std
+        } else {
+            0.0
+        };
+        (lo, hi) = (mean - h, mean + h);
     }
     Interval {
         n,
@@ -640,12 +650,68 @@ mod tests {
         // distribution give an interval that contains 0.
         let base: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7).sin()).collect();
         let shifted: Vec<f64> = base.iter().map(|x| x + 7.0).collect();
-        let d = diff_interval(&shifted, &base, 11);
+        let d = welch_interval(&shifted, &base);
         assert!((d.mean - 7.0).abs() < 1e-12);
         assert!(d.lo > 0.0 && d.lo < 7.0 && d.hi > 7.0, "{d:?}");
         let other: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7 + 0.35).sin()).collect();
-        let e = diff_interval(&other, &base, 11);
+        let e = welch_interval(&other, &base);
         assert!(e.lo < 0.0 && e.hi > 0.0, "{e:?}");
-        assert!(diff_interval(&[1.0], &base, 1).lo.is_nan());
+        assert!(welch_interval(&[1.0], &base).lo.is_nan());
+        // Two constant ensembles: a zero-width interval at the difference.
+        let flat = welch_interval(&[2.0, 2.0], &[1.0, 1.0, 1.0]);
+        assert_eq!((flat.lo, flat.mean, flat.hi), (1.0, 1.0, 1.0));
+    }
+
+    #[test]
+    fn welch_interval_matches_a_hand_computation() {
+        // a = 1..4: s_a^2 = 5/3, s_a^2/4 = 5/12; b = 2, 4, .., 10: s_b^2 = 10, s_b^2/5 = 2.
+        // se = sqrt(29/12) = 1.55456; nu = (29/12)^2 / ((5/12)^2/3 + 2^2/4) = 5.5208,
+        // rounded down to 5: t = 2.571; d = 2.5 - 6 = -3.5, half width 3.99678.
+        let iv = welch_interval(&[1.0, 2.0, 3.0, 4.0], &[2.0, 4.0, 6.0, 8.0, 10.0, f64::NAN]);
+        assert_eq!(iv.n, 4);
+        assert!((iv.mean + 3.5).abs() < 1e-12, "{iv:?}");
+        let se = (29.0f64 / 12.0).sqrt();
+        assert!((iv.std - se).abs() < 1e-12, "{iv:?}");
+        assert!((iv.hi - (-3.5 + 2.571 * se)).abs() < 1e-9, "{iv:?}");
+        assert!((iv.lo - (-3.5 - 2.571 * se)).abs() < 1e-9, "{iv:?}");
+    }
+
+    #[test]
+    fn at_four_realizations_the_t_interval_covers_and_the_percentile_bootstrap_does_not() {
+        // Why ensemble means are quoted with Student-t intervals: at n = 4 (a campaign's
+        // smallest ensemble) the percentile bootstrap is about mean +- 1.96 sqrt(3/4) s / 2,
+        // coverage P(|t_3| < 1.697) = 0.812 for normal data, while the t interval has 0.95
+        // by construction. Welch's interval of a difference of two such ensembles (equal
+        // spreads, nu rounded down) covers at least 0.95. 600 trials: binomial sd <= 0.017.
+        let (mu, sd) = (3.0, 2.0);
+        let mut g = Normal::new(0xC0FF_EE04);
+        let trials = 600;
+        let (mut t_hits, mut boot_hits, mut welch_hits) = (0, 0, 0);
+        for t in 0..trials {
+            let a: Vec<f64> = (0..4).map(|_| g.sample(mu, sd)).collect();
+            let b: Vec<f64> = (0..4).map(|_| g.sample(mu, sd)).collect();
+            let ti = t_interval(&a);
+            let bi = interval(&a, 5000 + t as u64);
+            let wi = welch_interval(&a, &b);
+            t_hits += (ti.lo <= mu && mu <= ti.hi) as usize;
+            boot_hits += (bi.lo <= mu && mu <= bi.hi) as usize;
+            welch_hits += (wi.lo <= 0.0 && 0.0 <= wi.hi) as usize;
+        }
+        let f = |h: usize| h as f64 / trials as f64;
+        assert!(
+            (0.91..=0.99).contains(&f(t_hits)),
+            "t coverage {}",
+            f(t_hits)
+        );
+        assert!(
+            (0.72..=0.88).contains(&f(boot_hits)),
+            "bootstrap coverage {}",
+            f(boot_hits)
+        );
+        assert!(
+            (0.93..=1.0).contains(&f(welch_hits)),
+            "Welch coverage {}",
+            f(welch_hits)
+        );
     }
 }

@@ -3,9 +3,9 @@
 //!
 //! The rule ([`decide`]): walk k = min, min + batch, ... (capped at max). At each k, if
 //! realizations 0..k-1 are not all done, the point waits with k planned. If they are, the
-//! 95 % bootstrap interval of the mean ([`crate::analysis::ensemble::interval`], seeded from
-//! the point's first job id and the observable, so the same values give the same bits) of
-//! every target observable is computed over those k results; if every relative half-width
+//! 95 % Student-t interval of the mean ([`crate::analysis::ensemble::t_interval`]: it does
+//! not shrink at small k as a percentile bootstrap does, which would stop a point early on a
+//! lucky draw) of every target observable is computed over those k results; if every relative half-width
 //! is at most its target the point has converged at k; if k = max it stops there (the
 //! report says so); otherwise the walk goes on. The outcome depends only on the results
 //! of realizations 0..k-1, which are themselves deterministic, so the realizations a point
@@ -24,7 +24,7 @@ use serde::Serialize;
 use super::job::JobParams;
 use super::spec::Ensemble;
 use super::store::{JobState, Store, StoreError, insert_planned_job, now, sql_error};
-use crate::analysis::ensemble::{interval, seed_for};
+use crate::analysis::ensemble::t_interval;
 
 /// Where a point stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -80,9 +80,8 @@ pub struct Decision {
 }
 
 /// The rule of the module header. `results[r]` holds realization r's observables when it
-/// is done (None: not done or not planned yet); `key` seeds the bootstrap (the point's
-/// first job id).
-pub fn decide(cfg: &Ensemble, results: &[Option<BTreeMap<String, f64>>], key: &str) -> Decision {
+/// is done (None: not done or not planned yet).
+pub fn decide(cfg: &Ensemble, results: &[Option<BTreeMap<String, f64>>]) -> Decision {
     let mut k = cfg.min.min(cfg.max);
     let mut widths = Vec::new();
     let mut evaluated_at = 0;
@@ -108,7 +107,7 @@ pub fn decide(cfg: &Ensemble, results: &[Option<BTreeMap<String, f64>>], key: &s
                             .unwrap_or(f64::NAN)
                     })
                     .collect();
-                let iv = interval(&values, seed_for(key, &format!("ensemble {name} k={k}")));
+                let iv = t_interval(&values);
                 Width {
                     name: name.clone(),
                     n: iv.n,
@@ -264,7 +263,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                     results[i] = Some(obs);
                 }
             }
-            let decision = decide(&cfg, &results, &first.id);
+            let decision = decide(&cfg, &results);
             let done = jobs
                 .iter()
                 .filter(|r| r.done && r.params.realization < decision.planned)
@@ -380,15 +379,15 @@ mod tests {
     fn a_point_waits_grows_converges_or_stops_at_the_maximum() {
         let c = cfg(0.05, 3, 9, 2);
         // Nothing done: 3 planned, waiting.
-        let d = decide(&c, &[], "k");
+        let d = decide(&c, &[]);
         assert_eq!((d.planned, d.status), (3, PointStatus::Waiting));
         // Three identical values: zero width, converged at 3.
         let same = vec![obs(1.0), obs(1.0), obs(1.0)];
-        let d = decide(&c, &same, "k");
+        let d = decide(&c, &same);
         assert_eq!((d.planned, d.status), (3, PointStatus::Converged));
         // Spread values: grows by 2 and waits for realizations 3 and 4.
         let spread = vec![obs(1.0), obs(2.0), obs(0.5)];
-        let d = decide(&c, &spread, "k");
+        let d = decide(&c, &spread);
         assert_eq!(
             (d.planned, d.status, d.evaluated_at),
             (5, PointStatus::Waiting, 3)
@@ -398,14 +397,39 @@ mod tests {
         let many: Vec<_> = (0..9)
             .map(|i| obs(if i % 2 == 0 { 1.0 } else { 2.0 }))
             .collect();
-        let d = decide(&c, &many, "k");
+        let d = decide(&c, &many);
         assert_eq!((d.planned, d.status), (9, PointStatus::MaxReached));
         // A missing observable (NaN) never counts as converged.
         let nan = vec![obs(f64::NAN), obs(f64::NAN), obs(f64::NAN)];
-        assert_eq!(decide(&c, &nan, "k").planned, 5);
+        assert_eq!(decide(&c, &nan).planned, 5);
         // The outcome depends on realizations 0..k-1 only: a later result changes nothing.
         let mut more = same.clone();
         more.push(obs(100.0));
-        assert_eq!(decide(&c, &more, "k"), decide(&c, &same, "k"));
+        assert_eq!(decide(&c, &more), decide(&c, &same));
+    }
+
+    #[test]
+    fn the_rule_uses_the_student_t_width_which_does_not_stop_four_close_values_early() {
+        // Four values with a sample spread of 8.4 % of their mean: the Student-t relative
+        // half-width is t(0.975, 3) sd / 2 / mean = 0.134, above a target of 0.1, so the
+        // point grows (a percentile bootstrap, about 1.96 sqrt(3/4) sd / 2, would say 0.072
+        // and stop it at 4).
+        let c = cfg(0.1, 4, 24, 2);
+        let vals = [1.0, 1.1, 0.9, 1.05];
+        let four: Vec<_> = vals.iter().map(|&v| obs(v)).collect();
+        let d = decide(&c, &four);
+        assert_eq!(
+            (d.planned, d.status, d.evaluated_at),
+            (6, PointStatus::Waiting, 4)
+        );
+        let mean = vals.iter().sum::<f64>() / 4.0;
+        let sd = (vals.iter().map(|v| (v - mean).powi(2)).sum::<f64>() / 3.0).sqrt();
+        let expect = crate::analysis::ensemble::t975(3) * sd / 2.0 / mean;
+        assert!(
+            (d.widths[0].half_width_rel - expect).abs() < 1e-12,
+            "{:?}",
+            d.widths
+        );
+        assert!((0.13..0.14).contains(&expect), "{expect}");
     }
 }

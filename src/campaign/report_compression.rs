@@ -1,12 +1,13 @@
 //! The compression part of `campaign report`: per-job measurements with their failures,
-//! ensembles per grid point (mean, standard deviation and a 95 % bootstrap interval of
-//! every quantity), the comparison with the paper (Table 2, sigma_b / E, eq. (19), the
+//! ensembles per grid point (mean, standard deviation and a 95 % Student-t interval of the
+//! mean of every quantity), the comparison with the paper (Table 2, sigma_b / E, eq. (19), the
 //! Fig. 10 ordering, Fig. 14 alignment), fits with bootstrap intervals, and the figures
 //! (ensemble stress-strain bands, also normalised by l as in Fig. 10; sigma_b against l
 //! with error bars as in Fig. 9a).
 //!
-//! Determinism: every bootstrap seed is [`seed_for`] of the campaign hash and a label
-//! naming the quantity and grid point, so the report is byte-identical from run to run.
+//! Determinism: the intervals of means are closed forms (Student-t, Welch), and every
+//! bootstrap seed of a fit is [`seed_for`] of the campaign hash and a label naming the
+//! quantity, so the report is byte-identical from run to run.
 //! A measurement that failed (flagged in `analysis::measure`) enters no mean, interval or
 //! fit: tables count it under "failed" and list its cause.
 
@@ -14,7 +15,7 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::report_common::{JobResult, PAPER_EQ19, table_head};
-use crate::analysis::ensemble::{Interval, diff_interval, fit_interval, interval, seed_for};
+use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval, welch_interval};
 use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
@@ -42,10 +43,6 @@ struct Point<'a> {
 impl Point<'_> {
     fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
         format!("rho_S = {}, alpha = {}", self.rho, alpha(self.alpha_deg))
-    }
-
-    fn key(&self) -> String {
-        format!("{}|{}", self.rho, self.alpha_deg)
     }
 
     fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
@@ -146,7 +143,7 @@ fn num_or_failed(v: f64, d: usize) -> String {
 /// Mean and interval of the values on a common strain grid, where every curve (at most
 /// `need`) reaches the strain: a mean over a changing set of realizations would jump
 /// where one ends.
-fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)> {
+fn ensemble_curve(curves: &[Vec<(f64, f64)>]) -> Vec<(f64, Interval)> {
     let need = curves.len();
     let max = curves
         .iter()
@@ -157,7 +154,7 @@ fn ensemble_curve(curves: &[Vec<(f64, f64)>], seed: u64) -> Vec<(f64, Interval)>
     for k in 1..=steps {
         let e = k as f64 * CURVE_STEP;
         let vals: Vec<f64> = curves.iter().map(|c| interpolate(c, e)).collect();
-        let iv = interval(&vals, seed.wrapping_add(k as u64));
+        let iv = t_interval(&vals);
         if iv.n >= need && iv.n >= 1 {
             out.push((e, iv));
         }
@@ -206,7 +203,6 @@ pub(super) fn write_compression(
             }),
         }
     }
-    let seed = |label: &str| seed_for(campaign_hash, label);
 
     per_job_table(md, files, comp, alpha);
 
@@ -214,7 +210,7 @@ pub(super) fn write_compression(
     let _ = writeln!(md, "\n### Ensembles per grid point\n");
     let _ = writeln!(
         md,
-        "Each cell: mean [95 % bootstrap interval of the mean] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Bootstrap: 2000 resamples of the realizations, percentile interval, seed from the campaign hash. Failed measurements (previous table) are left out.\n"
+        "Each cell: mean [95 % Student-t interval of the mean, mean +- t(0.975, n-1) sd / sqrt(n)] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Failed measurements (previous table) are left out.\n"
     );
     let mut ecsv = String::from("rho_s_per_um2,alpha_deg,quantity,unit,n,mean,std,lo95,hi95\n");
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
@@ -225,7 +221,7 @@ pub(super) fn write_compression(
         .map(|q| {
             let ivs = points
                 .iter()
-                .map(|p| interval(&p.values(&q.get), seed(&format!("{}@{}", q.name, p.key()))))
+                .map(|p| t_interval(&p.values(&q.get)))
                 .collect();
             (q.name.to_string(), q.unit, q.decimals, ivs)
         })
@@ -233,12 +229,7 @@ pub(super) fn write_compression(
     for inst in INSTANTS {
         let ivs = points
             .iter()
-            .map(|p| {
-                interval(
-                    &p.values(&|_, m| alignment_at(m, inst)),
-                    seed(&format!("alignment {inst}@{}", p.key())),
-                )
-            })
+            .map(|p| t_interval(&p.values(&|_, m| alignment_at(m, inst))))
             .collect();
         rows.push((format!("binormal alignment, {inst}"), "1", 3, ivs));
     }
@@ -256,9 +247,9 @@ pub(super) fn write_compression(
     files.insert("ensembles.csv".into(), ecsv);
 
     modulus_definitions(md, &points, alpha);
-    paper_comparison(md, &points, &rows, campaign_hash, alpha);
+    paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
-    figures(files, &points, campaign_hash, alpha);
+    figures(files, &points, alpha);
     paper_range_figures(files, &points, &rows);
 }
 
@@ -408,7 +399,6 @@ fn paper_comparison(
     md: &mut String,
     points: &[Point],
     rows: &[(String, &str, usize, Vec<Interval>)],
-    campaign_hash: &str,
     alpha: &dyn Fn(f64) -> String,
 ) {
     let row = |name: &str| {
@@ -434,10 +424,7 @@ fn paper_comparison(
             let (g, k, l) = (j.gamma.unwrap_or(f64::NAN), k_of(j), l_of(j));
             (a19 + b19 * g / k) / l.sqrt()
         });
-        let pred = interval(
-            &pred,
-            seed_for(campaign_hash, &format!("lambda19@{}", p.key())),
-        );
+        let pred = t_interval(&pred);
         let paper_e = if p.rho == PAPER_TABLE2_RHO {
             format!("{}-{}", PAPER_E_MPA.0, PAPER_E_MPA.1)
         } else {
@@ -470,7 +457,7 @@ fn paper_comparison(
     // should have the lower initial modulus.
     let _ = writeln!(
         md,
-        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, with its 95 % bootstrap interval (independent resampling of the two ensembles).\n"
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
     );
     table_head(
         md,
@@ -487,11 +474,7 @@ fn paper_comparison(
         at.sort_by(|a, b| b.alpha_deg.total_cmp(&a.alpha_deg));
         let (hi, lo) = (at[0], at[at.len() - 1]);
         let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
-        let d = diff_interval(
-            &hi.values(&get_e),
-            &lo.values(&get_e),
-            seed_for(campaign_hash, &format!("fig10@{rho}")),
-        );
+        let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
         let mean_k = |p: &Point| {
             let v = p.values(&|j, _| k_of(j));
             v.iter().sum::<f64>() / v.len() as f64
@@ -594,12 +577,7 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
 
 /// Ensemble figures: stress-strain mean and band per grid point (also divided by l), and
 /// sigma_b against l with error bars.
-fn figures(
-    files: &mut BTreeMap<String, String>,
-    points: &[Point],
-    campaign_hash: &str,
-    alpha: &dyn Fn(f64) -> String,
-) {
+fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn Fn(f64) -> String) {
     let mut bands = Vec::new();
     let mut bands_l = Vec::new();
     for p in points {
@@ -616,10 +594,7 @@ fn figures(
                     .collect()
             })
             .collect();
-        let curve = ensemble_curve(
-            &curves,
-            seed_for(campaign_hash, &format!("curve@{}", p.key())),
-        );
+        let curve = ensemble_curve(&curves);
         let l = {
             let v = p.values(&|j, _| l_of(j));
             v.iter().sum::<f64>() / v.len() as f64
@@ -667,13 +642,7 @@ fn figures(
         .map(|p| {
             let l = p.values(&|j, _| l_of(j));
             let lm = l.iter().sum::<f64>() / l.len() as f64;
-            (
-                lm,
-                interval(
-                    &p.values(&|_, m| m.response.sigma_b_mpa),
-                    seed_for(campaign_hash, &format!("sigma_b@{}", p.key())),
-                ),
-            )
+            (lm, t_interval(&p.values(&|_, m| m.response.sigma_b_mpa)))
         })
         .collect();
     files.insert(

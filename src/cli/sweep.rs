@@ -13,7 +13,7 @@ use anyhow::{Context, bail};
 use clap::Args;
 use serde::Serialize;
 
-use crate::analysis::ensemble::{Interval, interval, seed_for};
+use crate::analysis::ensemble::{Interval, t_interval};
 use crate::analysis::measure::{Measurements, measure_compression};
 use crate::contact::ContactEngine;
 use crate::io;
@@ -75,11 +75,11 @@ pub struct SweepOut {
     pub csv: String,
     /// Every compression that finished, by input then value (the rows of the CSV).
     pub runs: Vec<SweepRunOut>,
-    /// Per value and observable: the mean over the turfs with its 95 % bootstrap interval
+    /// Per value and observable: the mean over the turfs with its 95 % Student-t interval
     /// (the first table).
     pub means: Vec<SweepMeanOut>,
     /// Per value after the reference and observable: the mean paired difference against
-    /// the reference value, turf by turf, with its 95 % bootstrap interval (the second
+    /// the reference value, turf by turf, with its 95 % Student-t interval (the second
     /// table).
     pub differences: Vec<SweepDiffOut>,
     /// Compressions that failed, `state file: error` (the command then exits with 1).
@@ -130,7 +130,7 @@ pub struct SweepMeanOut {
     pub mean: f64,
     /// Sample standard deviation, in `unit` (null when n < 2).
     pub std: f64,
-    /// Lower end of the 95 % bootstrap interval of the mean, in `unit` (null when n < 2).
+    /// Lower end of the 95 % Student-t interval of the mean, in `unit` (null when n < 2).
     pub lo: f64,
     /// Upper end of that interval, in `unit` (null when n < 2).
     pub hi: f64,
@@ -151,7 +151,7 @@ pub struct SweepDiffOut {
     pub mean: f64,
     /// Sample standard deviation of the differences, in `unit` (null when n < 2).
     pub std: f64,
-    /// Lower end of the 95 % bootstrap interval of the mean difference, in `unit`.
+    /// Lower end of the 95 % Student-t interval of the mean difference, in `unit`.
     pub lo: f64,
     /// Upper end of that interval, in `unit`.
     pub hi: f64,
@@ -426,7 +426,7 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     );
     let (outcomes, failures) = compress_all(&a, &runs, names.len(), values.len());
     let csv_path = write_runs_csv(&a, &names, &values, &outcomes)?;
-    let t = tables(&a, &key, &values, &names, &outcomes);
+    let t = tables(values.len(), &outcomes);
     if a.json {
         let out = SweepOut {
             parameter: key.clone(),
@@ -606,41 +606,22 @@ struct Tables {
 }
 
 /// The intervals of the tables, from the outcomes by input and value.
-fn tables(
-    a: &SweepArgs,
-    key: &str,
-    values: &[String],
-    names: &[String],
-    outcomes: &[Vec<Option<Outcome>>],
-) -> Tables {
-    // Seeds of the intervals: from the turfs' content and the sweep, never from the clock.
-    let sweep_id = format!(
-        "{}|{}|{key}|{}|{}",
-        names.join(","),
-        a.with.join(","),
-        values.join(","),
-        a.strain
-    );
-    let means = values
-        .iter()
-        .enumerate()
-        .map(|(j, v)| {
+fn tables(n_values: usize, outcomes: &[Vec<Option<Outcome>>]) -> Tables {
+    let means = (0..n_values)
+        .map(|j| {
             (0..COLUMNS.len())
                 .map(|c| {
                     let xs: Vec<f64> = outcomes
                         .iter()
                         .filter_map(|per| per[j].as_ref().map(|o| values_of(o)[c]))
                         .collect();
-                    interval(&xs, seed_for(&sweep_id, &format!("{v}/{c}")))
+                    t_interval(&xs)
                 })
                 .collect()
         })
         .collect();
-    let diffs = values
-        .iter()
-        .enumerate()
-        .skip(1)
-        .map(|(j, v)| {
+    let diffs = (1..n_values)
+        .map(|j| {
             (0..COLUMNS.len())
                 .map(|c| {
                     let (mut d, mut base) = (Vec::new(), Vec::new());
@@ -653,14 +634,14 @@ fn tables(
                             }
                         }
                     }
-                    let i = interval(&d, seed_for(&sweep_id, &format!("diff {v}/{c}")));
+                    let i = t_interval(&d);
                     let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
                     (i, rel, d.len())
                 })
                 .collect()
         })
         .collect();
-    let runs = (0..values.len())
+    let runs = (0..n_values)
         .map(|j| outcomes.iter().filter(|per| per[j].is_some()).count())
         .collect();
     Tables { means, diffs, runs }
@@ -688,7 +669,7 @@ fn print_tables(
         format!(", all with {}", w.join(", "))
     };
     println!(
-        "Paired compressions of {} relaxed turf(s) to strain {}{held_text}, differing only in `{key}`. Each cell: mean [95 % bootstrap interval of the mean] over the turfs; failed measurements left out.\n",
+        "Paired compressions of {} relaxed turf(s) to strain {}{held_text}, differing only in `{key}`. Each cell: mean [95 % Student-t interval of the mean] over the turfs; failed measurements left out.\n",
         names.len(),
         a.strain
     );
