@@ -261,6 +261,13 @@ fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_al
             .all(|j| j.state == JobState::Done && j.final_hash.is_some())
     );
     assert_eq!(store.classify(&s).unwrap().count(PlanClass::Finished), 2);
+    // Wall time: every stage of both jobs finished, each inside the campaign's span, and
+    // the finished stages' time is at most the span times the workers that ran them.
+    let st = store.status().unwrap();
+    let span = st.span_s.expect("stages finished");
+    let busy: f64 = st.stages.iter().map(|c| c.done_wall_s).sum();
+    assert!(span > 0.0 && busy > 0.0, "span {span} busy {busy}");
+    assert!(busy <= 2.0 * span, "span {span} busy {busy}");
     drop(store);
 
     // Change one physical parameter: two new jobs, the two finished ones retired but kept.
@@ -301,6 +308,8 @@ fn status_counts_stages_in_one_query() {
     let st = store.status().unwrap();
     assert_eq!(st.stages.len(), 4);
     assert!(st.stages.iter().all(|c| c.pending == 2 && c.done == 0));
+    assert!(st.stages.iter().all(|c| c.done_wall_s == 0.0));
+    assert_eq!(st.span_s, None, "no stage finished");
     assert!(st.running.is_empty() && st.failed.is_empty());
     // A claimed job shows up as running.
     let c = store

@@ -436,6 +436,12 @@ fn docs_json_md_documents_every_json_output() {
         &[],
     );
     let (plan, status) = campaign_outputs(dir);
+    // TURFSIM_JSON_DOCS_DUMP=DIR keeps these two outputs, from which the doc's examples of
+    // `campaign plan --json` and `campaign status --json` are cut.
+    if let Some(d) = std::env::var_os("TURFSIM_JSON_DOCS_DUMP") {
+        std::fs::write(Path::new(&d).join("campaign_plan.json"), &plan).unwrap();
+        std::fs::write(Path::new(&d).join("campaign_status.json"), &status).unwrap();
+    }
 
     let mut checked = BTreeSet::new();
     for (cmd, doc) in &docs {

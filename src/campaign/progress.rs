@@ -22,12 +22,15 @@ pub struct Progress {
 
 fn eta(remaining: u64, rate: Option<f64>) -> String {
     match rate {
-        Some(r) if r > 0.0 => {
-            let s = (remaining as f64 / r).round() as u64;
-            format!("{}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
-        }
+        Some(r) if r > 0.0 => hms(remaining as f64 / r),
         _ => "?".into(),
     }
+}
+
+/// Seconds as `h:mm:ss`, rounded to the second.
+pub fn hms(seconds: f64) -> String {
+    let s = seconds.max(0.0).round() as u64;
+    format!("{}:{:02}:{:02}", s / 3600, (s / 60) % 60, s % 60)
 }
 
 impl Progress {

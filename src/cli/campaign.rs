@@ -722,8 +722,28 @@ fn print_status(st: &Status) {
     );
     for s in &st.stages {
         println!(
-            "{:<10} {:>8} {:>8} {:>8} {:>8}",
-            s.stage, s.pending, s.running, s.done, s.failed
+            "{:<10} {:>8} {:>8} {:>8} {:>8}{}",
+            s.stage,
+            s.pending,
+            s.running,
+            s.done,
+            s.failed,
+            if s.done > 0 {
+                format!(
+                    "   {:.1} s wall per done stage",
+                    s.done_wall_s / s.done as f64
+                )
+            } else {
+                String::new()
+            }
+        );
+    }
+    if let Some(span) = st.span_s {
+        let busy: f64 = st.stages.iter().map(|s| s.done_wall_s).sum();
+        println!(
+            "elapsed: {} from the first stage start to the last stage end (pauses included); finished stages took {} of worker time",
+            campaign::progress::hms(span),
+            campaign::progress::hms(busy)
         );
     }
     if !st.running.is_empty() {

@@ -21,6 +21,10 @@ pub struct Status {
     pub running: Vec<RunningJob>,
     /// Failed jobs.
     pub failed: Vec<FailedJob>,
+    /// Wall-clock seconds from the first start to the last end of a finished stage of the
+    /// current plans' jobs: the campaign's elapsed time so far, pauses and interruptions
+    /// included (None before any stage finished).
+    pub span_s: Option<f64>,
 }
 
 impl Status {
@@ -48,6 +52,9 @@ pub struct StageCounts {
     pub done: u64,
     /// Failed.
     pub failed: u64,
+    /// Wall-clock seconds of the finished ones, summed: each from its first start to its
+    /// end, so a stage that was interrupted and resumed counts the time between too.
+    pub done_wall_s: f64,
 }
 
 /// A running job.
@@ -214,7 +221,13 @@ impl Store {
             SELECT 'failed', j.id,
                    (SELECT f.stage FROM job_stages f WHERE f.job_id = j.id AND f.state = 'failed' ORDER BY f.ord LIMIT 1),
                    NULL, NULL, NULL, NULL, j.worker, NULL, j.error
-              FROM jobs j WHERE j.state = 'failed'";
+              FROM jobs j WHERE j.state = 'failed'
+            UNION ALL
+            SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
+                   SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
+              FROM job_stages s JOIN active ON active.job_id = s.job_id
+             WHERE s.state = 'done' AND s.started_at IS NOT NULL AND s.finished_at IS NOT NULL
+             GROUP BY s.stage";
         let mut stmt = self.conn.prepare(Q).map_err(self.sql())?;
         let mut rows = stmt.query([now()]).map_err(self.sql())?;
         let mut st = Status {
@@ -229,6 +242,7 @@ impl Store {
             })
             .collect();
         let mut seen = [false; 4];
+        let (mut first, mut last) = (f64::INFINITY, f64::NEG_INFINITY);
         while let Some(r) = rows.next().map_err(self.sql())? {
             let kind: String = r.get(0).map_err(self.sql())?;
             match kind.as_str() {
@@ -271,6 +285,15 @@ impl Store {
                         .map_err(self.sql())?
                         .unwrap_or(false),
                 }),
+                "timing" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let wall: f64 = r.get(6).map_err(self.sql())?;
+                    first = first.min(r.get(8).map_err(self.sql())?);
+                    last = last.max(r.get(9).map_err(self.sql())?);
+                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
+                        stages[i].done_wall_s = wall;
+                    }
+                }
                 _ => st.failed.push(FailedJob {
                     id: r.get(1).map_err(self.sql())?,
                     stage: r.get(2).map_err(self.sql())?,
@@ -281,6 +304,7 @@ impl Store {
                 }),
             }
         }
+        st.span_s = (last >= first).then_some(last - first);
         st.stages = stages
             .into_iter()
             .zip(seen)
