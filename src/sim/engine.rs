@@ -8,6 +8,8 @@
 //! without changing a bit. Tubes are independent within a step, so the parallel loop needs
 //! no reduction; the few scalar sums (punch and base forces) run serially in tube order.
 
+use std::sync::atomic::{AtomicBool, Ordering};
+
 use rayon::prelude::*;
 
 use crate::integrate::EndLoads;
@@ -200,7 +202,8 @@ impl<F: ForceField> Engine<F> {
         match self.pool.take() {
             Some(pool) => {
                 // Inside, `self.pool` is None: `step` runs on the pool thread directly.
-                let r = pool.install(|| f(self));
+                let threads = pool.current_num_threads();
+                let r = pool.install(|| keep_awake(threads, || f(self)));
                 self.pool = Some(pool);
                 r
             }
@@ -353,6 +356,80 @@ impl ForceField for crate::contact::ContactEngine {
             substrate_force: r.substrate_force,
             capped: r.capped,
             degenerate: r.degenerate,
+        }
+    }
+}
+
+/// Run `f` on the current thread of a pool of `threads` while the pool's other threads
+/// wait for work by polling ([`rayon::yield_now`], which runs any pending piece of the
+/// pool's work, with an OS yield when there is none) instead of going to sleep.
+///
+/// Why: a step has two parallel regions (contact chunks, tubes) with serial parts between
+/// them, 0.7 ms in all for the paper's turf. An idle rayon thread sleeps after a few tens
+/// of microseconds, and waking it again (a futex wake, on a VM an inter-processor
+/// interrupt to a halted virtual CPU) cost about as much as the second thread saved: two
+/// threads gave the same steps per second as one (docs/performance.md, issue 12 item 5).
+/// Which thread runs which piece of work never changes a result (every parallel piece
+/// writes its own output, reduced in a fixed order), so the bits are those of one thread.
+/// The pollers end when `f` returns; a poller that the thread running `f` picks up itself
+/// (while `f` waits inside a join) returns at once, so `f` can never wait on itself.
+fn keep_awake<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
+    if threads < 2 {
+        return f();
+    }
+    let stop = AtomicBool::new(false);
+    let caller = rayon::current_thread_index();
+    rayon::scope(|s| {
+        for _ in 1..threads {
+            s.spawn(|_| {
+                if rayon::current_thread_index() == caller {
+                    return;
+                }
+                while !stop.load(Ordering::Acquire) {
+                    if rayon::yield_now() != Some(rayon::Yield::Executed) {
+                        std::thread::yield_now();
+                    }
+                }
+            });
+        }
+        let r = f();
+        stop.store(true, Ordering::Release);
+        r
+    })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::keep_awake;
+    use rayon::prelude::*;
+
+    #[test]
+    fn kept_awake_work_gives_the_same_results_and_ends_on_any_pool() {
+        // Many short parallel regions with serial work between them (as in a run of steps),
+        // nested joins inside, on pools of 1, 2 and 3 threads: every region's result is the
+        // fixed-order sum, and the pollers end when the work does (the test would hang).
+        let data: Vec<u64> = (0..10_000).collect();
+        let expect: u64 = data.iter().map(|x| x * x % 7).sum();
+        for threads in [1, 2, 3] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let sums = pool.install(|| {
+                keep_awake(threads, || {
+                    (0..200)
+                        .map(|k| {
+                            let chunks: Vec<u64> = data
+                                .par_chunks(256)
+                                .map(|c| c.iter().map(|x| x * x % 7).sum())
+                                .collect();
+                            let (a, b) = rayon::join(|| k + 1, || k * 2);
+                            chunks.iter().sum::<u64>() + a + b - 3 * k - 1
+                        })
+                        .collect::<Vec<u64>>()
+                })
+            });
+            assert!(sums.iter().all(|&s| s == expect), "{threads} threads");
         }
     }
 }
