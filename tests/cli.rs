@@ -86,3 +86,63 @@ fn an_errors_cause_is_printed_once() {
         assert_eq!(err.matches(cause).count(), 1, "{args:?}: {err}");
     }
 }
+
+/// `scene relax --set KEY=VALUE` relaxes under the changed parameter and writes it into the
+/// output's scene; an unknown key or a value of the wrong kind is refused before any step.
+#[test]
+fn scene_relax_set_overrides_a_model_parameter() {
+    let dir = tempfile::tempdir().unwrap();
+    let p = |n: &str| dir.path().join(n).to_str().unwrap().to_string();
+    let g = turfsim(&[
+        "scene",
+        "generate",
+        "--tubes",
+        "4",
+        "--seed-density",
+        "50",
+        "--cone-angle",
+        "60",
+        "--elements",
+        "8",
+        "--out",
+        &p("g.h5"),
+    ]);
+    assert!(g.status.success(), "{}", String::from_utf8_lossy(&g.stderr));
+    let r = turfsim(&[
+        "scene",
+        "relax",
+        &p("g.h5"),
+        "--time",
+        "0.001",
+        "--threads",
+        "1",
+        "--set",
+        "constraint_tol=1e-8",
+        "--out",
+        &p("r.h5"),
+    ]);
+    assert!(r.status.success(), "{}", String::from_utf8_lossy(&r.stderr));
+    let input = turfsim::io::read_scene(std::path::Path::new(&p("g.h5"))).unwrap();
+    let out = turfsim::io::read_scene(std::path::Path::new(&p("r.h5"))).unwrap();
+    assert_eq!(input.params.constraint_tol, 1e-10);
+    assert_eq!(out.params.constraint_tol, 1e-8);
+    for bad in ["no_such_key=1", "constraint_tol=abc", "constraint_tol"] {
+        let e = turfsim(&[
+            "scene",
+            "relax",
+            &p("g.h5"),
+            "--time",
+            "0.001",
+            "--set",
+            bad,
+            "--out",
+            &p("x.h5"),
+        ]);
+        assert!(!e.status.success(), "{bad}");
+        assert!(
+            String::from_utf8_lossy(&e.stderr).contains("--set"),
+            "{bad}"
+        );
+        assert!(!dir.path().join("x.h5").exists(), "{bad}");
+    }
+}

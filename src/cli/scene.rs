@@ -93,6 +93,11 @@ pub struct RelaxArgs {
     /// Threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Relax with a model parameter other than the input's (repeatable), e.g.
+    /// `--set constraint_tol=1e-8`: the same turf relaxed under another setting. The
+    /// output's scene carries the changed value.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// Options of `scene stats` and `scene measure`.
@@ -371,7 +376,16 @@ fn scene_relax(a: RelaxArgs) -> anyhow::Result<()> {
         "--time must be > 0 us (got {})",
         a.time
     );
-    let scene = io::read_scene(&a.input)?;
+    let mut scene = io::read_scene(&a.input)?;
+    for kv in &a.set {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--set must read KEY=VALUE (got `{kv}`)"))?;
+        scene.params = scene
+            .params
+            .with_override(k.trim(), v.trim())
+            .with_context(|| format!("--set {kv}"))?;
+    }
     let relax = RelaxSettings {
         time_us: a.time,
         until_equilibrium: a.until_equilibrium,
