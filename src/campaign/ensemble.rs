@@ -5,8 +5,10 @@
 //! realizations 0..k-1 are not all done, the point waits with k planned. If they are, the
 //! 95 % Student-t interval of the mean ([`crate::analysis::ensemble::t_interval`]: it does
 //! not shrink at small k as a percentile bootstrap does, which would stop a point early on a
-//! lucky draw) of every target observable is computed over those k results; if every relative half-width
-//! is at most its target the point has converged at k; if k = max it stops there (the
+//! lucky draw) of every target observable is computed over those k results. A target that
+//! failed (no finite value) in half or more of them is undefined there and left out; if
+//! every relative half-width of the others is at most its target the point has converged
+//! at k (if all are undefined it stops: `undefined`); if k = max it stops there (the
 //! report says so); otherwise the walk goes on. The outcome depends only on the results
 //! of realizations 0..k-1, which are themselves deterministic, so the realizations a point
 //! ends with, and the report, are the same for any worker count, any interruption, a local
@@ -36,6 +38,9 @@ pub enum PointStatus {
     Converged,
     /// It reached `max` with some interval still wider than its target.
     MaxReached,
+    /// Every target observable failed (no finite value) in half or more of the
+    /// realizations: more of them would not estimate it, so the point stops.
+    Undefined,
 }
 
 impl PointStatus {
@@ -45,6 +50,7 @@ impl PointStatus {
             PointStatus::Waiting => "waiting",
             PointStatus::Converged => "converged",
             PointStatus::MaxReached => "max reached",
+            PointStatus::Undefined => "undefined",
         }
     }
 }
@@ -64,6 +70,25 @@ pub struct Width {
     pub half_width_rel: f64,
     /// Its target, a relative half-width (dimensionless).
     pub target: f64,
+    /// It failed (no finite value) in half or more of the realizations evaluated: it is
+    /// left out of the rule, since more realizations cannot estimate a quantity that is
+    /// mostly undefined at this point (e.g. E where the first peak comes before its fitting
+    /// window), and the point goes on, or stops, on the other targets.
+    pub undefined: bool,
+}
+
+impl Width {
+    /// `modulus 34.9 %`, `modulus -` (fewer than 2 finite values) or `modulus undefined
+    /// (1 of 4 finite)`, for `k` realizations evaluated.
+    pub fn text(&self, k: u32) -> String {
+        if self.undefined {
+            format!("{} undefined ({} of {k} finite)", self.name, self.n)
+        } else if self.half_width_rel.is_finite() {
+            format!("{} {:.1} %", self.name, 100.0 * self.half_width_rel)
+        } else {
+            format!("{} -", self.name)
+        }
+    }
 }
 
 /// The rule's outcome for one point.
@@ -114,12 +139,22 @@ pub fn decide(cfg: &Ensemble, results: &[Option<BTreeMap<String, f64>>]) -> Deci
                     mean: iv.mean,
                     half_width_rel: iv.half_width_rel(),
                     target,
+                    undefined: 2 * iv.n <= k as usize,
                 }
             })
             .collect();
         evaluated_at = k;
+        let defined: Vec<&Width> = widths.iter().filter(|w| !w.undefined).collect();
+        if defined.is_empty() {
+            return Decision {
+                planned: k,
+                status: PointStatus::Undefined,
+                widths,
+                evaluated_at,
+            };
+        }
         // NaN (too few finite values) is never within a target.
-        if widths.iter().all(|w| w.half_width_rel <= w.target) {
+        if defined.iter().all(|w| w.half_width_rel <= w.target) {
             return Decision {
                 planned: k,
                 status: PointStatus::Converged,
@@ -399,13 +434,57 @@ mod tests {
             .collect();
         let d = decide(&c, &many);
         assert_eq!((d.planned, d.status), (9, PointStatus::MaxReached));
-        // A missing observable (NaN) never counts as converged.
+        // An observable missing (NaN) in every realization is undefined: the point stops
+        // there, neither converged nor grown.
         let nan = vec![obs(f64::NAN), obs(f64::NAN), obs(f64::NAN)];
-        assert_eq!(decide(&c, &nan).planned, 5);
+        let d = decide(&c, &nan);
+        assert_eq!((d.planned, d.status), (3, PointStatus::Undefined));
+        assert!(d.widths[0].undefined && d.widths[0].text(3).contains("undefined (0 of 3"));
         // The outcome depends on realizations 0..k-1 only: a later result changes nothing.
         let mut more = same.clone();
         more.push(obs(100.0));
         assert_eq!(decide(&c, &more), decide(&c, &same));
+    }
+
+    #[test]
+    fn a_target_that_mostly_failed_is_left_out_and_one_that_mostly_did_not_is_kept() {
+        let c = Ensemble {
+            target: [("sigma_b".to_string(), 0.1), ("modulus".to_string(), 0.15)]
+                .into_iter()
+                .collect(),
+            min: 4,
+            max: 24,
+            batch: 2,
+        };
+        let two = |s: f64, m: f64| {
+            Some(
+                [("sigma_b".to_string(), s), ("modulus".to_string(), m)]
+                    .into_iter()
+                    .collect::<BTreeMap<_, _>>(),
+            )
+        };
+        // sigma_b tight; E failed in 2 of 4 (half): E is undefined, the point converges on
+        // sigma_b at 4 instead of growing to 24 for a quantity it cannot estimate.
+        let half = vec![
+            two(1.0, f64::NAN),
+            two(1.01, 5.0),
+            two(0.99, f64::NAN),
+            two(1.0, 9.0),
+        ];
+        let d = decide(&c, &half);
+        assert_eq!((d.planned, d.status), (4, PointStatus::Converged));
+        let m = d.widths.iter().find(|w| w.name == "modulus").unwrap();
+        assert!(m.undefined && m.n == 2, "{m:?}");
+        // E failed in 1 of 4: it is defined, its (wide) interval holds the point back.
+        let one = vec![
+            two(1.0, f64::NAN),
+            two(1.01, 5.0),
+            two(0.99, 7.0),
+            two(1.0, 9.0),
+        ];
+        let d = decide(&c, &one);
+        assert_eq!((d.planned, d.status), (6, PointStatus::Waiting));
+        assert!(d.widths.iter().all(|w| !w.undefined));
     }
 
     #[test]

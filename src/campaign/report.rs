@@ -450,21 +450,7 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
         if d.status == super::ensemble::PointStatus::MaxReached {
             hit_max += 1;
         }
-        let widths: Vec<String> = d
-            .widths
-            .iter()
-            .map(|w| {
-                format!(
-                    "{} {}",
-                    w.name,
-                    if w.half_width_rel.is_finite() {
-                        format!("{:.1} %", 100.0 * w.half_width_rel)
-                    } else {
-                        "-".into()
-                    }
-                )
-            })
-            .collect();
+        let widths: Vec<String> = d.widths.iter().map(|w| w.text(d.evaluated_at)).collect();
         let _ = writeln!(
             md,
             "| {} | {:.3} | {} of {} done | {} | {} |",
@@ -485,6 +471,16 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
             md,
             "\n{hit_max} point(s) reached the maximum of {} realizations with an interval still wider than its target: their intervals below are wider than asked.",
             ens.max
+        );
+    }
+    let undefined = points
+        .iter()
+        .filter(|p| p.decision.widths.iter().any(|w| w.undefined))
+        .count();
+    if undefined > 0 {
+        let _ = writeln!(
+            md,
+            "\n{undefined} point(s) have a target that failed in half or more of their realizations (\"undefined\"): the rule leaves it out there, since more realizations cannot estimate a quantity mostly undefined at that point; its mean below is over the realizations where it is defined."
         );
     }
     Ok(())

@@ -934,14 +934,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport]) {
         let widths: Vec<String> = d
             .widths
             .iter()
-            .map(|w| {
-                let hw = if w.half_width_rel.is_finite() {
-                    format!("{:.1} %", 100.0 * w.half_width_rel)
-                } else {
-                    "-".to_string()
-                };
-                format!("{} {hw} / {:.0} %", w.name, 100.0 * w.target)
-            })
+            .map(|w| format!("{} / {:.0} %", w.text(d.evaluated_at), 100.0 * w.target))
             .collect();
         println!(
             "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done (max {:>3}), {}: {}{}",
