@@ -371,11 +371,20 @@ impl ForceField for crate::contact::ContactEngine {
 /// threads gave the same steps per second as one (docs/performance.md, issue 12 item 5).
 /// Which thread runs which piece of work never changes a result (every parallel piece
 /// writes its own output, reduced in a fixed order), so the bits are those of one thread.
-/// The pollers end when `f` returns; a poller that the thread running `f` picks up itself
-/// (while `f` waits inside a join) returns at once, so `f` can never wait on itself.
+/// The pollers end when `f` returns or panics (the flag is set on unwinding too, so a
+/// panic in a step reaches the caller instead of leaving the scope waiting for them); a
+/// poller that the thread running `f` picks up itself (while `f` waits inside a join)
+/// returns at once, so `f` can never wait on itself.
 fn keep_awake<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
     if threads < 2 {
         return f();
+    }
+    /// Sets the flag when dropped: at the end of `f`, or while a panic unwinds it.
+    struct StopOnDrop<'a>(&'a AtomicBool);
+    impl Drop for StopOnDrop<'_> {
+        fn drop(&mut self) {
+            self.0.store(true, Ordering::Release);
+        }
     }
     let stop = AtomicBool::new(false);
     let caller = rayon::current_thread_index();
@@ -392,9 +401,8 @@ fn keep_awake<R: Send>(threads: usize, f: impl FnOnce() -> R + Send) -> R {
                 }
             });
         }
-        let r = f();
-        stop.store(true, Ordering::Release);
-        r
+        let _stop = StopOnDrop(&stop);
+        f()
     })
 }
 
@@ -431,5 +439,28 @@ mod tests {
             });
             assert!(sums.iter().all(|&s| s == expect), "{threads} threads");
         }
+    }
+
+    #[test]
+    fn a_panic_inside_kept_awake_work_reaches_the_caller() {
+        // Without the flag set on unwinding, the pollers would spin forever and the scope
+        // would never return: this test would hang instead of passing.
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.install(|| {
+                keep_awake(2, || {
+                    let v: Vec<u32> = (0..1000u32).into_par_iter().map(|x| x + 1).collect();
+                    if v.len() == 1000 {
+                        panic!("a bug in a step");
+                    }
+                    v.len()
+                })
+            })
+        }));
+        let msg = r.expect_err("the panic comes through");
+        assert_eq!(msg.downcast_ref::<&str>(), Some(&"a bug in a step"));
     }
 }
