@@ -1157,3 +1157,46 @@ fn a_kept_engine_gives_the_bits_of_a_fresh_one_per_chunk() {
     assert_eq!(kept, relax_then_compress(false, 2), "kept, 2 threads");
     assert_eq!(kept, relax_then_compress(true, 2), "fresh, 2 threads");
 }
+
+/// A run killed a moment ago holds leases that have not expired: the next run on the same
+/// host releases those of its dead processes at once and resumes them first, and leaves
+/// alone the leases of live processes and of other hosts.
+#[test]
+fn leases_of_dead_workers_of_this_host_are_released_at_once() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    let mut store = Store::open(&ledger).unwrap();
+    store.plan(&spec(TINY)).unwrap();
+    let hour = Duration::from_secs(3600);
+    let dead = store.claim("vm:4000000:0", hour, "fake").unwrap().unwrap();
+    let elsewhere = store
+        .claim("other:4000000:0", hour, "fake")
+        .unwrap()
+        .unwrap();
+    assert!(
+        store.claim("vm:7:1", hour, "fake").unwrap().is_none(),
+        "both leased"
+    );
+    // On host "other" nothing is ours; on "vm" a live pid keeps its lease.
+    assert!(
+        store
+            .expire_dead_local_leases("vm", &|_| true)
+            .unwrap()
+            .is_empty()
+    );
+    let released = store
+        .expire_dead_local_leases("vm", &|pid| pid != 4000000)
+        .unwrap();
+    assert_eq!(released, vec![dead.lease.job_id.clone()]);
+    let again = store.claim("vm:7:0", hour, "fake").unwrap().unwrap();
+    assert_eq!(again.lease.job_id, dead.lease.job_id);
+    assert_eq!(again.reclaimed_from.as_deref(), Some("vm:4000000:0"));
+    assert!(store.claim("vm:7:1", hour, "fake").unwrap().is_none());
+    let st = store.status().unwrap();
+    assert!(
+        st.running
+            .iter()
+            .any(|r| r.id == elsewhere.lease.job_id
+                && r.worker.as_deref() == Some("other:4000000:0"))
+    );
+}

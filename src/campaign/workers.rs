@@ -137,6 +137,14 @@ pub fn run(
 ) -> Result<RunSummary, EngineError> {
     let mut store = Store::open_existing(ledger)?;
     store.check_executor(exec.name())?;
+    // Jobs of a run of this host that was killed hold leases until they expire: release
+    // them now, so that this run resumes them first (in planning order).
+    for id in store.expire_dead_local_leases(&host(), &crate::io::host::pid_alive)? {
+        eprintln!(
+            "job {}: its worker on this host is gone; resuming it",
+            short(&id)
+        );
+    }
     // Settle first: a run killed between a job's end and its point's growth resumes here.
     store.settle_ensembles()?;
     let st = store.status()?;

@@ -139,6 +139,53 @@ impl Store {
         Ok(rows)
     }
 
+    /// Expire the leases of running jobs whose worker is a process of `host` that no longer
+    /// exists (`alive(pid)` false): a run killed a moment ago holds leases that would
+    /// otherwise block its jobs until they expire, and a run restarted within that time
+    /// would start new jobs first and leave the interrupted ones waiting. Workers are named
+    /// `host:pid:n`; other hosts' and unparsable names are left alone (a process here can
+    /// only tell whether a pid of its own host is alive). Returns the jobs released, which
+    /// the next claims take over in planning order like any expired lease.
+    pub fn expire_dead_local_leases(
+        &mut self,
+        host: &str,
+        alive: &dyn Fn(u32) -> bool,
+    ) -> Result<Vec<String>, StoreError> {
+        let t = now();
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let held: Vec<(String, Option<String>)> = {
+            let mut stmt = tx
+                .prepare(
+                    "SELECT id, worker FROM jobs WHERE state = 'running' AND lease_until >= ?1",
+                )
+                .map_err(e)?;
+            stmt.query_map([t], |r| Ok((r.get(0)?, r.get(1)?)))
+                .map_err(e)?
+                .collect::<Result<_, _>>()
+                .map_err(e)?
+        };
+        let mut released = Vec::new();
+        for (id, worker) in held {
+            let Some(worker) = worker else { continue };
+            let mut parts = worker.rsplitn(3, ':');
+            let (_n, pid, h) = (parts.next(), parts.next(), parts.next());
+            let Some(pid) = pid.and_then(|p| p.parse::<u32>().ok()) else {
+                continue;
+            };
+            if h == Some(host) && !alive(pid) {
+                tx.execute(
+                    "UPDATE jobs SET lease_until = ?2 WHERE id = ?1 AND state = 'running'",
+                    params![id, t - 1.0],
+                )
+                .map_err(e)?;
+                released.push(id);
+            }
+        }
+        w.commit()?;
+        Ok(released)
+    }
+
     /// Number of current-plan jobs held by a live lease (another worker is on them).
     pub fn live_leases(&self) -> Result<u64, StoreError> {
         self.conn
