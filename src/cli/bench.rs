@@ -388,6 +388,15 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         );
     }
     println!("{:>9} {:>8} {:>9.2}", "total", "", total);
+    println!(
+        "contact s, split: serial before the pair loop (gathers, skin check, list builds) / parallel pair loop / serial after (scatter of the reactions)"
+    );
+    for r in rows.iter().filter(|r| r.steps > 0) {
+        println!(
+            "{:>9} {:>10.2} {:>10.2} {:>10.2}",
+            r.stage, r.contact_before_s, r.contact_pairs_s, r.contact_after_s
+        );
+    }
     Ok(())
 }
 

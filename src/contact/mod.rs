@@ -154,6 +154,23 @@ pub struct ContactEngine {
     chunks: Vec<ChunkOut>,
     /// Per global node: the top node of a tube stuck to the punch.
     stuck_top: Vec<bool>,
+    /// Wall time of the phases of [`ContactEngine::compute`] so far.
+    phases: ContactPhases,
+}
+
+/// Wall time spent in the phases of the contact evaluation, summed over evaluations, s:
+/// what `turfsim bench job` prints to show which part of the contact scales with threads.
+/// Measurement only: no result depends on it.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct ContactPhases {
+    /// Serial, before the pair loop: gathers of positions and velocities, the list's skin
+    /// check and its rebuilds (whose search is parallel), the buffers' set-up.
+    pub before_s: f64,
+    /// The parallel loop over node chunks: pair forces, friction, walls.
+    pub pairs_s: f64,
+    /// Serial, after it: the fixed-order scatter of the reactions, the chunks' sums, the
+    /// node forces added to the tubes' force vectors.
+    pub after_s: f64,
 }
 
 impl ContactEngine {
@@ -168,6 +185,11 @@ impl ContactEngine {
             config,
             ..Default::default()
         }
+    }
+
+    /// Wall time of the evaluation's phases so far.
+    pub fn phases(&self) -> ContactPhases {
+        self.phases
     }
 
     /// Number of neighbour-list builds so far.
@@ -213,6 +235,7 @@ impl ContactEngine {
         let d = p.outer_diameter_um;
         assert_eq!(forces.len(), scene.tubes.len(), "one force vector per tube");
 
+        let t_start = std::time::Instant::now();
         let rebuilt = self.gather_and_list(scene, d, &law);
         let n = self.layout.n_nodes();
 
@@ -241,6 +264,7 @@ impl ContactEngine {
         self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
         let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
         let stuck_top = &self.stuck_top;
+        let t_pairs = std::time::Instant::now();
         self.chunks
             .par_iter_mut()
             .zip(self.acc.par_chunks_mut(CHUNK))
@@ -326,8 +350,13 @@ impl ContactEngine {
                     *acc_g = f_a;
                 }
             });
-
-        self.scatter(forces, rebuilt)
+        let t_after = std::time::Instant::now();
+        let rep = self.scatter(forces, rebuilt);
+        let ph = &mut self.phases;
+        ph.before_s += (t_pairs - t_start).as_secs_f64();
+        ph.pairs_s += (t_after - t_pairs).as_secs_f64();
+        ph.after_s += t_after.elapsed().as_secs_f64();
+        rep
     }
 
     /// Gather the nodes' positions and velocities (a new layout when the scene's tubes

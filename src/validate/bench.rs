@@ -463,6 +463,13 @@ pub struct JobStageRow {
     pub iterations_per_tube_step: f64,
     /// Neighbour-list builds.
     pub list_builds: u64,
+    /// Of `field_s`, the contact's serial part before its pair loop (gathers, skin check,
+    /// list builds, buffers), s.
+    pub contact_before_s: f64,
+    /// Of `field_s`, the contact's parallel pair loop, s.
+    pub contact_pairs_s: f64,
+    /// Of `field_s`, the contact's serial part after it (the reactions' scatter, sums), s.
+    pub contact_after_s: f64,
 }
 
 /// Settings of the paper-job benchmark (`turfsim bench job`).
@@ -512,6 +519,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         tubes_s: 0.0,
         iterations_per_tube_step: 0.0,
         list_builds: 0,
+        contact_before_s: 0.0,
+        contact_pairs_s: 0.0,
+        contact_after_s: 0.0,
     };
     let start = Instant::now();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
@@ -555,6 +565,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             tubes_s: c.tubes_s,
             iterations_per_tube_step: c.iterations as f64 / c.tube_steps.max(1) as f64,
             list_builds: engine.field.list_builds(),
+            contact_before_s: engine.field.phases().before_s,
+            contact_pairs_s: engine.field.phases().pairs_s,
+            contact_after_s: engine.field.phases().after_s,
         });
     }
     let start = Instant::now();
