@@ -457,7 +457,7 @@ fn paper_comparison(
     // should have the lower initial modulus.
     let _ = writeln!(
         md,
-        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, between the largest and the smallest alpha whose E is defined in two or more realizations, with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
     );
     table_head(
         md,
@@ -472,8 +472,17 @@ fn paper_comparison(
             continue;
         }
         at.sort_by(|a, b| b.alpha_deg.total_cmp(&a.alpha_deg));
-        let (hi, lo) = (at[0], at[at.len() - 1]);
         let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
+        // The extreme angles among the points whose E is defined in two or more
+        // realizations (at pi/8 it can be undefined in all: docs/compression.md); all points
+        // when fewer than two qualify, so the row says there are too few.
+        let defined: Vec<&Point> = at
+            .iter()
+            .copied()
+            .filter(|p| p.values(&get_e).iter().filter(|e| e.is_finite()).count() >= 2)
+            .collect();
+        let pick = if defined.len() >= 2 { &defined } else { &at };
+        let (hi, lo) = (pick[0], pick[pick.len() - 1]);
         let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
         let mean_k = |p: &Point| {
             let v = p.values(&|j, _| k_of(j));
