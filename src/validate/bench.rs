@@ -556,6 +556,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         let start = Instant::now();
         finish(&mut state, &relax, &compress, &mut engine, &mut |_, _| {})?;
         let c = engine.counters;
+        let ph = engine.field.phases();
         rows.push(JobStageRow {
             stage: name,
             steps: c.steps,
@@ -565,9 +566,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             tubes_s: c.tubes_s,
             iterations_per_tube_step: c.iterations as f64 / c.tube_steps.max(1) as f64,
             list_builds: engine.field.list_builds(),
-            contact_before_s: engine.field.phases().before_s,
-            contact_pairs_s: engine.field.phases().pairs_s,
-            contact_after_s: engine.field.phases().after_s,
+            contact_before_s: ph.before_s,
+            contact_pairs_s: ph.pairs_s,
+            contact_after_s: ph.after_s,
         });
     }
     let start = Instant::now();
