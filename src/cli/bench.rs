@@ -190,7 +190,12 @@ fn machine() -> String {
     } else {
         "portable build"
     };
-    format!("{cpu}, {native}, one thread")
+    let sweeps = if crate::integrate::lanes::enabled() {
+        "AVX2 projection sweeps (TURFSIM_SIMD=off for scalar)"
+    } else {
+        "scalar projection sweeps"
+    };
+    format!("{cpu}, {native}, {sweeps}, one thread")
 }
 
 /// Run a benchmark.

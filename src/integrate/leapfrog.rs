@@ -25,6 +25,7 @@
 //! would be singular exactly in the configuration every turf tube starts from.
 
 use super::band::Band4;
+use super::lanes::{self, LaneWork};
 use crate::model::Vec3;
 use crate::model::element::ElementMatrices;
 use crate::model::tube::{EndBc, Tube};
@@ -146,12 +147,28 @@ pub struct TubeWork {
     jac_key: Option<(usize, EndBc, EndBc)>,
     /// Refactorisations done (for statistics and tests).
     pub refactorisations: u64,
+    /// The configuration by component for the AVX2 sweeps of the projection.
+    lanes: LaneWork,
+    /// Keep to the scalar sweeps even where the AVX2 ones run (same bits; for tests and
+    /// benchmarks).
+    scalar_only: bool,
 }
 
 impl TubeWork {
     /// Forget the factor of J: the next step refactors whatever it is told.
     pub fn invalidate(&mut self) {
         self.jac_key = None;
+    }
+
+    /// Use the scalar sweeps of the projection even on a CPU where the AVX2 ones run
+    /// ([`super::lanes`]): the same bits, for comparisons.
+    pub fn set_scalar_only(&mut self, on: bool) {
+        self.scalar_only = on;
+    }
+
+    /// Does the projection run the AVX2 sweeps?
+    pub fn uses_lanes(&self) -> bool {
+        !self.scalar_only && lanes::enabled()
     }
 }
 
@@ -295,25 +312,43 @@ pub fn add_internal_forces(
     0.5 * energy
 }
 
+/// The six distinct entries [00, 11, 22, 2 01, 2 02, 2 12] of k1r[m], m = 0, 1, 2: c_m =
+/// sum_ij k1r[m][i][j] b_i.b_j - qint[m] from the six distinct dot products.
+fn value_coefs(mats: &ElementMatrices) -> [[f64; 6]; 3] {
+    mats.k1r.map(|k| {
+        [
+            k[0][0],
+            k[1][1],
+            k[2][2],
+            2.0 * k[0][1],
+            2.0 * k[0][2],
+            2.0 * k[1][2],
+        ]
+    })
+}
+
+/// The six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m] (doubling is exact): the
+/// gradients g[m][i] = 2 sum_j k1r[m][i][j] b_j.
+fn move_coefs(mats: &ElementMatrices) -> [[f64; 6]; 3] {
+    mats.k1r.map(|km| {
+        [
+            2.0 * km[0][0],
+            2.0 * km[1][1],
+            2.0 * km[2][2],
+            2.0 * km[0][1],
+            2.0 * km[0][2],
+            2.0 * km[1][2],
+        ]
+    })
+}
+
 /// Constraint values c (2n + 1) at q; returns max |c| / L_e (NaN if any value is not
 /// finite).
 fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f64 {
     let ne = q.len() / 2 - 1;
     c.resize(2 * ne + 1, 0.0);
-    let k = &mats.k1r;
     let qi = &mats.qint;
-    // c_m = sum_ij k[m][i][j] b_i.b_j - qint[m], the six distinct dot products.
-    let coef = |m: usize| {
-        [
-            k[m][0][0],
-            k[m][1][1],
-            k[m][2][2],
-            2.0 * k[m][0][1],
-            2.0 * k[m][0][2],
-            2.0 * k[m][1][2],
-        ]
-    };
-    let (k0, k1, k2) = (coef(0), coef(1), coef(2));
+    let [k0, k1, k2] = value_coefs(mats);
     let form = |k: &[f64; 6], d: &[f64; 6]| {
         k[0] * d[0] + k[1] * d[1] + k[2] * d[2] + k[3] * d[3] + k[4] * d[4] + k[5] * d[5]
     };
@@ -412,11 +447,17 @@ fn refactor(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) -> Result<(
 
 /// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G(q_dir)^T dmu.
 fn projection_update(q: &mut [Vec3], q_dir: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
+    solve_increment(work);
+    move_along_normals(q, q_dir, mats, &work.inv_mass, &work.dmu);
+}
+
+/// The multiplier increment dmu = J^-1 c into `work.dmu` (padded by two zeros on each
+/// side).
+fn solve_increment(work: &mut TubeWork) {
     let nc = work.c.len();
     work.dmu.resize(nc + 4, 0.0);
     work.dmu[2..nc + 2].copy_from_slice(&work.c);
     work.jac.solve(&mut work.dmu[2..nc + 2]);
-    move_along_normals(q, q_dir, mats, &work.inv_mass, &work.dmu);
 }
 
 /// q -= M^-1 G(q_dir)^T d, for multipliers `d` padded by two zeros on each side (the entry
@@ -434,17 +475,7 @@ fn move_along_normals(
     d: &[f64],
 ) {
     let nb = q.len();
-    // The six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m] (doubling is exact).
-    let k = mats.k1r.map(|km| {
-        [
-            2.0 * km[0][0],
-            2.0 * km[1][1],
-            2.0 * km[2][2],
-            2.0 * km[0][1],
-            2.0 * km[0][2],
-            2.0 * km[1][2],
-        ]
-    });
+    let k = move_coefs(mats);
     // G^T d on blocks 2e + 2 and 2e + 3 from element e, completed by element e + 1.
     let mut tail = [Vec3::zeros(); 2];
     // The full G^T d of the tangent blocks 1 and nb - 1 (the clamp axes apply to them).
@@ -533,9 +564,52 @@ fn project_along(
     };
     work.mu.clear();
     work.mu.resize(2 * tube.n_elem() + 1, 0.0);
+    if work.uses_lanes() {
+        let mut lw = std::mem::take(&mut work.lanes);
+        lw.load(&tube.q, q_dir, &work.inv_mass.w_free);
+        let (kv, km) = (value_coefs(mats), move_coefs(mats));
+        let r = newton(
+            &mut lw,
+            work,
+            cfg.tol,
+            max_iter,
+            |lw, w| lw.values(&kv, &mats.qint, &mut w.c) / mats.len,
+            |lw, w| {
+                solve_increment(w);
+                lw.move_along_normals(&km, &w.inv_mass, &w.dmu);
+            },
+        );
+        lw.store(&mut tube.q);
+        work.lanes = lw;
+        return r;
+    }
+    newton(
+        &mut tube.q,
+        work,
+        cfg.tol,
+        max_iter,
+        |q, w| constraint_values(q, mats, &mut w.c),
+        |q, w| {
+            solve_increment(w);
+            move_along_normals(q, q_dir, mats, &w.inv_mass, &w.dmu);
+        },
+    )
+}
+
+/// The Newton loop of the projection on a configuration `q` (node blocks, or their
+/// copy by component): `values` fills `work.c` and returns max |c| / L_e, `update` solves
+/// for `work.dmu` and moves `q`; the increments accumulate into `work.mu`.
+fn newton<Q: ?Sized>(
+    q: &mut Q,
+    work: &mut TubeWork,
+    tol: f64,
+    max_iter: u32,
+    mut values: impl FnMut(&Q, &mut TubeWork) -> f64,
+    mut update: impl FnMut(&mut Q, &mut TubeWork),
+) -> Result<(u32, f64), (u32, StepError)> {
     let mut iterations = 0;
-    let mut residual = constraint_values(&tube.q, mats, &mut work.c);
-    while !(residual <= cfg.tol) {
+    let mut residual = values(q, work);
+    while !(residual <= tol) {
         if !residual.is_finite() {
             return Err((iterations, StepError::NonFinite));
         }
@@ -545,16 +619,16 @@ fn project_along(
                 StepError::NoConvergence {
                     residual,
                     iterations,
-                    tol: cfg.tol,
+                    tol,
                 },
             ));
         }
-        projection_update(&mut tube.q, q_dir, mats, work);
+        update(q, work);
         for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
             *m += d;
         }
         iterations += 1;
-        residual = constraint_values(&tube.q, mats, &mut work.c);
+        residual = values(q, work);
     }
     Ok((iterations, residual))
 }

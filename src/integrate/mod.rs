@@ -2,6 +2,7 @@
 //! boundary conditions; and the static (Newton) path used for validation.
 
 pub mod band;
+pub mod lanes;
 pub mod leapfrog;
 pub mod statics;
 

@@ -1,0 +1,527 @@
+//! The projection's two sweeps over a tube's elements in structure-of-arrays form, four
+//! elements per AVX2 register, chosen at run time (the default build stays portable).
+//!
+//! The Newton iteration of [`super::leapfrog`] alternates three sweeps per iteration: the
+//! constraint values c(q), the band solve J dmu = c, and the move q -= M^-1 G(q_dir)^T dmu.
+//! The first and the last work element by element on 3-vectors stored node by node
+//! (positions and tangents interleaved), which leaves the compiler two-wide shuffles at
+//! best (`-C target-cpu=native` gained nothing, docs/performance.md). Here the positions,
+//! tangents and directions are copied once per projection into one array per component,
+//! and each sweep runs on four consecutive elements at once.
+//!
+//! Every lane does exactly the scalar code's operations in the scalar code's order (the
+//! same products, the same left-to-right sums, no fused multiply-add, no lane reduced into
+//! another), so the results are the same bits as the scalar path's: a test compares the
+//! two bit for bit, and the scalar path stays for CPUs without AVX2 and for
+//! `TURFSIM_SIMD=off`.
+
+use super::leapfrog::InvMass;
+use crate::model::Vec3;
+
+/// Is the AVX2 path in use? True on a CPU with AVX2 unless the environment variable
+/// `TURFSIM_SIMD` is `off` (read once; the two paths give the same bits, so this is a
+/// benchmark knob, not a model setting).
+pub fn enabled() -> bool {
+    static ON: std::sync::OnceLock<bool> = std::sync::OnceLock::new();
+    *ON.get_or_init(|| {
+        let off = std::env::var("TURFSIM_SIMD").is_ok_and(|v| v.eq_ignore_ascii_case("off"));
+        !off && cpu_has_avx2()
+    })
+}
+
+/// Does this CPU run the AVX2 sweeps?
+pub fn cpu_has_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// One tube's configuration and projection direction by component, for the sweeps.
+#[derive(Debug, Clone, Default)]
+pub struct LaneWork {
+    /// Node positions [x, y, z] and tangents [x, y, z], one entry per node.
+    pos: [Vec<f64>; 3],
+    tan: [Vec<f64>; 3],
+    /// The direction configuration q_dir: element chords r_{e+1} - r_e (one per element)
+    /// and node tangents.
+    chord: [Vec<f64>; 3],
+    tan_dir: [Vec<f64>; 3],
+    /// Inverse masses of the position and tangent blocks with the axis-restricted ones
+    /// zeroed (`InvMass::w_free`), one per node.
+    w_pos: Vec<f64>,
+    w_tan: Vec<f64>,
+}
+
+impl LaneWork {
+    /// Copy in the configuration `q` (blocks: position, tangent per node), the direction
+    /// configuration `q_dir` and the inverse masses `w_free` (per block).
+    pub fn load(&mut self, q: &[Vec3], q_dir: &[Vec3], w_free: &[f64]) {
+        let nn = q.len() / 2;
+        assert!(nn >= 2 && q_dir.len() == q.len() && w_free.len() == q.len());
+        let arrays = self
+            .pos
+            .iter_mut()
+            .chain(&mut self.tan)
+            .chain(&mut self.tan_dir);
+        for v in arrays.chain([&mut self.w_pos, &mut self.w_tan]) {
+            v.resize(nn, 0.0);
+        }
+        for v in &mut self.chord {
+            v.resize(nn - 1, 0.0);
+        }
+        let ([px, py, pz], [tx, ty, tz]) = (&mut self.pos, &mut self.tan);
+        let [dx, dy, dz] = &mut self.tan_dir;
+        for (i, (b, w)) in q.chunks_exact(2).zip(w_free.chunks_exact(2)).enumerate() {
+            (px[i], py[i], pz[i]) = (b[0].x, b[0].y, b[0].z);
+            (tx[i], ty[i], tz[i]) = (b[1].x, b[1].y, b[1].z);
+            (self.w_pos[i], self.w_tan[i]) = (w[0], w[1]);
+        }
+        let [cx, cy, cz] = &mut self.chord;
+        for (i, b) in q_dir.chunks_exact(2).enumerate() {
+            (dx[i], dy[i], dz[i]) = (b[1].x, b[1].y, b[1].z);
+            if i + 1 < nn {
+                let d = q_dir[2 * i + 2] - b[0];
+                (cx[i], cy[i], cz[i]) = (d.x, d.y, d.z);
+            }
+        }
+    }
+
+    /// Copy the configuration back into `q`.
+    pub fn store(&self, q: &mut [Vec3]) {
+        let ([px, py, pz], [tx, ty, tz]) = (&self.pos, &self.tan);
+        for (i, blk) in q.chunks_exact_mut(2).enumerate() {
+            blk[0] = Vec3::new(px[i], py[i], pz[i]);
+            blk[1] = Vec3::new(tx[i], ty[i], tz[i]);
+        }
+    }
+
+    fn n_elem(&self) -> usize {
+        self.pos[0].len() - 1
+    }
+
+    /// The constraint values c (2n + 1) at the stored configuration; returns max |c|
+    /// (NaN if any value is not finite). `k[m]` are the six distinct entries [00, 11, 22,
+    /// 2 01, 2 02, 2 12] of k1r[m] and `qi` the integrals of the multiplier's shape
+    /// functions, as in the scalar `constraint_values`.
+    pub fn values(&self, k: &[[f64; 6]; 3], qi: &[f64; 3], c: &mut Vec<f64>) -> f64 {
+        let ne = self.n_elem();
+        c.resize(2 * ne + 1, 0.0);
+        assert!(enabled(), "the AVX2 sweeps need an AVX2 CPU");
+        // SAFETY: `enabled()` checked that the CPU has AVX2.
+        #[cfg(target_arch = "x86_64")]
+        unsafe {
+            avx2::values(self, k, qi, c)
+        }
+        #[cfg(not(target_arch = "x86_64"))]
+        unreachable!()
+    }
+
+    /// q -= M^-1 G(q_dir)^T d for multipliers `d` padded by two zeros on each side; `k[m]`
+    /// the six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m]. Then the
+    /// axis-restricted blocks of `inv_mass` move along their axes, as in the scalar
+    /// `move_along_normals`.
+    pub fn move_along_normals(&mut self, k: &[[f64; 6]; 3], inv_mass: &InvMass, d: &[f64]) {
+        let ne = self.n_elem();
+        assert!(d.len() >= 2 * ne + 5, "multipliers must be padded");
+        assert!(enabled(), "the AVX2 sweeps need an AVX2 CPU");
+        // SAFETY: `enabled()` checked that the CPU has AVX2; the lengths are checked above.
+        #[cfg(target_arch = "x86_64")]
+        let ends = unsafe { avx2::move_along(self, k, d) };
+        #[cfg(not(target_arch = "x86_64"))]
+        let ends: [Vec3; 3] = unreachable!();
+        let [first_tangent, tail0, tail1] = ends;
+        let nb = 2 * (ne + 1);
+        for &(b, _) in &inv_mass.axes {
+            let g = if b == 1 {
+                first_tangent
+            } else if b == nb - 2 {
+                tail0
+            } else {
+                tail1
+            };
+            let dq = inv_mass.apply(b, [g])[0];
+            let (arr, i) = if b % 2 == 0 {
+                (&mut self.pos, b / 2)
+            } else {
+                (&mut self.tan, b / 2)
+            };
+            for c in 0..3 {
+                arr[c][i] -= dq[c];
+            }
+        }
+    }
+}
+
+/// One element's constraint values from its reduced DOFs by component, in the scalar
+/// code's order (dot products (x x + y y) + z z, forms summed left to right).
+#[inline(always)]
+fn element_values(
+    k: &[[f64; 6]; 3],
+    qi: &[f64; 3],
+    d: [f64; 3],
+    t0: [f64; 3],
+    t1: [f64; 3],
+) -> [f64; 3] {
+    let dot = |a: [f64; 3], b: [f64; 3]| a[0] * b[0] + a[1] * b[1] + a[2] * b[2];
+    let dots = [
+        dot(d, d),
+        dot(t0, t0),
+        dot(t1, t1),
+        dot(d, t0),
+        dot(d, t1),
+        dot(t0, t1),
+    ];
+    let form = |k: &[f64; 6]| {
+        k[0] * dots[0]
+            + k[1] * dots[1]
+            + k[2] * dots[2]
+            + k[3] * dots[3]
+            + k[4] * dots[4]
+            + k[5] * dots[5]
+    };
+    [
+        form(&k[0]) - qi[0],
+        form(&k[1]) - qi[1],
+        form(&k[2]) - qi[2],
+    ]
+}
+
+/// One element's reduced share [on chord, on t0, on t1] of G^T d, in the scalar code's
+/// order.
+#[inline(always)]
+fn element_move(k: &[[f64; 6]; 3], dd: [f64; 3], b: [[f64; 3]; 3]) -> [[f64; 3]; 3] {
+    let s = |j: usize| k[0][j] * dd[0] + k[1][j] * dd[1] + k[2][j] * dd[2];
+    let (s00, s11, s22, s01, s02, s12) = (s(0), s(1), s(2), s(3), s(4), s(5));
+    let comb = |x: f64, y: f64, z: f64| [0, 1, 2].map(|c| b[0][c] * x + b[1][c] * y + b[2][c] * z);
+    [
+        comb(s00, s01, s02),
+        comb(s01, s11, s12),
+        comb(s02, s12, s22),
+    ]
+}
+
+#[cfg(target_arch = "x86_64")]
+mod avx2 {
+    use super::{LaneWork, element_move, element_values};
+    use crate::model::Vec3;
+    use std::arch::x86_64::*;
+
+    type V = __m256d;
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn dot3(a: &[V; 3], b: &[V; 3]) -> V {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(a[0], b[0]), _mm256_mul_pd(a[1], b[1])),
+            _mm256_mul_pd(a[2], b[2]),
+        )
+    }
+
+    /// x0 a + x1 b + x2 c, summed left to right.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn comb3(a: V, x0: V, b: V, x1: V, c: V, x2: V) -> V {
+        _mm256_add_pd(
+            _mm256_add_pd(_mm256_mul_pd(a, x0), _mm256_mul_pd(b, x1)),
+            _mm256_mul_pd(c, x2),
+        )
+    }
+
+    /// Lanes [p3, v0, v1, v2] where p = the previous register (its lane 3 moved to lane
+    /// 0 is `prev`'s lane 0): the value of the element before each lane's. Returns the
+    /// shifted register and the next carry.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn shift_in(v: V, carry: V) -> (V, V) {
+        let p = _mm256_permute4x64_pd::<0x93>(v);
+        (_mm256_blend_pd::<0b0001>(p, carry), p)
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lane0(v: V) -> f64 {
+        _mm_cvtsd_f64(_mm256_castpd256_pd128(v))
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn lanes(v: V) -> [f64; 4] {
+        let mut out = [0.0; 4];
+        // SAFETY: `out` holds four doubles.
+        unsafe { _mm256_storeu_pd(out.as_mut_ptr(), v) };
+        out
+    }
+
+    /// Unaligned load of four doubles starting at `s[i]`.
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn ld(s: &[f64], i: usize) -> V {
+        let s = &s[i..i + 4];
+        // SAFETY: the slice above holds the four doubles read.
+        unsafe { _mm256_loadu_pd(s.as_ptr()) }
+    }
+
+    #[inline]
+    #[target_feature(enable = "avx2")]
+    fn st(s: &mut [f64], i: usize, v: V) {
+        let s = &mut s[i..i + 4];
+        // SAFETY: the slice above holds the four doubles written.
+        unsafe { _mm256_storeu_pd(s.as_mut_ptr(), v) }
+    }
+
+    /// See [`LaneWork::values`].
+    #[target_feature(enable = "avx2")]
+    pub(super) fn values(lw: &LaneWork, k: &[[f64; 6]; 3], qi: &[f64; 3], c: &mut [f64]) -> f64 {
+        let ne = lw.n_elem();
+        let n4 = ne / 4 * 4;
+        let kv = k.map(|km| km.map(|x| _mm256_set1_pd(x)));
+        let qv = qi.map(|x| _mm256_set1_pd(x));
+        let abs_mask = _mm256_castsi256_pd(_mm256_set1_epi64x(0x7fff_ffff_ffff_ffff));
+        let form = |k: &[V; 6], d: &[V; 6]| {
+            let mut s = _mm256_add_pd(_mm256_mul_pd(k[0], d[0]), _mm256_mul_pd(k[1], d[1]));
+            for j in 2..6 {
+                s = _mm256_add_pd(s, _mm256_mul_pd(k[j], d[j]));
+            }
+            s
+        };
+        let (mut vmax, mut vnan, mut carry) = (
+            _mm256_setzero_pd(),
+            _mm256_setzero_pd(),
+            _mm256_setzero_pd(),
+        );
+        for e in (0..n4).step_by(4) {
+            let r0 = [0, 1, 2].map(|i| ld(&lw.pos[i], e));
+            let r1 = [0, 1, 2].map(|i| ld(&lw.pos[i], e + 1));
+            let d = [0, 1, 2].map(|i| _mm256_sub_pd(r1[i], r0[i]));
+            let t0 = [0, 1, 2].map(|i| ld(&lw.tan[i], e));
+            let t1 = [0, 1, 2].map(|i| ld(&lw.tan[i], e + 1));
+            let dots = [
+                dot3(&d, &d),
+                dot3(&t0, &t0),
+                dot3(&t1, &t1),
+                dot3(&d, &t0),
+                dot3(&d, &t1),
+                dot3(&t0, &t1),
+            ];
+            let a0 = _mm256_sub_pd(form(&kv[0], &dots), qv[0]);
+            let a1 = _mm256_sub_pd(form(&kv[1], &dots), qv[1]);
+            let a2 = _mm256_sub_pd(form(&kv[2], &dots), qv[2]);
+            // c_{2e} = (element e-1's third value) + a0, c_{2e+1} = a1.
+            let (tail, next) = shift_in(a2, carry);
+            carry = next;
+            let even = _mm256_add_pd(tail, a0);
+            let lo = _mm256_unpacklo_pd(even, a1);
+            let hi = _mm256_unpackhi_pd(even, a1);
+            st(c, 2 * e, _mm256_permute2f128_pd::<0x20>(lo, hi));
+            st(c, 2 * e + 4, _mm256_permute2f128_pd::<0x31>(lo, hi));
+            for v in [even, a1] {
+                vnan = _mm256_or_pd(vnan, _mm256_cmp_pd::<_CMP_UNORD_Q>(v, v));
+                vmax = _mm256_max_pd(vmax, _mm256_and_pd(v, abs_mask));
+            }
+        }
+        let mut tail = lane0(carry);
+        let mut max = 0u64;
+        let (p, t) = (&lw.pos, &lw.tan);
+        for e in n4..ne {
+            let d = [0, 1, 2].map(|i| p[i][e + 1] - p[i][e]);
+            let t0 = [0, 1, 2].map(|i| t[i][e]);
+            let t1 = [0, 1, 2].map(|i| t[i][e + 1]);
+            let a = element_values(k, qi, d, t0, t1);
+            c[2 * e] = tail + a[0];
+            c[2 * e + 1] = a[1];
+            tail = a[2];
+            max = max
+                .max(c[2 * e].abs().to_bits())
+                .max(c[2 * e + 1].abs().to_bits());
+        }
+        c[2 * ne] = tail;
+        max = max.max(tail.abs().to_bits());
+        let nan = lanes(vnan).iter().any(|x| x.to_bits() != 0);
+        let vm = lanes(vmax).iter().fold(0u64, |m, x| m.max(x.to_bits()));
+        let max = f64::from_bits(max.max(vm));
+        if nan || !max.is_finite() {
+            return f64::NAN;
+        }
+        max
+    }
+
+    /// See [`LaneWork::move_along_normals`]; returns G^T d on the first tangent block and
+    /// the last element's shares on the last position and tangent blocks (for the
+    /// axis-restricted blocks).
+    #[target_feature(enable = "avx2")]
+    pub(super) fn move_along(lw: &mut LaneWork, k: &[[f64; 6]; 3], d: &[f64]) -> [Vec3; 3] {
+        let ne = lw.n_elem();
+        let n4 = ne / 4 * 4;
+        let kv = k.map(|km| km.map(|x| _mm256_set1_pd(x)));
+        let mut carry0 = [_mm256_setzero_pd(); 3];
+        let mut carry1 = [_mm256_setzero_pd(); 3];
+        let mut first = None;
+        for e in (0..n4).step_by(4) {
+            // d[2 + 2e ..]: constraints 2e, 2e + 1, ... ; lanes of even and odd ones.
+            let x = ld(d, 2 + 2 * e);
+            let y = ld(d, 6 + 2 * e);
+            let x2 = ld(d, 4 + 2 * e);
+            let y2 = ld(d, 8 + 2 * e);
+            let dd0 = _mm256_permute4x64_pd::<0xD8>(_mm256_unpacklo_pd(x, y));
+            let dd1 = _mm256_permute4x64_pd::<0xD8>(_mm256_unpackhi_pd(x, y));
+            let dd2 = _mm256_permute4x64_pd::<0xD8>(_mm256_unpacklo_pd(x2, y2));
+            let s = |j: usize| comb3(kv[0][j], dd0, kv[1][j], dd1, kv[2][j], dd2);
+            let (s00, s11, s22, s01, s02, s12) = (s(0), s(1), s(2), s(3), s(4), s(5));
+            for c in 0..3 {
+                let b0 = ld(&lw.chord[c], e);
+                let b1 = ld(&lw.tan_dir[c], e);
+                let b2 = ld(&lw.tan_dir[c], e + 1);
+                let r0 = comb3(b0, s00, b1, s01, b2, s02);
+                let r1 = comb3(b0, s01, b1, s11, b2, s12);
+                let r2 = comb3(b0, s02, b1, s12, b2, s22);
+                let (t0, n0) = shift_in(r0, carry0[c]);
+                let (t1, n1) = shift_in(r2, carry1[c]);
+                carry0[c] = n0;
+                carry1[c] = n1;
+                let g0 = _mm256_sub_pd(t0, r0);
+                let g1 = _mm256_add_pd(t1, r1);
+                if e == 0 {
+                    first.get_or_insert([0.0; 3])[c] = lane0(g1);
+                }
+                let qp = _mm256_sub_pd(ld(&lw.pos[c], e), _mm256_mul_pd(g0, ld(&lw.w_pos, e)));
+                st(&mut lw.pos[c], e, qp);
+                let qt = _mm256_sub_pd(ld(&lw.tan[c], e), _mm256_mul_pd(g1, ld(&lw.w_tan, e)));
+                st(&mut lw.tan[c], e, qt);
+            }
+        }
+        let mut tail0 = carry0.map(|v| lane0(v));
+        let mut tail1 = carry1.map(|v| lane0(v));
+        for e in n4..ne {
+            let dd = [d[2 + 2 * e], d[3 + 2 * e], d[4 + 2 * e]];
+            let b = [
+                [0, 1, 2].map(|c| lw.chord[c][e]),
+                [0, 1, 2].map(|c| lw.tan_dir[c][e]),
+                [0, 1, 2].map(|c| lw.tan_dir[c][e + 1]),
+            ];
+            let [r0, r1, r2] = element_move(k, dd, b);
+            let g0 = [0, 1, 2].map(|c| tail0[c] - r0[c]);
+            let g1 = [0, 1, 2].map(|c| tail1[c] + r1[c]);
+            first.get_or_insert(g1);
+            for c in 0..3 {
+                lw.pos[c][e] -= g0[c] * lw.w_pos[e];
+                lw.tan[c][e] -= g1[c] * lw.w_tan[e];
+            }
+            tail0 = r0;
+            tail1 = r2;
+        }
+        for c in 0..3 {
+            lw.pos[c][ne] -= tail0[c] * lw.w_pos[ne];
+            lw.tan[c][ne] -= tail1[c] * lw.w_tan[ne];
+        }
+        let v = |a: [f64; 3]| Vec3::new(a[0], a[1], a[2]);
+        [v(first.unwrap_or_default()), v(tail0), v(tail1)]
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use crate::integrate::leapfrog::{EndLoads, StepConfig, TubeWork, advance_tube};
+    use crate::model::Vec3;
+    use crate::model::element::ElementMatrices;
+    use crate::model::tube::{EndBc, Tube};
+
+    /// A bent, twisted tube under end loads and a node force field that changes every
+    /// step, stepped `steps` times; returns every bit of the state and of the statistics.
+    fn run(n_elem: usize, base: EndBc, top: EndBc, scalar: bool, steps: u64) -> Vec<u64> {
+        let params = crate::model::ModelParams::default();
+        let mut cfg = StepConfig::from_params(&params);
+        cfg.jacobian_refresh = 3;
+        let le = 0.1;
+        let mats = ElementMatrices::new(le);
+        // Start on a circular arc of curvature 2 /um (so that a tube with both end positions
+        // prescribed can still bend), made admissible by the static projection.
+        let kappa = 2.0;
+        let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n_elem, le);
+        for i in 0..=n_elem {
+            let a = kappa * i as f64 * le;
+            tube.q[2 * i] = Vec3::new(1.0 - a.cos(), 0.0, a.sin()) / kappa;
+            tube.q[2 * i + 1] = Vec3::new(a.sin(), 0.0, a.cos());
+        }
+        let mut work = TubeWork::default();
+        work.set_scalar_only(scalar);
+        crate::integrate::leapfrog::project_to_constraints(
+            &mut tube, &mats, cfg.rho, 1e-12, 50, &mut work,
+        )
+        .expect("arc projection");
+        tube.base = base;
+        tube.top = top;
+        let held = tube.q[tube.q.len() - 2];
+        let mut out = Vec::new();
+        for step in 0..steps {
+            let nb = tube.q.len();
+            let ext: Vec<Vec3> = (0..nb)
+                .map(|b| {
+                    let s = (b as f64 * 0.37 + step as f64 * 0.11).sin();
+                    Vec3::new(300.0 * s, -170.0 * s * s, 40.0 * (b as f64 * 0.9).cos())
+                })
+                .collect();
+            let loads = EndLoads {
+                force: Vec3::new(25.0, -10.0, -5.0),
+                moment: Vec3::new(0.0, 2.0, 1.0),
+                held_position: (top == EndBc::Held).then_some(held),
+            };
+            let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, step)
+                .unwrap_or_else(|e| {
+                    panic!("n = {n_elem}, {base:?}/{top:?}, scalar {scalar}, step {step}: {e}")
+                });
+            out.push(st.iterations as u64);
+            for x in [st.residual, st.bending_energy, st.kinetic_energy] {
+                out.push(x.to_bits());
+            }
+            for v in [st.base_force, st.top_force] {
+                out.extend(v.iter().map(|x| x.to_bits()));
+            }
+        }
+        for v in tube.q.iter().chain(&tube.v) {
+            out.extend(v.iter().map(|x| x.to_bits()));
+        }
+        out.extend(tube.lambda.iter().map(|x| x.to_bits()));
+        out
+    }
+
+    #[test]
+    fn the_avx2_sweeps_give_the_scalar_bits() {
+        if !super::enabled() {
+            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): the scalar path is the only one");
+            return;
+        }
+        // Element counts around and on multiples of the four lanes, every end condition
+        // the projection treats apart (clamped tangents, a stuck top moving along z, a
+        // held top).
+        for n in [1, 3, 4, 5, 8, 11, 100] {
+            for (base, top) in [
+                (EndBc::Clamped, EndBc::Free),
+                (EndBc::Clamped, EndBc::Stuck),
+                (EndBc::Clamped, EndBc::Held),
+                (EndBc::Clamped, EndBc::Clamped),
+                (EndBc::Free, EndBc::Free),
+            ] {
+                if matches!(top, EndBc::Held | EndBc::Clamped) && n < 3 {
+                    // Both end positions prescribed on one or two elements: fewer free
+                    // DOFs than constraints, J is singular (a scene no turf has).
+                    continue;
+                }
+                let a = run(n, base, top, true, 40);
+                let b = run(n, base, top, false, 40);
+                assert_eq!(a.len(), b.len());
+                let first = a.iter().zip(&b).position(|(x, y)| x != y);
+                assert_eq!(
+                    first, None,
+                    "n = {n}, {base:?}/{top:?}: bits differ at {first:?}"
+                );
+                // The run did something: the tube moved and iterated.
+                assert!(a[0] > 0, "no projection iteration at the first step");
+            }
+        }
+    }
+}
