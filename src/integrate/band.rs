@@ -132,6 +132,39 @@ impl Band4 {
     }
 }
 
+/// Solve K systems of the same size at once: [`Band4::solve`] for each, with the rows of
+/// the K systems interleaved so that their substitution chains (each a multiply and a
+/// subtraction long per row) overlap in the processor. Each system sees exactly the
+/// operations of `solve`, in the same order: the same bits.
+pub fn solve_many<const K: usize>(mats: [&Band4; K], bs: [&mut [f64]; K]) {
+    let n = mats[0].n;
+    assert!(
+        mats.iter().all(|m| m.n == n) && bs.iter().all(|b| b.len() == n),
+        "solve_many needs systems of one size"
+    );
+    let rows = mats.map(|m| &m.rows[..n + 2 * HW]);
+    let mut y = [[0.0f64; HW]; K];
+    for k in 0..n {
+        for j in 0..K {
+            let row = &rows[j][HW + k];
+            let [y1, y2, y3, y4] = y[j];
+            let s = bs[j][k] - row[4] * y4 - row[3] * y3 - row[2] * y2 - row[1] * y1;
+            y[j] = [s, y1, y2, y3];
+            bs[j][k] = s;
+        }
+    }
+    let mut x = [[0.0f64; HW]; K];
+    for k in (0..n).rev() {
+        for j in 0..K {
+            let w = &rows[j][HW + k..HW + k + HW + 1];
+            let [x1, x2, x3, x4] = x[j];
+            let s = bs[j][k] * w[0][0] - w[4][4] * x4 - w[3][3] * x3 - w[2][2] * x2 - w[1][1] * x1;
+            x[j] = [s, x1, x2, x3];
+            bs[j][k] = s;
+        }
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -173,6 +206,52 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn solving_several_systems_at_once_gives_each_one_s_bits() {
+        let n = 37;
+        let make = |seed: f64| {
+            let mut band = Band4::zeros(n);
+            for i in 0..n {
+                for j in i.saturating_sub(4)..=i {
+                    let v = if i == j {
+                        9.0 + (i as f64 * seed).sin()
+                    } else {
+                        ((i * 7 + j * 3) as f64 * seed).cos() * 0.7
+                    };
+                    band.add(i, j, v);
+                }
+            }
+            band.factor().unwrap();
+            band
+        };
+        let bands = [make(0.3), make(0.7), make(1.1), make(1.9)];
+        let rhs = |j: usize| {
+            (0..n)
+                .map(|i| (i as f64 * 0.37 + j as f64).sin())
+                .collect::<Vec<f64>>()
+        };
+        let single: Vec<Vec<f64>> = (0..4)
+            .map(|j| {
+                let mut x = rhs(j);
+                bands[j].solve(&mut x);
+                x
+            })
+            .collect();
+        let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<u64>>();
+        let [mut a, mut b, mut c, mut d] = [rhs(0), rhs(1), rhs(2), rhs(3)];
+        solve_many(
+            [&bands[0], &bands[1], &bands[2], &bands[3]],
+            [&mut a, &mut b, &mut c, &mut d],
+        );
+        for (j, x) in [a, b, c, d].iter().enumerate() {
+            assert_eq!(bits(x), bits(&single[j]), "system {j} of 4");
+        }
+        let [mut a, mut b] = [rhs(0), rhs(1)];
+        solve_many([&bands[0], &bands[1]], [&mut a, &mut b]);
+        assert_eq!(bits(&a), bits(&single[0]));
+        assert_eq!(bits(&b), bits(&single[1]));
     }
 
     #[test]

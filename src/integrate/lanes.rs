@@ -61,42 +61,32 @@ impl LaneWork {
     /// Copy in the configuration `q` (blocks: position, tangent per node), the direction
     /// configuration `q_dir` and the inverse masses `w_free` (per block).
     pub fn load(&mut self, q: &[Vec3], q_dir: &[Vec3], w_free: &[f64]) {
-        let nn = q.len() / 2;
-        assert!(nn >= 2 && q_dir.len() == q.len() && w_free.len() == q.len());
-        let arrays = self
-            .pos
-            .iter_mut()
-            .chain(&mut self.tan)
-            .chain(&mut self.tan_dir);
-        for v in arrays.chain([&mut self.w_pos, &mut self.w_tan]) {
-            v.resize(nn, 0.0);
+        assert!(q.len() >= 4 && q_dir.len() == q.len() && w_free.len() == q.len());
+        // One array at a time from an exact-size iterator: no bounds checks, few live
+        // pointers.
+        fn put(v: &mut Vec<f64>, it: impl Iterator<Item = f64>) {
+            v.clear();
+            v.extend(it);
         }
-        for v in &mut self.chord {
-            v.resize(nn - 1, 0.0);
+        for c in 0..3 {
+            put(&mut self.pos[c], q.chunks_exact(2).map(|b| b[0][c]));
+            put(&mut self.tan[c], q.chunks_exact(2).map(|b| b[1][c]));
+            put(&mut self.tan_dir[c], q_dir.chunks_exact(2).map(|b| b[1][c]));
+            let chords = q_dir.windows(3).step_by(2).map(|w| (w[2] - w[0])[c]);
+            put(&mut self.chord[c], chords);
         }
-        let ([px, py, pz], [tx, ty, tz]) = (&mut self.pos, &mut self.tan);
-        let [dx, dy, dz] = &mut self.tan_dir;
-        for (i, (b, w)) in q.chunks_exact(2).zip(w_free.chunks_exact(2)).enumerate() {
-            (px[i], py[i], pz[i]) = (b[0].x, b[0].y, b[0].z);
-            (tx[i], ty[i], tz[i]) = (b[1].x, b[1].y, b[1].z);
-            (self.w_pos[i], self.w_tan[i]) = (w[0], w[1]);
-        }
-        let [cx, cy, cz] = &mut self.chord;
-        for (i, b) in q_dir.chunks_exact(2).enumerate() {
-            (dx[i], dy[i], dz[i]) = (b[1].x, b[1].y, b[1].z);
-            if i + 1 < nn {
-                let d = q_dir[2 * i + 2] - b[0];
-                (cx[i], cy[i], cz[i]) = (d.x, d.y, d.z);
-            }
-        }
+        put(&mut self.w_pos, w_free.chunks_exact(2).map(|w| w[0]));
+        put(&mut self.w_tan, w_free.chunks_exact(2).map(|w| w[1]));
     }
 
     /// Copy the configuration back into `q`.
     pub fn store(&self, q: &mut [Vec3]) {
         let ([px, py, pz], [tx, ty, tz]) = (&self.pos, &self.tan);
-        for (i, blk) in q.chunks_exact_mut(2).enumerate() {
-            blk[0] = Vec3::new(px[i], py[i], pz[i]);
-            blk[1] = Vec3::new(tx[i], ty[i], tz[i]);
+        let pos = px.iter().zip(py).zip(pz);
+        let tan = tx.iter().zip(ty).zip(tz);
+        for (blk, (((x, y), z), ((u, v), w))) in q.chunks_exact_mut(2).zip(pos.zip(tan)) {
+            blk[0] = Vec3::new(*x, *y, *z);
+            blk[1] = Vec3::new(*u, *v, *w);
         }
     }
 
@@ -425,22 +415,60 @@ mod avx2 {
 
 #[cfg(test)]
 mod tests {
-    use crate::integrate::leapfrog::{EndLoads, StepConfig, TubeWork, advance_tube};
+    use crate::integrate::leapfrog::{
+        EndLoads, StepConfig, TubeStep, TubeWork, advance_tube, advance_tubes,
+    };
     use crate::model::Vec3;
     use crate::model::element::ElementMatrices;
     use crate::model::tube::{EndBc, Tube};
 
-    /// A bent, twisted tube under end loads and a node force field that changes every
-    /// step, stepped `steps` times; returns every bit of the state and of the statistics.
-    fn run(n_elem: usize, base: EndBc, top: EndBc, scalar: bool, steps: u64) -> Vec<u64> {
-        let params = crate::model::ModelParams::default();
-        let mut cfg = StepConfig::from_params(&params);
+    fn config() -> StepConfig {
+        let mut cfg = StepConfig::from_params(&crate::model::ModelParams::default());
         cfg.jacobian_refresh = 3;
-        let le = 0.1;
-        let mats = ElementMatrices::new(le);
-        // Start on a circular arc of curvature 2 /um (so that a tube with both end positions
-        // prescribed can still bend), made admissible by the static projection.
+        cfg
+    }
+
+    /// The external force on each block at a step: a field that changes every step.
+    fn ext_force(nb: usize, step: u64) -> Vec<Vec3> {
+        (0..nb)
+            .map(|b| {
+                let s = (b as f64 * 0.37 + step as f64 * 0.11).sin();
+                Vec3::new(300.0 * s, -170.0 * s * s, 40.0 * (b as f64 * 0.9).cos())
+            })
+            .collect()
+    }
+
+    fn end_loads(tube: &Tube, held: Vec3) -> EndLoads {
+        EndLoads {
+            force: Vec3::new(25.0, -10.0, -5.0),
+            moment: Vec3::new(0.0, 2.0, 1.0),
+            held_position: (tube.top == EndBc::Held).then_some(held),
+        }
+    }
+
+    fn bits_of(tube: &Tube, out: &mut Vec<u64>) {
+        for v in tube.q.iter().chain(&tube.v) {
+            out.extend(v.iter().map(|x| x.to_bits()));
+        }
+        out.extend(tube.lambda.iter().map(|x| x.to_bits()));
+    }
+
+    fn stats_bits(st: &crate::integrate::StepStats, out: &mut Vec<u64>) {
+        out.push(st.iterations as u64);
+        for x in [st.residual, st.bending_energy, st.kinetic_energy] {
+            out.push(x.to_bits());
+        }
+        for v in [st.base_force, st.top_force] {
+            out.extend(v.iter().map(|x| x.to_bits()));
+        }
+    }
+
+    /// A bent tube of `n_elem` elements of length `le` (a circular arc of curvature 2 /um,
+    /// so that a tube with both end positions prescribed can still bend, made admissible
+    /// by the static projection).
+    fn arc(n_elem: usize, le: f64, base: EndBc, top: EndBc) -> Tube {
         let kappa = 2.0;
+        let mats = ElementMatrices::new(le);
         let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n_elem, le);
         for i in 0..=n_elem {
             let a = kappa * i as f64 * le;
@@ -448,44 +476,39 @@ mod tests {
             tube.q[2 * i + 1] = Vec3::new(a.sin(), 0.0, a.cos());
         }
         let mut work = TubeWork::default();
-        work.set_scalar_only(scalar);
         crate::integrate::leapfrog::project_to_constraints(
-            &mut tube, &mats, cfg.rho, 1e-12, 50, &mut work,
+            &mut tube,
+            &mats,
+            config().rho,
+            1e-12,
+            50,
+            &mut work,
         )
         .expect("arc projection");
         tube.base = base;
         tube.top = top;
+        tube
+    }
+
+    /// A bent tube under end loads and a node force field that changes every step,
+    /// stepped `steps` times; returns every bit of the state and of the statistics.
+    fn run(n_elem: usize, base: EndBc, top: EndBc, scalar: bool, steps: u64) -> Vec<u64> {
+        let cfg = config();
+        let le = 0.1;
+        let mats = ElementMatrices::new(le);
+        let mut tube = arc(n_elem, le, base, top);
+        let mut work = TubeWork::default();
+        work.set_scalar_only(scalar);
         let held = tube.q[tube.q.len() - 2];
         let mut out = Vec::new();
         for step in 0..steps {
-            let nb = tube.q.len();
-            let ext: Vec<Vec3> = (0..nb)
-                .map(|b| {
-                    let s = (b as f64 * 0.37 + step as f64 * 0.11).sin();
-                    Vec3::new(300.0 * s, -170.0 * s * s, 40.0 * (b as f64 * 0.9).cos())
-                })
-                .collect();
-            let loads = EndLoads {
-                force: Vec3::new(25.0, -10.0, -5.0),
-                moment: Vec3::new(0.0, 2.0, 1.0),
-                held_position: (top == EndBc::Held).then_some(held),
-            };
+            let ext = ext_force(tube.q.len(), step);
+            let loads = end_loads(&tube, held);
             let st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, step)
-                .unwrap_or_else(|e| {
-                    panic!("n = {n_elem}, {base:?}/{top:?}, scalar {scalar}, step {step}: {e}")
-                });
-            out.push(st.iterations as u64);
-            for x in [st.residual, st.bending_energy, st.kinetic_energy] {
-                out.push(x.to_bits());
-            }
-            for v in [st.base_force, st.top_force] {
-                out.extend(v.iter().map(|x| x.to_bits()));
-            }
+                .unwrap_or_else(|e| panic!("n = {n_elem}, {base:?}/{top:?}, step {step}: {e}"));
+            stats_bits(&st, &mut out);
         }
-        for v in tube.q.iter().chain(&tube.v) {
-            out.extend(v.iter().map(|x| x.to_bits()));
-        }
-        out.extend(tube.lambda.iter().map(|x| x.to_bits()));
+        bits_of(&tube, &mut out);
         out
     }
 
@@ -523,5 +546,98 @@ mod tests {
                 assert!(a[0] > 0, "no projection iteration at the first step");
             }
         }
+    }
+
+    #[test]
+    fn tubes_stepped_together_give_each_tube_s_bits() {
+        if !super::enabled() {
+            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
+            return;
+        }
+        let cfg = config();
+        // Seven tubes, stepped in groups of four and three: sizes that match and one that
+        // does not (solved apart), every end condition, element lengths that differ.
+        let specs = [
+            (20, 0.1, EndBc::Clamped, EndBc::Free),
+            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
+            (20, 0.09, EndBc::Clamped, EndBc::Held),
+            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
+            (20, 0.1, EndBc::Free, EndBc::Free),
+            (20, 0.11, EndBc::Clamped, EndBc::Free),
+            (20, 0.1, EndBc::Clamped, EndBc::Stuck),
+        ];
+        let mats: Vec<ElementMatrices> = specs.iter().map(|s| ElementMatrices::new(s.1)).collect();
+        let start: Vec<Tube> = specs
+            .iter()
+            .map(|&(n, le, b, t)| arc(n, le, b, t))
+            .collect();
+        let held: Vec<Vec3> = start.iter().map(|t| t.q[t.q.len() - 2]).collect();
+        let steps = 40;
+        // Alone, scalar sweeps.
+        let mut alone = Vec::new();
+        for (i, t0) in start.iter().enumerate() {
+            let mut tube = t0.clone();
+            let mut work = TubeWork::default();
+            work.set_scalar_only(true);
+            let mut out = Vec::new();
+            for step in 0..steps {
+                let ext = ext_force(tube.q.len(), step);
+                let loads = end_loads(&tube, held[i]);
+                let st = advance_tube(&mut tube, &mats[i], &cfg, &ext, &loads, &mut work, step)
+                    .expect("step");
+                stats_bits(&st, &mut out);
+            }
+            bits_of(&tube, &mut out);
+            alone.push(out);
+        }
+        // Together, lane sweeps, groups of four and three.
+        let mut tubes = start.clone();
+        let mut works: Vec<TubeWork> = (0..tubes.len()).map(|_| TubeWork::default()).collect();
+        let mut together: Vec<Vec<u64>> = vec![Vec::new(); tubes.len()];
+        let mut rounds_with_several = 0;
+        for step in 0..steps {
+            let exts: Vec<Vec<Vec3>> = tubes.iter().map(|t| ext_force(t.q.len(), step)).collect();
+            let mut i0 = 0;
+            for (ts, ws) in tubes.chunks_mut(4).zip(works.chunks_mut(4)) {
+                let mut group: Vec<TubeStep<'_>> = ts
+                    .iter_mut()
+                    .zip(ws.iter_mut())
+                    .enumerate()
+                    .map(|(k, (tube, work))| TubeStep {
+                        loads: end_loads(tube, held[i0 + k]),
+                        tube,
+                        mats: &mats[i0 + k],
+                        ext: &exts[i0 + k],
+                        work,
+                    })
+                    .collect();
+                let res = advance_tubes(&mut group, &cfg, step);
+                rounds_with_several += (res
+                    .iter()
+                    .filter(|r| r.as_ref().unwrap().iterations > 1)
+                    .count()
+                    > 1) as u32;
+                for (k, r) in res.iter().enumerate() {
+                    stats_bits(r.as_ref().expect("step"), &mut together[i0 + k]);
+                }
+                i0 += ts.len();
+            }
+        }
+        for (t, out) in tubes.iter().zip(together.iter_mut()) {
+            bits_of(t, out);
+        }
+        for (i, (a, b)) in alone.iter().zip(&together).enumerate() {
+            let first = a.iter().zip(b).position(|(x, y)| x != y);
+            assert_eq!(a.len(), b.len());
+            assert_eq!(
+                first, None,
+                "tube {i} {:?}: bits differ at {first:?}",
+                specs[i]
+            );
+        }
+        assert!(
+            rounds_with_several > 0,
+            "no group ever iterated several tubes at once"
+        );
     }
 }

@@ -648,6 +648,10 @@ fn refactor_at_old(
     Ok(())
 }
 
+/// Velocity components below this bound in magnitude (um/us) cannot make the sum of a
+/// tube's 3 * 2^16 or fewer components overflow (2^18 * 1e300 < f64::MAX).
+const VELOCITY_SUM_SAFE: f64 = 1e300;
+
 /// Newton iterations a step may spend with a J factored at an earlier step before it
 /// refactors J at the current configuration and starts the projection again.
 const STALE_MAX_ITER: u32 = 4;
@@ -674,8 +678,232 @@ pub fn advance_tube(
     work: &mut TubeWork,
     step: u64,
 ) -> Result<StepStats, StepError> {
+    let begun = begin_step(tube, mats, cfg, ext, loads, work, step)?;
+    let projected = project(tube, mats, cfg, work, begun.fresh);
+    let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
+    Ok(finish_step(
+        tube, mats, cfg, work, &begun, iterations, residual,
+    ))
+}
+
+/// One tube's share of a step taken with others ([`advance_tubes`]).
+pub struct TubeStep<'a> {
+    /// The tube, advanced in place.
+    pub tube: &'a mut Tube,
+    /// Its element matrices.
+    pub mats: &'a ElementMatrices,
+    /// External force on each block.
+    pub ext: &'a [Vec3],
+    /// End loads.
+    pub loads: EndLoads,
+    /// Its scratch.
+    pub work: &'a mut TubeWork,
+}
+
+/// Advance several tubes by one step: [`advance_tube`] for each, to the same bits. Where
+/// the AVX2 sweeps run ([`super::lanes`]), the projections' Newton iterations go in
+/// lockstep, so that in each round the band solves of the tubes still iterating run
+/// together ([`super::band::solve_many`]: their dependency chains overlap); otherwise each
+/// tube is advanced alone.
+pub fn advance_tubes(
+    group: &mut [TubeStep<'_>],
+    cfg: &StepConfig,
+    step: u64,
+) -> Vec<Result<StepStats, StepError>> {
+    if group.len() < 2 || group.iter().any(|g| !g.work.uses_lanes()) {
+        return group
+            .iter_mut()
+            .map(|g| advance_tube(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
+            .collect();
+    }
+    let begun: Vec<Result<Begun, StepError>> = group
+        .iter_mut()
+        .map(|g| begin_step(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
+        .collect();
+    let projected = project_lockstep(group, &begun, cfg);
+    group
+        .iter_mut()
+        .zip(begun)
+        .zip(projected)
+        .map(|((g, begun), projected)| {
+            let begun = begun?;
+            let projected = projected.expect("a begun step was projected");
+            let (it, res) = settle(g.tube, g.mats, cfg, &g.loads, g.work, &begun, projected)?;
+            Ok(finish_step(g.tube, g.mats, cfg, g.work, &begun, it, res))
+        })
+        .collect()
+}
+
+/// A projection's outcome: (iterations, residual), or the iterations spent and why it
+/// failed.
+type Projected = Result<(u32, f64), (u32, StepError)>;
+
+/// One tube's projection in [`project_lockstep`].
+struct Lockstep {
+    q_dir: Vec<Vec3>,
+    lw: LaneWork,
+    kv: [[f64; 6]; 3],
+    km: [[f64; 6]; 3],
+    max_iter: u32,
+    iterations: u32,
+    residual: f64,
+    outcome: Option<Projected>,
+}
+
+/// The lane path of [`project`] for the tubes of `group` whose step began, in lockstep:
+/// each round checks every tube still iterating, solves all of them together, then moves
+/// each and evaluates its constraints. Every tube sees exactly the operations of `project`.
+fn project_lockstep(
+    group: &mut [TubeStep<'_>],
+    begun: &[Result<Begun, StepError>],
+    cfg: &StepConfig,
+) -> Vec<Option<Projected>> {
+    let mut runs: Vec<Option<Lockstep>> = group
+        .iter_mut()
+        .zip(begun)
+        .map(|(g, b)| {
+            let b = b.as_ref().ok()?;
+            let w = &mut *g.work;
+            let max_iter = if b.fresh {
+                cfg.max_iter
+            } else {
+                cfg.max_iter.min(STALE_MAX_ITER)
+            };
+            w.mu.clear();
+            w.mu.resize(2 * g.tube.n_elem() + 1, 0.0);
+            let q_dir = std::mem::take(&mut w.q_old);
+            let mut lw = std::mem::take(&mut w.lanes);
+            lw.load(&g.tube.q, &q_dir, &w.inv_mass.w_free);
+            let kv = value_coefs(g.mats);
+            let residual = lw.values(&kv, &g.mats.qint, &mut w.c) / g.mats.len;
+            Some(Lockstep {
+                q_dir,
+                lw,
+                kv,
+                km: move_coefs(g.mats),
+                max_iter,
+                iterations: 0,
+                residual,
+                outcome: None,
+            })
+        })
+        .collect();
+    let mut active = vec![false; group.len()];
+    loop {
+        for (r, a) in runs.iter_mut().zip(active.iter_mut()) {
+            *a = false;
+            let Some(r) = r.as_mut().filter(|r| r.outcome.is_none()) else {
+                continue;
+            };
+            if r.residual <= cfg.tol {
+                r.outcome = Some(Ok((r.iterations, r.residual)));
+            } else if !r.residual.is_finite() {
+                r.outcome = Some(Err((r.iterations, StepError::NonFinite)));
+            } else if r.iterations >= r.max_iter {
+                let e = StepError::NoConvergence {
+                    residual: r.residual,
+                    iterations: r.iterations,
+                    tol: cfg.tol,
+                };
+                r.outcome = Some(Err((r.iterations, e)));
+            } else {
+                *a = true;
+            }
+        }
+        if !active.contains(&true) {
+            break;
+        }
+        let mut systems: Vec<(&Band4, &mut [f64])> = group
+            .iter_mut()
+            .zip(&active)
+            .filter(|(_, a)| **a)
+            .map(|(g, _)| {
+                let w = &mut *g.work;
+                let nc = w.c.len();
+                w.dmu.resize(nc + 4, 0.0);
+                w.dmu[2..nc + 2].copy_from_slice(&w.c);
+                (&w.jac, &mut w.dmu[2..nc + 2])
+            })
+            .collect();
+        solve_together(&mut systems);
+        drop(systems);
+        for ((g, r), _) in group
+            .iter_mut()
+            .zip(&mut runs)
+            .zip(&active)
+            .filter(|(_, a)| **a)
+        {
+            let (r, w) = (r.as_mut().expect("active"), &mut *g.work);
+            r.lw.move_along_normals(&r.km, &w.inv_mass, &w.dmu);
+            for (m, d) in w.mu.iter_mut().zip(&w.dmu[2..]) {
+                *m += d;
+            }
+            r.iterations += 1;
+            r.residual = r.lw.values(&r.kv, &g.mats.qint, &mut w.c) / g.mats.len;
+        }
+    }
+    group
+        .iter_mut()
+        .zip(runs)
+        .map(|(g, r)| {
+            let r = r?;
+            r.lw.store(&mut g.tube.q);
+            g.work.lanes = r.lw;
+            g.work.q_old = r.q_dir;
+            r.outcome
+        })
+        .collect()
+}
+
+/// Solve factored systems, up to four of one size at a time together.
+fn solve_together(systems: &mut [(&Band4, &mut [f64])]) {
+    for chunk in systems.chunks_mut(4) {
+        let n = chunk[0].1.len();
+        if chunk.iter().any(|(_, x)| x.len() != n) {
+            for (m, x) in chunk.iter_mut() {
+                m.solve(x);
+            }
+            continue;
+        }
+        match chunk {
+            [(ma, xa), (mb, xb), (mc, xc), (md, xd)] => super::band::solve_many(
+                [*ma, *mb, *mc, *md],
+                [&mut **xa, &mut **xb, &mut **xc, &mut **xd],
+            ),
+            [(ma, xa), (mb, xb), (mc, xc)] => {
+                super::band::solve_many([*ma, *mb, *mc], [&mut **xa, &mut **xb, &mut **xc])
+            }
+            [(ma, xa), (mb, xb)] => super::band::solve_many([*ma, *mb], [&mut **xa, &mut **xb]),
+            [(m, x)] => m.solve(x),
+            _ => unreachable!("chunks of one to four"),
+        }
+    }
+}
+
+/// What the first part of a step (forces, velocities, predictor, the factor of J) leaves
+/// for the rest.
+struct Begun {
+    /// The factor of J is this step's (see [`advance_tube`]).
+    fresh: bool,
+    /// The factor's key.
+    key: Option<(usize, EndBc, EndBc)>,
+    /// The whole applied force on the top position block, pN.
+    top_applied: Vec3,
+    /// Bending energy at q_n, aJ.
+    bending_energy: f64,
+}
+
+/// Steps 1-3 of [`advance_tube`] and the refactorisation of J when it is due.
+fn begin_step(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    ext: &[Vec3],
+    loads: &EndLoads,
+    work: &mut TubeWork,
+    step: u64,
+) -> Result<Begun, StepError> {
     let nb = tube.q.len();
-    let ne = tube.n_elem();
     let h = cfg.dt;
     work.inv_mass
         .update(tube, mats, cfg.rho, cfg.top_mass_factor);
@@ -700,10 +928,22 @@ pub fn advance_tube(
     for &(blk, n) in &work.inv_mass.axes {
         work.force[blk] = n * n.dot(&work.force[blk]);
     }
-    let mut check = 0.0;
+    // The step fails if the sum of all velocity components is not finite. That sum, a
+    // chain of one addition per block, is only needed when a component is beyond
+    // VELOCITY_SUM_SAFE (below it, the 3 * 2^16 components of a tube of up to 2^16 blocks
+    // cannot add up to an overflow): a flag, free of any chain, says when.
+    let mut large = false;
     for ((v, f), w) in tube.v.iter_mut().zip(&work.force).zip(&work.inv_mass.w) {
         *v = *v * c1 + *f * (w * c2);
-        check += v.x + v.y + v.z;
+        large |= !(v.x.abs() < VELOCITY_SUM_SAFE)
+            | !(v.y.abs() < VELOCITY_SUM_SAFE)
+            | !(v.z.abs() < VELOCITY_SUM_SAFE);
+    }
+    if large || nb > 1 << 16 {
+        let check = tube.v.iter().fold(0.0, |c, v| c + (v.x + v.y + v.z));
+        if !check.is_finite() {
+            return Err(StepError::NonFinite);
+        }
     }
     // Fixed blocks do not move (the end blocks are the only ones that can be).
     for blk in [0, nb - 2] {
@@ -711,27 +951,59 @@ pub fn advance_tube(
             tube.v[blk] = Vec3::zeros();
         }
     }
-    if !check.is_finite() {
-        return Err(StepError::NonFinite);
-    }
-    // 4. Projection.
+    // 4. Projection: the predictor, and the factor of J when due.
     predict(tube, &work.q_old, h, loads);
     let key = Some((nb, tube.base, tube.top));
     let fresh = step.is_multiple_of(cfg.jacobian_refresh.max(1)) || work.jac_key != key;
     if fresh {
         refactor_at_old(mats, work, key)?;
     }
-    let (iterations, residual) = match project(tube, mats, cfg, work, fresh) {
-        Ok(r) => r,
-        Err((spent, _)) if !fresh => {
+    Ok(Begun {
+        fresh,
+        key,
+        top_applied,
+        bending_energy,
+    })
+}
+
+/// The projection's outcome made final: with an older factor that did not converge,
+/// refactor J at this step's configuration and project again from the predictor.
+fn settle(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    loads: &EndLoads,
+    work: &mut TubeWork,
+    begun: &Begun,
+    projected: Result<(u32, f64), (u32, StepError)>,
+) -> Result<(u32, f64), StepError> {
+    match projected {
+        Ok(r) => Ok(r),
+        Err((spent, _)) if !begun.fresh => {
             // The older factor is too far from the current J: refactor and start again.
-            predict(tube, &work.q_old, h, loads);
-            refactor_at_old(mats, work, key)?;
+            predict(tube, &work.q_old, cfg.dt, loads);
+            refactor_at_old(mats, work, begun.key)?;
             let (it, res) = project(tube, mats, cfg, work, true).map_err(|(_, e)| e)?;
-            (it + spent, res)
+            Ok((it + spent, res))
         }
-        Err((_, e)) => return Err(e),
-    };
+        Err((_, e)) => Err(e),
+    }
+}
+
+/// Step 5 of [`advance_tube`]: velocities, multipliers, support forces.
+fn finish_step(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    work: &mut TubeWork,
+    begun: &Begun,
+    iterations: u32,
+    residual: f64,
+) -> StepStats {
+    let nb = tube.q.len();
+    let ne = tube.n_elem();
+    let h = cfg.dt;
+    let (top_applied, bending_energy) = (begun.top_applied, begun.bending_energy);
     // 5. Velocities and multipliers.
     let inv_h = 1.0 / h;
     let mut ke2 = 0.0;
@@ -765,14 +1037,14 @@ pub fn advance_tube(
             -(g[0][0] * work.mu[k] + g[1][0] * work.mu[k + 1] + g[2][0] * work.mu[k + 2]) * inv_h2;
         top_force = top_applied + fc;
     }
-    Ok(StepStats {
+    StepStats {
         iterations,
         residual,
         base_force,
         top_force,
         bending_energy,
         kinetic_energy: 0.5 * ke2,
-    })
+    }
 }
 
 /// Kinetic energy 1/2 sum m |v|^2 with the plain HRZ lumped masses (`top_mass_factor` 1),

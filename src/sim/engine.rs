@@ -13,8 +13,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::integrate::EndLoads;
-use crate::integrate::leapfrog::{StepConfig, StepError, TubeWork, advance_tube};
+use crate::integrate::leapfrog::{StepConfig, StepError, TubeStep, TubeWork, advance_tubes};
 use crate::model::{ElementMatrices, EndBc, PunchStick, Scene, Vec3};
+
+/// Tubes stepped together by one task of the parallel loop (`advance_tubes`: up to four
+/// band solves interleave).
+const TUBE_GROUP: usize = 4;
 
 /// What a force field reports for one evaluation.
 #[derive(Debug, Clone, Copy, PartialEq, Default)]
@@ -242,26 +246,49 @@ impl<F: ForceField> Engine<F> {
         let mats = &self.mats;
         let forces = &self.forces;
         let run = |tubes: &mut [crate::model::Tube], works: &mut [TubeWork]| {
-            tubes
-                .par_iter_mut()
-                .zip(works.par_iter_mut())
+            // Groups of TUBE_GROUP consecutive tubes step together (their projections'
+            // band solves interleave, `advance_tubes`); the same bits as one by one.
+            let groups = tubes
+                .par_chunks_mut(TUBE_GROUP)
+                .zip(works.par_chunks_mut(TUBE_GROUP))
                 .enumerate()
-                .map(|(i, (tube, work))| {
-                    // Only a rigid hold prescribes the position; a stuck end moves in z.
-                    let held = match (tube.top, punch_next) {
-                        (EndBc::Held, Some(z)) => {
-                            let r = tube.pos(tube.n_elem());
-                            Some(Vec3::new(r.x, r.y, z - gap))
-                        }
-                        _ => None,
-                    };
-                    let loads = EndLoads {
-                        held_position: held,
-                        ..Default::default()
-                    };
-                    advance_tube(tube, &mats[i], &cfg, &forces[i], &loads, work, stage_step)
-                        .map_err(|e| (i, e))
+                .map(|(gi, (tubes, works))| {
+                    let mut group: Vec<TubeStep<'_>> = tubes
+                        .iter_mut()
+                        .zip(works.iter_mut())
+                        .enumerate()
+                        .map(|(k, (tube, work))| {
+                            let i = gi * TUBE_GROUP + k;
+                            // Only a rigid hold prescribes the position; a stuck end moves
+                            // in z.
+                            let held = match (tube.top, punch_next) {
+                                (EndBc::Held, Some(z)) => {
+                                    let r = tube.pos(tube.n_elem());
+                                    Some(Vec3::new(r.x, r.y, z - gap))
+                                }
+                                _ => None,
+                            };
+                            let loads = EndLoads {
+                                held_position: held,
+                                ..Default::default()
+                            };
+                            TubeStep {
+                                tube,
+                                mats: &mats[i],
+                                ext: &forces[i],
+                                loads,
+                                work,
+                            }
+                        })
+                        .collect();
+                    advance_tubes(&mut group, &cfg, stage_step)
                 })
+                .collect::<Vec<_>>();
+            groups
+                .into_iter()
+                .flatten()
+                .enumerate()
+                .map(|(i, r)| r.map_err(|e| (i, e)))
                 .collect::<Vec<_>>()
         };
         let results = run(&mut scene.tubes, &mut self.works);
