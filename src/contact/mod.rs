@@ -369,8 +369,8 @@ impl ContactEngine {
         self.pos.clear();
         self.vel.clear();
         for t in &scene.tubes {
-            self.pos.extend(t.q.iter().step_by(2));
-            self.vel.extend(t.v.iter().step_by(2));
+            self.pos.extend(t.q.chunks_exact(2).map(|b| b[0]));
+            self.vel.extend(t.v.chunks_exact(2).map(|b| b[0]));
         }
         let cfg = self.config;
         let key = (
