@@ -132,6 +132,51 @@ impl Band4 {
     }
 }
 
+/// Factor K matrices of the same size at once: [`Band4::factor`] for each, with the rows
+/// of the K matrices interleaved so that their dependency chains (through the pivot's
+/// division) overlap. Each matrix sees exactly the operations of `factor`, in the same
+/// order, and one that is not positive definite stops where `factor` stops: the same bits
+/// and the same error.
+pub fn factor_many<const K: usize>(mats: [&mut Band4; K]) -> [Result<(), usize>; K] {
+    let n = mats[0].n;
+    assert!(
+        mats.iter().all(|m| m.n == n),
+        "factor_many needs matrices of one size"
+    );
+    let rows = mats.map(|m| &mut m.rows[..n + 2 * HW]);
+    let mut out = [Ok(()); K];
+    for r in HW..n + HW {
+        for j in 0..K {
+            if out[j].is_err() {
+                continue;
+            }
+            let rows = &mut *rows[j];
+            let mut w = [0.0; HW];
+            for jj in 0..HW {
+                let c = r - HW + jj;
+                let mut s = rows[r][HW - jj];
+                for ii in 0..jj {
+                    s -= w[ii] * rows[c][jj - ii];
+                }
+                w[jj] = s;
+            }
+            let mut d = rows[r][0];
+            for jj in 0..HW {
+                let c = r - HW + jj;
+                let l = w[jj] * rows[c][0];
+                rows[r][HW - jj] = l;
+                d -= l * w[jj];
+            }
+            if !(d > 0.0) {
+                out[j] = Err(r - HW);
+                continue;
+            }
+            rows[r][0] = 1.0 / d;
+        }
+    }
+    out
+}
+
 /// Solve K systems of the same size at once: [`Band4::solve`] for each, with the rows of
 /// the K systems interleaved so that their substitution chains (each a multiply and a
 /// subtraction long per row) overlap in the processor. Each system sees exactly the
@@ -252,6 +297,59 @@ mod tests {
         solve_many([&bands[0], &bands[1]], [&mut a, &mut b]);
         assert_eq!(bits(&a), bits(&single[0]));
         assert_eq!(bits(&b), bits(&single[1]));
+    }
+
+    #[test]
+    fn factoring_several_matrices_at_once_gives_each_one_s_bits() {
+        let n = 29;
+        let make = |seed: f64, bad: Option<usize>| {
+            let mut band = Band4::zeros(n);
+            for i in 0..n {
+                for j in i.saturating_sub(4)..=i {
+                    let v = if i == j {
+                        if bad == Some(i) {
+                            -1.0
+                        } else {
+                            9.0 + (i as f64 * seed).sin()
+                        }
+                    } else {
+                        ((i * 7 + j * 3) as f64 * seed).cos() * 0.7
+                    };
+                    band.add(i, j, v);
+                }
+            }
+            band
+        };
+        let specs = [(0.3, None), (0.7, Some(11)), (1.1, None), (1.9, None)];
+        let bits = |b: &Band4| {
+            b.rows
+                .iter()
+                .flatten()
+                .map(|x| x.to_bits())
+                .collect::<Vec<u64>>()
+        };
+        let single: Vec<(Result<(), usize>, Vec<u64>)> = specs
+            .iter()
+            .map(|&(s, bad)| {
+                let mut b = make(s, bad);
+                let r = b.factor();
+                (r, bits(&b))
+            })
+            .collect();
+        assert_eq!(
+            single[1].0,
+            Err(11),
+            "the indefinite matrix fails where expected"
+        );
+        let mut ms: Vec<Band4> = specs.iter().map(|&(s, bad)| make(s, bad)).collect();
+        let [a, b, c, d] = &mut ms[..] else {
+            unreachable!()
+        };
+        let res = factor_many([a, b, c, d]);
+        for j in 0..4 {
+            assert_eq!(res[j], single[j].0, "matrix {j}: result");
+            assert_eq!(bits(&ms[j]), single[j].1, "matrix {j}: bits");
+        }
     }
 
     #[test]

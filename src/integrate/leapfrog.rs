@@ -414,6 +414,13 @@ fn gradients(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
 /// Assemble J = G M^-1 G^T = sum_b g_b (M^-1 g_b)^T at `q` (the gradients go to
 /// `work.grad`), and factor it.
 fn refactor(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) -> Result<(), StepError> {
+    assemble(q, mats, work);
+    work.jac.factor().map_err(StepError::Singular)
+}
+
+/// Assemble J = G M^-1 G^T at `q` into `work.jac` (the gradients go to `work.grad`), not
+/// yet factored.
+fn assemble(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) {
     gradients(q, mats, work);
     let ne = work.grad.len() - 2;
     work.jac.reset(2 * ne + 1);
@@ -442,7 +449,6 @@ fn refactor(q: &[Vec3], mats: &ElementMatrices, work: &mut TubeWork) -> Result<(
         }
     }
     work.refactorisations += 1;
-    jac.factor().map_err(StepError::Singular)
 }
 
 /// One Newton update of the projection: solve J dmu = c and move q by -M^-1 G(q_dir)^T dmu.
@@ -679,6 +685,9 @@ pub fn advance_tube(
     step: u64,
 ) -> Result<StepStats, StepError> {
     let begun = begin_step(tube, mats, cfg, ext, loads, work, step)?;
+    if begun.fresh {
+        refactor_at_old(mats, work, begun.key)?;
+    }
     let projected = project(tube, mats, cfg, work, begun.fresh);
     let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
     Ok(finish_step(
@@ -716,10 +725,11 @@ pub fn advance_tubes(
             .map(|g| advance_tube(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
             .collect();
     }
-    let begun: Vec<Result<Begun, StepError>> = group
+    let mut begun: Vec<Result<Begun, StepError>> = group
         .iter_mut()
         .map(|g| begin_step(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
         .collect();
+    refactor_together(group, &mut begun);
     let projected = project_lockstep(group, &begun, cfg);
     group
         .iter_mut()
@@ -737,6 +747,48 @@ pub fn advance_tubes(
 /// A projection's outcome: (iterations, residual), or the iterations spent and why it
 /// failed.
 type Projected = Result<(u32, f64), (u32, StepError)>;
+
+/// [`refactor_at_old`] for the tubes of `group` whose step began with J due: each
+/// assembled alone, the factorisations of up to four of one size together
+/// ([`super::band::factor_many`]); a tube whose J is not positive definite fails its step.
+fn refactor_together(group: &mut [TubeStep<'_>], begun: &mut [Result<Begun, StepError>]) {
+    let mut due: Vec<(&mut TubeWork, &mut Result<Begun, StepError>)> = Vec::new();
+    for (g, b) in group.iter_mut().zip(begun.iter_mut()) {
+        if b.as_ref().is_ok_and(|b| b.fresh) {
+            let w = &mut *g.work;
+            w.jac_key = None;
+            let q_old = std::mem::take(&mut w.q_old);
+            assemble(&q_old, g.mats, w);
+            w.q_old = q_old;
+            due.push((w, b));
+        }
+    }
+    for chunk in due.chunks_mut(4) {
+        let n = chunk[0].0.jac.len();
+        let results: Vec<Result<(), usize>> = if chunk.iter().any(|(w, _)| w.jac.len() != n) {
+            chunk.iter_mut().map(|(w, _)| w.jac.factor()).collect()
+        } else {
+            use super::band::factor_many;
+            match chunk {
+                [(a, _), (b, _), (c, _), (d, _)] => {
+                    factor_many([&mut a.jac, &mut b.jac, &mut c.jac, &mut d.jac]).to_vec()
+                }
+                [(a, _), (b, _), (c, _)] => {
+                    factor_many([&mut a.jac, &mut b.jac, &mut c.jac]).to_vec()
+                }
+                [(a, _), (b, _)] => factor_many([&mut a.jac, &mut b.jac]).to_vec(),
+                [(a, _)] => vec![a.jac.factor()],
+                _ => unreachable!("chunks of one to four"),
+            }
+        };
+        for ((w, b), r) in chunk.iter_mut().zip(results) {
+            match r {
+                Ok(()) => w.jac_key = b.as_ref().expect("begun").key,
+                Err(i) => **b = Err(StepError::Singular(i)),
+            }
+        }
+    }
+}
 
 /// One tube's projection in [`project_lockstep`].
 struct Lockstep {
@@ -893,7 +945,7 @@ struct Begun {
     bending_energy: f64,
 }
 
-/// Steps 1-3 of [`advance_tube`] and the refactorisation of J when it is due.
+/// Steps 1-3 of [`advance_tube`], the predictor, and whether J is due for refactoring.
 fn begin_step(
     tube: &mut Tube,
     mats: &ElementMatrices,
@@ -951,13 +1003,10 @@ fn begin_step(
             tube.v[blk] = Vec3::zeros();
         }
     }
-    // 4. Projection: the predictor, and the factor of J when due.
+    // 4. Projection: the predictor; is the factor of J due?
     predict(tube, &work.q_old, h, loads);
     let key = Some((nb, tube.base, tube.top));
     let fresh = step.is_multiple_of(cfg.jacobian_refresh.max(1)) || work.jac_key != key;
-    if fresh {
-        refactor_at_old(mats, work, key)?;
-    }
     Ok(Begun {
         fresh,
         key,
