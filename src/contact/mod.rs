@@ -259,7 +259,7 @@ impl ContactEngine {
             }
         }
 
-        self.acc.clear();
+        // Every entry is written by the pair loop below: no need to clear it first.
         self.acc.resize(n, Vec3::zeros());
         self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
         let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
