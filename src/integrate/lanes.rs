@@ -41,6 +41,24 @@ pub fn cpu_has_avx2() -> bool {
     }
 }
 
+thread_local! {
+    /// Lane scratch of this thread's projections: a projection's copy lives from its start
+    /// to its end only, so a thread needs one per tube it projects at once (four in a
+    /// group), not one per tube of the scene (which would double the tubes' working set
+    /// in the cache).
+    static SCRATCH: std::cell::RefCell<Vec<LaneWork>> = const { std::cell::RefCell::new(Vec::new()) };
+}
+
+/// A lane scratch from this thread's pool (hand it back with [`give_back`]).
+pub fn take_scratch() -> LaneWork {
+    SCRATCH.with(|p| p.borrow_mut().pop()).unwrap_or_default()
+}
+
+/// Return a scratch taken with [`take_scratch`].
+pub fn give_back(lw: LaneWork) {
+    SCRATCH.with(|p| p.borrow_mut().push(lw));
+}
+
 /// One tube's configuration and projection direction by component, for the sweeps.
 #[derive(Debug, Clone, Default)]
 pub struct LaneWork {

@@ -147,8 +147,6 @@ pub struct TubeWork {
     jac_key: Option<(usize, EndBc, EndBc)>,
     /// Refactorisations done (for statistics and tests).
     pub refactorisations: u64,
-    /// The configuration by component for the AVX2 sweeps of the projection.
-    lanes: LaneWork,
     /// Keep to the scalar sweeps even where the AVX2 ones run (same bits; for tests and
     /// benchmarks).
     scalar_only: bool,
@@ -571,7 +569,7 @@ fn project_along(
     work.mu.clear();
     work.mu.resize(2 * tube.n_elem() + 1, 0.0);
     if work.uses_lanes() {
-        let mut lw = std::mem::take(&mut work.lanes);
+        let mut lw = lanes::take_scratch();
         lw.load(&tube.q, q_dir, &work.inv_mass.w_free);
         let (kv, km) = (value_coefs(mats), move_coefs(mats));
         let r = newton(
@@ -586,7 +584,7 @@ fn project_along(
             },
         );
         lw.store(&mut tube.q);
-        work.lanes = lw;
+        lanes::give_back(lw);
         return r;
     }
     newton(
@@ -824,7 +822,7 @@ fn project_lockstep(
             w.mu.clear();
             w.mu.resize(2 * g.tube.n_elem() + 1, 0.0);
             let q_dir = std::mem::take(&mut w.q_old);
-            let mut lw = std::mem::take(&mut w.lanes);
+            let mut lw = lanes::take_scratch();
             lw.load(&g.tube.q, &q_dir, &w.inv_mass.w_free);
             let kv = value_coefs(g.mats);
             let residual = lw.values(&kv, &g.mats.qint, &mut w.c) / g.mats.len;
@@ -900,7 +898,7 @@ fn project_lockstep(
         .map(|(g, r)| {
             let r = r?;
             r.lw.store(&mut g.tube.q);
-            g.work.lanes = r.lw;
+            lanes::give_back(r.lw);
             g.work.q_old = r.q_dir;
             r.outcome
         })
