@@ -708,9 +708,10 @@ pub struct TubeStep<'a> {
 }
 
 /// Advance several tubes by one step: [`advance_tube`] for each, to the same bits. Where
-/// the AVX2 sweeps run ([`super::lanes`]), the projections' Newton iterations go in
+/// the AVX2 sweeps run ([`super::lanes`]), the refactorisations of J that are due run
+/// together ([`super::band::factor_many`]) and the projections' Newton iterations go in
 /// lockstep, so that in each round the band solves of the tubes still iterating run
-/// together ([`super::band::solve_many`]: their dependency chains overlap); otherwise each
+/// together ([`super::band::solve_many`]): their dependency chains overlap. Otherwise each
 /// tube is advanced alone.
 pub fn advance_tubes(
     group: &mut [TubeStep<'_>],
