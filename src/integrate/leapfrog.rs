@@ -152,6 +152,47 @@ pub struct TubeWork {
     scalar_only: bool,
 }
 
+/// The buffers of [`TubeWork`] that live within one step only, kept between steps in a
+/// pool of each thread rather than in every tube's work: a thread steps at most a group of
+/// tubes at once, so the scene's per-step working set in the cache no longer grows with
+/// per-tube copies of them.
+#[derive(Debug, Default)]
+struct StepBuffers {
+    c: Vec<f64>,
+    dmu: Vec<f64>,
+    mu: Vec<f64>,
+    q_old: Vec<Vec3>,
+    force: Vec<Vec3>,
+}
+
+thread_local! {
+    static STEP_BUFFERS: std::cell::RefCell<Vec<StepBuffers>> =
+        const { std::cell::RefCell::new(Vec::new()) };
+}
+
+impl TubeWork {
+    /// Take this step's buffers from the thread's pool (every buffer is refilled before it
+    /// is read, so which buffers a step gets does not matter).
+    fn borrow_buffers(&mut self) {
+        let b = STEP_BUFFERS
+            .with(|p| p.borrow_mut().pop())
+            .unwrap_or_default();
+        (self.c, self.dmu, self.mu, self.q_old, self.force) = (b.c, b.dmu, b.mu, b.q_old, b.force);
+    }
+
+    /// Hand the step's buffers back to the thread's pool.
+    fn return_buffers(&mut self) {
+        let b = StepBuffers {
+            c: std::mem::take(&mut self.c),
+            dmu: std::mem::take(&mut self.dmu),
+            mu: std::mem::take(&mut self.mu),
+            q_old: std::mem::take(&mut self.q_old),
+            force: std::mem::take(&mut self.force),
+        };
+        STEP_BUFFERS.with(|p| p.borrow_mut().push(b));
+    }
+}
+
 impl TubeWork {
     /// Forget the factor of J: the next step refactors whatever it is told.
     pub fn invalidate(&mut self) {
@@ -460,6 +501,9 @@ fn projection_update(q: &mut [Vec3], q_dir: &[Vec3], mats: &ElementMatrices, wor
 fn solve_increment(work: &mut TubeWork) {
     let nc = work.c.len();
     work.dmu.resize(nc + 4, 0.0);
+    // The padding stays zero whatever the buffer held before (pooled, `StepBuffers`).
+    work.dmu[..2].fill(0.0);
+    work.dmu[nc + 2..].fill(0.0);
     work.dmu[2..nc + 2].copy_from_slice(&work.c);
     work.jac.solve(&mut work.dmu[2..nc + 2]);
 }
@@ -682,6 +726,22 @@ pub fn advance_tube(
     work: &mut TubeWork,
     step: u64,
 ) -> Result<StepStats, StepError> {
+    work.borrow_buffers();
+    let r = advance_tube_here(tube, mats, cfg, ext, loads, work, step);
+    work.return_buffers();
+    r
+}
+
+/// [`advance_tube`] with the step's buffers in `work`.
+fn advance_tube_here(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    ext: &[Vec3],
+    loads: &EndLoads,
+    work: &mut TubeWork,
+    step: u64,
+) -> Result<StepStats, StepError> {
     let begun = begin_step(tube, mats, cfg, ext, loads, work, step)?;
     if begun.fresh {
         refactor_at_old(mats, work, begun.key)?;
@@ -724,13 +784,16 @@ pub fn advance_tubes(
             .map(|g| advance_tube(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
             .collect();
     }
+    for g in group.iter_mut() {
+        g.work.borrow_buffers();
+    }
     let mut begun: Vec<Result<Begun, StepError>> = group
         .iter_mut()
         .map(|g| begin_step(g.tube, g.mats, cfg, g.ext, &g.loads, g.work, step))
         .collect();
     refactor_together(group, &mut begun);
     let projected = project_lockstep(group, &begun, cfg);
-    group
+    let results = group
         .iter_mut()
         .zip(begun)
         .zip(projected)
@@ -740,7 +803,11 @@ pub fn advance_tubes(
             let (it, res) = settle(g.tube, g.mats, cfg, &g.loads, g.work, &begun, projected)?;
             Ok(finish_step(g.tube, g.mats, cfg, g.work, &begun, it, res))
         })
-        .collect()
+        .collect();
+    for g in group.iter_mut() {
+        g.work.return_buffers();
+    }
+    results
 }
 
 /// A projection's outcome: (iterations, residual), or the iterations spent and why it
@@ -872,6 +939,8 @@ fn project_lockstep(
                 let w = &mut *g.work;
                 let nc = w.c.len();
                 w.dmu.resize(nc + 4, 0.0);
+                w.dmu[..2].fill(0.0);
+                w.dmu[nc + 2..].fill(0.0);
                 w.dmu[2..nc + 2].copy_from_slice(&w.c);
                 (&w.jac, &mut w.dmu[2..nc + 2])
             })
