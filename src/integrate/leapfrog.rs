@@ -657,19 +657,9 @@ fn newton<Q: ?Sized>(
 ) -> Result<(u32, f64), (u32, StepError)> {
     let mut iterations = 0;
     let mut residual = values(q, work);
-    while !(residual <= tol) {
-        if !residual.is_finite() {
-            return Err((iterations, StepError::NonFinite));
-        }
-        if iterations >= max_iter {
-            return Err((
-                iterations,
-                StepError::NoConvergence {
-                    residual,
-                    iterations,
-                    tol,
-                },
-            ));
+    loop {
+        if let Some(outcome) = newton_outcome(residual, iterations, max_iter, tol) {
+            return outcome;
         }
         update(q, work);
         for (m, d) in work.mu.iter_mut().zip(&work.dmu[2..]) {
@@ -678,7 +668,25 @@ fn newton<Q: ?Sized>(
         iterations += 1;
         residual = values(q, work);
     }
-    Ok((iterations, residual))
+}
+
+/// The projection's stopping rule after `iterations` Newton updates with max |c| / L_e =
+/// `residual`: converged, failed (not finite, or out of iterations), or None to go on.
+fn newton_outcome(residual: f64, iterations: u32, max_iter: u32, tol: f64) -> Option<Projected> {
+    if residual <= tol {
+        Some(Ok((iterations, residual)))
+    } else if !residual.is_finite() {
+        Some(Err((iterations, StepError::NonFinite)))
+    } else if iterations >= max_iter {
+        let e = StepError::NoConvergence {
+            residual,
+            iterations,
+            tol,
+        };
+        Some(Err((iterations, e)))
+    } else {
+        None
+    }
 }
 
 /// Refactor J at `work.q_old` and record the factor's key.
@@ -727,30 +735,20 @@ pub fn advance_tube(
     step: u64,
 ) -> Result<StepStats, StepError> {
     work.borrow_buffers();
-    let r = advance_tube_here(tube, mats, cfg, ext, loads, work, step);
+    let mut step_with_buffers = || {
+        let begun = begin_step(tube, mats, cfg, ext, loads, work, step)?;
+        if begun.fresh {
+            refactor_at_old(mats, work, begun.key)?;
+        }
+        let projected = project(tube, mats, cfg, work, begun.fresh);
+        let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
+        Ok(finish_step(
+            tube, mats, cfg, work, &begun, iterations, residual,
+        ))
+    };
+    let r = step_with_buffers();
     work.return_buffers();
     r
-}
-
-/// [`advance_tube`] with the step's buffers in `work`.
-fn advance_tube_here(
-    tube: &mut Tube,
-    mats: &ElementMatrices,
-    cfg: &StepConfig,
-    ext: &[Vec3],
-    loads: &EndLoads,
-    work: &mut TubeWork,
-    step: u64,
-) -> Result<StepStats, StepError> {
-    let begun = begin_step(tube, mats, cfg, ext, loads, work, step)?;
-    if begun.fresh {
-        refactor_at_old(mats, work, begun.key)?;
-    }
-    let projected = project(tube, mats, cfg, work, begun.fresh);
-    let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
-    Ok(finish_step(
-        tube, mats, cfg, work, &begun, iterations, residual,
-    ))
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).
@@ -913,20 +911,8 @@ fn project_lockstep(
             let Some(r) = r.as_mut().filter(|r| r.outcome.is_none()) else {
                 continue;
             };
-            if r.residual <= cfg.tol {
-                r.outcome = Some(Ok((r.iterations, r.residual)));
-            } else if !r.residual.is_finite() {
-                r.outcome = Some(Err((r.iterations, StepError::NonFinite)));
-            } else if r.iterations >= r.max_iter {
-                let e = StepError::NoConvergence {
-                    residual: r.residual,
-                    iterations: r.iterations,
-                    tol: cfg.tol,
-                };
-                r.outcome = Some(Err((r.iterations, e)));
-            } else {
-                *a = true;
-            }
+            r.outcome = newton_outcome(r.residual, r.iterations, r.max_iter, cfg.tol);
+            *a = r.outcome.is_none();
         }
         if !active.contains(&true) {
             break;
