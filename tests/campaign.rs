@@ -268,6 +268,12 @@ fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_al
     let busy: f64 = st.stages.iter().map(|c| c.done_wall_s).sum();
     assert!(span > 0.0 && busy > 0.0, "span {span} busy {busy}");
     assert!(busy <= 2.0 * span, "span {span} busy {busy}");
+    // The active time (union of the checkpoint intervals) lies within the span.
+    let active = st.active_s.expect("checkpoints recorded");
+    assert!(
+        active > 0.0 && active <= span,
+        "span {span} active {active}"
+    );
     drop(store);
 
     // Change one physical parameter: two new jobs, the two finished ones retired but kept.

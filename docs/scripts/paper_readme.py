@@ -112,6 +112,9 @@ def block(a):
         print(f"- wall time so far: {hms(st['span_s'])} from the first stage start to the last "
               f"stage end (pauses included), {hms(busy)} of worker time in finished stages "
               f"(2 workers of 1 thread)")
+    if st.get("active_s") is not None:
+        print(f"- active wall time: {hms(st['active_s'])} with a job computing (`campaign status`: "
+              f"the checkpoint records without the interruptions, pauses and gaps between sessions)")
     print()
     for title, name in [
         ("Adaptive ensembles", "Adaptive ensembles"),

@@ -746,6 +746,14 @@ fn print_status(st: &Status) {
             campaign::progress::hms(busy)
         );
     }
+    if let Some(active) = st.active_s {
+        println!(
+            "active: {} of wall time with a job computing (from the checkpoint records; gaps over {}x a job's median and {} s are interruptions)",
+            campaign::progress::hms(active),
+            campaign::store::ACTIVE_GAP_FACTOR,
+            campaign::store::ACTIVE_GAP_FLOOR_S
+        );
+    }
     if !st.running.is_empty() {
         println!("running:");
         for r in &st.running {

@@ -73,7 +73,10 @@ pub(in crate::campaign) use self::claims::{check_executor, record_observables};
 pub use self::open::{LedgerFiles, MIGRATIONS, SCHEMA_VERSION};
 pub(in crate::campaign) use self::plan::insert_planned_job;
 pub use self::plan::{PlanClass, PlanDifference, PlanReport};
-pub use self::queries::{CampaignJob, FailedJob, JobSummary, RunningJob, StageCounts, Status};
+pub use self::queries::{
+    ACTIVE_GAP_FACTOR, ACTIVE_GAP_FLOOR_S, CampaignJob, FailedJob, JobSummary, RunningJob,
+    StageCounts, Status, active_seconds,
+};
 pub use self::state::JobState;
 
 /// Ledger failures.

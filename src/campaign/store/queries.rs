@@ -1,4 +1,4 @@
-//! Reads: the ledger's [`Status`] (one query), the jobs of a campaign's current plan
+//! Reads: the ledger's [`Status`] (two queries), the jobs of a campaign's current plan
 //! ([`CampaignJob`], for reports) and every job in planning order ([`JobSummary`], for
 //! redo and tests).
 
@@ -8,7 +8,7 @@ use super::{JobState, Store, StoreError, now, stages_of};
 use crate::campaign::job::JobParams;
 use crate::sim::StageKind;
 
-/// Status of the ledger, from one query.
+/// Status of the ledger, from [`Store::status`].
 #[derive(Debug, Clone, Default, serde::Serialize)]
 pub struct Status {
     /// Ledger file.
@@ -25,6 +25,10 @@ pub struct Status {
     /// current plans' jobs: the campaign's elapsed time so far, pauses and interruptions
     /// included (None before any stage finished).
     pub span_s: Option<f64>,
+    /// Wall-clock seconds in which at least one job of the current plans computed work that
+    /// reached a checkpoint ([`active_seconds`] of the checkpoint records): the span without
+    /// the interruptions and pauses (None before the first checkpoint).
+    pub active_s: Option<f64>,
 }
 
 impl Status {
@@ -37,6 +41,59 @@ impl Status {
     pub fn retired(&self) -> u64 {
         self.jobs.get("retired").copied().unwrap_or(0)
     }
+}
+
+/// A gap between two consecutive checkpoint records of one job counts as an interruption
+/// (the job was not computing) when it is longer than this many times the job's median
+/// gap, and at least [`ACTIVE_GAP_FLOOR_S`].
+pub const ACTIVE_GAP_FACTOR: f64 = 10.0;
+
+/// The shortest gap between two checkpoint records of a job that can count as an
+/// interruption, s.
+pub const ACTIVE_GAP_FLOOR_S: f64 = 60.0;
+
+/// Wall-clock seconds in which at least one job computed, from the times its checkpoints
+/// were recorded: `records` are (job, time s) sorted by job, then time. For each job, the
+/// interval between two consecutive records counts unless it is an interruption (longer
+/// than [`ACTIVE_GAP_FACTOR`] times the job's median interval and than
+/// [`ACTIVE_GAP_FLOOR_S`]: a killed or paused worker, the time between two sessions); the
+/// result is the length of the union of all jobs' intervals, so concurrent workers count
+/// once. Work lost after a job's last checkpoint is not counted. None without records.
+pub fn active_seconds<J: PartialEq>(records: &[(J, f64)]) -> Option<f64> {
+    if records.is_empty() {
+        return None;
+    }
+    let mut kept: Vec<(f64, f64)> = Vec::new();
+    for job in records.chunk_by(|a, b| a.0 == b.0) {
+        let mut gaps: Vec<f64> = job.windows(2).map(|w| w[1].1 - w[0].1).collect();
+        if gaps.is_empty() {
+            continue;
+        }
+        gaps.sort_by(f64::total_cmp);
+        let limit = (ACTIVE_GAP_FACTOR * gaps[gaps.len() / 2]).max(ACTIVE_GAP_FLOOR_S);
+        kept.extend(
+            job.windows(2)
+                .map(|w| (w[0].1, w[1].1))
+                .filter(|(a, b)| b - a <= limit),
+        );
+    }
+    kept.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let mut total = 0.0;
+    let mut cur: Option<(f64, f64)> = None;
+    for (a, b) in kept {
+        cur = match cur {
+            Some((s, e)) if a <= e => Some((s, e.max(b))),
+            Some((s, e)) => {
+                total += e - s;
+                Some((a, b))
+            }
+            None => Some((a, b)),
+        };
+    }
+    if let Some((s, e)) = cur {
+        total += e - s;
+    }
+    Some(total)
 }
 
 /// Counts of one stage.
@@ -200,7 +257,8 @@ impl Store {
         .map_err(self.sql())
     }
 
-    /// Ledger status, from a single SQL query.
+    /// Ledger status, from two SQL queries (counts, running and failed jobs, timing; the
+    /// checkpoint records for [`Status::active_s`]).
     pub fn status(&self) -> Result<Status, StoreError> {
         const Q: &str = "
             WITH active AS (SELECT DISTINCT job_id FROM campaign_jobs WHERE active = 1)
@@ -305,6 +363,21 @@ impl Store {
             }
         }
         st.span_s = (last >= first).then_some(last - first);
+        drop(rows);
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT c.job_id, c.created_at FROM checkpoints c
+                  WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
+                  ORDER BY c.job_id, c.created_at",
+            )
+            .map_err(self.sql())?;
+        let records: Vec<(String, f64)> = stmt
+            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())?;
+        st.active_s = active_seconds(&records);
         st.stages = stages
             .into_iter()
             .zip(seen)
@@ -315,5 +388,37 @@ impl Store {
             st.jobs.entry(s.name().to_string()).or_insert(0);
         }
         Ok(st)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn every(job: &'static str, t0: f64, dt: f64, n: usize) -> Vec<(&'static str, f64)> {
+        (0..n).map(|i| (job, t0 + dt * i as f64)).collect()
+    }
+
+    #[test]
+    fn active_time_is_the_union_of_the_jobs_intervals_without_interruptions() {
+        assert_eq!(active_seconds::<&str>(&[]), None);
+        // One record: nothing measured between records.
+        assert_eq!(active_seconds(&[("a", 5.0)]), Some(0.0));
+        // Job a: records every 2 s from 0 to 100, then killed, resumed 1000 s later for
+        // another 50 s; job b, concurrent, every 3 s from 50 to 200.
+        let mut r = every("a", 0.0, 2.0, 51);
+        r.extend(every("a", 1100.0, 2.0, 26));
+        r.extend(every("b", 50.0, 3.0, 51));
+        let active = active_seconds(&r).unwrap();
+        // Union: [0, 200] (a's first part and b overlap) and [1100, 1150].
+        assert!((active - 250.0).abs() < 1e-9, "{active}");
+        // A gap below the floor is work, whatever the job's usual interval (a slow stage).
+        let slow = [("c", 0.0), ("c", 1.0), ("c", 2.0), ("c", 50.0)];
+        assert_eq!(active_seconds(&slow), Some(50.0));
+        // Sparse checkpoints: a job whose records are 10 min apart is computing between
+        // them; a gap of ten times its median is an interruption.
+        let mut sparse = every("d", 0.0, 600.0, 5);
+        sparse.push(("d", 2400.0 + 6001.0));
+        assert_eq!(active_seconds(&sparse), Some(2400.0));
     }
 }
