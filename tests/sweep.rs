@@ -166,6 +166,36 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     assert!(!wrong.status.success());
     let msg = String::from_utf8_lossy(&wrong.stderr);
     assert!(msg.contains("not the input's scene"), "{msg}");
+    // With a parameter held (--with), a reference made under it is adopted too (its
+    // relaxed snapshot carries the held value, the input does not).
+    let held = sweep("sw5", &["--with", "damping_rate_per_us=20"]);
+    assert!(
+        held.status.success(),
+        "{}",
+        String::from_utf8_lossy(&held.stderr)
+    );
+    let held_ref: Vec<_> = std::fs::read_dir(dir.join("sw5"))
+        .unwrap()
+        .map(|e| e.unwrap().path())
+        .filter(|p| {
+            let n = p.to_string_lossy();
+            n.ends_with(".h5") && !n.contains("punch_speed")
+        })
+        .collect();
+    assert_eq!(held_ref.len(), 1, "{held_ref:?}");
+    let held_ref = held_ref[0].to_str().unwrap();
+    let adopted_held = sweep(
+        "sw6",
+        &[
+            "--with",
+            "damping_rate_per_us=20",
+            "--reference-states",
+            held_ref,
+        ],
+    );
+    let se6 = String::from_utf8_lossy(&adopted_held.stderr).to_string();
+    assert!(adopted_held.status.success(), "{se6}");
+    assert_eq!(se6.matches(": reused").count(), 1, "{se6}");
     // A bad parameter is named before any work.
     let bad = turfsim(
         dir,

@@ -279,10 +279,14 @@ fn adopt_reference(src: &Path, input: &Path, run: &Run, strain: f64) -> anyhow::
             what()
         )
     })?;
-    let scene = match io::read_state(input) {
+    let mut scene = match io::read_state(input) {
         Ok(s) => s.scene,
         Err(_) => io::read_scene(input)?,
     };
+    // The run's parameters replace the input's before the compression starts, so its
+    // relaxed snapshot carries them (`compress_one`); compare like with like, or a reference
+    // made under `--with` would never match its own turf.
+    scene.params = run.params.clone();
     let relaxed = st
         .snapshots
         .iter()
