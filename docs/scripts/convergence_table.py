@@ -8,7 +8,8 @@ observable over the group with its 95 % Student-t interval (mean +- t_{0.975,n-1
 sqrt(n)), and the mean wall time per run (from the `.wall_s` file `scene sweep` writes
 beside each state, when there is one). When the groups are paired (the same turfs, in the
 same order), also the turf-by-turf relative differences from the first group, mean and
-Student-t interval, in per cent.
+Student-t interval, in per cent; when they are not (other turfs), each group's mean against
+the first's with the Welch interval, and the ratio of their standard deviations.
 
     convergence_table.py [--turfsim BIN] [--paired [--x X1,X2,...]] --group LABEL FILE... [--group ...]
     convergence_table.py [--turfsim BIN] --coarsen 1,2,4,8 FILE...
@@ -117,6 +118,41 @@ def trend(groups, xs):
     print(f"| slope | {n_turfs} | " + " | ".join(cells) + " |")
 
 
+def finite(v):
+    return [x for x in v if x is not None and math.isfinite(x)]
+
+
+def welch(groups):
+    """Unpaired groups: each group's mean against the first group's, in % of the first
+    mean, with the Welch 95 % interval (degrees of freedom rounded down, as
+    `analysis::ensemble::welch_interval`), and the ratio of the standard deviations."""
+    ref_label, ref = groups[0]
+    print()
+    print(f"| against {ref_label} (Welch 95 %, unpaired), % and sd ratio | runs | "
+          + " | ".join(bare(o[0]) for o in OBS) + " |")
+    print("|" + "---|" * (len(OBS) + 2))
+    for label, ms in groups[1:]:
+        cells = []
+        for _, key, _ in OBS:
+            a, b = finite([m.get(key) for m in ref]), finite([m.get(key) for m in ms])
+            if len(a) < 2 or len(b) < 2:
+                cells.append("-")
+                continue
+            ma, mb = sum(a) / len(a), sum(b) / len(b)
+            va = sum((x - ma) ** 2 for x in a) / (len(a) - 1)
+            vb = sum((x - mb) ** 2 for x in b) / (len(b) - 1)
+            qa, qb = va / len(a), vb / len(b)
+            se = math.sqrt(qa + qb)
+            if se == 0 or ma == 0:
+                cells.append("-")
+                continue
+            df = (qa + qb) ** 2 / (qa ** 2 / (len(a) - 1) + qb ** 2 / (len(b) - 1))
+            h = t975(max(1, int(math.floor(df)))) * se
+            cells.append(f"{100 * (mb - ma) / abs(ma):+.0f} +- {100 * h / abs(ma):.0f}, "
+                         f"sd x {math.sqrt(vb / va) if va > 0 else float('nan'):.2f}")
+        print(f"| {label} | {len(ms)} | " + " | ".join(cells) + " |")
+
+
 def table(groups, paired, walls):
     """groups: list of (label, [measurement dicts]); walls: list of [seconds or None]."""
     head = "| setting | runs | " + " | ".join(o[0] for o in OBS) + " | wall per run (s) |"
@@ -127,7 +163,10 @@ def table(groups, paired, walls):
         wv = [w for w in ws if w is not None]
         wcell = f"{sum(wv) / len(wv):.0f}" if wv else "-"
         print(f"| {label} | {len(ms)} | " + " | ".join(cells) + f" | {wcell} |")
-    if not paired or len(groups) < 2:
+    if len(groups) < 2:
+        return
+    if not paired:
+        welch(groups)
         return
     ref_label, ref = groups[0]
     print()
