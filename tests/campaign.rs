@@ -746,10 +746,12 @@ fn shipped_campaigns_parse() {
     assert_eq!(sens.jobs[0].params.variant, "reference");
     assert_eq!(sens.jobs[11].params.variant, "elements_200nm");
     // Issue 12's convergence campaigns: one setting each, 4 realizations, compressed.
-    for (file, tubes, elements) in [
-        ("cell_100.toml", 100, 100),
-        ("cell_200.toml", 200, 100),
-        ("elem_200nm.toml", 50, 50),
+    for (file, tubes, elements, dt) in [
+        ("cell_100.toml", 100, 100, 2e-6),
+        ("cell_200.toml", 200, 100, 2e-6),
+        ("elem_200nm.toml", 50, 50, 2e-6),
+        // 50 nm at 1 ps: the same contact stability as 100 nm at 2 ps (its header).
+        ("elem_50nm.toml", 50, 200, 1e-6),
     ] {
         let c = CampaignSpec::from_file(&root.join("convergence").join(file)).unwrap();
         assert_eq!(c.jobs.len(), 4, "{file}");
@@ -763,6 +765,7 @@ fn shipped_campaigns_parse() {
             tubes as f64 * 10.0
         );
         assert!(p.compress.is_some(), "{file}");
+        assert_eq!(p.model.time_step_us, dt, "{file}");
     }
 }
 
