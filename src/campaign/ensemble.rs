@@ -26,7 +26,7 @@ use serde::Serialize;
 use super::job::JobParams;
 use super::spec::Ensemble;
 use super::store::{JobState, Store, StoreError, insert_planned_job, now, sql_error};
-use crate::analysis::ensemble::t_interval;
+use crate::analysis::ensemble::{t_interval, t975};
 
 /// Where a point stands.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
@@ -102,6 +102,43 @@ pub struct Decision {
     pub widths: Vec<Width>,
     /// That k (0 before the first evaluation).
     pub evaluated_at: u32,
+}
+
+impl Decision {
+    /// The realizations this point would end with if every defined target's spread between
+    /// realizations stayed what it is at the last evaluation: an estimate for planning (how
+    /// many jobs remain), never part of the rule. From the relative half-width h at k
+    /// evaluated realizations with m finite values, the half-width at k' (walked as the rule
+    /// does: k + batch, ..., up to max) is projected as h t(m' - 1) sqrt(m) / (t(m - 1)
+    /// sqrt(m')), m' = m k' / k; the first k' where every projection meets its target, else
+    /// max. A point that has stopped ends where it is; None before the first evaluation or
+    /// when a defined target has no width yet (fewer than 2 finite values).
+    pub fn projected(&self, cfg: &Ensemble) -> Option<u32> {
+        if self.status != PointStatus::Waiting {
+            return Some(self.planned);
+        }
+        let k = self.evaluated_at;
+        if k == 0 {
+            return None;
+        }
+        let defined: Vec<&Width> = self.widths.iter().filter(|w| !w.undefined).collect();
+        if defined.is_empty() || defined.iter().any(|w| !w.half_width_rel.is_finite()) {
+            return None;
+        }
+        let mut kp = k;
+        loop {
+            kp = (kp + cfg.batch.max(1)).min(cfg.max);
+            let meets = defined.iter().all(|w| {
+                let m = w.n as f64;
+                let mp = (m * kp as f64 / k as f64).floor().max(2.0);
+                let scale = t975(mp as usize - 1) * m.sqrt() / (t975(w.n - 1) * mp.sqrt());
+                w.half_width_rel * scale <= w.target
+            });
+            if meets || kp >= cfg.max {
+                return Some(kp);
+            }
+        }
+    }
 }
 
 /// The rule of the module header. `results[r]` holds realization r's observables when it
@@ -189,6 +226,9 @@ pub struct PointReport {
     pub decision: Decision,
     /// The configured maximum.
     pub max: u32,
+    /// [`Decision::projected`]: the realizations it would end with if the spreads between
+    /// realizations stayed as they are (an estimate, not the rule).
+    pub projected: Option<u32>,
 }
 
 /// A job of an ensemble campaign as read from the ledger.
@@ -309,6 +349,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                     seed_density_per_um2: first.params.seed_density_per_um2,
                     cone_angle_deg: first.params.cone_angle_deg,
                     done,
+                    projected: decision.projected(&cfg),
                     decision,
                     max: cfg.max,
                 },
@@ -408,6 +449,46 @@ mod tests {
 
     fn obs(v: f64) -> Option<BTreeMap<String, f64>> {
         Some([("sigma_b".to_string(), v)].into_iter().collect())
+    }
+
+    #[test]
+    fn the_projection_walks_the_rule_with_the_spread_held() {
+        let c = cfg(0.1, 4, 24, 2);
+        let at = |h: f64, undefined: bool| Decision {
+            planned: 10,
+            status: PointStatus::Waiting,
+            widths: vec![Width {
+                name: "sigma_b".into(),
+                n: 8,
+                mean: 1.0,
+                half_width_rel: h,
+                target: 0.1,
+                undefined,
+            }],
+            evaluated_at: 8,
+        };
+        // h(k') = 0.15 t(k' - 1) sqrt(8) / (t(7) sqrt(k')): 0.104 at 14 (t 2.160), 0.0956 at
+        // 16 (t 2.131), so 16.
+        assert_eq!(at(0.15, false).projected(&c), Some(16));
+        // 0.2 needs more than the maximum: 0.101 at 24 (t 2.069).
+        assert_eq!(at(0.2, false).projected(&c), Some(24));
+        // Just above the target: the next step.
+        assert_eq!(at(0.105, false).projected(&c), Some(10));
+        // Only undefined targets, or none evaluated: no projection.
+        assert_eq!(at(0.15, true).projected(&c), None);
+        let none = Decision {
+            evaluated_at: 0,
+            widths: vec![],
+            ..at(0.15, false)
+        };
+        assert_eq!(none.projected(&c), None);
+        // A point that stopped ends where it is.
+        let stopped = Decision {
+            status: PointStatus::Converged,
+            planned: 8,
+            ..at(0.05, false)
+        };
+        assert_eq!(stopped.projected(&c), Some(8));
     }
 
     #[test]

@@ -925,14 +925,14 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
     } else {
         print_status(&st);
         print_slurm(&tasks, &notes);
-        print_ensembles(&points);
+        print_ensembles(&points, &st);
     }
     Ok(())
 }
 
 /// One line per ensemble point: realizations done of planned (and the maximum), the
 /// relative 95 % half-width of each target at the last evaluation, and where it stands.
-fn print_ensembles(points: &[campaign::ensemble::PointReport]) {
+fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
     if points.is_empty() {
         return;
     }
@@ -945,7 +945,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport]) {
             .map(|w| format!("{} / {:.0} %", w.text(d.evaluated_at), 100.0 * w.target))
             .collect();
         println!(
-            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done (max {:>3}), {}: {}{}",
+            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done (max {:>3}), {}: {}{}{}",
             p.seed_density_per_um2,
             p.cone_angle_deg,
             p.done,
@@ -961,7 +961,39 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport]) {
                 format!(" (k = {})", d.evaluated_at)
             } else {
                 String::new()
+            },
+            match p.projected {
+                Some(n) if d.status == campaign::ensemble::PointStatus::Waiting => {
+                    format!("; projected {n}")
+                }
+                _ => String::new(),
             }
         );
     }
+    // How much is left if the spreads hold: an estimate, printed as one.
+    let known: Vec<u32> = points
+        .iter()
+        .filter_map(|p| p.projected.map(|n| n.saturating_sub(p.done)))
+        .collect();
+    if known.is_empty() {
+        return;
+    }
+    let more: u32 = known.iter().sum();
+    let unknown = points.len() - known.len();
+    let pace = match (st.active_s, st.count(JobState::Done)) {
+        (Some(a), done) if done > 0 && more > 0 => format!(
+            ", about {} at this ledger's pace so far ({} of active time per finished job)",
+            campaign::progress::hms(a / done as f64 * more as f64),
+            campaign::progress::hms(a / done as f64)
+        ),
+        _ => String::new(),
+    };
+    println!(
+        "projected: {more} more realizations{} if the spreads between realizations stay as they are (an estimate, not the rule){pace}",
+        if unknown > 0 {
+            format!(" ({unknown} point(s) not yet evaluated)")
+        } else {
+            String::new()
+        }
+    );
 }
