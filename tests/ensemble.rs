@@ -145,3 +145,39 @@ fn a_replan_with_a_looser_target_keeps_only_the_realizations_it_needs() {
     );
     let _ = Path::new(".");
 }
+
+#[test]
+fn a_failed_realization_counts_without_a_value_and_its_point_goes_on() {
+    // Realization 1 of every point fails in its relaxation, as a turf that blows up does at
+    // every attempt. Its point must not wait for it: the rule counts it as a realization
+    // without a value, evaluates at k = 3 with 2 values, and grows or stops from there.
+    let c = camp();
+    let run = c
+        .cmd(&["run", "--workers", "1"])
+        .env("TURFSIM_FAKE_FAIL", "relax@5")
+        .env("TURFSIM_FAKE_FAIL_REALIZATION", "1")
+        .output()
+        .unwrap();
+    assert!(!run.status.success(), "the failed jobs make the run fail");
+    let json = ok(c.cmd(&["status", "--json"]).output().unwrap());
+    let v: serde_json::Value = serde_json::from_slice(&json.stdout).unwrap();
+    assert_eq!(v["jobs"]["failed"], 2, "{v}");
+    let points = v["ensembles"].as_array().unwrap();
+    assert_eq!(points.len(), 2);
+    for p in points {
+        let d = &p["decision"];
+        assert_eq!(p["failed"], 1, "{p}");
+        assert!(d["evaluated_at"].as_u64().unwrap() >= 3, "{p}");
+        assert_ne!(d["status"], "waiting", "{p}");
+        // The failed realization has no value: one fewer than the realizations evaluated.
+        let w = &d["widths"][0];
+        assert_eq!(
+            w["n"].as_u64().unwrap() + 1,
+            d["evaluated_at"].as_u64().unwrap(),
+            "{p}"
+        );
+    }
+    let text =
+        String::from_utf8_lossy(&ok(c.cmd(&["status"]).output().unwrap()).stdout).to_string();
+    assert!(text.contains(", 1 failed (max"), "{text}");
+}

@@ -2,7 +2,9 @@
 //! until the 95 % interval of each target observable is narrow enough, or a maximum count.
 //!
 //! The rule ([`decide`]): walk k = min, min + batch, ... (capped at max). At each k, if
-//! realizations 0..k-1 are not all done, the point waits with k planned. If they are, the
+//! realizations 0..k-1 are not all done, the point waits with k planned (a realization
+//! whose job failed counts as done without a value of any target: a turf that blows up
+//! fails the same way again, and its point must not wait for it). If they are, the
 //! 95 % Student-t interval of the mean ([`crate::analysis::ensemble::t_interval`]: it does
 //! not shrink at small k as a percentile bootstrap does, which would stop a point early on a
 //! lucky draw) of every target observable is computed over those k results. A target that
@@ -222,6 +224,9 @@ pub struct PointReport {
     pub cone_angle_deg: f64,
     /// Realizations done (of the planned ones).
     pub done: u32,
+    /// Realizations whose job failed (of the planned ones): counted by the rule as
+    /// realizations without a value.
+    pub failed: u32,
     /// The rule's outcome.
     pub decision: Decision,
     /// The configured maximum.
@@ -236,6 +241,7 @@ struct Row {
     id: String,
     params: JobParams,
     done: bool,
+    failed: bool,
     every: i64,
     keep: i64,
 }
@@ -294,6 +300,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                     id,
                     params,
                     done: state == JobState::Done,
+                    failed: state == JobState::Failed,
                     every,
                     keep,
                 });
@@ -338,17 +345,29 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                     results[i] = Some(obs);
                 }
             }
+            // A failed job (its stage stopped with an error: a turf that blows up fails the
+            // same way at every attempt) is a realization without a value of any target, as
+            // a failed measurement is: without this its point would wait for it forever.
+            for r in jobs.iter().filter(|r| r.failed) {
+                let i = r.params.realization as usize;
+                if i < results.len() {
+                    results[i] = Some(BTreeMap::new());
+                }
+            }
             let decision = decide(&cfg, &results);
-            let done = jobs
-                .iter()
-                .filter(|r| r.done && r.params.realization < decision.planned)
-                .count() as u32;
+            let count = |f: fn(&Row) -> bool| {
+                jobs.iter()
+                    .filter(|r| f(r) && r.params.realization < decision.planned)
+                    .count() as u32
+            };
+            let (done, failed) = (count(|r| r.done), count(|r| r.failed));
             out.push(Evaluated {
                 report: PointReport {
                     campaign: campaign.clone(),
                     seed_density_per_um2: first.params.seed_density_per_um2,
                     cone_angle_deg: first.params.cone_angle_deg,
                     done,
+                    failed,
                     projected: decision.projected(&cfg),
                     decision,
                     max: cfg.max,

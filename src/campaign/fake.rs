@@ -10,7 +10,8 @@
 //!
 //! Environment (read by [`FakeExecutor::from_env`]): `TURFSIM_FAKE_STEP_SLEEP_US` sleeps that
 //! long per step (so a test can kill mid-stage); `TURFSIM_FAKE_FAIL=relax@30` fails at that
-//! stage step; `TURFSIM_FAKE_PANIC=relax@30` panics there (a bug in a stage, for the pool's
+//! stage step (with `TURFSIM_FAKE_FAIL_REALIZATION=3`, only the jobs of realization 3, as
+//! a turf that blows up does); `TURFSIM_FAKE_PANIC=relax@30` panics there (a bug in a stage, for the pool's
 //! panic handling).
 
 use std::time::Duration;
@@ -28,6 +29,8 @@ pub struct FakeExecutor {
     pub step_sleep: Duration,
     /// Fail at (stage, step).
     pub fail_at: Option<(StageKind, u64)>,
+    /// Only the jobs of this realization fail at `fail_at` (None: every job).
+    pub fail_realization: Option<u32>,
     /// Panic at (stage, step).
     pub panic_at: Option<(StageKind, u64)>,
 }
@@ -71,10 +74,19 @@ impl FakeExecutor {
             Err(_) => Duration::ZERO,
         };
         let fail_at = stage_step_from_env("TURFSIM_FAKE_FAIL")?;
+        let fail_realization = match std::env::var("TURFSIM_FAKE_FAIL_REALIZATION") {
+            Ok(v) => Some(v.parse().map_err(|_| {
+                EnvError(format!(
+                    "TURFSIM_FAKE_FAIL_REALIZATION={v}: not a realization number"
+                ))
+            })?),
+            Err(_) => None,
+        };
         let panic_at = stage_step_from_env("TURFSIM_FAKE_PANIC")?;
         Ok(FakeExecutor {
             step_sleep,
             fail_at,
+            fail_realization,
             panic_at,
         })
     }
@@ -244,7 +256,9 @@ impl StageExecutor for FakeExecutor {
             if state.done {
                 break;
             }
-            if self.fail_at == Some((state.kind, state.stage_step)) {
+            if self.fail_at == Some((state.kind, state.stage_step))
+                && self.fail_realization.is_none_or(|r| r == job.realization)
+            {
                 return Err(StageError::Injected("TURFSIM_FAKE_FAIL"));
             }
             if self.panic_at == Some((state.kind, state.stage_step)) {

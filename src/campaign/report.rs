@@ -453,11 +453,16 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
         let widths: Vec<String> = d.widths.iter().map(|w| w.text(d.evaluated_at)).collect();
         let _ = writeln!(
             md,
-            "| {} | {:.3} | {} of {} done | {} | {} |",
+            "| {} | {:.3} | {} of {} done{} | {} | {} |",
             p.seed_density_per_um2,
             p.cone_angle_deg,
             p.done,
             d.planned,
+            if p.failed > 0 {
+                format!(", {} failed (no value)", p.failed)
+            } else {
+                String::new()
+            },
             if d.status == super::ensemble::PointStatus::MaxReached {
                 "**max reached**"
             } else {

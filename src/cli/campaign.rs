@@ -945,11 +945,16 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
             .map(|w| format!("{} / {:.0} %", w.text(d.evaluated_at), 100.0 * w.target))
             .collect();
         println!(
-            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done (max {:>3}), {}: {}{}{}",
+            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done{} (max {:>3}), {}: {}{}{}",
             p.seed_density_per_um2,
             p.cone_angle_deg,
             p.done,
             d.planned,
+            if p.failed > 0 {
+                format!(", {} failed", p.failed)
+            } else {
+                String::new()
+            },
             p.max,
             d.status.name(),
             if widths.is_empty() {
