@@ -663,4 +663,9 @@ fn an_adaptive_ensemble_run_as_slurm_arrays_ends_with_the_realizations_and_bits_
         .collect();
     got.sort();
     assert_eq!(got, want);
+    // Every job ran as a Slurm task, whose checkpoint records carry the collection's time:
+    // the local active time leaves them out rather than report a wrong one.
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    assert_eq!(st.active_s, None);
+    assert!(st.span_s.is_some());
 }

@@ -748,7 +748,7 @@ fn print_status(st: &Status) {
     }
     if let Some(active) = st.active_s {
         println!(
-            "active: {} of wall time with a job computing (from the checkpoint records; gaps over {}x a job's median and {} s are interruptions)",
+            "active: {} of wall time with a job computing on local workers (from the checkpoint records; gaps over {}x a job's median and {} s are interruptions)",
             campaign::progress::hms(active),
             campaign::store::ACTIVE_GAP_FACTOR,
             campaign::store::ACTIVE_GAP_FLOOR_S

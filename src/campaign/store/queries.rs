@@ -27,7 +27,9 @@ pub struct Status {
     pub span_s: Option<f64>,
     /// Wall-clock seconds in which at least one job of the current plans computed work that
     /// reached a checkpoint ([`active_seconds`] of the checkpoint records): the span without
-    /// the interruptions and pauses (None before the first checkpoint).
+    /// the interruptions and pauses (None before the first checkpoint). Local workers only:
+    /// a Slurm task's records carry the time `campaign collect` merged them, so jobs ever
+    /// submitted to Slurm are left out (Slurm reports their elapsed times).
     pub active_s: Option<f64>,
 }
 
@@ -369,6 +371,7 @@ impl Store {
             .prepare(
                 "SELECT c.job_id, c.created_at FROM checkpoints c
                   WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
+                    AND c.job_id NOT IN (SELECT job_id FROM slurm_tasks)
                   ORDER BY c.job_id, c.created_at",
             )
             .map_err(self.sql())?;
