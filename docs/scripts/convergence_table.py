@@ -55,8 +55,12 @@ def t975(df):
     return T975[df - 1] if df <= 30 else 1.96 + 2.4 / df
 
 
+def finite(v):
+    return [x for x in v if x is not None and math.isfinite(x)]
+
+
 def interval(v):
-    v = [x for x in v if x is not None and math.isfinite(x)]
+    v = finite(v)
     n = len(v)
     if n == 0:
         return None
@@ -118,39 +122,48 @@ def trend(groups, xs):
     print(f"| slope | {n_turfs} | " + " | ".join(cells) + " |")
 
 
-def finite(v):
-    return [x for x in v if x is not None and math.isfinite(x)]
-
-
-def welch(groups):
-    """Unpaired groups: each group's mean against the first group's, in % of the first
-    mean, with the Welch 95 % interval (degrees of freedom rounded down, as
-    `analysis::ensemble::welch_interval`), and the ratio of the standard deviations."""
+def differences(title, unit, groups, cell, count):
+    """A table of each group after the first against the first: `cell(ref, ms, key)` is one
+    observable's cell, `count(ref, ms)` the number of `unit` (pairs, runs) the row compares."""
     ref_label, ref = groups[0]
     print()
-    print(f"| against {ref_label} (Welch 95 %, unpaired), % and sd ratio | runs | "
+    print(f"| {title.format(ref_label)} | {unit} | "
           + " | ".join(bare(o[0]) for o in OBS) + " |")
     print("|" + "---|" * (len(OBS) + 2))
     for label, ms in groups[1:]:
-        cells = []
-        for _, key, _ in OBS:
-            a, b = finite([m.get(key) for m in ref]), finite([m.get(key) for m in ms])
-            if len(a) < 2 or len(b) < 2:
-                cells.append("-")
-                continue
-            ma, mb = sum(a) / len(a), sum(b) / len(b)
-            va = sum((x - ma) ** 2 for x in a) / (len(a) - 1)
-            vb = sum((x - mb) ** 2 for x in b) / (len(b) - 1)
-            qa, qb = va / len(a), vb / len(b)
-            se = math.sqrt(qa + qb)
-            if se == 0 or ma == 0:
-                cells.append("-")
-                continue
-            df = (qa + qb) ** 2 / (qa ** 2 / (len(a) - 1) + qb ** 2 / (len(b) - 1))
-            h = t975(max(1, int(math.floor(df)))) * se
-            cells.append(f"{100 * (mb - ma) / abs(ma):+.0f} +- {100 * h / abs(ma):.0f}, "
-                         f"sd x {math.sqrt(vb / va) if va > 0 else float('nan'):.2f}")
-        print(f"| {label} | {len(ms)} | " + " | ".join(cells) + " |")
+        cells = [cell(ref, ms, key) for _, key, _ in OBS]
+        print(f"| {label} | {count(ref, ms)} | " + " | ".join(cells) + " |")
+
+
+def welch_cell(ref, ms, key):
+    """The mean of `ms` against that of `ref`, in % of the latter, with the Welch 95 %
+    interval (degrees of freedom rounded down, as `analysis::ensemble::welch_interval`),
+    and the ratio of the standard deviations."""
+    a, b = finite([m.get(key) for m in ref]), finite([m.get(key) for m in ms])
+    if len(a) < 2 or len(b) < 2:
+        return "-"
+    ma, mb = sum(a) / len(a), sum(b) / len(b)
+    va = sum((x - ma) ** 2 for x in a) / (len(a) - 1)
+    vb = sum((x - mb) ** 2 for x in b) / (len(b) - 1)
+    qa, qb = va / len(a), vb / len(b)
+    se = math.sqrt(qa + qb)
+    if se == 0 or ma == 0:
+        return "-"
+    df = (qa + qb) ** 2 / (qa ** 2 / (len(a) - 1) + qb ** 2 / (len(b) - 1))
+    h = t975(max(1, int(math.floor(df)))) * se
+    return (f"{100 * (mb - ma) / abs(ma):+.0f} +- {100 * h / abs(ma):.0f}, "
+            f"sd x {math.sqrt(vb / va) if va > 0 else float('nan'):.2f}")
+
+
+def paired_cell(ref, ms, key):
+    """The turf-by-turf relative differences from `ref`, mean and Student-t interval, %."""
+    rel = []
+    for a, b in zip(ref, ms):
+        x, y = a.get(key), b.get(key)
+        if x is None or y is None or not math.isfinite(x) or not math.isfinite(y) or x == 0:
+            continue
+        rel.append(100.0 * (y - x) / abs(x))
+    return fmt(interval(rel), 1)
 
 
 def table(groups, paired, walls):
@@ -165,25 +178,12 @@ def table(groups, paired, walls):
         print(f"| {label} | {len(ms)} | " + " | ".join(cells) + f" | {wcell} |")
     if len(groups) < 2:
         return
-    if not paired:
-        welch(groups)
-        return
-    ref_label, ref = groups[0]
-    print()
-    print(f"| paired difference from {ref_label}, % | pairs | "
-          + " | ".join(bare(o[0]) for o in OBS) + " |")
-    print("|" + "---|" * (len(OBS) + 2))
-    for label, ms in groups[1:]:
-        cells = []
-        for _, key, _ in OBS:
-            rel = []
-            for a, b in zip(ref, ms):
-                x, y = a.get(key), b.get(key)
-                if x is None or y is None or not math.isfinite(x) or not math.isfinite(y) or x == 0:
-                    continue
-                rel.append(100.0 * (y - x) / abs(x))
-            cells.append(fmt(interval(rel), 1))
-        print(f"| {label} | {min(len(ref), len(ms))} | " + " | ".join(cells) + " |")
+    if paired:
+        differences("paired difference from {}, %", "pairs", groups, paired_cell,
+                    lambda ref, ms: min(len(ref), len(ms)))
+    else:
+        differences("against {} (Welch 95 %, unpaired), % and sd ratio", "runs", groups, welch_cell,
+                    lambda ref, ms: len(ms))
 
 
 def main():

@@ -240,8 +240,7 @@ pub struct PointReport {
 struct Row {
     id: String,
     params: JobParams,
-    done: bool,
-    failed: bool,
+    state: JobState,
     every: i64,
     keep: i64,
 }
@@ -299,8 +298,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                 rows.push(Row {
                     id,
                     params,
-                    done: state == JobState::Done,
-                    failed: state == JobState::Failed,
+                    state,
                     every,
                     keep,
                 });
@@ -329,11 +327,14 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
             };
             let mut results: Vec<Option<BTreeMap<String, f64>>> =
                 vec![None; cfg.max.max(1) as usize];
-            for r in jobs.iter().filter(|r| r.done) {
+            for r in jobs {
                 let i = r.params.realization as usize;
-                if i < results.len() {
-                    let obs: BTreeMap<String, f64> = q
-                        .query_map([&r.id], |row| {
+                if i >= results.len() {
+                    continue;
+                }
+                results[i] = match r.state {
+                    JobState::Done => Some(
+                        q.query_map([&r.id], |row| {
                             Ok((
                                 row.get::<_, String>(0)?,
                                 row.get::<_, Option<f64>>(1)?.unwrap_or(f64::NAN),
@@ -341,26 +342,23 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                         })
                         .map_err(e)?
                         .collect::<Result<_, _>>()
-                        .map_err(e)?;
-                    results[i] = Some(obs);
-                }
-            }
-            // A failed job (its stage stopped with an error: a turf that blows up fails the
-            // same way at every attempt) is a realization without a value of any target, as
-            // a failed measurement is: without this its point would wait for it forever.
-            for r in jobs.iter().filter(|r| r.failed) {
-                let i = r.params.realization as usize;
-                if i < results.len() {
-                    results[i] = Some(BTreeMap::new());
-                }
+                        .map_err(e)?,
+                    ),
+                    // A failed job (its stage stopped with an error: a turf that blows up
+                    // fails the same way at every attempt) is a realization without a value
+                    // of any target, as a failed measurement is: otherwise its point would
+                    // wait for it forever.
+                    JobState::Failed => Some(BTreeMap::new()),
+                    JobState::Pending | JobState::Running => None,
+                };
             }
             let decision = decide(&cfg, &results);
-            let count = |f: fn(&Row) -> bool| {
+            let count = |state: JobState| {
                 jobs.iter()
-                    .filter(|r| f(r) && r.params.realization < decision.planned)
+                    .filter(|r| r.state == state && r.params.realization < decision.planned)
                     .count() as u32
             };
-            let (done, failed) = (count(|r| r.done), count(|r| r.failed));
+            let (done, failed) = (count(JobState::Done), count(JobState::Failed));
             out.push(Evaluated {
                 report: PointReport {
                     campaign: campaign.clone(),
