@@ -1,6 +1,8 @@
 //! Criterion benchmarks of the contact module: one force evaluation (list reused) on a
 //! forest of 50 tubes x 100 elements of 0.1 um at 50 seeds/um^2, on 1 and 2 threads; a
-//! neighbour-list rebuild; and the chord against the cubic closest-point kernel.
+//! neighbour-list rebuild; the chord against the cubic closest-point kernel; and the friction
+//! law's power x^0.1 three ways (the host C library's `powf`, the `libm` crate's `pow`,
+//! `detmath::PowFixed`), 4096 sliding speeds per iteration.
 use std::hint::black_box;
 use std::time::Instant;
 
@@ -147,5 +149,37 @@ fn chord_vs_cubic(c: &mut Criterion) {
     eprintln!("(divide the closest_point times by {} pairs)", pairs.len());
 }
 
-criterion_group!(benches, evaluation, chord_vs_cubic);
+/// The friction power over speeds spread like a turf's sliding speeds (1e-3 to 1e2 um/us).
+#[allow(clippy::disallowed_methods)]
+fn friction_power(c: &mut Criterion) {
+    let mut s: u64 = 0x9E37_79B9_7F4A_7C15;
+    let xs: Vec<f64> = (0..4096)
+        .map(|_| {
+            s ^= s << 13;
+            s ^= s >> 7;
+            s ^= s << 17;
+            let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+            turfsim::detmath::pow(10.0, -3.0 + 5.0 * u)
+        })
+        .collect();
+    let table = turfsim::detmath::PowFixed::new(0.1);
+    let mut g = c.benchmark_group("friction_power_4096");
+    g.bench_function("host_powf", |b| {
+        b.iter(|| black_box(&xs).iter().map(|x| x.powf(0.1)).sum::<f64>())
+    });
+    g.bench_function("libm_pow", |b| {
+        b.iter(|| {
+            black_box(&xs)
+                .iter()
+                .map(|&x| libm::pow(x, 0.1))
+                .sum::<f64>()
+        })
+    });
+    g.bench_function("pow_fixed", |b| {
+        b.iter(|| black_box(&xs).iter().map(|&x| table.eval(x)).sum::<f64>())
+    });
+    g.finish();
+}
+
+criterion_group!(benches, evaluation, chord_vs_cubic, friction_power);
 criterion_main!(benches);

@@ -2,7 +2,7 @@
 //! Mesarovic), as inextensible elastica finite elements with van der Waals contact and
 //! friction, run as checkpointable research campaigns.
 //!
-//! Physics modules (`model`, `numerics`, `integrate`, `contact`, `turf`, `sim`, `analysis`,
+//! Physics modules (`model`, `numerics`, `detmath`, `integrate`, `contact`, `turf`, `sim`, `analysis`,
 //! `validate`) never import storage or command-line code; `io`, `campaign` and `cli` sit on
 //! top.
 #![warn(missing_docs)]
@@ -14,6 +14,7 @@ pub mod analysis;
 pub mod campaign;
 pub mod cli;
 pub mod contact;
+pub mod detmath;
 pub mod integrate;
 pub mod io;
 pub mod model;

@@ -110,7 +110,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "df3c257dcc4f3c3a14966159190a93a01b920cdbebf15721cd23ced080b20285",
+        j.identity.id, "8b190e01128bdf92adf6275faef85a3032ae935bf74233c29dee2c90109c6bde",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

@@ -419,6 +419,68 @@ fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
     assert!(cmd(&["status"]).status.success(), "planned again");
 }
 
+/// A ledger planned by a binary of another model (model 4's ledgers after the move to
+/// model 5, docs/determinism.md) is refused with that reason, not as an edited file; planning
+/// again plans this model's jobs.
+#[test]
+fn a_ledger_planned_under_another_model_is_refused_with_that_reason() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    let ledger = dir.path().join("ledger.sqlite");
+    std::fs::write(&file, campaign_text("[50]", "[\"pi/3\"]", 3)).unwrap();
+    let cmd = |args: &[&str]| {
+        Command::new(env!("CARGO_BIN_EXE_turfsim"))
+            .args(["campaign"])
+            .args(args)
+            .arg(&file)
+            .arg("--db")
+            .arg(&ledger)
+            .env("TURFSIM_EXECUTOR", "fake")
+            .output()
+            .unwrap()
+    };
+    assert!(cmd(&["plan"]).status.success());
+    // What an older binary would have written: the same jobs under another model version
+    // (and so other ids).
+    let ours = turfsim::campaign::identity::MODEL_VERSION;
+    {
+        let conn = rusqlite::Connection::open(&ledger).unwrap();
+        // Every table naming the jobs is rewritten, so the references hold again at the end.
+        conn.execute_batch("PRAGMA foreign_keys = OFF").unwrap();
+        let n = conn
+            .execute(
+                "UPDATE jobs SET canonical = replace(canonical, ?1, 'turfsim-model/0'),
+                                 id = 'old' || id",
+                [ours],
+            )
+            .unwrap();
+        assert!(n > 0);
+        for table in ["campaign_jobs", "job_stages"] {
+            conn.execute(&format!("UPDATE {table} SET job_id = 'old' || job_id"), [])
+                .unwrap();
+        }
+    }
+    for sub in ["status", "run", "report"] {
+        let out = cmd(&[sub]);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{sub} accepted another model's plan");
+        assert!(
+            err.contains("turfsim-model/0")
+                && err.contains(ours)
+                && err.contains("campaign plan")
+                && !err.contains("edited after"),
+            "{sub}: {err}"
+        );
+    }
+    let out = cmd(&["plan"]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    assert!(cmd(&["status"]).status.success(), "planned again");
+}
+
 #[test]
 fn a_run_paused_past_its_lease_gives_the_job_up_and_its_live_temporary_file_is_kept() {
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);

@@ -422,8 +422,9 @@ fn friction_opposes_sliding() {
         scene.params.friction_beta = beta;
         let (f, rep) = eval(&mut ContactEngine::new(), &scene);
         assert_eq!(rep.interactions, 10, "5 nodes each way");
-        let per =
-            p.friction_mu * law.pseudo_normal(r) * (speed / p.friction_v0_um_per_us).powf(beta);
+        let per = p.friction_mu
+            * law.pseudo_normal(r)
+            * turfsim::detmath::pow(speed / p.friction_v0_um_per_us, beta);
         let fb: Vec3 = f[1].iter().step_by(2).sum();
         let fa: Vec3 = f[0].iter().step_by(2).sum();
         // 10 interactions, each -per on b along x (as node or as reaction).
@@ -446,7 +447,10 @@ fn friction_opposes_sliding() {
     let fb: Vec3 = f[1].iter().step_by(2).sum();
     let per = p.friction_mu
         * law.pseudo_normal(r)
-        * (p.friction_v_reg_um_per_us / p.friction_v0_um_per_us).powf(p.friction_beta)
+        * turfsim::detmath::pow(
+            p.friction_v_reg_um_per_us / p.friction_v0_um_per_us,
+            p.friction_beta,
+        )
         * 0.25;
     assert!((fb.x + 10.0 * per).abs() < 1e-9 * per, "{fb:?}");
 }

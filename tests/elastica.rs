@@ -19,7 +19,7 @@ fn bent_tube(n: usize, le: f64) -> Tube {
     let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
     for i in 0..=n {
         let s = i as f64 * le;
-        let w = (i as f64 * 1.7).sin() * 0.01;
+        let w = turfsim::detmath::sin(i as f64 * 1.7) * 0.01;
         t.q[2 * i] += Vec3::new(0.2 * s * s + w * le, 0.1 * s.powi(3), -0.05 * s * s);
         t.q[2 * i + 1] += Vec3::new(0.4 * s + w, 0.3 * s * s, -0.1 * s + 0.5 * w);
     }
@@ -60,7 +60,13 @@ fn constraint_force_is_the_gradient_of_the_weighted_constraints() {
     let mats = ElementMatrices::new(le);
     let tube = bent_tube(n, le);
     let dir: Vec<Vec3> = (0..tube.q.len())
-        .map(|b| Vec3::new((b as f64).sin(), (b as f64 * 0.7).cos(), 0.3))
+        .map(|b| {
+            Vec3::new(
+                turfsim::detmath::sin(b as f64),
+                turfsim::detmath::cos(b as f64 * 0.7),
+                0.3,
+            )
+        })
         .collect();
     let h = 1e-6;
     let mut cp = Vec::new();
@@ -207,7 +213,7 @@ fn first_bending_frequency_converges_at_second_order_with_lumped_mass() {
     let a = run(5);
     let b = run(10);
     assert!(b.rel_error < 6e-3, "{}", b.rel_error);
-    let order = (a.rel_error / b.rel_error).log2();
+    let order = turfsim::detmath::log2(a.rel_error / b.rel_error);
     assert!(order > 1.7 && order < 2.3, "order {order}");
 }
 

@@ -119,7 +119,7 @@ fn the_limit_caps_each_pairs_friction_at_half_its_sliding_velocity_per_step() {
         );
         let law_per = p.friction_mu
             * law.pseudo_normal(r)
-            * (2.0 / p.friction_v0_um_per_us).powf(p.friction_beta);
+            * turfsim::detmath::pow(2.0 / p.friction_v0_um_per_us, p.friction_beta);
         let m = p.mass_per_length_fg_per_um * 0.1;
         // Per pair, the cap is at most STICK_FRACTION m |v_s| / dt (m_eff <= m).
         let cap_per = STICK_FRACTION * m * 2.0 / p.time_step_us;

@@ -13,10 +13,10 @@ fn column_scene(n: usize, len: f64, imperfection: f64, dt: f64, damping: f64) ->
     for i in 0..=n {
         let s = i as f64 * le / len;
         let a = imperfection * len;
-        tube.q[2 * i].x = a * (std::f64::consts::PI * s).sin() * s;
+        tube.q[2 * i].x = a * turfsim::detmath::sin(std::f64::consts::PI * s) * s;
         tube.q[2 * i + 1].x = a
-            * ((std::f64::consts::PI * s).sin()
-                + std::f64::consts::PI * s * (std::f64::consts::PI * s).cos());
+            * (turfsim::detmath::sin(std::f64::consts::PI * s)
+                + std::f64::consts::PI * s * turfsim::detmath::cos(std::f64::consts::PI * s));
     }
     let params = ModelParams {
         time_step_us: dt,

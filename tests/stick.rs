@@ -10,7 +10,11 @@ use turfsim::sim::Engine;
 /// One clamped tube of `n` elements of 0.1 um leaning at `lean` rad from the vertical, with
 /// the punch face `wall_nm` (wall distance) above its top node, moving at `speed`.
 fn leaning_tube(n: usize, lean: f64, wall_nm: f64, speed: f64, params: ModelParams) -> Scene {
-    let dir = Vec3::new(lean.sin(), 0.0, lean.cos());
+    let dir = Vec3::new(
+        turfsim::detmath::sin(lean),
+        0.0,
+        turfsim::detmath::cos(lean),
+    );
     let tube = Tube::straight(Vec3::new(0.5, 0.5, 0.0), dir, n, 0.1);
     let mut scene = Scene::new(params, [5.0, 5.0], vec![tube]);
     let top = scene.tubes[0].pos(n).z;

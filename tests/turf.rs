@@ -150,7 +150,7 @@ fn walk_steps_respect_the_cone() {
         for w in pts.windows(2) {
             let d = w[1] - w[0];
             assert!((d.norm() - 1.0).abs() < 1e-12);
-            assert!((d.z / d.norm()).acos() <= 0.5 * alpha + 1e-12);
+            assert!(turfsim::detmath::acos(d.z / d.norm()) <= 0.5 * alpha + 1e-12);
         }
         let _ = draw_step(&mut s, alpha, 1.0, WalkAngles::UniformPhi);
     }
@@ -330,8 +330,12 @@ fn curvature_of_a_circular_arc_and_a_helix() {
         |s| {
             let th = s / r;
             (
-                Vec3::new(r * (1.0 - th.cos()), 0.0, r * th.sin()),
-                Vec3::new(th.sin(), 0.0, th.cos()),
+                Vec3::new(
+                    r * (1.0 - turfsim::detmath::cos(th)),
+                    0.0,
+                    r * turfsim::detmath::sin(th),
+                ),
+                Vec3::new(turfsim::detmath::sin(th), 0.0, turfsim::detmath::cos(th)),
             )
         },
         40,
@@ -346,8 +350,16 @@ fn curvature_of_a_circular_arc_and_a_helix() {
         |s| {
             let t = s / m;
             (
-                Vec3::new(a * t.cos(), a * t.sin(), c * t),
-                Vec3::new(-a * t.sin(), a * t.cos(), c) / m,
+                Vec3::new(
+                    a * turfsim::detmath::cos(t),
+                    a * turfsim::detmath::sin(t),
+                    c * t,
+                ),
+                Vec3::new(
+                    -a * turfsim::detmath::sin(t),
+                    a * turfsim::detmath::cos(t),
+                    c,
+                ) / m,
             )
         },
         60,
@@ -391,10 +403,13 @@ fn generated_turf_statistics_are_plausible() {
         "{st:?}"
     );
     // Tilted tubes are shorter than their length and pack more length per volume.
-    assert!(st.mean_height_um < 4.0 && st.mean_height_um > 4.0 * (FRAC_PI_3 / 2.0).cos() - 0.1);
+    assert!(
+        st.mean_height_um < 4.0
+            && st.mean_height_um > 4.0 * turfsim::detmath::cos(FRAC_PI_3 / 2.0) - 0.1
+    );
     assert!(
         st.line_density_per_um2 > 50.0
-            && st.line_density_per_um2 < 50.0 / (FRAC_PI_3 / 2.0).cos() + 1.0
+            && st.line_density_per_um2 < 50.0 / turfsim::detmath::cos(FRAC_PI_3 / 2.0) + 1.0
     );
 }
 

@@ -376,7 +376,7 @@ mod tests {
     fn t_quantiles_match_their_closed_forms_and_the_normal_limit() {
         // df = 1: Cauchy, tan(pi (0.975 - 0.5)); df = 2: (2p - 1) sqrt(2 / (4 p (1 - p))).
         let p: f64 = 0.975;
-        let cauchy = (std::f64::consts::PI * (p - 0.5)).tan();
+        let cauchy = crate::detmath::tan(std::f64::consts::PI * (p - 0.5));
         let two = (2.0 * p - 1.0) * (2.0 / (4.0 * p * (1.0 - p))).sqrt();
         assert!((t975(1) - cauchy).abs() < 1e-3, "{}", cauchy);
         assert!((t975(2) - two).abs() < 1e-3, "{}", two);
@@ -427,10 +427,10 @@ mod tests {
                 return mu + sd * z;
             }
             // 1 - unit is in (0, 1], so the logarithm is finite.
-            let r = (-2.0 * (1.0 - self.unit()).ln()).sqrt();
+            let r = (-2.0 * crate::detmath::ln(1.0 - self.unit())).sqrt();
             let t = 2.0 * std::f64::consts::PI * self.unit();
-            self.spare = Some(r * t.sin());
-            mu + sd * r * t.cos()
+            self.spare = Some(r * crate::detmath::sin(t));
+            mu + sd * r * crate::detmath::cos(t)
         }
     }
 
@@ -648,12 +648,16 @@ mod tests {
         // Two ensembles of 8 whose means differ by 10 standard deviations: the interval of
         // the difference excludes 0 and holds the true shift; two draws of one
         // distribution give an interval that contains 0.
-        let base: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7).sin()).collect();
+        let base: Vec<f64> = (0..8)
+            .map(|i| crate::detmath::sin(i as f64 * 0.7))
+            .collect();
         let shifted: Vec<f64> = base.iter().map(|x| x + 7.0).collect();
         let d = welch_interval(&shifted, &base);
         assert!((d.mean - 7.0).abs() < 1e-12);
         assert!(d.lo > 0.0 && d.lo < 7.0 && d.hi > 7.0, "{d:?}");
-        let other: Vec<f64> = (0..8).map(|i| (i as f64 * 0.7 + 0.35).sin()).collect();
+        let other: Vec<f64> = (0..8)
+            .map(|i| crate::detmath::sin(i as f64 * 0.7 + 0.35))
+            .collect();
         let e = welch_interval(&other, &base);
         assert!(e.lo < 0.0 && e.hi > 0.0, "{e:?}");
         assert!(welch_interval(&[1.0], &base).lo.is_nan());

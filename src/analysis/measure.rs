@@ -478,9 +478,9 @@ pub fn orientation(instant: &str, scene: &Scene, points: &[Option<f64>]) -> Orie
         if b.xy().norm() < 1e-12 {
             continue;
         }
-        let th = b.y.atan2(b.x).rem_euclid(std::f64::consts::PI);
-        c += (2.0 * th).cos();
-        s += (2.0 * th).sin();
+        let th = crate::detmath::atan2(b.y, b.x).rem_euclid(std::f64::consts::PI);
+        c += crate::detmath::cos(2.0 * th);
+        s += crate::detmath::sin(2.0 * th);
         n += 1;
         let bin = ((th / std::f64::consts::PI * 18.0) as usize).min(17);
         rose[bin] += 1;
@@ -489,7 +489,7 @@ pub fn orientation(instant: &str, scene: &Scene, points: &[Option<f64>]) -> Orie
     Orientation {
         instant: instant.to_string(),
         alignment: (c * c + s * s).sqrt() / nf,
-        mean_angle_rad: (0.5 * s.atan2(c)).rem_euclid(std::f64::consts::PI),
+        mean_angle_rad: (0.5 * crate::detmath::atan2(s, c)).rem_euclid(std::f64::consts::PI),
         rose,
     }
 }
@@ -545,7 +545,7 @@ mod tests {
     fn coarsening_a_series_gives_the_series_sampled_at_the_longer_interval() {
         // A ringing signal with a drift; 1010 steps so that both samplings end on a
         // partial interval (1010 = 5 x 200 + 10 = 1 x 800 + 210).
-        let f = |i: usize| (i as f64 * 0.7).sin() * 3.0 + i as f64 * 1e-3;
+        let f = |i: usize| crate::detmath::sin(i as f64 * 0.7) * 3.0 + i as f64 * 1e-3;
         let fine = sampled(1010, 200, 2e-6, f);
         let coarse = sampled(1010, 800, 2e-6, f);
         let merged = coarsen(&fine, 4);
@@ -678,8 +678,8 @@ mod tests {
         for i in 0..=n {
             let z = i as f64 * le;
             let k = 2.0 * std::f64::consts::PI / lambda;
-            t.q[2 * i] = Vec3::new(0.01 * (k * z).cos(), 0.0, z);
-            t.q[2 * i + 1] = Vec3::new(-0.01 * k * (k * z).sin(), 0.0, 1.0);
+            t.q[2 * i] = Vec3::new(0.01 * crate::detmath::cos(k * z), 0.0, z);
+            t.q[2 * i + 1] = Vec3::new(-0.01 * k * crate::detmath::sin(k * z), 0.0, 1.0);
         }
         // Top at z = 10 = 5 lambda: a crest where the tangent is vertical; the first
         // interior minimum below it is at 10 - lambda / 2.
@@ -703,7 +703,7 @@ mod tests {
         for k in 0..12 {
             let ang = k as f64 * std::f64::consts::PI / 12.0;
             let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), 10, 0.1);
-            let dir = Vec3::new(ang.cos(), ang.sin(), 0.0);
+            let dir = Vec3::new(crate::detmath::cos(ang), crate::detmath::sin(ang), 0.0);
             for i in 0..=10 {
                 let s = i as f64 * 0.1;
                 t.q[2 * i] += dir * (0.1 * s * s);

@@ -96,9 +96,9 @@ fn relax_tube(t: &mut Tube, time: f64, h: f64) {
     for k in 2..t.q.len() {
         let q = t.q[k];
         let f = Vec3::new(
-            (3.1 * q.y + time).sin(),
-            (2.3 * q.x - time).cos(),
-            -0.2 * (1.7 * q.z).sin(),
+            crate::detmath::sin(3.1 * q.y + time),
+            crate::detmath::cos(2.3 * q.x - time),
+            -0.2 * crate::detmath::sin(1.7 * q.z),
         );
         t.v[k] = t.v[k] * 0.9 + f * h;
         t.q[k] += t.v[k] * 1e-3;
@@ -181,7 +181,11 @@ impl StageExecutor for FakeExecutor {
                         let base = Vec3::new(rng.unit() * side, rng.unit() * side, 0.0);
                         let th = rng.unit() * std::f64::consts::TAU;
                         let ph = (rng.unit() - 0.5) * alpha * 0.5;
-                        let dir = Vec3::new(ph.sin() * th.cos(), ph.sin() * th.sin(), ph.cos());
+                        let dir = Vec3::new(
+                            crate::detmath::sin(ph) * crate::detmath::cos(th),
+                            crate::detmath::sin(ph) * crate::detmath::sin(th),
+                            crate::detmath::cos(ph),
+                        );
                         Tube::straight(
                             base,
                             dir,

@@ -59,7 +59,12 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   exempt from each other), the top node's mass doubled
 ///   (`top_mass_factor`), and interval-mean series (forces and energies averaged over
 ///   every step of a sample interval).
-pub const MODEL_VERSION: &str = "turfsim-model/4";
+/// - 5: elementary functions from `crate::detmath` instead of the host's C library (the
+///   same bits on every machine: glibc's FMA and SSE2 variants of `pow`, `sin` differ in
+///   the last bit, docs/determinism.md), and the friction law's power from a table
+///   ([`crate::detmath::PowFixed`], within a few ulps): last-bit differences everywhere,
+///   so every trajectory differs from model 4's.
+pub const MODEL_VERSION: &str = "turfsim-model/5";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -248,6 +248,21 @@ fn ledger_of(t: &Target) -> anyhow::Result<PathBuf> {
         if ledger.exists() {
             let store = Store::open_existing(&ledger)?;
             let d = store.plan_difference(&spec)?;
+            if !d.other_models.is_empty() {
+                bail!(
+                    "the plan in {} was made by a binary of {}, and this one is {}: its jobs have \
+                     other identities and their results are not this model's bits \
+                     (docs/determinism.md). Read it with a binary of that model, or run \
+                     `turfsim campaign plan {}{}` to plan this model's jobs (the old ones stay \
+                     in the ledger, inactive)",
+                    ledger.display(),
+                    d.other_models.join(", "),
+                    campaign::identity::MODEL_VERSION,
+                    f.display(),
+                    t.db.as_ref()
+                        .map_or(String::new(), |d| format!(" --db {}", d.display()))
+                );
+            }
             if !d.is_empty() {
                 bail!(
                     "{} no longer matches the plan in {}: it describes {} job(s) the plan does not have, and the plan has {} the file no longer describes (edited after `plan`?); run `turfsim campaign plan {}{}` first",

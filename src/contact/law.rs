@@ -7,6 +7,7 @@
 //! `r_min` the force is continued linearly with the slope at `r_min` (energy quadratic), so
 //! it stays finite for any wall distance, including negative ones (overlap).
 
+use crate::detmath::PowFixed;
 use crate::model::ModelParams;
 
 /// Result of one evaluation of the normal law.
@@ -58,8 +59,8 @@ impl LjLaw {
             sigma,
             r2: p.cutoff_um,
             r_min: p.lj_r_min_um,
-            r0: (26.0f64 / 7.0).powf(1.0 / 6.0) * sigma,
-            r1: 6.5f64.powf(1.0 / 6.0) * sigma,
+            r0: crate::detmath::pow(26.0f64 / 7.0, 1.0 / 6.0) * sigma,
+            r1: crate::detmath::pow(6.5f64, 1.0 / 6.0) * sigma,
             v_shift: 0.0,
             p_min: 0.0,
             dp_min: 0.0,
@@ -150,7 +151,7 @@ impl LjLaw {
 
     /// Equilibrium (zero-force) distance 2^(1/6) sigma, um.
     pub fn r_eq(&self) -> f64 {
-        2f64.powf(1.0 / 6.0) * self.sigma
+        crate::detmath::pow(2f64, 1.0 / 6.0) * self.sigma
     }
 }
 
@@ -158,8 +159,10 @@ impl LjLaw {
 /// `-mu P_m g(|v_s|) v_s`, where `phi(s) = s g(s)` is the dimensionless magnitude factor
 /// `(s / v0)^beta` for `s >= v_reg` and the straight line `(v_reg / v0)^beta s / v_reg`
 /// below (continuous at v_reg, zero at rest, finite slope). beta = 0 gives plain Coulomb
-/// above v_reg.
-#[derive(Debug, Clone, Copy, PartialEq)]
+/// above v_reg. The power is [`PowFixed`]'s (the same bits on every machine, and the
+/// friction loop's cost: docs/determinism.md); building the law builds its table (~20 us),
+/// so the contact engine keeps one law per parameter set.
+#[derive(Debug, Clone, PartialEq)]
 pub struct FrictionLaw {
     /// Friction coefficient mu.
     pub mu: f64,
@@ -171,6 +174,8 @@ pub struct FrictionLaw {
     pub v_reg: f64,
     /// g on [0, v_reg): (v_reg / v0)^beta / v_reg, us/um.
     g_low: f64,
+    /// x^beta.
+    power: PowFixed,
 }
 
 impl FrictionLaw {
@@ -186,8 +191,21 @@ impl FrictionLaw {
             beta,
             v0,
             v_reg,
-            g_low: (v_reg / v0).powf(beta) / v_reg,
+            g_low: crate::detmath::pow(v_reg / v0, beta) / v_reg,
+            power: PowFixed::new(beta),
         }
+    }
+
+    /// Whether this is the law of `p` (the same four parameters, bit for bit).
+    pub fn is_for(&self, p: &ModelParams) -> bool {
+        [self.mu, self.beta, self.v0, self.v_reg].map(f64::to_bits)
+            == [
+                p.friction_mu,
+                p.friction_beta,
+                p.friction_v0_um_per_us,
+                p.friction_v_reg_um_per_us,
+            ]
+            .map(f64::to_bits)
     }
 
     /// g(s) = phi(s) / s, us/um: multiply by the sliding velocity to get the direction and
@@ -199,7 +217,7 @@ impl FrictionLaw {
         } else if self.beta == 0.0 {
             1.0 / speed
         } else {
-            (speed / self.v0).powf(self.beta) / speed
+            self.power.eval(speed / self.v0) / speed
         }
     }
 

@@ -154,6 +154,8 @@ pub struct ContactEngine {
     chunks: Vec<ChunkOut>,
     /// Per global node: the top node of a tube stuck to the punch.
     stuck_top: Vec<bool>,
+    /// The friction law of the last evaluation's parameters (its power table is built once).
+    friction: Option<FrictionLaw>,
     /// Wall time of the phases of [`ContactEngine::compute`] so far.
     phases: ContactPhases,
 }
@@ -231,7 +233,9 @@ impl ContactEngine {
     pub fn compute(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> ContactReport {
         let p = &scene.params;
         let law = LjLaw::new(p);
-        let fric = FrictionLaw::new(p);
+        if !self.friction.as_ref().is_some_and(|f| f.is_for(p)) {
+            self.friction = Some(FrictionLaw::new(p));
+        }
         let d = p.outer_diameter_um;
         assert_eq!(forces.len(), scene.tubes.len(), "one force vector per tube");
 
@@ -243,7 +247,7 @@ impl ContactEngine {
         let cut2 = cut * cut;
         let degen2 = (DEGENERATE_FRACTION * d).powi(2);
         let punch_z = scene.punch.map(|pu| pu.z);
-        let with_friction = fric.mu > 0.0;
+        let with_friction = p.friction_mu > 0.0;
         // Friction stick limit (ModelParams::friction_stick_limit): the friction coefficient
         // k of a pair (force -k v_s) is kept below STICK_FRACTION m_eff / dt.
         let stick_cap = p
@@ -264,6 +268,7 @@ impl ContactEngine {
         self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
         let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
         let stuck_top = &self.stuck_top;
+        let fric = self.friction.as_ref().expect("set above");
         let t_pairs = std::time::Instant::now();
         self.chunks
             .par_iter_mut()

@@ -87,7 +87,11 @@ pub fn forest(
             Shape::Tilted { max_tilt_rad } => {
                 let tilt = rng.range(0.0, max_tilt_rad);
                 let az = rng.range(0.0, std::f64::consts::TAU);
-                let dir = Vec3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
+                let dir = Vec3::new(
+                    crate::detmath::sin(tilt) * crate::detmath::cos(az),
+                    crate::detmath::sin(tilt) * crate::detmath::sin(az),
+                    crate::detmath::cos(tilt),
+                );
                 Tube::straight(base, dir, n_elem, elem_len)
             }
             Shape::Walk { half_angle_rad } => {
@@ -97,7 +101,11 @@ pub fn forest(
                 for e in 0..n_elem {
                     let tilt = rng.range(0.0, half_angle_rad);
                     let az = rng.range(0.0, std::f64::consts::TAU);
-                    let dir = Vec3::new(tilt.sin() * az.cos(), tilt.sin() * az.sin(), tilt.cos());
+                    let dir = Vec3::new(
+                        crate::detmath::sin(tilt) * crate::detmath::cos(az),
+                        crate::detmath::sin(tilt) * crate::detmath::sin(az),
+                        crate::detmath::cos(tilt),
+                    );
                     p += dir * elem_len;
                     t.q[2 * (e + 1)] = p;
                     dirs.push(dir);
@@ -115,14 +123,15 @@ pub fn forest(
             } => {
                 let th0 = rng.range(-max_tilt_rad, max_tilt_rad);
                 let az = rng.range(0.0, std::f64::consts::TAU);
-                let h = Vec3::new(az.cos(), az.sin(), 0.0);
+                let h = Vec3::new(crate::detmath::cos(az), crate::detmath::sin(az), 0.0);
                 let mut t = Tube::straight(base, Vec3::z(), n_elem, elem_len);
                 for i in 0..=n_elem {
                     let th = th0 + k * elem_len * i as f64;
                     t.q[2 * i] = base
-                        + h * ((th0.cos() - th.cos()) / k)
-                        + Vec3::z() * ((th.sin() - th0.sin()) / k);
-                    t.q[2 * i + 1] = h * th.sin() + Vec3::z() * th.cos();
+                        + h * ((crate::detmath::cos(th0) - crate::detmath::cos(th)) / k)
+                        + Vec3::z() * ((crate::detmath::sin(th) - crate::detmath::sin(th0)) / k);
+                    t.q[2 * i + 1] =
+                        h * crate::detmath::sin(th) + Vec3::z() * crate::detmath::cos(th);
                 }
                 t
             }

@@ -234,7 +234,9 @@ mod tests {
                 }
             }
             assert_eq!(band.get(n - 1, n - 1), dense[(n - 1, n - 1)]);
-            let b: Vec<f64> = (0..n).map(|i| (i as f64 + 0.3).sin()).collect();
+            let b: Vec<f64> = (0..n)
+                .map(|i| crate::detmath::sin(i as f64 + 0.3))
+                .collect();
             let mut x = b.clone();
             band.factor().unwrap();
             band.solve(&mut x);
@@ -261,9 +263,9 @@ mod tests {
             for i in 0..n {
                 for j in i.saturating_sub(4)..=i {
                     let v = if i == j {
-                        9.0 + (i as f64 * seed).sin()
+                        9.0 + crate::detmath::sin(i as f64 * seed)
                     } else {
-                        ((i * 7 + j * 3) as f64 * seed).cos() * 0.7
+                        crate::detmath::cos((i * 7 + j * 3) as f64 * seed) * 0.7
                     };
                     band.add(i, j, v);
                 }
@@ -274,7 +276,7 @@ mod tests {
         let bands = [make(0.3), make(0.7), make(1.1), make(1.9)];
         let rhs = |j: usize| {
             (0..n)
-                .map(|i| (i as f64 * 0.37 + j as f64).sin())
+                .map(|i| crate::detmath::sin(i as f64 * 0.37 + j as f64))
                 .collect::<Vec<f64>>()
         };
         let single: Vec<Vec<f64>> = (0..4)
@@ -310,10 +312,10 @@ mod tests {
                         if bad == Some(i) {
                             -1.0
                         } else {
-                            9.0 + (i as f64 * seed).sin()
+                            9.0 + crate::detmath::sin(i as f64 * seed)
                         }
                     } else {
-                        ((i * 7 + j * 3) as f64 * seed).cos() * 0.7
+                        crate::detmath::cos((i * 7 + j * 3) as f64 * seed) * 0.7
                     };
                     band.add(i, j, v);
                 }

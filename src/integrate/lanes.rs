@@ -450,8 +450,12 @@ mod tests {
     fn ext_force(nb: usize, step: u64) -> Vec<Vec3> {
         (0..nb)
             .map(|b| {
-                let s = (b as f64 * 0.37 + step as f64 * 0.11).sin();
-                Vec3::new(300.0 * s, -170.0 * s * s, 40.0 * (b as f64 * 0.9).cos())
+                let s = crate::detmath::sin(b as f64 * 0.37 + step as f64 * 0.11);
+                Vec3::new(
+                    300.0 * s,
+                    -170.0 * s * s,
+                    40.0 * crate::detmath::cos(b as f64 * 0.9),
+                )
             })
             .collect()
     }
@@ -490,8 +494,9 @@ mod tests {
         let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n_elem, le);
         for i in 0..=n_elem {
             let a = kappa * i as f64 * le;
-            tube.q[2 * i] = Vec3::new(1.0 - a.cos(), 0.0, a.sin()) / kappa;
-            tube.q[2 * i + 1] = Vec3::new(a.sin(), 0.0, a.cos());
+            tube.q[2 * i] =
+                Vec3::new(1.0 - crate::detmath::cos(a), 0.0, crate::detmath::sin(a)) / kappa;
+            tube.q[2 * i + 1] = Vec3::new(crate::detmath::sin(a), 0.0, crate::detmath::cos(a));
         }
         let mut work = TubeWork::default();
         crate::integrate::leapfrog::project_to_constraints(

@@ -166,7 +166,7 @@ const COLORS: [&str; 8] = [
 fn ticks(lo: f64, hi: f64) -> Vec<f64> {
     let span = (hi - lo).max(1e-300);
     let raw = span / 5.0;
-    let mag = 10f64.powf(raw.log10().floor());
+    let mag = crate::detmath::pow(10f64, crate::detmath::log10(raw).floor());
     let step = [1.0, 2.0, 5.0, 10.0]
         .iter()
         .map(|m| m * mag)
@@ -590,7 +590,12 @@ pub fn rose(title: &str, counts: &[u32]) -> String {
             let a0 = half + k as f64 * std::f64::consts::PI / nb as f64;
             let a1 = a0 + std::f64::consts::PI / nb as f64;
             let r = rmax * (c as f64 / max).sqrt();
-            let p = |a: f64| (cx + r * a.cos(), cy - r * a.sin());
+            let p = |a: f64| {
+                (
+                    cx + r * crate::detmath::cos(a),
+                    cy - r * crate::detmath::sin(a),
+                )
+            };
             let (x0, y0) = p(a0);
             let (x1, y1) = p(a1);
             let _ = writeln!(
@@ -714,7 +719,7 @@ mod tests {
         let wave: Vec<(f64, f64)> = (0..25)
             .map(|i| {
                 let x = i as f64 * 0.01;
-                (x, (7.0 * x).sin() * 3.0 + 1.5)
+                (x, crate::detmath::sin(7.0 * x) * 3.0 + 1.5)
             })
             .collect();
         let a = Plot {

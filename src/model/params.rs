@@ -274,7 +274,7 @@ impl ModelParams {
                 why: "must be a finite number from 1 (the HRZ mass) to 16",
             });
         }
-        let r_eq = 2f64.powf(1.0 / 6.0) * self.lj_sigma_um;
+        let r_eq = crate::detmath::pow(2f64, 1.0 / 6.0) * self.lj_sigma_um;
         if self.lj_r_min_um >= r_eq {
             return Err(ParamError::OutOfRange {
                 key: "lj_r_min_um",
@@ -282,7 +282,7 @@ impl ModelParams {
                 why: "must be below the LJ equilibrium distance 2^(1/6) sigma",
             });
         }
-        let r1 = 6.5f64.powf(1.0 / 6.0) * self.lj_sigma_um;
+        let r1 = crate::detmath::pow(6.5f64, 1.0 / 6.0) * self.lj_sigma_um;
         if self.cutoff_um <= r1 {
             return Err(ParamError::OutOfRange {
                 key: "cutoff_um",
@@ -309,7 +309,7 @@ impl ModelParams {
 
     /// The contact distance scale: wall-to-wall equilibrium distance r_eq = 2^(1/6) sigma, um.
     pub fn lj_r_eq(&self) -> f64 {
-        2f64.powf(1.0 / 6.0) * self.lj_sigma_um
+        crate::detmath::pow(2f64, 1.0 / 6.0) * self.lj_sigma_um
     }
 }
 

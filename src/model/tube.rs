@@ -196,8 +196,16 @@ mod tests {
         let mut q = Vec::new();
         for i in 0..=n {
             let th = i as f64 * le / radius;
-            q.push(Vec3::new(radius * (1.0 - th.cos()), 0.0, radius * th.sin()));
-            q.push(Vec3::new(th.sin(), 0.0, th.cos()));
+            q.push(Vec3::new(
+                radius * (1.0 - crate::detmath::cos(th)),
+                0.0,
+                radius * crate::detmath::sin(th),
+            ));
+            q.push(Vec3::new(
+                crate::detmath::sin(th),
+                0.0,
+                crate::detmath::cos(th),
+            ));
         }
         let t = Tube {
             elem_len: le,

@@ -228,8 +228,8 @@ fn repair(
                     continue;
                 }
                 let half = 0.5 * std::f64::consts::PI;
-                let g = (half * x).cos().powi(2);
-                let dg = -half * (2.0 * half * x).sin() / a;
+                let g = crate::detmath::cos(half * x).powi(2);
+                let dg = -half * crate::detmath::sin(2.0 * half * x) / a;
                 // Base taper b(s) = smoothstep(s / a): zero value and slope at s = 0.
                 let y = (s / a).min(1.0);
                 let b = y * y * (3.0 - 2.0 * y);

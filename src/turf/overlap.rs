@@ -594,8 +594,12 @@ mod tests {
         let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
         for k in 0..=n {
             let th = k as f64 * le / r;
-            t.q[2 * k] = Vec3::new(r * (1.0 - th.cos()), 0.0, r * th.sin());
-            t.q[2 * k + 1] = Vec3::new(th.sin(), 0.0, th.cos());
+            t.q[2 * k] = Vec3::new(
+                r * (1.0 - crate::detmath::cos(th)),
+                0.0,
+                r * crate::detmath::sin(th),
+            );
+            t.q[2 * k + 1] = Vec3::new(crate::detmath::sin(th), 0.0, crate::detmath::cos(th));
         }
         t
     }
@@ -611,12 +615,16 @@ mod tests {
         let law = crate::contact::LjLaw::new(&p);
         let clearance = p.outer_diameter_um + p.lj_r_eq();
         let (r, le): (f64, f64) = (1.0 / 3.0, 0.1); // kappa = 3/um: sagitta r (1 - cos(le / 2r)) = 3.7 nm
-        let sagitta = r * (1.0 - (0.5 * le / r).cos());
+        let sagitta = r * (1.0 - crate::detmath::cos(0.5 * le / r));
         let curved = arc(r, 6, le);
         // Point of the arc in the middle of element 2, and 0.3 nm beyond the clearance
         // towards the centre of curvature.
         let th = 2.5 * le / r;
-        let on_arc = Vec3::new(r * (1.0 - th.cos()), 0.0, r * th.sin());
+        let on_arc = Vec3::new(
+            r * (1.0 - crate::detmath::cos(th)),
+            0.0,
+            r * crate::detmath::sin(th),
+        );
         let inward = (Vec3::new(r, 0.0, 0.0) - on_arc).normalize();
         let q = on_arc + inward * (clearance + 3e-4);
         // A straight tube across the arc's plane (along y) with its node 3 at q.

@@ -65,12 +65,14 @@ pub fn draw_step(stream: &mut Stream, cone_angle: f64, w: f64, angles: WalkAngle
     let phi = match angles {
         WalkAngles::UniformPhi => stream.uniform(-0.5 * cone_angle, 0.5 * cone_angle),
         // The sign of phi is folded into theta's full circle, so |phi| = acos(u) suffices.
-        WalkAngles::UniformCone => stream.uniform((0.5 * cone_angle).cos(), 1.0).acos(),
+        WalkAngles::UniformCone => {
+            crate::detmath::acos(stream.uniform(crate::detmath::cos(0.5 * cone_angle), 1.0))
+        }
     };
     Vec3::new(
-        w * theta.cos() * phi.sin(),
-        w * theta.sin() * phi.sin(),
-        w * phi.cos(),
+        w * crate::detmath::cos(theta) * crate::detmath::sin(phi),
+        w * crate::detmath::sin(theta) * crate::detmath::sin(phi),
+        w * crate::detmath::cos(phi),
     )
 }
 
@@ -103,7 +105,7 @@ mod tests {
         for _ in 0..5000 {
             let d = draw_step(&mut s, alpha, 0.7, WalkAngles::UniformPhi);
             assert!((d.norm() - 0.7).abs() < 1e-14);
-            max_angle = max_angle.max((d.z / d.norm()).acos());
+            max_angle = max_angle.max(crate::detmath::acos(d.z / d.norm()));
         }
         assert!(max_angle <= 0.5 * alpha + 1e-12);
         // ... and the cone is actually explored (uniform phi reaches near alpha/2).
@@ -121,7 +123,7 @@ mod tests {
             let mut sum = 0.0;
             for _ in 0..n {
                 let d = draw_step(&mut s, alpha, 1.0, angles);
-                let phi = d.z.clamp(-1.0, 1.0).acos();
+                let phi = crate::detmath::acos(d.z.clamp(-1.0, 1.0));
                 assert!(phi <= 0.5 * alpha + 1e-12);
                 sum += f(phi);
             }
@@ -129,8 +131,8 @@ mod tests {
         };
         let phi_bar = mean(WalkAngles::UniformPhi, &|p| p);
         assert!((phi_bar - alpha / 4.0).abs() < 0.01, "E|phi| = {phi_bar}");
-        let cos_bar = mean(WalkAngles::UniformCone, &|p| p.cos());
-        let want = 0.5 * (1.0 + (0.5 * alpha).cos());
+        let cos_bar = mean(WalkAngles::UniformCone, &|p| crate::detmath::cos(p));
+        let want = 0.5 * (1.0 + crate::detmath::cos(0.5 * alpha));
         assert!(
             (cos_bar - want).abs() < 0.002,
             "E cos phi = {cos_bar}, want {want}"

@@ -234,8 +234,9 @@ pub fn work_precision(
             let mut tube = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
             for i in 0..=n {
                 let s = i as f64 * le;
-                let th = theta_g * (0.5 * PI * s / len).sin();
-                tube.q[2 * i + 1] = Vec3::new(th.sin(), 0.0, th.cos());
+                let th = theta_g * crate::detmath::sin(0.5 * PI * s / len);
+                tube.q[2 * i + 1] =
+                    Vec3::new(crate::detmath::sin(th), 0.0, crate::detmath::cos(th));
             }
             // Positions by integrating the tangent (trapezoid on the nodes, then projected).
             for i in 1..=n {

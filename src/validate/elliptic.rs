@@ -59,20 +59,20 @@ pub fn elastica_exact(ratio: f64) -> ElasticaExact {
     let (mut lo, mut hi) = (-745.0f64, 0.0f64); // ln k'
     for _ in 0..200 {
         let mid = 0.5 * (lo + hi);
-        let (kk, _) = complete_ke(mid.exp());
+        let (kk, _) = complete_ke(crate::detmath::exp(mid));
         if kk > target {
             lo = mid;
         } else {
             hi = mid;
         }
     }
-    let kp = (0.5 * (lo + hi)).exp();
+    let kp = crate::detmath::exp(0.5 * (lo + hi));
     let (kk, ee) = complete_ke(kp);
     let k = (1.0 - kp * kp).sqrt();
     ElasticaExact {
         k,
-        theta0: 2.0 * k.asin(),
-        pi_minus_theta0: 2.0 * kp.asin(),
+        theta0: 2.0 * crate::detmath::asin(k),
+        pi_minus_theta0: 2.0 * crate::detmath::asin(kp),
         x_tip: 2.0 * k / kk,
         y_tip: 2.0 * ee / kk - 1.0,
     }
@@ -112,7 +112,7 @@ mod tests {
             (160.0, 4.030_085_966_049_937),
             (176.0, 9.116_218_297_824_27),
         ] {
-            let k = (deg.to_radians() / 2.0).sin();
+            let k = crate::detmath::sin(deg.to_radians() / 2.0);
             let (kk, _) = complete_ke((1.0 - k * k).sqrt());
             let r = (2.0 * kk / PI).powi(2);
             assert!((r - ratio).abs() < 1e-13 * ratio, "{deg}: {r} vs {ratio}");

@@ -39,11 +39,17 @@ fn tube_from_angle(n: usize, len: f64, theta: impl Fn(f64) -> f64) -> Tube {
         let s = i as f64 * le;
         let th = theta(s);
         t.q[2 * i] = r;
-        t.q[2 * i + 1] = Vec3::new(th.sin(), 0.0, th.cos());
+        t.q[2 * i + 1] = Vec3::new(crate::detmath::sin(th), 0.0, crate::detmath::cos(th));
         if i < n {
             for j in 0..sub {
                 let s0 = s + j as f64 * h;
-                let f = |s: f64| Vec3::new(theta(s).sin(), 0.0, theta(s).cos());
+                let f = |s: f64| {
+                    Vec3::new(
+                        crate::detmath::sin(theta(s)),
+                        0.0,
+                        crate::detmath::cos(theta(s)),
+                    )
+                };
                 r += (f(s0) + f(s0 + 0.5 * h) * 4.0 + f(s0 + h)) * (h / 6.0);
             }
         }
@@ -104,7 +110,9 @@ pub fn elastica(ratio: f64, n: usize) -> Result<ElasticaResult, NewtonError> {
     let mats = ElementMatrices::new(len / n as f64);
     let r0 = ratio.min(1.02);
     let theta_g = (8.0 * (r0 - 1.0)).sqrt().min(1.2);
-    let mut tube = tube_from_angle(n, len, |s| theta_g * (0.5 * PI * s / len).sin());
+    let mut tube = tube_from_angle(n, len, |s| {
+        theta_g * crate::detmath::sin(0.5 * PI * s / len)
+    });
     let loads_at = |r: f64, imperfection: f64| EndLoads {
         force: Vec3::new(imperfection * r * pcr, 0.0, -r * pcr),
         ..Default::default()
@@ -137,8 +145,8 @@ pub fn elastica(ratio: f64, n: usize) -> Result<ElasticaResult, NewtonError> {
     iters += solve_static(&mut tube, &mats, b, &loads_at(ratio, 0.0), tol(ratio), 50)?.iterations;
     let exact = elliptic::elastica_exact(ratio);
     let t = tube.tan(n);
-    let theta0 = t.xy().norm().atan2(t.z);
-    let pmt = t.xy().norm().atan2(-t.z);
+    let theta0 = crate::detmath::atan2(t.xy().norm(), t.z);
+    let pmt = crate::detmath::atan2(t.xy().norm(), -t.z);
     let tip = tube.pos(n);
     Ok(ElasticaResult {
         load_ratio: ratio,
@@ -185,8 +193,9 @@ pub fn convergence(ratio: f64, ns: &[usize]) -> Result<Vec<ConvergenceRow>, Newt
     for &n in ns {
         let r = elastica(ratio, n)?;
         let tip = ((r.x_tip - r.x_tip_exact).powi(2) + (r.y_tip - r.y_tip_exact).powi(2)).sqrt();
-        let order =
-            |prev: f64, now: f64, nprev: usize| (prev / now).ln() / (n as f64 / nprev as f64).ln();
+        let order = |prev: f64, now: f64, nprev: usize| {
+            crate::detmath::ln(prev / now) / crate::detmath::ln(n as f64 / nprev as f64)
+        };
         let (to, po) = match rows.last() {
             Some(p) => (
                 Some(order(p.theta0_rel_error, r.theta0_rel_error, p.elements)),
@@ -254,7 +263,10 @@ pub fn moment(m: f64, n: usize) -> Result<MomentResult, NewtonError> {
     let (xe, ye) = if m.abs() < 1e-12 {
         (0.0, 1.0)
     } else {
-        ((1.0 - m.cos()) / m, m.sin() / m)
+        (
+            (1.0 - crate::detmath::cos(m)) / m,
+            crate::detmath::sin(m) / m,
+        )
     };
     let t = tube.tan(n);
     Ok(MomentResult {
@@ -265,7 +277,7 @@ pub fn moment(m: f64, n: usize) -> Result<MomentResult, NewtonError> {
         y_tip: tip.z / len,
         y_tip_exact: ye,
         tip_error: ((tip.x / len - xe).powi(2) + (tip.z / len - ye).powi(2)).sqrt(),
-        theta_tip_deg: t.x.atan2(t.z).to_degrees(),
+        theta_tip_deg: crate::detmath::atan2(t.x, t.z).to_degrees(),
         theta_tip_exact_deg: m.to_degrees(),
         newton_iterations: iters,
         wall_s: start.elapsed().as_secs_f64(),
@@ -345,13 +357,15 @@ fn mean_kinetic_energy(mats: &ElementMatrices, rho: f64, v0: &[Vec3], v1: &[Vec3
 fn first_mode(s: f64, len: f64) -> (f64, f64) {
     let bl = 1.875_104_068_711_961;
     let beta = bl / len;
-    let sigma = (bl.cosh() + bl.cos()) / (bl.sinh() + bl.sin());
+    let sigma = (bl.cosh() + crate::detmath::cos(bl)) / (bl.sinh() + crate::detmath::sin(bl));
     let w = |x: f64| {
-        (beta * x).cosh() - (beta * x).cos() - sigma * ((beta * x).sinh() - (beta * x).sin())
+        (beta * x).cosh()
+            - crate::detmath::cos(beta * x)
+            - sigma * ((beta * x).sinh() - crate::detmath::sin(beta * x))
     };
     let dw = |x: f64| {
-        beta * ((beta * x).sinh() + (beta * x).sin()
-            - sigma * ((beta * x).cosh() - (beta * x).cos()))
+        beta * ((beta * x).sinh() + crate::detmath::sin(beta * x)
+            - sigma * ((beta * x).cosh() - crate::detmath::cos(beta * x)))
     };
     let wl = w(len);
     (w(s) / wl, dw(s) / wl)

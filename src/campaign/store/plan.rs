@@ -56,12 +56,16 @@ impl PlanReport {
 
 /// How a campaign file differs from the campaign's current plan in the ledger
 /// ([`Store::plan_difference`]).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, PartialEq, Eq)]
 pub struct PlanDifference {
     /// Jobs the file describes that the plan does not list.
     pub unplanned: usize,
     /// Jobs the plan lists that the file does not describe.
     pub undescribed: usize,
+    /// The model versions of the planned jobs other than this binary's
+    /// ([`MODEL_VERSION`](crate::campaign::identity::MODEL_VERSION)), sorted: a ledger
+    /// planned by a binary of another model (its jobs have other identities).
+    pub other_models: Vec<String>,
 }
 
 impl PlanDifference {
@@ -144,9 +148,30 @@ impl Store {
         let wanted: BTreeSet<String> = spec.jobs.iter().map(|j| j.identity.id.clone()).collect();
         // An ensemble's grown realizations are described by the file too.
         let described = spec.described_ids();
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT j.canonical FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
+                 WHERE c.campaign = ?1 AND c.active = 1",
+            )
+            .map_err(e)?;
+        let ours = crate::campaign::identity::MODEL_VERSION;
+        let other_models: BTreeSet<String> = stmt
+            .query_map([&spec.name], |r| r.get::<_, String>(0))
+            .map_err(e)?
+            .filter_map(|c| {
+                let c = c.ok()?;
+                let line = c
+                    .lines()
+                    .find_map(|l| l.strip_prefix("model_version=str:"))?;
+                let v: String = serde_json::from_str(line).ok()?;
+                (v != ours).then_some(v)
+            })
+            .collect();
         Ok(PlanDifference {
             unplanned: wanted.difference(&active).count(),
             undescribed: active.difference(&described).count(),
+            other_models: other_models.into_iter().collect(),
         })
     }
 

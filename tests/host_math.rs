@@ -1,0 +1,149 @@
+//! Same bits whichever variant of the C math library the machine selects (model 5,
+//! docs/determinism.md). glibc picks FMA or SSE2 versions of `pow`, `sin`, `cos` by the
+//! CPU; `GLIBC_TUNABLES=glibc.cpu.hwcaps=-FMA,-AVX2` makes it take the SSE2 ones here, as
+//! on a CPU without FMA. Under model 4 (host `powf`, `sin`, `cos`, `acos`) the turf below
+//! was generated differently that way (measured: `cmp` of the two files), and so was a
+//! compression of a paper turf (positions 31 nm apart at strain 0.01).
+//!
+//! The test first asks whether the tunable changes the host library's results on this
+//! machine at all (a child process of this test binary prints a digest of host `powf` and
+//! `sin` values); where it does not (no glibc, no FMA, another architecture), the file
+//! comparison still runs but cannot fail for this reason, and the test says so.
+
+use std::path::Path;
+use std::process::Command;
+
+const TUNABLE: &str = "glibc.cpu.hwcaps=-FMA,-AVX2";
+
+/// A digest of the host library's `powf` and `sin` over fixed inputs (the very calls model
+/// 4 made), to see whether the tunable changes them.
+#[allow(clippy::disallowed_methods)]
+fn host_math_digest() -> u64 {
+    let mut s: u64 = 0x2545_F491_4F6C_DD1D;
+    let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+    for _ in 0..200_000 {
+        s ^= s << 13;
+        s ^= s >> 7;
+        s ^= s << 17;
+        let u = (s >> 11) as f64 / (1u64 << 53) as f64;
+        let x = 1e-3 + 1e3 * u;
+        for v in [x.powf(0.1), (7.0 * u).sin()] {
+            h = (h ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
+        }
+    }
+    h
+}
+
+/// Run in a child with the tunable set: prints the digest (does nothing otherwise).
+#[test]
+fn host_math_probe() {
+    if std::env::var_os("TURFSIM_HOST_MATH_PROBE").is_some() {
+        println!("digest={}", host_math_digest());
+    }
+}
+
+fn turfsim(args: &[&str], tunable: bool) {
+    let mut c = Command::new(env!("CARGO_BIN_EXE_turfsim"));
+    c.args(args);
+    if tunable {
+        c.env("GLIBC_TUNABLES", TUNABLE);
+    } else {
+        c.env_remove("GLIBC_TUNABLES");
+    }
+    let out = c.output().expect("run turfsim");
+    assert!(
+        out.status.success(),
+        "turfsim {args:?} failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// Generate (16 tubes x 40 elements, rho_S = 100 /um^2, alpha = 45 deg, seed 5) and relax
+/// 2000 steps into `dir`, with or without the tunable.
+fn generate_and_relax(dir: &Path, tunable: bool) -> (Vec<u8>, Vec<u8>) {
+    let (gen_path, relax_path) = (dir.join("gen.h5"), dir.join("relax.h5"));
+    let (g, r) = (gen_path.to_str().unwrap(), relax_path.to_str().unwrap());
+    turfsim(
+        &[
+            "scene",
+            "generate",
+            "--tubes",
+            "16",
+            "--elements",
+            "40",
+            "--seed-density",
+            "100",
+            "--cone-angle",
+            "45",
+            "--seed",
+            "5",
+            "--out",
+            g,
+        ],
+        tunable,
+    );
+    turfsim(
+        &[
+            "scene",
+            "relax",
+            g,
+            "--time",
+            "0.004",
+            "--threads",
+            "1",
+            "--out",
+            r,
+        ],
+        tunable,
+    );
+    (
+        std::fs::read(gen_path).unwrap(),
+        std::fs::read(relax_path).unwrap(),
+    )
+}
+
+#[test]
+fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
+    let child = Command::new(std::env::current_exe().unwrap())
+        .args([
+            "host_math_probe",
+            "--exact",
+            "--nocapture",
+            "--test-threads=1",
+        ])
+        .env("TURFSIM_HOST_MATH_PROBE", "1")
+        .env("GLIBC_TUNABLES", TUNABLE)
+        .output()
+        .expect("run the probe");
+    assert!(child.status.success(), "the probe failed");
+    let text = String::from_utf8_lossy(&child.stdout);
+    // libtest may print the test's name on the same line, before its output.
+    let theirs: Option<u64> = text.split_once("digest=").and_then(|(_, rest)| {
+        let digits: String = rest.chars().take_while(char::is_ascii_digit).collect();
+        digits.parse().ok()
+    });
+    let varies = theirs.expect("the probe printed its digest") != host_math_digest();
+    eprintln!(
+        "the host's pow and sin {} under {TUNABLE}",
+        if varies {
+            "differ (the comparison below can fail)"
+        } else {
+            "do not differ on this machine (the comparison below cannot fail for it)"
+        }
+    );
+
+    let base = tempfile::tempdir().unwrap();
+    let (a, b) = (base.path().join("host"), base.path().join("tunable"));
+    std::fs::create_dir_all(&a).unwrap();
+    std::fs::create_dir_all(&b).unwrap();
+    let (gen_a, relax_a) = generate_and_relax(&a, false);
+    let (gen_b, relax_b) = generate_and_relax(&b, true);
+    assert!(
+        gen_a == gen_b,
+        "the generated turf depends on the host's math library"
+    );
+    assert!(
+        relax_a == relax_b,
+        "the relaxation depends on the host's math library"
+    );
+}
