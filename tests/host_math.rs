@@ -1,9 +1,11 @@
 //! Same bits whichever variant of the C math library the machine selects (model 5,
 //! docs/determinism.md). glibc picks FMA or SSE2 versions of `pow`, `sin`, `cos` by the
 //! CPU; `GLIBC_TUNABLES=glibc.cpu.hwcaps=-FMA,-AVX2` makes it take the SSE2 ones here, as
-//! on a CPU without FMA. Under model 4 (host `powf`, `sin`, `cos`, `acos`) the turf below
-//! was generated differently that way (measured: `cmp` of the two files), and so was a
-//! compression of a paper turf (positions 31 nm apart at strain 0.01).
+//! on a CPU without FMA. Under model 4 (host `powf`, `sin`, `cos`, `acos`) the first turf
+//! below was generated differently that way, and the second's compression from one relaxed
+//! state (its sliding contacts call the friction power every step) ran differently
+//! (measured: `cmp` of the two files each time), as did a compression of a paper turf
+//! (positions 31 nm apart at strain 0.01).
 //!
 //! The test first asks whether the tunable changes the host library's results on this
 //! machine at all (a child process of this test binary prints a digest of host `powf` and
@@ -102,8 +104,8 @@ fn generate_and_relax(dir: &Path, tunable: bool) -> (Vec<u8>, Vec<u8>) {
     )
 }
 
-#[test]
-fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
+/// Whether the tunable changes the host library's `powf` and `sin` here (says which).
+fn tunable_changes_the_host_library() -> bool {
     let child = Command::new(std::env::current_exe().unwrap())
         .args([
             "host_math_probe",
@@ -126,12 +128,17 @@ fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
     eprintln!(
         "the host's pow and sin {} under {TUNABLE}",
         if varies {
-            "differ (the comparison below can fail)"
+            "differ (the comparison can fail)"
         } else {
-            "do not differ on this machine (the comparison below cannot fail for it)"
+            "do not differ on this machine (the comparison cannot fail for it)"
         }
     );
+    varies
+}
 
+#[test]
+fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
+    tunable_changes_the_host_library();
     let base = tempfile::tempdir().unwrap();
     let (a, b) = (base.path().join("host"), base.path().join("tunable"));
     std::fs::create_dir_all(&a).unwrap();
@@ -145,5 +152,72 @@ fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
     assert!(
         relax_a == relax_b,
         "the relaxation depends on the host's math library"
+    );
+}
+
+/// The friction power's path: one relaxed state of a straight turf (alpha = 22.5 deg, whose
+/// compression slides many contacts) compressed to strain 0.01 with and without the
+/// tunable.
+#[test]
+fn a_compression_with_sliding_contacts_does_not_depend_on_the_hosts_math_library() {
+    tunable_changes_the_host_library();
+    let dir = tempfile::tempdir().unwrap();
+    let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
+    let (g, r) = (p("gen.h5"), p("relax.h5"));
+    turfsim(
+        &[
+            "scene",
+            "generate",
+            "--tubes",
+            "16",
+            "--elements",
+            "40",
+            "--seed-density",
+            "100",
+            "--cone-angle",
+            "22.5",
+            "--seed",
+            "1",
+            "--out",
+            &g,
+        ],
+        false,
+    );
+    turfsim(
+        &[
+            "scene",
+            "relax",
+            &g,
+            "--time",
+            "0.004",
+            "--threads",
+            "1",
+            "--out",
+            &r,
+        ],
+        false,
+    );
+    let mut out = Vec::new();
+    for (tunable, name) in [(false, "host.h5"), (true, "tunable.h5")] {
+        let c = p(name);
+        turfsim(
+            &[
+                "scene",
+                "compress",
+                &r,
+                "--strain",
+                "0.01",
+                "--threads",
+                "1",
+                "--out",
+                &c,
+            ],
+            tunable,
+        );
+        out.push(std::fs::read(c).unwrap());
+    }
+    assert!(
+        out[0] == out[1],
+        "the compression depends on the host's math library"
     );
 }
