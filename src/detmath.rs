@@ -213,6 +213,40 @@ mod tests {
         }
     }
 
+    /// GOLDEN VALUE: a digest of every function here over fixed inputs. The bits of every
+    /// trajectory depend on them, so a `libm` update (or an edit here) that changes one
+    /// result changes every job's results: update this only together with a bump of
+    /// MODEL_VERSION (src/campaign/identity.rs).
+    #[test]
+    fn golden_digest_of_the_functions_is_stable() {
+        let p = PowFixed::new(0.1);
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        let mut put = |v: f64| h = (h ^ v.to_bits()).wrapping_mul(0x0100_0000_01b3);
+        for (i, x) in inputs(20_000, -4.0, 4.0).into_iter().enumerate() {
+            let u = (i as f64 + 0.5) / 20_000.0;
+            for v in [
+                sin(7.0 * u - 3.5),
+                cos(40.0 * u),
+                tan(3.0 * u - 1.5),
+                asin(2.0 * u - 1.0),
+                acos(2.0 * u - 1.0),
+                atan2(u - 0.3, 0.5 - u),
+                exp(20.0 * u - 10.0),
+                ln(x),
+                log2(x),
+                log10(x),
+                pow(x, 1.0 / 6.0),
+                p.eval(x),
+            ] {
+                put(v);
+            }
+        }
+        assert_eq!(
+            h, 2517817931183264496,
+            "digest of detmath's results changed"
+        );
+    }
+
     #[test]
     fn pow_fixed_covers_interval_edges_and_falls_back_outside_its_table() {
         let p = PowFixed::new(0.1);
