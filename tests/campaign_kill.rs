@@ -473,10 +473,11 @@ fn a_ledger_planned_under_another_model_is_refused_with_that_reason() {
         );
     }
     let out = cmd(&["plan"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
     assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+        err.contains("turfsim-model/0") && err.contains("retired"),
+        "plan says why the old jobs are retired: {err}"
     );
     assert!(cmd(&["status"]).status.success(), "planned again");
 }

@@ -549,6 +549,25 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
     for n in &spec.notes {
         eprintln!("note: {n}");
     }
+    // A plan made by another model's binary: its jobs are retired below (kept, inactive).
+    // Best effort: a ledger that cannot be read as it is (one to migrate, a damaged one)
+    // is left to the open below, which migrates it or says what is wrong.
+    if let Ok(Some(store)) = Store::open_read_only(&ledger)
+        && let Ok(d) = store.plan_difference(&spec)
+    {
+        let other = d.other_models;
+        if !other.is_empty() {
+            eprintln!(
+                "note: the plan in {} was made by a binary of {}; this one is {}, whose jobs \
+                 have other identities: the old jobs {} retired (they stay in the ledger, \
+                 readable by a binary of that model; docs/determinism.md)",
+                ledger.display(),
+                other.join(", "),
+                campaign::identity::MODEL_VERSION,
+                if a.dry_run { "would be" } else { "are" }
+            );
+        }
+    }
     let report = if a.dry_run {
         match Store::open_read_only(&ledger)? {
             Some(s) => s.classify(&spec)?,
