@@ -91,17 +91,18 @@ const E_MAX: i64 = 63;
 /// Taylor terms per interval (degree 5).
 const TERMS: usize = 6;
 /// Largest |beta| the table serves (beyond, every call is [`pow`]): the degree-5 Taylor
-/// remainder |binom(beta, 6)| (2^-9)^6 stays below 1e-17 for |beta| <= 1.
+/// remainder |binom(beta, 6)| (2^-9)^6 stays below 6e-17 (a quarter ulp) for |beta| <= 1,
+/// and is 7e-19 at the friction law's beta = 0.1.
 const BETA_MAX: f64 = 1.0;
 
 /// x^beta for a fixed exponent beta and x > 0, the friction law's rate factor: the same
 /// bits on every machine (only IEEE arithmetic at evaluation, a table built with [`pow`])
-/// and about 4x faster than the C library's `pow` (docs/determinism.md).
+/// and 3.3x faster than glibc's `pow` here (criterion, docs/determinism.md).
 ///
 /// With x = 2^e m, m in [1, 2): x^beta = (2^e)^beta m^beta. The first factor comes from a
 /// table over e in [-64, 63]; the second from a degree-5 Taylor polynomial of m^beta about
 /// the centre c of m's interval (256 intervals, |m - c| <= 2^-9, so m - c is exact and the
-/// remainder below 1e-17 relative). Error within a few ulps of the exact power (tested).
+/// remainder below a quarter ulp). Error within a few ulps of the exact power (tested).
 /// Outside the table's range, for subnormal, infinite or NaN x, and for |beta| > 1, it is
 /// [`pow`].
 #[derive(Debug, Clone, PartialEq)]
