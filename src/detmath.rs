@@ -142,11 +142,6 @@ impl PowFixed {
         PowFixed { beta, scale, coef }
     }
 
-    /// The exponent.
-    pub fn beta(&self) -> f64 {
-        self.beta
-    }
-
     /// x^beta (x > 0; for x <= 0, NaN or infinite x, whatever [`pow`] gives).
     #[inline]
     pub fn eval(&self, x: f64) -> f64 {

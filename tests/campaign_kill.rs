@@ -374,6 +374,19 @@ fn out_of_range_run_options_are_refused_not_panicked_on() {
     }
 }
 
+/// `turfsim campaign ARGS FILE --db LEDGER` with the fake executor, run to completion.
+fn campaign_cmd(args: &[&str], file: &Path, ledger: &Path) -> Output {
+    Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .args(["campaign"])
+        .args(args)
+        .arg(file)
+        .arg("--db")
+        .arg(ledger)
+        .env("TURFSIM_EXECUTOR", "fake")
+        .output()
+        .unwrap()
+}
+
 /// Issue 13, item 2: a campaign file edited after `plan` is noticed by every command that
 /// reads it (status, run, report exited 0 and answered with the old grid); a comment-only
 /// edit is not a change; planning again clears it.
@@ -383,17 +396,7 @@ fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
     let file = dir.path().join("c.toml");
     let ledger = dir.path().join("ledger.sqlite");
     std::fs::write(&file, campaign_text("[50, 100]", "[\"pi/3\"]", 3)).unwrap();
-    let cmd = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_turfsim"))
-            .args(["campaign"])
-            .args(args)
-            .arg(&file)
-            .arg("--db")
-            .arg(&ledger)
-            .env("TURFSIM_EXECUTOR", "fake")
-            .output()
-            .unwrap()
-    };
+    let cmd = |args: &[&str]| campaign_cmd(args, &file, &ledger);
     assert!(cmd(&["plan"]).status.success());
     // A comment changes the bytes, not the jobs.
     let text = format!("# a note\n{}", campaign_text("[50, 100]", "[\"pi/3\"]", 3));
@@ -428,17 +431,7 @@ fn a_ledger_planned_under_another_model_is_refused_with_that_reason() {
     let file = dir.path().join("c.toml");
     let ledger = dir.path().join("ledger.sqlite");
     std::fs::write(&file, campaign_text("[50]", "[\"pi/3\"]", 3)).unwrap();
-    let cmd = |args: &[&str]| {
-        Command::new(env!("CARGO_BIN_EXE_turfsim"))
-            .args(["campaign"])
-            .args(args)
-            .arg(&file)
-            .arg("--db")
-            .arg(&ledger)
-            .env("TURFSIM_EXECUTOR", "fake")
-            .output()
-            .unwrap()
-    };
+    let cmd = |args: &[&str]| campaign_cmd(args, &file, &ledger);
     assert!(cmd(&["plan"]).status.success());
     // What an older binary would have written: the same jobs under another model version
     // (and so other ids).

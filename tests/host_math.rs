@@ -12,7 +12,7 @@
 //! `sin` values); where it does not (no glibc, no FMA, another architecture), the file
 //! comparison still runs but cannot fail for this reason, and the test says so.
 
-use std::path::Path;
+use std::path::{Path, PathBuf};
 use std::process::Command;
 
 const TUNABLE: &str = "glibc.cpu.hwcaps=-FMA,-AVX2";
@@ -60,9 +60,10 @@ fn turfsim(args: &[&str], tunable: bool) {
     );
 }
 
-/// Generate (16 tubes x 40 elements, rho_S = 100 /um^2, alpha = 45 deg, seed 5) and relax
-/// 2000 steps into `dir`, with or without the tunable.
-fn generate_and_relax(dir: &Path, tunable: bool) -> (Vec<u8>, Vec<u8>) {
+/// Generate a turf of 16 tubes x 40 elements at rho_S = 100 /um^2 (cone angle `cone`
+/// degrees, `seed`) and relax it 2000 steps into `dir`, with or without the tunable; the
+/// two files' paths.
+fn generate_and_relax(dir: &Path, cone: &str, seed: &str, tunable: bool) -> (PathBuf, PathBuf) {
     let (gen_path, relax_path) = (dir.join("gen.h5"), dir.join("relax.h5"));
     let (g, r) = (gen_path.to_str().unwrap(), relax_path.to_str().unwrap());
     turfsim(
@@ -76,9 +77,9 @@ fn generate_and_relax(dir: &Path, tunable: bool) -> (Vec<u8>, Vec<u8>) {
             "--seed-density",
             "100",
             "--cone-angle",
-            "45",
+            cone,
             "--seed",
-            "5",
+            seed,
             "--out",
             g,
         ],
@@ -98,14 +99,12 @@ fn generate_and_relax(dir: &Path, tunable: bool) -> (Vec<u8>, Vec<u8>) {
         ],
         tunable,
     );
-    (
-        std::fs::read(gen_path).unwrap(),
-        std::fs::read(relax_path).unwrap(),
-    )
+    (gen_path, relax_path)
 }
 
-/// Whether the tunable changes the host library's `powf` and `sin` here (says which).
-fn tunable_changes_the_host_library() -> bool {
+/// Say whether the tunable changes the host library's `powf` and `sin` here (whether the
+/// comparisons can fail on this machine).
+fn report_whether_the_tunable_changes_the_host_library() {
     let child = Command::new(std::env::current_exe().unwrap())
         .args([
             "host_math_probe",
@@ -133,24 +132,25 @@ fn tunable_changes_the_host_library() -> bool {
             "do not differ on this machine (the comparison cannot fail for it)"
         }
     );
-    varies
 }
 
 #[test]
 fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
-    tunable_changes_the_host_library();
+    report_whether_the_tunable_changes_the_host_library();
     let base = tempfile::tempdir().unwrap();
     let (a, b) = (base.path().join("host"), base.path().join("tunable"));
     std::fs::create_dir_all(&a).unwrap();
     std::fs::create_dir_all(&b).unwrap();
-    let (gen_a, relax_a) = generate_and_relax(&a, false);
-    let (gen_b, relax_b) = generate_and_relax(&b, true);
+    // Seed 5 at 45 deg: a turf model 4 generated differently under the tunable.
+    let (gen_a, relax_a) = generate_and_relax(&a, "45", "5", false);
+    let (gen_b, relax_b) = generate_and_relax(&b, "45", "5", true);
+    let read = |p: PathBuf| std::fs::read(p).unwrap();
     assert!(
-        gen_a == gen_b,
+        read(gen_a) == read(gen_b),
         "the generated turf depends on the host's math library"
     );
     assert!(
-        relax_a == relax_b,
+        read(relax_a) == read(relax_b),
         "the relaxation depends on the host's math library"
     );
 }
@@ -160,43 +160,11 @@ fn turfs_and_trajectories_do_not_depend_on_the_hosts_math_library() {
 /// tunable.
 #[test]
 fn a_compression_with_sliding_contacts_does_not_depend_on_the_hosts_math_library() {
-    tunable_changes_the_host_library();
+    report_whether_the_tunable_changes_the_host_library();
     let dir = tempfile::tempdir().unwrap();
+    let (_, relax) = generate_and_relax(dir.path(), "22.5", "1", false);
+    let r = relax.to_str().unwrap();
     let p = |name: &str| dir.path().join(name).to_str().unwrap().to_string();
-    let (g, r) = (p("gen.h5"), p("relax.h5"));
-    turfsim(
-        &[
-            "scene",
-            "generate",
-            "--tubes",
-            "16",
-            "--elements",
-            "40",
-            "--seed-density",
-            "100",
-            "--cone-angle",
-            "22.5",
-            "--seed",
-            "1",
-            "--out",
-            &g,
-        ],
-        false,
-    );
-    turfsim(
-        &[
-            "scene",
-            "relax",
-            &g,
-            "--time",
-            "0.004",
-            "--threads",
-            "1",
-            "--out",
-            &r,
-        ],
-        false,
-    );
     let mut out = Vec::new();
     for (tunable, name) in [(false, "host.h5"), (true, "tunable.h5")] {
         let c = p(name);
@@ -204,7 +172,7 @@ fn a_compression_with_sliding_contacts_does_not_depend_on_the_hosts_math_library
             &[
                 "scene",
                 "compress",
-                &r,
+                r,
                 "--strain",
                 "0.01",
                 "--threads",
