@@ -108,8 +108,15 @@ def block(a):
           f"(ledger: {jobs.get('done', 0)} done, {jobs.get('running', 0)} running, "
           f"{jobs.get('pending', 0)} pending, {jobs.get('failed', 0)} failed)")
     print(f"- grid points with their first 4 realizations done: {done_pts} of {len(points)}")
+    settled = [p for p in points if p["decision"]["status"] != "waiting"]
+    print(f"- grid points settled (converged, or at the maximum of realizations): "
+          f"{len(settled)} of {len(points)}")
+    # Finished: every point settled and no job left to run.
+    finished_all = (len(settled) == len(points) and not jobs.get("running", 0)
+                    and not jobs.get("pending", 0))
+    so_far = "" if finished_all else " so far"
     if st.get("span_s") is not None:
-        print(f"- wall time so far: {hms(st['span_s'])} from the first stage start to the last "
+        print(f"- wall time{so_far}: {hms(st['span_s'])} from the first stage start to the last "
               f"stage end (pauses included), {hms(busy)} of worker time in finished stages "
               f"(2 workers of 1 thread)")
     if st.get("active_s") is not None:
