@@ -236,6 +236,17 @@ pub struct PointReport {
     pub projected: Option<u32>,
 }
 
+impl PointReport {
+    /// Realizations still to compute if the spreads hold: the projection less the
+    /// realizations that have an outcome (done, or failed: a failed one counts as a
+    /// realization without a value, and is never run again). 0 once the point has stopped;
+    /// None where there is no projection yet.
+    pub fn remaining(&self) -> Option<u32> {
+        self.projected
+            .map(|n| n.saturating_sub(self.done + self.failed))
+    }
+}
+
 /// A job of an ensemble campaign as read from the ledger.
 struct Row {
     id: String,
@@ -506,6 +517,51 @@ mod tests {
             ..at(0.05, false)
         };
         assert_eq!(stopped.projected(&c), Some(8));
+    }
+
+    #[test]
+    fn remaining_counts_failed_realizations_as_finished() {
+        // A converged point with 20 of its 22 realizations done and 2 failed has nothing
+        // left to run (status once said "2 more" for it).
+        let c = cfg(0.1, 4, 24, 2);
+        let decision = Decision {
+            planned: 22,
+            status: PointStatus::Converged,
+            widths: vec![],
+            evaluated_at: 22,
+        };
+        let point = |done, failed, decision: Decision| PointReport {
+            campaign: "c".into(),
+            seed_density_per_um2: 100.0,
+            cone_angle_deg: 90.0,
+            done,
+            failed,
+            projected: decision.projected(&c),
+            decision,
+            max: 24,
+        };
+        assert_eq!(point(20, 2, decision.clone()).remaining(), Some(0));
+        // Waiting at 16 planned, 13 done and 1 failed, projected to 20: 6 to compute (the
+        // 2 still pending and 4 not yet planned).
+        let waiting = PointReport {
+            projected: Some(20),
+            ..point(
+                13,
+                1,
+                Decision {
+                    status: PointStatus::Waiting,
+                    planned: 16,
+                    ..decision.clone()
+                },
+            )
+        };
+        assert_eq!(waiting.remaining(), Some(6));
+        // No projection yet: unknown.
+        let unknown = PointReport {
+            projected: None,
+            ..point(0, 0, decision)
+        };
+        assert_eq!(unknown.remaining(), None);
     }
 
     #[test]

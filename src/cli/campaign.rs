@@ -1012,13 +1012,20 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
     // How much is left if the spreads hold: an estimate, printed as one.
     let known: Vec<u32> = points
         .iter()
-        .filter_map(|p| p.projected.map(|n| n.saturating_sub(p.done)))
+        .filter_map(campaign::ensemble::PointReport::remaining)
         .collect();
     if known.is_empty() {
         return;
     }
     let more: u32 = known.iter().sum();
     let unknown = points.len() - known.len();
+    if more == 0 && unknown == 0 {
+        // A waiting point always has a realization without an outcome, so this is the end.
+        println!(
+            "projected: nothing left to run (every point has stopped: converged, at its maximum or undefined)"
+        );
+        return;
+    }
     let pace = match (st.active_s, st.count(JobState::Done)) {
         (Some(a), done) if done > 0 && more > 0 => format!(
             ", about {} at this ledger's pace so far ({} of active time per finished job)",
