@@ -125,8 +125,24 @@ fn a_replan_with_a_looser_target_keeps_only_the_realizations_it_needs() {
     let c = camp();
     ok(c.cmd(&["run"]).output().unwrap());
     let (before, _) = outcome(&c);
-    let loose = text().replace("sigma_b = 0.1", "sigma_b = 0.9");
     let file = c.dir.path().join("ens.toml");
+    // The same file again: the realizations grown past the plan's first 3 per point are
+    // the file's, not retired (the plan's listing once called them retired, and settling
+    // then made them active again).
+    assert!(before.len() > 6, "the points grew: {before:?}");
+    for dry in [true, false] {
+        let args: &[&str] = if dry {
+            &["plan", "--dry-run"]
+        } else {
+            &["plan"]
+        };
+        let out = ok(c.cmd(args).arg(&file).output().unwrap());
+        let out = String::from_utf8_lossy(&out.stdout);
+        assert!(out.contains("; 0 retired"), "{out}");
+        assert!(!out.contains("  retired "), "{out}");
+    }
+    assert_eq!(outcome(&c).0, before, "re-planned: the same realizations");
+    let loose = text().replace("sigma_b = 0.1", "sigma_b = 0.9");
     std::fs::write(&file, loose).unwrap();
     ok(c.cmd(&["plan"]).arg(&file).output().unwrap());
     let (after, report) = outcome(&c);
@@ -180,4 +196,7 @@ fn a_failed_realization_counts_without_a_value_and_its_point_goes_on() {
     let text =
         String::from_utf8_lossy(&ok(c.cmd(&["status"]).output().unwrap()).stdout).to_string();
     assert!(text.contains(", 1 failed (max"), "{text}");
+    // Every point has stopped, its failed realization included: nothing is left to run
+    // (the total once counted each failed realization as one still to compute).
+    assert!(text.contains("projected: nothing left to run"), "{text}");
 }

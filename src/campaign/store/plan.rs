@@ -119,9 +119,12 @@ impl Store {
             .map_err(e)?
             .collect::<Result<_, _>>()
             .map_err(e)?;
+        // An ensemble's grown realizations are the file's too: planning keeps them, and
+        // settling (after the plan) decides which of them the targets keep active.
+        let described = spec.described_ids();
         let retired = previous
             .into_iter()
-            .filter(|id| !planned.contains(id))
+            .filter(|id| !planned.contains(id) && !described.contains(id))
             .collect();
         Ok(PlanReport { jobs, retired })
     }
