@@ -110,7 +110,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "8b190e01128bdf92adf6275faef85a3032ae935bf74233c29dee2c90109c6bde",
+        j.identity.id, "664218949e4c65b33218b4ea0fa2f6d194f928d0419740b510a19cb822de7a0d",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

@@ -8,7 +8,7 @@ use turfsim::contact::synth::{Shape, forest, randomize_velocities, zero_forces};
 use turfsim::contact::{
     ContactConfig, ContactEngine, ContactReport, LjLaw, SearchMode, count_contacts,
 };
-use turfsim::model::{EndBc, ModelParams, Punch, Scene, Tube, Vec3};
+use turfsim::model::{EndBc, FrictionScheme, ModelParams, Punch, Scene, Tube, Vec3};
 
 /// A small kinked forest that has many contacts (and overlaps) at 100 tubes/um^2.
 fn walk_scene(seed: u64) -> Scene {
@@ -402,8 +402,13 @@ fn shared_node_is_counted_once() {
 #[test]
 fn friction_opposes_sliding() {
     // Two parallel tubes along x at wall distance r_eq (normal force zero, P_m = P_m(r_eq)),
-    // tube b sliding along +x: friction on b points -x, on a +x, and nothing along d.
-    let p = ModelParams::default();
+    // tube b sliding along +x: friction on b points -x, on a +x, and nothing along d. The
+    // explicit law (model 5's): the force from the velocities, in the evaluation (the
+    // implicit scheme's friction is an impulse after the step, tests/friction_implicit.rs).
+    let p = ModelParams {
+        friction_scheme: FrictionScheme::Explicit,
+        ..ModelParams::default()
+    };
     let law = LjLaw::new(&p);
     let r = law.r_eq();
     let a = Tube::straight(Vec3::new(0.5, 0.5, 1.0), Vec3::x(), 4, 0.1);
@@ -419,6 +424,7 @@ fn friction_opposes_sliding() {
     }
     for beta in [0.1, 0.0] {
         let mut scene = scene_with(vec![a.clone(), b.clone()], 2.0);
+        scene.params.friction_scheme = FrictionScheme::Explicit;
         scene.params.friction_beta = beta;
         let (f, rep) = eval(&mut ContactEngine::new(), &scene);
         assert_eq!(rep.interactions, 10, "5 nodes each way");
@@ -442,7 +448,8 @@ fn friction_opposes_sliding() {
     for i in 0..slow.n_nodes() {
         slow.v[2 * i] = Vec3::new(vr, 0.0, 0.0);
     }
-    let scene = scene_with(vec![a, slow], 2.0);
+    let mut scene = scene_with(vec![a, slow], 2.0);
+    scene.params.friction_scheme = FrictionScheme::Explicit;
     let (f, _) = eval(&mut ContactEngine::new(), &scene);
     let fb: Vec3 = f[1].iter().step_by(2).sum();
     let per = p.friction_mu

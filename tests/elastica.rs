@@ -265,6 +265,7 @@ fn damping_removes_energy_and_the_clamp_holds() {
         jacobian_refresh: p.jacobian_refresh_steps,
         // Plain HRZ masses, the ones `kinetic_energy` sums.
         top_mass_factor: 1.0,
+        keep_for_impulses: false,
     };
     let ext = vec![Vec3::zeros(); tube.q.len()];
     let e = |t: &Tube| {

@@ -7,7 +7,7 @@
 
 use turfsim::contact::synth::{Shape, forest, zero_forces};
 use turfsim::contact::{ContactEngine, LjLaw, STICK_FRACTION};
-use turfsim::model::{ModelParams, Scene, Tube, Vec3};
+use turfsim::model::{FrictionScheme, ModelParams, Scene, Tube, Vec3};
 use turfsim::sim::Engine;
 
 /// Relative sliding speed |v_s| of every node-to-chord pair in contact (wall distance below
@@ -55,6 +55,8 @@ fn crossed(limit: bool, dt: f64, steps: u64) -> Scene {
     let p = ModelParams {
         time_step_us: dt,
         friction_stick_limit: limit,
+        // The explicit law of models 1-5 (the stick limit is one of its options).
+        friction_scheme: FrictionScheme::Explicit,
         ..ModelParams::default()
     };
     let r = LjLaw::new(&p).r_eq();
@@ -90,6 +92,7 @@ fn the_limit_caps_each_pairs_friction_at_half_its_sliding_velocity_per_step() {
     for limit in [false, true] {
         let p = ModelParams {
             friction_stick_limit: limit,
+            friction_scheme: FrictionScheme::Explicit,
             ..ModelParams::default()
         };
         let law = LjLaw::new(&p);

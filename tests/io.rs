@@ -94,6 +94,15 @@ fn scene(seed: u64, lengths: &[usize], punch: bool) -> Scene {
             punch_attachments: 9,
             punch_detachments: u64::MAX - 4,
         },
+        // Model 6's friction memory, sorted by (node, seg), every bit exercised.
+        friction: (0..5)
+            .map(|k| turfsim::model::FrictionMemory {
+                node: 3 * k,
+                seg: 40 + k,
+                force: [rng.f64() - 0.5, -1e4 * rng.f64(), 1e-300],
+                ratio: rng.f64(),
+            })
+            .collect(),
     }
 }
 

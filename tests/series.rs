@@ -12,17 +12,18 @@
 
 use turfsim::analysis::measure::response;
 use turfsim::contact::ContactEngine;
-use turfsim::model::{ModelParams, PunchStick};
+use turfsim::model::{FrictionScheme, ModelParams, PunchStick};
 use turfsim::sim::stages::{finish, start_compress, start_relax};
 use turfsim::sim::{CompressSettings, Engine, RelaxSettings, StageState};
 use turfsim::turf::{TurfSpec, generate};
 
 /// A demo-size turf (10 tubes of 36 elements, rho_S = 100, alpha = pi/3, seed 1), relaxed
 /// 0.01 us and compressed at 3 m/s to strain 0.05 with the given stick rule.
-fn compress(stick: PunchStick, top_mass_factor: f64) -> StageState {
+fn compress(stick: PunchStick, top_mass_factor: f64, friction: FrictionScheme) -> StageState {
     let params = ModelParams {
         punch_stick: stick,
         top_mass_factor,
+        friction_scheme: friction,
         ..Default::default()
     };
     let mut spec = TurfSpec::new(10, 100.0, std::f64::consts::PI / 3.0, 1);
@@ -61,8 +62,8 @@ fn signs(st: &StageState) -> (f64, f64, f64) {
 
 #[test]
 fn interval_means_stay_compressive_where_single_step_samples_alias_to_tension() {
-    // Model 3's physics and recording.
-    let st = compress(PunchStick::Rigid, 1.0);
+    // Model 3's physics (its stick rule, masses and explicit friction) and recording.
+    let st = compress(PunchStick::Rigid, 1.0, FrictionScheme::Explicit);
     let (neg, min_inst, min_mean) = signs(&st);
     let r = response(&st.series);
     println!(
@@ -98,7 +99,11 @@ fn interval_mean_punch_force_balances_the_supports() {
     // 0.8-0.9 % (docs/compression.md); a 10-tube turf carries its load on a few tubes
     // whose inertia shows more (measured when the test was written: printed below).
     for stick in [PunchStick::Lateral, PunchStick::Rigid] {
-        let st = compress(stick, ModelParams::default().top_mass_factor);
+        let st = compress(
+            stick,
+            ModelParams::default().top_mass_factor,
+            FrictionScheme::default(),
+        );
         let r = response(&st.series);
         println!("{stick:?}: balance {:.2} %", 100.0 * r.balance);
         assert!(r.balance < 0.05, "{stick:?}: imbalance {}", r.balance);

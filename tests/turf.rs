@@ -319,6 +319,7 @@ fn scene_of(tubes: Vec<Tube>, cell: [f64; 2]) -> Scene {
         punch: None,
         generation: Default::default(),
         diagnostics: Default::default(),
+        friction: Vec::new(),
     }
 }
 

@@ -699,6 +699,7 @@ mod tests {
             punch: None,
             generation: Default::default(),
             diagnostics: Default::default(),
+            friction: Vec::new(),
         };
         for k in 0..12 {
             let ang = k as f64 * std::f64::consts::PI / 12.0;

@@ -208,6 +208,7 @@ impl StageExecutor for FakeExecutor {
                         seed: job.seed,
                     },
                     diagnostics: Diagnostics::default(),
+                    friction: Vec::new(),
                 };
                 (scene, 0, true)
             }

@@ -64,7 +64,11 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   the last bit, docs/determinism.md), and the friction law's power from a table
 ///   ([`crate::detmath::PowFixed`], within a few ulps): last-bit differences everywhere,
 ///   so every trajectory differs from model 4's.
-pub const MODEL_VERSION: &str = "turfsim-model/5";
+/// - 6: implicit friction (`friction_scheme = "implicit"`, the new default): backward
+///   Euler on the friction law at the end-of-step slip, after the projection, warm-started
+///   from the friction memory the scene now carries (docs/contact.md); `explicit` is model
+///   5's law. New model parameters `friction_scheme` and `friction_sweeps`.
+pub const MODEL_VERSION: &str = "turfsim-model/6";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

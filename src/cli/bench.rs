@@ -89,6 +89,10 @@ pub struct JobArgs {
     /// model's 1e-10; the generated turf is the same either way): run time against error.
     #[arg(long)]
     pub constraint_tol: Option<f64>,
+    /// Friction scheme: `implicit` (model 6, the default), `explicit` (model 5's law), or
+    /// `both` (the same job under each, explicit first, and the ratio of their wall times).
+    #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit", "both"])]
+    pub friction_scheme: String,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -313,7 +317,31 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         a.cone_angle > 0.0 && a.cone_angle <= 180.0,
         "--cone-angle must be in (0, 180] degrees"
     );
+    use crate::model::FrictionScheme;
+    let schemes: Vec<FrictionScheme> = match a.friction_scheme.as_str() {
+        "explicit" => vec![FrictionScheme::Explicit],
+        "both" => vec![FrictionScheme::Explicit, FrictionScheme::Implicit],
+        _ => vec![FrictionScheme::Implicit],
+    };
+    let mut totals = Vec::new();
+    for scheme in schemes {
+        totals.push((scheme, bench_job_one(&a, scheme)?));
+    }
+    if let [(_, explicit), (_, implicit)] = totals[..]
+        && !a.json
+    {
+        println!(
+            "implicit friction (model 6) / explicit (model 5): {:.2}x the wall time of the whole job",
+            implicit / explicit
+        );
+    }
+    Ok(())
+}
+
+/// One `bench job` run under `scheme`; returns its total wall time, s.
+fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::Result<f64> {
     let spec = bench::JobBenchSpec {
+        friction_scheme: scheme,
         tubes: a.tubes,
         elements: a.elements,
         seed_density: a.seed_density,
@@ -328,13 +356,22 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         constraint_tol: a.constraint_tol,
     };
     let rows = bench::job_time(&spec)?;
+    let total: f64 = rows.iter().map(|r| r.wall_s).sum();
     if a.json {
         for r in &rows {
             println!("{}", serde_json::to_string(r)?);
         }
-        return Ok(());
+        return Ok(total);
     }
-    println!("machine: {} (threads: {})", machine(), a.threads);
+    println!(
+        "machine: {} (threads: {}); friction {}",
+        machine(),
+        a.threads,
+        match scheme {
+            crate::model::FrictionScheme::Implicit => "implicit (model 6)",
+            crate::model::FrictionScheme::Explicit => "explicit (model 5's law)",
+        }
+    );
     println!(
         "job: {} tubes x {} elements, rho_S = {} /um^2, alpha = {} deg, seed {}, relax {} us{}, {} m/s to strain {}",
         a.tubes,
@@ -402,7 +439,7 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
             r.stage, r.contact_before_s, r.contact_pairs_s, r.contact_after_s
         );
     }
-    Ok(())
+    Ok(total)
 }
 
 /// `bench forest-one`: one size of `bench forest`, as one JSON line.

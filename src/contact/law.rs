@@ -225,6 +225,52 @@ impl FrictionLaw {
     pub fn phi(&self, speed: f64) -> f64 {
         self.g(speed) * speed
     }
+
+    /// Backward Euler on the law for one contact (model 6, docs/contact.md): the slip speed
+    /// x >= 0 at the end of a step whose slip would be `free` (um/us) without friction,
+    /// for a contact of mobility w and friction scale c = dt mu P_m, `a` = w c (um/us):
+    /// the root of x + a phi(x) = free on [0, free]. The impulse is then
+    /// (free - x) / w against the free slip's direction, and the slip keeps its direction.
+    ///
+    /// With beta = 0 the law is Coulomb's, set-valued at rest, with no regularisation:
+    /// x = max(0, free - a), exact stick when the impulse a / w = dt mu P_m can stop the
+    /// slip (the Coulomb projection of nonsmooth-contact codes). With beta > 0, phi is the
+    /// regularised power law of [`FrictionLaw::g`]: linear below v_reg (solved in closed
+    /// form), above it a safeguarded Newton iteration (f = x + a phi(x) - free is increasing
+    /// and concave; the bracket [v_reg, free] holds the root) to a relative 1e-14.
+    pub fn implicit_slip(&self, free: f64, a: f64) -> f64 {
+        if !(free > 0.0) {
+            return 0.0;
+        }
+        if self.beta == 0.0 {
+            return (free - a).max(0.0);
+        }
+        let x = free / (1.0 + a * self.g_low);
+        if x < self.v_reg {
+            return x;
+        }
+        let (mut lo, mut hi) = (self.v_reg, free);
+        let mut x = free;
+        for _ in 0..100 {
+            let pw = self.power.eval(x / self.v0);
+            let f = x + a * pw - free;
+            if f > 0.0 {
+                hi = x;
+            } else {
+                lo = x;
+            }
+            let df = 1.0 + a * self.beta * pw / x;
+            let mut next = x - f / df;
+            if !(next > lo && next < hi) {
+                next = 0.5 * (lo + hi);
+            }
+            if (next - x).abs() <= 1e-14 * x || hi - lo <= 1e-14 * hi {
+                return next;
+            }
+            x = next;
+        }
+        x
+    }
 }
 
 #[cfg(test)]
@@ -278,6 +324,34 @@ mod tests {
             assert!(e.force.is_finite() && e.energy.is_finite() && e.capped);
             assert!(e.force < 0.0, "repulsive below r_min");
         }
+    }
+
+    #[test]
+    fn implicit_slip_solves_the_backward_euler_equation() {
+        let mut p = ModelParams::default();
+        let f = FrictionLaw::new(&p);
+        // Every regime: below v_reg (closed form), above (Newton), no friction, huge a.
+        for (free, a) in [
+            (1e-4, 0.5),
+            (2.0, 1.4),
+            (0.3, 1.4),
+            (5e-3, 1e-3),
+            (1.0, 0.0),
+            (1.0, 1e6),
+        ] {
+            let x = f.implicit_slip(free, a);
+            assert!((0.0..=free).contains(&x), "{free} {a} -> {x}");
+            let resid = x + a * f.phi(x) - free;
+            assert!(
+                resid.abs() <= 1e-12 * free,
+                "{free} {a}: x {x}, residual {resid}"
+            );
+        }
+        // beta = 0: Coulomb's projection, exact stick below the bound.
+        p.friction_beta = 0.0;
+        let c = FrictionLaw::new(&p);
+        assert_eq!(c.implicit_slip(0.7, 1.4), 0.0);
+        assert_eq!(c.implicit_slip(2.0, 1.5), 0.5);
     }
 
     #[test]

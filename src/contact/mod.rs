@@ -15,8 +15,12 @@
 //!   inside a segment always counts; a closest point at a shared node counts once, for the
 //!   segment that starts at that node, and only if the node is a local minimum on both
 //!   sides.
-//! - Friction on A: `-mu P_m(r) g(|v_s|) v_s`, v_s the part of (v_A - v_B(t)) normal to d,
-//!   with the reaction split like the normal force.
+//! - Friction on A (model 6, `friction_scheme = "implicit"`, the default): an impulse per
+//!   contact and step from backward Euler on the law `mu P_m(r) phi(|v_s|)` at the
+//!   end-of-step slip v_s (the part of v_A - v_B(t) normal to d), after the
+//!   inextensibility projection, warm-started by the last step's friction ([`friction`]);
+//!   the reaction split like the normal force. `explicit` (models 1-5): the force
+//!   `-mu P_m(r) g(|v_s|) v_s` of the lagged half-step velocity.
 //! - Walls act on nodes (position blocks) with wall distance (side) (z - z_w) - D/2.
 //!
 //! Determinism: the result depends only on the scene, never on the thread count or on when
@@ -30,6 +34,7 @@
 pub const STICK_FRACTION: f64 = 0.5;
 
 pub mod count;
+pub mod friction;
 pub mod geom;
 pub mod law;
 pub mod list;
@@ -38,8 +43,9 @@ pub mod synth;
 
 use rayon::prelude::*;
 
-use crate::model::{EndBc, Scene, Vec3};
+use crate::model::{EndBc, FrictionMemory, FrictionScheme, Scene, Vec3};
 pub use count::{ContactCount, count_contacts};
+use friction::{FrictionPair, FrictionPairs};
 pub use law::{FrictionLaw, LjEval, LjLaw};
 pub use list::SearchMode;
 use list::{CHUNK, Layout, NeighbourList};
@@ -138,6 +144,8 @@ struct ChunkOut {
     capped: u64,
     degenerate: u64,
     stuck_pairs: u64,
+    /// The friction contacts of this chunk's nodes, in node and candidate order.
+    fpairs: Vec<FrictionPair>,
 }
 
 /// Contact force engine. Holds scratch only (numbering, neighbour list, buffers): a fresh
@@ -158,6 +166,9 @@ pub struct ContactEngine {
     friction: Option<FrictionLaw>,
     /// Wall time of the phases of [`ContactEngine::compute`] so far.
     phases: ContactPhases,
+    /// The friction contacts of the last evaluation (and their outcomes after
+    /// [`ContactEngine::friction_pass`]).
+    fric: FrictionPairs,
 }
 
 /// Wall time spent in the phases of the contact evaluation, summed over evaluations, s:
@@ -248,6 +259,8 @@ impl ContactEngine {
         let degen2 = (DEGENERATE_FRACTION * d).powi(2);
         let punch_z = scene.punch.map(|pu| pu.z);
         let with_friction = p.friction_mu > 0.0;
+        let implicit = with_friction && p.friction_scheme == FrictionScheme::Implicit;
+        let memory = &scene.friction[..];
         // Friction stick limit (ModelParams::friction_stick_limit): the friction coefficient
         // k of a pair (force -k v_s) is kept below STICK_FRACTION m_eff / dt.
         let stick_cap = p
@@ -277,9 +290,11 @@ impl ContactEngine {
             .for_each(|(ci, (out, acc))| {
                 *out = ChunkOut {
                     reactions: std::mem::take(&mut out.reactions),
+                    fpairs: std::mem::take(&mut out.fpairs),
                     ..Default::default()
                 };
                 out.reactions.clear();
+                out.fpairs.clear();
                 for (k, acc_g) in acc.iter_mut().enumerate() {
                     let g = ci * CHUNK + k;
                     let a = pos[g];
@@ -309,7 +324,22 @@ impl ContactEngine {
                         out.lj_energy += lj.energy;
                         out.interactions += 1;
                         let mut f = dir * (-lj.force);
-                        if with_friction {
+                        if implicit {
+                            // The warm start: the last step's friction of this contact,
+                            // on the current tangent plane, at the current P_m.
+                            let pm = law.pseudo_normal(dist - d);
+                            let warm =
+                                friction::warm_start(memory, g as u32, c.seg, dir, fric.mu * pm);
+                            f += warm;
+                            out.fpairs.push(FrictionPair {
+                                node: g as u32,
+                                seg: c.seg,
+                                t,
+                                dir,
+                                pm,
+                                warm,
+                            });
+                        } else if with_friction {
                             let vb = vel[s] * (1.0 - t) + vel[s + 1] * t;
                             let vr = vel[g] - vb;
                             let vs = vr - dir * vr.dot(&dir);
@@ -324,6 +354,15 @@ impl ContactEngine {
                                 k = k.min(cap / inv);
                             }
                             f -= vs * k;
+                            // Recorded for the slip diagnostics only (no warm start).
+                            out.fpairs.push(FrictionPair {
+                                node: g as u32,
+                                seg: c.seg,
+                                t,
+                                dir,
+                                pm,
+                                warm: Vec3::zeros(),
+                            });
                         }
                         f_a += f;
                         out.reactions.push(Reaction { seg: c.seg, t, f });
@@ -362,6 +401,79 @@ impl ContactEngine {
         ph.pairs_s += (t_after - t_pairs).as_secs_f64();
         ph.after_s += t_after.elapsed().as_secs_f64();
         rep
+    }
+
+    /// Model 6's friction after the tubes' step ([`friction`]): one sweep of the
+    /// backward-Euler law over the contacts of the last [`ContactEngine::compute`], at the
+    /// end-of-step velocities of `scene`. `inv_mass` is the scalar inverse lumped mass of
+    /// each global node (0 when fixed). Writes the impulse changes (fg um/us) into
+    /// `imp[tube][block]` (position blocks; every entry of the first `2 n` blocks is
+    /// written); [`ContactEngine::friction_response`] follows the projection.
+    pub fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) {
+        let p = &scene.params;
+        if !self.friction.as_ref().is_some_and(|f| f.is_for(p)) {
+            self.friction = Some(FrictionLaw::new(p));
+        }
+        self.gather_velocities(scene);
+        let n = self.layout.n_nodes();
+        assert_eq!(inv_mass.len(), n, "one inverse mass per node");
+        let law = self.friction.as_ref().expect("set above");
+        self.fric.solve(law, &self.vel, inv_mass, p.time_step_us);
+        self.acc.clear();
+        self.acc.resize(n, Vec3::zeros());
+        self.fric.scatter(&mut self.acc);
+        for (t, iv) in imp.iter_mut().enumerate() {
+            let s0 = self.layout.start[t];
+            let nn = self.layout.start[t + 1] - s0;
+            assert!(
+                iv.len() >= 2 * nn,
+                "impulse vector of tube {t} is too short"
+            );
+            for i in 0..nn {
+                iv[2 * i] = self.acc[s0 + i];
+                iv[2 * i + 1] = Vec3::zeros();
+            }
+        }
+    }
+
+    /// After the projection that applied a [`ContactEngine::friction_pass`]'s impulses:
+    /// make the new impulses the applied ones (for a further sweep of the step) and return
+    /// the friction memory.
+    pub fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {
+        self.fric.carry_over(scene.params.friction_mu);
+        self.fric.memory()
+    }
+
+    /// The friction contacts of the last evaluation and, after a
+    /// [`ContactEngine::friction_pass`], their outcomes.
+    pub fn friction_pairs(&self) -> &FrictionPairs {
+        &self.fric
+    }
+
+    /// The slip speed (um/us) of every friction contact of the last evaluation at the
+    /// scene's current velocities (after a step: its end-of-step slips), in the order of
+    /// [`ContactEngine::friction_pairs`].
+    pub fn slips(&mut self, scene: &Scene) -> Vec<f64> {
+        self.gather_velocities(scene);
+        self.fric.slips(&self.vel)
+    }
+
+    /// [`ContactEngine::slips`] as vectors (tangential relative velocity of A against B's
+    /// point), um/us.
+    pub fn slip_vectors(&mut self, scene: &Scene) -> Vec<Vec3> {
+        self.gather_velocities(scene);
+        self.fric.slip_vectors(&self.vel)
+    }
+
+    fn gather_velocities(&mut self, scene: &Scene) {
+        assert!(
+            self.layout.matches(scene),
+            "the scene of the last evaluation"
+        );
+        self.vel.clear();
+        for t in &scene.tubes {
+            self.vel.extend(t.v.chunks_exact(2).map(|b| b[0]));
+        }
     }
 
     /// Gather the nodes' positions and velocities (a new layout when the scene's tubes
@@ -407,7 +519,9 @@ impl ContactEngine {
             list_rebuilt: rebuilt,
             ..Default::default()
         };
+        self.fric.pairs.clear();
         for out in &self.chunks {
+            self.fric.pairs.extend_from_slice(&out.fpairs);
             for r in &out.reactions {
                 let s = r.seg as usize;
                 let f1 = r.f * r.t;

@@ -146,6 +146,7 @@ pub fn forest(
         punch: None,
         generation: Generation::default(),
         diagnostics: Diagnostics::default(),
+        friction: Vec::new(),
     }
 }
 

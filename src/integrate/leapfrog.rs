@@ -51,6 +51,10 @@ pub struct StepConfig {
     /// Lumped mass of the top node's position block as a multiple of its HRZ value
     /// (`ModelParams::top_mass_factor`; 1 = plain HRZ).
     pub top_mass_factor: f64,
+    /// Keep the step's buffers after the projection for a second part,
+    /// [`apply_impulses`] (model 6's implicit friction; see [`advance_tube`]). False from
+    /// [`StepConfig::from_params`]; the scene engine sets it.
+    pub keep_for_impulses: bool,
 }
 
 impl StepConfig {
@@ -65,6 +69,7 @@ impl StepConfig {
             max_iter: 50,
             jacobian_refresh: p.jacobian_refresh_steps,
             top_mass_factor: p.top_mass_factor,
+            keep_for_impulses: false,
         }
     }
 }
@@ -150,6 +155,19 @@ pub struct TubeWork {
     /// Keep to the scalar sweeps even where the AVX2 ones run (same bits; for tests and
     /// benchmarks).
     scalar_only: bool,
+    /// What the first part of a step kept for [`apply_impulses`].
+    kept: Option<Kept>,
+    /// The multipliers of the first projection while the second one runs.
+    mu_first: Vec<f64>,
+    /// The predictor of the second projection (for a restart with a fresh factor).
+    q_pred: Vec<Vec3>,
+}
+
+/// The first part of a step kept for the second ([`apply_impulses`]).
+#[derive(Debug, Clone, Copy)]
+struct Kept {
+    begun: Begun,
+    iterations: u32,
 }
 
 /// The buffers of [`TubeWork`] that live within one step only, kept between steps in a
@@ -208,6 +226,30 @@ impl TubeWork {
     /// Does the projection run the AVX2 sweeps?
     pub fn uses_lanes(&self) -> bool {
         !self.scalar_only && lanes::enabled()
+    }
+
+    /// Hand back what the first part of a step kept, without a second part.
+    pub fn release(&mut self) {
+        if self.kept.take().is_some() {
+            self.return_buffers();
+        }
+    }
+
+    /// The inverse masses of the last step's blocks (boundary conditions applied).
+    pub fn inv_mass(&self) -> &InvMass {
+        &self.inv_mass
+    }
+
+    /// Hand the step's buffers back, or keep them and the step's first part for
+    /// [`apply_impulses`] when `cfg.keep_for_impulses` and the step succeeded.
+    fn end_first_part(&mut self, cfg: &StepConfig, kept: Option<Kept>) {
+        match kept {
+            Some(k) if cfg.keep_for_impulses => self.kept = Some(k),
+            _ => {
+                self.kept = None;
+                self.return_buffers();
+            }
+        }
     }
 }
 
@@ -742,13 +784,92 @@ pub fn advance_tube(
         }
         let projected = project(tube, mats, cfg, work, begun.fresh);
         let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
-        Ok(finish_step(
-            tube, mats, cfg, work, &begun, iterations, residual,
-        ))
+        let stats = finish_step(tube, mats, cfg, work, &begun, iterations, residual);
+        Ok((stats, Kept { begun, iterations }))
     };
     let r = step_with_buffers();
-    work.return_buffers();
+    work.end_first_part(cfg, r.as_ref().ok().map(|(_, k)| *k));
+    r.map(|(s, _)| s)
+}
+
+/// The second part of a step whose first part kept its buffers
+/// (`cfg.keep_for_impulses`): impulses `imp` (fg um/us, one per block; only position
+/// blocks are read) change the end-of-step velocities of the blocks by M^-1 imp (boundary
+/// conditions applied), so the new positions q_{n+1} + h M^-1 imp are projected onto the
+/// constraints again (the same Newton iteration and direction M^-1 G(q_n)^T as the first
+/// projection, its multipliers added to the first's), and the velocities, multipliers and
+/// support forces of `stats` are those of the whole step. The impulse on a block counts in
+/// its support force as the force imp / h. Without any nonzero impulse nothing changes.
+/// Model 6's implicit friction (docs/contact.md) is the caller.
+/// With `last` false the step stays open for another call (the next sweep's impulses).
+pub fn apply_impulses(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    work: &mut TubeWork,
+    imp: &[Vec3],
+    stats: &mut StepStats,
+    last: bool,
+) -> Result<(), StepError> {
+    let Some(mut kept) = work.kept.take() else {
+        return Ok(());
+    };
+    let r = second_part(tube, mats, cfg, work, imp, &mut kept, stats);
+    if last || r.is_err() {
+        work.return_buffers();
+    } else {
+        work.kept = Some(kept);
+    }
     r
+}
+
+fn second_part(
+    tube: &mut Tube,
+    mats: &ElementMatrices,
+    cfg: &StepConfig,
+    work: &mut TubeWork,
+    imp: &[Vec3],
+    kept: &mut Kept,
+    stats: &mut StepStats,
+) -> Result<(), StepError> {
+    let nb = tube.q.len();
+    assert!(imp.len() >= nb, "one impulse per block");
+    let h = cfg.dt;
+    let inv_h = 1.0 / h;
+    let mut any = false;
+    for b in (0..nb).step_by(2) {
+        let p = imp[b];
+        if p == Vec3::zeros() {
+            continue;
+        }
+        any = true;
+        let dv = work.inv_mass.apply(b, [p])[0];
+        tube.q[b] += dv * h;
+        work.force[b] += p * inv_h;
+    }
+    if !any {
+        return Ok(());
+    }
+    kept.begun.top_applied += imp[nb - 2] * inv_h;
+    let begun = kept.begun;
+    work.mu_first.clone_from(&work.mu);
+    work.q_pred.clone_from(&tube.q);
+    let (it, res) = match project(tube, mats, cfg, work, false) {
+        Ok(r) => r,
+        Err((spent, _)) => {
+            // The older factor is too far from the current J: refactor and start again.
+            tube.q.clone_from(&work.q_pred);
+            refactor_at_old(mats, work, begun.key)?;
+            let (it, res) = project(tube, mats, cfg, work, true).map_err(|(_, e)| e)?;
+            (it + spent, res)
+        }
+    };
+    for (m, a) in work.mu.iter_mut().zip(&work.mu_first) {
+        *m += a;
+    }
+    kept.iterations += it;
+    *stats = finish_step(tube, mats, cfg, work, &begun, kept.iterations, res);
+    Ok(())
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).
@@ -799,13 +920,24 @@ pub fn advance_tubes(
             let begun = begun?;
             let projected = projected.expect("a begun step was projected");
             let (it, res) = settle(g.tube, g.mats, cfg, &g.loads, g.work, &begun, projected)?;
-            Ok(finish_step(g.tube, g.mats, cfg, g.work, &begun, it, res))
+            let stats = finish_step(g.tube, g.mats, cfg, g.work, &begun, it, res);
+            Ok((
+                stats,
+                Kept {
+                    begun,
+                    iterations: it,
+                },
+            ))
         })
-        .collect();
-    for g in group.iter_mut() {
-        g.work.return_buffers();
-    }
-    results
+        .collect::<Vec<Result<(StepStats, Kept), StepError>>>();
+    group
+        .iter_mut()
+        .zip(results)
+        .map(|(g, r)| {
+            g.work.end_first_part(cfg, r.as_ref().ok().map(|(_, k)| *k));
+            r.map(|(s, _)| s)
+        })
+        .collect()
 }
 
 /// A projection's outcome: (iterations, residual), or the iterations spent and why it
@@ -988,6 +1120,7 @@ fn solve_together(systems: &mut [(&Band4, &mut [f64])]) {
 
 /// What the first part of a step (forces, velocities, predictor, the factor of J) leaves
 /// for the rest.
+#[derive(Debug, Clone, Copy)]
 struct Begun {
     /// The factor of J is this step's (see [`advance_tube`]).
     fresh: bool,

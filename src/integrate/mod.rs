@@ -6,4 +6,6 @@ pub mod lanes;
 pub mod leapfrog;
 pub mod statics;
 
-pub use leapfrog::{EndLoads, StepConfig, StepError, StepStats, TubeWork, advance_tube};
+pub use leapfrog::{
+    EndLoads, StepConfig, StepError, StepStats, TubeWork, advance_tube, apply_impulses,
+};

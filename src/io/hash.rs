@@ -185,6 +185,7 @@ impl Canon {
             punch,
             generation,
             diagnostics,
+            friction,
         } = s;
         self.field("params");
         self.params(params);
@@ -234,6 +235,20 @@ impl Canon {
         self.u64_at("degenerate_contacts", *degenerate_contacts);
         self.u64_at("punch_attachments", *punch_attachments);
         self.u64_at("punch_detachments", *punch_detachments);
+        // Absent from the hash when empty, so that a scene without friction memory (every
+        // scene of models 1-5, and any scene at rest) keeps the hash it always had.
+        if !friction.is_empty() {
+            self.field("friction");
+            self.len(friction.len());
+            for f in friction {
+                self.u64(f.node as u64);
+                self.u64(f.seg as u64);
+                for x in f.force {
+                    self.f64(x);
+                }
+                self.f64(f.ratio);
+            }
+        }
     }
 
     fn sample(&mut self, s: &Sample) {
@@ -343,6 +358,7 @@ mod tests {
             punch: None,
             generation: Generation::default(),
             diagnostics: Diagnostics::default(),
+            friction: Vec::new(),
         }
     }
 

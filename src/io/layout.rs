@@ -14,7 +14,9 @@ use hdf5_metno as hdf5;
 use hdf5::types::VarLenUnicode;
 use hdf5::{Dataset, File, Group, H5Type, Location};
 
-use crate::model::{Diagnostics, Generation, ModelParams, Punch, Scene, Tube, Vec3};
+use crate::model::{
+    Diagnostics, FrictionMemory, Generation, ModelParams, Punch, Scene, Tube, Vec3,
+};
 use crate::sim::{StageKind, StageState};
 
 use super::IoError;
@@ -326,6 +328,7 @@ fn write_scene_into(c: &Ctx, g: &Group, scene: &Scene) -> Result<(), IoError> {
         punch,
         generation,
         diagnostics,
+        friction,
     } = scene;
     c.put(g, "time_us", time)?;
     c.put(g, "step", step)?;
@@ -366,6 +369,18 @@ fn write_scene_into(c: &Ctx, g: &Group, scene: &Scene) -> Result<(), IoError> {
     c.put(&dg, "degenerate_contacts", degenerate_contacts)?;
     c.put(&dg, "punch_attachments", punch_attachments)?;
     c.put(&dg, "punch_detachments", punch_detachments)?;
+    if !friction.is_empty() {
+        let n = friction.len();
+        let fg = c.group(g, "friction")?;
+        let node: Vec<u32> = friction.iter().map(|f| f.node).collect();
+        let seg: Vec<u32> = friction.iter().map(|f| f.seg).collect();
+        let force: Vec<f64> = friction.iter().flat_map(|f| f.force).collect();
+        let ratio: Vec<f64> = friction.iter().map(|f| f.ratio).collect();
+        c.dataset(&fg, "node", &[n], &node, "1")?;
+        c.dataset(&fg, "segment_first_node", &[n], &seg, "1")?;
+        c.dataset(&fg, "force_pN", &[n, 3], &force, "pN")?;
+        c.dataset(&fg, "force_over_mu_pm", &[n], &ratio, "1")?;
+    }
     write_tubes(c, g, tubes)
 }
 
@@ -558,6 +573,31 @@ fn read_scene_from(c: &Ctx, g: &Group) -> Result<Scene, IoError> {
     };
     let gg = c.open_group(g, "generation")?;
     let dg = c.open_group(g, "diagnostics")?;
+    let friction = if c.has_group(g, "friction") {
+        let fg = c.open_group(g, "friction")?;
+        let n = c.ds_len(&fg, "node")?;
+        let node: Vec<u32> = c.get_ds(&fg, "node", &[n])?;
+        let seg: Vec<u32> = c.get_ds(&fg, "segment_first_node", &[n])?;
+        let force: Vec<f64> = c.get_ds(&fg, "force_pN", &[n, 3])?;
+        let ratio: Vec<f64> = c.get_ds(&fg, "force_over_mu_pm", &[n])?;
+        let f: Vec<FrictionMemory> = (0..n)
+            .map(|i| FrictionMemory {
+                node: node[i],
+                seg: seg[i],
+                force: [force[3 * i], force[3 * i + 1], force[3 * i + 2]],
+                ratio: ratio[i],
+            })
+            .collect();
+        if !f
+            .windows(2)
+            .all(|w| (w[0].node, w[0].seg) < (w[1].node, w[1].seg))
+        {
+            return Err(c.corrupt("`friction` is not sorted by (node, segment_first_node)"));
+        }
+        f
+    } else {
+        Vec::new()
+    };
     Ok(Scene {
         params: read_params(c, g)?,
         cell: [cell[0], cell[1]],
@@ -577,6 +617,7 @@ fn read_scene_from(c: &Ctx, g: &Group) -> Result<Scene, IoError> {
             punch_attachments: c.get(&dg, "punch_attachments")?,
             punch_detachments: c.get(&dg, "punch_detachments")?,
         },
+        friction,
     })
 }
 

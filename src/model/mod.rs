@@ -11,7 +11,7 @@ pub mod units;
 pub mod vec3;
 
 pub use element::ElementMatrices;
-pub use params::{ModelParams, ParamError, PunchStick};
-pub use scene::{Diagnostics, Generation, Punch, Scene};
+pub use params::{FrictionScheme, ModelParams, ParamError, PunchStick};
+pub use scene::{Diagnostics, FrictionMemory, Generation, Punch, Scene};
 pub use tube::{EndBc, Tube};
 pub use vec3::Vec3;

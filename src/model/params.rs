@@ -110,6 +110,28 @@ pub struct ModelParams {
     /// off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub friction_stick_limit: bool,
+    /// How friction enters the step (docs/contact.md): `implicit` (model 6: each contact's
+    /// friction impulse solved by backward Euler on the law at its end-of-step slip, after
+    /// the inextensibility projection, warm-started from the last step) or `explicit` (the
+    /// force from the lagged half-step velocity, models 1-5, kept for comparison; only
+    /// `explicit` reads `friction_stick_limit`).
+    pub friction_scheme: FrictionScheme,
+    /// Sweeps of the implicit friction per step, each followed by a projection (a
+    /// numerical setting of `friction_scheme = "implicit"`; docs/contact.md).
+    pub friction_sweeps: u64,
+}
+
+/// How friction is integrated (see [`ModelParams::friction_scheme`]).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize, Default)]
+#[serde(rename_all = "lowercase")]
+pub enum FrictionScheme {
+    /// Backward Euler on the friction law at the end-of-step slip, held after the
+    /// projection (model 6).
+    #[default]
+    Implicit,
+    /// The force -mu P_m g(|v_s|) v_s of the lagged half-step velocity, in the kick
+    /// (models 1-5).
+    Explicit,
 }
 
 /// The stick rule at the punch (see [`ModelParams::punch_stick`]).
@@ -145,6 +167,8 @@ impl Default for ModelParams {
             punch_stick: PunchStick::Lateral,
             top_mass_factor: 2.0,
             friction_stick_limit: false,
+            friction_scheme: FrictionScheme::Implicit,
+            friction_sweeps: 1,
         }
     }
 }

@@ -45,6 +45,22 @@ pub struct Diagnostics {
     pub punch_detachments: u64,
 }
 
+/// One contact's friction carried from one step to the next: the warm start of model 6's
+/// implicit friction (docs/contact.md). Part of the state: a run resumed from a checkpoint
+/// must start its next step from the same friction as the uninterrupted run.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct FrictionMemory {
+    /// Node A of the contact: its global index (tubes in scene order, nodes from the base).
+    pub node: u32,
+    /// Segment B of the contact: the global index of its first node.
+    pub seg: u32,
+    /// The friction force on A at the end of the last step, pN (in the contact's tangent
+    /// plane).
+    pub force: [f64; 3],
+    /// Its magnitude over mu P_m then (phi(|slip|) when sliding, less when stuck).
+    pub ratio: f64,
+}
+
 /// The whole simulated system. The default is an empty scene in a cell of no size.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
 pub struct Scene {
@@ -64,6 +80,11 @@ pub struct Scene {
     pub generation: Generation,
     /// Diagnostic counters (cumulative).
     pub diagnostics: Diagnostics,
+    /// The friction of every contact at the end of the last step (model 6's implicit
+    /// friction), sorted by (node, seg); empty under the explicit scheme and without
+    /// contacts.
+    #[serde(default)]
+    pub friction: Vec<FrictionMemory>,
 }
 
 impl Scene {

@@ -13,8 +13,12 @@ use std::sync::atomic::{AtomicBool, Ordering};
 use rayon::prelude::*;
 
 use crate::integrate::EndLoads;
-use crate::integrate::leapfrog::{StepConfig, StepError, TubeStep, TubeWork, advance_tubes};
-use crate::model::{ElementMatrices, EndBc, PunchStick, Scene, Vec3};
+use crate::integrate::leapfrog::{
+    StepConfig, StepError, TubeStep, TubeWork, advance_tubes, apply_impulses,
+};
+use crate::model::{
+    ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Vec3,
+};
 
 /// Tubes stepped together by one task of the parallel loop (`advance_tubes`: up to four
 /// band solves interleave).
@@ -40,6 +44,21 @@ pub trait ForceField: Send {
     /// Add forces (pN on position blocks, generalised forces on tangent blocks) into
     /// `forces[tube][block]`, which the caller has zeroed.
     fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport;
+
+    /// Model 6's implicit friction, after the tubes' step (the scene holds the end-of-step
+    /// velocities): write the friction impulse changes into `imp[tube][block]` (fg um/us)
+    /// and return true, or false for a field without friction. See
+    /// [`crate::contact::ContactEngine::friction_pass`].
+    fn friction_pass(&mut self, _scene: &Scene, _inv_mass: &[f64], _imp: &mut [Vec<Vec3>]) -> bool {
+        false
+    }
+
+    /// After the projection that applied [`ForceField::friction_pass`]'s impulses: the
+    /// friction memory with the contacts' measured response. See
+    /// [`crate::contact::ContactEngine::friction_response`].
+    fn friction_response(&mut self, _scene: &Scene) -> Vec<FrictionMemory> {
+        Vec::new()
+    }
 }
 
 /// No external forces (isolated tubes).
@@ -137,6 +156,10 @@ pub struct Engine<F: ForceField> {
     pub counters: EngineCounters,
     works: Vec<TubeWork>,
     forces: Vec<Vec<Vec3>>,
+    /// Friction impulse changes per tube and block (model 6).
+    imps: Vec<Vec<Vec3>>,
+    /// Scalar inverse lumped mass of every node (model 6's friction sweep).
+    inv_mass: Vec<f64>,
     mats: Vec<ElementMatrices>,
     pool: Option<rayon::ThreadPool>,
 }
@@ -149,6 +172,8 @@ impl<F: ForceField> Engine<F> {
             counters: EngineCounters::default(),
             works: Vec::new(),
             forces: Vec::new(),
+            imps: Vec::new(),
+            inv_mass: Vec::new(),
             mats: Vec::new(),
             pool: None,
         }
@@ -240,7 +265,10 @@ impl<F: ForceField> Engine<F> {
         let fr = self.field.add_forces(scene, &mut self.forces);
         let t1 = std::time::Instant::now();
         let p = &scene.params;
-        let cfg = StepConfig::from_params(p);
+        let mut cfg = StepConfig::from_params(p);
+        // Model 6: the tubes keep their step open for the friction impulses.
+        let implicit = p.friction_mu > 0.0 && p.friction_scheme == FrictionScheme::Implicit;
+        cfg.keep_for_impulses = implicit;
         let gap = stick_gap(scene);
         let punch_next = scene.punch.map(|pu| pu.z - pu.speed * cfg.dt);
         let mats = &self.mats;
@@ -291,7 +319,10 @@ impl<F: ForceField> Engine<F> {
                 .map(|(i, r)| r.map_err(|e| (i, e)))
                 .collect::<Vec<_>>()
         };
-        let results = run(&mut scene.tubes, &mut self.works);
+        let mut results = run(&mut scene.tubes, &mut self.works);
+        if implicit {
+            self.friction_part(scene, &cfg, &mut results);
+        }
         let t2 = std::time::Instant::now();
         self.counters.field_s += (t1 - t0).as_secs_f64();
         self.counters.tubes_s += (t2 - t1).as_secs_f64();
@@ -337,6 +368,7 @@ impl<F: ForceField> Engine<F> {
             punch.z = z;
             // Stick where the wall force vanishes (wall distance r_eq); a stuck end detaches
             // only past the cut-off r2, where the wall no longer acts (hysteresis r_eq..r2).
+            let p = &scene.params;
             let release = z - 0.5 * p.outer_diameter_um - p.cutoff_um;
             for t in scene.tubes.iter_mut() {
                 let top = t.q.len() - 2;
@@ -374,7 +406,77 @@ impl<F: ForceField> Engine<F> {
     }
 }
 
+impl<F: ForceField> Engine<F> {
+    /// Model 6's second part of a step: the friction sweep at the end-of-step velocities
+    /// and each tube's second projection with the impulses
+    /// ([`crate::integrate::apply_impulses`]). A tube whose first part failed is left as
+    /// it failed; the step fails anyway.
+    fn friction_part(
+        &mut self,
+        scene: &mut Scene,
+        cfg: &StepConfig,
+        results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
+    ) {
+        let sweeps = scene.params.friction_sweeps.max(1);
+        let mut memory = None;
+        for sweep in 0..sweeps {
+            let last = sweep + 1 == sweeps;
+            let ok = results.iter().all(|r| r.is_ok());
+            let have = ok && {
+                self.inv_mass.clear();
+                for w in &self.works {
+                    self.inv_mass
+                        .extend(w.inv_mass().w.iter().step_by(2).copied());
+                }
+                self.imps.resize_with(scene.tubes.len(), Vec::new);
+                for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
+                    iv.clear();
+                    iv.resize(t.q.len(), Vec3::zeros());
+                }
+                self.field
+                    .friction_pass(scene, &self.inv_mass, &mut self.imps)
+            };
+            let mats = &self.mats;
+            let imps = &self.imps;
+            scene
+                .tubes
+                .par_iter_mut()
+                .zip(self.works.par_iter_mut())
+                .zip(results.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((tube, work), r))| match r {
+                    Ok(stats) if have => {
+                        if let Err(e) =
+                            apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats, last)
+                        {
+                            *r = Err((i, e));
+                        }
+                    }
+                    _ => work.release(),
+                });
+            if !have {
+                break;
+            }
+            if results.iter().all(|r| r.is_ok()) {
+                memory = Some(self.field.friction_response(scene));
+            }
+        }
+        if let Some(m) = memory {
+            scene.friction = m;
+        }
+    }
+}
+
 impl ForceField for crate::contact::ContactEngine {
+    fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) -> bool {
+        crate::contact::ContactEngine::friction_pass(self, scene, inv_mass, imp);
+        true
+    }
+
+    fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {
+        crate::contact::ContactEngine::friction_response(self, scene)
+    }
+
     fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport {
         let r = self.compute(scene, forces);
         FieldReport {

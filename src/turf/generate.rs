@@ -430,6 +430,7 @@ fn generated_scene(
             seed: spec.seed,
         },
         diagnostics: Diagnostics::default(),
+        friction: Vec::new(),
     }
 }
 

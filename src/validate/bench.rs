@@ -257,6 +257,7 @@ pub fn work_precision(
                 // A lone tube under a dead load: the top mass changes the path to
                 // equilibrium, not the equilibrium; plain HRZ as in the validation.
                 top_mass_factor: 1.0,
+                keep_for_impulses: false,
             };
             let ext = vec![Vec3::zeros(); tube.q.len()];
             let loads = EndLoads {
@@ -500,6 +501,8 @@ pub struct JobBenchSpec {
     pub until_equilibrium: bool,
     /// Constraint tolerance on max |c| / L_e (None: the model's default, 1e-10).
     pub constraint_tol: Option<f64>,
+    /// Friction scheme (model 6's implicit default, or model 5's explicit law).
+    pub friction_scheme: crate::model::FrictionScheme,
 }
 
 /// Run one job the way a campaign does (generate, relax, compress, analyse; default model,
@@ -507,7 +510,10 @@ pub struct JobBenchSpec {
 pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
     use crate::sim::stages::{finish, start_compress, start_relax};
     use crate::sim::{CompressSettings, Engine, RelaxSettings};
-    let p = ModelParams::default();
+    let p = ModelParams {
+        friction_scheme: j.friction_scheme,
+        ..ModelParams::default()
+    };
     let mut spec = crate::turf::TurfSpec::new(j.tubes, j.seed_density, j.cone_angle, j.seed);
     spec.elements_per_tube = j.elements;
     let mut rows = Vec::new();

@@ -406,6 +406,7 @@ pub fn vibration(setup: &VibrationSetup) -> Result<VibrationResult, StepError> {
         jacobian_refresh: ModelParams::default().jacobian_refresh_steps,
         // The plain HRZ mass: the discretisation the exact frequency is checked against.
         top_mass_factor: 1.0,
+        keep_for_impulses: false,
     };
     let steps = (setup.periods * 2.0 * PI / omega_exact / dt).ceil() as u64 + 2;
     let ext = vec![Vec3::zeros(); tube.q.len()];

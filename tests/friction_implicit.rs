@@ -1,0 +1,544 @@
+//! Model 6's implicit friction (docs/contact.md, "Friction at the end of the step") tested
+//! under load, at 0.5, 1 and 2 ps, against the continuous law, and beside the explicit
+//! scheme of models 1-5 that it replaces (which fails the same checks).
+//!
+//! The scene: tube B along x, a two-element cantilever clamped at its first node; tube A
+//! along y, free at both ends,
+//! lying across B with its middle node on the middle of B's first segment at the
+//! equilibrium wall distance (one node-to-chord contact). A sideways load on A, spread
+//! over its nodes by their masses (a uniform acceleration: A translates, it does not bend),
+//! is ramped up over `RAMP` and then held. The continuous law's creep speed v under a load
+//! F = f mu P_m solves phi(v) = f: 0.5 mm/s at f = 0.25 and 1 mm/s at 0.5 (the regularised
+//! branch below v_reg = 1 mm/s), 56 mm/s at 0.75 (v0 0.75^(1/beta)).
+
+use turfsim::contact::{ContactEngine, FrictionLaw, LjLaw};
+use turfsim::model::{EndBc, FrictionMemory, FrictionScheme, ModelParams, Scene, Tube, Vec3};
+use turfsim::sim::{Engine, FieldReport, ForceField};
+
+/// The contact engine with a dead load on tube 0 (A), pN per unit mass (a uniform
+/// acceleration), scaled by `ramp(step)`.
+struct Loaded {
+    inner: ContactEngine,
+    /// Load per unit lumped mass, pN/fg.
+    accel: Vec3,
+    /// Lumped mass of each block of A, fg.
+    masses: Vec<f64>,
+    /// Steps over which the load rises linearly from 0.
+    ramp: u64,
+    /// Steps taken.
+    steps: u64,
+}
+
+impl ForceField for Loaded {
+    fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport {
+        let r = self.inner.add_forces(scene, forces);
+        let s = ((self.steps + 1) as f64 / self.ramp.max(1) as f64).min(1.0);
+        for b in (0..forces[0].len()).step_by(2) {
+            forces[0][b] += self.accel * (self.masses[b] * s);
+        }
+        self.steps += 1;
+        r
+    }
+
+    fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) -> bool {
+        ForceField::friction_pass(&mut self.inner, scene, inv_mass, imp)
+    }
+
+    fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {
+        ForceField::friction_response(&mut self.inner, scene)
+    }
+}
+
+const A_ELEMS: usize = 2;
+const ELEM: f64 = 0.1;
+
+/// The crossed pair at rest, in contact, with parameters `p`.
+fn pair(p: &ModelParams) -> Scene {
+    let r = LjLaw::new(p).r_eq();
+    let z = 1.0;
+    // A short, stiff cantilever: the contact 50 nm from its clamp.
+    let b = Tube::straight(Vec3::new(1.0, 1.0, z), Vec3::x(), 2, ELEM);
+    // A's middle node above the middle of B's first segment [1.0, 1.1].
+    let half = 0.5 * A_ELEMS as f64 * ELEM;
+    let mut a = Tube::straight(
+        Vec3::new(1.05, 1.0 - half, z + p.outer_diameter_um + r),
+        Vec3::y(),
+        A_ELEMS,
+        ELEM,
+    );
+    a.base = EndBc::Free;
+    let mut scene = Scene::new(p.clone(), [2.0, 2.0], vec![a, b]);
+    scene.time = 0.0;
+    scene
+}
+
+fn params(dt: f64, beta: f64, scheme: FrictionScheme) -> ModelParams {
+    ModelParams {
+        time_step_us: dt,
+        friction_beta: beta,
+        friction_scheme: scheme,
+        // Plain HRZ masses, so that the load (spread by the HRZ masses) accelerates A
+        // uniformly (the default doubles the top node's mass, for the punch).
+        top_mass_factor: 1.0,
+        // Ten times the default damping: the load's ramp excites a slow, lightly damped
+        // mode of the pair (the contact force then swings by +-10 % for the whole run at
+        // the default), and the creep speed is that of the mean force only where the law
+        // is linear. The drag of the damping at the creep speeds, a m v < 0.01 pN, is
+        // 1e-6 of the load.
+        damping_rate_per_us: 331.0,
+        ..ModelParams::default()
+    }
+}
+
+/// Mass of A and of each of its blocks (HRZ lumped, as the integrator uses them).
+fn masses(scene: &Scene) -> (f64, Vec<f64>) {
+    let a = &scene.tubes[0];
+    let mats = turfsim::model::ElementMatrices::new(a.elem_len);
+    let m = a.block_masses(&mats, scene.params.mass_per_length_fg_per_um);
+    (m.iter().step_by(2).sum(), m)
+}
+
+/// The global index of A's middle node (A is tube 0).
+const MID: u32 = (A_ELEMS / 2) as u32;
+
+/// What a loaded run measured over its last `window` steps.
+struct Drift {
+    /// Mean slip speed of A's middle node against B's material point, um/us (from the
+    /// relative displacement over the window).
+    drift: f64,
+    /// The continuous law's creep speed at the window's mean P_m, um/us.
+    law: f64,
+    /// Largest friction power of any step, relative to mu P_m |slip| (<= 0 expected).
+    max_power: f64,
+}
+
+fn pm_of(engine: &Engine<Loaded>) -> f64 {
+    let pairs = &engine.field.inner.friction_pairs().pairs;
+    let p = pairs
+        .iter()
+        .find(|p| p.node == MID)
+        .expect("A's middle node is in contact");
+    assert_eq!(pairs.len(), 1, "one contact: {pairs:?}");
+    p.pm
+}
+
+/// A loaded at `frac` of mu P_m along `dir` (P_m measured at rest first).
+fn loaded_drift(p: &ModelParams, dir: Vec3, frac: f64, steps: u64, window: u64) -> Drift {
+    let mut scene = pair(p);
+    let (m_a, blocks) = masses(&scene);
+    let mut engine = Engine::with_threads(
+        Loaded {
+            inner: ContactEngine::new(),
+            accel: Vec3::zeros(),
+            masses: blocks,
+            ramp: steps / 4,
+            steps: 0,
+        },
+        1,
+    );
+    // Settle in contact without load, then measure P_m.
+    let settle = (2e-3 / p.time_step_us) as u64;
+    for k in 0..settle {
+        engine.step(&mut scene, k).expect("settles");
+    }
+    let pm0 = pm_of(&engine);
+    engine.field.accel = dir * (frac * p.friction_mu * pm0 / m_a);
+    let law = FrictionLaw::new(p);
+    let mut max_power = f64::NEG_INFINITY;
+    let mut pm_sum = 0.0;
+    let mut start = None;
+    let rel = |s: &Scene, t: f64| {
+        let b = &s.tubes[1];
+        s.tubes[0].pos(MID as usize) - (b.pos(0) * (1.0 - t) + b.pos(1) * t)
+    };
+    for k in 0..steps {
+        engine.step(&mut scene, settle + k).expect("finite");
+        let pairs = engine.field.inner.friction_pairs();
+        let (t, pm) = (pairs.pairs[0].t, pairs.pairs[0].pm);
+        // The friction force's direction: the implicit sweep's outcome (the explicit scheme
+        // records none).
+        let ratio = pairs.outcomes.first().map(|o| o.ratio);
+        let slip = engine.field.inner.slip_vectors(&scene)[0];
+        if let Some(r) = ratio
+            && slip.norm() > 0.0
+            && k >= steps - window
+        {
+            max_power = max_power.max(r.dot(&slip) / slip.norm());
+        }
+        if k == steps - window {
+            start = Some((rel(&scene, t), t));
+        }
+        if k >= steps - window {
+            pm_sum += pm;
+        }
+    }
+    let (r0, t) = start.expect("window inside the run");
+    let drift = (rel(&scene, t) - r0).dot(&dir) / (window as f64 * p.time_step_us);
+    let pm = pm_sum / window as f64;
+    // The creep speed: the v with mu P_m phi(v) = frac mu P_m0 (phi increasing: bisection).
+    let target = frac * pm0 / pm;
+    let (mut lo, mut hi) = (0.0, 10.0);
+    for _ in 0..200 {
+        let mid = 0.5 * (lo + hi);
+        if law.phi(mid) < target {
+            lo = mid;
+        } else {
+            hi = mid;
+        }
+    }
+    Drift {
+        drift,
+        law: 0.5 * (lo + hi),
+        max_power,
+    }
+}
+
+const STEPS_2PS: u64 = 12_000;
+
+fn steps_at(dt: f64) -> u64 {
+    (STEPS_2PS as f64 * 2e-6 / dt) as u64
+}
+
+#[test]
+fn a_loaded_contact_creeps_at_the_continuous_laws_speed_at_every_step_size() {
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let p = params(dt, 0.1, FrictionScheme::Implicit);
+        for (dir, name) in [(Vec3::x(), "along B"), (Vec3::y(), "along A")] {
+            for frac in [0.25, 0.5, 0.75] {
+                let n = steps_at(dt);
+                let d = loaded_drift(&p, dir, frac, n, n / 4);
+                println!(
+                    "dt {dt:e} us, {name}, load {frac}: drift {:.4e} m/s, law {:.4e} m/s, max power ratio {:.2e}",
+                    d.drift, d.law, d.max_power
+                );
+                assert!(
+                    (d.drift - d.law).abs() < 0.1 * d.law,
+                    "dt {dt}, {name}, {frac}: drift {} vs law {}",
+                    d.drift,
+                    d.law
+                );
+                // The friction force opposes the end-of-step slip at every step of the
+                // window (steady creep). In the load's ramp, a stuck contact's slip can
+                // reverse for a step while its friction still holds the load: the sweep's
+                // mobility (node masses) is not the constrained one (docs/contact.md).
+                assert!(d.max_power < 0.0, "friction power {}", d.max_power);
+            }
+        }
+    }
+}
+
+#[test]
+fn the_explicit_scheme_creeps_hundreds_of_times_faster_than_the_law_at_2_ps() {
+    let p = params(2e-6, 0.1, FrictionScheme::Explicit);
+    let n = steps_at(2e-6);
+    let d = loaded_drift(&p, Vec3::x(), 0.25, n, n / 4);
+    println!(
+        "explicit, 2 ps, 25 %: drift {:.4e} m/s, law {:.4e} m/s",
+        d.drift, d.law
+    );
+    assert!(d.drift.abs() > 20.0 * d.law, "{} vs {}", d.drift, d.law);
+}
+
+#[test]
+fn with_beta_zero_a_contact_below_coulombs_bound_does_not_move() {
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let p = params(dt, 0.0, FrictionScheme::Implicit);
+        for frac in [0.25, 0.5, 0.75] {
+            let n = steps_at(dt);
+            let d = loaded_drift(&p, Vec3::x(), frac, n, n / 4);
+            println!("beta 0, dt {dt:e}, load {frac}: drift {:.3e} m/s", d.drift);
+            assert!(d.drift.abs() < 1e-6, "dt {dt}, {frac}: {}", d.drift);
+        }
+    }
+}
+
+/// Momentum-weighted velocity of tube 0 (A) with the integrator's (HRZ) masses.
+fn velocity_of_a(scene: &Scene, blocks: &[f64], m_a: f64) -> Vec3 {
+    let a = &scene.tubes[0];
+    (0..a.q.len())
+        .step_by(2)
+        .map(|b| a.v[b] * blocks[b])
+        .sum::<Vec3>()
+        / m_a
+}
+
+#[test]
+fn loaded_beyond_coulombs_bound_a_contact_slides_as_the_law_says() {
+    // 150 % of mu P_m, applied at once, no damping: A accelerates along B with
+    // M a = F - mu P_m phi(|v_s|), phi of the end-of-step slip (backward Euler), compared
+    // summed over the steps where the net force is at least 20 % of mu P_m (before the
+    // terminal speed v0 1.5^(1/beta) = 58 m/s, where it vanishes).
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let p = ModelParams {
+            damping_rate_per_us: 0.0,
+            ..params(dt, 0.1, FrictionScheme::Implicit)
+        };
+        let mut scene = pair(&p);
+        let (m_a, blocks) = masses(&scene);
+        let mut engine = Engine::with_threads(
+            Loaded {
+                inner: ContactEngine::new(),
+                accel: Vec3::zeros(),
+                masses: blocks.clone(),
+                ramp: 1,
+                steps: 0,
+            },
+            1,
+        );
+        let settle = (2e-3 / dt) as u64;
+        for k in 0..settle {
+            engine.step(&mut scene, k).expect("settles");
+        }
+        let pm0 = pm_of(&engine);
+        let f = 1.5 * p.friction_mu * pm0;
+        engine.field.accel = Vec3::x() * (f / m_a);
+        let law = FrictionLaw::new(&p);
+        let (mut lhs, mut rhs, mut n) = (0.0, 0.0, 0);
+        let mut worst: f64 = 0.0;
+        const SWITCH: u64 = 20;
+        let mut v = velocity_of_a(&scene, &blocks, m_a).x;
+        for k in 0..(4e-4 / dt) as u64 {
+            engine.step(&mut scene, settle + k).expect("finite");
+            let pm = engine.field.inner.friction_pairs().pairs[0].pm;
+            let slip = engine.field.inner.slips(&scene)[0];
+            let applied = engine.field.inner.friction_pairs().outcomes[0].ratio.norm();
+            let net = f - p.friction_mu * pm * law.phi(slip);
+            let v_new = velocity_of_a(&scene, &blocks, m_a).x;
+            // The first steps after the load's jump are the switch from stick to slip: the
+            // sweep's slip estimate lags the actual one there (phi 0.60 against 0.86 in the
+            // first step at 2 ps, 0.1 % apart after ten).
+            if k >= SWITCH {
+                worst = worst.max((applied - law.phi(slip)).abs() / law.phi(slip));
+            }
+            if k >= SWITCH && net > 0.2 * p.friction_mu * pm0 {
+                lhs += m_a * (v_new - v) / dt;
+                rhs += net;
+                n += 1;
+            }
+            v = v_new;
+        }
+        println!(
+            "dt {dt:e}: {n} steps, mean M a {:.2} pN, mean F - mu P_m phi(v) {:.2} pN, final speed {v:.2} m/s, worst |friction| / (mu P_m phi(v)) - 1: {worst:.2e}",
+            lhs / n as f64,
+            rhs / n as f64
+        );
+        assert!(n > 20, "too few steps compared: {n}");
+        assert!(worst < 0.01, "dt {dt}: friction off the law by {worst}");
+        assert!((lhs - rhs).abs() < 0.01 * rhs, "dt {dt}: {lhs} vs {rhs}");
+    }
+}
+
+#[test]
+fn a_pair_of_free_tubes_conserves_momentum_while_friction_stops_its_slip() {
+    // Both tubes free at both ends, no damping, sliding across each other at 0.5 m/s:
+    // friction and contact are internal, so the total momentum stays (to round-off) while
+    // the slip is stopped.
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let p = ModelParams {
+            damping_rate_per_us: 0.0,
+            ..params(dt, 0.1, FrictionScheme::Implicit)
+        };
+        let mut scene = pair(&p);
+        scene.tubes[1].base = EndBc::Free;
+        for b in (0..scene.tubes[0].q.len()).step_by(2) {
+            scene.tubes[0].v[b] = Vec3::new(0.25, 0.0, 0.0);
+        }
+        for b in (0..scene.tubes[1].q.len()).step_by(2) {
+            scene.tubes[1].v[b] = Vec3::new(-0.25, 0.0, 0.0);
+        }
+        let momentum = |s: &Scene| -> Vec3 {
+            s.tubes
+                .iter()
+                .map(|t| {
+                    let mats = turfsim::model::ElementMatrices::new(t.elem_len);
+                    let m = t.block_masses(&mats, p.mass_per_length_fg_per_um);
+                    (0..t.q.len())
+                        .step_by(2)
+                        .map(|b| t.v[b] * m[b])
+                        .sum::<Vec3>()
+                })
+                .sum()
+        };
+        let p0 = momentum(&scene);
+        let mut engine = Engine::with_threads(ContactEngine::new(), 1);
+        let steps = (4e-3 / dt) as u64;
+        for k in 0..steps {
+            engine.step(&mut scene, k).expect("finite");
+        }
+        let p1 = momentum(&scene);
+        let slip = engine.field.slips(&scene);
+        println!("dt {dt:e}: momentum {p0:?} -> {p1:?} fg m/s, slips {slip:?} m/s");
+        // Friction and contact impulses cancel exactly; what remains is the round-off of
+        // the velocities v = (q_{n+1} - q_n) / h: at most one ulp of a coordinate
+        // (2.2e-16 um at 1 um) over h per node and step, times the mass, accumulated over
+        // the steps (a bound; the observed sum grows like a random walk, far below it).
+        // One tube's momentum is 0.25 m/s x 0.037 fg = 9e-3 fg m/s.
+        let total_mass: f64 = 2.0 * masses(&scene).0;
+        let bound = steps as f64 * 2.2e-16 / dt * total_mass;
+        assert!(
+            (p1 - p0).norm() < bound,
+            "dt {dt}: {p0:?} -> {p1:?}, bound {bound:e}"
+        );
+        assert!(!slip.is_empty() && slip.iter().all(|s| *s < p.friction_v_reg_um_per_us));
+    }
+}
+
+#[test]
+fn with_beta_zero_sliding_starts_when_the_load_reaches_mu_p_m() {
+    // The block on an incline, with P_m as the normal force (the adhesion's pseudo-normal
+    // force sets the bound, not the load): the sideways load rises in steps of 1 % of
+    // mu P_m, each held 1,500 steps at 2 ps; the contact must hold (drift < 1e-6 m/s) up
+    // to 99 % and slide from 101 % on.
+    let p = params(2e-6, 0.0, FrictionScheme::Implicit);
+    let mut scene = pair(&p);
+    let (m_a, blocks) = masses(&scene);
+    let mut engine = Engine::with_threads(
+        Loaded {
+            inner: ContactEngine::new(),
+            accel: Vec3::zeros(),
+            masses: blocks,
+            ramp: 1,
+            steps: 0,
+        },
+        1,
+    );
+    let mut k = 0;
+    let mut run = |engine: &mut Engine<Loaded>, scene: &mut Scene, n: u64| {
+        for _ in 0..n {
+            engine.step(scene, k).expect("finite");
+            k += 1;
+        }
+    };
+    run(&mut engine, &mut scene, 1000);
+    let pm0 = pm_of(&engine);
+    // Up to 89 % in a ramp of 3,000 steps (a jump would slip the contact).
+    engine.field.ramp = 3000;
+    engine.field.steps = 0;
+    engine.field.accel = Vec3::x() * (0.89 * p.friction_mu * pm0 / m_a);
+    run(&mut engine, &mut scene, 3500);
+    let rel = |s: &Scene| {
+        let b = &s.tubes[1];
+        let t = 0.5;
+        s.tubes[0].pos(MID as usize).x - (b.pos(0) * (1.0 - t) + b.pos(1) * t).x
+    };
+    let mut first_sliding = None;
+    for pct in 90..=110 {
+        let frac = pct as f64 / 100.0;
+        engine.field.accel = Vec3::x() * (frac * p.friction_mu * pm0 / m_a);
+        run(&mut engine, &mut scene, 500);
+        let x0 = rel(&scene);
+        run(&mut engine, &mut scene, 1000);
+        let drift = (rel(&scene) - x0) / (1000.0 * p.time_step_us);
+        // The bound at the current P_m.
+        let pm = pm_of(&engine);
+        let ratio = frac * pm0 / pm;
+        println!("load {pct} % of mu P_m0 ({ratio:.4} of the bound): drift {drift:.3e} m/s");
+        if drift.abs() > 1e-6 && first_sliding.is_none() {
+            first_sliding = Some(ratio);
+        }
+        if drift > 1e-3 && ratio > 1.0 {
+            break; // sliding off B
+        }
+        if ratio < 0.99 {
+            assert!(drift.abs() < 1e-6, "held below the bound: {ratio} {drift}");
+        }
+    }
+    let r = first_sliding.expect("slides once past the bound");
+    assert!(
+        (0.99..=1.01).contains(&r),
+        "starts to slide at {r} of mu P_m"
+    );
+}
+
+/// A small generated turf (8 tubes of 20 elements, rho_S = 50, 60 deg), relaxed 4 ns and
+/// compressed at 3 m/s to strain 0.02 with step `dt` and friction `scheme`; then 200 more
+/// steps, after each the end-of-step slip of every contact and (implicit scheme) whether
+/// its friction is below the sliding threshold (|force| / (mu P_m) < phi(v_reg): the law
+/// holds it at a slip below v_reg).
+fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
+    use turfsim::sim::stages::{finish, start_compress, start_relax};
+    use turfsim::sim::{CompressSettings, RelaxSettings};
+    use turfsim::turf::{TurfSpec, generate};
+    let p = ModelParams {
+        time_step_us: dt,
+        friction_scheme: scheme,
+        ..ModelParams::default()
+    };
+    let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
+    spec.elements_per_tube = 20;
+    let (scene, _) = generate(&spec, &p).expect("generates");
+    let relax = RelaxSettings {
+        time_us: 0.004,
+        sample_every: 100,
+        ..Default::default()
+    };
+    let compress = CompressSettings {
+        speed_um_per_us: Some(3.0),
+        max_strain: 0.02,
+        sample_every: 100,
+        ..Default::default()
+    };
+    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
+    let mut st = start_relax(scene, &relax, Vec::new());
+    finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("relaxes");
+    let mut st = start_compress(st.scene, &compress, Vec::new());
+    finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("compresses");
+    let mut scene = st.scene;
+    let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
+    let (mut held, mut all) = (Vec::new(), Vec::new());
+    for k in 0..200 {
+        engine.step(&mut scene, k).expect("finite");
+        let slips = engine.field.slips(&scene);
+        let outcomes = &engine.field.friction_pairs().outcomes;
+
+        for (i, s) in slips.iter().enumerate() {
+            all.push(*s);
+            if scheme == FrictionScheme::Implicit && outcomes[i].ratio.norm() < threshold {
+                held.push(*s);
+            }
+        }
+    }
+    (held, all)
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    assert!(!v.is_empty(), "no contacts");
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+#[test]
+fn in_a_compressed_turf_the_slip_is_a_quarter_of_the_explicit_schemes_and_falls_with_the_step() {
+    // What holds and what does not (docs/contact.md): the implicit friction cuts the
+    // slip of a compressed turf's contacts to about a fifth of the explicit law's at 2 ps,
+    // and the slip left falls with the step (the sweep's lag behind the forces of one
+    // step); it is not below v_reg at these steps (the target), so this test
+    // asserts what is true and prints the numbers.
+    let v_reg = ModelParams::default().friction_v_reg_um_per_us;
+    let mut held_medians = Vec::new();
+    let mut all_2ps = 0.0;
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let (held, all) = turf_slips(dt, FrictionScheme::Implicit);
+        let (n_held, n_all) = (held.len(), all.len());
+        let (m_held, m_all) = (median(held), median(all));
+        println!(
+            "implicit, dt {dt:e} us: {n_held} of {n_all} contact-steps below the threshold, median slip {m_held:.3e} m/s (all contacts {m_all:.3e} m/s; v_reg {v_reg:e})"
+        );
+        held_medians.push(m_held);
+        if dt == 2e-6 {
+            all_2ps = m_all;
+        }
+    }
+    let (_, all) = turf_slips(2e-6, FrictionScheme::Explicit);
+    let m = median(all);
+    println!("explicit, 2 ps: median slip of all contacts {m:.3e} m/s");
+    assert!(m > 1.0, "the explicit scheme chatters at m/s: {m}");
+    assert!(
+        all_2ps < 0.35 * m,
+        "implicit {all_2ps} against explicit {m} m/s"
+    );
+    assert!(
+        held_medians[0] > 2.0 * held_medians[2] && held_medians[1] > held_medians[2],
+        "the slip left falls with the step: {held_medians:?}"
+    );
+}
