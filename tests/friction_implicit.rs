@@ -49,6 +49,20 @@ impl ForceField for Loaded {
     }
 }
 
+/// A one-thread engine whose field is [`Loaded`], unloaded until `accel` is set.
+fn loaded_engine(masses: Vec<f64>, ramp: u64) -> Engine<Loaded> {
+    Engine::with_threads(
+        Loaded {
+            inner: ContactEngine::new(),
+            accel: Vec3::zeros(),
+            masses,
+            ramp,
+            steps: 0,
+        },
+        1,
+    )
+}
+
 const A_ELEMS: usize = 2;
 const ELEM: f64 = 0.1;
 
@@ -126,16 +140,7 @@ fn pm_of(engine: &Engine<Loaded>) -> f64 {
 fn loaded_drift(p: &ModelParams, dir: Vec3, frac: f64, steps: u64, window: u64) -> Drift {
     let mut scene = pair(p);
     let (m_a, blocks) = masses(&scene);
-    let mut engine = Engine::with_threads(
-        Loaded {
-            inner: ContactEngine::new(),
-            accel: Vec3::zeros(),
-            masses: blocks,
-            ramp: steps / 4,
-            steps: 0,
-        },
-        1,
-    );
+    let mut engine = loaded_engine(blocks, steps / 4);
     // Settle in contact without load, then measure P_m.
     let settle = (2e-3 / p.time_step_us) as u64;
     for k in 0..settle {
@@ -275,16 +280,7 @@ fn loaded_beyond_coulombs_bound_a_contact_slides_as_the_law_says() {
         };
         let mut scene = pair(&p);
         let (m_a, blocks) = masses(&scene);
-        let mut engine = Engine::with_threads(
-            Loaded {
-                inner: ContactEngine::new(),
-                accel: Vec3::zeros(),
-                masses: blocks.clone(),
-                ramp: 1,
-                steps: 0,
-            },
-            1,
-        );
+        let mut engine = loaded_engine(blocks.clone(), 1);
         let settle = (2e-3 / dt) as u64;
         for k in 0..settle {
             engine.step(&mut scene, k).expect("settles");
@@ -392,16 +388,7 @@ fn with_beta_zero_sliding_starts_when_the_load_reaches_mu_p_m() {
     let p = params(2e-6, 0.0, FrictionScheme::Implicit);
     let mut scene = pair(&p);
     let (m_a, blocks) = masses(&scene);
-    let mut engine = Engine::with_threads(
-        Loaded {
-            inner: ContactEngine::new(),
-            accel: Vec3::zeros(),
-            masses: blocks,
-            ramp: 1,
-            steps: 0,
-        },
-        1,
-    );
+    let mut engine = loaded_engine(blocks, 1);
     let mut k = 0;
     let mut run = |engine: &mut Engine<Loaded>, scene: &mut Scene, n: u64| {
         for _ in 0..n {

@@ -161,6 +161,10 @@ pub struct TubeWork {
     mu_first: Vec<f64>,
     /// The predictor of the second projection (for a restart with a fresh factor).
     q_pred: Vec<Vec3>,
+    /// The step buffers are this work's own, kept from step to step (steps with a second
+    /// part, [`apply_impulses`]: their two parts may run on different threads, so the
+    /// thread pools of [`StepBuffers`] would drain on one thread and grow on the other).
+    owns_buffers: bool,
 }
 
 /// The first part of a step kept for the second ([`apply_impulses`]).
@@ -192,6 +196,9 @@ impl TubeWork {
     /// Take this step's buffers from the thread's pool (every buffer is refilled before it
     /// is read, so which buffers a step gets does not matter).
     fn borrow_buffers(&mut self) {
+        if self.owns_buffers {
+            return;
+        }
         let b = STEP_BUFFERS
             .with(|p| p.borrow_mut().pop())
             .unwrap_or_default();
@@ -200,6 +207,7 @@ impl TubeWork {
 
     /// Hand the step's buffers back to the thread's pool.
     fn return_buffers(&mut self) {
+        self.owns_buffers = false;
         let b = StepBuffers {
             c: std::mem::take(&mut self.c),
             dmu: std::mem::take(&mut self.dmu),
@@ -231,7 +239,7 @@ impl TubeWork {
     /// Hand back what the first part of a step kept, without a second part.
     pub fn release(&mut self) {
         if self.kept.take().is_some() {
-            self.return_buffers();
+            self.owns_buffers = true;
         }
     }
 
@@ -816,7 +824,7 @@ pub fn apply_impulses(
     };
     let r = second_part(tube, mats, cfg, work, imp, &mut kept, stats);
     if last || r.is_err() {
-        work.return_buffers();
+        work.owns_buffers = true;
     } else {
         work.kept = Some(kept);
     }
