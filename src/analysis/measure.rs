@@ -17,19 +17,23 @@
 //!   (smaller ones are contact transients: the search restarts after them); if the stress
 //!   never drops, the maximum up to strain 0.1 with `peak_dropped = false`;
 //! - load drop: (peak - lowest smoothed stress after the peak up to strain 0.1) / peak;
-//! - modulus E (the initial tangent modulus): the steepest least-squares slope of the
-//!   mean stress against strain over `STEEPEST_SPAN` (0.005) of strain, over windows
-//!   starting at every sample from strain `SMOOTH_STRAIN` (past the first ends' contact)
-//!   and ending before the first peak: the slope of the linear part of the rising branch,
-//!   past the toe (ends engage one by one) and before the rounding at the peak. Chosen by
-//!   its spread over realizations among five definitions computed on the same curves (the
-//!   others: `modulus_fraction_mpa`, between 20 and 60 % of the peak;
-//!   `modulus_fixed_window_mpa`, model 3's 0.0025..0.02; `modulus_secant_mpa`, peak
-//!   stress over peak strain; `modulus_threshold_mpa`, 0.01 of strain from where the
-//!   stress first reaches 10 % of the peak): on the compression campaign at rho_S = 100 (6
-//!   realizations per angle) it had the smallest coefficient of variation of the four
-//!   tangent definitions, 0.23 and 0.38 (the secant's, 0.20 and 0.28, is smaller, but a
-//!   secant to the peak is not an initial tangent modulus; docs/compression.md);
+//! - modulus E (the initial modulus): the least-squares slope of the interval-mean stress
+//!   against strain over the fixed window `E_START`..`E_START + E_SPAN` (0.0025..0.0125) of
+//!   nominal strain, whose origin is the punch height at the first stick of a tube end (the
+//!   strain origin of the series), the stress interpolated linearly on a grid of step
+//!   `E_GRID_STEP`. For a fixed window and grid that slope is a linear functional of the
+//!   curve, so the mean of per-job E equals the E of the ensemble-mean curve on the same
+//!   window ([`window_modulus`], [`grid_slope`]); a maximum over windows (the steepest
+//!   window, kept as `modulus_steepest_window_mpa`) is biased upward by construction. The
+//!   slope over the spans `E_SPANS` from the same start is reported beside it
+//!   (`modulus_windows`). Other definitions kept for comparison: `modulus_fraction_mpa`,
+//!   between 20 and 60 % of the peak; `modulus_fixed_window_mpa`, model 3's 0.0025..0.02
+//!   on the samples; `modulus_secant_mpa`, peak stress over peak strain;
+//!   `modulus_threshold_mpa`, 0.01 of strain from where the stress first reaches 10 % of
+//!   the peak. E is undefined (NaN, flagged with the cause) where the curve does not cover
+//!   the window, where the first peak comes before the window's end (the flag says when
+//!   the stress was largest before the peak search began: impacts of the tube ends, as in
+//!   straight turfs loaded end-on), or where the slope is <= 0 (docs/compression.md);
 //! - sigma_b: mean of the mean stress over strain 0.1 +- `SIGMA_B_HALF_WINDOW`;
 //! - balance: |mean punch force - mean support force| / |mean punch force| over the samples
 //!   past strain 0.01 (support: base clamps plus substrate wall; quasi-statically equal);
@@ -69,8 +73,28 @@ pub const THRESHOLD_FRACTION: f64 = 0.1;
 /// Strain span of the fit of `modulus_threshold_mpa`.
 pub const THRESHOLD_SPAN: f64 = 0.01;
 
-/// Strain span of the windows of the modulus E (`modulus_mpa`).
+/// Strain span of the windows of the steepest-window alternative
+/// (`modulus_steepest_window_mpa`).
 pub const STEEPEST_SPAN: f64 = 0.005;
+
+/// Start of the strain window of E (`modulus_mpa`), nominal strain measured from the
+/// strain origin (the punch height at the first stick of a tube end): past the first
+/// ends' impact at contact, the same offset the steepest window and the fixed window
+/// start at (the smoothing half-width).
+pub const E_START: f64 = SMOOTH_STRAIN;
+
+/// Strain span of the window of E: 0.0025..0.0125, before the first peak of every paper
+/// turf with a rising branch (peaks at strain 0.018-0.03 in docs/compression.md), long
+/// enough to average several end-recruitment steps and the slow ringing (period ~0.003).
+pub const E_SPAN: f64 = 0.01;
+
+/// Spans of the sensitivity of E to its window (`modulus_windows`), all from `E_START`.
+pub const E_SPANS: [f64; 4] = [0.005, 0.01, 0.015, 0.02];
+
+/// Step of the strain grid on which the stress is interpolated for E (nominal strain):
+/// finer than the sample spacing of any campaign series (1.2e-4 on a 10 um turf at 3 m/s,
+/// 3.3e-4 on the demo's 3.6 um tubes), so the slope weighs the curve, not the grid.
+pub const E_GRID_STEP: f64 = 5e-5;
 
 /// Relative drop of the smoothed stress below its running maximum that marks the first peak.
 pub const PEAK_DROP: f64 = 0.10;
@@ -96,12 +120,23 @@ pub const BALANCE_FROM: f64 = 0.01;
 /// Mechanical response of one compression.
 #[derive(Debug, Clone, Serialize)]
 pub struct Response {
-    /// Initial tangent modulus E, MPa: the steepest least-squares slope over
-    /// `STEEPEST_SPAN` of strain before the first peak; NaN when the measurement failed
-    /// (see `flags`).
+    /// Initial modulus E, MPa: the least-squares slope of the interval-mean stress over
+    /// the strain window `modulus_strains` (`E_START`..`E_START + E_SPAN` from the strain
+    /// origin), linear in the curve; NaN when the measurement failed (see `flags`).
     pub modulus_mpa: f64,
-    /// Strain window (start, end) of that steepest slope, nominal strain (dimensionless).
+    /// Strain window (start, end) of E, nominal strain (dimensionless).
     pub modulus_strains: (f64, f64),
+    /// E's sensitivity to its window: the same slope over each span of `E_SPANS` from
+    /// `E_START` (NaN only where the curve does not cover the window: no peak or impact
+    /// test, unlike `modulus_mpa`).
+    pub modulus_windows: Vec<WindowModulus>,
+    /// Alternative: the steepest least-squares slope over `STEEPEST_SPAN` (0.005) of strain
+    /// among the windows starting at every sample from `SMOOTH_STRAIN` and ending before the
+    /// first peak, MPa (the headline E until 2026-12-22: a maximum over ~150 windows, biased
+    /// upward). NaN where no window fits.
+    pub modulus_steepest_window_mpa: f64,
+    /// Strain window (start, end) of that steepest slope (dimensionless).
+    pub modulus_steepest_window_strains: (f64, f64),
     /// Alternative: least-squares slope between the first samples at `E_FRACTIONS` (20 and
     /// 60 %) of the first peak, MPa.
     pub modulus_fraction_mpa: f64,
@@ -132,6 +167,115 @@ pub struct Response {
     pub max_strain: f64,
     /// Failed measurements, each with its cause (empty when all succeeded).
     pub flags: Vec<String>,
+}
+
+/// The slope of the stress over one strain window, for the sensitivity of E.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct WindowModulus {
+    /// Start of the window, nominal strain (dimensionless).
+    pub start: f64,
+    /// End of the window, nominal strain (dimensionless).
+    pub end: f64,
+    /// Least-squares slope of the interval-mean stress over it, MPa (NaN where the curve
+    /// does not cover the window).
+    pub modulus_mpa: f64,
+}
+
+/// A strain window of E: `start`..`start + span`, nominal strain.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct StrainWindow {
+    /// Start, nominal strain.
+    pub start: f64,
+    /// Span, nominal strain.
+    pub span: f64,
+}
+
+impl StrainWindow {
+    /// The window of the headline E.
+    pub const E: StrainWindow = StrainWindow {
+        start: E_START,
+        span: E_SPAN,
+    };
+
+    /// End of the window.
+    pub fn end(&self) -> f64 {
+        self.start + self.span
+    }
+
+    /// The grid the stress is interpolated on: start + k `E_GRID_STEP`, k = 0..=m, with m
+    /// the span over the step rounded to the nearest integer (at least 3: four points).
+    pub fn grid(&self) -> Vec<f64> {
+        let m = ((self.span / E_GRID_STEP).round() as usize).max(3);
+        let h = self.span / m as f64;
+        (0..=m).map(|k| self.start + k as f64 * h).collect()
+    }
+}
+
+/// The curve (`strain` sorted ascending, `stress`) interpolated linearly at each strain of
+/// `grid`; None when the curve does not cover the grid (its first strain above the grid's
+/// first or its last below the grid's last). Linear in `stress` for fixed strains.
+pub fn resample(strain: &[f64], stress: &[f64], grid: &[f64]) -> Option<Vec<f64>> {
+    let (first, last) = (*strain.first()?, *strain.last()?);
+    if grid.is_empty() || first > grid[0] || last < grid[grid.len() - 1] {
+        return None;
+    }
+    let mut out = Vec::with_capacity(grid.len());
+    for &e in grid {
+        let i = strain.partition_point(|x| *x < e);
+        let v = if strain[i] == e || i == 0 {
+            stress[i]
+        } else {
+            let (a, b) = (i - 1, i);
+            let t = (e - strain[a]) / (strain[b] - strain[a]);
+            stress[a] + t * (stress[b] - stress[a])
+        };
+        out.push(v);
+    }
+    Some(out)
+}
+
+/// Least-squares (slope, intercept) of `values` against `grid`: slope = sum (x - mean x) y /
+/// sum (x - mean x)^2, a fixed linear combination of the values, so the mean of the slopes
+/// of several curves on one grid is the slope of their mean curve.
+pub fn grid_slope(grid: &[f64], values: &[f64]) -> (f64, f64) {
+    let n = grid.len() as f64;
+    let mx = grid.iter().sum::<f64>() / n;
+    let my = values.iter().sum::<f64>() / n;
+    let sxx: f64 = grid.iter().map(|x| (x - mx).powi(2)).sum();
+    let sxy: f64 = grid.iter().zip(values).map(|(x, y)| (x - mx) * y).sum();
+    let b = sxy / sxx;
+    (b, my - b * mx)
+}
+
+/// E over `window` of a curve (strain sorted, interval-mean stress in Pa): the
+/// least-squares slope on the window's grid, Pa (NaN where the curve does not cover it).
+pub fn window_modulus(strain: &[f64], stress: &[f64], window: StrainWindow) -> f64 {
+    let grid = window.grid();
+    resample(strain, stress, &grid).map_or(f64::NAN, |v| grid_slope(&grid, &v).0)
+}
+
+/// E over `window` of the ensemble-mean curve of `curves` (each (strain sorted,
+/// interval-mean stress in Pa)), Pa: the curves are interpolated on the window's grid and
+/// averaged there, then [`grid_slope`] is taken; by linearity it equals the mean of
+/// [`window_modulus`] over the curves. NaN when any curve does not cover the window or
+/// there is none.
+pub fn mean_curve_modulus(curves: &[(Vec<f64>, Vec<f64>)], window: StrainWindow) -> f64 {
+    let grid = window.grid();
+    let mut sum = vec![0.0; grid.len()];
+    for (e, s) in curves {
+        let Some(v) = resample(e, s, &grid) else {
+            return f64::NAN;
+        };
+        for (a, b) in sum.iter_mut().zip(v) {
+            *a += b;
+        }
+    }
+    if curves.is_empty() {
+        return f64::NAN;
+    }
+    let n = curves.len() as f64;
+    let mean: Vec<f64> = sum.iter().map(|x| x / n).collect();
+    grid_slope(&grid, &mean).0
 }
 
 /// Centred moving average of `v` over |strain - strain_i| <= SMOOTH_STRAIN (strain sorted).
@@ -211,10 +355,11 @@ pub fn response(series: &[Sample]) -> Response {
     } else {
         f64::NAN
     };
-    // E, the initial tangent modulus: the steepest least-squares slope over STEEPEST_SPAN
-    // of strain on the rising branch, windows starting at every sample from the end of the
-    // first smoothing window (past the first ends' contact) and ending before the peak.
-    let mut modulus = f64::NAN;
+    let (modulus, windows) = modulus(&strain, &raw, (peak, peak_strain, dropped), &mut flags);
+    // The steepest window (comparison only): the steepest least-squares slope over
+    // STEEPEST_SPAN of strain on the rising branch, windows starting at every sample from
+    // the end of the first smoothing window and ending before the peak.
+    let mut steepest = f64::NAN;
     let mut strains = (f64::NAN, f64::NAN);
     if peak_strain.is_finite() {
         for &e in strain.iter().filter(|e| **e >= SMOOTH_STRAIN) {
@@ -222,25 +367,11 @@ pub fn response(series: &[Sample]) -> Response {
                 break;
             }
             let sl = slope_between(&strain, &raw, e, e + STEEPEST_SPAN);
-            if sl.is_finite() && !(sl <= modulus) {
-                modulus = sl;
+            if sl.is_finite() && !(sl <= steepest) {
+                steepest = sl;
                 strains = (e, e + STEEPEST_SPAN);
             }
         }
-        if modulus.is_nan() {
-            flags.push(format!(
-                "E: the first peak (strain {peak_strain:.4}) comes before a {STEEPEST_SPAN} strain window past {SMOOTH_STRAIN} holds 4 samples: no rising branch to fit"
-            ));
-        }
-    } else {
-        flags.push("E: no first peak to end the rising branch at".into());
-    }
-    if modulus.is_finite() && modulus <= 0.0 {
-        flags.push(format!(
-            "E: the steepest slope before the first peak is {:.3} MPa <= 0: the stress never rises there, no rising branch to fit",
-            modulus * 1e-6
-        ));
-        modulus = f64::NAN;
     }
     // Alternatives (comparison only; NaN where they do not apply, no flags). `reach(f)`: the
     // first sample of the rising branch, from the end of the first smoothing window, where
@@ -267,7 +398,10 @@ pub fn response(series: &[Sample]) -> Response {
     let balance = balance(series);
     Response {
         modulus_mpa: modulus * 1e-6,
-        modulus_strains: strains,
+        modulus_strains: (StrainWindow::E.start, StrainWindow::E.end()),
+        modulus_windows: windows,
+        modulus_steepest_window_mpa: steepest * 1e-6,
+        modulus_steepest_window_strains: strains,
         modulus_fraction_mpa: fraction * 1e-6,
         modulus_fixed_window_mpa: fixed * 1e-6,
         modulus_secant_mpa: secant * 1e-6,
@@ -281,6 +415,83 @@ pub fn response(series: &[Sample]) -> Response {
         max_strain,
         flags,
     }
+}
+
+/// E over [`StrainWindow::E`] with its failures flagged (Pa), and the slopes over the
+/// sensitivity spans `E_SPANS`. `raw`: the interval-mean stress (Pa); `peak` (Pa),
+/// `peak_strain`, `dropped`: the first peak.
+fn modulus(
+    strain: &[f64],
+    raw: &[f64],
+    (peak, peak_strain, dropped): (f64, f64, bool),
+    flags: &mut Vec<String>,
+) -> (f64, Vec<WindowModulus>) {
+    let windows = E_SPANS
+        .iter()
+        .map(|&span| {
+            let w = StrainWindow {
+                start: E_START,
+                span,
+            };
+            WindowModulus {
+                start: w.start,
+                // 0.0025 + 0.015 is 0.017499999999999998 in binary; the window is 0.0175.
+                end: (w.end() * 1e9).round() / 1e9,
+                modulus_mpa: window_modulus(strain, raw, w) * 1e-6,
+            }
+        })
+        .collect();
+    let w = StrainWindow::E;
+    let (lo, hi) = (w.start, w.end());
+    let grid = w.grid();
+    let Some(values) = resample(strain, raw, &grid) else {
+        let (a, b) = (
+            strain.first().copied().unwrap_or(f64::NAN),
+            strain.last().copied().unwrap_or(f64::NAN),
+        );
+        flags.push(if b < hi {
+            format!(
+                "E: the compression ends at strain {b:.4}, before the end of the E window {lo}..{hi}"
+            )
+        } else {
+            format!(
+                "E: the first sample after contact is at strain {a:.4}, past the start of the E window {lo}..{hi} (sample interval too long)"
+            )
+        });
+        return (f64::NAN, windows);
+    };
+    let (slope, _) = grid_slope(&grid, &values);
+    let e = if dropped && peak_strain < hi {
+        // Why the peak comes so early: the stress before the peak search starts, against
+        // the peak.
+        let early = strain
+            .iter()
+            .zip(raw)
+            .filter(|(e, _)| **e < PEAK_FROM)
+            .map(|(_, s)| *s)
+            .fold(f64::NEG_INFINITY, f64::max);
+        flags.push(if early > peak {
+            format!(
+                "E: the interval-mean stress is largest before strain {PEAK_FROM} ({:.3} MPa, above the first peak {:.3} MPa at strain {peak_strain:.4}) and falls after it: the response starts with the impacts of the tube ends on the punch (as in straight turfs, whose inextensible tubes loaded end-on have no axial compliance), not with a rising branch over the E window {lo}..{hi}; the first peak, load drop, sigma_b and the secant are still measured",
+                early * 1e-6,
+                peak * 1e-6
+            )
+        } else {
+            format!(
+                "E: the first peak (strain {peak_strain:.4}) comes before the end of the E window {lo}..{hi}: no rising branch that long"
+            )
+        });
+        f64::NAN
+    } else if slope <= 0.0 {
+        flags.push(format!(
+            "E: the slope over the E window {lo}..{hi} is {:.3} MPa <= 0: the stress does not rise there",
+            slope * 1e-6
+        ));
+        f64::NAN
+    } else {
+        slope
+    };
+    (e, windows)
 }
 
 /// The first peak: (stress, its sample, whether a drop followed). The first running maximum
@@ -633,7 +844,192 @@ mod tests {
         s[1].stress_mean = 5e6;
         let r = response(&s);
         assert!(r.peak_strain > 0.03, "{}", r.peak_strain);
-        assert!((r.modulus_mpa - 40.0).abs() < 6.0, "{}", r.modulus_mpa);
+        // The spike is before E's window, which starts at strain 0.0025.
+        assert!((r.modulus_mpa - 40.0).abs() < 0.5, "{}", r.modulus_mpa);
+        assert!(r.flags.is_empty(), "{:?}", r.flags);
+    }
+
+    /// A compression curve with a known initial slope `e0` (Pa): a line rounding over
+    /// 0.004 of strain into a peak at a random strain in 0.02..0.032, then a fall to half
+    /// of it over 0.01 and a plateau; on it, end-recruitment steps (a staircase through
+    /// the line: the stress jumps at random strains 0.00125-0.00375 apart and is the line's
+    /// value at the middle of each step between jumps, so a step averages to the line),
+    /// slow ringing (amplitude 0.04 MPa, period 0.0025-0.004 of strain, random phase) and
+    /// sample noise (uniform, +-0.02 MPa); sampled at a random spacing 1e-4..3.5e-4 of
+    /// strain (turfs of different heights) to strain 0.11.
+    fn recruiting_curve(rng: &mut impl rand::RngExt, e0: f64) -> Vec<Sample> {
+        let mut u = |a: f64, b: f64| a + (b - a) * rng.random::<f64>();
+        let (de, ep, r) = (u(1e-4, 3.5e-4), u(0.02, 0.032), 0.004);
+        let (amp, period, phase) = (0.04e6, u(0.0025, 0.004), u(0.0, std::f64::consts::TAU));
+        let delta = 0.0025;
+        let mut jumps = vec![-u(0.0, 1.0) * delta];
+        while *jumps.last().unwrap() < 0.12 {
+            let g = u(0.5, 1.5) * delta;
+            jumps.push(jumps.last().unwrap() + g);
+        }
+        let peak = e0 * (ep - r / 2.0);
+        let smooth = |e: f64| {
+            if e <= ep - r {
+                e0 * e
+            } else if e <= ep {
+                e0 * (e - (e - ep + r).powi(2) / (2.0 * r))
+            } else {
+                peak * (1.0 - 0.5 * ((e - ep) / 0.01).min(1.0))
+            }
+        };
+        let offset = u(0.0, 1.0) * de;
+        let n = ((0.11 - offset) / de) as usize;
+        (1..=n)
+            .map(|k| {
+                let e = offset + k as f64 * de;
+                let j = jumps.partition_point(|x| *x <= e);
+                let stair = e0 * ((jumps[j - 1] + jumps[j]) / 2.0 - e);
+                let ring = amp * crate::detmath::sin(std::f64::consts::TAU * e / period + phase);
+                let noise = u(-0.02e6, 0.02e6);
+                let s = smooth(e) + stair + ring + noise;
+                Sample {
+                    strain_mean: e,
+                    stress_mean: s,
+                    punch_force_mean: s,
+                    support_force_mean: s,
+                    ..Default::default()
+                }
+            })
+            .collect()
+    }
+
+    #[test]
+    fn e_is_unbiased_on_recruiting_curves_and_the_steepest_window_is_not() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(27);
+        let e0 = 40e6;
+        let (mut new, mut steep) = (Vec::new(), Vec::new());
+        for _ in 0..200 {
+            let r = response(&recruiting_curve(&mut rng, e0));
+            assert!(r.flags.is_empty(), "{:?}", r.flags);
+            new.push(r.modulus_mpa / 40.0 - 1.0);
+            steep.push(r.modulus_steepest_window_mpa / 40.0 - 1.0);
+        }
+        let mean = |v: &[f64]| v.iter().sum::<f64>() / v.len() as f64;
+        let se = |v: &[f64]| {
+            let m = mean(v);
+            (v.iter().map(|x| (x - m).powi(2)).sum::<f64>() / (v.len() - 1) as f64).sqrt()
+                / (v.len() as f64).sqrt()
+        };
+        let (bn, bs) = (mean(&new), mean(&steep));
+        println!(
+            "relative error of E over 200 curves: {:+.4} (se {:.4}); steepest 0.005 window: {:+.4} (se {:.4})",
+            bn,
+            se(&new),
+            bs,
+            se(&steep)
+        );
+        assert!(bn.abs() < 0.03, "E's mean relative error {bn}");
+        // The steepest window picks the jumps and the ringing's rising flanks: biased
+        // upward, by far more than its standard error and than E's error.
+        assert!(bs > 0.15, "steepest window's mean relative error {bs}");
+        assert!(bs - bn > 10.0 * se(&steep), "{bs} {bn}");
+    }
+
+    #[test]
+    fn mean_of_per_job_e_is_e_of_the_ensemble_mean_curve() {
+        use rand::SeedableRng;
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
+        let curves: Vec<Vec<Sample>> = (0..6).map(|_| recruiting_curve(&mut rng, 30e6)).collect();
+        let per_job: Vec<f64> = curves.iter().map(|c| response(c).modulus_mpa).collect();
+        let mean_e = per_job.iter().sum::<f64>() / per_job.len() as f64;
+        let xy: Vec<(Vec<f64>, Vec<f64>)> = curves
+            .iter()
+            .map(|c| {
+                let (e, raw, _) = stress_curve(c);
+                (e, raw)
+            })
+            .collect();
+        let of_mean = mean_curve_modulus(&xy, StrainWindow::E) * 1e-6;
+        // The curves differ (different spacings, steps, ringing), so the identity is not
+        // trivially true; it holds to rounding.
+        let spread = per_job
+            .iter()
+            .fold(0.0f64, |a, e| a.max((e - mean_e).abs()));
+        assert!(spread > 1.0, "{per_job:?}");
+        assert!(
+            (of_mean - mean_e).abs() < 1e-9 * mean_e,
+            "{of_mean} against {mean_e}"
+        );
+        // The steepest window has no such identity: its mean is above the slope of the
+        // mean curve over any 0.005 window.
+        let steep = curves
+            .iter()
+            .map(|c| response(c).modulus_steepest_window_mpa)
+            .sum::<f64>()
+            / 6.0;
+        assert!(steep > mean_e, "{steep} {mean_e}");
+    }
+
+    #[test]
+    fn e_of_a_straight_turf_struck_end_on_is_flagged_with_the_cause() {
+        // The interval-mean stress of a straight pi/8 turf: 1.5 MPa by strain 0.002 as the
+        // first ends stick (impacts), falling to 0.3 MPa at 0.006 as they buckle, then a
+        // slow rise at 10 MPa and a plateau.
+        let r = response(&series(|e| {
+            if e <= 0.002 {
+                750e6 * e
+            } else if e <= 0.006 {
+                1.5e6 - 300e6 * (e - 0.002)
+            } else {
+                0.3e6 + 10e6 * (e - 0.006).min(0.03)
+            }
+        }));
+        assert!(r.modulus_mpa.is_nan());
+        let f = r.flags.iter().find(|f| f.starts_with("E:")).unwrap();
+        assert!(f.contains("impacts of the tube ends"), "{f}");
+        assert!(r.peak_dropped && r.peak_strain < 0.0075, "{r:?}");
+        // What is defined there is still measured.
+        assert!(r.sigma_b_mpa > 0.0 && r.modulus_secant_mpa > 0.0, "{r:?}");
+        assert!(r.modulus_windows.iter().all(|w| w.modulus_mpa.is_finite()));
+    }
+
+    #[test]
+    fn e_windows_and_their_failures() {
+        // A line: every window gives its slope, and the windows are those stated.
+        let r = response(&series(|e| 25e6 * e + 1e4));
+        assert!((r.modulus_mpa - 25.0).abs() < 1e-9, "{}", r.modulus_mpa);
+        assert_eq!(r.modulus_strains, (E_START, E_START + E_SPAN));
+        assert_eq!(r.modulus_windows.len(), E_SPANS.len());
+        for (w, span) in r.modulus_windows.iter().zip(E_SPANS) {
+            // The end is rounded to 1e-9 (0.0025 + 0.015 is not 0.0175 in binary).
+            assert_eq!(w.start, E_START);
+            assert!((w.end - (E_START + span)).abs() < 1e-12, "{w:?}");
+            assert!((w.modulus_mpa - 25.0).abs() < 1e-9);
+        }
+        // A peak before the window's end.
+        let r = response(&series(
+            |e| {
+                if e <= 0.008 { 40e6 * e } else { 0.32e6 * 0.5 }
+            },
+        ));
+        assert!(r.modulus_mpa.is_nan());
+        assert!(
+            r.flags
+                .iter()
+                .any(|f| f.starts_with("E: the first peak (strain 0.0")),
+            "{:?}",
+            r.flags
+        );
+        // A run that ends inside the window.
+        let short: Vec<Sample> = series(|e| 40e6 * e)
+            .into_iter()
+            .filter(|s| s.strain_mean <= 0.01)
+            .collect();
+        let r = response(&short);
+        assert!(r.modulus_mpa.is_nan());
+        assert!(
+            r.flags
+                .iter()
+                .any(|f| f.starts_with("E: the compression ends at strain 0.0100")),
+            "{:?}",
+            r.flags
+        );
     }
 
     #[test]

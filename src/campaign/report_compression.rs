@@ -16,7 +16,7 @@ use std::fmt::Write as _;
 
 use super::report_common::{JobResult, PAPER_EQ19, table_head};
 use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval, welch_interval};
-use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
+use crate::analysis::measure::{E_SPANS, Measurements, SIGMA_B_STRAIN, stress_curve};
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
 
@@ -263,14 +263,19 @@ fn per_job_table(
     let _ = writeln!(md, "\n### Measurements per job\n");
     let _ = writeln!(
         md,
-        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial tangent modulus, the steepest slope over 0.005 of strain before the first peak (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial modulus, the least-squares slope of the stress over nominal strain 0.0025..0.0125 from the first stick of a tube end (MPa; linear in the curve, so the mean of per-job E is the E of the ensemble-mean curve); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
     );
     table_head(
         md,
         "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |",
     );
-    let mut csv = String::from(
-        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+    let mut csv = format!(
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,{},E_steepest_window_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+        E_SPANS
+            .iter()
+            .map(|w| format!("E_span_{w}_MPa"))
+            .collect::<Vec<_>>()
+            .join(",")
     );
     let mut causes = Vec::new();
     for &(j, m) in comp {
@@ -301,12 +306,18 @@ fn per_job_table(
         let q = m.wavelength_quartiles_um;
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
+            "{},{},{},{},{:.6e},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
             j.id,
             j.params.seed_density_per_um2,
             j.params.cone_angle_deg,
             j.params.realization,
             r.modulus_mpa,
+            r.modulus_windows
+                .iter()
+                .map(|w| format!("{:.6e}", w.modulus_mpa))
+                .collect::<Vec<_>>()
+                .join(","),
+            r.modulus_steepest_window_mpa,
             r.modulus_fraction_mpa,
             r.modulus_fixed_window_mpa,
             r.modulus_secant_mpa,
@@ -337,33 +348,54 @@ fn per_job_table(
     files.insert("compression_jobs.csv".into(), csv);
 }
 
-/// The spread of four definitions of E across realizations (coefficient of variation per
-/// grid point): the measurement behind the choice of the reported definition.
+/// The definitions of E side by side: the reported window, its sensitivity to the span,
+/// the steepest window and the other alternatives, per grid point as mean [95 % Student-t
+/// interval] with the coefficient of variation (sd / mean) over realizations.
 fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) -> String) {
-    let _ = writeln!(md, "\n### Definitions of E and their spread\n");
+    let _ = writeln!(md, "\n### Definitions of E and their sensitivity\n");
     let _ = writeln!(
         md,
-        "Coefficient of variation (sd / mean) over realizations of five definitions of the initial modulus, on the same curves; mean in MPa in brackets. The reported E is the first. A value <= 0 counts as failed here too.\n"
+        "Each cell: mean [95 % Student-t interval of the mean] in MPa, then the coefficient of variation (sd / mean) over realizations, on the same curves. The reported E is the first row: the least-squares slope over nominal strain 0.0025..0.0125 from the first stick (linear in the curve). The span rows are that slope over other spans from the same start (no peak or impact test: a span that reaches the first peak measures its rounding). The steepest 0.005 window, the headline E until 2026-12-22, is a maximum over windows and biased upward (docs/compression.md). A value <= 0 counts as failed here too.\n"
     );
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
     let _ = writeln!(md, "| definition | {} |", header.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
-    type Get = fn(&Measurements) -> f64;
-    let defs: [(&str, Get); 5] = [
-        ("steepest 0.005 of strain before the peak (reported)", |m| {
-            m.response.modulus_mpa
-        }),
-        ("fit between 20 and 60 % of the peak", |m| {
-            m.response.modulus_fraction_mpa
-        }),
-        ("fixed window 0.0025..0.02", |m| {
-            m.response.modulus_fixed_window_mpa
-        }),
-        ("secant origin to peak", |m| m.response.modulus_secant_mpa),
-        ("0.01 of strain from 10 % of the peak", |m| {
-            m.response.modulus_threshold_mpa
-        }),
-    ];
+    type Get = Box<dyn Fn(&Measurements) -> f64>;
+    let mut defs: Vec<(String, Get)> = vec![(
+        "slope over 0.0025..0.0125 (reported E)".into(),
+        Box::new(|m: &Measurements| m.response.modulus_mpa),
+    )];
+    for (i, w) in E_SPANS.iter().enumerate() {
+        defs.push((
+            format!("slope over span {w} from 0.0025"),
+            Box::new(move |m: &Measurements| {
+                m.response
+                    .modulus_windows
+                    .get(i)
+                    .map_or(f64::NAN, |w| w.modulus_mpa)
+            }),
+        ));
+    }
+    defs.push((
+        "steepest 0.005 of strain before the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_steepest_window_mpa),
+    ));
+    defs.push((
+        "fit between 20 and 60 % of the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_fraction_mpa),
+    ));
+    defs.push((
+        "fixed window 0.0025..0.02 (samples)".into(),
+        Box::new(|m: &Measurements| m.response.modulus_fixed_window_mpa),
+    ));
+    defs.push((
+        "secant origin to peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_secant_mpa),
+    ));
+    defs.push((
+        "0.01 of strain from 10 % of the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_threshold_mpa),
+    ));
     for (name, get) in defs {
         let cells: Vec<String> = points
             .iter()
@@ -374,14 +406,14 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
                     .map(|(_, m)| get(m))
                     .filter(|x| x.is_finite() && *x > 0.0)
                     .collect();
-                let n = v.len() as f64;
-                let mean = v.iter().sum::<f64>() / n;
-                let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+                let iv = t_interval(&v);
                 let failed = p.jobs.len() - v.len();
                 format!(
-                    "{} ({}){}",
-                    num(sd / mean, 2),
-                    num(mean, 1),
+                    "{} [{}, {}], CV {}{}",
+                    num(iv.mean, 1),
+                    num(iv.lo, 1),
+                    num(iv.hi, 1),
+                    num(iv.std / iv.mean, 2),
                     if failed > 0 {
                         format!(", {failed} failed")
                     } else {

@@ -470,13 +470,22 @@ fn scene_measure(a: MeasureArgs) -> anyhow::Result<()> {
             }
         };
         println!(
-            "initial modulus E       {} MPa (steepest slope over 0.005 of strain before the first peak: strain {:.4} .. {:.4})",
+            "initial modulus E       {} MPa (least-squares slope over nominal strain {} .. {} from the first stick)",
             num(r.modulus_mpa, 3),
             r.modulus_strains.0,
             r.modulus_strains.1
         );
+        let spans: Vec<String> = r
+            .modulus_windows
+            .iter()
+            .map(|w| format!("{}..{}: {:.3}", w.start, w.end, w.modulus_mpa))
+            .collect();
+        println!("  other windows (MPa)   {}", spans.join(", "));
         println!(
-            "  other definitions     20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+            "  other definitions     steepest 0.005 window before the peak: {:.3} MPa (strain {:.4} .. {:.4}; a maximum over windows, biased upward), 20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+            r.modulus_steepest_window_mpa,
+            r.modulus_steepest_window_strains.0,
+            r.modulus_steepest_window_strains.1,
             r.modulus_fraction_mpa,
             r.modulus_fixed_window_mpa,
             r.modulus_secant_mpa,
