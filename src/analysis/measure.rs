@@ -1195,6 +1195,38 @@ pub fn coarsen(series: &[Sample], k: usize) -> Vec<Sample> {
     out
 }
 
+/// The stress-strain measurements of a curve from any source (an experiment, another code,
+/// a synthetic test), exactly as [`measure_compression`] measures a run's series: `strain`
+/// is nominal strain from first contact (sorted ascending; samples at strain <= 0 are
+/// ignored, as before first contact), `stress_pa` the nominal stress in Pa, read as the
+/// interval means. What needs the turf or the support force is absent: `balance` and the
+/// wavelength are NaN, no tubes, no binormal instants.
+pub fn measure_curve(strain: &[f64], stress_pa: &[f64]) -> Measurements {
+    let series: Vec<Sample> = strain
+        .iter()
+        .zip(stress_pa)
+        .map(|(&e, &s)| Sample {
+            strain: e,
+            stress: s,
+            strain_mean: e,
+            stress_mean: s,
+            punch_force_mean: f64::NAN,
+            support_force_mean: f64::NAN,
+            ..Default::default()
+        })
+        .collect();
+    Measurements {
+        response: response(&series),
+        wavelength_um: f64::NAN,
+        wavelength_std_um: f64::NAN,
+        wavelength_tubes: 0,
+        wavelength_quartiles_um: [f64::NAN; 3],
+        wavelength_per_tube_um: Vec::new(),
+        wavelength_strain: f64::NAN,
+        alignment: Vec::new(),
+    }
+}
+
 /// Measure a compression stage state (its series and snapshots).
 pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
     let response = response(&state.series);

@@ -114,7 +114,15 @@ pub struct StatsArgs {
 #[derive(Debug, Args)]
 pub struct MeasureArgs {
     /// Input compression state.
-    pub input: PathBuf,
+    #[arg(required_unless_present = "curve")]
+    pub input: Option<PathBuf>,
+    /// Measure a stress-strain curve from any source instead of a state: a CSV file with a
+    /// header line naming a column `strain` (nominal strain from first contact) and one
+    /// `stress_Pa` (or `stress`, in Pa; or `stress_MPa`); other columns are ignored. The
+    /// same E, first-peak, load-drop and sigma_b estimators; no balance, wavelength or
+    /// binormals (they need the turf).
+    #[arg(long, value_name = "FILE.csv", conflicts_with_all = ["input", "coarsen"])]
+    pub curve: Option<PathBuf>,
     /// Measure the series as if it had been sampled every K intervals (consecutive groups
     /// of K samples merged, interval means averaged): a sample-interval study on a run
     /// already made (docs/performance.md). 1 = as recorded.
@@ -446,94 +454,191 @@ fn scene_compress(a: CompressArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
-/// `scene measure`: the measurements of a compression.
+/// A stress-strain curve from a CSV file (`--curve`): (strain, stress in Pa). Errors name
+/// the file, the line and what is wrong.
+pub fn read_curve(path: &Path) -> anyhow::Result<(Vec<f64>, Vec<f64>)> {
+    let text =
+        std::fs::read_to_string(path).with_context(|| format!("reading {}", path.display()))?;
+    let mut lines = text
+        .lines()
+        .enumerate()
+        .filter(|(_, l)| !l.trim().is_empty());
+    let (_, head) = lines.next().with_context(|| {
+        format!(
+            "{}: empty file; a header line naming the columns `strain` and `stress_Pa` comes first",
+            path.display()
+        )
+    })?;
+    let names: Vec<String> = head
+        .split(',')
+        .map(|c| c.trim().trim_matches('"').to_ascii_lowercase())
+        .collect();
+    let find = |n: &str| names.iter().position(|c| c == n);
+    let strain_col = find("strain").with_context(|| {
+        format!(
+            "{}: line 1: no column `strain` in the header `{head}` (columns `strain` and `stress_Pa` are needed)",
+            path.display()
+        )
+    })?;
+    let (stress_col, scale) = match (find("stress_pa"), find("stress"), find("stress_mpa")) {
+        (Some(c), _, _) | (None, Some(c), _) => (c, 1.0),
+        (None, None, Some(c)) => (c, 1e6),
+        _ => anyhow::bail!(
+            "{}: line 1: no column `stress_Pa` (or `stress` in Pa, or `stress_MPa`) in the header `{head}`",
+            path.display()
+        ),
+    };
+    let (mut strain, mut stress) = (Vec::new(), Vec::new());
+    for (i, line) in lines {
+        let cells: Vec<&str> = line.split(',').map(str::trim).collect();
+        let cell = |c: usize, what: &str| -> anyhow::Result<f64> {
+            let raw = cells.get(c).copied().unwrap_or("");
+            let v: f64 = raw.parse().map_err(|_| {
+                anyhow::anyhow!(
+                    "{}: line {}: {what} `{raw}` is not a number",
+                    path.display(),
+                    i + 1
+                )
+            })?;
+            anyhow::ensure!(
+                v.is_finite(),
+                "{}: line {}: {what} `{raw}` is not finite",
+                path.display(),
+                i + 1
+            );
+            Ok(v)
+        };
+        let e = cell(strain_col, "strain")?;
+        let s = cell(stress_col, "stress")? * scale;
+        if let Some(&prev) = strain.last() {
+            anyhow::ensure!(
+                e >= prev,
+                "{}: line {}: strain {e} is below the previous line's {prev}; the curve must be sorted by strain",
+                path.display(),
+                i + 1
+            );
+        }
+        strain.push(e);
+        stress.push(s);
+    }
+    anyhow::ensure!(
+        strain.iter().filter(|e| **e > 0.0).count() >= 4,
+        "{}: fewer than 4 samples at strain > 0 (the curve after first contact)",
+        path.display()
+    );
+    Ok((strain, stress))
+}
+
+/// `scene measure`: the measurements of a compression, or of a curve (`--curve`).
 fn scene_measure(a: MeasureArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.coarsen >= 1, "--coarsen must be >= 1 (got 0)");
-    let mut st = io::read_state(&a.input)?;
-    anyhow::ensure!(
-        st.kind == StageKind::Compress,
-        "{} holds a {} state; measure needs a compression (run `scene compress` first)",
-        a.input.display(),
-        st.kind.name()
-    );
-    st.series = coarsen(&st.series, a.coarsen);
-    let m = measure_compression(&st);
+    let m = if let Some(curve) = &a.curve {
+        let (strain, stress) = read_curve(curve)?;
+        crate::analysis::measure::measure_curve(&strain, &stress)
+    } else {
+        let input = a
+            .input
+            .as_ref()
+            .expect("clap requires input without --curve");
+        let mut st = io::read_state(input)?;
+        anyhow::ensure!(
+            st.kind == StageKind::Compress,
+            "{} holds a {} state; measure needs a compression (run `scene compress` first)",
+            input.display(),
+            st.kind.name()
+        );
+        st.series = coarsen(&st.series, a.coarsen);
+        measure_compression(&st)
+    };
     if a.json {
         println!("{}", serde_json::to_string(&m)?);
     } else {
-        let r = &m.response;
-        let num = |v: f64, d: usize| {
-            if v.is_finite() {
-                format!("{v:.d$}")
-            } else {
-                "- (failed, see below)".to_string()
-            }
-        };
-        println!(
-            "initial modulus E       {} MPa (least-squares slope over nominal strain {} .. {} from the first stick)",
-            num(r.modulus_mpa, 3),
-            r.modulus_strains.0,
-            r.modulus_strains.1
-        );
-        let spans: Vec<String> = r
-            .modulus_windows
-            .iter()
-            .map(|w| format!("{}..{}: {:.3}", w.start, w.end, w.modulus_mpa))
-            .collect();
-        println!("  other windows (MPa)   {}", spans.join(", "));
-        println!(
-            "  other definitions     steepest 0.005 window before the peak: {:.3} MPa (strain {:.4} .. {:.4}; a maximum over windows, biased upward), 20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
-            r.modulus_steepest_window_mpa,
-            r.modulus_steepest_window_strains.0,
-            r.modulus_steepest_window_strains.1,
-            r.modulus_fraction_mpa,
-            r.modulus_fixed_window_mpa,
-            r.modulus_secant_mpa,
-            r.modulus_threshold_mpa
-        );
-        println!(
-            "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
-            num(r.peak_stress_mpa, 4),
-            r.peak_strain,
-            if r.peak_dropped {
-                ""
-            } else {
-                " (no drop followed)"
-            },
-            r.load_drop * 100.0
-        );
-        println!(
-            "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
-            num(r.sigma_b_mpa, 4),
-            num(r.sigma_b_mpa / r.modulus_mpa, 4)
-        );
-        println!(
-            "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
-            r.balance * 100.0
-        );
-        println!(
-            "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
-            m.wavelength_um,
-            m.wavelength_std_um,
-            m.wavelength_tubes,
-            m.wavelength_quartiles_um[0],
-            m.wavelength_quartiles_um[1],
-            m.wavelength_quartiles_um[2],
-            m.wavelength_strain
-        );
-        for o in &m.alignment {
-            println!(
-                "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
-                o.instant,
-                o.alignment,
-                o.mean_angle_rad.to_degrees()
-            );
+        print_measurements(&m, a.curve.is_some());
+    }
+    Ok(())
+}
+
+/// The text output of `scene measure`; `curve`: a curve without a turf (no balance,
+/// wavelength or binormals).
+fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
+    let r = &m.response;
+    let num = |v: f64, d: usize| {
+        if v.is_finite() {
+            format!("{v:.d$}")
+        } else {
+            "- (failed, see below)".to_string()
         }
+    };
+    println!(
+        "initial modulus E       {} MPa (least-squares slope over nominal strain {} .. {} from the first stick)",
+        num(r.modulus_mpa, 3),
+        r.modulus_strains.0,
+        r.modulus_strains.1
+    );
+    let spans: Vec<String> = r
+        .modulus_windows
+        .iter()
+        .map(|w| format!("{}..{}: {:.3}", w.start, w.end, w.modulus_mpa))
+        .collect();
+    println!("  other windows (MPa)   {}", spans.join(", "));
+    println!(
+        "  other definitions     steepest 0.005 window before the peak: {:.3} MPa (strain {:.4} .. {:.4}; a maximum over windows, biased upward), 20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
+        r.modulus_steepest_window_mpa,
+        r.modulus_steepest_window_strains.0,
+        r.modulus_steepest_window_strains.1,
+        r.modulus_fraction_mpa,
+        r.modulus_fixed_window_mpa,
+        r.modulus_secant_mpa,
+        r.modulus_threshold_mpa
+    );
+    println!(
+        "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
+        num(r.peak_stress_mpa, 4),
+        r.peak_strain,
+        if r.peak_dropped {
+            ""
+        } else {
+            " (no drop followed)"
+        },
+        r.load_drop * 100.0
+    );
+    println!(
+        "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
+        num(r.sigma_b_mpa, 4),
+        num(r.sigma_b_mpa / r.modulus_mpa, 4)
+    );
+    if curve {
+        println!("(a curve without a turf: no quasi-static balance, wavelength or binormals)");
         for f in &r.flags {
             println!("failed measurement      {f}");
         }
+        return;
     }
-    Ok(())
+    println!(
+        "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
+        r.balance * 100.0
+    );
+    println!(
+        "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
+        m.wavelength_um,
+        m.wavelength_std_um,
+        m.wavelength_tubes,
+        m.wavelength_quartiles_um[0],
+        m.wavelength_quartiles_um[1],
+        m.wavelength_quartiles_um[2],
+        m.wavelength_strain
+    );
+    for o in &m.alignment {
+        println!(
+            "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
+            o.instant,
+            o.alignment,
+            o.mean_angle_rad.to_degrees()
+        );
+    }
+    for f in &r.flags {
+        println!("failed measurement      {f}");
+    }
 }
 
 /// `scene plot`: the figures of a compression.
