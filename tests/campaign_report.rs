@@ -76,6 +76,7 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         assert!(a.contains_key(f), "missing {f}");
     }
     figures_carry_units_and_the_papers_values(&a);
+    every_csv_row_has_its_headers_columns(&a);
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
@@ -126,6 +127,32 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         }
     }
     assert_eq!(compared, 2 * 4, "two jobs, four observables each");
+}
+
+/// The cells of one CSV line (a quoted cell may hold commas).
+fn csv_cells(line: &str) -> usize {
+    let (mut n, mut quoted) = (1, false);
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => n += 1,
+            _ => {}
+        }
+    }
+    n
+}
+
+/// Every row of every CSV of a report has as many cells as its header (rows of different
+/// kinds share `fits.csv`).
+fn every_csv_row_has_its_headers_columns(files: &BTreeMap<String, Vec<u8>>) {
+    for (name, bytes) in files.iter().filter(|(n, _)| n.ends_with(".csv")) {
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        let mut lines = text.lines();
+        let head = csv_cells(lines.next().unwrap());
+        for (i, line) in lines.enumerate() {
+            assert_eq!(csv_cells(line), head, "{name} line {}: {line}", i + 2);
+        }
+    }
 }
 
 /// A campaign with `[[variant]]` tables, real physics: the main tables are the reference's,

@@ -130,7 +130,7 @@ def block(a):
         ("Fits of eq. (18)", "Fits of eq. (18) (relaxed turfs, w = walk step)"),
         ("Ensembles per grid point (selected rows)", "Ensembles per grid point"),
         ("Against the paper (Table 2, sigma_b / E, (19), Fig. 10)", "Against the paper"),
-        ("Fits of (19) and of sigma_b against l (Fig. 9a)", "Fits with bootstrap intervals"),
+        ("Fits of (19) and of sigma_b against l (Fig. 9a)", "Fits with intervals"),
     ]:
         body = sec.get(name)
         if body is None:

@@ -98,7 +98,8 @@ impl Interval {
     }
 }
 
-/// A straight-line fit with bootstrap intervals of its coefficients.
+/// A straight-line fit with bootstrap intervals of its coefficients, and the
+/// least-squares intervals beside them.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct FitInterval {
     /// The fit y = a + b x on all original points.
@@ -107,6 +108,69 @@ pub struct FitInterval {
     pub a: Interval,
     /// Slope b: `mean` is `fit.b`, `std` and `lo`/`hi` come from the bootstrap.
     pub b: Interval,
+    /// Intercept a with its least-squares interval a +- t(0.975, n - 2) se_a (`std` is
+    /// se_a).
+    pub a_ls: Interval,
+    /// Slope b with its least-squares interval b +- t(0.975, n - 2) se_b.
+    pub b_ls: Interval,
+}
+
+/// Which interval a reported fit coefficient carries.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+pub enum FitIntervalKind {
+    /// The stratified bootstrap over realizations within grid points.
+    Bootstrap,
+    /// The least-squares standard error, t(0.975, n - 2) se.
+    LeastSquares,
+}
+
+impl FitIntervalKind {
+    /// Its name in reports.
+    pub fn name(self) -> &'static str {
+        match self {
+            FitIntervalKind::Bootstrap => "bootstrap",
+            FitIntervalKind::LeastSquares => "least squares",
+        }
+    }
+}
+
+/// The wider of two intervals of one coefficient (a NaN width loses), with its kind: the
+/// report's convention for fits. The bootstrap within grid points keeps each point's
+/// realizations and so misses the law's misfit between points; the least-squares standard
+/// error counts the misfit as scatter but assumes independent errors. Whichever is wider
+/// is the honest one.
+fn wider(boot: Interval, ls: Interval) -> (Interval, FitIntervalKind) {
+    let (wb, wl) = (boot.hi - boot.lo, ls.hi - ls.lo);
+    if wl > wb || (wb.is_nan() && !wl.is_nan()) {
+        (ls, FitIntervalKind::LeastSquares)
+    } else {
+        (boot, FitIntervalKind::Bootstrap)
+    }
+}
+
+impl FitInterval {
+    /// The intercept's reported interval: the wider of the bootstrap and least-squares.
+    pub fn a_reported(&self) -> (Interval, FitIntervalKind) {
+        wider(self.a, self.a_ls)
+    }
+
+    /// The slope's reported interval: the wider of the bootstrap and least-squares.
+    pub fn b_reported(&self) -> (Interval, FitIntervalKind) {
+        wider(self.b, self.b_ls)
+    }
+}
+
+/// The least-squares interval of a coefficient `v` with standard error `se` from a fit of
+/// `n` points: v +- t(0.975, n - 2) se (NaN ends with fewer than 3 points).
+fn ls_interval(v: f64, se: f64, n: usize) -> Interval {
+    let h = if n > 2 { t975(n - 2) * se } else { f64::NAN };
+    Interval {
+        n,
+        mean: v,
+        std: se,
+        lo: v - h,
+        hi: v + h,
+    }
 }
 
 /// The report seed of the quantity `label`: the first 8 bytes, little endian, of
@@ -255,6 +319,8 @@ pub fn fit_interval(groups: &[Vec<(f64, f64)>], seed: u64) -> Option<FitInterval
         fit,
         a: coef(fit.a, aa),
         b: coef(fit.b, bb),
+        a_ls: ls_interval(fit.a, fit.se_a, n),
+        b_ls: ls_interval(fit.b, fit.se_b, n),
     })
 }
 
@@ -628,6 +694,38 @@ mod tests {
         // One grid point: every x equal, no fit.
         assert!(fit_interval(&[vec![(1.0, 2.0), (1.0, 3.0)]], 1).is_none());
         assert!(fit_interval(&[], 1).is_none());
+    }
+
+    #[test]
+    fn a_fit_reports_the_wider_interval_and_the_misfit_makes_least_squares_wider() {
+        // A law that is not a line, y = x^2 at x = 1..6, with little scatter within each
+        // point: the bootstrap within points sees only that scatter, so its interval of the
+        // slope is far narrower than the least-squares one, which counts the misfit.
+        let mut g = Normal::new(0x27);
+        let groups: Vec<Vec<(f64, f64)>> = (1..=6)
+            .map(|i| {
+                let x = i as f64;
+                (0..6).map(|_| (x, x * x + g.sample(0.0, 0.05))).collect()
+            })
+            .collect();
+        let f = fit_interval(&groups, 11).unwrap();
+        let w = |iv: &Interval| iv.hi - iv.lo;
+        assert!(w(&f.b_ls) > 5.0 * w(&f.b), "{:?} {:?}", f.b_ls, f.b);
+        let (b, kind) = f.b_reported();
+        assert_eq!((b, kind), (f.b_ls, FitIntervalKind::LeastSquares));
+        // Its ends are b +- t(0.975, 34) se_b.
+        assert!((f.b_ls.hi - f.fit.b - t975(34) * f.fit.se_b).abs() < 1e-12);
+        // On a true line with scatter only within points the two are alike, and the
+        // reported one is the wider whichever it is.
+        for s in 0..20 {
+            let f = fit_interval(&noisy_line(0.5, 8, s), 900 + s).unwrap();
+            for (boot, ls, (rep, _)) in
+                [(f.a, f.a_ls, f.a_reported()), (f.b, f.b_ls, f.b_reported())]
+            {
+                assert_eq!(w(&rep), w(&boot).max(w(&ls)));
+                assert!(w(&boot) / w(&ls) > 0.5 && w(&boot) / w(&ls) < 2.0);
+            }
+        }
     }
 
     #[test]

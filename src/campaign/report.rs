@@ -246,7 +246,7 @@ fn fit_row(
             );
             let _ = writeln!(
                 csv,
-                "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},,,,",
+                "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},,,,,,,,,,,,,,",
                 ft.a, ft.se_a, ft.b, ft.se_b, ft.r2, ft.n, paper.0, paper.1
             );
         }
@@ -365,10 +365,12 @@ pub fn write_report(
     files.insert("table1.csv".into(), write_table1(&mut md, &jobs));
     write_table1_figures(&mut files, &jobs);
     let points = Fit18Points::of(&jobs);
-    // se_*: standard errors of the least-squares fit (18), or bootstrap standard
-    // deviations (the compression fits, which also give the 95 % interval ends).
-    let mut fcsv =
-        String::from("relation,a,se_a,b,se_b,r2,n,paper_a,paper_b,a_lo95,a_hi95,b_lo95,b_hi95\n");
+    // se_*: standard errors of the least-squares fit (18); for the compression fits the
+    // spread of the reported interval (the wider of bootstrap and least squares, named in
+    // *_interval), with both intervals' ends after it.
+    let mut fcsv = String::from(
+        "relation,a,se_a,b,se_b,r2,n,paper_a,paper_b,a_lo95,a_hi95,b_lo95,b_hi95,a_interval,b_interval,a_boot_lo95,a_boot_hi95,b_boot_lo95,b_boot_hi95,a_ls_lo95,a_ls_hi95,b_ls_lo95,b_ls_hi95\n",
+    );
     write_fits18(&mut md, &mut fcsv, &points);
     write_fits18_bootstrap(&mut md, &points, &campaign_hash);
     if variants.len() > 1 {
@@ -849,15 +851,16 @@ fn write_fits18(md: &mut String, fcsv: &mut String, p: &Fit18Points) {
     }
 }
 
-/// The fits (18) again, with stratified bootstrap intervals over the realizations of each
-/// grid point (the grid is kept; `analysis::ensemble::fit_interval`).
+/// The fits (18) again, each coefficient with the wider of its stratified bootstrap
+/// interval over the realizations of each grid point (the grid is kept) and its
+/// least-squares interval (`analysis::ensemble::fit_interval`).
 fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str) {
     let relaxed = &p.relaxed;
     let _ = writeln!(
         md,
-        "\nThe same fits, coefficient [95 % bootstrap interval] from 2000 resamples of the realizations within each grid point:\n"
+        "\nThe same fits, coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the misfit between grid points); which one in the last column:\n"
     );
-    table_head(md, "| relation | a | b | grid points |");
+    table_head(md, "| relation | a | b | grid points | interval (a, b) |");
     let mut keys: Vec<(f64, f64)> = Vec::new();
     for j in relaxed {
         let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
@@ -886,16 +889,19 @@ fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str)
             crate::analysis::ensemble::seed_for(campaign_hash, name),
         ) {
             Some(fi) => {
+                let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
                 let _ = writeln!(
                     md,
-                    "| {name} | {} | {} | {} |",
-                    cell(&fi.a, 4),
-                    cell(&fi.b, 6),
-                    keys.len()
+                    "| {name} | {} | {} | {} | {}, {} |",
+                    cell(&a, 4),
+                    cell(&b, 6),
+                    keys.len(),
+                    ka.name(),
+                    kb.name()
                 );
             }
             None => {
-                let _ = writeln!(md, "| {name} | - | - | {} |", keys.len());
+                let _ = writeln!(md, "| {name} | - | - | {} | - |", keys.len());
             }
         }
     }

@@ -1,7 +1,8 @@
 //! The compression part of `campaign report`: per-job measurements with their failures,
 //! ensembles per grid point (mean, standard deviation and a 95 % Student-t interval of the
 //! mean of every quantity), the comparison with the paper (Table 2, sigma_b / E, eq. (19), the
-//! Fig. 10 ordering, Fig. 14 alignment), fits with bootstrap intervals, and the figures
+//! Fig. 10 ordering, Fig. 14 alignment), fits with intervals (the wider of bootstrap and
+//! least squares), and the figures
 //! (ensemble stress-strain bands, also normalised by l as in Fig. 10; sigma_b against l
 //! with error bars as in Fig. 9a).
 //!
@@ -541,16 +542,16 @@ fn paper_comparison(
     }
 }
 
-/// Fits over the ensembles: (19) and sigma_b against l, with stratified bootstrap
-/// intervals of the coefficients.
+/// Fits over the ensembles: (19) and sigma_b against l, each coefficient with the wider of
+/// its stratified bootstrap and least-squares intervals.
 fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &str) {
     let _ = writeln!(
         md,
-        "\n### Fits with bootstrap intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval] from 2000 resamples of the realizations within each grid point (the grid is kept).\n"
+        "\n### Fits with intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point, the grid kept) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the law's misfit between grid points as scatter); which one in the last column. `fits.csv` has both.\n"
     );
     table_head(
         md,
-        "| relation | a | b | R^2 | points | paper a | paper b |",
+        "| relation | a | b | R^2 | points | paper a | paper b | interval (a, b) |",
     );
     type XY = fn(&JobResult, &Measurements) -> (f64, f64);
     let rels: [(&str, XY, (f64, f64)); 2] = [
@@ -577,37 +578,50 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
             .collect();
         match fit_interval(&groups, seed_for(campaign_hash, name)) {
             Some(fi) => {
+                let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
                 let _ = writeln!(
                     md,
-                    "| {name} | {} | {} | {} | {} | {} | {} |",
-                    fi.a.fmt(4),
-                    fi.b.fmt(5),
+                    "| {name} | {} | {} | {} | {} | {} | {} | {}, {} |",
+                    a.fmt(4),
+                    b.fmt(5),
                     num(fi.fit.r2, 3),
                     fi.fit.n,
                     num(paper.0, 2),
-                    num(paper.1, 2)
+                    num(paper.1, 2),
+                    ka.name(),
+                    kb.name()
                 );
                 let _ = writeln!(
                     fcsv,
-                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
                     fi.fit.a,
-                    fi.a.std,
+                    a.std,
                     fi.fit.b,
-                    fi.b.std,
+                    b.std,
                     fi.fit.r2,
                     fi.fit.n,
                     paper.0,
                     paper.1,
+                    a.lo,
+                    a.hi,
+                    b.lo,
+                    b.hi,
+                    ka.name(),
+                    kb.name(),
                     fi.a.lo,
                     fi.a.hi,
                     fi.b.lo,
-                    fi.b.hi
+                    fi.b.hi,
+                    fi.a_ls.lo,
+                    fi.a_ls.hi,
+                    fi.b_ls.lo,
+                    fi.b_ls.hi
                 );
             }
             None => {
                 let _ = writeln!(
                     md,
-                    "| {name} | - | - | - | - | {} | {} |",
+                    "| {name} | - | - | - | - | {} | {} | - |",
                     num(paper.0, 2),
                     num(paper.1, 2)
                 );
@@ -656,7 +670,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
     files.insert(
         "fig_stress_strain_ensemble.svg".into(),
         Plot {
-            title: "ensemble mean of the smoothed interval-mean stress, 95 % band (Fig. 7, 10)"
+            title: "ensemble mean of the smoothed interval-mean stress, 95 % Student-t band of the mean (Fig. 7, 10)"
                 .into(),
             xlabel: "nominal strain (1)".into(),
             ylabel: "nominal stress (MPa)".into(),
@@ -668,7 +682,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
     files.insert(
         "fig_stress_strain_per_l.svg".into(),
         Plot {
-            title: "stress divided by the line density l, ensemble mean and 95 % band (Fig. 10)"
+            title: "stress divided by the line density l, ensemble mean and 95 % Student-t band (Fig. 10)"
                 .into(),
             xlabel: "nominal strain (1)".into(),
             ylabel: "stress / l (MPa um^2)".into(),
@@ -690,7 +704,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
         "fig_sigma_b_vs_l_ensemble.svg".into(),
         Plot {
             title: format!(
-                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % intervals (Fig. 9a)"
+                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % Student-t intervals of the mean (Fig. 9a)"
             ),
             xlabel: "line density l (1/um^2)".into(),
             ylabel: "sigma_b (MPa)".into(),
@@ -746,7 +760,7 @@ fn paper_range_figures(
         style: Style::Span,
         quoted: true,
     };
-    let mut e = vec![ours("E", "ours (95 % interval)")];
+    let mut e = vec![ours("E", "ours (95 % Student-t interval)")];
     let at_table2: Vec<f64> = points
         .iter()
         .zip(&l)
@@ -781,8 +795,8 @@ fn paper_range_figures(
             xlabel: "line density l (1/um^2)".into(),
             ylabel: "stress / E (1)".into(),
             series: vec![
-                ours("sigma_b / E", "sigma_b / E (95 % interval)"),
-                ours("first peak / E", "first peak / E (95 % interval)"),
+                ours("sigma_b / E", "sigma_b / E (95 % Student-t interval)"),
+                ours("first peak / E", "first peak / E (95 % Student-t interval)"),
                 span(
                     "paper sigma / E (Sec. 4.2.1)".into(),
                     PAPER_SIGMA_OVER_E,

@@ -12,7 +12,8 @@
 //!
 //! Intervals are Student-t (`analysis::ensemble::t_interval`): a study of a few
 //! realizations per variant is exactly where the percentile bootstrap is too narrow. The
-//! fits' intervals are the stratified bootstrap of the main report.
+//! fits' intervals are the main report's: the wider of the stratified bootstrap and the
+//! least-squares interval.
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
@@ -230,7 +231,7 @@ fn write_fits(
 ) -> String {
     let _ = writeln!(
         md,
-        "### Fits of eq. (18) per variant\n\nCoefficient [95 % stratified bootstrap interval] over the variant's grid points; a relation needs two or more distinct x values (densities for K and gamma, angles for l), '-' otherwise.\n"
+        "### Fits of eq. (18) per variant\n\nCoefficient [95 % interval: the wider of the stratified bootstrap and the least-squares interval] over the variant's grid points; a relation needs two or more distinct x values (densities for K and gamma, angles for l), '-' otherwise.\n"
     );
     let _ = writeln!(
         md,
@@ -287,14 +288,15 @@ fn write_fits(
             };
             match fit {
                 Some(fi) => {
+                    let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
                     cells.push(format!(
                         "{:.4} [{:.4}, {:.4}], {:.4} [{:.4}, {:.4}]",
-                        fi.a.mean, fi.a.lo, fi.a.hi, fi.b.mean, fi.b.lo, fi.b.hi
+                        a.mean, a.lo, a.hi, b.mean, b.lo, b.hi
                     ));
                     let _ = writeln!(
                         fcsv,
                         "{v},{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{}",
-                        fi.a.mean, fi.a.lo, fi.a.hi, fi.b.mean, fi.b.lo, fi.b.hi, fi.a.n
+                        a.mean, a.lo, a.hi, b.mean, b.lo, b.hi, a.n
                     );
                 }
                 None => cells.push("-".into()),
