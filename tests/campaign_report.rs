@@ -77,6 +77,7 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     }
     figures_carry_units_and_the_papers_values(&a);
     every_csv_row_has_its_headers_columns(&a);
+    e_of_the_mean_curve_is_the_mean_of_per_job_e(&a);
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
@@ -127,6 +128,35 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         }
     }
     assert_eq!(compared, 2 * 4, "two jobs, four observables each");
+}
+
+/// The report's "E of the ensemble-mean curve" table: E of the mean curve (a slope of the
+/// averaged curves) equals the mean of per-job E (an average of slopes) at every point, and
+/// `ensemble_curves.csv` has its columns with units.
+fn e_of_the_mean_curve_is_the_mean_of_per_job_e(files: &BTreeMap<String, Vec<u8>>) {
+    let md = String::from_utf8(files["report.md"].clone()).unwrap();
+    let section = md
+        .split("### E of the ensemble-mean curve")
+        .nth(1)
+        .expect("the section")
+        .split("\n### ")
+        .next()
+        .unwrap();
+    let mut rows = 0;
+    for line in section.lines().filter(|l| l.starts_with("| rho_S")) {
+        let cells: Vec<&str> = line.split(" | ").collect();
+        let lead = |c: &str| c.split_whitespace().next().unwrap().to_string();
+        let (of_mean, per_job) = (lead(cells[1]), lead(cells[2]));
+        // Both printed with 2 decimals ("-" where no E is defined).
+        assert_eq!(of_mean, per_job, "{line}");
+        rows += 1;
+    }
+    assert_eq!(rows, 2, "{section}");
+    let csv = String::from_utf8(files["ensemble_curves.csv"].clone()).unwrap();
+    assert!(csv.starts_with(
+        "rho_s_per_um2,alpha_deg,strain,stress_mean_MPa,stress_lo95_MPa,stress_hi95_MPa,n,stress_per_l_mean_MPa_um2,"
+    ));
+    assert!(csv.lines().count() > 10, "{csv}");
 }
 
 /// The cells of one CSV line (a quoted cell may hold commas).

@@ -324,6 +324,57 @@ pub fn fit_interval(groups: &[Vec<(f64, f64)>], seed: u64) -> Option<FitInterval
     })
 }
 
+/// A statistic of the ensemble-mean curve with its 95 % percentile bootstrap interval over
+/// realizations: `curves[r]` holds realization r's values on a common grid (all of one
+/// length); the mean curve (pointwise mean in realization order) is `stat`'s argument, and
+/// each of [`BOOTSTRAP_RESAMPLES`] resamples draws the realizations with replacement and
+/// recomputes it. `mean` is `stat` of the mean of all curves, `std` the replicates'
+/// standard deviation, `n` the number of curves (NaN ends with fewer than 2). For a `stat`
+/// linear in the curve (E over a window) this is the percentile bootstrap of the mean of
+/// the per-realization statistics, which undercovers at small n (module header): reports
+/// print the Student-t interval of that mean beside it.
+pub fn mean_curve_interval(
+    curves: &[Vec<f64>],
+    stat: impl Fn(&[f64]) -> f64,
+    seed: u64,
+) -> Interval {
+    let n = curves.len();
+    let len = curves.first().map_or(0, Vec::len);
+    let mean_of_draw = |idx: &mut dyn Iterator<Item = usize>| {
+        let mut sum = vec![0.0; len];
+        for i in idx {
+            for (a, b) in sum.iter_mut().zip(&curves[i]) {
+                *a += b;
+            }
+        }
+        sum.iter().map(|x| x / n as f64).collect::<Vec<f64>>()
+    };
+    let centre = if n > 0 {
+        stat(&mean_of_draw(&mut (0..n)))
+    } else {
+        f64::NAN
+    };
+    let (mut std, mut lo, mut hi) = (f64::NAN, f64::NAN, f64::NAN);
+    if n >= 2 {
+        let mut rng = ChaCha8Rng::seed_from_u64(seed);
+        let mut reps: Vec<f64> = (0..BOOTSTRAP_RESAMPLES)
+            .map(|_| {
+                let draws: Vec<usize> = (0..n).map(|_| below(&mut rng, n)).collect();
+                stat(&mean_of_draw(&mut draws.into_iter()))
+            })
+            .collect();
+        std = sample_std(&reps);
+        (lo, hi) = percentile_interval(&mut reps);
+    }
+    Interval {
+        n,
+        mean: centre,
+        std,
+        lo,
+        hi,
+    }
+}
+
 /// Mean of one bootstrap resample of `v` (|v| draws with replacement, summed in draw order).
 fn resample_mean(v: &[f64], rng: &mut ChaCha8Rng) -> f64 {
     let n = v.len();
@@ -726,6 +777,29 @@ mod tests {
                 assert!(w(&boot) / w(&ls) > 0.5 && w(&boot) / w(&ls) < 2.0);
             }
         }
+    }
+
+    #[test]
+    fn mean_curve_interval_of_a_linear_statistic_is_the_bootstrap_of_the_mean() {
+        // Curves on a 5-point grid; the statistic is their least-squares slope, linear in the
+        // curve: the centre is the mean of the per-curve slopes, and with the same seed the
+        // resamples are those of the bootstrap of the mean of the slopes.
+        let grid = [0.0, 1.0, 2.0, 3.0, 4.0];
+        let slope = |v: &[f64]| crate::analysis::measure::grid_slope(&grid, v).0;
+        let mut g = Normal::new(5);
+        let curves: Vec<Vec<f64>> = (0..6)
+            .map(|_| {
+                let b = g.sample(2.0, 0.5);
+                grid.iter().map(|x| b * x + g.sample(0.0, 0.1)).collect()
+            })
+            .collect();
+        let slopes: Vec<f64> = curves.iter().map(|c| slope(c)).collect();
+        let iv = mean_curve_interval(&curves, slope, 9);
+        let boot = interval(&slopes, 9);
+        assert!((iv.mean - boot.mean).abs() < 1e-12, "{iv:?} {boot:?}");
+        assert!((iv.lo - boot.lo).abs() < 1e-9 && (iv.hi - boot.hi).abs() < 1e-9);
+        assert!(iv.lo < iv.mean && iv.mean < iv.hi);
+        assert!(mean_curve_interval(&curves[..1], slope, 9).lo.is_nan());
     }
 
     #[test]

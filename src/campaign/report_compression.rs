@@ -16,8 +16,12 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::report_common::{JobResult, PAPER_EQ19, table_head};
-use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval, welch_interval};
-use crate::analysis::measure::{E_SPANS, Measurements, SIGMA_B_STRAIN, stress_curve};
+use crate::analysis::ensemble::{
+    Interval, fit_interval, mean_curve_interval, seed_for, t_interval, welch_interval,
+};
+use crate::analysis::measure::{
+    E_SPANS, Measurements, SIGMA_B_STRAIN, StrainWindow, grid_slope, resample, stress_curve,
+};
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
 
@@ -248,6 +252,7 @@ pub(super) fn write_compression(
     files.insert("ensembles.csv".into(), ecsv);
 
     modulus_definitions(md, &points, alpha);
+    ensemble_curves(md, files, &points, campaign_hash, alpha);
     paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
     figures(files, &points, alpha);
@@ -427,6 +432,87 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
     }
 }
 
+/// The ensemble-level curves: per grid point the mean interval-mean stress on a common
+/// strain grid with its 95 % Student-t band, also of the stress over each job's line
+/// density (`ensemble_curves.csv`), and E of the ensemble-mean curve with its bootstrap
+/// interval over realizations beside the mean of per-job E.
+fn ensemble_curves(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    points: &[Point],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let mut csv = String::from(
+        "rho_s_per_um2,alpha_deg,strain,stress_mean_MPa,stress_lo95_MPa,stress_hi95_MPa,n,stress_per_l_mean_MPa_um2,stress_per_l_lo95_MPa_um2,stress_per_l_hi95_MPa_um2\n",
+    );
+    let _ = writeln!(md, "\n### E of the ensemble-mean curve\n");
+    let _ = writeln!(
+        md,
+        "The interval-mean stress of the realizations whose E is defined, interpolated on E's grid (strain 0.0025..0.0125, step 5e-5) and averaged; E of that mean curve is its least-squares slope, with the 95 % percentile bootstrap interval over realizations (2000 resamples of the realizations, the mean curve and its slope recomputed). E is linear in the curve, so E of the mean curve equals the mean of per-job E (beside it with its 95 % Student-t interval, the report's interval for means); the bootstrap interval is the narrower of the two at small n. The mean curves with their 95 % Student-t bands, on a 0.001 strain grid where every realization of the point reaches, are in `ensemble_curves.csv` (stress in MPa, and divided by each job's line density l as in Fig. 10, MPa um^2).\n"
+    );
+    table_head(
+        md,
+        "| grid point | E of the mean curve (MPa) [bootstrap] | mean of per-job E (MPa) [Student-t] | realizations |",
+    );
+    let window = StrainWindow::E;
+    let grid = window.grid();
+    for p in points {
+        // The curves (strain, interval-mean stress in MPa) and each job's l.
+        let curves: Vec<(Vec<f64>, Vec<f64>, f64)> = p
+            .jobs
+            .iter()
+            .map(|(j, _)| {
+                let (st, _) = j.compress.as_ref().unwrap();
+                let (strain, raw, _) = stress_curve(&st.series);
+                (strain, raw.iter().map(|s| s * 1e-6).collect(), l_of(j))
+            })
+            .collect();
+        let plain: Vec<Vec<(f64, f64)>> = curves
+            .iter()
+            .map(|(e, s, _)| e.iter().copied().zip(s.iter().copied()).collect())
+            .collect();
+        let per_l: Vec<Vec<(f64, f64)>> = curves
+            .iter()
+            .map(|(e, s, l)| e.iter().copied().zip(s.iter().map(|v| v / l)).collect())
+            .collect();
+        let (mean, mean_l) = (ensemble_curve(&plain), ensemble_curve(&per_l));
+        for ((e, iv), (_, ivl)) in mean.iter().zip(&mean_l) {
+            let _ = writeln!(
+                csv,
+                "{},{},{:.4},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, e, iv.mean, iv.lo, iv.hi, iv.n, ivl.mean, ivl.lo, ivl.hi
+            );
+        }
+        // E of the mean curve over the realizations whose E is defined.
+        let on_grid: Vec<Vec<f64>> = curves
+            .iter()
+            .zip(&p.jobs)
+            .filter(|(_, (_, m))| m.response.modulus_mpa.is_finite())
+            .filter_map(|((e, s, _), _)| resample(e, s, &grid))
+            .collect();
+        let of_mean = mean_curve_interval(
+            &on_grid,
+            |v| grid_slope(&grid, v).0,
+            seed_for(
+                campaign_hash,
+                &format!("E of the mean curve {}", p.label(alpha)),
+            ),
+        );
+        let per_job = t_interval(&p.values(&|_, m| m.response.modulus_mpa));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} of {} |",
+            p.label(alpha),
+            of_mean.fmt(2),
+            per_job.fmt(2),
+            on_grid.len(),
+            p.jobs.len()
+        );
+    }
+    files.insert("ensemble_curves.csv".into(), csv);
+}
+
 /// Ours against the paper: Table 2's E and density, sigma_b / E, (19), Fig. 10 and 14.
 fn paper_comparison(
     md: &mut String,
@@ -490,7 +576,7 @@ fn paper_comparison(
     // should have the lower initial modulus.
     let _ = writeln!(
         md,
-        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, between the largest and the smallest alpha whose E is defined in two or more realizations, with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus), decided on per-job E (the slope over strain 0.0025..0.0125): at each density, for every pair of angles whose E is defined in two or more realizations, the difference of the ensemble means E(larger alpha) - E(smaller alpha) with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
     );
     table_head(
         md,
@@ -499,46 +585,57 @@ fn paper_comparison(
     let mut rhos: Vec<f64> = points.iter().map(|p| p.rho).collect();
     rhos.sort_by(f64::total_cmp);
     rhos.dedup();
+    let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
+    let mean_k = |p: &Point| {
+        let v = p.values(&|j, _| k_of(j));
+        v.iter().sum::<f64>() / v.len() as f64
+    };
     for rho in rhos {
         let mut at: Vec<&Point> = points.iter().filter(|p| p.rho == rho).collect();
         if at.len() < 2 {
             continue;
         }
         at.sort_by(|a, b| b.alpha_deg.total_cmp(&a.alpha_deg));
-        let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
-        // The extreme angles among the points whose E is defined in two or more
-        // realizations (at pi/8 it can be undefined in all: docs/compression.md); all points
-        // when fewer than two qualify, so the row says there are too few.
+        // The points whose E is defined in two or more realizations (at pi/8 it can be
+        // undefined in all: docs/compression.md); the extremes of all points when fewer
+        // than two qualify, so the row says there are too few.
         let defined: Vec<&Point> = at
             .iter()
             .copied()
             .filter(|p| p.values(&get_e).iter().filter(|e| e.is_finite()).count() >= 2)
             .collect();
-        let pick = if defined.len() >= 2 { &defined } else { &at };
-        let (hi, lo) = (pick[0], pick[pick.len() - 1]);
-        let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
-        let mean_k = |p: &Point| {
-            let v = p.values(&|j, _| k_of(j));
-            v.iter().sum::<f64>() / v.len() as f64
-        };
-        let verdict = if d.hi < 0.0 {
-            "yes (interval below 0)"
-        } else if d.lo > 0.0 {
-            "no: reversed (interval above 0)"
-        } else if d.lo.is_nan() {
-            "too few realizations"
+        let pairs: Vec<(&Point, &Point)> = if defined.len() >= 2 {
+            let mut v = Vec::new();
+            for i in 0..defined.len() {
+                for k in i + 1..defined.len() {
+                    v.push((defined[i], defined[k]));
+                }
+            }
+            v
         } else {
-            "not resolved (interval contains 0)"
+            vec![(at[0], at[at.len() - 1])]
         };
-        let _ = writeln!(
-            md,
-            "| {rho} | {} vs {} | {} / {} | {} | {verdict} |",
-            alpha(hi.alpha_deg),
-            alpha(lo.alpha_deg),
-            num(mean_k(hi), 3),
-            num(mean_k(lo), 3),
-            d.fmt(2)
-        );
+        for (hi, lo) in pairs {
+            let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
+            let verdict = if d.hi < 0.0 {
+                "yes (interval below 0)"
+            } else if d.lo > 0.0 {
+                "no: reversed (interval above 0)"
+            } else if d.lo.is_nan() {
+                "too few realizations"
+            } else {
+                "not resolved (interval contains 0)"
+            };
+            let _ = writeln!(
+                md,
+                "| {rho} | {} vs {} | {} / {} | {} | {verdict} |",
+                alpha(hi.alpha_deg),
+                alpha(lo.alpha_deg),
+                num(mean_k(hi), 3),
+                num(mean_k(lo), 3),
+                d.fmt(2)
+            );
+        }
     }
 }
 
