@@ -327,3 +327,138 @@ fn figures_carry_units_and_the_papers_values(files: &BTreeMap<String, Vec<u8>>) 
         assert!(svg.contains(label) && svg.contains("<polygon"), "{f}");
     }
 }
+
+/// The recorded sigma_b observable of job `id`.
+fn sigma_b_of(conn: &rusqlite::Connection, id: &str) -> Option<f64> {
+    conn.query_row(
+        "SELECT value FROM job_observables WHERE job_id = ?1 AND name = 'sigma_b'",
+        [id],
+        |r| r.get(0),
+    )
+    .unwrap()
+}
+
+/// Reanalysis without re-running (issue 27): `campaign report` re-measures the recorded
+/// observables of a job recorded under another analysis version from its final checkpoint
+/// and leaves a job recorded under this version alone; a ledger of another model is reported
+/// read-only, labelled with its model, never migrated, and running it stays refused.
+#[test]
+fn report_remeasures_only_jobs_of_another_analysis_version_and_reads_other_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("tiny.toml"), campaign()).unwrap();
+    turfsim_physics(d, &["campaign", "plan", "tiny.toml"]);
+    turfsim_physics(d, &["campaign", "run", "tiny.toml", "--workers", "2"]);
+    let db = d.join("runs/tiny/ledger.sqlite");
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let versions = |c: &rusqlite::Connection| -> Vec<(String, Option<String>)> {
+        let mut q = c
+            .prepare("SELECT id, analysis_version FROM jobs ORDER BY seq")
+            .unwrap();
+        q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    };
+    let v = versions(&conn);
+    assert_eq!(v.len(), 2);
+    let current = turfsim::analysis::ANALYSIS_VERSION;
+    assert!(
+        v.iter().all(|(_, x)| x.as_deref() == Some(current)),
+        "{v:?}"
+    );
+    // Job a: recorded before analysis versions (NULL), with a value no analysis gives;
+    // job b: this version, with another such value.
+    let (a, b) = (v[0].0.clone(), v[1].0.clone());
+    let set = |id: &str, value: f64| {
+        conn.execute(
+            "UPDATE job_observables SET value = ?2 WHERE job_id = ?1 AND name = 'sigma_b'",
+            rusqlite::params![id, value],
+        )
+        .unwrap()
+    };
+    assert_eq!(set(&a, 12345.0), 1);
+    assert_eq!(set(&b, 777.0), 1);
+    conn.execute(
+        "UPDATE jobs SET analysis_version = NULL WHERE id = ?1",
+        [&a],
+    )
+    .unwrap();
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r1"]);
+    let md = std::fs::read_to_string(d.join("r1/report.md")).unwrap();
+    assert!(
+        md.contains(&format!("- analysis version: {current}")),
+        "{md}"
+    );
+    assert!(
+        md.contains("the recorded observables of 1 job(s) (recorded under turfsim-analysis/1) were re-measured"),
+        "{md}"
+    );
+    let sigma_b = |id: &str| sigma_b_of(&conn, id);
+    // a: re-measured, the report's own number for it; b: untouched.
+    let csv = std::fs::read_to_string(d.join("r1/compression_jobs.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "sigma_b_MPa").unwrap();
+    let reported: f64 = csv
+        .lines()
+        .find(|l| l.starts_with(&a))
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let got = sigma_b(&a).unwrap();
+    assert!(
+        (got - reported).abs() <= 1e-6 * reported.abs(),
+        "{got} {reported}"
+    );
+    assert_eq!(sigma_b(&b), Some(777.0));
+    assert!(
+        versions(&conn)
+            .iter()
+            .all(|(_, x)| x.as_deref() == Some(current))
+    );
+    // Reported again: nothing to re-measure, the header says nothing about it.
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r2"]);
+    let md2 = std::fs::read_to_string(d.join("r2/report.md")).unwrap();
+    assert!(!md2.contains("- reanalysis:"), "{md2}");
+    assert_eq!(sigma_b(&b), Some(777.0));
+
+    // A ledger of another model at the previous schema (the model-4 paper grid's case).
+    conn.execute(
+        "UPDATE jobs SET canonical = replace(canonical, ?1, 'turfsim-model/4')",
+        [turfsim::campaign::identity::MODEL_VERSION],
+    )
+    .unwrap();
+    conn.execute_batch("ALTER TABLE jobs DROP COLUMN analysis_version; PRAGMA user_version = 5;")
+        .unwrap();
+    drop(conn);
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r3"]);
+    let md3 = std::fs::read_to_string(d.join("r3/report.md")).unwrap();
+    assert!(
+        md3.contains("- **model version of the ledger's jobs: turfsim-model/4**"),
+        "{md3}"
+    );
+    assert!(md3.contains("(turfsim-model/4, turfsim-analysis/"), "{md3}");
+    // Read only: not migrated, nothing recorded.
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let v: u32 = conn
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    assert_eq!(v, 5);
+    assert_eq!(sigma_b_of(&conn, &b), Some(777.0));
+    drop(conn);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .current_dir(d)
+        .args(["campaign", "run", "tiny.toml"])
+        .env_remove("TURFSIM_EXECUTOR")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("turfsim-model/4"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}

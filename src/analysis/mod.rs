@@ -11,3 +11,14 @@ pub mod measure;
 pub mod stats;
 
 pub use stats::{TurfStats, turf_stats};
+
+/// The version of the measurements (the definitions of E, the first peak, sigma_b, lambda,
+/// ...), recorded with the observables of every finished job. A changed definition bumps
+/// it; `campaign report` then re-measures a finished campaign from its final checkpoints
+/// instead of re-running it (the model version and the jobs' ids are unchanged). History:
+/// 1, E the steepest 0.005 window before the first peak (ledgers without a recorded
+/// version); 2, E the least-squares slope over strain 0.0025..0.0125 (issue 27).
+pub const ANALYSIS_VERSION: &str = "turfsim-analysis/2";
+
+/// The analysis version of observables recorded without one (before versions existed).
+pub const ANALYSIS_VERSION_UNRECORDED: &str = "turfsim-analysis/1";

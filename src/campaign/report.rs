@@ -20,7 +20,7 @@ use super::store::{CampaignJob, JobState, Store, StoreError};
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
-use crate::analysis::turf_stats;
+use crate::analysis::{ANALYSIS_VERSION, turf_stats};
 use crate::contact::count_contacts;
 use crate::io::figures::{energies_plot, side_view};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
@@ -101,6 +101,71 @@ fn load_stage(
     }
     let st = ckpt::read_state(&path)?;
     Ok(Some((st, row.content_hash.clone())))
+}
+
+/// What a report says about the analysis and the model of the ledger it reads.
+#[derive(Debug, Clone, Default)]
+pub struct ReportNotes {
+    /// Jobs whose recorded observables were re-measured from their final checkpoints by
+    /// [`remeasure_observables`], each with the analysis version they had been recorded
+    /// under.
+    pub remeasured: Vec<(String, String)>,
+    /// Why recorded observables of another analysis version were not re-recorded (a
+    /// read-only report, an executor other than the physics), if so.
+    pub not_rerecorded: Option<String>,
+    /// The model versions of the ledger's jobs when they are not this binary's (a
+    /// read-only report of an older model's ledger); empty otherwise.
+    pub ledger_models: Vec<String>,
+}
+
+/// Reanalysis without re-running: every finished job of `campaign` whose observables were
+/// recorded under another analysis version than [`ANALYSIS_VERSION`] is measured again from
+/// its final checkpoint (verified against its recorded blake3) and its observables are
+/// re-recorded with this version; the job's id, model version, state and checkpoints stay.
+/// A job recorded under this version is left alone (not even read). Only for ledgers of the
+/// physics executor (the engine's test stand-in records synthetic observables: listed in
+/// `not_rerecorded`, nothing changed).
+pub fn remeasure_observables(
+    store: &mut Store,
+    campaign: &str,
+) -> Result<ReportNotes, ReportError> {
+    let mut notes = ReportNotes::default();
+    let stale: Vec<(String, String)> = store
+        .analysis_versions(campaign)?
+        .into_iter()
+        .filter(|(_, v)| v != ANALYSIS_VERSION)
+        .collect();
+    if stale.is_empty() {
+        return Ok(notes);
+    }
+    let executors = store.executors()?;
+    if executors.iter().any(|e| e != "physics") {
+        notes.not_rerecorded = Some(format!(
+            "{} job(s) recorded under another analysis version were not re-measured: the ledger's executor is {}, not the physics",
+            stale.len(),
+            executors.join(", ")
+        ));
+        return Ok(notes);
+    }
+    let params: BTreeMap<String, crate::campaign::JobParams> = store
+        .campaign_jobs(campaign)?
+        .into_iter()
+        .map(|j| (j.id, j.params))
+        .collect();
+    for (id, version) in stale {
+        let Some(p) = params.get(&id) else { continue };
+        let last = p.stages.last().copied().unwrap_or(StageKind::Generate);
+        let observables = match load_stage(store, &id, last)? {
+            Some((st, _)) => {
+                use crate::campaign::StageExecutor as _;
+                crate::campaign::physics::PhysicsExecutor.observables(p, &st)
+            }
+            None => Vec::new(),
+        };
+        store.rerecord_observables(&id, &observables)?;
+        notes.remeasured.push((id, version));
+    }
+    Ok(notes)
 }
 
 /// Load the results of every finished job of `campaign` (planning order). Jobs not done
@@ -332,6 +397,17 @@ pub fn write_report(
     campaign: &str,
     out: &Path,
 ) -> Result<Vec<PathBuf>, ReportError> {
+    write_report_with(store, campaign, out, &ReportNotes::default())
+}
+
+/// [`write_report`] with what the report's header says about reanalysis and the ledger's
+/// model (`notes`, from [`remeasure_observables`] and the caller).
+pub fn write_report_with(
+    store: &Store,
+    campaign: &str,
+    out: &Path,
+    notes: &ReportNotes,
+) -> Result<Vec<PathBuf>, ReportError> {
     let (all_jobs, missing) = collect(store, campaign)?;
     // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
     // first); the variants section compares them all.
@@ -342,7 +418,15 @@ pub fn write_report(
         .cloned()
         .collect();
     let mut files: BTreeMap<String, String> = BTreeMap::new();
-    let version = format!("turfsim {} ({MODEL_VERSION})", env!("CARGO_PKG_VERSION"));
+    let model = if notes.ledger_models.is_empty() {
+        MODEL_VERSION.to_string()
+    } else {
+        notes.ledger_models.join(", ")
+    };
+    let version = format!(
+        "turfsim {} ({model}, {ANALYSIS_VERSION})",
+        env!("CARGO_PKG_VERSION")
+    );
     let mut ids: Vec<&str> = all_jobs.iter().map(|j| j.id.as_str()).collect();
     ids.sort();
     let campaign_hash = blake3::hash(format!("{version}\n{}\n", ids.join("\n")).as_bytes())
@@ -359,6 +443,7 @@ pub fn write_report(
         all_jobs.len(),
         &missing,
     )?;
+    write_analysis_notes(&mut md, notes);
     write_ensembles(&mut md, store, campaign)?;
     write_job_hashes(&mut md, &all_jobs);
     files.insert("jobs.csv".into(), write_job_statistics(&mut md, &all_jobs));
@@ -416,6 +501,35 @@ fn write_header(
         }
     );
     Ok(())
+}
+
+/// The header's lines on the analysis version, reanalysis and the ledger's model.
+fn write_analysis_notes(md: &mut String, notes: &ReportNotes) {
+    let _ = writeln!(
+        md,
+        "- analysis version: {ANALYSIS_VERSION} (every measurement below is made by it from the jobs' checkpoints)"
+    );
+    if !notes.remeasured.is_empty() {
+        let mut from: Vec<&str> = notes.remeasured.iter().map(|(_, v)| v.as_str()).collect();
+        from.sort();
+        from.dedup();
+        let _ = writeln!(
+            md,
+            "- reanalysis: the recorded observables of {} job(s) (recorded under {}) were re-measured from their final checkpoints by {ANALYSIS_VERSION} and re-recorded in the ledger; job ids, model version and checkpoints unchanged",
+            notes.remeasured.len(),
+            from.join(", ")
+        );
+    }
+    if let Some(n) = &notes.not_rerecorded {
+        let _ = writeln!(md, "- reanalysis: {n}");
+    }
+    if !notes.ledger_models.is_empty() {
+        let _ = writeln!(
+            md,
+            "- **model version of the ledger's jobs: {}** (this binary is {MODEL_VERSION}): a read-only report of another model's results, measured by this binary's analysis; running them is refused",
+            notes.ledger_models.join(", ")
+        );
+    }
 }
 
 /// "Adaptive ensembles": each grid point's realizations, status and half-widths (nothing

@@ -238,6 +238,13 @@ pub struct StatusArgs {
 }
 
 fn ledger_of(t: &Target) -> anyhow::Result<PathBuf> {
+    ledger_checked(t, false)
+}
+
+/// The ledger of `t`, checked against its file (when given) as [`ledger_of`] does, except
+/// that with `other_models_ok` a plan made by another model's binary is accepted (a
+/// read-only report of it).
+fn ledger_checked(t: &Target, other_models_ok: bool) -> anyhow::Result<PathBuf> {
     if let Some(f) = &t.file {
         let spec = CampaignSpec::from_file(f)?;
         let ledger = match &t.db {
@@ -246,8 +253,16 @@ fn ledger_of(t: &Target) -> anyhow::Result<PathBuf> {
         };
         // A file edited after `plan` must not be answered with the old plan's jobs.
         if ledger.exists() {
-            let store = Store::open_existing(&ledger)?;
+            // A read-only report reads the ledger as it is (never migrates it).
+            let store = if other_models_ok {
+                Store::open_for_reading(&ledger)?
+            } else {
+                Store::open_existing(&ledger)?
+            };
             let d = store.plan_difference(&spec)?;
+            if !d.other_models.is_empty() && other_models_ok {
+                return Ok(ledger);
+            }
             if !d.other_models.is_empty() {
                 bail!(
                     "the plan in {} was made by a binary of {}, and this one is {}: its jobs have \
@@ -492,16 +507,17 @@ fn task(a: TaskArgs) -> anyhow::Result<()> {
 }
 
 fn report(a: ReportArgs) -> anyhow::Result<()> {
-    let ledger = ledger_of(&a.target)?;
-    let store = campaign::Store::open_existing(&ledger)?;
+    // A ledger of another model is reported read-only (never migrated, nothing recorded).
+    let ledger = ledger_checked(&a.target, true)?;
+    let probe = Store::open_for_reading(&ledger)?;
     // A ledger may hold several campaigns (they share the jobs they have in common): the
     // FILE names the one to report.
     let file_spec = match &a.target.file {
         Some(f) => Some(CampaignSpec::from_file(f)?),
         None => None,
     };
-    let name = campaign_name(&store, file_spec.as_ref())?;
-    if !store.campaign_names()?.contains(&name) {
+    let name = campaign_name(&probe, file_spec.as_ref())?;
+    if !probe.campaign_names()?.contains(&name) {
         bail!(
             "{}: campaign {name} is not planned in this ledger; `campaign plan` it first",
             ledger.display()
@@ -510,7 +526,38 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
     let out = a
         .out
         .unwrap_or_else(|| PathBuf::from("results").join(&name));
-    let files = campaign::report::write_report(&store, &name, &out)?;
+    let models = probe.model_versions(&name)?;
+    let files = if models
+        .iter()
+        .any(|m| m != campaign::identity::MODEL_VERSION)
+    {
+        let notes = campaign::report::ReportNotes {
+            ledger_models: models,
+            not_rerecorded: Some(
+                "a read-only report of another model's ledger: its recorded observables are left as they are".into(),
+            ),
+            ..Default::default()
+        };
+        eprintln!(
+            "note: {} holds jobs of {}; this binary is {}: reporting it read-only",
+            ledger.display(),
+            notes.ledger_models.join(", "),
+            campaign::identity::MODEL_VERSION
+        );
+        campaign::report::write_report_with(&probe, &name, &out, &notes)?
+    } else {
+        drop(probe);
+        let mut store = campaign::Store::open_existing(&ledger)?;
+        let notes = campaign::report::remeasure_observables(&mut store, &name)?;
+        if !notes.remeasured.is_empty() {
+            eprintln!(
+                "reanalysis: re-measured the observables of {} job(s) from their final checkpoints ({})",
+                notes.remeasured.len(),
+                crate::analysis::ANALYSIS_VERSION
+            );
+        }
+        campaign::report::write_report_with(&store, &name, &out, &notes)?
+    };
     println!(
         "report of campaign {name}: {} files in {}",
         files.len(),
@@ -934,8 +981,8 @@ fn redo(a: RedoArgs) -> anyhow::Result<()> {
 
 fn status(a: StatusArgs) -> anyhow::Result<()> {
     let ledger = ledger_of(&a.target)?;
-    let s = Store::open_read_only(&ledger)?
-        .ok_or_else(|| campaign::store::StoreError::Missing(ledger.clone()))?;
+    // Read-only, and an older schema is read as it is (not migrated).
+    let s = Store::open_for_reading(&ledger)?;
     // Slurm tasks may have written manifests: merge them first (one writer: this host).
     let mut notes = Vec::new();
     let s = if s.slurm_open_tasks()? > 0 {

@@ -139,6 +139,47 @@ impl Store {
         Ok(rows)
     }
 
+    /// The analysis version recorded with each finished job of `campaign` (planning
+    /// order): [`crate::analysis::ANALYSIS_VERSION_UNRECORDED`] where none was recorded.
+    pub fn analysis_versions(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
+        let mut q = self
+            .conn
+            .prepare(
+                "SELECT j.id, j.analysis_version FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
+                 WHERE c.campaign = ?1 AND c.active = 1 AND j.state = 'done' ORDER BY j.seq",
+            )
+            .map_err(self.sql())?;
+        let rows = q
+            .query_map([campaign], |r| {
+                Ok((r.get::<_, String>(0)?, r.get::<_, Option<String>>(1)?))
+            })
+            .map_err(self.sql())?
+            .collect::<Result<Vec<_>, _>>()
+            .map_err(self.sql())?;
+        Ok(rows
+            .into_iter()
+            .map(|(id, v)| {
+                (
+                    id,
+                    v.unwrap_or_else(|| crate::analysis::ANALYSIS_VERSION_UNRECORDED.to_string()),
+                )
+            })
+            .collect())
+    }
+
+    /// Replace the observables of the finished job `job_id` by `observables` measured again
+    /// from its final checkpoint by this program's analysis (reanalysis: nothing else of
+    /// the job changes).
+    pub fn rerecord_observables(
+        &mut self,
+        job_id: &str,
+        observables: &[(String, f64)],
+    ) -> Result<(), StoreError> {
+        let w = self.write_tx()?;
+        record_observables(&w.tx, job_id, observables).map_err(w.e())?;
+        w.commit()
+    }
+
     /// Expire the leases of running jobs whose worker is a process of `host` that no longer
     /// exists (`alive(pid)` false): a run killed a moment ago holds leases that would
     /// otherwise block its jobs until they expire, and a run restarted within that time
@@ -417,12 +458,17 @@ pub(super) fn fence(
     Ok(n == 1)
 }
 
-/// Replace the recorded observables of `job_id` (NaN stored as NULL).
+/// Replace the recorded observables of `job_id` (NaN stored as NULL), stamped with this
+/// program's [`crate::analysis::ANALYSIS_VERSION`].
 pub(in crate::campaign) fn record_observables(
     tx: &Connection,
     job_id: &str,
     observables: &[(String, f64)],
 ) -> rusqlite::Result<()> {
+    tx.execute(
+        "UPDATE jobs SET analysis_version = ?2 WHERE id = ?1",
+        params![job_id, crate::analysis::ANALYSIS_VERSION],
+    )?;
     tx.execute("DELETE FROM job_observables WHERE job_id = ?1", [job_id])?;
     for (name, v) in observables {
         tx.execute(

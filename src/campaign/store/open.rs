@@ -36,6 +36,11 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
         "0005_variants.sql",
         include_str!("../../../schema/0005_variants.sql"),
     ),
+    (
+        6,
+        "0006_analysis_version.sql",
+        include_str!("../../../schema/0006_analysis_version.sql"),
+    ),
 ];
 
 /// The schema version this program writes: the last migration's, so a new migration cannot
@@ -166,6 +171,41 @@ impl Store {
             return Err(StoreError::Missing(path.to_path_buf()));
         }
         Self::open(path)
+    }
+
+    /// Open read-only for reading results (`campaign report` of another model's ledger):
+    /// like [`Store::open_read_only`] but a ledger at an older schema is read as it is,
+    /// never migrated (from schema 5 on, whose tables the report reads; the columns
+    /// added since are not read by it).
+    pub fn open_for_reading(path: &Path) -> Result<Store, StoreError> {
+        if !path.exists() {
+            return Err(StoreError::Missing(path.to_path_buf()));
+        }
+        let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY)
+            .map_err(sql_error(path))?;
+        conn.busy_timeout(BUSY_TIMEOUT).map_err(sql_error(path))?;
+        not_empty(path)?;
+        let store = Store {
+            conn,
+            path: path.to_path_buf(),
+        };
+        store.check_integrity()?;
+        let v = Self::user_version(&store.conn, path)?;
+        if v > SCHEMA_VERSION {
+            return Err(StoreError::TooNew {
+                path: path.to_path_buf(),
+                found: v,
+                known: SCHEMA_VERSION,
+            });
+        }
+        if v < 5 {
+            return Err(StoreError::NeedsMigration {
+                path: path.to_path_buf(),
+                found: v,
+                known: SCHEMA_VERSION,
+            });
+        }
+        Ok(store)
     }
 
     /// Open read-only for inspection (dry runs): None when there is no ledger yet.

@@ -178,6 +178,31 @@ impl Store {
         })
     }
 
+    /// The model versions of the active jobs of `campaign` (from their canonical
+    /// parameters), sorted.
+    pub fn model_versions(&self, campaign: &str) -> Result<Vec<String>, StoreError> {
+        let e = self.sql();
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT j.canonical FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
+                 WHERE c.campaign = ?1 AND c.active = 1",
+            )
+            .map_err(e)?;
+        let versions: BTreeSet<String> = stmt
+            .query_map([campaign], |r| r.get::<_, String>(0))
+            .map_err(e)?
+            .filter_map(|c| {
+                let c = c.ok()?;
+                let line = c
+                    .lines()
+                    .find_map(|l| l.strip_prefix("model_version=str:"))?;
+                serde_json::from_str::<String>(line).ok()
+            })
+            .collect();
+        Ok(versions.into_iter().collect())
+    }
+
     /// Plan `spec`: add new jobs, keep existing ones (finished ones untouched), make the
     /// campaign's job list exactly this plan's. Idempotent.
     pub fn plan(&mut self, spec: &CampaignSpec) -> Result<PlanReport, StoreError> {
