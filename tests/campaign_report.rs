@@ -462,3 +462,99 @@ fn report_remeasures_only_jobs_of_another_analysis_version_and_reads_other_model
         String::from_utf8_lossy(&out.stderr)
     );
 }
+
+/// `campaign compare A B` on two small ledgers: the grid points both have, and for each
+/// observable the Welch difference of the values the two reports list per job.
+#[test]
+fn compare_gives_the_welch_difference_of_the_reports_values_at_shared_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let toml = |name: &'static str, densities: &'static str, speed: &'static str| {
+        PhysicsCampaign {
+            name,
+            densities,
+            relax_time_us: "0.002",
+            compress_speed: Some(speed),
+            every_steps: 2000,
+            wants: r#"["sigma_b"]"#,
+        }
+        .toml()
+        .replace("realizations = 1", "realizations = 2")
+    };
+    std::fs::write(d.join("a.toml"), toml("ca", "[50, 100]", "3.0")).unwrap();
+    std::fs::write(d.join("b.toml"), toml("cb", "[50]", "4.0")).unwrap();
+    for f in ["a.toml", "b.toml"] {
+        turfsim_physics(d, &["campaign", "plan", f]);
+        turfsim_physics(d, &["campaign", "run", f, "--workers", "2"]);
+    }
+    turfsim_physics(d, &["campaign", "report", "a.toml", "--out", "ra"]);
+    turfsim_physics(d, &["campaign", "report", "b.toml", "--out", "rb"]);
+    let (la, lb) = ("runs/ca/ledger.sqlite", "runs/cb/ledger.sqlite");
+    let out = turfsim_physics(d, &["campaign", "compare", la, lb, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["a"]["campaign"], "ca");
+    assert_eq!(v["b"]["jobs"], 2);
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 1, "only rho_S = 50 is in both: {out}");
+    assert_eq!(points[0]["rho_s_per_um2"], 50.0);
+    // The per-job values of the two reports, at that point.
+    let column = |report: &str, name: &str| -> Vec<f64> {
+        let csv = std::fs::read_to_string(d.join(report).join("compression_jobs.csv")).unwrap();
+        let mut lines = csv.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (c, r) = (
+            head.iter().position(|h| *h == name).unwrap(),
+            head.iter().position(|h| *h == "rho_s_per_um2").unwrap(),
+        );
+        lines
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|cells| cells[r] == "50")
+            .map(|cells| cells[c].parse::<f64>().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let mut compared = 0;
+    for (obs, col) in [
+        ("E", "E_MPa"),
+        ("E_steepest_window", "E_steepest_window_MPa"),
+        ("first_peak", "peak_stress_MPa"),
+        ("load_drop", "load_drop"),
+        ("lambda", "lambda_mean_um"),
+    ] {
+        let d = points[0]["differences"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["observable"] == obs)
+            .unwrap();
+        let (a, b) = (column("ra", col), column("rb", col));
+        let w = turfsim::analysis::ensemble::welch_interval(&b, &a);
+        let num = |k: &str| d[k].as_f64().unwrap_or(f64::NAN);
+        let n = |x: &[f64]| x.iter().filter(|v| v.is_finite()).count();
+        assert_eq!(d["n_a"].as_u64().unwrap() as usize, n(&a), "{obs}");
+        assert_eq!(d["n_b"].as_u64().unwrap() as usize, n(&b), "{obs}");
+        // The CSVs print 7 significant digits.
+        for (got, want) in [
+            (num("difference"), w.mean),
+            (num("lo"), w.lo),
+            (num("hi"), w.hi),
+        ] {
+            if want.is_nan() {
+                assert!(got.is_nan(), "{obs}: {got}");
+            } else {
+                assert!(
+                    (got - want).abs() <= 1e-5 * want.abs().max(1e-3),
+                    "{obs}: {got} {want}"
+                );
+            }
+        }
+        compared += w.lo.is_finite() as usize;
+    }
+    assert!(
+        compared >= 3,
+        "too few observables with an interval to compare"
+    );
+    // The text output: one table for the shared point.
+    let md = turfsim_physics(d, &["campaign", "compare", la, lb]);
+    assert!(md.contains("#### rho_S = 50 /um^2"), "{md}");
+    assert!(!md.contains("rho_S = 100"), "{md}");
+}

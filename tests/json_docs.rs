@@ -533,6 +533,16 @@ fn docs_json_md_documents_every_json_output() {
                 "--threads",
                 "1",
             ],
+            "turfsim campaign compare --json" => &[
+                "campaign",
+                "compare",
+                "ledger/ledger.sqlite",
+                "ledger/ledger.sqlite",
+                "--campaign-a",
+                "e",
+                "--campaign-b",
+                "e",
+            ],
             "turfsim campaign plan --json" => {
                 check(cmd, &plan, doc);
                 checked.insert(cmd.clone());

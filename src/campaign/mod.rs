@@ -17,6 +17,7 @@
 //! relative to the ledger's folder, so the folder can be moved as a whole.
 
 pub mod ckpt;
+pub mod compare;
 pub mod ensemble;
 pub mod fake;
 pub mod identity;

@@ -31,6 +31,9 @@ pub enum CampaignCmd {
     Status(StatusArgs),
     /// Tables, fits and figures of the finished jobs, into results/<campaign>/.
     Report(ReportArgs),
+    /// Differences of every compression observable between two campaigns (or ledgers) at
+    /// each grid point they share, with 95 % Welch intervals (read only).
+    Compare(CompareArgs),
     /// Submit the runnable jobs to a cluster scheduler as a job array (docs/slurm.md).
     Submit(SubmitArgs),
     /// Merge what Slurm array tasks wrote, and what Slurm says of them, into the ledger.
@@ -134,6 +137,24 @@ pub struct ReportArgs {
     /// Output folder (default results/<campaign name>).
     #[arg(long)]
     pub out: Option<PathBuf>,
+}
+
+/// Options of `campaign compare`.
+#[derive(Debug, Args)]
+pub struct CompareArgs {
+    /// Ledger A (the reference).
+    pub a: PathBuf,
+    /// Ledger B (may be A's file, with another --campaign-b).
+    pub b: PathBuf,
+    /// Campaign of A (needed when A's ledger holds several).
+    #[arg(long)]
+    pub campaign_a: Option<String>,
+    /// Campaign of B (needed when B's ledger holds several).
+    #[arg(long)]
+    pub campaign_b: Option<String>,
+    /// Print one JSON object.
+    #[arg(long)]
+    pub json: bool,
 }
 
 /// Which ledger.
@@ -328,6 +349,7 @@ pub fn run(cmd: CampaignCmd) -> anyhow::Result<()> {
         CampaignCmd::Resume(a) => run_jobs(a, true),
         CampaignCmd::Status(a) => status(a),
         CampaignCmd::Report(a) => report(a),
+        CampaignCmd::Compare(a) => compare(a),
         CampaignCmd::Submit(a) => submit(a),
         CampaignCmd::Collect(a) => collect(a),
         CampaignCmd::Task(a) => task(a),
@@ -564,6 +586,32 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
         out.display()
     );
     println!("{}", out.join("report.md").display());
+    Ok(())
+}
+
+fn compare(a: CompareArgs) -> anyhow::Result<()> {
+    let open = |path: &PathBuf, name: &Option<String>| -> anyhow::Result<(Store, String)> {
+        // Read only, whatever the model or schema (from 5 on) of the ledger.
+        let store = Store::open_for_reading(path)?;
+        let name = match name {
+            Some(n) => {
+                if !store.campaign_names()?.contains(n) {
+                    bail!("{}: no campaign {n} in this ledger", path.display());
+                }
+                n.clone()
+            }
+            None => campaign_name(&store, None)?,
+        };
+        Ok((store, name))
+    };
+    let (sa, ca) = open(&a.a, &a.campaign_a)?;
+    let (sb, cb) = open(&a.b, &a.campaign_b)?;
+    let c = campaign::compare::compare(&sa, &ca, &sb, &cb)?;
+    if a.json {
+        println!("{}", serde_json::to_string(&c)?);
+    } else {
+        print!("{}", c.markdown());
+    }
     Ok(())
 }
 
