@@ -128,7 +128,7 @@ pub const WANTS: &[(&str, Option<f64>, &str)] = &[
     (
         "modulus",
         Some(0.05),
-        "initial modulus E (first linear part)",
+        "initial modulus E (slope over strain 0.0025..0.0125)",
     ),
     ("sigma_b", Some(0.1), "post-buckling stress at strain 0.1"),
     (
