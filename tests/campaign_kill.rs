@@ -423,8 +423,9 @@ fn a_campaign_file_edited_after_plan_is_refused_until_planned_again() {
 }
 
 /// A ledger planned by a binary of another model (model 4's ledgers after the move to
-/// model 5, docs/determinism.md) is refused with that reason, not as an edited file; planning
-/// again plans this model's jobs.
+/// model 5, docs/determinism.md) is refused with that reason, not as an edited file, by
+/// status and run, and reported read-only with its model named; planning again plans this
+/// model's jobs.
 #[test]
 fn a_ledger_planned_under_another_model_is_refused_with_that_reason() {
     let dir = tempfile::tempdir().unwrap();
@@ -453,7 +454,21 @@ fn a_ledger_planned_under_another_model_is_refused_with_that_reason() {
                 .unwrap();
         }
     }
-    for sub in ["status", "run", "report"] {
+    // Reporting it is allowed since issue 27, read-only and labelled with its model.
+    let out_dir = dir.path().join("report");
+    let out = cmd(&["report", "--out", out_dir.to_str().unwrap()]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "report: {err}");
+    assert!(
+        err.contains("turfsim-model/0") && err.contains("read-only"),
+        "report: {err}"
+    );
+    let md = std::fs::read_to_string(out_dir.join("report.md")).unwrap();
+    assert!(
+        md.contains("model version of the ledger's jobs: turfsim-model/0"),
+        "{md}"
+    );
+    for sub in ["status", "run"] {
         let out = cmd(&[sub]);
         let err = String::from_utf8_lossy(&out.stderr);
         assert!(!out.status.success(), "{sub} accepted another model's plan");
