@@ -78,6 +78,17 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     figures_carry_units_and_the_papers_values(&a);
     every_csv_row_has_its_headers_columns(&a);
     e_of_the_mean_curve_is_the_mean_of_per_job_e(&a);
+    // Fig. 9a per cone angle: its table row and its fits.csv rows.
+    let md = String::from_utf8(a["report.md"].clone()).unwrap();
+    assert!(md.contains("### Fig. 9a tested"), "{md}");
+    assert!(md.contains("\n| pi/3 | 2 | "), "{md}");
+    let fits = String::from_utf8(a["fits.csv"].clone()).unwrap();
+    for row in [
+        "\"sigma_b (MPa) = a + b l, alpha = pi/3\"",
+        "\"ln sigma_b (MPa) = ln c + p ln l, alpha = pi/3\"",
+    ] {
+        assert!(fits.contains(row), "{fits}");
+    }
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();

@@ -55,9 +55,47 @@ pub fn fit_line(x: &[f64], y: &[f64]) -> Option<LineFit> {
     })
 }
 
+/// Groups of (x, y) points mapped to (ln x, ln y) for a power law y = c x^p fitted as the
+/// line ln y = ln c + p ln x; points with x <= 0 or y <= 0 (no logarithm) are dropped.
+pub fn log_log(groups: &[Vec<(f64, f64)>]) -> Vec<Vec<(f64, f64)>> {
+    groups
+        .iter()
+        .map(|g| {
+            g.iter()
+                .filter(|(x, y)| *x > 0.0 && *y > 0.0)
+                .map(|(x, y)| (crate::detmath::ln(*x), crate::detmath::ln(*y)))
+                .collect()
+        })
+        .collect()
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_power_law_is_a_line_in_log_log() {
+        // y = 2 x^1.4 at x = 1..5 (3 points each, a multiplicative spread): the log-log
+        // slope is the exponent; a point without a logarithm is dropped.
+        let mut groups: Vec<Vec<(f64, f64)>> = (1..=5)
+            .map(|i| {
+                let x = i as f64;
+                [0.95, 1.0, 1.05]
+                    .iter()
+                    .map(|f| (x, f * 2.0 * crate::detmath::pow(x, 1.4)))
+                    .collect()
+            })
+            .collect();
+        groups[0].push((0.0, 1.0));
+        let lg = log_log(&groups);
+        assert_eq!(lg[0].len(), 3);
+        let (x, y): (Vec<f64>, Vec<f64>) = lg.iter().flatten().copied().unzip();
+        let f = fit_line(&x, &y).unwrap();
+        assert!((f.b - 1.4).abs() < 1e-9, "{f:?}");
+        // The same spread at every x: the intercept is ln 2 + the mean of ln f.
+        let lf = (crate::detmath::ln(0.95) + crate::detmath::ln(1.05)) / 3.0;
+        assert!((f.a - crate::detmath::ln(2.0) - lf).abs() < 1e-9, "{f:?}");
+    }
 
     #[test]
     fn exact_line_is_recovered_with_zero_errors() {

@@ -255,6 +255,7 @@ pub(super) fn write_compression(
     ensemble_curves(md, files, &points, campaign_hash, alpha);
     paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
+    fig9a(md, fcsv, &points, campaign_hash, alpha);
     figures(files, &points, alpha);
     paper_range_figures(files, &points, &rows);
 }
@@ -723,6 +724,129 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
                     num(paper.1, 2)
                 );
             }
+        }
+    }
+}
+
+/// One fit's row in `fits.csv` (the columns of the compression fits).
+fn fit_csv_row(fcsv: &mut String, name: &str, fi: &crate::analysis::ensemble::FitInterval) {
+    let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
+    let _ = writeln!(
+        fcsv,
+        "\"{name}\",{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},NaN,NaN,{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+        fi.fit.a,
+        a.std,
+        fi.fit.b,
+        b.std,
+        fi.fit.r2,
+        fi.fit.n,
+        a.lo,
+        a.hi,
+        b.lo,
+        b.hi,
+        ka.name(),
+        kb.name(),
+        fi.a.lo,
+        fi.a.hi,
+        fi.b.lo,
+        fi.b.hi,
+        fi.a_ls.lo,
+        fi.a_ls.hi,
+        fi.b_ls.lo,
+        fi.b_ls.hi
+    );
+}
+
+/// Fig. 9a tested: sigma_b against l per cone angle (and over all angles), the paper's
+/// straight line and a power law sigma_b = c l^p (fitted as a line in log-log), each
+/// coefficient with the wider of its bootstrap and least-squares intervals.
+fn fig9a(
+    md: &mut String,
+    fcsv: &mut String,
+    points: &[Point],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let _ = writeln!(
+        md,
+        "\n### Fig. 9a tested: sigma_b against l per cone angle\n\nsigma_b (MPa) = a + b l (l in 1/um^2) and sigma_b = c l^p (fitted as ln sigma_b = ln c + p ln l), per cone angle over its grid points (densities) and over all of them. Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]. The paper reads the dependence of sigma_b on l as \"practically the same as dependence on seed density\": if sigma_b were a function of l alone, the angles' lines would coincide, so the exponents and slopes of different angles agree within their intervals and the all-angle fit is as good as each angle's (compare the R^2). p above 1 is superlinear.\n"
+    );
+    table_head(
+        md,
+        "| cone angle | grid points | b (MPa um^2) | R^2 (line) | p | R^2 (log-log) | p > 1 |",
+    );
+    let mut alphas: Vec<f64> = Vec::new();
+    for p in points {
+        if !alphas.contains(&p.alpha_deg) {
+            alphas.push(p.alpha_deg);
+        }
+    }
+    let mut sets: Vec<(String, Vec<&Point>)> = alphas
+        .iter()
+        .map(|a| {
+            (
+                alpha(*a),
+                points.iter().filter(|p| p.alpha_deg == *a).collect(),
+            )
+        })
+        .collect();
+    if alphas.len() > 1 {
+        sets.push(("all".into(), points.iter().collect()));
+    }
+    for (label, pts) in sets {
+        let groups: Vec<Vec<(f64, f64)>> = pts
+            .iter()
+            .map(|p| {
+                p.jobs
+                    .iter()
+                    .map(|(j, m)| (l_of(j), m.response.sigma_b_mpa))
+                    .collect()
+            })
+            .collect();
+        let seed = |what: &str| seed_for(campaign_hash, &format!("fig9a {what} {label}"));
+        let line = fit_interval(&groups, seed("line"));
+        let power = fit_interval(&crate::analysis::fit::log_log(&groups), seed("power"));
+        let cell = |f: &Option<crate::analysis::ensemble::FitInterval>, d: usize| {
+            f.as_ref()
+                .map_or("-".to_string(), |fi| fi.b_reported().0.fmt(d))
+        };
+        let r2 = |f: &Option<crate::analysis::ensemble::FitInterval>| {
+            f.as_ref().map_or("-".to_string(), |fi| num(fi.fit.r2, 3))
+        };
+        let superlinear = power.as_ref().map_or("-", |fi| {
+            let (b, _) = fi.b_reported();
+            if b.lo > 1.0 {
+                "yes (interval above 1)"
+            } else if b.hi < 1.0 {
+                "no: sublinear (interval below 1)"
+            } else if b.lo.is_nan() {
+                "-"
+            } else {
+                "not resolved"
+            }
+        });
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {} | {} | {} | {} | {superlinear} |",
+            pts.len(),
+            cell(&line, 5),
+            r2(&line),
+            cell(&power, 3),
+            r2(&power)
+        );
+        if let Some(fi) = &line {
+            fit_csv_row(
+                fcsv,
+                &format!("sigma_b (MPa) = a + b l, alpha = {label}"),
+                fi,
+            );
+        }
+        if let Some(fi) = &power {
+            fit_csv_row(
+                fcsv,
+                &format!("ln sigma_b (MPa) = ln c + p ln l, alpha = {label}"),
+                fi,
+            );
         }
     }
 }
