@@ -76,6 +76,19 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         assert!(a.contains_key(f), "missing {f}");
     }
     figures_carry_units_and_the_papers_values(&a);
+    every_csv_row_has_its_headers_columns(&a);
+    e_of_the_mean_curve_is_the_mean_of_per_job_e(&a);
+    // Fig. 9a per cone angle: its table row and its fits.csv rows.
+    let md = String::from_utf8(a["report.md"].clone()).unwrap();
+    assert!(md.contains("### Fig. 9a tested"), "{md}");
+    assert!(md.contains("\n| pi/3 | 2 | "), "{md}");
+    let fits = String::from_utf8(a["fits.csv"].clone()).unwrap();
+    for row in [
+        "\"sigma_b (MPa) = a + b l, alpha = pi/3\"",
+        "\"ln sigma_b (MPa) = ln c + p ln l, alpha = pi/3\"",
+    ] {
+        assert!(fits.contains(row), "{fits}");
+    }
     // Every job id of the ledger is in the header.
     let db = dir.path().join("runs/tiny/ledger.sqlite");
     let store = turfsim::campaign::Store::open_existing(&db).unwrap();
@@ -126,6 +139,61 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         }
     }
     assert_eq!(compared, 2 * 4, "two jobs, four observables each");
+}
+
+/// The report's "E of the ensemble-mean curve" table: E of the mean curve (a slope of the
+/// averaged curves) equals the mean of per-job E (an average of slopes) at every point, and
+/// `ensemble_curves.csv` has its columns with units.
+fn e_of_the_mean_curve_is_the_mean_of_per_job_e(files: &BTreeMap<String, Vec<u8>>) {
+    let md = String::from_utf8(files["report.md"].clone()).unwrap();
+    let section = md
+        .split("### E of the ensemble-mean curve")
+        .nth(1)
+        .expect("the section")
+        .split("\n### ")
+        .next()
+        .unwrap();
+    let mut rows = 0;
+    for line in section.lines().filter(|l| l.starts_with("| rho_S")) {
+        let cells: Vec<&str> = line.split(" | ").collect();
+        let lead = |c: &str| c.split_whitespace().next().unwrap().to_string();
+        let (of_mean, per_job) = (lead(cells[1]), lead(cells[2]));
+        // Both printed with 2 decimals ("-" where no E is defined).
+        assert_eq!(of_mean, per_job, "{line}");
+        rows += 1;
+    }
+    assert_eq!(rows, 2, "{section}");
+    let csv = String::from_utf8(files["ensemble_curves.csv"].clone()).unwrap();
+    assert!(csv.starts_with(
+        "rho_s_per_um2,alpha_deg,strain,stress_mean_MPa,stress_lo95_MPa,stress_hi95_MPa,n,stress_per_l_mean_MPa_um2,"
+    ));
+    assert!(csv.lines().count() > 10, "{csv}");
+}
+
+/// The cells of one CSV line (a quoted cell may hold commas).
+fn csv_cells(line: &str) -> usize {
+    let (mut n, mut quoted) = (1, false);
+    for c in line.chars() {
+        match c {
+            '"' => quoted = !quoted,
+            ',' if !quoted => n += 1,
+            _ => {}
+        }
+    }
+    n
+}
+
+/// Every row of every CSV of a report has as many cells as its header (rows of different
+/// kinds share `fits.csv`).
+fn every_csv_row_has_its_headers_columns(files: &BTreeMap<String, Vec<u8>>) {
+    for (name, bytes) in files.iter().filter(|(n, _)| n.ends_with(".csv")) {
+        let text = String::from_utf8(bytes.clone()).unwrap();
+        let mut lines = text.lines();
+        let head = csv_cells(lines.next().unwrap());
+        for (i, line) in lines.enumerate() {
+            assert_eq!(csv_cells(line), head, "{name} line {}: {line}", i + 2);
+        }
+    }
 }
 
 /// A campaign with `[[variant]]` tables, real physics: the main tables are the reference's,
@@ -269,4 +337,235 @@ fn figures_carry_units_and_the_papers_values(files: &BTreeMap<String, Vec<u8>>) 
         let svg = text(f);
         assert!(svg.contains(label) && svg.contains("<polygon"), "{f}");
     }
+}
+
+/// The recorded sigma_b observable of job `id`.
+fn sigma_b_of(conn: &rusqlite::Connection, id: &str) -> Option<f64> {
+    conn.query_row(
+        "SELECT value FROM job_observables WHERE job_id = ?1 AND name = 'sigma_b'",
+        [id],
+        |r| r.get(0),
+    )
+    .unwrap()
+}
+
+/// Reanalysis without re-running (issue 27): `campaign report` re-measures the recorded
+/// observables of a job recorded under another analysis version from its final checkpoint
+/// and leaves a job recorded under this version alone; a ledger of another model is reported
+/// read-only, labelled with its model, never migrated, and running it stays refused.
+#[test]
+fn report_remeasures_only_jobs_of_another_analysis_version_and_reads_other_models() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    std::fs::write(d.join("tiny.toml"), campaign()).unwrap();
+    turfsim_physics(d, &["campaign", "plan", "tiny.toml"]);
+    turfsim_physics(d, &["campaign", "run", "tiny.toml", "--workers", "2"]);
+    let db = d.join("runs/tiny/ledger.sqlite");
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let versions = |c: &rusqlite::Connection| -> Vec<(String, Option<String>)> {
+        let mut q = c
+            .prepare("SELECT id, analysis_version FROM jobs ORDER BY seq")
+            .unwrap();
+        q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    };
+    let v = versions(&conn);
+    assert_eq!(v.len(), 2);
+    let current = turfsim::analysis::ANALYSIS_VERSION;
+    assert!(
+        v.iter().all(|(_, x)| x.as_deref() == Some(current)),
+        "{v:?}"
+    );
+    // Job a: recorded before analysis versions (NULL), with a value no analysis gives;
+    // job b: this version, with another such value.
+    let (a, b) = (v[0].0.clone(), v[1].0.clone());
+    let set = |id: &str, value: f64| {
+        conn.execute(
+            "UPDATE job_observables SET value = ?2 WHERE job_id = ?1 AND name = 'sigma_b'",
+            rusqlite::params![id, value],
+        )
+        .unwrap()
+    };
+    assert_eq!(set(&a, 12345.0), 1);
+    assert_eq!(set(&b, 777.0), 1);
+    conn.execute(
+        "UPDATE jobs SET analysis_version = NULL WHERE id = ?1",
+        [&a],
+    )
+    .unwrap();
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r1"]);
+    let md = std::fs::read_to_string(d.join("r1/report.md")).unwrap();
+    assert!(
+        md.contains(&format!("- analysis version: {current}")),
+        "{md}"
+    );
+    assert!(
+        md.contains("the recorded observables of 1 job(s) (recorded under turfsim-analysis/1) were re-measured"),
+        "{md}"
+    );
+    let sigma_b = |id: &str| sigma_b_of(&conn, id);
+    // a: re-measured, the report's own number for it; b: untouched.
+    let csv = std::fs::read_to_string(d.join("r1/compression_jobs.csv")).unwrap();
+    let head: Vec<&str> = csv.lines().next().unwrap().split(',').collect();
+    let col = head.iter().position(|h| *h == "sigma_b_MPa").unwrap();
+    let reported: f64 = csv
+        .lines()
+        .find(|l| l.starts_with(&a))
+        .unwrap()
+        .split(',')
+        .nth(col)
+        .unwrap()
+        .parse()
+        .unwrap();
+    let got = sigma_b(&a).unwrap();
+    assert!(
+        (got - reported).abs() <= 1e-6 * reported.abs(),
+        "{got} {reported}"
+    );
+    assert_eq!(sigma_b(&b), Some(777.0));
+    assert!(
+        versions(&conn)
+            .iter()
+            .all(|(_, x)| x.as_deref() == Some(current))
+    );
+    // Reported again: nothing to re-measure, the header says nothing about it.
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r2"]);
+    let md2 = std::fs::read_to_string(d.join("r2/report.md")).unwrap();
+    assert!(!md2.contains("- reanalysis:"), "{md2}");
+    assert_eq!(sigma_b(&b), Some(777.0));
+
+    // A ledger of another model at the previous schema (the model-4 paper grid's case).
+    conn.execute(
+        "UPDATE jobs SET canonical = replace(canonical, ?1, 'turfsim-model/4')",
+        [turfsim::campaign::identity::MODEL_VERSION],
+    )
+    .unwrap();
+    conn.execute_batch("ALTER TABLE jobs DROP COLUMN analysis_version; PRAGMA user_version = 5;")
+        .unwrap();
+    drop(conn);
+    turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r3"]);
+    let md3 = std::fs::read_to_string(d.join("r3/report.md")).unwrap();
+    assert!(
+        md3.contains("- **model version of the ledger's jobs: turfsim-model/4**"),
+        "{md3}"
+    );
+    assert!(md3.contains("(turfsim-model/4, turfsim-analysis/"), "{md3}");
+    // Read only: not migrated, nothing recorded.
+    let conn = rusqlite::Connection::open(&db).unwrap();
+    let v: u32 = conn
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    assert_eq!(v, 5);
+    assert_eq!(sigma_b_of(&conn, &b), Some(777.0));
+    drop(conn);
+    let out = std::process::Command::new(env!("CARGO_BIN_EXE_turfsim"))
+        .current_dir(d)
+        .args(["campaign", "run", "tiny.toml"])
+        .env_remove("TURFSIM_EXECUTOR")
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    assert!(
+        String::from_utf8_lossy(&out.stderr).contains("turfsim-model/4"),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+}
+
+/// `campaign compare A B` on two small ledgers: the grid points both have, and for each
+/// observable the Welch difference of the values the two reports list per job.
+#[test]
+fn compare_gives_the_welch_difference_of_the_reports_values_at_shared_points() {
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let toml = |name: &'static str, densities: &'static str, speed: &'static str| {
+        PhysicsCampaign {
+            name,
+            densities,
+            relax_time_us: "0.002",
+            compress_speed: Some(speed),
+            every_steps: 2000,
+            wants: r#"["sigma_b"]"#,
+        }
+        .toml()
+        .replace("realizations = 1", "realizations = 2")
+    };
+    std::fs::write(d.join("a.toml"), toml("ca", "[50, 100]", "3.0")).unwrap();
+    std::fs::write(d.join("b.toml"), toml("cb", "[50]", "4.0")).unwrap();
+    for f in ["a.toml", "b.toml"] {
+        turfsim_physics(d, &["campaign", "plan", f]);
+        turfsim_physics(d, &["campaign", "run", f, "--workers", "2"]);
+    }
+    turfsim_physics(d, &["campaign", "report", "a.toml", "--out", "ra"]);
+    turfsim_physics(d, &["campaign", "report", "b.toml", "--out", "rb"]);
+    let (la, lb) = ("runs/ca/ledger.sqlite", "runs/cb/ledger.sqlite");
+    let out = turfsim_physics(d, &["campaign", "compare", la, lb, "--json"]);
+    let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+    assert_eq!(v["a"]["campaign"], "ca");
+    assert_eq!(v["b"]["jobs"], 2);
+    let points = v["points"].as_array().unwrap();
+    assert_eq!(points.len(), 1, "only rho_S = 50 is in both: {out}");
+    assert_eq!(points[0]["rho_s_per_um2"], 50.0);
+    // The per-job values of the two reports, at that point.
+    let column = |report: &str, name: &str| -> Vec<f64> {
+        let csv = std::fs::read_to_string(d.join(report).join("compression_jobs.csv")).unwrap();
+        let mut lines = csv.lines();
+        let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+        let (c, r) = (
+            head.iter().position(|h| *h == name).unwrap(),
+            head.iter().position(|h| *h == "rho_s_per_um2").unwrap(),
+        );
+        lines
+            .map(|l| l.split(',').collect::<Vec<_>>())
+            .filter(|cells| cells[r] == "50")
+            .map(|cells| cells[c].parse::<f64>().unwrap_or(f64::NAN))
+            .collect()
+    };
+    let mut compared = 0;
+    for (obs, col) in [
+        ("E", "E_MPa"),
+        ("E_steepest_window", "E_steepest_window_MPa"),
+        ("first_peak", "peak_stress_MPa"),
+        ("load_drop", "load_drop"),
+        ("lambda", "lambda_mean_um"),
+    ] {
+        let d = points[0]["differences"]
+            .as_array()
+            .unwrap()
+            .iter()
+            .find(|x| x["observable"] == obs)
+            .unwrap();
+        let (a, b) = (column("ra", col), column("rb", col));
+        let w = turfsim::analysis::ensemble::welch_interval(&b, &a);
+        let num = |k: &str| d[k].as_f64().unwrap_or(f64::NAN);
+        let n = |x: &[f64]| x.iter().filter(|v| v.is_finite()).count();
+        assert_eq!(d["n_a"].as_u64().unwrap() as usize, n(&a), "{obs}");
+        assert_eq!(d["n_b"].as_u64().unwrap() as usize, n(&b), "{obs}");
+        // The CSVs print 7 significant digits.
+        for (got, want) in [
+            (num("difference"), w.mean),
+            (num("lo"), w.lo),
+            (num("hi"), w.hi),
+        ] {
+            if want.is_nan() {
+                assert!(got.is_nan(), "{obs}: {got}");
+            } else {
+                assert!(
+                    (got - want).abs() <= 1e-5 * want.abs().max(1e-3),
+                    "{obs}: {got} {want}"
+                );
+            }
+        }
+        compared += w.lo.is_finite() as usize;
+    }
+    assert!(
+        compared >= 3,
+        "too few observables with an interval to compare"
+    );
+    // The text output: one table for the shared point.
+    let md = turfsim_physics(d, &["campaign", "compare", la, lb]);
+    assert!(md.contains("#### rho_S = 50 /um^2"), "{md}");
+    assert!(!md.contains("rho_S = 100"), "{md}");
 }

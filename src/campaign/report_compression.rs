@@ -1,7 +1,8 @@
 //! The compression part of `campaign report`: per-job measurements with their failures,
 //! ensembles per grid point (mean, standard deviation and a 95 % Student-t interval of the
 //! mean of every quantity), the comparison with the paper (Table 2, sigma_b / E, eq. (19), the
-//! Fig. 10 ordering, Fig. 14 alignment), fits with bootstrap intervals, and the figures
+//! Fig. 10 ordering, Fig. 14 alignment), fits with intervals (the wider of bootstrap and
+//! least squares), and the figures
 //! (ensemble stress-strain bands, also normalised by l as in Fig. 10; sigma_b against l
 //! with error bars as in Fig. 9a).
 //!
@@ -15,8 +16,12 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::report_common::{JobResult, PAPER_EQ19, table_head};
-use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval, welch_interval};
-use crate::analysis::measure::{Measurements, SIGMA_B_STRAIN, stress_curve};
+use crate::analysis::ensemble::{
+    Interval, fit_interval, mean_curve_interval, seed_for, t_interval, welch_interval,
+};
+use crate::analysis::measure::{
+    E_SPANS, Measurements, SIGMA_B_STRAIN, StrainWindow, grid_slope, resample, stress_curve,
+};
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
 
@@ -247,8 +252,10 @@ pub(super) fn write_compression(
     files.insert("ensembles.csv".into(), ecsv);
 
     modulus_definitions(md, &points, alpha);
+    ensemble_curves(md, files, &points, campaign_hash, alpha);
     paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
+    fig9a(md, fcsv, &points, campaign_hash, alpha);
     figures(files, &points, alpha);
     paper_range_figures(files, &points, &rows);
 }
@@ -263,14 +270,19 @@ fn per_job_table(
     let _ = writeln!(md, "\n### Measurements per job\n");
     let _ = writeln!(
         md,
-        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial tangent modulus, the steepest slope over 0.005 of strain before the first peak (MPa); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial modulus, the least-squares slope of the stress over nominal strain 0.0025..0.0125 from the first stick of a tube end (MPa; linear in the curve, so the mean of per-job E is the E of the ensemble-mean curve); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
     );
     table_head(
         md,
         "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |",
     );
-    let mut csv = String::from(
-        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+    let mut csv = format!(
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,{},E_steepest_window_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+        E_SPANS
+            .iter()
+            .map(|w| format!("E_span_{w}_MPa"))
+            .collect::<Vec<_>>()
+            .join(",")
     );
     let mut causes = Vec::new();
     for &(j, m) in comp {
@@ -301,12 +313,18 @@ fn per_job_table(
         let q = m.wavelength_quartiles_um;
         let _ = writeln!(
             csv,
-            "{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
+            "{},{},{},{},{:.6e},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
             j.id,
             j.params.seed_density_per_um2,
             j.params.cone_angle_deg,
             j.params.realization,
             r.modulus_mpa,
+            r.modulus_windows
+                .iter()
+                .map(|w| format!("{:.6e}", w.modulus_mpa))
+                .collect::<Vec<_>>()
+                .join(","),
+            r.modulus_steepest_window_mpa,
             r.modulus_fraction_mpa,
             r.modulus_fixed_window_mpa,
             r.modulus_secant_mpa,
@@ -337,33 +355,54 @@ fn per_job_table(
     files.insert("compression_jobs.csv".into(), csv);
 }
 
-/// The spread of four definitions of E across realizations (coefficient of variation per
-/// grid point): the measurement behind the choice of the reported definition.
+/// The definitions of E side by side: the reported window, its sensitivity to the span,
+/// the steepest window and the other alternatives, per grid point as mean [95 % Student-t
+/// interval] with the coefficient of variation (sd / mean) over realizations.
 fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) -> String) {
-    let _ = writeln!(md, "\n### Definitions of E and their spread\n");
+    let _ = writeln!(md, "\n### Definitions of E and their sensitivity\n");
     let _ = writeln!(
         md,
-        "Coefficient of variation (sd / mean) over realizations of five definitions of the initial modulus, on the same curves; mean in MPa in brackets. The reported E is the first. A value <= 0 counts as failed here too.\n"
+        "Each cell: mean [95 % Student-t interval of the mean] in MPa, then the coefficient of variation (sd / mean) over realizations, on the same curves. The reported E is the first row: the least-squares slope over nominal strain 0.0025..0.0125 from the first stick (linear in the curve). The span rows are that slope over other spans from the same start (no peak or impact test: a span that reaches the first peak measures its rounding). The steepest 0.005 window, the headline E until 2026-12-22, is a maximum over windows and biased upward (docs/compression.md). A value <= 0 counts as failed here too.\n"
     );
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
     let _ = writeln!(md, "| definition | {} |", header.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
-    type Get = fn(&Measurements) -> f64;
-    let defs: [(&str, Get); 5] = [
-        ("steepest 0.005 of strain before the peak (reported)", |m| {
-            m.response.modulus_mpa
-        }),
-        ("fit between 20 and 60 % of the peak", |m| {
-            m.response.modulus_fraction_mpa
-        }),
-        ("fixed window 0.0025..0.02", |m| {
-            m.response.modulus_fixed_window_mpa
-        }),
-        ("secant origin to peak", |m| m.response.modulus_secant_mpa),
-        ("0.01 of strain from 10 % of the peak", |m| {
-            m.response.modulus_threshold_mpa
-        }),
-    ];
+    type Get = Box<dyn Fn(&Measurements) -> f64>;
+    let mut defs: Vec<(String, Get)> = vec![(
+        "slope over 0.0025..0.0125 (reported E)".into(),
+        Box::new(|m: &Measurements| m.response.modulus_mpa),
+    )];
+    for (i, w) in E_SPANS.iter().enumerate() {
+        defs.push((
+            format!("slope over span {w} from 0.0025"),
+            Box::new(move |m: &Measurements| {
+                m.response
+                    .modulus_windows
+                    .get(i)
+                    .map_or(f64::NAN, |w| w.modulus_mpa)
+            }),
+        ));
+    }
+    defs.push((
+        "steepest 0.005 of strain before the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_steepest_window_mpa),
+    ));
+    defs.push((
+        "fit between 20 and 60 % of the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_fraction_mpa),
+    ));
+    defs.push((
+        "fixed window 0.0025..0.02 (samples)".into(),
+        Box::new(|m: &Measurements| m.response.modulus_fixed_window_mpa),
+    ));
+    defs.push((
+        "secant origin to peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_secant_mpa),
+    ));
+    defs.push((
+        "0.01 of strain from 10 % of the peak".into(),
+        Box::new(|m: &Measurements| m.response.modulus_threshold_mpa),
+    ));
     for (name, get) in defs {
         let cells: Vec<String> = points
             .iter()
@@ -374,14 +413,14 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
                     .map(|(_, m)| get(m))
                     .filter(|x| x.is_finite() && *x > 0.0)
                     .collect();
-                let n = v.len() as f64;
-                let mean = v.iter().sum::<f64>() / n;
-                let sd = (v.iter().map(|x| (x - mean).powi(2)).sum::<f64>() / (n - 1.0)).sqrt();
+                let iv = t_interval(&v);
                 let failed = p.jobs.len() - v.len();
                 format!(
-                    "{} ({}){}",
-                    num(sd / mean, 2),
-                    num(mean, 1),
+                    "{} [{}, {}], CV {}{}",
+                    num(iv.mean, 1),
+                    num(iv.lo, 1),
+                    num(iv.hi, 1),
+                    num(iv.std / iv.mean, 2),
                     if failed > 0 {
                         format!(", {failed} failed")
                     } else {
@@ -392,6 +431,87 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
             .collect();
         let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
     }
+}
+
+/// The ensemble-level curves: per grid point the mean interval-mean stress on a common
+/// strain grid with its 95 % Student-t band, also of the stress over each job's line
+/// density (`ensemble_curves.csv`), and E of the ensemble-mean curve with its bootstrap
+/// interval over realizations beside the mean of per-job E.
+fn ensemble_curves(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    points: &[Point],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let mut csv = String::from(
+        "rho_s_per_um2,alpha_deg,strain,stress_mean_MPa,stress_lo95_MPa,stress_hi95_MPa,n,stress_per_l_mean_MPa_um2,stress_per_l_lo95_MPa_um2,stress_per_l_hi95_MPa_um2\n",
+    );
+    let _ = writeln!(md, "\n### E of the ensemble-mean curve\n");
+    let _ = writeln!(
+        md,
+        "The interval-mean stress of the realizations whose E is defined, interpolated on E's grid (strain 0.0025..0.0125, step 5e-5) and averaged; E of that mean curve is its least-squares slope, with the 95 % percentile bootstrap interval over realizations (2000 resamples of the realizations, the mean curve and its slope recomputed). E is linear in the curve, so E of the mean curve equals the mean of per-job E (beside it with its 95 % Student-t interval, the report's interval for means); the bootstrap interval is the narrower of the two at small n. The mean curves with their 95 % Student-t bands, on a 0.001 strain grid where every realization of the point reaches, are in `ensemble_curves.csv` (stress in MPa, and divided by each job's line density l as in Fig. 10, MPa um^2).\n"
+    );
+    table_head(
+        md,
+        "| grid point | E of the mean curve (MPa) [bootstrap] | mean of per-job E (MPa) [Student-t] | realizations |",
+    );
+    let window = StrainWindow::E;
+    let grid = window.grid();
+    for p in points {
+        // The curves (strain, interval-mean stress in MPa) and each job's l.
+        let curves: Vec<(Vec<f64>, Vec<f64>, f64)> = p
+            .jobs
+            .iter()
+            .map(|(j, _)| {
+                let (st, _) = j.compress.as_ref().unwrap();
+                let (strain, raw, _) = stress_curve(&st.series);
+                (strain, raw.iter().map(|s| s * 1e-6).collect(), l_of(j))
+            })
+            .collect();
+        let plain: Vec<Vec<(f64, f64)>> = curves
+            .iter()
+            .map(|(e, s, _)| e.iter().copied().zip(s.iter().copied()).collect())
+            .collect();
+        let per_l: Vec<Vec<(f64, f64)>> = curves
+            .iter()
+            .map(|(e, s, l)| e.iter().copied().zip(s.iter().map(|v| v / l)).collect())
+            .collect();
+        let (mean, mean_l) = (ensemble_curve(&plain), ensemble_curve(&per_l));
+        for ((e, iv), (_, ivl)) in mean.iter().zip(&mean_l) {
+            let _ = writeln!(
+                csv,
+                "{},{},{:.4},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, e, iv.mean, iv.lo, iv.hi, iv.n, ivl.mean, ivl.lo, ivl.hi
+            );
+        }
+        // E of the mean curve over the realizations whose E is defined.
+        let on_grid: Vec<Vec<f64>> = curves
+            .iter()
+            .zip(&p.jobs)
+            .filter(|(_, (_, m))| m.response.modulus_mpa.is_finite())
+            .filter_map(|((e, s, _), _)| resample(e, s, &grid))
+            .collect();
+        let of_mean = mean_curve_interval(
+            &on_grid,
+            |v| grid_slope(&grid, v).0,
+            seed_for(
+                campaign_hash,
+                &format!("E of the mean curve {}", p.label(alpha)),
+            ),
+        );
+        let per_job = t_interval(&p.values(&|_, m| m.response.modulus_mpa));
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} of {} |",
+            p.label(alpha),
+            of_mean.fmt(2),
+            per_job.fmt(2),
+            on_grid.len(),
+            p.jobs.len()
+        );
+    }
+    files.insert("ensemble_curves.csv".into(), csv);
 }
 
 /// Ours against the paper: Table 2's E and density, sigma_b / E, (19), Fig. 10 and 14.
@@ -457,7 +577,7 @@ fn paper_comparison(
     // should have the lower initial modulus.
     let _ = writeln!(
         md,
-        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus): difference of the ensemble means E(larger alpha) - E(smaller alpha) at each density, between the largest and the smallest alpha whose E is defined in two or more realizations, with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus), decided on per-job E (the slope over strain 0.0025..0.0125): at each density, for every pair of angles whose E is defined in two or more realizations, the difference of the ensemble means E(larger alpha) - E(smaller alpha) with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
     );
     table_head(
         md,
@@ -466,59 +586,70 @@ fn paper_comparison(
     let mut rhos: Vec<f64> = points.iter().map(|p| p.rho).collect();
     rhos.sort_by(f64::total_cmp);
     rhos.dedup();
+    let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
+    let mean_k = |p: &Point| {
+        let v = p.values(&|j, _| k_of(j));
+        v.iter().sum::<f64>() / v.len() as f64
+    };
     for rho in rhos {
         let mut at: Vec<&Point> = points.iter().filter(|p| p.rho == rho).collect();
         if at.len() < 2 {
             continue;
         }
         at.sort_by(|a, b| b.alpha_deg.total_cmp(&a.alpha_deg));
-        let get_e = |_: &JobResult, m: &Measurements| m.response.modulus_mpa;
-        // The extreme angles among the points whose E is defined in two or more
-        // realizations (at pi/8 it can be undefined in all: docs/compression.md); all points
-        // when fewer than two qualify, so the row says there are too few.
+        // The points whose E is defined in two or more realizations (at pi/8 it can be
+        // undefined in all: docs/compression.md); the extremes of all points when fewer
+        // than two qualify, so the row says there are too few.
         let defined: Vec<&Point> = at
             .iter()
             .copied()
             .filter(|p| p.values(&get_e).iter().filter(|e| e.is_finite()).count() >= 2)
             .collect();
-        let pick = if defined.len() >= 2 { &defined } else { &at };
-        let (hi, lo) = (pick[0], pick[pick.len() - 1]);
-        let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
-        let mean_k = |p: &Point| {
-            let v = p.values(&|j, _| k_of(j));
-            v.iter().sum::<f64>() / v.len() as f64
-        };
-        let verdict = if d.hi < 0.0 {
-            "yes (interval below 0)"
-        } else if d.lo > 0.0 {
-            "no: reversed (interval above 0)"
-        } else if d.lo.is_nan() {
-            "too few realizations"
+        let pairs: Vec<(&Point, &Point)> = if defined.len() >= 2 {
+            let mut v = Vec::new();
+            for i in 0..defined.len() {
+                for k in i + 1..defined.len() {
+                    v.push((defined[i], defined[k]));
+                }
+            }
+            v
         } else {
-            "not resolved (interval contains 0)"
+            vec![(at[0], at[at.len() - 1])]
         };
-        let _ = writeln!(
-            md,
-            "| {rho} | {} vs {} | {} / {} | {} | {verdict} |",
-            alpha(hi.alpha_deg),
-            alpha(lo.alpha_deg),
-            num(mean_k(hi), 3),
-            num(mean_k(lo), 3),
-            d.fmt(2)
-        );
+        for (hi, lo) in pairs {
+            let d = welch_interval(&hi.values(&get_e), &lo.values(&get_e));
+            let verdict = if d.hi < 0.0 {
+                "yes (interval below 0)"
+            } else if d.lo > 0.0 {
+                "no: reversed (interval above 0)"
+            } else if d.lo.is_nan() {
+                "too few realizations"
+            } else {
+                "not resolved (interval contains 0)"
+            };
+            let _ = writeln!(
+                md,
+                "| {rho} | {} vs {} | {} / {} | {} | {verdict} |",
+                alpha(hi.alpha_deg),
+                alpha(lo.alpha_deg),
+                num(mean_k(hi), 3),
+                num(mean_k(lo), 3),
+                d.fmt(2)
+            );
+        }
     }
 }
 
-/// Fits over the ensembles: (19) and sigma_b against l, with stratified bootstrap
-/// intervals of the coefficients.
+/// Fits over the ensembles: (19) and sigma_b against l, each coefficient with the wider of
+/// its stratified bootstrap and least-squares intervals.
 fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &str) {
     let _ = writeln!(
         md,
-        "\n### Fits with bootstrap intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval] from 2000 resamples of the realizations within each grid point (the grid is kept).\n"
+        "\n### Fits with intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point, the grid kept) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the law's misfit between grid points as scatter); which one in the last column. `fits.csv` has both.\n"
     );
     table_head(
         md,
-        "| relation | a | b | R^2 | points | paper a | paper b |",
+        "| relation | a | b | R^2 | points | paper a | paper b | interval (a, b) |",
     );
     type XY = fn(&JobResult, &Measurements) -> (f64, f64);
     let rels: [(&str, XY, (f64, f64)); 2] = [
@@ -545,41 +676,177 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
             .collect();
         match fit_interval(&groups, seed_for(campaign_hash, name)) {
             Some(fi) => {
+                let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
                 let _ = writeln!(
                     md,
-                    "| {name} | {} | {} | {} | {} | {} | {} |",
-                    fi.a.fmt(4),
-                    fi.b.fmt(5),
+                    "| {name} | {} | {} | {} | {} | {} | {} | {}, {} |",
+                    a.fmt(4),
+                    b.fmt(5),
                     num(fi.fit.r2, 3),
                     fi.fit.n,
                     num(paper.0, 2),
-                    num(paper.1, 2)
+                    num(paper.1, 2),
+                    ka.name(),
+                    kb.name()
                 );
                 let _ = writeln!(
                     fcsv,
-                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
                     fi.fit.a,
-                    fi.a.std,
+                    a.std,
                     fi.fit.b,
-                    fi.b.std,
+                    b.std,
                     fi.fit.r2,
                     fi.fit.n,
                     paper.0,
                     paper.1,
+                    a.lo,
+                    a.hi,
+                    b.lo,
+                    b.hi,
+                    ka.name(),
+                    kb.name(),
                     fi.a.lo,
                     fi.a.hi,
                     fi.b.lo,
-                    fi.b.hi
+                    fi.b.hi,
+                    fi.a_ls.lo,
+                    fi.a_ls.hi,
+                    fi.b_ls.lo,
+                    fi.b_ls.hi
                 );
             }
             None => {
                 let _ = writeln!(
                     md,
-                    "| {name} | - | - | - | - | {} | {} |",
+                    "| {name} | - | - | - | - | {} | {} | - |",
                     num(paper.0, 2),
                     num(paper.1, 2)
                 );
             }
+        }
+    }
+}
+
+/// One fit's row in `fits.csv` (the columns of the compression fits).
+fn fit_csv_row(fcsv: &mut String, name: &str, fi: &crate::analysis::ensemble::FitInterval) {
+    let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
+    let _ = writeln!(
+        fcsv,
+        "\"{name}\",{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},NaN,NaN,{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+        fi.fit.a,
+        a.std,
+        fi.fit.b,
+        b.std,
+        fi.fit.r2,
+        fi.fit.n,
+        a.lo,
+        a.hi,
+        b.lo,
+        b.hi,
+        ka.name(),
+        kb.name(),
+        fi.a.lo,
+        fi.a.hi,
+        fi.b.lo,
+        fi.b.hi,
+        fi.a_ls.lo,
+        fi.a_ls.hi,
+        fi.b_ls.lo,
+        fi.b_ls.hi
+    );
+}
+
+/// Fig. 9a tested: sigma_b against l per cone angle (and over all angles), the paper's
+/// straight line and a power law sigma_b = c l^p (fitted as a line in log-log), each
+/// coefficient with the wider of its bootstrap and least-squares intervals.
+fn fig9a(
+    md: &mut String,
+    fcsv: &mut String,
+    points: &[Point],
+    campaign_hash: &str,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let _ = writeln!(
+        md,
+        "\n### Fig. 9a tested: sigma_b against l per cone angle\n\nsigma_b (MPa) = a + b l (l in 1/um^2) and sigma_b = c l^p (fitted as ln sigma_b = ln c + p ln l), per cone angle over its grid points (densities) and over all of them. Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]. The paper reads the dependence of sigma_b on l as \"practically the same as dependence on seed density\": if sigma_b were a function of l alone, the angles' lines would coincide, so the exponents and slopes of different angles agree within their intervals and the all-angle fit is as good as each angle's (compare the R^2). p above 1 is superlinear.\n"
+    );
+    table_head(
+        md,
+        "| cone angle | grid points | b (MPa um^2) | R^2 (line) | p | R^2 (log-log) | p > 1 |",
+    );
+    let mut alphas: Vec<f64> = Vec::new();
+    for p in points {
+        if !alphas.contains(&p.alpha_deg) {
+            alphas.push(p.alpha_deg);
+        }
+    }
+    let mut sets: Vec<(String, Vec<&Point>)> = alphas
+        .iter()
+        .map(|a| {
+            (
+                alpha(*a),
+                points.iter().filter(|p| p.alpha_deg == *a).collect(),
+            )
+        })
+        .collect();
+    if alphas.len() > 1 {
+        sets.push(("all".into(), points.iter().collect()));
+    }
+    for (label, pts) in sets {
+        let groups: Vec<Vec<(f64, f64)>> = pts
+            .iter()
+            .map(|p| {
+                p.jobs
+                    .iter()
+                    .map(|(j, m)| (l_of(j), m.response.sigma_b_mpa))
+                    .collect()
+            })
+            .collect();
+        let seed = |what: &str| seed_for(campaign_hash, &format!("fig9a {what} {label}"));
+        let line = fit_interval(&groups, seed("line"));
+        let power = fit_interval(&crate::analysis::fit::log_log(&groups), seed("power"));
+        let cell = |f: &Option<crate::analysis::ensemble::FitInterval>, d: usize| {
+            f.as_ref()
+                .map_or("-".to_string(), |fi| fi.b_reported().0.fmt(d))
+        };
+        let r2 = |f: &Option<crate::analysis::ensemble::FitInterval>| {
+            f.as_ref().map_or("-".to_string(), |fi| num(fi.fit.r2, 3))
+        };
+        let superlinear = power.as_ref().map_or("-", |fi| {
+            let (b, _) = fi.b_reported();
+            if b.lo > 1.0 {
+                "yes (interval above 1)"
+            } else if b.hi < 1.0 {
+                "no: sublinear (interval below 1)"
+            } else if b.lo.is_nan() {
+                "-"
+            } else {
+                "not resolved"
+            }
+        });
+        let _ = writeln!(
+            md,
+            "| {label} | {} | {} | {} | {} | {} | {superlinear} |",
+            pts.len(),
+            cell(&line, 5),
+            r2(&line),
+            cell(&power, 3),
+            r2(&power)
+        );
+        if let Some(fi) = &line {
+            fit_csv_row(
+                fcsv,
+                &format!("sigma_b (MPa) = a + b l, alpha = {label}"),
+                fi,
+            );
+        }
+        if let Some(fi) = &power {
+            fit_csv_row(
+                fcsv,
+                &format!("ln sigma_b (MPa) = ln c + p ln l, alpha = {label}"),
+                fi,
+            );
         }
     }
 }
@@ -624,7 +891,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
     files.insert(
         "fig_stress_strain_ensemble.svg".into(),
         Plot {
-            title: "ensemble mean of the smoothed interval-mean stress, 95 % band (Fig. 7, 10)"
+            title: "ensemble mean of the smoothed interval-mean stress, 95 % Student-t band of the mean (Fig. 7, 10)"
                 .into(),
             xlabel: "nominal strain (1)".into(),
             ylabel: "nominal stress (MPa)".into(),
@@ -636,7 +903,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
     files.insert(
         "fig_stress_strain_per_l.svg".into(),
         Plot {
-            title: "stress divided by the line density l, ensemble mean and 95 % band (Fig. 10)"
+            title: "stress divided by the line density l, ensemble mean and 95 % Student-t band (Fig. 10)"
                 .into(),
             xlabel: "nominal strain (1)".into(),
             ylabel: "stress / l (MPa um^2)".into(),
@@ -658,7 +925,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
         "fig_sigma_b_vs_l_ensemble.svg".into(),
         Plot {
             title: format!(
-                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % intervals (Fig. 9a)"
+                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % Student-t intervals of the mean (Fig. 9a)"
             ),
             xlabel: "line density l (1/um^2)".into(),
             ylabel: "sigma_b (MPa)".into(),
@@ -714,7 +981,7 @@ fn paper_range_figures(
         style: Style::Span,
         quoted: true,
     };
-    let mut e = vec![ours("E", "ours (95 % interval)")];
+    let mut e = vec![ours("E", "ours (95 % Student-t interval)")];
     let at_table2: Vec<f64> = points
         .iter()
         .zip(&l)
@@ -749,8 +1016,8 @@ fn paper_range_figures(
             xlabel: "line density l (1/um^2)".into(),
             ylabel: "stress / E (1)".into(),
             series: vec![
-                ours("sigma_b / E", "sigma_b / E (95 % interval)"),
-                ours("first peak / E", "first peak / E (95 % interval)"),
+                ours("sigma_b / E", "sigma_b / E (95 % Student-t interval)"),
+                ours("first peak / E", "first peak / E (95 % Student-t interval)"),
                 span(
                     "paper sigma / E (Sec. 4.2.1)".into(),
                     PAPER_SIGMA_OVER_E,
