@@ -419,15 +419,16 @@ impl<F: ForceField> Engine<F> {
     ) {
         let sweeps = scene.params.friction_sweeps.max(1);
         let mut memory = None;
+        // The nodes' inverse masses are this step's for every sweep.
+        self.inv_mass.clear();
+        for w in &self.works {
+            self.inv_mass
+                .extend(w.inv_mass().w.iter().step_by(2).copied());
+        }
         for sweep in 0..sweeps {
             let last = sweep + 1 == sweeps;
             let ok = results.iter().all(|r| r.is_ok());
             let have = ok && {
-                self.inv_mass.clear();
-                for w in &self.works {
-                    self.inv_mass
-                        .extend(w.inv_mass().w.iter().step_by(2).copied());
-                }
                 self.imps.resize_with(scene.tubes.len(), Vec::new);
                 for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
                     iv.clear();
