@@ -689,32 +689,7 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
                     ka.name(),
                     kb.name()
                 );
-                let _ = writeln!(
-                    fcsv,
-                    "{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-                    fi.fit.a,
-                    a.std,
-                    fi.fit.b,
-                    b.std,
-                    fi.fit.r2,
-                    fi.fit.n,
-                    paper.0,
-                    paper.1,
-                    a.lo,
-                    a.hi,
-                    b.lo,
-                    b.hi,
-                    ka.name(),
-                    kb.name(),
-                    fi.a.lo,
-                    fi.a.hi,
-                    fi.b.lo,
-                    fi.b.hi,
-                    fi.a_ls.lo,
-                    fi.a_ls.hi,
-                    fi.b_ls.lo,
-                    fi.b_ls.hi
-                );
+                fit_csv_row(fcsv, name, [paper.0.to_string(), paper.1.to_string()], &fi);
             }
             None => {
                 let _ = writeln!(
@@ -728,18 +703,26 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
     }
 }
 
-/// One fit's row in `fits.csv` (the columns of the compression fits).
-fn fit_csv_row(fcsv: &mut String, name: &str, fi: &crate::analysis::ensemble::FitInterval) {
+/// One fit's row in `fits.csv` (the columns of the compression fits): `name_field` as it
+/// is written (quoted where it holds commas), `paper` the paper's a and b (or NaN).
+fn fit_csv_row(
+    fcsv: &mut String,
+    name_field: &str,
+    paper: [String; 2],
+    fi: &crate::analysis::ensemble::FitInterval,
+) {
     let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
     let _ = writeln!(
         fcsv,
-        "\"{name}\",{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},NaN,NaN,{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
+        "{name_field},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
         fi.fit.a,
         a.std,
         fi.fit.b,
         b.std,
         fi.fit.r2,
         fi.fit.n,
+        paper[0],
+        paper[1],
         a.lo,
         a.hi,
         b.lo,
@@ -755,6 +738,11 @@ fn fit_csv_row(fcsv: &mut String, name: &str, fi: &crate::analysis::ensemble::Fi
         fi.b_ls.lo,
         fi.b_ls.hi
     );
+}
+
+/// No paper value for a fit's a and b.
+fn nan_pair() -> [String; 2] {
+    ["NaN".to_string(), "NaN".to_string()]
 }
 
 /// Fig. 9a tested: sigma_b against l per cone angle (and over all angles), the paper's
@@ -837,14 +825,16 @@ fn fig9a(
         if let Some(fi) = &line {
             fit_csv_row(
                 fcsv,
-                &format!("sigma_b (MPa) = a + b l, alpha = {label}"),
+                &format!("\"sigma_b (MPa) = a + b l, alpha = {label}\""),
+                nan_pair(),
                 fi,
             );
         }
         if let Some(fi) = &power {
             fit_csv_row(
                 fcsv,
-                &format!("ln sigma_b (MPa) = ln c + p ln l, alpha = {label}"),
+                &format!("\"ln sigma_b (MPa) = ln c + p ln l, alpha = {label}\""),
+                nan_pair(),
                 fi,
             );
         }
