@@ -181,6 +181,20 @@ impl Store {
         if !path.exists() {
             return Err(StoreError::Missing(path.to_path_buf()));
         }
+        Self::open_read_only_from(path, 5)
+    }
+
+    /// Open read-only for inspection (dry runs): None when there is no ledger yet.
+    pub fn open_read_only(path: &Path) -> Result<Option<Store>, StoreError> {
+        if !path.exists() {
+            return Ok(None);
+        }
+        Self::open_read_only_from(path, SCHEMA_VERSION).map(Some)
+    }
+
+    /// Open an existing ledger read-only, check its integrity, and refuse a schema newer
+    /// than this binary's or older than `oldest` (never migrated).
+    fn open_read_only_from(path: &Path, oldest: u32) -> Result<Store, StoreError> {
         let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY)
             .map_err(sql_error(path))?;
         conn.busy_timeout(BUSY_TIMEOUT).map_err(sql_error(path))?;
@@ -198,7 +212,7 @@ impl Store {
                 known: SCHEMA_VERSION,
             });
         }
-        if v < 5 {
+        if v < oldest {
             return Err(StoreError::NeedsMigration {
                 path: path.to_path_buf(),
                 found: v,
@@ -206,42 +220,6 @@ impl Store {
             });
         }
         Ok(store)
-    }
-
-    /// Open read-only for inspection (dry runs): None when there is no ledger yet.
-    pub fn open_read_only(path: &Path) -> Result<Option<Store>, StoreError> {
-        if !path.exists() {
-            return Ok(None);
-        }
-        let conn = Connection::open_with_flags(path, OpenFlags::SQLITE_OPEN_READ_ONLY)
-            .map_err(sql_error(path))?;
-        conn.busy_timeout(BUSY_TIMEOUT).map_err(sql_error(path))?;
-        not_empty(path)?;
-        let store = Store {
-            conn,
-            path: path.to_path_buf(),
-        };
-        store.check_integrity()?;
-        let conn = store.conn;
-        let v = Self::user_version(&conn, path)?;
-        if v > SCHEMA_VERSION {
-            return Err(StoreError::TooNew {
-                path: path.to_path_buf(),
-                found: v,
-                known: SCHEMA_VERSION,
-            });
-        }
-        if v < SCHEMA_VERSION {
-            return Err(StoreError::NeedsMigration {
-                path: path.to_path_buf(),
-                found: v,
-                known: SCHEMA_VERSION,
-            });
-        }
-        Ok(Some(Store {
-            conn,
-            path: path.to_path_buf(),
-        }))
     }
 
     fn migrate(&mut self) -> Result<(), StoreError> {

@@ -151,30 +151,16 @@ impl Store {
         let wanted: BTreeSet<String> = spec.jobs.iter().map(|j| j.identity.id.clone()).collect();
         // An ensemble's grown realizations are described by the file too.
         let described = spec.described_ids();
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT j.canonical FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
-                 WHERE c.campaign = ?1 AND c.active = 1",
-            )
-            .map_err(e)?;
         let ours = crate::campaign::identity::MODEL_VERSION;
-        let other_models: BTreeSet<String> = stmt
-            .query_map([&spec.name], |r| r.get::<_, String>(0))
-            .map_err(e)?
-            .filter_map(|c| {
-                let c = c.ok()?;
-                let line = c
-                    .lines()
-                    .find_map(|l| l.strip_prefix("model_version=str:"))?;
-                let v: String = serde_json::from_str(line).ok()?;
-                (v != ours).then_some(v)
-            })
+        let other_models: Vec<String> = self
+            .model_versions(&spec.name)?
+            .into_iter()
+            .filter(|v| v != ours)
             .collect();
         Ok(PlanDifference {
             unplanned: wanted.difference(&active).count(),
             undescribed: active.difference(&described).count(),
-            other_models: other_models.into_iter().collect(),
+            other_models,
         })
     }
 
