@@ -110,7 +110,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "664218949e4c65b33218b4ea0fa2f6d194f928d0419740b510a19cb822de7a0d",
+        j.identity.id, "bbf6120986529f93e9fdcab9a5c5739ed130d43005e638e12c498970f1750012",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

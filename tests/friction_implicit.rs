@@ -11,7 +11,7 @@
 //! F = f mu P_m solves phi(v) = f: 0.5 mm/s at f = 0.25 and 1 mm/s at 0.5 (the regularised
 //! branch below v_reg = 1 mm/s), 56 mm/s at 0.75 (v0 0.75^(1/beta)).
 
-use turfsim::contact::{ContactEngine, FrictionLaw, LjLaw};
+use turfsim::contact::{ContactEngine, FrictionLaw, LjLaw, SweepReport};
 use turfsim::model::{EndBc, FrictionMemory, FrictionScheme, ModelParams, Scene, Tube, Vec3};
 use turfsim::sim::{Engine, FieldReport, ForceField};
 
@@ -40,8 +40,14 @@ impl ForceField for Loaded {
         r
     }
 
-    fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) -> bool {
-        ForceField::friction_pass(&mut self.inner, scene, inv_mass, imp)
+    fn friction_pass(
+        &mut self,
+        scene: &Scene,
+        inv_mass: &[f64],
+        axes: &[(usize, Vec3)],
+        imp: &mut [Vec<Vec3>],
+    ) -> Option<SweepReport> {
+        ForceField::friction_pass(&mut self.inner, scene, inv_mass, axes, imp)
     }
 
     fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {
@@ -473,8 +479,13 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
     let mut scene = st.scene;
     let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
     let (mut held, mut all) = (Vec::new(), Vec::new());
+    let (mut sweeps, mut unconverged) = (0u64, 0u64);
     for k in 0..200 {
-        engine.step(&mut scene, k).expect("finite");
+        let rep = engine.step(&mut scene, k).expect("finite");
+        sweeps += rep.friction_sweeps as u64;
+        if rep.friction_change > p.friction_tol_um_per_us {
+            unconverged += 1;
+        }
         let slips = engine.field.slips(&scene);
         let outcomes = &engine.field.friction_pairs().outcomes;
 
@@ -484,6 +495,13 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
                 held.push(*s);
             }
         }
+    }
+    if scheme == FrictionScheme::Implicit {
+        println!(
+            "  dt {dt:e} us: {:.1} friction sweeps per step, {unconverged} of 200 steps stopped at the limit of {}",
+            sweeps as f64 / 200.0,
+            p.friction_sweeps
+        );
     }
     (held, all)
 }
@@ -495,14 +513,13 @@ fn median(mut v: Vec<f64>) -> f64 {
 }
 
 #[test]
-fn in_a_compressed_turf_the_slip_is_a_quarter_of_the_explicit_schemes_and_falls_with_the_step() {
-    // What holds and what does not (docs/contact.md): the implicit friction cuts the
-    // slip of a compressed turf's contacts to about a fifth of the explicit law's at 2 ps,
-    // and the slip left falls with the step (the sweep's lag behind the forces of one
-    // step); it is not below v_reg at these steps (the target), so this test
-    // asserts what is true and prints the numbers.
+fn in_a_compressed_turf_the_contacts_the_law_holds_slip_below_v_reg_at_every_step_size() {
+    // The target (docs/contact.md): the median end-of-step slip of the contacts
+    // below the sliding threshold is under v_reg at 2, 1 and 0.5 ps; with one Jacobi sweep
+    // and a second projection (commit cc1fb34) it was 0.15 / 0.14 / 0.033 m/s. And the
+    // slip of all contacts (most slide in a compressed turf) is far below the explicit
+    // law's chatter.
     let v_reg = ModelParams::default().friction_v_reg_um_per_us;
-    let mut held_medians = Vec::new();
     let mut all_2ps = 0.0;
     for dt in [2e-6, 1e-6, 0.5e-6] {
         let (held, all) = turf_slips(dt, FrictionScheme::Implicit);
@@ -511,7 +528,11 @@ fn in_a_compressed_turf_the_slip_is_a_quarter_of_the_explicit_schemes_and_falls_
         println!(
             "implicit, dt {dt:e} us: {n_held} of {n_all} contact-steps below the threshold, median slip {m_held:.3e} m/s (all contacts {m_all:.3e} m/s; v_reg {v_reg:e})"
         );
-        held_medians.push(m_held);
+        assert!(n_held >= 100, "dt {dt:e}: only {n_held} held contact-steps");
+        assert!(
+            m_held < v_reg,
+            "dt {dt:e}: median slip of held contacts {m_held:e} m/s, v_reg {v_reg:e}"
+        );
         if dt == 2e-6 {
             all_2ps = m_all;
         }
@@ -523,9 +544,5 @@ fn in_a_compressed_turf_the_slip_is_a_quarter_of_the_explicit_schemes_and_falls_
     assert!(
         all_2ps < 0.35 * m,
         "implicit {all_2ps} against explicit {m} m/s"
-    );
-    assert!(
-        held_medians[0] > 2.0 * held_medians[2] && held_medians[1] > held_medians[2],
-        "the slip left falls with the step: {held_medians:?}"
     );
 }

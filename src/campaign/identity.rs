@@ -67,7 +67,13 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 /// - 6: implicit friction (`friction_scheme = "implicit"`, the new default): backward
 ///   Euler on the friction law at the end-of-step slip, after the projection, warm-started
 ///   from the friction memory the scene now carries (docs/contact.md); `explicit` is model
-///   5's law. New model parameters `friction_scheme` and `friction_sweeps`.
+///   5's law. New model parameters `friction_scheme` and `friction_sweeps`. Completed
+///   before any campaign used it (2026-12-22, the commit after 72c3a68): coloured
+///   Gauss-Seidel sweeps to a tolerance without a second projection (new key
+///   `friction_tol_um_per_us`; `friction_sweeps` is now their limit), and the
+///   relaxation's warm-up (`relax_warmup_us`, `relax_warmup_substeps`). The new keys are
+///   in every job's canonical text, so no job id of the first model-6 commits (cc1fb34 to
+///   72c3a68) is reused with the new bits.
 pub const MODEL_VERSION: &str = "turfsim-model/6";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.

@@ -439,6 +439,17 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
             r.stage, r.contact_before_s, r.contact_pairs_s, r.contact_after_s
         );
     }
+    if rows.iter().any(|r| r.sweeps_per_step > 0.0) {
+        println!(
+            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit"
+        );
+        for r in rows.iter().filter(|r| r.steps > 0) {
+            println!(
+                "{:>9} {:>10.2} {:>10.2} {:>10}",
+                r.stage, r.friction_s, r.sweeps_per_step, r.unconverged_steps
+            );
+        }
+    }
     Ok(total)
 }
 

@@ -73,14 +73,32 @@ pub struct PairOutcome {
 pub struct FrictionPairs {
     /// The contacts, sorted by (node, seg).
     pub pairs: Vec<FrictionPair>,
-    /// The outcome of each, after [`FrictionPairs::solve`].
+    /// The outcome of each in the last sweep of [`FrictionPairs::sweep`].
     pub outcomes: Vec<PairOutcome>,
-    /// Contacts touching each global node (as A or as an end of B).
-    count: Vec<u32>,
+    /// The contacts by colour: contacts of one colour share no node.
+    order: Vec<u32>,
+    /// Start of each colour in `order` (one more entry than colours).
+    colour_start: Vec<usize>,
+    /// Per global node: the colours of the contacts touching it (bit c = colour c).
+    used: Vec<u128>,
+    /// The outcomes of one colour, in `order`.
+    scratch: Vec<PairOutcome>,
+}
+
+/// What the sweeps of one step's friction did.
+#[derive(Debug, Clone, Copy, PartialEq, Default)]
+pub struct SweepReport {
+    /// Gauss-Seidel sweeps done.
+    pub sweeps: u32,
+    /// The largest change of a contact's slip speed by its own correction in the last
+    /// sweep, w |dp|, um/us.
+    pub change: f64,
+    /// Colours of the contacts (sets of contacts that share no node).
+    pub colours: u32,
 }
 
 /// Pairs per parallel task of the sweep.
-const PAIR_CHUNK: usize = 512;
+const PAIR_CHUNK: usize = 256;
 
 /// The warm start of contact (node, seg) from the last step's memory (sorted by (node,
 /// seg)), for its current unit normal `dir` and friction scale mu P_m (pN): the last
@@ -97,57 +115,126 @@ pub fn warm_start(memory: &[FrictionMemory], node: u32, seg: u32, dir: Vec3, mu_
     if n > bound { ft * (bound / n) } else { ft }
 }
 
+/// The velocity change of a node of inverse mass `w` under impulse `p`, restricted to
+/// `axis` when that is nonzero (a top end stuck to the punch moves along z only).
+#[inline]
+fn node_dv(p: Vec3, w: f64, axis: Vec3) -> Vec3 {
+    if axis == Vec3::zeros() {
+        p * w
+    } else {
+        axis * (p.dot(&axis) * w)
+    }
+}
+
 impl FrictionPairs {
-    /// One Jacobi sweep of the backward-Euler friction law over the contacts (see the
-    /// module text): `vel` the end-of-step velocity and `inv_mass` the scalar inverse
-    /// lumped mass (0 when fixed) of each global node, `dt` the step (us). Fills
-    /// `outcomes`. Thread-independent: every contact's outcome depends only on its inputs.
-    pub fn solve(&mut self, law: &FrictionLaw, vel: &[Vec3], inv_mass: &[f64], dt: f64) {
-        let n = vel.len();
-        self.count.clear();
-        self.count.resize(n, 0);
+    /// Colour the contacts greedily in their order (fixed): each contact takes the lowest
+    /// colour that no contact sharing one of its three nodes has. `n` nodes in all.
+    fn colour(&mut self, n: usize) {
+        self.used.clear();
+        self.used.resize(n, 0);
+        let mut colour = Vec::with_capacity(self.pairs.len());
+        let mut counts = [0usize; 128];
+        let mut ncol = 0;
         for p in &self.pairs {
-            self.count[p.node as usize] += 1;
-            self.count[p.seg as usize] += 1;
-            self.count[p.seg as usize + 1] += 1;
+            let (g, s) = (p.node as usize, p.seg as usize);
+            let taken = self.used[g] | self.used[s] | self.used[s + 1];
+            // More than 128 contacts on one node's neighbourhood would need a wider mask;
+            // the last colour then takes the rest (a Jacobi step among them, still
+            // deterministic), which no turf reaches.
+            let c = (!taken).trailing_zeros().min(127) as usize;
+            let bit = 1u128 << c;
+            self.used[g] |= bit;
+            self.used[s] |= bit;
+            self.used[s + 1] |= bit;
+            colour.push(c as u8);
+            counts[c] += 1;
+            ncol = ncol.max(c + 1);
         }
-        let count = &self.count;
+        self.colour_start.clear();
+        self.colour_start.push(0);
+        for c in 0..ncol {
+            let last = *self.colour_start.last().expect("pushed");
+            self.colour_start.push(last + counts[c]);
+        }
+        let mut next = self.colour_start.clone();
+        self.order.clear();
+        self.order.resize(self.pairs.len(), 0);
+        for (i, &c) in colour.iter().enumerate() {
+            self.order[next[c as usize]] = i as u32;
+            next[c as usize] += 1;
+        }
+    }
+
+    /// Gauss-Seidel sweeps of the backward-Euler friction law over the contacts (see the
+    /// module text), colour by colour: the contacts of one colour are solved in parallel
+    /// (they share no node), and their impulse changes go into `vel` (the velocity of each
+    /// global node, um/us) before the next colour. `inv_mass` is each node's scalar inverse
+    /// lumped mass (0 when fixed), `axis` a unit axis for a node that moves along it only
+    /// (zero otherwise), `total` collects the impulse change on each node over the sweeps
+    /// (not cleared). The sweeps stop after the first whose largest change of a contact's
+    /// slip speed is at most `tol` (um/us), or after `max_sweeps`. Each contact's new force
+    /// becomes its `warm` at once. Thread-independent: the colours, their order and every
+    /// contact's inputs are fixed by the contacts alone.
+    #[allow(clippy::too_many_arguments)]
+    pub fn sweep(
+        &mut self,
+        law: &FrictionLaw,
+        vel: &mut [Vec3],
+        inv_mass: &[f64],
+        axis: &[Vec3],
+        total: &mut [Vec3],
+        dt: f64,
+        max_sweeps: u64,
+        tol: f64,
+    ) -> SweepReport {
+        self.colour(vel.len());
         self.outcomes
             .resize(self.pairs.len(), PairOutcome::default());
-        self.pairs
-            .par_chunks(PAIR_CHUNK)
-            .zip(self.outcomes.par_chunks_mut(PAIR_CHUNK))
-            .for_each(|(pairs, outs)| {
-                for (p, o) in pairs.iter().zip(outs.iter_mut()) {
-                    *o = solve_pair(p, law, vel, inv_mass, count, dt);
+        let mut rep = SweepReport {
+            colours: (self.colour_start.len() - 1) as u32,
+            ..Default::default()
+        };
+        for _ in 0..max_sweeps.max(1) {
+            let mut change = 0.0f64;
+            for c in 0..self.colour_start.len() - 1 {
+                let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
+                self.scratch.resize(ids.len(), PairOutcome::default());
+                let (pairs, v) = (&self.pairs, &*vel);
+                ids.par_chunks(PAIR_CHUNK)
+                    .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
+                    .for_each(|(ids, outs)| {
+                        for (&i, o) in ids.iter().zip(outs.iter_mut()) {
+                            *o = solve_pair(&pairs[i as usize], law, v, inv_mass, dt);
+                        }
+                    });
+                for (&i, o) in ids.iter().zip(&self.scratch) {
+                    let p = &mut self.pairs[i as usize];
+                    let (g, s) = (p.node as usize, p.seg as usize);
+                    let d1 = o.dp * p.t;
+                    let d0 = o.dp - d1;
+                    vel[g] += node_dv(o.dp, inv_mass[g], axis[g]);
+                    vel[s] -= node_dv(d0, inv_mass[s], axis[s]);
+                    vel[s + 1] -= node_dv(d1, inv_mass[s + 1], axis[s + 1]);
+                    total[g] += o.dp;
+                    total[s] -= d0;
+                    total[s + 1] -= d1;
+                    p.warm = o.ratio * (law.mu * p.pm);
+                    change = change.max(o.w * o.dp.norm());
+                    self.outcomes[i as usize] = *o;
                 }
-            });
-    }
-
-    /// Scatter the impulse changes onto the nodes, in the contacts' order (fixed):
-    /// `imp[g]` += dp on A, -(1 - t) dp and -t dp on B's nodes. `imp` has one entry per
-    /// global node and is not cleared.
-    pub fn scatter(&self, imp: &mut [Vec3]) {
-        for (p, o) in self.pairs.iter().zip(&self.outcomes) {
-            let s = p.seg as usize;
-            let d1 = o.dp * p.t;
-            imp[p.node as usize] += o.dp;
-            imp[s] -= o.dp - d1;
-            imp[s + 1] -= d1;
+            }
+            rep.sweeps += 1;
+            rep.change = change;
+            if !(change > tol) {
+                break;
+            }
         }
-    }
-
-    /// Make each contact's new impulse the one already applied (`warm`), for a further
-    /// sweep in the same step.
-    pub fn carry_over(&mut self, mu: f64) {
-        for (p, o) in self.pairs.iter_mut().zip(&self.outcomes) {
-            p.warm = o.ratio * (mu * p.pm);
-        }
+        rep
     }
 
     /// The friction memory of the step (every contact with a nonzero pseudo-normal force),
-    /// sorted by (node, seg), after [`FrictionPairs::carry_over`] (the applied force is
-    /// then each contact's `warm`).
+    /// sorted by (node, seg), after [`FrictionPairs::sweep`] (the applied force is then
+    /// each contact's `warm`).
     pub fn memory(&self) -> Vec<FrictionMemory> {
         self.pairs
             .iter()
@@ -188,17 +275,14 @@ fn solve_pair(
     law: &FrictionLaw,
     vel: &[Vec3],
     inv_mass: &[f64],
-    count: &[u32],
     dt: f64,
 ) -> PairOutcome {
     let (g, s, t) = (p.node as usize, p.seg as usize, p.t);
     let c = dt * law.mu * p.pm;
-    // Node g's share, and B's point t: its two nodes may move as one (through the
-    // constraints), so the bound ((1 - t) sqrt(w_s) + t sqrt(w_{s+1}))^2, not the sum of
-    // squares (which holds only for independent nodes and is up to 2x smaller at t = 1/2).
-    let wn = |k: usize| inv_mass[k] * count[k] as f64;
-    let wb = (1.0 - t) * wn(s).sqrt() + t * wn(s + 1).sqrt();
-    let w = wn(g) + wb * wb;
+    // The contact's mobility from the lumped masses: node g, and B's point t between its
+    // two nodes (which move independently within the sweeps: no projection runs between
+    // them).
+    let w = inv_mass[g] + (1.0 - t) * (1.0 - t) * inv_mass[s] + t * t * inv_mass[s + 1];
     let s0 = slip_of(p, vel);
     if !(c > 0.0) || !(w > 0.0) {
         return PairOutcome {

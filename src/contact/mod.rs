@@ -45,6 +45,7 @@ use rayon::prelude::*;
 
 use crate::model::{EndBc, FrictionMemory, FrictionScheme, Scene, Vec3};
 pub use count::{ContactCount, count_contacts};
+pub use friction::SweepReport;
 use friction::{FrictionPair, FrictionPairs};
 pub use law::{FrictionLaw, LjEval, LjLaw};
 pub use list::SearchMode;
@@ -159,6 +160,8 @@ pub struct ContactEngine {
     pos: Vec<Vec3>,
     vel: Vec<Vec3>,
     acc: Vec<Vec3>,
+    /// The impulse changes of a friction pass summed over its sweeps, per global node.
+    total: Vec<Vec3>,
     chunks: Vec<ChunkOut>,
     /// Per global node: the top node of a tube stuck to the punch.
     stuck_top: Vec<bool>,
@@ -403,13 +406,22 @@ impl ContactEngine {
         rep
     }
 
-    /// Model 6's friction after the tubes' step ([`friction`]): one sweep of the
-    /// backward-Euler law over the contacts of the last [`ContactEngine::compute`], at the
-    /// end-of-step velocities of `scene`. `inv_mass` is the scalar inverse lumped mass of
-    /// each global node (0 when fixed). Writes the impulse changes (fg um/us) into
-    /// `imp[tube][block]` (position blocks; every entry of the first `2 n` blocks is
-    /// written); [`ContactEngine::friction_response`] follows the projection.
-    pub fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) {
+    /// Model 6's friction after the tubes' step ([`friction`]): Gauss-Seidel sweeps of the
+    /// backward-Euler law over the contacts of the last [`ContactEngine::compute`], from
+    /// the end-of-step velocities of `scene`, until no contact's correction changes its
+    /// slip by more than `friction_tol_um_per_us` or `friction_sweeps` sweeps are done
+    /// ([`friction::FrictionPairs::sweep`]). The impulses change the nodes' velocities here (by
+    /// `inv_mass`, the scalar inverse lumped mass of each global node, 0 when fixed;
+    /// `axes` lists the nodes whose motion is restricted to an axis, with the axis). Writes
+    /// the sum of the sweeps' impulse changes (fg um/us) into `imp[tube][block]` (position
+    /// blocks; every entry of the first `2 n` blocks is written) for the tubes to apply.
+    pub fn friction_pass(
+        &mut self,
+        scene: &Scene,
+        inv_mass: &[f64],
+        axes: &[(usize, Vec3)],
+        imp: &mut [Vec<Vec3>],
+    ) -> SweepReport {
         let p = &scene.params;
         if !self.friction.as_ref().is_some_and(|f| f.is_for(p)) {
             self.friction = Some(FrictionLaw::new(p));
@@ -418,10 +430,23 @@ impl ContactEngine {
         let n = self.layout.n_nodes();
         assert_eq!(inv_mass.len(), n, "one inverse mass per node");
         let law = self.friction.as_ref().expect("set above");
-        self.fric.solve(law, &self.vel, inv_mass, p.time_step_us);
+        self.total.clear();
+        self.total.resize(n, Vec3::zeros());
         self.acc.clear();
         self.acc.resize(n, Vec3::zeros());
-        self.fric.scatter(&mut self.acc);
+        for &(g, a) in axes {
+            self.acc[g] = a;
+        }
+        let rep = self.fric.sweep(
+            law,
+            &mut self.vel,
+            inv_mass,
+            &self.acc,
+            &mut self.total,
+            p.time_step_us,
+            p.friction_sweeps,
+            p.friction_tol_um_per_us,
+        );
         for (t, iv) in imp.iter_mut().enumerate() {
             let s0 = self.layout.start[t];
             let nn = self.layout.start[t + 1] - s0;
@@ -430,17 +455,16 @@ impl ContactEngine {
                 "impulse vector of tube {t} is too short"
             );
             for i in 0..nn {
-                iv[2 * i] = self.acc[s0 + i];
+                iv[2 * i] = self.total[s0 + i];
                 iv[2 * i + 1] = Vec3::zeros();
             }
         }
+        rep
     }
 
-    /// After the projection that applied a [`ContactEngine::friction_pass`]'s impulses:
-    /// make the new impulses the applied ones (for a further sweep of the step) and return
-    /// the friction memory.
-    pub fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {
-        self.fric.carry_over(scene.params.friction_mu);
+    /// The friction memory of the last [`ContactEngine::friction_pass`] (the forces its
+    /// sweeps converged to).
+    pub fn friction_response(&mut self, _scene: &Scene) -> Vec<FrictionMemory> {
         self.fric.memory()
     }
 

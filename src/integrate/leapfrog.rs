@@ -157,10 +157,6 @@ pub struct TubeWork {
     scalar_only: bool,
     /// What the first part of a step kept for [`apply_impulses`].
     kept: Option<Kept>,
-    /// The multipliers of the first projection while the second one runs.
-    mu_first: Vec<f64>,
-    /// The predictor of the second projection (for a restart with a fresh factor).
-    q_pred: Vec<Vec3>,
     /// The step buffers are this work's own, kept from step to step (steps with a second
     /// part, [`apply_impulses`]: their two parts may run on different threads, so the
     /// thread pools of [`StepBuffers`] would drain on one thread and grow on the other).
@@ -803,13 +799,14 @@ pub fn advance_tube(
 /// The second part of a step whose first part kept its buffers
 /// (`cfg.keep_for_impulses`): impulses `imp` (fg um/us, one per block; only position
 /// blocks are read) change the end-of-step velocities of the blocks by M^-1 imp (boundary
-/// conditions applied), so the new positions q_{n+1} + h M^-1 imp are projected onto the
-/// constraints again (the same Newton iteration and direction M^-1 G(q_n)^T as the first
-/// projection, its multipliers added to the first's), and the velocities, multipliers and
-/// support forces of `stats` are those of the whole step. The impulse on a block counts in
-/// its support force as the force imp / h. Without any nonzero impulse nothing changes.
-/// Model 6's implicit friction (docs/contact.md) is the caller.
-/// With `last` false the step stays open for another call (the next sweep's impulses).
+/// conditions applied) and the new positions by h M^-1 imp, **without a second
+/// projection**: the next step's projection restores the constraints (a correction of the
+/// velocities made before a projection would be partly undone by it, and the slip it
+/// removed would come back; docs/contact.md). The constraints then hold at the end of the
+/// step to within h |M^-1 imp| (`stats.residual` stays the projection's). The velocities
+/// and support forces of `stats` are those of the whole step; the impulse on a block
+/// counts in its support force as the force imp / h. Without any nonzero impulse nothing
+/// changes. Model 6's implicit friction (docs/contact.md) is the caller.
 pub fn apply_impulses(
     tube: &mut Tube,
     mats: &ElementMatrices,
@@ -817,29 +814,11 @@ pub fn apply_impulses(
     work: &mut TubeWork,
     imp: &[Vec3],
     stats: &mut StepStats,
-    last: bool,
-) -> Result<(), StepError> {
+) {
     let Some(mut kept) = work.kept.take() else {
-        return Ok(());
+        return;
     };
-    let r = second_part(tube, mats, cfg, work, imp, &mut kept, stats);
-    if last || r.is_err() {
-        work.owns_buffers = true;
-    } else {
-        work.kept = Some(kept);
-    }
-    r
-}
-
-fn second_part(
-    tube: &mut Tube,
-    mats: &ElementMatrices,
-    cfg: &StepConfig,
-    work: &mut TubeWork,
-    imp: &[Vec3],
-    kept: &mut Kept,
-    stats: &mut StepStats,
-) -> Result<(), StepError> {
+    work.owns_buffers = true;
     let nb = tube.q.len();
     assert!(imp.len() >= nb, "one impulse per block");
     let h = cfg.dt;
@@ -856,28 +835,18 @@ fn second_part(
         work.force[b] += p * inv_h;
     }
     if !any {
-        return Ok(());
+        return;
     }
     kept.begun.top_applied += imp[nb - 2] * inv_h;
-    let begun = kept.begun;
-    work.mu_first.clone_from(&work.mu);
-    work.q_pred.clone_from(&tube.q);
-    let (it, res) = match project(tube, mats, cfg, work, false) {
-        Ok(r) => r,
-        Err((spent, _)) => {
-            // The older factor is too far from the current J: refactor and start again.
-            tube.q.clone_from(&work.q_pred);
-            refactor_at_old(mats, work, begun.key)?;
-            let (it, res) = project(tube, mats, cfg, work, true).map_err(|(_, e)| e)?;
-            (it + spent, res)
-        }
-    };
-    for (m, a) in work.mu.iter_mut().zip(&work.mu_first) {
-        *m += a;
-    }
-    kept.iterations += it;
-    *stats = finish_step(tube, mats, cfg, work, &begun, kept.iterations, res);
-    Ok(())
+    *stats = finish_step(
+        tube,
+        mats,
+        cfg,
+        work,
+        &kept.begun,
+        kept.iterations,
+        stats.residual,
+    );
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).

@@ -80,6 +80,14 @@ pub struct ModelParams {
     pub damping_rate_per_us: f64,
     /// Time step, us (paper: 2e-12 s).
     pub time_step_us: f64,
+    /// The relaxation's warm-up, us: while the scene's time is below it, a relaxation step
+    /// is `relax_warmup_substeps` steps of `time_step_us / relax_warmup_substeps` (model 6;
+    /// docs/model.md "The relaxation's warm-up": generated tubes release their bending
+    /// energy in the first nanoseconds, and at 2 ps 3 of 230 paper turfs heated up on the
+    /// stiff branch of the contact law and failed). 0 = none.
+    pub relax_warmup_us: f64,
+    /// Substeps of a relaxation step during the warm-up (1 = none).
+    pub relax_warmup_substeps: u64,
     /// Constraint tolerance: max |integral P^m (r'.r' - 1) ds| / element length.
     pub constraint_tol: f64,
     /// Punch speed, um/us (= m/s).
@@ -116,9 +124,13 @@ pub struct ModelParams {
     /// force from the lagged half-step velocity, models 1-5, kept for comparison; only
     /// `explicit` reads `friction_stick_limit`).
     pub friction_scheme: FrictionScheme,
-    /// Sweeps of the implicit friction per step, each followed by a projection (a
-    /// numerical setting of `friction_scheme = "implicit"`; docs/contact.md).
+    /// Most Jacobi sweeps of the implicit friction per step (a numerical setting of
+    /// `friction_scheme = "implicit"`; docs/contact.md): the sweeps stop earlier once no
+    /// contact's correction changes its slip by more than `friction_tol_um_per_us`.
     pub friction_sweeps: u64,
+    /// Tolerance of the implicit friction's sweeps, um/us (= m/s): the largest change of a
+    /// contact's slip speed in the last sweep. Default 1e-4 (a tenth of v_reg).
+    pub friction_tol_um_per_us: f64,
 }
 
 /// How friction is integrated (see [`ModelParams::friction_scheme`]).
@@ -161,6 +173,8 @@ impl Default for ModelParams {
             friction_v_reg_um_per_us: 1.0e-3,
             damping_rate_per_us: 2.0 * 0.05 * 331.0,
             time_step_us: 2.0e-6,
+            relax_warmup_us: 0.02,
+            relax_warmup_substeps: 2,
             constraint_tol: 1.0e-10,
             punch_speed_um_per_us: 3.0,
             jacobian_refresh_steps: 8,
@@ -168,7 +182,8 @@ impl Default for ModelParams {
             top_mass_factor: 2.0,
             friction_stick_limit: false,
             friction_scheme: FrictionScheme::Implicit,
-            friction_sweeps: 1,
+            friction_sweeps: 64,
+            friction_tol_um_per_us: 1e-4,
         }
     }
 }
@@ -319,6 +334,26 @@ impl ModelParams {
                 key: "jacobian_refresh_steps",
                 value: 0.0,
                 why: "must be at least 1 (1 = refactor every step)",
+            });
+        }
+        positive(
+            "friction_tol_um_per_us",
+            self.friction_tol_um_per_us,
+            "um/us",
+        )?;
+        non_negative("relax_warmup_us", self.relax_warmup_us, "us")?;
+        if !(1..=64).contains(&self.relax_warmup_substeps) {
+            return Err(ParamError::OutOfRange {
+                key: "relax_warmup_substeps",
+                value: self.relax_warmup_substeps as f64,
+                why: "must be from 1 (no warm-up) to 64",
+            });
+        }
+        if self.friction_sweeps == 0 {
+            return Err(ParamError::OutOfRange {
+                key: "friction_sweeps",
+                value: 0.0,
+                why: "must be at least 1",
             });
         }
         if self.friction_beta >= 1.0 {

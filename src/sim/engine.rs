@@ -12,6 +12,7 @@ use std::sync::atomic::{AtomicBool, Ordering};
 
 use rayon::prelude::*;
 
+use crate::contact::SweepReport;
 use crate::integrate::EndLoads;
 use crate::integrate::leapfrog::{
     StepConfig, StepError, TubeStep, TubeWork, advance_tubes, apply_impulses,
@@ -46,15 +47,21 @@ pub trait ForceField: Send {
     fn add_forces(&mut self, scene: &Scene, forces: &mut [Vec<Vec3>]) -> FieldReport;
 
     /// Model 6's implicit friction, after the tubes' step (the scene holds the end-of-step
-    /// velocities): write the friction impulse changes into `imp[tube][block]` (fg um/us)
-    /// and return true, or false for a field without friction. See
+    /// velocities; `inv_mass` per global node, `axes` the nodes restricted to an axis):
+    /// write the friction impulse changes into `imp[tube][block]` (fg um/us) and say what
+    /// the sweeps did, or None for a field without friction. See
     /// [`crate::contact::ContactEngine::friction_pass`].
-    fn friction_pass(&mut self, _scene: &Scene, _inv_mass: &[f64], _imp: &mut [Vec<Vec3>]) -> bool {
-        false
+    fn friction_pass(
+        &mut self,
+        _scene: &Scene,
+        _inv_mass: &[f64],
+        _axes: &[(usize, Vec3)],
+        _imp: &mut [Vec<Vec3>],
+    ) -> Option<SweepReport> {
+        None
     }
 
-    /// After the projection that applied [`ForceField::friction_pass`]'s impulses: the
-    /// friction memory with the contacts' measured response. See
+    /// After [`ForceField::friction_pass`]: the friction memory of the step. See
     /// [`crate::contact::ContactEngine::friction_response`].
     fn friction_response(&mut self, _scene: &Scene) -> Vec<FrictionMemory> {
         Vec::new()
@@ -105,6 +112,11 @@ pub struct StepReport {
     pub capped: u64,
     /// Field diagnostics of this step.
     pub degenerate: u64,
+    /// Sweeps of model 6's friction in this step (0 without).
+    pub friction_sweeps: u32,
+    /// The largest change of a contact's slip speed in the last friction sweep, um/us: at
+    /// most `friction_tol_um_per_us` when the sweeps converged.
+    pub friction_change: f64,
 }
 
 /// Why a step failed.
@@ -146,6 +158,12 @@ pub struct EngineCounters {
     pub field_s: f64,
     /// Wall time advancing the tubes (forces, leapfrog, projection), s.
     pub tubes_s: f64,
+    /// Wall time of model 6's friction sweeps (part of `tubes_s`), s.
+    pub friction_s: f64,
+    /// Friction sweeps summed over the steps (model 6).
+    pub friction_sweeps: u64,
+    /// Steps whose friction sweeps stopped at `friction_sweeps` before the tolerance.
+    pub friction_unconverged: u64,
 }
 
 /// Scratch for stepping a scene.
@@ -160,6 +178,8 @@ pub struct Engine<F: ForceField> {
     imps: Vec<Vec<Vec3>>,
     /// Scalar inverse lumped mass of every node (model 6's friction sweep).
     inv_mass: Vec<f64>,
+    /// Nodes whose motion is restricted to an axis (global index, axis).
+    axes: Vec<(usize, Vec3)>,
     mats: Vec<ElementMatrices>,
     pool: Option<rayon::ThreadPool>,
 }
@@ -174,6 +194,7 @@ impl<F: ForceField> Engine<F> {
             forces: Vec::new(),
             imps: Vec::new(),
             inv_mass: Vec::new(),
+            axes: Vec::new(),
             mats: Vec::new(),
             pool: None,
         }
@@ -238,6 +259,49 @@ impl<F: ForceField> Engine<F> {
             }
             None => f(self),
         }
+    }
+
+    /// One step as `k` substeps of `time_step_us / k` (the relaxation's warm-up,
+    /// [`crate::model::ModelParams::relax_warmup_us`]); `k` = 1 is [`Engine::step`]. The
+    /// report is the last substep's, with the largest residual and the counts (capped,
+    /// degenerate, friction sweeps) of all of them.
+    pub fn step_substeps(
+        &mut self,
+        scene: &mut Scene,
+        stage_step: u64,
+        k: u64,
+    ) -> Result<StepReport, SimError> {
+        if k <= 1 {
+            return self.step(scene, stage_step);
+        }
+        let dt = scene.params.time_step_us;
+        scene.params.time_step_us = dt / k as f64;
+        let mut merged: Option<StepReport> = None;
+        let mut out = Ok(());
+        for _ in 0..k {
+            match self.step(scene, stage_step) {
+                Ok(mut r) => {
+                    if let Some(m) = &merged {
+                        r.max_residual = r.max_residual.max(m.max_residual);
+                        r.max_iterations = r.max_iterations.max(m.max_iterations);
+                        r.total_iterations += m.total_iterations;
+                        r.capped += m.capped;
+                        r.degenerate += m.degenerate;
+                        r.friction_sweeps += m.friction_sweeps;
+                        r.friction_change = r.friction_change.max(m.friction_change);
+                        r.newly_stuck += m.newly_stuck;
+                        r.newly_detached += m.newly_detached;
+                    }
+                    merged = Some(r);
+                }
+                Err(e) => {
+                    out = Err(e);
+                    break;
+                }
+            }
+        }
+        scene.params.time_step_us = dt;
+        out.map(|()| merged.expect("k >= 2 steps"))
     }
 
     /// Advance the scene by one step; `stage_step` is the index of this step in its stage
@@ -320,9 +384,21 @@ impl<F: ForceField> Engine<F> {
                 .collect::<Vec<_>>()
         };
         let mut results = run(&mut scene.tubes, &mut self.works);
-        if implicit {
-            self.friction_part(scene, &cfg, &mut results);
-        }
+        let tol = p.friction_tol_um_per_us;
+        let sweeps = if implicit {
+            let tf = std::time::Instant::now();
+            let r = self.friction_part(scene, &cfg, &mut results);
+            self.counters.friction_s += tf.elapsed().as_secs_f64();
+            if let Some(r) = r {
+                self.counters.friction_sweeps += r.sweeps as u64;
+                if r.change > tol {
+                    self.counters.friction_unconverged += 1;
+                }
+            }
+            r
+        } else {
+            None
+        };
         let t2 = std::time::Instant::now();
         self.counters.field_s += (t1 - t0).as_secs_f64();
         self.counters.tubes_s += (t2 - t1).as_secs_f64();
@@ -333,6 +409,8 @@ impl<F: ForceField> Engine<F> {
             punch_force: fr.punch_force,
             capped: fr.capped,
             degenerate: fr.degenerate,
+            friction_sweeps: sweeps.map_or(0, |r| r.sweeps),
+            friction_change: sweeps.map_or(0.0, |r| r.change),
             ..Default::default()
         };
         for (i, r) in results.into_iter().enumerate() {
@@ -407,8 +485,8 @@ impl<F: ForceField> Engine<F> {
 }
 
 impl<F: ForceField> Engine<F> {
-    /// Model 6's second part of a step: the friction sweep at the end-of-step velocities
-    /// and each tube's second projection with the impulses
+    /// Model 6's second part of a step: the friction sweeps at the end-of-step velocities
+    /// and each tube's change of velocities and positions by the impulses
     /// ([`crate::integrate::apply_impulses`]). A tube whose first part failed is left as
     /// it failed; the step fails anyway.
     fn friction_part(
@@ -416,62 +494,63 @@ impl<F: ForceField> Engine<F> {
         scene: &mut Scene,
         cfg: &StepConfig,
         results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
-    ) {
-        let sweeps = scene.params.friction_sweeps.max(1);
-        let mut memory = None;
-        // The nodes' inverse masses are this step's for every sweep.
-        self.inv_mass.clear();
-        for w in &self.works {
-            self.inv_mass
-                .extend(w.inv_mass().w.iter().step_by(2).copied());
-        }
-        for sweep in 0..sweeps {
-            let last = sweep + 1 == sweeps;
-            let ok = results.iter().all(|r| r.is_ok());
-            let have = ok && {
+    ) -> Option<SweepReport> {
+        let ok = results.iter().all(|r| r.is_ok());
+        let rep = ok
+            .then(|| {
+                self.inv_mass.clear();
+                self.axes.clear();
+                for w in &self.works {
+                    let im = w.inv_mass();
+                    let s0 = self.inv_mass.len();
+                    self.inv_mass.extend(im.w.iter().step_by(2).copied());
+                    self.axes.extend(
+                        im.axes
+                            .iter()
+                            .filter(|(b, _)| b % 2 == 0)
+                            .map(|&(b, a)| (s0 + b / 2, a)),
+                    );
+                }
                 self.imps.resize_with(scene.tubes.len(), Vec::new);
                 for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
                     iv.clear();
                     iv.resize(t.q.len(), Vec3::zeros());
                 }
                 self.field
-                    .friction_pass(scene, &self.inv_mass, &mut self.imps)
-            };
-            let mats = &self.mats;
-            let imps = &self.imps;
-            scene
-                .tubes
-                .par_iter_mut()
-                .zip(self.works.par_iter_mut())
-                .zip(results.par_iter_mut())
-                .enumerate()
-                .for_each(|(i, ((tube, work), r))| match r {
-                    Ok(stats) if have => {
-                        if let Err(e) =
-                            apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats, last)
-                        {
-                            *r = Err((i, e));
-                        }
-                    }
-                    _ => work.release(),
-                });
-            if !have {
-                break;
-            }
-            if results.iter().all(|r| r.is_ok()) {
-                memory = Some(self.field.friction_response(scene));
-            }
+                    .friction_pass(scene, &self.inv_mass, &self.axes, &mut self.imps)
+            })
+            .flatten();
+        let have = rep.is_some();
+        let mats = &self.mats;
+        let imps = &self.imps;
+        scene
+            .tubes
+            .par_iter_mut()
+            .zip(self.works.par_iter_mut())
+            .zip(results.par_iter_mut())
+            .enumerate()
+            .for_each(|(i, ((tube, work), r))| match r {
+                Ok(stats) if have => apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats),
+                _ => work.release(),
+            });
+        if have {
+            scene.friction = self.field.friction_response(scene);
         }
-        if let Some(m) = memory {
-            scene.friction = m;
-        }
+        rep
     }
 }
 
 impl ForceField for crate::contact::ContactEngine {
-    fn friction_pass(&mut self, scene: &Scene, inv_mass: &[f64], imp: &mut [Vec<Vec3>]) -> bool {
-        crate::contact::ContactEngine::friction_pass(self, scene, inv_mass, imp);
-        true
+    fn friction_pass(
+        &mut self,
+        scene: &Scene,
+        inv_mass: &[f64],
+        axes: &[(usize, Vec3)],
+        imp: &mut [Vec<Vec3>],
+    ) -> Option<SweepReport> {
+        Some(crate::contact::ContactEngine::friction_pass(
+            self, scene, inv_mass, axes, imp,
+        ))
     }
 
     fn friction_response(&mut self, scene: &Scene) -> Vec<FrictionMemory> {

@@ -237,7 +237,10 @@ fn step_once<F: ForceField>(
 ) -> Result<bool, SimError> {
     let mut sampled = false;
     let strain_before = nominal_strain(&st.scene);
-    let rep = engine.step(&mut st.scene, st.stage_step)?;
+    let p = &st.scene.params;
+    let warm = st.kind == StageKind::Relax && st.scene.time < p.relax_warmup_us;
+    let k = if warm { p.relax_warmup_substeps } else { 1 };
+    let rep = engine.step_substeps(&mut st.scene, st.stage_step, k)?;
     st.stage_step += 1;
     accumulate(&mut st.interval, &rep, strain_before);
     if st.kind == StageKind::Compress {

@@ -472,6 +472,12 @@ pub struct JobStageRow {
     pub contact_pairs_s: f64,
     /// Of `field_s`, the contact's serial part after it (the reactions' scatter, sums), s.
     pub contact_after_s: f64,
+    /// Of `tubes_s`, model 6's friction sweeps, s.
+    pub friction_s: f64,
+    /// Mean friction sweeps per step (model 6; 0 for the explicit law).
+    pub sweeps_per_step: f64,
+    /// Steps whose friction sweeps stopped at the limit before the tolerance.
+    pub unconverged_steps: u64,
 }
 
 /// Settings of the paper-job benchmark (`turfsim bench job`).
@@ -529,6 +535,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         contact_before_s: 0.0,
         contact_pairs_s: 0.0,
         contact_after_s: 0.0,
+        friction_s: 0.0,
+        sweeps_per_step: 0.0,
+        unconverged_steps: 0,
     };
     let start = Instant::now();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
@@ -576,6 +585,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             contact_before_s: ph.before_s,
             contact_pairs_s: ph.pairs_s,
             contact_after_s: ph.after_s,
+            friction_s: c.friction_s,
+            sweeps_per_step: c.friction_sweeps as f64 / c.steps.max(1) as f64,
+            unconverged_steps: c.friction_unconverged,
         });
     }
     let start = Instant::now();
