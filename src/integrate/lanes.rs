@@ -15,7 +15,7 @@
 //! two bit for bit, and the scalar path stays for CPUs without AVX2 and for
 //! `TURFSIM_SIMD=off`.
 
-use super::leapfrog::InvMass;
+use super::mass::InvMass;
 use crate::model::Vec3;
 
 /// Is the AVX2 path in use? True on a CPU with AVX2 unless the environment variable

@@ -4,6 +4,7 @@
 pub mod band;
 pub mod lanes;
 pub mod leapfrog;
+pub mod mass;
 pub mod statics;
 
 pub use leapfrog::{
