@@ -305,8 +305,11 @@ fn plan_is_idempotent_and_a_changed_parameter_adds_jobs_leaving_finished_ones_al
     assert_eq!(store.status().unwrap().jobs["done"], 2);
 }
 
+/// What `status` counts, job by job and stage by stage, as jobs are claimed and fail; and
+/// the lease fence. (How many statements it takes is tested in
+/// src/campaign/store/queries.rs, `status_reads_the_ledger_in_two_statements`.)
 #[test]
-fn status_counts_stages_in_one_query() {
+fn status_counts_jobs_and_stages_by_state_and_fences_a_stale_lease() {
     let dir = tempfile::tempdir().unwrap();
     let ledger = dir.path().join("l.sqlite");
     let mut store = Store::open(&ledger).unwrap();

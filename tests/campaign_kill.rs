@@ -661,7 +661,7 @@ fn an_empty_or_damaged_ledger_is_refused_by_every_command_with_what_to_do() {
 }
 
 /// A small tmpfs mounted for the test (None where this user may not mount: the test then
-/// says so and passes without checking).
+/// says so, and fails under `CI=true`).
 struct SmallDisk(PathBuf, #[allow(dead_code)] tempfile::TempDir);
 
 impl SmallDisk {
@@ -688,8 +688,10 @@ impl Drop for SmallDisk {
 #[test]
 fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
     let Some(disk) = SmallDisk::mount(4 << 20) else {
-        println!("NOTICE: cannot mount a tmpfs here; the full-disk test did not run");
-        return;
+        return common::ci::missing_dependency(
+            "full-disk test",
+            "cannot mount a 4 MiB tmpfs here (`mount -t tmpfs` needs root)",
+        );
     };
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
     let want = fake_reference(&text);

@@ -14,6 +14,9 @@ use turfsim::io::{
 use turfsim::model::{Diagnostics, EndBc, Generation, ModelParams, Punch, Scene, Tube, Vec3};
 use turfsim::sim::{Sample, StageKind, StageState};
 
+#[path = "common/ci.rs"]
+mod ci;
+
 /// Deterministic pseudo-random numbers (splitmix64), so fixtures have no structure a
 /// transposition or an off-by-one could hide behind.
 struct Rng(u64);
@@ -517,15 +520,17 @@ fn python_summary(p: &Path) -> Option<serde_json::Value> {
     let out = match Command::new("python3").arg(&script).arg(p).output() {
         Ok(o) => o,
         Err(e) => {
-            eprintln!("NOTICE: h5py interoperability test skipped: cannot run python3: {e}");
+            ci::missing_dependency(
+                "h5py interoperability test",
+                &format!("cannot run python3: {e}"),
+            );
             return None;
         }
     };
     if out.status.code() == Some(3) {
-        eprintln!(
-            "NOTICE: h5py interoperability test skipped: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
+        let why = String::from_utf8_lossy(&out.stderr);
+        let why = format!("{}; `bash .ci/setup` installs it", why.trim());
+        ci::missing_dependency("h5py interoperability test", &why);
         return None;
     }
     assert!(

@@ -6,6 +6,9 @@
 use std::path::Path;
 use std::process::{Command, Output};
 
+#[path = "common/ci.rs"]
+mod ci;
+
 fn turfsim(dir: &Path, args: &[&str]) -> Output {
     Command::new(env!("CARGO_BIN_EXE_turfsim"))
         .current_dir(dir)
@@ -215,7 +218,7 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
 }
 
 /// Issue 14, A.1: `scene export` writes VTK that VTK's own reader opens with the right
-/// counts (python `vtk` from pip; skipped with a notice when it is not installed).
+/// counts (python `vtk`; when it is missing the test says so, and fails under `CI=true`).
 #[test]
 fn vtk_export_is_read_by_vtk_with_the_right_counts() {
     let tmp = tempfile::tempdir().unwrap();
@@ -240,17 +243,21 @@ fn vtk_export_is_read_by_vtk_with_the_right_counts() {
         &["scene", "export", "c.h5", "--out", "vtk", "--samples", "4"],
     );
     let script = std::path::PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/py/read_vtk.py");
-    let out = Command::new("python3")
+    let out = match Command::new("python3")
         .arg(&script)
         .arg(dir.join("vtk"))
         .output()
-        .expect("python3 runs");
+    {
+        Ok(o) => o,
+        Err(e) => {
+            let why = format!("cannot run python3: {e}");
+            return ci::missing_dependency("VTK interoperability test", &why);
+        }
+    };
     if out.status.code() == Some(3) {
-        eprintln!(
-            "NOTICE: VTK interoperability test skipped: {}",
-            String::from_utf8_lossy(&out.stderr).trim()
-        );
-        return;
+        let why = String::from_utf8_lossy(&out.stderr);
+        let why = format!("{}; `bash .ci/setup` installs it", why.trim());
+        return ci::missing_dependency("VTK interoperability test", &why);
     }
     assert!(
         out.status.success(),

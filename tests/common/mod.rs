@@ -5,6 +5,8 @@
 // Each test crate uses a part of this module.
 #![allow(dead_code)]
 
+pub mod ci;
+
 use std::path::{Path, PathBuf};
 use std::process::{Child, Command, Output};
 use std::time::{Duration, Instant};

@@ -12,7 +12,7 @@ import sys
 try:
     import h5py
     import numpy as np
-except ImportError as e:  # the Rust test skips with a notice on this status
+except ImportError as e:  # the Rust test says so on this status (and fails under CI=true)
     print(f"h5py/numpy not importable: {e}", file=sys.stderr)
     sys.exit(3)
 import tomllib

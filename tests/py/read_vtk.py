@@ -1,7 +1,7 @@
 """Read turfsim's VTK export with VTK's own reader (pip install vtk) and print a JSON
 summary: points, lines and arrays of each tube file, polygons of each wall file, and the
 entries of the .pvd collection. Exit code 3 when the vtk module is missing (the test then
-says it was skipped)."""
+says so, and fails under CI=true)."""
 import json
 import os
 import sys

@@ -424,4 +424,87 @@ mod tests {
         sparse.push(("d", 2400.0 + 6001.0));
         assert_eq!(active_seconds(&sparse), Some(2400.0));
     }
+
+    /// SQLite's trace of every statement started on `store`'s connection, counted.
+    fn count_statements<T>(store: &Store, f: impl FnOnce() -> T) -> (T, usize) {
+        use std::ffi::{c_int, c_uint, c_void};
+        use std::sync::atomic::{AtomicUsize, Ordering};
+        unsafe extern "C" fn on_statement(
+            _event: c_uint,
+            ctx: *mut c_void,
+            _stmt: *mut c_void,
+            _sql: *mut c_void,
+        ) -> c_int {
+            // SAFETY: ctx is the counter below, alive until the trace is removed.
+            unsafe { (*(ctx as *const AtomicUsize)).fetch_add(1, Ordering::Relaxed) };
+            0
+        }
+        let n = AtomicUsize::new(0);
+        let ctx = &n as *const AtomicUsize as *mut c_void;
+        // SAFETY: the callback only touches the counter, and the trace is removed before
+        // the counter goes out of scope.
+        unsafe {
+            let db = store.conn.handle();
+            rusqlite::ffi::sqlite3_trace_v2(
+                db,
+                rusqlite::ffi::SQLITE_TRACE_STMT,
+                Some(on_statement),
+                ctx,
+            );
+            let out = f();
+            rusqlite::ffi::sqlite3_trace_v2(db, 0, None, std::ptr::null_mut());
+            (out, n.load(Ordering::Relaxed))
+        }
+    }
+
+    /// `status` reads the ledger in two statements however many jobs and stages it holds
+    /// (the job and stage counts, the running and failed jobs and the stage times in one,
+    /// the checkpoint records of the active time in the other), counted by SQLite's trace
+    /// of every statement it starts (a statement per job would show as more).
+    #[test]
+    fn status_reads_the_ledger_in_two_statements() {
+        use crate::campaign::CampaignSpec;
+        use std::time::Duration;
+        let text = r#"
+[campaign]
+name = "count"
+[grid]
+seed_density_per_um2 = [50, 25, 30]
+cone_angle = ["pi/3", "pi/4"]
+realizations = 2
+[turf]
+n_tubes = 4
+elements_per_tube = 6
+element_length_um = 0.1
+walk_step_um = 1.0
+[relax]
+time_us = 0.05
+[compress]
+speed_um_per_us = 1.0
+[checkpoint]
+every_steps = 16
+[report]
+wants = ["sigma_b"]
+"#;
+        let spec = CampaignSpec::from_str_named(text, std::path::Path::new("count.toml"))
+            .expect("valid campaign");
+        let dir = tempfile::tempdir().unwrap();
+        let mut store = Store::open(&dir.path().join("l.sqlite")).unwrap();
+        store.plan(&spec).unwrap();
+        let (st, n) = count_statements(&store, || store.status().unwrap());
+        assert_eq!(st.jobs["pending"], 12);
+        assert_eq!(n, 2, "statements of status over 12 pending jobs");
+        // A failed job and a running one add rows, not statements.
+        let lease = Duration::from_secs(30);
+        for _ in 0..2 {
+            let c = store.claim("w", lease, "fake").unwrap().unwrap();
+            store.stage_started(&c.lease, lease, 0, 0, 0).unwrap();
+            if store.status().unwrap().jobs["failed"] == 0 {
+                store.job_failed(&c.lease, "boom").unwrap();
+            }
+        }
+        let (st, n) = count_statements(&store, || store.status().unwrap());
+        assert_eq!((st.failed.len(), st.running.len()), (1, 1));
+        assert_eq!(n, 2, "statements of status with a failed and a running job");
+    }
 }
