@@ -1,6 +1,6 @@
 -- turfsim campaign ledger, schema version 1 (PRAGMA user_version = 1).
--- Applied once, inside one exclusive transaction, by src/campaign/store.rs. Never edit a
--- released migration: add 0002_*.sql instead and list it in store.rs MIGRATIONS.
+-- Applied once, inside one exclusive transaction, by src/campaign/store/open.rs. Never edit a
+-- released migration: add 0002_*.sql instead and list it in open.rs MIGRATIONS.
 -- Times are seconds since the Unix epoch (REAL). Paths are relative to the ledger's folder.
 
 -- A campaign file that was planned into this ledger (latest plan wins).
@@ -11,7 +11,7 @@ CREATE TABLE campaigns (
     planned_at  REAL NOT NULL
 ) STRICT;
 
--- One job = one grid point x realization. id = blake3(canonical), see src/campaign/hash.rs.
+-- One job = one grid point x realization. id = blake3(canonical), see src/campaign/identity.rs.
 CREATE TABLE jobs (
     seq          INTEGER PRIMARY KEY,           -- planning order; claims go in this order
     id           TEXT NOT NULL UNIQUE,

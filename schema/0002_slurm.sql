@@ -1,6 +1,6 @@
 -- turfsim campaign ledger, schema version 2 (PRAGMA user_version = 2): Slurm job arrays.
--- Applied once, inside one exclusive transaction, by src/campaign/store.rs. Never edit a
--- released migration: add 0003_*.sql instead and list it in store.rs MIGRATIONS.
+-- Applied once, inside one exclusive transaction, by src/campaign/store/open.rs. Never edit a
+-- released migration: add 0003_*.sql instead and list it in open.rs MIGRATIONS.
 -- Only the submitting host writes these tables (`campaign submit`, `collect`, `status`);
 -- array tasks never open the ledger: they write manifests in their job folders, which
 -- collect merges (src/campaign/slurm/mod.rs).

@@ -1,6 +1,6 @@
 -- turfsim campaign ledger, schema version 4 (PRAGMA user_version = 4): adaptive ensembles.
--- Applied once, inside one exclusive transaction, by src/campaign/store.rs. Never edit a
--- released migration: add 0005_*.sql instead and list it in store.rs MIGRATIONS.
+-- Applied once, inside one exclusive transaction, by src/campaign/store/open.rs. Never edit a
+-- released migration: add 0005_*.sql instead and list it in open.rs MIGRATIONS.
 
 -- A campaign's [ensemble] settings (absent: fixed realizations), as the plan wrote them.
 CREATE TABLE ensembles (

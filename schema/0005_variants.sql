@@ -1,6 +1,6 @@
 -- turfsim campaign ledger, schema version 5 (PRAGMA user_version = 5): [[variant]] labels.
--- Applied once, inside one exclusive transaction, by src/campaign/store.rs. Never edit a
--- released migration: add 0006_*.sql instead and list it in store.rs MIGRATIONS.
+-- Applied once, inside one exclusive transaction, by src/campaign/store/open.rs. Never edit a
+-- released migration: add 0006_*.sql instead and list it in open.rs MIGRATIONS.
 
 -- A job's [[variant]] label belongs to the campaign that plans it, not to the job: the
 -- label never enters the job's id, so two campaigns may share a job under different labels

@@ -1,7 +1,7 @@
 -- turfsim campaign ledger, schema version 6 (PRAGMA user_version = 6): the analysis version
 -- of a job's recorded observables. Applied once, inside one exclusive transaction, by
--- src/campaign/store.rs. Never edit a released migration: add 0007_*.sql instead and list
--- it in store.rs MIGRATIONS.
+-- src/campaign/store/open.rs. Never edit a released migration: add 0007_*.sql instead and list
+-- it in open.rs MIGRATIONS.
 
 -- The analysis (crate::analysis::ANALYSIS_VERSION) that measured the observables in
 -- job_observables. NULL: recorded before analysis versions existed, i.e. by

@@ -9,8 +9,14 @@
 //! - [`ckpt`]: checkpoint files (the storage seam);
 //! - [`workers`]: the worker pool, the [`workers::StageExecutor`] trait, resume;
 //! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
+//! - [`physics`]: the physics executor (the stages run by the real model);
 //! - [`fake`]: a deterministic stand-in executor for tests;
-//! - [`progress`]: progress display.
+//! - [`progress`]: progress display;
+//! - [`slurm`]: Slurm job arrays (submit, task, collect);
+//! - [`report`]: `campaign report` (the paper's tables, fits and figures), with
+//!   `report_common` (what its sections share), `report_compression` (the compression
+//!   part) and `report_variants` (the `[[variant]]` study);
+//! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
 //! to it `jobs/<job id>/<ord>-<stage>-<step>.ckpt`. Checkpoint paths in the ledger are
