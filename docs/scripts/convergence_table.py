@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""Convergence tables of issue 12 (docs/performance.md) from compression states.
+"""Convergence tables of issue 12 (docs/convergence.md) from compression states.
 
 Each setting is a group of compression states (HDF5, `scene compress`, `scene sweep` or a
 campaign's final `2-compress-*.ckpt`); every state is measured with

@@ -1,8 +1,8 @@
 #!/usr/bin/env python3
-"""The README's "paper's grid" block, cut from a `campaign report` of campaigns/paper.toml
-and the ledger's `campaign status --json` (issue 12 item 4).
+"""The paper grid's block of docs/results.md, cut from a `campaign report` of
+campaigns/paper.toml and the ledger's `campaign status --json` (issue 12 item 4).
 
-    paper_readme.py REPORT_DIR STATUS_JSON [--figures DIR] [--readme README.md]
+    paper_results.py REPORT_DIR STATUS_JSON [--figures DIR] [--into docs/results.md]
 
 Prints Markdown: the state of the run (finished jobs, realizations per point, wall time from
 the status), then these sections of REPORT_DIR/report.md, verbatim: the adaptive-ensemble
@@ -10,10 +10,10 @@ table, Table 1, the fits of (18) (least squares and bootstrap), the ensembles pe
 (only the rows named in ROWS), the comparison with the paper (Table 2's E and density,
 sigma_b / E, (19), the Fig. 10 ordering) and the fits of (19) and of sigma_b against l.
 With --figures, the report's ensemble figures are copied there as paper_*.svg and linked.
-With --readme, the block replaces what stands between the file's `<!-- PAPER-GRID -->` and
-`<!-- /PAPER-GRID -->` lines instead of being printed.
-Nothing is computed here that the report or the status does not print, so the README
-says what the code says.
+With --into, the block replaces what stands between the file's `<!-- PAPER-GRID -->` and
+`<!-- /PAPER-GRID -->` lines instead of being printed, and the figures are linked relative
+to that file's folder. Nothing is computed here that the report or the status does not
+print, so the page says what the code says.
 """
 
 import argparse
@@ -24,7 +24,7 @@ import os
 import re
 import shutil
 
-# Rows of "Ensembles per grid point" kept in the README (the report has them all).
+# Rows of "Ensembles per grid point" kept on the page (the report has them all).
 ROWS = [
     "E (MPa)",
     "first peak (MPa)",
@@ -79,16 +79,17 @@ def main():
     ap.add_argument("report_dir")
     ap.add_argument("status_json")
     ap.add_argument("--figures")
-    ap.add_argument("--readme")
+    ap.add_argument("--into")
     a = ap.parse_args()
-    if a.readme:
+    if a.into:
         buf = io.StringIO()
         with contextlib.redirect_stdout(buf):
             block(a)
-        text = open(a.readme).read()
+        text = open(a.into).read()
         start, end = "<!-- PAPER-GRID -->\n", "<!-- /PAPER-GRID -->"
-        i, j = text.index(start) + len(start), text.index(end)
-        open(a.readme, "w").write(text[:i] + buf.getvalue() + text[j:])
+        i = text.index(start) + len(start)
+        j = text.index(end, i)
+        open(a.into, "w").write(text[:i] + buf.getvalue() + text[j:])
     else:
         block(a)
 
@@ -121,7 +122,7 @@ def block(a):
               f"(2 workers of 1 thread)")
     if st.get("active_s") is not None:
         print(f"- active wall time: {hms(st['active_s'])} with a job computing (`campaign status`: "
-              f"the checkpoint records without the interruptions, pauses and gaps between sessions)")
+              f"the checkpoint records without the interruptions, pauses and gaps between runs)")
     print()
     for title, name in [
         ("Adaptive ensembles", "Adaptive ensembles"),
@@ -139,7 +140,7 @@ def block(a):
             body = body.split("\nJobs and the content hashes")[0]
         if name == "Ensembles per grid point":
             body = keep_rows(body, ROWS)
-        print(f"#### {title}\n\n{body.strip()}\n")
+        print(f"### {title}\n\n{body.strip()}\n")
     if a.figures:
         os.makedirs(a.figures, exist_ok=True)
         for f, caption in FIGURES:
@@ -147,7 +148,8 @@ def block(a):
             if os.path.exists(src):
                 dst = os.path.join(a.figures, "paper_" + f[len("fig_"):])
                 shutil.copyfile(src, dst)
-                print(f"![{caption}]({dst})\n")
+                link = os.path.relpath(dst, os.path.dirname(a.into)) if a.into else dst
+                print(f"![{caption}]({link})\n")
 
 
 if __name__ == "__main__":

@@ -125,7 +125,7 @@ pub struct MeasureArgs {
     pub curve: Option<PathBuf>,
     /// Measure the series as if it had been sampled every K intervals (consecutive groups
     /// of K samples merged, interval means averaged): a sample-interval study on a run
-    /// already made (docs/performance.md). 1 = as recorded.
+    /// already made (docs/convergence.md). 1 = as recorded.
     #[arg(long, default_value_t = 1, value_name = "K")]
     pub coarsen: usize,
     /// Print one JSON object.
