@@ -480,11 +480,16 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
     let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
     let (mut held, mut all) = (Vec::new(), Vec::new());
     let (mut sweeps, mut unconverged) = (0u64, 0u64);
+    let mats = turfsim::model::ElementMatrices::new(scene.tubes[0].elem_len);
+    let mut worst_residual = 0.0f64;
     for k in 0..200 {
         let rep = engine.step(&mut scene, k).expect("finite");
         sweeps += rep.friction_sweeps as u64;
         if rep.friction_change > p.friction_tol_um_per_us {
             unconverged += 1;
+        }
+        for t in &scene.tubes {
+            worst_residual = worst_residual.max(t.max_constraint_residual(&mats));
         }
         let slips = engine.field.slips(&scene);
         let outcomes = &engine.field.friction_pairs().outcomes;
@@ -496,13 +501,12 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
             }
         }
     }
-    if scheme == FrictionScheme::Implicit {
-        println!(
-            "  dt {dt:e} us: {:.1} friction sweeps per step, {unconverged} of 200 steps stopped at the limit of {}",
-            sweeps as f64 / 200.0,
-            p.friction_sweeps
-        );
-    }
+    println!(
+        "  {scheme:?}, dt {dt:e} us: {:.1} friction sweeps per step, {unconverged} of 200 steps stopped at the limit of {}; worst end-of-step constraint residual {worst_residual:.2e} (tolerance {:e})",
+        sweeps as f64 / 200.0,
+        p.friction_sweeps,
+        p.constraint_tol
+    );
     (held, all)
 }
 

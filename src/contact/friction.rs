@@ -83,6 +83,9 @@ pub struct FrictionPairs {
     used: Vec<u128>,
     /// The outcomes of one colour, in `order`.
     scratch: Vec<PairOutcome>,
+    /// Per global node: the last sweep (from 1) in which a contact's correction on it
+    /// exceeded a tenth of the tolerance.
+    moved: Vec<u32>,
 }
 
 /// What the sweeps of one step's friction did.
@@ -98,7 +101,10 @@ pub struct SweepReport {
 }
 
 /// Pairs per parallel task of the sweep.
-const PAIR_CHUNK: usize = 256;
+const PAIR_CHUNK: usize = 1024;
+
+/// Contacts of one colour from which the colour is solved in parallel.
+const PARALLEL_COLOUR: usize = 4 * PAIR_CHUNK;
 
 /// The warm start of contact (node, seg) from the last step's memory (sorted by (node,
 /// seg)), for its current unit normal `dir` and friction scale mu P_m (pN): the last
@@ -194,20 +200,47 @@ impl FrictionPairs {
             colours: (self.colour_start.len() - 1) as u32,
             ..Default::default()
         };
-        for _ in 0..max_sweeps.max(1) {
+        // A contact is solved again only where one of its nodes moved in this sweep or
+        // the last (its inputs are otherwise what it converged to).
+        self.moved.clear();
+        self.moved.resize(vel.len(), 0);
+        let significant = 0.1 * tol;
+        for k in 1..=max_sweeps.max(1) as u32 {
             let mut change = 0.0f64;
             for c in 0..self.colour_start.len() - 1 {
                 let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
                 self.scratch.resize(ids.len(), PairOutcome::default());
-                let (pairs, v) = (&self.pairs, &*vel);
-                ids.par_chunks(PAIR_CHUNK)
-                    .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
-                    .for_each(|(ids, outs)| {
-                        for (&i, o) in ids.iter().zip(outs.iter_mut()) {
-                            *o = solve_pair(&pairs[i as usize], law, v, inv_mass, dt);
-                        }
-                    });
+                let (pairs, v, moved) = (&self.pairs, &*vel, &self.moved);
+                let solve = |(ids, outs): (&[u32], &mut [PairOutcome])| {
+                    for (&i, o) in ids.iter().zip(outs.iter_mut()) {
+                        let p = &pairs[i as usize];
+                        let (g, s) = (p.node as usize, p.seg as usize);
+                        let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
+                        *o = if active {
+                            solve_pair(p, law, v, inv_mass, dt)
+                        } else {
+                            PairOutcome {
+                                w: f64::NAN,
+                                ..Default::default()
+                            }
+                        };
+                    }
+                };
+                // A colour's contacts are independent: the same bits in parallel or not;
+                // small colours run here (a parallel dispatch costs more than they do).
+                if ids.len() >= PARALLEL_COLOUR {
+                    ids.par_chunks(PAIR_CHUNK)
+                        .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
+                        .for_each(solve);
+                } else {
+                    solve((ids, &mut self.scratch[..]));
+                }
                 for (&i, o) in ids.iter().zip(&self.scratch) {
+                    if o.w.is_nan() {
+                        // Not solved again: its last outcome stands, with no change.
+                        self.outcomes[i as usize].dp = Vec3::zeros();
+                        continue;
+                    }
                     let p = &mut self.pairs[i as usize];
                     let (g, s) = (p.node as usize, p.seg as usize);
                     let d1 = o.dp * p.t;
@@ -219,7 +252,13 @@ impl FrictionPairs {
                     total[s] -= d0;
                     total[s + 1] -= d1;
                     p.warm = o.ratio * (law.mu * p.pm);
-                    change = change.max(o.w * o.dp.norm());
+                    let ch = o.w * o.dp.norm();
+                    if ch > significant {
+                        self.moved[g] = k;
+                        self.moved[s] = k;
+                        self.moved[s + 1] = k;
+                    }
+                    change = change.max(ch);
                     self.outcomes[i as usize] = *o;
                 }
             }
