@@ -10,6 +10,24 @@
 // nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
 #![allow(clippy::needless_range_loop, clippy::neg_cmp_op_on_partial_ord)]
 
+/// `println!` that never panics: a failed write to standard output (`> /dev/full`) is
+/// remembered by [`io::stdout`] and the command ends with an error instead.
+macro_rules! outln {
+    () => {
+        $crate::io::stdout::write(format_args!("\n"))
+    };
+    ($($arg:tt)*) => {
+        $crate::io::stdout::write(format_args!("{}\n", format_args!($($arg)*)))
+    };
+}
+
+/// `print!` that never panics (see [`outln!`]).
+macro_rules! out {
+    ($($arg:tt)*) => {
+        $crate::io::stdout::write(format_args!($($arg)*))
+    };
+}
+
 pub mod analysis;
 pub mod campaign;
 pub mod cli;

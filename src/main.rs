@@ -10,8 +10,15 @@ fn main() {
         libc::signal(libc::SIGPIPE, libc::SIG_DFL);
     }
     let cli = turfsim::cli::Cli::parse();
-    if let Err(e) = turfsim::cli::run(cli) {
+    let result = turfsim::cli::run(cli);
+    // Output that could not be written (`> /dev/full`) is an error, never a panic.
+    let lost = turfsim::io::stdout::finish();
+    if let Err(e) = result {
         eprintln!("error: {e:#}");
+        std::process::exit(1);
+    }
+    if let Some(why) = lost {
+        eprintln!("error: cannot write to standard output: {why}");
         std::process::exit(1);
     }
 }

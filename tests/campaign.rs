@@ -1039,10 +1039,12 @@ fn the_readme_shows_the_shipped_demo_campaign_file() {
     );
 }
 
-/// Issue 13, item 7: a job folder replaced by a regular file fails that job with a message
-/// naming the path (it aborted the whole run with `File exists (os error 17)`).
+/// Issue 13, item 7: a job folder replaced by a regular file stops that job with a message
+/// naming the path (it aborted the whole run with `File exists (os error 17)`); the others
+/// run. Issue 30: that is a fault of the machine, not the job's result: the job is tried
+/// again, then left pending (not failed) with the fault noted.
 #[test]
-fn a_job_folder_that_is_a_file_fails_that_job_only() {
+fn a_job_folder_that_is_a_file_stops_that_job_only_and_does_not_fail_it() {
     let dir = tempfile::tempdir().unwrap();
     let ledger = dir.path().join("ledger.sqlite");
     let s = spec(TINY);
@@ -1053,16 +1055,23 @@ fn a_job_folder_that_is_a_file_fails_that_job_only() {
     let blocked = dir.path().join("jobs").join(&s.jobs[0].identity.id);
     std::fs::write(&blocked, "not a folder\n").unwrap();
     let sum = run_with(&ledger, FakeExecutor::default()).expect("the run goes on");
-    assert_eq!((sum.done, sum.failed), (1, 1));
+    assert_eq!((sum.done, sum.failed), (1, 0));
+    assert_eq!(sum.faulted.len(), 1, "{sum:?}");
+    assert_eq!(sum.faulted[0].0, s.jobs[0].identity.id);
     let conn = rusqlite::Connection::open(&ledger).unwrap();
-    let err: String = conn
+    let (state, err): (String, String) = conn
         .query_row(
-            "SELECT error FROM jobs WHERE id = ?1",
+            "SELECT state, error FROM jobs WHERE id = ?1",
             [&s.jobs[0].identity.id],
-            |r| r.get(0),
+            |r| Ok((r.get(0)?, r.get(1)?)),
         )
         .unwrap();
+    assert_eq!(state, "pending");
     assert!(err.contains(&blocked.display().to_string()), "{err}");
+    // Once the path is cleared, the next run does the job.
+    std::fs::remove_file(&blocked).unwrap();
+    let sum = run_with(&ledger, FakeExecutor::default()).unwrap();
+    assert_eq!((sum.done, sum.failed, sum.faulted.len()), (1, 0, 0));
 }
 
 #[test]

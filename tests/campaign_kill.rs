@@ -11,7 +11,7 @@ use turfsim::campaign::store::{CheckpointRow, JobState};
 use turfsim::sim::StageKind;
 
 mod common;
-use common::{Camp, FakeCampaign, fake_reference, final_hashes, wait_for};
+use common::{Camp, FakeCampaign, fake_reference, final_hashes, ok, wait_for};
 
 fn campaign_text(densities: &str, angles: &str, keep: u32) -> String {
     FakeCampaign {
@@ -621,6 +621,296 @@ fn a_report_that_cannot_be_written_whole_leaves_the_old_one_and_otherwise_replac
     assert!(!parent.iter().any(|n| n.contains(".tmp-")), "{parent:?}");
 }
 
+/// Issue 30, item 4: `report --out runs` moved the live campaign folder (ledger and
+/// checkpoints) aside as `runs.previous-*`. A folder that holds anything but an earlier
+/// report is refused, and left as it was; an earlier report is replaced.
+#[test]
+fn report_out_refuses_a_folder_that_is_not_an_earlier_report() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let c = Camp::planned("c.toml", &text);
+    finish(&c, "run", &[]);
+    let campaign_dir = c.ledger.parent().unwrap().to_path_buf();
+    let notes = c.dir.path().join("notes");
+    std::fs::create_dir(&notes).unwrap();
+    std::fs::write(notes.join("todo.txt"), "mine\n").unwrap();
+    for (dir, said) in [
+        (&campaign_dir, "it holds campaign data (jobs, ledger.sqlite"),
+        (&notes, "no report.md of an earlier report"),
+    ] {
+        let before = std::fs::read_dir(dir.parent().unwrap()).unwrap().count();
+        let out = c.cmd(&["report"]).arg("--out").arg(dir).output().unwrap();
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{err}");
+        assert!(
+            err.contains(said) && err.contains("Nothing was changed"),
+            "{err}"
+        );
+        assert_eq!(
+            std::fs::read_dir(dir.parent().unwrap()).unwrap().count(),
+            before,
+            "nothing moved beside {}",
+            dir.display()
+        );
+    }
+    assert!(c.ledger.exists());
+    assert_eq!(
+        std::fs::read_to_string(notes.join("todo.txt")).unwrap(),
+        "mine\n"
+    );
+    report_ok(&c);
+    report_ok(&c);
+}
+
+/// Issue 30, item 6: a flipped byte in, or the deletion of, the analyse stage's end
+/// (`3-analyse-*.ckpt`), or a flipped byte in a mid-stage compress checkpoint, went
+/// unnoticed by `report`. Every checkpoint the ledger keeps is verified.
+#[test]
+fn report_verifies_every_checkpoint_it_keeps() {
+    let text = campaign_text("[50]", "[\"pi/3\"]", 3);
+    let c = Camp::planned("c.toml", &text);
+    finish(&c, "run", &[]);
+    report_ok(&c);
+    let root = c.ledger.parent().unwrap().to_path_buf();
+    let rows = checkpoints(&c);
+    let analyse = rows
+        .iter()
+        .find(|(_, r)| r.stage == StageKind::Analyse && r.stage_done)
+        .map(|(_, r)| root.join(&r.path))
+        .expect("an analyse checkpoint");
+    let mid = rows
+        .iter()
+        .find(|(_, r)| r.stage == StageKind::Compress && !r.stage_done)
+        .map(|(_, r)| root.join(&r.path))
+        .expect("a mid-stage compress checkpoint");
+    let flip = |p: &Path| {
+        let mut b = std::fs::read(p).unwrap();
+        let i = b.len() / 2;
+        b[i] ^= 0x10;
+        std::fs::write(p, b).unwrap();
+    };
+    let refused = |p: &Path, said: &str| {
+        let out = report(&c);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success(), "{} unnoticed", p.display());
+        assert!(
+            err.contains(&p.display().to_string())
+                && err.contains(said)
+                && err.contains("redo --damaged"),
+            "{err}"
+        );
+    };
+    for p in [&analyse, &mid] {
+        let good = std::fs::read(p).unwrap();
+        flip(p);
+        refused(p, "blake3 mismatch");
+        std::fs::write(p, good).unwrap();
+        report_ok(&c);
+    }
+    std::fs::remove_file(&analyse).unwrap();
+    refused(&analyse, "file is missing");
+}
+
+/// The files of the report of `c`'s campaign file (written into `<folder>/report`).
+fn report_files(c: &Camp) -> Vec<(String, Vec<u8>)> {
+    let out = c
+        .cmd(&["report"])
+        .arg(&c.file)
+        .arg("--out")
+        .arg(report_dir(c))
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let mut v: Vec<(String, Vec<u8>)> = std::fs::read_dir(report_dir(c))
+        .unwrap()
+        .flatten()
+        .map(|e| {
+            (
+                e.file_name().to_string_lossy().into_owned(),
+                std::fs::read(e.path()).unwrap(),
+            )
+        })
+        .collect();
+    v.sort();
+    v
+}
+
+/// Issue 30, item 5: the same job hashes gave another report.md when the grid had been
+/// extended and re-planned, or when the ledger also held another campaign that planned
+/// some of the jobs first (grid-point order, bootstrap intervals, Fig. 14's job). A report
+/// is a function of the jobs' results and the campaign file alone.
+#[test]
+fn a_report_does_not_depend_on_the_planning_history() {
+    let text = |densities: &str, name: &str| {
+        FakeCampaign {
+            name,
+            densities,
+            sampling: "realizations = 3",
+            ..Default::default()
+        }
+        .toml()
+    };
+    let full = text("[50, 25]", "g");
+    // Planned at once.
+    let once = Camp::planned("c.toml", &full);
+    finish(&once, "run", &[]);
+    let want = report_files(&once);
+    // 50 planned and run first, then the grid extended by 25 and planned again.
+    let extended = Camp::planned("c.toml", &text("[50]", "g"));
+    finish(&extended, "run", &[]);
+    std::fs::write(&extended.file, &full).unwrap();
+    ok(extended
+        .cmd(&["plan"])
+        .arg(&extended.file)
+        .output()
+        .unwrap());
+    finish(&extended, "run", &[]);
+    // The ledger shared with another campaign that planned the 25 jobs first.
+    let shared = Camp::planned("o.toml", &text("[25]", "o"));
+    std::fs::write(&shared.file, &full).unwrap();
+    ok(shared.cmd(&["plan"]).arg(&shared.file).output().unwrap());
+    finish(&shared, "run", &[]);
+    let sorted = |l: &Path| {
+        let mut h = final_hashes(l);
+        h.sort();
+        h
+    };
+    assert_eq!(sorted(&once.ledger), sorted(&extended.ledger));
+    assert_eq!(sorted(&once.ledger), sorted(&shared.ledger));
+    for (how, c) in [("extended and re-planned", &extended), ("shared", &shared)] {
+        let got = report_files(c);
+        let names = |v: &[(String, Vec<u8>)]| v.iter().map(|f| f.0.clone()).collect::<Vec<_>>();
+        assert_eq!(names(&got), names(&want), "{how}");
+        for ((n, a), (_, b)) in want.iter().zip(&got) {
+            assert!(
+                a == b,
+                "{how}: {n} differs:\n{}\n---\n{}",
+                String::from_utf8_lossy(a),
+                String::from_utf8_lossy(b)
+            );
+        }
+    }
+}
+
+/// Issue 30, item 9: `status --db DIR` said "disk I/O error"; two first `plan`s of one
+/// ledger at once failed one with "database is locked" (no busy wait).
+#[test]
+fn a_folder_as_ledger_is_named_and_two_first_plans_wait_for_each_other() {
+    let dir = tempfile::tempdir().unwrap();
+    let out = common::fake_campaign_cmd(dir.path(), &["status"])
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("is a folder, not a ledger file") && !err.contains("disk I/O"),
+        "{err}"
+    );
+    let file = dir.path().join("c.toml");
+    std::fs::write(&file, campaign_text("[50, 100]", "[\"pi/3\"]", 3)).unwrap();
+    for round in 0..6 {
+        let ledger = dir.path().join(format!("r{round}")).join("ledger.sqlite");
+        let plans: Vec<Child> = (0..2)
+            .map(|_| {
+                common::fake_campaign_cmd(&ledger, &["plan", &file.display().to_string()])
+                    .stdout(Stdio::null())
+                    .stderr(Stdio::piped())
+                    .spawn()
+                    .unwrap()
+            })
+            .collect();
+        for p in plans {
+            let out = p.wait_with_output().unwrap();
+            assert!(
+                out.status.success(),
+                "round {round}: {}",
+                String::from_utf8_lossy(&out.stderr)
+            );
+        }
+    }
+}
+
+/// Issue 30, item 10: a bounded soak (a few seconds). Many short runs of one campaign, each
+/// with faults injected at random file writes (a full disk, an I/O error, no permission)
+/// and about half of them killed (-9) at a random moment: no run panics, no fault is ever
+/// recorded as a job's failure, and the campaign ends at the reference's hashes.
+#[test]
+fn soak_random_kills_and_write_faults_end_at_the_reference_hashes() {
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 2);
+    let want = fake_reference(&text);
+    // splitmix64, seeded: the same rounds every time.
+    let mut state = 0x30_u64;
+    let mut next = move |n: u64| {
+        state = state.wrapping_add(0x9e37_79b9_7f4a_7c15);
+        let mut z = state;
+        z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+        z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+        (z ^ (z >> 31)) % n
+    };
+    let t0 = std::time::Instant::now();
+    let (mut campaigns, mut rounds, mut kills, mut faults_seen) = (0, 0, 0, 0);
+    // At least 2 campaigns, more while within 8 s, at most 6.
+    while campaigns < 2 || (campaigns < 6 && t0.elapsed() < std::time::Duration::from_secs(8)) {
+        campaigns += 1;
+        let c = Camp::planned("c.toml", &text);
+        for _ in 0..30 {
+            rounds += 1;
+            let faults: Vec<String> = (0..1 + next(3))
+                .map(|_| {
+                    let kind = ["enospc", "eio", "eacces"][next(3) as usize];
+                    format!("{kind}@{}", 1 + next(12))
+                })
+                .collect();
+            let workers = (1 + next(2)).to_string();
+            let child = c
+                .cmd(&["run", "--lease-secs", "1", "--workers", &workers])
+                .env("TURFSIM_FAULT_WRITES", faults.join(","))
+                .env("TURFSIM_FAULT_BACKOFF_MS", "5")
+                .env("TURFSIM_FAKE_STEP_SLEEP_US", "40")
+                .stdout(Stdio::null())
+                .stderr(Stdio::piped())
+                .spawn()
+                .unwrap();
+            let kill = next(2) == 0;
+            if kill {
+                std::thread::sleep(std::time::Duration::from_millis(20 + next(150)));
+                let _ = Command::new("kill")
+                    .args(["-9", &child.id().to_string()])
+                    .status();
+                kills += 1;
+            }
+            let out = child.wait_with_output().unwrap();
+            let err = String::from_utf8_lossy(&out.stderr);
+            faults_seen += err.matches("a fault of the machine").count();
+            assert!(
+                !err.contains("panicked"),
+                "round {rounds} ({faults:?}): {err}"
+            );
+            let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+            assert_eq!(
+                st.jobs["failed"], 0,
+                "round {rounds} ({faults:?}, killed: {kill}): a fault became a result: {err}"
+            );
+            if st.jobs["done"] == want.len() as u64 {
+                break;
+            }
+        }
+        finish(&c, "resume", &[]);
+        assert_eq!(
+            final_hashes(&c.ledger),
+            want,
+            "campaign {campaigns} after {rounds} rounds"
+        );
+    }
+    assert!(
+        kills >= 2 && faults_seen >= 2,
+        "{rounds} rounds: {kills} kills, {faults_seen} faults"
+    );
+}
+
 #[test]
 fn an_empty_or_damaged_ledger_is_refused_by_every_command_with_what_to_do() {
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
@@ -685,41 +975,58 @@ impl Drop for SmallDisk {
     }
 }
 
+/// A full disk is named as such; since issue 30 it is a fault of the machine, not the job's
+/// result: the job stays pending (not failed) and `resume` finishes it once there is space.
+/// On a real 4 MB tmpfs where this machine can mount one, else (no privileges) with the full
+/// disk injected into the checkpoint writer (`TURFSIM_FAULT_WRITES`): never skipped.
 #[test]
 fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
-    let Some(disk) = SmallDisk::mount(4 << 20) else {
-        println!("NOTICE: cannot mount a tmpfs here; the full-disk test did not run");
-        return;
-    };
     let text = campaign_text("[50]", "[\"pi/3\"]", 3);
     let want = fake_reference(&text);
-    let file = disk.0.join("c.toml");
-    std::fs::write(&file, &text).unwrap();
-    let c = Camp {
-        dir: tempfile::tempdir().unwrap(),
-        file,
-        ledger: disk.0.join("run").join("ledger.sqlite"),
+    let disk = SmallDisk::mount(4 << 20);
+    let (c, filler) = match &disk {
+        Some(disk) => {
+            let file = disk.0.join("c.toml");
+            std::fs::write(&file, &text).unwrap();
+            let c = Camp {
+                dir: tempfile::tempdir().unwrap(),
+                file,
+                ledger: disk.0.join("run").join("ledger.sqlite"),
+            };
+            let out = c.cmd(&["plan"]).arg(&c.file).output().unwrap();
+            assert!(out.status.success());
+            // Fill the disk but for a few kB, then run.
+            let free = {
+                let o = Command::new("df")
+                    .args(["-B1", "--output=avail"])
+                    .arg(&disk.0)
+                    .output()
+                    .unwrap();
+                String::from_utf8_lossy(&o.stdout)
+                    .lines()
+                    .nth(1)
+                    .unwrap()
+                    .trim()
+                    .parse::<u64>()
+                    .unwrap()
+            };
+            let filler = disk.0.join("filler");
+            std::fs::write(&filler, vec![0u8; (free - 8192) as usize]).unwrap();
+            (c, Some(filler))
+        }
+        None => {
+            eprintln!(
+                "NOTICE: cannot mount a tmpfs here; the full disk is injected into the checkpoint writer instead"
+            );
+            (Camp::planned("c.toml", &text), None)
+        }
     };
-    let out = c.cmd(&["plan"]).arg(&c.file).output().unwrap();
-    assert!(out.status.success());
-    // Fill the disk but for a few kB, then run.
-    let free = {
-        let o = Command::new("df")
-            .args(["-B1", "--output=avail"])
-            .arg(&disk.0)
-            .output()
-            .unwrap();
-        String::from_utf8_lossy(&o.stdout)
-            .lines()
-            .nth(1)
-            .unwrap()
-            .trim()
-            .parse::<u64>()
-            .unwrap()
-    };
-    let filler = disk.0.join("filler");
-    std::fs::write(&filler, vec![0u8; (free - 8192) as usize]).unwrap();
-    let out = c.cmd(&["run"]).output().unwrap();
+    let mut run = c.cmd(&["run"]);
+    run.env("TURFSIM_FAULT_BACKOFF_MS", "10");
+    if filler.is_none() {
+        run.env("TURFSIM_FAULT_WRITES", "enospc@3-");
+    }
+    let out = run.output().unwrap();
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(!out.status.success(), "{err}");
     assert!(
@@ -730,10 +1037,123 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
         !err.contains("18446744073709551615 ") || err.contains("the disk is full"),
         "{err}"
     );
-    // Space again: the job runs to the bits of an undisturbed run.
-    std::fs::remove_file(&filler).unwrap();
-    finish(&c, "run", &["--retry-failed"]);
+    assert!(
+        err.contains("campaign resume") || err.contains("run the command again"),
+        "what to do: {err}"
+    );
+    // Space again. (On a real full disk the ledger's own write may be the one that fails:
+    // the job is then left running under its lease, which `resume` releases.)
+    if let Some(f) = &filler {
+        std::fs::remove_file(f).unwrap();
+    }
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    assert_eq!(
+        (st.jobs["failed"], st.jobs["pending"] + st.jobs["running"]),
+        (0, 1),
+        "a full disk is no result of the job: {err}"
+    );
+    // The job runs to the bits of an undisturbed run.
+    finish(&c, "resume", &[]);
     assert_eq!(final_hashes(&c.ledger), want);
+}
+
+/// Issue 30, item 2: `status`, `plan --dry-run` and `run` with standard output on a full
+/// device exited 101 ("failed printing to stdout"); `run` poisoned the progress lock and a
+/// worker panicked. Now each ends with an error that says so, and `run` still does its jobs.
+#[test]
+fn a_full_standard_output_is_an_error_not_a_panic() {
+    let full = Path::new("/dev/full");
+    if !full.exists() {
+        assert_ne!(
+            std::env::var("CI").as_deref(),
+            Ok("true"),
+            "CI=true: this machine has no /dev/full, so the full-stdout test cannot run"
+        );
+        eprintln!("NOTICE: no /dev/full here; the full-stdout test did not run");
+        return;
+    }
+    let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
+    let want = fake_reference(&text);
+    let c = Camp::planned("c.toml", &text);
+    let to_full = |mut cmd: Command| {
+        let out = cmd
+            .stdout(std::fs::OpenOptions::new().write(true).open(full).unwrap())
+            .output()
+            .unwrap();
+        let err = String::from_utf8_lossy(&out.stderr).into_owned();
+        assert_eq!(out.status.code(), Some(1), "{err}");
+        assert!(!err.contains("panicked"), "{err}");
+        assert!(err.contains("cannot write to standard output"), "{err}");
+    };
+    let mut dry = c.cmd(&["plan", "--dry-run"]);
+    dry.arg(&c.file);
+    to_full(dry);
+    to_full(c.cmd(&["status"]));
+    to_full(c.cmd(&["run", "--workers", "2"]));
+    assert_eq!(final_hashes(&c.ledger), want, "the run did its jobs");
+    to_full(c.cmd(&["status"]));
+}
+
+/// Issue 30, item 3: `[ensemble]` and `[checkpoint]` settings edited after `plan` were
+/// accepted by `run` without a word (the ledger's were used). `run` refuses before it
+/// computes anything, naming each difference; `plan --dry-run` says what re-planning
+/// changes; a campaign never planned in the ledger is said to be so, not "edited".
+#[test]
+fn edited_settings_are_named_by_plan_and_refused_by_run_before_it_computes() {
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("c.toml");
+    let ledger = dir.path().join("ledger.sqlite");
+    let base = FakeCampaign {
+        name: "e",
+        sampling: "\n[ensemble]\ntarget = { sigma_b = 0.1 }\nmin = 3\nmax = 12\nbatch = 3",
+        ..Default::default()
+    }
+    .toml();
+    std::fs::write(&file, &base).unwrap();
+    let cmd = |args: &[&str]| campaign_cmd(args, &file, &ledger);
+    assert!(cmd(&["plan"]).status.success());
+    let edited = base
+        .replace("max = 12", "max = 6")
+        .replace("sigma_b = 0.1", "sigma_b = 0.2")
+        .replace("every_steps = 24", "every_steps = 16");
+    assert_ne!(edited, base);
+    std::fs::write(&file, &edited).unwrap();
+    let out = cmd(&["run"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success(), "run accepted an edited file: {err}");
+    for said in [
+        "[ensemble] max: 12 in the plan, 6 in the file",
+        "[ensemble] target: {sigma_b:0.1} in the plan, {sigma_b:0.2} in the file",
+        "[checkpoint] every_steps: 24 in the plan, 16 in the file",
+        "nothing was run",
+    ] {
+        assert!(err.contains(said), "{said:?} not in: {err}");
+    }
+    assert!(
+        !dir.path().join("jobs").exists(),
+        "run computed before refusing"
+    );
+    let out = cmd(&["plan", "--dry-run"]);
+    let text = String::from_utf8_lossy(&out.stdout);
+    assert!(out.status.success());
+    assert!(
+        text.contains("changed   [ensemble] max: 12 in the plan, 6 in the file")
+            && text.contains("changed   [checkpoint] every_steps: 24 in the plan, 16 in the file"),
+        "{text}"
+    );
+    assert!(cmd(&["plan"]).status.success());
+    assert!(cmd(&["status"]).status.success(), "planned again");
+    // Another campaign's file against this ledger: not planned there, not "edited".
+    let other = dir.path().join("o.toml");
+    std::fs::write(&other, edited.replace("name = \"e\"", "name = \"o\"")).unwrap();
+    let out = campaign_cmd(&["run"], &other, &ledger);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("campaign o is not planned in") && err.contains("(it holds e)"),
+        "{err}"
+    );
+    assert!(!err.contains("edited after"), "{err}");
 }
 
 #[test]

@@ -61,7 +61,20 @@ fn realizations(jobs: &[(String, String, String)], density: &str) -> usize {
 #[test]
 fn points_grow_to_their_target_the_same_for_any_worker_count_and_after_a_kill() {
     let one = camp();
-    ok(one.cmd(&["run", "--workers", "1"]).output().unwrap());
+    let out = ok(one.cmd(&["run", "--workers", "1"]).output().unwrap());
+    // Issue 30, item 9: the progress line read "jobs 6/2 done" as the points grew.
+    let lines = String::from_utf8_lossy(&out.stdout).into_owned();
+    let mut seen = 0;
+    for l in lines.lines() {
+        if let Some(rest) = l.split("jobs ").nth(1)
+            && let Some((d, t)) = rest.split(' ').next().and_then(|x| x.split_once('/'))
+            && let (Ok(d), Ok(t)) = (d.parse::<u64>(), t.trim_end_matches(';').parse::<u64>())
+        {
+            assert!(d <= t, "{l}");
+            seen += 1;
+        }
+    }
+    assert!(seen > 0, "no progress line: {lines}");
     let (jobs, report) = outcome(&one);
     assert!(
         jobs.iter().all(|(_, _, s)| s.starts_with("done ")),
@@ -199,4 +212,59 @@ fn a_failed_realization_counts_without_a_value_and_its_point_goes_on() {
     // Every point has stopped, its failed realization included: nothing is left to run
     // (the total once counted each failed realization as one still to compute).
     assert!(text.contains("projected: nothing left to run"), "{text}");
+}
+
+/// Issue 30, item 1: a full disk (ENOSPC) during a checkpoint write failed the job for good
+/// like a physics failure, and its point then counted it as a realization without a value
+/// and settled "undefined" early. A fault of the machine is retried, then left pending (the
+/// run says what to fix), never counted by the ensemble rule; a transient one (EIO, EACCES)
+/// is retried to success; `resume` ends at the reference's hashes and report.
+#[test]
+fn a_fault_of_the_machine_is_retried_never_counted_and_resumed_to_the_reference() {
+    let reference = camp();
+    ok(reference.cmd(&["run"]).output().unwrap());
+    let want = outcome(&reference);
+
+    let c = camp();
+    // The 5th, 6th and 7th file writes of the process fail: the first job's three tries.
+    let out = c
+        .cmd(&["run"])
+        .env("TURFSIM_FAULT_WRITES", "enospc@5,enospc@6,enospc@7")
+        .env("TURFSIM_FAULT_BACKOFF_MS", "10")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success(),
+        "a run with a stopped job must fail: {err}"
+    );
+    assert!(err.contains("the disk is full"), "{err}");
+    assert!(err.contains("fault of the machine"), "{err}");
+    assert!(
+        err.contains("resume"),
+        "the message must say how to go on: {err}"
+    );
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let st = s.status().unwrap();
+    assert_eq!(st.jobs["failed"], 0, "a fault is not a result: {err}");
+    assert!(st.jobs["pending"] >= 1, "{:?}", st.jobs);
+    for p in s.ensemble_points().unwrap() {
+        assert_ne!(
+            p.decision.status.name(),
+            "undefined",
+            "a faulted job was counted as a realization: {p:?}"
+        );
+        assert_eq!(p.failed, 0);
+    }
+    drop(s);
+    // A transient fault (no permission once, then an I/O error once) is retried at once.
+    let out = ok(c
+        .cmd(&["resume"])
+        .env("TURFSIM_FAULT_WRITES", "eacces@2,eio@9")
+        .env("TURFSIM_FAULT_BACKOFF_MS", "10")
+        .output()
+        .unwrap());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(err.matches("retrying").count(), 2, "{err}");
+    assert_eq!(outcome(&c), want, "after the faults and resume");
 }

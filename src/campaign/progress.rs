@@ -15,7 +15,8 @@ const PLAIN_EVERY: Duration = Duration::from_secs(5);
 /// Shared progress of one `campaign run` process.
 pub struct Progress {
     bars: Option<(MultiProgress, ProgressBar, Vec<ProgressBar>)>,
-    total: u64,
+    /// Jobs of the plans: grows when an adaptive ensemble adds realizations.
+    total: AtomicU64,
     done: AtomicU64,
     last_line: Mutex<Vec<Option<Instant>>>,
 }
@@ -58,14 +59,16 @@ impl Progress {
         });
         Progress {
             bars,
-            total,
+            total: AtomicU64::new(total),
             done: AtomicU64::new(done),
             last_line: Mutex::new(vec![None; workers]),
         }
     }
 
     fn plain(&self, force: bool, worker: usize, text: &str) {
-        let mut last = self.last_line.lock().expect("progress lock");
+        // Never poisoned: nothing below panics (a failed write to standard output is
+        // remembered by `io::stdout`, not raised), and a poisoned lock is taken as it is.
+        let mut last = self.last_line.lock().unwrap_or_else(|p| p.into_inner());
         let due = last
             .get(worker)
             .copied()
@@ -75,7 +78,7 @@ impl Progress {
             if let Some(slot) = last.get_mut(worker) {
                 *slot = Some(Instant::now());
             }
-            println!("{text}");
+            outln!("{text}");
         }
     }
 
@@ -106,7 +109,7 @@ impl Progress {
             kind.name(),
             eta(total.saturating_sub(step), rate),
             self.done.load(Ordering::Relaxed),
-            self.total
+            self.total.load(Ordering::Relaxed)
         );
         match &self.bars {
             Some((_, _, w)) => {
@@ -146,8 +149,21 @@ impl Progress {
         let what = if ok { "done" } else { "stopped" };
         self.line(
             worker,
-            &format!("job {} {what}; jobs {d}/{} done", short(job), self.total),
+            &format!(
+                "job {} {what}; jobs {d}/{} done",
+                short(job),
+                self.total.load(Ordering::Relaxed)
+            ),
         );
+    }
+
+    /// The plans now have `total` jobs (an adaptive ensemble grew); never below the done.
+    pub fn set_total(&self, total: u64) {
+        let t = total.max(self.done.load(Ordering::Relaxed));
+        self.total.store(t, Ordering::Relaxed);
+        if let Some((_, jobs, _)) = &self.bars {
+            jobs.set_length(t);
+        }
     }
 
     /// Clear the bars.

@@ -66,9 +66,37 @@ pub enum ReportError {
         /// The ledger.
         ledger: PathBuf,
     },
+    /// A kept checkpoint of a finished job is missing or damaged (any of them: the stage
+    /// ends the report reads, the analyse stage's end, the mid-stage ones kept).
+    #[error(
+        "{}: {why}. `turfsim campaign redo --damaged --db {}` queues its job to be redone from its newest good checkpoint, then `campaign run`",
+        path.display(),
+        ledger.display()
+    )]
+    Damaged {
+        /// The checkpoint.
+        path: PathBuf,
+        /// What is wrong with it.
+        why: String,
+        /// The ledger.
+        ledger: PathBuf,
+    },
     /// A finished job has no generate checkpoint (the ledger lost a row).
     #[error("job {0}: no generate checkpoint")]
     NoGenerate(String),
+    /// The output folder holds something other than an earlier report (a campaign folder,
+    /// a folder of other files): it is never replaced.
+    #[error(
+        "{}: {why}; a report replaces only an empty folder or an earlier report. Nothing was \
+         changed: give --out a new folder",
+        out.display()
+    )]
+    NotAReport {
+        /// The folder.
+        out: PathBuf,
+        /// What it holds.
+        why: String,
+    },
     /// The report folder could not be written (the previous report is left as it was).
     // The cause is in the message, not the `source` (it printed twice under `{:#}`).
     #[error("writing the report folder {}: {cause}", out.display())]
@@ -183,6 +211,18 @@ pub fn collect(
         if state != JobState::Done {
             missing.push(format!("{} ({state})", &id[..12]));
             continue;
+        }
+        // Every checkpoint the ledger keeps for the job is verified, not only those read
+        // below: a report stands on all of them (README, "Kill and resume").
+        let root = store.root();
+        for row in store.checkpoints(&id)? {
+            if let Some(why) = super::workers::file_damage(&root, &row) {
+                return Err(ReportError::Damaged {
+                    path: root.join(&row.path),
+                    why,
+                    ledger: store.path().to_path_buf(),
+                });
+            }
         }
         let mut hashes = Vec::new();
         let (generated, h) = load_stage(store, &id, StageKind::Generate)?
@@ -408,6 +448,7 @@ pub fn write_report_with(
     out: &Path,
     notes: &ReportNotes,
 ) -> Result<Vec<PathBuf>, ReportError> {
+    check_out(out)?;
     let (all_jobs, missing) = collect(store, campaign)?;
     // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
     // first); the variants section compares them all.
@@ -1223,6 +1264,54 @@ fn write_files_list(md: &mut String, files: &BTreeMap<String, String>) {
     for n in &names {
         let _ = writeln!(md, "- [{n}]({n})");
     }
+}
+
+/// Refuse `out` unless it is absent, empty, or an earlier report (its `report.md` one of
+/// ours) holding no campaign data: a ledger, checkpoints, job or Slurm folders. (A report
+/// written over a live campaign folder moved its ledger and checkpoints aside.)
+fn check_out(out: &Path) -> Result<(), ReportError> {
+    let refuse = |why: String| ReportError::NotAReport {
+        out: out.to_path_buf(),
+        why,
+    };
+    let rd = match std::fs::read_dir(out) {
+        Ok(rd) => rd,
+        Err(e) if e.kind() == std::io::ErrorKind::NotFound => return Ok(()),
+        Err(e) => return Err(refuse(format!("not a folder that can be read ({e})"))),
+    };
+    let names: Vec<String> = rd
+        .flatten()
+        .map(|e| e.file_name().to_string_lossy().into_owned())
+        .collect();
+    if names.is_empty() {
+        return Ok(());
+    }
+    let mut data: Vec<&String> = names
+        .iter()
+        .filter(|n| {
+            n.contains(".sqlite")
+                || n.ends_with(".ckpt")
+                || n.as_str() == "jobs"
+                || n.as_str() == "slurm"
+        })
+        .collect();
+    data.sort();
+    if !data.is_empty() {
+        let list: Vec<&str> = data.iter().map(|n| n.as_str()).collect();
+        return Err(refuse(format!(
+            "it holds campaign data ({})",
+            list.join(", ")
+        )));
+    }
+    let ours =
+        std::fs::read(out.join("report.md")).is_ok_and(|b| b.starts_with(b"# Campaign report: "));
+    if !ours {
+        return Err(refuse(format!(
+            "it holds {} file(s) and no report.md of an earlier report",
+            names.len()
+        )));
+    }
+    Ok(())
 }
 
 /// Write the report's files into `out`, all or none: a full disk leaves the previous

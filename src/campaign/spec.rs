@@ -381,6 +381,15 @@ pub const MAX_STAGE_STEPS: f64 = 1e10;
 /// ~250; each planned job costs a ledger row and a folder).
 pub const MAX_JOBS: u64 = 100_000;
 
+/// Longest checkpoint interval, steps (more than any stage takes: [`MAX_STAGE_STEPS`]).
+pub const MAX_CHECKPOINT_EVERY: u64 = 1_000_000_000_000;
+
+/// Shortest element, um (1 nm: a twentieth of the paper's tube diameter).
+pub const MIN_ELEMENT_LENGTH_UM: f64 = 1e-3;
+
+/// Longest element, um (1 mm).
+pub const MAX_ELEMENT_LENGTH_UM: f64 = 1e3;
+
 /// Memory a job needs per element, bytes, with [`JOB_BASE_BYTES`] on top: measured peak
 /// resident memory of `bench forest` (docs/performance.md: 14.9 MB at 2 500 elements, 89 MB
 /// at 45 000, i.e. 1.75 kB per element), rounded up.
@@ -433,12 +442,22 @@ impl Ctx<'_> {
         if k.is_empty() || k.starts_with('#') || k.starts_with('[') {
             return String::new();
         }
-        let section = self.text[..start]
+        let header = self.text[..start]
             .lines()
             .rev()
             .map(str::trim)
-            .find(|l| l.starts_with('[') && !l.starts_with("[["))
-            .map(|l| l.trim_matches(|c| c == '[' || c == ']').trim().to_string());
+            .find(|l| l.starts_with('['));
+        // A key of an array of tables is named with the table's index (1-based):
+        // `variant[2].compress`, not the key of the table before it.
+        let section = header.map(|l| {
+            let name = l.trim_matches(|c| c == '[' || c == ']').trim();
+            if l.starts_with("[[") {
+                let n = self.text[..start].lines().filter(|x| x.trim() == l).count();
+                format!("{name}[{n}]")
+            } else {
+                name.to_string()
+            }
+        });
         match section {
             Some(sec) if !sec.is_empty() => format!("{sec}.{k}"),
             _ => k.to_string(),
@@ -598,7 +617,9 @@ impl CampaignSpec {
         let densities = parse_densities(cx, &raw.grid)?;
         let angles = parse_angles(cx, &raw.grid)?;
         let ensemble = parse_ensemble(cx, raw)?;
-        let realizations = parse_realizations(cx, &raw.grid, &ensemble, &densities, &angles)?;
+        let max_span = raw.ensemble.as_ref().map(|e| e.max.span());
+        let realizations =
+            parse_realizations(cx, &raw.grid, &ensemble, max_span, &densities, &angles)?;
         let turf = parse_turf(cx, &raw.turf, &densities)?;
         let ReportNeeds {
             wants,
@@ -609,15 +630,44 @@ impl CampaignSpec {
         let mut notes = Vec::new();
         let compress = parse_compress(cx, raw, need, &need_by, &mut notes)?;
         let model = parse_model(cx, raw, &compress)?;
-        check_cell_and_memory(cx, &raw.turf, &turf, &model, &densities)?;
+        check_cell_and_memory(cx, &raw.grid, &raw.turf, &turf, &model, &densities)?;
         let relax = parse_relax(cx, raw, &turf, &model, &compress)?;
         let (every, keep) = parse_checkpoint(cx, raw, &model)?;
 
         let mut stages = vec![StageKind::Generate, StageKind::Relax];
         if compress.is_some() {
             stages.push(StageKind::Compress);
+        } else if let (Some(_), Some(e)) = (&ensemble, &raw.ensemble) {
+            // A [compress] table alone does not compress: the report's wants decide.
+            return cx.err(
+                Some(e.target.span()),
+                "ensemble.target",
+                format!(
+                    "the observables are measured in compression, and this campaign never \
+                     compresses ([report] wants {} need none): want a compression item (sigma_b, \
+                     modulus, ...) or remove [ensemble]",
+                    if wants.is_empty() {
+                        "nothing".to_string()
+                    } else {
+                        wants.join(", ")
+                    }
+                ),
+            );
         }
         stages.push(StageKind::Analyse);
+        // The report draws these figures from its first compressed job.
+        let undrawable: Vec<&str> = figures
+            .iter()
+            .map(String::as_str)
+            .filter(|f| compress.is_none() && matches!(*f, "turf" | "energies"))
+            .collect();
+        if !undrawable.is_empty() {
+            notes.push(format!(
+                "[report] figures {}: drawn from a compressed job, and no job of this campaign \
+                 compresses (no wanted item needs it): the report will not have them",
+                undrawable.join(", ")
+            ));
+        }
 
         let template = JobParams {
             seed_density_per_um2: densities[0],
@@ -1002,6 +1052,7 @@ fn parse_realizations(
     cx: &Ctx,
     g: &RawGrid,
     ensemble: &Option<Ensemble>,
+    max_span: Option<std::ops::Range<usize>>,
     densities: &[f64],
     angles: &[f64],
 ) -> Result<u32, SpecError> {
@@ -1024,9 +1075,14 @@ fn parse_realizations(
     let most = ensemble.as_ref().map_or(realizations, |e| e.max);
     let n_jobs = densities.len() as u64 * angles.len() as u64 * most as u64;
     if n_jobs > MAX_JOBS {
+        // The key the file has: grid.realizations, or [ensemble] max (which counts).
+        let (span, key) = match (&g.realizations, max_span) {
+            (Some(r), _) => (Some(r.span()), "grid.realizations"),
+            (None, span) => (span, "ensemble.max"),
+        };
         return cx.err(
-            g.realizations.as_ref().map(|r| r.span()),
-            "grid.realizations",
+            span,
+            key,
             format!(
                 "{} densities x {} angles x {most} realizations = {n_jobs} jobs, more than the {MAX_JOBS} one campaign may plan; split the campaign",
                 densities.len(),
@@ -1054,6 +1110,18 @@ fn parse_turf(cx: &Ctx, t: &RawTurf, densities: &[f64]) -> Result<TurfParams, Sp
         );
     }
     let element_length_um = cx.positive(&t.element_length_um, "turf.element_length_um", "um")?;
+    if !(MIN_ELEMENT_LENGTH_UM..=MAX_ELEMENT_LENGTH_UM).contains(&element_length_um) {
+        return cx.err(
+            Some(t.element_length_um.span()),
+            "turf.element_length_um",
+            format!(
+                "must be between {MIN_ELEMENT_LENGTH_UM} um (1 nm, a twentieth of the paper's \
+                 20 nm tube diameter: a shorter element is no beam, and no time step keeps it \
+                 stable) and {MAX_ELEMENT_LENGTH_UM} um (1 mm), got {}",
+                short_num(element_length_um)
+            ),
+        );
+    }
     let walk_step_um = cx.positive(&t.walk_step_um, "turf.walk_step_um", "um")?;
     let min_seed_spacing_um = match &t.min_seed_spacing_um {
         None => DEFAULT_MIN_SEED_SPACING_UM,
@@ -1318,6 +1386,7 @@ fn parse_model(
 /// memory of one job against this machine's.
 fn check_cell_and_memory(
     cx: &Ctx,
+    grid: &RawGrid,
     t: &RawTurf,
     turf: &TurfParams,
     model: &ModelParams,
@@ -1326,8 +1395,47 @@ fn check_cell_and_memory(
     // The periodic cell at every density, by the contact code's one rule
     // (contact::min_cell_side_um), so no stage refuses later what plan accepted.
     let min_side = crate::contact::min_turf_cell_side_um(model, turf.element_length_um);
+    let tube_um = turf.elements_per_tube as f64 * turf.element_length_um;
     for &rho in densities {
         let side = (turf.n_tubes as f64 / rho).sqrt();
+        // Two tubes of length L leaning toward each other meet only if their seeds are
+        // less than 2 L apart: a sparser grid makes no turf (and a cell too large to search).
+        let spacing = 1.0 / rho.sqrt();
+        if !(spacing <= 2.0 * tube_um) {
+            let span = grid
+                .seed_density_per_um2
+                .get_ref()
+                .iter()
+                .find(|d| *d.get_ref() == rho)
+                .map(|d| d.span());
+            return cx.err(
+                span,
+                "grid.seed_density_per_um2",
+                format!(
+                    "{} seeds/um^2 puts the seeds {} um apart on average, more than twice the \
+                     tube length ({} um): no two tubes could touch, so there is no turf; use a \
+                     density of at least {} /um^2, or longer tubes",
+                    short_num(rho),
+                    short_num(spacing),
+                    short_num(tube_um),
+                    short_num(1.0 / (4.0 * tube_um * tube_um))
+                ),
+            );
+        }
+        let tubes_needed = (min_side * min_side * rho).ceil();
+        if side < min_side && !(tubes_needed <= u32::MAX as f64) {
+            return cx.err(
+                Some(t.element_length_um.span()),
+                "turf.element_length_um",
+                format!(
+                    "elements of {} um make the contact search need a periodic cell of side {} um, \
+                     which no number of tubes at {} seeds/um^2 fills; use shorter elements",
+                    short_num(turf.element_length_um),
+                    short_num(min_side),
+                    short_num(rho)
+                ),
+            );
+        }
         if side < min_side {
             return cx.err(
                 Some(t.n_tubes.span()),
@@ -1336,7 +1444,7 @@ fn check_cell_and_memory(
                     "{} tubes at {} seeds/um^2 make a periodic cell of side {side:.4} um; the contact search needs at least {min_side:.4} um (one periodic image per segment): use at least {} tubes at this density",
                     turf.n_tubes,
                     short_num(rho),
-                    (min_side * min_side * rho).ceil()
+                    tubes_needed
                 ),
             );
         }
@@ -1457,6 +1565,16 @@ fn parse_checkpoint(cx: &Ctx, raw: &RawFile, model: &ModelParams) -> Result<(u64
                 );
             }
             every = *e.get_ref();
+            if every > MAX_CHECKPOINT_EVERY {
+                return cx.err(
+                    Some(e.span()),
+                    "checkpoint.every_steps",
+                    format!(
+                        "must be at most {MAX_CHECKPOINT_EVERY} (10^12 steps, more than any stage takes; \
+                         stage ends are checkpointed whatever the interval), got {every}"
+                    ),
+                );
+            }
             if !every.is_multiple_of(k) {
                 return cx.err(
                     Some(e.span()),

@@ -5,6 +5,17 @@
 //! Checkpoints are taken when the stage step reaches a multiple of the job's interval and at
 //! every stage end, so an interrupted and resumed job writes the same checkpoints as an
 //! uninterrupted one. The pool knows nothing of the physics beyond the trait.
+//!
+//! Faults are not results. A failure of the physics (the executor's [`StageError`]: a
+//! non-finite state, a projection that does not converge, a turf that cannot be generated)
+//! is the job's result: recorded as failed, and counted by an adaptive ensemble as a
+//! realization without a value. A failure of the machine ([`JobError::Fault`]: a checkpoint
+//! that cannot be written for a full disk, an I/O error or a permission, a job folder that
+//! cannot be made) is not: the job is retried from its newest good checkpoint after a pause
+//! ([`FAULT_TRIES`] tries, the pause doubling from [`FAULT_BACKOFF`]), then left pending
+//! with the fault noted, and the run ends with an error that says what to fix
+//! ([`RunSummary::faulted`]). A killed process or a lost lease never records anything
+//! either: the job is resumed or taken over.
 
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -102,6 +113,21 @@ pub enum EngineError {
     Panic(usize),
 }
 
+/// Tries of a job that a fault of the machine stops, in one run ([`JobError::Fault`]).
+pub const FAULT_TRIES: u32 = 3;
+
+/// Pause before the first retry after a fault; doubled before each further one. A test
+/// may shorten it with `TURFSIM_FAULT_BACKOFF_MS`.
+pub const FAULT_BACKOFF: Duration = Duration::from_millis(500);
+
+fn fault_backoff(tries: u32) -> Duration {
+    let base = std::env::var("TURFSIM_FAULT_BACKOFF_MS")
+        .ok()
+        .and_then(|v| v.parse::<u64>().ok())
+        .map_or(FAULT_BACKOFF, Duration::from_millis);
+    base * 2u32.saturating_pow(tries.saturating_sub(1)).min(64)
+}
+
 /// How to run.
 #[derive(Debug, Clone)]
 pub struct RunOptions {
@@ -124,6 +150,9 @@ pub struct RunSummary {
     pub failed: usize,
     /// Jobs this process gave up because their lease was lost.
     pub lease_lost: usize,
+    /// Jobs a fault of the machine stopped [`FAULT_TRIES`] times (job id, the last fault):
+    /// left pending, not failed; the run did not take them again.
+    pub faulted: Vec<(String, String)>,
 }
 
 pub use crate::io::host::host;
@@ -152,6 +181,8 @@ pub fn run(
     let done0 = st.count(JobState::Done);
     drop(store);
     let progress = Arc::new(Progress::new(opts.bars, total, done0, opts.workers.max(1)));
+    // Jobs a fault stopped for good in this run: no worker of it claims them again.
+    let faulted = Mutex::new(Vec::<(String, String)>::new());
     let host = host();
     let pid = std::process::id();
     let results: Vec<Result<RunSummary, EngineError>> = std::thread::scope(|s| {
@@ -160,7 +191,8 @@ pub fn run(
                 let exec = exec.clone();
                 let progress = progress.clone();
                 let name = format!("{host}:{pid}:{w}");
-                s.spawn(move || worker(ledger, &*exec, opts, &name, w, &progress))
+                let faulted = &faulted;
+                s.spawn(move || worker(ledger, &*exec, opts, &name, w, &progress, faulted))
             })
             .collect();
         handles
@@ -177,6 +209,7 @@ pub fn run(
         sum.failed += r.failed;
         sum.lease_lost += r.lease_lost;
     }
+    sum.faulted = faulted.into_inner().unwrap_or_else(|p| p.into_inner());
     Ok(sum)
 }
 
@@ -184,6 +217,8 @@ enum Outcome {
     Done,
     Failed,
     LeaseLost,
+    /// Stopped by a fault of the machine [`FAULT_TRIES`] times; left pending.
+    Faulted(String),
 }
 
 fn worker(
@@ -193,6 +228,7 @@ fn worker(
     name: &str,
     index: usize,
     progress: &Progress,
+    faulted: &Mutex<Vec<(String, String)>>,
 ) -> Result<RunSummary, EngineError> {
     let mut store = Store::open_existing(ledger)?;
     let files = store.file_identity();
@@ -202,12 +238,25 @@ fn worker(
         if !store.files_unchanged(&files) {
             return Err(StoreError::FilesReplaced(ledger.to_path_buf()).into());
         }
-        match store.claim(name, opts.lease, exec.name())? {
-            Some(claim) => match run_job(&mut store, ledger, exec, opts, claim, index, progress)? {
-                Outcome::Done => sum.done += 1,
-                Outcome::Failed => sum.failed += 1,
-                Outcome::LeaseLost => sum.lease_lost += 1,
-            },
+        let skip: Vec<String> = faulted
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .iter()
+            .map(|(id, _)| id.clone())
+            .collect();
+        match store.claim_except(name, opts.lease, exec.name(), &skip)? {
+            Some(claim) => {
+                let id = claim.lease.job_id.clone();
+                match run_job(&mut store, ledger, exec, opts, claim, index, progress)? {
+                    Outcome::Done => sum.done += 1,
+                    Outcome::Failed => sum.failed += 1,
+                    Outcome::LeaseLost => sum.lease_lost += 1,
+                    Outcome::Faulted(msg) => faulted
+                        .lock()
+                        .unwrap_or_else(|p| p.into_inner())
+                        .push((id, msg)),
+                }
+            }
             None => {
                 if store.live_leases()? == 0 {
                     break;
@@ -510,7 +559,7 @@ impl JobSink for LedgerSink<'_> {
     }
 
     fn progress(&mut self, ord: u32, step: u64, rate: f64) {
-        *self.beat.progress.lock().expect("progress lock") =
+        *self.beat.progress.lock().unwrap_or_else(|p| p.into_inner()) =
             Some(StageProgress { ord, step, rate });
     }
 
@@ -533,13 +582,77 @@ fn run_job(
 ) -> Result<Outcome, EngineError> {
     let lease = claim.lease.clone();
     let id = lease.job_id.clone();
-    let root = store.root();
     if let Some(w) = &claim.reclaimed_from {
         eprintln!(
             "note: job {}: lease of worker {w} expired; taking the job over",
             short(&id)
         );
     }
+    let mut tries = 0;
+    loop {
+        tries += 1;
+        let result = attempt_job(store, ledger, exec, opts, &claim, index, progress)?;
+        match result {
+            Err(JobError::Fault(msg)) if tries < FAULT_TRIES => {
+                let pause = fault_backoff(tries);
+                eprintln!(
+                    "warning: job {}: {msg}: a fault of the machine, not a result of the job; \
+                     retrying from its newest good checkpoint in {:.1} s (try {} of {FAULT_TRIES})",
+                    short(&id),
+                    pause.as_secs_f64(),
+                    tries + 1
+                );
+                std::thread::sleep(pause);
+                match store.heartbeat(&lease, opts.lease, None) {
+                    Ok(()) => {}
+                    Err(StoreError::LeaseLost(_)) => return Ok(lease_lost(&id, index, progress)),
+                    Err(e) => return Err(e.into()),
+                }
+            }
+            Err(JobError::Fault(msg)) => {
+                progress.job_finished(index, &id, false);
+                return match store.job_faulted(&lease, &msg) {
+                    Ok(()) => {
+                        eprintln!(
+                            "error: job {}: {msg}: a fault of the machine, {FAULT_TRIES} tries; \
+                             the job is not failed: it stays pending, to be resumed once the \
+                             cause is fixed",
+                            short(&id)
+                        );
+                        Ok(Outcome::Faulted(msg))
+                    }
+                    Err(StoreError::LeaseLost(_)) => Ok(lease_lost(&id, index, progress)),
+                    Err(e) => Err(e.into()),
+                };
+            }
+            other => return finish_job(store, &lease, other, index, progress),
+        }
+    }
+}
+
+fn lease_lost(id: &str, index: usize, progress: &Progress) -> Outcome {
+    eprintln!(
+        "warning: job {}: lease lost (another worker took it over); giving it up",
+        short(id)
+    );
+    progress.job_finished(index, id, false);
+    Outcome::LeaseLost
+}
+
+/// One try of a claimed job: restore its newest good checkpoint and run its stages. A job
+/// folder that cannot be made or read is a fault of the machine ([`JobError::Fault`]).
+fn attempt_job(
+    store: &mut Store,
+    ledger: &Path,
+    exec: &dyn StageExecutor,
+    opts: &RunOptions,
+    claim: &Claim,
+    index: usize,
+    progress: &Progress,
+) -> Result<Result<JobEnd, JobError>, EngineError> {
+    let lease = &claim.lease;
+    let id = lease.job_id.clone();
+    let root = store.root();
     let rows = store.checkpoints(&id)?;
     let prepared = prepare_job(&root, &id, rows, &mut |row, why| {
         Ok(store.mark_checkpoint_bad(row.id, why)?)
@@ -547,19 +660,12 @@ fn run_job(
     let (rel_dir, resumed) = match prepared {
         Ok(p) => p,
         // The job's own folder is unusable (a regular file in its place, no permission):
-        // that job fails with a message naming the path; the run goes on with the others.
+        // a fault of the machine, not of the job; the run goes on with the others.
         Err(EngineError::Fs { path, cause }) => {
-            let msg = format!(
-                "cannot use the job folder {}: {cause} (move away whatever is at that path, then run again with --retry-failed)",
+            return Ok(Err(JobError::Fault(format!(
+                "cannot use the job folder {}: {cause} (move away whatever is at that path, or make it writable)",
                 path.display()
-            );
-            eprintln!("error: job {}: {msg}", short(&id));
-            match store.job_failed(&lease, &msg) {
-                Ok(()) | Err(StoreError::LeaseLost(_)) => {}
-                Err(e) => return Err(e.into()),
-            }
-            progress.job_finished(index, &id, false);
-            return Ok(Outcome::Failed);
+            ))));
         }
         Err(e) => return Err(e),
     };
@@ -588,11 +694,11 @@ fn run_job(
         rel_dir: &rel_dir,
         threads: opts.threads.max(1),
     };
-    let result = std::thread::scope(|s| {
-        let hb = s.spawn(|| heartbeat(ledger, &lease, opts.lease, &beat));
+    Ok(std::thread::scope(|s| {
+        let hb = s.spawn(|| heartbeat(ledger, lease, opts.lease, &beat));
         let mut sink = LedgerSink {
             store: &mut *store,
-            lease: &lease,
+            lease,
             extend: opts.lease,
             keep: claim.ckpt_keep,
             beat: &beat,
@@ -604,39 +710,50 @@ fn run_job(
         hb.thread().unpark();
         let _ = hb.join();
         r
-    });
+    }))
+}
+
+/// Record how a try of a job ended (anything but a fault of the machine).
+fn finish_job(
+    store: &mut Store,
+    lease: &Lease,
+    result: Result<JobEnd, JobError>,
+    index: usize,
+    progress: &Progress,
+) -> Result<Outcome, EngineError> {
+    let id = &lease.job_id;
     match result {
         Ok(end) => {
             let final_hash = end.hash;
-            if let Some(before) = store.job_done(&lease, &final_hash, &end.observables)? {
+            if let Some(before) = store.job_done(lease, &final_hash, &end.observables)? {
                 eprintln!(
                     "warning: job {}: redone to final content hash {}, but it ended at {} before: \
                      the result is not reproducible (a defect; please report it with both hashes)",
-                    short(&id),
+                    short(id),
                     short(&final_hash),
                     short(&before)
                 );
             }
-            progress.job_finished(index, &id, true);
-            // An ensemble point may now have all its realizations: it grows or settles.
+            // An ensemble point may now have all its realizations: it grows or settles (and
+            // the count of jobs with it).
             store.settle_ensembles()?;
+            let st = store.status()?;
+            progress.set_total(JobState::ALL.iter().map(|s| st.count(*s)).sum());
+            progress.job_finished(index, id, true);
             Ok(Outcome::Done)
         }
         Err(JobError::LeaseLost)
         | Err(JobError::Engine(EngineError::Store(StoreError::LeaseLost(_)))) => {
-            eprintln!(
-                "warning: job {}: lease lost (another worker took it over); giving it up",
-                short(&id)
-            );
-            progress.job_finished(index, &id, false);
-            Ok(Outcome::LeaseLost)
+            Ok(lease_lost(id, index, progress))
         }
         Err(JobError::Engine(e)) => Err(e),
+        // run_job retries faults and leaves the job pending; none reaches here.
+        Err(JobError::Fault(msg)) => unreachable!("a fault is not a result: {msg}"),
         Err(JobError::Job(msg)) | Err(JobError::Interrupted(msg)) => {
-            progress.job_finished(index, &id, false);
-            match store.job_failed(&lease, &msg) {
+            progress.job_finished(index, id, false);
+            match store.job_failed(lease, &msg) {
                 Ok(()) => {
-                    eprintln!("error: job {}: {msg}", short(&id));
+                    eprintln!("error: job {}: {msg}", short(id));
                     Ok(Outcome::Failed)
                 }
                 // The job is another worker's now (this run was paused past its lease, for
@@ -644,7 +761,7 @@ fn run_job(
                 Err(StoreError::LeaseLost(_)) => {
                     eprintln!(
                         "warning: job {}: lease lost (another worker took it over); giving it up (what stopped it here: {msg})",
-                        short(&id)
+                        short(id)
                     );
                     Ok(Outcome::LeaseLost)
                 }
@@ -667,8 +784,11 @@ fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
 /// Why [`run_stages`] stopped before the job's end.
 #[derive(Debug)]
 pub enum JobError {
-    /// The job itself failed (executor error, checkpoint write error): recorded, run goes on.
+    /// The job itself failed (an executor error: the physics): recorded, run goes on.
     Job(String),
+    /// A fault of the machine (a checkpoint or manifest that cannot be written: full disk,
+    /// I/O error, permission): not the job's result; retried, never recorded as failed.
+    Fault(String),
     /// The lease went away.
     LeaseLost,
     /// Stopped on request (a signal) right after a checkpoint; resumable from it. The text
@@ -714,7 +834,7 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
             beat.lost.store(true, Ordering::SeqCst);
             return;
         }
-        let p = *beat.progress.lock().expect("progress lock");
+        let p = *beat.progress.lock().unwrap_or_else(|p| p.into_inner());
         match store.heartbeat(lease, extend, p) {
             Ok(()) => {}
             Err(StoreError::LeaseLost(_)) => {
@@ -868,7 +988,7 @@ fn checkpoint(
     ));
     let abs = run.root.join(&rel);
     let blake3 = ckpt::write_state_atomic(&abs, st)
-        .map_err(|e| JobError::Job(format!("checkpoint write failed: {e}")))?;
+        .map_err(|e| JobError::Fault(format!("checkpoint write failed: {e}")))?;
     let row = CheckpointRow {
         id: 0,
         ord,

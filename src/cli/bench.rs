@@ -218,8 +218,8 @@ pub fn run(cmd: BenchCmd) -> anyhow::Result<()> {
 /// `bench step`: element-steps per second of one tube with the constraint enforced.
 fn bench_step(a: StepArgs) -> anyhow::Result<()> {
     if !a.json {
-        println!("machine: {}", machine());
-        println!(
+        outln!("machine: {}", machine());
+        outln!(
             "{:>8} {:>8} {:>10} {:>8} {:>9} {:>16} {:>16} {:>10} {:>10}",
             "elements",
             "steps",
@@ -231,7 +231,7 @@ fn bench_step(a: StepArgs) -> anyhow::Result<()> {
             "Newton it",
             "residual"
         );
-        println!(
+        outln!(
             "(best and median of {} repeats; wall = the fastest repeat)",
             a.repeats.max(1)
         );
@@ -248,9 +248,9 @@ fn bench_step(a: StepArgs) -> anyhow::Result<()> {
             anyhow::ensure!(k >= 1, "--refresh must be >= 1");
             let r = bench::step_speed(n, a.steps, k, a.repeats)?;
             if a.json {
-                println!("{}", serde_json::to_string(&r)?);
+                outln!("{}", serde_json::to_string(&r)?);
             } else {
-                println!(
+                outln!(
                     "{:>8} {:>8} {:>10.1e} {:>8} {:>9.3} {:>16.3e} {:>16.3e} {:>10.2} {:>10.1e}",
                     r.elements,
                     r.steps,
@@ -273,24 +273,34 @@ fn bench_timestep(a: TimestepArgs) -> anyhow::Result<()> {
     let rows = bench::timestep_study(a.tubes, a.elements, &a.dt_ps, a.threads)?;
     if a.json {
         for r in &rows {
-            println!("{}", serde_json::to_string(r)?);
+            outln!("{}", serde_json::to_string(r)?);
         }
         return Ok(());
     }
-    println!("machine: {} (threads: {})", machine(), a.threads);
-    println!(
+    outln!("machine: {} (threads: {})", machine(), a.threads);
+    outln!(
         "reduced turf: {} tubes x {} elements, rho_S = 50 /um^2, alpha = pi/3, compressed at 3 m/s to strain 0.11",
-        a.tubes, a.elements
+        a.tubes,
+        a.elements
     );
-    println!(
+    outln!(
         "{:>7} {:>10} {:>12} {:>16} {:>9}  outcome",
-        "dt (ps)", "E (MPa)", "sigma_b MPa", "sigma_b change", "wall (s)"
+        "dt (ps)",
+        "E (MPa)",
+        "sigma_b MPa",
+        "sigma_b change",
+        "wall (s)"
     );
     let mut best = None;
     for r in &rows {
-        println!(
+        outln!(
             "{:>7} {:>10.3} {:>12.5} {:>16.3e} {:>9.2}  {}",
-            r.dt_ps, r.modulus_mpa, r.sigma_b_mpa, r.sigma_b_rel_change, r.wall_s, r.outcome
+            r.dt_ps,
+            r.modulus_mpa,
+            r.sigma_b_mpa,
+            r.sigma_b_rel_change,
+            r.wall_s,
+            r.outcome
         );
         if r.outcome == "ok" && r.sigma_b_rel_change <= 0.01 {
             best = Some(r.dt_ps);
@@ -298,9 +308,9 @@ fn bench_timestep(a: TimestepArgs) -> anyhow::Result<()> {
     }
     match best {
         Some(dt) => {
-            println!("largest step with sigma_b within 1 % of the smallest step's: {dt} ps")
+            outln!("largest step with sigma_b within 1 % of the smallest step's: {dt} ps")
         }
-        None => println!("no step keeps sigma_b within 1 %"),
+        None => outln!("no step keeps sigma_b within 1 %"),
     }
     Ok(())
 }
@@ -330,7 +340,7 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
     if let [(_, explicit), (_, implicit)] = totals[..]
         && !a.json
     {
-        println!(
+        outln!(
             "implicit friction (model 6) / explicit (model 5): {:.2}x the wall time of the whole job",
             implicit / explicit
         );
@@ -359,11 +369,11 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
     let total: f64 = rows.iter().map(|r| r.wall_s).sum();
     if a.json {
         for r in &rows {
-            println!("{}", serde_json::to_string(r)?);
+            outln!("{}", serde_json::to_string(r)?);
         }
         return Ok(total);
     }
-    println!(
+    outln!(
         "machine: {} (threads: {}); friction {}",
         machine(),
         a.threads,
@@ -372,7 +382,7 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
             crate::model::FrictionScheme::Explicit => "explicit (model 5's law)",
         }
     );
-    println!(
+    outln!(
         "job: {} tubes x {} elements, rho_S = {} /um^2, alpha = {} deg, seed {}, relax {} us{}, {} m/s to strain {}",
         a.tubes,
         a.elements,
@@ -388,7 +398,7 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
         a.speed,
         a.strain
     );
-    println!(
+    outln!(
         "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
         "stage",
         "steps",
@@ -411,7 +421,7 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
                 "-".into()
             }
         };
-        println!(
+        outln!(
             "{:>9} {:>8} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
             r.stage,
             r.steps,
@@ -429,14 +439,17 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
             r.list_builds
         );
     }
-    println!("{:>9} {:>8} {:>9.2}", "total", "", total);
-    println!(
+    outln!("{:>9} {:>8} {:>9.2}", "total", "", total);
+    outln!(
         "contact s, split: serial before the pair loop (gathers, skin check, list builds) / parallel pair loop / serial after (scatter of the reactions)"
     );
     for r in rows.iter().filter(|r| r.steps > 0) {
-        println!(
+        outln!(
             "{:>9} {:>10.2} {:>10.2} {:>10.2}",
-            r.stage, r.contact_before_s, r.contact_pairs_s, r.contact_after_s
+            r.stage,
+            r.contact_before_s,
+            r.contact_pairs_s,
+            r.contact_after_s
         );
     }
     Ok(total)
@@ -445,7 +458,7 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
 /// `bench forest-one`: one size of `bench forest`, as one JSON line.
 fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
     let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;
-    println!("{}", serde_json::to_string(&r)?);
+    outln!("{}", serde_json::to_string(&r)?);
     Ok(())
 }
 
@@ -454,8 +467,8 @@ fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
 fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
     if !a.json {
-        println!("machine: {} (threads: {})", machine(), a.threads);
-        println!(
+        outln!("machine: {} (threads: {})", machine(), a.threads);
+        outln!(
             "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
             "tubes",
             "elements",
@@ -492,7 +505,7 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
         );
         let r: bench::ForestBench = serde_json::from_slice(&out.stdout)?;
         if a.json {
-            println!("{}", serde_json::to_string(&r)?);
+            outln!("{}", serde_json::to_string(&r)?);
             continue;
         }
         if n == 50 {
@@ -501,7 +514,7 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
         let rel = ref50.map_or("-".to_string(), |x| {
             format!("{:.2}", r.ns_per_element_step / x)
         });
-        println!(
+        outln!(
             "{:>6} {:>9} {:>8} {:>11.1} {:>14.1} {:>10} {:>14.4} {:>10.1}",
             r.tubes,
             r.tubes * r.elements,
@@ -520,19 +533,27 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
 fn bench_mass(a: JsonArg) -> anyhow::Result<()> {
     let rows = bench::mass_comparison(10.0, &[5, 10, 20, 50, 100]);
     if !a.json {
-        println!("clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)");
-        println!(
+        outln!("clamped-free tube L = 10 um, lateral bending modes (generalised eigenproblem)");
+        outln!(
             "{:>8} {:>11} {:>16} {:>16} {:>16}",
-            "elements", "mass", "omega1 rel.err", "omega_max rad/us", "2/omega_max us"
+            "elements",
+            "mass",
+            "omega1 rel.err",
+            "omega_max rad/us",
+            "2/omega_max us"
         );
     }
     for r in rows {
         if a.json {
-            println!("{}", serde_json::to_string(&r)?);
+            outln!("{}", serde_json::to_string(&r)?);
         } else {
-            println!(
+            outln!(
                 "{:>8} {:>11} {:>16.3e} {:>16.4e} {:>16.4e}",
-                r.elements, r.mass, r.omega1_rel_error, r.omega_max, r.dt_stable_us
+                r.elements,
+                r.mass,
+                r.omega1_rel_error,
+                r.omega_max,
+                r.dt_stable_us
             );
         }
     }
@@ -544,23 +565,31 @@ fn bench_work_precision(a: WorkPrecisionArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.load_ratio > 1.0, "--load-ratio must be > 1");
     let rows = bench::work_precision(a.load_ratio, &a.elements, &a.dt_fractions)?;
     if !a.json {
-        println!("machine: {}", machine());
-        println!(
+        outln!("machine: {}", machine());
+        outln!(
             "dynamic relaxation of the elastica, P = {} Pcr, L = 1 um, damping 2 omega1",
             a.load_ratio
         );
-        println!(
+        outln!(
             "{:>8} {:>11} {:>14} {:>10} {:>9}",
-            "elements", "dt (us)", "tip rel.err", "steps", "wall (s)"
+            "elements",
+            "dt (us)",
+            "tip rel.err",
+            "steps",
+            "wall (s)"
         );
     }
     for r in rows {
         if a.json {
-            println!("{}", serde_json::to_string(&r)?);
+            outln!("{}", serde_json::to_string(&r)?);
         } else {
-            println!(
+            outln!(
                 "{:>8} {:>11.3e} {:>14.3e} {:>10} {:>9.3}",
-                r.elements, r.dt_us, r.tip_rel_error, r.steps, r.wall_s
+                r.elements,
+                r.dt_us,
+                r.tip_rel_error,
+                r.steps,
+                r.wall_s
             );
         }
     }

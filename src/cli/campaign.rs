@@ -199,6 +199,9 @@ pub struct PlanOut {
     pub jobs: Vec<PlanJobOut>,
     /// Ids of the retired jobs (kept in the ledger, no longer run).
     pub retired: Vec<String>,
+    /// Settings that change what runs and differ from the previous plan's
+    /// (`key: <plan's value> in the plan, <file's> in the file`); the plan takes the file's.
+    pub changed: Vec<String>,
     /// Remarks on the campaign file (also printed on standard error as `note: ...`).
     pub notes: Vec<String>,
 }
@@ -281,6 +284,23 @@ fn ledger_checked(t: &Target, other_models_ok: bool) -> anyhow::Result<PathBuf> 
                 Store::open_existing(&ledger)?
             };
             let d = store.plan_difference(&spec)?;
+            let db_arg =
+                t.db.as_ref()
+                    .map_or(String::new(), |d| format!(" --db {}", d.display()));
+            if !d.planned {
+                let names = store.campaign_names()?;
+                bail!(
+                    "campaign {} is not planned in {}{}; run `turfsim campaign plan {}{db_arg}` first",
+                    spec.name,
+                    ledger.display(),
+                    if names.is_empty() {
+                        " (it holds no campaign: a first plan that did not finish?)".to_string()
+                    } else {
+                        format!(" (it holds {})", names.join(", "))
+                    },
+                    f.display(),
+                );
+            }
             if !d.other_models.is_empty() && other_models_ok {
                 return Ok(ledger);
             }
@@ -300,15 +320,20 @@ fn ledger_checked(t: &Target, other_models_ok: bool) -> anyhow::Result<PathBuf> 
                 );
             }
             if !d.is_empty() {
+                let mut what = Vec::new();
+                if d.unplanned > 0 || d.undescribed > 0 {
+                    what.push(format!(
+                        "it describes {} job(s) the plan does not have, and the plan has {} the file no longer describes",
+                        d.unplanned, d.undescribed
+                    ));
+                }
+                what.extend(d.settings.iter().cloned());
                 bail!(
-                    "{} no longer matches the plan in {}: it describes {} job(s) the plan does not have, and the plan has {} the file no longer describes (edited after `plan`?); run `turfsim campaign plan {}{}` first",
+                    "{} no longer matches the plan in {} (edited after `plan`): {}; nothing was run. `turfsim campaign plan {}{db_arg}` says what re-planning does (`--dry-run` to see it first)",
                     f.display(),
                     ledger.display(),
-                    d.unplanned,
-                    d.undescribed,
+                    what.join("; "),
                     f.display(),
-                    t.db.as_ref()
-                        .map_or(String::new(), |d| format!(" --db {}", d.display()))
                 );
             }
         }
@@ -427,15 +452,15 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
         .overridden_by(&cli_settings);
     if a.dry_run {
         let (script, ids) = slurm::dry_run(&store, &name, &settings, a.retry_failed)?;
-        println!(
+        outln!(
             "dry run (nothing written, Slurm not asked): campaign {name}: {} job(s) would be submitted",
             ids.len()
         );
         for (i, id) in ids.iter().enumerate() {
-            println!("  task {i}: {}", short(id));
+            outln!("  task {i}: {}", short(id));
         }
-        println!("--- sbatch script ---");
-        print!("{script}");
+        outln!("--- sbatch script ---");
+        out!("{script}");
         return Ok(());
     }
     let (rep, subs) = slurm::submit(
@@ -452,7 +477,7 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
     if subs.is_empty() {
         let st = store.status()?;
         let n = |k| st.count(k);
-        println!(
+        outln!(
             "nothing to submit: {} done, {} running, {} failed{}, {} Slurm task(s) still open",
             n(JobState::Done),
             n(JobState::Running),
@@ -467,7 +492,7 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
         return Ok(());
     }
     for s in &subs {
-        println!(
+        outln!(
             "submitted array {} ({} task(s){}): {}",
             s.array_job_id,
             s.n_tasks,
@@ -476,9 +501,9 @@ fn submit(a: SubmitArgs) -> anyhow::Result<()> {
                 .map_or(String::new(), |m| format!(", at most {m} at once")),
             s.script.display()
         );
-        println!("  logs: {}/{}_<task>.log", s.logs.display(), s.array_job_id);
+        outln!("  logs: {}/{}_<task>.log", s.logs.display(), s.array_job_id);
     }
-    println!("watch: turfsim campaign status --db {}", ledger.display());
+    outln!("watch: turfsim campaign status --db {}", ledger.display());
     Ok(())
 }
 
@@ -493,19 +518,20 @@ fn collect(a: CollectArgs) -> anyhow::Result<()> {
             .map(|t| seconds("--timeout-secs", t, 0.0))
             .transpose()?;
         let rep =
-            slurm::collect_until_done(&mut store, &cli, poll, timeout, &mut |l| println!("{l}"))?;
-        println!(
+            slurm::collect_until_done(&mut store, &cli, poll, timeout, &mut |l| outln!("{l}"))?;
+        outln!(
             "collected: no Slurm task open ({} manifest write(s) merged in the last round)",
             rep.merged
         );
     } else {
         let rep = slurm::collect(&mut store, &cli)?;
         for n in &rep.notes {
-            println!("{n}");
+            outln!("{n}");
         }
-        println!(
+        outln!(
             "collected: {} manifest write(s) merged; {} Slurm task(s) open",
-            rep.merged, rep.open
+            rep.merged,
+            rep.open
         );
     }
     Ok(())
@@ -516,13 +542,13 @@ fn task(a: TaskArgs) -> anyhow::Result<()> {
     let exec = campaign::executor_from_env()?;
     let root = a.dir.clone();
     match slurm::task::run_task(&root, a.submission, a.index, a.threads, &*exec, &stop)? {
-        TaskOutcome::Done(h) => println!("task done: final content hash {h}"),
+        TaskOutcome::Done(h) => outln!("task done: final content hash {h}"),
         TaskOutcome::Interrupted(why) => {
-            println!(
+            outln!(
                 "task interrupted by {why}: checkpoint written; a Slurm requeue, or `campaign submit` after `campaign collect`, resumes it"
             )
         }
-        TaskOutcome::Superseded(why) => println!("{why}"),
+        TaskOutcome::Superseded(why) => outln!("{why}"),
         TaskOutcome::Failed(msg) => bail!("job failed: {msg}"),
     }
     Ok(())
@@ -580,12 +606,12 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
         }
         campaign::report::write_report_with(&store, &name, &out, &notes)?
     };
-    println!(
+    outln!(
         "report of campaign {name}: {} files in {}",
         files.len(),
         out.display()
     );
-    println!("{}", out.join("report.md").display());
+    outln!("{}", out.join("report.md").display());
     Ok(())
 }
 
@@ -608,9 +634,9 @@ fn compare(a: CompareArgs) -> anyhow::Result<()> {
     let (sb, cb) = open(&a.b, &a.campaign_b)?;
     let c = campaign::compare::compare(&sa, &ca, &sb, &cb)?;
     if a.json {
-        println!("{}", serde_json::to_string(&c)?);
+        outln!("{}", serde_json::to_string(&c)?);
     } else {
-        print!("{}", c.markdown());
+        out!("{}", c.markdown());
     }
     Ok(())
 }
@@ -647,9 +673,11 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
     // A plan made by another model's binary: its jobs are retired below (kept, inactive).
     // Best effort: a ledger that cannot be read as it is (one to migrate, a damaged one)
     // is left to the open below, which migrates it or says what is wrong.
+    let mut changed = Vec::new();
     if let Ok(Some(store)) = Store::open_read_only(&ledger)
         && let Ok(d) = store.plan_difference(&spec)
     {
+        changed = d.settings;
         let other = d.other_models;
         if !other.is_empty() {
             eprintln!(
@@ -693,6 +721,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
             .collect();
         counts.insert("retired", report.retired.len());
         let out = PlanOut {
+            changed: changed.clone(),
             campaign: spec.name.clone(),
             dry_run: a.dry_run,
             ledger: ledger.display().to_string(),
@@ -715,10 +744,10 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
             retired: report.retired.clone(),
             notes: spec.notes.clone(),
         };
-        println!("{}", serde_json::to_string(&out)?);
+        outln!("{}", serde_json::to_string(&out)?);
         return Ok(());
     }
-    println!(
+    outln!(
         "{}campaign {}: {} jobs: {} new, {} unchanged, {} finished, {} failed; {} retired",
         if a.dry_run {
             "dry run (nothing written): "
@@ -733,14 +762,25 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         report.count(PlanClass::Failed),
         report.retired.len()
     );
-    println!("ledger: {}", ledger.display());
+    outln!("ledger: {}", ledger.display());
+    // Settings edited after the last plan: what the plan takes from now on.
+    for c in &changed {
+        outln!(
+            "  changed   {c}: {} the file's",
+            if a.dry_run {
+                "re-planning would take"
+            } else {
+                "the plan now takes"
+            }
+        );
+    }
     for (j, (_, class)) in spec.jobs.iter().zip(&report.jobs) {
         let will = match class {
             PlanClass::New | PlanClass::Unchanged => "",
             PlanClass::Finished => " (left alone)",
             PlanClass::Failed => " (needs --retry-failed)",
         };
-        println!(
+        outln!(
             "  {:<9} {}  {}{will}",
             class.name(),
             short(&j.identity.id),
@@ -748,7 +788,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         );
     }
     for id in &report.retired {
-        println!(
+        outln!(
             "  retired   {}  (no longer in this campaign; kept in the ledger)",
             short(id)
         );
@@ -797,7 +837,7 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
         if resume {
             let st = s.status()?;
             let n = |k| st.count(k);
-            println!(
+            outln!(
                 "resuming: {} pending, {} running (taken over once their lease expires), {} failed (not retried without --retry-failed)",
                 n(JobState::Pending),
                 n(JobState::Running),
@@ -813,10 +853,37 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
     };
     let sum = campaign::workers::run(&ledger, exec, &opts)
         .with_context(|| format!("running jobs of {}", ledger.display()))?;
-    println!(
-        "this run: {} done, {} failed, {} given up (lease lost)",
-        sum.done, sum.failed, sum.lease_lost
+    outln!(
+        "this run: {} done, {} failed, {} given up (lease lost), {} stopped by a fault of the machine",
+        sum.done,
+        sum.failed,
+        sum.lease_lost,
+        sum.faulted.len()
     );
+    if !sum.faulted.is_empty() {
+        let jobs: Vec<String> = sum
+            .faulted
+            .iter()
+            .map(|(id, why)| format!("  job {}: {why}", short(id)))
+            .collect();
+        bail!(
+            "{} job(s) stopped by a fault of the machine, not of the physics, {} tries each:\n{}\n\
+             nothing was recorded as their result: they stay pending. Fix the cause (free disk \
+             space, make the campaign folder writable, check the disk), then run `turfsim campaign \
+             resume{}`{}",
+            sum.faulted.len(),
+            campaign::workers::FAULT_TRIES,
+            jobs.join("\n"),
+            a.target
+                .file
+                .as_ref()
+                .map_or(String::new(), |f| format!(" {}", f.display())),
+            a.target
+                .db
+                .as_ref()
+                .map_or(String::new(), |d| format!(" --db {}", d.display())),
+        );
+    }
     if sum.failed > 0 {
         bail!(
             "{} job(s) failed; see `turfsim campaign status` for the errors",
@@ -828,8 +895,8 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
 
 fn print_status(st: &Status) {
     let n = |k| st.count(k);
-    println!("ledger: {}", st.ledger);
-    println!(
+    outln!("ledger: {}", st.ledger);
+    outln!(
         "jobs: {} pending, {} running, {} done, {} failed{}",
         n(JobState::Pending),
         n(JobState::Running),
@@ -841,7 +908,7 @@ fn print_status(st: &Status) {
             String::new()
         }
     );
-    println!(
+    outln!(
         "{:<10} {:>8} {:>8} {:>8} {:>8}",
         "stage",
         JobState::Pending,
@@ -850,7 +917,7 @@ fn print_status(st: &Status) {
         JobState::Failed
     );
     for s in &st.stages {
-        println!(
+        outln!(
             "{:<10} {:>8} {:>8} {:>8} {:>8}{}",
             s.stage,
             s.pending,
@@ -869,14 +936,14 @@ fn print_status(st: &Status) {
     }
     if let Some(span) = st.span_s {
         let busy: f64 = st.stages.iter().map(|s| s.done_wall_s).sum();
-        println!(
+        outln!(
             "elapsed: {} from the first stage start to the last stage end (pauses included); finished stages took {} of worker time",
             campaign::progress::hms(span),
             campaign::progress::hms(busy)
         );
     }
     if let Some(active) = st.active_s {
-        println!(
+        outln!(
             "active: {} of wall time with a job computing on local workers (from the checkpoint records; gaps over {}x a job's median and {} s are interruptions)",
             campaign::progress::hms(active),
             campaign::store::ACTIVE_GAP_FACTOR,
@@ -884,9 +951,9 @@ fn print_status(st: &Status) {
         );
     }
     if !st.running.is_empty() {
-        println!("running:");
+        outln!("running:");
         for r in &st.running {
-            println!(
+            outln!(
                 "  {}  {} step {}/{}  {} steps/s  worker {}  heartbeat {} s ago{}",
                 short(&r.id),
                 r.stage.as_deref().unwrap_or("-"),
@@ -904,9 +971,9 @@ fn print_status(st: &Status) {
         }
     }
     if !st.failed.is_empty() {
-        println!("failed:");
+        outln!("failed:");
         for f in &st.failed {
-            println!(
+            outln!(
                 "  {}  {}: {}",
                 short(&f.id),
                 f.stage.as_deref().unwrap_or("-"),
@@ -920,8 +987,8 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
     if tasks.is_empty() {
         return;
     }
-    println!("slurm:");
-    println!("  {:<10} {:<12}  {:<32} slurm", "task", "job", "ledger");
+    outln!("slurm:");
+    outln!("  {:<10} {:<12}  {:<32} slurm", "task", "job", "ledger");
     for t in tasks {
         let ours = match (t.job_state, &t.stage) {
             (JobState::Running, Some(stage)) => format!(
@@ -955,7 +1022,7 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
         if !t.open {
             theirs.push_str(" [closed]");
         }
-        println!(
+        outln!(
             "  {:<10} {:<12}  {:<32} {}",
             format!("{}_{}", t.array_job_id.as_deref().unwrap_or("?"), t.task),
             short(&t.job_id),
@@ -964,7 +1031,7 @@ fn print_slurm(tasks: &[SlurmTaskStatus], notes: &[String]) {
         );
     }
     for n in notes {
-        println!("  note: {n}");
+        outln!("  note: {n}");
     }
 }
 
@@ -992,16 +1059,16 @@ fn redo(a: RedoArgs) -> anyhow::Result<()> {
     }
     let done = campaign::workers::redo(&mut store, (!a.damaged).then_some(named.as_slice()))?;
     if done.is_empty() {
-        println!("every finished job's checkpoint files are intact: nothing to redo");
+        outln!("every finished job's checkpoint files are intact: nothing to redo");
         return Ok(());
     }
     let mut queued = 0;
     for r in &done {
         for (path, why) in &r.damaged {
-            println!("job {}: {path}: {why}", short(&r.job_id));
+            outln!("job {}: {path}: {why}", short(&r.job_id));
         }
         if !r.queued {
-            println!(
+            outln!(
                 "job {}: held by a running worker or an open Slurm task; not changed",
                 short(&r.job_id)
             );
@@ -1009,18 +1076,18 @@ fn redo(a: RedoArgs) -> anyhow::Result<()> {
         }
         queued += 1;
         match r.resumes_from {
-            Some((stage, step)) => println!(
+            Some((stage, step)) => outln!(
                 "job {}: queued; resumes from {} step {step}",
                 short(&r.job_id),
                 stage.name()
             ),
-            None => println!(
+            None => outln!(
                 "job {}: queued; restarts from its first stage",
                 short(&r.job_id)
             ),
         }
     }
-    println!(
+    outln!(
         "{queued} job(s) queued: run `turfsim campaign run --db {}` to redo them (each is checked against its recorded final hash)",
         ledger.display()
     );
@@ -1050,7 +1117,7 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
         v["slurm"] = serde_json::to_value(&tasks)?;
         v["slurm_notes"] = serde_json::to_value(&notes)?;
         v["ensembles"] = serde_json::to_value(&points)?;
-        println!("{}", serde_json::to_string_pretty(&v)?);
+        outln!("{}", serde_json::to_string_pretty(&v)?);
     } else {
         print_status(&st);
         print_slurm(&tasks, &notes);
@@ -1065,7 +1132,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
     if points.is_empty() {
         return;
     }
-    println!("ensembles (relative 95 % half-width / target, at the last k all done):");
+    outln!("ensembles (relative 95 % half-width / target, at the last k all done):");
     for p in points {
         let d = &p.decision;
         let widths: Vec<String> = d
@@ -1073,7 +1140,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
             .iter()
             .map(|w| format!("{} / {:.0} %", w.text(d.evaluated_at), 100.0 * w.target))
             .collect();
-        println!(
+        outln!(
             "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done{} (max {:>3}), {}: {}{}{}",
             p.seed_density_per_um2,
             p.cone_angle_deg,
@@ -1116,7 +1183,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
     let unknown = points.len() - known.len();
     if more == 0 && unknown == 0 {
         // A waiting point always has a realization without an outcome, so this is the end.
-        println!(
+        outln!(
             "projected: nothing left to run (every point has stopped: converged, at its maximum or undefined)"
         );
         return;
@@ -1129,7 +1196,7 @@ fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
         ),
         _ => String::new(),
     };
-    println!(
+    outln!(
         "projected: {more} more realizations{} if the spreads between realizations stay as they are (an estimate, not the rule){pace}",
         if unknown > 0 {
             format!(" ({unknown} point(s) not yet evaluated)")

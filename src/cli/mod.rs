@@ -82,17 +82,16 @@ pub fn run(cli: Cli) -> anyhow::Result<()> {
         Command::Campaign(c) => campaign::run(c),
         Command::Scene(c) => scene::run(c),
         Command::Completions(a) => {
-            clap_complete::generate(
-                a.shell,
-                &mut Cli::command(),
-                "turfsim",
-                &mut std::io::stdout(),
-            );
+            let mut buf = Vec::new();
+            clap_complete::generate(a.shell, &mut Cli::command(), "turfsim", &mut buf);
+            out!("{}", String::from_utf8_lossy(&buf));
             Ok(())
         }
         Command::Man(a) => match a.out {
             None => {
-                clap_mangen::Man::new(Cli::command()).render(&mut std::io::stdout())?;
+                let mut buf = Vec::new();
+                clap_mangen::Man::new(Cli::command()).render(&mut buf)?;
+                out!("{}", String::from_utf8_lossy(&buf));
                 Ok(())
             }
             Some(dir) => {

@@ -409,19 +409,24 @@ fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
     let scene = io::read_scene(&a.input)?;
     let s = stats_of(&scene);
     if a.json {
-        println!("{}", serde_json::to_string(&s)?);
+        outln!("{}", serde_json::to_string(&s)?);
     } else {
-        println!("tortuosity K          {:.5} 1/um", s.k);
-        println!("line density l        {:.4} 1/um^2", s.line_density);
-        println!(
+        outln!("tortuosity K          {:.5} 1/um", s.k);
+        outln!("line density l        {:.4} 1/um^2", s.line_density);
+        outln!(
             "connectivity gamma    {:.5} 1/um ({} contacts, {} close segment pairs, {:.2} um of tube)",
-            s.connectivity, s.contacts, s.close_pairs, s.tube_length_um
+            s.connectivity,
+            s.contacts,
+            s.close_pairs,
+            s.tube_length_um
         );
-        println!("mean height           {:.4} um", s.mean_height);
-        println!("mass density          {:.5} g/cm^3", s.mass_density);
-        println!(
+        outln!("mean height           {:.4} um", s.mean_height);
+        outln!("mass density          {:.5} g/cm^3", s.mass_density);
+        outln!(
             "tubes                 {} in a {:.4} x {:.4} um cell",
-            s.tubes, s.cell_um[0], s.cell_um[1]
+            s.tubes,
+            s.cell_um[0],
+            s.cell_um[1]
         );
     }
     Ok(())
@@ -551,7 +556,7 @@ fn scene_measure(a: MeasureArgs) -> anyhow::Result<()> {
         measure_compression(&st)
     };
     if a.json {
-        println!("{}", serde_json::to_string(&m)?);
+        outln!("{}", serde_json::to_string(&m)?);
     } else {
         print_measurements(&m, a.curve.is_some());
     }
@@ -569,7 +574,7 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
             "- (failed, see below)".to_string()
         }
     };
-    println!(
+    outln!(
         "initial modulus E       {} MPa (least-squares slope over nominal strain {} .. {} from the first stick)",
         num(r.modulus_mpa, 3),
         r.modulus_strains.0,
@@ -580,8 +585,8 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
         .iter()
         .map(|w| format!("{}..{}: {:.3}", w.start, w.end, w.modulus_mpa))
         .collect();
-    println!("  other windows (MPa)   {}", spans.join(", "));
-    println!(
+    outln!("  other windows (MPa)   {}", spans.join(", "));
+    outln!(
         "  other definitions     steepest 0.005 window before the peak: {:.3} MPa (strain {:.4} .. {:.4}; a maximum over windows, biased upward), 20..60 % of the peak: {:.3} MPa, fixed window 0.0025..0.02: {:.3} MPa, secant to the peak: {:.3} MPa, 0.01 from 10 % of the peak: {:.3} MPa",
         r.modulus_steepest_window_mpa,
         r.modulus_steepest_window_strains.0,
@@ -591,7 +596,7 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
         r.modulus_secant_mpa,
         r.modulus_threshold_mpa
     );
-    println!(
+    outln!(
         "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
         num(r.peak_stress_mpa, 4),
         r.peak_strain,
@@ -602,23 +607,23 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
         },
         r.load_drop * 100.0
     );
-    println!(
+    outln!(
         "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
         num(r.sigma_b_mpa, 4),
         num(r.sigma_b_mpa / r.modulus_mpa, 4)
     );
     if curve {
-        println!("(a curve without a turf: no quasi-static balance, wavelength or binormals)");
+        outln!("(a curve without a turf: no quasi-static balance, wavelength or binormals)");
         for f in &r.flags {
-            println!("failed measurement      {f}");
+            outln!("failed measurement      {f}");
         }
         return;
     }
-    println!(
+    outln!(
         "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
         r.balance * 100.0
     );
-    println!(
+    outln!(
         "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
         m.wavelength_um,
         m.wavelength_std_um,
@@ -629,7 +634,7 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
         m.wavelength_strain
     );
     for o in &m.alignment {
-        println!(
+        outln!(
             "binormals {:<12}  alignment {:.3}, mean axis {:.1} deg",
             o.instant,
             o.alignment,
@@ -637,7 +642,7 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
         );
     }
     for f in &r.flags {
-        println!("failed measurement      {f}");
+        outln!("failed measurement      {f}");
     }
 }
 
@@ -649,7 +654,7 @@ fn scene_plot(a: PlotArgs) -> anyhow::Result<()> {
     for (name, svg) in files {
         let p = a.out.join(name);
         std::fs::write(&p, svg).with_context(|| format!("writing {}", p.display()))?;
-        println!("{}", p.display());
+        outln!("{}", p.display());
     }
     Ok(())
 }

@@ -444,10 +444,10 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
             differences: difference_rows(&values, &t),
             failures: failures.clone(),
         };
-        println!("{}", serde_json::to_string(&out)?);
+        outln!("{}", serde_json::to_string(&out)?);
     } else {
         print_tables(&a, &key, &values, &with, &names, &outcomes, &t);
-        println!(
+        outln!(
             "\nPer run: {} (turf = first 12 hex digits of the input's blake3).",
             csv_path.display()
         );
@@ -672,24 +672,24 @@ fn print_tables(
         let w: Vec<String> = with.iter().map(|(k, v)| format!("`{k} = {v}`")).collect();
         format!(", all with {}", w.join(", "))
     };
-    println!(
+    outln!(
         "Paired compressions of {} relaxed turf(s) to strain {}{held_text}, differing only in `{key}`. Each cell: mean [95 % Student-t interval of the mean] over the turfs; failed measurements left out.\n",
         names.len(),
         a.strain
     );
-    println!("| {key} | runs | {} |", head.join(" | "));
-    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
+    outln!("| {key} | runs | {} |", head.join(" | "));
+    outln!("|---|---|{}", "---|".repeat(COLUMNS.len()));
     for (j, v) in values.iter().enumerate() {
         let row: Vec<String> = (0..COLUMNS.len())
             .map(|c| cell(&t.means[j][c], COLUMNS[c].2))
             .collect();
-        println!("| {v} | {} | {} |", t.runs[j], row.join(" | "));
+        outln!("| {v} | {} | {} |", t.runs[j], row.join(" | "));
     }
     print_differences(key, values, &head, t);
     for (i, per) in outcomes.iter().enumerate() {
         for (j, o) in per.iter().enumerate() {
             if let Some(o) = o.as_ref().filter(|o| !o.m.response.flags.is_empty()) {
-                println!(
+                outln!(
                     "\nmeasurement flag, turf {} at {key} = {}: {}",
                     names[i],
                     values[j],
@@ -702,12 +702,12 @@ fn print_tables(
 
 /// Paired differences against the first value, turf by turf.
 fn print_differences(key: &str, values: &[String], head: &[String], t: &Tables) {
-    println!(
+    outln!(
         "\nPaired differences against `{key} = {}`, turf by turf: mean [95 % interval]; in brackets after it, the mean difference relative to the reference mean. An interval that excludes 0 is an effect of `{key}` resolved by these turfs.\n",
         values[0]
     );
-    println!("| {key} | pairs | {} |", head.join(" | "));
-    println!("|---|---|{}", "---|".repeat(COLUMNS.len()));
+    outln!("| {key} | pairs | {} |", head.join(" | "));
+    outln!("|---|---|{}", "---|".repeat(COLUMNS.len()));
     for (v, per) in values.iter().skip(1).zip(&t.diffs) {
         let pairs = per.iter().map(|d| d.2).max().unwrap_or(0);
         let row: Vec<String> = per
@@ -721,7 +721,7 @@ fn print_differences(key: &str, values: &[String], head: &[String], t: &Tables) 
                 }
             })
             .collect();
-        println!("| {v} | {pairs} | {} |", row.join(" | "));
+        outln!("| {v} | {pairs} | {} |", row.join(" | "));
     }
 }
 

@@ -107,38 +107,53 @@ fn validate_elastica(a: ElasticaArgs) -> anyhow::Result<()> {
     );
     let r = validate::elastica(a.load_ratio, a.elements)?;
     if a.json {
-        println!("{}", serde_json::to_string(&r)?);
+        outln!("{}", serde_json::to_string(&r)?);
     } else {
-        println!(
+        outln!(
             "clamped-free elastica, dead end load P = {} Pcr, {} elements (L = 1 um, B = 1650 pN um^2)",
-            r.load_ratio, r.elements
+            r.load_ratio,
+            r.elements
         );
-        println!(
+        outln!(
             "{:<22} {:>20} {:>20} {:>12}",
-            "quantity", "computed", "exact", "rel. error"
+            "quantity",
+            "computed",
+            "exact",
+            "rel. error"
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12} {:>12.3e}",
-            "theta0 (deg)", r.theta0_deg, r.theta0_exact_deg, r.theta0_rel_error
+            "theta0 (deg)",
+            r.theta0_deg,
+            r.theta0_exact_deg,
+            r.theta0_rel_error
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12} {:>12.3e}",
             "pi - theta0 (deg)",
             r.pi_minus_theta0_deg,
             r.pi_minus_theta0_exact_deg,
             r.pi_minus_theta0_rel_error
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12} {:>12.3e}",
-            "x_tip / L", r.x_tip, r.x_tip_exact, r.x_tip_rel_error
+            "x_tip / L",
+            r.x_tip,
+            r.x_tip_exact,
+            r.x_tip_rel_error
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12} {:>12.3e} (abs)",
-            "y_tip / L", r.y_tip, r.y_tip_exact, r.y_tip_abs_error
+            "y_tip / L",
+            r.y_tip,
+            r.y_tip_exact,
+            r.y_tip_abs_error
         );
-        println!(
+        outln!(
             "{} load steps, {} Newton iterations, {:.3} s",
-            r.continuation_steps, r.newton_iterations, r.wall_s
+            r.continuation_steps,
+            r.newton_iterations,
+            r.wall_s
         );
     }
     Ok(())
@@ -154,28 +169,36 @@ fn validate_moment(a: MomentArgs) -> anyhow::Result<()> {
     );
     let r = validate::moment(a.moment_ratio, a.elements)?;
     if a.json {
-        println!("{}", serde_json::to_string(&r)?);
+        outln!("{}", serde_json::to_string(&r)?);
     } else {
-        println!(
+        outln!(
             "cantilever under constant end moment M L / B = {}, {} elements",
-            r.moment_ratio, r.elements
+            r.moment_ratio,
+            r.elements
         );
-        println!("{:<22} {:>20} {:>20}", "quantity", "computed", "exact");
-        println!(
+        outln!("{:<22} {:>20} {:>20}", "quantity", "computed", "exact");
+        outln!(
             "{:<22} {:>20.12} {:>20.12}",
-            "x_tip / L", r.x_tip, r.x_tip_exact
+            "x_tip / L",
+            r.x_tip,
+            r.x_tip_exact
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12}",
-            "y_tip / L", r.y_tip, r.y_tip_exact
+            "y_tip / L",
+            r.y_tip,
+            r.y_tip_exact
         );
-        println!(
+        outln!(
             "{:<22} {:>20.12} {:>20.12}",
-            "end angle (deg)", r.theta_tip_deg, r.theta_tip_exact_deg
+            "end angle (deg)",
+            r.theta_tip_deg,
+            r.theta_tip_exact_deg
         );
-        println!(
+        outln!(
             "tip error / L = {:.3e}, {} Newton iterations",
-            r.tip_error, r.newton_iterations
+            r.tip_error,
+            r.newton_iterations
         );
     }
     Ok(())
@@ -194,17 +217,21 @@ fn validate_convergence(a: ConvergenceArgs) -> anyhow::Result<()> {
     let rows = validate::convergence(a.load_ratio, &a.elements)?;
     let fmt = |o: Option<f64>| o.map_or("-".to_string(), |v| format!("{v:.2}"));
     if !a.json {
-        println!("elastica convergence, P = {} Pcr", a.load_ratio);
-        println!(
+        outln!("elastica convergence, P = {} Pcr", a.load_ratio);
+        outln!(
             "{:>8} {:>16} {:>8} {:>16} {:>8}",
-            "elements", "theta0 rel.err", "order", "tip err / L", "order"
+            "elements",
+            "theta0 rel.err",
+            "order",
+            "tip err / L",
+            "order"
         );
     }
     for r in rows {
         if a.json {
-            println!("{}", serde_json::to_string(&r)?);
+            outln!("{}", serde_json::to_string(&r)?);
         } else {
-            println!(
+            outln!(
                 "{:>8} {:>16.3e} {:>8} {:>16.3e} {:>8}",
                 r.elements,
                 r.theta0_rel_error,
@@ -242,19 +269,27 @@ fn validate_vibration(a: VibrationArgs) -> anyhow::Result<()> {
     };
     let r = validate::vibration(&setup)?;
     if a.json {
-        println!("{}", serde_json::to_string(&r)?);
+        outln!("{}", serde_json::to_string(&r)?);
     } else {
-        println!(
+        outln!(
             "free vibration of a clamped-free tube, L = {} um, {} elements, dt = {:.3e} us, {} steps",
-            r.length_um, r.elements, r.dt_us, r.steps
+            r.length_um,
+            r.elements,
+            r.dt_us,
+            r.steps
         );
-        println!(
+        outln!(
             "omega = {:.9} rad/us, Euler-Bernoulli {:.9} rad/us, rel. error {:.3e}",
-            r.omega, r.omega_exact, r.rel_error
+            r.omega,
+            r.omega_exact,
+            r.rel_error
         );
-        println!(
+        outln!(
             "worst constraint residual {:.2e}, energy drift {:.2e}, {} crossings, {:.2} s",
-            r.max_constraint_residual, r.energy_drift, r.crossings, r.wall_s
+            r.max_constraint_residual,
+            r.energy_drift,
+            r.crossings,
+            r.wall_s
         );
     }
     Ok(())

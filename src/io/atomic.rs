@@ -12,6 +12,12 @@
 //!
 //! Test hook: with `TURFSIM_CKPT_PAUSE_MS=n` a file write sleeps n ms between writing the
 //! temporary file and renaming it, so a test can kill a process inside a checkpoint write.
+//!
+//! Fault injection (tests; tmpfs and bind mounts need privileges a test does not have):
+//! `TURFSIM_FAULT_WRITES=KIND@N[,KIND@M-,...]` fails the N-th file write of the process
+//! (counted from 1; `M-`: the M-th and every later one) after its temporary file is
+//! written, as the operating system would: KIND is `enospc` (a full disk), `eio` (an I/O
+//! error) or `eacces` (no permission). See [`injected_fault`].
 
 use std::collections::{BTreeMap, BTreeSet};
 use std::ffi::OsStr;
@@ -136,6 +142,13 @@ pub fn write_atomic(
             .map_err(fs_err(dir, "create a temporary file in"))?
             .into_temp_path();
         write(&tmp)?;
+        if let Some(cause) = injected_fault() {
+            return Err(IoError::Fs {
+                path: tmp.to_path_buf(),
+                op: "write the file",
+                cause,
+            });
+        }
         // The writer (HDF5, for one) has closed the file; make its bytes durable.
         File::open(&tmp)
             .map_err(fs_err(&tmp, "open the file to fsync it"))?
@@ -158,6 +171,30 @@ pub fn write_atomic(
         Ok(hash)
     })();
     result.map_err(|e| on_full_disk(dir, path, e))
+}
+
+/// The fault `TURFSIM_FAULT_WRITES` injects into this file write of the process, if any
+/// (module documentation). An item that does not parse injects nothing.
+pub fn injected_fault() -> Option<std::io::Error> {
+    use std::sync::atomic::{AtomicU64, Ordering};
+    static WRITES: AtomicU64 = AtomicU64::new(0);
+    let spec = std::env::var("TURFSIM_FAULT_WRITES").ok()?;
+    let n = WRITES.fetch_add(1, Ordering::SeqCst) + 1;
+    spec.split(',').find_map(|item| {
+        let (kind, at) = item.trim().split_once('@')?;
+        let (from, onwards) = match at.strip_suffix('-') {
+            Some(a) => (a, true),
+            None => (at, false),
+        };
+        let from: u64 = from.parse().ok()?;
+        let errno = match kind {
+            "enospc" => libc::ENOSPC,
+            "eio" => libc::EIO,
+            "eacces" => libc::EACCES,
+            _ => return None,
+        };
+        (n == from || (onwards && n > from)).then(|| std::io::Error::from_raw_os_error(errno))
+    })
 }
 
 /// A failed write into `dir` on a nearly full disk becomes [`IoError::DiskFull`], whatever

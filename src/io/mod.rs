@@ -21,6 +21,7 @@ mod hash;
 pub mod host;
 mod layout;
 mod schema;
+pub mod stdout;
 pub mod svg;
 pub mod vtk;
 

@@ -171,7 +171,9 @@ pub fn fake_campaign_cmd(ledger: &Path, args: &[&str]) -> Command {
     k.env("TURFSIM_EXECUTOR", "fake")
         .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
         .env_remove("TURFSIM_CKPT_PAUSE_MS")
-        .env_remove("TURFSIM_FAKE_FAIL");
+        .env_remove("TURFSIM_FAKE_FAIL")
+        .env_remove("TURFSIM_FAULT_WRITES")
+        .env_remove("TURFSIM_FAULT_BACKOFF_MS");
     k
 }
 

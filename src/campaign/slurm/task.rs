@@ -116,7 +116,7 @@ impl ManifestSink<'_> {
         self.manifest.updated_at = now();
         self.manifest
             .write(&self.path)
-            .map_err(|e| JobError::Job(format!("manifest write failed: {e}")))
+            .map_err(|e| JobError::Fault(format!("manifest write failed: {e}")))
     }
 }
 
@@ -388,6 +388,18 @@ fn task_outcome(
             );
             TaskOutcome::Interrupted(why)
         }
+        // A fault of the machine is not the job's result: the job is left resumable from
+        // its newest checkpoint, as after an interruption.
+        Err(JobError::Fault(msg)) => {
+            let why = format!("a fault of the machine ({msg})");
+            sink.manifest.state = TaskState::Interrupted;
+            sink.manifest.interrupted_by = Some(why.clone());
+            eprintln!(
+                "error: job {}: {msg}: a fault of the machine, not a result of the job; it stays resumable (fix the cause, then `campaign collect` and `campaign submit`)",
+                short(id)
+            );
+            TaskOutcome::Interrupted(why)
+        }
         Err(e) => {
             let msg = job_error(e).to_string();
             sink.manifest.state = TaskState::Failed;
@@ -400,7 +412,7 @@ fn task_outcome(
 
 fn job_error(e: JobError) -> SlurmError {
     match e {
-        JobError::Job(m) | JobError::Interrupted(m) => SlurmError::Job(m),
+        JobError::Job(m) | JobError::Interrupted(m) | JobError::Fault(m) => SlurmError::Job(m),
         JobError::LeaseLost => SlurmError::Job("lease lost".into()),
         JobError::Engine(e) => SlurmError::Engine(e),
     }

@@ -60,6 +60,19 @@ impl Store {
         lease: Duration,
         executor: &str,
     ) -> Result<Option<Claim>, StoreError> {
+        self.claim_except(worker, lease, executor, &[])
+    }
+
+    /// [`Store::claim`], passing over the jobs in `skip` (those a fault of the machine
+    /// stopped in this run).
+    pub fn claim_except(
+        &mut self,
+        worker: &str,
+        lease: Duration,
+        executor: &str,
+        skip: &[String],
+    ) -> Result<Option<Claim>, StoreError> {
+        let skip = serde_json::to_string(skip).expect("strings serialise");
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
@@ -70,8 +83,9 @@ impl Store {
                  WHERE (j.state = 'pending' OR (j.state = 'running' AND j.lease_until < ?1))
                    AND EXISTS (SELECT 1 FROM campaign_jobs c WHERE c.job_id = j.id AND c.active = 1)
                    AND NOT EXISTS (SELECT 1 FROM slurm_tasks t WHERE t.job_id = j.id AND t.open = 1)
+                   AND j.id NOT IN (SELECT value FROM json_each(?2))
                  ORDER BY seq LIMIT 1",
-                [t],
+                params![t, skip],
                 |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
             )
             .optional()
@@ -350,6 +364,30 @@ impl Store {
         .map_err(e)?;
         w.commit()?;
         Ok(true)
+    }
+
+    /// Give the job back after a fault of the machine (not its result): pending again, the
+    /// fault kept in `error` for `status`, its stages pending; its checkpoints stay.
+    pub fn job_faulted(&mut self, lease: &Lease, fault: &str) -> Result<(), StoreError> {
+        let w = self.write_tx()?;
+        let (tx, e) = (&w.tx, w.e());
+        let n = tx
+            .execute(
+                "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL, error = ?4
+                 WHERE id = ?1 AND worker = ?2 AND attempt = ?3 AND state = 'running'",
+                params![lease.job_id, lease.worker, lease.attempt, fault],
+            )
+            .map_err(e)?;
+        if n != 1 {
+            return Err(StoreError::LeaseLost(lease.job_id.clone()));
+        }
+        tx.execute(
+            "UPDATE job_stages SET state = 'pending', rate = NULL WHERE job_id = ?1 AND state = 'running'",
+            [&lease.job_id],
+        )
+        .map_err(e)?;
+        w.commit()?;
+        Ok(())
     }
 
     /// Mark the job failed with its error (the running stage, if any, too).

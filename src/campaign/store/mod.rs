@@ -120,6 +120,13 @@ pub enum StoreError {
     /// No ledger at the path.
     #[error("no ledger at {0}; run `campaign plan FILE` first")]
     Missing(PathBuf),
+    /// The path is a folder, not a ledger file.
+    #[error(
+        "{} is a folder, not a ledger file: give the ledger itself (--db {})",
+        .0.display(),
+        .0.join("ledger.sqlite").display()
+    )]
+    Folder(PathBuf),
     /// The worker's lease on the job is gone (expired and taken by another worker).
     #[error("lease on job {0} lost (expired and reclaimed by another worker)")]
     LeaseLost(String),

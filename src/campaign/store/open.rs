@@ -49,6 +49,41 @@ pub const SCHEMA_VERSION: u32 = MIGRATIONS[MIGRATIONS.len() - 1].0;
 
 const BUSY_TIMEOUT: Duration = Duration::from_secs(60);
 
+/// How long an empty ledger file is taken for one another process is creating.
+const CREATION_WAIT: Duration = Duration::from_secs(2);
+
+/// Refuse a folder given as the ledger (SQLite says "disk I/O error" of it).
+fn not_a_folder(path: &Path) -> Result<(), StoreError> {
+    if path.is_dir() {
+        return Err(StoreError::Folder(path.to_path_buf()));
+    }
+    Ok(())
+}
+
+/// Whether `path` is an empty file modified within [`CREATION_WAIT`]: perhaps a ledger
+/// another process is creating (an older empty file is a damaged one).
+fn just_created_empty(path: &Path) -> bool {
+    std::fs::metadata(path).is_ok_and(|m| {
+        m.len() == 0
+            && m.modified()
+                .ok()
+                .and_then(|t| t.elapsed().ok())
+                .is_some_and(|age| age < CREATION_WAIT)
+    })
+}
+
+/// Whether `e` is SQLite's "busy" or "locked": another process holds the lock at a moment
+/// the busy handler is not asked (a fresh file switched to WAL, for one).
+fn is_busy(e: &StoreError) -> bool {
+    matches!(
+        e,
+        StoreError::Sql { cause, .. } if matches!(
+            cause.sqlite_error_code(),
+            Some(rusqlite::ErrorCode::DatabaseBusy) | Some(rusqlite::ErrorCode::DatabaseLocked)
+        )
+    )
+}
+
 /// Whether a ledger file exists at `path`, refusing an empty one ([`StoreError::Damaged`]:
 /// SQLite would take it for a new database).
 fn not_empty(path: &Path) -> Result<bool, StoreError> {
@@ -84,8 +119,25 @@ impl Store {
             .map_err(sql_error(path))
     }
 
-    /// Open the ledger, creating it (and its folder) if missing, and migrate it.
+    /// Open the ledger, creating it (and its folder) if missing, and migrate it. Two
+    /// processes creating one ledger at once (two first `plan`s) wait for each other.
     pub fn open(path: &Path) -> Result<Store, StoreError> {
+        not_a_folder(path)?;
+        let t0 = std::time::Instant::now();
+        loop {
+            match Self::open_once(path) {
+                Err(e) if is_busy(&e) && t0.elapsed() < BUSY_TIMEOUT => {}
+                // An empty file may be one that another process has just created and is
+                // about to write: a damaged ledger only if it stays empty.
+                Err(StoreError::Damaged { .. })
+                    if t0.elapsed() < CREATION_WAIT && just_created_empty(path) => {}
+                r => return r,
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+    }
+
+    fn open_once(path: &Path) -> Result<Store, StoreError> {
         if let Some(dir) = path.parent()
             && !dir.as_os_str().is_empty()
         {
@@ -167,6 +219,7 @@ impl Store {
 
     /// Open an existing ledger (error if missing) and migrate it.
     pub fn open_existing(path: &Path) -> Result<Store, StoreError> {
+        not_a_folder(path)?;
         if !path.exists() {
             return Err(StoreError::Missing(path.to_path_buf()));
         }
@@ -178,6 +231,7 @@ impl Store {
     /// never migrated (from schema 5 on, whose tables the report reads; the columns
     /// added since are not read by it).
     pub fn open_for_reading(path: &Path) -> Result<Store, StoreError> {
+        not_a_folder(path)?;
         if !path.exists() {
             return Err(StoreError::Missing(path.to_path_buf()));
         }
@@ -186,6 +240,7 @@ impl Store {
 
     /// Open read-only for inspection (dry runs): None when there is no ledger yet.
     pub fn open_read_only(path: &Path) -> Result<Option<Store>, StoreError> {
+        not_a_folder(path)?;
         if !path.exists() {
             return Ok(None);
         }

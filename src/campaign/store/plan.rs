@@ -66,12 +66,48 @@ pub struct PlanDifference {
     /// ([`MODEL_VERSION`](crate::campaign::identity::MODEL_VERSION)), sorted: a ledger
     /// planned by a binary of another model (its jobs have other identities).
     pub other_models: Vec<String>,
+    /// Settings that change what runs, as `key: <plan's value> in the plan, <file's> in
+    /// the file` (the `[ensemble]` settings; the `[checkpoint]` settings of the unfinished
+    /// jobs), in key order.
+    pub settings: Vec<String>,
+    /// Whether the campaign is planned in this ledger at all (if not, every other field
+    /// says nothing about an edit).
+    pub planned: bool,
 }
 
 impl PlanDifference {
-    /// Whether the file describes exactly the planned jobs.
+    /// Whether the file describes exactly the planned jobs, with the planned settings.
     pub fn is_empty(&self) -> bool {
-        self.unplanned == 0 && self.undescribed == 0
+        self.unplanned == 0 && self.undescribed == 0 && self.settings.is_empty()
+    }
+}
+
+/// `key: a in the plan, b in the file` for every field of the JSON objects `plan` and
+/// `file` (keys prefixed by `table`) that differs.
+fn differing_fields(
+    table: &str,
+    plan: &serde_json::Value,
+    file: &serde_json::Value,
+    out: &mut Vec<String>,
+) {
+    let empty = serde_json::Map::new();
+    let (p, f) = (
+        plan.as_object().unwrap_or(&empty),
+        file.as_object().unwrap_or(&empty),
+    );
+    let keys: BTreeSet<&String> = p.keys().chain(f.keys()).collect();
+    for k in keys {
+        let (a, b) = (p.get(k), f.get(k));
+        if a != b {
+            let text = |v: Option<&serde_json::Value>| {
+                v.map_or("nothing".to_string(), |v| v.to_string().replace('"', ""))
+            };
+            out.push(format!(
+                "{table}{k}: {} in the plan, {} in the file",
+                text(a),
+                text(b)
+            ));
+        }
     }
 }
 
@@ -157,10 +193,91 @@ impl Store {
             .into_iter()
             .filter(|v| v != ours)
             .collect();
+        let planned: bool = self
+            .conn
+            .query_row(
+                "SELECT EXISTS (SELECT 1 FROM campaigns WHERE name = ?1)",
+                [&spec.name],
+                |r| r.get(0),
+            )
+            .map_err(e)?;
+        let mut settings = Vec::new();
+        if planned {
+            let plan_ens: Option<String> = self
+                .conn
+                .query_row(
+                    "SELECT config_json FROM ensembles WHERE campaign = ?1",
+                    [&spec.name],
+                    |r| r.get(0),
+                )
+                .optional()
+                .map_err(e)?;
+            let plan_ens = plan_ens
+                .and_then(|j| serde_json::from_str::<serde_json::Value>(&j).ok())
+                .unwrap_or(serde_json::Value::Null);
+            let file_ens = spec.ensemble.as_ref().map_or(serde_json::Value::Null, |x| {
+                serde_json::to_value(x).expect("Ensemble serialises")
+            });
+            match (plan_ens.is_null(), file_ens.is_null()) {
+                (true, true) => {}
+                (false, true) => settings.push(
+                    "[ensemble]: a table in the plan, none in the file (fixed realizations)"
+                        .to_string(),
+                ),
+                (true, false) => settings.push(
+                    "[ensemble]: none in the plan (fixed realizations), a table in the file"
+                        .to_string(),
+                ),
+                (false, false) => {
+                    differing_fields("[ensemble] ", &plan_ens, &file_ens, &mut settings)
+                }
+            }
+            // The checkpoint settings of the jobs still to run (a finished job keeps those
+            // it ran with).
+            let mut stmt = self
+                .conn
+                .prepare(
+                    "SELECT DISTINCT j.ckpt_every, j.ckpt_keep FROM jobs j
+                     JOIN campaign_jobs c ON c.job_id = j.id
+                     WHERE c.campaign = ?1 AND c.active = 1 AND j.state <> 'done'
+                     ORDER BY j.ckpt_every, j.ckpt_keep",
+                )
+                .map_err(e)?;
+            let planned_ckpt: Vec<(i64, i64)> = stmt
+                .query_map([&spec.name], |r| Ok((r.get(0)?, r.get(1)?)))
+                .map_err(e)?
+                .collect::<Result<_, _>>()
+                .map_err(e)?;
+            let file_every = i64::try_from(spec.checkpoint_every).unwrap_or(i64::MAX);
+            let list = |v: Vec<i64>| {
+                v.iter()
+                    .map(|x| x.to_string())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            };
+            let every: BTreeSet<i64> = planned_ckpt.iter().map(|c| c.0).collect();
+            let keep: BTreeSet<i64> = planned_ckpt.iter().map(|c| c.1).collect();
+            if every.iter().any(|&x| x != file_every) {
+                settings.push(format!(
+                    "[checkpoint] every_steps: {} in the plan, {} in the file",
+                    list(every.into_iter().collect()),
+                    spec.checkpoint_every
+                ));
+            }
+            if keep.iter().any(|&x| x != spec.checkpoint_keep as i64) {
+                settings.push(format!(
+                    "[checkpoint] keep: {} in the plan, {} in the file",
+                    list(keep.into_iter().collect()),
+                    spec.checkpoint_keep
+                ));
+            }
+        }
         Ok(PlanDifference {
             unplanned: wanted.difference(&active).count(),
             undescribed: active.difference(&described).count(),
             other_models,
+            settings,
+            planned,
         })
     }
 

@@ -187,7 +187,7 @@ impl Store {
             .map_err(self.sql())
     }
 
-    /// The jobs the latest plan of `campaign` lists, in planning order. `params.variant` is
+    /// The jobs the latest plan of `campaign` lists, grid points sorted. `params.variant` is
     /// the label this campaign gives the job (campaign_jobs.variant), whatever the
     /// parameters stored with the job say: a job shared by two campaigns may carry a label
     /// in one and none in the other.
@@ -223,20 +223,19 @@ impl Store {
                 })
             })
             .collect::<Result<Vec<CampaignJob>, StoreError>>()?;
-        // Grid points in the order their first jobs were planned, realizations in order
-        // within each: the planning order for a fixed plan, and for an adaptive ensemble
-        // independent of when each point grew (which depends on timing).
-        let mut rank: Vec<(u64, u64)> = Vec::new();
-        for CampaignJob { params: p, .. } in &jobs {
-            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
-            if !rank.contains(&k) {
-                rank.push(k);
-            }
-        }
-        jobs.sort_by_key(|CampaignJob { params: p, .. }| {
-            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
-            (rank.iter().position(|r| *r == k), p.realization)
-        });
+        // Grid points sorted (seed density, then cone angle, ascending), realizations in
+        // order within each; jobs of several variants at one point and realization stay in
+        // planning order. So the order is a function of the jobs alone: not of the planning
+        // history (a grid extended and re-planned, a ledger shared with another campaign
+        // that planned some of the jobs first), nor of when an adaptive point grew.
+        jobs.sort_by(
+            |CampaignJob { params: a, .. }, CampaignJob { params: b, .. }| {
+                a.seed_density_per_um2
+                    .total_cmp(&b.seed_density_per_um2)
+                    .then(a.cone_angle_deg.total_cmp(&b.cone_angle_deg))
+                    .then(a.realization.cmp(&b.realization))
+            },
+        );
         Ok(jobs)
     }
 
