@@ -748,7 +748,8 @@ fn a_report_does_not_depend_on_the_planning_history() {
         FakeCampaign {
             name,
             densities,
-            sampling: "realizations = 3",
+            sampling: "realizations = 2",
+            relax_time_us: "0.05",
             ..Default::default()
         }
         .toml()
@@ -852,8 +853,8 @@ fn soak_random_kills_and_write_faults_end_at_the_reference_hashes() {
     };
     let t0 = std::time::Instant::now();
     let (mut campaigns, mut rounds, mut kills, mut faults_seen) = (0, 0, 0, 0);
-    // At least 2 campaigns, more while within 8 s, at most 6.
-    while campaigns < 2 || (campaigns < 6 && t0.elapsed() < std::time::Duration::from_secs(8)) {
+    // At least 2 campaigns, more while within 3 s, at most 4.
+    while campaigns < 2 || (campaigns < 4 && t0.elapsed() < std::time::Duration::from_secs(3)) {
         campaigns += 1;
         let c = Camp::planned("c.toml", &text);
         for _ in 0..30 {

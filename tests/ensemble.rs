@@ -221,6 +221,15 @@ fn a_failed_realization_counts_without_a_value_and_its_point_goes_on() {
 /// is retried to success; `resume` ends at the reference's hashes and report.
 #[test]
 fn a_fault_of_the_machine_is_retried_never_counted_and_resumed_to_the_reference() {
+    // One point, 3 to 6 realizations (the test's time is the runs').
+    let text = FakeCampaign {
+        name: "ens",
+        sampling: "\n[ensemble]\ntarget = { sigma_b = 0.1 }\nmin = 3\nmax = 6\nbatch = 3",
+        keep: 2,
+        ..Default::default()
+    }
+    .toml();
+    let camp = || Camp::planned("ens.toml", &text);
     let reference = camp();
     ok(reference.cmd(&["run"]).output().unwrap());
     let want = outcome(&reference);
@@ -248,6 +257,18 @@ fn a_fault_of_the_machine_is_retried_never_counted_and_resumed_to_the_reference(
     let st = s.status().unwrap();
     assert_eq!(st.jobs["failed"], 0, "a fault is not a result: {err}");
     assert!(st.jobs["pending"] >= 1, "{:?}", st.jobs);
+    assert_eq!(st.faulted.len(), 1, "{:?}", st.faulted);
+    assert!(
+        st.faulted[0].error.contains("the disk is full"),
+        "{:?}",
+        st.faulted
+    );
+    let text = ok(c.cmd(&["status"]).output().unwrap());
+    assert!(
+        String::from_utf8_lossy(&text.stdout).contains("stopped by a fault of the machine"),
+        "{}",
+        String::from_utf8_lossy(&text.stdout)
+    );
     for p in s.ensemble_points().unwrap() {
         assert_ne!(
             p.decision.status.name(),

@@ -970,6 +970,14 @@ fn print_status(st: &Status) {
             );
         }
     }
+    if !st.faulted.is_empty() {
+        outln!(
+            "stopped by a fault of the machine (pending, not failed; `campaign resume` retries them once the cause is fixed):"
+        );
+        for f in &st.faulted {
+            outln!("  {}  {}", short(&f.id), f.error);
+        }
+    }
     if !st.failed.is_empty() {
         outln!("failed:");
         for f in &st.failed {

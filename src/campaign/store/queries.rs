@@ -21,6 +21,9 @@ pub struct Status {
     pub running: Vec<RunningJob>,
     /// Failed jobs.
     pub failed: Vec<FailedJob>,
+    /// Pending jobs that a fault of the machine stopped (a full disk, an I/O error): not
+    /// failed, retried by the next run; `error` is the last fault (`stage` is null).
+    pub faulted: Vec<FailedJob>,
     /// Wall-clock seconds from the first start to the last end of a finished stage of the
     /// current plans' jobs: the campaign's elapsed time so far, pauses and interruptions
     /// included (None before any stage finished).
@@ -282,6 +285,10 @@ impl Store {
                    NULL, NULL, NULL, NULL, j.worker, NULL, j.error
               FROM jobs j WHERE j.state = 'failed'
             UNION ALL
+            SELECT 'faulted', j.id, NULL, NULL, NULL, NULL, NULL, NULL, NULL, j.error
+              FROM jobs j WHERE j.state = 'pending' AND j.error IS NOT NULL
+               AND j.id IN (SELECT job_id FROM active)
+            UNION ALL
             SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
                    SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
               FROM job_stages s JOIN active ON active.job_id = s.job_id
@@ -353,14 +360,21 @@ impl Store {
                         stages[i].done_wall_s = wall;
                     }
                 }
-                _ => st.failed.push(FailedJob {
-                    id: r.get(1).map_err(self.sql())?,
-                    stage: r.get(2).map_err(self.sql())?,
-                    error: r
-                        .get::<_, Option<String>>(9)
-                        .map_err(self.sql())?
-                        .unwrap_or_default(),
-                }),
+                other => {
+                    let job = FailedJob {
+                        id: r.get(1).map_err(self.sql())?,
+                        stage: r.get(2).map_err(self.sql())?,
+                        error: r
+                            .get::<_, Option<String>>(9)
+                            .map_err(self.sql())?
+                            .unwrap_or_default(),
+                    };
+                    if other == "faulted" {
+                        st.faulted.push(job);
+                    } else {
+                        st.failed.push(job);
+                    }
+                }
             }
         }
         st.span_s = (last >= first).then_some(last - first);
