@@ -737,8 +737,7 @@ fn finish_job(
             // An ensemble point may now have all its realizations: it grows or settles (and
             // the count of jobs with it).
             store.settle_ensembles()?;
-            let st = store.status()?;
-            progress.set_total(JobState::ALL.iter().map(|s| st.count(*s)).sum());
+            progress.set_total(store.planned_jobs()?);
             progress.job_finished(index, id, true);
             Ok(Outcome::Done)
         }

@@ -242,6 +242,19 @@ impl Store {
         Ok(jobs)
     }
 
+    /// How many jobs the current plans list (the retired ones excluded): what `status`
+    /// counts, in one cheap query.
+    pub fn planned_jobs(&self) -> Result<u64, StoreError> {
+        self.conn
+            .query_row(
+                "SELECT COUNT(DISTINCT job_id) FROM campaign_jobs WHERE active = 1",
+                [],
+                |r| r.get::<_, i64>(0),
+            )
+            .map(|n| n as u64)
+            .map_err(self.sql())
+    }
+
     /// Every job, in planning order.
     pub fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
         let mut stmt = self
