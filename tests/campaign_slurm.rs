@@ -158,6 +158,7 @@ fn task(c: &Camp, submission: i64, index: u32, array: &str, env: &[(&str, &str)]
         .env("TURFSIM_EXECUTOR", "fake")
         .env_remove("TURFSIM_FAKE_STEP_SLEEP_US")
         .env_remove("TURFSIM_FAKE_FAIL")
+        .env_remove("TURFSIM_FAULT_WRITES")
         .env("SLURM_ARRAY_JOB_ID", array)
         .env("SLURM_ARRAY_TASK_ID", index.to_string())
         .env("SLURM_JOB_ID", format!("{}", 1000 + index))
@@ -560,6 +561,38 @@ fn a_job_failing_in_its_task_is_failed_with_its_own_error_and_a_second_sigterm_e
         "pending",
         "cancelled mid-interval: resumable"
     );
+}
+
+/// Issue 30: a fault of the machine in a task (a checkpoint that cannot be written) is not
+/// the job's failure: the manifest says interrupted by the fault, and after `collect` the
+/// job is pending again, to be resumed by the next submission.
+#[test]
+fn a_fault_of_the_machine_in_a_task_leaves_its_job_pending_not_failed() {
+    let text = campaign_text("[50]", "0.3", "");
+    let c = camp(&text);
+    let ids = job_ids(&c);
+    let fake = FakeSlurm::default();
+    submit(&c, &fake);
+    let out = task(&c, 1, 0, "100", &[("TURFSIM_FAULT_WRITES", "enospc@4")])
+        .wait_with_output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(out.status.success(), "{err}");
+    assert!(err.contains("a fault of the machine"), "{err}");
+    let m = manifest(&c, &ids[0]).unwrap();
+    assert_eq!(m.state, TaskState::Interrupted, "{err}");
+    assert!(
+        m.interrupted_by
+            .as_deref()
+            .is_some_and(|w| w.contains("the disk is full")),
+        "{:?}",
+        m.interrupted_by
+    );
+    fake.set("100", 0, "COMPLETED", "None", 0);
+    collect(&c, &fake);
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    assert!(st.failed.is_empty(), "{:?}", st.failed);
+    assert_eq!(states(&c)[0].1, "pending");
 }
 
 /// A task that finishes its job between `collect`'s reading of the manifests and its
