@@ -21,6 +21,9 @@ pub struct Status {
     pub running: Vec<RunningJob>,
     /// Failed jobs.
     pub failed: Vec<FailedJob>,
+    /// Pending jobs that a fault of the machine stopped (a full disk, an I/O error): not
+    /// failed, retried by the next run; `error` is the last fault (`stage` is null).
+    pub faulted: Vec<FailedJob>,
     /// Wall-clock seconds from the first start to the last end of a finished stage of the
     /// current plans' jobs: the campaign's elapsed time so far, pauses and interruptions
     /// included (None before any stage finished).
@@ -187,7 +190,7 @@ impl Store {
             .map_err(self.sql())
     }
 
-    /// The jobs the latest plan of `campaign` lists, in planning order. `params.variant` is
+    /// The jobs the latest plan of `campaign` lists, grid points sorted. `params.variant` is
     /// the label this campaign gives the job (campaign_jobs.variant), whatever the
     /// parameters stored with the job say: a job shared by two campaigns may carry a label
     /// in one and none in the other.
@@ -223,21 +226,33 @@ impl Store {
                 })
             })
             .collect::<Result<Vec<CampaignJob>, StoreError>>()?;
-        // Grid points in the order their first jobs were planned, realizations in order
-        // within each: the planning order for a fixed plan, and for an adaptive ensemble
-        // independent of when each point grew (which depends on timing).
-        let mut rank: Vec<(u64, u64)> = Vec::new();
-        for CampaignJob { params: p, .. } in &jobs {
-            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
-            if !rank.contains(&k) {
-                rank.push(k);
-            }
-        }
-        jobs.sort_by_key(|CampaignJob { params: p, .. }| {
-            let k = (p.seed_density_per_um2.to_bits(), p.cone_angle_deg.to_bits());
-            (rank.iter().position(|r| *r == k), p.realization)
-        });
+        // Grid points sorted (seed density, then cone angle, ascending), realizations in
+        // order within each; jobs of several variants at one point and realization stay in
+        // planning order. So the order is a function of the jobs alone: not of the planning
+        // history (a grid extended and re-planned, a ledger shared with another campaign
+        // that planned some of the jobs first), nor of when an adaptive point grew.
+        jobs.sort_by(
+            |CampaignJob { params: a, .. }, CampaignJob { params: b, .. }| {
+                a.seed_density_per_um2
+                    .total_cmp(&b.seed_density_per_um2)
+                    .then(a.cone_angle_deg.total_cmp(&b.cone_angle_deg))
+                    .then(a.realization.cmp(&b.realization))
+            },
+        );
         Ok(jobs)
+    }
+
+    /// How many jobs the current plans list (the retired ones excluded): what `status`
+    /// counts, in one cheap query.
+    pub fn planned_jobs(&self) -> Result<u64, StoreError> {
+        self.conn
+            .query_row(
+                "SELECT COUNT(DISTINCT job_id) FROM campaign_jobs WHERE active = 1",
+                [],
+                |r| r.get::<_, i64>(0),
+            )
+            .map(|n| n as u64)
+            .map_err(self.sql())
     }
 
     /// Every job, in planning order.
@@ -282,6 +297,10 @@ impl Store {
                    (SELECT f.stage FROM job_stages f WHERE f.job_id = j.id AND f.state = 'failed' ORDER BY f.ord LIMIT 1),
                    NULL, NULL, NULL, NULL, j.worker, NULL, j.error
               FROM jobs j WHERE j.state = 'failed'
+            UNION ALL
+            SELECT 'faulted', j.id, NULL, NULL, NULL, NULL, NULL, NULL, NULL, j.error
+              FROM jobs j WHERE j.state = 'pending' AND j.error IS NOT NULL
+               AND j.id IN (SELECT job_id FROM active)
             UNION ALL
             SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
                    SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
@@ -354,14 +373,21 @@ impl Store {
                         stages[i].done_wall_s = wall;
                     }
                 }
-                _ => st.failed.push(FailedJob {
-                    id: r.get(1).map_err(self.sql())?,
-                    stage: r.get(2).map_err(self.sql())?,
-                    error: r
-                        .get::<_, Option<String>>(9)
-                        .map_err(self.sql())?
-                        .unwrap_or_default(),
-                }),
+                other => {
+                    let job = FailedJob {
+                        id: r.get(1).map_err(self.sql())?,
+                        stage: r.get(2).map_err(self.sql())?,
+                        error: r
+                            .get::<_, Option<String>>(9)
+                            .map_err(self.sql())?
+                            .unwrap_or_default(),
+                    };
+                    if other == "faulted" {
+                        st.faulted.push(job);
+                    } else {
+                        st.failed.push(job);
+                    }
+                }
             }
         }
         st.span_s = (last >= first).then_some(last - first);
