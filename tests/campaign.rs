@@ -110,7 +110,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "bbf6120986529f93e9fdcab9a5c5739ed130d43005e638e12c498970f1750012",
+        j.identity.id, "59bf6d037577b809deb735d5d9b6f22f1d5828f570392a8796cb4930f9611828",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );

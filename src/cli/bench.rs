@@ -454,12 +454,17 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
     }
     if rows.iter().any(|r| r.sweeps_per_step > 0.0) {
         println!(
-            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit"
+            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit / contacts per step / contact solves per step"
         );
         for r in rows.iter().filter(|r| r.steps > 0) {
             println!(
-                "{:>9} {:>10.2} {:>10.2} {:>10}",
-                r.stage, r.friction_s, r.sweeps_per_step, r.unconverged_steps
+                "{:>9} {:>10.2} {:>10.2} {:>10} {:>10.0} {:>10.0}",
+                r.stage,
+                r.friction_s,
+                r.sweeps_per_step,
+                r.unconverged_steps,
+                r.contacts_per_step,
+                r.solves_per_step
             );
         }
     }

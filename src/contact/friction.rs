@@ -11,25 +11,26 @@
 //!    the current tangent plane) together with the Lennard-Jones force. The tubes then take
 //!    their step (kick, predictor, projection) with it: p_prev = dt mu P_m psi is in the
 //!    end-of-step velocities, through the projection.
-//! 2. [`FrictionPairs::solve`] (one Jacobi sweep over the contacts, in parallel, in a fixed
-//!    order): per contact the end-of-step slip s_0 (tangential relative velocity of node A
-//!    and the point t of chord B), the free slip s_f = s_0 - w p_prev, the new impulse p from
+//! 2. [`FrictionPairs::sweep`]: Gauss-Seidel sweeps over the contacts, colour by colour
+//!    (greedy colours in the contacts' fixed order; no two contacts of a colour share a
+//!    node, so a colour is solved in parallel and any thread count gives the same bits).
+//!    Per contact: the current slip s_0 (tangential relative velocity of node A and the
+//!    point t of chord B), the free slip s_f = s_0 - w p_prev, the new impulse p from
 //!    w p = -(|s_f| - x) s_f / |s_f| with x the root of x + w dt mu P_m phi(x) = |s_f|
-//!    ([`FrictionLaw::implicit_slip`]), and the change dp = p - p_prev applied to A and,
-//!    split (1 - t, t), against B's nodes. w is a bound on the contact's mobility from the
-//!    lumped node masses: w_A + ((1 - t) sqrt(w_s) + t sqrt(w_{s+1}))^2, each node's inverse
-//!    mass multiplied by the number of contacts that touch it (mass splitting: the sweep
-//!    then never overshoots a node shared by several contacts; the constraints only lower
-//!    the true mobility, M^-1 - M^-1 G^T J^-1 G M^-1 <= M^-1).
-//! 3. The tubes apply dp as velocity changes M^-1 dp and project again
-//!    ([`crate::integrate::apply_impulses`]), so the step ends on the constraints with the
-//!    corrected slip: a correction made before the projection would be undone by it.
-//!
-//! Each step thus contracts the slip error by 1 - W/w (W the true, constrained mobility of
-//! the contact's sliding mode, at most w), and the warm start carries the converged impulse
-//! on, so a stuck contact's slip decays over steps to the law's creep, and a loaded contact
-//! creeps as fast as the continuous law says, at any step. With beta = 0 the law is
-//! Coulomb's (exact stick).
+//!    ([`FrictionLaw::implicit_slip`]), and the change dp = p - p_prev applied at once to
+//!    the velocities of A and, split (1 - t, t), of B's nodes. w = 1/m_A + (1 - t)^2 / m_s +
+//!    t^2 / m_{s+1}, the contact's exact mobility for the sweeps (lumped masses; nothing
+//!    projects between sweeps). Each contact's solve is the exact minimiser of the step's
+//!    convex functional (kinetic energy plus dt times the law's dissipation potential) over
+//!    its own impulse, so the sweeps are block coordinate descent on it and converge to the
+//!    backward-Euler solution of all contacts together. They stop at the tolerance
+//!    `friction_tol_um_per_us` or after `friction_sweeps`.
+//! 3. The tubes apply the sum of the sweeps' dp as velocity changes M^-1 dp and position
+//!    changes dt M^-1 dp, **without a second projection**
+//!    ([`crate::integrate::apply_impulses`]): a projection after the correction would take
+//!    back the part of it the constraints resist, and the slip would return. The next
+//!    step's projection restores the constraints (at the end of a step they hold to within
+//!    dt |M^-1 dp|).
 
 use rayon::prelude::*;
 
@@ -98,6 +99,11 @@ pub struct SweepReport {
     pub change: f64,
     /// Colours of the contacts (sets of contacts that share no node).
     pub colours: u32,
+    /// Contacts with friction.
+    pub contacts: u32,
+    /// Contact solves over the sweeps (a contact whose nodes did not move is not solved
+    /// again).
+    pub solves: u64,
 }
 
 /// Pairs per parallel task of the sweep.
@@ -198,6 +204,7 @@ impl FrictionPairs {
             .resize(self.pairs.len(), PairOutcome::default());
         let mut rep = SweepReport {
             colours: (self.colour_start.len() - 1) as u32,
+            contacts: self.pairs.len() as u32,
             ..Default::default()
         };
         // A contact is solved again only where one of its nodes moved in this sweep or
@@ -210,14 +217,16 @@ impl FrictionPairs {
             for c in 0..self.colour_start.len() - 1 {
                 let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
                 self.scratch.resize(ids.len(), PairOutcome::default());
-                let (pairs, v, moved) = (&self.pairs, &*vel, &self.moved);
+                let (pairs, v, moved, last) = (&self.pairs, &*vel, &self.moved, &self.outcomes);
                 let solve = |(ids, outs): (&[u32], &mut [PairOutcome])| {
                     for (&i, o) in ids.iter().zip(outs.iter_mut()) {
                         let p = &pairs[i as usize];
                         let (g, s) = (p.node as usize, p.seg as usize);
                         let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
+                        // The last sweep's slip starts the law's Newton iteration.
+                        let guess = if k == 1 { 0.0 } else { last[i as usize].slip };
                         *o = if active {
-                            solve_pair(p, law, v, inv_mass, dt)
+                            solve_pair(p, law, v, inv_mass, dt, guess)
                         } else {
                             PairOutcome {
                                 w: f64::NAN,
@@ -241,6 +250,7 @@ impl FrictionPairs {
                         self.outcomes[i as usize].dp = Vec3::zeros();
                         continue;
                     }
+                    rep.solves += 1;
                     let p = &mut self.pairs[i as usize];
                     let (g, s) = (p.node as usize, p.seg as usize);
                     let d1 = o.dp * p.t;
@@ -315,6 +325,7 @@ fn solve_pair(
     vel: &[Vec3],
     inv_mass: &[f64],
     dt: f64,
+    guess: f64,
 ) -> PairOutcome {
     let (g, s, t) = (p.node as usize, p.seg as usize, p.t);
     let c = dt * law.mu * p.pm;
@@ -332,7 +343,7 @@ fn solve_pair(
     let p_prev = p.warm * dt;
     let s_free = s0 - p_prev * w;
     let free = s_free.norm();
-    let x = law.implicit_slip(free, w * c);
+    let x = law.implicit_slip_from(free, w * c, guess);
     let p_new = if free > 0.0 {
         s_free * (-(free - x) / (w * free))
     } else {

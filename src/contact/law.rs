@@ -237,8 +237,16 @@ impl FrictionLaw {
     /// slip (the Coulomb projection of nonsmooth-contact codes). With beta > 0, phi is the
     /// regularised power law of [`FrictionLaw::g`]: linear below v_reg (solved in closed
     /// form), above it a safeguarded Newton iteration (f = x + a phi(x) - free is increasing
-    /// and concave; the bracket [v_reg, free] holds the root) to a relative 1e-14.
+    /// and concave; the bracket [v_reg, free] holds the root) to a relative 1e-14 or the
+    /// round-off of f.
     pub fn implicit_slip(&self, free: f64, a: f64) -> f64 {
+        self.implicit_slip_from(free, a, 0.0)
+    }
+
+    /// [`FrictionLaw::implicit_slip`] with a first guess for the Newton iteration (the
+    /// slip of the last sweep; ignored unless it lies in the bracket): the same root to
+    /// the iteration's tolerance, in fewer iterations when the guess is close.
+    pub fn implicit_slip_from(&self, free: f64, a: f64, guess: f64) -> f64 {
         if !(free > 0.0) {
             return 0.0;
         }
@@ -249,22 +257,34 @@ impl FrictionLaw {
         if x < self.v_reg {
             return x;
         }
-        let (mut lo, mut hi) = (self.v_reg, free);
-        let mut x = free;
+        let (lo, hi) = (self.v_reg, free);
+        // Newton in y = ln x: F(y) = x + a phi(x) - free is increasing and convex in y (a
+        // sum of exponentials), so from any start the iteration converges, monotonically
+        // after at most one step past the root, and fast (3-4 iterations on average over
+        // the law's range; in x itself the curve is concave and steep near v_reg, and the
+        // iteration crept, ~20 iterations). Start from the guess (the last sweep's slip)
+        // when it lies in the bracket, else from one fixed-point step
+        // x = free - a phi(free).
+        let mut x = if guess > lo && guess < hi {
+            guess
+        } else {
+            (free - a * self.power.eval(free / self.v0)).clamp(lo, hi)
+        };
         for _ in 0..100 {
             let pw = self.power.eval(x / self.v0);
             let f = x + a * pw - free;
-            if f > 0.0 {
-                hi = x;
+            let df = x + a * self.beta * pw;
+            let d = f / df;
+            // exp(-d), by its Taylor series where that is exact to the last bit.
+            let e = if d.abs() < 1e-4 {
+                1.0 - d * (1.0 - d * (0.5 - d / 6.0))
             } else {
-                lo = x;
-            }
-            let df = 1.0 + a * self.beta * pw / x;
-            let mut next = x - f / df;
-            if !(next > lo && next < hi) {
-                next = 0.5 * (lo + hi);
-            }
-            if (next - x).abs() <= 1e-14 * x || hi - lo <= 1e-14 * hi {
+                crate::detmath::exp(-d)
+            };
+            let next = (x * e).clamp(lo, hi);
+            // Converged to 1e-14, or to the round-off of f itself (x + a phi - free
+            // cancels to a few ulps of `free`, which may exceed 1e-14 x for a slow slip).
+            if d.abs() <= 1e-14 + 8.0 * f64::EPSILON * free / df || next == x {
                 return next;
             }
             x = next;

@@ -330,18 +330,27 @@ impl ContactEngine {
                         if implicit {
                             // The warm start: the last step's friction of this contact,
                             // on the current tangent plane, at the current P_m.
+                            // Only contacts with a pseudo-normal force have friction
+                            // (beyond r2, P_m = 0 and the law's bound is zero).
                             let pm = law.pseudo_normal(dist - d);
-                            let warm =
-                                friction::warm_start(memory, g as u32, c.seg, dir, fric.mu * pm);
-                            f += warm;
-                            out.fpairs.push(FrictionPair {
-                                node: g as u32,
-                                seg: c.seg,
-                                t,
-                                dir,
-                                pm,
-                                warm,
-                            });
+                            if pm > 0.0 {
+                                let warm = friction::warm_start(
+                                    memory,
+                                    g as u32,
+                                    c.seg,
+                                    dir,
+                                    fric.mu * pm,
+                                );
+                                f += warm;
+                                out.fpairs.push(FrictionPair {
+                                    node: g as u32,
+                                    seg: c.seg,
+                                    t,
+                                    dir,
+                                    pm,
+                                    warm,
+                                });
+                            }
                         } else if with_friction {
                             let vb = vel[s] * (1.0 - t) + vel[s + 1] * t;
                             let vr = vel[g] - vb;

@@ -182,7 +182,7 @@ impl Default for ModelParams {
             top_mass_factor: 2.0,
             friction_stick_limit: false,
             friction_scheme: FrictionScheme::Implicit,
-            friction_sweeps: 8,
+            friction_sweeps: 4,
             friction_tol_um_per_us: 1e-4,
         }
     }

@@ -164,6 +164,10 @@ pub struct EngineCounters {
     pub friction_sweeps: u64,
     /// Steps whose friction sweeps stopped at `friction_sweeps` before the tolerance.
     pub friction_unconverged: u64,
+    /// Contacts with friction, summed over the steps.
+    pub friction_contacts: u64,
+    /// Contact solves of the friction sweeps, summed over the steps.
+    pub friction_solves: u64,
 }
 
 /// Scratch for stepping a scene.
@@ -391,6 +395,8 @@ impl<F: ForceField> Engine<F> {
             self.counters.friction_s += tf.elapsed().as_secs_f64();
             if let Some(r) = r {
                 self.counters.friction_sweeps += r.sweeps as u64;
+                self.counters.friction_contacts += r.contacts as u64;
+                self.counters.friction_solves += r.solves;
                 if r.change > tol {
                     self.counters.friction_unconverged += 1;
                 }

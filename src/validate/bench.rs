@@ -478,6 +478,10 @@ pub struct JobStageRow {
     pub sweeps_per_step: f64,
     /// Steps whose friction sweeps stopped at the limit before the tolerance.
     pub unconverged_steps: u64,
+    /// Mean contacts with friction per step.
+    pub contacts_per_step: f64,
+    /// Mean contact solves per step over the sweeps.
+    pub solves_per_step: f64,
 }
 
 /// Settings of the paper-job benchmark (`turfsim bench job`).
@@ -538,6 +542,8 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         friction_s: 0.0,
         sweeps_per_step: 0.0,
         unconverged_steps: 0,
+        contacts_per_step: 0.0,
+        solves_per_step: 0.0,
     };
     let start = Instant::now();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
@@ -588,6 +594,8 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             friction_s: c.friction_s,
             sweeps_per_step: c.friction_sweeps as f64 / c.steps.max(1) as f64,
             unconverged_steps: c.friction_unconverged,
+            contacts_per_step: c.friction_contacts as f64 / c.steps.max(1) as f64,
+            solves_per_step: c.friction_solves as f64 / c.steps.max(1) as f64,
         });
     }
     let start = Instant::now();
