@@ -137,8 +137,13 @@ fn stages_inside_an_own_pool_give_the_bits_of_the_global_pool_and_report_every_s
             .map(|k| (k * relax.sample_every).min(st.stage_steps_total))
             .collect();
         assert_eq!(calls, sampled, "{threads} threads, chunks of {chunk}");
-        assert_eq!(engine.counters.steps, st.stage_step);
-        assert_eq!(engine.counters.tube_steps, st.stage_step * 12);
+        // The whole relaxation (300 steps, 0.6 ns) is within the warm-up: each of its
+        // steps is `relax_warmup_substeps` engine steps (docs/model.md).
+        let p = &scene.params;
+        assert!(relax.time_us < p.relax_warmup_us);
+        let k = p.relax_warmup_substeps;
+        assert_eq!(engine.counters.steps, st.stage_step * k);
+        assert_eq!(engine.counters.tube_steps, st.stage_step * k * 12);
         assert!(engine.counters.iterations >= engine.counters.tube_steps);
     }
 }
