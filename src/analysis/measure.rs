@@ -1148,7 +1148,7 @@ fn snapshot_strain(label: &str) -> Option<f64> {
 
 /// The series as a run sampling every `k` intervals would have recorded it: consecutive
 /// groups of `k` samples merged into one, for a sample-interval study on runs already made
-/// (docs/performance.md). The interval means of a group are averaged with the weight of
+/// (docs/convergence.md). The interval means of a group are averaged with the weight of
 /// each sample's interval (its time since the previous sample; the first sample of the
 /// series takes its successor's interval), which is the mean over the merged interval up
 /// to rounding; the instantaneous values, the time and the counts are the group's last
