@@ -1065,13 +1065,7 @@ fn a_full_disk_is_named_as_such_and_the_job_resumes_once_there_is_space() {
 fn a_full_standard_output_is_an_error_not_a_panic() {
     let full = Path::new("/dev/full");
     if !full.exists() {
-        assert_ne!(
-            std::env::var("CI").as_deref(),
-            Ok("true"),
-            "CI=true: this machine has no /dev/full, so the full-stdout test cannot run"
-        );
-        eprintln!("NOTICE: no /dev/full here; the full-stdout test did not run");
-        return;
+        return common::ci::missing_dependency("full-stdout test", "this machine has no /dev/full");
     }
     let text = campaign_text("[50, 100]", "[\"pi/3\"]", 3);
     let want = fake_reference(&text);

@@ -63,8 +63,6 @@ pub struct PairOutcome {
     pub ratio: Vec3,
     /// The slip speed the law solve expects at the end of the step, um/us.
     pub slip: f64,
-    /// The slip speed before the sweep (after the first projection), um/us.
-    pub before: f64,
     /// The mobility the sweep used, 1/fg.
     pub w: f64,
 }
@@ -353,7 +351,6 @@ fn solve_pair(
         dp: p_new - p_prev,
         ratio: p_new / c,
         slip: x,
-        before: s0.norm(),
         w,
     }
 }

@@ -162,6 +162,8 @@ pub struct ContactEngine {
     acc: Vec<Vec3>,
     /// The impulse changes of a friction pass summed over its sweeps, per global node.
     total: Vec<Vec3>,
+    /// Per global node: the axis its motion is restricted to, or zero (friction pass).
+    axis: Vec<Vec3>,
     chunks: Vec<ChunkOut>,
     /// Per global node: the top node of a tube stuck to the punch.
     stuck_top: Vec<bool>,
@@ -441,16 +443,16 @@ impl ContactEngine {
         let law = self.friction.as_ref().expect("set above");
         self.total.clear();
         self.total.resize(n, Vec3::zeros());
-        self.acc.clear();
-        self.acc.resize(n, Vec3::zeros());
+        self.axis.clear();
+        self.axis.resize(n, Vec3::zeros());
         for &(g, a) in axes {
-            self.acc[g] = a;
+            self.axis[g] = a;
         }
         let rep = self.fric.sweep(
             law,
             &mut self.vel,
             inv_mass,
-            &self.acc,
+            &self.axis,
             &mut self.total,
             p.time_step_us,
             p.friction_sweeps,
