@@ -73,7 +73,11 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   `friction_tol_um_per_us`; `friction_sweeps` is now their limit), and the
 ///   relaxation's warm-up (`relax_warmup_us`, `relax_warmup_substeps`). The new keys are
 ///   in every job's canonical text, so no job id of the first model-6 commits (cc1fb34 to
-///   72c3a68) is reused with the new bits.
+///   72c3a68) is reused with the new bits. On 2026-12-24 the friction law's solve moved to
+///   u = phi(x) (the same root to 1e-14, so last-bit differences and different chaotic
+///   trajectories) with the same keys, hence the same job ids as 0ebabc2: no ledger of
+///   0ebabc2's bits was kept (its one campaign, relax_warmup, ran on a machine since
+///   replaced), so none can be resumed with other bits.
 pub const MODEL_VERSION: &str = "turfsim-model/6";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.

@@ -1,5 +1,6 @@
 //! `turfsim bench ...`: measurements printed as tables (never asserted in tests).
 
+use anyhow::Context;
 use clap::{Args, Subcommand};
 
 use crate::model::ModelParams;
@@ -93,6 +94,11 @@ pub struct JobArgs {
     /// `both` (the same job under each, explicit first, and the ratio of their wall times).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit", "both"])]
     pub friction_scheme: String,
+    /// A model parameter at another value than its default, KEY=VALUE (a `[model]` key and
+    /// a TOML literal), repeatable; for example `--set friction_sweeps=8`. The friction
+    /// scheme is `--friction-scheme`'s.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
     /// Print JSON lines instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -333,9 +339,26 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         "both" => vec![FrictionScheme::Explicit, FrictionScheme::Implicit],
         _ => vec![FrictionScheme::Implicit],
     };
+    let mut model = ModelParams::default();
+    for kv in &a.set {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--set {kv}: expected KEY=VALUE"))?;
+        anyhow::ensure!(
+            k.trim() != "friction_scheme",
+            "--set friction_scheme: use --friction-scheme"
+        );
+        model = model
+            .with_override(k.trim(), v.trim())
+            .with_context(|| format!("--set {kv}"))?;
+    }
     let mut totals = Vec::new();
     for scheme in schemes {
-        totals.push((scheme, bench_job_one(&a, scheme)?));
+        let model = ModelParams {
+            friction_scheme: scheme,
+            ..model.clone()
+        };
+        totals.push((scheme, bench_job_one(&a, model)?));
     }
     if let [(_, explicit), (_, implicit)] = totals[..]
         && !a.json
@@ -349,9 +372,10 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
 }
 
 /// One `bench job` run under `scheme`; returns its total wall time, s.
-fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::Result<f64> {
+fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
+    let scheme = model.friction_scheme;
     let spec = bench::JobBenchSpec {
-        friction_scheme: scheme,
+        model,
         tubes: a.tubes,
         elements: a.elements,
         seed_density: a.seed_density,
@@ -398,6 +422,9 @@ fn bench_job_one(a: &JobArgs, scheme: crate::model::FrictionScheme) -> anyhow::R
         a.speed,
         a.strain
     );
+    if !a.set.is_empty() {
+        outln!("model keys set: {}", a.set.join(", "));
+    }
     outln!(
         "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
         "stage",

@@ -221,8 +221,14 @@ impl FrictionPairs {
                         let p = &pairs[i as usize];
                         let (g, s) = (p.node as usize, p.seg as usize);
                         let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
-                        // The last sweep's slip starts the law's Newton iteration.
-                        let guess = if k == 1 { 0.0 } else { last[i as usize].slip };
+                        // The friction ratio of the last sweep, or in the first sweep of
+                        // the warm start (the last step's), starts the law's Newton
+                        // iteration.
+                        let guess = if k == 1 {
+                            p.warm.norm() / (law.mu * p.pm)
+                        } else {
+                            last[i as usize].ratio.norm()
+                        };
                         *o = if active {
                             solve_pair(p, law, v, inv_mass, dt, guess)
                         } else {

@@ -176,6 +176,26 @@ pub struct FrictionLaw {
     g_low: f64,
     /// x^beta.
     power: PowFixed,
+    /// n when 1 / beta is the integer n (2..=64) to the last bits of beta (the paper's
+    /// beta = 0.1: n = 10), else 0: the backward-Euler solve then runs in u = phi(x),
+    /// where x = v0 u^n is a polynomial ([`FrictionLaw::implicit_slip_from`]).
+    inverse_power: u32,
+}
+
+/// u^n by squaring, in a fixed order (the same bits everywhere; n >= 1).
+#[inline]
+fn powi_fixed(u: f64, n: u32) -> f64 {
+    let (mut base, mut e, mut acc) = (u, n, 1.0);
+    loop {
+        if e & 1 == 1 {
+            acc *= base;
+        }
+        e >>= 1;
+        if e == 0 {
+            return acc;
+        }
+        base *= base;
+    }
 }
 
 impl FrictionLaw {
@@ -193,6 +213,22 @@ impl FrictionLaw {
             v_reg,
             g_low: crate::detmath::pow(v_reg / v0, beta) / v_reg,
             power: PowFixed::new(beta),
+            inverse_power: Self::integer_inverse(beta),
+        }
+    }
+
+    /// n if 1 / beta is an integer n in 2..=64 within 1e-12 (so 1 / n is beta to within
+    /// a relative 1e-12 / n, below the error of the power table), else 0.
+    fn integer_inverse(beta: f64) -> u32 {
+        if !(beta > 0.0) {
+            return 0;
+        }
+        let inv = 1.0 / beta;
+        let n = inv.round();
+        if (2.0..=64.0).contains(&n) && (inv - n).abs() <= 1e-12 * n {
+            n as u32
+        } else {
+            0
         }
     }
 
@@ -236,16 +272,23 @@ impl FrictionLaw {
     /// x = max(0, free - a), exact stick when the impulse a / w = dt mu P_m can stop the
     /// slip (the Coulomb projection of nonsmooth-contact codes). With beta > 0, phi is the
     /// regularised power law of [`FrictionLaw::g`]: linear below v_reg (solved in closed
-    /// form), above it a safeguarded Newton iteration (f = x + a phi(x) - free is increasing
-    /// and concave; the bracket [v_reg, free] holds the root) to a relative 1e-14 or the
-    /// round-off of f.
+    /// form), above it a safeguarded Newton iteration (in u = phi(x) where 1 / beta is an
+    /// integer, else in ln x; see [`FrictionLaw::implicit_slip_from`]; the bracket
+    /// [v_reg, free] holds the root) to a relative 1e-14 or the round-off of f.
     pub fn implicit_slip(&self, free: f64, a: f64) -> f64 {
         self.implicit_slip_from(free, a, 0.0)
     }
 
-    /// [`FrictionLaw::implicit_slip`] with a first guess for the Newton iteration (the
-    /// slip of the last sweep; ignored unless it lies in the bracket): the same root to
-    /// the iteration's tolerance, in fewer iterations when the guess is close.
+    /// [`FrictionLaw::implicit_slip`] with a first guess for the Newton iteration:
+    /// `guess` is the friction ratio phi of a nearby solution (the contact's ratio in the
+    /// last sweep or step; ignored unless it lies above phi(v_reg)). The same root to the
+    /// iteration's tolerance, in fewer iterations when the guess is close.
+    ///
+    /// Where 1 / beta is an integer n (the paper's beta = 0.1), the iteration runs in
+    /// u = phi(x) = (x / v0)^beta, where the equation is the polynomial
+    /// F(u) = v0 u^n + a u - free: increasing and convex on u > 0, so Newton converges from
+    /// any start (monotonically once past the root, after at most one step from its left),
+    /// with neither a power nor an exponential per iteration. Otherwise it runs in ln x.
     pub fn implicit_slip_from(&self, free: f64, a: f64, guess: f64) -> f64 {
         if !(free > 0.0) {
             return 0.0;
@@ -257,16 +300,54 @@ impl FrictionLaw {
         if x < self.v_reg {
             return x;
         }
+        if self.inverse_power > 0 {
+            self.slip_in_phi(free, a, guess)
+        } else {
+            self.slip_in_log(free, a, guess)
+        }
+    }
+
+    /// The root for 1 / beta = n (see [`FrictionLaw::implicit_slip_from`]), x >= v_reg.
+    fn slip_in_phi(&self, free: f64, a: f64, guess: f64) -> f64 {
+        let n = self.inverse_power;
+        let lo = self.g_low * self.v_reg; // phi(v_reg)
+        // Right of the root: F(free / a) = v0 (free / a)^n > 0 and F(phi(free)) = a phi > 0;
+        // the smaller of the two when the guess is not usable.
+        let hi = (free / a).min(self.power.eval(free / self.v0));
+        let mut u = if guess > lo && guess < hi { guess } else { hi };
+        for _ in 0..100 {
+            let un1 = powi_fixed(u, n - 1);
+            let f = self.v0 * un1 * u + a * u - free;
+            let df = n as f64 * self.v0 * un1 + a;
+            let d = f / df;
+            let next = (u - d).clamp(lo, hi);
+            // Newton's error after this step is about (F'' / 2 F') d^2 <= (n / 2u) d^2
+            // (the root of the convex F lies within |d| of u): below 1e-14 u once
+            // |d| <= 1e-8 u (n <= 64), so `next` is returned without another evaluation.
+            // Or the step is within the round-off of f (a few ulps of `free`).
+            if d.abs() <= 1e-8 * u || d.abs() <= 8.0 * f64::EPSILON * free / df || next == u {
+                return self.v0 * powi_fixed(next, n);
+            }
+            u = next;
+        }
+        self.v0 * powi_fixed(u, n)
+    }
+
+    /// The root for any beta in (0, 1), by Newton in y = ln x (x >= v_reg).
+    fn slip_in_log(&self, free: f64, a: f64, guess: f64) -> f64 {
         let (lo, hi) = (self.v_reg, free);
-        // Newton in y = ln x: F(y) = x + a phi(x) - free is increasing and convex in y (a
-        // sum of exponentials), so from any start the iteration converges, monotonically
-        // after at most one step past the root, and fast (3-4 iterations on average over
-        // the law's range; in x itself the curve is concave and steep near v_reg, and the
-        // iteration crept, ~20 iterations). Start from the guess (the last sweep's slip)
-        // when it lies in the bracket, else from one fixed-point step
-        // x = free - a phi(free).
-        let mut x = if guess > lo && guess < hi {
-            guess
+        // F(y) = x + a phi(x) - free is increasing and convex in y (a sum of
+        // exponentials), so from any start the iteration converges, monotonically after at
+        // most one step past the root (in x itself the curve is concave and steep near
+        // v_reg, and the iteration crept, ~20 iterations). Start from the guess's slip
+        // when it lies in the bracket, else from one fixed-point step x = free - a phi(free).
+        let from_guess = if guess > self.g_low * self.v_reg {
+            self.v0 * crate::detmath::pow(guess, 1.0 / self.beta)
+        } else {
+            0.0
+        };
+        let mut x = if from_guess > lo && from_guess < hi {
+            from_guess
         } else {
             (free - a * self.power.eval(free / self.v0)).clamp(lo, hi)
         };
@@ -372,6 +453,52 @@ mod tests {
         let c = FrictionLaw::new(&p);
         assert_eq!(c.implicit_slip(0.7, 1.4), 0.0);
         assert_eq!(c.implicit_slip(2.0, 1.5), 0.5);
+    }
+
+    #[test]
+    fn the_polynomial_solve_in_phi_agrees_with_the_solve_in_log_x() {
+        // beta = 0.1 takes the iteration in u = phi(x) (1 / beta = 10); the same law forced
+        // to the general iteration in ln x must give the same root, from any guess.
+        let f = FrictionLaw::new(&ModelParams::default());
+        assert_eq!(f.inverse_power, 10);
+        let general = FrictionLaw {
+            inverse_power: 0,
+            ..f.clone()
+        };
+        let mut worst = 0.0f64;
+        for i in 0..60 {
+            let free = 1e-3 * 1.25f64.powi(i); // 1 mm/s to 0.6 km/s
+            for a in [1e-4, 1e-2, 0.1, 0.5, 1.4, 3.0, 30.0] {
+                let x = general.implicit_slip(free, a);
+                for guess in [0.0, 0.3, 0.6, 0.9, 1.0, 1.1, 2.0, f64::NAN] {
+                    let y = f.implicit_slip_from(free, a, guess);
+                    let rel = (y - x).abs() / x.max(1e-300);
+                    worst = worst.max(rel);
+                    assert!(
+                        rel <= 1e-12,
+                        "free {free}, a {a}, guess {guess}: {y} against {x}"
+                    );
+                    let resid = y + a * f.phi(y) - free;
+                    assert!(resid.abs() <= 1e-12 * free, "{free} {a}: residual {resid}");
+                }
+            }
+        }
+        println!("largest relative difference of the two solves: {worst:e}");
+        // Other exponents: 1 / beta integer or not.
+        for (beta, n) in [
+            (0.5, 2),
+            (0.25, 4),
+            (0.05, 20),
+            (0.3, 0),
+            (0.07, 0),
+            (0.9, 0),
+        ] {
+            let p = ModelParams {
+                friction_beta: beta,
+                ..ModelParams::default()
+            };
+            assert_eq!(FrictionLaw::new(&p).inverse_power, n, "beta {beta}");
+        }
     }
 
     #[test]

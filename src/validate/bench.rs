@@ -511,8 +511,9 @@ pub struct JobBenchSpec {
     pub until_equilibrium: bool,
     /// Constraint tolerance on max |c| / L_e (None: the model's default, 1e-10).
     pub constraint_tol: Option<f64>,
-    /// Friction scheme (model 6's implicit default, or model 5's explicit law).
-    pub friction_scheme: crate::model::FrictionScheme,
+    /// The model (the default, or with the keys of `bench job --set` replaced; its
+    /// `friction_scheme` is model 6's implicit default or model 5's explicit law).
+    pub model: ModelParams,
 }
 
 /// Run one job the way a campaign does (generate, relax, compress, analyse; default model,
@@ -520,10 +521,7 @@ pub struct JobBenchSpec {
 pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
     use crate::sim::stages::{finish, start_compress, start_relax};
     use crate::sim::{CompressSettings, Engine, RelaxSettings};
-    let p = ModelParams {
-        friction_scheme: j.friction_scheme,
-        ..ModelParams::default()
-    };
+    let p = j.model.clone();
     let mut spec = crate::turf::TurfSpec::new(j.tubes, j.seed_density, j.cone_angle, j.seed);
     spec.elements_per_tube = j.elements;
     let mut rows = Vec::new();
