@@ -6,6 +6,7 @@
 //! Physics only: nothing here knows about storage, campaigns or the command line.
 
 pub mod ensemble;
+pub mod equilibrium;
 pub mod fit;
 pub mod measure;
 pub mod stats;

@@ -7,6 +7,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
+use crate::analysis::equilibrium::{EquilibriumCriterion, criterion_series, first_equilibrium};
 use crate::analysis::measure::{coarsen, measure_compression};
 use crate::analysis::stats::turf_stats;
 use crate::contact::{ContactEngine, count_contacts};
@@ -203,6 +204,16 @@ pub struct StatsOut {
     pub tubes: usize,
     /// Side lengths (x, y) of the periodic cell, um.
     pub cell_um: [f64; 2],
+    /// For a relaxation's state: the first time its series met the equilibrium criterion
+    /// (`analysis::equilibrium`, default tolerances), us; None if it never did or for
+    /// another file.
+    pub equilibrium_us: Option<f64>,
+    /// For a relaxation's state: the criterion's potential-energy drift at its last sample
+    /// (relative to the bending energy); None without a full window.
+    pub equilibrium_drift: Option<f64>,
+    /// For a relaxation's state: the criterion's kinetic ratio at its last sample; None
+    /// without a full window.
+    pub equilibrium_kinetic: Option<f64>,
 }
 
 fn load_params(path: &Option<PathBuf>) -> anyhow::Result<ModelParams> {
@@ -231,6 +242,9 @@ pub fn stats_of(scene: &Scene) -> StatsOut {
         mass_density: density_to_g_per_cm3(s.mass_density_fg_per_um3),
         tubes: scene.tubes.len(),
         cell_um: scene.cell,
+        equilibrium_us: None,
+        equilibrium_drift: None,
+        equilibrium_kinetic: None,
     }
 }
 
@@ -407,7 +421,19 @@ fn scene_relax(a: RelaxArgs) -> anyhow::Result<()> {
 /// `scene stats`: turf statistics of a scene or state.
 fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
     let scene = io::read_scene(&a.input)?;
-    let s = stats_of(&scene);
+    let mut s = stats_of(&scene);
+    // A relaxation's state carries its series: say whether and when it reached equilibrium.
+    let criterion = EquilibriumCriterion::default();
+    let relaxed = io::read_state(&a.input)
+        .ok()
+        .filter(|st| st.kind == StageKind::Relax);
+    if let Some(st) = &relaxed {
+        s.equilibrium_us = first_equilibrium(&st.series, &criterion).map(|p| p.time_us);
+        if let Some(last) = criterion_series(&st.series, &criterion).last() {
+            s.equilibrium_drift = Some(last.drift);
+            s.equilibrium_kinetic = Some(last.kinetic);
+        }
+    }
     if a.json {
         outln!("{}", serde_json::to_string(&s)?);
     } else {
@@ -428,6 +454,20 @@ fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
             s.cell_um[0],
             s.cell_um[1]
         );
+        if let Some(st) = &relaxed {
+            let at = st.series.last().map_or(0.0, |x| x.time);
+            let crit = format!(
+                "potential-energy drift <= {:e} and kinetic energy <= {:e} of the bending energy over {} us",
+                criterion.drift_tol, criterion.kinetic_tol, criterion.window_us
+            );
+            match s.equilibrium_us {
+                Some(t) => outln!("equilibrium           reached at {t:.4} us ({crit})"),
+                None => outln!("equilibrium           not reached by {at:.4} us ({crit})"),
+            }
+            if let (Some(d), Some(k)) = (s.equilibrium_drift, s.equilibrium_kinetic) {
+                outln!("  at {at:.4} us           drift {d:.2e}, kinetic {k:.2e}");
+            }
+        }
     }
     Ok(())
 }
