@@ -1,8 +1,9 @@
 //! A cheap deterministic stand-in for the physics, for tests of the worker pool (selected
 //! in the binary by `TURFSIM_EXECUTOR=fake`).
 //!
-//! generate: straight tilted tubes at seeds drawn from the job seed (splitmix64), done at
-//! once. relax: `round(time_us / time_step_us)` steps of a nonlinear update of every
+//! generate: straight tilted tubes at seeds drawn from the generation's stage identity
+//! (splitmix64), done at once; every stage runs under its own model keys
+//! ([`JobParams::stage_model`]), as the physics does. relax: `round(time_us / time_step_us)` steps of a nonlinear update of every
 //! coordinate (so any lost or repeated step changes the bits). compress: a punch moving down
 //! at the job's speed until the job's final strain, pushing nodes below it. analyse: one step.
 //! Tubes are updated independently (split over `threads`), and sums run in tube order, so the
@@ -92,6 +93,17 @@ impl FakeExecutor {
     }
 }
 
+/// The seed of a job's turf: the first 8 bytes of its generation's stage identity, so
+/// every job with that generation (a speed series, say) draws the same turf.
+fn generation_seed(job: &JobParams) -> u64 {
+    let g = super::identity::stage_identities(job)
+        .into_iter()
+        .find(|s| s.kind == StageKind::Generate)
+        .map_or_else(|| job.seed.to_le_bytes().to_vec(), |s| s.id.into_bytes());
+    let h = blake3::hash(&g);
+    u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"))
+}
+
 fn relax_tube(t: &mut Tube, time: f64, h: f64) {
     for k in 2..t.q.len() {
         let q = t.q[k];
@@ -169,12 +181,12 @@ impl StageExecutor for FakeExecutor {
         kind: StageKind,
         prev: Option<&StageState>,
     ) -> Result<StageState, StageError> {
-        let dt = job.model.time_step_us;
+        let dt = job.stage_model(kind).time_step_us;
         let (scene, total, done) = match kind {
             StageKind::Generate => {
                 let n = job.turf.n_tubes as usize;
                 let side = (n as f64 / job.seed_density_per_um2).sqrt();
-                let mut rng = SplitMix(job.seed);
+                let mut rng = SplitMix(generation_seed(job));
                 let alpha = job.cone_angle_rad();
                 let tubes = (0..n)
                     .map(|_| {
@@ -195,7 +207,7 @@ impl StageExecutor for FakeExecutor {
                     })
                     .collect();
                 let scene = Scene {
-                    params: job.model.clone(),
+                    params: job.generation_model(),
                     cell: [side, side],
                     tubes,
                     time: 0.0,
@@ -205,7 +217,7 @@ impl StageExecutor for FakeExecutor {
                         seed_density_per_um2: job.seed_density_per_um2,
                         cone_angle_rad: alpha,
                         walk_step_um: job.turf.walk_step_um,
-                        seed: job.seed,
+                        seed: generation_seed(job),
                     },
                     diagnostics: Diagnostics::default(),
                     friction: Vec::new(),
@@ -218,7 +230,9 @@ impl StageExecutor for FakeExecutor {
                     what: "the generated turf",
                 })?;
                 let n = ((job.relax.time_us / dt).round() as u64).max(1);
-                (p.scene.clone(), n, false)
+                let mut scene = p.scene.clone();
+                scene.params = job.relax_model();
+                (scene, n, false)
             }
             StageKind::Compress => {
                 let p = prev.ok_or(StageError::MissingInput {
@@ -227,6 +241,7 @@ impl StageExecutor for FakeExecutor {
                 })?;
                 let c = job.compress.as_ref().ok_or(StageError::NoCompression)?;
                 let mut scene = p.scene.clone();
+                scene.params = job.compress_model();
                 let z0 = top_z(&scene);
                 scene.punch = Some(Punch {
                     z: z0,
@@ -256,7 +271,7 @@ impl StageExecutor for FakeExecutor {
         max_steps: u64,
         threads: usize,
     ) -> Result<(), StageError> {
-        let dt = job.model.time_step_us;
+        let dt = state.scene.params.time_step_us;
         for _ in 0..max_steps {
             if state.done {
                 break;

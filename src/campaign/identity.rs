@@ -20,6 +20,7 @@
 //! | `relax.until_equilibrium` | bool |
 //! | `relax.equilibrium_tol` | f64, only when `until_equilibrium` is true |
 //! | `compress.speed_um_per_us`, `compress.final_strain` | f64, only when the job compresses |
+//! | `compress.model.<name>` | a model key the compression overrides (`[compress] model`), its value as the compression runs it; only for overridden keys, so jobs without overrides keep their ids |
 //! | `stages` | `str:` + stage names joined by `,` (e.g. `generate,relax,analyse`) |
 //!
 //! Value forms: `f64:` + the IEEE-754 bits as 16 lower-case hex digits (`-0.0` is written as
@@ -31,6 +32,10 @@
 //! stages and the compression strain they imply), the seed (derived from the hash) and a
 //! `[[variant]]`'s name (a label; the parameters it sets are in the hash).
 //!
+//! `model.punch_speed_um_per_us` and `compress.speed_um_per_us` both stay in encoding 1 (the
+//! job's model carries the `[compress]` speed), so ids planned before stage identities are
+//! kept; a stage identity has the speed once, in the compression's.
+//!
 //! Job id = lower-case hex of blake3(canonical bytes). Job seed = the first 8 bytes of that
 //! hash read as a little-endian u64. Changing anything in this file changes every id: bump
 //! [`ENCODING_VERSION`] when you do, and update the golden id in `tests/campaign.rs`.
@@ -39,7 +44,9 @@ use std::collections::BTreeMap;
 
 use crate::model::fields::Scalar;
 
-use super::job::JobParams;
+use super::job::{COMPRESSION_ONLY_MODEL_KEYS, GENERATION_MODEL_KEYS, JobParams};
+use crate::model::ModelParams;
+use crate::sim::StageKind;
 
 /// Version line of the canonical encoding.
 pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
@@ -121,15 +128,8 @@ pub fn canonical(job: &JobParams) -> String {
     if !t.walk_angles.is_default() {
         put("turf.walk_angles", str_value(t.walk_angles.name()));
     }
-    for (k, v) in job.model.fields() {
-        let value = match v {
-            Scalar::F64(x) => f64_value(x),
-            Scalar::U64(u) => format!("u64:{u}"),
-            Scalar::Bool(b) => format!("bool:{b}"),
-            Scalar::Str(s) => str_value(&s),
-            other => panic!("model parameter {k} has a form the job hash does not know: {other:?}"),
-        };
-        put(&format!("model.{k}"), value);
+    for (k, v) in model_values(&job.model) {
+        put(&format!("model.{k}"), v);
     }
     put("relax.time_us", f64_value(job.relax.time_us));
     put(
@@ -145,18 +145,151 @@ pub fn canonical(job: &JobParams) -> String {
     if let Some(c) = &job.compress {
         put("compress.speed_um_per_us", f64_value(c.speed_um_per_us));
         put("compress.final_strain", f64_value(c.final_strain));
+        if !c.model.is_empty() {
+            let run = model_values(&job.compress_model());
+            for (k, v) in run.into_iter().filter(|(k, _)| c.model.contains_key(k)) {
+                put(&format!("compress.model.{k}"), v);
+            }
+        }
     }
     let stages: Vec<&str> = job.stages.iter().map(|s| s.name()).collect();
     put("stages", str_value(&stages.join(",")));
+    text(ENCODING_VERSION, &m)
+}
 
+/// The model's fields as canonical values, by TOML key.
+fn model_values(model: &ModelParams) -> Vec<(String, String)> {
+    model
+        .fields()
+        .into_iter()
+        .map(|(k, v)| {
+            let value = match v {
+                Scalar::F64(x) => f64_value(x),
+                Scalar::U64(u) => format!("u64:{u}"),
+                Scalar::Bool(b) => format!("bool:{b}"),
+                Scalar::Str(s) => str_value(&s),
+                other => {
+                    panic!("model parameter {k} has a form the job hash does not know: {other:?}")
+                }
+            };
+            (k, value)
+        })
+        .collect()
+}
+
+/// The version line, then `key=value` lines in key order.
+fn text(version: &str, m: &BTreeMap<String, String>) -> String {
     let mut out = String::with_capacity(2048);
-    out.push_str(ENCODING_VERSION);
+    out.push_str(version);
     out.push('\n');
-    for (k, v) in &m {
+    for (k, v) in m {
         out.push_str(k);
         out.push('=');
         out.push_str(v);
         out.push('\n');
+    }
+    out
+}
+
+/// Version line of a stage's canonical encoding ([`stage_identities`]).
+pub const STAGE_ENCODING_VERSION: &str = "turfsim-stage-canonical/1";
+
+/// A stage's identity: what it is, the canonical text of exactly what it reads, its id.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct StageIdentity {
+    /// The stage.
+    pub kind: StageKind,
+    /// The canonical encoding (the bytes that were hashed).
+    pub canonical: String,
+    /// blake3 of `canonical`, 64 lower-case hex digits.
+    pub id: String,
+}
+
+/// The identities of a job's stages, in its stage order.
+///
+/// # Stage encoding, version 1 (`turfsim-stage-canonical/1`)
+///
+/// The job encoding's line and value rules, with the version line
+/// [`STAGE_ENCODING_VERSION`], `stage=str:"<name>"`, `from=str:"<id>"` (the identity of the
+/// stage it starts from; absent for the generation) and `model_version`, plus exactly what
+/// the stage reads ([`super::job`]'s rule):
+///
+/// | stage | keys |
+/// |---|---|
+/// | generate | `grid.*`, `turf.*` (as in the job's text), `model.<k>` for [`GENERATION_MODEL_KEYS`] |
+/// | relax | `relax.*`, `model.<k>` for every model key but [`COMPRESSION_ONLY_MODEL_KEYS`] |
+/// | compress | `compress.speed_um_per_us`, `compress.final_strain`, `model.<k>` of the model the compression runs ([`JobParams::compress_model`]) but the punch speed |
+/// | analyse | nothing more |
+///
+/// A finished stage is reused by every job of the ledger with the same stage id
+/// (`src/campaign/store/stages.rs`); nothing else of the job (its other stages, its id,
+/// its `[[variant]]` label) enters it.
+pub fn stage_identities(job: &JobParams) -> Vec<StageIdentity> {
+    let mut out: Vec<StageIdentity> = Vec::new();
+    for &kind in &job.stages {
+        let mut m: BTreeMap<String, String> = BTreeMap::new();
+        let mut put = |k: &str, v: String| {
+            m.insert(k.to_string(), v);
+        };
+        put("model_version", str_value(MODEL_VERSION));
+        put("stage", str_value(kind.name()));
+        if let Some(prev) = out.last() {
+            put("from", str_value(&prev.id));
+        }
+        match kind {
+            StageKind::Generate => {
+                let job_text = canonical(job);
+                for line in job_text.lines().skip(1) {
+                    if let Some((k, v)) = line.split_once('=')
+                        && (k.starts_with("grid.") || k.starts_with("turf."))
+                    {
+                        put(k, v.to_string());
+                    }
+                }
+                for (k, v) in model_values(&job.model) {
+                    if GENERATION_MODEL_KEYS.contains(&k.as_str()) {
+                        put(&format!("model.{k}"), v);
+                    }
+                }
+            }
+            StageKind::Relax => {
+                for (k, v) in model_values(&job.relax_model()) {
+                    if !COMPRESSION_ONLY_MODEL_KEYS.contains(&k.as_str()) {
+                        put(&format!("model.{k}"), v);
+                    }
+                }
+                put("relax.time_us", f64_value(job.relax.time_us));
+                put(
+                    "relax.until_equilibrium",
+                    format!("bool:{}", job.relax.until_equilibrium),
+                );
+                if job.relax.until_equilibrium {
+                    put(
+                        "relax.equilibrium_tol",
+                        f64_value(job.relax.equilibrium_tol),
+                    );
+                }
+            }
+            StageKind::Compress => {
+                for (k, v) in model_values(&job.compress_model()) {
+                    if k != "punch_speed_um_per_us" {
+                        put(&format!("model.{k}"), v);
+                    }
+                }
+                if let Some(c) = &job.compress {
+                    put("compress.speed_um_per_us", f64_value(c.speed_um_per_us));
+                    put("compress.final_strain", f64_value(c.final_strain));
+                }
+            }
+            StageKind::Analyse => {}
+        }
+        let canonical = text(STAGE_ENCODING_VERSION, &m);
+        let id = blake3::hash(canonical.as_bytes()).to_hex().to_string();
+        out.push(StageIdentity {
+            kind,
+            canonical,
+            id,
+        });
     }
     out
 }

@@ -1,6 +1,24 @@
 //! What one job is: the parameters that determine its results ([`JobParams`] and its
 //! parts), as planned from a campaign file, hashed into the job's identity
-//! ([`super::identity`]) and handed to the executor.
+//! ([`super::identity`]) and handed to the executor; and which model parameters each of
+//! its stages reads ([`JobParams::generation_model`], [`JobParams::relax_model`],
+//! [`JobParams::compress_model`]), the rule behind stage identities
+//! ([`super::identity::stage_identities`]).
+//!
+//! # Which keys each stage reads
+//!
+//! - generation: the grid point, the realization, `[turf]`, and of the model only
+//!   [`GENERATION_MODEL_KEYS`] (the tube's diameter, mass and LJ geometry, the cut-off and
+//!   the constraint tolerance); its state carries those and the defaults of the others.
+//! - relaxation: the generated turf, `[relax]`, and every model key but
+//!   [`COMPRESSION_ONLY_MODEL_KEYS`] (the punch's speed and stick rule, which no relaxation
+//!   step reads); its state carries those at their defaults.
+//! - compression: the relaxed turf, `[compress]`, and the model as the compression runs it:
+//!   `[model]` with `[compress] model = { ... }` laid over it (a time step, damping or
+//!   friction setting of the compression alone) and the punch speed from `[compress]
+//!   speed_um_per_us`, its one home.
+
+use std::collections::BTreeMap;
 
 use serde::{Deserialize, Serialize};
 
@@ -44,11 +62,34 @@ pub struct RelaxParams {
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct CompressParams {
-    /// Punch speed, um/us (= m/s). Also written into `model.punch_speed_um_per_us`.
+    /// Punch speed, um/us (= m/s): its one home. `model.punch_speed_um_per_us` is set to it
+    /// for the job's canonical text (encoding 1 has the line; job ids kept), and no stage but
+    /// the compression reads it.
     pub speed_um_per_us: f64,
     /// Nominal strain at which compression stops.
     pub final_strain: f64,
+    /// Model keys the compression runs with other values than `[model]` (TOML literals by
+    /// key, `time_step_us = "1e-06"`): the relaxation does not see them, so compressions
+    /// that differ only here start from the same relaxed turf. Empty for most jobs (then
+    /// neither in the job's JSON nor in its id).
+    #[serde(default, skip_serializing_if = "BTreeMap::is_empty")]
+    pub model: BTreeMap<String, String>,
 }
+
+/// The model keys the turf generator reads (`turf::generate`: clearance, projection, cell
+/// check and the validation that ties `lj_r_min_um` and `cutoff_um` to `lj_sigma_um`).
+pub const GENERATION_MODEL_KEYS: &[&str] = &[
+    "outer_diameter_um",
+    "lj_sigma_um",
+    "lj_r_min_um",
+    "cutoff_um",
+    "mass_per_length_fg_per_um",
+    "constraint_tol",
+];
+
+/// Model keys only a compression reads (the punch): left at their defaults in the
+/// relaxation's state and out of its identity.
+pub const COMPRESSION_ONLY_MODEL_KEYS: &[&str] = &["punch_speed_um_per_us", "punch_stick"];
 
 /// Everything that determines one job's results, as handed to the executor.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -82,5 +123,57 @@ impl JobParams {
     /// The cone angle in radians: `cone_angle_deg.to_radians()`.
     pub fn cone_angle_rad(&self) -> f64 {
         self.cone_angle_deg.to_radians()
+    }
+
+    /// The model the generation reads: [`GENERATION_MODEL_KEYS`] from the job's model, every
+    /// other key at its default.
+    pub fn generation_model(&self) -> ModelParams {
+        let mut m = ModelParams::default();
+        m.outer_diameter_um = self.model.outer_diameter_um;
+        m.lj_sigma_um = self.model.lj_sigma_um;
+        m.lj_r_min_um = self.model.lj_r_min_um;
+        m.cutoff_um = self.model.cutoff_um;
+        m.mass_per_length_fg_per_um = self.model.mass_per_length_fg_per_um;
+        m.constraint_tol = self.model.constraint_tol;
+        m
+    }
+
+    /// The model the relaxation runs: the job's, with [`COMPRESSION_ONLY_MODEL_KEYS`] at
+    /// their defaults.
+    pub fn relax_model(&self) -> ModelParams {
+        let d = ModelParams::default();
+        ModelParams {
+            punch_speed_um_per_us: d.punch_speed_um_per_us,
+            punch_stick: d.punch_stick,
+            ..self.model.clone()
+        }
+    }
+
+    /// The model the compression runs: the job's with `[compress] model` laid over it and
+    /// the punch speed from `[compress]` (the job's model when it does not compress).
+    pub fn compress_model(&self) -> ModelParams {
+        let Some(c) = &self.compress else {
+            return self.model.clone();
+        };
+        let mut m = self.model.clone();
+        for (k, v) in &c.model {
+            m = m
+                .with_override(k, v)
+                .unwrap_or_else(|e| panic!("[compress] model {k} = {v} passed the plan: {e}"));
+        }
+        m.punch_speed_um_per_us = c.speed_um_per_us;
+        m
+    }
+
+    /// The model stage `kind` runs under (the analysis: the compression's, or the
+    /// relaxation's for a job that does not compress).
+    pub fn stage_model(&self, kind: StageKind) -> ModelParams {
+        match kind {
+            StageKind::Generate => self.generation_model(),
+            StageKind::Relax => self.relax_model(),
+            StageKind::Compress => self.compress_model(),
+            StageKind::Analyse if self.compress.is_some() => self.compress_model(),
+            StageKind::Analyse => self.relax_model(),
+        }
     }
 }

@@ -15,7 +15,8 @@
 //! - [`slurm`]: Slurm job arrays (submit, task, collect);
 //! - [`report`]: `campaign report` (the paper's tables, fits and figures), with
 //!   `report_common` (what its sections share), `report_compression` (the compression
-//!   part) and `report_variants` (the `[[variant]]` study);
+//!   part), `report_variants` (the `[[variant]]` study) and `report_series` (the
+//!   variants' or a `[series]`'s paired compressions);
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
@@ -34,6 +35,7 @@ pub mod progress;
 pub mod report;
 mod report_common;
 mod report_compression;
+mod report_series;
 mod report_variants;
 pub mod slurm;
 pub mod spec;

@@ -157,22 +157,25 @@ impl StageExecutor for PhysicsExecutor {
             })
         };
         Ok(match kind {
+            // Each stage runs under the model keys it reads, and its state carries those
+            // (job.rs: which keys each stage reads), so a stage's end is the same for every
+            // job with its stage identity.
             StageKind::Generate => {
-                let (scene, _report) =
-                    generate(&turf_spec(job), &job.model).map_err(StageError::Generate)?;
+                let (scene, _report) = generate(&turf_spec(job), &job.generation_model())
+                    .map_err(StageError::Generate)?;
                 StageState::at_start(kind, scene, 0, Vec::new(), true)
             }
             StageKind::Relax => {
                 let p = need_prev()?;
-                start_relax(p.scene.clone(), &relax_settings(job), p.snapshots.clone())
+                let mut scene = p.scene.clone();
+                scene.params = job.relax_model();
+                start_relax(scene, &relax_settings(job), p.snapshots.clone())
             }
             StageKind::Compress => {
                 let p = need_prev()?;
-                start_compress(
-                    p.scene.clone(),
-                    &compress_settings(job),
-                    p.snapshots.clone(),
-                )
+                let mut scene = p.scene.clone();
+                scene.params = job.compress_model();
+                start_compress(scene, &compress_settings(job), p.snapshots.clone())
             }
             StageKind::Analyse => finished(kind, need_prev()?),
         })

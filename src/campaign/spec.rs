@@ -43,6 +43,11 @@
 //! [compress]                         # optional; default speed 3 m/s
 //! speed_um_per_us = 3.0              # punch speed (= m/s); not settable in [model]
 //! max_strain = 0.3                   # optional: compress to this strain instead
+//! model = { time_step_us = 1e-6 }    # optional: model keys of the compression alone (not
+//!                                    # the punch speed, the generator's keys,
+//!                                    # jacobian_refresh_steps, relax_warmup_*): the
+//!                                    # relaxation runs [model], so compressions that differ
+//!                                    # here start from the same relaxed turf (job.rs)
 //!
 //! [checkpoint]                       # optional
 //! every_steps = 1000                 # a multiple of model.jacobian_refresh_steps; default 1000
@@ -73,13 +78,22 @@
 //! name = "stiff_lj"
 //! model = { lj_eps_over_sigma_pn = 9000.0 }   # laid over [model]
 //! turf = { walk_angles = "uniform_cone" }     # laid over [turf]
+//! compress = { speed_um_per_us = 1.0 }        # laid over [compress] (its model key by key)
+//!
+//! [series]                           # optional, instead of [[variant]]: one variant per value
+//! key = "compress.speed_um_per_us"   # model.<k>, compress.speed_um_per_us,
+//!                                    # compress.max_strain or compress.model.<k>
+//! values = [10.0, 3.0, 1.0, 0.3]     # the first is the reference; variant names
+//!                                    # "<last part of key>=<value>"
 //! ```
 //!
 //! `[[variant]]`: every variant is validated as the whole file would be with its overrides;
 //! jobs are interleaved (grid point, realization, variant). The label never enters a job's
 //! id (a variant without overrides has the ids of the file without variants), and
-//! model-only variants relax the first variant's very turfs (paired). Not yet combinable
-//! with `[ensemble]` or with wants that need compression.
+//! model-only variants relax the first variant's very turfs (paired), and variants that
+//! differ only in what the compression reads compress the very relaxed turfs (stages
+//! addressed by content: the relaxation is computed once and shared). Not yet combinable
+//! with `[ensemble]`.
 //!
 //! `[slurm]` never enters a job's id: where a job runs does not change its results.
 //!
@@ -271,6 +285,7 @@ struct RawFile {
     ensemble: Option<RawEnsemble>,
     #[serde(default)]
     variant: Vec<RawVariant>,
+    series: Option<RawSeries>,
 }
 
 #[derive(Deserialize)]
@@ -281,6 +296,15 @@ struct RawVariant {
     model: BTreeMap<String, Spanned<toml::Value>>,
     #[serde(default)]
     turf: BTreeMap<String, Spanned<toml::Value>>,
+    #[serde(default)]
+    compress: BTreeMap<String, Spanned<toml::Value>>,
+}
+
+#[derive(Deserialize)]
+#[serde(deny_unknown_fields)]
+struct RawSeries {
+    key: Spanned<String>,
+    values: Spanned<Vec<Spanned<toml::Value>>>,
 }
 
 #[derive(Deserialize)]
@@ -351,6 +375,8 @@ struct RawRelax {
 struct RawCompress {
     speed_um_per_us: Option<Spanned<f64>>,
     max_strain: Option<Spanned<f64>>,
+    #[serde(default)]
+    model: BTreeMap<String, Spanned<toml::Value>>,
 }
 
 #[derive(Deserialize)]
@@ -598,11 +624,98 @@ impl CampaignSpec {
                 return cx.err(e.span(), &key, e.message().trim().to_string());
             }
         };
-        if raw.variant.is_empty() {
+        if let Some(series) = &raw.series {
+            Self::with_series(&cx, &raw, series, text, path)
+        } else if raw.variant.is_empty() {
             Self::from_raw(&cx, &raw, text, path)
         } else {
             Self::with_variants(&cx, &raw, text, path)
         }
+    }
+
+    /// A campaign with a `[series]`: one `[[variant]]` per value, named `<key's last
+    /// part>=<value>`, setting the key (`model.<k>`, `compress.<k>` or
+    /// `compress.model.<k>`); the first value is the reference the others are paired with.
+    fn with_series(
+        cx: &Ctx,
+        raw: &RawFile,
+        series: &RawSeries,
+        text: &str,
+        path: &Path,
+    ) -> Result<CampaignSpec, SpecError> {
+        let key = series.key.get_ref().as_str();
+        if !raw.variant.is_empty() {
+            return cx.err(
+                Some(series.key.span()),
+                "series",
+                "[series] and [[variant]] together are not supported: a series is a list of variants".into(),
+            );
+        }
+        let parts: Vec<&str> = key.split('.').collect();
+        let ok = match parts.as_slice() {
+            ["model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
+            ["compress", "speed_um_per_us" | "max_strain"] => true,
+            ["compress", "model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
+            _ => false,
+        };
+        if !ok {
+            return cx.err(
+                Some(series.key.span()),
+                "series.key",
+                format!(
+                    "\"{key}\" is not a key a series can vary: model.<key>, compress.speed_um_per_us, compress.max_strain or compress.model.<key> (model keys: {})",
+                    ModelParams::keys().join(", ")
+                ),
+            );
+        }
+        let values = series.values.get_ref();
+        if values.len() < 2 {
+            return cx.err(
+                Some(series.values.span()),
+                "series.values",
+                "a series needs at least two values (the first is the reference)".into(),
+            );
+        }
+        let leaf = parts[parts.len() - 1];
+        let mut doc: toml::Table = toml::from_str(text).expect("the file parsed once already");
+        doc.remove("series");
+        let mut variants = Vec::new();
+        for v in values {
+            let shown = match v.get_ref() {
+                toml::Value::String(s) => s.clone(),
+                other => other.to_string(),
+            };
+            let mut t = toml::Table::new();
+            t.insert("name".into(), toml::Value::String(format!("{leaf}={shown}")));
+            let mut inner = toml::Table::new();
+            inner.insert(leaf.to_string(), v.get_ref().clone());
+            let entry = match parts.as_slice() {
+                ["compress", "model", _] => {
+                    let mut m = toml::Table::new();
+                    m.insert("model".into(), toml::Value::Table(inner));
+                    ("compress", m)
+                }
+                [section, _] => (*section, inner),
+                _ => unreachable!("checked above"),
+            };
+            t.insert(entry.0.to_string(), toml::Value::Table(entry.1));
+            variants.push(toml::Value::Table(t));
+        }
+        doc.insert("variant".into(), toml::Value::Array(variants));
+        let sub = toml::to_string(&doc).expect("a TOML table serialises");
+        let mut spec = match Self::from_str_named(&sub, path) {
+            Ok(s) => s,
+            Err(SpecError::Invalid { key: k, message, .. }) => {
+                return cx.err(
+                    Some(series.values.span()),
+                    &format!("series ({k})"),
+                    message,
+                );
+            }
+            Err(e) => return Err(e),
+        };
+        spec.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        Ok(spec)
     }
 
     /// A campaign without `[[variant]]` tables, from its parsed file: one function per
@@ -630,6 +743,7 @@ impl CampaignSpec {
         let mut notes = Vec::new();
         let compress = parse_compress(cx, raw, need, &need_by, &mut notes)?;
         let model = parse_model(cx, raw, &compress)?;
+        let compress = parse_compress_model(cx, raw, &model, compress)?;
         check_cell_and_memory(cx, &raw.grid, &raw.turf, &turf, &model, &densities)?;
         let relax = parse_relax(cx, raw, &turf, &model, &compress)?;
         let (every, keep) = parse_checkpoint(cx, raw, &model)?;
@@ -757,14 +871,31 @@ impl CampaignSpec {
             let name = v.name.get_ref();
             let mut d = doc.clone();
             d.remove("variant");
-            for (section, entries) in [("model", &v.model), ("turf", &v.turf)] {
+            for (section, entries) in [
+                ("model", &v.model),
+                ("turf", &v.turf),
+                ("compress", &v.compress),
+            ] {
+                if entries.is_empty() {
+                    continue;
+                }
                 let table = d
                     .entry(section)
                     .or_insert_with(|| toml::Value::Table(toml::Table::new()))
                     .as_table_mut()
-                    .expect("[model] and [turf] are tables (the file parsed)");
+                    .expect("[model], [turf] and [compress] are tables (the file parsed)");
                 for (k, val) in entries {
-                    table.insert(k.clone(), val.get_ref().clone());
+                    // `compress = { model = { ... } }` is laid over [compress] model key by key.
+                    match (table.get_mut(k), val.get_ref()) {
+                        (Some(toml::Value::Table(old)), toml::Value::Table(new)) => {
+                            for (kk, vv) in new {
+                                old.insert(kk.clone(), vv.clone());
+                            }
+                        }
+                        _ => {
+                            table.insert(k.clone(), val.get_ref().clone());
+                        }
+                    }
                 }
             }
             let sub = toml::to_string(&d).expect("a TOML table serialises");
@@ -780,6 +911,8 @@ impl CampaignSpec {
                     };
                     let span = own("model.", &v.model)
                         .or_else(|| own("turf.", &v.turf))
+                        .or_else(|| own("compress.", &v.compress))
+                        .or_else(|| own("compress.model.", &v.compress))
                         .unwrap_or_else(|| v.name.span());
                     return cx.err(
                         Some(span),
@@ -789,13 +922,6 @@ impl CampaignSpec {
                 }
                 Err(e) => return Err(e),
             };
-            if spec.jobs[0].params.compress.is_some() {
-                return cx.err(
-                    Some(first.span()),
-                    "variant",
-                    "campaigns with [[variant]] report relaxation items only for now (table1, fit18, statistics, turf, energies): the compression report groups jobs by grid point alone. For paired compressions use `turfsim scene sweep`".into(),
-                );
-            }
             if let Some(s0) = specs.first()
                 && s0.checkpoint_every != spec.checkpoint_every
             {
@@ -1323,6 +1449,7 @@ fn parse_compress(
             Some(CompressParams {
                 speed_um_per_us: speed,
                 final_strain,
+                model: BTreeMap::new(),
             })
         }
     };
@@ -1380,6 +1507,64 @@ fn parse_model(
         return cx.err(span, &key, e.to_string());
     }
     Ok(model)
+}
+
+/// Model keys `[compress] model` may not set, and why.
+fn compress_model_refusal(key: &str) -> Option<&'static str> {
+    if key == "punch_speed_um_per_us" {
+        Some("the punch speed's one home is [compress] speed_um_per_us")
+    } else if super::job::GENERATION_MODEL_KEYS.contains(&key) {
+        Some("the generator reads it, so it shapes the turf the compression starts from: set it in [model]")
+    } else if key == "jacobian_refresh_steps" {
+        Some("checkpoints fall on multiples of it in every stage: set it in [model]")
+    } else if key.starts_with("relax_warmup") {
+        Some("only the relaxation reads it: set it in [model]")
+    } else {
+        None
+    }
+}
+
+/// `[compress] model`: the model keys the compression runs with other values than
+/// `[model]` (job.rs: which keys each stage reads), each validated on the model.
+fn parse_compress_model(
+    cx: &Ctx,
+    raw: &RawFile,
+    model: &ModelParams,
+    compress: Option<CompressParams>,
+) -> Result<Option<CompressParams>, SpecError> {
+    let Some(entries) = raw.compress.as_ref().map(|c| &c.model) else {
+        return Ok(compress);
+    };
+    let Some(mut c) = compress else {
+        return Ok(None);
+    };
+    let known = ModelParams::keys();
+    let mut run = model.clone();
+    for (k, v) in entries {
+        let key = format!("compress.model.{k}");
+        if !known.contains(k) {
+            return cx.err(
+                Some(v.span()),
+                &key,
+                format!("unknown model parameter; known: {}", known.join(", ")),
+            );
+        }
+        if let Some(why) = compress_model_refusal(k) {
+            return cx.err(Some(v.span()), &key, format!("not a compression setting: {why}"));
+        }
+        let literal = v.get_ref().to_string();
+        run = match run.with_override(k, &literal) {
+            Ok(m) => m,
+            Err(e) => return cx.err(Some(v.span()), &key, e.to_string()),
+        };
+        // Kept only where it differs from [model]: an override to the same value is the
+        // same compression (and the same job id).
+        let same = model.with_override(k, &literal).is_ok_and(|m| &m == model);
+        if !same {
+            c.model.insert(k.clone(), literal);
+        }
+    }
+    Ok(Some(c))
 }
 
 /// The periodic cell at every density against the contact search's minimum, and the
@@ -1509,7 +1694,13 @@ fn parse_relax(
         // The punch travels at most the tube length times the strain (plus the gap).
         let length = turf.elements_per_tube as f64 * turf.element_length_um;
         let travel = length * c.final_strain + model.cutoff_um;
-        let steps = travel / c.speed_um_per_us / model.time_step_us;
+        // The compression's own step ([compress] model), else [model]'s.
+        let dt = c
+            .model
+            .get("time_step_us")
+            .and_then(|v| v.parse::<f64>().ok())
+            .unwrap_or(model.time_step_us);
+        let steps = travel / c.speed_um_per_us / dt;
         if steps > MAX_STAGE_STEPS {
             let span = raw
                 .compress
@@ -1520,8 +1711,8 @@ fn parse_relax(
                 span,
                 "compress.speed_um_per_us",
                 format!(
-                    "{:.4e} um/us moves the punch {travel:.3} um in up to {steps:.3e} steps of {} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
-                    c.speed_um_per_us, model.time_step_us
+                    "{:.4e} um/us moves the punch {travel:.3} um in up to {steps:.3e} steps of {dt} us, more than the {MAX_STAGE_STEPS:.0e} steps a stage may take",
+                    c.speed_um_per_us
                 ),
             );
         }

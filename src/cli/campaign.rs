@@ -909,25 +909,28 @@ fn print_status(st: &Status) {
         }
     );
     outln!(
-        "{:<10} {:>8} {:>8} {:>8} {:>8}",
+        "{:<10} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "stage",
         JobState::Pending,
         JobState::Running,
         JobState::Done,
-        JobState::Failed
+        JobState::Failed,
+        "reused"
     );
     for s in &st.stages {
+        let computed = s.done.saturating_sub(s.reused);
         outln!(
-            "{:<10} {:>8} {:>8} {:>8} {:>8}{}",
+            "{:<10} {:>8} {:>8} {:>8} {:>8} {:>8}{}",
             s.stage,
             s.pending,
             s.running,
             s.done,
             s.failed,
-            if s.done > 0 {
+            s.reused,
+            if computed > 0 {
                 format!(
-                    "   {:.1} s wall per done stage",
-                    s.done_wall_s / s.done as f64
+                    "   {:.1} s wall per computed stage",
+                    s.done_wall_s / computed as f64
                 )
             } else {
                 String::new()

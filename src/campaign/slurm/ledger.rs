@@ -269,6 +269,8 @@ impl Store {
                     path: w.path().to_path_buf(),
                     why: format!("job {id}: params_json: {err}"),
                 })?;
+            // A stage another job finished is this job's to start from (stages.rs).
+            crate::campaign::store::adopt_shared_end(tx, &id, now()).map_err(e)?;
             let checkpoints = checkpoints_in(tx, &id).map_err(e)?;
             jobs.push(Reserved {
                 index: index as u32,

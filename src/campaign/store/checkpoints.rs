@@ -178,6 +178,7 @@ impl Store {
             params![id, note],
         )
         .map_err(e)?;
+        forget_stage_end_of(tx, id).map_err(e)?;
         w.commit()?;
         Ok(())
     }
@@ -212,5 +213,34 @@ pub(in crate::campaign) fn upsert_checkpoint(
             t
         ],
     )?;
+    match status {
+        "ok" if row.stage_done => super::stages::stage_end_recorded(
+            conn,
+            job_id,
+            row.ord,
+            &row.path,
+            &row.blake3,
+            &row.content_hash,
+            t,
+        )?,
+        "bad" => super::stages::checkpoint_unusable(conn, &row.path, &row.blake3)?,
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Checkpoint row `id` was marked bad: if a stage ended in its file, it no longer does.
+pub(in crate::campaign) fn forget_stage_end_of(conn: &Connection, id: i64) -> rusqlite::Result<()> {
+    use rusqlite::OptionalExtension;
+    let file: Option<(String, String)> = conn
+        .query_row(
+            "SELECT path, blake3 FROM checkpoints WHERE id = ?1",
+            [id],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .optional()?;
+    if let Some((path, blake3)) = file {
+        super::stages::checkpoint_unusable(conn, &path, &blake3)?;
+    }
     Ok(())
 }

@@ -77,14 +77,20 @@ impl Store {
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
         check_executor(tx, w.path(), executor)?;
+        // A job whose next stage another live job is computing waits for that stage's end
+        // (stages.rs): it then starts from it instead of computing it again.
         let prev: Option<(i64, JobState, Option<String>)> = tx
             .query_row(
-                "SELECT seq, state, worker FROM jobs j
+                &format!(
+                    "SELECT seq, state, worker FROM jobs j
                  WHERE (j.state = 'pending' OR (j.state = 'running' AND j.lease_until < ?1))
                    AND EXISTS (SELECT 1 FROM campaign_jobs c WHERE c.job_id = j.id AND c.active = 1)
                    AND NOT EXISTS (SELECT 1 FROM slurm_tasks t WHERE t.job_id = j.id AND t.open = 1)
                    AND j.id NOT IN (SELECT value FROM json_each(?2))
+                   AND NOT {}
                  ORDER BY seq LIMIT 1",
+                    super::stages::BLOCKED_BY_A_SHARED_STAGE
+                ),
                 params![t, skip],
                 |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
             )
@@ -108,6 +114,7 @@ impl Store {
             [&id],
         )
         .map_err(e)?;
+        super::stages::adopt_shared_end(tx, &id, t).map_err(e)?;
         w.commit()?;
         let params = stages_of(&params_json).map_err(|why| StoreError::BadRow {
             path: self.path.clone(),
@@ -348,6 +355,7 @@ impl Store {
                 params![id, why],
             )
             .map_err(e)?;
+            super::checkpoints::forget_stage_end_of(tx, *id).map_err(e)?;
         }
         tx.execute(
             "UPDATE jobs SET state = 'pending', worker = NULL, lease_until = NULL, error = NULL,
@@ -357,7 +365,7 @@ impl Store {
         )
         .map_err(e)?;
         tx.execute(
-            "UPDATE job_stages SET state = 'pending', finished_at = NULL, rate = NULL
+            "UPDATE job_stages SET state = 'pending', finished_at = NULL, rate = NULL, reused_from = NULL
              WHERE job_id = ?1 AND ord >= ?2",
             params![job_id, from_ord],
         )

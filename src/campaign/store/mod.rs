@@ -50,6 +50,8 @@
 //! - `claims.rs`: claims and leases: [`Lease`], [`Claim`], heartbeats, the end of a job
 //!   (done, failed) and its redo.
 //! - `checkpoints.rs`: stage progress and checkpoint rows ([`CheckpointRow`]).
+//! - `stages.rs`: stages addressed by content (a finished stage reused by every job
+//!   with its stage id): registration at plan, stage ends, adoption at claim.
 //! - `queries.rs`: reads for status, reports and redo ([`Status`], [`JobSummary`],
 //!   [`CampaignJob`]).
 
@@ -58,6 +60,7 @@ mod claims;
 mod open;
 mod plan;
 mod queries;
+mod stages;
 mod state;
 
 use std::path::{Path, PathBuf};
@@ -77,6 +80,8 @@ pub use self::queries::{
     ACTIVE_GAP_FACTOR, ACTIVE_GAP_FLOOR_S, CampaignJob, FailedJob, JobSummary, RunningJob,
     StageCounts, Status, active_seconds,
 };
+pub use self::stages::{Adopted, StageReuse};
+pub(in crate::campaign) use self::stages::adopt_shared_end;
 pub use self::state::JobState;
 
 /// Ledger failures.

@@ -41,6 +41,11 @@ pub const MIGRATIONS: &[(u32, &str, &str)] = &[
         "0006_analysis_version.sql",
         include_str!("../../../schema/0006_analysis_version.sql"),
     ),
+    (
+        7,
+        "0007_stages.sql",
+        include_str!("../../../schema/0007_stages.sql"),
+    ),
 ];
 
 /// The schema version this program writes: the last migration's, so a new migration cannot
@@ -325,6 +330,11 @@ impl Store {
         for (n, _name, sql) in MIGRATIONS {
             if *n > v {
                 tx.execute_batch(sql).map_err(e)?;
+                if *n == 7 {
+                    // Stage ids are blake3 of text SQL cannot form: filled here, in the
+                    // same transaction.
+                    super::stages::backfill(&tx).map_err(e)?;
+                }
                 tx.pragma_update(None, "user_version", n).map_err(e)?;
             }
         }

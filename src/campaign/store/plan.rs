@@ -409,6 +409,7 @@ pub(in crate::campaign) fn insert_planned_job(
                 params![j.identity.id, ord as i64, s.name()],
             )?;
         }
+        super::stages::register_job_stages(tx, &j.identity.id, &j.params)?;
     }
     Ok(())
 }

@@ -114,8 +114,12 @@ pub struct StageCounts {
     pub done: u64,
     /// Failed.
     pub failed: u64,
-    /// Wall-clock seconds of the finished ones, summed: each from its first start to its
-    /// end, so a stage that was interrupted and resumed counts the time between too.
+    /// Of the finished, those a job took from another job with the same stage identity
+    /// instead of computing them (stages addressed by content).
+    pub reused: u64,
+    /// Wall-clock seconds of the finished ones computed here (not the reused), summed: each
+    /// from its first start to its end, so a stage that was interrupted and resumed counts
+    /// the time between too.
     pub done_wall_s: f64,
 }
 
@@ -302,6 +306,11 @@ impl Store {
               FROM jobs j WHERE j.state = 'pending' AND j.error IS NOT NULL
                AND j.id IN (SELECT job_id FROM active)
             UNION ALL
+            SELECT 'reused', s.stage, NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
+              FROM job_stages s JOIN active ON active.job_id = s.job_id
+             WHERE s.reused_from IS NOT NULL
+             GROUP BY s.stage
+            UNION ALL
             SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
                    SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
               FROM job_stages s JOIN active ON active.job_id = s.job_id
@@ -364,6 +373,13 @@ impl Store {
                         .map_err(self.sql())?
                         .unwrap_or(false),
                 }),
+                "reused" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
+                        stages[i].reused = n as u64;
+                    }
+                }
                 "timing" => {
                     let stage: String = r.get(1).map_err(self.sql())?;
                     let wall: f64 = r.get(6).map_err(self.sql())?;

@@ -1,0 +1,390 @@
+//! Stages addressed by content (issue 28, item 1) and campaign series (item 2), with the
+//! fake executor through the binary: a speed series relaxes each turf once and every
+//! compression ends at the bits of a campaign that relaxes for itself; kill -9 while a
+//! shared relaxation is computed, then resume, gives the same bits and still one
+//! relaxation per turf; a time-step series of the compression alone shares the
+//! relaxations; a ledger of schema 6 is migrated with stage ids; the report prints the
+//! paired tables.
+
+use std::path::Path;
+use std::process::{Child, Stdio};
+
+use turfsim::campaign::Store;
+use turfsim::campaign::identity::stage_identities;
+use turfsim::campaign::spec::CampaignSpec;
+use turfsim::campaign::store::{CheckpointRow, MIGRATIONS, SCHEMA_VERSION};
+use turfsim::sim::StageKind;
+
+mod common;
+use common::{Camp, FakeCampaign, fake_reference, final_hashes, ok, wait_for};
+
+const SPEEDS: [&str; 4] = ["10.0", "3.0", "1.0", "0.3"];
+
+fn series_text(name: &str, realizations: u32, key: &str, values: &[&str]) -> String {
+    let sampling = format!("realizations = {realizations}");
+    let tail = format!(
+        "\n[series]\nkey = \"{key}\"\nvalues = [{}]\n",
+        values.join(", ")
+    );
+    FakeCampaign {
+        name,
+        sampling: &sampling,
+        tail: &tail,
+        ..Default::default()
+    }
+    .toml()
+}
+
+/// The campaign of one speed, without a series: it relaxes its own turfs.
+fn single_speed_text(realizations: u32, speed: &str) -> String {
+    let sampling = format!("realizations = {realizations}");
+    FakeCampaign {
+        name: "one",
+        sampling: &sampling,
+        ..Default::default()
+    }
+    .toml()
+    .replace("speed_um_per_us = 1.0", &format!("speed_um_per_us = {speed}"))
+}
+
+/// (stage, done, reused) of `campaign status --json`.
+fn stage_counts(c: &Camp) -> Vec<(String, u64, u64)> {
+    let out = ok(c.cmd(&["status", "--json"]).output().unwrap());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    v["stages"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["stage"].as_str().unwrap().to_string(),
+                s["done"].as_u64().unwrap(),
+                s["reused"].as_u64().unwrap(),
+            )
+        })
+        .collect()
+}
+
+fn counts_of(c: &Camp, stage: &str) -> (u64, u64) {
+    stage_counts(c)
+        .into_iter()
+        .find(|(s, _, _)| s == stage)
+        .map(|(_, d, r)| (d, r))
+        .unwrap()
+}
+
+/// Every checkpoint row of every job.
+fn checkpoints(c: &Camp) -> Vec<(String, CheckpointRow)> {
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let mut all = Vec::new();
+    for j in s.job_summaries().unwrap() {
+        for r in s.checkpoints(&j.id).unwrap() {
+            all.push((j.id.clone(), r));
+        }
+    }
+    all
+}
+
+/// The relaxation-end files the ledger's jobs start their compressions from (distinct).
+fn relax_end_files(c: &Camp) -> std::collections::BTreeSet<String> {
+    checkpoints(c)
+        .into_iter()
+        .filter(|(_, r)| r.stage == StageKind::Relax && r.stage_done)
+        .map(|(_, r)| r.path)
+        .collect()
+}
+
+#[test]
+fn a_speed_series_relaxes_each_turf_once_with_the_bits_of_its_own_relaxation() {
+    let text = series_text("speeds", 3, "compress.speed_um_per_us", &SPEEDS);
+    let spec = CampaignSpec::from_str_named(&text, Path::new("s.toml")).unwrap();
+    assert_eq!(spec.jobs.len(), 12);
+    // One relaxation identity per turf, four compression identities per turf.
+    let relax: std::collections::BTreeSet<String> = spec
+        .jobs
+        .iter()
+        .map(|j| stage_identities(&j.params)[1].id.clone())
+        .collect();
+    let compress: std::collections::BTreeSet<String> = spec
+        .jobs
+        .iter()
+        .map(|j| stage_identities(&j.params)[2].id.clone())
+        .collect();
+    assert_eq!((relax.len(), compress.len()), (3, 12));
+
+    let c = Camp::planned("s.toml", &text);
+    ok(c.cmd(&["run", "--workers", "2"]).output().unwrap());
+    assert_eq!(counts_of(&c, "relax"), (12, 9), "3 computed, 9 reused");
+    assert_eq!(counts_of(&c, "generate"), (12, 9));
+    assert_eq!(counts_of(&c, "compress"), (12, 0));
+    assert_eq!(relax_end_files(&c).len(), 3, "three relaxations computed");
+    let text_status = ok(c.cmd(&["status"]).output().unwrap());
+    assert!(String::from_utf8_lossy(&text_status.stdout).contains("reused"));
+
+    // Each compression ends where the campaign of its speed alone ends (same job ids: the
+    // variant label is not hashed).
+    let got = final_hashes(&c.ledger);
+    for speed in SPEEDS {
+        for (id, hash) in fake_reference(&single_speed_text(3, speed)) {
+            let mine = got.iter().find(|(i, _)| *i == id).unwrap_or_else(|| {
+                panic!("the series has no job {id} of speed {speed}");
+            });
+            assert_eq!(&mine.1, &hash, "speed {speed}, job {id}");
+        }
+    }
+
+    // The report prints the paired tables of the series.
+    let out = c.ledger.parent().unwrap().join("report");
+    ok(c.cmd(&["report"]).arg("--out").arg(&out).output().unwrap());
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(
+        md.contains("## Variants: compressions against the reference \"speed_um_per_us=10.0\""),
+        "{md}"
+    );
+    assert!(md.contains("Paired differences between neighbours"), "{md}");
+    let csv = std::fs::read_to_string(out.join("variants_compression.csv")).unwrap();
+    assert!(csv.lines().any(|l| l.contains(",vs_reference,speed_um_per_us=0.3,")));
+    assert!(csv.lines().any(|l| l.contains(",vs_previous,speed_um_per_us=0.3,speed_um_per_us=1.0,3,")));
+}
+
+#[test]
+fn a_second_campaign_in_the_same_ledger_reuses_the_first_ones_relaxations() {
+    let a = single_speed_text(2, "1.0");
+    let c = Camp::planned("a.toml", &a);
+    ok(c.cmd(&["run"]).output().unwrap());
+    let b = single_speed_text(2, "3.0").replace("name = \"one\"", "name = \"two\"");
+    let fb = c.dir.path().join("b.toml");
+    std::fs::write(&fb, &b).unwrap();
+    ok(c.cmd(&["plan"]).arg(&fb).output().unwrap());
+    ok(c.cmd(&["run"]).output().unwrap());
+    assert_eq!(counts_of(&c, "relax"), (4, 2));
+    assert_eq!(relax_end_files(&c).len(), 2);
+    let want = fake_reference(&b);
+    let got = final_hashes(&c.ledger);
+    for w in &want {
+        assert!(got.contains(w), "job {} of the second campaign", w.0);
+    }
+}
+
+#[test]
+fn a_time_step_series_of_the_compression_shares_the_relaxations() {
+    let values = ["0.001", "0.0005"];
+    let text = series_text("dt", 2, "compress.model.time_step_us", &values);
+    let spec = CampaignSpec::from_str_named(&text, Path::new("s.toml")).unwrap();
+    // The reference value is [model]'s: its jobs are the jobs of the file without series.
+    let plain = CampaignSpec::from_str_named(&single_speed_text(2, "1.0"), Path::new("p.toml"))
+        .unwrap();
+    let ids: Vec<&str> = spec
+        .jobs
+        .iter()
+        .filter(|j| j.params.variant == "time_step_us=0.001")
+        .map(|j| j.identity.id.as_str())
+        .collect();
+    let plain_ids: Vec<&str> = plain.jobs.iter().map(|j| j.identity.id.as_str()).collect();
+    assert_eq!(ids, plain_ids);
+    let half = spec
+        .jobs
+        .iter()
+        .find(|j| j.params.variant == "time_step_us=0.0005")
+        .unwrap();
+    assert!(
+        half.identity
+            .canonical
+            .contains("compress.model.time_step_us=f64:")
+    );
+    assert_eq!(half.params.relax_model().time_step_us, 0.001);
+    assert_eq!(half.params.compress_model().time_step_us, 0.0005);
+
+    let c = Camp::planned("s.toml", &text);
+    ok(c.cmd(&["run"]).output().unwrap());
+    assert_eq!(counts_of(&c, "relax"), (4, 2));
+    let got = final_hashes(&c.ledger);
+    let distinct: std::collections::BTreeSet<&String> = got.iter().map(|(_, h)| h).collect();
+    assert_eq!(distinct.len(), 4, "the step changes the compression");
+}
+
+fn spawn_run(c: &Camp, args: &[&str]) -> Child {
+    let mut k = c.cmd(&["run", "--lease-secs", "1"]);
+    k.args(args)
+        .env("TURFSIM_FAKE_STEP_SLEEP_US", "1500")
+        .stdout(Stdio::null())
+        .stderr(Stdio::piped());
+    k.spawn().unwrap()
+}
+
+#[test]
+fn kill9_during_a_shared_relaxation_then_resume_gives_the_same_bits_and_one_relaxation() {
+    let text = series_text("k", 1, "compress.speed_um_per_us", &SPEEDS[..3]);
+    let want = fake_reference(&text);
+    let c = Camp::planned("s.toml", &text);
+    // Two workers: one computes the shared relaxation, the other finds every job waiting
+    // for it.
+    let mut ch = spawn_run(&c, &["--workers", "2"]);
+    wait_for(&mut ch, "3 relax checkpoints", || {
+        checkpoints(&c)
+            .iter()
+            .filter(|(_, r)| r.stage == StageKind::Relax)
+            .count()
+            >= 3
+    });
+    ch.kill().unwrap();
+    let _ = ch.wait_with_output().unwrap();
+    let relaxing: std::collections::BTreeSet<String> = checkpoints(&c)
+        .into_iter()
+        .filter(|(_, r)| r.stage == StageKind::Relax)
+        .map(|(id, _)| id)
+        .collect();
+    assert_eq!(relaxing.len(), 1, "only one job computes the shared relaxation");
+
+    ok(c.cmd(&["resume", "--lease-secs", "1", "--workers", "2"])
+        .output()
+        .unwrap());
+    assert_eq!(final_hashes(&c.ledger), want, "interrupted + resumed = uninterrupted");
+    assert_eq!(counts_of(&c, "relax"), (3, 2));
+    assert_eq!(relax_end_files(&c).len(), 1);
+}
+
+/// A WAL ledger at schema `version`, as that turfsim left it.
+fn ledger_at_version(path: &Path, version: u32) -> rusqlite::Connection {
+    let c = rusqlite::Connection::open(path).unwrap();
+    let _: String = c
+        .query_row("PRAGMA journal_mode = WAL", [], |r| r.get(0))
+        .unwrap();
+    for (v, _, sql) in &MIGRATIONS[..version as usize] {
+        c.execute_batch(sql).unwrap();
+        c.pragma_update(None, "user_version", v).unwrap();
+    }
+    c
+}
+
+#[test]
+fn a_schema_6_ledger_is_migrated_with_stage_ids_and_then_shares() {
+    let text = series_text("old", 1, "compress.speed_um_per_us", &["1.0", "3.0"]);
+    let spec = CampaignSpec::from_str_named(&text, Path::new("s.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let file = dir.path().join("s.toml");
+    std::fs::write(&file, &text).unwrap();
+    let ledger = dir.path().join("run").join("ledger.sqlite");
+    std::fs::create_dir_all(ledger.parent().unwrap()).unwrap();
+    {
+        // The jobs as a schema-6 plan wrote them.
+        let c = ledger_at_version(&ledger, 6);
+        c.execute(
+            "INSERT INTO campaigns (name, spec_path, spec_blake3, planned_at) VALUES ('old', 's.toml', 'x', 0)",
+            [],
+        )
+        .unwrap();
+        for j in &spec.jobs {
+            let mut p = j.params.clone();
+            p.variant.clear();
+            c.execute(
+                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+                 VALUES (?1, ?2, ?3, 24, 3, 0)",
+                rusqlite::params![
+                    j.identity.id,
+                    j.identity.canonical,
+                    serde_json::to_string(&p).unwrap()
+                ],
+            )
+            .unwrap();
+            for (ord, s) in j.params.stages.iter().enumerate() {
+                c.execute(
+                    "INSERT INTO job_stages (job_id, ord, stage) VALUES (?1, ?2, ?3)",
+                    rusqlite::params![j.identity.id, ord as i64, s.name()],
+                )
+                .unwrap();
+            }
+            c.execute(
+                "INSERT INTO campaign_jobs (campaign, job_id, variant) VALUES ('old', ?1, ?2)",
+                rusqlite::params![j.identity.id, j.params.variant],
+            )
+            .unwrap();
+        }
+    }
+    let s = Store::open(&ledger).unwrap();
+    assert_eq!(s.schema_version().unwrap(), SCHEMA_VERSION);
+    drop(s);
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let unset: i64 = c
+        .query_row(
+            "SELECT COUNT(*) FROM job_stages WHERE stage_id IS NULL",
+            [],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(unset, 0, "every planned stage has its id");
+    let for_job: String = c
+        .query_row(
+            "SELECT stage_id FROM job_stages WHERE job_id = ?1 AND ord = 1",
+            [&spec.jobs[0].identity.id],
+            |r| r.get(0),
+        )
+        .unwrap();
+    assert_eq!(for_job, stage_identities(&spec.jobs[0].params)[1].id);
+    drop(c);
+    let camp = Camp {
+        dir,
+        file,
+        ledger,
+    };
+    ok(camp.cmd(&["run"]).output().unwrap());
+    assert_eq!(counts_of(&camp, "relax"), (2, 1));
+    assert_eq!(final_hashes(&camp.ledger), fake_reference(&text));
+}
+
+#[test]
+fn a_job_of_an_old_ledger_started_at_another_punch_speed_keeps_its_stages_to_itself() {
+    let text = series_text("old", 1, "compress.speed_um_per_us", &["1.0", "3.0"]);
+    let spec = CampaignSpec::from_str_named(&text, Path::new("s.toml")).unwrap();
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    {
+        let c = ledger_at_version(&ledger, 6);
+        for j in &spec.jobs {
+            c.execute(
+                "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+                 VALUES (?1, ?2, ?3, 24, 3, 0)",
+                rusqlite::params![
+                    j.identity.id,
+                    j.identity.canonical,
+                    serde_json::to_string(&j.params).unwrap()
+                ],
+            )
+            .unwrap();
+            for (ord, s) in j.params.stages.iter().enumerate() {
+                c.execute(
+                    "INSERT INTO job_stages (job_id, ord, stage) VALUES (?1, ?2, ?3)",
+                    rusqlite::params![j.identity.id, ord as i64, s.name()],
+                )
+                .unwrap();
+            }
+            c.execute(
+                "INSERT INTO checkpoints (job_id, ord, stage, step, path, blake3, content_hash, stage_done, created_at)
+                 VALUES (?1, 0, 'generate', 0, 'x', 'y', 'z', 1, 0)",
+                [&j.identity.id],
+            )
+            .unwrap();
+        }
+    }
+    let _ = Store::open(&ledger).unwrap();
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let ids: Vec<(String, Option<String>)> = {
+        let mut q = c
+            .prepare("SELECT job_id, stage_id FROM job_stages WHERE ord = 1")
+            .unwrap();
+        q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .unwrap()
+            .collect::<Result<_, _>>()
+            .unwrap()
+    };
+    for (id, stage) in ids {
+        let j = spec.jobs.iter().find(|j| j.identity.id == id).unwrap();
+        // Started at 1 m/s before stage identities: its relaxation state carried the speed.
+        assert_eq!(
+            stage.is_none(),
+            j.params.compress.as_ref().unwrap().speed_um_per_us != 3.0,
+            "{}",
+            j.params.variant
+        );
+    }
+}
