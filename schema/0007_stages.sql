@@ -21,6 +21,6 @@ CREATE TABLE stages (
 -- The stage id of each of a job's stages (NULL: not shared: a job planned before version 7
 -- whose stored state depends on more than its stage reads, see stages.rs), and the job
 -- whose finished stage it took instead of computing it (NULL: computed by this job).
-ALTER TABLE job_stages ADD COLUMN stage_id TEXT REFERENCES stages (id);
+ALTER TABLE job_stages ADD COLUMN stage_id TEXT;              -- a stages.id
 ALTER TABLE job_stages ADD COLUMN reused_from TEXT;
 CREATE INDEX job_stages_by_stage ON job_stages (stage_id, state);

@@ -442,8 +442,12 @@ fn report_remeasures_only_jobs_of_another_analysis_version_and_reads_other_model
         [turfsim::campaign::identity::MODEL_VERSION],
     )
     .unwrap();
-    conn.execute_batch("ALTER TABLE jobs DROP COLUMN analysis_version; PRAGMA user_version = 5;")
-        .unwrap();
+    conn.execute_batch(
+        "DROP INDEX job_stages_by_stage; ALTER TABLE job_stages DROP COLUMN reused_from;
+         ALTER TABLE job_stages DROP COLUMN stage_id; DROP TABLE stages;
+         ALTER TABLE jobs DROP COLUMN analysis_version; PRAGMA user_version = 5;",
+    )
+    .unwrap();
     drop(conn);
     turfsim_physics(d, &["campaign", "report", "tiny.toml", "--out", "r3"]);
     let md3 = std::fs::read_to_string(d.join("r3/report.md")).unwrap();

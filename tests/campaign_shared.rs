@@ -388,3 +388,44 @@ fn a_job_of_an_old_ledger_started_at_another_punch_speed_keeps_its_stages_to_its
         );
     }
 }
+
+/// The physics executor: a punch-speed series shares its relaxation, and the compression at
+/// 10 m/s ends at the bits of a campaign at 10 m/s that relaxes for itself (the relaxed
+/// state carries no punch speed; the compression sets its own).
+#[test]
+fn physics_a_shared_relaxation_gives_the_bits_of_an_own_one() {
+    use common::{PhysicsCampaign, turfsim_physics};
+    let at = |speed: &str| {
+        PhysicsCampaign {
+            name: "p",
+            densities: "[50]",
+            relax_time_us: "0.004",
+            compress_speed: Some(speed),
+            every_steps: 200,
+            wants: r#"["modulus"]"#,
+        }
+        .toml()
+    };
+    let series = at("3.0") + "\n[series]\nkey = \"compress.speed_um_per_us\"\nvalues = [3.0, 10.0]\n";
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let hashes = |name: &str, text: &str| -> Vec<(String, String)> {
+        let file = d.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let db = d.join(name).join("l.sqlite");
+        let db = db.to_str().unwrap();
+        turfsim_physics(d, &["campaign", "plan", file.to_str().unwrap(), "--db", db]);
+        turfsim_physics(d, &["campaign", "run", "--db", db]);
+        final_hashes(Path::new(db))
+    };
+    let got = hashes("series", &series);
+    let db = d.join("series").join("l.sqlite");
+    let st = Store::open_existing(&db).unwrap().status().unwrap();
+    let relax = st.stages.iter().find(|s| s.stage == "relax").unwrap();
+    assert_eq!((relax.done, relax.reused), (2, 1));
+    for speed in ["3.0", "10.0"] {
+        for w in hashes(&format!("own{}", speed.replace('.', "_")), &at(speed)) {
+            assert!(got.contains(&w), "speed {speed}: job {} of its own campaign", w.0);
+        }
+    }
+}

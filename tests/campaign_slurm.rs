@@ -702,3 +702,45 @@ fn an_adaptive_ensemble_run_as_slurm_arrays_ends_with_the_realizations_and_bits_
     assert_eq!(st.active_s, None);
     assert!(st.span_s.is_some());
 }
+
+/// Stages addressed by content under Slurm: a series planned into a ledger where its first
+/// value already ran locally is submitted; each task starts from the relaxation the local
+/// run finished (handed to it in its task file), and every job ends at the bits of a local
+/// run of the series.
+#[test]
+fn a_series_submitted_after_its_first_value_ran_locally_starts_from_those_relaxations() {
+    let series = campaign_text("[50]", "0.3", "").replace("realizations = 1", "realizations = 2")
+        + "\n[series]\nkey = \"compress.speed_um_per_us\"\nvalues = [1.0, 3.0]\n";
+    let mut want = fake_reference(&series);
+    want.sort();
+    // The first value alone (the file without the series, speed 1 m/s), run locally.
+    let first = campaign_text("[50]", "0.3", "").replace("realizations = 1", "realizations = 2");
+    let c = camp(&first);
+    let out = common::fake_campaign_cmd(&c.ledger, &["run"]).output().unwrap();
+    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let spec = CampaignSpec::from_str_named(&series, Path::new("c.toml")).unwrap();
+    Store::open_existing(&c.ledger).unwrap().plan(&spec).unwrap();
+
+    let fake = FakeSlurm::default();
+    let subs = submit(&c, &fake);
+    assert_eq!(subs.len(), 1);
+    assert_eq!(subs[0].n_tasks, 2, "the two jobs at 3 m/s");
+    for i in 0..2 {
+        let text = finish(task(&c, subs[0].submission, i, &subs[0].array_job_id, &[]));
+        assert!(text.contains("resuming from relax step"), "{text}");
+        fake.set(&subs[0].array_job_id, i, "COMPLETED", "None", 0);
+    }
+    collect(&c, &fake);
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    let relax = st.stages.iter().find(|s| s.stage == "relax").unwrap();
+    assert_eq!((relax.done, relax.reused), (4, 2));
+    let mut got: Vec<(String, String)> = states(&c)
+        .into_iter()
+        .map(|(id, state, h)| {
+            assert_eq!(state, "done", "job {id}");
+            (id, h.unwrap())
+        })
+        .collect();
+    got.sort();
+    assert_eq!(got, want);
+}

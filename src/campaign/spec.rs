@@ -969,6 +969,22 @@ impl CampaignSpec {
         }
         let mut spec = specs.swap_remove(0);
         spec.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        let relaxations: std::collections::BTreeSet<String> = jobs
+            .iter()
+            .filter_map(|j| {
+                super::identity::stage_identities(&j.params)
+                    .into_iter()
+                    .find(|s| s.kind == StageKind::Relax)
+                    .map(|s| s.id)
+            })
+            .collect();
+        if relaxations.len() < jobs.len() {
+            spec.notes.push(format!(
+                "{} jobs relax {} distinct turfs: each relaxation is computed once and shared (stages addressed by content)",
+                jobs.len(),
+                relaxations.len()
+            ));
+        }
         spec.jobs = jobs;
         Ok(spec)
     }
