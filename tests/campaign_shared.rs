@@ -44,7 +44,10 @@ fn single_speed_text(realizations: u32, speed: &str) -> String {
         ..Default::default()
     }
     .toml()
-    .replace("speed_um_per_us = 1.0", &format!("speed_um_per_us = {speed}"))
+    .replace(
+        "speed_um_per_us = 1.0",
+        &format!("speed_um_per_us = {speed}"),
+    )
 }
 
 /// (stage, done, reused) of `campaign status --json`.
@@ -143,8 +146,14 @@ fn a_speed_series_relaxes_each_turf_once_with_the_bits_of_its_own_relaxation() {
     );
     assert!(md.contains("Paired differences between neighbours"), "{md}");
     let csv = std::fs::read_to_string(out.join("variants_compression.csv")).unwrap();
-    assert!(csv.lines().any(|l| l.contains(",vs_reference,speed_um_per_us=0.3,")));
-    assert!(csv.lines().any(|l| l.contains(",vs_previous,speed_um_per_us=0.3,speed_um_per_us=1.0,3,")));
+    assert!(
+        csv.lines()
+            .any(|l| l.contains(",vs_reference,speed_um_per_us=0.3,"))
+    );
+    assert!(
+        csv.lines()
+            .any(|l| l.contains(",vs_previous,speed_um_per_us=0.3,speed_um_per_us=1.0,3,"))
+    );
 }
 
 #[test]
@@ -172,8 +181,8 @@ fn a_time_step_series_of_the_compression_shares_the_relaxations() {
     let text = series_text("dt", 2, "compress.model.time_step_us", &values);
     let spec = CampaignSpec::from_str_named(&text, Path::new("s.toml")).unwrap();
     // The reference value is [model]'s: its jobs are the jobs of the file without series.
-    let plain = CampaignSpec::from_str_named(&single_speed_text(2, "1.0"), Path::new("p.toml"))
-        .unwrap();
+    let plain =
+        CampaignSpec::from_str_named(&single_speed_text(2, "1.0"), Path::new("p.toml")).unwrap();
     let ids: Vec<&str> = spec
         .jobs
         .iter()
@@ -234,12 +243,20 @@ fn kill9_during_a_shared_relaxation_then_resume_gives_the_same_bits_and_one_rela
         .filter(|(_, r)| r.stage == StageKind::Relax)
         .map(|(id, _)| id)
         .collect();
-    assert_eq!(relaxing.len(), 1, "only one job computes the shared relaxation");
+    assert_eq!(
+        relaxing.len(),
+        1,
+        "only one job computes the shared relaxation"
+    );
 
     ok(c.cmd(&["resume", "--lease-secs", "1", "--workers", "2"])
         .output()
         .unwrap());
-    assert_eq!(final_hashes(&c.ledger), want, "interrupted + resumed = uninterrupted");
+    assert_eq!(
+        final_hashes(&c.ledger),
+        want,
+        "interrupted + resumed = uninterrupted"
+    );
     assert_eq!(counts_of(&c, "relax"), (3, 2));
     assert_eq!(relax_end_files(&c).len(), 1);
 }
@@ -322,11 +339,7 @@ fn a_schema_6_ledger_is_migrated_with_stage_ids_and_then_shares() {
         .unwrap();
     assert_eq!(for_job, stage_identities(&spec.jobs[0].params)[1].id);
     drop(c);
-    let camp = Camp {
-        dir,
-        file,
-        ledger,
-    };
+    let camp = Camp { dir, file, ledger };
     ok(camp.cmd(&["run"]).output().unwrap());
     assert_eq!(counts_of(&camp, "relax"), (2, 1));
     assert_eq!(final_hashes(&camp.ledger), fake_reference(&text));
@@ -406,7 +419,8 @@ fn physics_a_shared_relaxation_gives_the_bits_of_an_own_one() {
         }
         .toml()
     };
-    let series = at("3.0") + "\n[series]\nkey = \"compress.speed_um_per_us\"\nvalues = [3.0, 10.0]\n";
+    let series =
+        at("3.0") + "\n[series]\nkey = \"compress.speed_um_per_us\"\nvalues = [3.0, 10.0]\n";
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let hashes = |name: &str, text: &str| -> Vec<(String, String)> {
@@ -425,7 +439,49 @@ fn physics_a_shared_relaxation_gives_the_bits_of_an_own_one() {
     assert_eq!((relax.done, relax.reused), (2, 1));
     for speed in ["3.0", "10.0"] {
         for w in hashes(&format!("own{}", speed.replace('.', "_")), &at(speed)) {
-            assert!(got.contains(&w), "speed {speed}: job {} of its own campaign", w.0);
+            assert!(
+                got.contains(&w),
+                "speed {speed}: job {} of its own campaign",
+                w.0
+            );
         }
     }
+}
+
+/// A shared stage end whose file was damaged after it was written: the job that would start
+/// from it finds it unusable (blake3), computes the stage itself, and ends at the bits of
+/// its own campaign; the damaged file is no stage's end any more.
+#[test]
+fn a_damaged_shared_relaxation_is_computed_again_with_the_same_bits() {
+    let a = single_speed_text(1, "1.0");
+    let c = Camp::planned("a.toml", &a);
+    ok(c.cmd(&["run"]).output().unwrap());
+    let files = relax_end_files(&c);
+    assert_eq!(files.len(), 1);
+    let p = c
+        .ledger
+        .parent()
+        .unwrap()
+        .join(files.iter().next().unwrap());
+    let mut bytes = std::fs::read(&p).unwrap();
+    let i = bytes.len() / 2;
+    bytes[i] ^= 0x40;
+    std::fs::write(&p, bytes).unwrap();
+
+    let b = single_speed_text(1, "3.0").replace("name = \"one\"", "name = \"two\"");
+    let fb = c.dir.path().join("b.toml");
+    std::fs::write(&fb, &b).unwrap();
+    ok(c.cmd(&["plan"]).arg(&fb).output().unwrap());
+    let out = ok(c.cmd(&["run"]).output().unwrap());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("blake3 mismatch"), "{err}");
+    let want = fake_reference(&b);
+    let got = final_hashes(&c.ledger);
+    assert!(got.contains(&want[0]), "{got:?} vs {want:?}");
+    assert_eq!(
+        counts_of(&c, "relax"),
+        (2, 0),
+        "the second job relaxed itself"
+    );
+    assert_eq!(relax_end_files(&c).len(), 2);
 }

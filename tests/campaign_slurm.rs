@@ -716,10 +716,19 @@ fn a_series_submitted_after_its_first_value_ran_locally_starts_from_those_relaxa
     // The first value alone (the file without the series, speed 1 m/s), run locally.
     let first = campaign_text("[50]", "0.3", "").replace("realizations = 1", "realizations = 2");
     let c = camp(&first);
-    let out = common::fake_campaign_cmd(&c.ledger, &["run"]).output().unwrap();
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    let out = common::fake_campaign_cmd(&c.ledger, &["run"])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let spec = CampaignSpec::from_str_named(&series, Path::new("c.toml")).unwrap();
-    Store::open_existing(&c.ledger).unwrap().plan(&spec).unwrap();
+    Store::open_existing(&c.ledger)
+        .unwrap()
+        .plan(&spec)
+        .unwrap();
 
     let fake = FakeSlurm::default();
     let subs = submit(&c, &fake);

@@ -686,7 +686,10 @@ impl CampaignSpec {
                 other => other.to_string(),
             };
             let mut t = toml::Table::new();
-            t.insert("name".into(), toml::Value::String(format!("{leaf}={shown}")));
+            t.insert(
+                "name".into(),
+                toml::Value::String(format!("{leaf}={shown}")),
+            );
             let mut inner = toml::Table::new();
             inner.insert(leaf.to_string(), v.get_ref().clone());
             let entry = match parts.as_slice() {
@@ -705,7 +708,9 @@ impl CampaignSpec {
         let sub = toml::to_string(&doc).expect("a TOML table serialises");
         let mut spec = match Self::from_str_named(&sub, path) {
             Ok(s) => s,
-            Err(SpecError::Invalid { key: k, message, .. }) => {
+            Err(SpecError::Invalid {
+                key: k, message, ..
+            }) => {
                 return cx.err(
                     Some(series.values.span()),
                     &format!("series ({k})"),
@@ -1530,7 +1535,9 @@ fn compress_model_refusal(key: &str) -> Option<&'static str> {
     if key == "punch_speed_um_per_us" {
         Some("the punch speed's one home is [compress] speed_um_per_us")
     } else if super::job::GENERATION_MODEL_KEYS.contains(&key) {
-        Some("the generator reads it, so it shapes the turf the compression starts from: set it in [model]")
+        Some(
+            "the generator reads it, so it shapes the turf the compression starts from: set it in [model]",
+        )
     } else if key == "jacobian_refresh_steps" {
         Some("checkpoints fall on multiples of it in every stage: set it in [model]")
     } else if key.starts_with("relax_warmup") {
@@ -1566,7 +1573,11 @@ fn parse_compress_model(
             );
         }
         if let Some(why) = compress_model_refusal(k) {
-            return cx.err(Some(v.span()), &key, format!("not a compression setting: {why}"));
+            return cx.err(
+                Some(v.span()),
+                &key,
+                format!("not a compression setting: {why}"),
+            );
         }
         let literal = v.get_ref().to_string();
         run = match run.with_override(k, &literal) {

@@ -49,9 +49,11 @@ impl Store {
             params![lease.job_id, ord, t],
         )
         .map_err(e)?;
+        // The job computes this stage itself (a shared end it was given may have failed
+        // verification): not reused, from here on.
         tx.execute(
             "UPDATE job_stages SET state = 'running', step = ?3, steps_total = ?4,
-                    started_at = COALESCE(started_at, ?5)
+                    started_at = COALESCE(started_at, ?5), reused_from = NULL
              WHERE job_id = ?1 AND ord = ?2",
             params![lease.job_id, ord, step as i64, steps_total as i64, t],
         )

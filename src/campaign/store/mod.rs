@@ -80,8 +80,8 @@ pub use self::queries::{
     ACTIVE_GAP_FACTOR, ACTIVE_GAP_FLOOR_S, CampaignJob, FailedJob, JobSummary, RunningJob,
     StageCounts, Status, active_seconds,
 };
-pub use self::stages::{Adopted, StageReuse};
 pub(in crate::campaign) use self::stages::adopt_shared_end;
+pub use self::stages::{Adopted, StageReuse};
 pub use self::state::JobState;
 
 /// Ledger failures.
