@@ -485,3 +485,65 @@ fn a_damaged_shared_relaxation_is_computed_again_with_the_same_bits() {
     );
     assert_eq!(relax_end_files(&c).len(), 2);
 }
+
+/// Each stage's model carries exactly the keys the stage reads (job.rs): the generation's
+/// the generator's keys, the relaxation's all but the punch's, the compression's its
+/// overrides and the `[compress]` speed.
+#[test]
+fn each_stage_runs_under_exactly_the_model_keys_it_reads() {
+    use turfsim::campaign::job::{COMPRESSION_ONLY_MODEL_KEYS, GENERATION_MODEL_KEYS};
+    use turfsim::model::ModelParams;
+    let text = single_speed_text(1, "2.0").replace(
+        "[model]\ntime_step_us = 0.001",
+        "[model]\ntime_step_us = 0.001\nouter_diameter_um = 0.021\nlj_sigma_um = 1.2e-3\n\
+         lj_r_min_um = 1.1e-3\ncutoff_um = 2.6e-3\nmass_per_length_fg_per_um = 0.2\n\
+         constraint_tol = 1e-9\nfriction_mu = 0.5\npunch_stick = \"rigid\"",
+    ) + "";
+    let text = text.replace(
+        "speed_um_per_us = 2.0",
+        "speed_um_per_us = 2.0\nmodel = { damping_rate_per_us = 10.0, time_step_us = 5e-4 }",
+    );
+    let spec = CampaignSpec::from_str_named(&text, Path::new("m.toml")).unwrap();
+    let p = &spec.jobs[0].params;
+    let fields = |m: &ModelParams| -> Vec<(String, String)> {
+        let t = toml::Table::try_from(m).unwrap();
+        t.into_iter().map(|(k, v)| (k, v.to_string())).collect()
+    };
+    let (job, default) = (fields(&p.model), fields(&ModelParams::default()));
+    for ((k, g), (_, d)) in fields(&p.generation_model()).iter().zip(&default) {
+        let want = if GENERATION_MODEL_KEYS.contains(&k.as_str()) {
+            &job.iter().find(|(j, _)| j == k).unwrap().1
+        } else {
+            d
+        };
+        assert_eq!(g, want, "generation, {k}");
+    }
+    for ((k, r), (_, d)) in fields(&p.relax_model()).iter().zip(&default) {
+        let want = if COMPRESSION_ONLY_MODEL_KEYS.contains(&k.as_str()) {
+            d
+        } else {
+            &job.iter().find(|(j, _)| j == k).unwrap().1
+        };
+        assert_eq!(r, want, "relaxation, {k}");
+    }
+    let c = p.compress_model();
+    assert_eq!(c.punch_speed_um_per_us, 2.0);
+    assert_eq!(c.time_step_us, 5e-4);
+    assert_eq!(c.damping_rate_per_us, 10.0);
+    assert_eq!(c.friction_mu, 0.5);
+    assert_eq!(p.relax_model().time_step_us, 0.001);
+    assert_eq!(
+        p.relax_model().damping_rate_per_us,
+        ModelParams::default().damping_rate_per_us
+    );
+    // The punch speed is in the compression's identity, in no other stage's.
+    let ids = stage_identities(p);
+    assert!(ids[2].canonical.contains("compress.speed_um_per_us="));
+    for s in [&ids[0], &ids[1], &ids[2]] {
+        assert!(
+            !s.canonical.contains("model.punch_speed_um_per_us"),
+            "{}",
+            s.canonical
+        );
+    }
+}

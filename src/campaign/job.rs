@@ -128,14 +128,16 @@ impl JobParams {
     /// The model the generation reads: [`GENERATION_MODEL_KEYS`] from the job's model, every
     /// other key at its default.
     pub fn generation_model(&self) -> ModelParams {
-        let mut m = ModelParams::default();
-        m.outer_diameter_um = self.model.outer_diameter_um;
-        m.lj_sigma_um = self.model.lj_sigma_um;
-        m.lj_r_min_um = self.model.lj_r_min_um;
-        m.cutoff_um = self.model.cutoff_um;
-        m.mass_per_length_fg_per_um = self.model.mass_per_length_fg_per_um;
-        m.constraint_tol = self.model.constraint_tol;
-        m
+        let p = &self.model;
+        ModelParams {
+            outer_diameter_um: p.outer_diameter_um,
+            lj_sigma_um: p.lj_sigma_um,
+            lj_r_min_um: p.lj_r_min_um,
+            cutoff_um: p.cutoff_um,
+            mass_per_length_fg_per_um: p.mass_per_length_fg_per_um,
+            constraint_tol: p.constraint_tol,
+            ..ModelParams::default()
+        }
     }
 
     /// The model the relaxation runs: the job's, with [`COMPRESSION_ONLY_MODEL_KEYS`] at
