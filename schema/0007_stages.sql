@@ -24,3 +24,18 @@ CREATE TABLE stages (
 ALTER TABLE job_stages ADD COLUMN stage_id TEXT;              -- a stages.id
 ALTER TABLE job_stages ADD COLUMN reused_from TEXT;
 CREATE INDEX job_stages_by_stage ON job_stages (stage_id, state);
+
+-- A campaign's adaptive [series] (a series with a tolerance, src/campaign/series.rs): the
+-- values run so far (the first active_values of the series; the others' jobs wait in
+-- pending_json, made when their value runs), and once settled which value converged.
+-- Absent for other campaigns.
+CREATE TABLE series (
+    campaign        TEXT PRIMARY KEY REFERENCES campaigns (name),
+    config_json     TEXT NOT NULL,              -- spec::Series
+    active_values   INTEGER NOT NULL CHECK (active_values >= 2),
+    state           TEXT NOT NULL DEFAULT 'running'
+                    CHECK (state IN ('running', 'converged', 'exhausted')),
+    converged       TEXT,                       -- the variant name of the converged value
+    evaluation_json TEXT,                       -- the last neighbour comparison (series::Check list)
+    pending_json    TEXT                        -- the jobs of the values not run yet
+) STRICT;

@@ -547,3 +547,71 @@ fn each_stage_runs_under_exactly_the_model_keys_it_reads() {
         );
     }
 }
+
+/// An adaptive series (a `[series]` with a tolerance) runs the values in order until two
+/// neighbours agree within it, records the value that converged, and never makes the jobs
+/// of the values after it; with a tolerance nothing meets, every value runs. The outcome is
+/// the same for one worker or two (it depends only on the results).
+#[test]
+fn an_adaptive_series_stops_at_the_value_that_converged_and_records_it() {
+    let adaptive = |tol: &str| {
+        series_text("ad", 3, "compress.speed_um_per_us", &SPEEDS).replace(
+            "values = [10.0, 3.0, 1.0, 0.3]",
+            &format!("values = [10.0, 3.0, 1.0, 0.3]\ntolerance = {{ sigma_b = {tol} }}"),
+        )
+    };
+    // Nothing meets 0.1 %: every value runs, none converged.
+    let c = Camp::planned("t.toml", &adaptive("0.001"));
+    let s = Store::open_existing(&c.ledger).unwrap();
+    assert_eq!(
+        s.job_summaries().unwrap().len(),
+        6,
+        "two values planned first"
+    );
+    drop(s);
+    ok(c.cmd(&["run", "--workers", "2"]).output().unwrap());
+    let s = Store::open_existing(&c.ledger).unwrap();
+    let st = s.series_state("ad").unwrap().unwrap();
+    assert_eq!((st.state.as_str(), st.active_values), ("exhausted", 4));
+    assert_eq!(s.job_summaries().unwrap().len(), 12);
+    let status =
+        String::from_utf8_lossy(&ok(c.cmd(&["status"]).output().unwrap()).stdout).into_owned();
+    assert!(status.contains("every value ran"), "{status}");
+
+    // 100 %: the outcome (whatever it is) is the one the rule gives on the recorded results,
+    // the values after a converged one have no jobs, and one or two workers agree.
+    let mut outcomes = Vec::new();
+    for workers in ["1", "2"] {
+        let c = Camp::planned("t.toml", &adaptive("1.0"));
+        ok(c.cmd(&["run", "--workers", workers]).output().unwrap());
+        let s = Store::open_existing(&c.ledger).unwrap();
+        let st = s.series_state("ad").unwrap().unwrap();
+        let n_jobs = s.job_summaries().unwrap().len();
+        assert_eq!(n_jobs, 3 * st.active_values);
+        match st.converged.as_deref() {
+            Some(name) => {
+                let k = SPEEDS
+                    .iter()
+                    .position(|v| name == format!("speed_um_per_us={v}"))
+                    .unwrap();
+                assert_eq!(st.active_values, k + 2);
+                assert!(st.checks.iter().all(|c| c.within || c.n < 2));
+            }
+            None => assert_eq!(st.active_values, 4),
+        }
+        let out = c.ledger.parent().unwrap().join("report");
+        ok(c.cmd(&["report"]).arg("--out").arg(&out).output().unwrap());
+        let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+        assert!(
+            md.contains("## Adaptive series over `compress.speed_um_per_us`"),
+            "{md}"
+        );
+        outcomes.push((
+            st.state,
+            st.converged,
+            st.active_values,
+            final_hashes(&c.ledger),
+        ));
+    }
+    assert_eq!(outcomes[0], outcomes[1]);
+}

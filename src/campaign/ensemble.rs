@@ -458,6 +458,8 @@ impl Store {
             out.push(p.report);
         }
         w.commit()?;
+        // Adaptive series settle at the same moments.
+        self.settle_series()?;
         Ok(out)
     }
 }

@@ -9,6 +9,7 @@
 //! - [`ckpt`]: checkpoint files (the storage seam);
 //! - [`workers`]: the worker pool, the [`workers::StageExecutor`] trait, resume;
 //! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
+//! - [`series`]: adaptive series (a setting refined until neighbours agree);
 //! - [`physics`]: the physics executor (the stages run by the real model);
 //! - [`fake`]: a deterministic stand-in executor for tests;
 //! - [`progress`]: progress display;
@@ -37,6 +38,7 @@ mod report_common;
 mod report_compression;
 mod report_series;
 mod report_variants;
+pub mod series;
 pub mod slurm;
 pub mod spec;
 pub mod store;

@@ -501,7 +501,13 @@ pub fn write_report_with(
     write_fits18_bootstrap(&mut md, &points, &campaign_hash);
     if variants.len() > 1 {
         super::report_variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
-        super::report_series::write_compression_variants(&all_jobs, &mut md, &mut files);
+        let series = store.series_state(campaign)?;
+        super::report_series::write_compression_variants(
+            &all_jobs,
+            series.as_ref(),
+            &mut md,
+            &mut files,
+        );
     }
     write_compression_section(&mut md, &mut files, &mut fcsv, &jobs, &campaign_hash);
     files.insert("fits.csv".into(), fcsv);

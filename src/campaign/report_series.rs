@@ -16,6 +16,7 @@ use std::fmt::Write as _;
 
 use super::report_common::JobResult;
 use super::report_variants::variant_names;
+use super::store::SeriesState;
 use crate::analysis::ensemble::{Interval, t_interval};
 
 /// Observables of the table: (column name, unit, decimals).
@@ -75,11 +76,15 @@ fn paired(a: &BTreeMap<u32, [f64; 5]>, b: &BTreeMap<u32, [f64; 5]>) -> Vec<(Inte
 /// no variant's job compresses.
 pub fn write_compression_variants(
     jobs: &[JobResult],
+    series: Option<&SeriesState>,
     md: &mut String,
     files: &mut BTreeMap<String, String>,
 ) {
     if !jobs.iter().any(|j| j.compress.is_some()) {
         return;
+    }
+    if let Some(s) = series {
+        write_adaptive(s, md);
     }
     let names = variant_names(jobs);
     let mut points: Vec<(f64, f64)> = Vec::new();
@@ -188,4 +193,58 @@ pub fn write_compression_variants(
         let _ = writeln!(md);
     }
     files.insert("variants_compression.csv".into(), csv);
+}
+
+/// What an adaptive series decided (src/campaign/series.rs), and its last comparison.
+fn write_adaptive(s: &SeriesState, md: &mut String) {
+    let tol: Vec<String> = s
+        .config
+        .tolerance
+        .iter()
+        .map(|(k, v)| format!("{k} {} %", 100.0 * v))
+        .collect();
+    let n = s.active_values.min(s.config.names.len());
+    let _ = writeln!(
+        md,
+        "\n## Adaptive series over `{}`\n\nTolerance: {} of the coarser value's mean, for the whole 95 % Student-t interval of the paired differences between neighbouring values at every grid point (src/campaign/series.rs). Values run: {} of {} ({}).\n",
+        s.config.key,
+        tol.join(", "),
+        n,
+        s.config.names.len(),
+        s.config.names[..n].join(", ")
+    );
+    let verdict = match (s.state.as_str(), &s.converged) {
+        ("converged", Some(c)) => format!(
+            "**Converged at `{c}`**: refining it changes no target by more than its tolerance; the values after it were not run."
+        ),
+        ("exhausted", _) => {
+            "**Not converged**: every value ran, and no neighbours agreed within the tolerance."
+                .to_string()
+        }
+        _ => "Running: the values run so far have not all finished.".to_string(),
+    };
+    let _ = writeln!(md, "{verdict}\n");
+    if s.checks.is_empty() {
+        return;
+    }
+    let _ = writeln!(
+        md,
+        "Last comparison (`{}` minus `{}`):\n\n| grid point (rho_S alpha) | observable | pairs | mean difference [95 %] | bound | within |\n|---|---|---|---|---|---|",
+        s.config.names[n - 1],
+        s.config.names[n.saturating_sub(2)]
+    );
+    for c in &s.checks {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.4} [{:.4}, {:.4}] | +-{:.4} | {} |",
+            c.point,
+            c.observable,
+            c.n,
+            c.mean,
+            c.lo,
+            c.hi,
+            c.tolerance * c.base_mean.abs(),
+            if c.within { "yes" } else { "no" }
+        );
+    }
 }

@@ -85,6 +85,10 @@
 //!                                    # compress.max_strain or compress.model.<k>
 //! values = [10.0, 3.0, 1.0, 0.3]     # the first is the reference; variant names
 //!                                    # "<last part of key>=<value>"
+//! tolerance = { sigma_b = 0.05 }     # optional: adaptive (campaign/series.rs): values run in
+//!                                    # order until the paired difference of neighbours is
+//!                                    # within +- 5 % (95 % interval); the value converged is
+//!                                    # recorded (status, report)
 //! ```
 //!
 //! `[[variant]]`: every variant is validated as the whole file would be with its overrides;
@@ -200,6 +204,28 @@ pub struct CampaignSpec {
     /// `[ensemble]`: grid points grow realizations until their intervals are narrow enough
     /// (None: `grid.realizations` fixed realizations).
     pub ensemble: Option<Ensemble>,
+    /// `[series]` (None without one).
+    pub series: Option<Series>,
+}
+
+/// A `[series]`: one variant per value of `key`; with a `tolerance`, adaptive
+/// ([`super::series`]): values are run in order until neighbours agree within it.
+#[derive(Debug, Clone, PartialEq, serde::Serialize, serde::Deserialize)]
+pub struct Series {
+    /// The key varied (`compress.speed_um_per_us`, ...).
+    pub key: String,
+    /// The variant name of each value, in order (the first is the reference).
+    pub names: Vec<String>,
+    /// Relative tolerance of the neighbours' paired difference, by observable
+    /// ([`OBSERVABLES`]); empty: not adaptive (every value runs).
+    pub tolerance: BTreeMap<String, f64>,
+}
+
+impl Series {
+    /// Whether the series stops itself (it has a tolerance).
+    pub fn adaptive(&self) -> bool {
+        !self.tolerance.is_empty()
+    }
 }
 
 /// Observables an `[ensemble] target` may name (recorded per job by the executor,
@@ -305,6 +331,7 @@ struct RawVariant {
 struct RawSeries {
     key: Spanned<String>,
     values: Spanned<Vec<Spanned<toml::Value>>>,
+    tolerance: Option<Spanned<BTreeMap<String, Spanned<f64>>>>,
 }
 
 #[derive(Deserialize)]
@@ -677,6 +704,35 @@ impl CampaignSpec {
             );
         }
         let leaf = parts[parts.len() - 1];
+        let mut tolerance = BTreeMap::new();
+        if let Some(t) = &series.tolerance {
+            if t.get_ref().is_empty() {
+                return cx.err(
+                    Some(t.span()),
+                    "series.tolerance",
+                    "an empty tolerance: name the observables and their relative tolerances, or leave the key out".into(),
+                );
+            }
+            for (k, v) in t.get_ref() {
+                if !OBSERVABLES.iter().any(|(n, _)| n == k) {
+                    let names: Vec<&str> = OBSERVABLES.iter().map(|(n, _)| *n).collect();
+                    return cx.err(
+                        Some(v.span()),
+                        &format!("series.tolerance.{k}"),
+                        format!("unknown observable; known: {}", names.join(", ")),
+                    );
+                }
+                let x = *v.get_ref();
+                if !(x.is_finite() && x > 0.0 && x <= 1.0) {
+                    return cx.err(
+                        Some(v.span()),
+                        &format!("series.tolerance.{k}"),
+                        format!("a relative tolerance in (0, 1], got {}", short_num(x)),
+                    );
+                }
+                tolerance.insert(k.clone(), x);
+            }
+        }
         let mut doc: toml::Table = toml::from_str(text).expect("the file parsed once already");
         doc.remove("series");
         let mut variants = Vec::new();
@@ -704,6 +760,10 @@ impl CampaignSpec {
             t.insert(entry.0.to_string(), toml::Value::Table(entry.1));
             variants.push(toml::Value::Table(t));
         }
+        let names: Vec<String> = variants
+            .iter()
+            .filter_map(|v| v.get("name").and_then(|n| n.as_str()).map(str::to_string))
+            .collect();
         doc.insert("variant".into(), toml::Value::Array(variants));
         let sub = toml::to_string(&doc).expect("a TOML table serialises");
         let mut spec = match Self::from_str_named(&sub, path) {
@@ -720,6 +780,24 @@ impl CampaignSpec {
             Err(e) => return Err(e),
         };
         spec.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
+        if !tolerance.is_empty() && spec.jobs[0].params.compress.is_none() {
+            return cx.err(
+                series.tolerance.as_ref().map(|t| t.span()),
+                "series.tolerance",
+                "the observables are measured in compression, and this campaign never compresses: want a compression item (sigma_b, modulus, ...) or remove the tolerance".into(),
+            );
+        }
+        if !tolerance.is_empty() {
+            spec.notes.push(format!(
+                "adaptive series: runs {} and {} first, then each next value until neighbours agree within the tolerance",
+                names[0], names[1]
+            ));
+        }
+        spec.series = Some(Series {
+            key: key.to_string(),
+            names,
+            tolerance,
+        });
         Ok(spec)
     }
 
@@ -820,6 +898,7 @@ impl CampaignSpec {
             notes,
             slurm,
             ensemble,
+            series: None,
         })
     }
 

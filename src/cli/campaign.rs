@@ -1133,8 +1133,34 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
         print_status(&st);
         print_slurm(&tasks, &notes);
         print_ensembles(&points, &st);
+        for (campaign, s) in s.series_states()? {
+            outln!("{}", series_line(&campaign, &s));
+        }
     }
     Ok(())
+}
+
+/// One line on an adaptive series: its key, how many values ran, and where it stands.
+fn series_line(campaign: &str, s: &campaign::store::SeriesState) -> String {
+    let tol: Vec<String> = s
+        .config
+        .tolerance
+        .iter()
+        .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
+        .collect();
+    let ran = s.config.names[..s.active_values.min(s.config.names.len())].join(", ");
+    let state = match (s.state.as_str(), &s.converged) {
+        ("converged", Some(c)) => format!(
+            "converged at {c} (refining it changes every target by less than its tolerance, whole 95 % interval)"
+        ),
+        ("exhausted", _) => "every value ran; no neighbours agreed within the tolerance".into(),
+        _ => "running".into(),
+    };
+    format!(
+        "series {campaign} over `{}` (tolerance {}): values run: {ran}; {state}",
+        s.config.key,
+        tol.join(", ")
+    )
 }
 
 /// One line per ensemble point: realizations done of planned (and the maximum), the

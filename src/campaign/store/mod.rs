@@ -52,6 +52,7 @@
 //! - `checkpoints.rs`: stage progress and checkpoint rows ([`CheckpointRow`]).
 //! - `stages.rs`: stages addressed by content (a finished stage reused by every job
 //!   with its stage id): registration at plan, stage ends, adoption at claim.
+//! - `series.rs`: adaptive series (the values run, the one that converged).
 //! - `queries.rs`: reads for status, reports and redo ([`Status`], [`JobSummary`],
 //!   [`CampaignJob`]).
 
@@ -60,6 +61,7 @@ mod claims;
 mod open;
 mod plan;
 mod queries;
+mod series;
 mod stages;
 mod state;
 
@@ -80,6 +82,7 @@ pub use self::queries::{
     ACTIVE_GAP_FACTOR, ACTIVE_GAP_FLOOR_S, CampaignJob, FailedJob, JobSummary, RunningJob,
     StageCounts, Status, active_seconds,
 };
+pub use self::series::SeriesState;
 pub(in crate::campaign) use self::stages::adopt_shared_end;
 pub use self::stages::{Adopted, StageReuse};
 pub use self::state::JobState;

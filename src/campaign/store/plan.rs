@@ -184,7 +184,18 @@ impl Store {
             .map_err(e)?
             .collect::<Result<_, _>>()
             .map_err(e)?;
-        let wanted: BTreeSet<String> = spec.jobs.iter().map(|j| j.identity.id.clone()).collect();
+        // An adaptive series' values not run yet are described, not planned.
+        let later = if self.schema_version()? >= 7 {
+            super::series::inactive_values(&self.conn, &spec.name).map_err(e)?
+        } else {
+            Vec::new()
+        };
+        let wanted: BTreeSet<String> = spec
+            .jobs
+            .iter()
+            .filter(|j| !later.contains(&j.params.variant))
+            .map(|j| j.identity.id.clone())
+            .collect();
         // An ensemble's grown realizations are described by the file too.
         let described = spec.described_ids();
         let ours = crate::campaign::identity::MODEL_VERSION;
@@ -325,7 +336,19 @@ impl Store {
             [&spec.name],
         )
         .map_err(e)?;
+        // An adaptive series plans the values it runs; the others wait with it.
+        let series_values =
+            super::series::planned_values(tx, &spec.name, spec.series.as_ref()).map_err(e)?;
+        let later: Vec<&str> = match (&spec.series, series_values) {
+            (Some(s), Some(a)) => s.names[a..].iter().map(String::as_str).collect(),
+            _ => Vec::new(),
+        };
+        let mut pending = Vec::new();
         for (j, (_, class)) in spec.jobs.iter().zip(&report.jobs) {
+            if later.contains(&j.params.variant.as_str()) {
+                pending.push(j.params.clone());
+                continue;
+            }
             insert_job(tx, j, *class, spec, t).map_err(e)?;
             tx.execute(
                 "INSERT INTO campaign_jobs (campaign, job_id, active, variant) VALUES (?1, ?2, 1, ?3)
@@ -360,6 +383,16 @@ impl Store {
                     .map_err(e)?;
             }
         }
+        super::series::plan_series(
+            tx,
+            &spec.name,
+            spec.series.as_ref(),
+            series_values,
+            pending,
+            spec.checkpoint_every as i64,
+            spec.checkpoint_keep as i64,
+        )
+        .map_err(e)?;
         w.commit()?;
         self.settle_ensembles()?;
         Ok(report)

@@ -305,18 +305,26 @@ impl Store {
             SELECT 'faulted', j.id, NULL, NULL, NULL, NULL, NULL, NULL, NULL, j.error
               FROM jobs j WHERE j.state = 'pending' AND j.error IS NOT NULL
                AND j.id IN (SELECT job_id FROM active)
-            UNION ALL
-            SELECT 'reused', s.stage, NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
-              FROM job_stages s JOIN active ON active.job_id = s.job_id
-             WHERE s.reused_from IS NOT NULL
-             GROUP BY s.stage
-            UNION ALL
+            UNION ALL{REUSED}
             SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
                    SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
               FROM job_stages s JOIN active ON active.job_id = s.job_id
              WHERE s.state = 'done' AND s.started_at IS NOT NULL AND s.finished_at IS NOT NULL
              GROUP BY s.stage";
-        let mut stmt = self.conn.prepare(Q).map_err(self.sql())?;
+        // Stages reused from other jobs: schema 7 on (status reads older ledgers as they are).
+        const REUSED: &str = "
+            SELECT 'reused', s.stage, NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
+              FROM job_stages s JOIN active ON active.job_id = s.job_id
+             WHERE s.reused_from IS NOT NULL
+             GROUP BY s.stage
+            UNION ALL";
+        let reused = if self.schema_version()? >= 7 {
+            REUSED
+        } else {
+            ""
+        };
+        let q = Q.replace("{REUSED}", reused);
+        let mut stmt = self.conn.prepare(&q).map_err(self.sql())?;
         let mut rows = stmt.query([now()]).map_err(self.sql())?;
         let mut st = Status {
             ledger: self.path.display().to_string(),
