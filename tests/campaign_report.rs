@@ -444,7 +444,7 @@ fn report_remeasures_only_jobs_of_another_analysis_version_and_reads_other_model
     .unwrap();
     conn.execute_batch(
         "DROP INDEX job_stages_by_stage; ALTER TABLE job_stages DROP COLUMN reused_from;
-         ALTER TABLE job_stages DROP COLUMN stage_id; DROP TABLE stages;
+         ALTER TABLE job_stages DROP COLUMN stage_id; DROP TABLE stages; DROP TABLE series;
          ALTER TABLE jobs DROP COLUMN analysis_version; PRAGMA user_version = 5;",
     )
     .unwrap();
