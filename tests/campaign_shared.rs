@@ -615,3 +615,57 @@ fn an_adaptive_series_stops_at_the_value_that_converged_and_records_it() {
     }
     assert_eq!(outcomes[0], outcomes[1]);
 }
+
+/// `campaign status` reads a ledger of schema 6 as it is (not migrated): no stage is
+/// reused there.
+#[test]
+fn status_reads_a_schema_6_ledger_without_migrating_it() {
+    let dir = tempfile::tempdir().unwrap();
+    let ledger = dir.path().join("l.sqlite");
+    {
+        let c = ledger_at_version(&ledger, 6);
+        let spec = CampaignSpec::from_str_named(&single_speed_text(1, "1.0"), Path::new("o.toml"))
+            .unwrap();
+        let j = &spec.jobs[0];
+        c.execute(
+            "INSERT INTO jobs (id, canonical, params_json, ckpt_every, ckpt_keep, created_at)
+             VALUES (?1, ?2, ?3, 24, 3, 0)",
+            rusqlite::params![
+                j.identity.id,
+                j.identity.canonical,
+                serde_json::to_string(&j.params).unwrap()
+            ],
+        )
+        .unwrap();
+        c.execute(
+            "INSERT INTO campaigns (name, spec_path, spec_blake3, planned_at) VALUES ('one', 'o.toml', 'x', 0)",
+            [],
+        )
+        .unwrap();
+        c.execute(
+            "INSERT INTO campaign_jobs (campaign, job_id) VALUES ('one', ?1)",
+            [&j.identity.id],
+        )
+        .unwrap();
+        for (ord, s) in j.params.stages.iter().enumerate() {
+            c.execute(
+                "INSERT INTO job_stages (job_id, ord, stage) VALUES (?1, ?2, ?3)",
+                rusqlite::params![j.identity.id, ord as i64, s.name()],
+            )
+            .unwrap();
+        }
+    }
+    let out = ok(common::fake_campaign_cmd(&ledger, &["status", "--json"])
+        .output()
+        .unwrap());
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(v["stages"][1]["reused"], 0);
+    ok(common::fake_campaign_cmd(&ledger, &["status"])
+        .output()
+        .unwrap());
+    let c = rusqlite::Connection::open(&ledger).unwrap();
+    let version: u32 = c
+        .pragma_query_value(None, "user_version", |r| r.get(0))
+        .unwrap();
+    assert_eq!(version, 6);
+}

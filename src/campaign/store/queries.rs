@@ -318,13 +318,16 @@ impl Store {
              WHERE s.reused_from IS NOT NULL
              GROUP BY s.stage
             UNION ALL";
-        let reused = if self.schema_version()? >= 7 {
-            REUSED
-        } else {
-            ""
+        // A ledger before schema 7 has no job_stages.reused_from: the query without it
+        // (asked only then, so that status stays two statements).
+        let mut stmt = match self.conn.prepare(&Q.replace("{REUSED}", REUSED)) {
+            Ok(s) => s,
+            Err(_) if self.schema_version()? < 7 => self
+                .conn
+                .prepare(&Q.replace("{REUSED}", ""))
+                .map_err(self.sql())?,
+            Err(e) => return Err(self.sql()(e)),
         };
-        let q = Q.replace("{REUSED}", reused);
-        let mut stmt = self.conn.prepare(&q).map_err(self.sql())?;
         let mut rows = stmt.query([now()]).map_err(self.sql())?;
         let mut st = Status {
             ledger: self.path.display().to_string(),
