@@ -141,7 +141,7 @@ pub fn write_compression_variants(
             let _ = writeln!(md, "| {n} | {} | {} |", xs.len(), row.join(" | "));
             let _ = write!(csv, "{rho},{deg},means,{n},,{}", xs.len());
             for i in &ivs {
-                let _ = write!(csv, ",{},{},{}", i.mean, i.lo, i.hi);
+                let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", i.mean, i.lo, i.hi);
             }
             csv.push('\n');
         }
@@ -173,7 +173,7 @@ pub fn write_compression_variants(
                 );
                 let _ = write!(csv, "{rho},{deg},{table},{},{},{pairs}", names[k], names[b]);
                 for (i, _) in &d {
-                    let _ = write!(csv, ",{},{},{}", i.mean, i.lo, i.hi);
+                    let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", i.mean, i.lo, i.hi);
                 }
                 csv.push('\n');
             }
