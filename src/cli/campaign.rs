@@ -909,25 +909,28 @@ fn print_status(st: &Status) {
         }
     );
     outln!(
-        "{:<10} {:>8} {:>8} {:>8} {:>8}",
+        "{:<10} {:>8} {:>8} {:>8} {:>8} {:>8}",
         "stage",
         JobState::Pending,
         JobState::Running,
         JobState::Done,
-        JobState::Failed
+        JobState::Failed,
+        "reused"
     );
     for s in &st.stages {
+        let computed = s.done.saturating_sub(s.reused);
         outln!(
-            "{:<10} {:>8} {:>8} {:>8} {:>8}{}",
+            "{:<10} {:>8} {:>8} {:>8} {:>8} {:>8}{}",
             s.stage,
             s.pending,
             s.running,
             s.done,
             s.failed,
-            if s.done > 0 {
+            s.reused,
+            if computed > 0 {
                 format!(
-                    "   {:.1} s wall per done stage",
-                    s.done_wall_s / s.done as f64
+                    "   {:.1} s wall per computed stage",
+                    s.done_wall_s / computed as f64
                 )
             } else {
                 String::new()
@@ -1130,8 +1133,34 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
         print_status(&st);
         print_slurm(&tasks, &notes);
         print_ensembles(&points, &st);
+        for (campaign, s) in s.series_states()? {
+            outln!("{}", series_line(&campaign, &s));
+        }
     }
     Ok(())
+}
+
+/// One line on an adaptive series: its key, how many values ran, and where it stands.
+fn series_line(campaign: &str, s: &campaign::store::SeriesState) -> String {
+    let tol: Vec<String> = s
+        .config
+        .tolerance
+        .iter()
+        .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
+        .collect();
+    let ran = s.config.names[..s.active_values.min(s.config.names.len())].join(", ");
+    let state = match (s.state.as_str(), &s.converged) {
+        ("converged", Some(c)) => format!(
+            "converged at {c} (refining it changes every target by less than its tolerance, whole 95 % interval)"
+        ),
+        ("exhausted", _) => "every value ran; no neighbours agreed within the tolerance".into(),
+        _ => "running".into(),
+    };
+    format!(
+        "series {campaign} over `{}` (tolerance {}): values run: {ran}; {state}",
+        s.config.key,
+        tol.join(", ")
+    )
 }
 
 /// One line per ensemble point: realizations done of planned (and the maximum), the

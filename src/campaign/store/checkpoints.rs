@@ -49,9 +49,11 @@ impl Store {
             params![lease.job_id, ord, t],
         )
         .map_err(e)?;
+        // The job computes this stage itself (a shared end it was given may have failed
+        // verification): not reused, from here on.
         tx.execute(
             "UPDATE job_stages SET state = 'running', step = ?3, steps_total = ?4,
-                    started_at = COALESCE(started_at, ?5)
+                    started_at = COALESCE(started_at, ?5), reused_from = NULL
              WHERE job_id = ?1 AND ord = ?2",
             params![lease.job_id, ord, step as i64, steps_total as i64, t],
         )
@@ -178,6 +180,7 @@ impl Store {
             params![id, note],
         )
         .map_err(e)?;
+        forget_stage_end_of(tx, id).map_err(e)?;
         w.commit()?;
         Ok(())
     }
@@ -212,5 +215,34 @@ pub(in crate::campaign) fn upsert_checkpoint(
             t
         ],
     )?;
+    match status {
+        "ok" if row.stage_done => super::stages::stage_end_recorded(
+            conn,
+            job_id,
+            row.ord,
+            &row.path,
+            &row.blake3,
+            &row.content_hash,
+            t,
+        )?,
+        "bad" => super::stages::checkpoint_unusable(conn, &row.path, &row.blake3)?,
+        _ => {}
+    }
+    Ok(())
+}
+
+/// Checkpoint row `id` was marked bad: if a stage ended in its file, it no longer does.
+pub(in crate::campaign) fn forget_stage_end_of(conn: &Connection, id: i64) -> rusqlite::Result<()> {
+    use rusqlite::OptionalExtension;
+    let file: Option<(String, String)> = conn
+        .query_row(
+            "SELECT path, blake3 FROM checkpoints WHERE id = ?1",
+            [id],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
+        .optional()?;
+    if let Some((path, blake3)) = file {
+        super::stages::checkpoint_unusable(conn, &path, &blake3)?;
+    }
     Ok(())
 }

@@ -114,8 +114,12 @@ pub struct StageCounts {
     pub done: u64,
     /// Failed.
     pub failed: u64,
-    /// Wall-clock seconds of the finished ones, summed: each from its first start to its
-    /// end, so a stage that was interrupted and resumed counts the time between too.
+    /// Of the finished, those a job took from another job with the same stage identity
+    /// instead of computing them (stages addressed by content).
+    pub reused: u64,
+    /// Wall-clock seconds of the finished ones computed here (not the reused), summed: each
+    /// from its first start to its end, so a stage that was interrupted and resumed counts
+    /// the time between too.
     pub done_wall_s: f64,
 }
 
@@ -301,13 +305,29 @@ impl Store {
             SELECT 'faulted', j.id, NULL, NULL, NULL, NULL, NULL, NULL, NULL, j.error
               FROM jobs j WHERE j.state = 'pending' AND j.error IS NOT NULL
                AND j.id IN (SELECT job_id FROM active)
-            UNION ALL
+            UNION ALL{REUSED}
             SELECT 'timing', s.stage, NULL, COUNT(*), NULL, NULL,
                    SUM(s.finished_at - s.started_at), NULL, MIN(s.started_at), MAX(s.finished_at)
               FROM job_stages s JOIN active ON active.job_id = s.job_id
              WHERE s.state = 'done' AND s.started_at IS NOT NULL AND s.finished_at IS NOT NULL
              GROUP BY s.stage";
-        let mut stmt = self.conn.prepare(Q).map_err(self.sql())?;
+        // Stages reused from other jobs: schema 7 on (status reads older ledgers as they are).
+        const REUSED: &str = "
+            SELECT 'reused', s.stage, NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
+              FROM job_stages s JOIN active ON active.job_id = s.job_id
+             WHERE s.reused_from IS NOT NULL
+             GROUP BY s.stage
+            UNION ALL";
+        // A ledger before schema 7 has no job_stages.reused_from: the query without it
+        // (asked only then, so that status stays two statements).
+        let mut stmt = match self.conn.prepare(&Q.replace("{REUSED}", REUSED)) {
+            Ok(s) => s,
+            Err(_) if self.schema_version()? < 7 => self
+                .conn
+                .prepare(&Q.replace("{REUSED}", ""))
+                .map_err(self.sql())?,
+            Err(e) => return Err(self.sql()(e)),
+        };
         let mut rows = stmt.query([now()]).map_err(self.sql())?;
         let mut st = Status {
             ledger: self.path.display().to_string(),
@@ -364,6 +384,13 @@ impl Store {
                         .map_err(self.sql())?
                         .unwrap_or(false),
                 }),
+                "reused" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
+                        stages[i].reused = n as u64;
+                    }
+                }
                 "timing" => {
                     let stage: String = r.get(1).map_err(self.sql())?;
                     let wall: f64 = r.get(6).map_err(self.sql())?;
