@@ -43,7 +43,15 @@
 //! - half-wavelength of a tube: distance from the punch face down to the first (from the
 //!   top) local minimum of the horizontal tangent magnitude |t_xy| / |t| along the tube,
 //!   sampled at 8 points per element; lambda = 2 x half-wavelength, turf mean, standard
-//!   deviation and quartiles over tubes;
+//!   deviation and quartiles over tubes; the same rule is applied to the relaxed turf
+//!   (below the punch face at first contact, the strain origin: before compression) and
+//!   just before the first peak (`wavelengths`), beside the paper's other wording, the
+//!   first point below the punch with a nearly vertical tangent: |t_xy| / |t| <=
+//!   `VERTICAL_TANGENT` (0.1, within 5.7 deg of vertical) after the tangent has first
+//!   tilted past it (a vertical stretch at the top is the tube's contact with the punch,
+//!   not a wave);
+//! - tube ends on the punch: the fraction of tubes whose top is held or stuck on the punch
+//!   at the sample nearest the first peak and nearest strain 0.1;
 //! - binormal orientation: at the arc length of each tube's half-wavelength point (from
 //!   the strain-0.1 state) the binormal r' x r'' of the same material point in each snapshot
 //!   is projected on x-y; its angle theta is axial data (the sign of a binormal is
@@ -116,6 +124,10 @@ pub const SIGMA_B_HALF_WINDOW: f64 = 0.005;
 
 /// Strain from which the quasi-static balance is taken.
 pub const BALANCE_FROM: f64 = 0.01;
+
+/// Threshold of the vertical-tangent rule of the half-wavelength: a tangent with
+/// |t_xy| / |t| at or below it is "nearly vertical" (within asin 0.1 = 5.7 deg).
+pub const VERTICAL_TANGENT: f64 = 0.1;
 
 /// Mechanical response of one compression.
 #[derive(Debug, Clone, Serialize)]
@@ -583,12 +595,11 @@ fn balance(series: &[Sample]) -> f64 {
     }
 }
 
-/// Half-wavelength of one tube below a punch at height `punch_z`: (arc length of the point,
-/// distance below the punch, um), or None if the horizontal tangent has no interior minimum.
-pub fn half_wavelength(tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
+/// The horizontal tangent magnitude |t_xy| / |t| of a tube from the top down, 8 points
+/// per element: (arc length, height, value).
+fn tangent_profile(tube: &Tube) -> Vec<(f64, f64, f64)> {
     let ne = tube.n_elem();
     let per = 8;
-    // Sample from the top down.
     let mut vals = Vec::with_capacity(ne * per + 1);
     for k in (0..=ne * per).rev() {
         let e = (k / per).min(ne - 1);
@@ -597,12 +608,66 @@ pub fn half_wavelength(tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
         let h = t.xy().norm() / t.norm();
         vals.push((k as f64 * tube.elem_len / per as f64, r.z, h));
     }
+    vals
+}
+
+/// Half-wavelength of one tube below a punch at height `punch_z`: (arc length of the point,
+/// distance below the punch, um), or None if the horizontal tangent has no interior minimum.
+pub fn half_wavelength(tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
+    let vals = tangent_profile(tube);
     for i in 1..vals.len() - 1 {
         if vals[i].2 < vals[i - 1].2 && vals[i].2 <= vals[i + 1].2 {
             return Some((vals[i].0, punch_z - vals[i].1));
         }
     }
     None
+}
+
+/// Half-wavelength of one tube by the vertical-tangent rule: the first point from the top
+/// where |t_xy| / |t| <= `VERTICAL_TANGENT` after it has first exceeded it, as (arc length,
+/// distance below `punch_z`, um); None if the tangent never tilts past the threshold or
+/// never comes back.
+pub fn half_wavelength_vertical(tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
+    let vals = tangent_profile(tube);
+    let tilted = vals.iter().position(|v| v.2 > VERTICAL_TANGENT)?;
+    vals[tilted..]
+        .iter()
+        .find(|v| v.2 <= VERTICAL_TANGENT)
+        .map(|v| (v.0, punch_z - v.1))
+}
+
+/// Which point of a tube ends its half-wavelength.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum WavelengthRule {
+    /// The first (from the top) local minimum of |t_xy| / |t| (the paper's "more
+    /// precisely", the reported lambda).
+    FirstMinimum,
+    /// The first point with |t_xy| / |t| <= `VERTICAL_TANGENT` after the tangent has
+    /// tilted past it (the paper's "nearest point where the tangent is (nearly) vertical").
+    VerticalTangent,
+}
+
+impl WavelengthRule {
+    /// Both rules, the reported one first.
+    pub const ALL: [WavelengthRule; 2] =
+        [WavelengthRule::FirstMinimum, WavelengthRule::VerticalTangent];
+
+    /// Its name in files (`first_minimum`, `vertical_tangent`).
+    pub fn name(self) -> &'static str {
+        match self {
+            WavelengthRule::FirstMinimum => "first_minimum",
+            WavelengthRule::VerticalTangent => "vertical_tangent",
+        }
+    }
+
+    /// The half-wavelength of a tube below `punch_z` by this rule.
+    pub fn half_wavelength(self, tube: &Tube, punch_z: f64) -> Option<(f64, f64)> {
+        match self {
+            WavelengthRule::FirstMinimum => half_wavelength(tube, punch_z),
+            WavelengthRule::VerticalTangent => half_wavelength_vertical(tube, punch_z),
+        }
+    }
 }
 
 /// Buckling wavelength over a turf at one state.
@@ -637,10 +702,20 @@ pub fn quartiles(v: &[f64]) -> [f64; 3] {
     [at(0.25), at(0.5), at(0.75)]
 }
 
-/// Wavelength of a compressed scene (needs a punch).
+/// Wavelength of a compressed scene (needs a punch): the first-minimum rule below the
+/// punch face.
 pub fn wavelength(scene: &Scene) -> Wavelength {
-    let z = scene.punch.map_or(f64::NAN, |p| p.z);
-    let per: Vec<Option<(f64, f64)>> = scene.tubes.iter().map(|t| half_wavelength(t, z)).collect();
+    wavelength_below(scene, scene.punch.map_or(f64::NAN, |p| p.z), WavelengthRule::FirstMinimum)
+}
+
+/// Wavelength of a scene by `rule`, the half-wavelengths measured down from height
+/// `punch_z` (um).
+pub fn wavelength_below(scene: &Scene, punch_z: f64, rule: WavelengthRule) -> Wavelength {
+    let per: Vec<Option<(f64, f64)>> = scene
+        .tubes
+        .iter()
+        .map(|t| rule.half_wavelength(t, punch_z))
+        .collect();
     let lam: Vec<f64> = per.iter().flatten().map(|(_, d)| 2.0 * d).collect();
     let n = lam.len() as f64;
     let mean = lam.iter().sum::<f64>() / n;
@@ -652,6 +727,56 @@ pub fn wavelength(scene: &Scene) -> Wavelength {
         points_s_um: per.iter().map(|p| p.map(|(s, _)| s)).collect(),
         per_tube_um: lam,
     }
+}
+
+/// lambda of one state by one rule (an entry of `Measurements::wavelengths`).
+#[derive(Debug, Clone, Serialize)]
+pub struct WavelengthAt {
+    /// The state: `relaxed` (before compression, below the punch face at first contact),
+    /// `before_peak` (the last strain snapshot below the first peak), `strain_0.1` (the
+    /// state of `wavelength_um`).
+    pub instant: String,
+    /// The rule that ends each tube's half-wavelength.
+    pub rule: WavelengthRule,
+    /// Nominal strain of the state (dimensionless; 0 for the relaxed turf).
+    pub strain: f64,
+    /// Turf mean of lambda = 2 x half-wavelength, um (NaN when no tube has a point).
+    pub mean_um: f64,
+    /// Its standard deviation over tubes, um.
+    pub std_um: f64,
+    /// Median over tubes, um.
+    pub median_um: f64,
+    /// Tubes with a half-wavelength point by this rule.
+    pub tubes: usize,
+}
+
+impl WavelengthAt {
+    fn of(instant: &str, scene: &Scene, punch_z: f64, rule: WavelengthRule) -> WavelengthAt {
+        let w = wavelength_below(scene, punch_z, rule);
+        WavelengthAt {
+            instant: instant.to_string(),
+            rule,
+            strain: crate::sim::stages::nominal_strain(scene),
+            mean_um: w.mean_um,
+            std_um: w.std_um,
+            median_um: quartiles(&w.per_tube_um)[1],
+            tubes: w.tubes,
+        }
+    }
+}
+
+/// The fraction of `tubes` tube ends on the punch at the sample of `series` nearest to
+/// nominal strain `e` (interval-mean strain; NaN without samples after contact).
+pub fn stuck_fraction(series: &[Sample], tubes: usize, e: f64) -> f64 {
+    series
+        .iter()
+        .filter(|s| s.strain_mean > 0.0)
+        .min_by(|a, b| {
+            (a.strain_mean - e)
+                .abs()
+                .total_cmp(&(b.strain_mean - e).abs())
+        })
+        .map_or(f64::NAN, |s| s.stuck_ends / tubes as f64)
 }
 
 /// Binormal r' x r'' of a tube at arc length s (not normalised; zero where straight).
@@ -1084,6 +1209,44 @@ mod tests {
     }
 
     #[test]
+    fn vertical_tangent_rule_of_a_sine_shaped_tube() {
+        // x = A cos(2 pi z / lambda), A = 0.1, lambda = 2: vertical at the top crest
+        // (z = 10), |t_xy| / |t| = A k |sin| / sqrt(1 + (A k sin)^2) peaks at 0.30 and is
+        // back at 0.1 where A k |sin(k z')| = 0.1 / sqrt(0.99), |sin| = 0.31991: z' = (pi
+        // - asin 0.31991) / k = 0.8964 below the top (the first minimum is at 1).
+        let (n, le) = (200, 0.05);
+        let (a, lambda) = (0.1, 2.0);
+        let k = 2.0 * std::f64::consts::PI / lambda;
+        let mut t = Tube::straight(Vec3::zeros(), Vec3::z(), n, le);
+        for i in 0..=n {
+            let z = i as f64 * le;
+            t.q[2 * i] = Vec3::new(a * crate::detmath::cos(k * z), 0.0, z);
+            t.q[2 * i + 1] = Vec3::new(-a * k * crate::detmath::sin(k * z), 0.0, 1.0);
+        }
+        let (_, d) = half_wavelength_vertical(&t, 10.0).unwrap();
+        assert!((d - 0.8964).abs() < 0.01, "{d}");
+        let (_, dm) = half_wavelength(&t, 10.0).unwrap();
+        assert!((dm - 1.0).abs() < 0.03 && d < dm, "{dm}");
+        // A straight vertical tube never tilts: no point by this rule.
+        let s = Tube::straight(Vec3::zeros(), Vec3::z(), 10, 0.1);
+        assert!(half_wavelength_vertical(&s, 1.0).is_none());
+    }
+
+    #[test]
+    fn stuck_fraction_reads_the_sample_nearest_the_strain() {
+        let s: Vec<Sample> = (1..=10)
+            .map(|i| Sample {
+                strain_mean: i as f64 * 0.01,
+                stuck_ends: i as f64,
+                ..Default::default()
+            })
+            .collect();
+        assert_eq!(stuck_fraction(&s, 20, 0.031), 0.15);
+        assert_eq!(stuck_fraction(&s, 20, 0.1), 0.5);
+        assert!(stuck_fraction(&[], 20, 0.1).is_nan());
+    }
+
+    #[test]
     fn alignment_is_one_for_parallel_and_small_for_spread_binormals() {
         // Planar arcs in the x-z plane all have binormal along y.
         let mut scene = Scene {
@@ -1140,6 +1303,27 @@ pub struct Measurements {
     /// Binormal orientation at the instants of Fig. 14: generated, relaxed, before the first
     /// peak, strain 0.1 (those available).
     pub alignment: Vec<Orientation>,
+    /// lambda about buckling: each rule (first minimum, vertical tangent) at each state
+    /// available of the relaxed turf, before the first peak and at strain 0.1.
+    pub wavelengths: Vec<WavelengthAt>,
+    /// Fraction of the tube ends on the punch at the sample nearest the first peak
+    /// (dimensionless; NaN without a peak).
+    pub stuck_fraction_peak: f64,
+    /// Fraction of the tube ends on the punch at the sample nearest strain 0.1
+    /// (dimensionless; NaN when the run ends before strain 0.095).
+    pub stuck_fraction_0_1: f64,
+    /// Where the turf buckles: the local strain per band of relaxed height at every
+    /// snapshot (None without a relaxed snapshot; `analysis::buckling`).
+    pub buckling: Option<crate::analysis::buckling::Buckling>,
+}
+
+impl Measurements {
+    /// lambda of `instant` by `rule` (None when it was not measured).
+    pub fn wavelength_at(&self, instant: &str, rule: WavelengthRule) -> Option<&WavelengthAt> {
+        self.wavelengths
+            .iter()
+            .find(|w| w.instant == instant && w.rule == rule)
+    }
 }
 
 fn snapshot_strain(label: &str) -> Option<f64> {
@@ -1225,6 +1409,10 @@ pub fn measure_curve(strain: &[f64], stress_pa: &[f64]) -> Measurements {
         wavelength_per_tube_um: Vec::new(),
         wavelength_strain: f64::NAN,
         alignment: Vec::new(),
+        wavelengths: Vec::new(),
+        stuck_fraction_peak: f64::NAN,
+        stuck_fraction_0_1: f64::NAN,
+        buckling: None,
     }
 }
 
@@ -1261,6 +1449,45 @@ pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
         .iter()
         .map(|(name, s)| orientation(name, s, &wl.points_s_um))
         .collect();
+    // lambda about buckling: the relaxed turf below the punch face at first contact (the
+    // strain origin; the highest tube end where the punch never touched), the state
+    // before the peak and strain 0.1 below the punch face, by both rules.
+    let z0 = state
+        .scene
+        .punch
+        .and_then(|p| p.z_first_contact)
+        .unwrap_or_else(|| {
+            state
+                .scene
+                .tubes
+                .iter()
+                .map(|t| t.pos(t.n_elem()).z)
+                .fold(f64::NEG_INFINITY, f64::max)
+        });
+    let mut wavelengths = Vec::new();
+    for (name, s) in &instants {
+        let z = match name.as_str() {
+            "relaxed" => z0,
+            "generated" => continue,
+            _ => s.punch.map_or(f64::NAN, |p| p.z),
+        };
+        for rule in WavelengthRule::ALL {
+            wavelengths.push(WavelengthAt::of(name, s, z, rule));
+        }
+    }
+    let tubes = state.scene.tubes.len();
+    let stuck_fraction_peak = if response.peak_strain.is_finite() {
+        stuck_fraction(&state.series, tubes, response.peak_strain)
+    } else {
+        f64::NAN
+    };
+    let stuck_fraction_0_1 = if response.max_strain >= SIGMA_B_STRAIN - SIGMA_B_HALF_WINDOW {
+        stuck_fraction(&state.series, tubes, SIGMA_B_STRAIN)
+    } else {
+        f64::NAN
+    };
+    let buckling = crate::analysis::buckling::buckling(&state.snapshots, &state.scene)
+        .map(|b| b.with_energy_events(&state.series));
     Measurements {
         response,
         wavelength_um: wl.mean_um,
@@ -1270,5 +1497,9 @@ pub fn measure_compression(state: &crate::sim::StageState) -> Measurements {
         wavelength_per_tube_um: wl.per_tube_um.clone(),
         wavelength_strain: crate::sim::stages::nominal_strain(at),
         alignment,
+        wavelengths,
+        stuck_fraction_peak,
+        stuck_fraction_0_1,
+        buckling,
     }
 }

@@ -1,10 +1,12 @@
 //! Analysis of scenes and runs: turf statistics (tortuosity, line density, heights, mass
-//! density), compression measurements (modulus, peak, sigma_b, wavelength, binormals), line
-//! fits and ensemble statistics (bootstrap intervals over realizations). Connectivity is
-//! counted by the contact module.
+//! density), compression measurements (modulus, peak, sigma_b, wavelength, binormals),
+//! where the turf buckles (local strain per band of relaxed height), line fits and
+//! ensemble statistics (bootstrap intervals over realizations). Connectivity is counted
+//! by the contact module.
 //!
 //! Physics only: nothing here knows about storage, campaigns or the command line.
 
+pub mod buckling;
 pub mod ensemble;
 pub mod equilibrium;
 pub mod fit;

@@ -16,8 +16,9 @@
 //! - [`slurm`]: Slurm job arrays (submit, task, collect);
 //! - [`report`]: `campaign report` (the paper's tables, fits and figures), with
 //!   `report_common` (what its sections share), `report_compression` (the compression
-//!   part), `report_variants` (the `[[variant]]` study) and `report_series` (the
-//!   variants' or a `[series]`'s paired compressions);
+//!   part), `report_buckling` (lambda about buckling, where the turf buckles),
+//!   `report_variants` (the `[[variant]]` study) and `report_series` (the variants' or a
+//!   `[series]`'s paired compressions);
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
@@ -34,6 +35,7 @@ pub mod physics;
 pub mod plan;
 pub mod progress;
 pub mod report;
+mod report_buckling;
 mod report_common;
 mod report_compression;
 mod report_series;

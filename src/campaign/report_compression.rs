@@ -39,18 +39,18 @@ const PAPER_SIGMA_OVER_E: (f64, f64) = (0.04, 0.07);
 const CURVE_STEP: f64 = 0.001;
 
 /// One grid point: (rho_S, alpha in degrees) and its jobs with compression results.
-struct Point<'a> {
-    rho: f64,
-    alpha_deg: f64,
-    jobs: Vec<(&'a JobResult, &'a Measurements)>,
+pub(super) struct Point<'a> {
+    pub(super) rho: f64,
+    pub(super) alpha_deg: f64,
+    pub(super) jobs: Vec<(&'a JobResult, &'a Measurements)>,
 }
 
 impl Point<'_> {
-    fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
+    pub(super) fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
         format!("rho_S = {}, alpha = {}", self.rho, alpha(self.alpha_deg))
     }
 
-    fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
+    pub(super) fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
         self.jobs.iter().map(|(j, m)| f(j, m)).collect()
     }
 }
@@ -63,13 +63,13 @@ struct Quantity {
     get: fn(&JobResult, &Measurements) -> f64,
 }
 
-fn l_of(j: &JobResult) -> f64 {
+pub(super) fn l_of(j: &JobResult) -> f64 {
     j.after
         .as_ref()
         .map_or(f64::NAN, |s| s.line_density_per_um2)
 }
 
-fn k_of(j: &JobResult) -> f64 {
+pub(super) fn k_of(j: &JobResult) -> f64 {
     j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um)
 }
 
@@ -128,7 +128,7 @@ const QUANTITIES: [Quantity; 14] = [
 const INSTANTS: [&str; 4] = ["generated", "relaxed", "before_peak", "strain_0.1"];
 
 /// A value or "-".
-fn num(v: f64, d: usize) -> String {
+pub(super) fn num(v: f64, d: usize) -> String {
     if v.is_finite() {
         format!("{v:.d$}")
     } else {
@@ -255,7 +255,9 @@ pub(super) fn write_compression(
     ensemble_curves(md, files, &points, campaign_hash, alpha);
     paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
+    super::report_buckling::write_lambda(md, files, fcsv, &points, campaign_hash, alpha);
     fig9a(md, fcsv, &points, campaign_hash, alpha);
+    super::report_buckling::write_buckling(md, files, &points, alpha);
     figures(files, &points, alpha);
     paper_range_figures(files, &points, &rows);
 }
@@ -705,7 +707,7 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
 
 /// One fit's row in `fits.csv` (the columns of the compression fits): `name_field` as it
 /// is written (quoted where it holds commas), `paper` the paper's a and b (or NaN).
-fn fit_csv_row(
+pub(super) fn fit_csv_row(
     fcsv: &mut String,
     name_field: &str,
     paper: [String; 2],

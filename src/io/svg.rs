@@ -684,6 +684,308 @@ pub fn turf_picture(title: &str, lines: &[Vec<(f64, f64)>], punch: Option<f64>) 
     o
 }
 
+/// The colour of value `v` on the diverging scale of [`HeatMap`] and
+/// [`turf_picture_coloured`]: white at 0, through salmon to dark red at `hi`, to blue at
+/// `lo` (< 0); clamped beyond; light grey for NaN.
+pub fn diverging_colour(v: f64, (lo, hi): (f64, f64)) -> String {
+    if v.is_nan() {
+        return "#dddddd".into();
+    }
+    let mix = |a: [f64; 3], b: [f64; 3], t: f64| -> [f64; 3] {
+        [
+            a[0] + (b[0] - a[0]) * t,
+            a[1] + (b[1] - a[1]) * t,
+            a[2] + (b[2] - a[2]) * t,
+        ]
+    };
+    let white = [247.0, 247.0, 247.0];
+    let c = if v >= 0.0 {
+        let t = (v / hi.max(1e-300)).min(1.0);
+        if t < 0.5 {
+            mix(white, [244.0, 165.0, 130.0], 2.0 * t)
+        } else {
+            mix([244.0, 165.0, 130.0], [103.0, 0.0, 13.0], 2.0 * t - 1.0)
+        }
+    } else {
+        let t = (v / lo.min(-1e-300)).min(1.0);
+        mix(white, [33.0, 102.0, 172.0], t)
+    };
+    format!(
+        "#{:02x}{:02x}{:02x}",
+        c[0].round() as u8,
+        c[1].round() as u8,
+        c[2].round() as u8
+    )
+}
+
+/// A vertical colour bar with ticks at `(x, top)`, `height` px high, for the scale `range`.
+fn colour_bar(o: &mut String, (x, top, height): (f64, f64, f64), range: (f64, f64), label: &str) {
+    let steps = 40;
+    for k in 0..steps {
+        let v = range.1 - (k as f64 + 0.5) / steps as f64 * (range.1 - range.0);
+        let _ = writeln!(
+            o,
+            r#"<rect x="{x:.1}" y="{:.2}" width="16" height="{:.2}" fill="{}"/>"#,
+            top + k as f64 * height / steps as f64,
+            height / steps as f64 + 0.3,
+            diverging_colour(v, range)
+        );
+    }
+    for t in ticks(range.0, range.1) {
+        let y = top + (range.1 - t) / (range.1 - range.0) * height;
+        let _ = writeln!(
+            o,
+            r##"<line x1="{:.1}" y1="{y:.2}" x2="{:.1}" y2="{y:.2}" stroke="#000"/><text x="{:.1}" y="{:.2}">{}</text>"##,
+            x + 16.0,
+            x + 20.0,
+            x + 23.0,
+            y + 4.0,
+            fmt_tick(t)
+        );
+    }
+    let _ = writeln!(
+        o,
+        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" transform="rotate(-90 {:.1} {:.1})">{}</text>"#,
+        x + 62.0,
+        top + height / 2.0,
+        x + 62.0,
+        top + height / 2.0,
+        esc(label)
+    );
+}
+
+/// A heat map: rectangular cells over `x_edges` x `y_edges`, cell (i, j) (x cell i, y cell
+/// j) coloured by `values[i][j]` on [`diverging_colour`] over `range`, with a colour bar,
+/// and `marks` (x, y) drawn as black rings.
+#[derive(Debug, Clone, Default)]
+pub struct HeatMap {
+    /// Title.
+    pub title: String,
+    /// x axis label, with its unit.
+    pub xlabel: String,
+    /// y axis label, with its unit.
+    pub ylabel: String,
+    /// Colour bar label, with its unit.
+    pub zlabel: String,
+    /// Cell edges in x, ascending (one more than the x cells).
+    pub x_edges: Vec<f64>,
+    /// Cell edges in y, ascending (one more than the y cells).
+    pub y_edges: Vec<f64>,
+    /// values[i][j]: x cell i, y cell j (NaN: no value, grey).
+    pub values: Vec<Vec<f64>>,
+    /// (lowest, highest) value of the colour scale (lowest <= 0 < highest).
+    pub range: (f64, f64),
+    /// Points marked with a ring (data coordinates).
+    pub marks: Vec<(f64, f64)>,
+}
+
+impl HeatMap {
+    /// Render to an SVG document (720 x 420 px, colour bar on the right).
+    pub fn render(&self) -> String {
+        let (w, h) = (720.0, 420.0);
+        let (ml, mr, mt, mb) = (70.0, 130.0, 30.0, 50.0);
+        let (pw, ph) = (w - ml - mr, h - mt - mb);
+        let first_last = |e: &[f64]| match (e.first(), e.last()) {
+            (Some(a), Some(b)) if b > a => (*a, *b),
+            _ => (0.0, 1.0),
+        };
+        let (x0, x1) = first_last(&self.x_edges);
+        let (y0, y1) = first_last(&self.y_edges);
+        let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
+        let sy = |y: f64| mt + ph - (y - y0) / (y1 - y0) * ph;
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+        );
+        let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="18" text-anchor="middle" font-size="13">{}</text>"#,
+            ml + pw / 2.0,
+            esc(&self.title)
+        );
+        for (i, col) in self.values.iter().enumerate() {
+            let (Some(&a), Some(&b)) = (self.x_edges.get(i), self.x_edges.get(i + 1)) else {
+                continue;
+            };
+            for (j, v) in col.iter().enumerate() {
+                let (Some(&c), Some(&d)) = (self.y_edges.get(j), self.y_edges.get(j + 1)) else {
+                    continue;
+                };
+                let _ = writeln!(
+                    o,
+                    r#"<rect x="{:.2}" y="{:.2}" width="{:.2}" height="{:.2}" fill="{}"/>"#,
+                    sx(a),
+                    sy(d),
+                    sx(b) - sx(a) + 0.3,
+                    sy(c) - sy(d) + 0.3,
+                    diverging_colour(*v, self.range)
+                );
+            }
+        }
+        for &(x, y) in &self.marks {
+            let _ = writeln!(
+                o,
+                r##"<circle cx="{:.2}" cy="{:.2}" r="4" fill="none" stroke="#000" stroke-width="1.5"/>"##,
+                sx(x),
+                sy(y)
+            );
+        }
+        let _ = writeln!(
+            o,
+            r##"<rect x="{ml}" y="{mt}" width="{pw}" height="{ph}" fill="none" stroke="#000"/>"##
+        );
+        for t in ticks(x0, x1) {
+            let x = sx(t);
+            let _ = writeln!(
+                o,
+                r##"<line x1="{x:.2}" y1="{:.1}" x2="{x:.2}" y2="{:.1}" stroke="#000"/><text x="{x:.2}" y="{:.1}" text-anchor="middle">{}</text>"##,
+                mt + ph,
+                mt + ph + 5.0,
+                mt + ph + 18.0,
+                fmt_tick(t)
+            );
+        }
+        for t in ticks(y0, y1) {
+            let y = sy(t);
+            let _ = writeln!(
+                o,
+                r##"<line x1="{:.1}" y1="{y:.2}" x2="{ml}" y2="{y:.2}" stroke="#000"/><text x="{:.1}" y="{:.2}" text-anchor="end">{}</text>"##,
+                ml - 5.0,
+                ml - 8.0,
+                y + 4.0,
+                fmt_tick(t)
+            );
+        }
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            ml + pw / 2.0,
+            h - 10.0,
+            esc(&self.xlabel)
+        );
+        let _ = writeln!(
+            o,
+            r#"<text x="18" y="{:.1}" text-anchor="middle" transform="rotate(-90 18 {:.1})">{}</text>"#,
+            mt + ph / 2.0,
+            mt + ph / 2.0,
+            esc(&self.ylabel)
+        );
+        colour_bar(&mut o, (ml + pw + 20.0, mt, ph), self.range, &self.zlabel);
+        o.push_str("</svg>\n");
+        o
+    }
+}
+
+/// A side view of tube centre lines as [`turf_picture`], each point carrying a value
+/// (horizontal, vertical, value) that colours the line on [`diverging_colour`] over
+/// `range` (runs of one colour, the values quantised to 1/16 of the range, are one
+/// polyline), with a colour bar labelled `zlabel`.
+pub fn turf_picture_coloured(
+    title: &str,
+    lines: &[Vec<(f64, f64, f64)>],
+    punch: Option<f64>,
+    range: (f64, f64),
+    zlabel: &str,
+) -> String {
+    let plain: Vec<Vec<(f64, f64)>> = lines
+        .iter()
+        .map(|l| l.iter().map(|p| (p.0, p.1)).collect())
+        .collect();
+    let (mut x0, mut x1, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+    for l in &plain {
+        for &(x, z) in l {
+            x0 = x0.min(x);
+            x1 = x1.max(x);
+            z1 = z1.max(z);
+        }
+    }
+    if let Some(p) = punch {
+        z1 = z1.max(p);
+    }
+    if !x0.is_finite() {
+        (x0, x1) = (0.0, 1.0);
+    }
+    let scale = 560.0 / (z1.max(1e-9) * 1.05);
+    let pw = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
+    let w = pw + 110.0;
+    let h = 620.0;
+    let sx = |x: f64| 30.0 + (x - x0) * scale;
+    let sz = |z: f64| h - 30.0 - z * scale;
+    let mut o = String::new();
+    let _ = writeln!(
+        o,
+        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h}" viewBox="0 0 {w:.0} {h}" font-family="sans-serif" font-size="12">"#
+    );
+    let _ = writeln!(o, r#"<rect width="{w:.0}" height="{h}" fill="white"/>"#);
+    let _ = writeln!(
+        o,
+        r#"<text x="{:.1}" y="16" text-anchor="middle">{}</text>"#,
+        w / 2.0,
+        esc(title)
+    );
+    let _ = writeln!(
+        o,
+        r##"<line x1="0" y1="{:.2}" x2="{pw:.0}" y2="{:.2}" stroke="#555" stroke-width="3"/>"##,
+        sz(0.0),
+        sz(0.0)
+    );
+    if let Some(p) = punch {
+        let _ = writeln!(
+            o,
+            r##"<line x1="0" y1="{:.2}" x2="{pw:.0}" y2="{:.2}" stroke="#555" stroke-width="3" stroke-dasharray="6 3"/>"##,
+            sz(p),
+            sz(p)
+        );
+    }
+    let level = |v: f64| -> i64 {
+        if v.is_nan() {
+            i64::MIN
+        } else {
+            (v.clamp(range.0, range.1) / ((range.1 - range.0) / 16.0)).round() as i64
+        }
+    };
+    // Segment i (point i to i + 1) has the value of point i; runs of segments of one
+    // level are one polyline.
+    for l in lines {
+        let mut k = 0;
+        while k + 1 < l.len() {
+            let lv = level(l[k].2);
+            let mut e = k + 1;
+            while e + 1 < l.len() && level(l[e].2) == lv {
+                e += 1;
+            }
+            // Segments k..e - 1: points k..=e.
+            let mut d = String::new();
+            for p in &l[k..=e] {
+                let _ = write!(d, "{:.2},{:.2} ", sx(p.0), sz(p.1));
+            }
+            let v = if lv == i64::MIN {
+                f64::NAN
+            } else {
+                lv as f64 * (range.1 - range.0) / 16.0
+            };
+            let _ = writeln!(
+                o,
+                r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.2"/>"#,
+                d.trim_end(),
+                diverging_colour(v, range)
+            );
+            k = e;
+        }
+    }
+    let _ = writeln!(
+        o,
+        r#"<text x="10" y="{:.0}">scale: {:.2} um per 100 px; dashed: punch face</text>"#,
+        h - 8.0,
+        100.0 / scale
+    );
+    colour_bar(&mut o, (pw + 10.0, 60.0, 400.0), range, zlabel);
+    o.push_str("</svg>\n");
+    o
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -1040,5 +1342,37 @@ mod tests {
         let t = ticks(0.0, 0.11);
         assert!(t.len() >= 3 && t.iter().all(|v| (0.0..=0.11).contains(v)));
         assert!((t[1] - t[0] - 0.02).abs() < 1e-12, "{t:?}");
+    }
+
+    #[test]
+    fn heat_map_and_coloured_turf_are_deterministic_and_well_formed() {
+        let hm = HeatMap {
+            title: "local strain <per band>".into(),
+            xlabel: "nominal strain (1)".into(),
+            ylabel: "relaxed height (um)".into(),
+            zlabel: "local strain (1)".into(),
+            x_edges: vec![0.0, 0.01, 0.02],
+            y_edges: vec![0.0, 1.0, 2.0, 3.0],
+            values: vec![vec![0.0, 0.1, f64::NAN], vec![-0.05, 0.2, 0.5]],
+            range: (-0.1, 0.4),
+            marks: vec![(0.015, 2.5)],
+        };
+        let a = hm.render();
+        assert_eq!(a, hm.render());
+        assert!(a.starts_with("<svg") && a.trim_end().ends_with("</svg>"));
+        assert!(a.contains("&lt;per band&gt;") && a.contains("<circle"));
+        // Six cells, the NaN one grey; the 0.5 cell clamped to the darkest red.
+        assert!(a.contains("#dddddd") && a.contains(&diverging_colour(0.4, hm.range)));
+        assert_eq!(diverging_colour(0.0, (-1.0, 1.0)), "#f7f7f7");
+        let lines = vec![vec![
+            (0.0, 0.0, 0.0),
+            (0.0, 1.0, 0.0),
+            (0.1, 2.0, 0.3),
+            (0.1, 3.0, 0.3),
+        ]];
+        let t = turf_picture_coloured("t", &lines, Some(2.0), (-0.1, 0.3), "local strain (1)");
+        assert_eq!(t, turf_picture_coloured("t", &lines, Some(2.0), (-0.1, 0.3), "local strain (1)"));
+        // Two runs of one colour: two polylines.
+        assert_eq!(t.matches("<polyline").count(), 2);
     }
 }
