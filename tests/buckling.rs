@@ -17,9 +17,14 @@
 //! seed 1 of this turf peaks at 0.30 MPa at strain 0.018 and drops 40 % by 0.08, like the
 //! paper-size campaign turfs (50 tubes: peaks at strain 0.037-0.042, drops 35-37 %).
 //!
+//! The same runs give where the turf buckles (issue 27 item 8, `analysis::buckling`): the
+//! local strain per band of relaxed height at every snapshot partitions the tubes'
+//! shortening (its weighted mean is the summed shortening of the tubes over their summed
+//! relaxed rise, to rounding), and a band buckles by strain 0.08.
+//!
 //! Run with `cargo test --test buckling -- --nocapture` to see the numbers.
 
-use turfsim::analysis::measure::{response, stress_curve};
+use turfsim::analysis::measure::{measure_compression, response, stress_curve};
 use turfsim::contact::ContactEngine;
 use turfsim::model::ModelParams;
 use turfsim::sim::stages::{finish, start_compress, start_relax};
@@ -128,5 +133,59 @@ fn a_small_turf_shows_a_stress_peak_followed_by_a_drop() {
             "seed {seed}: the stress fell at most {:.0} % below its running maximum",
             100.0 * drop
         );
+        where_it_buckles(seed, &st);
     }
+}
+
+/// The local strain profiles of a compression partition the tubes' shortening, and a band
+/// buckles.
+fn where_it_buckles(seed: u64, st: &StageState) {
+    let m = measure_compression(st);
+    let b = m.buckling.expect("a compression from a relaxed scene has its profiles");
+    let relaxed = &st.snapshots.iter().find(|(l, _)| l == "relaxed").unwrap().1;
+    // One profile per 0.01 snapshot up to 0.08, and the final state's if it is past them.
+    assert!(b.profiles.len() >= 8, "seed {seed}: {} profiles", b.profiles.len());
+    let rise = |s: &turfsim::model::Scene| -> Vec<f64> {
+        s.tubes
+            .iter()
+            .map(|t| t.pos(t.n_elem()).z - t.pos(0).z)
+            .collect()
+    };
+    let r0 = rise(relaxed);
+    for p in &b.profiles {
+        let scene = st
+            .snapshots
+            .iter()
+            .find(|(l, _)| *l == p.label)
+            .map_or(&st.scene, |(_, s)| s);
+        let r = rise(scene);
+        let shortening: f64 = r0.iter().zip(&r).map(|(a, b)| a - b).sum::<f64>() / r0.iter().sum::<f64>();
+        assert!(
+            (p.mean_strain() - shortening).abs() < 1e-9,
+            "seed {seed} {}: weighted mean local strain {} against the tubes' shortening {shortening}",
+            p.label,
+            p.mean_strain()
+        );
+        println!(
+            "seed {seed} {} (nominal {:.4}): local strain base to top {}",
+            p.label,
+            p.strain,
+            p.local
+                .iter()
+                .map(|e| format!("{e:.3}"))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    let first = b.first.unwrap_or_else(|| panic!("seed {seed}: no band buckled"));
+    println!(
+        "seed {seed}: first buckle at strain {:.3} in band {} ({:.2}-{:.2} um, local strain {:.3}); {} bands, {} layers by 0.1",
+        first.formed_at_strain,
+        first.band,
+        first.range_um.0,
+        first.range_um.1,
+        first.local_strain,
+        b.bands_by_0_1,
+        b.layers_by_0_1
+    );
 }

@@ -78,6 +78,7 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     figures_carry_units_and_the_papers_values(&a);
     every_csv_row_has_its_headers_columns(&a);
     e_of_the_mean_curve_is_the_mean_of_per_job_e(&a);
+    lambda_and_local_strain_are_reported(&a);
     // Fig. 9a per cone angle: its table row and its fits.csv rows.
     let md = String::from_utf8(a["report.md"].clone()).unwrap();
     assert!(md.contains("### Fig. 9a tested"), "{md}");
@@ -139,6 +140,47 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
         }
     }
     assert_eq!(compared, 2 * 4, "two jobs, four observables each");
+}
+
+/// Issue 27 items 3 and 8: the lambda and buckling sections, their CSVs (the local strain
+/// of every band of every snapshot of both jobs), the heat maps per job and per grid
+/// point, and (19) fitted to each lambda in `fits.csv`.
+fn lambda_and_local_strain_are_reported(files: &BTreeMap<String, Vec<u8>>) {
+    let md = String::from_utf8(files["report.md"].clone()).unwrap();
+    for needle in [
+        "### lambda about buckling",
+        "### Where the turf buckles",
+        "first minimum, relaxed turf",
+        "vertical tangent at strain 0.1",
+    ] {
+        assert!(md.contains(needle), "report lacks {needle:?}");
+    }
+    for f in ["lambda_jobs.csv", "local_strain.csv", "buckling_jobs.csv"] {
+        assert!(files.contains_key(f), "missing {f}");
+    }
+    let csv = String::from_utf8(files["local_strain.csv"].clone()).unwrap();
+    let jobs: std::collections::BTreeSet<&str> = csv
+        .lines()
+        .skip(1)
+        .map(|l| l.split(',').next().unwrap())
+        .collect();
+    assert_eq!(jobs.len(), 2, "{csv}");
+    let heat_maps = files
+        .keys()
+        .filter(|k| k.starts_with("fig_local_strain_"))
+        .count();
+    // Two jobs and two grid points.
+    assert_eq!(heat_maps, 4, "{:?}", files.keys().collect::<Vec<_>>());
+    assert!(
+        files
+            .keys()
+            .any(|k| k.starts_with("fig_turf_local_strain_"))
+    );
+    let fits = String::from_utf8(files["fits.csv"].clone()).unwrap();
+    assert!(
+        fits.contains("\"lambda sqrt(l) = a + b gamma / K, lambda first minimum, relaxed turf\""),
+        "{fits}"
+    );
 }
 
 /// The report's "E of the ensemble-mean curve" table: E of the mean curve (a slope of the

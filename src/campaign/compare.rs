@@ -11,13 +11,13 @@ use super::report::{JobResult, ReportError, collect};
 use super::store::Store;
 use crate::analysis::ANALYSIS_VERSION;
 use crate::analysis::ensemble::welch_interval;
-use crate::analysis::measure::Measurements;
+use crate::analysis::measure::{Measurements, WavelengthRule};
 
 /// A compression observable compared: name, unit, how to read it from a job.
 type Observable = (&'static str, &'static str, fn(&Measurements) -> f64);
 
 /// The observables compared, in order.
-pub const OBSERVABLES: [Observable; 7] = [
+pub const OBSERVABLES: [Observable; 12] = [
     ("E", "MPa", |m| m.response.modulus_mpa),
     ("E_steepest_window", "MPa", |m| {
         m.response.modulus_steepest_window_mpa
@@ -27,6 +27,26 @@ pub const OBSERVABLES: [Observable; 7] = [
     ("load_drop", "1", |m| m.response.load_drop),
     ("sigma_b", "MPa", |m| m.response.sigma_b_mpa),
     ("lambda", "um", |m| m.wavelength_um),
+    ("lambda_relaxed", "um", |m| {
+        m.wavelength_at("relaxed", WavelengthRule::FirstMinimum)
+            .map_or(f64::NAN, |w| w.mean_um)
+    }),
+    ("lambda_vertical_tangent", "um", |m| {
+        m.wavelength_at("strain_0.1", WavelengthRule::VerticalTangent)
+            .map_or(f64::NAN, |w| w.mean_um)
+    }),
+    ("stuck_fraction_first_peak", "1", |m| m.stuck_fraction_peak),
+    ("first_buckle_strain", "1", |m| {
+        m.buckling
+            .as_ref()
+            .and_then(|b| b.first)
+            .map_or(f64::NAN, |f| f.formed_at_strain)
+    }),
+    ("buckled_bands_by_0.1", "count", |m| {
+        m.buckling
+            .as_ref()
+            .map_or(f64::NAN, |b| b.bands_by_0_1 as f64)
+    }),
 ];
 
 /// One side of a comparison.

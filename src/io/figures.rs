@@ -87,7 +87,7 @@ pub fn local_strain_turf(
         &side_view_local_strain(scene, relaxed, bands, &p.local, tile),
         scene.punch.map(|p| p.z),
         LOCAL_STRAIN_RANGE,
-        "local compressive strain of the band of relaxed height (1)",
+        "local strain (1)",
     )
 }
 

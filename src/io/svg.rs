@@ -718,8 +718,15 @@ pub fn diverging_colour(v: f64, (lo, hi): (f64, f64)) -> String {
     )
 }
 
-/// A vertical colour bar with ticks at `(x, top)`, `height` px high, for the scale `range`.
-fn colour_bar(o: &mut String, (x, top, height): (f64, f64, f64), range: (f64, f64), label: &str) {
+/// A vertical colour bar with ticks at `(x, top)`, `height` px high, for the scale `range`;
+/// its label runs beside it (rotated) or, with `label_above`, horizontally above it.
+fn colour_bar(
+    o: &mut String,
+    (x, top, height): (f64, f64, f64),
+    range: (f64, f64),
+    label: &str,
+    label_above: bool,
+) {
     let steps = 40;
     for k in 0..steps {
         let v = range.1 - (k as f64 + 0.5) / steps as f64 * (range.1 - range.0);
@@ -743,15 +750,24 @@ fn colour_bar(o: &mut String, (x, top, height): (f64, f64, f64), range: (f64, f6
             fmt_tick(t)
         );
     }
-    let _ = writeln!(
-        o,
-        r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" transform="rotate(-90 {:.1} {:.1})">{}</text>"#,
-        x + 62.0,
-        top + height / 2.0,
-        x + 62.0,
-        top + height / 2.0,
-        esc(label)
-    );
+    if label_above {
+        let _ = writeln!(
+            o,
+            r#"<text x="{x:.1}" y="{:.1}">{}</text>"#,
+            top - 10.0,
+            esc(label)
+        );
+    } else {
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle" transform="rotate(-90 {:.1} {:.1})">{}</text>"#,
+            x + 62.0,
+            top + height / 2.0,
+            x + 62.0,
+            top + height / 2.0,
+            esc(label)
+        );
+    }
 }
 
 /// A heat map: rectangular cells over `x_edges` x `y_edges`, cell (i, j) (x cell i, y cell
@@ -872,7 +888,13 @@ impl HeatMap {
             mt + ph / 2.0,
             esc(&self.ylabel)
         );
-        colour_bar(&mut o, (ml + pw + 20.0, mt, ph), self.range, &self.zlabel);
+        colour_bar(
+            &mut o,
+            (ml + pw + 20.0, mt, ph),
+            self.range,
+            &self.zlabel,
+            false,
+        );
         o.push_str("</svg>\n");
         o
     }
@@ -881,7 +903,7 @@ impl HeatMap {
 /// A side view of tube centre lines as [`turf_picture`], each point carrying a value
 /// (horizontal, vertical, value) that colours the line on [`diverging_colour`] over
 /// `range` (runs of one colour, the values quantised to 1/16 of the range, are one
-/// polyline), with a colour bar labelled `zlabel`.
+/// polyline), with a colour bar labelled `zlabel` (above it, horizontally: keep it short).
 pub fn turf_picture_coloured(
     title: &str,
     lines: &[Vec<(f64, f64, f64)>],
@@ -909,7 +931,7 @@ pub fn turf_picture_coloured(
     }
     let scale = 560.0 / (z1.max(1e-9) * 1.05);
     let pw = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
-    let w = pw + 110.0;
+    let w = pw + 120.0;
     let h = 620.0;
     let sx = |x: f64| 30.0 + (x - x0) * scale;
     let sz = |z: f64| h - 30.0 - z * scale;
@@ -981,7 +1003,7 @@ pub fn turf_picture_coloured(
         h - 8.0,
         100.0 / scale
     );
-    colour_bar(&mut o, (pw + 10.0, 60.0, 400.0), range, zlabel);
+    colour_bar(&mut o, (pw + 10.0, 60.0, 400.0), range, zlabel, true);
     o.push_str("</svg>\n");
     o
 }
