@@ -141,10 +141,16 @@ fn a_small_turf_shows_a_stress_peak_followed_by_a_drop() {
 /// buckles.
 fn where_it_buckles(seed: u64, st: &StageState) {
     let m = measure_compression(st);
-    let b = m.buckling.expect("a compression from a relaxed scene has its profiles");
+    let b = m
+        .buckling
+        .expect("a compression from a relaxed scene has its profiles");
     let relaxed = &st.snapshots.iter().find(|(l, _)| l == "relaxed").unwrap().1;
     // One profile per 0.01 snapshot up to 0.08, and the final state's if it is past them.
-    assert!(b.profiles.len() >= 8, "seed {seed}: {} profiles", b.profiles.len());
+    assert!(
+        b.profiles.len() >= 8,
+        "seed {seed}: {} profiles",
+        b.profiles.len()
+    );
     let rise = |s: &turfsim::model::Scene| -> Vec<f64> {
         s.tubes
             .iter()
@@ -159,7 +165,8 @@ fn where_it_buckles(seed: u64, st: &StageState) {
             .find(|(l, _)| *l == p.label)
             .map_or(&st.scene, |(_, s)| s);
         let r = rise(scene);
-        let shortening: f64 = r0.iter().zip(&r).map(|(a, b)| a - b).sum::<f64>() / r0.iter().sum::<f64>();
+        let shortening: f64 =
+            r0.iter().zip(&r).map(|(a, b)| a - b).sum::<f64>() / r0.iter().sum::<f64>();
         assert!(
             (p.mean_strain() - shortening).abs() < 1e-9,
             "seed {seed} {}: weighted mean local strain {} against the tubes' shortening {shortening}",
@@ -177,7 +184,9 @@ fn where_it_buckles(seed: u64, st: &StageState) {
                 .join(" ")
         );
     }
-    let first = b.first.unwrap_or_else(|| panic!("seed {seed}: no band buckled"));
+    let first = b
+        .first
+        .unwrap_or_else(|| panic!("seed {seed}: no band buckled"));
     println!(
         "seed {seed}: first buckle at strain {:.3} in band {} ({:.2}-{:.2} um, local strain {:.3}); {} bands, {} layers by 0.1",
         first.formed_at_strain,

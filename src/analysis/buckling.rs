@@ -251,7 +251,13 @@ impl Serialize for BuckledBand {
 
 impl Serialize for EnergyEvent {
     fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
-        (self.strain, self.energy_aj, self.drop_aj, self.new_bands as f64).serialize(s)
+        (
+            self.strain,
+            self.energy_aj,
+            self.drop_aj,
+            self.new_bands as f64,
+        )
+            .serialize(s)
     }
 }
 
@@ -526,7 +532,10 @@ mod tests {
                     lost += by * u;
                     rate = 1.0 - by;
                     let k = std::f64::consts::TAU;
-                    x = (0.2 * crate::detmath::sin(k * u), 0.2 * k * crate::detmath::cos(k * u));
+                    x = (
+                        0.2 * crate::detmath::sin(k * u),
+                        0.2 * k * crate::detmath::cos(k * u),
+                    );
                 }
             }
             (Vec3::new(x.0, 0.0, s - lost), Vec3::new(x.1, 0.0, rate))
@@ -592,7 +601,10 @@ mod tests {
         assert_eq!(b.bands_by_0_1, 3);
         assert_eq!(b.layers_by_0_1, 2);
         assert_eq!(b.layer_heights_um.len(), 2);
-        assert!((b.layer_heights_um[0] - 4.0).abs() < 1e-9 && (b.layer_heights_um[1] - 9.5).abs() < 1e-9);
+        assert!(
+            (b.layer_heights_um[0] - 4.0).abs() < 1e-9
+                && (b.layer_heights_um[1] - 9.5).abs() < 1e-9
+        );
         assert!((b.layer_spacing_um - 5.5).abs() < 1e-9);
         // A uniformly compressed band at the nominal strain is not buckled.
         assert!(buckle_threshold(0.1) > 0.1 && buckle_threshold(0.01) == BUCKLE_MIN_STRAIN);
@@ -631,8 +643,14 @@ mod tests {
             .collect();
         let ev = energy_events(&series);
         assert_eq!(ev.len(), 2, "{ev:?}");
-        assert!((ev[0].0 - 0.02).abs() < 1e-9 && (ev[0].2 - 20.0).abs() < 1e-6, "{ev:?}");
-        assert!((ev[1].0 - 0.06).abs() < 1e-9 && (ev[1].2 - 10.0).abs() < 1e-6, "{ev:?}");
+        assert!(
+            (ev[0].0 - 0.02).abs() < 1e-9 && (ev[0].2 - 20.0).abs() < 1e-6,
+            "{ev:?}"
+        );
+        assert!(
+            (ev[1].0 - 0.06).abs() < 1e-9 && (ev[1].2 - 10.0).abs() < 1e-6,
+            "{ev:?}"
+        );
         // Lined up with bands: one band forms at the snapshot of strain 0.03 (after the
         // first event), two at 0.09 (the first snapshot after the second).
         let (relaxed, _) = turf(&[], 0.0);

@@ -650,8 +650,10 @@ pub enum WavelengthRule {
 
 impl WavelengthRule {
     /// Both rules, the reported one first.
-    pub const ALL: [WavelengthRule; 2] =
-        [WavelengthRule::FirstMinimum, WavelengthRule::VerticalTangent];
+    pub const ALL: [WavelengthRule; 2] = [
+        WavelengthRule::FirstMinimum,
+        WavelengthRule::VerticalTangent,
+    ];
 
     /// Its name in files (`first_minimum`, `vertical_tangent`).
     pub fn name(self) -> &'static str {
@@ -705,7 +707,11 @@ pub fn quartiles(v: &[f64]) -> [f64; 3] {
 /// Wavelength of a compressed scene (needs a punch): the first-minimum rule below the
 /// punch face.
 pub fn wavelength(scene: &Scene) -> Wavelength {
-    wavelength_below(scene, scene.punch.map_or(f64::NAN, |p| p.z), WavelengthRule::FirstMinimum)
+    wavelength_below(
+        scene,
+        scene.punch.map_or(f64::NAN, |p| p.z),
+        WavelengthRule::FirstMinimum,
+    )
 }
 
 /// Wavelength of a scene by `rule`, the half-wavelengths measured down from height

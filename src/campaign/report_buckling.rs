@@ -51,7 +51,8 @@ const LAMBDAS: [(&str, &str, WavelengthRule); 5] = [
 
 /// The turf-mean lambda of `instant` by `rule`, um (NaN where not measured).
 fn lam(m: &Measurements, instant: &str, rule: WavelengthRule) -> f64 {
-    m.wavelength_at(instant, rule).map_or(f64::NAN, |w| w.mean_um)
+    m.wavelength_at(instant, rule)
+        .map_or(f64::NAN, |w| w.mean_um)
 }
 
 /// "lambda about buckling": per grid point the lambdas with paired differences and the
@@ -238,8 +239,7 @@ fn line_up(p: &Point) -> (usize, usize, usize, usize) {
             }
             if b.formed.iter().any(|f| f.formed_at_strain == pf.strain) {
                 form += 1;
-                if b
-                    .energy_events
+                if b.energy_events
                     .iter()
                     .any(|e| e.strain > prev && e.strain <= pf.strain)
                 {
@@ -401,9 +401,7 @@ pub(super) fn write_buckling(
     );
     for p in points {
         let bk = |f: &dyn Fn(&Buckling, &Measurements) -> f64| {
-            t_interval(
-                &p.values(&|_, m| m.buckling.as_ref().map_or(f64::NAN, |b| f(b, m))),
-            )
+            t_interval(&p.values(&|_, m| m.buckling.as_ref().map_or(f64::NAN, |b| f(b, m))))
         };
         let with = p
             .jobs
@@ -445,9 +443,8 @@ fn point_figures(files: &mut BTreeMap<String, String>, p: &Point, alpha: &dyn Fn
     if np == 0 || nb == 0 {
         return;
     }
-    let mean_of = |f: &dyn Fn(&Buckling) -> f64| {
-        recs.iter().map(|b| f(b)).sum::<f64>() / recs.len() as f64
-    };
+    let mean_of =
+        |f: &dyn Fn(&Buckling) -> f64| recs.iter().map(|b| f(b)).sum::<f64>() / recs.len() as f64;
     let strains: Vec<f64> = (0..np)
         .map(|i| mean_of(&|b| b.profiles[i].strain))
         .collect();

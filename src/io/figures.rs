@@ -59,10 +59,7 @@ pub fn side_view_local_strain(
                     let xi = (k - 4 * e) as f64 / 4.0;
                     let (r, _, _) = t.eval(e, xi);
                     let (r0, _, _) = t0.eval(e, xi);
-                    let v = local
-                        .get(bands.index(r0.z))
-                        .copied()
-                        .unwrap_or(f64::NAN);
+                    let v = local.get(bands.index(r0.z)).copied().unwrap_or(f64::NAN);
                     l.push((r.x + dx + 0.35 * (r.y + dy), r.z, v));
                 }
                 lines.push(l);

@@ -1393,7 +1393,10 @@ mod tests {
             (0.1, 3.0, 0.3),
         ]];
         let t = turf_picture_coloured("t", &lines, Some(2.0), (-0.1, 0.3), "local strain (1)");
-        assert_eq!(t, turf_picture_coloured("t", &lines, Some(2.0), (-0.1, 0.3), "local strain (1)"));
+        assert_eq!(
+            t,
+            turf_picture_coloured("t", &lines, Some(2.0), (-0.1, 0.3), "local strain (1)")
+        );
         // Two runs of one colour: two polylines.
         assert_eq!(t.matches("<polyline").count(), 2);
     }
