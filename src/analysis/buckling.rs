@@ -36,10 +36,11 @@
 //! 0.01 by default).
 //!
 //! Strain-energy events (the paper's "main peaks of strain energy"): on the interval-mean
-//! bending energy after first contact, a running maximum followed by a fall of at least
-//! `ENERGY_DROP` (5 %) of the rise since contact (maximum minus the first sample's
-//! energy); after an event the search waits until the energy has risen again by that much
-//! above its lowest value, then takes a new running maximum. An event lines up with a band
+//! bending energy from strain `ENERGY_FROM` (0.005) on, a running maximum followed by a
+//! fall of at least `ENERGY_DROP` (5 %) of the energy's largest rise since contact up to
+//! strain 0.1 (largest energy minus the first sample's after contact); after an event the
+//! search waits until the energy has risen again by that much above its lowest value, then
+//! takes a new running maximum. An event lines up with a band
 //! when a band forms at the first snapshot at or after the event's strain (the band is
 //! seen buckled at the first snapshot after the energy fell).
 
@@ -66,8 +67,12 @@ pub const BUCKLE_MIN_STRAIN: f64 = 0.05;
 pub const BUCKLED_BY: f64 = 0.1;
 
 /// Smallest fall of the bending energy after a running maximum that makes a strain-energy
-/// event, as a fraction of the rise of the energy since first contact.
+/// event, as a fraction of the energy's largest rise since first contact up to strain 0.1.
 pub const ENERGY_DROP: f64 = 0.05;
+
+/// Strain from which strain-energy events are searched (past the contact transients, as
+/// the first stress peak: `measure::PEAK_FROM`).
+pub const ENERGY_FROM: f64 = crate::analysis::measure::PEAK_FROM;
 
 /// Bands of relaxed height.
 #[derive(Debug, Clone, PartialEq, Serialize)]
@@ -302,27 +307,38 @@ pub struct EnergyEvent {
 }
 
 /// The strain-energy events of a series: (strain, energy at the peak in aJ, fall in aJ) of
-/// every running maximum of the interval-mean bending energy after first contact followed
-/// by a fall of `ENERGY_DROP` of its rise since contact (module header).
+/// every running maximum of the interval-mean bending energy, from strain
+/// `ENERGY_FROM` on, followed by a fall of at least `ENERGY_DROP` of the energy's largest
+/// rise since contact up to strain 0.1 (module header).
 pub fn energy_events(series: &[crate::sim::Sample]) -> Vec<(f64, f64, f64)> {
-    let pts: Vec<(f64, f64)> = series
+    let after: Vec<(f64, f64)> = series
         .iter()
         .filter(|s| s.strain_mean > 0.0)
         .map(|s| (s.strain_mean, s.bending_energy_mean))
         .collect();
-    let Some(&(_, base)) = pts.first() else {
+    let Some(&(_, base)) = after.first() else {
         return Vec::new();
     };
+    let top = after
+        .iter()
+        .filter(|(e, _)| *e <= BUCKLED_BY)
+        .map(|(_, u)| *u)
+        .fold(f64::NEG_INFINITY, f64::max);
+    let scale = ENERGY_DROP * (top - base);
+    if !(scale > 0.0) {
+        return Vec::new();
+    }
     let mut out: Vec<(f64, f64, f64)> = Vec::new();
     let (mut max, mut max_e) = (f64::NEG_INFINITY, 0.0);
-    // While falling after an event: (the event's index in `out`, the lowest energy since).
-    let mut falling: Option<(usize, f64)> = None;
-    for &(e, u) in &pts {
-        if let Some((k, low)) = falling {
-            let scale = ENERGY_DROP * (out[k].1 - base);
+    // While falling after an event: the lowest energy since.
+    let mut falling: Option<f64> = None;
+    for &(e, u) in after.iter().filter(|(e, _)| *e >= ENERGY_FROM) {
+        if let Some(low) = falling {
             if u < low {
-                falling = Some((k, u));
-                out[k].2 = out[k].1 - u;
+                falling = Some(u);
+                if let Some(last) = out.last_mut() {
+                    last.2 = last.1 - u;
+                }
             } else if u - low >= scale {
                 falling = None;
                 (max, max_e) = (u, e);
@@ -331,9 +347,9 @@ pub fn energy_events(series: &[crate::sim::Sample]) -> Vec<(f64, f64, f64)> {
         }
         if u > max {
             (max, max_e) = (u, e);
-        } else if max > base && max - u >= ENERGY_DROP * (max - base) {
+        } else if max - u >= scale {
             out.push((max_e, max, max - u));
-            falling = Some((out.len() - 1, u));
+            falling = Some(u);
         }
     }
     out
@@ -613,9 +629,10 @@ mod tests {
     #[test]
     fn energy_events_are_the_main_falls_of_the_bending_energy() {
         use crate::sim::Sample;
-        // Rise from 100 to 200 aJ by strain 0.02, fall to 180 (20 % of the rise: an
-        // event), a 1 aJ wiggle (no event), rise to 260 by 0.06, fall to 250 (6 % of the
-        // rise of 160: an event), rise to the end.
+        // Rise from 100 to 200 aJ by strain 0.02, fall to 180, a 0.5 aJ wiggle, rise to
+        // 260 by 0.06, fall to 250, rise to 288 at 0.1 and on. The largest rise by 0.1 is
+        // 288 - 102.5 (the first sample, at 0.0005): events are falls of 9.3 aJ or more,
+        // the two falls (20 and 10 aJ), not the wiggle.
         let u = |e: f64| -> f64 {
             if e <= 0.02 {
                 100.0 + 5000.0 * e

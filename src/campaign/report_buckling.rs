@@ -392,7 +392,7 @@ pub(super) fn write_buckling(
     // Ensembles per grid point.
     let _ = writeln!(
         md,
-        "\nPer grid point: mean [95 % Student-t interval of the mean] (sd, n realizations; a job without a buckled band enters the counts as 0 and no strain or height). First buckle height: relaxed mid-height of its band; over H: as a fraction of the relaxed turf height. Strain-energy events (the paper's \"main peaks of strain energy\", Fig. 7-8): a running maximum of the interval-mean bending energy followed by a fall of {} % of its rise since contact; an event is followed by a new band when a band forms at the first snapshot at or after it; the last two columns count over all realizations, up to strain 0.1.\n",
+        "\nPer grid point: mean [95 % Student-t interval of the mean] (sd, n realizations; a job without a buckled band enters the counts as 0 and no strain or height). First buckle height: relaxed mid-height of its band; over H: as a fraction of the relaxed turf height. Strain-energy events (the paper's \"main peaks of strain energy\", Fig. 7-8): from strain 0.005 on, a running maximum of the interval-mean bending energy followed by a fall of {} % of its largest rise since contact up to strain 0.1; an event is followed by a new band when a band forms at the first snapshot at or after it; the last two columns count over all realizations, up to strain 0.1.\n",
         crate::analysis::buckling::ENERGY_DROP * 100.0
     );
     table_head(
