@@ -33,9 +33,9 @@ pub fn side_view(scene: &Scene, tile: usize) -> Vec<Vec<(f64, f64)>> {
     lines
 }
 
-/// The colour scale of every local-strain figure (dimensionless): blue to -0.2 (a
-/// stretched band), white at 0, dark red from 0.5 (a band folded to half its height) on.
-pub const LOCAL_STRAIN_RANGE: (f64, f64) = (-0.2, 0.5);
+/// The colour scale of every local-strain figure (dimensionless): blue to -0.1 (a
+/// stretched band), white at 0, salmon at 0.2, dark red from 0.4 on.
+pub const LOCAL_STRAIN_RANGE: (f64, f64) = (-0.1, 0.4);
 
 /// The side view of [`side_view`], each point carrying the local strain of the band of
 /// its relaxed height (`relaxed`: the same tubes before compression; `bands`, `local`: a

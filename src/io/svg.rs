@@ -990,7 +990,7 @@ pub fn turf_picture_coloured(
             };
             let _ = writeln!(
                 o,
-                r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.2"/>"#,
+                r#"<polyline points="{}" fill="none" stroke="{}" stroke-width="1.5"/>"#,
                 d.trim_end(),
                 diverging_colour(v, range)
             );
