@@ -24,9 +24,13 @@
 //! rises: the bands partition the shortening ([`Profile::mean_strain`]). A band without
 //! relaxed rise (sum dz0 <= 0) has no strain (NaN).
 //!
-//! Buckled band: at a snapshot of nominal strain e, band b is buckled when
-//! eps_b >= max(`BUCKLE_MIN_STRAIN`, `BUCKLE_FACTOR` e) (0.05 and 1.5 e: the band has
-//! shortened half as much again as the turf as a whole, and at least 5 % of its height).
+//! Buckled band: in a state whose mean local strain (weighted by the bands' relaxed
+//! extents: the tubes' mean shortening) is m, band b is buckled when
+//! eps_b >= max(`BUCKLE_MIN_STRAIN`, `BUCKLE_FACTOR` m) (0.05 and 1.5 m: the band has
+//! shortened half as much again as the turf's material on average, and by at least 5 % of
+//! its height). The mean, not the nominal strain: tubes the punch has not reached are not
+//! shortened, so the mean is below the nominal strain by a share that varies from turf to
+//! turf, and a localisation is judged against what the turf's material actually took.
 //! A band "forms" at the first snapshot (in strain order) where it is buckled; the first
 //! buckle is the band that forms first (the most strained if several form at one
 //! snapshot). The buckled bands by strain 0.1 are those formed at a snapshot of strain
@@ -55,8 +59,8 @@ pub const BAND_UM: f64 = 1.0;
 /// Points per element at which a tube is sampled (8, as the half-wavelength).
 pub const POINTS_PER_ELEMENT: usize = 8;
 
-/// A band is buckled when its local strain is at least this factor times the nominal
-/// strain of the snapshot ...
+/// A band is buckled when its local strain is at least this factor times the mean local
+/// strain of its state ([`Profile::mean_strain`]) ...
 pub const BUCKLE_FACTOR: f64 = 1.5;
 
 /// ... and at least this local strain (dimensionless).
@@ -191,13 +195,14 @@ impl Profile {
 
     /// Whether band b is buckled in this state (see the module header).
     pub fn buckled(&self, b: usize) -> bool {
-        self.local[b] >= buckle_threshold(self.strain)
+        self.local[b] >= buckle_threshold(self.mean_strain())
     }
 }
 
-/// The local strain a band must reach to count as buckled at nominal strain `e`.
-pub fn buckle_threshold(e: f64) -> f64 {
-    BUCKLE_MIN_STRAIN.max(BUCKLE_FACTOR * e)
+/// The local strain a band must reach to count as buckled in a state of mean local strain
+/// `m`.
+pub fn buckle_threshold(m: f64) -> f64 {
+    BUCKLE_MIN_STRAIN.max(BUCKLE_FACTOR * m)
 }
 
 /// The local strain profile of `current` against `relaxed` (the same tubes, the same
@@ -622,7 +627,7 @@ mod tests {
                 && (b.layer_heights_um[1] - 9.5).abs() < 1e-9
         );
         assert!((b.layer_spacing_um - 5.5).abs() < 1e-9);
-        // A uniformly compressed band at the nominal strain is not buckled.
+        // A band compressed as much as the turf's material on average is not buckled.
         assert!(buckle_threshold(0.1) > 0.1 && buckle_threshold(0.01) == BUCKLE_MIN_STRAIN);
     }
 
