@@ -286,7 +286,7 @@ pub(super) fn write_buckling(
     let _ = writeln!(md, "\n### Where the turf buckles\n");
     let _ = writeln!(
         md,
-        "The relaxed turf is cut into round(H / {BAND_UM} um) equal bands of relaxed height (H: lowest base to highest tube end). Local compressive strain of a band: 1 - (sum of the current vertical rises of its material) / (sum of its relaxed vertical rises), summed over every tube (each tube sampled at 8 points per element; a segment belongs to the band of its relaxed mid-height). A band is buckled at a snapshot when its local strain is >= max({BUCKLE_MIN_STRAIN}, {BUCKLE_FACTOR} m), m the snapshot's mean local strain (weighted by the bands' relaxed extents: the tubes' mean shortening); it forms at the first snapshot where it is. First buckle: the band that forms first (the most strained of those forming at one snapshot); strain resolution: the snapshot interval. Bands by {BUCKLED_BY}: formed at a snapshot of strain <= {BUCKLED_BY}; adjacent buckled bands are one layer; spacing: the mean distance between consecutive layer centres (relaxed height, um), over lambda (first minimum at strain 0.1). Profiles at every snapshot: `local_strain.csv`; heat maps `fig_local_strain_*.svg`; turfs coloured by local strain at strain 0.1 (first realization of each grid point) `fig_turf_local_strain_*.svg`. Definitions: docs/compression.md.\n"
+        "The relaxed turf is cut into round(H / {BAND_UM} um) equal bands of relaxed height (H: lowest base to highest tube end). Local compressive strain of a band: 1 - (sum of the current vertical rises of its material) / (sum of its relaxed vertical rises), summed over every tube (each tube sampled at 8 points per element; a segment belongs to the band of its relaxed mid-height). A band is buckled at a snapshot when its local strain is >= max({BUCKLE_MIN_STRAIN}, {BUCKLE_FACTOR} m), m the snapshot's mean local strain (weighted by the bands' relaxed extents: the tubes' mean shortening); it forms at the first snapshot where it is. First buckle: the band that forms first (the most strained of those forming at one snapshot); strain resolution: the snapshot interval. Bands by {BUCKLED_BY}: formed at a snapshot of strain <= {BUCKLED_BY}; adjacent buckled bands are one layer; spacing: the mean distance between consecutive layer centres (relaxed height, um), over lambda (first minimum at strain 0.1). Profiles at every snapshot: `local_strain.csv`; heat maps `fig_local_strain_*.svg`; turfs coloured by local strain at strain 0.1 (first realization of each grid point, one periodic cell; `turfsim scene plot --tile 3` draws 3 x 3) `fig_turf_local_strain_*.svg`. Definitions: docs/compression.md.\n"
     );
     table_head(
         md,
@@ -494,7 +494,7 @@ fn point_figures(files: &mut BTreeMap<String, String>, p: &Point, alpha: &dyn Fn
         format!("fig_turf_local_strain_{tag}.svg"),
         local_strain_turf(
             &format!(
-                "job {} ({}) at nominal strain {:.3}, coloured by local strain, 3 x 3 cells",
+                "job {} ({}) at nominal strain {:.3}, coloured by local strain, one cell",
                 &j.id[..12],
                 p.label(alpha),
                 pf.strain
@@ -503,7 +503,7 @@ fn point_figures(files: &mut BTreeMap<String, String>, p: &Point, alpha: &dyn Fn
             &relaxed.1,
             &b.bands,
             pf,
-            3,
+            1,
         ),
     );
 }

@@ -681,6 +681,78 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
             o.mean_angle_rad.to_degrees()
         );
     }
+    for w in &m.wavelengths {
+        outln!(
+            "lambda {:<12} {:<16} {} um (median {} um, {} tubes, at strain {:.4})",
+            w.instant,
+            w.rule.name(),
+            num(w.mean_um, 4),
+            num(w.median_um, 4),
+            w.tubes,
+            w.strain
+        );
+    }
+    outln!(
+        "ends on the punch       {} at the first peak, {} at strain 0.1 (fractions of the tubes)",
+        num(m.stuck_fraction_peak, 3),
+        num(m.stuck_fraction_0_1, 3)
+    );
+    if let Some(b) = &m.buckling {
+        if let Some(p) = b.at(crate::analysis::buckling::BUCKLED_BY) {
+            outln!(
+                "local strain            base to top at strain {:.4}, {} bands of {:.3} um: {}",
+                p.strain,
+                b.bands.n,
+                b.bands.height_um,
+                p.local
+                    .iter()
+                    .map(|e| num(*e, 3))
+                    .collect::<Vec<_>>()
+                    .join(" ")
+            );
+        }
+        match b.first {
+            Some(f) => outln!(
+                "first buckle            band {} ({:.2}-{:.2} um of relaxed height) at strain {:.4}, local strain {:.3}",
+                f.band,
+                f.range_um.0,
+                f.range_um.1,
+                f.formed_at_strain,
+                f.local_strain
+            ),
+            None => outln!(
+                "first buckle            none (no band reached max(0.05, 1.5 x the mean local strain))"
+            ),
+        }
+        outln!(
+            "buckled by strain 0.1   {} bands in {} layers (relaxed heights {} um), layer spacing {} um",
+            b.bands_by_0_1,
+            b.layers_by_0_1,
+            b.layer_heights_um
+                .iter()
+                .map(|h| format!("{h:.2}"))
+                .collect::<Vec<_>>()
+                .join(", "),
+            num(b.layer_spacing_um, 3)
+        );
+        outln!(
+            "strain-energy events    {}",
+            if b.energy_events.is_empty() {
+                "none".to_string()
+            } else {
+                b.energy_events
+                    .iter()
+                    .map(|e| {
+                        format!(
+                            "strain {:.4} (fall {:.0} aJ, {} new bands)",
+                            e.strain, e.drop_aj, e.new_bands
+                        )
+                    })
+                    .collect::<Vec<_>>()
+                    .join("; ")
+            }
+        );
+    }
     for f in &r.flags {
         outln!("failed measurement      {f}");
     }
