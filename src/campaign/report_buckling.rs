@@ -132,7 +132,7 @@ pub(super) fn write_lambda(
     // (19) fitted to each lambda.
     let _ = writeln!(
         md,
-        "\n(19) fitted to each lambda, in the dimensionless reading lambda sqrt(l) = a + b gamma / K (gamma, K, l of the relaxed turf, as the paper's Fig. 13). Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]; the paper's a = {}, b = {}. \"Paper inside\": whether the paper's coefficient lies in our interval.\n",
+        "\n(19) fitted to each lambda, in the dimensionless reading lambda sqrt(l) = a + b gamma / K (gamma, K, l of the relaxed turf, as the paper's Fig. 13). Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]; the paper's a = {}, b = {}. \"Paper inside\": whether the paper's coefficient lies in our interval (\"-\" with fewer than three points, which fix the line without an interval).\n",
         PAPER_EQ19.0, PAPER_EQ19.1
     );
     table_head(
@@ -159,8 +159,9 @@ pub(super) fn write_lambda(
         match fit_interval(&groups, seed_for(campaign_hash, &name)) {
             Some(fi) => {
                 let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
+                // Two points fix a line exactly: no interval (the bootstrap's is a point).
                 let inside = |iv: &crate::analysis::ensemble::Interval, v: f64| {
-                    if iv.lo.is_nan() {
+                    if iv.lo.is_nan() || fi.fit.n < 3 {
                         "-"
                     } else if iv.lo <= v && v <= iv.hi {
                         "yes"
