@@ -139,7 +139,7 @@ pub(super) fn write_lambda(
         md,
         "| lambda | a | b | R^2 | points | paper a inside | paper b inside |",
     );
-    let mut agree = Vec::new();
+    let (mut agree, mut fitted) = (Vec::new(), 0);
     for (label, inst, rule) in LAMBDAS {
         let groups: Vec<Vec<(f64, f64)>> = points
             .iter()
@@ -170,6 +170,9 @@ pub(super) fn write_lambda(
                     }
                 };
                 let (ia, ib) = (inside(&a, PAPER_EQ19.0), inside(&b, PAPER_EQ19.1));
+                if ia != "-" {
+                    fitted += 1;
+                }
                 if ia == "yes" && ib == "yes" {
                     agree.push(label);
                 }
@@ -195,11 +198,16 @@ pub(super) fn write_lambda(
     }
     let _ = writeln!(
         md,
-        "\nThe paper reads lambda at strain 0.1 against the relaxed turf's gamma / K (Fig. 13). Fits whose intervals hold both of the paper's coefficients: {}. Where the relaxed turf's lambda fits (19) as well as lambda at strain 0.1, and the paired difference above is small beside lambda, (19) describes the relaxed turf's tortuosity rather than the buckling wave.",
+        "\nThe paper reads lambda at strain 0.1 against the relaxed turf's gamma / K (Fig. 13). Fits whose intervals hold both of the paper's coefficients: {}.{} Where the relaxed turf's lambda fits (19) as well as lambda at strain 0.1, and the paired difference above is small beside lambda, (19) describes the relaxed turf's tortuosity rather than the buckling wave.",
         if agree.is_empty() {
             "none".to_string()
         } else {
             agree.join("; ")
+        },
+        if fitted > 1 && agree.len() == fitted {
+            " Every fit with an interval holds them: at these intervals the fits do not tell the definitions apart, and the paired differences decide."
+        } else {
+            ""
         }
     );
 }
