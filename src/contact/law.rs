@@ -313,7 +313,9 @@ impl FrictionLaw {
         let lo = self.g_low * self.v_reg; // phi(v_reg)
         // Right of the root: F(free / a) = v0 (free / a)^n > 0 and F(phi(free)) = a phi > 0;
         // the smaller of the two when the guess is not usable.
-        let hi = (free / a).min(self.power.eval(free / self.v0));
+        // (Not below lo, which it could undercut by an ulp of the power table at
+        // free = v_reg: `clamp` needs lo <= hi.)
+        let hi = (free / a).min(self.power.eval(free / self.v0)).max(lo);
         let mut u = if guess > lo && guess < hi { guess } else { hi };
         for _ in 0..100 {
             let un1 = powi_fixed(u, n - 1);
