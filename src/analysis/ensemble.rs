@@ -71,6 +71,22 @@ pub struct Interval {
 }
 
 impl Interval {
+    /// The interval as a table cell with `digits` decimals: "mean [lo, hi]", the mean
+    /// alone when the interval is undefined (n < 2), "-" without a mean.
+    pub fn cell(&self, digits: usize) -> String {
+        let d = digits;
+        if !self.mean.is_finite() {
+            return "-".into();
+        }
+        if self.lo.is_finite() {
+            format!("{:.d$} [{:.d$}, {:.d$}]", self.mean, self.lo, self.hi)
+        } else {
+            format!("{:.d$}", self.mean)
+        }
+    }
+}
+
+impl Interval {
     /// Relative half width of the interval, (hi - lo) / 2 / |mean|: NaN when either end is
     /// NaN, infinite when the mean is zero.
     pub fn half_width_rel(&self) -> f64 {

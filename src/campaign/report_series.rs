@@ -40,17 +40,6 @@ fn values_of(j: &JobResult) -> Option<[f64; 5]> {
     ])
 }
 
-fn cell(i: &Interval, d: usize) -> String {
-    if !i.mean.is_finite() {
-        return "-".into();
-    }
-    if i.lo.is_finite() {
-        format!("{:.d$} [{:.d$}, {:.d$}]", i.mean, i.lo, i.hi)
-    } else {
-        format!("{:.d$}", i.mean)
-    }
-}
-
 /// Paired differences (b - a) per column over the realizations both have.
 fn paired(a: &BTreeMap<u32, [f64; 5]>, b: &BTreeMap<u32, [f64; 5]>) -> Vec<(Interval, f64)> {
     (0..COLUMNS.len())
@@ -136,7 +125,7 @@ pub fn write_compression_variants(
             let row: Vec<String> = ivs
                 .iter()
                 .zip(COLUMNS)
-                .map(|(i, (_, _, d))| cell(i, *d))
+                .map(|(i, (_, _, d))| i.cell(*d))
                 .collect();
             let _ = writeln!(md, "| {n} | {} | {} |", xs.len(), row.join(" | "));
             let _ = write!(csv, "{rho},{deg},means,{n},,{}", xs.len());
@@ -158,7 +147,7 @@ pub fn write_compression_variants(
                     .zip(COLUMNS)
                     .map(|((i, rel), (_, _, dd))| {
                         if i.mean.is_finite() {
-                            format!("{} ({:+.1} %)", cell(i, *dd), 100.0 * rel)
+                            format!("{} ({:+.1} %)", i.cell(*dd), 100.0 * rel)
                         } else {
                             "-".into()
                         }

@@ -371,17 +371,6 @@ fn compress_one(
     })
 }
 
-fn cell(i: &Interval, d: usize) -> String {
-    if !i.mean.is_finite() {
-        return "-".into();
-    }
-    if i.lo.is_finite() {
-        format!("{:.d$} [{:.d$}, {:.d$}]", i.mean, i.lo, i.hi)
-    } else {
-        format!("{:.d$}", i.mean)
-    }
-}
-
 /// Run `scene sweep`.
 pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     let (key, values) = parse_set(&a.set)?;
@@ -681,7 +670,7 @@ fn print_tables(
     outln!("|---|---|{}", "---|".repeat(COLUMNS.len()));
     for (j, v) in values.iter().enumerate() {
         let row: Vec<String> = (0..COLUMNS.len())
-            .map(|c| cell(&t.means[j][c], COLUMNS[c].2))
+            .map(|c| t.means[j][c].cell(COLUMNS[c].2))
             .collect();
         outln!("| {v} | {} | {} |", t.runs[j], row.join(" | "));
     }
@@ -715,7 +704,7 @@ fn print_differences(key: &str, values: &[String], head: &[String], t: &Tables) 
             .enumerate()
             .map(|(c, (i, rel, _))| {
                 if i.mean.is_finite() {
-                    format!("{} ({:+.0} %)", cell(i, COLUMNS[c].2), 100.0 * rel)
+                    format!("{} ({:+.0} %)", i.cell(COLUMNS[c].2), 100.0 * rel)
                 } else {
                     "-".into()
                 }
