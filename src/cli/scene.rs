@@ -7,7 +7,7 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::analysis::equilibrium::{EquilibriumCriterion, criterion_series, first_equilibrium};
+use crate::analysis::equilibrium::{EquilibriumCriterion, criterion_series};
 use crate::analysis::measure::{coarsen, measure_compression};
 use crate::analysis::stats::turf_stats;
 use crate::contact::{ContactEngine, count_contacts};
@@ -428,8 +428,12 @@ fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
         .ok()
         .filter(|st| st.kind == StageKind::Relax);
     if let Some(st) = &relaxed {
-        s.equilibrium_us = first_equilibrium(&st.series, &criterion).map(|p| p.time_us);
-        if let Some(last) = criterion_series(&st.series, &criterion).last() {
+        let points = criterion_series(&st.series, &criterion);
+        s.equilibrium_us = points
+            .iter()
+            .find(|p| p.holds(&criterion))
+            .map(|p| p.time_us);
+        if let Some(last) = points.last() {
             s.equilibrium_drift = Some(last.drift);
             s.equilibrium_kinetic = Some(last.kinetic);
         }
