@@ -669,3 +669,140 @@ fn status_reads_a_schema_6_ledger_without_migrating_it() {
         .unwrap();
     assert_eq!(version, 6);
 }
+
+/// `name`'s value in every job's recorded observables, by job id.
+fn recorded(ledger: &Path, name: &str) -> Vec<(String, Option<f64>)> {
+    let c = rusqlite::Connection::open(ledger).unwrap();
+    let mut q = c
+        .prepare(
+            "SELECT j.id, (SELECT value FROM job_observables o WHERE o.job_id = j.id AND o.name = ?1)
+             FROM jobs j ORDER BY j.id",
+        )
+        .unwrap();
+    q.query_map([name], |r| Ok((r.get(0)?, r.get(1)?)))
+        .unwrap()
+        .collect::<Result<_, _>>()
+        .unwrap()
+}
+
+/// A stage's measurements are recorded whichever run finished the stage (issue 28 item 3):
+/// a job that fails during its compression and is resumed from a compression checkpoint
+/// records its relaxation's measurement (the fake executor's `relax_end_step`, read from
+/// the relaxation's end checkpoint), as a run without the failure does.
+#[test]
+fn a_job_resumed_after_its_relaxation_records_its_relaxations_measurements() {
+    let text = FakeCampaign::default().toml();
+    let clean = Camp::planned("c.toml", &text);
+    ok(clean.cmd(&["run"]).output().unwrap());
+    let want = recorded(&clean.ledger, "relax_end_step");
+    assert_eq!(want.len(), 1);
+    assert_eq!(want[0].1, Some(300.0), "0.3 us of 1 ns steps");
+
+    let c = Camp::planned("c.toml", &text);
+    let out = c
+        .cmd(&["run"])
+        .env("TURFSIM_FAKE_FAIL", "compress@30")
+        .output()
+        .unwrap();
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        !out.status.success() && err.contains("compress at step 30"),
+        "{err}"
+    );
+    let st = Store::open_existing(&c.ledger).unwrap().status().unwrap();
+    assert_eq!(
+        st.failed.len(),
+        1,
+        "the injected failure in the compression"
+    );
+    let out = ok(c.cmd(&["resume", "--retry-failed"]).output().unwrap());
+    let log =
+        String::from_utf8_lossy(&out.stderr).into_owned() + &String::from_utf8_lossy(&out.stdout);
+    assert!(log.contains("resuming from compress step 24"), "{log}");
+    assert_eq!(recorded(&c.ledger, "relax_end_step"), want);
+    assert_eq!(final_hashes(&c.ledger), final_hashes(&clean.ledger));
+}
+
+/// The physics executor's relaxation stops where the equilibrium criterion first holds
+/// (issue 28 item 3): on one turf, a campaign that relaxes its full 0.02 us records the
+/// time t at which the criterion (loose tolerances, so that this small turf meets it within
+/// the test's time) first held; the same campaign with `until_equilibrium = true` ends its
+/// relaxation at exactly t (the same trajectory up to there), records the same t, and
+/// ends within the tolerances. The report counts it.
+#[test]
+fn physics_until_equilibrium_stops_where_a_full_relaxation_records_equilibrium() {
+    use common::{PhysicsCampaign, turfsim_physics};
+    let criterion = "0.02\nequilibrium_window_us = 0.004\nequilibrium_drift_tol = 0.3\nequilibrium_kinetic_tol = 0.8";
+    let text = |stop: bool| {
+        let relax = if stop {
+            format!("{criterion}\nuntil_equilibrium = true")
+        } else {
+            criterion.to_string()
+        };
+        PhysicsCampaign {
+            name: "eq",
+            densities: "[50]",
+            relax_time_us: &relax,
+            compress_speed: None,
+            every_steps: 200,
+            wants: r#"["table1"]"#,
+        }
+        .toml()
+    };
+    let dir = tempfile::tempdir().unwrap();
+    let d = dir.path();
+    let run = |name: &str, text: &str| -> std::collections::BTreeMap<String, f64> {
+        let file = d.join(format!("{name}.toml"));
+        std::fs::write(&file, text).unwrap();
+        let db = d.join(name).join("l.sqlite");
+        let db = db.to_str().unwrap();
+        turfsim_physics(d, &["campaign", "plan", file.to_str().unwrap(), "--db", db]);
+        turfsim_physics(d, &["campaign", "run", "--db", db]);
+        let names = [
+            "equilibrium_us",
+            "equilibrium_drift",
+            "equilibrium_kinetic",
+            "relax_end_us",
+        ];
+        names
+            .iter()
+            .map(|n| {
+                let v = recorded(Path::new(db), n);
+                assert_eq!(v.len(), 1, "one job");
+                (n.to_string(), v[0].1.unwrap_or(f64::NAN))
+            })
+            .collect()
+    };
+    let full = run("full", &text(false));
+    let t = full["equilibrium_us"];
+    assert!(t > 0.005 && t < 0.019, "reached mid-relaxation: {t} us");
+    assert!((full["relax_end_us"] - 0.02).abs() < 1e-9, "{full:?}");
+    let stopped = run("stopped", &text(true));
+    assert_eq!(
+        stopped["relax_end_us"].to_bits(),
+        t.to_bits(),
+        "{stopped:?}"
+    );
+    assert_eq!(stopped["equilibrium_us"].to_bits(), t.to_bits());
+    assert!(stopped["equilibrium_drift"] <= 0.3 && stopped["equilibrium_kinetic"] <= 0.8);
+    let out = d.join("report");
+    turfsim_physics(
+        d,
+        &[
+            "campaign",
+            "report",
+            "--db",
+            d.join("full/l.sqlite").to_str().unwrap(),
+            "--out",
+            out.to_str().unwrap(),
+        ],
+    );
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("## Relaxation: equilibrium reached?"), "{md}");
+    assert!(
+        md.contains("1 of 1 relaxed turfs met the criterion"),
+        "{md}"
+    );
+    let csv = std::fs::read_to_string(out.join("equilibrium.csv")).unwrap();
+    assert_eq!(csv.lines().count(), 2, "{csv}");
+}

@@ -8,7 +8,6 @@
 
 pub mod buckling;
 pub mod ensemble;
-pub mod equilibrium;
 pub mod fit;
 pub mod measure;
 pub mod stats;
@@ -20,8 +19,10 @@ pub use stats::{TurfStats, turf_stats};
 /// it; `campaign report` then re-measures a finished campaign from its final checkpoints
 /// instead of re-running it (the model version and the jobs' ids are unchanged). History:
 /// 1, E the steepest 0.005 window before the first peak (ledgers without a recorded
-/// version); 2, E the least-squares slope over strain 0.0025..0.0125 (issue 27).
-pub const ANALYSIS_VERSION: &str = "turfsim-analysis/2";
+/// version); 2, E the least-squares slope over strain 0.0025..0.0125 (issue 27); 3, the
+/// relaxation's equilibrium criterion recorded with every job (`equilibrium_us`,
+/// `equilibrium_drift`, `equilibrium_kinetic`, `relax_end_us`; issue 28 item 3).
+pub const ANALYSIS_VERSION: &str = "turfsim-analysis/3";
 
 /// The analysis version of observables recorded without one (before versions existed).
 pub const ANALYSIS_VERSION_UNRECORDED: &str = "turfsim-analysis/1";

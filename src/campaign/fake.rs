@@ -175,6 +175,17 @@ impl StageExecutor for FakeExecutor {
             .collect()
     }
 
+    /// Of the relaxation's end, `relax_end_step`: its stage step count (so that tests see
+    /// a stage's measurement recorded whichever run finished the stage, a resumed one
+    /// included).
+    fn stage_observables(&self, _job: &JobParams, end: &StageState) -> Vec<(String, f64)> {
+        if end.kind == StageKind::Relax {
+            vec![("relax_end_step".to_string(), end.stage_step as f64)]
+        } else {
+            Vec::new()
+        }
+    }
+
     fn start(
         &self,
         job: &JobParams,

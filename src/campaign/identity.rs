@@ -18,7 +18,7 @@
 //! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides ([`crate::model::ModelParams::fields`]: a field skipped at its default is left out) |
 //! | `relax.time_us` | f64 |
 //! | `relax.until_equilibrium` | bool |
-//! | `relax.equilibrium_tol` | f64, only when `until_equilibrium` is true |
+//! | `relax.equilibrium_window_us`, `relax.equilibrium_drift_tol`, `relax.equilibrium_kinetic_tol` | f64, the equilibrium criterion, only when `until_equilibrium` is true or the criterion is not the default (2026-12-24; before, `relax.equilibrium_tol` when `until_equilibrium`, for a kinetic-energy-only criterion: such jobs get new ids) |
 //! | `compress.speed_um_per_us`, `compress.final_strain` | f64, only when the job compresses |
 //! | `compress.model.<name>` | a model key the compression overrides (`[compress] model`), its value as the compression runs it; only for overridden keys, so jobs without overrides keep their ids |
 //! | `stages` | `str:` + stage names joined by `,` (e.g. `generate,relax,analyse`) |
@@ -107,6 +107,32 @@ fn str_value(s: &str) -> String {
     format!("str:{}", serde_json::Value::String(s.to_string()))
 }
 
+/// The `relax.*` lines of a job (`with_record`: also the criterion when it is not the
+/// default, since every job records its values): `relax.time_us`,
+/// `relax.until_equilibrium`, and the criterion's three keys when it stops the relaxation.
+fn relax_lines(job: &JobParams, with_record: bool, put: &mut impl FnMut(&str, String)) {
+    let r = &job.relax;
+    put("relax.time_us", f64_value(r.time_us));
+    put(
+        "relax.until_equilibrium",
+        format!("bool:{}", r.until_equilibrium),
+    );
+    if r.until_equilibrium || (with_record && r.equilibrium != Default::default()) {
+        put(
+            "relax.equilibrium_window_us",
+            f64_value(r.equilibrium.window_us),
+        );
+        put(
+            "relax.equilibrium_drift_tol",
+            f64_value(r.equilibrium.drift_tol),
+        );
+        put(
+            "relax.equilibrium_kinetic_tol",
+            f64_value(r.equilibrium.kinetic_tol),
+        );
+    }
+}
+
 /// The canonical encoding of a job (see the module documentation).
 pub fn canonical(job: &JobParams) -> String {
     let mut m: BTreeMap<String, String> = BTreeMap::new();
@@ -135,17 +161,9 @@ pub fn canonical(job: &JobParams) -> String {
     for (k, v) in model_values(&job.model) {
         put(&format!("model.{k}"), v);
     }
-    put("relax.time_us", f64_value(job.relax.time_us));
-    put(
-        "relax.until_equilibrium",
-        format!("bool:{}", job.relax.until_equilibrium),
-    );
-    if job.relax.until_equilibrium {
-        put(
-            "relax.equilibrium_tol",
-            f64_value(job.relax.equilibrium_tol),
-        );
-    }
+    // The criterion changes what the job records even where it does not stop the
+    // relaxation.
+    relax_lines(job, true, &mut put);
     if let Some(c) = &job.compress {
         put("compress.speed_um_per_us", f64_value(c.speed_um_per_us));
         put("compress.final_strain", f64_value(c.final_strain));
@@ -262,17 +280,8 @@ pub fn stage_identities(job: &JobParams) -> Vec<StageIdentity> {
                         put(&format!("model.{k}"), v);
                     }
                 }
-                put("relax.time_us", f64_value(job.relax.time_us));
-                put(
-                    "relax.until_equilibrium",
-                    format!("bool:{}", job.relax.until_equilibrium),
-                );
-                if job.relax.until_equilibrium {
-                    put(
-                        "relax.equilibrium_tol",
-                        f64_value(job.relax.equilibrium_tol),
-                    );
-                }
+                // The end state depends on the criterion only where it stops the stage.
+                relax_lines(job, false, &mut put);
             }
             StageKind::Compress => {
                 for (k, v) in model_values(&job.compress_model()) {

@@ -24,6 +24,7 @@ use serde::{Deserialize, Serialize};
 
 use crate::model::ModelParams;
 use crate::sim::StageKind;
+use crate::sim::equilibrium::EquilibriumCriterion;
 use crate::turf::WalkAngles;
 
 /// Turf generation parameters of a job.
@@ -52,10 +53,23 @@ pub struct TurfParams {
 pub struct RelaxParams {
     /// Relaxation time (the upper bound when `until_equilibrium`), us.
     pub time_us: f64,
-    /// Stop early once the executor's equilibrium criterion holds.
+    /// Stop at the first sample at which the equilibrium criterion holds.
     pub until_equilibrium: bool,
-    /// Tolerance of that criterion (meaning defined by the executor; ignored otherwise).
-    pub equilibrium_tol: f64,
+    /// Models 1-6 before 2026-12-24: the tolerance of the kinetic-energy-only criterion that
+    /// `until_equilibrium` used then. Read from older ledgers' job records only (never
+    /// written, not in the id): the parser refuses the key, and such a job's id is
+    /// recomputed under the drift-and-kinetic criterion below when it is planned again.
+    #[serde(default, skip_serializing)]
+    pub equilibrium_tol: Option<f64>,
+    /// The equilibrium criterion (`sim::equilibrium`): where `until_equilibrium` stops, and
+    /// what every job records of its relaxation. At its default, in neither the job's JSON
+    /// nor its id.
+    #[serde(default, skip_serializing_if = "is_default_criterion")]
+    pub equilibrium: EquilibriumCriterion,
+}
+
+fn is_default_criterion(c: &EquilibriumCriterion) -> bool {
+    *c == EquilibriumCriterion::default()
 }
 
 /// Compression settings of a job (present only when the job compresses).

@@ -17,6 +17,7 @@
 //! - [`report`]: `campaign report` (the paper's tables, fits and figures), with
 //!   `report_common` (what its sections share), `report_compression` (the compression
 //!   part), `report_buckling` (lambda about buckling, where the turf buckles),
+//!   `report_equilibrium` (which relaxations reached the equilibrium criterion),
 //!   `report_variants` (the `[[variant]]` study) and `report_series` (the variants' or a
 //!   `[series]`'s paired compressions);
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
@@ -38,6 +39,7 @@ pub mod report;
 mod report_buckling;
 mod report_common;
 mod report_compression;
+mod report_equilibrium;
 mod report_series;
 mod report_variants;
 pub mod series;

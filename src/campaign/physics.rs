@@ -12,6 +12,7 @@
 use super::job::JobParams;
 use super::workers::{StageError, StageExecutor};
 use crate::contact::ContactEngine;
+use crate::sim::equilibrium::summarize;
 use crate::sim::stages::{advance, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 use crate::turf::{TurfSpec, generate};
@@ -69,16 +70,40 @@ pub fn turf_seed(job: &JobParams) -> u64 {
     u64::from_le_bytes(h.as_bytes()[..8].try_into().expect("8 bytes"))
 }
 
+/// What a job records of its relaxation (`relax` its end state), by the job's equilibrium
+/// criterion: `equilibrium_us`, the first time it held (us; NaN: never, by the end);
+/// `equilibrium_drift` and `equilibrium_kinetic`, its two values at the relaxation's last
+/// sample (relative to the bending energy; NaN when the relaxation is shorter than the
+/// window); `relax_end_us`, the relaxation's length (us; shorter than `relax.time_us` where
+/// `until_equilibrium` stopped it).
+pub fn relaxation_observables(job: &JobParams, relax: &StageState) -> Vec<(String, f64)> {
+    let e = summarize(&relax.series, &job.relax.equilibrium);
+    vec![
+        (
+            "equilibrium_us".to_string(),
+            e.reached_us.unwrap_or(f64::NAN),
+        ),
+        (
+            "equilibrium_drift".to_string(),
+            e.last.map_or(f64::NAN, |p| p.drift),
+        ),
+        (
+            "equilibrium_kinetic".to_string(),
+            e.last.map_or(f64::NAN, |p| p.kinetic),
+        ),
+        (
+            "relax_end_us".to_string(),
+            relax.series.last().map_or(f64::NAN, |s| s.time),
+        ),
+    ]
+}
+
 /// The relaxation settings of a job.
 pub fn relax_settings(job: &JobParams) -> RelaxSettings {
     RelaxSettings {
         time_us: job.relax.time_us,
         until_equilibrium: job.relax.until_equilibrium,
-        equilibrium_ke_fraction: if job.relax.until_equilibrium {
-            job.relax.equilibrium_tol
-        } else {
-            RelaxSettings::default().equilibrium_ke_fraction
-        },
+        equilibrium: job.relax.equilibrium,
         ..Default::default()
     }
 }
@@ -142,6 +167,16 @@ impl StageExecutor for PhysicsExecutor {
             ("first_peak".to_string(), m.response.peak_stress_mpa),
             ("wavelength".to_string(), m.wavelength_um),
         ]
+    }
+
+    /// Of the relaxation's end: the equilibrium criterion of the job
+    /// (`relax.equilibrium_*`) on its series ([`relaxation_observables`]).
+    fn stage_observables(&self, job: &JobParams, end: &StageState) -> Vec<(String, f64)> {
+        if end.kind == StageKind::Relax {
+            relaxation_observables(job, end)
+        } else {
+            Vec::new()
+        }
     }
 
     fn start(

@@ -182,14 +182,19 @@ pub fn remeasure_observables(
         .collect();
     for (id, version) in stale {
         let Some(p) = params.get(&id) else { continue };
-        let last = p.stages.last().copied().unwrap_or(StageKind::Generate);
-        let observables = match load_stage(store, &id, last)? {
-            Some((st, _)) => {
-                use crate::campaign::StageExecutor as _;
-                crate::campaign::physics::PhysicsExecutor.observables(p, &st)
+        use crate::campaign::StageExecutor as _;
+        let exec = crate::campaign::physics::PhysicsExecutor;
+        // As a run records them: every stage's end, then the final state's.
+        let mut observables = Vec::new();
+        for &kind in &p.stages {
+            if let Some((st, _)) = load_stage(store, &id, kind)? {
+                observables.extend(exec.stage_observables(p, &st));
             }
-            None => Vec::new(),
-        };
+        }
+        let last = p.stages.last().copied().unwrap_or(StageKind::Generate);
+        if let Some((st, _)) = load_stage(store, &id, last)? {
+            observables.extend(exec.observables(p, &st));
+        }
         store.rerecord_observables(&id, &observables)?;
         notes.remeasured.push((id, version));
     }
@@ -490,6 +495,9 @@ pub fn write_report_with(
     files.insert("jobs.csv".into(), write_job_statistics(&mut md, &all_jobs));
     files.insert("table1.csv".into(), write_table1(&mut md, &jobs));
     write_table1_figures(&mut files, &jobs);
+    if let Some(csv) = super::report_equilibrium::write_equilibrium(&mut md, &jobs) {
+        files.insert("equilibrium.csv".into(), csv);
+    }
     let points = Fit18Points::of(&jobs);
     // se_*: standard errors of the least-squares fit (18); for the compression fits the
     // spread of the reported interval (the wider of bootstrap and least squares, named in

@@ -37,8 +37,10 @@
 //!
 //! [relax]
 //! time_us = 0.2                      # relaxation time (the cap when until_equilibrium)
-//! until_equilibrium = false          # optional; stop early on the executor's criterion
-//! equilibrium_tol = 1e-6             # optional, only with until_equilibrium (default 1e-6)
+//! until_equilibrium = false          # optional; stop at the equilibrium criterion
+//! equilibrium_window_us = 0.02       # optional: the criterion (docs/model.md, "When a
+//! equilibrium_drift_tol = 1e-3       #   relaxation is done"), what until_equilibrium
+//! equilibrium_kinetic_tol = 1e-3     #   stops at and what every job records
 //!
 //! [compress]                         # optional; default speed 3 m/s
 //! speed_um_per_us = 3.0              # punch speed (= m/s); not settable in [model]
@@ -127,6 +129,7 @@ use super::plan::expand_grid;
 use super::slurm::options::{SlurmSettings, check_directive, check_word, parse_time};
 use crate::model::{ModelParams, ParamError};
 use crate::sim::StageKind;
+use crate::sim::equilibrium::EquilibriumCriterion;
 use crate::turf::WalkAngles;
 
 /// Strain recorded beyond the largest strain a measurement needs.
@@ -395,6 +398,9 @@ struct RawRelax {
     #[serde(default)]
     until_equilibrium: bool,
     equilibrium_tol: Option<Spanned<f64>>,
+    equilibrium_window_us: Option<Spanned<f64>>,
+    equilibrium_drift_tol: Option<Spanned<f64>>,
+    equilibrium_kinetic_tol: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -1823,23 +1829,61 @@ fn parse_relax(
             );
         }
     }
-    let equilibrium_tol = match &r.equilibrium_tol {
-        None => 1e-6,
-        Some(v) => {
-            if !r.until_equilibrium {
-                return cx.err(
-                    Some(v.span()),
-                    "relax.equilibrium_tol",
-                    "only meaningful with until_equilibrium = true".into(),
-                );
-            }
-            cx.positive(v, "relax.equilibrium_tol", "dimensionless")?
-        }
+    if let Some(v) = &r.equilibrium_tol {
+        return cx.err(
+            Some(v.span()),
+            "relax.equilibrium_tol",
+            "the kinetic-energy-only criterion it set was replaced on 2026-12-24 by one on the potential-energy drift and the kinetic energy: set equilibrium_drift_tol and equilibrium_kinetic_tol (defaults 1e-3, relative to the bending energy) and equilibrium_window_us (default 0.02) instead (docs/model.md, \"When a relaxation is done\")".into(),
+        );
+    }
+    let d = EquilibriumCriterion::default();
+    let criterion_key = |v: &Option<Spanned<f64>>, key: &str, unit: &str, default: f64| match v {
+        None => Ok(default),
+        Some(v) => cx.positive(v, key, unit),
     };
+    let equilibrium = EquilibriumCriterion {
+        window_us: criterion_key(
+            &r.equilibrium_window_us,
+            "relax.equilibrium_window_us",
+            "us",
+            d.window_us,
+        )?,
+        drift_tol: criterion_key(
+            &r.equilibrium_drift_tol,
+            "relax.equilibrium_drift_tol",
+            "dimensionless",
+            d.drift_tol,
+        )?,
+        kinetic_tol: criterion_key(
+            &r.equilibrium_kinetic_tol,
+            "relax.equilibrium_kinetic_tol",
+            "dimensionless",
+            d.kinetic_tol,
+        )?,
+    };
+    // A window longer than the relaxation is never evaluated: refused where it was asked
+    // for (the default window on a short test relaxation only records NaN).
+    let asked = r.until_equilibrium || r.equilibrium_window_us.is_some();
+    if asked && equilibrium.window_us > time_us {
+        let span = r
+            .equilibrium_window_us
+            .as_ref()
+            .map(|v| v.span())
+            .or(Some(r.time_us.span()));
+        return cx.err(
+            span,
+            "relax.equilibrium_window_us",
+            format!(
+                "the criterion's window ({} us) is longer than the relaxation ({time_us} us): it could never be evaluated",
+                equilibrium.window_us
+            ),
+        );
+    }
     let relax = RelaxParams {
         time_us,
         until_equilibrium: r.until_equilibrium,
-        equilibrium_tol,
+        equilibrium_tol: None,
+        equilibrium,
     };
     Ok(relax)
 }

@@ -41,6 +41,13 @@ pub trait StageExecutor: Send + Sync {
     fn observables(&self, _job: &JobParams, _last: &StageState) -> Vec<(String, f64)> {
         Vec::new()
     }
+    /// Measurements of one finished stage's end state `end`, recorded with the job's
+    /// observables (names outside [`super::spec::OBSERVABLES`]: nothing targets them; NaN
+    /// where undefined): the physics executor's equilibrium of the relaxation. Called for
+    /// every stage of the job, from its end state, whichever run computed it.
+    fn stage_observables(&self, _job: &JobParams, _end: &StageState) -> Vec<(String, f64)> {
+        Vec::new()
+    }
     /// Initial state of stage `kind` for `job`, from the previous stage's final state (None
     /// for the first stage).
     fn start(
@@ -457,14 +464,28 @@ pub fn restore(
     Ok(None)
 }
 
+/// A job made ready to run ([`prepare_job`]).
+#[derive(Debug)]
+pub struct Prepared {
+    /// The job's folder, relative to the campaign folder.
+    pub rel_dir: PathBuf,
+    /// The stage (position) and state to resume from; None: from the start.
+    pub resumed: Option<(u32, StageState)>,
+    /// The end states of the stages finished before the resumed one (for their
+    /// [`StageExecutor::stage_observables`]), in stage order; a stage whose end checkpoint
+    /// cannot be read is left out, with a warning.
+    pub earlier_ends: Vec<StageState>,
+}
+
 /// Make a job's folder `jobs/<id>/` under `root`, clear orphaned temporary files, and
-/// restore its newest good checkpoint of `rows`. Returns the folder relative to `root`.
+/// restore its newest good checkpoint of `rows` (newest first), with the end states of the
+/// stages before it.
 pub fn prepare_job(
     root: &Path,
     id: &str,
     rows: Vec<CheckpointRow>,
     mark_bad: &mut dyn FnMut(&CheckpointRow, &str) -> Result<(), EngineError>,
-) -> Result<(PathBuf, Option<(u32, StageState)>), EngineError> {
+) -> Result<Prepared, EngineError> {
     let rel_dir = PathBuf::from("jobs").join(id);
     let dir = root.join(&rel_dir);
     std::fs::create_dir_all(&dir).map_err(|source| EngineError::Fs {
@@ -472,8 +493,41 @@ pub fn prepare_job(
         cause: source,
     })?;
     remove_orphans(&dir, id)?;
+    let ends: Vec<CheckpointRow> = rows.iter().filter(|r| r.stage_done).cloned().collect();
     let resumed = restore(root, id, rows, mark_bad)?;
-    Ok((rel_dir, resumed))
+    let before = resumed.as_ref().map_or(0, |(ord, _)| *ord);
+    let mut earlier_ends: Vec<StageState> = Vec::new();
+    for ord in 0..before {
+        // The newest end of the stage (rows are newest first).
+        let Some(row) = ends.iter().find(|r| r.ord == ord) else {
+            continue;
+        };
+        let p = root.join(&row.path);
+        let read = match file_damage(root, row) {
+            Some(why) => Err(why),
+            None => ckpt::read_state(&p).map_err(|e| e.to_string()),
+        };
+        match read {
+            Ok(s) if s.kind == row.stage && s.done => earlier_ends.push(s),
+            Ok(_) => eprintln!(
+                "warning: job {}: {} is not the end of its {} stage; that stage's measurements are not recorded",
+                short(id),
+                p.display(),
+                row.stage.name()
+            ),
+            Err(why) => eprintln!(
+                "warning: job {}: the end of its {} stage ({}) is unreadable ({why}); that stage's measurements are not recorded",
+                short(id),
+                row.stage.name(),
+                p.display()
+            ),
+        }
+    }
+    Ok(Prepared {
+        rel_dir,
+        resumed,
+        earlier_ends,
+    })
 }
 
 /// Where a running job reports what it does: the ledger (`campaign run`, [`LedgerSink`])
@@ -657,7 +711,7 @@ fn attempt_job(
     let prepared = prepare_job(&root, &id, rows, &mut |row, why| {
         Ok(store.mark_checkpoint_bad(row.id, why)?)
     });
-    let (rel_dir, resumed) = match prepared {
+    let prepared = match prepared {
         Ok(p) => p,
         // The job's own folder is unusable (a regular file in its place, no permission):
         // a fault of the machine, not of the job; the run goes on with the others.
@@ -669,7 +723,8 @@ fn attempt_job(
         }
         Err(e) => return Err(e),
     };
-    if let Some((_, s)) = &resumed {
+    let rel_dir = prepared.rel_dir.clone();
+    if let Some((_, s)) = &prepared.resumed {
         progress.line(
             index,
             &format!(
@@ -705,7 +760,7 @@ fn attempt_job(
         };
         // A panic in a stage (a bug) fails this job with its message; the heartbeat is
         // stopped either way, so the run goes on instead of waiting for it forever.
-        let r = run_stages(exec, &run, resumed, &mut sink, index, progress);
+        let r = run_stages(exec, &run, prepared, &mut sink, index, progress);
         beat.stop.store(true, Ordering::SeqCst);
         hb.thread().unpark();
         let _ = hb.join();
@@ -845,7 +900,7 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
     }
 }
 
-/// Run the job's stages from `resumed` (or from the start) to the end, checkpointing every
+/// Run the job's stages from `prepared`'s resume point (or from the start) to the end, checkpointing every
 /// `ckpt_every` stage steps and at every stage end, reporting to `sink`. Returns the
 /// content hash and the observables of the final state. The one implementation behind
 /// `campaign run` and a Slurm array task: both call the executor with the same step
@@ -854,13 +909,13 @@ fn heartbeat(ledger: &Path, lease: &Lease, extend: Duration, beat: &Beat) {
 pub fn run_stages(
     exec: &dyn StageExecutor,
     run: &JobRun,
-    resumed: Option<(u32, StageState)>,
+    prepared: Prepared,
     sink: &mut dyn JobSink,
     index: usize,
     progress: &Progress,
 ) -> Result<JobEnd, JobError> {
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        stages(exec, run, resumed, sink, index, progress)
+        stages(exec, run, prepared, sink, index, progress)
     }))
     .unwrap_or_else(|payload| Err(JobError::Job(panic_message(payload.as_ref()))))
 }
@@ -868,7 +923,7 @@ pub fn run_stages(
 fn stages(
     exec: &dyn StageExecutor,
     run: &JobRun,
-    resumed: Option<(u32, StageState)>,
+    prepared: Prepared,
     sink: &mut dyn JobSink,
     index: usize,
     progress: &Progress,
@@ -876,11 +931,20 @@ fn stages(
     let job = run.params;
     let every = run.ckpt_every.max(1);
     let n_stages = job.stages.len() as u32;
-    let (first, mut current, mut prev) = match resumed {
+    // What the stages finished before this run measured of their ends, then each stage
+    // this run finishes or resumes finished.
+    let mut stage_obs: Vec<(String, f64)> = Vec::new();
+    for end in &prepared.earlier_ends {
+        stage_obs.extend(exec.stage_observables(job, end));
+    }
+    let (first, mut current, mut prev) = match prepared.resumed {
         Some((ord, s)) if s.done => (ord + 1, None, Some(s)),
         Some((ord, s)) => (ord, Some(s), None),
         None => (0, None, None),
     };
+    if let Some(done) = &prev {
+        stage_obs.extend(exec.stage_observables(job, done));
+    }
     for ord in first..n_stages {
         let kind = job.stages[ord as usize];
         let mut st = match current.take() {
@@ -955,12 +1019,14 @@ fn stages(
                 return Err(JobError::Interrupted(why));
             }
         }
+        stage_obs.extend(exec.stage_observables(job, &st));
         prev = Some(st);
     }
     let last = prev.ok_or_else(|| JobError::Job("job has no stages".into()))?;
+    stage_obs.extend(exec.observables(job, &last));
     Ok(JobEnd {
         hash: ckpt::state_content_hash(&last),
-        observables: exec.observables(job, &last),
+        observables: stage_obs,
     })
 }
 

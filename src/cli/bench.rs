@@ -82,8 +82,9 @@ pub struct JobArgs {
     /// not depend on it, only the cost does.
     #[arg(long)]
     pub skin_nm: Option<f64>,
-    /// End the relaxation at the equilibrium criterion (kinetic energy below 1e-4 of the
-    /// bending energy at three consecutive samples) if it holds before --relax.
+    /// End the relaxation at the equilibrium criterion (potential-energy drift and kinetic
+    /// energy over a 0.02 us window both below 1e-3 of the bending energy) if it holds
+    /// before --relax.
     #[arg(long)]
     pub until_equilibrium: bool,
     /// Constraint tolerance of the relaxation and compression, max |c| / L_e (default: the

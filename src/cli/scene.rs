@@ -7,13 +7,13 @@ use clap::{Args, Subcommand};
 use indicatif::{ProgressBar, ProgressStyle};
 use serde::Serialize;
 
-use crate::analysis::equilibrium::{EquilibriumCriterion, criterion_series};
 use crate::analysis::measure::{coarsen, measure_compression};
 use crate::analysis::stats::turf_stats;
 use crate::contact::{ContactEngine, count_contacts};
 use crate::io;
 use crate::model::units::density_to_g_per_cm3;
 use crate::model::{ModelParams, Scene};
+use crate::sim::equilibrium::{EquilibriumCriterion, summarize};
 use crate::sim::stages::{finish, start_compress, start_relax};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 use crate::turf::{TurfSpec, generate};
@@ -88,7 +88,9 @@ pub struct RelaxArgs {
     /// Relaxation time, us.
     #[arg(long, default_value_t = 0.2)]
     pub time: f64,
-    /// Stop when the kinetic energy stays below 1e-4 of the bending energy.
+    /// Stop at the first sample where the equilibrium criterion holds (potential-energy
+    /// drift and kinetic energy over a 0.02 us window both below 1e-3 of the bending energy;
+    /// docs/model.md, "When a relaxation is done"); --time is then the cap.
     #[arg(long)]
     pub until_equilibrium: bool,
     /// Threads (0: all cores).
@@ -205,7 +207,7 @@ pub struct StatsOut {
     /// Side lengths (x, y) of the periodic cell, um.
     pub cell_um: [f64; 2],
     /// For a relaxation's state: the first time its series met the equilibrium criterion
-    /// (`analysis::equilibrium`, default tolerances), us; None if it never did or for
+    /// (`sim::equilibrium`, default tolerances), us; None if it never did or for
     /// another file.
     pub equilibrium_us: Option<f64>,
     /// For a relaxation's state: the criterion's potential-energy drift at its last sample
@@ -428,15 +430,10 @@ fn scene_stats(a: StatsArgs) -> anyhow::Result<()> {
         .ok()
         .filter(|st| st.kind == StageKind::Relax);
     if let Some(st) = &relaxed {
-        let points = criterion_series(&st.series, &criterion);
-        s.equilibrium_us = points
-            .iter()
-            .find(|p| p.holds(&criterion))
-            .map(|p| p.time_us);
-        if let Some(last) = points.last() {
-            s.equilibrium_drift = Some(last.drift);
-            s.equilibrium_kinetic = Some(last.kinetic);
-        }
+        let e = summarize(&st.series, &criterion);
+        s.equilibrium_us = e.reached_us;
+        s.equilibrium_drift = e.last.map(|p| p.drift);
+        s.equilibrium_kinetic = e.last.map(|p| p.kinetic);
     }
     if a.json {
         outln!("{}", serde_json::to_string(&s)?);

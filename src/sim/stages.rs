@@ -8,6 +8,7 @@
 use serde::{Deserialize, Serialize};
 
 use super::engine::{Engine, ForceField, SimError, StepReport, stick_gap};
+use super::equilibrium::{EquilibriumCriterion, holds_at_end};
 use super::state::{IntervalSums, Sample, StageKind, StageState};
 use crate::model::{Punch, Scene};
 
@@ -17,11 +18,12 @@ use crate::model::{Punch, Scene};
 pub struct RelaxSettings {
     /// Relaxation time, us (paper: 0.2 us).
     pub time_us: f64,
-    /// Stop earlier once the equilibrium criterion holds.
+    /// Stop at the first sample at which the equilibrium criterion holds (`time_us` is
+    /// then the cap).
     pub until_equilibrium: bool,
-    /// Equilibrium: kinetic energy below this fraction of the bending energy at three
-    /// consecutive samples.
-    pub equilibrium_ke_fraction: f64,
+    /// The equilibrium criterion ([`super::equilibrium`]): when the relaxation stops with
+    /// `until_equilibrium`, and what a campaign records of every relaxation.
+    pub equilibrium: EquilibriumCriterion,
     /// Steps between samples of the series.
     pub sample_every: u64,
 }
@@ -31,7 +33,7 @@ impl Default for RelaxSettings {
         RelaxSettings {
             time_us: 0.2,
             until_equilibrium: false,
-            equilibrium_ke_fraction: 1e-4,
+            equilibrium: EquilibriumCriterion::default(),
             sample_every: 500,
         }
     }
@@ -272,15 +274,8 @@ fn step_once<F: ForceField>(
             if st.stage_step >= st.stage_steps_total {
                 st.done = true;
             }
-            if relax.until_equilibrium && st.series.len() >= 3 {
-                let n = st.series.len();
-                let calm = st.series[n - 3..].iter().all(|s| {
-                    s.kinetic_energy_mean
-                        <= relax.equilibrium_ke_fraction * s.bending_energy_mean.abs()
-                });
-                if calm {
-                    st.done = true;
-                }
+            if relax.until_equilibrium && holds_at_end(&st.series, &relax.equilibrium) {
+                st.done = true;
             }
         }
     }

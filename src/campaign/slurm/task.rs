@@ -231,7 +231,7 @@ pub fn run_task(
         .map(|c| c.row.clone())
         .collect();
     let mut bad: Vec<(u32, u64, String)> = Vec::new();
-    let (rel_dir, resumed) = workers::prepare_job(root, &id, rows, &mut |row, why| {
+    let prepared = workers::prepare_job(root, &id, rows, &mut |row, why| {
         bad.push((row.ord, row.step, why.to_string()));
         Ok(())
     })?;
@@ -239,7 +239,8 @@ pub fn run_task(
         manifest.mark_bad(*ord, *step, why);
     }
     let progress = Progress::new(false, 1, 0, 1);
-    match &resumed {
+    let rel_dir = prepared.rel_dir.clone();
+    match &prepared.resumed {
         Some((_, s)) => progress.line(
             0,
             &format!(
@@ -266,7 +267,7 @@ pub fn run_task(
         stop,
     };
     sink.write().map_err(job_error)?;
-    let result = workers::run_stages(exec, &run, resumed, &mut sink, 0, &progress);
+    let result = workers::run_stages(exec, &run, prepared, &mut sink, 0, &progress);
     let outcome = task_outcome(result, &mut sink, &progress, &id);
     sink.write().map_err(job_error)?;
     Ok(outcome)

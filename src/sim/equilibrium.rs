@@ -20,7 +20,7 @@
 
 use serde::{Deserialize, Serialize};
 
-use crate::sim::Sample;
+use super::state::Sample;
 
 /// Tolerances of the equilibrium criterion (module text).
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
@@ -108,6 +108,44 @@ pub fn first_equilibrium(series: &[Sample], c: &EquilibriumCriterion) -> Option<
     criterion_series(series, c).into_iter().find(|p| p.holds(c))
 }
 
+/// What a relaxation's series says about equilibrium ([`summarize`]).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct EquilibriumSummary {
+    /// The first sample time at which the criterion held, us; None if it never did.
+    pub reached_us: Option<f64>,
+    /// The criterion's values at the series' last sample; None when the series is shorter
+    /// than one window.
+    pub last: Option<EquilibriumPoint>,
+}
+
+/// [`criterion_series`] read once: when the criterion first held, and how far from it the
+/// series ended.
+pub fn summarize(series: &[Sample], c: &EquilibriumCriterion) -> EquilibriumSummary {
+    let points = criterion_series(series, c);
+    EquilibriumSummary {
+        reached_us: points.iter().find(|p| p.holds(c)).map(|p| p.time_us),
+        last: points.last().copied(),
+    }
+}
+
+/// Whether the criterion holds at the last sample of `series`. Reads only the samples of
+/// the last window (the stage asks this at every sample, so the whole series is never
+/// rescanned).
+pub fn holds_at_end(series: &[Sample], c: &EquilibriumCriterion) -> bool {
+    let Some(last) = series.last() else {
+        return false;
+    };
+    // The samples of the last window and a half: the values at the last sample read only
+    // those (the same samples in the same order, so the same bits as on the whole series),
+    // and a window reaching back to the series' start keeps its first interval.
+    let from = series
+        .partition_point(|s| s.time <= last.time - 1.5 * c.window_us)
+        .saturating_sub(1);
+    criterion_series(&series[from..], c)
+        .last()
+        .is_some_and(|p| p.time_us == last.time && p.holds(c))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -192,5 +230,30 @@ mod tests {
             "{}",
             all[0].time_us
         );
+    }
+
+    #[test]
+    fn the_test_at_the_end_reads_the_last_window_as_the_whole_series_does() {
+        // At every prefix of a settling series, the stage's test on the last window and a
+        // half gives the whole series' verdict at its last sample (bit for bit: the same
+        // samples in the same order), so stopping there is the same as scanning it all.
+        let c = EquilibriumCriterion::default();
+        let series = synthetic(0.3, 0.02);
+        let mut fired = None;
+        for n in 1..=series.len() {
+            let prefix = &series[..n];
+            let whole = criterion_series(prefix, &c)
+                .last()
+                .is_some_and(|p| p.time_us == prefix[n - 1].time && p.holds(&c));
+            assert_eq!(holds_at_end(prefix, &c), whole, "prefix of {n} samples");
+            if whole && fired.is_none() {
+                fired = Some(prefix[n - 1].time);
+            }
+        }
+        let s = summarize(&series, &c);
+        assert_eq!(fired, s.reached_us);
+        assert!(s.reached_us.is_some());
+        assert_eq!(s.last.map(|p| p.time_us), series.last().map(|x| x.time));
+        assert!(!holds_at_end(&[], &c));
     }
 }
