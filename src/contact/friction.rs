@@ -34,7 +34,7 @@
 
 use rayon::prelude::*;
 
-use super::law::FrictionLaw;
+use super::law::{FrictionLaw, SLIP_LANES};
 use crate::model::{FrictionMemory, Vec3};
 
 /// One node-to-chord contact with friction, recorded by the contact evaluation at q_n.
@@ -216,27 +216,48 @@ impl FrictionPairs {
                 let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
                 self.scratch.resize(ids.len(), PairOutcome::default());
                 let (pairs, v, moved, last) = (&self.pairs, &*vel, &self.moved, &self.outcomes);
+                // Contacts of a colour are solved SLIP_LANES at a time, their law solves
+                // interleaved (`FrictionLaw::implicit_slips_from`: the bits of one by one).
                 let solve = |(ids, outs): (&[u32], &mut [PairOutcome])| {
-                    for (&i, o) in ids.iter().zip(outs.iter_mut()) {
-                        let p = &pairs[i as usize];
-                        let (g, s) = (p.node as usize, p.seg as usize);
-                        let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
-                        // The friction ratio of the last sweep, or in the first sweep of
-                        // the warm start (the last step's), starts the law's Newton
-                        // iteration.
-                        let guess = if k == 1 {
-                            p.warm.norm() / (law.mu * p.pm)
-                        } else {
-                            last[i as usize].ratio.norm()
-                        };
-                        *o = if active {
-                            solve_pair(p, law, v, inv_mass, dt, guess)
-                        } else {
-                            PairOutcome {
-                                w: f64::NAN,
-                                ..Default::default()
+                    for (ids, outs) in ids.chunks(SLIP_LANES).zip(outs.chunks_mut(SLIP_LANES)) {
+                        let mut preps = [None; SLIP_LANES];
+                        let (mut free, mut a, mut guess) = ([0.0; SLIP_LANES], [0.0; SLIP_LANES], [0.0; SLIP_LANES]);
+                        let mut slot = [0usize; SLIP_LANES];
+                        let mut m = 0;
+                        for (j, (&i, o)) in ids.iter().zip(outs.iter_mut()).enumerate() {
+                            let p = &pairs[i as usize];
+                            let (g, s) = (p.node as usize, p.seg as usize);
+                            let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
+                            if !active {
+                                *o = PairOutcome {
+                                    w: f64::NAN,
+                                    ..Default::default()
+                                };
+                                continue;
                             }
-                        };
+                            match prepare_pair(p, law, v, inv_mass, dt) {
+                                Err(done) => *o = done,
+                                Ok(q) => {
+                                    // The friction ratio of the last sweep, or in the first
+                                    // sweep of the warm start (the last step's), starts the
+                                    // law's Newton iteration.
+                                    guess[m] = if k == 1 {
+                                        p.warm.norm() / (law.mu * p.pm)
+                                    } else {
+                                        last[i as usize].ratio.norm()
+                                    };
+                                    (free[m], a[m], slot[m]) = (q.free, q.w * q.c, j);
+                                    preps[m] = Some(q);
+                                    m += 1;
+                                }
+                            }
+                        }
+                        let mut x = [0.0; SLIP_LANES];
+                        law.implicit_slips_from(&free[..m], &a[..m], &guess[..m], &mut x[..m]);
+                        for l in 0..m {
+                            let q = preps[l].expect("prepared above");
+                            outs[slot[l]] = finish_pair(&q, x[l]);
+                        }
                     }
                 };
                 // A colour's contacts are independent: the same bits in parallel or not;
@@ -323,14 +344,31 @@ fn slip_of(p: &FrictionPair, vel: &[Vec3]) -> Vec3 {
     vr - p.dir * vr.dot(&p.dir)
 }
 
-fn solve_pair(
+/// One contact's inputs to its law solve ([`prepare_pair`]).
+#[derive(Debug, Clone, Copy)]
+struct Prepared {
+    /// Friction scale dt mu P_m, fg um/us.
+    c: f64,
+    /// Mobility, 1/fg.
+    w: f64,
+    /// The impulse of the friction already applied, fg um/us.
+    p_prev: Vec3,
+    /// The slip without friction, and its speed, um/us.
+    s_free: Vec3,
+    free: f64,
+}
+
+/// The first half of a contact's solve, up to its law solve; `Err` with the outcome where
+/// there is nothing to solve (no friction scale or no mobility: the applied friction is
+/// taken back).
+#[inline]
+fn prepare_pair(
     p: &FrictionPair,
     law: &FrictionLaw,
     vel: &[Vec3],
     inv_mass: &[f64],
     dt: f64,
-    guess: f64,
-) -> PairOutcome {
+) -> Result<Prepared, PairOutcome> {
     let (g, s, t) = (p.node as usize, p.seg as usize, p.t);
     let c = dt * law.mu * p.pm;
     // The contact's mobility from the lumped masses: node g, and B's point t between its
@@ -339,24 +377,34 @@ fn solve_pair(
     let w = inv_mass[g] + (1.0 - t) * (1.0 - t) * inv_mass[s] + t * t * inv_mass[s + 1];
     let s0 = slip_of(p, vel);
     if !(c > 0.0) || !(w > 0.0) {
-        return PairOutcome {
+        return Err(PairOutcome {
             dp: -p.warm * dt,
             ..Default::default()
-        };
+        });
     }
     let p_prev = p.warm * dt;
     let s_free = s0 - p_prev * w;
-    let free = s_free.norm();
-    let x = law.implicit_slip_from(free, w * c, guess);
-    let p_new = if free > 0.0 {
-        s_free * (-(free - x) / (w * free))
+    Ok(Prepared {
+        c,
+        w,
+        p_prev,
+        s_free,
+        free: s_free.norm(),
+    })
+}
+
+/// The second half: the outcome for the law's end-of-step slip speed `x`.
+#[inline]
+fn finish_pair(q: &Prepared, x: f64) -> PairOutcome {
+    let p_new = if q.free > 0.0 {
+        q.s_free * (-(q.free - x) / (q.w * q.free))
     } else {
         Vec3::zeros()
     };
     PairOutcome {
-        dp: p_new - p_prev,
-        ratio: p_new / c,
+        dp: p_new - q.p_prev,
+        ratio: p_new / q.c,
         slip: x,
-        w,
+        w: q.w,
     }
 }

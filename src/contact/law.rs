@@ -182,6 +182,23 @@ pub struct FrictionLaw {
     inverse_power: u32,
 }
 
+/// Contacts [`FrictionLaw::implicit_slips_from`] solves together.
+pub const SLIP_LANES: usize = 4;
+
+/// One contact's state in [`FrictionLaw::implicit_slips_from`]'s interleaved iteration.
+#[derive(Debug, Clone, Copy, Default)]
+struct PhiLane {
+    /// Its place in the caller's slices.
+    slot: usize,
+    free: f64,
+    a: f64,
+    lo: f64,
+    hi: f64,
+    /// The iterate, u = phi(x).
+    u: f64,
+    done: bool,
+}
+
 /// u^n by squaring, in a fixed order (the same bits everywhere; n >= 1).
 #[inline]
 fn powi_fixed(u: f64, n: u32) -> f64 {
@@ -307,16 +324,94 @@ impl FrictionLaw {
         }
     }
 
-    /// The root for 1 / beta = n (see [`FrictionLaw::implicit_slip_from`]), x >= v_reg.
-    fn slip_in_phi(&self, free: f64, a: f64, guess: f64) -> f64 {
+    /// [`FrictionLaw::implicit_slip_from`] of up to [`SLIP_LANES`] independent contacts at
+    /// once: `out[i]` is the root for (`free[i]`, `a[i]`, `guess[i]`), bit for bit what the
+    /// one-contact call returns (the same operations on each contact, in the same order).
+    /// Why: each Newton iteration of the polynomial solve is a chain of dependent
+    /// multiplications and a division, so one contact leaves the core mostly waiting;
+    /// iterating several contacts in turn overlaps their chains. The slices must have the
+    /// same length, at most [`SLIP_LANES`].
+    pub fn implicit_slips_from(&self, free: &[f64], a: &[f64], guess: &[f64], out: &mut [f64]) {
+        let m = free.len();
+        assert!(m <= SLIP_LANES && a.len() == m && guess.len() == m && out.len() == m);
+        if self.inverse_power == 0 || self.beta == 0.0 {
+            for i in 0..m {
+                out[i] = self.implicit_slip_from(free[i], a[i], guess[i]);
+            }
+            return;
+        }
+        // The branches of implicit_slip_from before its Newton iteration, per contact; the
+        // contacts left iterate together below.
+        let mut newton = [PhiLane::default(); SLIP_LANES];
+        let mut k = 0;
+        for i in 0..m {
+            let (f, ai) = (free[i], a[i]);
+            if !(f > 0.0) {
+                out[i] = 0.0;
+                continue;
+            }
+            let x = f / (1.0 + ai * self.g_low);
+            if x < self.v_reg {
+                out[i] = x;
+                continue;
+            }
+            newton[k] = self.phi_lane(i, f, ai, guess[i]);
+            k += 1;
+        }
+        let lanes = &mut newton[..k];
         let n = self.inverse_power;
+        let mut live = k;
+        for _ in 0..100 {
+            for l in lanes.iter_mut().filter(|l| !l.done) {
+                let u = l.u;
+                let un1 = powi_fixed(u, n - 1);
+                let f = self.v0 * un1 * u + l.a * u - l.free;
+                let df = n as f64 * self.v0 * un1 + l.a;
+                let d = f / df;
+                let next = (u - d).clamp(l.lo, l.hi);
+                if d.abs() <= 1e-8 * u || d.abs() <= 8.0 * f64::EPSILON * l.free / df || next == u {
+                    l.u = next;
+                    l.done = true;
+                    live -= 1;
+                } else {
+                    l.u = next;
+                }
+            }
+            if live == 0 {
+                break;
+            }
+        }
+        for l in lanes.iter() {
+            out[l.slot] = self.v0 * powi_fixed(l.u, n);
+        }
+    }
+
+    /// The start of [`FrictionLaw::slip_in_phi`]'s iteration for contact `slot`: the
+    /// bracket [phi(v_reg), hi] and the first iterate.
+    #[inline]
+    fn phi_lane(&self, slot: usize, free: f64, a: f64, guess: f64) -> PhiLane {
         let lo = self.g_low * self.v_reg; // phi(v_reg)
         // Right of the root: F(free / a) = v0 (free / a)^n > 0 and F(phi(free)) = a phi > 0;
         // the smaller of the two when the guess is not usable.
         // (Not below lo, which it could undercut by an ulp of the power table at
         // free = v_reg: `clamp` needs lo <= hi.)
         let hi = (free / a).min(self.power.eval(free / self.v0)).max(lo);
-        let mut u = if guess > lo && guess < hi { guess } else { hi };
+        let u = if guess > lo && guess < hi { guess } else { hi };
+        PhiLane {
+            slot,
+            free,
+            a,
+            lo,
+            hi,
+            u,
+            done: false,
+        }
+    }
+
+    /// The root for 1 / beta = n (see [`FrictionLaw::implicit_slip_from`]), x >= v_reg.
+    fn slip_in_phi(&self, free: f64, a: f64, guess: f64) -> f64 {
+        let n = self.inverse_power;
+        let PhiLane { lo, hi, mut u, .. } = self.phi_lane(0, free, a, guess);
         for _ in 0..100 {
             let un1 = powi_fixed(u, n - 1);
             let f = self.v0 * un1 * u + a * u - free;
@@ -516,5 +611,39 @@ mod tests {
         let f0 = FrictionLaw::new(&p);
         assert_eq!(f0.phi(3.0), 1.0);
         assert!((f0.phi(0.5 * f0.v_reg) - 0.5).abs() < 1e-12);
+    }
+
+    #[test]
+    fn contacts_solved_together_get_the_bits_of_each_solved_alone() {
+        // Every mix of branches in one call (no slip, the linear branch below v_reg, the
+        // Newton iteration from a good, a bad and no guess), for the paper's beta (the
+        // interleaved iteration), a non-integer 1 / beta and Coulomb (one by one inside).
+        for beta in [0.1, 0.3, 0.0] {
+            let f = FrictionLaw::new(&ModelParams {
+                friction_beta: beta,
+                ..ModelParams::default()
+            });
+            let mut cases = Vec::new();
+            for i in 0..40 {
+                let free = if i % 7 == 0 { 0.0 } else { 1e-4 * 1.4f64.powi(i) };
+                for (j, a) in [1e-4, 0.05, 1.4, 30.0].into_iter().enumerate() {
+                    let guess = [0.0, 0.95, 1.3, f64::NAN][(i as usize + j) % 4];
+                    cases.push((free, a, guess));
+                }
+            }
+            for m in 1..=SLIP_LANES {
+                for chunk in cases.chunks(m) {
+                    let free: Vec<f64> = chunk.iter().map(|c| c.0).collect();
+                    let a: Vec<f64> = chunk.iter().map(|c| c.1).collect();
+                    let guess: Vec<f64> = chunk.iter().map(|c| c.2).collect();
+                    let mut out = vec![f64::NAN; chunk.len()];
+                    f.implicit_slips_from(&free, &a, &guess, &mut out);
+                    for (c, y) in chunk.iter().zip(&out) {
+                        let alone = f.implicit_slip_from(c.0, c.1, c.2);
+                        assert_eq!(y.to_bits(), alone.to_bits(), "beta {beta}, {c:?}: {y} against {alone}");
+                    }
+                }
+            }
+        }
     }
 }
