@@ -2,8 +2,9 @@
 //! exists and every file under `src/` is named there; every module a `mod.rs` (or
 //! `lib.rs`) lists in its `//! - [`name`]` bullets is one it declares, and a file with such
 //! a list names every module it declares; the README's relative links resolve, anchors
-//! included; the schema migrations name source files that exist. Reads files only (no
-//! build of anything), so it takes milliseconds.
+//! included; the schema migrations name source files that exist; SQL is written and run
+//! in `src/campaign/store/` only (no statement, no rusqlite, no connection elsewhere in
+//! `src/`). Reads files only (no build of anything), so it takes milliseconds.
 
 use std::collections::BTreeSet;
 use std::fs;
@@ -286,4 +287,230 @@ fn schema_migrations_name_source_files_that_exist() {
             }
         }
     }
+}
+
+/// A string literal's contents `lit` kept in `strings`, and `""` in its place in `code`
+/// (with the line ends it spans, so that lines keep their numbers).
+fn push_literal(code: &mut String, strings: &mut Vec<String>, lit: &[char]) {
+    strings.push(lit.iter().collect());
+    code.push_str("\"\"");
+    code.extend(lit.iter().filter(|&&ch| ch == '\n'));
+}
+
+/// A Rust source file split into its code (comments left out, every string literal
+/// replaced by `""`, line ends kept) and the contents of its string literals (escapes
+/// left as written).
+fn split_source(text: &str) -> (String, Vec<String>) {
+    let c: Vec<char> = text.chars().collect();
+    let (mut code, mut strings) = (String::new(), Vec::new());
+    let mut i = 0;
+    while i < c.len() {
+        let at = |k: usize| c.get(k).copied().unwrap_or('\0');
+        if c[i] == '/' && at(i + 1) == '/' {
+            while i < c.len() && c[i] != '\n' {
+                i += 1;
+            }
+        } else if c[i] == '/' && at(i + 1) == '*' {
+            let mut depth = 0;
+            loop {
+                if i >= c.len() {
+                    break;
+                } else if c[i] == '\n' {
+                    code.push('\n');
+                    i += 1;
+                } else if c[i] == '/' && at(i + 1) == '*' {
+                    depth += 1;
+                    i += 2;
+                } else if c[i] == '*' && at(i + 1) == '/' {
+                    depth -= 1;
+                    i += 2;
+                    if depth == 0 {
+                        break;
+                    }
+                } else {
+                    i += 1;
+                }
+            }
+        } else if c[i] == 'r'
+            && (at(i + 1) == '"' || at(i + 1) == '#')
+            && !(i > 0 && (c[i - 1].is_alphanumeric() || c[i - 1] == '_'))
+            && {
+                let mut k = i + 1;
+                while at(k) == '#' {
+                    k += 1;
+                }
+                at(k) == '"'
+            }
+        {
+            // A raw string: r"..." or r#"..."#, any number of #.
+            let mut k = i + 1;
+            let mut hashes = 0;
+            while c[k] == '#' {
+                hashes += 1;
+                k += 1;
+            }
+            let start = k + 1;
+            let mut j = start;
+            while j < c.len() && !(c[j] == '"' && (1..=hashes).all(|h| at(j + h) == '#')) {
+                j += 1;
+            }
+            push_literal(&mut code, &mut strings, &c[start..j.min(c.len())]);
+            i = j + 1 + hashes;
+        } else if c[i] == '"' {
+            let mut j = i + 1;
+            while j < c.len() && c[j] != '"' {
+                j += if c[j] == '\\' { 2 } else { 1 };
+            }
+            push_literal(&mut code, &mut strings, &c[i + 1..j.min(c.len())]);
+            i = j + 1;
+        } else if c[i] == '\'' && (at(i + 1) == '\\' || at(i + 2) == '\'') {
+            // A char literal ('"', '\'', '\n'); a lifetime ('a) is code.
+            let mut j = if at(i + 1) == '\\' { i + 3 } else { i + 2 };
+            while j < c.len() && c[j] != '\'' {
+                j += 1;
+            }
+            code.push_str("' '");
+            i = j + 1;
+        } else {
+            code.push(c[i]);
+            i += 1;
+        }
+    }
+    (code, strings)
+}
+
+/// Whether a string literal is (or begins) an SQL statement: its first word, after white
+/// space and escaped line ends, is a statement's keyword (in upper case, as this project
+/// writes SQL), followed by what follows it in a statement.
+fn is_sql(literal: &str) -> bool {
+    let s = literal.replace("\\n", " ").replace("\\\n", " ");
+    let words: Vec<&str> = s.split_whitespace().take(3).collect();
+    match words.as_slice() {
+        ["SELECT", ..] | ["PRAGMA", ..] | ["BEGIN", ..] | ["COMMIT", ..] | ["ROLLBACK", ..] => true,
+        ["INSERT" | "REPLACE", "INTO" | "OR", ..] | ["DELETE", "FROM", ..] => true,
+        ["UPDATE", _, "SET"] => true,
+        ["CREATE" | "DROP" | "ALTER", kind, ..] => {
+            ["TABLE", "INDEX", "UNIQUE", "VIEW", "TRIGGER"].contains(kind)
+        }
+        ["WITH", _, "AS" | "(", ..] => true,
+        _ => false,
+    }
+}
+
+/// What in `code` (a file's code, from [`split_source`]) works the database directly:
+/// the rusqlite crate named, the store's connection (`.conn`) or rusqlite's statement
+/// methods (`query_row`, `query_map`, `execute_batch`, `prepare_cached`,
+/// `last_insert_rowid`) used, or `execute`/`prepare` called on a connection or transaction
+/// (a receiver named `conn`, `tx`, `db` or ending in `_tx`/`_conn`; the scene engine's own
+/// `self.prepare(scene)` is not one).
+fn database_uses(code: &str) -> Vec<String> {
+    let mut out = Vec::new();
+    let ident = |ch: char| ch.is_alphanumeric() || ch == '_';
+    // The identifiers of the code with their byte offsets.
+    let mut words: Vec<(usize, &str)> = Vec::new();
+    let mut start = None;
+    for (at, ch) in code.char_indices().chain([(code.len(), ' ')]) {
+        match (ident(ch), start) {
+            (true, None) => start = Some(at),
+            (false, Some(s)) => {
+                words.push((s, &code[s..at]));
+                start = None;
+            }
+            _ => {}
+        }
+    }
+    for (k, &(at, w)) in words.iter().enumerate() {
+        let before = code[..at].trim_end();
+        let after = code[at + w.len()..].trim_start();
+        let method = before.ends_with('.') && after.starts_with('(');
+        let receiver = k
+            .checked_sub(1)
+            .map(|p| words[p].1)
+            .filter(|_| before.ends_with('.'))
+            .unwrap_or("");
+        let on_connection = ["conn", "tx", "db", "connection", "transaction"].contains(&receiver)
+            || receiver.ends_with("_tx")
+            || receiver.ends_with("_conn");
+        let hit = match w {
+            "rusqlite" => true,
+            "conn" => before.ends_with('.'),
+            "query_row" | "query_map" | "execute_batch" | "prepare_cached"
+            | "last_insert_rowid" => method,
+            "execute" | "prepare" => method && on_connection,
+            _ => false,
+        };
+        if hit {
+            let line = code[..at].matches('\n').count() + 1;
+            out.push(format!("line {line}: `{w}`"));
+        }
+    }
+    out
+}
+
+/// Every `.rs` file under `src/`, sorted.
+fn src_files() -> Vec<PathBuf> {
+    let mut out: Vec<PathBuf> = src_folders()
+        .iter()
+        .flat_map(|d| fs::read_dir(d).unwrap().map(|e| e.unwrap().path()))
+        .filter(|p| p.extension().is_some_and(|x| x == "rs"))
+        .collect();
+    out.sort();
+    out
+}
+
+#[test]
+fn the_source_scanner_finds_sql_and_connections_and_nothing_in_comments() {
+    let (code, strings) = split_source(
+        "// tx.execute(\"SELECT 1\")\n/* rusqlite /* nested */ */ let q = \"\n  UPDATE jobs SET a = 1\";\n\
+         let c = '\"'; fn f<'a>(x: &'a str) {} let r = r#\"DELETE FROM t \"quoted\"\"#;\n\
+         conn.execute(\"x\", []); self.prepare(scene); store.conn.query_row(\"q\");",
+    );
+    let sql: Vec<&String> = strings.iter().filter(|s| is_sql(s)).collect();
+    assert_eq!(sql.len(), 2, "{strings:?}");
+    let uses = database_uses(&code);
+    assert_eq!(
+        uses,
+        ["line 5: `execute`", "line 5: `conn`", "line 5: `query_row`"],
+        "{code}"
+    );
+    for not_sql in [
+        "Select a job",
+        "update the ledger",
+        "SELECTED",
+        "UPDATE it",
+        "with a",
+    ] {
+        assert!(!is_sql(not_sql), "{not_sql}");
+    }
+}
+
+#[test]
+fn sql_is_written_and_run_in_campaign_store_only() {
+    let store = root().join("src/campaign/store");
+    let (mut in_store, mut outside) = (0, Vec::new());
+    for p in src_files() {
+        let (code, strings) = split_source(&fs::read_to_string(&p).unwrap());
+        let statements = strings.iter().filter(|s| is_sql(s)).count();
+        if p.starts_with(&store) {
+            in_store += statements;
+            continue;
+        }
+        if statements > 0 {
+            outside.push(format!("{}: {statements} SQL statement(s)", rel(&p)));
+        }
+        for u in database_uses(&code) {
+            outside.push(format!("{}: {u}", rel(&p)));
+        }
+    }
+    assert!(
+        outside.is_empty(),
+        "the ledger is worked outside src/campaign/store/ (move the statement into a store \
+         function and call that):\n{}",
+        outside.join("\n")
+    );
+    // The scanner sees the statements where they are (it is not blind).
+    assert!(
+        in_store > 100,
+        "only {in_store} SQL statements found in src/campaign/store/"
+    );
 }

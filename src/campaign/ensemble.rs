@@ -17,17 +17,18 @@
 //! run or Slurm. [`Store::settle_ensembles`] applies it to the ledger: the jobs of
 //! realizations below the planned k are made (same ids as a fixed plan of that many) and
 //! active, those at or above it inactive (a re-plan with another target settles again).
+//! The reads and writes of the ledger it takes are [`crate::campaign::store`]'s
+//! (`EnsembleReads`, the campaign job list); the rule and its reports are this module's.
 
 use std::collections::BTreeMap;
 
-use std::path::Path;
-
-use rusqlite::{Connection, params};
 use serde::Serialize;
 
 use super::job::JobParams;
 use super::spec::Ensemble;
-use super::store::{JobState, Store, StoreError, insert_planned_job, now, sql_error};
+use super::store::{
+    EnsembleReads, JobState, Store, StoreError, insert_planned_job, now, set_active,
+};
 use crate::analysis::ensemble::{t_interval, t975};
 
 /// Where a point stands.
@@ -267,54 +268,20 @@ struct Evaluated {
 }
 
 /// Evaluate every point of every ensemble campaign (reads only).
-fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError> {
-    let e = sql_error(path);
-    let configs: Vec<(String, String)> = {
-        let mut q = conn
-            .prepare("SELECT campaign, config_json FROM ensembles ORDER BY campaign")
-            .map_err(e)?;
-        q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-            .map_err(e)?
-            .collect::<Result<_, _>>()
-            .map_err(e)?
-    };
+fn evaluate(reads: EnsembleReads<'_>) -> Result<Vec<Evaluated>, StoreError> {
     let mut out = Vec::new();
-    for (campaign, json) in configs {
-        let cfg: Ensemble = serde_json::from_str(&json).map_err(|why| StoreError::BadRow {
-            path: path.to_path_buf(),
-            why: format!("ensembles.config_json of {campaign}: {why}"),
-        })?;
-        let mut rows = Vec::new();
-        {
-            let mut q = conn
-                .prepare(
-                    "SELECT j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep FROM jobs j
-                     JOIN campaign_jobs c ON c.job_id = j.id
-                     WHERE c.campaign = ?1 ORDER BY j.seq",
-                )
-                .map_err(e)?;
-            let raw: Vec<(String, String, JobState, i64, i64)> = q
-                .query_map([&campaign], |r| {
-                    Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
-                })
-                .map_err(e)?
-                .collect::<Result<_, _>>()
-                .map_err(e)?;
-            for (id, pj, state, every, keep) in raw {
-                let params: JobParams =
-                    serde_json::from_str(&pj).map_err(|why| StoreError::BadRow {
-                        path: path.to_path_buf(),
-                        why: format!("job {id}: params_json: {why}"),
-                    })?;
-                rows.push(Row {
-                    id,
-                    params,
-                    state,
-                    every,
-                    keep,
-                });
-            }
-        }
+    for (campaign, cfg) in reads.ensembles()? {
+        let rows: Vec<Row> = reads
+            .jobs(&campaign)?
+            .into_iter()
+            .map(|(job, params)| Row {
+                id: job.id,
+                params,
+                state: job.state,
+                every: job.ckpt_every,
+                keep: job.ckpt_keep,
+            })
+            .collect();
         // Points in planning order, keyed by (density, angle) bits.
         let mut order: Vec<(u64, u64)> = Vec::new();
         let mut points: BTreeMap<(u64, u64), Vec<&Row>> = BTreeMap::new();
@@ -328,9 +295,6 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
             }
             points.entry(k).or_default().push(r);
         }
-        let mut q = conn
-            .prepare("SELECT name, value FROM job_observables WHERE job_id = ?1")
-            .map_err(e)?;
         for k in order {
             let jobs = &points[&k];
             let Some(first) = jobs.iter().find(|r| r.params.realization == 0) else {
@@ -344,17 +308,7 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
                     continue;
                 }
                 results[i] = match r.state {
-                    JobState::Done => Some(
-                        q.query_map([&r.id], |row| {
-                            Ok((
-                                row.get::<_, String>(0)?,
-                                row.get::<_, Option<f64>>(1)?.unwrap_or(f64::NAN),
-                            ))
-                        })
-                        .map_err(e)?
-                        .collect::<Result<_, _>>()
-                        .map_err(e)?,
-                    ),
+                    JobState::Done => Some(reads.observables(&r.id)?),
                     // A failed job (its stage stopped with an error: a turf that blows up
                     // fails the same way at every attempt) is a realization without a value
                     // of any target, as a failed measurement is: otherwise its point would
@@ -395,30 +349,9 @@ fn evaluate(conn: &Connection, path: &Path) -> Result<Vec<Evaluated>, StoreError
 }
 
 impl Store {
-    /// The `[ensemble]` of `campaign` as planned (None: fixed realizations).
-    pub fn ensemble_of(&self, campaign: &str) -> Result<Option<Ensemble>, StoreError> {
-        use rusqlite::OptionalExtension;
-        let json: Option<String> = self
-            .conn
-            .query_row(
-                "SELECT config_json FROM ensembles WHERE campaign = ?1",
-                [campaign],
-                |r| r.get(0),
-            )
-            .optional()
-            .map_err(self.sql())?;
-        json.map(|j| {
-            serde_json::from_str(&j).map_err(|e| StoreError::BadRow {
-                path: self.path.clone(),
-                why: format!("ensembles.config_json of {campaign}: {e}"),
-            })
-        })
-        .transpose()
-    }
-
     /// Every ensemble point as the rule sees it now (reads only; `campaign status`).
     pub fn ensemble_points(&self) -> Result<Vec<PointReport>, StoreError> {
-        Ok(evaluate(&self.conn, &self.path)?
+        Ok(evaluate(self.ensemble_reads())?
             .into_iter()
             .map(|p| p.report)
             .collect())
@@ -432,27 +365,18 @@ impl Store {
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let points = evaluate(tx, w.path())?;
+        let points = evaluate(w.ensemble_reads())?;
         let mut out = Vec::new();
         for p in points {
             let planned = p.report.decision.planned;
             for r in 0..planned {
                 let job = p.template.with_realization(r);
                 insert_planned_job(tx, &job, p.every, p.keep, t).map_err(e)?;
-                tx.execute(
-                    "INSERT INTO campaign_jobs (campaign, job_id, active) VALUES (?1, ?2, 1)
-                     ON CONFLICT (campaign, job_id) DO UPDATE SET active = 1",
-                    params![p.report.campaign, job.identity.id],
-                )
-                .map_err(e)?;
+                set_active(tx, &p.report.campaign, &job.identity.id, true).map_err(e)?;
             }
             for (id, r) in &p.jobs {
                 if *r >= planned {
-                    tx.execute(
-                        "UPDATE campaign_jobs SET active = 0 WHERE campaign = ?1 AND job_id = ?2",
-                        params![p.report.campaign, id],
-                    )
-                    .map_err(e)?;
+                    set_active(tx, &p.report.campaign, id, false).map_err(e)?;
                 }
             }
             out.push(p.report);

@@ -238,14 +238,7 @@ pub fn dry_run(
     settings.validate().map_err(SlurmError::Settings)?;
     let ids = store.slurm_runnable(campaign, retry_failed)?;
     let root = absolute(&store.root())?;
-    let next: i64 = store
-        .conn
-        .query_row(
-            "SELECT COALESCE(MAX(id), 0) + 1 FROM slurm_submissions",
-            [],
-            |r| r.get(0),
-        )
-        .map_err(store.sql())?;
+    let next = store.slurm_next_submission()?;
     let dir = submission_dir(&root, next);
     let bin = turfsim_binary(settings)?;
     let executor = std::env::var("TURFSIM_EXECUTOR").ok();

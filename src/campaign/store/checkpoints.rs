@@ -1,13 +1,15 @@
 //! Stages and checkpoints: a stage started, a checkpoint recorded (the stage's progress
 //! with it, older mid-stage checkpoints pruned), the usable checkpoints of a job, and a
-//! damaged one marked bad. The rows are [`CheckpointRow`]s; the files are
-//! [`crate::campaign::ckpt`]'s.
+//! damaged one marked bad; the changes of a job's stage states that its end, its failure
+//! or its taking up again make (by a local worker or a Slurm task). The rows are
+//! [`CheckpointRow`]s; the files are [`crate::campaign::ckpt`]'s.
 
+use std::path::Path;
 use std::time::Duration;
 
 use rusqlite::{Connection, params};
 
-use super::{JobState, Lease, Store, StoreError};
+use super::{JobState, Lease, Store, StoreError, sql_error};
 use crate::sim::StageKind;
 
 /// A checkpoint row.
@@ -43,12 +45,7 @@ impl Store {
     ) -> Result<(), StoreError> {
         let (w, t) = self.fenced_tx(lease, extend)?;
         let (tx, e) = (&w.tx, w.e());
-        tx.execute(
-            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?3)
-             WHERE job_id = ?1 AND ord < ?2 AND state <> 'done'",
-            params![lease.job_id, ord, t],
-        )
-        .map_err(e)?;
+        set_stages(tx, &lease.job_id, Stages::DoneBefore { ord, t }).map_err(e)?;
         // The job computes this stage itself (a shared end it was given may have failed
         // verification): not reused, from here on.
         tx.execute(
@@ -126,49 +123,7 @@ impl Store {
 
     /// The job's usable checkpoints (status ok), newest first (later stage, then later step).
     pub fn checkpoints(&self, job_id: &str) -> Result<Vec<CheckpointRow>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT id, ord, stage, step, path, blake3, content_hash, stage_done FROM checkpoints
-                 WHERE job_id = ?1 AND status = 'ok' ORDER BY ord DESC, step DESC",
-            )
-            .map_err(self.sql())?;
-        let rows = stmt
-            .query_map([job_id], |r| {
-                Ok((
-                    r.get::<_, i64>(0)?,
-                    r.get::<_, u32>(1)?,
-                    r.get::<_, String>(2)?,
-                    r.get::<_, i64>(3)?,
-                    r.get::<_, String>(4)?,
-                    r.get::<_, String>(5)?,
-                    r.get::<_, String>(6)?,
-                    r.get::<_, bool>(7)?,
-                ))
-            })
-            .map_err(self.sql())?
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(self.sql())?;
-        rows.into_iter()
-            .map(
-                |(id, ord, stage, step, path, blake3, content_hash, stage_done)| {
-                    let stage = StageKind::from_name(&stage).ok_or_else(|| StoreError::BadRow {
-                        path: self.path.clone(),
-                        why: format!("checkpoint {id}: unknown stage {stage}"),
-                    })?;
-                    Ok(CheckpointRow {
-                        id,
-                        ord,
-                        stage,
-                        step: step as u64,
-                        path,
-                        blake3,
-                        content_hash,
-                        stage_done,
-                    })
-                },
-            )
-            .collect()
+        checkpoints_of(&self.conn, &self.path, job_id)
     }
 
     /// Mark a checkpoint unusable, with the reason.
@@ -245,4 +200,114 @@ pub(in crate::campaign) fn forget_stage_end_of(conn: &Connection, id: i64) -> ru
         super::stages::checkpoint_unusable(conn, &path, &blake3)?;
     }
     Ok(())
+}
+
+/// `job_id`'s usable checkpoints (status ok) in the ledger at `path`, newest first (later
+/// stage, then later step): [`Store::checkpoints`], and inside a transaction.
+pub(super) fn checkpoints_of(
+    conn: &Connection,
+    path: &Path,
+    job_id: &str,
+) -> Result<Vec<CheckpointRow>, StoreError> {
+    let e = sql_error(path);
+    let mut stmt = conn
+        .prepare(
+            "SELECT id, ord, stage, step, path, blake3, content_hash, stage_done FROM checkpoints
+             WHERE job_id = ?1 AND status = 'ok' ORDER BY ord DESC, step DESC",
+        )
+        .map_err(e)?;
+    let rows = stmt
+        .query_map([job_id], |r| {
+            Ok((
+                r.get::<_, i64>(0)?,
+                r.get::<_, u32>(1)?,
+                r.get::<_, String>(2)?,
+                r.get::<_, i64>(3)?,
+                r.get::<_, String>(4)?,
+                r.get::<_, String>(5)?,
+                r.get::<_, String>(6)?,
+                r.get::<_, bool>(7)?,
+            ))
+        })
+        .map_err(e)?
+        .collect::<Result<Vec<_>, _>>()
+        .map_err(e)?;
+    rows.into_iter()
+        .map(
+            |(id, ord, stage, step, file, blake3, content_hash, stage_done)| {
+                let stage = StageKind::from_name(&stage).ok_or_else(|| StoreError::BadRow {
+                    path: path.to_path_buf(),
+                    why: format!("checkpoint {id}: unknown stage {stage}"),
+                })?;
+                Ok(CheckpointRow {
+                    id,
+                    ord,
+                    stage,
+                    step: step as u64,
+                    path: file,
+                    blake3,
+                    content_hash,
+                    stage_done,
+                })
+            },
+        )
+        .collect()
+}
+
+/// A change of the states of a job's stages ([`set_stages`]).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(in crate::campaign) enum Stages {
+    /// The stages before `ord` are done (those not done yet finished at `t`): stage `ord`
+    /// starts, or a task reached it.
+    DoneBefore {
+        /// The stage reached.
+        ord: u32,
+        /// Time, s since the epoch.
+        t: f64,
+    },
+    /// Every stage is done (those without an end finished at `t`): the job ended.
+    AllDone {
+        /// Time, s since the epoch.
+        t: f64,
+    },
+    /// The running or failed stages are pending again, without a rate: the job is taken up
+    /// again (by a claim, or a submission).
+    Reopened,
+    /// The running stage, if any, failed (with its job).
+    RunningFailed,
+    /// The running stage, if any, is pending again, its rate kept (its Slurm task stopped;
+    /// the job resumes from its checkpoints).
+    RunningPending,
+}
+
+/// Change the states of `job_id`'s stages as `to` says.
+pub(in crate::campaign) fn set_stages(
+    conn: &Connection,
+    job_id: &str,
+    to: Stages,
+) -> rusqlite::Result<()> {
+    match to {
+        Stages::DoneBefore { ord, t } => conn.execute(
+            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?3)
+             WHERE job_id = ?1 AND ord < ?2 AND state <> 'done'",
+            params![job_id, ord, t],
+        ),
+        Stages::AllDone { t } => conn.execute(
+            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2) WHERE job_id = ?1",
+            params![job_id, t],
+        ),
+        Stages::Reopened => conn.execute(
+            "UPDATE job_stages SET state = 'pending', rate = NULL WHERE job_id = ?1 AND state IN ('running', 'failed')",
+            [job_id],
+        ),
+        Stages::RunningFailed => conn.execute(
+            "UPDATE job_stages SET state = 'failed' WHERE job_id = ?1 AND state = 'running'",
+            [job_id],
+        ),
+        Stages::RunningPending => conn.execute(
+            "UPDATE job_stages SET state = 'pending' WHERE job_id = ?1 AND state = 'running'",
+            [job_id],
+        ),
+    }
+    .map(drop)
 }

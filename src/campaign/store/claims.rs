@@ -1,14 +1,17 @@
 //! Claims and leases: a worker claims a job ([`Claim`]) under a [`Lease`] that heartbeats
 //! extend and that fences its every write; the end of a job (done with its final hash and
 //! observables, or failed); a finished job set back to be redone; the executor recorded
-//! with the jobs.
+//! with the jobs; a job's observables (table `job_observables`: written here, read by the
+//! ensemble and series rules).
 
+use std::collections::BTreeMap;
 use std::path::Path;
 use std::time::Duration;
 
 use rusqlite::{Connection, OptionalExtension, params};
 
-use super::{JobState, Store, StoreError, now, sql_error, stages_of};
+use super::checkpoints::{Stages, set_stages};
+use super::{JobState, Store, StoreError, now, params_of, sql_error};
 use crate::campaign::job::JobParams;
 
 /// A worker's hold on a job; every write is fenced on it.
@@ -109,17 +112,10 @@ impl Store {
                 |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
             )
             .map_err(e)?;
-        tx.execute(
-            "UPDATE job_stages SET state = 'pending', rate = NULL WHERE job_id = ?1 AND state IN ('running', 'failed')",
-            [&id],
-        )
-        .map_err(e)?;
+        set_stages(tx, &id, Stages::Reopened).map_err(e)?;
         super::stages::adopt_shared_end(tx, &id, t).map_err(e)?;
         w.commit()?;
-        let params = stages_of(&params_json).map_err(|why| StoreError::BadRow {
-            path: self.path.clone(),
-            why: format!("job {id}: params_json: {why}"),
-        })?;
+        let params = params_of(&self.path, &id, &params_json)?;
         Ok(Some(Claim {
             lease: Lease {
                 job_id: id,
@@ -142,6 +138,19 @@ impl Store {
     /// ([`StoreError::ExecutorMix`]); a run checks this before it starts.
     pub fn check_executor(&self, executor: &str) -> Result<(), StoreError> {
         check_executor(&self.conn, &self.path, executor)
+    }
+
+    /// The executor recorded with job `job_id` (None before it was first claimed or
+    /// submitted; an error when there is no such job).
+    pub(in crate::campaign) fn executor_of(
+        &self,
+        job_id: &str,
+    ) -> Result<Option<String>, StoreError> {
+        self.conn
+            .query_row("SELECT executor FROM jobs WHERE id = ?1", [job_id], |r| {
+                r.get(0)
+            })
+            .map_err(self.sql())
     }
 
     /// The executors recorded in the ledger (sorted; empty when no job has started).
@@ -314,11 +323,7 @@ impl Store {
         )
         .map_err(e)??;
         record_observables(tx, &lease.job_id, observables).map_err(e)?;
-        tx.execute(
-            "UPDATE job_stages SET state = 'done', finished_at = COALESCE(finished_at, ?2) WHERE job_id = ?1",
-            params![lease.job_id, t],
-        )
-        .map_err(e)?;
+        set_stages(tx, &lease.job_id, Stages::AllDone { t }).map_err(e)?;
         w.commit()?;
         Ok(before.filter(|b| b != final_content_hash))
     }
@@ -404,11 +409,7 @@ impl Store {
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
         end_held_job(tx, lease, JobState::Failed, "error", &error, t).map_err(e)??;
-        tx.execute(
-            "UPDATE job_stages SET state = 'failed' WHERE job_id = ?1 AND state = 'running'",
-            [&lease.job_id],
-        )
-        .map_err(e)?;
+        set_stages(tx, &lease.job_id, Stages::RunningFailed).map_err(e)?;
         w.commit()?;
         Ok(())
     }
@@ -523,4 +524,20 @@ pub(in crate::campaign) fn record_observables(
         )?;
     }
     Ok(())
+}
+
+/// The recorded observables of `job_id` by name (a NULL, an undefined measurement, as NaN;
+/// empty when none are recorded).
+pub(in crate::campaign) fn observables_of(
+    conn: &Connection,
+    job_id: &str,
+) -> rusqlite::Result<BTreeMap<String, f64>> {
+    let mut q = conn.prepare_cached("SELECT name, value FROM job_observables WHERE job_id = ?1")?;
+    q.query_map([job_id], |r| {
+        Ok((
+            r.get::<_, String>(0)?,
+            r.get::<_, Option<f64>>(1)?.unwrap_or(f64::NAN),
+        ))
+    })?
+    .collect()
 }

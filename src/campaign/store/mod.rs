@@ -53,15 +53,24 @@
 //! - `stages.rs`: stages addressed by content (a finished stage reused by every job
 //!   with its stage id): registration at plan, stage ends, adoption at claim.
 //! - `series.rs`: adaptive series (the values run, the one that converged).
+//! - `ensembles.rs`: the reads of adaptive ensembles (their configurations, their jobs,
+//!   the results) and the campaign job list their rule settles.
+//! - `slurm.rs`: Slurm submissions and array tasks ([`Reservation`], [`TaskRow`],
+//!   [`SlurmTaskStatus`]), and the writes their manifests and Slurm's answers make.
 //! - `queries.rs`: reads for status, reports and redo ([`Status`], [`JobSummary`],
-//!   [`CampaignJob`]).
+//!   [`CampaignJob`]), and a job's row as submissions and ensembles read it.
+//!
+//! Every SQL statement of the campaign engine is in these files: the engine's other
+//! modules (the Slurm ledger code, the ensemble rule) call them (tests/layout.rs checks).
 
 mod checkpoints;
 mod claims;
+mod ensembles;
 mod open;
 mod plan;
 mod queries;
 mod series;
+mod slurm;
 mod stages;
 mod state;
 
@@ -72,18 +81,24 @@ use rusqlite::{Connection, TransactionBehavior};
 use super::job::JobParams;
 
 pub use self::checkpoints::CheckpointRow;
-pub(in crate::campaign) use self::checkpoints::upsert_checkpoint;
+pub(in crate::campaign) use self::checkpoints::{Stages, set_stages, upsert_checkpoint};
 pub use self::claims::{Claim, Lease, StageProgress};
 pub(in crate::campaign) use self::claims::{check_executor, record_observables};
+pub(in crate::campaign) use self::ensembles::{EnsembleReads, set_active};
 pub use self::open::{LedgerFiles, MIGRATIONS, SCHEMA_VERSION};
 pub(in crate::campaign) use self::plan::insert_planned_job;
 pub use self::plan::{PlanClass, PlanDifference, PlanReport};
+pub(in crate::campaign) use self::queries::job_state;
 pub use self::queries::{
     ACTIVE_GAP_FACTOR, ACTIVE_GAP_FLOOR_S, CampaignJob, FailedJob, JobSummary, RunningJob,
     StageCounts, Status, active_seconds,
 };
 pub use self::series::SeriesState;
-pub(in crate::campaign) use self::stages::adopt_shared_end;
+pub use self::slurm::{Reservation, Reserved, SlurmTaskStatus, TaskRow};
+pub(in crate::campaign) use self::slurm::{
+    StageReached, TaskJob, close_task, record_task_manifest, record_task_view, set_job_from_task,
+    set_stage_reached, task_manifest_seq, task_outcome,
+};
 pub use self::stages::{Adopted, StageReuse};
 pub use self::state::JobState;
 
@@ -298,7 +313,11 @@ impl WriteTx<'_> {
     }
 }
 
-/// A job's parameters from their stored JSON (`jobs.params_json`).
-fn stages_of(json: &str) -> Result<JobParams, String> {
-    serde_json::from_str(json).map_err(|e| e.to_string())
+/// Job `id`'s parameters from their stored JSON (`jobs.params_json`) in the ledger at
+/// `path` ([`StoreError::BadRow`] when they do not decode).
+fn params_of(path: &Path, id: &str, json: &str) -> Result<JobParams, StoreError> {
+    serde_json::from_str(json).map_err(|why| StoreError::BadRow {
+        path: path.to_path_buf(),
+        why: format!("job {id}: params_json: {why}"),
+    })
 }

@@ -1,7 +1,8 @@
 //! Planning a campaign into the ledger: how each planned job relates to what the ledger
 //! holds ([`PlanClass`], [`PlanReport`]), how a campaign file differs from the current plan
 //! ([`PlanDifference`]), the plan's writes (jobs, stages, the campaign's job list, its
-//! ensemble), and setting failed jobs back to pending.
+//! ensemble), what a plan recorded of its campaign (its file, its model versions), and
+//! setting failed jobs back to pending.
 
 use std::collections::BTreeSet;
 use std::path::Path;
@@ -315,6 +316,18 @@ impl Store {
             })
             .collect();
         Ok(versions.into_iter().collect())
+    }
+
+    /// The campaign file the latest plan of `campaign` read (as given to `plan`).
+    pub fn campaign_spec_path(&self, campaign: &str) -> Result<Option<String>, StoreError> {
+        self.conn
+            .query_row(
+                "SELECT spec_path FROM campaigns WHERE name = ?1",
+                [campaign],
+                |r| r.get(0),
+            )
+            .optional()
+            .map_err(self.sql())
     }
 
     /// Plan `spec`: add new jobs, keep existing ones (finished ones untouched), make the

@@ -1,10 +1,14 @@
 //! Reads: the ledger's [`Status`] (two queries), the jobs of a campaign's current plan
 //! ([`CampaignJob`], for reports) and every job in planning order ([`JobSummary`], for
-//! redo and tests).
+//! redo and tests); a job's row as submissions and ensembles read it ([`JobRow`]), and a
+//! job's state.
 
 use std::collections::BTreeMap;
+use std::path::Path;
 
-use super::{JobState, Store, StoreError, now, stages_of};
+use rusqlite::{Connection, Row};
+
+use super::{JobState, Store, StoreError, now, params_of};
 use crate::campaign::job::JobParams;
 use crate::sim::StageKind;
 
@@ -217,10 +221,7 @@ impl Store {
         let mut jobs = rows
             .into_iter()
             .map(|(id, json, state, final_hash, variant)| {
-                let mut params = stages_of(&json).map_err(|why| StoreError::BadRow {
-                    path: self.path.clone(),
-                    why: format!("job {id}: params_json: {why}"),
-                })?;
+                let mut params = params_of(&self.path, &id, &json)?;
                 params.variant = variant;
                 Ok(CampaignJob {
                     id,
@@ -445,6 +446,52 @@ impl Store {
         }
         Ok(st)
     }
+}
+
+/// A job's row as a submission and the ensemble rule read it: the columns
+/// `j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep`, in that order, first in the
+/// query ([`JobRow::from_row`]).
+#[derive(Debug, Clone)]
+pub(in crate::campaign) struct JobRow {
+    /// Job id.
+    pub id: String,
+    /// Its parameters as stored (decoded by [`JobRow::params`]).
+    pub params_json: String,
+    /// State.
+    pub state: JobState,
+    /// Checkpoint interval, steps (as stored).
+    pub ckpt_every: i64,
+    /// Mid-stage checkpoints kept (as stored).
+    pub ckpt_keep: i64,
+}
+
+impl JobRow {
+    /// The row from a query's first five columns (see [`JobRow`]).
+    pub fn from_row(r: &Row<'_>) -> rusqlite::Result<JobRow> {
+        Ok(JobRow {
+            id: r.get(0)?,
+            params_json: r.get(1)?,
+            state: r.get(2)?,
+            ckpt_every: r.get(3)?,
+            ckpt_keep: r.get(4)?,
+        })
+    }
+
+    /// The job's parameters, decoded ([`StoreError::BadRow`] on the ledger at `path` when
+    /// they do not decode).
+    pub fn params(&self, path: &Path) -> Result<JobParams, StoreError> {
+        params_of(path, &self.id, &self.params_json)
+    }
+}
+
+/// The state of job `job_id` (an error when there is no such job).
+pub(in crate::campaign) fn job_state(
+    conn: &Connection,
+    job_id: &str,
+) -> rusqlite::Result<JobState> {
+    conn.query_row("SELECT state FROM jobs WHERE id = ?1", [job_id], |r| {
+        r.get(0)
+    })
 }
 
 #[cfg(test)]

@@ -170,16 +170,11 @@ fn results(
         let Ok(p) = serde_json::from_str::<JobParams>(&json) else {
             continue;
         };
-        let mut obs = BTreeMap::new();
-        if state == "done" {
-            let mut q = tx.prepare("SELECT name, value FROM job_observables WHERE job_id = ?1")?;
-            for r in q.query_map([&id], |r| {
-                Ok((r.get::<_, String>(0)?, r.get::<_, Option<f64>>(1)?))
-            })? {
-                let (n, v) = r?;
-                obs.insert(n, v.unwrap_or(f64::NAN));
-            }
-        }
+        let obs = if state == "done" {
+            super::claims::observables_of(tx, &id)?
+        } else {
+            BTreeMap::new()
+        };
         let point = format!("{} {}", p.seed_density_per_um2, p.cone_angle_deg);
         out.entry(variant)
             .or_default()
