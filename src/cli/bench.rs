@@ -482,17 +482,18 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
     }
     if rows.iter().any(|r| r.sweeps_per_step > 0.0) {
         println!(
-            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit / contacts per step / contact solves per step"
+            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit / contacts per step / contact solves per step / colours per step"
         );
         for r in rows.iter().filter(|r| r.steps > 0) {
             println!(
-                "{:>9} {:>10.2} {:>10.2} {:>10} {:>10.0} {:>10.0}",
+                "{:>9} {:>10.2} {:>10.2} {:>10} {:>10.0} {:>10.0} {:>10.1}",
                 r.stage,
                 r.friction_s,
                 r.sweeps_per_step,
                 r.unconverged_steps,
                 r.contacts_per_step,
-                r.solves_per_step
+                r.solves_per_step,
+                r.colours_per_step
             );
         }
     }

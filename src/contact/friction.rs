@@ -221,13 +221,15 @@ impl FrictionPairs {
                 let solve = |(ids, outs): (&[u32], &mut [PairOutcome])| {
                     for (ids, outs) in ids.chunks(SLIP_LANES).zip(outs.chunks_mut(SLIP_LANES)) {
                         let mut preps = [None; SLIP_LANES];
-                        let (mut free, mut a, mut guess) = ([0.0; SLIP_LANES], [0.0; SLIP_LANES], [0.0; SLIP_LANES]);
+                        let (mut free, mut a, mut guess) =
+                            ([0.0; SLIP_LANES], [0.0; SLIP_LANES], [0.0; SLIP_LANES]);
                         let mut slot = [0usize; SLIP_LANES];
                         let mut m = 0;
                         for (j, (&i, o)) in ids.iter().zip(outs.iter_mut()).enumerate() {
                             let p = &pairs[i as usize];
                             let (g, s) = (p.node as usize, p.seg as usize);
-                            let active = k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
+                            let active =
+                                k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
                             if !active {
                                 *o = PairOutcome {
                                     w: f64::NAN,

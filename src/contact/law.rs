@@ -625,7 +625,11 @@ mod tests {
             });
             let mut cases = Vec::new();
             for i in 0..40 {
-                let free = if i % 7 == 0 { 0.0 } else { 1e-4 * 1.4f64.powi(i) };
+                let free = if i % 7 == 0 {
+                    0.0
+                } else {
+                    1e-4 * 1.4f64.powi(i)
+                };
                 for (j, a) in [1e-4, 0.05, 1.4, 30.0].into_iter().enumerate() {
                     let guess = [0.0, 0.95, 1.3, f64::NAN][(i as usize + j) % 4];
                     cases.push((free, a, guess));
@@ -640,7 +644,11 @@ mod tests {
                     f.implicit_slips_from(&free, &a, &guess, &mut out);
                     for (c, y) in chunk.iter().zip(&out) {
                         let alone = f.implicit_slip_from(c.0, c.1, c.2);
-                        assert_eq!(y.to_bits(), alone.to_bits(), "beta {beta}, {c:?}: {y} against {alone}");
+                        assert_eq!(
+                            y.to_bits(),
+                            alone.to_bits(),
+                            "beta {beta}, {c:?}: {y} against {alone}"
+                        );
                     }
                 }
             }

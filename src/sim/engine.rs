@@ -168,6 +168,9 @@ pub struct EngineCounters {
     pub friction_contacts: u64,
     /// Contact solves of the friction sweeps, summed over the steps.
     pub friction_solves: u64,
+    /// Colours of the friction contacts (sets that share no node, solved in parallel),
+    /// summed over the steps.
+    pub friction_colours: u64,
 }
 
 /// Scratch for stepping a scene.
@@ -397,6 +400,7 @@ impl<F: ForceField> Engine<F> {
                 self.counters.friction_sweeps += r.sweeps as u64;
                 self.counters.friction_contacts += r.contacts as u64;
                 self.counters.friction_solves += r.solves;
+                self.counters.friction_colours += r.colours as u64;
                 if r.change > tol {
                     self.counters.friction_unconverged += 1;
                 }

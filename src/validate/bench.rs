@@ -482,6 +482,9 @@ pub struct JobStageRow {
     pub contacts_per_step: f64,
     /// Mean contact solves per step over the sweeps.
     pub solves_per_step: f64,
+    /// Mean colours of the friction contacts per step (each colour is one parallel pass
+    /// of a sweep).
+    pub colours_per_step: f64,
 }
 
 /// Settings of the paper-job benchmark (`turfsim bench job`).
@@ -542,6 +545,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         unconverged_steps: 0,
         contacts_per_step: 0.0,
         solves_per_step: 0.0,
+        colours_per_step: 0.0,
     };
     let start = Instant::now();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
@@ -594,6 +598,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             unconverged_steps: c.friction_unconverged,
             contacts_per_step: c.friction_contacts as f64 / c.steps.max(1) as f64,
             solves_per_step: c.friction_solves as f64 / c.steps.max(1) as f64,
+            colours_per_step: c.friction_colours as f64 / c.steps.max(1) as f64,
         });
     }
     let start = Instant::now();
