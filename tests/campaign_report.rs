@@ -77,6 +77,7 @@ fn physics_campaign_runs_and_its_report_is_byte_identical_twice() {
     }
     figures_carry_units_and_the_papers_values(&a);
     every_csv_row_has_its_headers_columns(&a);
+    report_html_is_the_markdown_with_its_figures_inline(&a);
     e_of_the_mean_curve_is_the_mean_of_per_job_e(&a);
     lambda_and_local_strain_are_reported(&a);
     // Fig. 9a per cone angle: its table row and its fits.csv rows.
@@ -333,6 +334,136 @@ fn a_variants_report_has_every_variant_and_is_byte_identical_twice() {
     assert!(!out.status.success());
     let err = String::from_utf8_lossy(&out.stderr);
     assert!(err.contains("several campaigns (plain, var)"), "{err}");
+}
+
+/// Issue 29 item 7: `report.html` is `report.md` as one self-contained page. It parses
+/// without errors; it has report.md's headings in order, then "Figures" with one heading per
+/// SVG file; each pipe table of report.md is a <table> with as many rows; every SVG file is
+/// inline exactly once (its text as in the file); nothing points outside the page; the
+/// header's lines (campaign hash, code and model version, analysis version) are there.
+fn report_html_is_the_markdown_with_its_figures_inline(files: &BTreeMap<String, Vec<u8>>) {
+    use scraper::{Html, Selector};
+    let md = String::from_utf8(files["report.md"].clone()).unwrap();
+    let page = String::from_utf8(files["report.html"].clone()).unwrap();
+    assert!(md.contains("\n- [report.html](report.html)\n"), "{md}");
+    let doc = Html::parse_document(&page);
+    assert!(doc.errors.is_empty(), "{:?}", doc.errors);
+    let sel = |s: &str| Selector::parse(s).unwrap();
+    fn text(e: scraper::ElementRef) -> String {
+        e.text().collect()
+    }
+    // The Markdown's headings and pipe tables (it has no code blocks).
+    assert!(!md.contains("```"));
+    let md_headings: Vec<String> = md
+        .lines()
+        .filter(|l| l.starts_with('#'))
+        .map(|l| l.trim_start_matches('#').trim().replace('`', ""))
+        .collect();
+    let mut md_tables: Vec<usize> = Vec::new();
+    let mut in_table = false;
+    for l in md.lines() {
+        match (l.starts_with('|'), in_table) {
+            (true, true) => *md_tables.last_mut().unwrap() += 1,
+            (true, false) => md_tables.push(0), // the delimiter row is no row
+            _ => {}
+        }
+        in_table = l.starts_with('|');
+    }
+    assert!(md_tables.len() >= 10, "{md_tables:?}");
+    let headings: Vec<String> = doc
+        .select(&sel("h1, h2, h3, h4, h5, h6"))
+        .map(text)
+        .collect();
+    let svgs: Vec<String> = files
+        .keys()
+        .filter(|n| n.ends_with(".svg"))
+        .cloned()
+        .collect();
+    assert!(svgs.len() >= 10, "{svgs:?}");
+    let (ours, figures) = headings.split_at(md_headings.len());
+    assert_eq!(ours, md_headings.as_slice());
+    assert_eq!(figures[0], "Figures");
+    assert_eq!(&figures[1..], svgs.as_slice());
+    let tables: Vec<usize> = doc
+        .select(&sel("table"))
+        .map(|t| t.select(&sel("tr")).count())
+        .collect();
+    assert_eq!(tables, md_tables);
+    // Every SVG inline once, in its own figure, with the file's text.
+    assert_eq!(doc.select(&sel("svg")).count(), svgs.len());
+    for name in &svgs {
+        let figure = sel(&format!("figure[id=\"fig-{name}\"]"));
+        let figs: Vec<_> = doc.select(&figure).collect();
+        assert_eq!(figs.len(), 1, "{name}");
+        let inline: Vec<_> = figs[0].select(&sel("svg")).collect();
+        assert_eq!(inline.len(), 1, "{name}");
+        let file = Html::parse_fragment(std::str::from_utf8(&files[name]).unwrap());
+        let svg = file.select(&sel("svg")).next().unwrap();
+        assert_eq!(text(inline[0]), text(svg), "{name}");
+        assert_eq!(
+            inline[0].descendants().count(),
+            svg.descendants().count(),
+            "{name}"
+        );
+    }
+    // Nothing outside the page: no element that loads or links anything but an anchor of
+    // the page (the figures' clip paths included), no url() but those.
+    for tag in [
+        "script", "link", "img", "iframe", "object", "embed", "image", "use",
+    ] {
+        assert_eq!(doc.select(&sel(tag)).count(), 0, "<{tag}>");
+    }
+    let ids: Vec<&str> = doc
+        .select(&sel("[id]"))
+        .filter_map(|e| e.value().id())
+        .collect();
+    let mut refs = 0;
+    for e in doc.select(&sel("*")) {
+        for (attr, value) in e.value().attrs() {
+            if ["src", "href", "xlink:href", "action", "data", "poster"].contains(&attr) {
+                let anchor = value.strip_prefix('#');
+                assert!(
+                    anchor.is_some_and(|a| ids.contains(&a)),
+                    "{attr}={value:?} is not an anchor of the page"
+                );
+                refs += 1;
+            }
+        }
+    }
+    assert_eq!(
+        refs,
+        svgs.len(),
+        "one link to each figure, from the files list"
+    );
+    for (at, _) in page.match_indices("url(") {
+        assert!(page[at..].starts_with("url(#"), "{}", &page[at..at + 40]);
+    }
+    assert!(!page.contains("@import"));
+    // The header's provenance, each line an item of the page's first list.
+    let header: Vec<String> = doc
+        .select(&sel("ul"))
+        .next()
+        .unwrap()
+        .select(&sel("li"))
+        .map(text)
+        .collect();
+    let md_header: Vec<String> = md
+        .lines()
+        .skip(2)
+        .take_while(|l| l.starts_with("- "))
+        .map(|l| l[2..].replace(['`', '*'], ""))
+        .collect();
+    assert_eq!(header, md_header);
+    for needle in [
+        "campaign hash: ",
+        "code version: turfsim 0.1.0 (turfsim-model/",
+        "analysis version: turfsim-analysis/",
+    ] {
+        assert!(
+            header.iter().any(|l| l.starts_with(needle)),
+            "{needle}: {header:?}"
+        );
+    }
 }
 
 /// The report's figures: a unit on every axis, and the paper's values beside ours where the

@@ -18,8 +18,9 @@
 //!   `report_common` (what its sections share), `report_compression` (the compression
 //!   part), `report_buckling` (lambda about buckling, where the turf buckles),
 //!   `report_equilibrium` (which relaxations reached the equilibrium criterion),
-//!   `report_variants` (the `[[variant]]` study) and `report_series` (the variants' or a
-//!   `[series]`'s paired compressions);
+//!   `report_variants` (the `[[variant]]` study), `report_series` (the variants' or a
+//!   `[series]`'s paired compressions) and `report_html` (`report.html`: the Markdown as
+//!   one page with the figures inline);
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
@@ -40,6 +41,7 @@ mod report_buckling;
 mod report_common;
 mod report_compression;
 mod report_equilibrium;
+mod report_html;
 mod report_series;
 mod report_variants;
 pub mod series;

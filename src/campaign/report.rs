@@ -1,5 +1,6 @@
 //! `campaign report`: the paper's tables, fits and figures from a campaign's finished jobs,
-//! written to `results/<campaign>/` as Markdown, CSV and SVG.
+//! written to `results/<campaign>/` as Markdown, CSV and SVG, and the Markdown with its
+//! figures inline as one self-contained `report.html` (campaign/report_html.rs).
 //!
 //! Reproducibility: the report is a pure function of the ledger's job list and the
 //! stage-end checkpoints it names (each verified against its recorded blake3 before use);
@@ -436,7 +437,8 @@ fn scatter_with_lines(
 /// One function per output, in the order they appear in `report.md`: the header, the
 /// adaptive ensembles, the jobs and their content hashes, the per-job statistics
 /// (`jobs.csv`), Table 1 (`table1.csv`), the fits (18), the variants, the compression
-/// (`fits.csv` rows and figures), Fig. 6 and the list of files.
+/// (`fits.csv` rows and figures), Fig. 6 and the list of files; then `report.html`, the
+/// finished Markdown with every figure inline.
 pub fn write_report(
     store: &Store,
     campaign: &str,
@@ -521,6 +523,8 @@ pub fn write_report_with(
     files.insert("fits.csv".into(), fcsv);
     write_fig6(&mut files, &points);
     write_files_list(&mut md, &files);
+    let html = super::report_html::report_html(campaign, &md, &files);
+    files.insert("report.html".into(), html);
     files.insert("report.md".into(), md);
     write_files(out, files)
 }
@@ -1272,10 +1276,16 @@ fn write_fig6(files: &mut BTreeMap<String, String>, p: &Fit18Points) {
     }
 }
 
-/// "Files": a link to every other file of the report.
+/// "Files": a link to every other file of the report, `report.html` (made from this
+/// Markdown once it is finished) among them.
 fn write_files_list(md: &mut String, files: &BTreeMap<String, String>) {
     let _ = writeln!(md, "\n## Files\n");
-    let names: Vec<String> = files.keys().cloned().collect();
+    let mut names: Vec<&str> = files
+        .keys()
+        .map(String::as_str)
+        .chain(["report.html"])
+        .collect();
+    names.sort_unstable();
     for n in &names {
         let _ = writeln!(md, "- [{n}]({n})");
     }
