@@ -136,9 +136,17 @@ pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<S
             spread(&kin)
         );
     }
+    let short = rows.iter().filter(|r| r.eq.last.is_none()).count();
     let _ = writeln!(
         md,
-        "\n{reached_all} of {total} relaxed turfs met the criterion by the end of their relaxation."
+        "\n{reached_all} of {total} relaxed turfs met the criterion by the end of their relaxation{}.",
+        if short > 0 {
+            format!(
+                " ({short} relaxed for less than the criterion's window, where it cannot be evaluated)"
+            )
+        } else {
+            String::new()
+        }
     );
     let mut csv = String::from(
         "job,alpha_deg,rho_s_per_um2,realization,variant,relax_end_us,equilibrium_us,equilibrium_drift,equilibrium_kinetic\n",
