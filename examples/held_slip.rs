@@ -28,7 +28,10 @@ fn median(mut v: Vec<f64>) -> f64 {
 
 fn main() {
     let mut args = std::env::args().skip(1);
-    let state = PathBuf::from(args.next().expect("usage: held_slip STATE [STRAIN] [KEY=VALUE ...]"));
+    let state = PathBuf::from(
+        args.next()
+            .expect("usage: held_slip STATE [STRAIN] [KEY=VALUE ...]"),
+    );
     let rest: Vec<String> = args.collect();
     let (strain, sets): (f64, &[String]) = match rest.first().map(|s| s.parse::<f64>()) {
         Some(Ok(s)) => (s, &rest[1..]),
@@ -58,7 +61,9 @@ fn main() {
     let mut st = start_compress(scene, &compress, Vec::new());
     let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
     let v_reg = p.friction_v_reg_um_per_us;
-    println!("strain   held contact-steps   median slip held (mm/s)   median slip all (m/s)   steps at the sweep limit");
+    println!(
+        "strain   held contact-steps   median slip held (mm/s)   median slip all (m/s)   steps at the sweep limit"
+    );
     let mut next = 0.005;
     while !st.done {
         advance(&mut st, &relax, &compress, &mut engine, 200, &mut |_, _| {}).expect("finite");
