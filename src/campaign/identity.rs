@@ -37,8 +37,11 @@
 //! kept; a stage identity has the speed once, in the compression's.
 //!
 //! Job id = lower-case hex of blake3(canonical bytes). Job seed = the first 8 bytes of that
-//! hash read as a little-endian u64. Changing anything in this file changes every id: bump
-//! [`ENCODING_VERSION`] when you do, and update the golden id in `tests/campaign.rs`.
+//! hash read as a little-endian u64. Changing how an existing key is written, or adding a
+//! line every job has, changes every id: bump [`ENCODING_VERSION`] when you do, and update
+//! the golden id in `tests/campaign.rs` (which guards it). A key written only away from its
+//! default (like `turf.walk_angles` or the relaxation's equilibrium criterion) keeps the
+//! ids of the jobs at the default.
 
 use std::collections::BTreeMap;
 
