@@ -4,6 +4,8 @@
 //! - [`spec`]: campaign files (TOML): parsing and validation, section by section;
 //! - [`job`]: what one job is (the parameters that determine its results);
 //! - [`plan`]: grid expansion (density x angle x realization into planned jobs);
+//! - [`resources`]: what a job needs of the machine (its memory, estimated from its
+//!   parameters) and the check of a plan or a run against the memory available;
 //! - [`identity`]: what enters a job's id (the canonical encoding);
 //! - [`store`]: the ledger (schema, migrations, leases, status);
 //! - [`ckpt`]: checkpoint files (the storage seam);
@@ -42,6 +44,7 @@ mod report_compression;
 mod report_equilibrium;
 mod report_series;
 mod report_variants;
+pub mod resources;
 pub mod series;
 pub mod slurm;
 pub mod spec;

@@ -116,6 +116,13 @@
 //! `[compress] max_strain` when that is given (it may not be below the need).
 //!
 //! Errors name the key (`grid.cone_angle`) and the line of the file.
+//!
+//! # Memory
+//!
+//! Parsing depends on the file alone: a job is refused here only when its estimated memory
+//! ([`super::resources::memory_bytes`]) exceeds [`super::resources::MAX_JOB_BYTES`] (1 TiB)
+//! on any host. The memory of the machine is checked by `campaign plan` (one job) and
+//! `campaign run` (the jobs at once), never by the parser (issue 29).
 
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -448,22 +455,6 @@ pub const MIN_ELEMENT_LENGTH_UM: f64 = 1e-3;
 
 /// Longest element, um (1 mm).
 pub const MAX_ELEMENT_LENGTH_UM: f64 = 1e3;
-
-/// Memory a job needs per element, bytes, with [`JOB_BASE_BYTES`] on top: measured peak
-/// resident memory of `bench forest` (docs/performance.md: 14.9 MB at 2 500 elements, 89 MB
-/// at 45 000, i.e. 1.75 kB per element), rounded up.
-pub const JOB_BYTES_PER_ELEMENT: f64 = 2048.0;
-
-/// Memory a job needs beside its elements, bytes (the program, HDF5, thread stacks).
-pub const JOB_BASE_BYTES: f64 = 16.0 * 1024.0 * 1024.0;
-
-/// Physical memory of this machine, bytes (None where /proc/meminfo is not readable).
-pub fn machine_memory_bytes() -> Option<f64> {
-    let text = std::fs::read_to_string("/proc/meminfo").ok()?;
-    let line = text.lines().find(|l| l.starts_with("MemTotal:"))?;
-    let kib: f64 = line.split_whitespace().nth(1)?.parse().ok()?;
-    Some(kib * 1024.0)
-}
 
 /// Default steps between checkpoints, rounded up to a multiple of
 /// `model.jacobian_refresh_steps` (1000 at the default refresh of 8).
@@ -833,7 +824,8 @@ impl CampaignSpec {
         let compress = parse_compress(cx, raw, need, &need_by, &mut notes)?;
         let model = parse_model(cx, raw, &compress)?;
         let compress = parse_compress_model(cx, raw, &model, compress)?;
-        check_cell_and_memory(cx, &raw.grid, &raw.turf, &turf, &model, &densities)?;
+        check_cell(cx, &raw.grid, &raw.turf, &turf, &model, &densities)?;
+        check_job_size(cx, &raw.turf, &turf, compress.as_ref())?;
         let relax = parse_relax(cx, raw, &turf, &model, &compress)?;
         let (every, keep) = parse_checkpoint(cx, raw, &model)?;
 
@@ -1679,9 +1671,8 @@ fn parse_compress_model(
     Ok(Some(c))
 }
 
-/// The periodic cell at every density against the contact search's minimum, and the
-/// memory of one job against this machine's.
-fn check_cell_and_memory(
+/// The periodic cell at every density against the contact search's minimum.
+fn check_cell(
     cx: &Ctx,
     grid: &RawGrid,
     t: &RawTurf,
@@ -1746,23 +1737,33 @@ fn check_cell_and_memory(
             );
         }
     }
-    // Memory one job needs, against this machine's.
-    let elements = turf.n_tubes as f64 * turf.elements_per_tube as f64;
-    let job_bytes = JOB_BASE_BYTES + JOB_BYTES_PER_ELEMENT * elements;
-    if let Some(have) = machine_memory_bytes()
-        && job_bytes > have
-    {
+    Ok(())
+}
+
+/// A file-only bound on one job's size: its estimated memory
+/// ([`super::resources::memory_bytes`]) within [`super::resources::MAX_JOB_BYTES`].
+/// The memory of the host is no part of a file's meaning (issue 29): `campaign plan` and
+/// `campaign run` check it.
+fn check_job_size(
+    cx: &Ctx,
+    t: &RawTurf,
+    turf: &TurfParams,
+    compress: Option<&CompressParams>,
+) -> Result<(), SpecError> {
+    use super::resources::{MAX_JOB_BYTES, memory_bytes, turf_nodes};
+    let need = memory_bytes(turf, compress);
+    if need > MAX_JOB_BYTES {
         return cx.err(
             Some(t.elements_per_tube.span()),
             "turf.elements_per_tube",
             format!(
-                "{} tubes x {} elements = {} elements need about {:.3e} bytes ({:.1} GiB) per job, more than this machine's {:.1} GiB",
+                "{} tubes x {} elements = {} nodes need about {:.0} GiB per job, more than the \
+                 {:.0} GiB any job may ask for (and months of computing per stage)",
                 turf.n_tubes,
                 turf.elements_per_tube,
-                short_num(elements),
-                job_bytes,
-                job_bytes / 1024f64.powi(3),
-                have / 1024f64.powi(3)
+                short_num(turf_nodes(turf)),
+                need / 1024f64.powi(3),
+                MAX_JOB_BYTES / 1024f64.powi(3)
             ),
         );
     }

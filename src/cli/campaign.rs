@@ -16,7 +16,7 @@ use crate::campaign::slurm::{
     self, ledger::SlurmTaskStatus, options::SlurmSettings, task::TaskOutcome,
 };
 use crate::campaign::store::{JobState, PlanClass, Status};
-use crate::campaign::{self, CampaignSpec, RunOptions, Store};
+use crate::campaign::{self, CampaignSpec, RunOptions, Store, resources};
 
 /// Campaign commands.
 #[derive(Debug, Subcommand)]
@@ -181,6 +181,10 @@ pub struct PlanArgs {
     /// Print one JSON object (docs/json.md) instead of the job table.
     #[arg(long)]
     pub json: bool,
+    /// Plan even when one job needs more memory than this machine has available (a
+    /// campaign for a larger machine, `campaign submit --slurm`); a warning says so.
+    #[arg(long)]
+    pub ignore_memory: bool,
 }
 
 /// `campaign plan --json` output: the plan (or, with `--dry-run`, what it would be).
@@ -204,6 +208,9 @@ pub struct PlanOut {
     pub changed: Vec<String>,
     /// Remarks on the campaign file (also printed on standard error as `note: ...`).
     pub notes: Vec<String>,
+    /// Peak resident memory the campaign's largest job needs, MiB: the estimate of
+    /// `campaign::resources` (docs/performance.md), margin included.
+    pub job_memory_mib: u64,
 }
 
 /// One job of [`PlanOut`].
@@ -248,6 +255,10 @@ pub struct RunArgs {
     /// Also retry failed jobs (from their newest good checkpoint).
     #[arg(long)]
     pub retry_failed: bool,
+    /// Run even when the jobs at once need more memory than this machine has available;
+    /// a warning says so.
+    #[arg(long)]
+    pub ignore_memory: bool,
 }
 
 /// Options of `campaign status`.
@@ -670,6 +681,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
     for n in &spec.notes {
         eprintln!("note: {n}");
     }
+    let (per_job_bytes, available) = plan_memory(&spec, a.ignore_memory)?;
     // A plan made by another model's binary: its jobs are retired below (kept, inactive).
     // Best effort: a ledger that cannot be read as it is (one to migrate, a damaged one)
     // is left to the open below, which migrates it or says what is wrong.
@@ -743,6 +755,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
                 .collect(),
             retired: report.retired.clone(),
             notes: spec.notes.clone(),
+            job_memory_mib: (per_job_bytes / resources::MIB).ceil() as u64,
         };
         outln!("{}", serde_json::to_string(&out)?);
         return Ok(());
@@ -763,6 +776,7 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         report.retired.len()
     );
     outln!("ledger: {}", ledger.display());
+    outln!("{}", memory_line(per_job_bytes, available));
     // Settings edited after the last plan: what the plan takes from now on.
     for c in &changed {
         outln!(
@@ -794,6 +808,75 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
+}
+
+/// One job of `spec` (the largest) against the memory available (the parser never asks the
+/// host: issue 29): its need and the bytes available (None: unknown), or the refusal.
+fn plan_memory(spec: &CampaignSpec, ignore: bool) -> anyhow::Result<(f64, Option<f64>)> {
+    let need = resources::MemoryNeed::one_job(spec.jobs.iter().map(|j| &j.params));
+    let available =
+        memory_checked(&need, ignore).with_context(|| format!("campaign {}", spec.name))?;
+    Ok((need.per_job_bytes, available))
+}
+
+/// The plan's line on memory: `memory: about 58 MiB per job (...); 23413 MiB available`.
+fn memory_line(per_job_bytes: f64, available: Option<f64>) -> String {
+    format!(
+        "memory: about {:.0} MiB per job (estimate, docs/performance.md){}",
+        (per_job_bytes / resources::MIB).ceil(),
+        available.map_or(String::new(), |b| format!(
+            "; {:.0} MiB available",
+            (b / resources::MIB).floor()
+        ))
+    )
+}
+
+/// Test hook: the memory `campaign plan` and `campaign run` take as available, MiB, instead
+/// of what /proc/meminfo says (tests set it to check the refusal on any host).
+pub const MEM_AVAILABLE_ENV: &str = "TURFSIM_MEM_AVAILABLE_MIB";
+
+/// Memory available to new jobs: [`MEM_AVAILABLE_ENV`] when set, else `MemAvailable` of
+/// /proc/meminfo; None where the host does not say.
+fn available_memory() -> anyhow::Result<Option<resources::Available>> {
+    if let Some(v) = std::env::var_os(MEM_AVAILABLE_ENV) {
+        let text = v.to_string_lossy();
+        let mib: f64 = text
+            .trim()
+            .parse()
+            .ok()
+            .filter(|m: &f64| m.is_finite() && *m >= 0.0)
+            .with_context(|| format!("{MEM_AVAILABLE_ENV}={text}: not a number of MiB >= 0"))?;
+        return Ok(Some(resources::Available {
+            bytes: mib * resources::MIB,
+            source: format!("{MEM_AVAILABLE_ENV}, a test hook"),
+        }));
+    }
+    Ok(
+        crate::io::host::mem_available_bytes().map(|b| resources::Available {
+            bytes: b as f64,
+            source: "MemAvailable in /proc/meminfo".into(),
+        }),
+    )
+}
+
+/// `need` against the memory available: an error with [`resources::MemoryRefusal`]'s
+/// message when it does not fit (a warning instead with `ignore`); a note when the host
+/// does not say. Returns the bytes available (None: unknown).
+fn memory_checked(need: &resources::MemoryNeed, ignore: bool) -> anyhow::Result<Option<f64>> {
+    let Some(have) = available_memory()? else {
+        eprintln!(
+            "note: this host does not say how much memory is available (no MemAvailable in \
+             /proc/meminfo): the memory check is skipped; one job needs about {:.0} MiB",
+            (need.per_job_bytes / resources::MIB).ceil()
+        );
+        return Ok(None);
+    };
+    match resources::check_memory(need, &have) {
+        Ok(()) => {}
+        Err(r) if ignore => eprintln!("warning: {r} (--ignore-memory: going on)"),
+        Err(r) => return Err(r.into()),
+    }
+    Ok(Some(have.bytes))
 }
 
 /// Most workers or threads per job one `campaign run` takes.
@@ -828,6 +911,13 @@ fn run_jobs(a: RunArgs, resume: bool) -> anyhow::Result<()> {
     let exec = campaign::executor_from_env()?;
     {
         let mut s = Store::open_existing(&ledger)?;
+        // The jobs run at once against the memory available (the fake executor of the
+        // tests holds no turf).
+        if exec.name() == "physics"
+            && let Some(need) = resources::run_need(&s, a.workers, a.retry_failed)?
+        {
+            memory_checked(&need, a.ignore_memory)?;
+        }
         if a.retry_failed {
             let n = s.retry_failed()?;
             if n > 0 {

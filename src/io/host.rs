@@ -1,6 +1,8 @@
 //! This process on this machine: the host name and whether another process is alive.
 //! Used to name temporary files after their writer and to delete only the ones whose writer
-//! is certainly gone; and the free space of a file system, to name a full disk as such.
+//! is certainly gone; the free space of a file system, to name a full disk as such; and
+//! the memory available to new processes, against which a campaign's plan and run check
+//! what their jobs need (`campaign::resources`).
 
 use std::sync::OnceLock;
 
@@ -47,4 +49,47 @@ pub fn free_bytes(dir: &std::path::Path) -> Option<u64> {
     // The field types differ between platforms (u64 on Linux x86-64, u32 elsewhere).
     #[allow(clippy::useless_conversion)]
     Some(u64::from(st.f_bavail).saturating_mul(u64::from(st.f_frsize)))
+}
+
+/// Bytes of memory available to new processes without swapping (`MemAvailable` of
+/// /proc/meminfo; None where that file or line is missing: not Linux, or a kernel before
+/// 3.14).
+pub fn mem_available_bytes() -> Option<u64> {
+    mem_available_from(&std::fs::read_to_string("/proc/meminfo").ok()?)
+}
+
+/// `MemAvailable` of a /proc/meminfo text, bytes (the file gives kB, i.e. KiB).
+pub fn mem_available_from(meminfo: &str) -> Option<u64> {
+    let line = meminfo.lines().find(|l| l.starts_with("MemAvailable:"))?;
+    let mut words = line.split_whitespace().skip(1);
+    let kib: u64 = words.next()?.parse().ok()?;
+    match words.next() {
+        Some("kB") | None => kib.checked_mul(1024),
+        Some(_) => None,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn mem_available_is_read_in_bytes() {
+        let text = "MemTotal:       24683860 kB\nMemFree:        14283520 kB\n\
+                    MemAvailable:   24060244 kB\nBuffers:          123456 kB\n";
+        assert_eq!(mem_available_from(text), Some(24_060_244 * 1024));
+        // An older kernel without the line, or a line in another unit: unknown.
+        assert_eq!(
+            mem_available_from("MemTotal: 1000 kB\nMemFree: 10 kB\n"),
+            None
+        );
+        assert_eq!(mem_available_from("MemAvailable: 10 MB\n"), None);
+        assert_eq!(mem_available_from("MemAvailable: lots kB\n"), None);
+    }
+
+    #[cfg(target_os = "linux")]
+    #[test]
+    fn a_linux_host_says_how_much_memory_is_available() {
+        assert!(mem_available_bytes().is_some_and(|b| b > 0));
+    }
 }
