@@ -402,12 +402,27 @@ fn a_job_of_an_old_ledger_started_at_another_punch_speed_keeps_its_stages_to_its
     }
 }
 
+/// Write `text` as `<d>/<name>.toml`, plan it into `<d>/<name>/l.sqlite` and run it with the
+/// physics executor; the ledger's path.
+fn physics_plan_run(d: &Path, name: &str, text: &str) -> std::path::PathBuf {
+    let file = d.join(format!("{name}.toml"));
+    std::fs::write(&file, text).unwrap();
+    let db = d.join(name).join("l.sqlite");
+    let dbs = db.to_str().unwrap();
+    common::turfsim_physics(
+        d,
+        &["campaign", "plan", file.to_str().unwrap(), "--db", dbs],
+    );
+    common::turfsim_physics(d, &["campaign", "run", "--db", dbs]);
+    db
+}
+
 /// The physics executor: a punch-speed series shares its relaxation, and the compression at
 /// 10 m/s ends at the bits of a campaign at 10 m/s that relaxes for itself (the relaxed
 /// state carries no punch speed; the compression sets its own).
 #[test]
 fn physics_a_shared_relaxation_gives_the_bits_of_an_own_one() {
-    use common::{PhysicsCampaign, turfsim_physics};
+    use common::PhysicsCampaign;
     let at = |speed: &str| {
         PhysicsCampaign {
             name: "p",
@@ -423,15 +438,7 @@ fn physics_a_shared_relaxation_gives_the_bits_of_an_own_one() {
         at("3.0") + "\n[series]\nkey = \"compress.speed_um_per_us\"\nvalues = [3.0, 10.0]\n";
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
-    let hashes = |name: &str, text: &str| -> Vec<(String, String)> {
-        let file = d.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let db = d.join(name).join("l.sqlite");
-        let db = db.to_str().unwrap();
-        turfsim_physics(d, &["campaign", "plan", file.to_str().unwrap(), "--db", db]);
-        turfsim_physics(d, &["campaign", "run", "--db", db]);
-        final_hashes(Path::new(db))
-    };
+    let hashes = |name: &str, text: &str| final_hashes(&physics_plan_run(d, name, text));
     let got = hashes("series", &series);
     let db = d.join("series").join("l.sqlite");
     let st = Store::open_existing(&db).unwrap().status().unwrap();
@@ -752,12 +759,7 @@ fn physics_until_equilibrium_stops_where_a_full_relaxation_records_equilibrium()
     let dir = tempfile::tempdir().unwrap();
     let d = dir.path();
     let run = |name: &str, text: &str| -> std::collections::BTreeMap<String, f64> {
-        let file = d.join(format!("{name}.toml"));
-        std::fs::write(&file, text).unwrap();
-        let db = d.join(name).join("l.sqlite");
-        let db = db.to_str().unwrap();
-        turfsim_physics(d, &["campaign", "plan", file.to_str().unwrap(), "--db", db]);
-        turfsim_physics(d, &["campaign", "run", "--db", db]);
+        let db = physics_plan_run(d, name, text);
         let names = [
             "equilibrium_us",
             "equilibrium_drift",
@@ -767,7 +769,7 @@ fn physics_until_equilibrium_stops_where_a_full_relaxation_records_equilibrium()
         names
             .iter()
             .map(|n| {
-                let v = recorded(Path::new(db), n);
+                let v = recorded(&db, n);
                 assert_eq!(v.len(), 1, "one job");
                 (n.to_string(), v[0].1.unwrap_or(f64::NAN))
             })

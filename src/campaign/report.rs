@@ -185,16 +185,18 @@ pub fn remeasure_observables(
         let Some(p) = params.get(&id) else { continue };
         use crate::campaign::StageExecutor as _;
         let exec = crate::campaign::physics::PhysicsExecutor;
-        // As a run records them: every stage's end, then the final state's.
+        // As a run records them: every stage's end, then the final state's (the last
+        // stage's end, read once).
         let mut observables = Vec::new();
+        let mut last = None;
         for &kind in &p.stages {
-            if let Some((st, _)) = load_stage(store, &id, kind)? {
-                observables.extend(exec.stage_observables(p, &st));
+            last = load_stage(store, &id, kind)?.map(|(st, _)| st);
+            if let Some(st) = &last {
+                observables.extend(exec.stage_observables(p, st));
             }
         }
-        let last = p.stages.last().copied().unwrap_or(StageKind::Generate);
-        if let Some((st, _)) = load_stage(store, &id, last)? {
-            observables.extend(exec.observables(p, &st));
+        if let Some(st) = &last {
+            observables.extend(exec.observables(p, st));
         }
         store.rerecord_observables(&id, &observables)?;
         notes.remeasured.push((id, version));
