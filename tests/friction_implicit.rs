@@ -449,14 +449,38 @@ fn with_beta_zero_sliding_starts_when_the_load_reaches_mu_p_m() {
 /// its friction is below the sliding threshold (|force| / (mu P_m) < phi(v_reg): the law
 /// holds it at a slip below v_reg).
 fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
-    use turfsim::sim::stages::{finish, start_compress, start_relax};
-    use turfsim::sim::{CompressSettings, RelaxSettings};
-    use turfsim::turf::{TurfSpec, generate};
-    let p = ModelParams {
+    let r = turf_run(ModelParams {
         time_step_us: dt,
         friction_scheme: scheme,
         ..ModelParams::default()
-    };
+    });
+    (r.held, r.all)
+}
+
+/// What [`turf_run`] measured over its last 200 steps.
+struct TurfRun {
+    /// End-of-step slips of the contacts below the sliding threshold, um/us.
+    held: Vec<f64>,
+    /// End-of-step slips of all contacts, um/us.
+    all: Vec<f64>,
+    /// Contacts present in all 200 steps.
+    whole: usize,
+    /// Of those, the ones whose friction force turned by more than 90 degrees from one step
+    /// to the next at least once.
+    reversing: usize,
+    /// Their friction reversals in all.
+    reversals: usize,
+    /// The worst end-of-step constraint residual max |c| / L_e.
+    worst_residual: f64,
+}
+
+/// The run of [`turf_slips`] with the model parameters `p`.
+fn turf_run(p: ModelParams) -> TurfRun {
+    use std::collections::HashMap;
+    use turfsim::sim::stages::{finish, start_compress, start_relax};
+    use turfsim::sim::{CompressSettings, RelaxSettings};
+    use turfsim::turf::{TurfSpec, generate};
+    let (dt, scheme) = (p.time_step_us, p.friction_scheme);
     let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
     spec.elements_per_tube = 20;
     let (scene, _) = generate(&spec, &p).expect("generates");
@@ -482,6 +506,8 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
     let (mut sweeps, mut unconverged) = (0u64, 0u64);
     let mats = turfsim::model::ElementMatrices::new(scene.tubes[0].elem_len);
     let mut worst_residual = 0.0f64;
+    // Per contact (node, seg): steps present, reversals, last friction force.
+    let mut track: HashMap<(u32, u32), (u32, usize, Vec3)> = HashMap::new();
     for k in 0..200 {
         let rep = engine.step(&mut scene, k).expect("finite");
         sweeps += rep.friction_sweeps as u64;
@@ -492,22 +518,42 @@ fn turf_slips(dt: f64, scheme: FrictionScheme) -> (Vec<f64>, Vec<f64>) {
             worst_residual = worst_residual.max(t.max_constraint_residual(&mats));
         }
         let slips = engine.field.slips(&scene);
-        let outcomes = &engine.field.friction_pairs().outcomes;
-
+        let fp = engine.field.friction_pairs();
         for (i, s) in slips.iter().enumerate() {
             all.push(*s);
-            if scheme == FrictionScheme::Implicit && outcomes[i].ratio.norm() < threshold {
+            if scheme == FrictionScheme::Implicit && fp.outcomes[i].ratio.norm() < threshold {
                 held.push(*s);
             }
+            let pr = &fp.pairs[i];
+            let e = track
+                .entry((pr.node, pr.seg))
+                .or_insert((0, 0, Vec3::zeros()));
+            if e.0 > 0 && e.2.dot(&pr.warm) < 0.0 {
+                e.1 += 1;
+            }
+            e.0 += 1;
+            e.2 = pr.warm;
         }
     }
+    let whole: Vec<_> = track.values().filter(|e| e.0 == 200).collect();
+    let reversing = whole.iter().filter(|e| e.1 > 0).count();
+    let reversals = whole.iter().map(|e| e.1).sum();
     println!(
-        "  {scheme:?}, dt {dt:e} us: {:.1} friction sweeps per step, {unconverged} of 200 steps stopped at the limit of {}; worst end-of-step constraint residual {worst_residual:.2e} (tolerance {:e})",
+        "  {scheme:?}, dt {dt:e} us, projected passes {}: {:.1} friction sweeps per step, {unconverged} of 200 steps stopped at the limit of {}; worst end-of-step constraint residual {worst_residual:.2e} (tolerance {:e}); {reversing} of {} contacts reverse their friction ({reversals} reversals)",
+        p.friction_projected_passes,
         sweeps as f64 / 200.0,
         p.friction_sweeps,
-        p.constraint_tol
+        p.constraint_tol,
+        whole.len()
     );
-    (held, all)
+    TurfRun {
+        held,
+        all,
+        whole: whole.len(),
+        reversing,
+        reversals,
+        worst_residual,
+    }
 }
 
 fn median(mut v: Vec<f64>) -> f64 {
@@ -549,4 +595,64 @@ fn in_a_compressed_turf_the_contacts_the_law_holds_slip_below_v_reg_at_every_ste
         all_2ps < 0.35 * m,
         "implicit {all_2ps} against explicit {m} m/s"
     );
+}
+
+#[test]
+fn ending_the_step_on_the_constraints_stops_the_friction_reversals() {
+    // docs/contact.md, "Ending the step on the constraints": model 6 applies the sweeps'
+    // correction without a projection after it; the next step's projection moves the nodes
+    // back along the constraint normals and reverses that part of the velocity, and the
+    // contacts' friction swings from one side to the other every few steps. With the
+    // passes projected (`friction_projected_passes`) the step ends on the constraints.
+    for dt in [2e-6, 1e-6, 0.5e-6] {
+        let base = ModelParams {
+            time_step_us: dt,
+            ..ModelParams::default()
+        };
+        let m6 = turf_run(base.clone());
+        let pp = turf_run(ModelParams {
+            friction_projected_passes: 2,
+            ..base.clone()
+        });
+        let frac = |r: &TurfRun| r.reversals as f64 / r.whole as f64;
+        println!(
+            "dt {dt:e}: reversals per contact in 200 steps {:.2} (model 6) against {:.2} (2 projected passes); reversing contacts {} / {} against {} / {}",
+            frac(&m6),
+            frac(&pp),
+            m6.reversing,
+            m6.whole,
+            pp.reversing,
+            pp.whole
+        );
+        assert!(
+            m6.whole >= 10 && pp.whole >= 10,
+            "contacts {} {}",
+            m6.whole,
+            pp.whole
+        );
+        // The state ends on the constraints, to the projection's tolerance (the
+        // projection's stopping test is max |c| / L_e <= tol; 1 % above it for the
+        // recomputation's round-off).
+        assert!(
+            pp.worst_residual <= 1.01 * base.constraint_tol,
+            "dt {dt:e}: end-of-step residual {:e}",
+            pp.worst_residual
+        );
+        assert!(
+            m6.worst_residual > 10.0 * base.constraint_tol,
+            "model 6 ends off the constraints: {:e}",
+            m6.worst_residual
+        );
+        // Measured on this turf: 3.8 / 2.2 / 1.2 reversals per contact under model 6 and
+        // 1.9 / 1.0 / 0.23 with 2 projected passes at 2 / 1 / 0.5 ps (a small turf just
+        // compressed: many of its contacts really slide and turn). On a paper turf model 6's
+        // contacts reverse ~22 times in 200 steps and the projected passes' median is 0
+        // (docs/contact.md); here the bound only asks for a clear reduction.
+        assert!(
+            frac(&pp) < 0.6 * frac(&m6),
+            "dt {dt:e}: reversals {} against model 6's {}",
+            frac(&pp),
+            frac(&m6)
+        );
+    }
 }

@@ -690,17 +690,33 @@ pub fn advance_tube(
     r.map(|(s, _)| s)
 }
 
+/// How [`apply_impulses`] ends a step.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub struct ImpulseEnd {
+    /// Project onto the constraints after the impulses (`friction_projected_passes` >= 1),
+    /// so that the step ends on them; otherwise (model 6) the next step's projection
+    /// restores them.
+    pub project: bool,
+    /// Keep the step open for another pass of impulses.
+    pub keep: bool,
+}
+
 /// The second part of a step whose first part kept its buffers
 /// (`cfg.keep_for_impulses`): impulses `imp` (fg um/us, one per block; only position
 /// blocks are read) change the end-of-step velocities of the blocks by M^-1 imp (boundary
-/// conditions applied) and the new positions by h M^-1 imp, **without a second
-/// projection**: the next step's projection restores the constraints (a correction of the
-/// velocities made before a projection would be partly undone by it, and the slip it
-/// removed would come back; docs/contact.md). The constraints then hold at the end of the
-/// step to within h |M^-1 imp| (`stats.residual` stays the projection's). The velocities
-/// and support forces of `stats` are those of the whole step; the impulse on a block
-/// counts in its support force as the force imp / h. Without any nonzero impulse nothing
-/// changes. Model 6's implicit friction (docs/contact.md) is the caller.
+/// conditions applied) and the new positions by h M^-1 imp. Without `end.project` (model
+/// 6) there is no second projection: the next step's projection restores the constraints,
+/// which then hold at the end of the step to within h |M^-1 imp| (`stats.residual` stays
+/// the projection's); that projection moves the nodes back along the constraint normals by
+/// the off-constraint part of the correction and, since the velocity is the step's
+/// displacement over h, reverses that part of the velocity (docs/contact.md, "Ending the
+/// step on the constraints"). With `end.project` the positions are projected again along
+/// the constraint normals of q_n (the factor of the step, refactored if it does not
+/// converge in a few iterations), the multipliers add up, and the step ends on the
+/// constraints to the projection's tolerance. The velocities and support forces of `stats`
+/// are those of the whole step; the impulse on a block counts in its support force as the
+/// force imp / h. With `end.keep` the step stays open for another call. Model 6's implicit
+/// friction (docs/contact.md) is the caller. Fails only where the second projection does.
 pub fn apply_impulses(
     tube: &mut Tube,
     mats: &ElementMatrices,
@@ -708,9 +724,10 @@ pub fn apply_impulses(
     work: &mut TubeWork,
     imp: &[Vec3],
     stats: &mut StepStats,
-) {
+    end: ImpulseEnd,
+) -> Result<(), StepError> {
     let Some(mut kept) = work.kept.take() else {
-        return;
+        return Ok(());
     };
     work.owns_buffers = true;
     let nb = tube.q.len();
@@ -728,19 +745,40 @@ pub fn apply_impulses(
         tube.q[b] += dv * h;
         work.force[b] += p * inv_h;
     }
-    if !any {
-        return;
+    if any {
+        kept.begun.top_applied += imp[nb - 2] * inv_h;
+        let mut residual = stats.residual;
+        if end.project {
+            // The step's multipliers so far; the second projection's add to them.
+            let mu = std::mem::take(&mut work.mu);
+            let projected = match project(tube, mats, cfg, work, false) {
+                Ok(r) => Ok(r),
+                Err(_) => {
+                    refactor_at_old(mats, work, kept.begun.key)?;
+                    project(tube, mats, cfg, work, true)
+                }
+            };
+            let (it, res) = projected.map_err(|(_, e)| e)?;
+            for (m, o) in work.mu.iter_mut().zip(&mu) {
+                *m += o;
+            }
+            kept.iterations += it;
+            residual = res;
+        }
+        *stats = finish_step(
+            tube,
+            mats,
+            cfg,
+            work,
+            &kept.begun,
+            kept.iterations,
+            residual,
+        );
     }
-    kept.begun.top_applied += imp[nb - 2] * inv_h;
-    *stats = finish_step(
-        tube,
-        mats,
-        cfg,
-        work,
-        &kept.begun,
-        kept.iterations,
-        stats.residual,
-    );
+    if end.keep {
+        work.kept = Some(kept);
+    }
+    Ok(())
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).

@@ -8,5 +8,5 @@ pub mod mass;
 pub mod statics;
 
 pub use leapfrog::{
-    EndLoads, StepConfig, StepError, StepStats, TubeWork, advance_tube, apply_impulses,
+    EndLoads, ImpulseEnd, StepConfig, StepError, StepStats, TubeWork, advance_tube, apply_impulses,
 };

@@ -131,6 +131,21 @@ pub struct ModelParams {
     /// Tolerance of the implicit friction's sweeps, um/us (= m/s): the largest change of a
     /// contact's slip speed in the last sweep. Default 1e-4 (a tenth of v_reg).
     pub friction_tol_um_per_us: f64,
+    /// Passes of the implicit friction that end on the constraints (docs/contact.md,
+    /// "Ending the step on the constraints"): 0 (model 6) applies the sweeps' impulses
+    /// once, without a projection after them; N >= 1 runs N passes, each the sweeps
+    /// (up to `friction_sweeps`) from the current velocities and the impulses applied
+    /// followed by the inextensibility projection, so that the step ends on the
+    /// constraints. An opt-in under measurement (2026-12-24): without it the next step's
+    /// projection reflects the part of the correction the constraints resist, and the
+    /// contacts of a paper turf reverse their friction every ~9 steps. Left out of job
+    /// identities and files when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub friction_projected_passes: u64,
+}
+
+fn is_zero(n: &u64) -> bool {
+    *n == 0
 }
 
 /// How friction is integrated (see [`ModelParams::friction_scheme`]).
@@ -184,6 +199,7 @@ impl Default for ModelParams {
             friction_scheme: FrictionScheme::Implicit,
             friction_sweeps: 4,
             friction_tol_um_per_us: 1e-4,
+            friction_projected_passes: 0,
         }
     }
 }
@@ -208,7 +224,8 @@ impl ModelParams {
     /// Every field as an exact `(TOML key, value)` pair, in declaration order: the one
     /// reflection of the struct, from which job ids, content hashes and the typed HDF5
     /// attributes are built (f64 bits untouched, u64 whole). A field skipped at its default
-    /// (`friction_stick_limit` when off) is left out, so adding such a field changes no id.
+    /// (`friction_stick_limit` when off, `friction_projected_passes` at 0) is left out, so
+    /// adding such a field changes no id.
     ///
     /// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table),
     /// so this cannot fail for any value of it; a field of another shape would fail every
@@ -221,6 +238,7 @@ impl ModelParams {
     fn all_fields() -> Vec<(String, Scalar)> {
         ModelParams {
             friction_stick_limit: true,
+            friction_projected_passes: 1,
             ..ModelParams::default()
         }
         .fields()
@@ -354,6 +372,13 @@ impl ModelParams {
                 key: "friction_sweeps",
                 value: 0.0,
                 why: "must be at least 1",
+            });
+        }
+        if self.friction_projected_passes > 64 {
+            return Err(ParamError::OutOfRange {
+                key: "friction_projected_passes",
+                value: self.friction_projected_passes as f64,
+                why: "must be from 0 (model 6: no projection after the friction) to 64",
             });
         }
         if self.friction_beta >= 1.0 {

@@ -15,7 +15,7 @@ use rayon::prelude::*;
 use crate::contact::SweepReport;
 use crate::integrate::EndLoads;
 use crate::integrate::leapfrog::{
-    StepConfig, StepError, TubeStep, TubeWork, advance_tubes, apply_impulses,
+    ImpulseEnd, StepConfig, StepError, TubeStep, TubeWork, advance_tubes, apply_impulses,
 };
 use crate::model::{
     ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Vec3,
@@ -497,56 +497,91 @@ impl<F: ForceField> Engine<F> {
 impl<F: ForceField> Engine<F> {
     /// Model 6's second part of a step: the friction sweeps at the end-of-step velocities
     /// and each tube's change of velocities and positions by the impulses
-    /// ([`crate::integrate::apply_impulses`]). A tube whose first part failed is left as
-    /// it failed; the step fails anyway.
+    /// ([`crate::integrate::apply_impulses`]); with `friction_projected_passes` = N >= 1,
+    /// N such passes, each ending with a projection onto the constraints (the sweeps of a
+    /// pass start from the velocities and friction forces the last one left). A tube whose
+    /// first part failed is left as it failed; the step fails anyway. A tube whose second
+    /// projection fails makes the step fail with that tube's error. The report adds up the
+    /// passes' sweeps and solves; its change is the last pass's.
     fn friction_part(
         &mut self,
         scene: &mut Scene,
         cfg: &StepConfig,
         results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
     ) -> Option<SweepReport> {
-        let ok = results.iter().all(|r| r.is_ok());
-        let rep = ok
-            .then(|| {
-                self.inv_mass.clear();
-                self.axes.clear();
-                for w in &self.works {
-                    let im = w.inv_mass();
-                    let s0 = self.inv_mass.len();
-                    self.inv_mass.extend(im.w.iter().step_by(2).copied());
-                    self.axes.extend(
-                        im.axes
-                            .iter()
-                            .filter(|(b, _)| b % 2 == 0)
-                            .map(|&(b, a)| (s0 + b / 2, a)),
-                    );
-                }
-                self.imps.resize_with(scene.tubes.len(), Vec::new);
-                for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
-                    iv.clear();
-                    iv.resize(t.q.len(), Vec3::zeros());
-                }
-                self.field
-                    .friction_pass(scene, &self.inv_mass, &self.axes, &mut self.imps)
-            })
-            .flatten();
-        let have = rep.is_some();
-        let mats = &self.mats;
-        let imps = &self.imps;
-        scene
-            .tubes
-            .par_iter_mut()
-            .zip(self.works.par_iter_mut())
-            .zip(results.par_iter_mut())
-            .enumerate()
-            .for_each(|(i, ((tube, work), r))| match r {
-                Ok(stats) if have => apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats),
-                _ => work.release(),
+        let projected = scene.params.friction_projected_passes;
+        let passes = projected.max(1);
+        let mut total: Option<SweepReport> = None;
+        for pass in 1..=passes {
+            let ok = results.iter().all(|r| r.is_ok());
+            let rep = ok
+                .then(|| {
+                    self.inv_mass.clear();
+                    self.axes.clear();
+                    for w in &self.works {
+                        let im = w.inv_mass();
+                        let s0 = self.inv_mass.len();
+                        self.inv_mass.extend(im.w.iter().step_by(2).copied());
+                        self.axes.extend(
+                            im.axes
+                                .iter()
+                                .filter(|(b, _)| b % 2 == 0)
+                                .map(|&(b, a)| (s0 + b / 2, a)),
+                        );
+                    }
+                    self.imps.resize_with(scene.tubes.len(), Vec::new);
+                    for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
+                        iv.clear();
+                        iv.resize(t.q.len(), Vec3::zeros());
+                    }
+                    self.field
+                        .friction_pass(scene, &self.inv_mass, &self.axes, &mut self.imps)
+                })
+                .flatten();
+            let have = rep.is_some();
+            let end = ImpulseEnd {
+                project: projected > 0,
+                keep: have && pass < passes,
+            };
+            let mats = &self.mats;
+            let imps = &self.imps;
+            scene
+                .tubes
+                .par_iter_mut()
+                .zip(self.works.par_iter_mut())
+                .zip(results.par_iter_mut())
+                .enumerate()
+                .for_each(|(i, ((tube, work), r))| match r {
+                    Ok(stats) if have => {
+                        if let Err(e) =
+                            apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats, end)
+                        {
+                            work.release();
+                            *r = Err((i, e));
+                        }
+                    }
+                    _ => work.release(),
+                });
+            if have {
+                scene.friction = self.field.friction_response(scene);
+            }
+            let Some(r) = rep else {
+                break;
+            };
+            total = Some(match total {
+                None => r,
+                Some(t) => SweepReport {
+                    sweeps: t.sweeps + r.sweeps,
+                    solves: t.solves + r.solves,
+                    change: r.change,
+                    ..r
+                },
             });
-        if have {
-            scene.friction = self.field.friction_response(scene);
+            if !end.keep {
+                break;
+            }
         }
-        rep
+        total
     }
 }
 
