@@ -656,3 +656,40 @@ fn ending_the_step_on_the_constraints_stops_the_friction_reversals() {
         );
     }
 }
+
+#[test]
+fn anderson_mixing_speeds_up_the_projected_passes() {
+    // The projected passes converge slowly to friction and constraints solved together (a
+    // pass holds a contact by its node alone, the projection spreads part of that along the
+    // tube); Anderson mixing of the passes (`friction_anderson_depth`) speeds that up.
+    // Measured on this turf at 2 ps with 8 passes: the held contacts' median end-of-step
+    // slip 37 mm/s plain, 2.6 mm/s with depth 4 (with 4 passes: 85 and 23 mm/s with
+    // depth 3). A chaotic trajectory differs with every setting, hence a factor 4 only.
+    let base = ModelParams {
+        friction_projected_passes: 8,
+        ..ModelParams::default()
+    };
+    let plain = turf_run(base.clone());
+    let mixed = turf_run(ModelParams {
+        friction_anderson_depth: 4,
+        ..base.clone()
+    });
+    let (n_plain, n_mixed) = (plain.held.len(), mixed.held.len());
+    let (m_plain, m_mixed) = (median(plain.held), median(mixed.held));
+    println!(
+        "8 projected passes: held contacts' median slip {m_plain:.3e} m/s plain ({n_plain} contact-steps), {m_mixed:.3e} with Anderson depth 4 ({n_mixed})"
+    );
+    assert!(
+        n_plain >= 100 && n_mixed >= 100,
+        "held contact-steps {n_plain} {n_mixed}"
+    );
+    assert!(
+        m_mixed < 0.25 * m_plain,
+        "Anderson {m_mixed:e} against plain {m_plain:e} m/s"
+    );
+    assert!(
+        mixed.worst_residual <= 1.01 * base.constraint_tol,
+        "ends on the constraints: {:e}",
+        mixed.worst_residual
+    );
+}

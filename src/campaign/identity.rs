@@ -88,9 +88,10 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   trajectories) with the same keys, hence the same job ids as 0ebabc2: no ledger of
 ///   0ebabc2's bits was kept (its one campaign, relax_warmup, ran on a machine since
 ///   replaced), so none can be resumed with other bits. Also on 2026-12-24 the opt-in
-///   `friction_projected_passes` (docs/contact.md, "Ending the step on the constraints"):
-///   at its default 0 it is left out of the canonical text and the bits are model 6's, so
-///   no id changes; a job that sets it has it in its text, hence its own id.
+///   `friction_projected_passes` and its `friction_anderson_depth` (docs/contact.md,
+///   "Ending the step on the constraints"): at their default 0 they are left out of the
+///   canonical text and the bits are model 6\'s, so no id changes; a job that sets one has
+///   it in its text, hence its own id.
 pub const MODEL_VERSION: &str = "turfsim-model/6";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.

@@ -85,6 +85,11 @@ pub struct FrictionPairs {
     /// Per global node: the last sweep (from 1) in which a contact's correction on it
     /// exceeded a tenth of the tolerance.
     moved: Vec<u32>,
+    /// The impulses (fg um/us, per contact) each pass of this step started from, oldest
+    /// first (the iterates of [`FrictionPairs::anderson_mix`]).
+    hist_p: Vec<Vec<Vec3>>,
+    /// What each pass's sweeps changed them by (the residuals of the same passes).
+    hist_r: Vec<Vec<Vec3>>,
 }
 
 /// What the sweeps of one step's friction did.
@@ -175,6 +180,12 @@ impl FrictionPairs {
         }
     }
 
+    /// Forget the passes of the last step (its contacts are replaced).
+    pub fn new_step(&mut self) {
+        self.hist_p.clear();
+        self.hist_r.clear();
+    }
+
     /// Gauss-Seidel sweeps of the backward-Euler friction law over the contacts (see the
     /// module text), colour by colour: the contacts of one colour are solved in parallel
     /// (they share no node), and their impulse changes go into `vel` (the velocity of each
@@ -184,7 +195,9 @@ impl FrictionPairs {
     /// (not cleared). The sweeps stop after the first whose largest change of a contact's
     /// slip speed is at most `tol` (um/us), or after `max_sweeps`. Each contact's new force
     /// becomes its `warm` at once. Thread-independent: the colours, their order and every
-    /// contact's inputs are fixed by the contacts alone.
+    /// contact's inputs are fixed by the contacts alone. With `anderson` > 0 (the passes of
+    /// `friction_projected_passes`) the sweeps' result is mixed with the earlier passes'
+    /// of this step ([`FrictionPairs::anderson_mix`]).
     #[allow(clippy::too_many_arguments)]
     pub fn sweep(
         &mut self,
@@ -196,8 +209,14 @@ impl FrictionPairs {
         dt: f64,
         max_sweeps: u64,
         tol: f64,
+        anderson: usize,
     ) -> SweepReport {
         self.colour(vel.len());
+        let started: Vec<Vec3> = if anderson > 0 {
+            self.pairs.iter().map(|p| p.warm * dt).collect()
+        } else {
+            Vec::new()
+        };
         self.outcomes
             .resize(self.pairs.len(), PairOutcome::default());
         let mut rep = SweepReport {
@@ -305,7 +324,96 @@ impl FrictionPairs {
                 break;
             }
         }
+        if anderson > 0 {
+            let mix = Mix {
+                law,
+                inv_mass,
+                axis,
+                dt,
+            };
+            self.anderson_mix(started, anderson, &mix, vel, total);
+        }
         rep
+    }
+
+    /// Anderson mixing of the passes of one step (`friction_anderson_depth`; docs/contact.md,
+    /// "Ending the step on the constraints"). A pass maps the impulses it starts from, x
+    /// (per contact), to the sweeps' result x + r; a projection then follows. The passes are
+    /// a fixed-point iteration whose fixed point (r = 0 on projected velocities) is friction
+    /// and constraints solved together; it converges slowly (a pass holds a contact by its
+    /// node alone, the projection spreads part of that along the tube). With the last
+    /// `depth` + 1 passes' x_j and r_j, the next iterate is x_k + r_k - sum_j g_j (dX_j +
+    /// dR_j), g minimising |r_k - sum_j g_j dR_j| (dX_j = x_{j+1} - x_j, dR_j likewise;
+    /// least squares over all contacts' components, summed in the contacts' order). The
+    /// difference from the sweeps' result goes into the velocities and `total` as the
+    /// sweeps' impulses do, and into the contacts' forces.
+    fn anderson_mix(
+        &mut self,
+        started: Vec<Vec3>,
+        depth: usize,
+        mix: &Mix<'_>,
+        vel: &mut [Vec3],
+        total: &mut [Vec3],
+    ) {
+        let dt = mix.dt;
+        let r: Vec<Vec3> = self
+            .pairs
+            .iter()
+            .zip(&started)
+            .map(|(p, x)| p.warm * dt - x)
+            .collect();
+        self.hist_p.push(started);
+        self.hist_r.push(r);
+        if self.hist_p.len() > depth + 1 {
+            self.hist_p.remove(0);
+            self.hist_r.remove(0);
+        }
+        let k = self.hist_p.len();
+        if k < 2 {
+            return;
+        }
+        let m = k - 1;
+        let n = self.pairs.len();
+        let diff = |h: &[Vec<Vec3>], j: usize| -> Vec<Vec3> {
+            (0..n).map(|i| h[j + 1][i] - h[j][i]).collect()
+        };
+        let dr: Vec<Vec<Vec3>> = (0..m).map(|j| diff(&self.hist_r, j)).collect();
+        let dx: Vec<Vec<Vec3>> = (0..m).map(|j| diff(&self.hist_p, j)).collect();
+        let rk = &self.hist_r[k - 1];
+        let dot = |a: &[Vec3], b: &[Vec3]| -> f64 { a.iter().zip(b).map(|(x, y)| x.dot(y)).sum() };
+        let a = nalgebra::DMatrix::from_fn(m, m, |x, y| dot(&dr[x], &dr[y]));
+        let b = nalgebra::DVector::from_fn(m, |x, _| dot(&dr[x], rk));
+        // A tiny ridge keeps the normal equations solvable when two passes' residual
+        // changes are parallel.
+        let ridge = a.trace() * 1e-12 + f64::MIN_POSITIVE;
+        let a = a + nalgebra::DMatrix::identity(m, m) * ridge;
+        let Some(g) = a.lu().solve(&b) else {
+            return;
+        };
+        if !g.iter().all(|x| x.is_finite()) {
+            return;
+        }
+        let law = mix.law;
+        for (i, p) in self.pairs.iter_mut().enumerate() {
+            let mut c = Vec3::zeros();
+            for j in 0..m {
+                c -= (dx[j][i] + dr[j][i]) * g[j];
+            }
+            if c == Vec3::zeros() || !(p.pm > 0.0) || !(law.mu > 0.0) {
+                continue;
+            }
+            let (gn, s) = (p.node as usize, p.seg as usize);
+            let d1 = c * p.t;
+            let d0 = c - d1;
+            vel[gn] += node_dv(c, mix.inv_mass[gn], mix.axis[gn]);
+            vel[s] -= node_dv(d0, mix.inv_mass[s], mix.axis[s]);
+            vel[s + 1] -= node_dv(d1, mix.inv_mass[s + 1], mix.axis[s + 1]);
+            total[gn] += c;
+            total[s] -= d0;
+            total[s + 1] -= d1;
+            p.warm += c / dt;
+            self.outcomes[i].ratio = p.warm / (law.mu * p.pm);
+        }
     }
 
     /// The friction memory of the step (every contact with a nonzero pseudo-normal force),
@@ -335,6 +443,14 @@ impl FrictionPairs {
     pub fn slip_vectors(&self, vel: &[Vec3]) -> Vec<Vec3> {
         self.pairs.iter().map(|p| slip_of(p, vel)).collect()
     }
+}
+
+/// What [`FrictionPairs::anderson_mix`] needs of the sweeps' inputs.
+struct Mix<'a> {
+    law: &'a FrictionLaw,
+    inv_mass: &'a [f64],
+    axis: &'a [Vec3],
+    dt: f64,
 }
 
 /// Tangential relative velocity of a contact's A against B's point t.

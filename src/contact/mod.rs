@@ -457,6 +457,11 @@ impl ContactEngine {
             p.time_step_us,
             p.friction_sweeps,
             p.friction_tol_um_per_us,
+            if p.friction_projected_passes > 0 {
+                p.friction_anderson_depth as usize
+            } else {
+                0
+            },
         );
         for (t, iv) in imp.iter_mut().enumerate() {
             let s0 = self.layout.start[t];
@@ -555,6 +560,7 @@ impl ContactEngine {
             ..Default::default()
         };
         self.fric.pairs.clear();
+        self.fric.new_step();
         for out in &self.chunks {
             self.fric.pairs.extend_from_slice(&out.fpairs);
             for r in &out.reactions {

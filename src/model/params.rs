@@ -142,6 +142,14 @@ pub struct ModelParams {
     /// identities and files when 0.
     #[serde(skip_serializing_if = "is_zero")]
     pub friction_projected_passes: u64,
+    /// Anderson mixing of the projected passes (docs/contact.md, "Ending the step on the
+    /// constraints"): each pass's result is combined with those of up to this many earlier
+    /// passes of the step, which speeds up the passes' slow convergence to friction and
+    /// constraints solved together. 0 (the default): plain passes. Read only with
+    /// `friction_projected_passes` >= 2. An opt-in under measurement (2026-12-24). Left out
+    /// of job identities and files when 0.
+    #[serde(skip_serializing_if = "is_zero")]
+    pub friction_anderson_depth: u64,
 }
 
 fn is_zero(n: &u64) -> bool {
@@ -200,6 +208,7 @@ impl Default for ModelParams {
             friction_sweeps: 4,
             friction_tol_um_per_us: 1e-4,
             friction_projected_passes: 0,
+            friction_anderson_depth: 0,
         }
     }
 }
@@ -224,7 +233,8 @@ impl ModelParams {
     /// Every field as an exact `(TOML key, value)` pair, in declaration order: the one
     /// reflection of the struct, from which job ids, content hashes and the typed HDF5
     /// attributes are built (f64 bits untouched, u64 whole). A field skipped at its default
-    /// (`friction_stick_limit` when off, `friction_projected_passes` at 0) is left out, so
+    /// (`friction_stick_limit` when off, `friction_projected_passes` and
+    /// `friction_anderson_depth` at 0) is left out, so
     /// adding such a field changes no id.
     ///
     /// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table),
@@ -239,6 +249,7 @@ impl ModelParams {
         ModelParams {
             friction_stick_limit: true,
             friction_projected_passes: 1,
+            friction_anderson_depth: 1,
             ..ModelParams::default()
         }
         .fields()
@@ -379,6 +390,13 @@ impl ModelParams {
                 key: "friction_projected_passes",
                 value: self.friction_projected_passes as f64,
                 why: "must be from 0 (model 6: no projection after the friction) to 64",
+            });
+        }
+        if self.friction_anderson_depth > 16 {
+            return Err(ParamError::OutOfRange {
+                key: "friction_anderson_depth",
+                value: self.friction_anderson_depth as f64,
+                why: "must be from 0 (plain passes) to 16",
             });
         }
         if self.friction_beta >= 1.0 {
