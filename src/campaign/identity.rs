@@ -90,7 +90,7 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   replaced), so none can be resumed with other bits. Also on 2026-12-24 the opt-in
 ///   `friction_projected_passes` and its `friction_anderson_depth` (docs/contact.md,
 ///   "Ending the step on the constraints"): at their default 0 they are left out of the
-///   canonical text and the bits are model 6\'s, so no id changes; a job that sets one has
+///   canonical text and the bits are model 6's, so no id changes; a job that sets one has
 ///   it in its text, hence its own id.
 pub const MODEL_VERSION: &str = "turfsim-model/6";
 
