@@ -11,7 +11,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report_common::{PAPER_EQ19, table_head};
+use super::report_common::{JobResult, PAPER_EQ19, table_head};
 use super::report_compression::{Point, fit_csv_row, k_of, l_of, num};
 use crate::analysis::buckling::{
     BAND_UM, BUCKLE_FACTOR, BUCKLE_MIN_STRAIN, BUCKLED_BY, Buckling, Profile,
@@ -65,6 +65,14 @@ pub(super) fn write_lambda(
     campaign_hash: &str,
     alpha: &dyn Fn(f64) -> String,
 ) {
+    lambda_table(md, points, alpha);
+    files.insert("lambda_jobs.csv".into(), lambda_jobs_csv(points));
+    lambda_fits(md, fcsv, points, campaign_hash);
+}
+
+/// The lambda table: per grid point the lambdas (um) by rule and instant, their paired
+/// differences and the ends on the punch.
+fn lambda_table(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) -> String) {
     let _ = writeln!(md, "\n### lambda about buckling\n");
     let _ = writeln!(
         md,
@@ -93,7 +101,11 @@ pub(super) fn write_lambda(
             v(&|m| m.stuck_fraction_0_1),
         );
     }
-    // Per job.
+}
+
+/// `lambda_jobs.csv`: per job every lambda of [`LAMBDAS`] (um, with its tube count) and
+/// the ends on the punch.
+fn lambda_jobs_csv(points: &[Point]) -> String {
     let mut csv = String::from("job,rho_s_per_um2,alpha_deg,realization");
     for (_, inst, rule) in LAMBDAS {
         let _ = write!(
@@ -127,9 +139,12 @@ pub(super) fn write_lambda(
             );
         }
     }
-    files.insert("lambda_jobs.csv".into(), csv);
+    csv
+}
 
-    // (19) fitted to each lambda.
+/// (19) fitted to each lambda of [`LAMBDAS`] (rows in `fcsv`), with whether the paper's
+/// coefficients lie in the intervals.
+fn lambda_fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &str) {
     let _ = writeln!(
         md,
         "\n(19) fitted to each lambda, in the dimensionless reading lambda sqrt(l) = a + b gamma / K (gamma, K, l of the relaxed turf, as the paper's Fig. 13). Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]; the paper's a = {}, b = {}. \"Paper inside\": whether the paper's coefficient lies in our interval (\"-\" with fewer than three points, which fix the line without an interval).\n",
@@ -310,79 +325,9 @@ pub(super) fn write_buckling(
     for p in points {
         for (j, m) in &p.jobs {
             let Some(b) = &m.buckling else { continue };
-            let pr = &j.params;
-            let first = b.first;
-            let _ = writeln!(
-                md,
-                "| `{}` | {} | {} | {} x {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
-                &j.id[..12],
-                pr.seed_density_per_um2,
-                alpha(pr.cone_angle_deg),
-                b.bands.n,
-                b.bands.height_um,
-                first.map_or("-".into(), |f| format!("{:.4}", f.formed_at_strain)),
-                first.as_ref().map_or("-".into(), band_range),
-                first.map_or("-".into(), |f| format!("{:.3}", f.local_strain)),
-                b.bands_by_0_1,
-                b.layers_by_0_1,
-                b.layer_heights_um
-                    .iter()
-                    .map(|h| format!("{h:.2}"))
-                    .collect::<Vec<_>>()
-                    .join(", "),
-                num(b.layer_spacing_um, 2),
-                num(b.layer_spacing_um / m.wavelength_um, 2),
-                events_cell(b)
-            );
-            for pf in &b.profiles {
-                for (k, (e, d0)) in pf.local.iter().zip(&pf.relaxed_extent_um).enumerate() {
-                    let (lo, hi) = b.bands.range(k);
-                    let _ = writeln!(
-                        csv,
-                        "{},{},{},{},{},{:.6},{k},{lo:.4},{hi:.4},{e:.6e},{d0:.6e}",
-                        j.id,
-                        pr.seed_density_per_um2,
-                        pr.cone_angle_deg,
-                        pr.realization,
-                        pf.label,
-                        pf.strain
-                    );
-                }
-            }
-            let _ = writeln!(
-                jcsv,
-                "{},{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\",{:.6e},{:.6e},{:.6e},\"{}\",\"{}\"",
-                j.id,
-                pr.seed_density_per_um2,
-                pr.cone_angle_deg,
-                pr.realization,
-                b.bands.n,
-                b.bands.height_um,
-                first.map_or(f64::NAN, |f| f.formed_at_strain),
-                first.map_or(f64::NAN, |f| f.range_um.0),
-                first.map_or(f64::NAN, |f| f.range_um.1),
-                first.map_or(f64::NAN, |f| f.local_strain),
-                b.bands_by_0_1,
-                b.layers_by_0_1,
-                b.layer_heights_um
-                    .iter()
-                    .map(|h| format!("{h:.4}"))
-                    .collect::<Vec<_>>()
-                    .join(" "),
-                b.layer_spacing_um,
-                m.wavelength_um,
-                b.layer_spacing_um / m.wavelength_um,
-                b.formed
-                    .iter()
-                    .map(|f| format!("{}@{:.4}", f.band, f.formed_at_strain))
-                    .collect::<Vec<_>>()
-                    .join(" "),
-                b.energy_events
-                    .iter()
-                    .map(|e| format!("{:.4}:{:.4e}aJ:{}", e.strain, e.drop_aj, e.new_bands))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            );
+            buckling_job_row(md, j, m, b, alpha);
+            local_strain_rows(&mut csv, j, b);
+            buckling_jobs_csv_row(&mut jcsv, j, m, b);
             files.insert(
                 format!("fig_local_strain_job_{}.svg", &j.id[..12]),
                 local_strain_heat_map(
@@ -398,7 +343,110 @@ pub(super) fn write_buckling(
     files.insert("local_strain.csv".into(), csv);
     files.insert("buckling_jobs.csv".into(), jcsv);
 
-    // Ensembles per grid point.
+    point_buckling_table(md, files, points, alpha);
+}
+
+/// A job's row of the "where the turf buckles" table.
+fn buckling_job_row(
+    md: &mut String,
+    j: &JobResult,
+    m: &Measurements,
+    b: &Buckling,
+    alpha: &dyn Fn(f64) -> String,
+) {
+    let pr = &j.params;
+    let first = b.first;
+    let _ = writeln!(
+        md,
+        "| `{}` | {} | {} | {} x {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+        &j.id[..12],
+        pr.seed_density_per_um2,
+        alpha(pr.cone_angle_deg),
+        b.bands.n,
+        b.bands.height_um,
+        first.map_or("-".into(), |f| format!("{:.4}", f.formed_at_strain)),
+        first.as_ref().map_or("-".into(), band_range),
+        first.map_or("-".into(), |f| format!("{:.3}", f.local_strain)),
+        b.bands_by_0_1,
+        b.layers_by_0_1,
+        b.layer_heights_um
+            .iter()
+            .map(|h| format!("{h:.2}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        num(b.layer_spacing_um, 2),
+        num(b.layer_spacing_um / m.wavelength_um, 2),
+        events_cell(b)
+    );
+}
+
+/// A job's rows of `local_strain.csv`: every band (um) at every snapshot.
+fn local_strain_rows(csv: &mut String, j: &JobResult, b: &Buckling) {
+    let pr = &j.params;
+    for pf in &b.profiles {
+        for (k, (e, d0)) in pf.local.iter().zip(&pf.relaxed_extent_um).enumerate() {
+            let (lo, hi) = b.bands.range(k);
+            let _ = writeln!(
+                csv,
+                "{},{},{},{},{},{:.6},{k},{lo:.4},{hi:.4},{e:.6e},{d0:.6e}",
+                j.id,
+                pr.seed_density_per_um2,
+                pr.cone_angle_deg,
+                pr.realization,
+                pf.label,
+                pf.strain
+            );
+        }
+    }
+}
+
+/// A job's row of `buckling_jobs.csv`.
+fn buckling_jobs_csv_row(jcsv: &mut String, j: &JobResult, m: &Measurements, b: &Buckling) {
+    let pr = &j.params;
+    let first = b.first;
+    let _ = writeln!(
+        jcsv,
+        "{},{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\",{:.6e},{:.6e},{:.6e},\"{}\",\"{}\"",
+        j.id,
+        pr.seed_density_per_um2,
+        pr.cone_angle_deg,
+        pr.realization,
+        b.bands.n,
+        b.bands.height_um,
+        first.map_or(f64::NAN, |f| f.formed_at_strain),
+        first.map_or(f64::NAN, |f| f.range_um.0),
+        first.map_or(f64::NAN, |f| f.range_um.1),
+        first.map_or(f64::NAN, |f| f.local_strain),
+        b.bands_by_0_1,
+        b.layers_by_0_1,
+        b.layer_heights_um
+            .iter()
+            .map(|h| format!("{h:.4}"))
+            .collect::<Vec<_>>()
+            .join(" "),
+        b.layer_spacing_um,
+        m.wavelength_um,
+        b.layer_spacing_um / m.wavelength_um,
+        b.formed
+            .iter()
+            .map(|f| format!("{}@{:.4}", f.band, f.formed_at_strain))
+            .collect::<Vec<_>>()
+            .join(" "),
+        b.energy_events
+            .iter()
+            .map(|e| format!("{:.4}:{:.4e}aJ:{}", e.strain, e.drop_aj, e.new_bands))
+            .collect::<Vec<_>>()
+            .join(" ")
+    );
+}
+
+/// The per-grid-point ensembles of the buckling measures, and each point's figures.
+fn point_buckling_table(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    points: &[Point],
+    alpha: &dyn Fn(f64) -> String,
+) {
     let _ = writeln!(
         md,
         "\nPer grid point: mean [95 % Student-t interval of the mean] (sd, n realizations; a job without a buckled band enters the counts as 0 and no strain or height). First buckle height: relaxed mid-height of its band; over H: as a fraction of the relaxed turf height. Strain-energy events (the paper's \"main peaks of strain energy\", Fig. 7-8): from strain 0.005 on, a running maximum of the interval-mean bending energy followed by a fall of {} % of its largest rise since contact up to strain 0.1; an event is followed by a new band when a band forms at the first snapshot at or after it; the last two columns count over all realizations, up to strain 0.1.\n",

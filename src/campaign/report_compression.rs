@@ -575,6 +575,12 @@ fn paper_comparison(
         md,
         "\nThe paper's sigma / E = 0.04-0.07 (end of its Section 4.2.1) is the estimate of Zbib et al.'s collective-buckling model for the buckling stress, which the paper says agrees with its results; SPEC 8 reads it as sigma_b / E at strain 0.1. Both ratios are printed. Since the secant modulus is the first peak over its strain, first peak / E = peak strain x (secant / E): a curve straight up to its peak would give the peak strain itself.\n"
     );
+    fig10_ordering(md, points, alpha);
+}
+
+/// Fig. 10's ordering: at each density, the E difference (MPa, 95 % Welch interval) of
+/// every pair of angles, and whether the more tortuous turf has the lower modulus.
+fn fig10_ordering(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) -> String) {
     // Fig. 10 ordering: at each density, the more tortuous turf (larger alpha, larger K)
     // should have the lower initial modulus.
     let _ = writeln!(

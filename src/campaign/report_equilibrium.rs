@@ -61,33 +61,55 @@ pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<S
         return None;
     }
     let _ = writeln!(md, "\n## Relaxation: equilibrium reached?\n");
-    let criteria: Vec<String> = {
-        let mut c: Vec<String> = rows
-            .iter()
-            .map(|r| {
-                let e = &r.job.params.relax.equilibrium;
-                format!(
-                    "potential-energy drift <= {:e} and kinetic energy <= {:e} of the bending energy, between the halves of a {} us window{}",
-                    e.drift_tol,
-                    e.kinetic_tol,
-                    e.window_us,
-                    if r.job.params.relax.until_equilibrium {
-                        "; the relaxation stops there (until_equilibrium)"
-                    } else {
-                        "; the relaxation runs its full time"
-                    }
-                )
-            })
-            .collect();
-        c.sort();
-        c.dedup();
-        c
-    };
+    let criteria = relax_criteria(&rows);
     let _ = writeln!(
         md,
         "The paper relaxes \"until the kinetic and strain energy are constant\". Criterion (docs/model.md, \"When a relaxation is done\"): {}. Per grid point: turfs relaxed, how many met it by the end of their relaxation, the median time they first did, and the criterion's two values at the relaxation's end (median [min, max]). Per job: equilibrium.csv.\n",
         criteria.join("; or ")
     );
+    let (total, reached_all) = point_table(md, &rows);
+    let short = rows.iter().filter(|r| r.eq.last.is_none()).count();
+    let _ = writeln!(
+        md,
+        "\n{reached_all} of {total} relaxed turfs met the criterion by the end of their relaxation{}.",
+        if short > 0 {
+            format!(
+                " ({short} relaxed for less than the criterion's window, where it cannot be evaluated)"
+            )
+        } else {
+            String::new()
+        }
+    );
+    Some(equilibrium_csv(&rows))
+}
+
+/// The criteria the relaxed jobs used, one sentence each, sorted and without repeats.
+fn relax_criteria(rows: &[Row]) -> Vec<String> {
+    let mut c: Vec<String> = rows
+        .iter()
+        .map(|r| {
+            let e = &r.job.params.relax.equilibrium;
+            format!(
+                "potential-energy drift <= {:e} and kinetic energy <= {:e} of the bending energy, between the halves of a {} us window{}",
+                e.drift_tol,
+                e.kinetic_tol,
+                e.window_us,
+                if r.job.params.relax.until_equilibrium {
+                    "; the relaxation stops there (until_equilibrium)"
+                } else {
+                    "; the relaxation runs its full time"
+                }
+            )
+        })
+        .collect();
+    c.sort();
+    c.dedup();
+    c
+}
+
+/// The per-grid-point table (alpha, then rho_S, both descending); returns how many turfs
+/// relaxed and how many met the criterion.
+fn point_table(md: &mut String, rows: &[Row]) -> (usize, usize) {
     let _ = writeln!(
         md,
         "| alpha (deg) | rho_S (1/um^2) | relaxed | reached | first reached, median (us) | relaxation end, median (us) | drift at the end | kinetic at the end |"
@@ -136,18 +158,11 @@ pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<S
             spread(&kin)
         );
     }
-    let short = rows.iter().filter(|r| r.eq.last.is_none()).count();
-    let _ = writeln!(
-        md,
-        "\n{reached_all} of {total} relaxed turfs met the criterion by the end of their relaxation{}.",
-        if short > 0 {
-            format!(
-                " ({short} relaxed for less than the criterion's window, where it cannot be evaluated)"
-            )
-        } else {
-            String::new()
-        }
-    );
+    (total, reached_all)
+}
+
+/// `equilibrium.csv`: one line per relaxed job (times in us; empty where not measured).
+fn equilibrium_csv(rows: &[Row]) -> String {
     let mut csv = String::from(
         "job,alpha_deg,rho_s_per_um2,realization,variant,relax_end_us,equilibrium_us,equilibrium_drift,equilibrium_kinetic\n",
     );
@@ -158,7 +173,7 @@ pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<S
             String::new()
         }
     };
-    for r in &rows {
+    for r in rows {
         let p = &r.job.params;
         let _ = writeln!(
             csv,
@@ -174,5 +189,5 @@ pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<S
             num(r.eq.last.map_or(f64::NAN, |q| q.kinetic)),
         );
     }
-    Some(csv)
+    csv
 }

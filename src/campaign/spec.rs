@@ -675,23 +675,7 @@ impl CampaignSpec {
                 "[series] and [[variant]] together are not supported: a series is a list of variants".into(),
             );
         }
-        let parts: Vec<&str> = key.split('.').collect();
-        let ok = match parts.as_slice() {
-            ["model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
-            ["compress", "speed_um_per_us" | "max_strain"] => true,
-            ["compress", "model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
-            _ => false,
-        };
-        if !ok {
-            return cx.err(
-                Some(series.key.span()),
-                "series.key",
-                format!(
-                    "\"{key}\" is not a key a series can vary: model.<key>, compress.speed_um_per_us, compress.max_strain or compress.model.<key> (model keys: {})",
-                    ModelParams::keys().join(", ")
-                ),
-            );
-        }
+        let parts = series_key_parts(cx, series)?;
         let values = series.values.get_ref();
         if values.len() < 2 {
             return cx.err(
@@ -700,63 +684,10 @@ impl CampaignSpec {
                 "a series needs at least two values (the first is the reference)".into(),
             );
         }
-        let leaf = parts[parts.len() - 1];
-        let mut tolerance = BTreeMap::new();
-        if let Some(t) = &series.tolerance {
-            if t.get_ref().is_empty() {
-                return cx.err(
-                    Some(t.span()),
-                    "series.tolerance",
-                    "an empty tolerance: name the observables and their relative tolerances, or leave the key out".into(),
-                );
-            }
-            for (k, v) in t.get_ref() {
-                if !OBSERVABLES.iter().any(|(n, _)| n == k) {
-                    let names: Vec<&str> = OBSERVABLES.iter().map(|(n, _)| *n).collect();
-                    return cx.err(
-                        Some(v.span()),
-                        &format!("series.tolerance.{k}"),
-                        format!("unknown observable; known: {}", names.join(", ")),
-                    );
-                }
-                let x = *v.get_ref();
-                if !(x.is_finite() && x > 0.0 && x <= 1.0) {
-                    return cx.err(
-                        Some(v.span()),
-                        &format!("series.tolerance.{k}"),
-                        format!("a relative tolerance in (0, 1], got {}", short_num(x)),
-                    );
-                }
-                tolerance.insert(k.clone(), x);
-            }
-        }
+        let tolerance = series_tolerance(cx, series)?;
         let mut doc: toml::Table = toml::from_str(text).expect("the file parsed once already");
         doc.remove("series");
-        let mut variants = Vec::new();
-        for v in values {
-            let shown = match v.get_ref() {
-                toml::Value::String(s) => s.clone(),
-                other => other.to_string(),
-            };
-            let mut t = toml::Table::new();
-            t.insert(
-                "name".into(),
-                toml::Value::String(format!("{leaf}={shown}")),
-            );
-            let mut inner = toml::Table::new();
-            inner.insert(leaf.to_string(), v.get_ref().clone());
-            let entry = match parts.as_slice() {
-                ["compress", "model", _] => {
-                    let mut m = toml::Table::new();
-                    m.insert("model".into(), toml::Value::Table(inner));
-                    ("compress", m)
-                }
-                [section, _] => (*section, inner),
-                _ => unreachable!("checked above"),
-            };
-            t.insert(entry.0.to_string(), toml::Value::Table(entry.1));
-            variants.push(toml::Value::Table(t));
-        }
+        let variants = series_variants(&parts, values);
         let names: Vec<String> = variants
             .iter()
             .filter_map(|v| v.get("name").and_then(|n| n.as_str()).map(str::to_string))
@@ -921,89 +852,12 @@ impl CampaignSpec {
                 "[[variant]] and [ensemble] together are not supported yet (an ensemble point would mix variants): use grid.realizations".into(),
             );
         }
-        let mut names: Vec<&str> = Vec::new();
-        for v in &raw.variant {
-            let n = v.name.get_ref().as_str();
-            if n.is_empty()
-                || n.len() > MAX_NAME_LEN
-                || !n
-                    .chars()
-                    .all(|c| c.is_ascii_alphanumeric() || "_-.+=".contains(c))
-            {
-                return cx.err(
-                    Some(v.name.span()),
-                    "variant.name",
-                    format!(
-                        "\"{n}\" must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ - . + ="
-                    ),
-                );
-            }
-            if names.contains(&n) {
-                return cx.err(
-                    Some(v.name.span()),
-                    "variant.name",
-                    format!("\"{n}\" is used twice"),
-                );
-            }
-            names.push(n);
-        }
+        let names = variant_names(cx, raw)?;
         let doc: toml::Table = toml::from_str(text).expect("the file parsed once already");
         let mut specs: Vec<CampaignSpec> = Vec::new();
         for v in &raw.variant {
             let name = v.name.get_ref();
-            let mut d = doc.clone();
-            d.remove("variant");
-            for (section, entries) in [
-                ("model", &v.model),
-                ("turf", &v.turf),
-                ("compress", &v.compress),
-            ] {
-                if entries.is_empty() {
-                    continue;
-                }
-                let table = d
-                    .entry(section)
-                    .or_insert_with(|| toml::Value::Table(toml::Table::new()))
-                    .as_table_mut()
-                    .expect("[model], [turf] and [compress] are tables (the file parsed)");
-                for (k, val) in entries {
-                    // `compress = { model = { ... } }` is laid over [compress] model key by key.
-                    match (table.get_mut(k), val.get_ref()) {
-                        (Some(toml::Value::Table(old)), toml::Value::Table(new)) => {
-                            for (kk, vv) in new {
-                                old.insert(kk.clone(), vv.clone());
-                            }
-                        }
-                        _ => {
-                            table.insert(k.clone(), val.get_ref().clone());
-                        }
-                    }
-                }
-            }
-            let sub = toml::to_string(&d).expect("a TOML table serialises");
-            let spec = match Self::from_str_named(&sub, path) {
-                Ok(spec) => spec,
-                Err(SpecError::Invalid { key, message, .. }) => {
-                    // Point at the override when the complaint is about one, else at the
-                    // variant's name (the combination is what fails).
-                    let own = |prefix: &str, m: &BTreeMap<String, Spanned<toml::Value>>| {
-                        key.strip_prefix(prefix)
-                            .and_then(|k| m.get(k))
-                            .map(|x| x.span())
-                    };
-                    let span = own("model.", &v.model)
-                        .or_else(|| own("turf.", &v.turf))
-                        .or_else(|| own("compress.", &v.compress))
-                        .or_else(|| own("compress.model.", &v.compress))
-                        .unwrap_or_else(|| v.name.span());
-                    return cx.err(
-                        Some(span),
-                        &format!("variant.{key}"),
-                        format!("in variant \"{name}\": {message}"),
-                    );
-                }
-                Err(e) => return Err(e),
-            };
+            let spec = Self::variant_spec(cx, &doc, v, path)?;
             if let Some(s0) = specs.first()
                 && s0.checkpoint_every != spec.checkpoint_every
             {
@@ -1029,26 +883,7 @@ impl CampaignSpec {
                 ),
             );
         }
-        let per = specs[0].jobs.len();
-        let mut jobs = Vec::with_capacity(n_jobs);
-        let mut owner: BTreeMap<String, &str> = BTreeMap::new();
-        for i in 0..per {
-            for (spec, name) in specs.iter().zip(&names) {
-                let mut job = spec.jobs[i].clone();
-                if let Some(other) = owner.insert(job.identity.id.clone(), name) {
-                    let span = raw.variant.iter().find(|v| v.name.get_ref() == name);
-                    return cx.err(
-                        span.map(|v| v.name.span()),
-                        "variant",
-                        format!(
-                            "variants \"{other}\" and \"{name}\" plan the same jobs (their parameters are identical)"
-                        ),
-                    );
-                }
-                job.params.variant = name.to_string();
-                jobs.push(job);
-            }
-        }
+        let jobs = interleave_variant_jobs(cx, raw, &specs, &names, n_jobs)?;
         let mut spec = specs.swap_remove(0);
         spec.source_blake3 = blake3::hash(text.as_bytes()).to_hex().to_string();
         let relaxations: std::collections::BTreeSet<String> = jobs
@@ -1071,6 +906,71 @@ impl CampaignSpec {
         Ok(spec)
     }
 
+    /// One variant's campaign: the file's table `doc` with the variant's `model`, `turf`
+    /// and `compress` entries laid over, parsed and validated (errors point at the
+    /// variant).
+    fn variant_spec(
+        cx: &Ctx,
+        doc: &toml::Table,
+        v: &RawVariant,
+        path: &Path,
+    ) -> Result<CampaignSpec, SpecError> {
+        let name = v.name.get_ref();
+        let mut d = doc.clone();
+        d.remove("variant");
+        for (section, entries) in [
+            ("model", &v.model),
+            ("turf", &v.turf),
+            ("compress", &v.compress),
+        ] {
+            if entries.is_empty() {
+                continue;
+            }
+            let table = d
+                .entry(section)
+                .or_insert_with(|| toml::Value::Table(toml::Table::new()))
+                .as_table_mut()
+                .expect("[model], [turf] and [compress] are tables (the file parsed)");
+            for (k, val) in entries {
+                // `compress = { model = { ... } }` is laid over [compress] model key by key.
+                match (table.get_mut(k), val.get_ref()) {
+                    (Some(toml::Value::Table(old)), toml::Value::Table(new)) => {
+                        for (kk, vv) in new {
+                            old.insert(kk.clone(), vv.clone());
+                        }
+                    }
+                    _ => {
+                        table.insert(k.clone(), val.get_ref().clone());
+                    }
+                }
+            }
+        }
+        let sub = toml::to_string(&d).expect("a TOML table serialises");
+        match Self::from_str_named(&sub, path) {
+            Ok(spec) => Ok(spec),
+            Err(SpecError::Invalid { key, message, .. }) => {
+                // Point at the override when the complaint is about one, else at the
+                // variant's name (the combination is what fails).
+                let own = |prefix: &str, m: &BTreeMap<String, Spanned<toml::Value>>| {
+                    key.strip_prefix(prefix)
+                        .and_then(|k| m.get(k))
+                        .map(|x| x.span())
+                };
+                let span = own("model.", &v.model)
+                    .or_else(|| own("turf.", &v.turf))
+                    .or_else(|| own("compress.", &v.compress))
+                    .or_else(|| own("compress.model.", &v.compress))
+                    .unwrap_or_else(|| v.name.span());
+                cx.err(
+                    Some(span),
+                    &format!("variant.{key}"),
+                    format!("in variant \"{name}\": {message}"),
+                )
+            }
+            Err(e) => Err(e),
+        }
+    }
+
     /// Ids of every job this file describes: its planned jobs, and with an `[ensemble]`
     /// every realization up to the maximum (the ones a point may grow to).
     pub fn described_ids(&self) -> std::collections::BTreeSet<String> {
@@ -1085,6 +985,158 @@ impl CampaignSpec {
         }
         ids
     }
+}
+/// The `[series] key`'s dotted parts, checked to name a key a series can vary
+/// (`model.<k>`, `compress.speed_um_per_us`, `compress.max_strain`, `compress.model.<k>`).
+fn series_key_parts<'s>(cx: &Ctx, series: &'s RawSeries) -> Result<Vec<&'s str>, SpecError> {
+    let key = series.key.get_ref().as_str();
+    let parts: Vec<&str> = key.split('.').collect();
+    let ok = match parts.as_slice() {
+        ["model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
+        ["compress", "speed_um_per_us" | "max_strain"] => true,
+        ["compress", "model", k] => ModelParams::keys().iter().any(|x| x.as_str() == *k),
+        _ => false,
+    };
+    if !ok {
+        return cx.err(
+            Some(series.key.span()),
+            "series.key",
+            format!(
+                "\"{key}\" is not a key a series can vary: model.<key>, compress.speed_um_per_us, compress.max_strain or compress.model.<key> (model keys: {})",
+                ModelParams::keys().join(", ")
+            ),
+        );
+    }
+    Ok(parts)
+}
+
+/// The `[series] tolerance` table, checked (known observables, relative tolerances in
+/// (0, 1]); empty without one.
+fn series_tolerance(cx: &Ctx, series: &RawSeries) -> Result<BTreeMap<String, f64>, SpecError> {
+    let mut tolerance = BTreeMap::new();
+    if let Some(t) = &series.tolerance {
+        if t.get_ref().is_empty() {
+            return cx.err(
+                Some(t.span()),
+                "series.tolerance",
+                "an empty tolerance: name the observables and their relative tolerances, or leave the key out".into(),
+            );
+        }
+        for (k, v) in t.get_ref() {
+            if !OBSERVABLES.iter().any(|(n, _)| n == k) {
+                let names: Vec<&str> = OBSERVABLES.iter().map(|(n, _)| *n).collect();
+                return cx.err(
+                    Some(v.span()),
+                    &format!("series.tolerance.{k}"),
+                    format!("unknown observable; known: {}", names.join(", ")),
+                );
+            }
+            let x = *v.get_ref();
+            if !(x.is_finite() && x > 0.0 && x <= 1.0) {
+                return cx.err(
+                    Some(v.span()),
+                    &format!("series.tolerance.{k}"),
+                    format!("a relative tolerance in (0, 1], got {}", short_num(x)),
+                );
+            }
+            tolerance.insert(k.clone(), x);
+        }
+    }
+    Ok(tolerance)
+}
+
+/// One `[[variant]]` table a series value, named `<leaf>=<value>`, setting the key whose
+/// dotted `parts` are given.
+fn series_variants(parts: &[&str], values: &[Spanned<toml::Value>]) -> Vec<toml::Value> {
+    let leaf = parts[parts.len() - 1];
+    let mut variants = Vec::new();
+    for v in values {
+        let shown = match v.get_ref() {
+            toml::Value::String(s) => s.clone(),
+            other => other.to_string(),
+        };
+        let mut t = toml::Table::new();
+        t.insert(
+            "name".into(),
+            toml::Value::String(format!("{leaf}={shown}")),
+        );
+        let mut inner = toml::Table::new();
+        inner.insert(leaf.to_string(), v.get_ref().clone());
+        let entry = match parts {
+            ["compress", "model", _] => {
+                let mut m = toml::Table::new();
+                m.insert("model".into(), toml::Value::Table(inner));
+                ("compress", m)
+            }
+            [section, _] => (*section, inner),
+            _ => unreachable!("checked above"),
+        };
+        t.insert(entry.0.to_string(), toml::Value::Table(entry.1));
+        variants.push(toml::Value::Table(t));
+    }
+    variants
+}
+
+/// The `[[variant]]` names, in file order, checked (allowed characters and length, each
+/// used once).
+fn variant_names<'r>(cx: &Ctx, raw: &'r RawFile) -> Result<Vec<&'r str>, SpecError> {
+    let mut names: Vec<&str> = Vec::new();
+    for v in &raw.variant {
+        let n = v.name.get_ref().as_str();
+        if n.is_empty()
+            || n.len() > MAX_NAME_LEN
+            || !n
+                .chars()
+                .all(|c| c.is_ascii_alphanumeric() || "_-.+=".contains(c))
+        {
+            return cx.err(
+                Some(v.name.span()),
+                "variant.name",
+                format!("\"{n}\" must be 1 to {MAX_NAME_LEN} characters of A-Z a-z 0-9 _ - . + ="),
+            );
+        }
+        if names.contains(&n) {
+            return cx.err(
+                Some(v.name.span()),
+                "variant.name",
+                format!("\"{n}\" is used twice"),
+            );
+        }
+        names.push(n);
+    }
+    Ok(names)
+}
+
+/// The variants' jobs interleaved (grid point, realization, then variant), each marked
+/// with its variant's name; refused when two variants plan the same job.
+fn interleave_variant_jobs(
+    cx: &Ctx,
+    raw: &RawFile,
+    specs: &[CampaignSpec],
+    names: &[&str],
+    n_jobs: usize,
+) -> Result<Vec<PlannedJob>, SpecError> {
+    let per = specs[0].jobs.len();
+    let mut jobs = Vec::with_capacity(n_jobs);
+    let mut owner: BTreeMap<String, &str> = BTreeMap::new();
+    for i in 0..per {
+        for (spec, name) in specs.iter().zip(names) {
+            let mut job = spec.jobs[i].clone();
+            if let Some(other) = owner.insert(job.identity.id.clone(), name) {
+                let span = raw.variant.iter().find(|v| v.name.get_ref() == name);
+                return cx.err(
+                    span.map(|v| v.name.span()),
+                    "variant",
+                    format!(
+                        "variants \"{other}\" and \"{name}\" plan the same jobs (their parameters are identical)"
+                    ),
+                );
+            }
+            job.params.variant = name.to_string();
+            jobs.push(job);
+        }
+    }
+    Ok(jobs)
 }
 
 /// `[campaign] name`: it names folders and Slurm jobs and is passed on command lines.

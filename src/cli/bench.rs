@@ -398,6 +398,14 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
         }
         return Ok(total);
     }
+    print_job_header(a, scheme);
+    print_stage_rows(&rows);
+    Ok(total)
+}
+
+/// The header of `bench job`'s table: the machine, the friction scheme, the job's turf,
+/// relaxation (us) and compression (m/s, strain).
+fn print_job_header(a: &JobArgs, scheme: crate::model::FrictionScheme) {
     outln!(
         "machine: {} (threads: {}); friction {}",
         machine(),
@@ -426,6 +434,11 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
     if !a.set.is_empty() {
         outln!("model keys set: {}", a.set.join(", "));
     }
+}
+
+/// `bench job`'s table: per stage the steps, wall time (s) and its parts, then the
+/// contact split and (model 6) the friction sweeps.
+fn print_stage_rows(rows: &[bench::JobStageRow]) {
     outln!(
         "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
         "stage",
@@ -440,7 +453,7 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
         "lists"
     );
     let mut total = 0.0;
-    for r in &rows {
+    for r in rows {
         total += r.wall_s;
         let rate = |x: f64| {
             if r.steps > 0 {
@@ -497,7 +510,6 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
             );
         }
     }
-    Ok(total)
 }
 
 /// `bench forest-one`: one size of `bench forest`, as one JSON line.

@@ -673,6 +673,8 @@ fn describe(j: &campaign::spec::PlannedJob) -> String {
     )
 }
 
+/// `campaign plan`: expand the file into the ledger (or, with `--dry-run`, say what that
+/// would do), as a job table or one JSON object.
 fn plan(a: PlanArgs) -> anyhow::Result<()> {
     let spec = CampaignSpec::from_file(&a.file)?;
     let ledger =
@@ -682,12 +684,28 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         eprintln!("note: {n}");
     }
     let (per_job_bytes, available) = plan_memory(&spec, a.ignore_memory)?;
-    // A plan made by another model's binary: its jobs are retired below (kept, inactive).
-    // Best effort: a ledger that cannot be read as it is (one to migrate, a damaged one)
-    // is left to the open below, which migrates it or says what is wrong.
+    let changed = plan_changes(&spec, &ledger, a.dry_run);
+    let report = plan_report(&spec, &ledger, a.dry_run)?;
+    let plan = PlanDone {
+        spec: &spec,
+        ledger: &ledger,
+        report: &report,
+        changed: &changed,
+        dry_run: a.dry_run,
+    };
+    if a.json {
+        return plan.print_json(per_job_bytes);
+    }
+    plan.print_table(per_job_bytes, available);
+    Ok(())
+}
+
+/// The settings edited since the ledger's last plan of `spec` (empty for a new or
+/// unreadable ledger); notes, on stderr, a plan made by another model's binary.
+fn plan_changes(spec: &CampaignSpec, ledger: &std::path::Path, dry_run: bool) -> Vec<String> {
     let mut changed = Vec::new();
-    if let Ok(Some(store)) = Store::open_read_only(&ledger)
-        && let Ok(d) = store.plan_difference(&spec)
+    if let Ok(Some(store)) = Store::open_read_only(ledger)
+        && let Ok(d) = store.plan_difference(spec)
     {
         changed = d.settings;
         let other = d.other_models;
@@ -699,28 +717,56 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
                 ledger.display(),
                 other.join(", "),
                 campaign::identity::MODEL_VERSION,
-                if a.dry_run { "would be" } else { "are" }
+                if dry_run { "would be" } else { "are" }
             );
         }
     }
-    let report = if a.dry_run {
-        match Store::open_read_only(&ledger)? {
-            Some(s) => s.classify(&spec)?,
-            None => campaign::store::PlanReport {
+    changed
+}
+
+/// The plan of `spec` in `ledger`: made (the ledger written), or with `dry_run` only
+/// classified (a missing ledger: every job new).
+fn plan_report(
+    spec: &CampaignSpec,
+    ledger: &std::path::Path,
+    dry_run: bool,
+) -> anyhow::Result<campaign::store::PlanReport> {
+    if dry_run {
+        match Store::open_read_only(ledger)? {
+            Some(s) => Ok(s.classify(spec)?),
+            None => Ok(campaign::store::PlanReport {
                 jobs: spec
                     .jobs
                     .iter()
                     .map(|j| (j.identity.id.clone(), PlanClass::New))
                     .collect(),
                 retired: Vec::new(),
-            },
+            }),
         }
     } else {
         let mut s =
-            Store::open(&ledger).with_context(|| format!("opening ledger {}", ledger.display()))?;
-        s.plan(&spec)?
-    };
-    if a.json {
+            Store::open(ledger).with_context(|| format!("opening ledger {}", ledger.display()))?;
+        Ok(s.plan(spec)?)
+    }
+}
+
+/// A plan made (or classified), for its output.
+struct PlanDone<'a> {
+    /// The campaign.
+    spec: &'a CampaignSpec,
+    /// Ledger file.
+    ledger: &'a std::path::Path,
+    /// Each job's class, and the retired jobs.
+    report: &'a campaign::store::PlanReport,
+    /// Settings edited since the last plan.
+    changed: &'a [String],
+    /// True with `--dry-run`.
+    dry_run: bool,
+}
+
+impl PlanDone<'_> {
+    /// `campaign plan --json`: one [`PlanOut`]; `per_job_bytes` the largest job's memory.
+    fn print_json(&self, per_job_bytes: f64) -> anyhow::Result<()> {
         let classes = [
             PlanClass::New,
             PlanClass::Unchanged,
@@ -729,19 +775,20 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
         ];
         let mut counts: std::collections::BTreeMap<&'static str, usize> = classes
             .iter()
-            .map(|&c| (c.name(), report.count(c)))
+            .map(|&c| (c.name(), self.report.count(c)))
             .collect();
-        counts.insert("retired", report.retired.len());
+        counts.insert("retired", self.report.retired.len());
         let out = PlanOut {
-            changed: changed.clone(),
-            campaign: spec.name.clone(),
-            dry_run: a.dry_run,
-            ledger: ledger.display().to_string(),
+            changed: self.changed.to_vec(),
+            campaign: self.spec.name.clone(),
+            dry_run: self.dry_run,
+            ledger: self.ledger.display().to_string(),
             counts,
-            jobs: spec
+            jobs: self
+                .spec
                 .jobs
                 .iter()
-                .zip(&report.jobs)
+                .zip(&self.report.jobs)
                 .map(|(j, (_, class))| PlanJobOut {
                     class: class.name(),
                     id: j.identity.id.clone(),
@@ -753,61 +800,65 @@ fn plan(a: PlanArgs) -> anyhow::Result<()> {
                     variant: j.params.variant.clone(),
                 })
                 .collect(),
-            retired: report.retired.clone(),
-            notes: spec.notes.clone(),
+            retired: self.report.retired.clone(),
+            notes: self.spec.notes.clone(),
             job_memory_mib: (per_job_bytes / resources::MIB).ceil() as u64,
         };
         outln!("{}", serde_json::to_string(&out)?);
-        return Ok(());
+        Ok(())
     }
-    outln!(
-        "{}campaign {}: {} jobs: {} new, {} unchanged, {} finished, {} failed; {} retired",
-        if a.dry_run {
-            "dry run (nothing written): "
-        } else {
-            ""
-        },
-        spec.name,
-        spec.jobs.len(),
-        report.count(PlanClass::New),
-        report.count(PlanClass::Unchanged),
-        report.count(PlanClass::Finished),
-        report.count(PlanClass::Failed),
-        report.retired.len()
-    );
-    outln!("ledger: {}", ledger.display());
-    outln!("{}", memory_line(per_job_bytes, available));
-    // Settings edited after the last plan: what the plan takes from now on.
-    for c in &changed {
+
+    /// The job table of `campaign plan`: counts, ledger, memory (`per_job_bytes`, bytes
+    /// `available`), changed settings, each job's class and the retired jobs.
+    fn print_table(&self, per_job_bytes: f64, available: Option<f64>) {
         outln!(
-            "  changed   {c}: {} the file's",
-            if a.dry_run {
-                "re-planning would take"
+            "{}campaign {}: {} jobs: {} new, {} unchanged, {} finished, {} failed; {} retired",
+            if self.dry_run {
+                "dry run (nothing written): "
             } else {
-                "the plan now takes"
-            }
+                ""
+            },
+            self.spec.name,
+            self.spec.jobs.len(),
+            self.report.count(PlanClass::New),
+            self.report.count(PlanClass::Unchanged),
+            self.report.count(PlanClass::Finished),
+            self.report.count(PlanClass::Failed),
+            self.report.retired.len()
         );
+        outln!("ledger: {}", self.ledger.display());
+        outln!("{}", memory_line(per_job_bytes, available));
+        // Settings edited after the last plan: what the plan takes from now on.
+        for c in self.changed {
+            outln!(
+                "  changed   {c}: {} the file's",
+                if self.dry_run {
+                    "re-planning would take"
+                } else {
+                    "the plan now takes"
+                }
+            );
+        }
+        for (j, (_, class)) in self.spec.jobs.iter().zip(&self.report.jobs) {
+            let will = match class {
+                PlanClass::New | PlanClass::Unchanged => "",
+                PlanClass::Finished => " (left alone)",
+                PlanClass::Failed => " (needs --retry-failed)",
+            };
+            outln!(
+                "  {:<9} {}  {}{will}",
+                class.name(),
+                short(&j.identity.id),
+                describe(j)
+            );
+        }
+        for id in &self.report.retired {
+            outln!(
+                "  retired   {}  (no longer in this campaign; kept in the ledger)",
+                short(id)
+            );
+        }
     }
-    for (j, (_, class)) in spec.jobs.iter().zip(&report.jobs) {
-        let will = match class {
-            PlanClass::New | PlanClass::Unchanged => "",
-            PlanClass::Finished => " (left alone)",
-            PlanClass::Failed => " (needs --retry-failed)",
-        };
-        outln!(
-            "  {:<9} {}  {}{will}",
-            class.name(),
-            short(&j.identity.id),
-            describe(j)
-        );
-    }
-    for id in &report.retired {
-        outln!(
-            "  retired   {}  (no longer in this campaign; kept in the ledger)",
-            short(id)
-        );
-    }
-    Ok(())
 }
 
 /// One job of `spec` (the largest) against the memory available (the parser never asks the

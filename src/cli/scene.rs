@@ -608,16 +608,37 @@ fn scene_measure(a: MeasureArgs) -> anyhow::Result<()> {
 /// wavelength or binormals).
 fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
     let r = &m.response;
-    let num = |v: f64, d: usize| {
-        if v.is_finite() {
-            format!("{v:.d$}")
-        } else {
-            "- (failed, see below)".to_string()
+    print_response(r);
+    if curve {
+        outln!("(a curve without a turf: no quasi-static balance, wavelength or binormals)");
+        for f in &r.flags {
+            outln!("failed measurement      {f}");
         }
-    };
+        return;
+    }
+    print_turf_measures(m);
+    if let Some(b) = &m.buckling {
+        print_buckling(b);
+    }
+    for f in &r.flags {
+        outln!("failed measurement      {f}");
+    }
+}
+
+/// A measured value with `d` decimals, or the note that its measurement failed.
+fn measured(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "- (failed, see below)".to_string()
+    }
+}
+
+/// The stress response's lines of `scene measure`: moduli (MPa), the first peak, sigma_b.
+fn print_response(r: &crate::analysis::measure::Response) {
     outln!(
         "initial modulus E       {} MPa (least-squares slope over nominal strain {} .. {} from the first stick)",
-        num(r.modulus_mpa, 3),
+        measured(r.modulus_mpa, 3),
         r.modulus_strains.0,
         r.modulus_strains.1
     );
@@ -639,7 +660,7 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
     );
     outln!(
         "first stress peak       {} MPa at strain {:.4}{}, load drop after it {:.1} %",
-        num(r.peak_stress_mpa, 4),
+        measured(r.peak_stress_mpa, 4),
         r.peak_strain,
         if r.peak_dropped {
             ""
@@ -650,19 +671,17 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
     );
     outln!(
         "sigma_b (strain 0.1)    {} MPa (mean over strain 0.095 .. 0.105), sigma_b / E = {}",
-        num(r.sigma_b_mpa, 4),
-        num(r.sigma_b_mpa / r.modulus_mpa, 4)
+        measured(r.sigma_b_mpa, 4),
+        measured(r.sigma_b_mpa / r.modulus_mpa, 4)
     );
-    if curve {
-        outln!("(a curve without a turf: no quasi-static balance, wavelength or binormals)");
-        for f in &r.flags {
-            outln!("failed measurement      {f}");
-        }
-        return;
-    }
+}
+
+/// The lines of `scene measure` that need a turf: balance, wavelengths (um), binormals
+/// and the ends on the punch.
+fn print_turf_measures(m: &crate::analysis::measure::Measurements) {
     outln!(
         "quasi-static balance    |punch - support| / punch = {:.2} % past strain 0.01",
-        r.balance * 100.0
+        m.response.balance * 100.0
     );
     outln!(
         "wavelength lambda       {:.4} +- {:.4} um over {} tubes (quartiles {:.3} / {:.3} / {:.3} um, at strain {:.4})",
@@ -687,76 +706,76 @@ fn print_measurements(m: &crate::analysis::measure::Measurements, curve: bool) {
             "lambda {:<12} {:<16} {} um (median {} um, {} tubes, at strain {:.4})",
             w.instant,
             w.rule.name(),
-            num(w.mean_um, 4),
-            num(w.median_um, 4),
+            measured(w.mean_um, 4),
+            measured(w.median_um, 4),
             w.tubes,
             w.strain
         );
     }
     outln!(
         "ends on the punch       {} at the first peak, {} at strain 0.1 (fractions of the tubes)",
-        num(m.stuck_fraction_peak, 3),
-        num(m.stuck_fraction_0_1, 3)
+        measured(m.stuck_fraction_peak, 3),
+        measured(m.stuck_fraction_0_1, 3)
     );
-    if let Some(b) = &m.buckling {
-        if let Some(p) = b.at(crate::analysis::buckling::BUCKLED_BY) {
-            outln!(
-                "local strain            base to top at strain {:.4}, {} bands of {:.3} um: {}",
-                p.strain,
-                b.bands.n,
-                b.bands.height_um,
-                p.local
-                    .iter()
-                    .map(|e| num(*e, 3))
-                    .collect::<Vec<_>>()
-                    .join(" ")
-            );
-        }
-        match b.first {
-            Some(f) => outln!(
-                "first buckle            band {} ({:.2}-{:.2} um of relaxed height) at strain {:.4}, local strain {:.3}",
-                f.band,
-                f.range_um.0,
-                f.range_um.1,
-                f.formed_at_strain,
-                f.local_strain
-            ),
-            None => outln!(
-                "first buckle            none (no band reached max(0.05, 1.5 x the mean local strain))"
-            ),
-        }
+}
+
+/// The buckling lines of `scene measure`: local strain per band, the first buckle, the
+/// buckled bands and layers (um of relaxed height) and the strain-energy events.
+fn print_buckling(b: &crate::analysis::buckling::Buckling) {
+    if let Some(p) = b.at(crate::analysis::buckling::BUCKLED_BY) {
         outln!(
-            "buckled by strain 0.1   {} bands in {} layers (relaxed heights {} um), layer spacing {} um",
-            b.bands_by_0_1,
-            b.layers_by_0_1,
-            b.layer_heights_um
+            "local strain            base to top at strain {:.4}, {} bands of {:.3} um: {}",
+            p.strain,
+            b.bands.n,
+            b.bands.height_um,
+            p.local
                 .iter()
-                .map(|h| format!("{h:.2}"))
+                .map(|e| measured(*e, 3))
                 .collect::<Vec<_>>()
-                .join(", "),
-            num(b.layer_spacing_um, 3)
-        );
-        outln!(
-            "strain-energy events    {}",
-            if b.energy_events.is_empty() {
-                "none".to_string()
-            } else {
-                b.energy_events
-                    .iter()
-                    .map(|e| {
-                        format!(
-                            "strain {:.4} (fall {:.0} aJ, {} new bands)",
-                            e.strain, e.drop_aj, e.new_bands
-                        )
-                    })
-                    .collect::<Vec<_>>()
-                    .join("; ")
-            }
+                .join(" ")
         );
     }
-    for f in &r.flags {
-        outln!("failed measurement      {f}");
+    match b.first {
+        Some(f) => outln!(
+            "first buckle            band {} ({:.2}-{:.2} um of relaxed height) at strain {:.4}, local strain {:.3}",
+            f.band,
+            f.range_um.0,
+            f.range_um.1,
+            f.formed_at_strain,
+            f.local_strain
+        ),
+        None => outln!(
+            "first buckle            none (no band reached max(0.05, 1.5 x the mean local strain))"
+        ),
     }
+    outln!(
+        "buckled by strain 0.1   {} bands in {} layers (relaxed heights {} um), layer spacing {} um",
+        b.bands_by_0_1,
+        b.layers_by_0_1,
+        b.layer_heights_um
+            .iter()
+            .map(|h| format!("{h:.2}"))
+            .collect::<Vec<_>>()
+            .join(", "),
+        measured(b.layer_spacing_um, 3)
+    );
+    outln!(
+        "strain-energy events    {}",
+        if b.energy_events.is_empty() {
+            "none".to_string()
+        } else {
+            b.energy_events
+                .iter()
+                .map(|e| {
+                    format!(
+                        "strain {:.4} (fall {:.0} aJ, {} new bands)",
+                        e.strain, e.drop_aj, e.new_bands
+                    )
+                })
+                .collect::<Vec<_>>()
+                .join("; ")
+        }
+    );
 }
 
 /// `scene plot`: the figures of a compression.

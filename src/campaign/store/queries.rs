@@ -282,7 +282,167 @@ impl Store {
     /// Ledger status, from two SQL queries (counts, running and failed jobs, timing; the
     /// checkpoint records for [`Status::active_s`]).
     pub fn status(&self) -> Result<Status, StoreError> {
-        const Q: &str = "
+        let mut stmt = self.prepare_status()?;
+        let mut rows = stmt.query([now()]).map_err(self.sql())?;
+        let mut st = Status {
+            ledger: self.path.display().to_string(),
+            ..Default::default()
+        };
+        let mut stages: Vec<StageCounts> = StageKind::ALL
+            .iter()
+            .map(|k| StageCounts {
+                stage: k.name().to_string(),
+                ..Default::default()
+            })
+            .collect();
+        let mut seen = [false; 4];
+        let (mut first, mut last) = (f64::INFINITY, f64::NEG_INFINITY);
+        while let Some(r) = rows.next().map_err(self.sql())? {
+            let kind: String = r.get(0).map_err(self.sql())?;
+            match kind.as_str() {
+                "stage" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let state: JobState = r.get(2).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    if let Some(i) = stage_index(&stage) {
+                        seen[i] = true;
+                        let c = &mut stages[i];
+                        match state {
+                            JobState::Pending => c.pending += n as u64,
+                            JobState::Running => c.running += n as u64,
+                            JobState::Done => c.done += n as u64,
+                            JobState::Failed => c.failed += n as u64,
+                        }
+                    }
+                }
+                "job" => {
+                    let state: String = r.get(1).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    st.jobs.insert(state, n as u64);
+                }
+                "running" => st.running.push(self.running_job(r)?),
+                "reused" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let n: i64 = r.get(3).map_err(self.sql())?;
+                    if let Some(i) = stage_index(&stage) {
+                        stages[i].reused = n as u64;
+                    }
+                }
+                "timing" => {
+                    let stage: String = r.get(1).map_err(self.sql())?;
+                    let wall: f64 = r.get(6).map_err(self.sql())?;
+                    first = first.min(r.get(8).map_err(self.sql())?);
+                    last = last.max(r.get(9).map_err(self.sql())?);
+                    if let Some(i) = stage_index(&stage) {
+                        stages[i].done_wall_s = wall;
+                    }
+                }
+                other => {
+                    let job = self.failed_job(r)?;
+                    if other == "faulted" {
+                        st.faulted.push(job);
+                    } else {
+                        st.failed.push(job);
+                    }
+                }
+            }
+        }
+        st.span_s = (last >= first).then_some(last - first);
+        drop(rows);
+        st.active_s = active_seconds(&self.active_checkpoint_records()?);
+        st.stages = stages
+            .into_iter()
+            .zip(seen)
+            .filter(|(_, s)| *s)
+            .map(|(c, _)| c)
+            .collect();
+        for s in JobState::ALL {
+            st.jobs.entry(s.name().to_string()).or_insert(0);
+        }
+        Ok(st)
+    }
+
+    /// The status query ([`STATUS_SQL`]), prepared with or without the reused-stage rows
+    /// as the ledger's schema has them.
+    fn prepare_status(&self) -> Result<rusqlite::Statement<'_>, StoreError> {
+        // A ledger before schema 7 has no job_stages.reused_from: the query without it
+        // (asked only then, so that status stays two statements).
+        match self
+            .conn
+            .prepare(&STATUS_SQL.replace("{REUSED}", STATUS_REUSED_SQL))
+        {
+            Ok(s) => Ok(s),
+            Err(_) if self.schema_version()? < 7 => self
+                .conn
+                .prepare(&STATUS_SQL.replace("{REUSED}", ""))
+                .map_err(self.sql()),
+            Err(e) => Err(self.sql()(e)),
+        }
+    }
+
+    /// A `running` row of the status query as a [`RunningJob`].
+    fn running_job(&self, r: &Row) -> Result<RunningJob, StoreError> {
+        Ok(RunningJob {
+            id: r.get(1).map_err(self.sql())?,
+            stage: r.get(2).map_err(self.sql())?,
+            step: r
+                .get::<_, Option<i64>>(4)
+                .map_err(self.sql())?
+                .map(|x| x as u64),
+            steps_total: r
+                .get::<_, Option<i64>>(5)
+                .map_err(self.sql())?
+                .map(|x| x as u64),
+            rate: r.get(6).map_err(self.sql())?,
+            worker: r.get(7).map_err(self.sql())?,
+            heartbeat_age_s: r.get(8).map_err(self.sql())?,
+            lease_expired: r
+                .get::<_, Option<bool>>(9)
+                .map_err(self.sql())?
+                .unwrap_or(false),
+        })
+    }
+
+    /// A `failed` or `faulted` row of the status query as a [`FailedJob`].
+    fn failed_job(&self, r: &Row) -> Result<FailedJob, StoreError> {
+        Ok(FailedJob {
+            id: r.get(1).map_err(self.sql())?,
+            stage: r.get(2).map_err(self.sql())?,
+            error: r
+                .get::<_, Option<String>>(9)
+                .map_err(self.sql())?
+                .unwrap_or_default(),
+        })
+    }
+
+    /// The checkpoint records (job id, created at in s) of the current plans' jobs never
+    /// submitted to Slurm, by job and time: what [`active_seconds`] reads.
+    fn active_checkpoint_records(&self) -> Result<Vec<(String, f64)>, StoreError> {
+        let mut stmt = self
+            .conn
+            .prepare(
+                "SELECT c.job_id, c.created_at FROM checkpoints c
+                  WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
+                    AND c.job_id NOT IN (SELECT job_id FROM slurm_tasks)
+                  ORDER BY c.job_id, c.created_at",
+            )
+            .map_err(self.sql())?;
+        stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
+            .map_err(self.sql())?
+            .collect::<Result<_, _>>()
+            .map_err(self.sql())
+    }
+}
+
+/// Position of a stage, by name, in [`StageKind::ALL`] (None for a name not there).
+fn stage_index(stage: &str) -> Option<usize> {
+    StageKind::ALL.iter().position(|k| k.name() == stage)
+}
+
+/// The status query, one row a fact (`kind`: stage counts, job counts, running, failed
+/// and faulted jobs, reused stages, stage timing); `{REUSED}` takes [`STATUS_REUSED_SQL`]
+/// or nothing, `?1` is now (s).
+const STATUS_SQL: &str = "
             WITH active AS (SELECT DISTINCT job_id FROM campaign_jobs WHERE active = 1)
             SELECT 'stage' AS kind, s.stage AS a, s.state AS b, COUNT(*) AS n, NULL AS step,
                    NULL AS total, NULL AS rate, NULL AS worker, NULL AS age, NULL AS expired
@@ -312,141 +472,14 @@ impl Store {
               FROM job_stages s JOIN active ON active.job_id = s.job_id
              WHERE s.state = 'done' AND s.started_at IS NOT NULL AND s.finished_at IS NOT NULL
              GROUP BY s.stage";
-        // Stages reused from other jobs: schema 7 on (status reads older ledgers as they are).
-        const REUSED: &str = "
+
+/// Stages reused from other jobs: schema 7 on (status reads older ledgers as they are).
+const STATUS_REUSED_SQL: &str = "
             SELECT 'reused', s.stage, NULL, COUNT(*), NULL, NULL, NULL, NULL, NULL, NULL
               FROM job_stages s JOIN active ON active.job_id = s.job_id
              WHERE s.reused_from IS NOT NULL
              GROUP BY s.stage
             UNION ALL";
-        // A ledger before schema 7 has no job_stages.reused_from: the query without it
-        // (asked only then, so that status stays two statements).
-        let mut stmt = match self.conn.prepare(&Q.replace("{REUSED}", REUSED)) {
-            Ok(s) => s,
-            Err(_) if self.schema_version()? < 7 => self
-                .conn
-                .prepare(&Q.replace("{REUSED}", ""))
-                .map_err(self.sql())?,
-            Err(e) => return Err(self.sql()(e)),
-        };
-        let mut rows = stmt.query([now()]).map_err(self.sql())?;
-        let mut st = Status {
-            ledger: self.path.display().to_string(),
-            ..Default::default()
-        };
-        let mut stages: Vec<StageCounts> = StageKind::ALL
-            .iter()
-            .map(|k| StageCounts {
-                stage: k.name().to_string(),
-                ..Default::default()
-            })
-            .collect();
-        let mut seen = [false; 4];
-        let (mut first, mut last) = (f64::INFINITY, f64::NEG_INFINITY);
-        while let Some(r) = rows.next().map_err(self.sql())? {
-            let kind: String = r.get(0).map_err(self.sql())?;
-            match kind.as_str() {
-                "stage" => {
-                    let stage: String = r.get(1).map_err(self.sql())?;
-                    let state: JobState = r.get(2).map_err(self.sql())?;
-                    let n: i64 = r.get(3).map_err(self.sql())?;
-                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
-                        seen[i] = true;
-                        let c = &mut stages[i];
-                        match state {
-                            JobState::Pending => c.pending += n as u64,
-                            JobState::Running => c.running += n as u64,
-                            JobState::Done => c.done += n as u64,
-                            JobState::Failed => c.failed += n as u64,
-                        }
-                    }
-                }
-                "job" => {
-                    let state: String = r.get(1).map_err(self.sql())?;
-                    let n: i64 = r.get(3).map_err(self.sql())?;
-                    st.jobs.insert(state, n as u64);
-                }
-                "running" => st.running.push(RunningJob {
-                    id: r.get(1).map_err(self.sql())?,
-                    stage: r.get(2).map_err(self.sql())?,
-                    step: r
-                        .get::<_, Option<i64>>(4)
-                        .map_err(self.sql())?
-                        .map(|x| x as u64),
-                    steps_total: r
-                        .get::<_, Option<i64>>(5)
-                        .map_err(self.sql())?
-                        .map(|x| x as u64),
-                    rate: r.get(6).map_err(self.sql())?,
-                    worker: r.get(7).map_err(self.sql())?,
-                    heartbeat_age_s: r.get(8).map_err(self.sql())?,
-                    lease_expired: r
-                        .get::<_, Option<bool>>(9)
-                        .map_err(self.sql())?
-                        .unwrap_or(false),
-                }),
-                "reused" => {
-                    let stage: String = r.get(1).map_err(self.sql())?;
-                    let n: i64 = r.get(3).map_err(self.sql())?;
-                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
-                        stages[i].reused = n as u64;
-                    }
-                }
-                "timing" => {
-                    let stage: String = r.get(1).map_err(self.sql())?;
-                    let wall: f64 = r.get(6).map_err(self.sql())?;
-                    first = first.min(r.get(8).map_err(self.sql())?);
-                    last = last.max(r.get(9).map_err(self.sql())?);
-                    if let Some(i) = StageKind::ALL.iter().position(|k| k.name() == stage) {
-                        stages[i].done_wall_s = wall;
-                    }
-                }
-                other => {
-                    let job = FailedJob {
-                        id: r.get(1).map_err(self.sql())?,
-                        stage: r.get(2).map_err(self.sql())?,
-                        error: r
-                            .get::<_, Option<String>>(9)
-                            .map_err(self.sql())?
-                            .unwrap_or_default(),
-                    };
-                    if other == "faulted" {
-                        st.faulted.push(job);
-                    } else {
-                        st.failed.push(job);
-                    }
-                }
-            }
-        }
-        st.span_s = (last >= first).then_some(last - first);
-        drop(rows);
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT c.job_id, c.created_at FROM checkpoints c
-                  WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
-                    AND c.job_id NOT IN (SELECT job_id FROM slurm_tasks)
-                  ORDER BY c.job_id, c.created_at",
-            )
-            .map_err(self.sql())?;
-        let records: Vec<(String, f64)> = stmt
-            .query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())?;
-        st.active_s = active_seconds(&records);
-        st.stages = stages
-            .into_iter()
-            .zip(seen)
-            .filter(|(_, s)| *s)
-            .map(|(c, _)| c)
-            .collect();
-        for s in JobState::ALL {
-            st.jobs.entry(s.name().to_string()).or_insert(0);
-        }
-        Ok(st)
-    }
-}
 
 /// A job's row as a submission and the ensemble rule read it: the columns
 /// `j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep`, in that order, first in the
