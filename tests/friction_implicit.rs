@@ -474,16 +474,15 @@ struct TurfRun {
     worst_residual: f64,
 }
 
-/// The run of [`turf_slips`] with the model parameters `p`.
-fn turf_run(p: ModelParams) -> TurfRun {
-    use std::collections::HashMap;
+/// The small turf of [`turf_slips`] generated, relaxed and compressed to strain 0.02 with
+/// the model parameters `p` on `threads` threads: the scene and its engine.
+fn compressed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<ContactEngine>) {
     use turfsim::sim::stages::{finish, start_compress, start_relax};
     use turfsim::sim::{CompressSettings, RelaxSettings};
     use turfsim::turf::{TurfSpec, generate};
-    let (dt, scheme) = (p.time_step_us, p.friction_scheme);
     let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
     spec.elements_per_tube = 20;
-    let (scene, _) = generate(&spec, &p).expect("generates");
+    let (scene, _) = generate(&spec, p).expect("generates");
     let relax = RelaxSettings {
         time_us: 0.004,
         sample_every: 100,
@@ -495,12 +494,19 @@ fn turf_run(p: ModelParams) -> TurfRun {
         sample_every: 100,
         ..Default::default()
     };
-    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
+    let mut engine = Engine::with_threads(ContactEngine::new(), threads);
     let mut st = start_relax(scene, &relax, Vec::new());
     finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("relaxes");
     let mut st = start_compress(st.scene, &compress, Vec::new());
     finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("compresses");
-    let mut scene = st.scene;
+    (st.scene, engine)
+}
+
+/// The run of [`turf_slips`] with the model parameters `p`.
+fn turf_run(p: ModelParams) -> TurfRun {
+    use std::collections::HashMap;
+    let (dt, scheme) = (p.time_step_us, p.friction_scheme);
+    let (mut scene, mut engine) = compressed_small_turf(&p, 1);
     let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
     let (mut held, mut all) = (Vec::new(), Vec::new());
     let (mut sweeps, mut unconverged) = (0u64, 0u64);
@@ -692,4 +698,37 @@ fn anderson_mixing_speeds_up_the_projected_passes() {
         "ends on the constraints: {:e}",
         mixed.worst_residual
     );
+}
+
+#[test]
+fn the_projected_passes_give_the_same_bits_on_one_and_two_threads() {
+    // Determinism of the opt-ins: the passes, their projections and the Anderson mixing
+    // (sums in the contacts' order) do not depend on the thread count.
+    let p = ModelParams {
+        friction_projected_passes: 4,
+        friction_anderson_depth: 2,
+        ..ModelParams::default()
+    };
+    let bits = |threads| {
+        let (scene, _) = compressed_small_turf(&p, threads);
+        // Friction contacts at the end, or the test would say nothing of the passes.
+        assert!(
+            !scene.friction.is_empty(),
+            "no friction contacts on {threads} thread(s)"
+        );
+        let mut b: Vec<u64> = Vec::new();
+        for t in &scene.tubes {
+            b.extend(
+                t.q.iter()
+                    .chain(&t.v)
+                    .flat_map(|x| [x.x, x.y, x.z])
+                    .map(f64::to_bits),
+            );
+        }
+        for m in &scene.friction {
+            b.extend(m.force.iter().map(|f| f.to_bits()));
+        }
+        b
+    };
+    assert_eq!(bits(1), bits(2), "1 and 2 threads differ");
 }
