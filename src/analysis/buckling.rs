@@ -361,6 +361,16 @@ pub fn energy_events(series: &[crate::sim::Sample]) -> Vec<(f64, f64, f64)> {
 }
 
 impl Buckling {
+    /// The layers' relaxed heights (um) as text: each with `decimals` decimals, joined by
+    /// `sep` (the report's Markdown and CSV, `scene measure`).
+    pub fn layer_heights_text(&self, decimals: usize, sep: &str) -> String {
+        self.layer_heights_um
+            .iter()
+            .map(|h| format!("{h:.decimals$}"))
+            .collect::<Vec<_>>()
+            .join(sep)
+    }
+
     /// The record with the strain-energy events of `series` attached, each with the
     /// number of bands formed at the first snapshot at or after its strain.
     pub fn with_energy_events(mut self, series: &[crate::sim::Sample]) -> Buckling {

@@ -369,11 +369,7 @@ fn buckling_job_row(
         first.map_or("-".into(), |f| format!("{:.3}", f.local_strain)),
         b.bands_by_0_1,
         b.layers_by_0_1,
-        b.layer_heights_um
-            .iter()
-            .map(|h| format!("{h:.2}"))
-            .collect::<Vec<_>>()
-            .join(", "),
+        b.layer_heights_text(2, ", "),
         num(b.layer_spacing_um, 2),
         num(b.layer_spacing_um / m.wavelength_um, 2),
         events_cell(b)
@@ -419,11 +415,7 @@ fn buckling_jobs_csv_row(jcsv: &mut String, j: &JobResult, m: &Measurements, b: 
         first.map_or(f64::NAN, |f| f.local_strain),
         b.bands_by_0_1,
         b.layers_by_0_1,
-        b.layer_heights_um
-            .iter()
-            .map(|h| format!("{h:.4}"))
-            .collect::<Vec<_>>()
-            .join(" "),
+        b.layer_heights_text(4, " "),
         b.layer_spacing_um,
         m.wavelength_um,
         b.layer_spacing_um / m.wavelength_um,

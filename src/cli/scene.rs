@@ -752,11 +752,7 @@ fn print_buckling(b: &crate::analysis::buckling::Buckling) {
         "buckled by strain 0.1   {} bands in {} layers (relaxed heights {} um), layer spacing {} um",
         b.bands_by_0_1,
         b.layers_by_0_1,
-        b.layer_heights_um
-            .iter()
-            .map(|h| format!("{h:.2}"))
-            .collect::<Vec<_>>()
-            .join(", "),
+        b.layer_heights_text(2, ", "),
         measured(b.layer_spacing_um, 3)
     );
     outln!(
