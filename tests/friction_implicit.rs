@@ -504,9 +504,15 @@ fn compressed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<Cont
 
 /// The run of [`turf_slips`] with the model parameters `p`.
 fn turf_run(p: ModelParams) -> TurfRun {
+    let (scene, engine) = compressed_small_turf(&p, 1);
+    turf_window(scene, engine, p)
+}
+
+/// The 200 steps of [`turf_run`] from a compressed `scene` (and its engine), under `p`.
+fn turf_window(mut scene: Scene, mut engine: Engine<ContactEngine>, p: ModelParams) -> TurfRun {
     use std::collections::HashMap;
     let (dt, scheme) = (p.time_step_us, p.friction_scheme);
-    let (mut scene, mut engine) = compressed_small_turf(&p, 1);
+    scene.params = p.clone();
     let threshold = FrictionLaw::new(&p).phi(p.friction_v_reg_um_per_us);
     let (mut held, mut all) = (Vec::new(), Vec::new());
     let (mut sweeps, mut unconverged) = (0u64, 0u64);
@@ -668,18 +674,28 @@ fn anderson_mixing_speeds_up_the_projected_passes() {
     // The projected passes converge slowly to friction and constraints solved together (a
     // pass holds a contact by its node alone, the projection spreads part of that along the
     // tube); Anderson mixing of the passes (`friction_anderson_depth`) speeds that up.
-    // Measured on this turf at 2 ps with 8 passes: the held contacts' median end-of-step
-    // slip 37 mm/s plain, 2.6 mm/s with depth 4 (with 4 passes: 85 and 23 mm/s with
-    // depth 3). A chaotic trajectory differs with every setting, hence a factor 4 only.
+    // Both windows start from the same compressed state (made with the plain passes), so
+    // only the mixing differs in the 200 steps measured. Measured on this turf at 2 ps
+    // with 8 passes (code of 2026-12-25): the held contacts' median end-of-step slip
+    // 17 mm/s plain, 1.9 mm/s with depth 4. Unpaired (each window after its own
+    // compression) the same comparison gave 37 against 2.6 mm/s and, after a change of the
+    // relaxation's passes, 17 against 5.0: a chaotic trajectory differs with every setting,
+    // hence the pairing and a factor 4 only.
     let base = ModelParams {
         friction_projected_passes: 8,
         ..ModelParams::default()
     };
-    let plain = turf_run(base.clone());
-    let mixed = turf_run(ModelParams {
-        friction_anderson_depth: 4,
-        ..base.clone()
-    });
+    let (scene, _) = compressed_small_turf(&base, 1);
+    let fresh = || Engine::with_threads(ContactEngine::new(), 1);
+    let plain = turf_window(scene.clone(), fresh(), base.clone());
+    let mixed = turf_window(
+        scene,
+        fresh(),
+        ModelParams {
+            friction_anderson_depth: 4,
+            ..base.clone()
+        },
+    );
     let (n_plain, n_mixed) = (plain.held.len(), mixed.held.len());
     let (m_plain, m_mixed) = (median(plain.held), median(mixed.held));
     println!(
@@ -731,4 +747,66 @@ fn the_projected_passes_give_the_same_bits_on_one_and_two_threads() {
         b
     };
     assert_eq!(bits(1), bits(2), "1 and 2 threads differ");
+}
+
+#[test]
+fn the_projected_passes_stop_once_a_pass_changes_no_slip_beyond_the_tolerance() {
+    // Up to `friction_projected_passes` passes: a pass whose sweeps change no contact's
+    // slip by more than `friction_tol_um_per_us` is the last (its projection already ended
+    // the step on the constraints). On the small turf at rest after its relaxation, with
+    // up to 16 passes of one sweep each, some steps stop early; every step that stopped
+    // before the limit did so at the tolerance, and every step ends on the constraints.
+    use turfsim::sim::RelaxSettings;
+    use turfsim::sim::stages::{finish, start_relax};
+    use turfsim::turf::{TurfSpec, generate};
+    let p = ModelParams {
+        friction_projected_passes: 16,
+        friction_anderson_depth: 4,
+        friction_sweeps: 1,
+        ..ModelParams::default()
+    };
+    let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
+    spec.elements_per_tube = 20;
+    let (scene, _) = generate(&spec, &p).expect("generates");
+    let relax = RelaxSettings {
+        time_us: 0.004,
+        sample_every: 100,
+        ..Default::default()
+    };
+    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
+    let mut st = start_relax(scene, &relax, Vec::new());
+    finish(
+        &mut st,
+        &relax,
+        &Default::default(),
+        &mut engine,
+        &mut |_, _| {},
+    )
+    .expect("relaxes");
+    let mut scene = st.scene;
+    let mats = turfsim::model::ElementMatrices::new(scene.tubes[0].elem_len);
+    let (mut early, mut passes) = (0u32, 0u64);
+    for k in 0..200 {
+        let rep = engine.step(&mut scene, k).expect("finite");
+        passes += rep.friction_sweeps as u64;
+        assert!(rep.friction_sweeps >= 1 && rep.friction_sweeps <= 16);
+        if rep.friction_sweeps < 16 {
+            early += 1;
+            assert!(
+                rep.friction_change <= p.friction_tol_um_per_us,
+                "step {k} stopped after {} passes at a change of {:e} um/us",
+                rep.friction_sweeps,
+                rep.friction_change
+            );
+        }
+        for t in &scene.tubes {
+            let r = t.max_constraint_residual(&mats);
+            assert!(r <= 1.01 * p.constraint_tol, "step {k}: residual {r:e}");
+        }
+    }
+    println!(
+        "at rest, up to 16 passes: {:.2} passes per step, {early} of 200 steps stopped early",
+        passes as f64 / 200.0
+    );
+    assert!(early > 0, "no step stopped before the limit");
 }

@@ -199,6 +199,45 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     let se6 = String::from_utf8_lossy(&adopted_held.stderr).to_string();
     assert!(adopted_held.status.success(), "{se6}");
     assert_eq!(se6.matches(": reused").count(), 1, "{se6}");
+    // A held key that a value leaves unread (Anderson mixing without projected passes)
+    // does not make that value another run: the plain compression is its reference, under
+    // the plain name.
+    let unread = turfsim(
+        dir,
+        &[
+            "scene",
+            "sweep",
+            &r1,
+            "--set",
+            "friction_projected_passes=0,2",
+            "--with",
+            "friction_anderson_depth=2",
+            "--strain",
+            "0.03",
+            "--out-dir",
+            "sw7",
+            "--reference-states",
+            "c1.h5",
+        ],
+    );
+    let se7 = String::from_utf8_lossy(&unread.stderr).to_string();
+    assert!(unread.status.success(), "{se7}");
+    assert_eq!(se7.matches(": reused").count(), 1, "{se7}");
+    let mut names: Vec<String> = std::fs::read_dir(dir.join("sw7"))
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
+        .filter(|n| n.ends_with(".h5"))
+        .map(|n| n.split_once('.').unwrap().1.to_string())
+        .collect();
+    names.sort();
+    assert_eq!(
+        names,
+        [
+            "friction_anderson_depth-2.friction_projected_passes-2.h5",
+            "input.h5"
+        ],
+        "named by what the runs read"
+    );
     // A bad parameter is named before any work.
     let bad = turfsim(
         dir,

@@ -18,6 +18,7 @@ use crate::analysis::measure::{Measurements, measure_compression};
 use crate::contact::ContactEngine;
 use crate::io;
 use crate::model::ModelParams;
+use crate::model::fields::Scalar;
 use crate::sim::stages::{finish, start_compress};
 use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
 
@@ -473,26 +474,36 @@ fn plan_runs(
         let hash = io::file_blake3(input)?;
         let name = hash[..12].to_string();
         let mut held = scene.params.clone();
-        let mut held_parts = Vec::new();
         for (k, v) in with {
-            let p = held
+            held = held
                 .with_override(k, v)
                 .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
-            if p != held {
-                held_parts.push(format!("{}-{}", tag(k), tag(v)));
-            }
-            held = p;
         }
         for (j, v) in values.iter().enumerate() {
+            // Keys a run leaves unread go back to their defaults, so a value under which
+            // a `--with` key is unread (Anderson mixing at 0 projected passes) is the same
+            // run, with the same name, as without it.
             let params = held
                 .with_override(key, v)
-                .with_context(|| format!("--set {key}={v} on {}", input.display()))?;
+                .with_context(|| format!("--set {key}={v} on {}", input.display()))?
+                .unread_at_default();
             // Named by what differs from the input, so a run with the same parameters is
-            // found again by any sweep ("input" when nothing differs).
-            let mut parts = held_parts.clone();
-            if params != held {
-                parts.push(format!("{}-{}", tag(key), tag(v)));
-            }
+            // found again by any sweep ("input" when nothing differs): each given key whose
+            // value differs from the input's, with the value as it was written.
+            let before = scene.params.fields();
+            let after = params.fields();
+            let differs = |k: &str| {
+                let of =
+                    |f: &[(String, Scalar)]| f.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
+                of(&before) != of(&after)
+            };
+            let mut parts: Vec<String> = with
+                .iter()
+                .filter(|(k, _)| k != key)
+                .chain(std::iter::once(&(key.to_string(), v.to_string())))
+                .filter(|(k, _)| differs(k))
+                .map(|(k, lit)| format!("{}-{}", tag(k), tag(lit)))
+                .collect();
             // In key order, so the same parameters give the same name whichever were held
             // and which varied.
             parts.sort();

@@ -133,10 +133,11 @@ pub struct ModelParams {
     pub friction_tol_um_per_us: f64,
     /// Passes of the implicit friction that end on the constraints (docs/contact.md,
     /// "Ending the step on the constraints"): 0 (model 6) applies the sweeps' impulses
-    /// once, without a projection after them; N >= 1 runs N passes, each the sweeps
+    /// once, without a projection after them; N >= 1 runs up to N passes, each the sweeps
     /// (up to `friction_sweeps`) from the current velocities and the impulses applied
     /// followed by the inextensibility projection, so that the step ends on the
-    /// constraints. An opt-in under measurement (2026-12-24): without it the next step's
+    /// constraints (fewer passes when one's sweeps change no contact's slip by more than
+    /// `friction_tol_um_per_us`). An opt-in under measurement (2026-12-24): without it the next step's
     /// projection reflects the part of the correction the constraints resist, and the
     /// contacts of a paper turf reverse their friction every ~9 steps. Left out of job
     /// identities and files when 0.
@@ -304,6 +305,23 @@ impl ModelParams {
             .map_err(|e: toml::de::Error| ParamError::Parse(format!("`{key} = {value}`: {e}")))?;
         p.validate()?;
         Ok(p)
+    }
+
+    /// The same parameters with the keys they leave unread put back at their defaults:
+    /// `friction_projected_passes` and `friction_anderson_depth` without model 6's
+    /// friction (explicit scheme, or mu = 0), and `friction_anderson_depth` with fewer than
+    /// 2 projected passes. The bits of a run are the same either way; normalised, a run
+    /// that sets an unread key has the identity and the files of the run that does not
+    /// (so `scene sweep --set friction_projected_passes=0,8 --with
+    /// friction_anderson_depth=4` pairs its value 0 with model 6's own states).
+    pub fn unread_at_default(mut self) -> Self {
+        if self.friction_mu <= 0.0 || self.friction_scheme != FrictionScheme::Implicit {
+            self.friction_projected_passes = 0;
+        }
+        if self.friction_projected_passes < 2 {
+            self.friction_anderson_depth = 0;
+        }
+        self
     }
 
     /// Reject non-physical values, naming the key.

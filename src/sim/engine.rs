@@ -498,8 +498,10 @@ impl<F: ForceField> Engine<F> {
     /// Model 6's second part of a step: the friction sweeps at the end-of-step velocities
     /// and each tube's change of velocities and positions by the impulses
     /// ([`crate::integrate::apply_impulses`]); with `friction_projected_passes` = N >= 1,
-    /// N such passes, each ending with a projection onto the constraints (the sweeps of a
-    /// pass start from the velocities and friction forces the last one left). A tube whose
+    /// up to N such passes, each ending with a projection onto the constraints (the sweeps
+    /// of a pass start from the velocities and friction forces the last one left; the
+    /// passes end early after one whose sweeps changed no contact's slip by more than
+    /// `friction_tol_um_per_us`). A tube whose
     /// first part failed is left as it failed; the step fails anyway. A tube whose second
     /// projection fails makes the step fail with that tube's error. The report adds up the
     /// passes' sweeps and solves; its change is the last pass's.
@@ -510,25 +512,27 @@ impl<F: ForceField> Engine<F> {
         results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
     ) -> Option<SweepReport> {
         let projected = scene.params.friction_projected_passes;
+        let tol = scene.params.friction_tol_um_per_us;
         let passes = projected.max(1);
+        // The nodes' inverse masses and axes do not change within the step.
+        self.inv_mass.clear();
+        self.axes.clear();
+        for w in &self.works {
+            let im = w.inv_mass();
+            let s0 = self.inv_mass.len();
+            self.inv_mass.extend(im.w.iter().step_by(2).copied());
+            self.axes.extend(
+                im.axes
+                    .iter()
+                    .filter(|(b, _)| b % 2 == 0)
+                    .map(|&(b, a)| (s0 + b / 2, a)),
+            );
+        }
         let mut total: Option<SweepReport> = None;
         for pass in 1..=passes {
             let ok = results.iter().all(|r| r.is_ok());
             let rep = ok
                 .then(|| {
-                    self.inv_mass.clear();
-                    self.axes.clear();
-                    for w in &self.works {
-                        let im = w.inv_mass();
-                        let s0 = self.inv_mass.len();
-                        self.inv_mass.extend(im.w.iter().step_by(2).copied());
-                        self.axes.extend(
-                            im.axes
-                                .iter()
-                                .filter(|(b, _)| b % 2 == 0)
-                                .map(|&(b, a)| (s0 + b / 2, a)),
-                        );
-                    }
                     self.imps.resize_with(scene.tubes.len(), Vec::new);
                     for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
                         iv.clear();
@@ -538,13 +542,16 @@ impl<F: ForceField> Engine<F> {
                         .friction_pass(scene, &self.inv_mass, &self.axes, &mut self.imps)
                 })
                 .flatten();
-            let have = rep.is_some();
+            // A pass whose sweeps changed no contact's slip by more than the tolerance
+            // ends the passes: its projection is the last.
+            let converged = rep.is_some_and(|r| !(r.change > tol));
             let end = ImpulseEnd {
                 project: projected > 0,
-                keep: have && pass < passes,
+                keep: rep.is_some() && pass < passes && !converged,
             };
             let mats = &self.mats;
             let imps = &self.imps;
+            let have = rep.is_some();
             scene
                 .tubes
                 .par_iter_mut()
@@ -562,9 +569,6 @@ impl<F: ForceField> Engine<F> {
                     }
                     _ => work.release(),
                 });
-            if have {
-                scene.friction = self.field.friction_response(scene);
-            }
             let Some(r) = rep else {
                 break;
             };
@@ -580,6 +584,10 @@ impl<F: ForceField> Engine<F> {
             if !end.keep {
                 break;
             }
+        }
+        // The forces the last pass's sweeps left (the next step's warm start).
+        if total.is_some() {
+            scene.friction = self.field.friction_response(scene);
         }
         total
     }
