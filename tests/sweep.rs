@@ -238,6 +238,58 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
         ],
         "named by what the runs read"
     );
+    // Two keys varied together: the reference value is the defaults (the plain
+    // compression again), the other sets both.
+    let joint = turfsim(
+        dir,
+        &[
+            "scene",
+            "sweep",
+            &r1,
+            "--set",
+            "friction_projected_passes/friction_sweeps=0/4,2/1",
+            "--strain",
+            "0.03",
+            "--out-dir",
+            "sw8",
+            "--reference-states",
+            "c1.h5",
+        ],
+    );
+    let se8 = String::from_utf8_lossy(&joint.stderr).to_string();
+    assert!(joint.status.success(), "{se8}");
+    assert_eq!(se8.matches(": reused").count(), 1, "{se8}");
+    assert!(
+        dir.join("sw8").read_dir().unwrap().any(|e| e
+            .unwrap()
+            .file_name()
+            .to_string_lossy()
+            .ends_with(".friction_projected_passes-2.friction_sweeps-1.h5")),
+        "the joint value's run is named by both keys"
+    );
+    let table8 = String::from_utf8_lossy(&joint.stdout);
+    assert!(
+        table8.contains("| friction_projected_passes/friction_sweeps | runs |"),
+        "{table8}"
+    );
+    let short = turfsim(
+        dir,
+        &[
+            "scene",
+            "sweep",
+            &r1,
+            "--set",
+            "friction_projected_passes/friction_sweeps=0/4,2",
+            "--out-dir",
+            "sw9",
+        ],
+    );
+    assert!(!short.status.success());
+    let msg = String::from_utf8_lossy(&short.stderr);
+    assert!(
+        msg.contains("does not give one value (separated by `/`) for each of the 2 keys"),
+        "{msg}"
+    );
     // A bad parameter is named before any work.
     let bad = turfsim(
         dir,

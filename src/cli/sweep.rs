@@ -31,7 +31,8 @@ pub struct SweepArgs {
     pub inputs: Vec<PathBuf>,
     /// The model parameter to vary and its values, KEY=V1,V2,... (a ModelParams key, as in a
     /// campaign's [model] table). The first value is the reference the others are paired
-    /// against.
+    /// against. Several keys varied together: K1/K2=A1/B1,A2/B2 (for example
+    /// `friction_projected_passes/friction_sweeps=0/4,16/1`).
     #[arg(long)]
     pub set: String,
     /// Parameters held at another value than the inputs' in every run of the sweep,
@@ -210,7 +211,7 @@ fn values_of(o: &Outcome) -> [f64; 7] {
     ]
 }
 
-/// Parse KEY=V1,V2,...
+/// Parse KEY=V1,V2,... (or K1/K2=A1/B1,A2/B2,...: several keys varied together).
 fn parse_set(s: &str) -> anyhow::Result<(String, Vec<String>)> {
     let Some((key, vals)) = s.split_once('=') else {
         bail!("--set must read KEY=V1,V2,... (got `{s}`)");
@@ -223,7 +224,24 @@ fn parse_set(s: &str) -> anyhow::Result<(String, Vec<String>)> {
     if values.len() < 2 {
         bail!("--set {key}=...: give at least two values, the reference first (got `{vals}`)");
     }
-    Ok((key.trim().to_string(), values))
+    let key = key.trim().to_string();
+    let n = key.split('/').count();
+    for v in &values {
+        anyhow::ensure!(
+            v.split('/').count() == n,
+            "--set {key}=...: the value `{v}` does not give one value (separated by `/`) for each of the {n} keys"
+        );
+    }
+    Ok((key, values))
+}
+
+/// The (key, value) assignments of one `--set` value: one, or one per key of a joint
+/// `K1/K2=A1/B1` series.
+fn assignments(key: &str, value: &str) -> Vec<(String, String)> {
+    key.split('/')
+        .zip(value.split('/'))
+        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
+        .collect()
 }
 
 /// A file-name-safe form of a parameter value.
@@ -384,10 +402,12 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
                 .with_context(|| format!("--with must read KEY=VALUE (got `{w}`)"))
         })
         .collect::<anyhow::Result<_>>()?;
-    anyhow::ensure!(
-        with.iter().all(|(k, _)| *k != key),
-        "--with {key}=... and --set {key}=...: a parameter is either held or varied"
-    );
+    for k in key.split('/') {
+        anyhow::ensure!(
+            with.iter().all(|(w, _)| w != k.trim()),
+            "--with {k}=... and --set {key}=...: a parameter is either held or varied"
+        );
+    }
     anyhow::ensure!(
         a.strain > 0.0 && a.strain < 0.9,
         "--strain must be in (0, 0.9) (got {})",
@@ -483,10 +503,14 @@ fn plan_runs(
             // Keys a run leaves unread go back to their defaults, so a value under which
             // a `--with` key is unread (Anderson mixing at 0 projected passes) is the same
             // run, with the same name, as without it.
-            let params = held
-                .with_override(key, v)
-                .with_context(|| format!("--set {key}={v} on {}", input.display()))?
-                .unread_at_default();
+            let set = assignments(key, v);
+            let mut params = held.clone();
+            for (k, x) in &set {
+                params = params
+                    .with_override(k, x)
+                    .with_context(|| format!("--set {k}={x} on {}", input.display()))?;
+            }
+            let params = params.unread_at_default();
             // Named by what differs from the input, so a run with the same parameters is
             // found again by any sweep ("input" when nothing differs): each given key whose
             // value differs from the input's, with the value as it was written.
@@ -499,8 +523,7 @@ fn plan_runs(
             };
             let mut parts: Vec<String> = with
                 .iter()
-                .filter(|(k, _)| k != key)
-                .chain(std::iter::once(&(key.to_string(), v.to_string())))
+                .chain(&set)
                 .filter(|(k, _)| differs(k))
                 .map(|(k, lit)| format!("{}-{}", tag(k), tag(lit)))
                 .collect();
