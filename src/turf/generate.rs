@@ -164,11 +164,136 @@ fn base_tangent(kind: BaseTangent, points: &[Vec3]) -> Vec3 {
 
 /// Shared, read-only context of the tube loop.
 struct Ctx<'a> {
+    spec: &'a TurfSpec,
+    cell: [f64; 2],
+    steps: usize,
     mats: ElementMatrices,
     rho: f64,
     tol: f64,
     clearance: f64,
     grid: &'a ChordGrid,
+}
+
+/// One tube's random walk between attempts: its stream and control points, the redraws so
+/// far, and the failure counters that decide how much of the walk a redraw keeps.
+struct Walk {
+    /// Index of the tube.
+    tube: usize,
+    stream: Stream,
+    points: Vec<Vec3>,
+    redraws: u32,
+    /// Spline span of the last failure (`usize::MAX`: none yet, or none since the seed moved).
+    last_span: usize,
+    /// Failures in a row at `last_span`.
+    fails_at_span: u32,
+    /// Failures with only the seed kept, since the seed last moved.
+    fails_at_seed: u32,
+}
+
+impl Walk {
+    /// The first walk of tube `i` (`steps` steps from `seed`), drawn from the tube's own
+    /// stream.
+    fn new(spec: &TurfSpec, steps: usize, seed: [f64; 2], i: usize) -> Self {
+        let mut stream = Stream::new(spec.seed, tube_stream(i));
+        let mut points = vec![Vec3::new(seed[0], seed[1], 0.0)];
+        redraw_from(
+            &mut points,
+            1,
+            steps + 1,
+            &mut stream,
+            spec.cone_angle_rad,
+            spec.walk_step_um,
+            spec.walk_angles,
+        );
+        Walk {
+            tube: i,
+            stream,
+            points,
+            redraws: 0,
+            last_span: usize::MAX,
+            fails_at_span: 0,
+            fails_at_seed: 0,
+        }
+    }
+
+    /// A failure at spline span `span` counted: the number of control points the redraw
+    /// keeps (one fewer after every [`BACKTRACK_EVERY`] failures at the same span, at
+    /// least the seed).
+    fn count_failure(&mut self, span: usize) -> usize {
+        if span == self.last_span {
+            self.fails_at_span += 1;
+        } else {
+            self.last_span = span;
+            self.fails_at_span = 1;
+        }
+        let back = (self.fails_at_span / BACKTRACK_EVERY) as usize;
+        let keep = (span + 1).saturating_sub(back).max(1);
+        if keep == 1 {
+            self.fails_at_seed += 1;
+        }
+        keep
+    }
+
+    /// Redraw after a rejected attempt (spline `spline`, first violation at arc length
+    /// `s_um`, closest distance `closest`): fail with [`TurfError::OverlapUnresolved`]
+    /// once the redraw budget is spent; move the seed (in `seeds`) after [`RELOCATE_AFTER`]
+    /// failures with only the seed kept; redraw the walk after the kept control points.
+    fn redraw_after(
+        &mut self,
+        ctx: &Ctx,
+        spline: &Spline,
+        s_um: f64,
+        closest: f64,
+        seeds: &mut [[f64; 2]],
+        report: &mut GenerationReport,
+    ) -> Result<(), TurfError> {
+        let spec = ctx.spec;
+        let i = self.tube;
+        self.redraws += 1;
+        if self.redraws >= spec.max_redraws_per_tube {
+            return Err(TurfError::OverlapUnresolved {
+                tube: i,
+                redraws: self.redraws,
+                closest_um: closest,
+                clearance_um: ctx.clearance,
+            });
+        }
+        let (span, _) = spline.locate_arc(s_um);
+        let keep = self.count_failure(span);
+        if self.fails_at_seed >= RELOCATE_AFTER {
+            // The seed is boxed in (typically accepted tubes lean over it): move it to
+            // a fresh admissible place, drawn from this tube's stream.
+            let new = move_seed(
+                seeds,
+                i,
+                ctx.cell,
+                spec.min_seed_spacing_um,
+                &mut self.stream,
+            )
+            .ok_or(TurfError::OverlapUnresolved {
+                tube: i,
+                redraws: self.redraws,
+                closest_um: closest,
+                clearance_um: ctx.clearance,
+            })?;
+            seeds[i] = new;
+            report.seeds_relocated += 1;
+            self.fails_at_seed = 0;
+            self.last_span = usize::MAX;
+            self.points.clear();
+            self.points.push(Vec3::new(new[0], new[1], 0.0));
+        }
+        redraw_from(
+            &mut self.points,
+            keep,
+            ctx.steps + 1,
+            &mut self.stream,
+            spec.cone_angle_rad,
+            spec.walk_step_um,
+            spec.walk_angles,
+        );
+        Ok(())
+    }
 }
 
 /// Project a tube; returns (residual, iterations).
@@ -205,8 +330,9 @@ fn clusters(v: &[Violation], gap: f64) -> Vec<Violation> {
     out
 }
 
-/// Local repair of a candidate: push, project, re-check. Returns the repaired tube and
-/// its largest node displacement, or None.
+/// Local repair of a candidate: push, project, re-check. Returns the repaired tube, its
+/// largest node displacement (um), and the projection's residual and iterations; None
+/// when the repair leaves a violation.
 fn repair(
     mut tube: Tube,
     violations: Vec<Violation>,
@@ -259,11 +385,9 @@ pub fn generate(
 ) -> Result<(Scene, GenerationReport), TurfError> {
     let (clearance, cell) = checked_cell(spec, params)?;
     let n = spec.n_tubes;
-    let ne = spec.elements_per_tube;
     let le = spec.element_length_um;
     let tube_len = spec.tube_length_um();
     let w = spec.walk_step_um;
-    let alpha = spec.cone_angle_rad;
 
     let mut seed_stream = Stream::new(spec.seed, SEED_STREAM);
     let placement = place_seeds(n, cell, spec.min_seed_spacing_um, &mut seed_stream)?;
@@ -276,98 +400,20 @@ pub fn generate(
     let mut report = empty_report(spec, cell, placement.attempts, clearance, steps);
 
     for i in 0..n {
-        let mut stream = Stream::new(spec.seed, tube_stream(i));
-        let mut points = vec![Vec3::new(seeds[i][0], seeds[i][1], 0.0)];
-        redraw_from(
-            &mut points,
-            1,
-            steps + 1,
-            &mut stream,
-            alpha,
-            w,
-            spec.walk_angles,
-        );
-        let mut redraws = 0u32;
-        let mut last_span = usize::MAX;
-        let mut fails_at_span = 0u32;
-        let mut fails_at_seed = 0u32;
+        let mut walk = Walk::new(spec, steps, seeds[i], i);
         let ctx = Ctx {
+            spec,
+            cell,
+            steps,
             mats: ElementMatrices::new(le),
             rho: params.mass_per_length_fg_per_um,
             tol: params.constraint_tol,
             clearance,
             grid: &grid,
         };
-        let accepted = loop {
-            let spline = Spline::new(points.clone(), base_tangent(spec.base_tangent, &points));
-            let mut tube = tube_from_spline(&spline, ne, le);
-            let before: Vec<Vec3> = (0..=ne).map(|k| tube.pos(k)).collect();
-            let (res, it) = project(&mut tube, &ctx, &mut work, i)?;
-            let shift = (0..=ne)
-                .map(|k| (tube.pos(k) - before[k]).norm())
-                .fold(0.0f64, f64::max);
-            let (viol, closest) = ctx.grid.violations(&tube, i, clearance);
-            let Some(&first) = viol.first() else {
-                break (tube, shift, res, it);
-            };
-            if redraws >= spec.strict_redraws_per_tube
-                && let Some((t, push, res, it)) = repair(tube, viol, &ctx, &mut work, i)?
-            {
-                report.tubes_repaired += 1;
-                report.max_repair_push_um = report.max_repair_push_um.max(push);
-                break (t, shift, res, it);
-            }
-            redraws += 1;
-            if redraws >= spec.max_redraws_per_tube {
-                return Err(TurfError::OverlapUnresolved {
-                    tube: i,
-                    redraws,
-                    closest_um: closest,
-                    clearance_um: clearance,
-                });
-            }
-            let (span, _) = spline.locate_arc(first.s_um);
-            if span == last_span {
-                fails_at_span += 1;
-            } else {
-                last_span = span;
-                fails_at_span = 1;
-            }
-            let back = (fails_at_span / BACKTRACK_EVERY) as usize;
-            let keep = (span + 1).saturating_sub(back).max(1);
-            if keep == 1 {
-                fails_at_seed += 1;
-            }
-            if fails_at_seed >= RELOCATE_AFTER {
-                // The seed is boxed in (typically accepted tubes lean over it): move it to
-                // a fresh admissible place, drawn from this tube's stream.
-                let new = move_seed(&seeds, i, cell, spec.min_seed_spacing_um, &mut stream).ok_or(
-                    TurfError::OverlapUnresolved {
-                        tube: i,
-                        redraws,
-                        closest_um: closest,
-                        clearance_um: clearance,
-                    },
-                )?;
-                seeds[i] = new;
-                report.seeds_relocated += 1;
-                fails_at_seed = 0;
-                last_span = usize::MAX;
-                points.clear();
-                points.push(Vec3::new(new[0], new[1], 0.0));
-            }
-            redraw_from(
-                &mut points,
-                keep,
-                steps + 1,
-                &mut stream,
-                alpha,
-                w,
-                spec.walk_angles,
-            );
-        };
-        let (tube, shift, res, it) = accepted;
-        record_accepted(&mut report, shift, res, it, redraws);
+        let (tube, shift, res, it) =
+            grow_tube(&ctx, &mut walk, &mut seeds, &mut work, &mut report)?;
+        record_accepted(&mut report, shift, res, it, walk.redraws);
         grid.insert(&tube, i);
         tubes.push(tube);
     }
@@ -377,6 +423,47 @@ pub fn generate(
     let scene = generated_scene(spec, params, cell, tubes);
     check_clearance(&scene, params, &mut report)?;
     Ok((scene, report))
+}
+
+/// Attempts at the tube of `walk` until one is accepted: the tube through the walk's
+/// spline, projected and checked against the accepted tubes; on overlap, a repair (once
+/// the strict redraws are spent) or a redraw. Returns the accepted tube, the largest node
+/// displacement of its projection (um), the projection's residual and iterations.
+fn grow_tube(
+    ctx: &Ctx,
+    walk: &mut Walk,
+    seeds: &mut [[f64; 2]],
+    work: &mut TubeWork,
+    report: &mut GenerationReport,
+) -> Result<(Tube, f64, f64, u32), TurfError> {
+    let spec = ctx.spec;
+    let ne = spec.elements_per_tube;
+    let le = spec.element_length_um;
+    let i = walk.tube;
+    loop {
+        let spline = Spline::new(
+            walk.points.clone(),
+            base_tangent(spec.base_tangent, &walk.points),
+        );
+        let mut tube = tube_from_spline(&spline, ne, le);
+        let before: Vec<Vec3> = (0..=ne).map(|k| tube.pos(k)).collect();
+        let (res, it) = project(&mut tube, ctx, work, i)?;
+        let shift = (0..=ne)
+            .map(|k| (tube.pos(k) - before[k]).norm())
+            .fold(0.0f64, f64::max);
+        let (viol, closest) = ctx.grid.violations(&tube, i, ctx.clearance);
+        let Some(&first) = viol.first() else {
+            return Ok((tube, shift, res, it));
+        };
+        if walk.redraws >= spec.strict_redraws_per_tube
+            && let Some((t, push, res, it)) = repair(tube, viol, ctx, work, i)?
+        {
+            report.tubes_repaired += 1;
+            report.max_repair_push_um = report.max_repair_push_um.max(push);
+            return Ok((t, shift, res, it));
+        }
+        walk.redraw_after(ctx, &spline, first.s_um, closest, seeds, report)?;
+    }
 }
 
 /// A new admissible place for seed `i`, boxed in (typically by accepted tubes leaning over

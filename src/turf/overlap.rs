@@ -257,6 +257,61 @@ struct Elem {
     mid: [f64; 3],
 }
 
+/// What the checks of [`ChordGrid::violations`] found on a candidate: the closest distance
+/// and, per sub-chord of the candidate, its worst violation.
+#[derive(Debug, Clone)]
+struct Findings {
+    /// Distances below this are violations, um.
+    limit: f64,
+    /// Element length of the candidate, um.
+    le: f64,
+    /// Closest distance seen, um.
+    closest: f64,
+    /// Per sub-chord of the candidate: the violation with the smallest distance.
+    worst: Vec<Option<Violation>>,
+}
+
+impl Findings {
+    /// Nothing found yet on a candidate of `n_chords` sub-chords, elements `le` long,
+    /// violations below `limit`.
+    fn new(n_chords: usize, le: f64, limit: f64) -> Self {
+        Findings {
+            limit,
+            le,
+            closest: f64::INFINITY,
+            worst: vec![None; n_chords],
+        }
+    }
+
+    /// The sub-chord of the candidate at arc length `s`.
+    fn slot_of(&self, s: f64) -> usize {
+        ((s / self.le * SUB_CHORDS as f64) as usize).min(self.worst.len() - 1)
+    }
+
+    /// Note the distance `d` (and push direction `dir`) found at arc length `s` of the
+    /// candidate to tube `other`: kept as the closest distance if it is, and as the
+    /// violation of its sub-chord if below the limit and worse than the one held.
+    fn note(&mut self, s: f64, other: usize, (d, dir): (f64, Vec3)) {
+        self.closest = self.closest.min(d);
+        let k = self.slot_of(s);
+        if d < self.limit && self.worst[k].is_none_or(|f: Violation| d < f.distance_um) {
+            self.worst[k] = Some(Violation {
+                s_um: s,
+                distance_um: d,
+                other,
+                direction: dir,
+            });
+        }
+    }
+
+    /// The violations in order along the candidate, and the closest distance.
+    fn into_sorted(self) -> (Vec<Violation>, f64) {
+        let mut out: Vec<Violation> = self.worst.into_iter().flatten().collect();
+        out.sort_by(|a, b| a.s_um.total_cmp(&b.s_um));
+        (out, self.closest)
+    }
+}
+
 /// Bucket grids of the accepted tubes: their sub-chords (true centre lines) and their
 /// elements (the contact's node-to-chord geometry).
 #[derive(Debug, Clone)]
@@ -348,25 +403,24 @@ impl ChordGrid {
         let own = tube_chords(tube, index);
         let le = tube.elem_len;
         let ne = tube.n_elem();
-        let slot_of = |s: f64| ((s / le * SUB_CHORDS as f64) as usize).min(own.len() - 1);
-        let mut closest = f64::INFINITY;
-        let mut worst: Vec<Option<Violation>> = vec![None; own.len()];
-        let mut note = |s: f64, other: usize, (d, dir): (f64, Vec3)| {
-            closest = closest.min(d);
-            let k = slot_of(s);
-            if d < limit && worst[k].is_none_or(|f: Violation| d < f.distance_um) {
-                worst[k] = Some(Violation {
-                    s_um: s,
-                    distance_um: d,
-                    other,
-                    direction: dir,
-                });
-            }
-        };
-        // 1. True centre lines: sub-chords against accepted tubes (prefilter: two chords
-        // closer than the clearance have midpoints closer than clearance + half their
-        // lengths).
-        for c in &own {
+        let mut found = Findings::new(own.len(), le, limit);
+        // 1. True centre lines.
+        self.sub_chords_against_accepted(&own, &mut found);
+        self.sub_chords_against_self(&own, index, le, &mut found);
+        // 2. The contact's geometry: node to element chord.
+        let nodes = nodes_of(tube);
+        self.nodes_against_accepted_elements(&nodes, le, &mut found);
+        self.accepted_nodes_against_elements(&nodes, le, ne, &mut found);
+        self.nodes_against_own_elements(&nodes, index, le, ne, &mut found);
+        found.into_sorted()
+    }
+
+    /// True centre lines: the candidate's sub-chords `own` against the sub-chords of the
+    /// accepted tubes, into `found`.
+    fn sub_chords_against_accepted(&self, own: &[Chord], found: &mut Findings) {
+        // Sub-chords against accepted tubes (prefilter: two chords closer than the
+        // clearance have midpoints closer than clearance + half their lengths).
+        for c in own {
             let mid = 0.5 * (c.p0 + c.p1);
             let (mw, half) = (self.sub.wrap(mid), 0.5 * (c.p1 - c.p0).norm());
             for bin in self.sub.around(mid) {
@@ -377,10 +431,15 @@ impl ChordGrid {
                         continue;
                     }
                     let o = &self.chords[id as usize];
-                    note(c.s_mid, o.tube, self.closest(c, o));
+                    found.note(c.s_mid, o.tube, self.closest(c, o));
                 }
             }
         }
+    }
+
+    /// True centre lines: the candidate's sub-chords `own` (tube `index`, elements `le`
+    /// long) against its own far sub-chords, into `found`.
+    fn sub_chords_against_self(&self, own: &[Chord], index: usize, le: f64, found: &mut Findings) {
         // Self: far-apart sub-chords of the candidate (periodic images included), pairs
         // whose midpoints' heights differ by at most the reach.
         let hz = self.clearance + 2.0 * le / SUB_CHORDS as f64;
@@ -388,11 +447,14 @@ impl ChordGrid {
         z_window(&zc, &zc, hz, |i, j| {
             let (a, b) = (&own[i], &own[j]);
             if j > i && b.s_mid - a.s_mid >= SELF_EXCLUSION_UM {
-                note(a.s_mid, index, self.closest(a, b));
+                found.note(a.s_mid, index, self.closest(a, b));
             }
         });
-        // 2. The contact's geometry: node to element chord.
-        let nodes = nodes_of(tube);
+    }
+
+    /// The contact's geometry: the candidate's nodes `nodes` (elements `le` long) against
+    /// the element chords of the accepted tubes, into `found`.
+    fn nodes_against_accepted_elements(&self, nodes: &[Vec3], le: f64, found: &mut Findings) {
         // Candidate nodes against accepted elements (prefilter: a chord within the
         // clearance of a node has its midpoint within clearance + L / 2 of it).
         for (i, &a) in nodes.iter().enumerate() {
@@ -410,7 +472,7 @@ impl ChordGrid {
                         continue;
                     };
                     if let Some((_, c)) = node_to_element(a, b, e, flags, self.cell) {
-                        note(
+                        found.note(
                             i as f64 * le,
                             *other,
                             ((a - c).norm(), unit_or_normal(a - c, b[e + 1] - b[e])),
@@ -419,6 +481,17 @@ impl ChordGrid {
                 }
             }
         }
+    }
+
+    /// The contact's geometry: the nodes of the accepted tubes against the element chords
+    /// of the candidate (nodes `nodes`, `ne` elements `le` long), into `found`.
+    fn accepted_nodes_against_elements(
+        &self,
+        nodes: &[Vec3],
+        le: f64,
+        ne: usize,
+        found: &mut Findings,
+    ) {
         // Accepted nodes against candidate elements (element e of an accepted tube stands
         // for its first node, its last element for both; prefilter: such a node is within
         // clearance + L_candidate / 2 of the candidate's chord midpoint and within
@@ -440,9 +513,9 @@ impl ChordGrid {
                     let ends = if e + 2 == b.len() { e..=e + 1 } else { e..=e };
                     for bk in ends {
                         let p = b[bk];
-                        if let Some((t, c)) = node_to_element(p, &nodes, j, flags, self.cell) {
+                        if let Some((t, c)) = node_to_element(p, nodes, j, flags, self.cell) {
                             let axis = nodes[j + 1] - nodes[j];
-                            note(
+                            found.note(
                                 (j as f64 + t) * le,
                                 *other,
                                 ((p - c).norm(), unit_or_normal(c - p, axis)),
@@ -452,6 +525,18 @@ impl ChordGrid {
                 }
             }
         }
+    }
+
+    /// The contact's geometry: the candidate's nodes `nodes` (tube `index`, `ne` elements
+    /// `le` long) against its own far element chords, into `found`.
+    fn nodes_against_own_elements(
+        &self,
+        nodes: &[Vec3],
+        index: usize,
+        le: f64,
+        ne: usize,
+        found: &mut Findings,
+    ) {
         // Self: candidate nodes against its own far elements (the contact's self-exclusion),
         // pairs whose heights (node, element midpoint) differ by at most the reach.
         let hz = self.clearance + le;
@@ -462,8 +547,8 @@ impl ChordGrid {
                 return;
             };
             let a = nodes[i];
-            if let Some((_, c)) = node_to_element(a, &nodes, j, flags, self.cell) {
-                note(
+            if let Some((_, c)) = node_to_element(a, nodes, j, flags, self.cell) {
+                found.note(
                     i as f64 * le,
                     index,
                     (
@@ -473,9 +558,6 @@ impl ChordGrid {
                 );
             }
         });
-        let mut out: Vec<Violation> = worst.into_iter().flatten().collect();
-        out.sort_by(|a, b| a.s_um.total_cmp(&b.s_um));
-        (out, closest)
     }
 
     /// The violation of `limit` lowest along the candidate, if any, and the closest
