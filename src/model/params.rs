@@ -137,10 +137,10 @@ pub struct ModelParams {
     /// (up to `friction_sweeps`) from the current velocities and the impulses applied
     /// followed by the inextensibility projection, so that the step ends on the
     /// constraints (fewer passes when one's sweeps change no contact's slip by more than
-    /// `friction_tol_um_per_us`). An opt-in under measurement (2026-12-24): without it the next step's
-    /// projection reflects the part of the correction the constraints resist, and the
-    /// contacts of a paper turf reverse their friction every ~9 steps. Left out of job
-    /// identities and files when 0.
+    /// `friction_tol_um_per_us`). An opt-in under measurement (2026-12-24): without it the
+    /// next step's projection reflects the part of the correction the constraints resist,
+    /// and the contacts of a paper turf reverse their friction every ~9 steps. Left out of
+    /// job identities and files when 0.
     #[serde(skip_serializing_if = "is_zero")]
     pub friction_projected_passes: u64,
     /// Anderson mixing of the projected passes (docs/contact.md, "Ending the step on the

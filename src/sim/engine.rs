@@ -501,10 +501,10 @@ impl<F: ForceField> Engine<F> {
     /// up to N such passes, each ending with a projection onto the constraints (the sweeps
     /// of a pass start from the velocities and friction forces the last one left; the
     /// passes end early after one whose sweeps changed no contact's slip by more than
-    /// `friction_tol_um_per_us`). A tube whose
-    /// first part failed is left as it failed; the step fails anyway. A tube whose second
-    /// projection fails makes the step fail with that tube's error. The report adds up the
-    /// passes' sweeps and solves; its change is the last pass's.
+    /// `friction_tol_um_per_us`). A tube whose first part failed is left as it failed; the
+    /// step fails anyway. A tube whose second projection fails makes the step fail with
+    /// that tube's error. The report adds up the passes' sweeps and solves; its change is
+    /// the last pass's.
     fn friction_part(
         &mut self,
         scene: &mut Scene,
