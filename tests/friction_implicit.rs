@@ -474,11 +474,11 @@ struct TurfRun {
     worst_residual: f64,
 }
 
-/// The small turf of [`turf_slips`] generated, relaxed and compressed to strain 0.02 with
-/// the model parameters `p` on `threads` threads: the scene and its engine.
-fn compressed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<ContactEngine>) {
-    use turfsim::sim::stages::{finish, start_compress, start_relax};
-    use turfsim::sim::{CompressSettings, RelaxSettings};
+/// The small turf of [`turf_slips`] generated and relaxed with the model parameters `p` on
+/// `threads` threads: the scene and its engine.
+fn relaxed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<ContactEngine>) {
+    use turfsim::sim::RelaxSettings;
+    use turfsim::sim::stages::{finish, start_relax};
     use turfsim::turf::{TurfSpec, generate};
     let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
     spec.elements_per_tube = 20;
@@ -488,17 +488,42 @@ fn compressed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<Cont
         sample_every: 100,
         ..Default::default()
     };
+    let mut engine = Engine::with_threads(ContactEngine::new(), threads);
+    let mut st = start_relax(scene, &relax, Vec::new());
+    // A relaxation reads no compression setting.
+    finish(
+        &mut st,
+        &relax,
+        &Default::default(),
+        &mut engine,
+        &mut |_, _| {},
+    )
+    .expect("relaxes");
+    (st.scene, engine)
+}
+
+/// The small turf of [`relaxed_small_turf`] compressed to strain 0.02 with the model
+/// parameters `p` on `threads` threads: the scene and its engine.
+fn compressed_small_turf(p: &ModelParams, threads: usize) -> (Scene, Engine<ContactEngine>) {
+    use turfsim::sim::stages::{finish, start_compress};
+    use turfsim::sim::{CompressSettings, RelaxSettings};
+    let (scene, mut engine) = relaxed_small_turf(p, threads);
     let compress = CompressSettings {
         speed_um_per_us: Some(3.0),
         max_strain: 0.02,
         sample_every: 100,
         ..Default::default()
     };
-    let mut engine = Engine::with_threads(ContactEngine::new(), threads);
-    let mut st = start_relax(scene, &relax, Vec::new());
-    finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("relaxes");
-    let mut st = start_compress(st.scene, &compress, Vec::new());
-    finish(&mut st, &relax, &compress, &mut engine, &mut |_, _| {}).expect("compresses");
+    let mut st = start_compress(scene, &compress, Vec::new());
+    // A compression reads no relaxation setting.
+    finish(
+        &mut st,
+        &RelaxSettings::default(),
+        &compress,
+        &mut engine,
+        &mut |_, _| {},
+    )
+    .expect("compresses");
     (st.scene, engine)
 }
 
@@ -756,34 +781,13 @@ fn the_projected_passes_stop_once_a_pass_changes_no_slip_beyond_the_tolerance() 
     // the step on the constraints). On the small turf at rest after its relaxation, with
     // up to 16 passes of one sweep each, some steps stop early; every step that stopped
     // before the limit did so at the tolerance, and every step ends on the constraints.
-    use turfsim::sim::RelaxSettings;
-    use turfsim::sim::stages::{finish, start_relax};
-    use turfsim::turf::{TurfSpec, generate};
     let p = ModelParams {
         friction_projected_passes: 16,
         friction_anderson_depth: 4,
         friction_sweeps: 1,
         ..ModelParams::default()
     };
-    let mut spec = TurfSpec::new(8, 50.0, 60f64.to_radians(), 7);
-    spec.elements_per_tube = 20;
-    let (scene, _) = generate(&spec, &p).expect("generates");
-    let relax = RelaxSettings {
-        time_us: 0.004,
-        sample_every: 100,
-        ..Default::default()
-    };
-    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
-    let mut st = start_relax(scene, &relax, Vec::new());
-    finish(
-        &mut st,
-        &relax,
-        &Default::default(),
-        &mut engine,
-        &mut |_, _| {},
-    )
-    .expect("relaxes");
-    let mut scene = st.scene;
+    let (mut scene, mut engine) = relaxed_small_turf(&p, 1);
     let mats = turfsim::model::ElementMatrices::new(scene.tubes[0].elem_len);
     let (mut early, mut passes) = (0u32, 0u64);
     for k in 0..200 {

@@ -499,6 +499,7 @@ fn plan_runs(
                 .with_override(k, v)
                 .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
         }
+        let before = scene.params.fields();
         for (j, v) in values.iter().enumerate() {
             // Keys a run leaves unread go back to their defaults, so a value under which
             // a `--with` key is unread (Anderson mixing at 0 projected passes) is the same
@@ -514,7 +515,6 @@ fn plan_runs(
             // Named by what differs from the input, so a run with the same parameters is
             // found again by any sweep ("input" when nothing differs): each given key whose
             // value differs from the input's, with the value as it was written.
-            let before = scene.params.fields();
             let after = params.fields();
             let differs = |k: &str| {
                 let of =

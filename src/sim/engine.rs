@@ -545,13 +545,13 @@ impl<F: ForceField> Engine<F> {
             // A pass whose sweeps changed no contact's slip by more than the tolerance
             // ends the passes: its projection is the last.
             let converged = rep.is_some_and(|r| !(r.change > tol));
+            let have = rep.is_some();
             let end = ImpulseEnd {
                 project: projected > 0,
-                keep: rep.is_some() && pass < passes && !converged,
+                keep: have && pass < passes && !converged,
             };
             let mats = &self.mats;
             let imps = &self.imps;
-            let have = rep.is_some();
             scene
                 .tubes
                 .par_iter_mut()
