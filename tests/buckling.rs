@@ -35,7 +35,11 @@ use turfsim::turf::{TurfSpec, generate};
 const DROP_BY: f64 = 0.08;
 
 fn compress_small_turf(seed: u64) -> StageState {
-    let params = ModelParams::default();
+    // Model 6's friction: under model 7's passes (5-7x a step) this test alone would take
+    // 15-30 minutes of CI. Under model 7's setting the paper turfs of docs/convergence.md
+    // peak at strain 0.043 / 0.058 and drop by 0.25 / 0.15 of the peak (2 turfs): a smaller
+    // drop than this test's bound, which was set under model 4.
+    let params = ModelParams::default().with_model6_friction();
     let mut spec = TurfSpec::new(20, 50.0, std::f64::consts::PI / 3.0, seed);
     spec.elements_per_tube = 100;
     let (scene, _) = generate(&spec, &params).expect("generate");

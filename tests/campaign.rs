@@ -110,7 +110,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "59bf6d037577b809deb735d5d9b6f22f1d5828f570392a8796cb4930f9611828",
+        j.identity.id, "976f537966599ce628f21d02660e6e3f6165c4519aff10c9fad6ec2bfe2f2b21",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );
@@ -1220,4 +1220,26 @@ fn leases_of_dead_workers_of_this_host_are_released_at_once() {
             .any(|r| r.id == elsewhere.lease.job_id
                 && r.worker.as_deref() == Some("other:4000000:0"))
     );
+}
+
+/// A ledger written before model 7 leaves `friction_projected_passes` and
+/// `friction_anderson_depth` out of a job's `params_json` when they were 0 (model 6's
+/// friction): decoded, they are 0 again, not model 7's 16 and 4; a text that has them keeps
+/// its values.
+#[test]
+fn a_model_6_ledger_row_decodes_as_model_6_friction() {
+    let s = spec(TINY);
+    let p = &s.jobs[0].params;
+    assert_eq!(p.model.friction_projected_passes, 16);
+    let mut v = serde_json::to_value(p).unwrap();
+    let model = v["model"].as_object_mut().unwrap();
+    model.remove("friction_projected_passes").unwrap();
+    model.remove("friction_anderson_depth").unwrap();
+    model.insert("friction_sweeps".into(), serde_json::Value::from(4));
+    let old = turfsim::campaign::store::decode_params(&v.to_string()).unwrap();
+    assert_eq!(old.model.friction_projected_passes, 0);
+    assert_eq!(old.model.friction_anderson_depth, 0);
+    assert_eq!(old.model.friction_sweeps, 4);
+    let new = turfsim::campaign::store::decode_params(&serde_json::to_string(p).unwrap()).unwrap();
+    assert_eq!(&new, p);
 }

@@ -1,6 +1,7 @@
-//! Model 6's implicit friction (docs/contact.md, "Friction at the end of the step") tested
-//! under load, at 0.5, 1 and 2 ps, against the continuous law, and beside the explicit
-//! scheme of models 1-5 that it replaces (which fails the same checks).
+//! The implicit friction (docs/contact.md, "Friction at the end of the step"; model 7's
+//! default: 16 projected passes of one sweep, Anderson depth 4) tested under load, at 0.5,
+//! 1 and 2 ps, against the continuous law, and beside the explicit scheme of models 1-5
+//! that it replaces (which fails the same checks) and model 6's unprojected sweeps.
 //!
 //! The scene: tube B along x, a two-element cantilever clamped at its first node; tube A
 //! along y, free at both ends,
@@ -603,7 +604,8 @@ fn median(mut v: Vec<f64>) -> f64 {
 fn in_a_compressed_turf_the_contacts_the_law_holds_slip_below_v_reg_at_every_step_size() {
     // The target (docs/contact.md): the median end-of-step slip of the contacts
     // below the sliding threshold is under v_reg at 2, 1 and 0.5 ps; with one Jacobi sweep
-    // and a second projection (commit cc1fb34) it was 0.15 / 0.14 / 0.033 m/s. And the
+    // and a second projection (commit cc1fb34) it was 0.15 / 0.14 / 0.033 m/s; under model
+    // 7's 16 passes (2026-12-25) 0.69 / 0.60 / 0.49 mm/s. And the
     // slip of all contacts (most slide in a compressed turf) is far below the explicit
     // law's chatter.
     let v_reg = ModelParams::default().friction_v_reg_um_per_us;
@@ -645,7 +647,8 @@ fn ending_the_step_on_the_constraints_stops_the_friction_reversals() {
         let base = ModelParams {
             time_step_us: dt,
             ..ModelParams::default()
-        };
+        }
+        .with_model6_friction();
         let m6 = turf_run(base.clone());
         let pp = turf_run(ModelParams {
             friction_projected_passes: 2,
@@ -708,7 +711,7 @@ fn anderson_mixing_speeds_up_the_projected_passes() {
     // hence the pairing and a factor 4 only.
     let base = ModelParams {
         friction_projected_passes: 8,
-        ..ModelParams::default()
+        ..ModelParams::default().with_model6_friction()
     };
     let (scene, _) = compressed_small_turf(&base, 1);
     let fresh = || Engine::with_threads(ContactEngine::new(), 1);
@@ -743,13 +746,9 @@ fn anderson_mixing_speeds_up_the_projected_passes() {
 
 #[test]
 fn the_projected_passes_give_the_same_bits_on_one_and_two_threads() {
-    // Determinism of the opt-ins: the passes, their projections and the Anderson mixing
-    // (sums in the contacts' order) do not depend on the thread count.
-    let p = ModelParams {
-        friction_projected_passes: 4,
-        friction_anderson_depth: 2,
-        ..ModelParams::default()
-    };
+    // Determinism of model 7's friction: the passes, their projections and the Anderson
+    // mixing (sums in the contacts' order) do not depend on the thread count.
+    let p = ModelParams::default();
     let bits = |threads| {
         let (scene, _) = compressed_small_turf(&p, threads);
         // Friction contacts at the end, or the test would say nothing of the passes.
@@ -781,12 +780,13 @@ fn the_projected_passes_stop_once_a_pass_changes_no_slip_beyond_the_tolerance() 
     // the step on the constraints). On the small turf at rest after its relaxation, with
     // up to 16 passes of one sweep each, some steps stop early; every step that stopped
     // before the limit did so at the tolerance, and every step ends on the constraints.
-    let p = ModelParams {
-        friction_projected_passes: 16,
-        friction_anderson_depth: 4,
-        friction_sweeps: 1,
-        ..ModelParams::default()
-    };
+    // Model 7's friction: 16 passes of one sweep, Anderson depth 4.
+    let p = ModelParams::default();
+    assert_eq!(
+        (p.friction_projected_passes, p.friction_sweeps),
+        (16, 1),
+        "the test's pass count below"
+    );
     let (mut scene, mut engine) = relaxed_small_turf(&p, 1);
     let mats = turfsim::model::ElementMatrices::new(scene.tubes[0].elem_len);
     let (mut early, mut passes) = (0u32, 0u64);

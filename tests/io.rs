@@ -628,3 +628,42 @@ fn fifty_tubes_of_hundred_elements_are_fast() {
     );
     let _ = io::FORMAT_VERSION;
 }
+
+/// A scene written by model 6 (tests/fixtures/model6_scene.h5: `turfsim scene generate
+/// --tubes 4 --seed-density 50 --cone-angle 60 --elements 4` at a35009b) leaves out
+/// `friction_projected_passes` and `friction_anderson_depth`, which model 6 skipped at 0.
+/// Model 7 reads it as the scene it was (passes 0, depth 0, its 4 sweeps), its content hash
+/// still verifies, and written again by model 7 the keys are in the file and it reads back
+/// the same.
+#[test]
+fn a_model_6_file_reads_as_model_6_friction() {
+    let fixture = Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/model6_scene.h5");
+    let s = read_scene(&fixture).expect("a model-6 file verifies and reads");
+    assert_eq!(s.params.friction_projected_passes, 0);
+    assert_eq!(s.params.friction_anderson_depth, 0);
+    assert_eq!(s.params.friction_sweeps, 4);
+    assert_eq!(s.tubes.len(), 4);
+    let d = ModelParams::default();
+    assert_eq!(
+        (
+            d.friction_projected_passes,
+            d.friction_anderson_depth,
+            d.friction_sweeps
+        ),
+        (16, 4, 1),
+        "model 7's defaults differ from what the file means"
+    );
+    let dir = tmpdir();
+    let p = dir.path().join("again.h5");
+    write_scene(&p, &s).unwrap();
+    let f = hdf5::File::open(&p).unwrap();
+    let text: hdf5::types::VarLenUnicode = f.attr("params_toml").unwrap().read_scalar().unwrap();
+    assert!(
+        text.as_str().contains("friction_projected_passes = 0"),
+        "{}",
+        text.as_str()
+    );
+    assert!(text.as_str().contains("friction_anderson_depth = 0"));
+    drop(f);
+    assert_eq!(read_scene(&p).unwrap(), s);
+}

@@ -20,11 +20,13 @@ use turfsim::turf::{TurfSpec, generate};
 /// A demo-size turf (10 tubes of 36 elements, rho_S = 100, alpha = pi/3, seed 1), relaxed
 /// 0.01 us and compressed at 3 m/s to strain 0.05 with the given stick rule.
 fn compress(stick: PunchStick, top_mass_factor: f64, friction: FrictionScheme) -> StageState {
+    // Model 6's friction (with the implicit scheme): the series' sampling is under test,
+    // not the friction, and model 7's passes cost 5-7x a step.
     let params = ModelParams {
         punch_stick: stick,
         top_mass_factor,
         friction_scheme: friction,
-        ..Default::default()
+        ..ModelParams::default().with_model6_friction()
     };
     let mut spec = TurfSpec::new(10, 100.0, std::f64::consts::PI / 3.0, 1);
     spec.elements_per_tube = 36;

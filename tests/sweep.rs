@@ -199,9 +199,9 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     let se6 = String::from_utf8_lossy(&adopted_held.stderr).to_string();
     assert!(adopted_held.status.success(), "{se6}");
     assert_eq!(se6.matches(": reused").count(), 1, "{se6}");
-    // A held key that a value leaves unread (Anderson mixing without projected passes)
-    // does not make that value another run: the plain compression is its reference, under
-    // the plain name.
+    // A held key that a value leaves unread (Anderson mixing without projected passes, model
+    // 6's friction) does not make that value another run: it is named, and found again, as
+    // without it. Two keys varied together name their runs by both.
     let unread = turfsim(
         dir,
         &[
@@ -209,20 +209,17 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
             "sweep",
             &r1,
             "--set",
-            "friction_projected_passes=0,2",
+            "friction_projected_passes/friction_sweeps=0/4,2/4",
             "--with",
             "friction_anderson_depth=2",
             "--strain",
             "0.03",
             "--out-dir",
             "sw7",
-            "--reference-states",
-            "c1.h5",
         ],
     );
     let se7 = String::from_utf8_lossy(&unread.stderr).to_string();
     assert!(unread.status.success(), "{se7}");
-    assert_eq!(se7.matches(": reused").count(), 1, "{se7}");
     let mut names: Vec<String> = std::fs::read_dir(dir.join("sw7"))
         .unwrap()
         .map(|e| e.unwrap().file_name().to_string_lossy().to_string())
@@ -233,13 +230,14 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
     assert_eq!(
         names,
         [
-            "friction_anderson_depth-2.friction_projected_passes-2.h5",
-            "input.h5"
+            "friction_anderson_depth-2.friction_projected_passes-2.friction_sweeps-4.h5",
+            "friction_projected_passes-0.friction_sweeps-4.h5",
         ],
         "named by what the runs read"
     );
-    // Two keys varied together: the reference value is the defaults (the plain
-    // compression again), the other sets both.
+    // The plain compression (model 7's defaults: 16 passes of one sweep) as the reference
+    // of a joint value, against model 6's friction found again in the same folder: both
+    // reused, nothing computed.
     let joint = turfsim(
         dir,
         &[
@@ -247,26 +245,19 @@ fn a_sweep_pairs_runs_reuses_states_and_refuses_another_turfs_reference() {
             "sweep",
             &r1,
             "--set",
-            "friction_projected_passes/friction_sweeps=0/4,2/1",
+            "friction_projected_passes/friction_sweeps=16/1,0/4",
             "--strain",
             "0.03",
             "--out-dir",
-            "sw8",
+            "sw7",
             "--reference-states",
             "c1.h5",
         ],
     );
     let se8 = String::from_utf8_lossy(&joint.stderr).to_string();
     assert!(joint.status.success(), "{se8}");
-    assert_eq!(se8.matches(": reused").count(), 1, "{se8}");
-    assert!(
-        dir.join("sw8").read_dir().unwrap().any(|e| e
-            .unwrap()
-            .file_name()
-            .to_string_lossy()
-            .ends_with(".friction_projected_passes-2.friction_sweeps-1.h5")),
-        "the joint value's run is named by both keys"
-    );
+    assert_eq!(se8.matches(": reused").count(), 2, "{se8}");
+    assert!(!se8.contains(" steps/s)"), "nothing computed: {se8}");
     let table8 = String::from_utf8_lossy(&joint.stdout);
     assert!(
         table8.contains("| friction_projected_passes/friction_sweeps | runs |"),

@@ -92,7 +92,17 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   "Ending the step on the constraints"): at their default 0 they are left out of the
 ///   canonical text and the bits are model 6's, so no id changes; a job that sets one has
 ///   it in its text, hence its own id.
-pub const MODEL_VERSION: &str = "turfsim-model/6";
+/// - 7: friction and constraints solved together (docs/contact.md, "One sweep a pass"):
+///   16 projected passes of one coloured sweep each, mixed by Anderson depth 4
+///   (`friction_projected_passes = 16`, `friction_sweeps = 1`,
+///   `friction_anderson_depth = 4`, the new defaults), so that the step ends with the
+///   contacts held (median end-of-step slip of a paper turf's held contacts under
+///   compression 0.73 / 0.54 / 0.50 mm/s at 2 / 1 / 0.5 ps, below v_reg) instead of
+///   model 6's friction reversing every ~9 steps. Both keys are now in every job's
+///   canonical text and file (no longer skipped at 0); a text written before model 7
+///   that leaves them out means 0 ([`crate::model::ModelParams::ABSENT_BEFORE_MODEL_7`]).
+///   Model 6's friction stays as `friction_projected_passes = 0`, `friction_sweeps = 4`.
+pub const MODEL_VERSION: &str = "turfsim-model/7";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

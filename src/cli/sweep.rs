@@ -260,7 +260,11 @@ fn tag(v: &str) -> String {
 /// A finished compression state at `path` made with `params`, if there is one.
 fn reusable(path: &Path, params: &ModelParams, strain: f64) -> Option<StageState> {
     let st = io::read_state(path).ok()?;
-    (st.kind == StageKind::Compress && st.done && st.scene.params == *params)
+    // Like with like: a state written under a key its run leaves unread (model 6's files
+    // have Anderson depth 0, model 7's default is 4) is the run without it.
+    (st.kind == StageKind::Compress
+        && st.done
+        && st.scene.params.clone().unread_at_default() == *params)
         .then_some(st)
         .filter(|st| st.series.last().is_some_and(|s| s.strain >= strain - 1e-9))
 }
@@ -304,8 +308,9 @@ fn adopt_reference(src: &Path, input: &Path, run: &Run, strain: f64) -> anyhow::
     };
     // The run's parameters replace the input's before the compression starts, so its
     // relaxed snapshot carries them (`compress_one`); compare like with like, or a reference
-    // made under `--with` would never match its own turf.
-    scene.params = run.params.clone();
+    // made under `--with` would never match its own turf. The reference's own parameters
+    // (equal to the run's up to keys it leaves unread, `reusable`).
+    scene.params = st.scene.params.clone();
     let relaxed = st
         .snapshots
         .iter()

@@ -122,8 +122,16 @@ impl Canon {
         }
     }
 
+    /// The parameters as sorted (key, value) pairs. The keys model 6 skipped at 0
+    /// ([`ModelParams::ABSENT_BEFORE_MODEL_7`]) stay out at that value, so that the
+    /// content hashes of files written before model 7 still verify.
     fn params(&mut self, p: &ModelParams) {
         let mut fields = p.fields();
+        fields.retain(|(k, v)| {
+            !ModelParams::ABSENT_BEFORE_MODEL_7
+                .iter()
+                .any(|&(key, value)| k == key && matches!(v, Scalar::U64(u) if *u == value))
+        });
         fields.sort_by(|a, b| a.0.cmp(&b.0));
         self.len(fields.len());
         for (k, v) in &fields {

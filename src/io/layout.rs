@@ -469,6 +469,12 @@ fn read_params(c: &Ctx, g: &Group) -> Result<ModelParams, IoError> {
     let text = c.get_str(g, "params_toml")?;
     let mut table: toml::Table = toml::from_str(&text)
         .map_err(|e| c.corrupt(format!("attribute `params_toml` is not valid TOML: {e}")))?;
+    // A file written before model 7 leaves out the keys it skipped at model 6's default.
+    for (key, value) in ModelParams::ABSENT_BEFORE_MODEL_7 {
+        table
+            .entry(key)
+            .or_insert(toml::Value::Integer(value as i64));
+    }
     // TOML text cannot carry NaN payloads: the typed attributes carry the exact bits.
     let pg = c.open_group(g, "params")?;
     let names = c.h5(pg.attr_names(), || {

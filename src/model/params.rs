@@ -124,37 +124,34 @@ pub struct ModelParams {
     /// force from the lagged half-step velocity, models 1-5, kept for comparison; only
     /// `explicit` reads `friction_stick_limit`).
     pub friction_scheme: FrictionScheme,
-    /// Most Jacobi sweeps of the implicit friction per step (a numerical setting of
-    /// `friction_scheme = "implicit"`; docs/contact.md): the sweeps stop earlier once no
-    /// contact's correction changes its slip by more than `friction_tol_um_per_us`.
+    /// Most coloured Gauss-Seidel sweeps over the contacts in each pass of the implicit
+    /// friction (a numerical setting of `friction_scheme = "implicit"`; docs/contact.md):
+    /// the sweeps stop earlier once no contact's correction changes its slip by more than
+    /// `friction_tol_um_per_us`. Model 7: 1 (one sweep a pass, then the projection); model
+    /// 6's friction was 4 sweeps and no projected pass.
     pub friction_sweeps: u64,
     /// Tolerance of the implicit friction's sweeps, um/us (= m/s): the largest change of a
     /// contact's slip speed in the last sweep. Default 1e-4 (a tenth of v_reg).
     pub friction_tol_um_per_us: f64,
     /// Passes of the implicit friction that end on the constraints (docs/contact.md,
-    /// "Ending the step on the constraints"): 0 (model 6) applies the sweeps' impulses
-    /// once, without a projection after them; N >= 1 runs up to N passes, each the sweeps
-    /// (up to `friction_sweeps`) from the current velocities and the impulses applied
-    /// followed by the inextensibility projection, so that the step ends on the
-    /// constraints (fewer passes when one's sweeps change no contact's slip by more than
-    /// `friction_tol_um_per_us`). An opt-in under measurement (2026-12-24): without it the
-    /// next step's projection reflects the part of the correction the constraints resist,
-    /// and the contacts of a paper turf reverse their friction every ~9 steps. Left out of
-    /// job identities and files when 0.
-    #[serde(skip_serializing_if = "is_zero")]
+    /// "Ending the step on the constraints"): up to N passes, each the sweeps (up to
+    /// `friction_sweeps`) from the current velocities, the impulses applied and the
+    /// inextensibility projection, so that the step ends on friction and constraints
+    /// solved together (fewer passes when one's sweeps change no contact's slip by more
+    /// than `friction_tol_um_per_us`). Model 7: 16, which holds the contacts of a paper
+    /// turf under compression at a median 0.73 / 0.54 / 0.50 mm/s at 2 / 1 / 0.5 ps
+    /// (below v_reg). 0 is model 6's friction (the sweeps' impulses applied once, without
+    /// a projection after them: the next step's projection reflects the part the
+    /// constraints resist, and the friction of a paper turf's contacts reverses every ~9
+    /// steps), kept for comparison with `friction_sweeps = 4`. Files and ledgers written
+    /// before model 7 leave the key out when it is 0 ([`ModelParams::ABSENT_BEFORE_MODEL_7`]).
     pub friction_projected_passes: u64,
     /// Anderson mixing of the projected passes (docs/contact.md, "Ending the step on the
     /// constraints"): each pass's result is combined with those of up to this many earlier
     /// passes of the step, which speeds up the passes' slow convergence to friction and
-    /// constraints solved together. 0 (the default): plain passes. Read only with
-    /// `friction_projected_passes` >= 2. An opt-in under measurement (2026-12-24). Left out
-    /// of job identities and files when 0.
-    #[serde(skip_serializing_if = "is_zero")]
+    /// constraints solved together. Model 7: 4. 0: plain passes. Read only with
+    /// `friction_projected_passes` >= 2.
     pub friction_anderson_depth: u64,
-}
-
-fn is_zero(n: &u64) -> bool {
-    *n == 0
 }
 
 /// How friction is integrated (see [`ModelParams::friction_scheme`]).
@@ -206,10 +203,10 @@ impl Default for ModelParams {
             top_mass_factor: 2.0,
             friction_stick_limit: false,
             friction_scheme: FrictionScheme::Implicit,
-            friction_sweeps: 4,
+            friction_sweeps: 1,
             friction_tol_um_per_us: 1e-4,
-            friction_projected_passes: 0,
-            friction_anderson_depth: 0,
+            friction_projected_passes: 16,
+            friction_anderson_depth: 4,
         }
     }
 }
@@ -234,9 +231,8 @@ impl ModelParams {
     /// Every field as an exact `(TOML key, value)` pair, in declaration order: the one
     /// reflection of the struct, from which job ids, content hashes and the typed HDF5
     /// attributes are built (f64 bits untouched, u64 whole). A field skipped at its default
-    /// (`friction_stick_limit` when off, `friction_projected_passes` and
-    /// `friction_anderson_depth` at 0) is left out, so
-    /// adding such a field changes no id.
+    /// (`friction_stick_limit` when off) is left out, so adding such a field changes no
+    /// id.
     ///
     /// `ModelParams` is by design a flat struct of scalars (its file form is a TOML table),
     /// so this cannot fail for any value of it; a field of another shape would fail every
@@ -249,8 +245,6 @@ impl ModelParams {
     fn all_fields() -> Vec<(String, Scalar)> {
         ModelParams {
             friction_stick_limit: true,
-            friction_projected_passes: 1,
-            friction_anderson_depth: 1,
             ..ModelParams::default()
         }
         .fields()
@@ -308,21 +302,45 @@ impl ModelParams {
     }
 
     /// The same parameters with the keys they leave unread put back at their defaults:
-    /// `friction_projected_passes` and `friction_anderson_depth` without model 6's
+    /// `friction_projected_passes` and `friction_anderson_depth` without implicit
     /// friction (explicit scheme, or mu = 0), and `friction_anderson_depth` with fewer than
     /// 2 projected passes. The bits of a run are the same either way; normalised, a run
     /// that sets an unread key has the identity and the files of the run that does not
-    /// (so `scene sweep --set friction_projected_passes=0,8 --with
-    /// friction_anderson_depth=4` pairs its value 0 with model 6's own states).
+    /// (so `scene sweep --set friction_projected_passes=0,16` pairs model 6's friction,
+    /// whatever the depth, with model 7's own states).
     pub fn unread_at_default(mut self) -> Self {
+        let d = ModelParams::default();
         if self.friction_mu <= 0.0 || self.friction_scheme != FrictionScheme::Implicit {
-            self.friction_projected_passes = 0;
+            self.friction_projected_passes = d.friction_projected_passes;
+            self.friction_anderson_depth = d.friction_anderson_depth;
         }
         if self.friction_projected_passes < 2 {
-            self.friction_anderson_depth = 0;
+            self.friction_anderson_depth = d.friction_anderson_depth;
         }
         self
     }
+
+    /// The same parameters with model 6's friction (kept for comparison, and for tests of
+    /// other parts that need friction but not its cost): no projected pass, up to 4
+    /// sweeps, no mixing. A model-7 step costs about 5-7 model-6 steps (docs/contact.md).
+    pub fn with_model6_friction(self) -> Self {
+        ModelParams {
+            friction_projected_passes: 0,
+            friction_sweeps: 4,
+            friction_anderson_depth: 0,
+            ..self
+        }
+    }
+
+    /// Keys that parameter texts written before model 7 (HDF5 `params_toml`, a ledger's
+    /// `params_json`) leave out when their value is the one given here: they were skipped
+    /// at their model-6 default 0, and model 7's defaults differ. A reader of stored
+    /// parameters inserts these where they are absent before decoding; a text written by
+    /// model 7 or later always has them.
+    pub const ABSENT_BEFORE_MODEL_7: [(&'static str, u64); 2] = [
+        ("friction_projected_passes", 0),
+        ("friction_anderson_depth", 0),
+    ];
 
     /// Reject non-physical values, naming the key.
     pub fn validate(&self) -> Result<(), ParamError> {

@@ -115,7 +115,7 @@ wants = ["sigma_b"]
 }
 
 /// A tiny campaign for the physics executor: one cone angle, one realization, 8 tubes of
-/// 16 elements (1.6 um) on a 1 um walk step. Tubes longer than the walk step w, so every
+/// 16 elements (1.6 um) on a 1 um walk step, model 6's friction. Tubes longer than the walk step w, so every
 /// tube is curved: a straight inextensible tube clamped at the base and stuck to the punch
 /// cannot shorten at all (the projection cannot converge at 3 m/s), see
 /// docs/compression.md.
@@ -152,6 +152,13 @@ impl PhysicsCampaign<'_> {
         let head = campaign_head(name, densities, r#"["pi/3"]"#, "realizations = 1", 16);
         format!(
             r#"{head}
+[model]
+# Model 6's friction: these campaigns test the engine (checkpoints, reuse, reports,
+# Slurm), not the friction, and model 7's passes cost 5-7x a step.
+friction_projected_passes = 0
+friction_sweeps = 4
+friction_anderson_depth = 0
+
 [relax]
 time_us = {relax_time_us}
 

@@ -167,7 +167,7 @@ fn results(
         if state != "done" && state != "failed" {
             return Ok(None);
         }
-        let Ok(p) = serde_json::from_str::<JobParams>(&json) else {
+        let Ok(p) = super::decode_params(&json) else {
             continue;
         };
         let obs = if state == "done" {

@@ -73,7 +73,7 @@ pub(super) fn backfill(tx: &Connection) -> rusqlite::Result<()> {
     for (id, json, started) in jobs {
         // Parameters this program cannot read are a job it does not share (it runs, or
         // fails, as before).
-        let Ok(p) = serde_json::from_str::<JobParams>(&json) else {
+        let Ok(p) = super::decode_params(&json) else {
             continue;
         };
         if started && p.relax_model() != p.model {
