@@ -228,95 +228,20 @@ impl FrictionPairs {
         // the last (its inputs are otherwise what it converged to).
         self.moved.clear();
         self.moved.resize(vel.len(), 0);
+        let mix = Mix {
+            law,
+            inv_mass,
+            axis,
+            dt,
+        };
         let significant = 0.1 * tol;
         for k in 1..=max_sweeps.max(1) as u32 {
             let mut change = 0.0f64;
             for c in 0..self.colour_start.len() - 1 {
-                let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
-                self.scratch.resize(ids.len(), PairOutcome::default());
-                let (pairs, v, moved, last) = (&self.pairs, &*vel, &self.moved, &self.outcomes);
-                // Contacts of a colour are solved SLIP_LANES at a time, their law solves
-                // interleaved (`FrictionLaw::implicit_slips_from`: the bits of one by one).
-                let solve = |(ids, outs): (&[u32], &mut [PairOutcome])| {
-                    for (ids, outs) in ids.chunks(SLIP_LANES).zip(outs.chunks_mut(SLIP_LANES)) {
-                        let mut preps = [None; SLIP_LANES];
-                        let (mut free, mut a, mut guess) =
-                            ([0.0; SLIP_LANES], [0.0; SLIP_LANES], [0.0; SLIP_LANES]);
-                        let mut slot = [0usize; SLIP_LANES];
-                        let mut m = 0;
-                        for (j, (&i, o)) in ids.iter().zip(outs.iter_mut()).enumerate() {
-                            let p = &pairs[i as usize];
-                            let (g, s) = (p.node as usize, p.seg as usize);
-                            let active =
-                                k == 1 || moved[g].max(moved[s]).max(moved[s + 1]) + 1 >= k;
-                            if !active {
-                                *o = PairOutcome {
-                                    w: f64::NAN,
-                                    ..Default::default()
-                                };
-                                continue;
-                            }
-                            match prepare_pair(p, law, v, inv_mass, dt) {
-                                Err(done) => *o = done,
-                                Ok(q) => {
-                                    // The friction ratio of the last sweep, or in the first
-                                    // sweep of the warm start (the last step's), starts the
-                                    // law's Newton iteration.
-                                    guess[m] = if k == 1 {
-                                        p.warm.norm() / (law.mu * p.pm)
-                                    } else {
-                                        last[i as usize].ratio.norm()
-                                    };
-                                    (free[m], a[m], slot[m]) = (q.free, q.w * q.c, j);
-                                    preps[m] = Some(q);
-                                    m += 1;
-                                }
-                            }
-                        }
-                        let mut x = [0.0; SLIP_LANES];
-                        law.implicit_slips_from(&free[..m], &a[..m], &guess[..m], &mut x[..m]);
-                        for l in 0..m {
-                            let q = preps[l].expect("prepared above");
-                            outs[slot[l]] = finish_pair(&q, x[l]);
-                        }
-                    }
-                };
-                // A colour's contacts are independent: the same bits in parallel or not;
-                // small colours run here (a parallel dispatch costs more than they do).
-                if ids.len() >= PARALLEL_COLOUR {
-                    ids.par_chunks(PAIR_CHUNK)
-                        .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
-                        .for_each(solve);
-                } else {
-                    solve((ids, &mut self.scratch[..]));
-                }
-                for (&i, o) in ids.iter().zip(&self.scratch) {
-                    if o.w.is_nan() {
-                        // Not solved again: its last outcome stands, with no change.
-                        self.outcomes[i as usize].dp = Vec3::zeros();
-                        continue;
-                    }
-                    rep.solves += 1;
-                    let p = &mut self.pairs[i as usize];
-                    let (g, s) = (p.node as usize, p.seg as usize);
-                    let d1 = o.dp * p.t;
-                    let d0 = o.dp - d1;
-                    vel[g] += node_dv(o.dp, inv_mass[g], axis[g]);
-                    vel[s] -= node_dv(d0, inv_mass[s], axis[s]);
-                    vel[s + 1] -= node_dv(d1, inv_mass[s + 1], axis[s + 1]);
-                    total[g] += o.dp;
-                    total[s] -= d0;
-                    total[s + 1] -= d1;
-                    p.warm = o.ratio * (law.mu * p.pm);
-                    let ch = o.w * o.dp.norm();
-                    if ch > significant {
-                        self.moved[g] = k;
-                        self.moved[s] = k;
-                        self.moved[s + 1] = k;
-                    }
-                    change = change.max(ch);
-                    self.outcomes[i as usize] = *o;
-                }
+                self.solve_colour(c, k, &mix, vel);
+                let (ch, solves) = self.apply_colour(c, k, &mix, vel, total, significant);
+                rep.solves += solves;
+                change = change.max(ch);
             }
             rep.sweeps += 1;
             rep.change = change;
@@ -325,15 +250,81 @@ impl FrictionPairs {
             }
         }
         if anderson > 0 {
-            let mix = Mix {
-                law,
-                inv_mass,
-                axis,
-                dt,
-            };
             self.anderson_mix(started, anderson, &mix, vel, total);
         }
         rep
+    }
+
+    /// Sweep `k`'s outcomes of the contacts of colour `c` at the velocities `vel`, into
+    /// `scratch` (one per contact of the colour, in its order; `w` NaN where the contact is
+    /// not solved again). A colour's contacts share no node, so they are solved
+    /// independently: the same bits in parallel or not; small colours run on this thread
+    /// (a parallel dispatch costs more than they do).
+    fn solve_colour(&mut self, c: usize, k: u32, mix: &Mix<'_>, vel: &[Vec3]) {
+        let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
+        self.scratch.resize(ids.len(), PairOutcome::default());
+        let inputs = ColourInputs {
+            pairs: &self.pairs,
+            vel,
+            moved: &self.moved,
+            last: &self.outcomes,
+            mix,
+            k,
+        };
+        if ids.len() >= PARALLEL_COLOUR {
+            ids.par_chunks(PAIR_CHUNK)
+                .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
+                .for_each(|(ids, outs)| inputs.solve(ids, outs));
+        } else {
+            inputs.solve(ids, &mut self.scratch[..]);
+        }
+    }
+
+    /// The outcomes of colour `c` ([`FrictionPairs::solve_colour`]) applied: each solved
+    /// contact's impulse change into the velocities of its three nodes and into `total`,
+    /// its new force as its warm start, its nodes marked as moved in sweep `k` where its
+    /// slip changed by more than `significant`. The largest change of a contact's slip
+    /// speed (um/us), and the contacts solved.
+    fn apply_colour(
+        &mut self,
+        c: usize,
+        k: u32,
+        mix: &Mix<'_>,
+        vel: &mut [Vec3],
+        total: &mut [Vec3],
+        significant: f64,
+    ) -> (f64, u64) {
+        let (inv_mass, axis) = (mix.inv_mass, mix.axis);
+        let (mut change, mut solves) = (0.0f64, 0u64);
+        let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
+        for (&i, o) in ids.iter().zip(&self.scratch) {
+            if o.w.is_nan() {
+                // Not solved again: its last outcome stands, with no change.
+                self.outcomes[i as usize].dp = Vec3::zeros();
+                continue;
+            }
+            solves += 1;
+            let p = &mut self.pairs[i as usize];
+            let (g, s) = (p.node as usize, p.seg as usize);
+            let d1 = o.dp * p.t;
+            let d0 = o.dp - d1;
+            vel[g] += node_dv(o.dp, inv_mass[g], axis[g]);
+            vel[s] -= node_dv(d0, inv_mass[s], axis[s]);
+            vel[s + 1] -= node_dv(d1, inv_mass[s + 1], axis[s + 1]);
+            total[g] += o.dp;
+            total[s] -= d0;
+            total[s + 1] -= d1;
+            p.warm = o.ratio * (mix.law.mu * p.pm);
+            let ch = o.w * o.dp.norm();
+            if ch > significant {
+                self.moved[g] = k;
+                self.moved[s] = k;
+                self.moved[s + 1] = k;
+            }
+            change = change.max(ch);
+            self.outcomes[i as usize] = *o;
+        }
+        (change, solves)
     }
 
     /// Anderson mixing of the passes of one step (`friction_anderson_depth`; docs/contact.md,
@@ -445,12 +436,74 @@ impl FrictionPairs {
     }
 }
 
-/// What [`FrictionPairs::anderson_mix`] needs of the sweeps' inputs.
+/// What a sweep's contact solves and [`FrictionPairs::anderson_mix`] need of the sweeps'
+/// inputs.
 struct Mix<'a> {
     law: &'a FrictionLaw,
     inv_mass: &'a [f64],
     axis: &'a [Vec3],
     dt: f64,
+}
+
+/// The inputs of one colour's contact solves in sweep `k` ([`FrictionPairs::solve_colour`]).
+struct ColourInputs<'a> {
+    pairs: &'a [FrictionPair],
+    vel: &'a [Vec3],
+    /// The last sweep in which each node moved.
+    moved: &'a [u32],
+    /// Each contact's outcome of the last sweep.
+    last: &'a [PairOutcome],
+    mix: &'a Mix<'a>,
+    k: u32,
+}
+
+impl ColourInputs<'_> {
+    /// The outcomes of the contacts `ids` into `outs`, SLIP_LANES at a time with their law
+    /// solves interleaved (`FrictionLaw::implicit_slips_from`: the bits of one by one).
+    fn solve(&self, ids: &[u32], outs: &mut [PairOutcome]) {
+        let (law, k) = (self.mix.law, self.k);
+        for (ids, outs) in ids.chunks(SLIP_LANES).zip(outs.chunks_mut(SLIP_LANES)) {
+            let mut preps = [None; SLIP_LANES];
+            let (mut free, mut a, mut guess) =
+                ([0.0; SLIP_LANES], [0.0; SLIP_LANES], [0.0; SLIP_LANES]);
+            let mut slot = [0usize; SLIP_LANES];
+            let mut m = 0;
+            for (j, (&i, o)) in ids.iter().zip(outs.iter_mut()).enumerate() {
+                let p = &self.pairs[i as usize];
+                let (g, s) = (p.node as usize, p.seg as usize);
+                let moved = self.moved[g].max(self.moved[s]).max(self.moved[s + 1]);
+                if !(k == 1 || moved + 1 >= k) {
+                    *o = PairOutcome {
+                        w: f64::NAN,
+                        ..Default::default()
+                    };
+                    continue;
+                }
+                match prepare_pair(p, law, self.vel, self.mix.inv_mass, self.mix.dt) {
+                    Err(done) => *o = done,
+                    Ok(q) => {
+                        // The friction ratio of the last sweep, or in the first sweep of
+                        // the warm start (the last step's), starts the law's Newton
+                        // iteration.
+                        guess[m] = if k == 1 {
+                            p.warm.norm() / (law.mu * p.pm)
+                        } else {
+                            self.last[i as usize].ratio.norm()
+                        };
+                        (free[m], a[m], slot[m]) = (q.free, q.w * q.c, j);
+                        preps[m] = Some(q);
+                        m += 1;
+                    }
+                }
+            }
+            let mut x = [0.0; SLIP_LANES];
+            law.implicit_slips_from(&free[..m], &a[..m], &guess[..m], &mut x[..m]);
+            for l in 0..m {
+                let q = preps[l].expect("prepared above");
+                outs[slot[l]] = finish_pair(&q, x[l]);
+            }
+        }
+    }
 }
 
 /// Tangential relative velocity of a contact's A against B's point t.

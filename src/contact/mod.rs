@@ -191,6 +191,165 @@ pub struct ContactPhases {
     pub after_s: f64,
 }
 
+/// What the pair loop of [`ContactEngine::compute`] reads, the same for every node.
+struct PairInputs<'a> {
+    law: &'a LjLaw,
+    fric: &'a FrictionLaw,
+    layout: &'a Layout,
+    list: &'a NeighbourList,
+    pos: &'a [Vec3],
+    vel: &'a [Vec3],
+    /// Whether each global node is the top of a tube rigidly held by the punch.
+    stuck_top: &'a [bool],
+    /// The scene's friction memory (the implicit friction's warm start).
+    memory: &'a [FrictionMemory],
+    /// Outer diameter D, um.
+    d: f64,
+    /// Squared centre-line cut-off (D + r2)^2, um^2.
+    cut2: f64,
+    /// Squared centre-line distance below which a pair is degenerate, um^2.
+    degen2: f64,
+    punch_z: Option<f64>,
+    with_friction: bool,
+    implicit: bool,
+    stick_cap: Option<f64>,
+    /// Mass per unit length, fg/um.
+    rho: f64,
+}
+
+impl PairInputs<'_> {
+    /// The contact and wall force on global node `g` (its reactions on the segments and
+    /// its friction contacts into `out`, with the chunk's counts and energies).
+    #[inline]
+    fn node_force(&self, g: usize, out: &mut ChunkOut) -> Vec3 {
+        let (law, d, pos) = (self.law, self.d, self.pos);
+        let a = pos[g];
+        let mut f_a = Vec3::zeros();
+        for c in self.list.of(g) {
+            let s = c.seg as usize;
+            if self.stuck_top[g] && self.stuck_top[s + 1] {
+                out.stuck_pairs += 1;
+                continue;
+            }
+            let Some((t, closest)) = c.closest(pos, a) else {
+                continue;
+            };
+            let diff = a - closest;
+            let dist2 = diff.norm_squared();
+            if !(dist2 < self.cut2) {
+                continue;
+            }
+            if dist2 < self.degen2 {
+                out.degenerate += 1;
+                continue;
+            }
+            let dist = dist2.sqrt();
+            let dir = diff / dist;
+            let lj = law.eval(dist - d);
+            out.capped += lj.capped as u64;
+            out.lj_energy += lj.energy;
+            out.interactions += 1;
+            let mut f = dir * (-lj.force);
+            if self.with_friction
+                && let Some(friction) = self.friction(g, c.seg, t, dir, dist, out)
+            {
+                f += friction;
+            }
+            f_a += f;
+            out.reactions.push(Reaction { seg: c.seg, t, f });
+        }
+        self.walls(g, a, &mut f_a, out);
+        f_a
+    }
+
+    /// The friction force on node `g` of its contact with segment `seg` at chord
+    /// parameter `t` (unit normal `dir`, centre-line distance `dist`), recorded as a
+    /// friction pair in `out`: the implicit scheme's warm start (the last step's friction
+    /// on the current tangent plane at the current P_m; only contacts with a
+    /// pseudo-normal force have friction: None for the others), or the explicit law of
+    /// the lagged velocity.
+    #[inline]
+    fn friction(
+        &self,
+        g: usize,
+        seg: u32,
+        t: f64,
+        dir: Vec3,
+        dist: f64,
+        out: &mut ChunkOut,
+    ) -> Option<Vec3> {
+        let (law, fric, vel, layout) = (self.law, self.fric, self.vel, self.layout);
+        let pm = law.pseudo_normal(dist - self.d);
+        if self.implicit {
+            if !(pm > 0.0) {
+                return None;
+            }
+            let warm = friction::warm_start(self.memory, g as u32, seg, dir, fric.mu * pm);
+            out.fpairs.push(FrictionPair {
+                node: g as u32,
+                seg,
+                t,
+                dir,
+                pm,
+                warm,
+            });
+            return Some(warm);
+        }
+        let s = seg as usize;
+        let vb = vel[s] * (1.0 - t) + vel[s + 1] * t;
+        let vr = vel[g] - vb;
+        let vs = vr - dir * vr.dot(&dir);
+        let mut k = fric.mu * pm * fric.g(vs.norm());
+        if let Some(cap) = self.stick_cap {
+            // Reduced mass of A against the point t of B's chord, from interior-node
+            // masses rho * element length.
+            let ma = self.rho * layout.elem_len[layout.node_tube[g] as usize];
+            let mb = self.rho * layout.elem_len[layout.node_tube[s] as usize];
+            let inv = 1.0 / ma + ((1.0 - t).powi(2) + t * t) / mb;
+            k = k.min(cap / inv);
+        }
+        // Recorded for the slip diagnostics only (no warm start).
+        out.fpairs.push(FrictionPair {
+            node: g as u32,
+            seg,
+            t,
+            dir,
+            pm,
+            warm: Vec3::zeros(),
+        });
+        Some(-vs * k)
+    }
+
+    /// The walls' force on node `g` at `a` added to `f`: the substrate below (normal +z;
+    /// not on a clamped base node), the punch above (normal -z).
+    #[inline]
+    fn walls(&self, g: usize, a: Vec3, f: &mut Vec3, out: &mut ChunkOut) {
+        let (law, layout, d) = (self.law, self.layout, self.d);
+        let tube = layout.node_tube[g] as usize;
+        let is_base = g == layout.start[tube];
+        if !(is_base && layout.base_clamped[tube]) {
+            let r = a.z - 0.5 * d;
+            if r < law.r2 {
+                let lj = law.eval(r);
+                out.capped += lj.capped as u64;
+                out.wall_energy += lj.energy;
+                out.substrate_force -= lj.force;
+                f.z -= lj.force;
+            }
+        }
+        if let Some(zp) = self.punch_z {
+            let r = zp - a.z - 0.5 * d;
+            if r < law.r2 {
+                let lj = law.eval(r);
+                out.capped += lj.capped as u64;
+                out.wall_energy += lj.energy;
+                out.punch_force -= lj.force;
+                f.z += lj.force;
+            }
+        }
+    }
+}
+
 impl ContactEngine {
     /// An engine with the default [`ContactConfig`].
     pub fn new() -> Self {
@@ -260,18 +419,7 @@ impl ContactEngine {
         let n = self.layout.n_nodes();
 
         let cut = d + law.r2;
-        let cut2 = cut * cut;
-        let degen2 = (DEGENERATE_FRACTION * d).powi(2);
-        let punch_z = scene.punch.map(|pu| pu.z);
         let with_friction = p.friction_mu > 0.0;
-        let implicit = with_friction && p.friction_scheme == FrictionScheme::Implicit;
-        let memory = &scene.friction[..];
-        // Friction stick limit (ModelParams::friction_stick_limit): the friction coefficient
-        // k of a pair (force -k v_s) is kept below STICK_FRACTION m_eff / dt.
-        let stick_cap = p
-            .friction_stick_limit
-            .then(|| STICK_FRACTION / p.time_step_us);
-        let rho = p.mass_per_length_fg_per_um;
         // The global top node of each tube whose top is stuck to the punch.
         self.stuck_top.clear();
         self.stuck_top.resize(n, false);
@@ -280,13 +428,32 @@ impl ContactEngine {
                 self.stuck_top[self.layout.start[t + 1] - 1] = true;
             }
         }
+        let inputs = PairInputs {
+            law: &law,
+            fric: self.friction.as_ref().expect("set above"),
+            layout: &self.layout,
+            list: &self.list,
+            pos: &self.pos,
+            vel: &self.vel,
+            stuck_top: &self.stuck_top,
+            memory: &scene.friction[..],
+            d,
+            cut2: cut * cut,
+            degen2: (DEGENERATE_FRACTION * d).powi(2),
+            punch_z: scene.punch.map(|pu| pu.z),
+            with_friction,
+            implicit: with_friction && p.friction_scheme == FrictionScheme::Implicit,
+            // Friction stick limit (ModelParams::friction_stick_limit): the friction
+            // coefficient k of a pair (force -k v_s) is kept below STICK_FRACTION m_eff / dt.
+            stick_cap: p
+                .friction_stick_limit
+                .then(|| STICK_FRACTION / p.time_step_us),
+            rho: p.mass_per_length_fg_per_um,
+        };
 
         // Every entry is written by the pair loop below: no need to clear it first.
         self.acc.resize(n, Vec3::zeros());
         self.chunks.resize_with(n.div_ceil(CHUNK), Default::default);
-        let (layout, list, pos, vel) = (&self.layout, &self.list, &self.pos, &self.vel);
-        let stuck_top = &self.stuck_top;
-        let fric = self.friction.as_ref().expect("set above");
         let t_pairs = std::time::Instant::now();
         self.chunks
             .par_iter_mut()
@@ -301,111 +468,7 @@ impl ContactEngine {
                 out.reactions.clear();
                 out.fpairs.clear();
                 for (k, acc_g) in acc.iter_mut().enumerate() {
-                    let g = ci * CHUNK + k;
-                    let a = pos[g];
-                    let mut f_a = Vec3::zeros();
-                    for c in list.of(g) {
-                        let s = c.seg as usize;
-                        if stuck_top[g] && stuck_top[s + 1] {
-                            out.stuck_pairs += 1;
-                            continue;
-                        }
-                        let Some((t, closest)) = c.closest(pos, a) else {
-                            continue;
-                        };
-                        let diff = a - closest;
-                        let dist2 = diff.norm_squared();
-                        if !(dist2 < cut2) {
-                            continue;
-                        }
-                        if dist2 < degen2 {
-                            out.degenerate += 1;
-                            continue;
-                        }
-                        let dist = dist2.sqrt();
-                        let dir = diff / dist;
-                        let lj = law.eval(dist - d);
-                        out.capped += lj.capped as u64;
-                        out.lj_energy += lj.energy;
-                        out.interactions += 1;
-                        let mut f = dir * (-lj.force);
-                        if implicit {
-                            // The warm start: the last step's friction of this contact,
-                            // on the current tangent plane, at the current P_m.
-                            // Only contacts with a pseudo-normal force have friction
-                            // (beyond r2, P_m = 0 and the law's bound is zero).
-                            let pm = law.pseudo_normal(dist - d);
-                            if pm > 0.0 {
-                                let warm = friction::warm_start(
-                                    memory,
-                                    g as u32,
-                                    c.seg,
-                                    dir,
-                                    fric.mu * pm,
-                                );
-                                f += warm;
-                                out.fpairs.push(FrictionPair {
-                                    node: g as u32,
-                                    seg: c.seg,
-                                    t,
-                                    dir,
-                                    pm,
-                                    warm,
-                                });
-                            }
-                        } else if with_friction {
-                            let vb = vel[s] * (1.0 - t) + vel[s + 1] * t;
-                            let vr = vel[g] - vb;
-                            let vs = vr - dir * vr.dot(&dir);
-                            let pm = law.pseudo_normal(dist - d);
-                            let mut k = fric.mu * pm * fric.g(vs.norm());
-                            if let Some(cap) = stick_cap {
-                                // Reduced mass of A against the point t of B's chord,
-                                // from interior-node masses rho * element length.
-                                let ma = rho * layout.elem_len[layout.node_tube[g] as usize];
-                                let mb = rho * layout.elem_len[layout.node_tube[s] as usize];
-                                let inv = 1.0 / ma + ((1.0 - t).powi(2) + t * t) / mb;
-                                k = k.min(cap / inv);
-                            }
-                            f -= vs * k;
-                            // Recorded for the slip diagnostics only (no warm start).
-                            out.fpairs.push(FrictionPair {
-                                node: g as u32,
-                                seg: c.seg,
-                                t,
-                                dir,
-                                pm,
-                                warm: Vec3::zeros(),
-                            });
-                        }
-                        f_a += f;
-                        out.reactions.push(Reaction { seg: c.seg, t, f });
-                    }
-
-                    // Walls: substrate below (normal +z), punch above (normal -z).
-                    let tube = layout.node_tube[g] as usize;
-                    let is_base = g == layout.start[tube];
-                    if !(is_base && layout.base_clamped[tube]) {
-                        let r = a.z - 0.5 * d;
-                        if r < law.r2 {
-                            let lj = law.eval(r);
-                            out.capped += lj.capped as u64;
-                            out.wall_energy += lj.energy;
-                            out.substrate_force -= lj.force;
-                            f_a.z -= lj.force;
-                        }
-                    }
-                    if let Some(zp) = punch_z {
-                        let r = zp - a.z - 0.5 * d;
-                        if r < law.r2 {
-                            let lj = law.eval(r);
-                            out.capped += lj.capped as u64;
-                            out.wall_energy += lj.energy;
-                            out.punch_force -= lj.force;
-                            f_a.z += lj.force;
-                        }
-                    }
-                    *acc_g = f_a;
+                    *acc_g = inputs.node_force(ci * CHUNK + k, out);
                 }
             });
         let t_after = std::time::Instant::now();

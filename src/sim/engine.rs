@@ -342,70 +342,9 @@ impl<F: ForceField> Engine<F> {
         cfg.keep_for_impulses = implicit;
         let gap = stick_gap(scene);
         let punch_next = scene.punch.map(|pu| pu.z - pu.speed * cfg.dt);
-        let mats = &self.mats;
-        let forces = &self.forces;
-        let run = |tubes: &mut [crate::model::Tube], works: &mut [TubeWork]| {
-            // Groups of TUBE_GROUP consecutive tubes step together (their projections'
-            // band solves interleave, `advance_tubes`); the same bits as one by one.
-            let groups = tubes
-                .par_chunks_mut(TUBE_GROUP)
-                .zip(works.par_chunks_mut(TUBE_GROUP))
-                .enumerate()
-                .map(|(gi, (tubes, works))| {
-                    let mut group: Vec<TubeStep<'_>> = tubes
-                        .iter_mut()
-                        .zip(works.iter_mut())
-                        .enumerate()
-                        .map(|(k, (tube, work))| {
-                            let i = gi * TUBE_GROUP + k;
-                            // Only a rigid hold prescribes the position; a stuck end moves
-                            // in z.
-                            let held = match (tube.top, punch_next) {
-                                (EndBc::Held, Some(z)) => {
-                                    let r = tube.pos(tube.n_elem());
-                                    Some(Vec3::new(r.x, r.y, z - gap))
-                                }
-                                _ => None,
-                            };
-                            let loads = EndLoads {
-                                held_position: held,
-                                ..Default::default()
-                            };
-                            TubeStep {
-                                tube,
-                                mats: &mats[i],
-                                ext: &forces[i],
-                                loads,
-                                work,
-                            }
-                        })
-                        .collect();
-                    advance_tubes(&mut group, &cfg, stage_step)
-                })
-                .collect::<Vec<_>>();
-            groups
-                .into_iter()
-                .flatten()
-                .enumerate()
-                .map(|(i, r)| r.map_err(|e| (i, e)))
-                .collect::<Vec<_>>()
-        };
-        let mut results = run(&mut scene.tubes, &mut self.works);
-        let tol = p.friction_tol_um_per_us;
+        let mut results = self.advance_all(scene, &cfg, gap, punch_next, stage_step);
         let sweeps = if implicit {
-            let tf = std::time::Instant::now();
-            let r = self.friction_part(scene, &cfg, &mut results);
-            self.counters.friction_s += tf.elapsed().as_secs_f64();
-            if let Some(r) = r {
-                self.counters.friction_sweeps += r.sweeps as u64;
-                self.counters.friction_contacts += r.contacts as u64;
-                self.counters.friction_solves += r.solves;
-                self.counters.friction_colours += r.colours as u64;
-                if r.change > tol {
-                    self.counters.friction_unconverged += 1;
-                }
-            }
-            r
+            self.counted_friction_part(scene, &cfg, &mut results)
         } else {
             None
         };
@@ -423,75 +362,178 @@ impl<F: ForceField> Engine<F> {
             friction_change: sweeps.map_or(0.0, |r| r.change),
             ..Default::default()
         };
-        for (i, r) in results.into_iter().enumerate() {
-            match r {
-                Ok(st) => {
-                    rep.max_residual = rep.max_residual.max(st.residual);
-                    rep.max_iterations = rep.max_iterations.max(st.iterations);
-                    rep.total_iterations += st.iterations as u64;
-                    rep.base_force_z += st.base_force.z;
-                    rep.bending_energy += st.bending_energy;
-                    rep.kinetic_energy += st.kinetic_energy;
-                    if scene.tubes[i].top == EndBc::Held {
-                        rep.punch_force += st.top_force.z;
-                    }
-                }
-                Err((tube, cause)) => {
-                    return Err(SimError::Step {
-                        step: scene.step,
-                        time: scene.time,
-                        tube,
-                        cause,
-                    });
-                }
-            }
-        }
+        sum_tube_results(&mut rep, results, scene)?;
         self.counters.iterations += rep.total_iterations;
         rep.support_force = fr.substrate_force - rep.base_force_z;
         scene.time += cfg.dt;
         scene.step += 1;
         scene.diagnostics.lj_capped += fr.capped;
         scene.diagnostics.degenerate_contacts += fr.degenerate;
-        if let (Some(punch), Some(z)) = (scene.punch.as_mut(), punch_next) {
-            punch.z = z;
-            // Stick where the wall force vanishes (wall distance r_eq); a stuck end detaches
-            // only past the cut-off r2, where the wall no longer acts (hysteresis r_eq..r2).
-            let p = &scene.params;
-            let release = z - 0.5 * p.outer_diameter_um - p.cutoff_um;
-            for t in scene.tubes.iter_mut() {
-                let top = t.q.len() - 2;
-                match t.top {
-                    EndBc::Free if t.q[top].z >= z - gap => {
-                        match p.punch_stick {
-                            PunchStick::Rigid => {
-                                t.top = EndBc::Held;
-                                t.q[top].z = z - gap;
-                                t.v[top] = Vec3::new(0.0, 0.0, -punch.speed);
-                            }
-                            PunchStick::Lateral => {
-                                t.top = EndBc::Stuck;
-                                t.v[top].x = 0.0;
-                                t.v[top].y = 0.0;
-                            }
-                        }
-                        rep.newly_stuck += 1;
-                    }
-                    EndBc::Stuck if t.q[top].z < release => {
-                        t.top = EndBc::Free;
-                        rep.newly_detached += 1;
-                    }
-                    _ => {}
-                }
-            }
-            if rep.newly_stuck > 0 && punch.z_first_contact.is_none() {
-                punch.z_first_contact = Some(z);
-            }
-            scene.diagnostics.punch_attachments += rep.newly_stuck as u64;
-            scene.diagnostics.punch_detachments += rep.newly_detached as u64;
+        if let Some(z) = punch_next {
+            move_punch(scene, z, gap, &mut rep);
         }
         rep.stuck_ends = scene.tubes.iter().filter(|t| t.top.on_punch()).count();
         Ok(rep)
     }
+
+    /// Every tube's step under the forces of `self.forces` (the punch, if any, moving to
+    /// `punch_next`; a rigidly held end placed `gap` below it), each tube's result with
+    /// its index on failure.
+    fn advance_all(
+        &mut self,
+        scene: &mut Scene,
+        cfg: &StepConfig,
+        gap: f64,
+        punch_next: Option<f64>,
+        stage_step: u64,
+    ) -> Vec<Result<crate::integrate::StepStats, (usize, StepError)>> {
+        let mats = &self.mats;
+        let forces = &self.forces;
+        // Groups of TUBE_GROUP consecutive tubes step together (their projections' band
+        // solves interleave, `advance_tubes`); the same bits as one by one.
+        let groups = scene
+            .tubes
+            .par_chunks_mut(TUBE_GROUP)
+            .zip(self.works.par_chunks_mut(TUBE_GROUP))
+            .enumerate()
+            .map(|(gi, (tubes, works))| {
+                let mut group: Vec<TubeStep<'_>> = tubes
+                    .iter_mut()
+                    .zip(works.iter_mut())
+                    .enumerate()
+                    .map(|(k, (tube, work))| {
+                        let i = gi * TUBE_GROUP + k;
+                        // Only a rigid hold prescribes the position; a stuck end moves in z.
+                        let held = match (tube.top, punch_next) {
+                            (EndBc::Held, Some(z)) => {
+                                let r = tube.pos(tube.n_elem());
+                                Some(Vec3::new(r.x, r.y, z - gap))
+                            }
+                            _ => None,
+                        };
+                        let loads = EndLoads {
+                            held_position: held,
+                            ..Default::default()
+                        };
+                        TubeStep {
+                            tube,
+                            mats: &mats[i],
+                            ext: &forces[i],
+                            loads,
+                            work,
+                        }
+                    })
+                    .collect();
+                advance_tubes(&mut group, cfg, stage_step)
+            })
+            .collect::<Vec<_>>();
+        groups
+            .into_iter()
+            .flatten()
+            .enumerate()
+            .map(|(i, r)| r.map_err(|e| (i, e)))
+            .collect()
+    }
+
+    /// [`Engine::friction_part`] with its time and its sweeps counted.
+    fn counted_friction_part(
+        &mut self,
+        scene: &mut Scene,
+        cfg: &StepConfig,
+        results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
+    ) -> Option<SweepReport> {
+        let tf = std::time::Instant::now();
+        let r = self.friction_part(scene, cfg, results);
+        self.counters.friction_s += tf.elapsed().as_secs_f64();
+        if let Some(r) = r {
+            self.counters.friction_sweeps += r.sweeps as u64;
+            self.counters.friction_contacts += r.contacts as u64;
+            self.counters.friction_solves += r.solves;
+            self.counters.friction_colours += r.colours as u64;
+            if r.change > scene.params.friction_tol_um_per_us {
+                self.counters.friction_unconverged += 1;
+            }
+        }
+        r
+    }
+}
+
+/// The tubes' step results summed into `rep` (residual and iterations, base force, energies,
+/// the force of rigidly held ends on the punch), in the tubes' order; the first failed
+/// tube's error.
+fn sum_tube_results(
+    rep: &mut StepReport,
+    results: Vec<Result<crate::integrate::StepStats, (usize, StepError)>>,
+    scene: &Scene,
+) -> Result<(), SimError> {
+    for (i, r) in results.into_iter().enumerate() {
+        match r {
+            Ok(st) => {
+                rep.max_residual = rep.max_residual.max(st.residual);
+                rep.max_iterations = rep.max_iterations.max(st.iterations);
+                rep.total_iterations += st.iterations as u64;
+                rep.base_force_z += st.base_force.z;
+                rep.bending_energy += st.bending_energy;
+                rep.kinetic_energy += st.kinetic_energy;
+                if scene.tubes[i].top == EndBc::Held {
+                    rep.punch_force += st.top_force.z;
+                }
+            }
+            Err((tube, cause)) => {
+                return Err(SimError::Step {
+                    step: scene.step,
+                    time: scene.time,
+                    tube,
+                    cause,
+                });
+            }
+        }
+    }
+    Ok(())
+}
+
+/// The punch moved to `z` at the end of a step, and the tube ends it meets or leaves: a
+/// free end within `gap` of it sticks (the scene's `punch_stick` rule), a stuck end
+/// detaches past the cut-off; counted in `rep` and the scene's diagnostics.
+fn move_punch(scene: &mut Scene, z: f64, gap: f64, rep: &mut StepReport) {
+    let p = &scene.params;
+    let Some(punch) = scene.punch.as_mut() else {
+        return;
+    };
+    punch.z = z;
+    // Stick where the wall force vanishes (wall distance r_eq); a stuck end detaches only
+    // past the cut-off r2, where the wall no longer acts (hysteresis r_eq..r2).
+    let release = z - 0.5 * p.outer_diameter_um - p.cutoff_um;
+    for t in scene.tubes.iter_mut() {
+        let top = t.q.len() - 2;
+        match t.top {
+            EndBc::Free if t.q[top].z >= z - gap => {
+                match p.punch_stick {
+                    PunchStick::Rigid => {
+                        t.top = EndBc::Held;
+                        t.q[top].z = z - gap;
+                        t.v[top] = Vec3::new(0.0, 0.0, -punch.speed);
+                    }
+                    PunchStick::Lateral => {
+                        t.top = EndBc::Stuck;
+                        t.v[top].x = 0.0;
+                        t.v[top].y = 0.0;
+                    }
+                }
+                rep.newly_stuck += 1;
+            }
+            EndBc::Stuck if t.q[top].z < release => {
+                t.top = EndBc::Free;
+                rep.newly_detached += 1;
+            }
+            _ => {}
+        }
+    }
+    if rep.newly_stuck > 0 && punch.z_first_contact.is_none() {
+        punch.z_first_contact = Some(z);
+    }
+    scene.diagnostics.punch_attachments += rep.newly_stuck as u64;
+    scene.diagnostics.punch_detachments += rep.newly_detached as u64;
 }
 
 impl<F: ForceField> Engine<F> {
