@@ -386,7 +386,7 @@ impl<F: ForceField> Engine<F> {
         gap: f64,
         punch_next: Option<f64>,
         stage_step: u64,
-    ) -> Vec<Result<crate::integrate::StepStats, (usize, StepError)>> {
+    ) -> Vec<TubeResult> {
         let mats = &self.mats;
         let forces = &self.forces;
         // Groups of TUBE_GROUP consecutive tubes step together (their projections' band
@@ -440,7 +440,7 @@ impl<F: ForceField> Engine<F> {
         &mut self,
         scene: &mut Scene,
         cfg: &StepConfig,
-        results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
+        results: &mut [TubeResult],
     ) -> Option<SweepReport> {
         let tf = std::time::Instant::now();
         let r = self.friction_part(scene, cfg, results);
@@ -458,12 +458,15 @@ impl<F: ForceField> Engine<F> {
     }
 }
 
+/// One tube's step: its statistics, or the tube's index and why it failed.
+type TubeResult = Result<crate::integrate::StepStats, (usize, StepError)>;
+
 /// The tubes' step results summed into `rep` (residual and iterations, base force, energies,
 /// the force of rigidly held ends on the punch), in the tubes' order; the first failed
 /// tube's error.
 fn sum_tube_results(
     rep: &mut StepReport,
-    results: Vec<Result<crate::integrate::StepStats, (usize, StepError)>>,
+    results: Vec<TubeResult>,
     scene: &Scene,
 ) -> Result<(), SimError> {
     for (i, r) in results.into_iter().enumerate() {
@@ -551,7 +554,7 @@ impl<F: ForceField> Engine<F> {
         &mut self,
         scene: &mut Scene,
         cfg: &StepConfig,
-        results: &mut [Result<crate::integrate::StepStats, (usize, StepError)>],
+        results: &mut [TubeResult],
     ) -> Option<SweepReport> {
         let projected = scene.params.friction_projected_passes;
         let tol = scene.params.friction_tol_um_per_us;
