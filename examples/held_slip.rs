@@ -1,7 +1,10 @@
-//! The slip of the contacts model 6's friction holds, in a compression of a real turf
-//! (docs/contact.md, "Friction at the end of the step"): the test of the same name
+//! The slip of the contacts the implicit friction holds, in a compression of a real turf
+//! (docs/contact.md, "Friction in model 7"): the test of the same name
 //! (tests/friction_implicit.rs) measures it on 8 short tubes; this runs it on any relaxed
-//! state, a paper turf for instance.
+//! state, a paper turf for instance. The friction is the state's own (a state written
+//! before model 7 has model 6's: no projected passes) unless KEY=VALUE changes it; model
+//! 7's on such a state is `friction_projected_passes=16 friction_sweeps=1
+//! friction_anderson_depth=4`.
 //!
 //! `cargo run --release --example held_slip -- STATE [STRAIN] [KEY=VALUE ...]` compresses
 //! the relaxed state STATE (HDF5, e.g. a campaign's `1-relax-*.ckpt`) at 3 m/s to STRAIN
@@ -74,11 +77,13 @@ fn main() {
     }
     let p = scene.params.clone();
     println!(
-        "{}: {} tubes, dt {:e} us, friction_sweeps {}, compressed at 3 m/s to strain {strain}",
+        "{}: {} tubes, dt {:e} us, friction_sweeps {}, friction_projected_passes {}, friction_anderson_depth {}, compressed at 3 m/s to strain {strain}",
         state.display(),
         scene.tubes.len(),
         p.time_step_us,
-        p.friction_sweeps
+        p.friction_sweeps,
+        p.friction_projected_passes,
+        p.friction_anderson_depth
     );
     let relax = RelaxSettings::default();
     let compress = CompressSettings {
@@ -103,7 +108,8 @@ fn main() {
     let v_reg = p.friction_v_reg_um_per_us;
     println!(
         "strain   held contact-steps   median slip held (mm/s)   median slip all (m/s)   steps at the sweep limit   \
-         contacts of all 200 steps   reversing (%)   reversals each   steadily held (%)   their median slip (mm/s)"
+         contacts of all 200 steps   reversing (%)   reversals each   steadily held (%)   their median slip (mm/s)   \
+         sweeps per step (all passes)"
     );
     // The first window is taken before the punch has moved (the relaxed turf at rest).
     let mut next = 0.0;
@@ -118,7 +124,7 @@ fn main() {
             }
         }
         next += 0.005;
-        let (mut held, mut all, mut limited) = (Vec::new(), Vec::new(), 0);
+        let (mut held, mut all, mut limited, mut sweeps) = (Vec::new(), Vec::new(), 0, 0u64);
         // Per contact (node, seg): steps present, friction reversals (the force turning by
         // more than 90 degrees from one step to the next), steps held, and its slips.
         let mut track: HashMap<(u32, u32), Track> = HashMap::new();
@@ -129,6 +135,7 @@ fn main() {
             if rep.friction_change > p.friction_tol_um_per_us {
                 limited += 1;
             }
+            sweeps += rep.friction_sweeps as u64;
             let slips = engine.field.slips(&st.scene);
             let fp = engine.field.friction_pairs();
             for (i, s) in slips.iter().enumerate() {
@@ -159,7 +166,7 @@ fn main() {
         );
         let m = median(held.clone());
         println!(
-            "{:.4}   {:>18}   {:>23.3}   {:>21.3}   {:>6} of 200   {:>25}   {:>13.1}   {:>14.1}   {:>17.1}   {:>24.3}{}",
+            "{:.4}   {:>18}   {:>23.3}   {:>21.3}   {:>6} of 200   {:>25}   {:>13.1}   {:>14.1}   {:>17.1}   {:>24.3}   {:>28.2}{}",
             nominal_strain(&st.scene),
             held.len(),
             m * 1e3,
@@ -170,6 +177,7 @@ fn main() {
             median(whole.iter().map(|e| e.reversals as f64).collect()),
             100.0 * steady.len() as f64 / whole.len().max(1) as f64,
             steady_slip * 1e3,
+            sweeps as f64 / 200.0,
             if m < v_reg { "" } else { "   (above v_reg)" }
         );
     }
