@@ -91,7 +91,9 @@ pub struct JobArgs {
     /// model's 1e-10; the generated turf is the same either way): run time against error.
     #[arg(long)]
     pub constraint_tol: Option<f64>,
-    /// Friction scheme: `implicit` (model 6, the default), `explicit` (model 5's law), or
+    /// Friction scheme: `implicit` (the default: model 7's passes, or model 6's sweeps with
+    /// `--set friction_projected_passes=0 --set friction_sweeps=4`), `explicit` (model 5's
+    /// law), or
     /// `both` (the same job under each, explicit first, and the ratio of their wall times).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit", "both"])]
     pub friction_scheme: String,
@@ -365,7 +367,8 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         && !a.json
     {
         outln!(
-            "implicit friction (model 6) / explicit (model 5): {:.2}x the wall time of the whole job",
+            "implicit friction ({}) / explicit (model 5): {:.2}x the wall time of the whole job",
+            implicit_label(&model),
             implicit / explicit
         );
     }
@@ -398,21 +401,49 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
         }
         return Ok(total);
     }
-    print_job_header(a, scheme);
+    print_job_header(a, scheme, &spec.model);
     print_stage_rows(&rows);
     Ok(total)
 }
 
+/// The implicit friction's setting, as the tables name it: model 7's passes or model 6's
+/// sweeps, with the keys.
+fn implicit_label(p: &ModelParams) -> String {
+    let d = ModelParams::default();
+    let setting = (
+        p.friction_projected_passes,
+        p.friction_sweeps,
+        p.friction_anderson_depth,
+    );
+    let model = if setting
+        == (
+            d.friction_projected_passes,
+            d.friction_sweeps,
+            d.friction_anderson_depth,
+        ) {
+        "model 7"
+    } else if setting == (0, 4, 0) {
+        "model 6"
+    } else {
+        "another setting"
+    };
+    format!(
+        "{model}: {} projected passes x {} sweeps, Anderson depth {}",
+        p.friction_projected_passes, p.friction_sweeps, p.friction_anderson_depth
+    )
+}
+
 /// The header of `bench job`'s table: the machine, the friction scheme, the job's turf,
 /// relaxation (us) and compression (m/s, strain).
-fn print_job_header(a: &JobArgs, scheme: crate::model::FrictionScheme) {
+fn print_job_header(a: &JobArgs, scheme: crate::model::FrictionScheme, model: &ModelParams) {
     outln!(
         "machine: {} (threads: {}); friction {}",
         machine(),
         a.threads,
         match scheme {
-            crate::model::FrictionScheme::Implicit => "implicit (model 6)",
-            crate::model::FrictionScheme::Explicit => "explicit (model 5's law)",
+            crate::model::FrictionScheme::Implicit =>
+                format!("implicit ({})", implicit_label(model)),
+            crate::model::FrictionScheme::Explicit => "explicit (model 5's law)".to_string(),
         }
     );
     outln!(
@@ -495,7 +526,7 @@ fn print_stage_rows(rows: &[bench::JobStageRow]) {
     }
     if rows.iter().any(|r| r.sweeps_per_step > 0.0) {
         println!(
-            "friction (model 6): sweeps s (part of tubes s) / sweeps per step / steps stopped at the sweep limit / contacts per step / contact solves per step / colours per step"
+            "implicit friction: sweeps s (part of tubes s) / sweeps per step (all passes) / steps ended above the tolerance / contacts per step / contact solves per step / colours per step"
         );
         for r in rows.iter().filter(|r| r.steps > 0) {
             println!(
