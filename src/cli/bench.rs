@@ -428,7 +428,7 @@ fn implicit_label(p: &ModelParams) -> String {
         "another setting"
     };
     format!(
-        "{model}: {} projected passes x {} sweeps, Anderson depth {}",
+        "{model}: {} projected passes of up to {} sweep(s), Anderson depth {}",
         p.friction_projected_passes, p.friction_sweeps, p.friction_anderson_depth
     )
 }
