@@ -1243,3 +1243,35 @@ fn a_model_6_ledger_row_decodes_as_model_6_friction() {
     let new = turfsim::campaign::store::decode_params(&serde_json::to_string(p).unwrap()).unwrap();
     assert_eq!(&new, p);
 }
+
+/// A `[model]` key the model leaves unread (the Anderson depth without projected passes,
+/// model 6's friction) does not make other jobs: it goes back to its default, with a note,
+/// and the ids are those of the file without it.
+#[test]
+fn a_model_key_left_unread_makes_no_other_job() {
+    let model6 = "time_step_us = 0.001\nfriction_projected_passes = 0\nfriction_sweeps = 4";
+    let plain = spec(&TINY.replace("time_step_us = 0.001", model6));
+    let with_depth = spec(&TINY.replace(
+        "time_step_us = 0.001",
+        &format!("{model6}\nfriction_anderson_depth = 0"),
+    ));
+    assert_eq!(plain.jobs[0].identity.id, with_depth.jobs[0].identity.id);
+    assert_eq!(with_depth.jobs[0].params.model.friction_anderson_depth, 4);
+    assert_eq!(with_depth.jobs[0].params.model.friction_projected_passes, 0);
+    assert!(
+        with_depth
+            .notes
+            .iter()
+            .any(|n| n.contains("`model.friction_anderson_depth` is not read")),
+        "{:?}",
+        with_depth.notes
+    );
+    assert!(plain.notes.iter().all(|n| !n.contains("is not read")));
+    // Read where the passes are: another job.
+    let passes = spec(&TINY.replace(
+        "time_step_us = 0.001",
+        "time_step_us = 0.001\nfriction_anderson_depth = 0",
+    ));
+    assert_ne!(passes.jobs[0].identity.id, spec(TINY).jobs[0].identity.id);
+    assert!(passes.notes.iter().all(|n| !n.contains("is not read")));
+}

@@ -753,7 +753,7 @@ impl CampaignSpec {
         } = parse_report(cx, &raw.report)?;
         let mut notes = Vec::new();
         let compress = parse_compress(cx, raw, need, &need_by, &mut notes)?;
-        let model = parse_model(cx, raw, &compress)?;
+        let model = parse_model(cx, raw, &compress, &mut notes)?;
         let compress = parse_compress_model(cx, raw, &model, compress)?;
         check_cell(cx, &raw.grid, &raw.turf, &turf, &model, &densities)?;
         check_job_size(cx, &raw.turf, &turf, compress.as_ref())?;
@@ -1607,11 +1607,15 @@ fn parse_compress(
 }
 
 /// `[model]`: overrides of the ModelParams defaults by their names, with the punch speed
-/// from `[compress]`, validated as a whole.
+/// from `[compress]`, validated as a whole. A key the model leaves unread at the others'
+/// values ([`ModelParams::unread_at_default`]: the Anderson depth below 2 projected
+/// passes, the passes without implicit friction) goes back to its default, with a note,
+/// so that the same bits have one job id.
 fn parse_model(
     cx: &Ctx,
     raw: &RawFile,
     compress: &Option<CompressParams>,
+    notes: &mut Vec<String>,
 ) -> Result<ModelParams, SpecError> {
     let known = ModelParams::keys();
     let mut table = toml::Table::new();
@@ -1656,7 +1660,16 @@ fn parse_model(
         };
         return cx.err(span, &key, e.to_string());
     }
-    Ok(model)
+    let read = model.clone().unread_at_default();
+    let read_fields = read.fields();
+    for (key, value) in model.fields() {
+        if raw.model.contains_key(&key) && !read_fields.contains(&(key.clone(), value)) {
+            notes.push(format!(
+                "`model.{key}` is not read by this model (its other keys leave it unused): it stays at its default and does not enter the job ids"
+            ));
+        }
+    }
+    Ok(read)
 }
 
 /// Model keys `[compress] model` may not set, and why.
