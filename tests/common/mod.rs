@@ -115,9 +115,9 @@ wants = ["sigma_b"]
 }
 
 /// A tiny campaign for the physics executor: one cone angle, one realization, 8 tubes of
-/// 16 elements (1.6 um) on a 1 um walk step, model 6's friction. Tubes longer than the walk step w, so every
-/// tube is curved: a straight inextensible tube clamped at the base and stuck to the punch
-/// cannot shorten at all (the projection cannot converge at 3 m/s), see
+/// 16 elements (1.6 um) on a 1 um walk step, model 6's friction. Tubes longer than the walk
+/// step w, so every tube is curved: a straight inextensible tube clamped at the base and
+/// stuck to the punch cannot shorten at all (the projection cannot converge at 3 m/s), see
 /// docs/compression.md.
 #[derive(Debug, Clone, Copy)]
 pub struct PhysicsCampaign<'a> {
@@ -157,7 +157,6 @@ impl PhysicsCampaign<'_> {
 # Slurm), not the friction, and model 7's passes cost 5-7x a step.
 friction_projected_passes = 0
 friction_sweeps = 4
-friction_anderson_depth = 0
 
 [relax]
 time_us = {relax_time_us}
