@@ -89,6 +89,7 @@ fn an_errors_cause_is_printed_once() {
 
 /// `scene relax --set KEY=VALUE` relaxes under the changed parameter and writes it into the
 /// output's scene; an unknown key or a value of the wrong kind is refused before any step.
+/// `scene compress --set` likewise.
 #[test]
 fn scene_relax_set_overrides_a_model_parameter() {
     let dir = tempfile::tempdir().unwrap();
@@ -145,4 +146,39 @@ fn scene_relax_set_overrides_a_model_parameter() {
         );
         assert!(!dir.path().join("x.h5").exists(), "{bad}");
     }
+    // `scene compress --set` the same way: model 6's friction on the relaxed state, which
+    // the output's scene carries; a bad key is refused before any step.
+    let c = turfsim(&[
+        "scene",
+        "compress",
+        &p("r.h5"),
+        "--strain",
+        "0.002",
+        "--threads",
+        "1",
+        "--set",
+        "friction_projected_passes=0",
+        "--set",
+        "friction_sweeps=4",
+        "--out",
+        &p("c.h5"),
+    ]);
+    assert!(c.status.success(), "{}", String::from_utf8_lossy(&c.stderr));
+    let st = turfsim::io::read_state(std::path::Path::new(&p("c.h5"))).unwrap();
+    assert_eq!(out.params.friction_projected_passes, 16);
+    assert_eq!(st.scene.params.friction_projected_passes, 0);
+    assert_eq!(st.scene.params.friction_sweeps, 4);
+    assert_eq!(st.scene.params.constraint_tol, 1e-8, "the relaxed state's own value");
+    let e = turfsim(&[
+        "scene",
+        "compress",
+        &p("r.h5"),
+        "--set",
+        "no_such_key=1",
+        "--out",
+        &p("x.h5"),
+    ]);
+    assert!(!e.status.success());
+    assert!(String::from_utf8_lossy(&e.stderr).contains("--set"));
+    assert!(!dir.path().join("x.h5").exists());
 }

@@ -153,6 +153,12 @@ pub struct CompressArgs {
     /// Threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Compress with a model parameter other than the input's (repeatable), e.g. model 7's
+    /// friction on a state relaxed before model 7 (`--set friction_projected_passes=16
+    /// --set friction_sweeps=1 --set friction_anderson_depth=4`): a scene runs under the
+    /// parameters it carries. The output's scene carries the changed values.
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
 }
 
 /// Options of `scene export`.
@@ -393,6 +399,20 @@ fn scene_generate(a: GenerateArgs) -> anyhow::Result<()> {
     Ok(())
 }
 
+/// `params` with each `--set KEY=VALUE` laid over it (validated, in order).
+fn with_sets(params: &ModelParams, sets: &[String]) -> anyhow::Result<ModelParams> {
+    let mut p = params.clone();
+    for kv in sets {
+        let (k, v) = kv
+            .split_once('=')
+            .with_context(|| format!("--set must read KEY=VALUE (got `{kv}`)"))?;
+        p = p
+            .with_override(k.trim(), v.trim())
+            .with_context(|| format!("--set {kv}"))?;
+    }
+    Ok(p)
+}
+
 /// `scene relax`: relax a scene under bending and van der Waals forces.
 fn scene_relax(a: RelaxArgs) -> anyhow::Result<()> {
     anyhow::ensure!(
@@ -401,15 +421,7 @@ fn scene_relax(a: RelaxArgs) -> anyhow::Result<()> {
         a.time
     );
     let mut scene = io::read_scene(&a.input)?;
-    for kv in &a.set {
-        let (k, v) = kv
-            .split_once('=')
-            .with_context(|| format!("--set must read KEY=VALUE (got `{kv}`)"))?;
-        scene.params = scene
-            .params
-            .with_override(k.trim(), v.trim())
-            .with_context(|| format!("--set {kv}"))?;
-    }
+    scene.params = with_sets(&scene.params, &a.set)?;
     let relax = RelaxSettings {
         time_us: a.time,
         until_equilibrium: a.until_equilibrium,
@@ -486,10 +498,11 @@ fn scene_compress(a: CompressArgs) -> anyhow::Result<()> {
             "--speed must be > 0 m/s (got {v})"
         );
     }
-    let (scene, snaps) = match io::read_state(&a.input) {
+    let (mut scene, snaps) = match io::read_state(&a.input) {
         Ok(st) => (st.scene, st.snapshots),
         Err(_) => (io::read_scene(&a.input)?, Vec::new()),
     };
+    scene.params = with_sets(&scene.params, &a.set)?;
     let compress = CompressSettings {
         speed_um_per_us: a.speed,
         max_strain: a.strain,
