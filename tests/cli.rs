@@ -168,7 +168,10 @@ fn scene_relax_set_overrides_a_model_parameter() {
     assert_eq!(out.params.friction_projected_passes, 16);
     assert_eq!(st.scene.params.friction_projected_passes, 0);
     assert_eq!(st.scene.params.friction_sweeps, 4);
-    assert_eq!(st.scene.params.constraint_tol, 1e-8, "the relaxed state's own value");
+    assert_eq!(
+        st.scene.params.constraint_tol, 1e-8,
+        "the relaxed state's own value"
+    );
     let e = turfsim(&[
         "scene",
         "compress",
