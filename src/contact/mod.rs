@@ -15,11 +15,12 @@
 //!   inside a segment always counts; a closest point at a shared node counts once, for the
 //!   segment that starts at that node, and only if the node is a local minimum on both
 //!   sides.
-//! - Friction on A (model 6, `friction_scheme = "implicit"`, the default): an impulse per
-//!   contact and step from backward Euler on the law `mu P_m(r) phi(|v_s|)` at the
-//!   end-of-step slip v_s (the part of v_A - v_B(t) normal to d), after the
+//! - Friction on A (models 6 and 7, `friction_scheme = "implicit"`, the default): an
+//!   impulse per contact and step from backward Euler on the law `mu P_m(r) phi(|v_s|)` at
+//!   the end-of-step slip v_s (the part of v_A - v_B(t) normal to d), after the
 //!   inextensibility projection, warm-started by the last step's friction ([`friction`]);
-//!   the reaction split like the normal force. `explicit` (models 1-5): the force
+//!   the reaction split like the normal force; in model 7 in 16 passes, each followed by
+//!   the projection (`friction_projected_passes`). `explicit` (models 1-5): the force
 //!   `-mu P_m(r) g(|v_s|) v_s` of the lagged half-step velocity.
 //! - Walls act on nodes (position blocks) with wall distance (side) (z - z_w) - D/2.
 //!

@@ -118,9 +118,10 @@ pub struct ModelParams {
     /// off.
     #[serde(skip_serializing_if = "std::ops::Not::not")]
     pub friction_stick_limit: bool,
-    /// How friction enters the step (docs/contact.md): `implicit` (model 6: each contact's
-    /// friction impulse solved by backward Euler on the law at its end-of-step slip, after
-    /// the inextensibility projection, warm-started from the last step) or `explicit` (the
+    /// How friction enters the step (docs/contact.md): `implicit` (models 6 and 7: each
+    /// contact's friction impulse solved by backward Euler on the law at its end-of-step
+    /// slip, after the inextensibility projection, warm-started from the last step; model
+    /// 7 solves it with the constraints in projected passes) or `explicit` (the
     /// force from the lagged half-step velocity, models 1-5, kept for comparison; only
     /// `explicit` reads `friction_stick_limit`).
     pub friction_scheme: FrictionScheme,
@@ -159,7 +160,7 @@ pub struct ModelParams {
 #[serde(rename_all = "lowercase")]
 pub enum FrictionScheme {
     /// Backward Euler on the friction law at the end-of-step slip, held after the
-    /// projection (model 6).
+    /// projection (models 6 and 7).
     #[default]
     Implicit,
     /// The force -mu P_m g(|v_s|) v_s of the lagged half-step velocity, in the kick
