@@ -1,6 +1,5 @@
 //! `turfsim bench ...`: measurements printed as tables (never asserted in tests).
 
-use anyhow::Context;
 use clap::{Args, Subcommand};
 
 use crate::model::ModelParams;
@@ -342,19 +341,13 @@ fn bench_job(a: JobArgs) -> anyhow::Result<()> {
         "both" => vec![FrictionScheme::Explicit, FrictionScheme::Implicit],
         _ => vec![FrictionScheme::Implicit],
     };
-    let mut model = ModelParams::default();
-    for kv in &a.set {
-        let (k, v) = kv
+    anyhow::ensure!(
+        a.set.iter().all(|kv| kv
             .split_once('=')
-            .with_context(|| format!("--set {kv}: expected KEY=VALUE"))?;
-        anyhow::ensure!(
-            k.trim() != "friction_scheme",
-            "--set friction_scheme: use --friction-scheme"
-        );
-        model = model
-            .with_override(k.trim(), v.trim())
-            .with_context(|| format!("--set {kv}"))?;
-    }
+            .is_none_or(|(k, _)| k.trim() != "friction_scheme")),
+        "--set friction_scheme: use --friction-scheme"
+    );
+    let model = super::scene::with_sets(&ModelParams::default(), &a.set)?;
     let mut totals = Vec::new();
     for scheme in schemes {
         let model = ModelParams {

@@ -400,7 +400,7 @@ fn scene_generate(a: GenerateArgs) -> anyhow::Result<()> {
 }
 
 /// `params` with each `--set KEY=VALUE` laid over it (validated, in order).
-fn with_sets(params: &ModelParams, sets: &[String]) -> anyhow::Result<ModelParams> {
+pub(super) fn with_sets(params: &ModelParams, sets: &[String]) -> anyhow::Result<ModelParams> {
     let mut p = params.clone();
     for kv in sets {
         let (k, v) = kv
