@@ -7,6 +7,7 @@ use std::time::Duration;
 
 use turfsim::campaign::ckpt;
 use turfsim::campaign::fake::FakeExecutor;
+use turfsim::campaign::identity::stage_identities;
 use turfsim::campaign::store::{JobState, PlanClass, SCHEMA_VERSION, StoreError};
 use turfsim::campaign::{self, CampaignSpec, RunOptions, StageExecutor, Store};
 use turfsim::sim::StageKind;
@@ -769,6 +770,82 @@ fn shipped_campaigns_parse() {
         );
         assert!(p.compress.is_some(), "{file}");
         assert_eq!(p.model.time_step_us, dt, "{file}");
+    }
+}
+
+/// Issue 31's size studies (campaigns/size/): the cells and heights they name, relaxed to
+/// the equilibrium criterion, and the height study's first realizations relaxed exactly
+/// as the relaxation-time study's (the same stage ids, so one ledger computes each once).
+#[test]
+fn the_size_studies_plan_the_cells_and_heights_they_name() {
+    let root = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("campaigns/size");
+    let load = |f: &str| CampaignSpec::from_file(&root.join(f)).unwrap();
+    // (variant, tubes, elements) of a spec's jobs, in plan order, without repeats.
+    let shapes = |c: &CampaignSpec| {
+        let mut v: Vec<(String, u32, u32)> = Vec::new();
+        for j in &c.jobs {
+            let t = &j.params.turf;
+            let s = (j.params.variant.clone(), t.n_tubes, t.elements_per_tube);
+            if !v.contains(&s) {
+                v.push(s);
+            }
+        }
+        v
+    };
+    let s = |n: &str, t: u32, e: u32| (n.to_string(), t, e);
+    let width = load("width.toml");
+    assert_eq!(width.jobs.len(), 3 * 2 * 6);
+    assert_eq!(
+        shapes(&width),
+        [
+            s("cell_1x1", 50, 100),
+            s("cell_2x2", 200, 100),
+            s("cell_3x3", 450, 100)
+        ]
+    );
+    // The same seed density: the cell's side grows as the square root of the tubes.
+    for j in &width.jobs {
+        assert_eq!(j.params.seed_density_per_um2, 50.0);
+    }
+    let height = load("height.toml");
+    assert_eq!(height.jobs.len(), 4 * 6);
+    let heights = [
+        s("height_10um", 50, 100),
+        s("height_05um", 50, 50),
+        s("height_20um", 50, 200),
+        s("height_40um", 50, 400),
+    ];
+    assert_eq!(shapes(&height), heights);
+    for j in &height.jobs {
+        assert_eq!(j.params.turf.element_length_um, 0.1);
+        assert_eq!(j.params.compress.as_ref().unwrap().final_strain, 0.21);
+    }
+    let rh = load("relax_height.toml");
+    let tall = load("relax_height_tall.toml");
+    assert_eq!(shapes(&rh), heights[..2]);
+    assert_eq!(shapes(&tall), heights[2..]);
+    for c in [&width, &height, &rh, &tall] {
+        for j in &c.jobs {
+            assert!(j.params.relax.until_equilibrium, "{}", c.name);
+        }
+    }
+    for c in [&rh, &tall] {
+        assert_eq!(c.jobs.len(), 2 * 3);
+        assert!(c.jobs.iter().all(|j| j.params.compress.is_none()));
+    }
+    // Relaxation stage of each relaxation-study job = that of the height job of the same
+    // height and realization.
+    let relax_of =
+        |j: &turfsim::campaign::plan::PlannedJob| stage_identities(&j.params)[1].id.clone();
+    for j in rh.jobs.iter().chain(&tall.jobs) {
+        let twin = height
+            .jobs
+            .iter()
+            .find(|h| {
+                h.params.variant == j.params.variant && h.params.realization == j.params.realization
+            })
+            .expect("the height study has every relaxation-study job's twin");
+        assert_eq!(relax_of(j), relax_of(twin), "{}", j.params.variant);
     }
 }
 

@@ -147,3 +147,75 @@ fn stages_inside_an_own_pool_give_the_bits_of_the_global_pool_and_report_every_s
         assert!(engine.counters.iterations >= engine.counters.tube_steps);
     }
 }
+
+/// Issue 31 item 1, at a reduced size: what a wide cell does differently runs to the same
+/// bits. A 2 x 2 paper-cell footprint (200 tubes at rho_S = 50 /um^2, short tubes so that
+/// the test is small) with friction colours solved in parallel in tasks of 3 contacts
+/// (by default only colours of 4,096 contacts, cells of thousands of tubes, are), on two
+/// threads, and its compression cut by a checkpoint written to HDF5 and resumed by a new
+/// engine, ends with the content hash of the default engine's uncut run on one thread.
+#[test]
+fn a_wide_cell_solved_in_parallel_colours_and_resumed_from_a_checkpoint_gives_the_same_bits() {
+    use turfsim::contact::{ColourSplit, ContactConfig};
+    let scene = turf(200, 8, 5);
+    let (relax, compress) = settings();
+    let split = || {
+        ContactEngine::with_config(ContactConfig {
+            colour_split: ColourSplit {
+                parallel_from: 1,
+                chunk: 3,
+            },
+            ..Default::default()
+        })
+    };
+    // The reference: the default engine, one thread, each stage in one call.
+    let mut reference = Engine::with_threads(ContactEngine::new(), 1);
+    let relaxed = run_on(
+        start_relax(scene.clone(), &relax, Vec::new()),
+        u64::MAX,
+        &mut reference,
+        &mut |_, _| {},
+    );
+    let whole = run_on(
+        start_compress(relaxed.scene.clone(), &compress, Vec::new()),
+        u64::MAX,
+        &mut reference,
+        &mut |_, _| {},
+    );
+    assert!(
+        reference.counters.friction_contacts > 0,
+        "the wide cell has friction contacts"
+    );
+    assert!(whole.series.len() >= 3, "compression reached the turf");
+
+    // Parallel colours on two threads, relaxation uncut.
+    let mut engine = Engine::with_threads(split(), 2);
+    let r2 = run_on(
+        start_relax(scene, &relax, Vec::new()),
+        u64::MAX,
+        &mut engine,
+        &mut |_, _| {},
+    );
+    assert_eq!(state_content_hash(&r2), state_content_hash(&relaxed));
+    // Compression: 16 steps (a multiple of the refactorisation interval), a checkpoint,
+    // then a new engine from the file to the end.
+    let mut st = start_compress(r2.scene, &compress, Vec::new());
+    advance(&mut st, &relax, &compress, &mut engine, 16, &mut |_, _| {}).unwrap();
+    assert!(!st.done && st.stage_step == 16);
+    let dir = tempfile::tempdir().unwrap();
+    let ckpt = dir.path().join("c.ckpt");
+    turfsim::io::write_state_atomic(&ckpt, &st).unwrap();
+    let back = turfsim::io::read_state(&ckpt).unwrap();
+    assert_eq!(state_content_hash(&back), state_content_hash(&st));
+    let mut fresh = Engine::with_threads(split(), 2);
+    let resumed = run_on(back, u64::MAX, &mut fresh, &mut |_, _| {});
+    assert!(
+        fresh.counters.friction_contacts > 0,
+        "the resumed compression solves friction colours in parallel"
+    );
+    assert_eq!(
+        state_content_hash(&resumed),
+        state_content_hash(&whole),
+        "parallel colours, two threads, resumed from a checkpoint"
+    );
+}

@@ -460,14 +460,15 @@ fn print_job_header(a: &JobArgs, scheme: crate::model::FrictionScheme, model: &M
     }
 }
 
-/// `bench job`'s table: per stage the steps, wall time (s) and its parts, then the
+/// `bench job`'s table: per stage the steps, wall and CPU time (s) and the wall time's parts, then the
 /// contact split and (model 6) the friction sweeps.
 fn print_stage_rows(rows: &[bench::JobStageRow]) {
     outln!(
-        "{:>9} {:>8} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
+        "{:>9} {:>8} {:>9} {:>9} {:>9} {:>10} {:>10} {:>9} {:>9} {:>8} {:>7}",
         "stage",
         "steps",
         "wall (s)",
+        "CPU (s)",
         "steps/s",
         "sim us/s",
         "contact s",
@@ -487,10 +488,11 @@ fn print_stage_rows(rows: &[bench::JobStageRow]) {
             }
         };
         outln!(
-            "{:>9} {:>8} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
+            "{:>9} {:>8} {:>9.2} {:>9.2} {:>9} {:>10} {:>10.2} {:>9.2} {:>9.2} {:>8.2} {:>7}",
             r.stage,
             r.steps,
             r.wall_s,
+            r.cpu_s,
             rate(r.steps as f64),
             if r.steps > 0 {
                 format!("{:.4}", r.simulated_us / r.wall_s)

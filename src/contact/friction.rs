@@ -90,6 +90,8 @@ pub struct FrictionPairs {
     hist_p: Vec<Vec<Vec3>>,
     /// What each pass's sweeps changed them by (the residuals of the same passes).
     hist_r: Vec<Vec<Vec3>>,
+    /// When a colour is solved in parallel (set by the contact engine from its config).
+    pub split: ColourSplit,
 }
 
 /// What the sweeps of one step's friction did.
@@ -109,11 +111,27 @@ pub struct SweepReport {
     pub solves: u64,
 }
 
-/// Pairs per parallel task of the sweep.
-const PAIR_CHUNK: usize = 1024;
+/// When a colour's contacts are solved in parallel, and in how large tasks
+/// ([`crate::contact::ContactConfig::colour_split`]). The same bits for any split: a
+/// colour's contacts share no node, so each is solved from the same inputs however the
+/// colour is cut.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct ColourSplit {
+    /// Contacts of one colour from which the colour is solved in parallel (a paper turf's
+    /// colours have tens; cells of thousands of tubes reach it).
+    pub parallel_from: usize,
+    /// Contacts per parallel task.
+    pub chunk: usize,
+}
 
-/// Contacts of one colour from which the colour is solved in parallel.
-const PARALLEL_COLOUR: usize = 4 * PAIR_CHUNK;
+impl Default for ColourSplit {
+    fn default() -> Self {
+        ColourSplit {
+            parallel_from: 4096,
+            chunk: 1024,
+        }
+    }
+}
 
 /// The warm start of contact (node, seg) from the last step's memory (sorted by (node,
 /// seg)), for its current unit normal `dir` and friction scale mu P_m (pN): the last
@@ -271,9 +289,11 @@ impl FrictionPairs {
             mix,
             k,
         };
-        if ids.len() >= PARALLEL_COLOUR {
-            ids.par_chunks(PAIR_CHUNK)
-                .zip(self.scratch.par_chunks_mut(PAIR_CHUNK))
+        let split = self.split;
+        if ids.len() >= split.parallel_from {
+            let chunk = split.chunk.max(1);
+            ids.par_chunks(chunk)
+                .zip(self.scratch.par_chunks_mut(chunk))
                 .for_each(|(ids, outs)| inputs.solve(ids, outs));
         } else {
             inputs.solve(ids, &mut self.scratch[..]);

@@ -46,7 +46,7 @@ use rayon::prelude::*;
 
 use crate::model::{EndBc, FrictionMemory, FrictionScheme, Scene, Vec3};
 pub use count::{ContactCount, count_contacts};
-pub use friction::SweepReport;
+pub use friction::{ColourSplit, SweepReport};
 use friction::{FrictionPair, FrictionPairs};
 pub use law::{FrictionLaw, LjEval, LjLaw};
 pub use list::SearchMode;
@@ -88,6 +88,10 @@ pub struct ContactConfig {
     pub self_exclusion_um: f64,
     /// Candidate search: cell list (production) or all pairs (test reference).
     pub mode: SearchMode,
+    /// From how many contacts a friction colour is solved in parallel, and in how large
+    /// tasks. Results do not depend on it (a test lowers it to exercise at a small size the
+    /// parallel solves that only cells of thousands of tubes reach by default).
+    pub colour_split: ColourSplit,
 }
 
 impl Default for ContactConfig {
@@ -96,6 +100,7 @@ impl Default for ContactConfig {
             skin_um: 0.01,
             self_exclusion_um: 0.15,
             mode: SearchMode::CellList,
+            colour_split: ColourSplit::default(),
         }
     }
 }
@@ -512,6 +517,7 @@ impl ContactEngine {
         for &(g, a) in axes {
             self.axis[g] = a;
         }
+        self.fric.split = self.config.colour_split;
         let rep = self.fric.sweep(
             law,
             &mut self.vel,

@@ -455,6 +455,9 @@ pub struct JobStageRow {
     pub steps: u64,
     /// Wall time of the stage, s.
     pub wall_s: f64,
+    /// CPU time of the process during the stage (user and system, all its threads), s: the
+    /// stage's cost where other programs share the cores and stretch the wall time.
+    pub cpu_s: f64,
     /// Simulated time of the stage, us.
     pub simulated_us: f64,
     /// Wall time in the force field (contact, walls), s.
@@ -528,10 +531,11 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
     let mut spec = crate::turf::TurfSpec::new(j.tubes, j.seed_density, j.cone_angle, j.seed);
     spec.elements_per_tube = j.elements;
     let mut rows = Vec::new();
-    let idle = |stage, wall| JobStageRow {
+    let idle = |stage, wall, cpu| JobStageRow {
         stage,
         steps: 0,
         wall_s: wall,
+        cpu_s: cpu,
         simulated_us: 0.0,
         field_s: 0.0,
         tubes_s: 0.0,
@@ -548,8 +552,13 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         colours_per_step: 0.0,
     };
     let start = Instant::now();
+    let cpu0 = process_cpu_s();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
-    rows.push(idle("generate", start.elapsed().as_secs_f64()));
+    rows.push(idle(
+        "generate",
+        start.elapsed().as_secs_f64(),
+        process_cpu_s() - cpu0,
+    ));
     // The tolerance of the dynamics only: the generated turf is the default's.
     if let Some(tol) = j.constraint_tol {
         scene.params.constraint_tol = tol;
@@ -578,6 +587,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         let mut engine = Engine::with_threads(field, j.threads);
         let t0 = state.scene.time;
         let start = Instant::now();
+        let cpu0 = process_cpu_s();
         finish(&mut state, &relax, &compress, &mut engine, &mut |_, _| {})?;
         let c = engine.counters;
         let ph = engine.field.phases();
@@ -585,6 +595,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             stage: name,
             steps: c.steps,
             wall_s: start.elapsed().as_secs_f64(),
+            cpu_s: process_cpu_s() - cpu0,
             simulated_us: state.scene.time - t0,
             field_s: c.field_s,
             tubes_s: c.tubes_s,
@@ -602,9 +613,28 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         });
     }
     let start = Instant::now();
+    let cpu0 = process_cpu_s();
     let m = crate::analysis::measure::measure_compression(&state);
     let stats = crate::analysis::stats::turf_stats(&state.scene);
     std::hint::black_box((m, stats));
-    rows.push(idle("analyse", start.elapsed().as_secs_f64()));
+    rows.push(idle(
+        "analyse",
+        start.elapsed().as_secs_f64(),
+        process_cpu_s() - cpu0,
+    ));
     Ok(rows)
+}
+
+/// CPU time this process has used so far (user and system, all threads), s; NaN where
+/// the system does not say.
+fn process_cpu_s() -> f64 {
+    let mut u = std::mem::MaybeUninit::<libc::rusage>::uninit();
+    // SAFETY: getrusage writes a whole rusage into the pointer it is given on success.
+    if unsafe { libc::getrusage(libc::RUSAGE_SELF, u.as_mut_ptr()) } != 0 {
+        return f64::NAN;
+    }
+    // SAFETY: initialised by the successful call above.
+    let u = unsafe { u.assume_init() };
+    let s = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    s(u.ru_utime) + s(u.ru_stime)
 }
