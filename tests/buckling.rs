@@ -36,9 +36,11 @@ const DROP_BY: f64 = 0.08;
 
 fn compress_small_turf(seed: u64) -> StageState {
     // Model 6's friction: under model 7's passes (5-7x a step) this test alone would take
-    // 15-30 minutes of CI. Under model 7's setting the paper turfs of docs/convergence.md
-    // peak at strain 0.043 / 0.058 and drop by 0.25 / 0.15 of the peak (2 turfs): a smaller
-    // drop than this test's bound, which was set under model 4.
+    // 20 minutes of CPU. Run once under model 7 (2026-12-25, a558b90 with this line set to
+    // `ModelParams::default()`: 20 min of CPU, 34 min of wall on the shared machine) it
+    // passes: seed 1 peaks at 0.374 MPa at strain 0.021 and drops 30 %, seed 2 at 0.385 MPa
+    // at 0.015 and drops 41 %; the first buckle forms at strain 0.040 / 0.030 in the band
+    // at 6.9-7.9 / 5.9-6.9 um, 3 bands and 2 layers buckled by 0.1 in both.
     let params = ModelParams::default().with_model6_friction();
     let mut spec = TurfSpec::new(20, 50.0, std::f64::consts::PI / 3.0, seed);
     spec.elements_per_tube = 100;
