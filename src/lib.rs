@@ -3,8 +3,8 @@
 //! friction, run as checkpointable research campaigns.
 //!
 //! Physics modules (`model`, `numerics`, `detmath`, `integrate`, `contact`, `turf`, `sim`, `analysis`,
-//! `validate`) never import storage or command-line code; `io`, `campaign` and `cli` sit on
-//! top.
+//! `validate`) never import storage or command-line code; `io`, `campaign`, `report` (what
+//! a campaign's finished jobs give: tables, fits, figures) and `cli` sit on top.
 #![warn(missing_docs)]
 // Index loops mirror the element equations (a, b over shape functions, m over multiplier
 // nodes) and read better than iterator chains; `!(x <= tol)` is deliberate: it is true for NaN.
@@ -37,6 +37,7 @@ pub mod integrate;
 pub mod io;
 pub mod model;
 pub mod numerics;
+pub mod report;
 pub mod sim;
 pub mod turf;
 pub mod validate;

@@ -15,22 +15,17 @@
 //! - [`physics`]: the physics executor (the stages run by the real model);
 //! - [`fake`]: a deterministic stand-in executor for tests;
 //! - [`progress`]: progress display;
-//! - [`slurm`]: Slurm job arrays (submit, task, collect);
-//! - [`report`]: `campaign report` (the paper's tables, fits and figures), with
-//!   `report_common` (what its sections share), `report_compression` (the compression
-//!   part), `report_buckling` (lambda about buckling, where the turf buckles),
-//!   `report_equilibrium` (which relaxations reached the equilibrium criterion),
-//!   `report_variants` (the `[[variant]]` study), `report_series` (the variants' or a
-//!   `[series]`'s paired compressions) and `report_html` (`report.html`: the Markdown as
-//!   one page with the figures inline);
-//! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles).
+//! - [`slurm`]: Slurm job arrays (submit, task, collect).
+//!
+//! What a campaign's finished jobs give (`campaign report`, `campaign compare`) is the
+//! top-level module `report`, beside this one: it reads the ledger and the checkpoints
+//! and writes nothing here.
 //!
 //! Layout on disk (default; `--db` moves it): `runs/<campaign name>/ledger.sqlite`, and next
 //! to it `jobs/<job id>/<ord>-<stage>-<step>.ckpt`. Checkpoint paths in the ledger are
 //! relative to the ledger's folder, so the folder can be moved as a whole.
 
 pub mod ckpt;
-pub mod compare;
 pub mod ensemble;
 pub mod fake;
 pub mod identity;
@@ -38,14 +33,6 @@ pub mod job;
 pub mod physics;
 pub mod plan;
 pub mod progress;
-pub mod report;
-mod report_buckling;
-mod report_common;
-mod report_compression;
-mod report_equilibrium;
-mod report_html;
-mod report_series;
-mod report_variants;
 pub mod resources;
 pub mod series;
 pub mod slurm;

@@ -590,7 +590,7 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
         .iter()
         .any(|m| m != campaign::identity::MODEL_VERSION)
     {
-        let notes = campaign::report::ReportNotes {
+        let notes = crate::report::ReportNotes {
             ledger_models: models,
             not_rerecorded: Some(
                 "a read-only report of another model's ledger: its recorded observables are left as they are".into(),
@@ -603,11 +603,11 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
             notes.ledger_models.join(", "),
             campaign::identity::MODEL_VERSION
         );
-        campaign::report::write_report_with(&probe, &name, &out, &notes)?
+        crate::report::write_report_with(&probe, &name, &out, &notes)?
     } else {
         drop(probe);
         let mut store = campaign::Store::open_existing(&ledger)?;
-        let notes = campaign::report::remeasure_observables(&mut store, &name)?;
+        let notes = crate::report::remeasure_observables(&mut store, &name)?;
         if !notes.remeasured.is_empty() {
             eprintln!(
                 "reanalysis: re-measured the observables of {} job(s) from their final checkpoints ({})",
@@ -615,7 +615,7 @@ fn report(a: ReportArgs) -> anyhow::Result<()> {
                 crate::analysis::ANALYSIS_VERSION
             );
         }
-        campaign::report::write_report_with(&store, &name, &out, &notes)?
+        crate::report::write_report_with(&store, &name, &out, &notes)?
     };
     outln!(
         "report of campaign {name}: {} files in {}",
@@ -643,7 +643,7 @@ fn compare(a: CompareArgs) -> anyhow::Result<()> {
     };
     let (sa, ca) = open(&a.a, &a.campaign_a)?;
     let (sb, cb) = open(&a.b, &a.campaign_b)?;
-    let c = campaign::compare::compare(&sa, &ca, &sb, &cb)?;
+    let c = crate::report::compare::compare(&sa, &ca, &sb, &cb)?;
     if a.json {
         outln!("{}", serde_json::to_string(&c)?);
     } else {

@@ -3,9 +3,9 @@
 
 use std::fmt::Write as _;
 
-use super::job::JobParams;
 use crate::analysis::TurfStats;
 use crate::analysis::measure::Measurements;
+use crate::campaign::job::JobParams;
 use crate::sim::{StageKind, StageState};
 
 /// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).

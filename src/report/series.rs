@@ -14,10 +14,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report_common::JobResult;
-use super::report_variants::variant_names;
-use super::store::SeriesState;
+use super::common::JobResult;
+use super::variants::variant_names;
 use crate::analysis::ensemble::{Interval, t_interval};
+use crate::campaign::store::SeriesState;
 
 /// Observables of the table: (column name, unit, decimals).
 const COLUMNS: &[(&str, &str, usize)] = &[

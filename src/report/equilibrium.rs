@@ -6,7 +6,7 @@
 
 use std::fmt::Write as _;
 
-use super::report_common::{JobResult, f};
+use super::common::{JobResult, f};
 use crate::sim::equilibrium::{EquilibriumSummary, summarize};
 
 /// One relaxed job's reading of the criterion.

@@ -1,6 +1,19 @@
-//! `campaign report`: the paper's tables, fits and figures from a campaign's finished jobs,
-//! written to `results/<campaign>/` as Markdown, CSV and SVG, and the Markdown with its
-//! figures inline as one self-contained `report.html` (campaign/report_html.rs).
+//! What a campaign's finished jobs give: `campaign report` (the paper's tables, fits and
+//! figures, written to `results/<campaign>/` as Markdown, CSV and SVG, and the Markdown
+//! with its figures inline as one self-contained `report.html`) and `campaign compare`.
+//! It sits beside `campaign`, reading the ledger and the stage-end checkpoints and never
+//! running anything.
+//!
+//! - this module: collecting the finished jobs' results, the report's head, the jobs,
+//!   Table 1, the fits (18) and Fig. 6, and writing the folder;
+//! - `common`: what the sections share (one job's results, the Markdown cell helpers);
+//! - `compression`: the compression part; `buckling`: lambda about buckling, where the
+//!   turf buckles; `equilibrium`: which relaxations reached the equilibrium criterion;
+//! - `variants`: the `[[variant]]` study; `series`: the variants' or a `[series]`'s
+//!   paired compressions;
+//! - `html`: `report.html`, the Markdown as one page with the figures inline;
+//! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles),
+//!   on the same collected results.
 //!
 //! Reproducibility: the report is a pure function of the ledger's job list and the
 //! stage-end checkpoints it names (each verified against its recorded blake3 before use);
@@ -13,20 +26,29 @@ use std::collections::BTreeMap;
 use std::fmt::Write as _;
 use std::path::{Path, PathBuf};
 
-use super::ckpt;
-use super::identity::MODEL_VERSION;
-pub use super::report_common::JobResult;
-use super::report_common::{PAPER_EQ19, f, t_pm, table_head};
-use super::store::{CampaignJob, JobState, Store, StoreError};
+mod buckling;
+mod common;
+pub mod compare;
+mod compression;
+mod equilibrium;
+mod html;
+mod series;
+mod variants;
+
 use crate::analysis::ensemble::t_interval;
 use crate::analysis::fit::{LineFit, fit_line};
 use crate::analysis::measure::{Measurements, measure_compression};
 use crate::analysis::{ANALYSIS_VERSION, turf_stats};
+use crate::campaign::ckpt;
+use crate::campaign::identity::MODEL_VERSION;
+use crate::campaign::store::{CampaignJob, JobState, Store, StoreError};
 use crate::contact::count_contacts;
 use crate::io::figures::{energies_plot, side_view};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
 use crate::model::units::density_to_g_per_cm3;
 use crate::sim::{StageKind, StageState};
+pub use common::JobResult;
+use common::{PAPER_EQ19, f, t_pm, table_head};
 
 /// Paper Table 1: (alpha in units of pi as (num, den), rho_S, K before, K after), 1/um.
 const PAPER_TABLE1: [((u32, u32), f64, f64, f64); 9] = [
@@ -224,7 +246,7 @@ pub fn collect(
         // below: a report stands on all of them (README, "Kill and resume").
         let root = store.root();
         for row in store.checkpoints(&id)? {
-            if let Some(why) = super::workers::file_damage(&root, &row) {
+            if let Some(why) = crate::campaign::workers::file_damage(&root, &row) {
                 return Err(ReportError::Damaged {
                     path: root.join(&row.path),
                     why,
@@ -461,7 +483,7 @@ pub fn write_report_with(
     let (all_jobs, missing) = collect(store, campaign)?;
     // With [[variant]] tables, the paper's tables and fits are the reference variant's (the
     // first); the variants section compares them all.
-    let variants = super::report_variants::variant_names(&all_jobs);
+    let variants = variants::variant_names(&all_jobs);
     let jobs: Vec<JobResult> = all_jobs
         .iter()
         .filter(|j| variants.first() == Some(&j.params.variant))
@@ -499,7 +521,7 @@ pub fn write_report_with(
     files.insert("jobs.csv".into(), write_job_statistics(&mut md, &all_jobs));
     files.insert("table1.csv".into(), write_table1(&mut md, &jobs));
     write_table1_figures(&mut files, &jobs);
-    if let Some(csv) = super::report_equilibrium::write_equilibrium(&mut md, &jobs) {
+    if let Some(csv) = equilibrium::write_equilibrium(&mut md, &jobs) {
         files.insert("equilibrium.csv".into(), csv);
     }
     let points = Fit18Points::of(&jobs);
@@ -512,20 +534,15 @@ pub fn write_report_with(
     write_fits18(&mut md, &mut fcsv, &points);
     write_fits18_bootstrap(&mut md, &points, &campaign_hash);
     if variants.len() > 1 {
-        super::report_variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
+        variants::write_variants(&all_jobs, &campaign_hash, &mut md, &mut files);
         let series = store.series_state(campaign)?;
-        super::report_series::write_compression_variants(
-            &all_jobs,
-            series.as_ref(),
-            &mut md,
-            &mut files,
-        );
+        series::write_compression_variants(&all_jobs, series.as_ref(), &mut md, &mut files);
     }
     write_compression_section(&mut md, &mut files, &mut fcsv, &jobs, &campaign_hash);
     files.insert("fits.csv".into(), fcsv);
     write_fig6(&mut files, &points);
     write_files_list(&mut md, &files);
-    let html = super::report_html::report_html(campaign, &md, &files);
+    let html = html::report_html(campaign, &md, &files);
     files.insert("report.html".into(), html);
     files.insert("report.md".into(), md);
     write_files(out, files)
@@ -625,7 +642,7 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
     let mut hit_max = 0;
     for p in &points {
         let d = &p.decision;
-        if d.status == super::ensemble::PointStatus::MaxReached {
+        if d.status == crate::campaign::ensemble::PointStatus::MaxReached {
             hit_max += 1;
         }
         let widths: Vec<String> = d.widths.iter().map(|w| w.text(d.evaluated_at)).collect();
@@ -641,7 +658,7 @@ fn write_ensembles(md: &mut String, store: &Store, campaign: &str) -> Result<(),
             } else {
                 String::new()
             },
-            if d.status == super::ensemble::PointStatus::MaxReached {
+            if d.status == crate::campaign::ensemble::PointStatus::MaxReached {
                 "**max reached**"
             } else {
                 d.status.name()
@@ -1083,7 +1100,7 @@ fn write_fits18_bootstrap(md: &mut String, p: &Fit18Points, campaign_hash: &str)
     }
 }
 
-/// "Compression": (19), sigma_b(l), E and sigma_b / E (`report_compression.rs`, rows also
+/// "Compression": (19), sigma_b(l), E and sigma_b / E (`compression.rs`, rows also
 /// in `fcsv`), the compression figures and the binormal orientation of the first
 /// compressed job.
 fn write_compression_section(
@@ -1106,14 +1123,7 @@ fn write_compression_section(
         );
         return;
     }
-    super::report_compression::write_compression(
-        md,
-        files,
-        fcsv,
-        &comp,
-        campaign_hash,
-        &alpha_label,
-    );
+    compression::write_compression(md, files, fcsv, &comp, campaign_hash, &alpha_label);
     compression_figures(files, &comp);
     write_first_compressed_job(md, files, comp[0]);
 }
@@ -1348,11 +1358,12 @@ fn write_files(out: &Path, files: BTreeMap<String, String>) -> Result<Vec<PathBu
         .into_iter()
         .map(|(n, t)| (n, t.into_bytes()))
         .collect();
-    let kept =
-        super::ckpt::write_folder_atomic(out, &bytes).map_err(|cause| ReportError::Write {
+    let kept = crate::campaign::ckpt::write_folder_atomic(out, &bytes).map_err(|cause| {
+        ReportError::Write {
             out: out.to_path_buf(),
             cause,
-        })?;
+        }
+    })?;
     if let Some(k) = kept {
         eprintln!(
             "note: the previous {} held more than report files; it is kept as {}",

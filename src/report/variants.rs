@@ -18,7 +18,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report_common::{JobResult, t_pm};
+use super::common::{JobResult, t_pm};
 use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval};
 
 /// Names of the variants in the order their first jobs were planned (the first is the
@@ -109,7 +109,7 @@ pub fn write_variants(
         "Mean +- 95 % Student-t half-width over realizations (n per variant in the table). \
          Difference: the mean over realizations r of (variant r - reference r); model-only \
          variants relax the reference's own turfs (paired), turf variants other turfs. A \
-         difference whose interval excludes 0 is a measured effect (src/campaign/report_variants.rs).\n"
+         difference whose interval excludes 0 is a measured effect (src/report/variants.rs).\n"
     );
     let points = grid_points(jobs);
     files.insert(

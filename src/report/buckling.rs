@@ -11,8 +11,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report_common::{JobResult, PAPER_EQ19, table_head};
-use super::report_compression::{Point, fit_csv_row, k_of, l_of, num};
+use super::common::{JobResult, PAPER_EQ19, table_head};
+use super::compression::{Point, fit_csv_row, k_of, l_of, num};
 use crate::analysis::buckling::{
     BAND_UM, BUCKLE_FACTOR, BUCKLE_MIN_STRAIN, BUCKLED_BY, Buckling, Profile,
 };

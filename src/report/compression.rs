@@ -15,7 +15,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::report_common::{JobResult, PAPER_EQ19, table_head};
+use super::common::{JobResult, PAPER_EQ19, table_head};
 use crate::analysis::ensemble::{
     Interval, fit_interval, mean_curve_interval, seed_for, t_interval, welch_interval,
 };
@@ -255,9 +255,9 @@ pub(super) fn write_compression(
     ensemble_curves(md, files, &points, campaign_hash, alpha);
     paper_comparison(md, &points, &rows, alpha);
     fits(md, fcsv, &points, campaign_hash);
-    super::report_buckling::write_lambda(md, files, fcsv, &points, campaign_hash, alpha);
+    super::buckling::write_lambda(md, files, fcsv, &points, campaign_hash, alpha);
     fig9a(md, fcsv, &points, campaign_hash, alpha);
-    super::report_buckling::write_buckling(md, files, &points, alpha);
+    super::buckling::write_buckling(md, files, &points, alpha);
     figures(files, &points, alpha);
     paper_range_figures(files, &points, &rows);
 }

@@ -7,11 +7,11 @@
 
 use serde::Serialize;
 
-use super::report::{JobResult, ReportError, collect};
-use super::store::Store;
+use super::{JobResult, ReportError, collect};
 use crate::analysis::ANALYSIS_VERSION;
 use crate::analysis::ensemble::welch_interval;
 use crate::analysis::measure::{Measurements, WavelengthRule};
+use crate::campaign::store::Store;
 
 /// A compression observable compared: name, unit, how to read it from a job.
 type Observable = (&'static str, &'static str, fn(&Measurements) -> f64);
