@@ -1304,82 +1304,11 @@ fn series_line(campaign: &str, s: &campaign::store::SeriesState) -> String {
     )
 }
 
-/// One line per ensemble point: realizations done of planned (and the maximum), the
-/// relative 95 % half-width of each target at the last evaluation, and where it stands.
+/// The ensembles' status (`report::ensembles`, the function the report's table is made
+/// from), one line per point and what is left, at this ledger's pace so far.
 fn print_ensembles(points: &[campaign::ensemble::PointReport], st: &Status) {
-    if points.is_empty() {
-        return;
+    let pace = st.active_s.map(|a| (a, st.count(JobState::Done)));
+    for line in crate::report::ensembles::ensemble_status(points).lines(pace) {
+        outln!("{line}");
     }
-    outln!("ensembles (relative 95 % half-width / target, at the last k all done):");
-    for p in points {
-        let d = &p.decision;
-        let widths: Vec<String> = d
-            .widths
-            .iter()
-            .map(|w| format!("{} / {:.0} %", w.text(d.evaluated_at), 100.0 * w.target))
-            .collect();
-        outln!(
-            "  rho_S {:>6} /um^2, alpha {:>7.3} deg: {:>3} of {:>3} done{} (max {:>3}), {}: {}{}{}",
-            p.seed_density_per_um2,
-            p.cone_angle_deg,
-            p.done,
-            d.planned,
-            if p.failed > 0 {
-                format!(", {} failed", p.failed)
-            } else {
-                String::new()
-            },
-            p.max,
-            d.status.name(),
-            if widths.is_empty() {
-                "no evaluation yet".to_string()
-            } else {
-                widths.join(", ")
-            },
-            if d.evaluated_at > 0 {
-                format!(" (k = {})", d.evaluated_at)
-            } else {
-                String::new()
-            },
-            match p.projected {
-                Some(n) if d.status == campaign::ensemble::PointStatus::Waiting => {
-                    format!("; projected {n}")
-                }
-                _ => String::new(),
-            }
-        );
-    }
-    // How much is left if the spreads hold: an estimate, printed as one.
-    let known: Vec<u32> = points
-        .iter()
-        .filter_map(campaign::ensemble::PointReport::remaining)
-        .collect();
-    if known.is_empty() {
-        return;
-    }
-    let more: u32 = known.iter().sum();
-    let unknown = points.len() - known.len();
-    if more == 0 && unknown == 0 {
-        // A waiting point always has a realization without an outcome, so this is the end.
-        outln!(
-            "projected: nothing left to run (every point has stopped: converged, at its maximum or undefined)"
-        );
-        return;
-    }
-    let pace = match (st.active_s, st.count(JobState::Done)) {
-        (Some(a), done) if done > 0 && more > 0 => format!(
-            ", about {} at this ledger's pace so far ({} of active time per finished job)",
-            campaign::progress::hms(a / done as f64 * more as f64),
-            campaign::progress::hms(a / done as f64)
-        ),
-        _ => String::new(),
-    };
-    outln!(
-        "projected: {more} more realizations{} if the spreads between realizations stay as they are (an estimate, not the rule){pace}",
-        if unknown > 0 {
-            format!(" ({unknown} point(s) not yet evaluated)")
-        } else {
-            String::new()
-        }
-    );
 }

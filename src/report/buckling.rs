@@ -11,8 +11,10 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::common::{JobResult, PAPER_EQ19, table_head};
-use super::compression::{Point, fit_csv_row, k_of, l_of, num};
+use super::JobResult;
+use super::common::{PAPER_EQ19, table_head};
+use super::compression::{Point, k_of, l_of, num};
+use super::csv::fit_row as fit_csv_row;
 use crate::analysis::buckling::{
     BAND_UM, BUCKLE_FACTOR, BUCKLE_MIN_STRAIN, BUCKLED_BY, Buckling, Profile,
 };
@@ -117,7 +119,7 @@ fn lambda_jobs_csv(points: &[Point]) -> String {
     }
     csv.push_str(",stuck_fraction_first_peak,stuck_fraction_strain_0.1\n");
     for p in points {
-        for (j, m) in &p.jobs {
+        for (j, _, m) in &p.jobs {
             let _ = write!(
                 csv,
                 "{},{},{},{}",
@@ -161,7 +163,7 @@ fn lambda_fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_ha
             .map(|p| {
                 p.jobs
                     .iter()
-                    .map(|(j, m)| {
+                    .map(|(j, _, m)| {
                         (
                             j.gamma.unwrap_or(f64::NAN) / k_of(j),
                             lam(m, inst, rule) * l_of(j).sqrt(),
@@ -247,7 +249,7 @@ fn events_cell(b: &Buckling) -> String {
 /// preceded by an event since the previous snapshot).
 fn line_up(p: &Point) -> (usize, usize, usize, usize) {
     let (mut ev, mut ev_lined, mut form, mut form_lined) = (0, 0, 0, 0);
-    for (_, m) in &p.jobs {
+    for (_, _, m) in &p.jobs {
         let Some(b) = &m.buckling else { continue };
         let events: Vec<_> = b
             .energy_events
@@ -323,7 +325,7 @@ pub(super) fn write_buckling(
         "job,rho_s_per_um2,alpha_deg,realization,bands,band_height_um,first_buckle_strain,first_buckle_z_lo_um,first_buckle_z_hi_um,first_buckle_local_strain,bands_by_0.1,layers_by_0.1,layer_heights_um,layer_spacing_um,lambda_um,spacing_over_lambda,formed,energy_events\n",
     );
     for p in points {
-        for (j, m) in &p.jobs {
+        for (j, _, m) in &p.jobs {
             let Some(b) = &m.buckling else { continue };
             buckling_job_row(md, j, m, b, alpha);
             local_strain_rows(&mut csv, j, b);
@@ -455,7 +457,7 @@ fn point_buckling_table(
         let with = p
             .jobs
             .iter()
-            .filter(|(_, m)| m.buckling.as_ref().is_some_and(|b| b.first.is_some()))
+            .filter(|(_, _, m)| m.buckling.as_ref().is_some_and(|b| b.first.is_some()))
             .count();
         let (ev, ev_lined, form, form_lined) = line_up(p);
         let _ = writeln!(
@@ -482,7 +484,7 @@ fn point_figures(files: &mut BTreeMap<String, String>, p: &Point, alpha: &dyn Fn
     let recs: Vec<&Buckling> = p
         .jobs
         .iter()
-        .filter_map(|(_, m)| m.buckling.as_ref())
+        .filter_map(|(_, _, m)| m.buckling.as_ref())
         .collect();
     let Some(b0) = recs.first() else { return };
     // Profiles and bands the realizations share (the turfs' heights round to the same
@@ -524,8 +526,8 @@ fn point_figures(files: &mut BTreeMap<String, String>, p: &Point, alpha: &dyn Fn
         ),
     );
     // The first realization's turf at strain 0.1 coloured by local strain.
-    let (j, m) = p.jobs[0];
-    let (Some(b), Some((st, _))) = (&m.buckling, j.compress.as_ref()) else {
+    let (j, st, m) = p.jobs[0];
+    let Some(b) = &m.buckling else {
         return;
     };
     let Some(relaxed) = st.snapshots.iter().find(|(l, _)| l == "relaxed") else {

@@ -1,36 +1,10 @@
-//! What the report's sections share: one finished job's results, the paper's eq. (19)
-//! coefficients and the Markdown cell and table helpers.
+//! What the report's writers and sections share: the paper's eq. (19) coefficients, the
+//! cell formats of numbers, intervals and cone angles, and the Markdown table head.
 
 use std::fmt::Write as _;
 
-use crate::analysis::TurfStats;
-use crate::analysis::measure::Measurements;
-use crate::campaign::job::JobParams;
-use crate::sim::{StageKind, StageState};
-
 /// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).
 pub(crate) const PAPER_EQ19: (f64, f64) = (2.22, 1.29);
-
-/// One finished job's results.
-#[derive(Debug, Clone)]
-pub struct JobResult {
-    /// Job id (blake3 hex).
-    pub id: String,
-    /// Its parameters.
-    pub params: JobParams,
-    /// (stage, content hash) of every stage result used.
-    pub hashes: Vec<(StageKind, String)>,
-    /// Statistics of the generated turf.
-    pub before: TurfStats,
-    /// Statistics of the relaxed turf.
-    pub after: Option<TurfStats>,
-    /// Connectivity of the relaxed turf, 1/um.
-    pub gamma: Option<f64>,
-    /// Relaxation state (series).
-    pub relax: Option<StageState>,
-    /// Compression state and its measurements.
-    pub compress: Option<(StageState, Measurements)>,
-}
 
 /// A number with `d` decimals, or "-" when it is not finite.
 pub(crate) fn f(v: f64, d: usize) -> String {
@@ -57,4 +31,39 @@ pub(crate) fn table_head(md: &mut String, head: &str) {
     let columns = head.matches('|').count().saturating_sub(1);
     let _ = writeln!(md, "{head}");
     let _ = writeln!(md, "|{}", "---|".repeat(columns));
+}
+
+/// Value with its standard error, or the value alone when the error is undefined.
+pub(crate) fn pm(v: f64, se: f64, d: usize) -> String {
+    if se.is_finite() {
+        format!("{} +- {}", f(v, d), f(se, d))
+    } else {
+        f(v, d)
+    }
+}
+
+/// A paper value, or "-" where the paper gives none.
+pub(crate) fn g(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "-".to_string()
+    }
+}
+
+/// A cone angle as a fraction of pi (`pi/4`, `2pi/3`) where it is one (denominators up to
+/// 12), else in degrees.
+pub(crate) fn alpha_label(deg: f64) -> String {
+    for den in 1..=12u32 {
+        for num in 1..=12u32 {
+            if (deg - 180.0 * num as f64 / den as f64).abs() < 1e-9 {
+                return if num == 1 {
+                    format!("pi/{den}")
+                } else {
+                    format!("{num}pi/{den}")
+                };
+            }
+        }
+    }
+    format!("{deg:.2} deg")
 }

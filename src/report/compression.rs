@@ -15,7 +15,9 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::common::{JobResult, PAPER_EQ19, table_head};
+use super::JobResult;
+use super::common::{PAPER_EQ19, table_head};
+use super::csv::fit_row as fit_csv_row;
 use crate::analysis::ensemble::{
     Interval, fit_interval, mean_curve_interval, seed_for, t_interval, welch_interval,
 };
@@ -24,6 +26,7 @@ use crate::analysis::measure::{
 };
 use crate::io::svg::{Plot, Series, Style};
 use crate::model::units::density_to_g_per_cm3;
+use crate::sim::StageState;
 
 /// The paper's initial modulus at Table 2's density (rho_S = 100 /um^2): 20-65 MPa.
 const PAPER_E_MPA: (f64, f64) = (20.0, 65.0);
@@ -38,11 +41,15 @@ const PAPER_SIGMA_OVER_E: (f64, f64) = (0.04, 0.07);
 /// Strain step of the common grid the ensemble curves are interpolated on.
 const CURVE_STEP: f64 = 0.001;
 
+/// A job compressed after a relaxation: its results, its compression's final state and its
+/// measurements.
+pub(super) type Compressed<'a> = (&'a JobResult, &'a StageState, &'a Measurements);
+
 /// One grid point: (rho_S, alpha in degrees) and its jobs with compression results.
 pub(super) struct Point<'a> {
     pub(super) rho: f64,
     pub(super) alpha_deg: f64,
-    pub(super) jobs: Vec<(&'a JobResult, &'a Measurements)>,
+    pub(super) jobs: Vec<Compressed<'a>>,
 }
 
 impl Point<'_> {
@@ -51,7 +58,7 @@ impl Point<'_> {
     }
 
     pub(super) fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
-        self.jobs.iter().map(|(j, m)| f(j, m)).collect()
+        self.jobs.iter().map(|(j, _, m)| f(j, m)).collect()
     }
 }
 
@@ -188,23 +195,23 @@ pub(super) fn write_compression(
     md: &mut String,
     files: &mut BTreeMap<String, String>,
     fcsv: &mut String,
-    comp: &[(&JobResult, &Measurements)],
+    comp: &[Compressed],
     campaign_hash: &str,
     alpha: &dyn Fn(f64) -> String,
 ) {
     // Grid points in planning order.
     let mut points: Vec<Point> = Vec::new();
-    for &(j, m) in comp {
+    for &(j, st, m) in comp {
         let (rho, al) = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
         match points
             .iter_mut()
             .find(|p| p.rho == rho && p.alpha_deg == al)
         {
-            Some(p) => p.jobs.push((j, m)),
+            Some(p) => p.jobs.push((j, st, m)),
             None => points.push(Point {
                 rho,
                 alpha_deg: al,
-                jobs: vec![(j, m)],
+                jobs: vec![(j, st, m)],
             }),
         }
     }
@@ -221,7 +228,7 @@ pub(super) fn write_compression(
     let header: Vec<String> = points.iter().map(|p| p.label(alpha)).collect();
     let _ = writeln!(md, "| quantity | {} |", header.join(" | "));
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
-    let mut rows: Vec<(String, &str, usize, Vec<Interval>)> = QUANTITIES
+    let mut rows: Vec<EnsembleRow> = QUANTITIES
         .iter()
         .map(|q| {
             let ivs = points
@@ -266,7 +273,7 @@ pub(super) fn write_compression(
 fn per_job_table(
     md: &mut String,
     files: &mut BTreeMap<String, String>,
-    comp: &[(&JobResult, &Measurements)],
+    comp: &[Compressed],
     alpha: &dyn Fn(f64) -> String,
 ) {
     let _ = writeln!(md, "\n### Measurements per job\n");
@@ -287,9 +294,8 @@ fn per_job_table(
             .join(",")
     );
     let mut causes = Vec::new();
-    for &(j, m) in comp {
+    for &(j, st, m) in comp {
         let r = &m.response;
-        let (st, _) = j.compress.as_ref().unwrap();
         let d = &st.scene.diagnostics;
         let _ = writeln!(
             md,
@@ -412,7 +418,7 @@ fn modulus_definitions(md: &mut String, points: &[Point], alpha: &dyn Fn(f64) ->
                 let v: Vec<f64> = p
                     .jobs
                     .iter()
-                    .map(|(_, m)| get(m))
+                    .map(|(_, _, m)| get(m))
                     .filter(|x| x.is_finite() && *x > 0.0)
                     .collect();
                 let iv = t_interval(&v);
@@ -465,8 +471,7 @@ fn ensemble_curves(
         let curves: Vec<(Vec<f64>, Vec<f64>, f64)> = p
             .jobs
             .iter()
-            .map(|(j, _)| {
-                let (st, _) = j.compress.as_ref().unwrap();
+            .map(|(j, st, _)| {
                 let (strain, raw, _) = stress_curve(&st.series);
                 (strain, raw.iter().map(|s| s * 1e-6).collect(), l_of(j))
             })
@@ -491,7 +496,7 @@ fn ensemble_curves(
         let on_grid: Vec<Vec<f64>> = curves
             .iter()
             .zip(&p.jobs)
-            .filter(|(_, (_, m))| m.response.modulus_mpa.is_finite())
+            .filter(|(_, (_, _, m))| m.response.modulus_mpa.is_finite())
             .filter_map(|((e, s, _), _)| resample(e, s, &grid))
             .collect();
         let of_mean = mean_curve_interval(
@@ -516,15 +521,39 @@ fn ensemble_curves(
     files.insert("ensemble_curves.csv".into(), csv);
 }
 
+/// A row of the ensemble table: quantity, unit, decimals, the interval of each grid point.
+type EnsembleRow<'u> = (String, &'u str, usize, Vec<Interval>);
+
+/// The names of [`QUANTITIES`] that the paper's comparison and its figures read by name.
+const READ_BY_NAME: [&str; 5] = [
+    "E",
+    "mass density",
+    "sigma_b / E",
+    "first peak / E",
+    "lambda (turf mean)",
+];
+
+/// The row of the ensemble table named `name`, one of [`READ_BY_NAME`] (every row of
+/// [`QUANTITIES`] is in the table, and a test checks that those names are among them).
+fn quantity_row<'r, 'u>(rows: &'r [EnsembleRow<'u>], name: &str) -> &'r EnsembleRow<'u> {
+    debug_assert!(
+        READ_BY_NAME.contains(&name),
+        "{name} is not in READ_BY_NAME"
+    );
+    rows.iter()
+        .find(|r| r.0 == name)
+        .expect("the ensemble table has a row for every name of QUANTITIES")
+}
+
 /// Ours against the paper: Table 2's E and density, sigma_b / E, (19), Fig. 10 and 14.
 fn paper_comparison(
     md: &mut String,
     points: &[Point],
-    rows: &[(String, &str, usize, Vec<Interval>)],
+    rows: &[EnsembleRow],
     alpha: &dyn Fn(f64) -> String,
 ) {
     let row = |name: &str| {
-        let r = rows.iter().find(|r| r.0 == name).unwrap();
+        let r = quantity_row(rows, name);
         (r.2, &r.3)
     };
     let _ = writeln!(md, "\n### Against the paper\n");
@@ -680,7 +709,7 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
     for (name, xy, paper) in rels {
         let groups: Vec<Vec<(f64, f64)>> = points
             .iter()
-            .map(|p| p.jobs.iter().map(|(j, m)| xy(j, m)).collect())
+            .map(|p| p.jobs.iter().map(|(j, _, m)| xy(j, m)).collect())
             .collect();
         match fit_interval(&groups, seed_for(campaign_hash, name)) {
             Some(fi) => {
@@ -709,43 +738,6 @@ fn fits(md: &mut String, fcsv: &mut String, points: &[Point], campaign_hash: &st
             }
         }
     }
-}
-
-/// One fit's row in `fits.csv` (the columns of the compression fits): `name_field` as it
-/// is written (quoted where it holds commas), `paper` the paper's a and b (or NaN).
-pub(super) fn fit_csv_row(
-    fcsv: &mut String,
-    name_field: &str,
-    paper: [String; 2],
-    fi: &crate::analysis::ensemble::FitInterval,
-) {
-    let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
-    let _ = writeln!(
-        fcsv,
-        "{name_field},{:.6e},{:.6e},{:.6e},{:.6e},{:.6},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e}",
-        fi.fit.a,
-        a.std,
-        fi.fit.b,
-        b.std,
-        fi.fit.r2,
-        fi.fit.n,
-        paper[0],
-        paper[1],
-        a.lo,
-        a.hi,
-        b.lo,
-        b.hi,
-        ka.name(),
-        kb.name(),
-        fi.a.lo,
-        fi.a.hi,
-        fi.b.lo,
-        fi.b.hi,
-        fi.a_ls.lo,
-        fi.a_ls.hi,
-        fi.b_ls.lo,
-        fi.b_ls.hi
-    );
 }
 
 /// No paper value for a fit's a and b.
@@ -795,7 +787,7 @@ fn fig9a(
             .map(|p| {
                 p.jobs
                     .iter()
-                    .map(|(j, m)| (l_of(j), m.response.sigma_b_mpa))
+                    .map(|(j, _, m)| (l_of(j), m.response.sigma_b_mpa))
                     .collect()
             })
             .collect();
@@ -858,8 +850,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
         let curves: Vec<Vec<(f64, f64)>> = p
             .jobs
             .iter()
-            .map(|(j, _)| {
-                let (st, _) = j.compress.as_ref().unwrap();
+            .map(|(_, st, _)| {
                 let (strain, _, smooth) = stress_curve(&st.series);
                 strain
                     .into_iter()
@@ -946,7 +937,7 @@ fn figures(files: &mut BTreeMap<String, String>, points: &[Point], alpha: &dyn F
 fn paper_range_figures(
     files: &mut BTreeMap<String, String>,
     points: &[Point],
-    rows: &[(String, &str, usize, Vec<Interval>)],
+    rows: &[EnsembleRow],
 ) {
     let l: Vec<f64> = points
         .iter()
@@ -956,7 +947,7 @@ fn paper_range_figures(
         })
         .collect();
     let ours = |name: &str, label: &str| {
-        let ivs = &rows.iter().find(|r| r.0 == name).unwrap().3;
+        let ivs = &quantity_row(rows, name).3;
         Series {
             label: label.into(),
             points: l.iter().zip(ivs).map(|(x, iv)| (*x, iv.mean)).collect(),
@@ -1026,4 +1017,19 @@ fn paper_range_figures(
         }
         .render(),
     );
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn every_quantity_read_by_name_is_in_the_ensemble_table() {
+        for name in READ_BY_NAME {
+            assert!(
+                QUANTITIES.iter().any(|q| q.name == name),
+                "{name} is read by name but not among QUANTITIES"
+            );
+        }
+    }
 }

@@ -6,7 +6,8 @@
 
 use std::fmt::Write as _;
 
-use super::common::{JobResult, f};
+use super::JobResult;
+use super::common::f;
 use crate::sim::equilibrium::{EquilibriumSummary, summarize};
 
 /// One relaxed job's reading of the criterion.

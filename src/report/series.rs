@@ -14,7 +14,7 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::common::JobResult;
+use super::JobResult;
 use super::variants::variant_names;
 use crate::analysis::ensemble::{Interval, t_interval};
 use crate::campaign::store::SeriesState;

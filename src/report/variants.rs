@@ -18,7 +18,8 @@
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
-use super::common::{JobResult, t_pm};
+use super::JobResult;
+use super::common::t_pm;
 use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval};
 
 /// Names of the variants in the order their first jobs were planned (the first is the
@@ -239,9 +240,11 @@ fn write_fits(
     );
     let mut fcsv = String::from("variant,relation,a,a_lo95,a_hi95,b,b_lo95,b_hi95,n\n");
     for v in names {
-        let mine: Vec<&JobResult> = jobs
+        // The variant's relaxed jobs, with their statistics after relaxation.
+        let mine: Vec<(&JobResult, &crate::analysis::TurfStats)> = jobs
             .iter()
-            .filter(|j| &j.params.variant == v && j.after.is_some())
+            .filter(|j| &j.params.variant == v)
+            .filter_map(|j| Some((j, j.after.as_ref()?)))
             .collect();
         let mut cells = Vec::new();
         for (rel, name) in ["K", "l", "gamma"].iter().zip([
@@ -249,10 +252,9 @@ fn write_fits(
             "l / rho_S = a + b alpha",
             "gamma w = a + b w^2 rho_S",
         ]) {
-            let xy = |j: &JobResult| -> (f64, f64) {
+            let xy = |(j, a): &(&JobResult, &crate::analysis::TurfStats)| -> (f64, f64) {
                 let w = j.params.turf.walk_step_um;
                 let rho = j.params.seed_density_per_um2;
-                let a = j.after.as_ref().expect("filtered");
                 match *rel {
                     "K" => (
                         w * w * rho,
@@ -266,10 +268,10 @@ fn write_fits(
             for &(rho, deg) in points {
                 let g: Vec<(f64, f64)> = mine
                     .iter()
-                    .filter(|j| {
+                    .filter(|(j, _)| {
                         (j.params.seed_density_per_um2, j.params.cone_angle_deg) == (rho, deg)
                     })
-                    .map(|j| xy(j))
+                    .map(xy)
                     .collect();
                 if !g.is_empty() {
                     groups.push(g);

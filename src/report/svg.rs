@@ -1,0 +1,270 @@
+//! The SVG writer of the report's head and paper figures, from [`ReportData`]'s parts (the
+//! plots are drawn by `io::svg` and `io::figures`): Table 1 against rho_S, Fig. 6 with the
+//! fits (18), and the per-job compression figures (stress-strain curves, sigma_b against
+//! l, the wavelength fit (19)) with the first compressed job's rose plots, turf and
+//! energies. The ensemble figures of the compression and buckling sections are theirs.
+
+use std::collections::BTreeMap;
+
+use super::common::{PAPER_EQ19, alpha_label};
+use super::compression::{Compressed, k_of, l_of};
+use super::data::{Fits18, Table1, fit_line_finite};
+use crate::io::figures::{energies_plot, side_view};
+use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
+
+/// The lines a + b x over the x range of `x`: ours (least squares, solid) and the paper's
+/// (dashed, labelled `paper` + `eq`), each where there is one.
+fn fit_lines(
+    x: &[f64],
+    ours: Option<(f64, f64)>,
+    paper: Option<(f64, f64)>,
+    eq: &str,
+) -> Vec<Series> {
+    let (lo, hi) = x
+        .iter()
+        .filter(|v| v.is_finite())
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(p, q), &v| {
+            (p.min(v), q.max(v))
+        });
+    if !(lo <= hi) {
+        return Vec::new();
+    }
+    let line = |label: String, (a, b): (f64, f64), style, quoted| Series {
+        label,
+        points: vec![(lo, a + b * lo), (hi, a + b * hi)],
+        style,
+        quoted,
+        ..Default::default()
+    };
+    let mut out = Vec::new();
+    if let Some(ab) = ours {
+        out.push(line("least squares".into(), ab, Style::Line, false));
+    }
+    if let Some(ab) = paper {
+        out.push(line(format!("paper {eq}"), ab, Style::Dashed, true));
+    }
+    out
+}
+
+/// Points (x, y) labelled `points`, with our least-squares line and the paper's where
+/// given.
+fn scatter_with_lines(
+    (title, xlabel, ylabel): (&str, &str, &str),
+    (points, x, y): (&str, &[f64], &[f64]),
+    ours: Option<(f64, f64)>,
+    paper: Option<(f64, f64)>,
+    eq: &str,
+) -> String {
+    let mut series = vec![Series {
+        label: points.into(),
+        points: x.iter().copied().zip(y.iter().copied()).collect(),
+        style: Style::Points,
+        ..Default::default()
+    }];
+    series.extend(fit_lines(x, ours, paper, eq));
+    Plot {
+        title: title.into(),
+        xlabel: xlabel.into(),
+        ylabel: ylabel.into(),
+        series,
+        ..Default::default()
+    }
+    .render()
+}
+
+/// Table 1 as two figures, K before and after relaxation against rho_S: per cone angle
+/// ours (mean, 95 % Student-t interval over the realizations, as in the table) and the
+/// paper's value (open circles) where it has one.
+pub(crate) fn table1(files: &mut BTreeMap<String, String>, t: &Table1) {
+    // (file, before or after, the cell's interval, the paper's of its (before, after) pair)
+    type Panel = (
+        &'static str,
+        &'static str,
+        fn(&super::data::Table1Cell) -> &crate::analysis::ensemble::Interval,
+        fn((f64, f64)) -> f64,
+    );
+    let panels: [Panel; 2] = [
+        ("fig_table1_before.svg", "before", |c| &c.before, |p| p.0),
+        ("fig_table1_after.svg", "after", |c| &c.after, |p| p.1),
+    ];
+    for (name, when, k, paper_k) in panels {
+        let mut series = Vec::new();
+        for (al, row) in t.alphas.iter().zip(&t.cells) {
+            series.push(Series {
+                label: format!("alpha = {}: ours", alpha_label(*al)),
+                points: row.iter().map(|c| (c.rho, k(c).mean)).collect(),
+                // One realization has no interval: a bar of zero length at the mean.
+                bounds: row
+                    .iter()
+                    .map(|c| {
+                        let iv = k(c);
+                        if iv.lo.is_finite() {
+                            (iv.lo, iv.hi)
+                        } else {
+                            (iv.mean, iv.mean)
+                        }
+                    })
+                    .collect(),
+                style: Style::ErrorBars,
+                ..Default::default()
+            });
+            let paper: Vec<(f64, f64)> = row
+                .iter()
+                .filter_map(|c| c.paper.map(|p| (c.rho, paper_k(p))))
+                .collect();
+            if !paper.is_empty() {
+                series.push(Series {
+                    label: format!("alpha = {}: paper", alpha_label(*al)),
+                    points: paper,
+                    style: Style::Hollow,
+                    quoted: true,
+                    ..Default::default()
+                });
+            }
+        }
+        files.insert(
+            name.into(),
+            Plot {
+                title: format!("Table 1: mean curvature K {when} relaxation, ours and the paper's"),
+                xlabel: "seed density rho_S (1/um^2)".into(),
+                ylabel: format!("K {when} relaxation (1/um)"),
+                series,
+                ..Default::default()
+            }
+            .render(),
+        );
+    }
+}
+
+/// Fig. 6: the statistics against the generation parameters, each with our least-squares
+/// line and the paper's (18) over the same x range.
+pub(crate) fn fig6(files: &mut BTreeMap<String, String>, p: &Fits18) {
+    for r in &p.relations {
+        let (name, title, xl, yl) = r.figure;
+        files.insert(
+            name.into(),
+            scatter_with_lines(
+                (title, xl, yl),
+                ("relaxed turfs", &r.x, &r.y),
+                r.fit.as_ref().map(|ft| (ft.a, ft.b)),
+                Some(r.paper),
+                "(18)",
+            ),
+        );
+    }
+}
+
+/// Stress-strain curves, sigma_b against l, and the wavelength fit (19), one point per
+/// compressed job.
+pub(crate) fn compression(files: &mut BTreeMap<String, String>, comp: &[Compressed]) {
+    let xs: Vec<f64> = comp
+        .iter()
+        .map(|(j, _, _)| j.gamma.unwrap_or(f64::NAN) / k_of(j))
+        .collect();
+    let ys: Vec<f64> = comp
+        .iter()
+        .map(|(j, _, m)| m.wavelength_um * l_of(j).sqrt())
+        .collect();
+    let sx: Vec<f64> = comp.iter().map(|(j, _, _)| l_of(j)).collect();
+    let sy: Vec<f64> = comp
+        .iter()
+        .map(|(_, _, m)| m.response.sigma_b_mpa)
+        .collect();
+    let fsb = fit_line_finite(&sx, &sy);
+    let mut curves = Vec::new();
+    for (j, st, _) in comp {
+        curves.push(Series {
+            label: format!(
+                "{} rho={} a={}",
+                &j.id[..6],
+                j.params.seed_density_per_um2,
+                alpha_label(j.params.cone_angle_deg)
+            ),
+            points: st
+                .series
+                .iter()
+                .filter(|s| s.strain_mean > 0.0)
+                .map(|s| (s.strain_mean, s.stress_mean * 1e-6))
+                .collect(),
+            style: Style::Line,
+            ..Default::default()
+        });
+    }
+    files.insert(
+        "fig_stress_strain.svg".into(),
+        Plot {
+            title: "interval-mean nominal stress against nominal strain, per job (Fig. 7, 10)"
+                .into(),
+            xlabel: "nominal strain (1)".into(),
+            ylabel: "nominal stress (MPa)".into(),
+            series: curves,
+            ..Default::default()
+        }
+        .render(),
+    );
+    files.insert(
+        "fig_sigma_b_vs_l.svg".into(),
+        scatter_with_lines(
+            (
+                "post-buckling stress against line density (Fig. 9a)",
+                "line density l (1/um^2)",
+                "sigma_b (MPa)",
+            ),
+            ("jobs", &sx, &sy),
+            fsb.map(|ft| (ft.a, ft.b)),
+            None,
+            "",
+        ),
+    );
+    files.insert(
+        "fig_lambda_fit.svg".into(),
+        scatter_with_lines(
+            (
+                "wavelength against gamma / K (Fig. 13)",
+                "gamma / K (1)",
+                "lambda sqrt(l) (1)",
+            ),
+            ("jobs", &xs, &ys),
+            fit_line_finite(&xs, &ys).map(|ft| (ft.a, ft.b)),
+            Some(PAPER_EQ19),
+            "(19)",
+        ),
+    );
+}
+
+/// The first compressed job's figures: the rose plots of its binormals, its turf at strain
+/// 0.1 and its energies during compression.
+pub(crate) fn first_compressed_job(
+    files: &mut BTreeMap<String, String>,
+    (j0, st0, m0): Compressed,
+) {
+    for o in &m0.alignment {
+        files.insert(
+            format!("fig_rose_{}.svg", o.instant),
+            rose(
+                &format!("binormals, {}: alignment {:.2}", o.instant, o.alignment),
+                &o.rose,
+            ),
+        );
+    }
+    let at = st0
+        .snapshots
+        .iter()
+        .find(|(l, _)| l.starts_with("strain_0.1"))
+        .map_or(&st0.scene, |(_, s)| s);
+    files.insert(
+        "fig_turf_strain_0.1.svg".into(),
+        turf_picture(
+            "compressed turf at nominal strain 0.1, 3 x 3 periodic cells (Fig. 8, 12)",
+            &side_view(at, 3),
+            at.punch.map(|p| p.z),
+        ),
+    );
+    files.insert(
+        "fig_energies.svg".into(),
+        energies_plot(
+            &format!("energies during compression, job {}", &j0.id[..12]),
+            &st0.series,
+        ),
+    );
+}
