@@ -67,3 +67,13 @@ pub(crate) fn alpha_label(deg: f64) -> String {
     }
     format!("{deg:.2} deg")
 }
+
+/// `, <n> failed<tail>` after a count of realizations where `n` of them failed, else
+/// nothing.
+pub(crate) fn failed_note(n: usize, tail: &str) -> String {
+    if n > 0 {
+        format!(", {n} failed{tail}")
+    } else {
+        String::new()
+    }
+}

@@ -1,12 +1,16 @@
-//! The CSV writer of the report's head and paper files, from [`ReportData`]'s parts:
-//! `jobs.csv`, `table1.csv` and the fits' rows of `fits.csv` (its head, the fits (18), and
-//! the row format of every fit with intervals, which the compression and buckling sections
-//! write with it). Numbers in full precision (`{:.6e}`); NaN where a value is missing.
+//! The CSV writer of the report's head, paper and compression files, from [`ReportData`]'s
+//! parts and [`CompressionData`]: `jobs.csv`, `table1.csv`, `compression_jobs.csv`,
+//! `ensembles.csv`, `ensemble_curves.csv` and the rows of `fits.csv` (its head, the fits
+//! (18), the compression's fits, and the row format of every fit with intervals, which the
+//! buckling section writes with it too). Numbers in full precision (`{:.6e}`); NaN where a
+//! value is missing.
 
 use std::fmt::Write as _;
 
+use super::compression::{Compressed, CompressionData};
 use super::data::{Fits18, JobRow, Table1};
 use crate::analysis::ensemble::FitInterval;
+use crate::analysis::measure::E_SPANS;
 
 /// The head of `fits.csv`. se_*: standard errors of the least-squares fit (18); for the
 /// compression fits the spread of the reported interval (the wider of bootstrap and least
@@ -114,4 +118,124 @@ pub(crate) fn fit_row(fcsv: &mut String, name_field: &str, paper: [String; 2], f
         fi.b_ls.lo,
         fi.b_ls.hi
     );
+}
+
+/// `compression_jobs.csv`: every measurement of every compressed job.
+pub(crate) fn compression_jobs(comp: &[Compressed]) -> String {
+    let mut csv = format!(
+        "job,rho_s_per_um2,alpha_deg,realization,E_MPa,{},E_steepest_window_MPa,E_fraction_MPa,E_fixed_window_MPa,E_secant_MPa,E_threshold_MPa,peak_stress_MPa,peak_strain,load_drop,sigma_b_MPa,sigma_b_over_E,lambda_mean_um,lambda_q25_um,lambda_median_um,lambda_q75_um,balance,attachments,detachments,flags\n",
+        E_SPANS
+            .iter()
+            .map(|w| format!("E_span_{w}_MPa"))
+            .collect::<Vec<_>>()
+            .join(",")
+    );
+    for &(j, st, m) in comp {
+        let r = &m.response;
+        let d = &st.scene.diagnostics;
+        let q = m.wavelength_quartiles_um;
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{:.6e},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\"",
+            j.id,
+            j.params.seed_density_per_um2,
+            j.params.cone_angle_deg,
+            j.params.realization,
+            r.modulus_mpa,
+            r.modulus_windows
+                .iter()
+                .map(|w| format!("{:.6e}", w.modulus_mpa))
+                .collect::<Vec<_>>()
+                .join(","),
+            r.modulus_steepest_window_mpa,
+            r.modulus_fraction_mpa,
+            r.modulus_fixed_window_mpa,
+            r.modulus_secant_mpa,
+            r.modulus_threshold_mpa,
+            r.peak_stress_mpa,
+            r.peak_strain,
+            r.load_drop,
+            r.sigma_b_mpa,
+            r.sigma_b_mpa / r.modulus_mpa,
+            m.wavelength_um,
+            q[0],
+            q[1],
+            q[2],
+            r.balance,
+            d.punch_attachments,
+            d.punch_detachments,
+            r.flags.join("; ").replace('"', "'")
+        );
+    }
+    csv
+}
+
+/// `ensembles.csv`: the ensemble table, one line per quantity and grid point.
+pub(crate) fn ensembles(d: &CompressionData) -> String {
+    let mut csv = String::from("rho_s_per_um2,alpha_deg,quantity,unit,n,mean,std,lo95,hi95\n");
+    for (name, unit, _, ivs) in &d.rows {
+        for (p, iv) in d.points.iter().zip(ivs) {
+            let _ = writeln!(
+                csv,
+                "{},{},\"{}\",{},{},{:.6e},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, name, unit, iv.n, iv.mean, iv.std, iv.lo, iv.hi
+            );
+        }
+    }
+    csv
+}
+
+/// `ensemble_curves.csv`: each grid point's mean curve with its band, also over l.
+pub(crate) fn ensemble_curves(d: &CompressionData) -> String {
+    let mut csv = String::from(
+        "rho_s_per_um2,alpha_deg,strain,stress_mean_MPa,stress_lo95_MPa,stress_hi95_MPa,n,stress_per_l_mean_MPa_um2,stress_per_l_lo95_MPa_um2,stress_per_l_hi95_MPa_um2\n",
+    );
+    for (p, c) in d.points.iter().zip(&d.curves) {
+        for ((e, iv), (_, ivl)) in c.mean.iter().zip(&c.mean_per_l) {
+            let _ = writeln!(
+                csv,
+                "{},{},{:.4},{:.6e},{:.6e},{:.6e},{},{:.6e},{:.6e},{:.6e}",
+                p.rho, p.alpha_deg, e, iv.mean, iv.lo, iv.hi, iv.n, ivl.mean, ivl.lo, ivl.hi
+            );
+        }
+    }
+    csv
+}
+
+/// The rows of (19) and sigma_b against l in `fits.csv`.
+pub(crate) fn compression_fits(fcsv: &mut String, d: &CompressionData) {
+    for r in &d.fits {
+        if let Some(fi) = &r.fit {
+            fit_row(
+                fcsv,
+                r.name,
+                [r.paper.0.to_string(), r.paper.1.to_string()],
+                fi,
+            );
+        }
+    }
+}
+
+/// The rows of Fig. 9a's fits in `fits.csv` (no paper values).
+pub(crate) fn fig9a(fcsv: &mut String, d: &CompressionData) {
+    let nan_pair = || ["NaN".to_string(), "NaN".to_string()];
+    for s in &d.fig9a {
+        let label = &s.label;
+        if let Some(fi) = &s.line {
+            fit_row(
+                fcsv,
+                &format!("\"sigma_b (MPa) = a + b l, alpha = {label}\""),
+                nan_pair(),
+                fi,
+            );
+        }
+        if let Some(fi) = &s.power {
+            fit_row(
+                fcsv,
+                &format!("\"ln sigma_b (MPa) = ln c + p ln l, alpha = {label}\""),
+                nan_pair(),
+                fi,
+            );
+        }
+    }
 }

@@ -4,7 +4,8 @@
 //! Table 1's cells and the fits (18) with their intervals. The writers (`markdown`, `csv`,
 //! `svg`, `html`) only format it.
 //!
-//! The compression, buckling, equilibrium, variant and series sections still compute as they
+//! The compression section's data are `compression::CompressionData`, made there the same
+//! way; the buckling, equilibrium, variant and series sections still compute as they
 //! write, in their own modules.
 
 use super::collect::{JobResult, ReportNotes, collect};

@@ -4,6 +4,7 @@
 //! Each point's realizations, where it stands and its half-widths are read here once; the
 //! two writers only lay them out.
 
+use super::common::failed_note;
 use crate::campaign::ensemble::{PointReport, PointStatus};
 use crate::campaign::progress::hms;
 
@@ -155,11 +156,7 @@ impl EnsembleStatus {
                 p.cone_angle_deg,
                 p.done,
                 p.planned,
-                if p.failed > 0 {
-                    format!(", {} failed", p.failed)
-                } else {
-                    String::new()
-                },
+                failed_note(p.failed as usize, ""),
                 p.max,
                 p.status.name(),
                 if widths.is_empty() {

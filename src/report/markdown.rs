@@ -1,16 +1,23 @@
-//! The Markdown writer of `report.md`'s head and paper sections, from [`ReportData`]: the
-//! header, the adaptive ensembles, the jobs and their content hashes, the per-job
-//! statistics, Table 1, the fits (18), the first compressed job's binormal orientation and
-//! the list of files. Numbers are printed with fixed formats (`common`).
+//! The Markdown writer of `report.md`'s head, paper and compression sections, from
+//! [`ReportData`] and [`CompressionData`]: the header, the adaptive ensembles, the jobs and
+//! their content hashes, the per-job statistics, Table 1, the fits (18), the compression's
+//! tables (per job, ensembles, definitions of E, E of the mean curve, against the paper,
+//! fits, Fig. 9a), the first compressed job's binormal orientation and the list of files.
+//! Numbers are printed with fixed formats (`common`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::collect::{JobResult, ReportNotes};
-use super::common::{alpha_label, f, g, pm, t_pm, table_head};
+use super::common::{alpha_label, f, failed_note, g, pm, t_pm, table_head};
+use super::compression::{
+    Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, Point,
+    quantity_row,
+};
 use super::data::{Fits18, JobRow, Relation18, ReportData, Table1};
 use super::ensembles::EnsembleStatus;
 use crate::analysis::ANALYSIS_VERSION;
+use crate::analysis::ensemble::FitInterval;
 use crate::analysis::measure::Measurements;
 use crate::campaign::ensemble::PointStatus;
 use crate::campaign::identity::MODEL_VERSION;
@@ -103,11 +110,7 @@ fn ensembles(md: &mut String, ens: &Ensemble, status: &EnsembleStatus) {
             p.cone_angle_deg,
             p.done,
             p.planned,
-            if p.failed > 0 {
-                format!(", {} failed (no value)", p.failed)
-            } else {
-                String::new()
-            },
+            failed_note(p.failed as usize, " (no value)"),
             if p.status == PointStatus::MaxReached {
                 "**max reached**"
             } else {
@@ -349,5 +352,295 @@ pub(crate) fn files_list(md: &mut String, files: &BTreeMap<String, String>) {
     names.sort_unstable();
     for n in &names {
         let _ = writeln!(md, "- [{n}]({n})");
+    }
+}
+
+/// A value, or "failed" when its measurement failed.
+fn num_or_failed(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "failed".to_string()
+    }
+}
+
+/// The header row of a table with one column per grid point, and its separator.
+fn points_head(md: &mut String, first: &str, points: &[Point]) {
+    let header: Vec<String> = points.iter().map(|p| p.label(&alpha_label)).collect();
+    let _ = writeln!(md, "| {first} | {} |", header.join(" | "));
+    let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
+}
+
+/// "Measurements per job": every measurement, failures named, with the balance and stick
+/// counts.
+pub(crate) fn compression_jobs(md: &mut String, comp: &[Compressed]) {
+    let _ = writeln!(md, "\n### Measurements per job\n");
+    let _ = writeln!(
+        md,
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial modulus, the least-squares slope of the stress over nominal strain 0.0025..0.0125 from the first stick of a tube end (MPa; linear in the curve, so the mean of per-job E is the E of the ensemble-mean curve); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+    );
+    table_head(
+        md,
+        "| job | rho_S | alpha | E | peak | peak strain | drop | sigma_b | sigma_b/E | lambda mean / median | balance | stuck / detached |",
+    );
+    let mut causes = Vec::new();
+    for &(j, st, m) in comp {
+        let r = &m.response;
+        let d = &st.scene.diagnostics;
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} | {} | {} | {} | {} | {} | {} / {} | {} | {} / {} |",
+            &j.id[..12],
+            j.params.seed_density_per_um2,
+            alpha_label(j.params.cone_angle_deg),
+            num_or_failed(r.modulus_mpa, 2),
+            num_or_failed(r.peak_stress_mpa, 3),
+            f(r.peak_strain, 4),
+            f(r.load_drop, 3),
+            num_or_failed(r.sigma_b_mpa, 4),
+            num_or_failed(r.sigma_b_mpa / r.modulus_mpa, 4),
+            f(m.wavelength_um, 3),
+            f(m.wavelength_quartiles_um[1], 3),
+            f(r.balance, 4),
+            d.punch_attachments,
+            d.punch_detachments
+        );
+        for f in &r.flags {
+            causes.push(format!("- `{}`: {f}", &j.id[..12]));
+        }
+    }
+    if causes.is_empty() {
+        let _ = writeln!(md, "\nNo measurement failed.");
+    } else {
+        let _ = writeln!(md, "\nFailed measurements and their causes:\n");
+        for c in causes {
+            let _ = writeln!(md, "{c}");
+        }
+    }
+}
+
+/// "Ensembles per grid point": every quantity's mean [95 % Student-t interval].
+pub(crate) fn compression_ensembles(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(md, "\n### Ensembles per grid point\n");
+    let _ = writeln!(
+        md,
+        "Each cell: mean [95 % Student-t interval of the mean, mean +- t(0.975, n-1) sd / sqrt(n)] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Failed measurements (previous table) are left out.\n"
+    );
+    points_head(md, "quantity", &d.points);
+    for (name, unit, dec, ivs) in &d.rows {
+        let cells: Vec<String> = ivs.iter().map(|iv| iv.fmt(*dec)).collect();
+        let _ = writeln!(md, "| {name} ({unit}) | {} |", cells.join(" | "));
+    }
+}
+
+/// "Definitions of E and their sensitivity": mean [95 % Student-t interval] with the
+/// coefficient of variation (sd / mean) over realizations.
+pub(crate) fn modulus_definitions(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(md, "\n### Definitions of E and their sensitivity\n");
+    let _ = writeln!(
+        md,
+        "Each cell: mean [95 % Student-t interval of the mean] in MPa, then the coefficient of variation (sd / mean) over realizations, on the same curves. The reported E is the first row: the least-squares slope over nominal strain 0.0025..0.0125 from the first stick (linear in the curve). The span rows are that slope over other spans from the same start (no peak or impact test: a span that reaches the first peak measures its rounding). The steepest 0.005 window, the headline E until 2026-12-22, is a maximum over windows and biased upward (docs/compression.md). A value <= 0 counts as failed here too.\n"
+    );
+    points_head(md, "definition", &d.points);
+    for (name, cells) in &d.definitions {
+        let cells: Vec<String> = cells
+            .iter()
+            .map(|c| {
+                let iv = &c.iv;
+                format!(
+                    "{} [{}, {}], CV {}{}",
+                    f(iv.mean, 1),
+                    f(iv.lo, 1),
+                    f(iv.hi, 1),
+                    f(iv.std / iv.mean, 2),
+                    failed_note(c.failed, "")
+                )
+            })
+            .collect();
+        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+    }
+}
+
+/// "E of the ensemble-mean curve": its bootstrap interval beside the mean of per-job E.
+pub(crate) fn ensemble_curves(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(md, "\n### E of the ensemble-mean curve\n");
+    let _ = writeln!(
+        md,
+        "The interval-mean stress of the realizations whose E is defined, interpolated on E's grid (strain 0.0025..0.0125, step 5e-5) and averaged; E of that mean curve is its least-squares slope, with the 95 % percentile bootstrap interval over realizations (2000 resamples of the realizations, the mean curve and its slope recomputed). E is linear in the curve, so E of the mean curve equals the mean of per-job E (beside it with its 95 % Student-t interval, the report's interval for means); the bootstrap interval is the narrower of the two at small n. The mean curves with their 95 % Student-t bands, on a 0.001 strain grid where every realization of the point reaches, are in `ensemble_curves.csv` (stress in MPa, and divided by each job's line density l as in Fig. 10, MPa um^2).\n"
+    );
+    table_head(
+        md,
+        "| grid point | E of the mean curve (MPa) [bootstrap] | mean of per-job E (MPa) [Student-t] | realizations |",
+    );
+    for (p, c) in d.points.iter().zip(&d.curves) {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} of {} |",
+            p.label(&alpha_label),
+            c.of_mean.fmt(2),
+            c.per_job.fmt(2),
+            c.on_grid,
+            p.jobs.len()
+        );
+    }
+}
+
+/// "Against the paper": Table 2's E and density, sigma_b / E, (19), then Fig. 10's
+/// ordering.
+pub(crate) fn paper_comparison(md: &mut String, d: &CompressionData) {
+    let row = |name: &str| {
+        let r = quantity_row(&d.rows, name);
+        (r.2, &r.3)
+    };
+    let _ = writeln!(md, "\n### Against the paper\n");
+    table_head(
+        md,
+        "| grid point | E (MPa) | paper E | mass density (g/cm^3) | paper | sigma_b / E | first peak / E | paper | lambda mean (um) | (19) with our gamma/K, l (um) |",
+    );
+    let (e, dens, ratio, peak_ratio, lam) = (
+        row("E"),
+        row("mass density"),
+        row("sigma_b / E"),
+        row("first peak / E"),
+        row("lambda (turf mean)"),
+    );
+    for (i, (p, pred)) in d.points.iter().zip(&d.predictions).enumerate() {
+        let paper_e = if p.rho == PAPER_TABLE2_RHO {
+            format!("{}-{}", PAPER_E_MPA.0, PAPER_E_MPA.1)
+        } else {
+            "-".into()
+        };
+        let paper_d = if p.rho == PAPER_TABLE2_RHO {
+            "0.02 (+-6 %)"
+        } else {
+            "-"
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} | {paper_e} | {} | {paper_d} | {} | {} | {}-{} | {} | {} |",
+            p.label(&alpha_label),
+            e.1[i].fmt(e.0),
+            dens.1[i].fmt(dens.0),
+            ratio.1[i].fmt(ratio.0),
+            peak_ratio.1[i].fmt(peak_ratio.0),
+            PAPER_SIGMA_OVER_E.0,
+            PAPER_SIGMA_OVER_E.1,
+            lam.1[i].fmt(lam.0),
+            pred.fmt(3)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nThe paper's sigma / E = 0.04-0.07 (end of its Section 4.2.1) is the estimate of Zbib et al.'s collective-buckling model for the buckling stress, which the paper says agrees with its results; SPEC 8 reads it as sigma_b / E at strain 0.1. Both ratios are printed. Since the secant modulus is the first peak over its strain, first peak / E = peak strain x (secant / E): a curve straight up to its peak would give the peak strain itself.\n"
+    );
+    let _ = writeln!(
+        md,
+        "\nFig. 10 ordering (the more tortuous turf has the lower initial modulus), decided on per-job E (the slope over strain 0.0025..0.0125): at each density, for every pair of angles whose E is defined in two or more realizations, the difference of the ensemble means E(larger alpha) - E(smaller alpha) with its 95 % Welch interval (two independent ensembles, Welch-Satterthwaite degrees of freedom rounded down).\n"
+    );
+    table_head(
+        md,
+        "| rho_S | alphas | K (1/um), more / less tortuous | E difference (MPa) | paper's ordering holds |",
+    );
+    for q in &d.fig10 {
+        let verdict = if q.d.hi < 0.0 {
+            "yes (interval below 0)"
+        } else if q.d.lo > 0.0 {
+            "no: reversed (interval above 0)"
+        } else if q.d.lo.is_nan() {
+            "too few realizations"
+        } else {
+            "not resolved (interval contains 0)"
+        };
+        let _ = writeln!(
+            md,
+            "| {} | {} vs {} | {} / {} | {} | {verdict} |",
+            q.rho,
+            alpha_label(q.alphas.0),
+            alpha_label(q.alphas.1),
+            f(q.k.0, 3),
+            f(q.k.1, 3),
+            q.d.fmt(2)
+        );
+    }
+}
+
+/// "Fits with intervals": (19) and sigma_b against l.
+pub(crate) fn compression_fits(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(
+        md,
+        "\n### Fits with intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point, the grid kept) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the law's misfit between grid points as scatter); which one in the last column. `fits.csv` has both.\n"
+    );
+    table_head(
+        md,
+        "| relation | a | b | R^2 | points | paper a | paper b | interval (a, b) |",
+    );
+    for r in &d.fits {
+        let (name, paper) = (r.name, r.paper);
+        match &r.fit {
+            Some(fi) => {
+                let ((a, ka), (b, kb)) = (fi.a_reported(), fi.b_reported());
+                let _ = writeln!(
+                    md,
+                    "| {name} | {} | {} | {} | {} | {} | {} | {}, {} |",
+                    a.fmt(4),
+                    b.fmt(5),
+                    f(fi.fit.r2, 3),
+                    fi.fit.n,
+                    f(paper.0, 2),
+                    f(paper.1, 2),
+                    ka.name(),
+                    kb.name()
+                );
+            }
+            None => {
+                let _ = writeln!(
+                    md,
+                    "| {name} | - | - | - | - | {} | {} | - |",
+                    f(paper.0, 2),
+                    f(paper.1, 2)
+                );
+            }
+        }
+    }
+}
+
+/// "Fig. 9a tested": sigma_b against l per cone angle, line and power law.
+pub(crate) fn fig9a(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(
+        md,
+        "\n### Fig. 9a tested: sigma_b against l per cone angle\n\nsigma_b (MPa) = a + b l (l in 1/um^2) and sigma_b = c l^p (fitted as ln sigma_b = ln c + p ln l), per cone angle over its grid points (densities) and over all of them. Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]. The paper reads the dependence of sigma_b on l as \"practically the same as dependence on seed density\": if sigma_b were a function of l alone, the angles' lines would coincide, so the exponents and slopes of different angles agree within their intervals and the all-angle fit is as good as each angle's (compare the R^2). p above 1 is superlinear.\n"
+    );
+    table_head(
+        md,
+        "| cone angle | grid points | b (MPa um^2) | R^2 (line) | p | R^2 (log-log) | p > 1 |",
+    );
+    let cell = |f: &Option<FitInterval>, d: usize| {
+        f.as_ref()
+            .map_or("-".to_string(), |fi| fi.b_reported().0.fmt(d))
+    };
+    let r2 = |fit: &Option<FitInterval>| fit.as_ref().map_or("-".to_string(), |fi| f(fi.fit.r2, 3));
+    for s in &d.fig9a {
+        let superlinear = s.power.as_ref().map_or("-", |fi| {
+            let (b, _) = fi.b_reported();
+            if b.lo > 1.0 {
+                "yes (interval above 1)"
+            } else if b.hi < 1.0 {
+                "no: sublinear (interval below 1)"
+            } else if b.lo.is_nan() {
+                "-"
+            } else {
+                "not resolved"
+            }
+        });
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {superlinear} |",
+            s.label,
+            s.grid_points,
+            cell(&s.line, 5),
+            r2(&s.line),
+            cell(&s.power, 3),
+            r2(&s.power)
+        );
     }
 }

@@ -2,13 +2,20 @@
 //! plots are drawn by `io::svg` and `io::figures`): Table 1 against rho_S, Fig. 6 with the
 //! fits (18), and the per-job compression figures (stress-strain curves, sigma_b against
 //! l, the wavelength fit (19)) with the first compressed job's rose plots, turf and
-//! energies. The ensemble figures of the compression and buckling sections are theirs.
+//! energies, and the compression's ensemble figures ([`CompressionData`]: stress-strain
+//! bands, also over l, sigma_b against l, E and the stress ratios beside the paper's
+//! ranges). The buckling section draws its own.
 
 use std::collections::BTreeMap;
 
 use super::common::{PAPER_EQ19, alpha_label};
-use super::compression::{Compressed, k_of, l_of};
+use super::compression::{
+    Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, k_of, l_of,
+    quantity_row,
+};
 use super::data::{Fits18, Table1, fit_line_finite};
+use crate::analysis::ensemble::{Interval, t_interval};
+use crate::analysis::measure::SIGMA_B_STRAIN;
 use crate::io::figures::{energies_plot, side_view};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
 
@@ -266,5 +273,165 @@ pub(crate) fn first_compressed_job(
             &format!("energies during compression, job {}", &j0.id[..12]),
             &st0.series,
         ),
+    );
+}
+
+/// The compression's ensemble figures: stress-strain mean and band per grid point (also
+/// divided by l), and sigma_b against l with error bars.
+pub(crate) fn compression_ensembles(files: &mut BTreeMap<String, String>, d: &CompressionData) {
+    let mut bands = Vec::new();
+    let mut bands_l = Vec::new();
+    for (p, c) in d.points.iter().zip(&d.curves) {
+        let mk = |scale: f64| Series {
+            label: format!("{} (n = {})", p.label(&alpha_label), p.jobs.len()),
+            points: c
+                .smooth
+                .iter()
+                .map(|(e, iv)| (*e, iv.mean / scale))
+                .collect(),
+            bounds: c
+                .smooth
+                .iter()
+                .map(|(_, iv)| (iv.lo / scale, iv.hi / scale))
+                .collect(),
+            style: Style::Band,
+            quoted: false,
+        };
+        bands.push(mk(1.0));
+        bands_l.push(mk(c.l_mean));
+    }
+    files.insert(
+        "fig_stress_strain_ensemble.svg".into(),
+        Plot {
+            title: "ensemble mean of the smoothed interval-mean stress, 95 % Student-t band of the mean (Fig. 7, 10)"
+                .into(),
+            xlabel: "nominal strain (1)".into(),
+            ylabel: "nominal stress (MPa)".into(),
+            series: bands,
+            ..Default::default()
+        }
+        .render(),
+    );
+    files.insert(
+        "fig_stress_strain_per_l.svg".into(),
+        Plot {
+            title: "stress divided by the line density l, ensemble mean and 95 % Student-t band (Fig. 10)"
+                .into(),
+            xlabel: "nominal strain (1)".into(),
+            ylabel: "stress / l (MPa um^2)".into(),
+            series: bands_l,
+            ..Default::default()
+        }
+        .render(),
+    );
+    // sigma_b against l: one point per grid point, error bars = 95 % interval of sigma_b.
+    let pts: Vec<(f64, Interval)> = d
+        .points
+        .iter()
+        .zip(&d.curves)
+        .map(|(p, c)| {
+            (
+                c.l_mean,
+                t_interval(&p.values(&|_, m| m.response.sigma_b_mpa)),
+            )
+        })
+        .collect();
+    files.insert(
+        "fig_sigma_b_vs_l_ensemble.svg".into(),
+        Plot {
+            title: format!(
+                "post-buckling stress at strain {SIGMA_B_STRAIN} against line density, 95 % Student-t intervals of the mean (Fig. 9a)"
+            ),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "sigma_b (MPa)".into(),
+            series: vec![Series {
+                label: "grid points".into(),
+                points: pts.iter().map(|(l, iv)| (*l, iv.mean)).collect(),
+                bounds: pts.iter().map(|(_, iv)| (iv.lo, iv.hi)).collect(),
+                style: Style::ErrorBars,
+                quoted: false,
+            }],
+            ..Default::default()
+        }
+        .render(),
+    );
+}
+
+/// E, and sigma_b / E and first peak / E, per grid point (95 % intervals, those of the
+/// ensemble table) against l, beside the paper's ranges: E = 20-65 MPa at Table 2's
+/// density (over the l of our points at that density), sigma / E = 0.04-0.07.
+pub(crate) fn paper_ranges(files: &mut BTreeMap<String, String>, d: &CompressionData) {
+    let l: Vec<f64> = d.curves.iter().map(|c| c.l_mean).collect();
+    let ours = |name: &str, label: &str| {
+        let ivs = &quantity_row(&d.rows, name).3;
+        Series {
+            label: label.into(),
+            points: l.iter().zip(ivs).map(|(x, iv)| (*x, iv.mean)).collect(),
+            bounds: ivs.iter().map(|iv| (iv.lo, iv.hi)).collect(),
+            style: Style::ErrorBars,
+            ..Default::default()
+        }
+    };
+    // A quoted range over [lo, hi] of l, widened to be visible where lo = hi.
+    let (x_lo, x_hi) = l
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &v| {
+            (a.min(v), b.max(v))
+        });
+    let pad = 0.02 * (x_hi - x_lo).max(1.0);
+    let span = |label: String, (lo, hi): (f64, f64), (a, b): (f64, f64)| Series {
+        label,
+        points: vec![(a - pad, lo), (b + pad, lo)],
+        bounds: vec![(lo, hi), (lo, hi)],
+        style: Style::Span,
+        quoted: true,
+    };
+    let mut e = vec![ours("E", "ours (95 % Student-t interval)")];
+    let at_table2: Vec<f64> = d
+        .points
+        .iter()
+        .zip(&l)
+        .filter(|(p, _)| p.rho == PAPER_TABLE2_RHO)
+        .map(|(_, x)| *x)
+        .collect();
+    if let (Some(a), Some(b)) = (
+        at_table2.iter().copied().reduce(f64::min),
+        at_table2.iter().copied().reduce(f64::max),
+    ) {
+        e.push(span(
+            format!("paper at rho_S = {PAPER_TABLE2_RHO} (Tab. 2)"),
+            PAPER_E_MPA,
+            (a, b),
+        ));
+    }
+    files.insert(
+        "fig_modulus_vs_l.svg".into(),
+        Plot {
+            title: "initial modulus E against line density, beside the paper's".into(),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "E (MPa)".into(),
+            series: e,
+            ..Default::default()
+        }
+        .render(),
+    );
+    files.insert(
+        "fig_sigma_b_over_E.svg".into(),
+        Plot {
+            title: "sigma_b / E and first peak / E against line density, beside the paper's".into(),
+            xlabel: "line density l (1/um^2)".into(),
+            ylabel: "stress / E (1)".into(),
+            series: vec![
+                ours("sigma_b / E", "sigma_b / E (95 % Student-t interval)"),
+                ours("first peak / E", "first peak / E (95 % Student-t interval)"),
+                span(
+                    "paper sigma / E (Sec. 4.2.1)".into(),
+                    PAPER_SIGMA_OVER_E,
+                    (x_lo, x_hi),
+                ),
+            ],
+            ..Default::default()
+        }
+        .render(),
     );
 }
