@@ -7,9 +7,9 @@
 //! with error bars as in Fig. 9a).
 //!
 //! This module computes: the grid points, the ensemble table, the definitions of E, the
-//! ensemble curves, the comparison with the paper, the fits ([`CompressionData`]); the
-//! writers (`markdown`, `csv`, `svg`) format them, and `buckling` adds its part between
-//! them in `report.md`'s order ([`write_compression`]).
+//! ensemble curves, the comparison with the paper, the fits, and with `buckling` lambda
+//! about buckling and where the turf buckles ([`CompressionData`]); the writers
+//! (`markdown`, `csv`, `svg`) format them in `report.md`'s order ([`write_compression`]).
 //!
 //! Determinism: the intervals of means are closed forms (Student-t, Welch), and every
 //! bootstrap seed of a fit is [`seed_for`] of the campaign hash and a label naming the
@@ -20,6 +20,7 @@
 use std::collections::BTreeMap;
 
 use super::JobResult;
+use super::buckling::BucklingData;
 use super::common::{PAPER_EQ19, alpha_label};
 use super::{csv, markdown, svg};
 use crate::analysis::ensemble::{
@@ -136,15 +137,6 @@ const QUANTITIES: [Quantity; 14] = [
 
 /// Instants of Fig. 14, in order.
 const INSTANTS: [&str; 4] = ["generated", "relaxed", "before_peak", "strain_0.1"];
-
-/// A value or "-".
-pub(super) fn num(v: f64, d: usize) -> String {
-    if v.is_finite() {
-        format!("{v:.d$}")
-    } else {
-        "-".to_string()
-    }
-}
 
 /// Mean and interval of the values on a common strain grid, where every curve (at most
 /// `need`) reaches the strain: a mean over a changing set of realizations would jump
@@ -281,6 +273,8 @@ pub(super) struct CompressionData<'a> {
     pub(super) fits: Vec<EnsembleFit>,
     /// Fig. 9a per cone angle (and over all where there are several).
     pub(super) fig9a: Vec<Fig9aSet>,
+    /// lambda about buckling and where the turf buckles.
+    pub(super) buckling: BucklingData<'a>,
 }
 
 impl<'a> CompressionData<'a> {
@@ -330,6 +324,7 @@ impl<'a> CompressionData<'a> {
             fig10: fig10_pairs(&points),
             fits: fits(&points, campaign_hash),
             fig9a: fig9a(&points, campaign_hash),
+            buckling: BucklingData::of(&points, campaign_hash),
             points,
             rows,
         }
@@ -357,10 +352,16 @@ pub(super) fn write_compression(
     markdown::paper_comparison(md, &d);
     markdown::compression_fits(md, &d);
     csv::compression_fits(fcsv, &d);
-    super::buckling::write_lambda(md, files, fcsv, &d.points, campaign_hash, &alpha_label);
+    markdown::lambda(md, &d);
+    files.insert("lambda_jobs.csv".into(), csv::lambda_jobs(&d));
+    csv::lambda_fits(fcsv, &d);
     markdown::fig9a(md, &d);
     csv::fig9a(fcsv, &d);
-    super::buckling::write_buckling(md, files, &d.points, &alpha_label);
+    markdown::buckling(md, &d);
+    let (local, jobs) = csv::buckling(&d);
+    files.insert("local_strain.csv".into(), local);
+    files.insert("buckling_jobs.csv".into(), jobs);
+    svg::buckling(files, &d);
     svg::compression_ensembles(files, &d);
     svg::paper_ranges(files, &d);
 }

@@ -1,12 +1,14 @@
 //! The CSV writer of the report's head, paper and compression files, from [`ReportData`]'s
 //! parts and [`CompressionData`]: `jobs.csv`, `table1.csv`, `compression_jobs.csv`,
-//! `ensembles.csv`, `ensemble_curves.csv` and the rows of `fits.csv` (its head, the fits
-//! (18), the compression's fits, and the row format of every fit with intervals, which the
-//! buckling section writes with it too). Numbers in full precision (`{:.6e}`); NaN where a
-//! value is missing.
+//! `ensembles.csv`, `ensemble_curves.csv`, `lambda_jobs.csv`, `local_strain.csv`,
+//! `buckling_jobs.csv` and the rows of `fits.csv` (its head, the fits (18), the
+//! compression's and lambda's fits, in one row format for every fit with intervals).
+//! Numbers in full precision (`{:.6e}`); NaN where a value is missing.
 
 use std::fmt::Write as _;
 
+use super::buckling::LAMBDAS;
+use super::common::PAPER_EQ19;
 use super::compression::{Compressed, CompressionData};
 use super::data::{Fits18, JobRow, Table1};
 use crate::analysis::ensemble::FitInterval;
@@ -238,4 +240,117 @@ pub(crate) fn fig9a(fcsv: &mut String, d: &CompressionData) {
             );
         }
     }
+}
+
+/// `lambda_jobs.csv`: per job every lambda of `buckling::LAMBDAS` (um, with its tube
+/// count) and the ends on the punch.
+pub(crate) fn lambda_jobs(d: &CompressionData) -> String {
+    let mut csv = String::from("job,rho_s_per_um2,alpha_deg,realization");
+    for (_, inst, rule) in LAMBDAS {
+        let _ = write!(
+            csv,
+            ",lambda_{}_{inst}_um,tubes_{}_{inst}",
+            rule.name(),
+            rule.name()
+        );
+    }
+    csv.push_str(",stuck_fraction_first_peak,stuck_fraction_strain_0.1\n");
+    for (j, _, m) in d.points.iter().flat_map(|p| &p.jobs) {
+        let _ = write!(
+            csv,
+            "{},{},{},{}",
+            j.id, j.params.seed_density_per_um2, j.params.cone_angle_deg, j.params.realization
+        );
+        for (_, inst, rule) in LAMBDAS {
+            let w = m.wavelength_at(inst, rule);
+            let _ = write!(
+                csv,
+                ",{:.6e},{}",
+                w.map_or(f64::NAN, |w| w.mean_um),
+                w.map_or(0, |w| w.tubes)
+            );
+        }
+        let _ = writeln!(
+            csv,
+            ",{:.6e},{:.6e}",
+            m.stuck_fraction_peak, m.stuck_fraction_0_1
+        );
+    }
+    csv
+}
+
+/// The rows of (19) fitted to each lambda in `fits.csv`.
+pub(crate) fn lambda_fits(fcsv: &mut String, d: &CompressionData) {
+    for r in &d.buckling.fits {
+        if let Some(fi) = &r.fit {
+            fit_row(
+                fcsv,
+                &format!("\"{}\"", r.name),
+                [PAPER_EQ19.0.to_string(), PAPER_EQ19.1.to_string()],
+                fi,
+            );
+        }
+    }
+}
+
+/// `local_strain.csv` (every band of every job with a buckling record, um, at every
+/// snapshot) and `buckling_jobs.csv` (a line per such job).
+pub(crate) fn buckling(d: &CompressionData) -> (String, String) {
+    let mut csv = String::from(
+        "job,rho_s_per_um2,alpha_deg,realization,snapshot,nominal_strain,band,z_lo_um,z_hi_um,local_strain,relaxed_extent_um\n",
+    );
+    let mut jcsv = String::from(
+        "job,rho_s_per_um2,alpha_deg,realization,bands,band_height_um,first_buckle_strain,first_buckle_z_lo_um,first_buckle_z_hi_um,first_buckle_local_strain,bands_by_0.1,layers_by_0.1,layer_heights_um,layer_spacing_um,lambda_um,spacing_over_lambda,formed,energy_events\n",
+    );
+    for (j, _, m) in d.points.iter().flat_map(|p| &p.jobs) {
+        let Some(b) = &m.buckling else { continue };
+        let pr = &j.params;
+        for pf in &b.profiles {
+            for (k, (e, d0)) in pf.local.iter().zip(&pf.relaxed_extent_um).enumerate() {
+                let (lo, hi) = b.bands.range(k);
+                let _ = writeln!(
+                    csv,
+                    "{},{},{},{},{},{:.6},{k},{lo:.4},{hi:.4},{e:.6e},{d0:.6e}",
+                    j.id,
+                    pr.seed_density_per_um2,
+                    pr.cone_angle_deg,
+                    pr.realization,
+                    pf.label,
+                    pf.strain
+                );
+            }
+        }
+        let first = b.first;
+        let _ = writeln!(
+            jcsv,
+            "{},{},{},{},{},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{},{},\"{}\",{:.6e},{:.6e},{:.6e},\"{}\",\"{}\"",
+            j.id,
+            pr.seed_density_per_um2,
+            pr.cone_angle_deg,
+            pr.realization,
+            b.bands.n,
+            b.bands.height_um,
+            first.map_or(f64::NAN, |f| f.formed_at_strain),
+            first.map_or(f64::NAN, |f| f.range_um.0),
+            first.map_or(f64::NAN, |f| f.range_um.1),
+            first.map_or(f64::NAN, |f| f.local_strain),
+            b.bands_by_0_1,
+            b.layers_by_0_1,
+            b.layer_heights_text(4, " "),
+            b.layer_spacing_um,
+            m.wavelength_um,
+            b.layer_spacing_um / m.wavelength_um,
+            b.formed
+                .iter()
+                .map(|f| format!("{}@{:.4}", f.band, f.formed_at_strain))
+                .collect::<Vec<_>>()
+                .join(" "),
+            b.energy_events
+                .iter()
+                .map(|e| format!("{:.4}:{:.4e}aJ:{}", e.strain, e.drop_aj, e.new_bands))
+                .collect::<Vec<_>>()
+                .join(" ")
+        );
+    }
+    (csv, jcsv)
 }

@@ -4,9 +4,9 @@
 //! Table 1's cells and the fits (18) with their intervals. The writers (`markdown`, `csv`,
 //! `svg`, `html`) only format it.
 //!
-//! The compression section's data are `compression::CompressionData`, made there the same
-//! way; the buckling, equilibrium, variant and series sections still compute as they
-//! write, in their own modules.
+//! The compression section's data are `compression::CompressionData` (with
+//! `buckling::BucklingData`), made there the same way; the equilibrium, variant and series
+//! sections still compute as they write, in their own modules.
 
 use super::collect::{JobResult, ReportNotes, collect};
 use super::ensembles::{EnsembleStatus, ensemble_status};

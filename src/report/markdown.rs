@@ -2,14 +2,15 @@
 //! [`ReportData`] and [`CompressionData`]: the header, the adaptive ensembles, the jobs and
 //! their content hashes, the per-job statistics, Table 1, the fits (18), the compression's
 //! tables (per job, ensembles, definitions of E, E of the mean curve, against the paper,
-//! fits, Fig. 9a), the first compressed job's binormal orientation and the list of files.
+//! fits, lambda about buckling, Fig. 9a, where the turf buckles), the first compressed
+//! job's binormal orientation and the list of files.
 //! Numbers are printed with fixed formats (`common`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::collect::{JobResult, ReportNotes};
-use super::common::{alpha_label, f, failed_note, g, pm, t_pm, table_head};
+use super::common::{PAPER_EQ19, alpha_label, f, failed_note, g, pm, t_pm, table_head};
 use super::compression::{
     Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, Point,
     quantity_row,
@@ -17,8 +18,9 @@ use super::compression::{
 use super::data::{Fits18, JobRow, Relation18, ReportData, Table1};
 use super::ensembles::EnsembleStatus;
 use crate::analysis::ANALYSIS_VERSION;
+use crate::analysis::buckling::{BAND_UM, BUCKLE_FACTOR, BUCKLE_MIN_STRAIN, BUCKLED_BY, Buckling};
 use crate::analysis::ensemble::FitInterval;
-use crate::analysis::measure::Measurements;
+use crate::analysis::measure::{Measurements, VERTICAL_TANGENT};
 use crate::campaign::ensemble::PointStatus;
 use crate::campaign::identity::MODEL_VERSION;
 use crate::campaign::spec::Ensemble;
@@ -641,6 +643,158 @@ pub(crate) fn fig9a(md: &mut String, d: &CompressionData) {
             r2(&s.line),
             cell(&s.power, 3),
             r2(&s.power)
+        );
+    }
+}
+
+/// "lambda about buckling": per grid point the lambdas with paired differences and the
+/// ends on the punch, then (19) fitted to each lambda.
+pub(crate) fn lambda(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(md, "\n### lambda about buckling\n");
+    let _ = writeln!(
+        md,
+        "lambda = 2 x the turf mean of the per-tube half-wavelength (um). First minimum: the paper's rule, the distance below the punch face of the first (from the top) local minimum of |t_xy| / |t| (the reported lambda). Vertical tangent: the paper's other wording, the first point below the punch with |t_xy| / |t| <= {VERTICAL_TANGENT} (within 5.7 deg of vertical) after the tangent has first tilted past it. Relaxed turf: the same rules before compression, below the punch face at first contact (the strain origin). Before the peak: the last strain snapshot below the first peak. Paired differences are per job (the same turf), then averaged. Ends on the punch: the fraction of the tube ends held or stuck on the punch at the sample nearest the first peak and nearest strain 0.1. Each cell: mean [95 % Student-t interval of the mean] (sd, n realizations).\n"
+    );
+    table_head(
+        md,
+        "| grid point | lambda relaxed (um) | before the peak (um) | at strain 0.1 (um) | 0.1 - relaxed, paired (um) | vertical tangent relaxed (um) | vertical tangent at 0.1 (um) | its 0.1 - relaxed (um) | ends on the punch at the first peak (1) | at strain 0.1 (1) |",
+    );
+    for (p, cells) in d.points.iter().zip(&d.buckling.lambdas) {
+        let cells: Vec<String> = cells.iter().map(|iv| iv.fmt(3)).collect();
+        let _ = writeln!(md, "| {} | {} |", p.label(&alpha_label), cells.join(" | "));
+    }
+    let _ = writeln!(
+        md,
+        "\n(19) fitted to each lambda, in the dimensionless reading lambda sqrt(l) = a + b gamma / K (gamma, K, l of the relaxed turf, as the paper's Fig. 13). Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]; the paper's a = {}, b = {}. \"Paper inside\": whether the paper's coefficient lies in our interval (\"-\" with fewer than three points, which fix the line without an interval).\n",
+        PAPER_EQ19.0, PAPER_EQ19.1
+    );
+    table_head(
+        md,
+        "| lambda | a | b | R^2 | points | paper a inside | paper b inside |",
+    );
+    let (mut agree, mut fitted) = (Vec::new(), 0);
+    for r in &d.buckling.fits {
+        let label = r.label;
+        match &r.fit {
+            Some(fi) => {
+                let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
+                let (ia, ib) = r.inside;
+                if ia != "-" {
+                    fitted += 1;
+                }
+                if ia == "yes" && ib == "yes" {
+                    agree.push(label);
+                }
+                let _ = writeln!(
+                    md,
+                    "| {label} | {} | {} | {} | {} | {ia} | {ib} |",
+                    a.fmt(3),
+                    b.fmt(3),
+                    f(fi.fit.r2, 3),
+                    fi.fit.n
+                );
+            }
+            None => {
+                let _ = writeln!(md, "| {label} | - | - | - | - | - | - |");
+            }
+        }
+    }
+    let _ = writeln!(
+        md,
+        "\nThe paper reads lambda at strain 0.1 against the relaxed turf's gamma / K (Fig. 13). Fits whose intervals hold both of the paper's coefficients: {}.{} Where the relaxed turf's lambda fits (19) as well as lambda at strain 0.1, and the paired difference above is small beside lambda, (19) describes the relaxed turf's tortuosity rather than the buckling wave.",
+        if agree.is_empty() {
+            "none".to_string()
+        } else {
+            agree.join("; ")
+        },
+        if fitted > 1 && agree.len() == fitted {
+            " Every fit with an interval holds them: at these intervals the fits do not tell the definitions apart, and the paired differences decide."
+        } else {
+            ""
+        }
+    );
+}
+
+/// The strain-energy events by strain 0.1, `strain (new bands)`, or "none".
+fn events_cell(b: &Buckling) -> String {
+    let v: Vec<String> = b
+        .energy_events
+        .iter()
+        .filter(|e| e.strain <= BUCKLED_BY)
+        .map(|e| format!("{:.3} ({})", e.strain, e.new_bands))
+        .collect();
+    if v.is_empty() {
+        "none".into()
+    } else {
+        v.join(", ")
+    }
+}
+
+/// A relaxed-height band range, `lo-hi` um.
+fn band_range(b: &crate::analysis::buckling::BuckledBand) -> String {
+    format!("{:.2}-{:.2}", b.range_um.0, b.range_um.1)
+}
+
+/// "Where the turf buckles": a row per job with a buckling record, then the grid points'
+/// ensembles.
+pub(crate) fn buckling(md: &mut String, d: &CompressionData) {
+    let _ = writeln!(md, "\n### Where the turf buckles\n");
+    let _ = writeln!(
+        md,
+        "The relaxed turf is cut into round(H / {BAND_UM} um) equal bands of relaxed height (H: lowest base to highest tube end). Local compressive strain of a band: 1 - (sum of the current vertical rises of its material) / (sum of its relaxed vertical rises), summed over every tube (each tube sampled at 8 points per element; a segment belongs to the band of its relaxed mid-height). A band is buckled at a snapshot when its local strain is >= max({BUCKLE_MIN_STRAIN}, {BUCKLE_FACTOR} m), m the snapshot's mean local strain (weighted by the bands' relaxed extents: the tubes' mean shortening); it forms at the first snapshot where it is. First buckle: the band that forms first (the most strained of those forming at one snapshot); strain resolution: the snapshot interval. Bands by {BUCKLED_BY}: formed at a snapshot of strain <= {BUCKLED_BY}; adjacent buckled bands are one layer; spacing: the mean distance between consecutive layer centres (relaxed height, um), over lambda (first minimum at strain 0.1). Profiles at every snapshot: `local_strain.csv`; heat maps `fig_local_strain_*.svg`; turfs coloured by local strain at strain 0.1 (first realization of each grid point, one periodic cell; `turfsim scene plot --tile 3` draws 3 x 3) `fig_turf_local_strain_*.svg`. Definitions: docs/compression.md.\n"
+    );
+    table_head(
+        md,
+        "| job | rho_S | alpha | bands (n x um) | first buckle: strain | band (um) | its local strain | bands by 0.1 | layers | layer heights (um) | spacing (um) | spacing / lambda | energy events by 0.1: strain (new bands) |",
+    );
+    for (j, _, m) in d.points.iter().flat_map(|p| &p.jobs) {
+        let Some(b) = &m.buckling else { continue };
+        let pr = &j.params;
+        let first = b.first;
+        let _ = writeln!(
+            md,
+            "| `{}` | {} | {} | {} x {:.2} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            &j.id[..12],
+            pr.seed_density_per_um2,
+            alpha_label(pr.cone_angle_deg),
+            b.bands.n,
+            b.bands.height_um,
+            first.map_or("-".into(), |f| format!("{:.4}", f.formed_at_strain)),
+            first.as_ref().map_or("-".into(), band_range),
+            first.map_or("-".into(), |f| format!("{:.3}", f.local_strain)),
+            b.bands_by_0_1,
+            b.layers_by_0_1,
+            b.layer_heights_text(2, ", "),
+            f(b.layer_spacing_um, 2),
+            f(b.layer_spacing_um / m.wavelength_um, 2),
+            events_cell(b)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\nPer grid point: mean [95 % Student-t interval of the mean] (sd, n realizations; a job without a buckled band enters the counts as 0 and no strain or height). First buckle height: relaxed mid-height of its band; over H: as a fraction of the relaxed turf height. Strain-energy events (the paper's \"main peaks of strain energy\", Fig. 7-8): from strain 0.005 on, a running maximum of the interval-mean bending energy followed by a fall of {} % of its largest rise since contact up to strain 0.1; an event is followed by a new band when a band forms at the first snapshot at or after it; the last two columns count over all realizations, up to strain 0.1.\n",
+        crate::analysis::buckling::ENERGY_DROP * 100.0
+    );
+    table_head(
+        md,
+        "| grid point | first buckle strain (1) | first buckle height (um) | its height / H (1) | bands by 0.1 | layers by 0.1 | layer spacing (um) | spacing / lambda (1) | jobs with a buckle | energy events followed by a new band | snapshots with new bands preceded by an event |",
+    );
+    for (p, q) in d.points.iter().zip(&d.buckling.points) {
+        let iv = &q.intervals;
+        let (ev, ev_lined, form, form_lined) = q.line_up;
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} | {} of {} | {ev_lined} of {ev} | {form_lined} of {form} |",
+            p.label(&alpha_label),
+            iv[0].fmt(4),
+            iv[1].fmt(2),
+            iv[2].fmt(3),
+            iv[3].fmt(2),
+            iv[4].fmt(2),
+            iv[5].fmt(2),
+            iv[6].fmt(2),
+            q.with_buckle,
+            p.jobs.len()
         );
     }
 }

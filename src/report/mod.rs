@@ -14,13 +14,13 @@
 //!   Table 1, the fits (18) with their intervals);
 //! - [`ensembles`]: the adaptive ensembles' status, computed once for the report and for
 //!   `campaign status`;
-//! - `compression`: the compression part computed (grid points, ensembles, fits);
+//! - `compression`: the compression part computed (grid points, ensembles, fits), with
+//!   `buckling` (lambda about buckling, where the turf buckles);
 //! - `markdown`, `csv`, `svg`: the writers of those into `report.md`, the CSV files and
 //!   the figures; `common`: the cell formats and constants they share;
-//! - sections that still compute as they write: `buckling` (lambda about buckling, where
-//!   the turf buckles), `equilibrium` (which relaxations reached the equilibrium
-//!   criterion), `variants` (the `[[variant]]` study) and `series` (the variants' or a
-//!   `[series]`'s paired compressions);
+//! - sections that still compute as they write: `equilibrium` (which relaxations reached
+//!   the equilibrium criterion), `variants` (the `[[variant]]` study) and `series` (the
+//!   variants' or a `[series]`'s paired compressions);
 //! - `html`: `report.html`, the Markdown as one page with the figures inline;
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles),
 //!   on the same collected results.

@@ -2,21 +2,24 @@
 //! plots are drawn by `io::svg` and `io::figures`): Table 1 against rho_S, Fig. 6 with the
 //! fits (18), and the per-job compression figures (stress-strain curves, sigma_b against
 //! l, the wavelength fit (19)) with the first compressed job's rose plots, turf and
-//! energies, and the compression's ensemble figures ([`CompressionData`]: stress-strain
+//! energies, the compression's ensemble figures ([`CompressionData`]: stress-strain
 //! bands, also over l, sigma_b against l, E and the stress ratios beside the paper's
-//! ranges). The buckling section draws its own.
+//! ranges) and the buckling figures (local-strain heat maps per job and per grid point,
+//! turfs coloured by local strain).
 
 use std::collections::BTreeMap;
 
 use super::common::{PAPER_EQ19, alpha_label};
 use super::compression::{
-    Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, k_of, l_of,
-    quantity_row,
+    Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, Point, k_of,
+    l_of, quantity_row,
 };
 use super::data::{Fits18, Table1, fit_line_finite};
 use crate::analysis::ensemble::{Interval, t_interval};
 use crate::analysis::measure::SIGMA_B_STRAIN;
-use crate::io::figures::{energies_plot, side_view};
+use crate::io::figures::{
+    energies_plot, heat_map, local_strain_heat_map, local_strain_turf, side_view,
+};
 use crate::io::svg::{Plot, Series, Style, rose, turf_picture};
 
 /// The lines a + b x over the x range of `x`: ours (least squares, solid) and the paper's
@@ -434,4 +437,67 @@ pub(crate) fn paper_ranges(files: &mut BTreeMap<String, String>, d: &Compression
         }
         .render(),
     );
+}
+
+/// A file-name tag of a grid point: `rho50_alpha60`.
+fn point_tag(p: &Point) -> String {
+    format!("rho{}_alpha{}", p.rho, p.alpha_deg)
+        .replace('.', "p")
+        .replace('-', "m")
+}
+
+/// The buckling figures: the local strain per band against nominal strain of every job
+/// with a buckling record and of every grid point (mean over its realizations), and each
+/// grid point's first realization at strain 0.1 coloured by local strain.
+pub(crate) fn buckling(files: &mut BTreeMap<String, String>, d: &CompressionData) {
+    for (j, _, m) in d.points.iter().flat_map(|p| &p.jobs) {
+        let Some(b) = &m.buckling else { continue };
+        files.insert(
+            format!("fig_local_strain_job_{}.svg", &j.id[..12]),
+            local_strain_heat_map(
+                &format!(
+                    "job {}: local strain per band of relaxed height (rings: a band first buckled)",
+                    &j.id[..12]
+                ),
+                b,
+            ),
+        );
+    }
+    for (p, q) in d.points.iter().zip(&d.buckling.points) {
+        let tag = point_tag(p);
+        if let Some(h) = &q.heat {
+            files.insert(
+                format!("fig_local_strain_{tag}.svg"),
+                heat_map(
+                    &format!(
+                        "{}: mean local strain per band over {} realizations",
+                        p.label(&alpha_label),
+                        h.realizations
+                    ),
+                    &h.bands,
+                    &h.strains,
+                    h.values.clone(),
+                    &[],
+                ),
+            );
+        }
+        if let Some(t) = &q.turf {
+            files.insert(
+                format!("fig_turf_local_strain_{tag}.svg"),
+                local_strain_turf(
+                    &format!(
+                        "job {} ({}) at nominal strain {:.3}, coloured by local strain, one cell",
+                        &t.job.id[..12],
+                        p.label(&alpha_label),
+                        t.profile.strain
+                    ),
+                    t.scene,
+                    t.relaxed,
+                    t.bands,
+                    t.profile,
+                    1,
+                ),
+            );
+        }
+    }
 }
