@@ -1,0 +1,79 @@
+//! What the report's writers and sections share: the paper's eq. (19) coefficients, the
+//! cell formats of numbers, intervals and cone angles, and the Markdown table head.
+
+use std::fmt::Write as _;
+
+/// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).
+pub(crate) const PAPER_EQ19: (f64, f64) = (2.22, 1.29);
+
+/// A number with `d` decimals, or "-" when it is not finite.
+pub(crate) fn f(v: f64, d: usize) -> String {
+    if v.is_finite() {
+        format!("{v:.d$}")
+    } else {
+        "-".to_string()
+    }
+}
+
+/// `mean +- half-width` of an interval, or the mean alone when it has no interval.
+pub(crate) fn t_pm(iv: &crate::analysis::ensemble::Interval, d: usize) -> String {
+    let h = 0.5 * (iv.hi - iv.lo);
+    if h.is_finite() {
+        format!("{} +- {}", f(iv.mean, d), f(h, d))
+    } else {
+        f(iv.mean, d)
+    }
+}
+
+/// A Markdown table's head: the header row `head` (`| a | b |`) and its separator row, one
+/// `---|` per column.
+pub(crate) fn table_head(md: &mut String, head: &str) {
+    let columns = head.matches('|').count().saturating_sub(1);
+    let _ = writeln!(md, "{head}");
+    let _ = writeln!(md, "|{}", "---|".repeat(columns));
+}
+
+/// Value with its standard error, or the value alone when the error is undefined.
+pub(crate) fn pm(v: f64, se: f64, d: usize) -> String {
+    if se.is_finite() {
+        format!("{} +- {}", f(v, d), f(se, d))
+    } else {
+        f(v, d)
+    }
+}
+
+/// A paper value, or "-" where the paper gives none.
+pub(crate) fn g(v: f64) -> String {
+    if v.is_finite() {
+        format!("{v}")
+    } else {
+        "-".to_string()
+    }
+}
+
+/// A cone angle as a fraction of pi (`pi/4`, `2pi/3`) where it is one (denominators up to
+/// 12), else in degrees.
+pub(crate) fn alpha_label(deg: f64) -> String {
+    for den in 1..=12u32 {
+        for num in 1..=12u32 {
+            if (deg - 180.0 * num as f64 / den as f64).abs() < 1e-9 {
+                return if num == 1 {
+                    format!("pi/{den}")
+                } else {
+                    format!("{num}pi/{den}")
+                };
+            }
+        }
+    }
+    format!("{deg:.2} deg")
+}
+
+/// `, <n> failed<tail>` after a count of realizations where `n` of them failed, else
+/// nothing.
+pub(crate) fn failed_note(n: usize, tail: &str) -> String {
+    if n > 0 {
+        format!(", {n} failed{tail}")
+    } else {
+        String::new()
+    }
+}
