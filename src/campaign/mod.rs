@@ -9,7 +9,11 @@
 //! - [`identity`]: what enters a job's id (the canonical encoding);
 //! - [`store`]: the ledger (schema, migrations, leases, status);
 //! - [`ckpt`]: checkpoint files (the storage seam);
-//! - [`workers`]: the worker pool, the [`workers::StageExecutor`] trait, resume;
+//! - [`workers`]: `campaign run`'s workers, the [`workers::StageExecutor`] trait, resume;
+//! - [`pool`]: scoped worker threads (N workers by index, or a task queue), shared by
+//!   [`workers`] and [`sweep`];
+//! - [`sweep`]: paired compressions (`scene sweep`): the runs planned, compressed on the
+//!   pool, and the tables' intervals;
 //! - [`ensemble`]: adaptive ensembles (points grow realizations to a target interval);
 //! - [`series`]: adaptive series (a setting refined until neighbours agree);
 //! - [`physics`]: the physics executor (the stages run by the real model);
@@ -32,12 +36,14 @@ pub mod identity;
 pub mod job;
 pub mod physics;
 pub mod plan;
+pub mod pool;
 pub mod progress;
 pub mod resources;
 pub mod series;
 pub mod slurm;
 pub mod spec;
 pub mod store;
+pub mod sweep;
 pub mod workers;
 
 use std::path::{Path, PathBuf};

@@ -25,6 +25,7 @@ use std::time::{Duration, Instant};
 use super::ckpt::{self, IoError, TmpWriter};
 use super::identity::short;
 use super::job::JobParams;
+use super::pool;
 use super::progress::Progress;
 use super::store::{CheckpointRow, Claim, JobState, Lease, StageProgress, Store, StoreError};
 use crate::sim::{StageKind, StageState};
@@ -192,26 +193,14 @@ pub fn run(
     let faulted = Mutex::new(Vec::<(String, String)>::new());
     let host = host();
     let pid = std::process::id();
-    let results: Vec<Result<RunSummary, EngineError>> = std::thread::scope(|s| {
-        let handles: Vec<_> = (0..opts.workers.max(1))
-            .map(|w| {
-                let exec = exec.clone();
-                let progress = progress.clone();
-                let name = format!("{host}:{pid}:{w}");
-                let faulted = &faulted;
-                s.spawn(move || worker(ledger, &*exec, opts, &name, w, &progress, faulted))
-            })
-            .collect();
-        handles
-            .into_iter()
-            .enumerate()
-            .map(|(w, h)| h.join().unwrap_or(Err(EngineError::Panic(w))))
-            .collect()
+    let results = pool::scoped(opts.workers.max(1), |w| {
+        let name = format!("{host}:{pid}:{w}");
+        worker(ledger, &*exec, opts, &name, w, &progress, &faulted)
     });
     progress.finish();
     let mut sum = RunSummary::default();
     for r in results {
-        let r = r?;
+        let r = r.map_err(|p| EngineError::Panic(p.index))??;
         sum.done += r.done;
         sum.failed += r.failed;
         sum.lease_lost += r.lease_lost;
@@ -827,12 +816,10 @@ fn finish_job(
 
 /// The text of a caught panic.
 fn panic_message(payload: &(dyn std::any::Any + Send)) -> String {
-    let text = payload
-        .downcast_ref::<&str>()
-        .map(|s| s.to_string())
-        .or_else(|| payload.downcast_ref::<String>().cloned())
-        .unwrap_or_else(|| "(no message)".to_string());
-    format!("a stage panicked (a bug in turfsim; please report it): {text}")
+    format!(
+        "a stage panicked (a bug in turfsim; please report it): {}",
+        pool::panic_text(payload)
+    )
 }
 
 /// Why [`run_stages`] stopped before the job's end.

@@ -2,25 +2,21 @@
 //! value of one model parameter, everything else equal, and the observables are compared
 //! turf by turf. A compressed turf is chaotic (realizations of one grid point spread by tens
 //! of per cent), so an effect of the parameter is only visible in paired differences over
-//! several turfs, with their intervals; that is what the table prints.
+//! several turfs, with their intervals; that is what the table prints. The options, the
+//! tables and the JSON are here; planning, compressing and the intervals are the library's
+//! ([`crate::campaign::sweep`]).
 
 use std::collections::BTreeMap;
-use std::path::{Path, PathBuf};
-use std::sync::Mutex;
-use std::sync::atomic::{AtomicUsize, Ordering};
+use std::path::PathBuf;
 
 use anyhow::{Context, bail};
 use clap::Args;
 use serde::Serialize;
 
-use crate::analysis::ensemble::{Interval, t_interval};
-use crate::analysis::measure::{Measurements, measure_compression};
-use crate::contact::ContactEngine;
-use crate::io;
-use crate::model::ModelParams;
-use crate::model::fields::Scalar;
-use crate::sim::stages::{finish, start_compress};
-use crate::sim::{CompressSettings, Engine, RelaxSettings, StageKind, StageState};
+use crate::campaign::sweep::{
+    COLUMNS, OBSERVABLE_FIELDS, Outcome, Tables, adopt_reference, compress_all, plan_runs, tables,
+    values_of, write_runs_csv,
+};
 
 /// Options of `scene sweep`.
 #[derive(Debug, Args)]
@@ -161,56 +157,6 @@ pub struct SweepDiffOut {
     pub relative: f64,
 }
 
-/// One compression of the sweep.
-struct Run {
-    input: usize,
-    value: usize,
-    out: PathBuf,
-    params: ModelParams,
-}
-
-/// What one compression gave.
-#[derive(Clone)]
-struct Outcome {
-    m: Measurements,
-    wall_s: f64,
-}
-
-/// The observables compared, with their units and print precision.
-const COLUMNS: [(&str, &str, usize); 7] = [
-    ("E", "MPa", 2),
-    ("first peak", "MPa", 3),
-    ("peak strain", "1", 4),
-    ("load drop", "1", 3),
-    ("sigma_b", "MPa", 4),
-    ("lambda", "um", 3),
-    ("wall", "s", 0),
-];
-
-/// The names of [`COLUMNS`] in JSON (the fields of [`SweepRunOut`] and the CSV columns).
-const OBSERVABLE_FIELDS: [&str; 7] = [
-    "modulus_mpa",
-    "peak_stress_mpa",
-    "peak_strain",
-    "load_drop",
-    "sigma_b_mpa",
-    "lambda_um",
-    "wall_s",
-];
-
-fn values_of(o: &Outcome) -> [f64; 7] {
-    let r = &o.m.response;
-    [
-        r.modulus_mpa,
-        r.peak_stress_mpa,
-        r.peak_strain,
-        r.load_drop,
-        r.sigma_b_mpa,
-        o.m.wavelength_um,
-        o.wall_s,
-    ]
-}
-
 /// Parse KEY=V1,V2,... (or K1/K2=A1/B1,A2/B2,...: several keys varied together).
 fn parse_set(s: &str) -> anyhow::Result<(String, Vec<String>)> {
     let Some((key, vals)) = s.split_once('=') else {
@@ -233,166 +179,6 @@ fn parse_set(s: &str) -> anyhow::Result<(String, Vec<String>)> {
         );
     }
     Ok((key, values))
-}
-
-/// The (key, value) assignments of one `--set` value: one, or one per key of a joint
-/// `K1/K2=A1/B1` series.
-fn assignments(key: &str, value: &str) -> Vec<(String, String)> {
-    key.split('/')
-        .zip(value.split('/'))
-        .map(|(k, v)| (k.trim().to_string(), v.trim().to_string()))
-        .collect()
-}
-
-/// A file-name-safe form of a parameter value.
-fn tag(v: &str) -> String {
-    v.chars()
-        .map(|c| {
-            if c.is_ascii_alphanumeric() || c == '.' || c == '-' {
-                c
-            } else {
-                '_'
-            }
-        })
-        .collect()
-}
-
-/// A finished compression state at `path` made with `params`, if there is one.
-fn reusable(path: &Path, params: &ModelParams, strain: f64) -> Option<StageState> {
-    let st = io::read_state(path).ok()?;
-    // Like with like: a state written under a key its run leaves unread (model 6's files
-    // have Anderson depth 0, model 7's default is 4) is the run without it.
-    (st.kind == StageKind::Compress
-        && st.done
-        && st.scene.params.clone().unread_at_default() == *params)
-        .then_some(st)
-        .filter(|st| st.series.last().is_some_and(|s| s.strain >= strain - 1e-9))
-}
-
-/// Steps between samples that keep the strain per sample of the defaults (200 steps of 2 ps
-/// at 3 m/s): at another speed or step the E window and the sigma_b window then hold the
-/// same number of samples, and only the parameter under study differs.
-fn sample_every_for(p: &ModelParams) -> u64 {
-    let d = ModelParams::default();
-    let reference =
-        CompressSettings::default().sample_every as f64 * d.punch_speed_um_per_us * d.time_step_us;
-    ((reference / (p.punch_speed_um_per_us * p.time_step_us)).round() as u64).max(1)
-}
-
-fn wall_file(out: &Path) -> PathBuf {
-    out.with_extension("wall_s")
-}
-
-/// Check that `src` is the reference compression of `input` under `run`'s parameters and
-/// copy it to `run.out` (nothing to do when a reusable state is there already).
-fn adopt_reference(src: &Path, input: &Path, run: &Run, strain: f64) -> anyhow::Result<()> {
-    if reusable(&run.out, &run.params, strain).is_some() {
-        return Ok(());
-    }
-    let what = || {
-        format!(
-            "--reference-states {} for {}",
-            src.display(),
-            input.display()
-        )
-    };
-    let st = reusable(src, &run.params, strain).with_context(|| {
-        format!(
-            "{}: not a finished compression to strain {strain} with the reference parameters",
-            what()
-        )
-    })?;
-    let mut scene = match io::read_state(input) {
-        Ok(s) => s.scene,
-        Err(_) => io::read_scene(input)?,
-    };
-    // The run's parameters replace the input's before the compression starts, so its
-    // relaxed snapshot carries them (`compress_one`); compare like with like, or a reference
-    // made under `--with` would never match its own turf. The reference's own parameters
-    // (equal to the run's up to keys it leaves unread, `reusable`).
-    scene.params = st.scene.params.clone();
-    let relaxed = st
-        .snapshots
-        .iter()
-        .find(|(label, _)| label == "relaxed")
-        .map(|(_, s)| io::scene_content_hash(s));
-    anyhow::ensure!(
-        relaxed.as_deref() == Some(io::scene_content_hash(&scene).as_str()),
-        "{}: its relaxed snapshot is not the input's scene (another turf?)",
-        what()
-    );
-    std::fs::copy(src, &run.out)
-        .with_context(|| format!("copying {} to {}", src.display(), run.out.display()))?;
-    Ok(())
-}
-
-fn compress_one(
-    scene_in: &Path,
-    run: &Run,
-    strain: f64,
-    log: &dyn Fn(String),
-) -> anyhow::Result<Outcome> {
-    if let Some(st) = reusable(&run.out, &run.params, strain) {
-        let wall_s = std::fs::read_to_string(wall_file(&run.out))
-            .ok()
-            .and_then(|t| t.trim().parse().ok())
-            .unwrap_or(f64::NAN);
-        log(format!("{}: reused", run.out.display()));
-        return Ok(Outcome {
-            m: measure_compression(&st),
-            wall_s,
-        });
-    }
-    let (mut scene, snaps) = match io::read_state(scene_in) {
-        Ok(st) => (st.scene, st.snapshots),
-        Err(_) => (io::read_scene(scene_in)?, Vec::new()),
-    };
-    scene.params = run.params.clone();
-    let compress = CompressSettings {
-        max_strain: strain,
-        sample_every: sample_every_for(&run.params),
-        ..Default::default()
-    };
-    let mut st = start_compress(scene, &compress, snaps);
-    let mut engine = Engine::with_threads(ContactEngine::new(), 1);
-    let t0 = std::time::Instant::now();
-    let mut next = 0.0;
-    finish(
-        &mut st,
-        &RelaxSettings::default(),
-        &compress,
-        &mut engine,
-        &mut |k, total| {
-            let f = k as f64 / total.max(1) as f64;
-            if f >= next {
-                log(format!(
-                    "{}: step {k}/{total} ({:.0} steps/s)",
-                    run.out.display(),
-                    k as f64 / t0.elapsed().as_secs_f64().max(1e-9)
-                ));
-                next += 0.25;
-            }
-        },
-    )
-    .with_context(|| {
-        format!(
-            "compressing {} for {}",
-            scene_in.display(),
-            run.out.display()
-        )
-    })?;
-    // Kept as written to the side file, so a reused state prints the same table.
-    let wall_s: f64 = format!("{:.3}", t0.elapsed().as_secs_f64())
-        .parse()
-        .expect("a formatted number parses");
-    io::write_state_atomic(&run.out, &st)
-        .with_context(|| format!("writing {}", run.out.display()))?;
-    std::fs::write(wall_file(&run.out), format!("{wall_s}\n"))?;
-    log(format!("{}: done in {wall_s:.0} s", run.out.display()));
-    Ok(Outcome {
-        m: measure_compression(&st),
-        wall_s,
-    })
 }
 
 /// Run `scene sweep`.
@@ -421,7 +207,7 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
     anyhow::ensure!(a.jobs >= 1, "--jobs must be at least 1");
     std::fs::create_dir_all(&a.out_dir)
         .with_context(|| format!("creating {}", a.out_dir.display()))?;
-    let (names, runs) = plan_runs(&a, &key, &values, &with)?;
+    let (names, runs) = plan_runs(&a.inputs, &a.out_dir, &key, &values, &with)?;
     if !a.reference_states.is_empty() {
         anyhow::ensure!(
             a.reference_states.len() == a.inputs.len(),
@@ -443,8 +229,13 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         a.strain,
         a.jobs.min(n_runs)
     );
-    let (outcomes, failures) = compress_all(&a, &runs, names.len(), values.len());
-    let csv_path = write_runs_csv(&a, &names, &values, &outcomes)?;
+    let log = |s: String| eprintln!("[sweep] {s}");
+    let (outcomes, failures) = compress_all(&a.inputs, &runs, values.len(), a.strain, a.jobs, &log);
+    let failures: Vec<String> = failures
+        .into_iter()
+        .map(|(k, e)| format!("{}: {:#}", runs[k].out.display(), anyhow::Error::from(e)))
+        .collect();
+    let csv_path = write_runs_csv(&a.inputs, &a.out_dir, &names, &values, &outcomes)?;
     let t = tables(values.len(), &outcomes);
     if a.json {
         let out = SweepOut {
@@ -476,207 +267,6 @@ pub fn run(a: SweepArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// The compressions of a sweep, input by input and value by value, each named by the
-/// input's content hash and what differs from it; with the turfs' names.
-fn plan_runs(
-    a: &SweepArgs,
-    key: &str,
-    values: &[String],
-    with: &[(String, String)],
-) -> anyhow::Result<(Vec<String>, Vec<Run>)> {
-    // Each turf is named by its content hash: the same turf reuses its states whatever its
-    // path or its place on the command line.
-    let mut names = Vec::new();
-    let mut runs = Vec::new();
-    for (i, input) in a.inputs.iter().enumerate() {
-        let scene = match io::read_state(input) {
-            Ok(st) => st.scene,
-            Err(_) => io::read_scene(input)
-                .with_context(|| format!("{} is neither a scene nor a state", input.display()))?,
-        };
-        let hash = io::file_blake3(input)?;
-        let name = hash[..12].to_string();
-        let mut held = scene.params.clone();
-        for (k, v) in with {
-            held = held
-                .with_override(k, v)
-                .with_context(|| format!("--with {k}={v} on {}", input.display()))?;
-        }
-        let before = scene.params.fields();
-        for (j, v) in values.iter().enumerate() {
-            // Keys a run leaves unread go back to their defaults, so a value under which
-            // a `--with` key is unread (Anderson mixing at 0 projected passes) is the same
-            // run, with the same name, as without it.
-            let set = assignments(key, v);
-            let mut params = held.clone();
-            for (k, x) in &set {
-                params = params
-                    .with_override(k, x)
-                    .with_context(|| format!("--set {k}={x} on {}", input.display()))?;
-            }
-            let params = params.unread_at_default();
-            // Named by what differs from the input, so a run with the same parameters is
-            // found again by any sweep ("input" when nothing differs): each given key whose
-            // value differs from the input's, with the value as it was written.
-            let after = params.fields();
-            let differs = |k: &str| {
-                let of =
-                    |f: &[(String, Scalar)]| f.iter().find(|(n, _)| n == k).map(|(_, v)| v.clone());
-                of(&before) != of(&after)
-            };
-            let mut parts: Vec<String> = with
-                .iter()
-                .chain(&set)
-                .filter(|(k, _)| differs(k))
-                .map(|(k, lit)| format!("{}-{}", tag(k), tag(lit)))
-                .collect();
-            // In key order, so the same parameters give the same name whichever were held
-            // and which varied.
-            parts.sort();
-            if parts.is_empty() {
-                parts.push("input".to_string());
-            }
-            let out = a.out_dir.join(format!("{name}.{}.h5", parts.join(".")));
-            runs.push(Run {
-                input: i,
-                value: j,
-                out,
-                params,
-            });
-        }
-        names.push(name);
-    }
-    Ok((names, runs))
-}
-
-/// Run every compression on `a.jobs` threads; the outcomes by input and value, and the
-/// failures.
-fn compress_all(
-    a: &SweepArgs,
-    runs: &[Run],
-    n_inputs: usize,
-    n_values: usize,
-) -> (Vec<Vec<Option<Outcome>>>, Vec<String>) {
-    let n_runs = runs.len();
-    let next = AtomicUsize::new(0);
-    let results: Mutex<Vec<Option<anyhow::Result<Outcome>>>> =
-        Mutex::new((0..n_runs).map(|_| None).collect());
-    let log = |s: String| eprintln!("[sweep] {s}");
-    std::thread::scope(|sc| {
-        for _ in 0..a.jobs.min(n_runs) {
-            sc.spawn(|| {
-                loop {
-                    let k = next.fetch_add(1, Ordering::Relaxed);
-                    if k >= n_runs {
-                        break;
-                    }
-                    let r = compress_one(&a.inputs[runs[k].input], &runs[k], a.strain, &log);
-                    results.lock().expect("no worker panicked")[k] = Some(r);
-                }
-            });
-        }
-    });
-    let mut outcomes: Vec<Vec<Option<Outcome>>> = vec![vec![None; n_values]; n_inputs];
-    let mut failures = Vec::new();
-    for (run, r) in runs
-        .iter()
-        .zip(results.into_inner().expect("no worker panicked"))
-    {
-        match r.expect("every run was taken") {
-            Ok(o) => outcomes[run.input][run.value] = Some(o),
-            Err(e) => failures.push(format!("{}: {e:#}", run.out.display())),
-        }
-    }
-    (outcomes, failures)
-}
-
-/// The per-run table `sweep.csv` beside the states; returns its path.
-fn write_runs_csv(
-    a: &SweepArgs,
-    names: &[String],
-    values: &[String],
-    outcomes: &[Vec<Option<Outcome>>],
-) -> anyhow::Result<PathBuf> {
-    let mut csv = String::from(
-        "input,turf,value,modulus_mpa,peak_stress_mpa,peak_strain,load_drop,sigma_b_mpa,lambda_um,wall_s,flags\n",
-    );
-    for (i, per) in outcomes.iter().enumerate() {
-        for (j, o) in per.iter().enumerate() {
-            if let Some(o) = o {
-                let v = values_of(o);
-                let flags = o.m.response.flags.join("; ").replace(',', ";");
-                csv.push_str(&format!(
-                    "{},{},{},{}\n",
-                    a.inputs[i].display(),
-                    names[i],
-                    values[j],
-                    v.iter()
-                        .map(|x| format!("{x}"))
-                        .chain([flags])
-                        .collect::<Vec<_>>()
-                        .join(",")
-                ));
-            }
-        }
-    }
-    let csv_path = a.out_dir.join("sweep.csv");
-    std::fs::write(&csv_path, csv).with_context(|| format!("writing {}", csv_path.display()))?;
-    Ok(csv_path)
-}
-
-/// The intervals of both tables.
-struct Tables {
-    /// Per value, per column of [`COLUMNS`]: the mean over the turfs.
-    means: Vec<Vec<Interval>>,
-    /// Per value after the first, per column: the paired difference against the first
-    /// value, the mean difference relative to the reference mean, and the pairs.
-    diffs: Vec<Vec<(Interval, f64, usize)>>,
-    /// Per value: the compressions that finished.
-    runs: Vec<usize>,
-}
-
-/// The intervals of the tables, from the outcomes by input and value.
-fn tables(n_values: usize, outcomes: &[Vec<Option<Outcome>>]) -> Tables {
-    let means = (0..n_values)
-        .map(|j| {
-            (0..COLUMNS.len())
-                .map(|c| {
-                    let xs: Vec<f64> = outcomes
-                        .iter()
-                        .filter_map(|per| per[j].as_ref().map(|o| values_of(o)[c]))
-                        .collect();
-                    t_interval(&xs)
-                })
-                .collect()
-        })
-        .collect();
-    let diffs = (1..n_values)
-        .map(|j| {
-            (0..COLUMNS.len())
-                .map(|c| {
-                    let (mut d, mut base) = (Vec::new(), Vec::new());
-                    for per in outcomes {
-                        if let (Some(o0), Some(o)) = (&per[0], &per[j]) {
-                            let (x0, x) = (values_of(o0)[c], values_of(o)[c]);
-                            if x0.is_finite() && x.is_finite() {
-                                d.push(x - x0);
-                                base.push(x0);
-                            }
-                        }
-                    }
-                    let i = t_interval(&d);
-                    let rel = i.mean / (base.iter().sum::<f64>() / base.len() as f64);
-                    (i, rel, d.len())
-                })
-                .collect()
-        })
-        .collect();
-    let runs = (0..n_values)
-        .map(|j| outcomes.iter().filter(|per| per[j].is_some()).count())
-        .collect();
-    Tables { means, diffs, runs }
 }
 
 /// The tables on standard output: per-value means, paired differences against the first
@@ -839,12 +429,5 @@ mod tests {
             parse_set("time_step_us=2e-6").is_err(),
             "one value compares nothing"
         );
-        assert_eq!(tag("\"rigid\""), "_rigid_");
-        let d = ModelParams::default();
-        assert_eq!(sample_every_for(&d), 200);
-        let fast = d.with_override("punch_speed_um_per_us", "10").unwrap();
-        assert_eq!(sample_every_for(&fast), 60);
-        let fine = d.with_override("time_step_us", "1e-6").unwrap();
-        assert_eq!(sample_every_for(&fine), 400);
     }
 }

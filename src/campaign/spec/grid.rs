@@ -330,9 +330,9 @@ pub(super) fn check_cell(
 }
 
 /// A file-only bound on one job's size: its estimated memory
-/// ([`crate::campaign::resources::memory_bytes`]) within [`crate::campaign::resources::MAX_JOB_BYTES`].
-/// The memory of the host is no part of a file's meaning (issue 29): `campaign plan` and
-/// `campaign run` check it.
+/// ([`crate::campaign::resources::memory_bytes`]) within
+/// [`crate::campaign::resources::MAX_JOB_BYTES`]. The memory of the host is no part of a
+/// file's meaning (issue 29): `campaign plan` and `campaign run` check it.
 pub(super) fn check_job_size(
     cx: &Ctx,
     t: &RawTurf,
