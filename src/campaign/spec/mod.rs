@@ -126,21 +126,21 @@
 //!
 //! # Sections
 //!
-//! One file a section of the campaign file, each checking its section; [`CampaignSpec`] calls them
-//! in the order the checks run (the first error found is the one reported), and reads
-//! `[campaign]` itself:
-//! - [`raw`]: the file as serde reads it (the `Raw*` tables; unknown keys refused);
-//! - [`ctx`]: where in the file an error is (its line and dotted key), numbers in messages;
-//! - [`grid`]: `[grid]` and `[turf]`: densities, angles, realizations, the turf, the
+//! One file a section of the campaign file, each checking its section; [`CampaignSpec`]
+//! calls them in the order the checks run (the first error found is the one reported), and
+//! reads `[campaign]` itself:
+//! - `raw.rs`: the file as serde reads it (the `Raw*` tables; unknown keys refused);
+//! - `ctx.rs`: where in the file an error is (its line and dotted key), numbers in messages;
+//! - `grid.rs`: `[grid]` and `[turf]`: densities, angles, realizations, the turf, the
 //!   periodic cell and a job's size;
-//! - [`ensemble`]: `[ensemble]` (targets, min, max, batch);
-//! - [`report`]: `[report]`: the items ([`WANTS`]), the figures ([`FIGURES`]) and the
+//! - `ensemble.rs`: `[ensemble]` (targets, min, max, batch);
+//! - `report.rs`: `[report]`: the items ([`WANTS`]), the figures ([`FIGURES`]) and the
 //!   strain they need;
-//! - [`stages`]: `[compress]`, `[relax]` and `[checkpoint]`;
-//! - [`model`]: `[model]`, and `[compress] model` with the keys it may not set;
-//! - [`slurm`]: `[slurm]` (the settings of `campaign submit --slurm`);
-//! - [`series`]: `[series]` (one variant per value);
-//! - [`variant`]: `[[variant]]` (the file once per variant, the jobs interleaved).
+//! - `stages.rs`: `[compress]`, `[relax]` and `[checkpoint]`;
+//! - `model.rs`: `[model]`, and `[compress] model` with the keys it may not set;
+//! - `slurm.rs`: `[slurm]` (the settings of `campaign submit --slurm`);
+//! - `series.rs`: `[series]` (one variant per value);
+//! - `variant.rs`: `[[variant]]` (the file once per variant, the jobs interleaved).
 
 mod ctx;
 mod ensemble;
