@@ -12,8 +12,7 @@
 //! writers (`markdown`, `csv`, `svg`) format it with the per-job buckling records.
 
 use super::JobResult;
-use super::common::PAPER_EQ19;
-use super::compression::{Point, k_of, l_of};
+use super::common::{PAPER_EQ19, Point, k_of, l_of};
 use crate::analysis::buckling::{BUCKLED_BY, Bands, Buckling, Profile};
 use crate::analysis::ensemble::{FitInterval, Interval, fit_interval, seed_for, t_interval};
 use crate::analysis::measure::{Measurements, WavelengthRule};

@@ -1,7 +1,12 @@
 //! What the report's writers and sections share: the paper's eq. (19) coefficients, the
-//! cell formats of numbers, intervals and cone angles, and the Markdown table head.
+//! cell formats of numbers, intervals and cone angles, the Markdown table head, and the
+//! grid point of compressed jobs that the compression and buckling parts compute from.
 
 use std::fmt::Write as _;
+
+use super::JobResult;
+use crate::analysis::measure::Measurements;
+use crate::sim::StageState;
 
 /// The paper's eq. (19), read as lambda sqrt(l) = a + b gamma / K (SPEC 8): (a, b).
 pub(crate) const PAPER_EQ19: (f64, f64) = (2.22, 1.29);
@@ -76,4 +81,37 @@ pub(crate) fn failed_note(n: usize, tail: &str) -> String {
     } else {
         String::new()
     }
+}
+
+/// A job compressed after a relaxation: its results, its compression's final state and its
+/// measurements.
+pub(crate) type Compressed<'a> = (&'a JobResult, &'a StageState, &'a Measurements);
+
+/// One grid point: (rho_S, alpha in degrees) and its jobs with compression results.
+pub(crate) struct Point<'a> {
+    pub(crate) rho: f64,
+    pub(crate) alpha_deg: f64,
+    pub(crate) jobs: Vec<Compressed<'a>>,
+}
+
+impl Point<'_> {
+    pub(crate) fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
+        format!("rho_S = {}, alpha = {}", self.rho, alpha(self.alpha_deg))
+    }
+
+    pub(crate) fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
+        self.jobs.iter().map(|(j, _, m)| f(j, m)).collect()
+    }
+}
+
+/// A job's line density after relaxation, 1/um^2 (NaN without its statistics).
+pub(crate) fn l_of(j: &JobResult) -> f64 {
+    j.after
+        .as_ref()
+        .map_or(f64::NAN, |s| s.line_density_per_um2)
+}
+
+/// A job's tortuosity (mean curvature) after relaxation, 1/um (NaN without its statistics).
+pub(crate) fn k_of(j: &JobResult) -> f64 {
+    j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um)
 }

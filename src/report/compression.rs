@@ -9,7 +9,8 @@
 //! This module computes: the grid points, the ensemble table, the definitions of E, the
 //! ensemble curves, the comparison with the paper, the fits, and with `buckling` lambda
 //! about buckling and where the turf buckles ([`CompressionData`]); the writers
-//! (`markdown`, `csv`, `svg`) format them in `report.md`'s order ([`write_compression`]).
+//! (`markdown`, `csv`, `svg`) format them in `report.md`'s order (`write_compression` in
+//! the report's mod.rs).
 //!
 //! Determinism: the intervals of means are closed forms (Student-t, Welch), and every
 //! bootstrap seed of a fit is [`seed_for`] of the campaign hash and a label naming the
@@ -17,12 +18,10 @@
 //! A measurement that failed (flagged in `analysis::measure`) enters no mean, interval or
 //! fit: tables count it under "failed" and list its cause.
 
-use std::collections::BTreeMap;
-
 use super::JobResult;
 use super::buckling::BucklingData;
+pub(super) use super::common::{Compressed, Point, k_of, l_of};
 use super::common::{PAPER_EQ19, alpha_label};
-use super::{csv, markdown, svg};
 use crate::analysis::ensemble::{
     FitInterval, Interval, fit_interval, mean_curve_interval, seed_for, t_interval, welch_interval,
 };
@@ -30,7 +29,6 @@ use crate::analysis::measure::{
     E_SPANS, Measurements, StrainWindow, grid_slope, resample, stress_curve,
 };
 use crate::model::units::density_to_g_per_cm3;
-use crate::sim::StageState;
 
 /// The paper's initial modulus at Table 2's density (rho_S = 100 /um^2): 20-65 MPa.
 pub(super) const PAPER_E_MPA: (f64, f64) = (20.0, 65.0);
@@ -45,43 +43,12 @@ pub(super) const PAPER_SIGMA_OVER_E: (f64, f64) = (0.04, 0.07);
 /// Strain step of the common grid the ensemble curves are interpolated on.
 const CURVE_STEP: f64 = 0.001;
 
-/// A job compressed after a relaxation: its results, its compression's final state and its
-/// measurements.
-pub(super) type Compressed<'a> = (&'a JobResult, &'a StageState, &'a Measurements);
-
-/// One grid point: (rho_S, alpha in degrees) and its jobs with compression results.
-pub(super) struct Point<'a> {
-    pub(super) rho: f64,
-    pub(super) alpha_deg: f64,
-    pub(super) jobs: Vec<Compressed<'a>>,
-}
-
-impl Point<'_> {
-    pub(super) fn label(&self, alpha: &dyn Fn(f64) -> String) -> String {
-        format!("rho_S = {}, alpha = {}", self.rho, alpha(self.alpha_deg))
-    }
-
-    pub(super) fn values(&self, f: &dyn Fn(&JobResult, &Measurements) -> f64) -> Vec<f64> {
-        self.jobs.iter().map(|(j, _, m)| f(j, m)).collect()
-    }
-}
-
 /// A quantity reported per grid point.
 struct Quantity {
     name: &'static str,
     unit: &'static str,
     decimals: usize,
     get: fn(&JobResult, &Measurements) -> f64,
-}
-
-pub(super) fn l_of(j: &JobResult) -> f64 {
-    j.after
-        .as_ref()
-        .map_or(f64::NAN, |s| s.line_density_per_um2)
-}
-
-pub(super) fn k_of(j: &JobResult) -> f64 {
-    j.after.as_ref().map_or(f64::NAN, |s| s.tortuosity_per_um)
 }
 
 fn alignment_at(m: &Measurements, instant: &str) -> f64 {
@@ -329,41 +296,6 @@ impl<'a> CompressionData<'a> {
             rows,
         }
     }
-}
-
-/// Write the compression section into `md` and its files into `files`; fits go into the
-/// fits CSV `fcsv`. `comp` are the jobs with a compression and a relaxed state, in
-/// planning order.
-pub(super) fn write_compression(
-    md: &mut String,
-    files: &mut BTreeMap<String, String>,
-    fcsv: &mut String,
-    comp: &[Compressed],
-    campaign_hash: &str,
-) {
-    let d = CompressionData::of(comp, campaign_hash);
-    markdown::compression_jobs(md, comp);
-    files.insert("compression_jobs.csv".into(), csv::compression_jobs(comp));
-    markdown::compression_ensembles(md, &d);
-    files.insert("ensembles.csv".into(), csv::ensembles(&d));
-    markdown::modulus_definitions(md, &d);
-    markdown::ensemble_curves(md, &d);
-    files.insert("ensemble_curves.csv".into(), csv::ensemble_curves(&d));
-    markdown::paper_comparison(md, &d);
-    markdown::compression_fits(md, &d);
-    csv::compression_fits(fcsv, &d);
-    markdown::lambda(md, &d);
-    files.insert("lambda_jobs.csv".into(), csv::lambda_jobs(&d));
-    csv::lambda_fits(fcsv, &d);
-    markdown::fig9a(md, &d);
-    csv::fig9a(fcsv, &d);
-    markdown::buckling(md, &d);
-    let (local, jobs) = csv::buckling(&d);
-    files.insert("local_strain.csv".into(), local);
-    files.insert("buckling_jobs.csv".into(), jobs);
-    svg::buckling(files, &d);
-    svg::compression_ensembles(files, &d);
-    svg::paper_ranges(files, &d);
 }
 
 /// The definitions of E side by side: the reported window, its sensitivity to the span,

@@ -199,7 +199,7 @@ fn compression_section(
     let Some(&first) = comp.first() else {
         return;
     };
-    compression::write_compression(md, files, fcsv, &comp, &d.campaign_hash);
+    write_compression(md, files, fcsv, &comp, &d.campaign_hash);
     svg::compression(files, &comp);
     markdown::binormal_orientation(md, first.0, first.2);
     svg::first_compressed_job(files, first);
@@ -274,4 +274,39 @@ fn write_files(out: &Path, files: BTreeMap<String, String>) -> Result<Vec<PathBu
         );
     }
     Ok(bytes.keys().map(|n| out.join(n)).collect())
+}
+
+/// Write the compression section into `md` and its files into `files`; fits go into the
+/// fits CSV `fcsv`. `comp` are the jobs with a compression and a relaxed state, in
+/// planning order.
+fn write_compression(
+    md: &mut String,
+    files: &mut BTreeMap<String, String>,
+    fcsv: &mut String,
+    comp: &[Compressed],
+    campaign_hash: &str,
+) {
+    let d = compression::CompressionData::of(comp, campaign_hash);
+    markdown::compression_jobs(md, comp);
+    files.insert("compression_jobs.csv".into(), csv::compression_jobs(comp));
+    markdown::compression_ensembles(md, &d);
+    files.insert("ensembles.csv".into(), csv::ensembles(&d));
+    markdown::modulus_definitions(md, &d);
+    markdown::ensemble_curves(md, &d);
+    files.insert("ensemble_curves.csv".into(), csv::ensemble_curves(&d));
+    markdown::paper_comparison(md, &d);
+    markdown::compression_fits(md, &d);
+    csv::compression_fits(fcsv, &d);
+    markdown::lambda(md, &d);
+    files.insert("lambda_jobs.csv".into(), csv::lambda_jobs(&d));
+    csv::lambda_fits(fcsv, &d);
+    markdown::fig9a(md, &d);
+    csv::fig9a(fcsv, &d);
+    markdown::buckling(md, &d);
+    let (local, jobs) = csv::buckling(&d);
+    files.insert("local_strain.csv".into(), local);
+    files.insert("buckling_jobs.csv".into(), jobs);
+    svg::buckling(files, &d);
+    svg::compression_ensembles(files, &d);
+    svg::paper_ranges(files, &d);
 }
