@@ -26,6 +26,7 @@
 #   OUT          where the reports go (default: the ledger's folder/results)
 #   SUBMIT_OPTS  more `campaign submit` options, e.g. "--partition long --account proj"
 #   MAX_ROUNDS   submissions per phase before giving up (default 20)
+#   POLL_SECS    seconds between looks at Slurm while an array runs (default 60)
 #   DRY_RUN=1    plan, print what each study would submit (`submit --dry-run`) and stop
 #   STUDY_DIR    where the study files are (default: this script's folder; a test points
 #                it at small copies)
@@ -35,6 +36,7 @@ turfsim=${TURFSIM:-turfsim}
 db=${DB:-$HOME/turfsim-size/ledger.sqlite}
 out=${OUT:-$(dirname "$db")/results}
 max_rounds=${MAX_ROUNDS:-20}
+poll=${POLL_SECS:-60}
 read -r -a extra <<<"${SUBMIT_OPTS:-}"
 command -v "$turfsim" >/dev/null || { echo "submit.sh: no turfsim binary '$turfsim' (set TURFSIM)" >&2; exit 1; }
 mkdir -p "$(dirname "$db")"
@@ -80,7 +82,7 @@ phase() {
     open=("${left[@]+"${left[@]}"}")
     if [ ${#open[@]} -gt 0 ]; then
       say "round $round: waiting for the arrays of ${open[*]}"
-      "$turfsim" campaign collect --db "$db" --wait --poll-secs 60
+      "$turfsim" campaign collect --db "$db" --wait --poll-secs "$poll"
     fi
   done
 }
