@@ -56,7 +56,7 @@ done
 
 if [ "${DRY_RUN:-0}" = 1 ]; then
   for s in "${studies[@]}"; do
-    "$turfsim" campaign submit "$here/$s.toml" --db "$db" --slurm --dry-run "${extra[@]}"
+    "$turfsim" campaign submit "$here/$s.toml" --db "$db" --slurm --dry-run ${extra[@]+"${extra[@]}"}
   done
   exit 0
 fi
@@ -69,7 +69,7 @@ phase() {
     [ "$round" -le "$max_rounds" ] || { echo "submit.sh: still unfinished after $max_rounds submissions: ${open[*]}" >&2; exit 1; }
     left=()
     for s in "${open[@]}"; do
-      msg=$("$turfsim" campaign submit "$here/$s.toml" --db "$db" --slurm "${extra[@]}")
+      msg=$("$turfsim" campaign submit "$here/$s.toml" --db "$db" --slurm ${extra[@]+"${extra[@]}"})
       echo "$msg"
       # "nothing to submit": every job of the study is done or failed (failed jobs are
       # not retried here: see their errors with `campaign status`, then rerun with
