@@ -11,6 +11,12 @@ percentile bootstrap over the jobs, resampled within each height group (jobs who
 heights round to the same power of two: the study's heights double from one to the next).
 
     python3 docs/scripts/size_height_fit.py DIR/jobs.csv [--boot 2000] [--seed 1]
+    python3 docs/scripts/size_height_fit.py --synthetic    # a check of the fit itself
+
+--synthetic fits a made-up jobs.csv instead (written to a temporary file): six jobs at
+each of the mean heights 4.1, 8.2, 16.3 and 32.5 um (3 % scatter), sigma_b = 0.2 H^0.5
+and E = 30 MPa, each with 10 % noise, random.Random(3); the fit should return p near 0.5
+and c near 0.2 for sigma_b and p near 0 for E.
 
 Prints one line per observable: n, p [interval], c, and the exponent's reading (p > 0:
 the value rises with height). The paper quotes Zbib et al. (2008) only for the statement
@@ -51,12 +57,33 @@ def ols(xs, ys):
     return b, a, math.sqrt(rss / (n - 2) / sxx)
 
 
+def synthetic_csv():
+    """The made-up jobs.csv of --synthetic; returns its path."""
+    import tempfile
+    r = random.Random(3)
+    f = tempfile.NamedTemporaryFile("w", suffix="_jobs.csv", delete=False, newline="")
+    w = csv.writer(f)
+    w.writerow(["job", "mean_height_um", "sigma_b_MPa", "E_MPa", "peak_stress_MPa"])
+    for h0 in [4.1, 8.2, 16.3, 32.5]:
+        for k in range(6):
+            h = h0 * (1 + 0.03 * r.gauss(0, 1))
+            w.writerow([f"j{h0}{k}", h, 0.2 * h ** 0.5 * (1 + 0.1 * r.gauss(0, 1)),
+                        30 * (1 + 0.1 * r.gauss(0, 1)), "nan"])
+    f.close()
+    return f.name
+
+
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("jobs_csv")
+    ap.add_argument("jobs_csv", nargs="?")
+    ap.add_argument("--synthetic", action="store_true", help="fit a made-up jobs.csv (see above)")
     ap.add_argument("--boot", type=int, default=2000, help="bootstrap resamples")
     ap.add_argument("--seed", type=int, default=1, help="bootstrap seed")
     a = ap.parse_args()
+    if a.synthetic:
+        a.jobs_csv = synthetic_csv()
+    elif a.jobs_csv is None:
+        ap.error("give a jobs.csv, or --synthetic")
     with open(a.jobs_csv, newline="") as f:
         rows = list(csv.DictReader(f))
     if not rows:

@@ -531,7 +531,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
     let mut spec = crate::turf::TurfSpec::new(j.tubes, j.seed_density, j.cone_angle, j.seed);
     spec.elements_per_tube = j.elements;
     let mut rows = Vec::new();
-    let idle = |stage, wall, cpu| JobStageRow {
+    let idle = |stage, (wall, cpu): (f64, f64)| JobStageRow {
         stage,
         steps: 0,
         wall_s: wall,
@@ -551,14 +551,9 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         solves_per_step: 0.0,
         colours_per_step: 0.0,
     };
-    let start = Instant::now();
-    let cpu0 = process_cpu_s();
+    let clock = Stopwatch::start();
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
-    rows.push(idle(
-        "generate",
-        start.elapsed().as_secs_f64(),
-        process_cpu_s() - cpu0,
-    ));
+    rows.push(idle("generate", clock.read()));
     // The tolerance of the dynamics only: the generated turf is the default's.
     if let Some(tol) = j.constraint_tol {
         scene.params.constraint_tol = tol;
@@ -586,16 +581,16 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         let field = crate::contact::ContactEngine::with_config(contact);
         let mut engine = Engine::with_threads(field, j.threads);
         let t0 = state.scene.time;
-        let start = Instant::now();
-        let cpu0 = process_cpu_s();
+        let clock = Stopwatch::start();
         finish(&mut state, &relax, &compress, &mut engine, &mut |_, _| {})?;
+        let (wall_s, cpu_s) = clock.read();
         let c = engine.counters;
         let ph = engine.field.phases();
         rows.push(JobStageRow {
             stage: name,
             steps: c.steps,
-            wall_s: start.elapsed().as_secs_f64(),
-            cpu_s: process_cpu_s() - cpu0,
+            wall_s,
+            cpu_s,
             simulated_us: state.scene.time - t0,
             field_s: c.field_s,
             tubes_s: c.tubes_s,
@@ -612,17 +607,35 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             colours_per_step: c.friction_colours as f64 / c.steps.max(1) as f64,
         });
     }
-    let start = Instant::now();
-    let cpu0 = process_cpu_s();
+    let clock = Stopwatch::start();
     let m = crate::analysis::measure::measure_compression(&state);
     let stats = crate::analysis::stats::turf_stats(&state.scene);
     std::hint::black_box((m, stats));
-    rows.push(idle(
-        "analyse",
-        start.elapsed().as_secs_f64(),
-        process_cpu_s() - cpu0,
-    ));
+    rows.push(idle("analyse", clock.read()));
     Ok(rows)
+}
+
+/// Wall and process CPU time since [`Stopwatch::start`].
+struct Stopwatch {
+    wall: Instant,
+    cpu_s: f64,
+}
+
+impl Stopwatch {
+    fn start() -> Self {
+        Stopwatch {
+            wall: Instant::now(),
+            cpu_s: process_cpu_s(),
+        }
+    }
+
+    /// (wall, CPU) seconds so far.
+    fn read(&self) -> (f64, f64) {
+        (
+            self.wall.elapsed().as_secs_f64(),
+            process_cpu_s() - self.cpu_s,
+        )
+    }
 }
 
 /// CPU time this process has used so far (user and system, all threads), s; NaN where
