@@ -46,7 +46,7 @@ impl ForceField for Loaded {
         scene: &Scene,
         inv_mass: &[f64],
         axes: &[(usize, Vec3)],
-        imp: &mut [Vec<Vec3>],
+        imp: &mut [Vec<(usize, Vec3)>],
     ) -> Option<SweepReport> {
         ForceField::friction_pass(&mut self.inner, scene, inv_mass, axes, imp)
     }

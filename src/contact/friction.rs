@@ -92,6 +92,12 @@ pub struct FrictionPairs {
     hist_r: Vec<Vec<Vec3>>,
     /// When a colour is solved in parallel (set by the contact engine from its config).
     pub split: ColourSplit,
+    /// The colouring in `order` is that of the step's contacts for this many nodes (the
+    /// passes of a step sweep the same contacts; [`FrictionPairs::new_step`] clears it,
+    /// and whoever replaces `pairs` calls that).
+    coloured_for: Option<usize>,
+    /// The global nodes of the contacts, ascending, each once (set with the colouring).
+    nodes: Vec<u32>,
 }
 
 /// What the sweeps of one step's friction did.
@@ -163,6 +169,10 @@ impl FrictionPairs {
     /// Colour the contacts greedily in their order (fixed): each contact takes the lowest
     /// colour that no contact sharing one of its three nodes has. `n` nodes in all.
     fn colour(&mut self, n: usize) {
+        if self.coloured_for == Some(n) && self.order.len() == self.pairs.len() {
+            return;
+        }
+        self.coloured_for = Some(n);
         self.used.clear();
         self.used.resize(n, 0);
         let mut colour = Vec::with_capacity(self.pairs.len());
@@ -196,10 +206,24 @@ impl FrictionPairs {
             self.order[next[c as usize]] = i as u32;
             next[c as usize] += 1;
         }
+        self.nodes.clear();
+        for p in &self.pairs {
+            self.nodes.extend([p.node, p.seg, p.seg + 1]);
+        }
+        self.nodes.sort_unstable();
+        self.nodes.dedup();
+    }
+
+    /// The global nodes of the step's contacts (`n` nodes in all), ascending, each once:
+    /// the only nodes whose velocities the sweeps read and change.
+    pub fn nodes(&mut self, n: usize) -> &[u32] {
+        self.colour(n);
+        &self.nodes
     }
 
     /// Forget the passes of the last step (its contacts are replaced).
     pub fn new_step(&mut self) {
+        self.coloured_for = None;
         self.hist_p.clear();
         self.hist_r.clear();
     }

@@ -170,6 +170,8 @@ pub struct ContactEngine {
     total: Vec<Vec3>,
     /// Per global node: the axis its motion is restricted to, or zero (friction pass).
     axis: Vec<Vec3>,
+    /// The nodes where `axis` is not zero (set by the last friction pass).
+    axis_set: Vec<usize>,
     chunks: Vec<ChunkOut>,
     /// Per global node: the top node of a tube stuck to the punch.
     stuck_top: Vec<bool>,
@@ -493,29 +495,46 @@ impl ContactEngine {
     /// ([`friction::FrictionPairs::sweep`]). The impulses change the nodes' velocities here (by
     /// `inv_mass`, the scalar inverse lumped mass of each global node, 0 when fixed;
     /// `axes` lists the nodes whose motion is restricted to an axis, with the axis). Writes
-    /// the sum of the sweeps' impulse changes (fg um/us) into `imp[tube][block]` (position
-    /// blocks; every entry of the first `2 n` blocks is written) for the tubes to apply.
+    /// the sum of the sweeps' impulse changes (fg um/us) into `imp[tube]` as (position
+    /// block, impulse) for every node of a contact, blocks ascending (a tube without a
+    /// contact gets an empty list), for the tubes to apply.
     pub fn friction_pass(
         &mut self,
         scene: &Scene,
         inv_mass: &[f64],
         axes: &[(usize, Vec3)],
-        imp: &mut [Vec<Vec3>],
+        imp: &mut [Vec<(usize, Vec3)>],
     ) -> SweepReport {
         let p = &scene.params;
         if !self.friction.as_ref().is_some_and(|f| f.is_for(p)) {
             self.friction = Some(FrictionLaw::new(p));
         }
-        self.gather_velocities(scene);
+        assert!(
+            self.layout.matches(scene),
+            "the scene of the last evaluation"
+        );
         let n = self.layout.n_nodes();
         assert_eq!(inv_mass.len(), n, "one inverse mass per node");
+        assert_eq!(self.vel.len(), n, "the last evaluation gathered every node");
+        // The velocities of the contacts' nodes: the sweeps read no other.
+        for &g in self.fric.nodes(n) {
+            let g = g as usize;
+            let t = self.layout.node_tube[g] as usize;
+            self.vel[g] = scene.tubes[t].v[2 * (g - self.layout.start[t])];
+        }
         let law = self.friction.as_ref().expect("set above");
-        self.total.clear();
+        // Zero everywhere (the scatter below zeroes what the sweeps wrote).
         self.total.resize(n, Vec3::zeros());
-        self.axis.clear();
+        // Zero where the last pass put an axis (the rest of `axis` is zero already).
+        for g in self.axis_set.drain(..) {
+            if let Some(a) = self.axis.get_mut(g) {
+                *a = Vec3::zeros();
+            }
+        }
         self.axis.resize(n, Vec3::zeros());
         for &(g, a) in axes {
             self.axis[g] = a;
+            self.axis_set.push(g);
         }
         self.fric.split = self.config.colour_split;
         let rep = self.fric.sweep(
@@ -533,17 +552,15 @@ impl ContactEngine {
                 0
             },
         );
-        for (t, iv) in imp.iter_mut().enumerate() {
-            let s0 = self.layout.start[t];
-            let nn = self.layout.start[t + 1] - s0;
-            assert!(
-                iv.len() >= 2 * nn,
-                "impulse vector of tube {t} is too short"
-            );
-            for i in 0..nn {
-                iv[2 * i] = self.total[s0 + i];
-                iv[2 * i + 1] = Vec3::zeros();
-            }
+        assert_eq!(imp.len(), scene.tubes.len(), "one impulse list per tube");
+        for iv in imp.iter_mut() {
+            iv.clear();
+        }
+        for &g in self.fric.nodes(n) {
+            let g = g as usize;
+            let t = self.layout.node_tube[g] as usize;
+            imp[t].push((2 * (g - self.layout.start[t]), self.total[g]));
+            self.total[g] = Vec3::zeros();
         }
         rep
     }

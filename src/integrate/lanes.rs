@@ -97,6 +97,14 @@ impl LaneWork {
         put(&mut self.w_tan, w_free.chunks_exact(2).map(|w| w[1]));
     }
 
+    /// Copy one node's position into the configuration (what [`LaneWork::load`] would copy
+    /// from a `q` whose position block of `node` is `r`).
+    pub fn set_position(&mut self, node: usize, r: Vec3) {
+        for c in 0..3 {
+            self.pos[c][node] = r[c];
+        }
+    }
+
     /// Copy the configuration back into `q`.
     pub fn store(&self, q: &mut [Vec3]) {
         let ([px, py, pz], [tx, ty, tz]) = (&self.pos, &self.tan);
@@ -434,7 +442,8 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use crate::integrate::leapfrog::{
-        EndLoads, StepConfig, TubeStep, TubeWork, advance_tube, advance_tubes,
+        EndLoads, ImpulseEnd, ImpulseStep, StepConfig, TubeStep, TubeWork, advance_tube,
+        advance_tubes, apply_impulses, apply_impulses_together,
     };
     use crate::model::Vec3;
     use crate::model::element::ElementMatrices;
@@ -661,6 +670,165 @@ mod tests {
         assert!(
             rounds_with_several > 0,
             "no group ever iterated several tubes at once"
+        );
+    }
+
+    /// The impulses of pass `pass` of a step on a tube of `nb` blocks: a few position
+    /// blocks (fg um/us, friction-sized), none on every third tube-pass (a tube the pass
+    /// leaves alone).
+    fn pass_impulses(nb: usize, tube: usize, step: u64, pass: u32) -> Vec<(usize, Vec3)> {
+        if (tube as u64 + step + pass as u64).is_multiple_of(3) {
+            return Vec::new();
+        }
+        let nodes = nb / 2;
+        [0, 1, nodes / 2, nodes - 1]
+            .into_iter()
+            .map(|j| {
+                let s = crate::detmath::sin(j as f64 * 0.7 + step as f64 * 0.3 + pass as f64);
+                // A listed node without an impulse (node 0, the clamped base, at times).
+                let s = if j == 0 && step.is_multiple_of(2) {
+                    0.0
+                } else {
+                    s
+                };
+                let p = Vec3::new(2e-4 * s, -1e-4 * s, 5e-5 * s.abs());
+                (2 * j, p * (1.0 + tube as f64 * 0.1))
+            })
+            .collect()
+    }
+
+    #[test]
+    fn impulse_passes_together_give_each_tube_s_bits() {
+        if !super::enabled() {
+            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
+            return;
+        }
+        let mut cfg = config();
+        cfg.keep_for_impulses = true;
+        // Six tubes in groups of four and two, every end condition, a size apart.
+        let specs = [
+            (20, 0.1, EndBc::Clamped, EndBc::Free),
+            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
+            (20, 0.09, EndBc::Clamped, EndBc::Held),
+            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
+            (20, 0.1, EndBc::Free, EndBc::Free),
+            (20, 0.11, EndBc::Clamped, EndBc::Free),
+        ];
+        let passes = 3;
+        let mats: Vec<ElementMatrices> = specs.iter().map(|s| ElementMatrices::new(s.1)).collect();
+        let start: Vec<Tube> = specs
+            .iter()
+            .map(|&(n, le, b, t)| arc(n, le, b, t))
+            .collect();
+        let held: Vec<Vec3> = start.iter().map(|t| t.q[t.q.len() - 2]).collect();
+        let steps = 30;
+        let end = |pass: u32| ImpulseEnd {
+            project: true,
+            keep: pass < passes,
+        };
+        // Alone: scalar sweeps, one tube and one pass at a time.
+        let mut alone = Vec::new();
+        for (i, t0) in start.iter().enumerate() {
+            let mut tube = t0.clone();
+            let mut work = TubeWork::default();
+            work.set_scalar_only(true);
+            let mut out = Vec::new();
+            for step in 0..steps {
+                let ext = ext_force(tube.q.len(), step);
+                let loads = end_loads(&tube, held[i]);
+                let mut st = advance_tube(&mut tube, &mats[i], &cfg, &ext, &loads, &mut work, step)
+                    .expect("step");
+                for pass in 1..=passes {
+                    let imp = pass_impulses(tube.q.len(), i, step, pass);
+                    apply_impulses(
+                        &mut tube,
+                        &mats[i],
+                        &cfg,
+                        &mut work,
+                        &imp,
+                        &mut st,
+                        end(pass),
+                    )
+                    .expect("pass");
+                }
+                stats_bits(&st, &mut out);
+            }
+            bits_of(&tube, &mut out);
+            alone.push(out);
+        }
+        // Together: lane sweeps, groups of four and two, the lanes kept across passes.
+        let mut tubes = start.clone();
+        let mut works: Vec<TubeWork> = (0..tubes.len()).map(|_| TubeWork::default()).collect();
+        let mut together: Vec<Vec<u64>> = vec![Vec::new(); tubes.len()];
+        let mut iterated = 0;
+        for step in 0..steps {
+            let exts: Vec<Vec<Vec3>> = tubes.iter().map(|t| ext_force(t.q.len(), step)).collect();
+            let mut i0 = 0;
+            for (ts, ws) in tubes.chunks_mut(4).zip(works.chunks_mut(4)) {
+                let mut group: Vec<TubeStep<'_>> = ts
+                    .iter_mut()
+                    .zip(ws.iter_mut())
+                    .enumerate()
+                    .map(|(k, (tube, work))| TubeStep {
+                        loads: end_loads(tube, held[i0 + k]),
+                        tube,
+                        mats: &mats[i0 + k],
+                        ext: &exts[i0 + k],
+                        work,
+                    })
+                    .collect();
+                let mut stats: Vec<_> = advance_tubes(&mut group, &cfg, step)
+                    .into_iter()
+                    .map(|r| r.expect("step"))
+                    .collect();
+                drop(group);
+                let before: Vec<u32> = stats.iter().map(|s| s.iterations).collect();
+                for pass in 1..=passes {
+                    let imps: Vec<Vec<(usize, Vec3)>> = ts
+                        .iter()
+                        .enumerate()
+                        .map(|(k, t)| pass_impulses(t.q.len(), i0 + k, step, pass))
+                        .collect();
+                    let mut group: Vec<ImpulseStep<'_>> = ts
+                        .iter_mut()
+                        .zip(ws.iter_mut())
+                        .zip(stats.iter_mut())
+                        .enumerate()
+                        .map(|(k, ((tube, work), stats))| ImpulseStep {
+                            tube,
+                            mats: &mats[i0 + k],
+                            work,
+                            imp: &imps[k],
+                            stats,
+                        })
+                        .collect();
+                    for r in apply_impulses_together(&mut group, &cfg, end(pass)) {
+                        r.expect("pass");
+                    }
+                }
+                for (k, st) in stats.iter().enumerate() {
+                    iterated += (st.iterations > before[k]) as u32;
+                    stats_bits(st, &mut together[i0 + k]);
+                }
+                i0 += ts.len();
+            }
+        }
+        for (t, out) in tubes.iter().zip(together.iter_mut()) {
+            bits_of(t, out);
+        }
+        for (i, (a, b)) in alone.iter().zip(&together).enumerate() {
+            let first = a.iter().zip(b).position(|(x, y)| x != y);
+            assert_eq!(a.len(), b.len());
+            assert_eq!(
+                first, None,
+                "tube {i} {:?}: bits differ at {first:?}",
+                specs[i]
+            );
+        }
+        // The passes projected: the impulses moved the tubes off their constraints.
+        assert!(
+            iterated > steps as u32,
+            "the passes' projections iterated in only {iterated} tube-steps"
         );
     }
 }

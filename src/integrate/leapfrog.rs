@@ -162,6 +162,17 @@ pub struct TubeWork {
     /// part, [`apply_impulses`]: their two parts may run on different threads, so the
     /// thread pools of [`StepBuffers`] would drain on one thread and grow on the other).
     owns_buffers: bool,
+    /// The lane copy of this tube's projections in the passes of a step
+    /// ([`apply_impulses_together`]), kept from one pass to the next: the direction
+    /// configuration and the inverse masses do not change within a step, and between two
+    /// passes only the position blocks an impulse moved do, so only those are copied
+    /// again. Owned by the tube (not the thread's scratch) because the passes of one step
+    /// may run on different threads.
+    resident: LaneWork,
+    /// `resident` holds this step's configuration as `tube.q` does (set by a pass that
+    /// keeps the step open, cleared at the start of every step and wherever the copy may
+    /// differ).
+    resident_valid: bool,
 }
 
 /// The first part of a step kept for the second ([`apply_impulses`]).
@@ -169,6 +180,9 @@ pub struct TubeWork {
 struct Kept {
     begun: Begun,
     iterations: u32,
+    /// A pass that kept the step open moved the tube and finished only the velocities of
+    /// its impulses' blocks ([`apply_impulses_together`]): the last pass finishes the rest.
+    stale: bool,
 }
 
 /// The buffers of [`TubeWork`] that live within one step only, kept between steps in a
@@ -235,6 +249,7 @@ impl TubeWork {
 
     /// Hand back what the first part of a step kept, without a second part.
     pub fn release(&mut self) {
+        self.resident_valid = false;
         if self.kept.take().is_some() {
             self.owns_buffers = true;
         }
@@ -683,7 +698,14 @@ pub fn advance_tube(
         let projected = project(tube, mats, cfg, work, begun.fresh);
         let (iterations, residual) = settle(tube, mats, cfg, loads, work, &begun, projected)?;
         let stats = finish_step(tube, mats, cfg, work, &begun, iterations, residual);
-        Ok((stats, Kept { begun, iterations }))
+        Ok((
+            stats,
+            Kept {
+                begun,
+                iterations,
+                stale: false,
+            },
+        ))
     };
     let r = step_with_buffers();
     work.end_first_part(cfg, r.as_ref().ok().map(|(_, k)| *k));
@@ -702,8 +724,8 @@ pub struct ImpulseEnd {
 }
 
 /// The second part of a step whose first part kept its buffers
-/// (`cfg.keep_for_impulses`): impulses `imp` (fg um/us, one per block; only position
-/// blocks are read) change the end-of-step velocities of the blocks by M^-1 imp (boundary
+/// (`cfg.keep_for_impulses`): impulses `imp` (fg um/us, as (position block, impulse), blocks
+/// ascending) change the end-of-step velocities of the blocks by M^-1 imp (boundary
 /// conditions applied) and the new positions by h M^-1 imp. Without `end.project` (model
 /// 6) there is no second projection: the next step's projection restores the constraints,
 /// which then hold at the end of the step to within h |M^-1 imp| (`stats.residual` stays
@@ -715,70 +737,226 @@ pub struct ImpulseEnd {
 /// converge in a few iterations), the multipliers add up, and the step ends on the
 /// constraints to the projection's tolerance. The velocities and support forces of `stats`
 /// are those of the whole step; the impulse on a block counts in its support force as the
-/// force imp / h. With `end.keep` the step stays open for another call. Model 6's implicit
-/// friction (docs/contact.md) is the caller. Fails only where the second projection does.
+/// force imp / h. With `end.keep` the step stays open for another call, and only the
+/// velocities of the blocks listed in `imp` (the contacts' nodes, which the next pass
+/// reads), `stats.iterations` and `stats.residual` are brought up to date: the call that
+/// ends the step (without `end.keep`) finishes the rest, from the same positions and
+/// multipliers, so the step's result is the same bits as finishing it every time. Model
+/// 6's implicit friction (docs/contact.md) is the caller. Fails only where the second
+/// projection does.
 pub fn apply_impulses(
     tube: &mut Tube,
     mats: &ElementMatrices,
     cfg: &StepConfig,
     work: &mut TubeWork,
-    imp: &[Vec3],
+    imp: &[(usize, Vec3)],
     stats: &mut StepStats,
     end: ImpulseEnd,
 ) -> Result<(), StepError> {
-    let Some(mut kept) = work.kept.take() else {
-        return Ok(());
-    };
-    work.owns_buffers = true;
-    let nb = tube.q.len();
-    assert!(imp.len() >= nb, "one impulse per block");
+    let mut one = [ImpulseStep {
+        tube,
+        mats,
+        work,
+        imp,
+        stats,
+    }];
+    let mut r = apply_impulses_together(&mut one, cfg, end);
+    r.pop().expect("one result per tube")
+}
+
+/// One tube's share of a pass of impulses applied with others
+/// ([`apply_impulses_together`]).
+pub struct ImpulseStep<'a> {
+    /// The tube, whose step's first part kept its buffers.
+    pub tube: &'a mut Tube,
+    /// Its element matrices.
+    pub mats: &'a ElementMatrices,
+    /// Its scratch.
+    pub work: &'a mut TubeWork,
+    /// The impulses, fg um/us: (position block, impulse), blocks ascending; blocks not
+    /// listed get none.
+    pub imp: &'a [(usize, Vec3)],
+    /// The step's statistics, updated.
+    pub stats: &'a mut StepStats,
+}
+
+/// Where a tube stands in a pass of [`apply_impulses_together`].
+enum Pass {
+    /// The step kept nothing for a second part: nothing to do.
+    Idle,
+    /// No impulse on the tube in this pass.
+    Unmoved(Kept),
+    /// Impulses applied: the tube is projected (with `end.project`) and its step finished
+    /// again. The multipliers of the step's earlier projections are set aside here.
+    Moved(Kept, Vec<f64>),
+}
+
+/// [`apply_impulses`] for several tubes, to the same bits tube by tube. Where the AVX2
+/// sweeps run, the tubes' projections go in lockstep (in each Newton round the band solves
+/// of the tubes still iterating run together, as in [`advance_tubes`]), and each tube's
+/// lane copy stays with its work from one pass of a step to the next (`end.keep`): only
+/// the position blocks that the impulses moved are copied into it again. Returns each
+/// tube's outcome, in order.
+pub fn apply_impulses_together(
+    group: &mut [ImpulseStep<'_>],
+    cfg: &StepConfig,
+    end: ImpulseEnd,
+) -> Vec<Result<(), StepError>> {
     let h = cfg.dt;
     let inv_h = 1.0 / h;
-    let mut any = false;
-    for b in (0..nb).step_by(2) {
-        let p = imp[b];
-        if p == Vec3::zeros() {
-            continue;
+    // 1. The impulses: positions moved by h M^-1 p (the velocity is the step's displacement
+    // over h), the support forces' record of the applied force.
+    let mut passes: Vec<Pass> = group
+        .iter_mut()
+        .map(|g| {
+            let Some(mut kept) = g.work.kept.take() else {
+                return Pass::Idle;
+            };
+            let work = &mut *g.work;
+            work.owns_buffers = true;
+            let nb = g.tube.q.len();
+            let patch = end.project && work.resident_valid;
+            let mut any = false;
+            let mut last = None;
+            for &(b, p) in g.imp {
+                assert!(
+                    b % 2 == 0 && b < nb && last.is_none_or(|l| l < b),
+                    "impulses on position blocks, ascending"
+                );
+                last = Some(b);
+                if p == Vec3::zeros() {
+                    continue;
+                }
+                any = true;
+                let dv = work.inv_mass.apply(b, [p])[0];
+                g.tube.q[b] += dv * h;
+                work.force[b] += p * inv_h;
+                if patch {
+                    work.resident.set_position(b / 2, g.tube.q[b]);
+                }
+            }
+            if !any {
+                return Pass::Unmoved(kept);
+            }
+            let top = g.imp.last().filter(|(b, _)| *b == nb - 2);
+            kept.begun.top_applied += top.map_or(Vec3::zeros(), |(_, p)| *p) * inv_h;
+            // The step's multipliers so far; the pass's projection adds to them.
+            let mu = if end.project {
+                std::mem::take(&mut work.mu)
+            } else {
+                Vec::new()
+            };
+            Pass::Moved(kept, mu)
+        })
+        .collect();
+    // 2. The projections along the normals of q_n with the step's factor of J.
+    let moved = |p: &Pass| matches!(p, Pass::Moved(..));
+    let mut projected: Vec<Option<Projected>> = group.iter().map(|_| None).collect();
+    if end.project {
+        let lockstep = group.iter().all(|g| g.work.uses_lanes());
+        if lockstep {
+            let mut members: Vec<Member<'_>> = group
+                .iter_mut()
+                .zip(&passes)
+                .filter(|(_, p)| moved(p))
+                .map(|(g, _)| Member {
+                    tube: &mut *g.tube,
+                    mats: g.mats,
+                    work: &mut *g.work,
+                    max_iter: cfg.max_iter.min(STALE_MAX_ITER),
+                    resident: true,
+                })
+                .collect();
+            let mut outcomes = newton_lockstep(&mut members, cfg).into_iter();
+            drop(members);
+            for (slot, p) in projected.iter_mut().zip(&passes) {
+                if moved(p) {
+                    *slot = outcomes.next();
+                }
+            }
+        } else {
+            for ((g, p), slot) in group.iter_mut().zip(&passes).zip(projected.iter_mut()) {
+                if moved(p) {
+                    *slot = Some(project(g.tube, g.mats, cfg, g.work, false));
+                }
+            }
         }
-        any = true;
-        let dv = work.inv_mass.apply(b, [p])[0];
-        tube.q[b] += dv * h;
-        work.force[b] += p * inv_h;
     }
-    if any {
-        kept.begun.top_applied += imp[nb - 2] * inv_h;
-        let mut residual = stats.residual;
-        if end.project {
-            // The step's multipliers so far; the second projection's add to them.
-            let mu = std::mem::take(&mut work.mu);
-            let projected = match project(tube, mats, cfg, work, false) {
-                Ok(r) => Ok(r),
-                Err(_) => {
-                    refactor_at_old(mats, work, kept.begun.key)?;
-                    project(tube, mats, cfg, work, true)
+    // 3. Each tube's projection made final (an older factor that did not converge:
+    // refactor J at q_n and project again from where it stopped), the step finished again.
+    group
+        .iter_mut()
+        .zip(passes.iter_mut())
+        .zip(projected)
+        .map(|((g, pass), projected)| {
+            let work = &mut *g.work;
+            let kept = match std::mem::replace(pass, Pass::Idle) {
+                Pass::Idle => return Ok(()),
+                Pass::Unmoved(kept) if !end.keep && kept.stale => {
+                    let residual = g.stats.residual;
+                    *g.stats = finish_step(
+                        g.tube,
+                        g.mats,
+                        cfg,
+                        work,
+                        &kept.begun,
+                        kept.iterations,
+                        residual,
+                    );
+                    kept
+                }
+                Pass::Unmoved(kept) => kept,
+                Pass::Moved(mut kept, mu) => {
+                    let mut residual = g.stats.residual;
+                    if let Some(projected) = projected {
+                        let projected = match projected {
+                            Ok(r) => Ok(r),
+                            Err(_) => {
+                                work.resident_valid = false;
+                                refactor_at_old(g.mats, work, kept.begun.key)?;
+                                project(g.tube, g.mats, cfg, work, true)
+                            }
+                        };
+                        let (it, res) = projected.map_err(|(_, e)| e)?;
+                        for (m, o) in work.mu.iter_mut().zip(&mu) {
+                            *m += o;
+                        }
+                        kept.iterations += it;
+                        residual = res;
+                    }
+                    if end.keep {
+                        // Another pass follows: it reads the velocities of the contacts'
+                        // nodes only (the blocks listed in `imp`), and the last pass
+                        // finishes the step from the same positions and multipliers.
+                        let inv_h = 1.0 / cfg.dt;
+                        for &(b, _) in g.imp {
+                            g.tube.v[b] = (g.tube.q[b] - work.q_old[b]) * inv_h;
+                        }
+                        g.stats.iterations = kept.iterations;
+                        g.stats.residual = residual;
+                        kept.stale = true;
+                    } else {
+                        *g.stats = finish_step(
+                            g.tube,
+                            g.mats,
+                            cfg,
+                            work,
+                            &kept.begun,
+                            kept.iterations,
+                            residual,
+                        );
+                    }
+                    kept
                 }
             };
-            let (it, res) = projected.map_err(|(_, e)| e)?;
-            for (m, o) in work.mu.iter_mut().zip(&mu) {
-                *m += o;
+            if end.keep {
+                work.kept = Some(kept);
+            } else {
+                work.resident_valid = false;
             }
-            kept.iterations += it;
-            residual = res;
-        }
-        *stats = finish_step(
-            tube,
-            mats,
-            cfg,
-            work,
-            &kept.begun,
-            kept.iterations,
-            residual,
-        );
-    }
-    if end.keep {
-        work.kept = Some(kept);
-    }
-    Ok(())
+            Ok(())
+        })
+        .collect()
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).
@@ -835,6 +1013,7 @@ pub fn advance_tubes(
                 Kept {
                     begun,
                     iterations: it,
+                    stale: false,
                 },
             ))
         })
@@ -895,75 +1074,117 @@ fn refactor_together(group: &mut [TubeStep<'_>], begun: &mut [Result<Begun, Step
     }
 }
 
-/// One tube's projection in [`project_lockstep`].
-struct Lockstep {
-    q_dir: Vec<Vec3>,
-    lw: LaneWork,
-    kv: [[f64; 6]; 3],
-    km: [[f64; 6]; 3],
-    max_iter: u32,
-    iterations: u32,
-    residual: f64,
-    outcome: Option<Projected>,
-}
-
-/// The lane path of [`project`] for the tubes of `group` whose step began, in lockstep:
-/// each round checks every tube still iterating, solves all of them together, then moves
-/// each and evaluates its constraints. Every tube sees exactly the operations of `project`.
+/// The lane path of [`project`] for the tubes of `group` whose step began, in lockstep
+/// ([`newton_lockstep`]).
 fn project_lockstep(
     group: &mut [TubeStep<'_>],
     begun: &[Result<Begun, StepError>],
     cfg: &StepConfig,
 ) -> Vec<Option<Projected>> {
-    let mut runs: Vec<Option<Lockstep>> = group
+    let mut members: Vec<Member<'_>> = group
         .iter_mut()
         .zip(begun)
-        .map(|(g, b)| {
+        .filter_map(|(g, b)| {
             let b = b.as_ref().ok()?;
-            let w = &mut *g.work;
-            let max_iter = if b.fresh {
-                cfg.max_iter
-            } else {
-                cfg.max_iter.min(STALE_MAX_ITER)
-            };
-            w.mu.clear();
-            w.mu.resize(2 * g.tube.n_elem() + 1, 0.0);
-            let q_dir = std::mem::take(&mut w.q_old);
-            let mut lw = lanes::take_scratch();
-            lw.load(&g.tube.q, &q_dir, &w.inv_mass.w_free);
-            let kv = value_coefs(g.mats);
-            let residual = lw.values(&kv, &g.mats.qint, &mut w.c) / g.mats.len;
-            Some(Lockstep {
-                q_dir,
-                lw,
-                kv,
-                km: move_coefs(g.mats),
-                max_iter,
-                iterations: 0,
-                residual,
-                outcome: None,
+            Some(Member {
+                tube: &mut *g.tube,
+                mats: g.mats,
+                work: &mut *g.work,
+                max_iter: if b.fresh {
+                    cfg.max_iter
+                } else {
+                    cfg.max_iter.min(STALE_MAX_ITER)
+                },
+                resident: false,
             })
         })
         .collect();
-    let mut active = vec![false; group.len()];
-    loop {
-        for (r, a) in runs.iter_mut().zip(active.iter_mut()) {
-            *a = false;
-            let Some(r) = r.as_mut().filter(|r| r.outcome.is_none()) else {
-                continue;
+    let mut outcomes = newton_lockstep(&mut members, cfg).into_iter();
+    drop(members);
+    begun
+        .iter()
+        .map(|b| {
+            b.is_ok()
+                .then(|| outcomes.next().expect("one per begun step"))
+        })
+        .collect()
+}
+
+/// One tube of a lockstep projection ([`newton_lockstep`]).
+struct Member<'a> {
+    tube: &'a mut Tube,
+    mats: &'a ElementMatrices,
+    work: &'a mut TubeWork,
+    max_iter: u32,
+    /// The lane copy is the work's own ([`TubeWork::resident`]: loaded unless it holds
+    /// `tube.q` already, and left there after), else one from the thread's scratch.
+    resident: bool,
+}
+
+/// One member's Newton iteration in [`newton_lockstep`].
+struct Run {
+    lw: LaneWork,
+    kv: [[f64; 6]; 3],
+    km: [[f64; 6]; 3],
+    iterations: u32,
+    residual: f64,
+    outcome: Option<Projected>,
+}
+
+/// The lane path of [`project`] for several tubes in lockstep: each round checks every
+/// tube still iterating, solves all of them together, then moves each and evaluates its
+/// constraints. Every tube sees exactly the operations of `project` (direction q_old, the
+/// work's factor, the iteration limit `max_iter`); each ends with its lanes stored back
+/// into `tube.q`. A resident copy is valid afterwards only if the caller says so.
+fn newton_lockstep(members: &mut [Member<'_>], cfg: &StepConfig) -> Vec<Projected> {
+    let mut runs: Vec<Run> = members
+        .iter_mut()
+        .map(|m| {
+            let w = &mut *m.work;
+            w.mu.clear();
+            w.mu.resize(2 * m.tube.n_elem() + 1, 0.0);
+            let lw = if m.resident {
+                let mut lw = std::mem::take(&mut w.resident);
+                if !w.resident_valid {
+                    lw.load(&m.tube.q, &w.q_old, &w.inv_mass.w_free);
+                }
+                lw
+            } else {
+                let mut lw = lanes::take_scratch();
+                lw.load(&m.tube.q, &w.q_old, &w.inv_mass.w_free);
+                lw
             };
-            r.outcome = newton_outcome(r.residual, r.iterations, r.max_iter, cfg.tol);
+            let kv = value_coefs(m.mats);
+            let residual = lw.values(&kv, &m.mats.qint, &mut w.c) / m.mats.len;
+            Run {
+                lw,
+                kv,
+                km: move_coefs(m.mats),
+                iterations: 0,
+                residual,
+                outcome: None,
+            }
+        })
+        .collect();
+    let mut active = vec![false; members.len()];
+    loop {
+        for ((r, m), a) in runs.iter_mut().zip(members.iter()).zip(active.iter_mut()) {
+            *a = false;
+            if r.outcome.is_some() {
+                continue;
+            }
+            r.outcome = newton_outcome(r.residual, r.iterations, m.max_iter, cfg.tol);
             *a = r.outcome.is_none();
         }
         if !active.contains(&true) {
             break;
         }
-        let mut systems: Vec<(&Band4, &mut [f64])> = group
+        let mut systems: Vec<(&Band4, &mut [f64])> = members
             .iter_mut()
             .zip(&active)
             .filter(|(_, a)| **a)
-            .map(|(g, _)| {
-                let w = &mut *g.work;
+            .map(|(m, _)| {
+                let w = &mut *m.work;
                 let nc = w.c.len();
                 w.dmu.resize(nc + 4, 0.0);
                 w.dmu[..2].fill(0.0);
@@ -974,30 +1195,34 @@ fn project_lockstep(
             .collect();
         solve_together(&mut systems);
         drop(systems);
-        for ((g, r), _) in group
+        for ((m, r), _) in members
             .iter_mut()
             .zip(&mut runs)
             .zip(&active)
             .filter(|(_, a)| **a)
         {
-            let (r, w) = (r.as_mut().expect("active"), &mut *g.work);
+            let w = &mut *m.work;
             r.lw.move_along_normals(&r.km, &w.inv_mass, &w.dmu);
-            for (m, d) in w.mu.iter_mut().zip(&w.dmu[2..]) {
-                *m += d;
+            for (mu, d) in w.mu.iter_mut().zip(&w.dmu[2..]) {
+                *mu += d;
             }
             r.iterations += 1;
-            r.residual = r.lw.values(&r.kv, &g.mats.qint, &mut w.c) / g.mats.len;
+            r.residual = r.lw.values(&r.kv, &m.mats.qint, &mut w.c) / m.mats.len;
         }
     }
-    group
+    members
         .iter_mut()
         .zip(runs)
-        .map(|(g, r)| {
-            let r = r?;
-            r.lw.store(&mut g.tube.q);
-            lanes::give_back(r.lw);
-            g.work.q_old = r.q_dir;
-            r.outcome
+        .map(|(m, r)| {
+            r.lw.store(&mut m.tube.q);
+            let outcome = r.outcome.expect("every run ends");
+            if m.resident {
+                m.work.resident = r.lw;
+                m.work.resident_valid = outcome.is_ok();
+            } else {
+                lanes::give_back(r.lw);
+            }
+            outcome
         })
         .collect()
 }
@@ -1053,6 +1278,7 @@ fn begin_step(
 ) -> Result<Begun, StepError> {
     let nb = tube.q.len();
     let h = cfg.dt;
+    work.resident_valid = false;
     work.inv_mass
         .update(tube, mats, cfg.rho, cfg.top_mass_factor);
 

@@ -15,7 +15,8 @@ use rayon::prelude::*;
 use crate::contact::SweepReport;
 use crate::integrate::EndLoads;
 use crate::integrate::leapfrog::{
-    ImpulseEnd, StepConfig, StepError, TubeStep, TubeWork, advance_tubes, apply_impulses,
+    ImpulseEnd, ImpulseStep, StepConfig, StepError, TubeStep, TubeWork, advance_tubes,
+    apply_impulses_together,
 };
 use crate::model::{
     ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Vec3,
@@ -48,15 +49,16 @@ pub trait ForceField: Send {
 
     /// Model 6's implicit friction, after the tubes' step (the scene holds the end-of-step
     /// velocities; `inv_mass` per global node, `axes` the nodes restricted to an axis):
-    /// write the friction impulse changes into `imp[tube][block]` (fg um/us) and say what
-    /// the sweeps did, or None for a field without friction. See
+    /// write the friction impulse changes into `imp[tube]` as (position block, impulse),
+    /// fg um/us, blocks ascending, and say what the sweeps did, or None for a field
+    /// without friction. See
     /// [`crate::contact::ContactEngine::friction_pass`].
     fn friction_pass(
         &mut self,
         _scene: &Scene,
         _inv_mass: &[f64],
         _axes: &[(usize, Vec3)],
-        _imp: &mut [Vec<Vec3>],
+        _imp: &mut [Vec<(usize, Vec3)>],
     ) -> Option<SweepReport> {
         None
     }
@@ -181,8 +183,9 @@ pub struct Engine<F: ForceField> {
     pub counters: EngineCounters,
     works: Vec<TubeWork>,
     forces: Vec<Vec<Vec3>>,
-    /// Friction impulse changes per tube and block (model 6).
-    imps: Vec<Vec<Vec3>>,
+    /// Friction impulse changes per tube: (position block, impulse) of the contacts'
+    /// nodes, blocks ascending (model 6).
+    imps: Vec<Vec<(usize, Vec3)>>,
     /// Scalar inverse lumped mass of every node (model 6's friction sweep).
     inv_mass: Vec<f64>,
     /// Nodes whose motion is restricted to an axis (global index, axis).
@@ -579,10 +582,6 @@ impl<F: ForceField> Engine<F> {
             let rep = ok
                 .then(|| {
                     self.imps.resize_with(scene.tubes.len(), Vec::new);
-                    for (iv, t) in self.imps.iter_mut().zip(&scene.tubes) {
-                        iv.clear();
-                        iv.resize(t.q.len(), Vec3::zeros());
-                    }
                     self.field
                         .friction_pass(scene, &self.inv_mass, &self.axes, &mut self.imps)
                 })
@@ -597,22 +596,47 @@ impl<F: ForceField> Engine<F> {
             };
             let mats = &self.mats;
             let imps = &self.imps;
+            // Groups of TUBE_GROUP consecutive tubes as in the first part: their passes'
+            // projections go in lockstep (`apply_impulses_together`), the same bits as one
+            // by one.
             scene
                 .tubes
-                .par_iter_mut()
-                .zip(self.works.par_iter_mut())
-                .zip(results.par_iter_mut())
+                .par_chunks_mut(TUBE_GROUP)
+                .zip(self.works.par_chunks_mut(TUBE_GROUP))
+                .zip(results.par_chunks_mut(TUBE_GROUP))
                 .enumerate()
-                .for_each(|(i, ((tube, work), r))| match r {
-                    Ok(stats) if have => {
-                        if let Err(e) =
-                            apply_impulses(tube, &mats[i], cfg, work, &imps[i], stats, end)
-                        {
-                            work.release();
-                            *r = Err((i, e));
+                .for_each(|(gi, ((tubes, works), rs))| {
+                    let mut members = Vec::with_capacity(TUBE_GROUP);
+                    let mut at = Vec::with_capacity(TUBE_GROUP);
+                    for (k, ((tube, work), r)) in tubes
+                        .iter_mut()
+                        .zip(works.iter_mut())
+                        .zip(rs.iter_mut())
+                        .enumerate()
+                    {
+                        let i = gi * TUBE_GROUP + k;
+                        match r {
+                            Ok(stats) if have => {
+                                at.push(k);
+                                members.push(ImpulseStep {
+                                    tube,
+                                    mats: &mats[i],
+                                    work,
+                                    imp: &imps[i],
+                                    stats,
+                                });
+                            }
+                            _ => work.release(),
                         }
                     }
-                    _ => work.release(),
+                    let outcomes = apply_impulses_together(&mut members, cfg, end);
+                    drop(members);
+                    for (k, outcome) in at.into_iter().zip(outcomes) {
+                        if let Err(e) = outcome {
+                            works[k].release();
+                            rs[k] = Err((gi * TUBE_GROUP + k, e));
+                        }
+                    }
                 });
             let Some(r) = rep else {
                 break;
@@ -644,7 +668,7 @@ impl ForceField for crate::contact::ContactEngine {
         scene: &Scene,
         inv_mass: &[f64],
         axes: &[(usize, Vec3)],
-        imp: &mut [Vec<Vec3>],
+        imp: &mut [Vec<(usize, Vec3)>],
     ) -> Option<SweepReport> {
         Some(crate::contact::ContactEngine::friction_pass(
             self, scene, inv_mass, axes, imp,
