@@ -1275,33 +1275,13 @@ fn status(a: StatusArgs) -> anyhow::Result<()> {
         print_slurm(&tasks, &notes);
         print_ensembles(&points, &st);
         for (campaign, s) in s.series_states()? {
-            outln!("{}", series_line(&campaign, &s));
+            outln!(
+                "{}",
+                crate::report::series::adaptive_status(&s).line(&campaign)
+            );
         }
     }
     Ok(())
-}
-
-/// One line on an adaptive series: its key, how many values ran, and where it stands.
-fn series_line(campaign: &str, s: &campaign::store::SeriesState) -> String {
-    let tol: Vec<String> = s
-        .config
-        .tolerance
-        .iter()
-        .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
-        .collect();
-    let ran = s.config.names[..s.active_values.min(s.config.names.len())].join(", ");
-    let state = match (s.state.as_str(), &s.converged) {
-        ("converged", Some(c)) => format!(
-            "converged at {c} (refining it changes every target by less than its tolerance, whole 95 % interval)"
-        ),
-        ("exhausted", _) => "every value ran; no neighbours agreed within the tolerance".into(),
-        _ => "running".into(),
-    };
-    format!(
-        "series {campaign} over `{}` (tolerance {}): values run: {ran}; {state}",
-        s.config.key,
-        tol.join(", ")
-    )
 }
 
 /// The ensembles' status (`report::ensembles`, the function the report's table is made

@@ -1,6 +1,7 @@
 //! What the report's writers and sections share: the paper's eq. (19) coefficients, the
-//! cell formats of numbers, intervals and cone angles, the Markdown table head, and the
-//! grid point of compressed jobs that the compression and buckling parts compute from.
+//! cell formats of numbers, intervals, cone angles and a variant's settings, the Markdown
+//! table head, and the grid point of compressed jobs that the compression and buckling
+//! parts compute from.
 
 use std::fmt::Write as _;
 
@@ -80,6 +81,16 @@ pub(crate) fn failed_note(n: usize, tail: &str) -> String {
         format!(", {n} failed{tail}")
     } else {
         String::new()
+    }
+}
+
+/// What a variant sets, as the variants table and `variants.csv` show it: `-` where the
+/// reference has no job to compare with, `(reference)` where it sets nothing else.
+pub(crate) fn sets_cell(sets: &Option<Vec<String>>) -> String {
+    match sets {
+        None => "-".to_string(),
+        Some(s) if s.is_empty() => "(reference)".into(),
+        Some(s) => s.join(", "),
     }
 }
 

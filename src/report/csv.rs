@@ -2,16 +2,21 @@
 //! parts and [`CompressionData`]: `jobs.csv`, `table1.csv`, `compression_jobs.csv`,
 //! `ensembles.csv`, `ensemble_curves.csv`, `lambda_jobs.csv`, `local_strain.csv`,
 //! `buckling_jobs.csv` and the rows of `fits.csv` (its head, the fits (18), the
-//! compression's and lambda's fits, in one row format for every fit with intervals).
+//! compression's and lambda's fits, in one row format for every fit with intervals); and
+//! `equilibrium.csv`, `variants.csv`, `variants_fit18.csv` and `variants_compression.csv`
+//! from [`EquilibriumData`], [`VariantsData`] and [`CompressionVariants`].
 //! Numbers in full precision (`{:.6e}`); NaN where a value is missing.
 
 use std::fmt::Write as _;
 
 use super::buckling::LAMBDAS;
-use super::common::PAPER_EQ19;
+use super::common::{PAPER_EQ19, sets_cell};
 use super::compression::{Compressed, CompressionData};
 use super::data::{Fits18, JobRow, Table1};
-use crate::analysis::ensemble::FitInterval;
+use super::equilibrium::EquilibriumData;
+use super::series::{COLUMNS, CompressionVariants};
+use super::variants::{QUANTITIES, RELATIONS18, VariantsData};
+use crate::analysis::ensemble::{FitInterval, Interval};
 use crate::analysis::measure::E_SPANS;
 
 /// The head of `fits.csv`. se_*: standard errors of the least-squares fit (18); for the
@@ -353,4 +358,119 @@ pub(crate) fn buckling(d: &CompressionData) -> (String, String) {
         );
     }
     (csv, jcsv)
+}
+
+/// `equilibrium.csv`: one line per relaxed job (times in us; empty where not measured).
+pub(crate) fn equilibrium(d: &EquilibriumData) -> String {
+    let mut csv = String::from(
+        "job,alpha_deg,rho_s_per_um2,realization,variant,relax_end_us,equilibrium_us,equilibrium_drift,equilibrium_kinetic\n",
+    );
+    let num = |x: f64| {
+        if x.is_finite() {
+            format!("{x:.6e}")
+        } else {
+            String::new()
+        }
+    };
+    for r in &d.jobs {
+        let _ = writeln!(
+            csv,
+            "{},{},{},{},{},{},{},{},{}",
+            r.id,
+            r.alpha_deg,
+            r.rho,
+            r.realization,
+            r.variant,
+            num(r.end_us),
+            num(r.reached_us.unwrap_or(f64::NAN)),
+            num(r.last.map_or(f64::NAN, |q| q.0)),
+            num(r.last.map_or(f64::NAN, |q| q.1)),
+        );
+    }
+    csv
+}
+
+/// `,mean,lo,hi` of an interval.
+fn interval_fields(csv: &mut String, i: &Interval) {
+    let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", i.mean, i.lo, i.hi);
+}
+
+/// `variants.csv`: per grid point and variant, the quantities' means with their
+/// intervals, the paired differences from the reference and what the variant sets.
+pub(crate) fn variants(d: &VariantsData) -> String {
+    let mut csv = String::from("rho_s_per_um2,alpha_deg,variant,n");
+    for (k, _) in QUANTITIES {
+        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
+    }
+    csv.push_str(",dK_after_per_um,dK_after_lo95,dK_after_hi95,dK_ratio,dK_ratio_lo95,dK_ratio_hi95,changes\n");
+    for p in &d.points {
+        for r in &p.rows {
+            let _ = write!(csv, "{},{},{},{}", p.rho, p.deg, r.name, r.n);
+            for c in &r.cols {
+                interval_fields(&mut csv, c);
+            }
+            match &r.diffs {
+                Some((dk, dr)) => {
+                    interval_fields(&mut csv, dk);
+                    interval_fields(&mut csv, dr);
+                }
+                None => csv.push_str(",,,,,,"),
+            }
+            let _ = writeln!(csv, ",\"{}\"", sets_cell(&r.sets).replace('"', "'"));
+        }
+    }
+    csv
+}
+
+/// `variants_fit18.csv`: per variant, every fit of eq. (18) it has.
+pub(crate) fn variants_fit18(d: &VariantsData) -> String {
+    let mut fcsv = String::from("variant,relation,a,a_lo95,a_hi95,b,b_lo95,b_hi95,n\n");
+    for v in &d.fits {
+        for (name, fit) in RELATIONS18.iter().zip(&v.fits) {
+            if let Some(fi) = fit {
+                let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
+                let _ = writeln!(
+                    fcsv,
+                    "{},{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{}",
+                    v.name, a.mean, a.lo, a.hi, b.mean, b.lo, b.hi, a.n
+                );
+            }
+        }
+    }
+    fcsv
+}
+
+/// `variants_compression.csv`: per grid point every variant's means (`means`), its paired
+/// differences from the reference (`vs_reference`) and from the variant before it
+/// (`vs_previous`), each with the interval of every column.
+pub(crate) fn compression_variants(d: &CompressionVariants) -> String {
+    let mut csv = String::from("rho_s_per_um2,alpha_deg,table,variant,base,n");
+    for (k, _, _) in COLUMNS {
+        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
+    }
+    csv.push('\n');
+    for p in &d.points {
+        let (rho, deg) = (p.rho, p.deg);
+        for v in &p.means {
+            let _ = write!(csv, "{rho},{deg},means,{},,{}", v.name, v.n);
+            for i in &v.means {
+                interval_fields(&mut csv, i);
+            }
+            csv.push('\n');
+        }
+        let tables = [
+            ("vs_reference", Some(&p.vs_reference)),
+            ("vs_previous", p.vs_previous.as_ref()),
+        ];
+        for (table, rows) in tables {
+            for r in rows.into_iter().flatten() {
+                let _ = write!(csv, "{rho},{deg},{table},{},{},{}", r.name, r.base, r.pairs);
+                for (i, _) in &r.diffs {
+                    interval_fields(&mut csv, i);
+                }
+                csv.push('\n');
+            }
+        }
+    }
+    csv
 }

@@ -5,8 +5,9 @@
 //! `svg`, `html`) only format it.
 //!
 //! The compression section's data are `compression::CompressionData` (with
-//! `buckling::BucklingData`), made there the same way; the equilibrium, variant and series
-//! sections still compute as they write, in their own modules.
+//! `buckling::BucklingData`), made there the same way, as are the relaxation's
+//! (`equilibrium::EquilibriumData`), the variants' (`variants::VariantsData`) and their
+//! compressions' (`series::CompressionVariants`).
 
 use super::collect::{JobResult, ReportNotes, collect};
 use super::ensembles::{EnsembleStatus, ensemble_status};

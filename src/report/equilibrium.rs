@@ -3,19 +3,107 @@
 //! relaxation, when, and how far from it the others ended (issue 28 item 3). Read from each
 //! job's relaxation end state (its series), the same numbers a run records as the job's
 //! `equilibrium_us`, `equilibrium_drift`, `equilibrium_kinetic` and `relax_end_us`.
-
-use std::fmt::Write as _;
+//!
+//! This module computes ([`EquilibriumData`]: the criteria used, a row per grid point, a
+//! row per relaxed job); the writers (`markdown`, `csv`) format it into `report.md` and
+//! `equilibrium.csv`.
 
 use super::JobResult;
-use super::common::f;
-use crate::sim::equilibrium::{EquilibriumSummary, summarize};
+use crate::sim::equilibrium::summarize;
+
+/// One equilibrium criterion a relaxed job used (`relax.equilibrium_*`).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Criterion {
+    /// Largest potential-energy drift between the window's halves, relative to the bending
+    /// energy.
+    pub drift_tol: f64,
+    /// Largest kinetic energy, relative to the bending energy.
+    pub kinetic_tol: f64,
+    /// The window, us.
+    pub window_us: f64,
+    /// The relaxation stops where the criterion first holds.
+    pub until_equilibrium: bool,
+}
+
+impl Criterion {
+    /// The same criterion to the bit (as two sentences of it would print the same).
+    fn same(&self, o: &Criterion) -> bool {
+        self.drift_tol.to_bits() == o.drift_tol.to_bits()
+            && self.kinetic_tol.to_bits() == o.kinetic_tol.to_bits()
+            && self.window_us.to_bits() == o.window_us.to_bits()
+            && self.until_equilibrium == o.until_equilibrium
+    }
+}
 
 /// One relaxed job's reading of the criterion.
-struct Row<'a> {
-    job: &'a JobResult,
-    /// The relaxation's last sample time, us.
-    end_us: f64,
-    eq: EquilibriumSummary,
+#[derive(Debug, Clone)]
+pub(crate) struct RelaxedJob {
+    /// Job id.
+    pub id: String,
+    /// Cone angle, degrees.
+    pub alpha_deg: f64,
+    /// Seed density, 1/um^2.
+    pub rho: f64,
+    /// Realization index.
+    pub realization: u32,
+    /// Variant name.
+    pub variant: String,
+    /// The relaxation's last sample time, us (NaN without samples).
+    pub end_us: f64,
+    /// When the criterion first held, us.
+    pub reached_us: Option<f64>,
+    /// The criterion's drift and kinetic values at the relaxation's end (None: the
+    /// relaxation was shorter than the window).
+    pub last: Option<(f64, f64)>,
+}
+
+/// The median, minimum and maximum of a quantity's finite values.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub(crate) struct Spread {
+    /// Median.
+    pub median: f64,
+    /// Minimum.
+    pub min: f64,
+    /// Maximum.
+    pub max: f64,
+}
+
+/// One grid point's relaxed turfs.
+#[derive(Debug, Clone)]
+pub(crate) struct RelaxedPoint {
+    /// Cone angle, degrees.
+    pub alpha_deg: f64,
+    /// Seed density, 1/um^2.
+    pub rho: f64,
+    /// Turfs relaxed.
+    pub relaxed: usize,
+    /// Of them, how many met the criterion.
+    pub reached: usize,
+    /// Median time they first did, us (NaN for none).
+    pub reached_median_us: f64,
+    /// Median relaxation end, us.
+    pub end_median_us: f64,
+    /// The drift at the end (None: no finite value).
+    pub drift: Option<Spread>,
+    /// The kinetic energy at the end (None: no finite value).
+    pub kinetic: Option<Spread>,
+}
+
+/// The relaxation section, computed.
+#[derive(Debug, Clone)]
+pub(crate) struct EquilibriumData {
+    /// The criteria the relaxed jobs used, each once.
+    pub criteria: Vec<Criterion>,
+    /// Per grid point, alpha then rho_S, both descending.
+    pub points: Vec<RelaxedPoint>,
+    /// Turfs relaxed, over the points.
+    pub total: usize,
+    /// Of them, how many met the criterion.
+    pub reached: usize,
+    /// Relaxed for less than the criterion's window (where it cannot be evaluated).
+    pub short: usize,
+    /// Per relaxed job, in planning order.
+    pub jobs: Vec<RelaxedJob>,
 }
 
 /// Median of finite values (NaN for none).
@@ -33,162 +121,92 @@ fn median(mut v: Vec<f64>) -> f64 {
     }
 }
 
-/// `median [min, max]` of finite values in scientific notation, or "-".
-fn spread(v: &[f64]) -> String {
+/// Median, minimum and maximum of the finite values (None for none).
+fn spread(v: &[f64]) -> Option<Spread> {
     let fin: Vec<f64> = v.iter().copied().filter(|x| x.is_finite()).collect();
     if fin.is_empty() {
-        return "-".to_string();
-    }
-    let lo = fin.iter().copied().fold(f64::INFINITY, f64::min);
-    let hi = fin.iter().copied().fold(f64::NEG_INFINITY, f64::max);
-    format!("{:.1e} [{lo:.1e}, {hi:.1e}]", median(fin.clone()))
-}
-
-/// Write the section into `md` (nothing for a campaign without relaxed jobs) and return
-/// `equilibrium.csv`, one line per relaxed job.
-pub(crate) fn write_equilibrium(md: &mut String, jobs: &[JobResult]) -> Option<String> {
-    let rows: Vec<Row> = jobs
-        .iter()
-        .filter_map(|j| {
-            let st = j.relax.as_ref()?;
-            Some(Row {
-                job: j,
-                end_us: st.series.last().map_or(f64::NAN, |s| s.time),
-                eq: summarize(&st.series, &j.params.relax.equilibrium),
-            })
-        })
-        .collect();
-    if rows.is_empty() {
         return None;
     }
-    let _ = writeln!(md, "\n## Relaxation: equilibrium reached?\n");
-    let criteria = relax_criteria(&rows);
-    let _ = writeln!(
-        md,
-        "The paper relaxes \"until the kinetic and strain energy are constant\". Criterion (docs/model.md, \"When a relaxation is done\"): {}. Per grid point: turfs relaxed, how many met it by the end of their relaxation, the median time they first did, and the criterion's two values at the relaxation's end (median [min, max]). Per job: equilibrium.csv.\n",
-        criteria.join("; or ")
-    );
-    let (total, reached_all) = point_table(md, &rows);
-    let short = rows.iter().filter(|r| r.eq.last.is_none()).count();
-    let _ = writeln!(
-        md,
-        "\n{reached_all} of {total} relaxed turfs met the criterion by the end of their relaxation{}.",
-        if short > 0 {
-            format!(
-                " ({short} relaxed for less than the criterion's window, where it cannot be evaluated)"
-            )
-        } else {
-            String::new()
-        }
-    );
-    Some(equilibrium_csv(&rows))
+    Some(Spread {
+        min: fin.iter().copied().fold(f64::INFINITY, f64::min),
+        max: fin.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        median: median(fin),
+    })
 }
 
-/// The criteria the relaxed jobs used, one sentence each, sorted and without repeats.
-fn relax_criteria(rows: &[Row]) -> Vec<String> {
-    let mut c: Vec<String> = rows
-        .iter()
-        .map(|r| {
-            let e = &r.job.params.relax.equilibrium;
-            format!(
-                "potential-energy drift <= {:e} and kinetic energy <= {:e} of the bending energy, between the halves of a {} us window{}",
-                e.drift_tol,
-                e.kinetic_tol,
-                e.window_us,
-                if r.job.params.relax.until_equilibrium {
-                    "; the relaxation stops there (until_equilibrium)"
-                } else {
-                    "; the relaxation runs its full time"
-                }
-            )
-        })
-        .collect();
-    c.sort();
-    c.dedup();
-    c
-}
-
-/// The per-grid-point table (alpha, then rho_S, both descending); returns how many turfs
-/// relaxed and how many met the criterion.
-fn point_table(md: &mut String, rows: &[Row]) -> (usize, usize) {
-    let _ = writeln!(
-        md,
-        "| alpha (deg) | rho_S (1/um^2) | relaxed | reached | first reached, median (us) | relaxation end, median (us) | drift at the end | kinetic at the end |"
-    );
-    let _ = writeln!(md, "|---|---|---|---|---|---|---|---|");
-    let mut points: Vec<(f64, f64)> = rows
-        .iter()
-        .map(|r| {
-            (
-                r.job.params.cone_angle_deg,
-                r.job.params.seed_density_per_um2,
-            )
-        })
-        .collect();
-    points.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1)));
-    points.dedup();
-    let (mut total, mut reached_all) = (0usize, 0usize);
-    for (al, rh) in points {
-        let sel: Vec<&Row> = rows
+impl EquilibriumData {
+    /// The section's data from the finished jobs; None for a campaign without relaxed jobs.
+    pub(crate) fn of(jobs: &[JobResult]) -> Option<Self> {
+        let mut criteria: Vec<Criterion> = Vec::new();
+        let rows: Vec<RelaxedJob> = jobs
             .iter()
-            .filter(|r| {
-                r.job.params.cone_angle_deg == al && r.job.params.seed_density_per_um2 == rh
+            .filter_map(|j| {
+                let st = j.relax.as_ref()?;
+                let p = &j.params;
+                let e = &p.relax.equilibrium;
+                let c = Criterion {
+                    drift_tol: e.drift_tol,
+                    kinetic_tol: e.kinetic_tol,
+                    window_us: e.window_us,
+                    until_equilibrium: p.relax.until_equilibrium,
+                };
+                if !criteria.iter().any(|k| k.same(&c)) {
+                    criteria.push(c);
+                }
+                let eq = summarize(&st.series, e);
+                Some(RelaxedJob {
+                    id: j.id.clone(),
+                    alpha_deg: p.cone_angle_deg,
+                    rho: p.seed_density_per_um2,
+                    realization: p.realization,
+                    variant: p.variant.clone(),
+                    end_us: st.series.last().map_or(f64::NAN, |s| s.time),
+                    reached_us: eq.reached_us,
+                    last: eq.last.map(|q| (q.drift, q.kinetic)),
+                })
             })
             .collect();
-        let reached: Vec<f64> = sel.iter().filter_map(|r| r.eq.reached_us).collect();
-        total += sel.len();
-        reached_all += reached.len();
-        let drift: Vec<f64> = sel
-            .iter()
-            .map(|r| r.eq.last.map_or(f64::NAN, |p| p.drift))
-            .collect();
-        let kin: Vec<f64> = sel
-            .iter()
-            .map(|r| r.eq.last.map_or(f64::NAN, |p| p.kinetic))
-            .collect();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {} | {} | {} | {} | {} |",
-            f(al, 2),
-            rh,
-            sel.len(),
-            reached.len(),
-            f(median(reached.clone()), 4),
-            f(median(sel.iter().map(|r| r.end_us).collect()), 4),
-            spread(&drift),
-            spread(&kin)
-        );
+        if rows.is_empty() {
+            return None;
+        }
+        let points = point_rows(&rows);
+        Some(EquilibriumData {
+            criteria,
+            total: points.iter().map(|p| p.relaxed).sum(),
+            reached: points.iter().map(|p| p.reached).sum(),
+            short: rows.iter().filter(|r| r.last.is_none()).count(),
+            points,
+            jobs: rows,
+        })
     }
-    (total, reached_all)
 }
 
-/// `equilibrium.csv`: one line per relaxed job (times in us; empty where not measured).
-fn equilibrium_csv(rows: &[Row]) -> String {
-    let mut csv = String::from(
-        "job,alpha_deg,rho_s_per_um2,realization,variant,relax_end_us,equilibrium_us,equilibrium_drift,equilibrium_kinetic\n",
-    );
-    let num = |x: f64| {
-        if x.is_finite() {
-            format!("{x:.6e}")
-        } else {
-            String::new()
-        }
-    };
-    for r in rows {
-        let p = &r.job.params;
-        let _ = writeln!(
-            csv,
-            "{},{},{},{},{},{},{},{},{}",
-            r.job.id,
-            p.cone_angle_deg,
-            p.seed_density_per_um2,
-            p.realization,
-            p.variant,
-            num(r.end_us),
-            num(r.eq.reached_us.unwrap_or(f64::NAN)),
-            num(r.eq.last.map_or(f64::NAN, |q| q.drift)),
-            num(r.eq.last.map_or(f64::NAN, |q| q.kinetic)),
-        );
-    }
-    csv
+/// The per-grid-point rows (alpha, then rho_S, both descending).
+fn point_rows(rows: &[RelaxedJob]) -> Vec<RelaxedPoint> {
+    let mut points: Vec<(f64, f64)> = rows.iter().map(|r| (r.alpha_deg, r.rho)).collect();
+    points.sort_by(|a, b| b.0.total_cmp(&a.0).then(b.1.total_cmp(&a.1)));
+    points.dedup();
+    points
+        .into_iter()
+        .map(|(al, rh)| {
+            let sel: Vec<&RelaxedJob> = rows
+                .iter()
+                .filter(|r| r.alpha_deg == al && r.rho == rh)
+                .collect();
+            let reached: Vec<f64> = sel.iter().filter_map(|r| r.reached_us).collect();
+            let at_end = |k: fn((f64, f64)) -> f64| -> Vec<f64> {
+                sel.iter().map(|r| r.last.map_or(f64::NAN, k)).collect()
+            };
+            RelaxedPoint {
+                alpha_deg: al,
+                rho: rh,
+                relaxed: sel.len(),
+                reached: reached.len(),
+                reached_median_us: median(reached),
+                end_median_us: median(sel.iter().map(|r| r.end_us).collect()),
+                drift: spread(&at_end(|q| q.0)),
+                kinetic: spread(&at_end(|q| q.1)),
+            }
+        })
+        .collect()
 }

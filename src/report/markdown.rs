@@ -3,20 +3,26 @@
 //! their content hashes, the per-job statistics, Table 1, the fits (18), the compression's
 //! tables (per job, ensembles, definitions of E, E of the mean curve, against the paper,
 //! fits, lambda about buckling, Fig. 9a, where the turf buckles), the first compressed
-//! job's binormal orientation and the list of files.
+//! job's binormal orientation and the list of files; and, at the end of this file, the
+//! relaxation's equilibrium ([`EquilibriumData`]), the variants' relaxed turfs
+//! ([`VariantsData`]) and their compressions with the adaptive series' status
+//! ([`CompressionVariants`]).
 //! Numbers are printed with fixed formats (`common`).
 
 use std::collections::BTreeMap;
 use std::fmt::Write as _;
 
 use super::collect::{JobResult, ReportNotes};
-use super::common::{PAPER_EQ19, alpha_label, f, failed_note, g, pm, t_pm, table_head};
+use super::common::{PAPER_EQ19, alpha_label, f, failed_note, g, pm, sets_cell, t_pm, table_head};
 use super::compression::{
     Compressed, CompressionData, PAPER_E_MPA, PAPER_SIGMA_OVER_E, PAPER_TABLE2_RHO, Point,
     quantity_row,
 };
 use super::data::{Fits18, JobRow, Relation18, ReportData, Table1};
 use super::ensembles::EnsembleStatus;
+use super::equilibrium::{Criterion, EquilibriumData, Spread};
+use super::series::{AdaptiveStatus, COLUMNS, CompressionVariants, PairedRow};
+use super::variants::{QUANTITIES, VariantsData};
 use crate::analysis::ANALYSIS_VERSION;
 use crate::analysis::buckling::{BAND_UM, BUCKLE_FACTOR, BUCKLE_MIN_STRAIN, BUCKLED_BY, Buckling};
 use crate::analysis::ensemble::FitInterval;
@@ -796,5 +802,261 @@ pub(crate) fn buckling(md: &mut String, d: &CompressionData) {
             q.with_buckle,
             p.jobs.len()
         );
+    }
+}
+
+/// `median [min, max]` in scientific notation, or "-".
+fn spread_cell(s: Option<Spread>) -> String {
+    s.map_or("-".to_string(), |s| {
+        format!("{:.1e} [{:.1e}, {:.1e}]", s.median, s.min, s.max)
+    })
+}
+
+/// One equilibrium criterion as a sentence.
+fn criterion_sentence(c: &Criterion) -> String {
+    format!(
+        "potential-energy drift <= {:e} and kinetic energy <= {:e} of the bending energy, between the halves of a {} us window{}",
+        c.drift_tol,
+        c.kinetic_tol,
+        c.window_us,
+        if c.until_equilibrium {
+            "; the relaxation stops there (until_equilibrium)"
+        } else {
+            "; the relaxation runs its full time"
+        }
+    )
+}
+
+/// "Relaxation: equilibrium reached?": the criteria, the per-grid-point table and the
+/// count of turfs that met the criterion.
+pub(crate) fn equilibrium(md: &mut String, d: &EquilibriumData) {
+    let _ = writeln!(md, "\n## Relaxation: equilibrium reached?\n");
+    let mut criteria: Vec<String> = d.criteria.iter().map(criterion_sentence).collect();
+    criteria.sort();
+    criteria.dedup();
+    let _ = writeln!(
+        md,
+        "The paper relaxes \"until the kinetic and strain energy are constant\". Criterion (docs/model.md, \"When a relaxation is done\"): {}. Per grid point: turfs relaxed, how many met it by the end of their relaxation, the median time they first did, and the criterion's two values at the relaxation's end (median [min, max]). Per job: equilibrium.csv.\n",
+        criteria.join("; or ")
+    );
+    table_head(
+        md,
+        "| alpha (deg) | rho_S (1/um^2) | relaxed | reached | first reached, median (us) | relaxation end, median (us) | drift at the end | kinetic at the end |",
+    );
+    for p in &d.points {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} | {} | {} | {} | {} |",
+            f(p.alpha_deg, 2),
+            p.rho,
+            p.relaxed,
+            p.reached,
+            f(p.reached_median_us, 4),
+            f(p.end_median_us, 4),
+            spread_cell(p.drift),
+            spread_cell(p.kinetic)
+        );
+    }
+    let _ = writeln!(
+        md,
+        "\n{} of {} relaxed turfs met the criterion by the end of their relaxation{}.",
+        d.reached,
+        d.total,
+        if d.short > 0 {
+            format!(
+                " ({} relaxed for less than the criterion's window, where it cannot be evaluated)",
+                d.short
+            )
+        } else {
+            String::new()
+        }
+    );
+}
+
+/// "Variants: relaxed turfs against the reference": per grid point each variant's
+/// statistics and differences, then the fits of eq. (18) per variant.
+pub(crate) fn variants(md: &mut String, d: &VariantsData) {
+    let reference = d.names.first().map_or("", String::as_str);
+    let _ = writeln!(
+        md,
+        "\n## Variants: relaxed turfs against the reference \"{reference}\"\n"
+    );
+    let _ = writeln!(
+        md,
+        "Mean +- 95 % Student-t half-width over realizations (n per variant in the table). \
+         Difference: the mean over realizations r of (variant r - reference r); model-only \
+         variants relax the reference's own turfs (paired), turf variants other turfs. A \
+         difference whose interval excludes 0 is a measured effect (src/report/variants.rs).\n"
+    );
+    for p in &d.points {
+        let _ = writeln!(
+            md,
+            "### rho_S = {} /um^2, alpha = {} deg\n\n| variant | sets | n | {} | K after - reference | ratio - reference |\n|---|---|---|{}---|---|",
+            p.rho,
+            p.deg,
+            QUANTITIES.map(|q| q.1).join(" | "),
+            "---|".repeat(QUANTITIES.len())
+        );
+        for r in &p.rows {
+            let (dk, dr) = match &r.diffs {
+                Some((dk, dr)) => (t_pm(dk, 3), t_pm(dr, 3)),
+                None => ("-".into(), "-".into()),
+            };
+            let _ = writeln!(
+                md,
+                "| {} | {} | {} | {} | {dk} | {dr} |",
+                r.name,
+                sets_cell(&r.sets),
+                r.n,
+                r.cols
+                    .iter()
+                    .map(|c| t_pm(c, 3))
+                    .collect::<Vec<_>>()
+                    .join(" | "),
+            );
+        }
+        md.push('\n');
+    }
+    variant_fits18(md, d);
+}
+
+/// "Fits of eq. (18) per variant".
+fn variant_fits18(md: &mut String, d: &VariantsData) {
+    let _ = writeln!(
+        md,
+        "### Fits of eq. (18) per variant\n\nCoefficient [95 % interval: the wider of the stratified bootstrap and the least-squares interval] over the variant's grid points; a relation needs two or more distinct x values (densities for K and gamma, angles for l), '-' otherwise.\n"
+    );
+    let _ = writeln!(
+        md,
+        "| variant | K w / alpha = a + b w^2 rho_S: a, b | l / rho_S = a + b alpha: a, b | gamma w = a + b w^2 rho_S: a, b |\n|---|---|---|---|"
+    );
+    for v in &d.fits {
+        let cells: Vec<String> = v
+            .fits
+            .iter()
+            .map(|fit| match fit {
+                Some(fi) => {
+                    let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
+                    format!(
+                        "{:.4} [{:.4}, {:.4}], {:.4} [{:.4}, {:.4}]",
+                        a.mean, a.lo, a.hi, b.mean, b.lo, b.hi
+                    )
+                }
+                None => "-".into(),
+            })
+            .collect();
+        let _ = writeln!(md, "| {} | {} |", v.name, cells.join(" | "));
+    }
+}
+
+/// "Adaptive series over `key`": where the series stands (`AdaptiveStatus::sentences`, as
+/// `campaign status` says it) and its last comparison.
+fn adaptive_series(md: &mut String, s: &AdaptiveStatus) {
+    let [tolerance, verdict] = s.sentences(true);
+    let _ = writeln!(
+        md,
+        "\n## Adaptive series over `{}`\n\n{tolerance}\n\n{verdict}\n",
+        s.key
+    );
+    let Some((finer, coarser)) = &s.compared else {
+        return;
+    };
+    let _ = writeln!(
+        md,
+        "Last comparison (`{finer}` minus `{coarser}`):\n\n| grid point (rho_S alpha) | observable | pairs | mean difference [95 %] | bound | within |\n|---|---|---|---|---|---|",
+    );
+    for c in &s.checks {
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {:.4} [{:.4}, {:.4}] | +-{:.4} | {} |",
+            c.point,
+            c.observable,
+            c.n,
+            c.mean,
+            c.lo,
+            c.hi,
+            c.tolerance * c.base_mean.abs(),
+            if c.within { "yes" } else { "no" }
+        );
+    }
+}
+
+/// A table of paired differences (`rows`) under `title`.
+fn paired_table(md: &mut String, title: &str, head: &str, rows: &[PairedRow]) {
+    let _ = writeln!(md, "\n{title}\n");
+    let _ = writeln!(md, "| variant | base | pairs | {head} |");
+    let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(COLUMNS.len()));
+    for r in rows {
+        let cells: Vec<String> = r
+            .diffs
+            .iter()
+            .zip(COLUMNS)
+            .map(|((i, rel), (_, _, dd))| {
+                if i.mean.is_finite() {
+                    format!("{} ({:+.1} %)", i.cell(*dd), 100.0 * rel)
+                } else {
+                    "-".into()
+                }
+            })
+            .collect();
+        let _ = writeln!(
+            md,
+            "| {} | {} | {} | {} |",
+            r.name,
+            r.base,
+            r.pairs,
+            cells.join(" | ")
+        );
+    }
+}
+
+/// The adaptive series' status (if any), then "Variants: compressions against the
+/// reference": per grid point every variant's means and the paired differences.
+pub(crate) fn compression_variants(md: &mut String, d: &CompressionVariants) {
+    if let Some(s) = &d.adaptive {
+        adaptive_series(md, s);
+    }
+    let head: Vec<String> = COLUMNS
+        .iter()
+        .map(|(n, u, _)| format!("{n} ({u})"))
+        .collect();
+    let head = head.join(" | ");
+    let _ = writeln!(
+        md,
+        "\n## Variants: compressions against the reference \"{}\"\n",
+        d.reference
+    );
+    let _ = writeln!(
+        md,
+        "Each cell: mean [95 % Student-t interval of the mean] over the realizations; failed measurements left out. Differences are paired realization by realization (variant r - reference r; and each variant minus the one before it, for a refined series): mean [95 % Student-t interval of the paired differences], the mean relative to the base's mean in parentheses. An interval that excludes 0 is an effect of the setting resolved by these turfs; variants that differ only in what the compression reads start from the same relaxed turfs (stages shared by content).\n"
+    );
+    for p in &d.points {
+        let _ = writeln!(md, "### rho_S = {} /um^2, alpha = {} deg\n", p.rho, p.deg);
+        let _ = writeln!(md, "| variant | runs | {head} |");
+        let _ = writeln!(md, "|---|---|{}", "---|".repeat(COLUMNS.len()));
+        for v in &p.means {
+            let row: Vec<String> = v
+                .means
+                .iter()
+                .zip(COLUMNS)
+                .map(|(i, (_, _, dd))| i.cell(*dd))
+                .collect();
+            let _ = writeln!(md, "| {} | {} | {} |", v.name, v.n, row.join(" | "));
+        }
+        paired_table(
+            md,
+            &format!("Paired differences against \"{}\":", d.reference),
+            &head,
+            &p.vs_reference,
+        );
+        if let Some(rows) = &p.vs_previous {
+            paired_table(
+                md,
+                "Paired differences between neighbours (each variant minus the one before it):",
+                &head,
+                rows,
+            );
+        }
+        let _ = writeln!(md);
     }
 }

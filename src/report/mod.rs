@@ -16,11 +16,12 @@
 //!   `campaign status`;
 //! - `compression`: the compression part computed (grid points, ensembles, fits), with
 //!   `buckling` (lambda about buckling, where the turf buckles);
-//! - `markdown`, `csv`, `svg`: the writers of those into `report.md`, the CSV files and
-//!   the figures; `common`: the cell formats and constants they share;
-//! - sections that still compute as they write: `equilibrium` (which relaxations reached
-//!   the equilibrium criterion), `variants` (the `[[variant]]` study) and `series` (the
-//!   variants' or a `[series]`'s paired compressions);
+//! - `equilibrium` (which relaxations reached the equilibrium criterion), `variants` (the
+//!   `[[variant]]` study) and [`series`] (the variants' or a `[series]`'s paired
+//!   compressions, and the adaptive series' status, rendered once for the report and for
+//!   `campaign status`): those sections computed;
+//! - `markdown`, `csv`, `svg`: the writers of all of those into `report.md`, the CSV files
+//!   and the figures; `common`: the cell formats and constants they share;
 //! - `html`: `report.html`, the Markdown as one page with the figures inline;
 //! - [`compare`]: `campaign compare` (the Welch difference of two campaigns' ensembles),
 //!   on the same collected results.
@@ -46,7 +47,7 @@ pub mod ensembles;
 mod equilibrium;
 mod html;
 mod markdown;
-mod series;
+pub mod series;
 mod svg;
 mod variants;
 
@@ -157,15 +158,26 @@ pub fn write_report_with(
     markdown::table1(&mut md, &d.table1);
     files.insert("table1.csv".into(), csv::table1(&d.table1));
     svg::table1(&mut files, &d.table1);
-    if let Some(csv) = equilibrium::write_equilibrium(&mut md, &d.jobs) {
-        files.insert("equilibrium.csv".into(), csv);
+    if let Some(eq) = equilibrium::EquilibriumData::of(&d.jobs) {
+        markdown::equilibrium(&mut md, &eq);
+        files.insert("equilibrium.csv".into(), csv::equilibrium(&eq));
     }
     let mut fcsv = String::from(csv::FITS_HEAD);
     markdown::fits18(&mut md, &d.fits18);
     csv::fits18(&mut fcsv, &d.fits18);
     if d.variants.len() > 1 {
-        variants::write_variants(&d.all_jobs, &d.campaign_hash, &mut md, &mut files);
-        series::write_compression_variants(&d.all_jobs, d.series.as_ref(), &mut md, &mut files);
+        if let Some(v) = variants::VariantsData::of(&d.all_jobs, &d.campaign_hash) {
+            markdown::variants(&mut md, &v);
+            files.insert("variants.csv".into(), csv::variants(&v));
+            files.insert("variants_fit18.csv".into(), csv::variants_fit18(&v));
+        }
+        if let Some(c) = series::CompressionVariants::of(&d.all_jobs, d.series.as_ref()) {
+            markdown::compression_variants(&mut md, &c);
+            files.insert(
+                "variants_compression.csv".into(),
+                csv::compression_variants(&c),
+            );
+        }
     }
     compression_section(&mut md, &mut files, &mut fcsv, &d);
     files.insert("fits.csv".into(), fcsv);

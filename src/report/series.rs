@@ -10,17 +10,23 @@
 //! that differ only in what the compression reads compress the very relaxed turf of the
 //! reference (one relaxation, shared by stage identity), so the differences are those of
 //! the setting alone.
+//!
+//! This module computes (`CompressionVariants`, with the adaptive series' status
+//! [`AdaptiveStatus`]); the writers (`markdown`, `csv`) format it into `report.md` and
+//! `variants_compression.csv`. [`AdaptiveStatus::sentences`] is the one rendering of where
+//! an adaptive series stands, for the report and for `campaign status`
+//! ([`AdaptiveStatus::line`]).
 
 use std::collections::BTreeMap;
-use std::fmt::Write as _;
 
 use super::JobResult;
-use super::variants::variant_names;
+use super::variants::{grid_points, variant_names};
 use crate::analysis::ensemble::{Interval, t_interval};
+use crate::campaign::series::Check;
 use crate::campaign::store::SeriesState;
 
 /// Observables of the table: (column name, unit, decimals).
-const COLUMNS: &[(&str, &str, usize)] = &[
+pub(crate) const COLUMNS: &[(&str, &str, usize)] = &[
     ("E", "MPa", 3),
     ("first_peak", "MPa", 4),
     ("peak_strain", "-", 4),
@@ -61,179 +67,289 @@ fn paired(a: &BTreeMap<u32, [f64; 5]>, b: &BTreeMap<u32, [f64; 5]>) -> Vec<(Inte
         .collect()
 }
 
-/// The section (Markdown into `md`, `variants_compression.csv` into `files`); nothing when
-/// no variant's job compresses.
-pub fn write_compression_variants(
-    jobs: &[JobResult],
-    series: Option<&SeriesState>,
-    md: &mut String,
-    files: &mut BTreeMap<String, String>,
-) {
-    if !jobs.iter().any(|j| j.compress.is_some()) {
-        return;
-    }
-    if let Some(s) = series {
-        write_adaptive(s, md);
-    }
-    let names = variant_names(jobs);
-    let mut points: Vec<(f64, f64)> = Vec::new();
-    for j in jobs {
-        let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
-        if !points.contains(&k) {
-            points.push(k);
-        }
-    }
-    let head: Vec<String> = COLUMNS
-        .iter()
-        .map(|(n, u, _)| format!("{n} ({u})"))
-        .collect();
-    let _ = writeln!(
-        md,
-        "\n## Variants: compressions against the reference \"{}\"\n",
-        names[0]
-    );
-    let _ = writeln!(
-        md,
-        "Each cell: mean [95 % Student-t interval of the mean] over the realizations; failed measurements left out. Differences are paired realization by realization (variant r - reference r; and each variant minus the one before it, for a refined series): mean [95 % Student-t interval of the paired differences], the mean relative to the base's mean in parentheses. An interval that excludes 0 is an effect of the setting resolved by these turfs; variants that differ only in what the compression reads start from the same relaxed turfs (stages shared by content).\n"
-    );
-    let mut csv = String::from("rho_s_per_um2,alpha_deg,table,variant,base,n");
-    for (k, _, _) in COLUMNS {
-        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
-    }
-    csv.push('\n');
-    for &(rho, deg) in &points {
-        let per: Vec<BTreeMap<u32, [f64; 5]>> = names
-            .iter()
-            .map(|n| {
-                jobs.iter()
-                    .filter(|j| {
-                        &j.params.variant == n
-                            && (j.params.seed_density_per_um2, j.params.cone_angle_deg)
-                                == (rho, deg)
-                    })
-                    .filter_map(|j| values_of(j).map(|v| (j.params.realization, v)))
-                    .collect()
-            })
-            .collect();
-        let _ = writeln!(md, "### rho_S = {rho} /um^2, alpha = {deg} deg\n");
-        let _ = writeln!(md, "| variant | runs | {} |", head.join(" | "));
-        let _ = writeln!(md, "|---|---|{}", "---|".repeat(COLUMNS.len()));
-        for (n, xs) in names.iter().zip(&per) {
-            let ivs: Vec<Interval> = (0..COLUMNS.len())
-                .map(|c| t_interval(&xs.values().map(|v| v[c]).collect::<Vec<_>>()))
-                .collect();
-            let row: Vec<String> = ivs
-                .iter()
-                .zip(COLUMNS)
-                .map(|(i, (_, _, d))| i.cell(*d))
-                .collect();
-            let _ = writeln!(md, "| {n} | {} | {} |", xs.len(), row.join(" | "));
-            let _ = write!(csv, "{rho},{deg},means,{n},,{}", xs.len());
-            for i in &ivs {
-                let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", i.mean, i.lo, i.hi);
-            }
-            csv.push('\n');
-        }
-        let mut diff_table = |title: &str, table: &str, base_of: &dyn Fn(usize) -> usize| {
-            let _ = writeln!(md, "\n{title}\n");
-            let _ = writeln!(md, "| variant | base | pairs | {} |", head.join(" | "));
-            let _ = writeln!(md, "|---|---|---|{}", "---|".repeat(COLUMNS.len()));
-            for k in 1..names.len() {
-                let b = base_of(k);
-                let d = paired(&per[b], &per[k]);
-                let pairs = per[k].keys().filter(|r| per[b].contains_key(r)).count();
-                let row: Vec<String> = d
-                    .iter()
-                    .zip(COLUMNS)
-                    .map(|((i, rel), (_, _, dd))| {
-                        if i.mean.is_finite() {
-                            format!("{} ({:+.1} %)", i.cell(*dd), 100.0 * rel)
-                        } else {
-                            "-".into()
-                        }
-                    })
-                    .collect();
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {pairs} | {} |",
-                    names[k],
-                    names[b],
-                    row.join(" | ")
-                );
-                let _ = write!(csv, "{rho},{deg},{table},{},{},{pairs}", names[k], names[b]);
-                for (i, _) in &d {
-                    let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", i.mean, i.lo, i.hi);
-                }
-                csv.push('\n');
-            }
-        };
-        diff_table(
-            &format!("Paired differences against \"{}\":", names[0]),
-            "vs_reference",
-            &|_| 0,
-        );
-        if names.len() > 2 {
-            diff_table(
-                "Paired differences between neighbours (each variant minus the one before it):",
-                "vs_previous",
-                &|k| k - 1,
-            );
-        }
-        let _ = writeln!(md);
-    }
-    files.insert("variants_compression.csv".into(), csv);
+/// One variant's means at a grid point.
+#[derive(Debug, Clone)]
+pub(crate) struct VariantMeans {
+    /// The variant's name.
+    pub name: String,
+    /// Its realizations with a compression.
+    pub n: usize,
+    /// Student-t intervals of the means of [`COLUMNS`].
+    pub means: Vec<Interval>,
 }
 
-/// What an adaptive series decided (src/campaign/series.rs), and its last comparison.
-fn write_adaptive(s: &SeriesState, md: &mut String) {
-    let tol: Vec<String> = s
-        .config
-        .tolerance
-        .iter()
-        .map(|(k, v)| format!("{k} {} %", 100.0 * v))
-        .collect();
-    let n = s.active_values.min(s.config.names.len());
-    let _ = writeln!(
-        md,
-        "\n## Adaptive series over `{}`\n\nTolerance: {} of the coarser value's mean, for the whole 95 % Student-t interval of the paired differences between neighbouring values at every grid point (src/campaign/series.rs). Values run: {} of {} ({}).\n",
-        s.config.key,
-        tol.join(", "),
-        n,
-        s.config.names.len(),
-        s.config.names[..n].join(", ")
-    );
-    let verdict = match (s.state.as_str(), &s.converged) {
-        ("converged", Some(c)) => format!(
-            "**Converged at `{c}`**: refining it changes no target by more than its tolerance; the values after it were not run."
-        ),
-        ("exhausted", _) => {
-            "**Not converged**: every value ran, and no neighbours agreed within the tolerance."
-                .to_string()
+/// One variant's paired differences from a base variant at a grid point.
+#[derive(Debug, Clone)]
+pub(crate) struct PairedRow {
+    /// The variant's name.
+    pub name: String,
+    /// The base's name.
+    pub base: String,
+    /// Realizations both have.
+    pub pairs: usize,
+    /// Per column of [`COLUMNS`]: the Student-t interval of the paired differences and
+    /// their mean relative to the base's mean.
+    pub diffs: Vec<(Interval, f64)>,
+}
+
+/// One grid point's tables.
+#[derive(Debug, Clone)]
+pub(crate) struct PairedPoint {
+    /// Seed density, 1/um^2.
+    pub rho: f64,
+    /// Cone angle, degrees.
+    pub deg: f64,
+    /// Every variant's means, in the order of the variants.
+    pub means: Vec<VariantMeans>,
+    /// Every variant after the reference minus the reference.
+    pub vs_reference: Vec<PairedRow>,
+    /// Every variant minus the one before it (None for two variants or fewer).
+    pub vs_previous: Option<Vec<PairedRow>>,
+}
+
+/// The compression part of a study of variants, computed.
+#[derive(Debug, Clone)]
+pub(crate) struct CompressionVariants {
+    /// The adaptive series' status, for a campaign with one.
+    pub adaptive: Option<AdaptiveStatus>,
+    /// The reference variant's name (the first).
+    pub reference: String,
+    /// Per grid point, in the order their first jobs come.
+    pub points: Vec<PairedPoint>,
+}
+
+impl CompressionVariants {
+    /// The section's data; None when no job compresses.
+    pub(crate) fn of(jobs: &[JobResult], series: Option<&SeriesState>) -> Option<Self> {
+        if !jobs.iter().any(|j| j.compress.is_some()) {
+            return None;
         }
-        _ => "Running: the values run so far have not all finished.".to_string(),
-    };
-    let _ = writeln!(md, "{verdict}\n");
-    if s.checks.is_empty() {
-        return;
+        let names = variant_names(jobs);
+        let reference = names.first()?.clone();
+        let points = grid_points(jobs)
+            .into_iter()
+            .map(|(rho, deg)| paired_point(jobs, &names, rho, deg))
+            .collect();
+        Some(CompressionVariants {
+            adaptive: series.map(adaptive_status),
+            reference,
+            points,
+        })
     }
-    let _ = writeln!(
-        md,
-        "Last comparison (`{}` minus `{}`):\n\n| grid point (rho_S alpha) | observable | pairs | mean difference [95 %] | bound | within |\n|---|---|---|---|---|---|",
-        s.config.names[n - 1],
-        s.config.names[n.saturating_sub(2)]
-    );
-    for c in &s.checks {
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} | {:.4} [{:.4}, {:.4}] | +-{:.4} | {} |",
-            c.point,
-            c.observable,
-            c.n,
-            c.mean,
-            c.lo,
-            c.hi,
-            c.tolerance * c.base_mean.abs(),
-            if c.within { "yes" } else { "no" }
+}
+
+/// One grid point: every variant's means, and its paired differences from the reference
+/// and (for three variants or more) from the one before it.
+fn paired_point(jobs: &[JobResult], names: &[String], rho: f64, deg: f64) -> PairedPoint {
+    let per: Vec<BTreeMap<u32, [f64; 5]>> = names
+        .iter()
+        .map(|n| {
+            jobs.iter()
+                .filter(|j| {
+                    &j.params.variant == n
+                        && (j.params.seed_density_per_um2, j.params.cone_angle_deg) == (rho, deg)
+                })
+                .filter_map(|j| values_of(j).map(|v| (j.params.realization, v)))
+                .collect()
+        })
+        .collect();
+    let means = names
+        .iter()
+        .zip(&per)
+        .map(|(n, xs)| VariantMeans {
+            name: n.clone(),
+            n: xs.len(),
+            means: (0..COLUMNS.len())
+                .map(|c| t_interval(&xs.values().map(|v| v[c]).collect::<Vec<_>>()))
+                .collect(),
+        })
+        .collect();
+    let rows = |base_of: &dyn Fn(usize) -> usize| -> Vec<PairedRow> {
+        (1..names.len())
+            .map(|k| {
+                let b = base_of(k);
+                PairedRow {
+                    name: names[k].clone(),
+                    base: names[b].clone(),
+                    pairs: per[k].keys().filter(|r| per[b].contains_key(r)).count(),
+                    diffs: paired(&per[b], &per[k]),
+                }
+            })
+            .collect()
+    };
+    PairedPoint {
+        rho,
+        deg,
+        means,
+        vs_reference: rows(&|_| 0),
+        vs_previous: (names.len() > 2).then(|| rows(&|k| k - 1)),
+    }
+}
+
+/// Where an adaptive series stands.
+#[derive(Debug, Clone, PartialEq)]
+pub enum Verdict {
+    /// Refining the named value changes no target by more than its tolerance.
+    Converged(String),
+    /// Every value ran and no neighbours agreed.
+    Exhausted,
+    /// The values run so far have not all finished.
+    Running,
+}
+
+/// An adaptive series' status (src/campaign/series.rs), read from its ledger state.
+#[derive(Debug, Clone, PartialEq)]
+pub struct AdaptiveStatus {
+    /// The key the series varies.
+    pub key: String,
+    /// Relative tolerance per target observable.
+    pub tolerance: Vec<(String, f64)>,
+    /// Every value's name, in order.
+    pub values: Vec<String>,
+    /// How many of them ran (at most `values.len()`).
+    pub run: usize,
+    /// Where it stands.
+    pub verdict: Verdict,
+    /// The two values of the last comparison, (finer, coarser); None before the first or
+    /// where the ledger names no value run.
+    pub compared: Option<(String, String)>,
+    /// The last comparison of neighbours, per grid point and target.
+    pub checks: Vec<Check>,
+}
+
+/// The status of the adaptive series `s`.
+pub fn adaptive_status(s: &SeriesState) -> AdaptiveStatus {
+    let names = &s.config.names;
+    let run = s.active_values.min(names.len());
+    let verdict = match (s.state.as_str(), &s.converged) {
+        ("converged", Some(c)) => Verdict::Converged(c.clone()),
+        ("exhausted", _) => Verdict::Exhausted,
+        _ => Verdict::Running,
+    };
+    let compared = run
+        .checked_sub(1)
+        .and_then(|last| Some((names.get(last)?, names.get(run.saturating_sub(2))?)))
+        .filter(|_| !s.checks.is_empty())
+        .map(|(a, b)| (a.clone(), b.clone()));
+    AdaptiveStatus {
+        key: s.config.key.clone(),
+        tolerance: s
+            .config
+            .tolerance
+            .iter()
+            .map(|(k, v)| (k.clone(), *v))
+            .collect(),
+        values: names.clone(),
+        run,
+        verdict,
+        compared,
+        checks: s.checks.clone(),
+    }
+}
+
+impl AdaptiveStatus {
+    /// Where the series stands, in two sentences: its tolerance and the values run, then
+    /// its verdict (`markdown`: the verdict's head in bold). The report's section and
+    /// `campaign status` both say it so.
+    pub fn sentences(&self, markdown: bool) -> [String; 2] {
+        let tol: Vec<String> = self
+            .tolerance
+            .iter()
+            .map(|(k, v)| format!("{k} {} %", 100.0 * v))
+            .collect();
+        let ran = &self.values[..self.run.min(self.values.len())];
+        let b = if markdown { "**" } else { "" };
+        let verdict = match &self.verdict {
+            Verdict::Converged(c) => format!(
+                "{b}Converged at `{c}`{b}: refining it changes no target by more than its tolerance; the values after it were not run."
+            ),
+            Verdict::Exhausted => format!(
+                "{b}Not converged{b}: every value ran, and no neighbours agreed within the tolerance."
+            ),
+            Verdict::Running => "Running: the values run so far have not all finished.".into(),
+        };
+        [
+            format!(
+                "Tolerance: {} of the coarser value's mean, for the whole 95 % Student-t interval of the paired differences between neighbouring values at every grid point (src/campaign/series.rs). Values run: {} of {} ({}).",
+                tol.join(", "),
+                ran.len(),
+                self.values.len(),
+                ran.join(", ")
+            ),
+            verdict,
+        ]
+    }
+
+    /// `campaign status`'s line on the series of `campaign`: its key, then
+    /// [`AdaptiveStatus::sentences`].
+    pub fn line(&self, campaign: &str) -> String {
+        format!(
+            "series {campaign} over `{}`: {}",
+            self.key,
+            self.sentences(false).join(" ")
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::campaign::spec::Series;
+
+    fn state(state: &str, converged: Option<&str>, active: usize, checks: usize) -> SeriesState {
+        SeriesState {
+            config: Series {
+                key: "compress.speed_um_per_us".into(),
+                names: ["v10", "v3", "v1"].map(String::from).to_vec(),
+                tolerance: [("sigma_b".to_string(), 0.001)].into(),
+            },
+            active_values: active,
+            state: state.into(),
+            converged: converged.map(String::from),
+            checks: (0..checks)
+                .map(|_| Check {
+                    point: "50 60".into(),
+                    observable: "sigma_b".into(),
+                    n: 2,
+                    mean: 0.02,
+                    lo: -1.0,
+                    hi: 1.0,
+                    base_mean: 1.0,
+                    tolerance: 0.001,
+                    within: false,
+                })
+                .collect(),
+        }
+    }
+
+    /// The report and `campaign status` say where a series stands in the same words (the
+    /// status without the Markdown bold), its tolerance unrounded.
+    #[test]
+    fn the_report_and_campaign_status_render_one_adaptive_status() {
+        let s = adaptive_status(&state("exhausted", None, 3, 1));
+        let [tol, verdict] = s.sentences(true);
+        assert!(tol.starts_with("Tolerance: sigma_b 0.1 % of"), "{tol}");
+        assert!(tol.ends_with("Values run: 3 of 3 (v10, v3, v1)."), "{tol}");
+        assert!(verdict.starts_with("**Not converged**: every value ran"));
+        assert_eq!(s.compared, Some(("v1".into(), "v3".into())));
+        let line = s.line("ad");
+        assert!(
+            line.starts_with("series ad over `compress.speed_um_per_us`: Tolerance: sigma_b 0.1 %"),
+            "{line}"
         );
+        assert!(line.ends_with(&verdict.replace("**", "")), "{line}");
+        let c = adaptive_status(&state("converged", Some("v10"), 2, 1));
+        assert_eq!(
+            c.sentences(false)[1],
+            "Converged at `v10`: refining it changes no target by more than its tolerance; the values after it were not run."
+        );
+        // No comparison yet, or a ledger that names no value run: no table, no panic.
+        assert_eq!(
+            adaptive_status(&state("running", None, 2, 0)).compared,
+            None
+        );
+        let none_run = adaptive_status(&state("running", None, 0, 1));
+        assert_eq!(none_run.compared, None);
+        assert!(none_run.sentences(false)[0].ends_with("Values run: 0 of 3 ()."));
     }
 }

@@ -14,13 +14,14 @@
 //! realizations per variant is exactly where the percentile bootstrap is too narrow. The
 //! fits' intervals are the main report's: the wider of the stratified bootstrap and the
 //! least-squares interval.
-
-use std::collections::BTreeMap;
-use std::fmt::Write as _;
+//!
+//! This module computes ([`VariantsData`]: per grid point each variant's statistics and
+//! differences, per variant the fits); the writers (`markdown`, `csv`) format it into
+//! `report.md`, `variants.csv` and `variants_fit18.csv`.
 
 use super::JobResult;
-use super::common::t_pm;
-use crate::analysis::ensemble::{Interval, fit_interval, seed_for, t_interval};
+use crate::analysis::TurfStats;
+use crate::analysis::ensemble::{FitInterval, Interval, fit_interval, seed_for, t_interval};
 
 /// Names of the variants in the order their first jobs were planned (the first is the
 /// reference); a single empty name when the campaign has none.
@@ -34,9 +35,9 @@ pub fn variant_names(jobs: &[JobResult]) -> Vec<String> {
     names
 }
 
-/// What a variant sets differently from the reference: `key=value` for every turf and
-/// model parameter that differs.
-fn changes(reference: &JobResult, job: &JobResult) -> String {
+/// What a variant sets differently from the reference: `section.key = value` for every
+/// turf and model parameter that differs (empty for the reference's own settings).
+fn changes(reference: &JobResult, job: &JobResult) -> Vec<String> {
     let mut out = Vec::new();
     for (section, a, b) in [
         (
@@ -62,20 +63,23 @@ fn changes(reference: &JobResult, job: &JobResult) -> String {
             }
         }
     }
-    if out.is_empty() {
-        "(reference)".into()
-    } else {
-        out.join(", ")
-    }
+    out
 }
 
-/// Per-job quantities of the variants table, in column order.
-const QUANTITIES: [(&str, &str); 5] = [
+/// Per-job quantities of the variants table, in column order: (CSV name, Markdown head).
+pub(crate) const QUANTITIES: [(&str, &str); 5] = [
     ("K_before_per_um", "K before (1/um)"),
     ("K_after_per_um", "K after (1/um)"),
     ("K_ratio", "K after / K before"),
     ("line_density_per_um2", "l (1/um^2)"),
     ("connectivity_per_um", "gamma (1/um)"),
+];
+
+/// The relations of eq. (18) fitted per variant, in column order.
+pub(crate) const RELATIONS18: [&str; 3] = [
+    "K w / alpha = a + b w^2 rho_S",
+    "l / rho_S = a + b alpha",
+    "gamma w = a + b w^2 rho_S",
 ];
 
 fn quantities(j: &JobResult) -> [f64; 5] {
@@ -91,40 +95,78 @@ fn quantities(j: &JobResult) -> [f64; 5] {
     ]
 }
 
-/// The variants section of the report (Markdown into `md`, `variants.csv` and
-/// `variants_fit18.csv` into `files`). `campaign_hash` seeds the fits' bootstrap.
-pub fn write_variants(
-    jobs: &[JobResult],
-    campaign_hash: &str,
-    md: &mut String,
-    files: &mut BTreeMap<String, String>,
-) {
-    let names = variant_names(jobs);
-    let reference = &names[0];
-    let _ = writeln!(
-        md,
-        "\n## Variants: relaxed turfs against the reference \"{reference}\"\n"
-    );
-    let _ = writeln!(
-        md,
-        "Mean +- 95 % Student-t half-width over realizations (n per variant in the table). \
-         Difference: the mean over realizations r of (variant r - reference r); model-only \
-         variants relax the reference's own turfs (paired), turf variants other turfs. A \
-         difference whose interval excludes 0 is a measured effect (src/report/variants.rs).\n"
-    );
-    let points = grid_points(jobs);
-    files.insert(
-        "variants.csv".into(),
-        write_point_tables(jobs, &names, &points, md),
-    );
-    files.insert(
-        "variants_fit18.csv".into(),
-        write_fits(jobs, &names, &points, campaign_hash, md),
-    );
+/// One variant at one grid point.
+#[derive(Debug, Clone)]
+pub(crate) struct VariantRow {
+    /// The variant's name.
+    pub name: String,
+    /// What it sets differently from the reference (empty: nothing); None where the
+    /// reference has no job at the point.
+    pub sets: Option<Vec<String>>,
+    /// Its jobs at the point.
+    pub n: usize,
+    /// Student-t intervals of the means of [`QUANTITIES`].
+    pub cols: Vec<Interval>,
+    /// Paired differences from the reference of K after and of K after / K before (None
+    /// for the reference).
+    pub diffs: Option<(Interval, Interval)>,
+}
+
+/// One grid point's table.
+#[derive(Debug, Clone)]
+pub(crate) struct VariantPoint {
+    /// Seed density, 1/um^2.
+    pub rho: f64,
+    /// Cone angle, degrees.
+    pub deg: f64,
+    /// The variants with jobs there, in the order of [`VariantsData::names`].
+    pub rows: Vec<VariantRow>,
+}
+
+/// One variant's fits of eq. (18), in the order of [`RELATIONS18`] (None: fewer than two
+/// distinct x values).
+#[derive(Debug, Clone)]
+pub(crate) struct VariantFits {
+    /// The variant's name.
+    pub name: String,
+    /// The fits.
+    pub fits: Vec<Option<FitInterval>>,
+}
+
+/// The variants section, computed.
+#[derive(Debug, Clone)]
+pub(crate) struct VariantsData {
+    /// The variants in planning order; the first is the reference.
+    pub names: Vec<String>,
+    /// Per grid point, in the order their first jobs come.
+    pub points: Vec<VariantPoint>,
+    /// Per variant.
+    pub fits: Vec<VariantFits>,
+}
+
+impl VariantsData {
+    /// The section's data from the campaign's jobs (None for none); `campaign_hash` seeds
+    /// the fits' bootstrap.
+    pub(crate) fn of(jobs: &[JobResult], campaign_hash: &str) -> Option<Self> {
+        let names = variant_names(jobs);
+        let reference = names.first()?;
+        let points = grid_points(jobs);
+        Some(VariantsData {
+            points: points
+                .iter()
+                .map(|&(rho, deg)| point_table(jobs, &names, reference, rho, deg))
+                .collect(),
+            fits: names
+                .iter()
+                .map(|v| variant_fits(jobs, v, &points, campaign_hash))
+                .collect(),
+            names,
+        })
+    }
 }
 
 /// The grid points (rho_S, alpha in degrees) in the order their first jobs come.
-fn grid_points(jobs: &[JobResult]) -> Vec<(f64, f64)> {
+pub(crate) fn grid_points(jobs: &[JobResult]) -> Vec<(f64, f64)> {
     let mut points: Vec<(f64, f64)> = Vec::new();
     for j in jobs {
         let k = (j.params.seed_density_per_um2, j.params.cone_angle_deg);
@@ -135,132 +177,83 @@ fn grid_points(jobs: &[JobResult]) -> Vec<(f64, f64)> {
     points
 }
 
-/// One table per grid point: each variant's quantities and its paired differences from the
-/// reference (`names[0]`), into `md`; returns the same as `variants.csv`.
-fn write_point_tables(
+/// One grid point: each variant's quantities and its paired differences from the
+/// reference.
+fn point_table(
     jobs: &[JobResult],
     names: &[String],
-    points: &[(f64, f64)],
-    md: &mut String,
-) -> String {
-    let reference = &names[0];
-    let mut csv = String::from("rho_s_per_um2,alpha_deg,variant,n");
-    for (k, _) in QUANTITIES {
-        let _ = write!(csv, ",{k},{k}_lo95,{k}_hi95");
-    }
-    csv.push_str(",dK_after_per_um,dK_after_lo95,dK_after_hi95,dK_ratio,dK_ratio_lo95,dK_ratio_hi95,changes\n");
-    for &(rho, deg) in points {
-        let at: Vec<&JobResult> = jobs
-            .iter()
-            .filter(|j| (j.params.seed_density_per_um2, j.params.cone_angle_deg) == (rho, deg))
+    reference: &str,
+    rho: f64,
+    deg: f64,
+) -> VariantPoint {
+    let at: Vec<&JobResult> = jobs
+        .iter()
+        .filter(|j| (j.params.seed_density_per_um2, j.params.cone_angle_deg) == (rho, deg))
+        .collect();
+    let of = |v: &str| -> Vec<&JobResult> {
+        at.iter()
+            .copied()
+            .filter(|j| j.params.variant == v)
+            .collect()
+    };
+    let refs = of(reference);
+    let mut rows = Vec::new();
+    for v in names {
+        let mine = of(v);
+        let Some(first) = mine.first() else { continue };
+        let cols: Vec<Interval> = (0..QUANTITIES.len())
+            .map(|q| t_interval(&mine.iter().map(|j| quantities(j)[q]).collect::<Vec<_>>()))
             .collect();
-        let of = |v: &str| -> Vec<&JobResult> {
-            at.iter()
-                .copied()
-                .filter(|j| j.params.variant == v)
-                .collect()
-        };
-        let refs = of(reference);
-        let _ = writeln!(
-            md,
-            "### rho_S = {rho} /um^2, alpha = {deg} deg\n\n| variant | sets | n | {} | K after - reference | ratio - reference |\n|---|---|---|{}---|---|",
-            QUANTITIES.map(|q| q.1).join(" | "),
-            "---|".repeat(QUANTITIES.len())
-        );
-        for v in names {
-            let mine = of(v);
-            let Some(first) = mine.first() else { continue };
-            let sets = refs.first().map_or("-".to_string(), |r| changes(r, first));
-            let cols: Vec<Interval> = (0..QUANTITIES.len())
-                .map(|q| t_interval(&mine.iter().map(|j| quantities(j)[q]).collect::<Vec<_>>()))
+        // Differences by realization index, for the realizations both have.
+        let diff = |q: usize| -> Interval {
+            let d: Vec<f64> = mine
+                .iter()
+                .filter_map(|j| {
+                    refs.iter()
+                        .find(|r| r.params.realization == j.params.realization)
+                        .map(|r| quantities(j)[q] - quantities(r)[q])
+                })
                 .collect();
-            // Differences by realization index, for the realizations both have.
-            let diff = |q: usize| -> Interval {
-                let d: Vec<f64> = mine
-                    .iter()
-                    .filter_map(|j| {
-                        refs.iter()
-                            .find(|r| r.params.realization == j.params.realization)
-                            .map(|r| quantities(j)[q] - quantities(r)[q])
-                    })
-                    .collect();
-                t_interval(&d)
-            };
-            let (dk, dr) = if v == reference {
-                (None, None)
-            } else {
-                (Some(diff(1)), Some(diff(2)))
-            };
-            let _ = writeln!(
-                md,
-                "| {v} | {sets} | {} | {} | {} | {} |",
-                mine.len(),
-                cols.iter()
-                    .map(|c| t_pm(c, 3))
-                    .collect::<Vec<_>>()
-                    .join(" | "),
-                dk.as_ref().map_or("-".into(), |d| t_pm(d, 3)),
-                dr.as_ref().map_or("-".into(), |d| t_pm(d, 3)),
-            );
-            let _ = write!(csv, "{rho},{deg},{v},{}", mine.len());
-            for c in &cols {
-                let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", c.mean, c.lo, c.hi);
-            }
-            for d in [&dk, &dr] {
-                match d {
-                    Some(d) => {
-                        let _ = write!(csv, ",{:.6e},{:.6e},{:.6e}", d.mean, d.lo, d.hi);
-                    }
-                    None => csv.push_str(",,,"),
-                }
-            }
-            let _ = writeln!(csv, ",\"{}\"", sets.replace('"', "'"));
-        }
-        md.push('\n');
+            t_interval(&d)
+        };
+        rows.push(VariantRow {
+            name: v.clone(),
+            sets: refs.first().map(|r| changes(r, first)),
+            n: mine.len(),
+            cols,
+            diffs: (v != reference).then(|| (diff(1), diff(2))),
+        });
     }
-    csv
+    VariantPoint { rho, deg, rows }
 }
 
-/// Eq. (18) per variant, where the variant's grid spans two or more x values, into `md`;
-/// returns the same as `variants_fit18.csv`. `campaign_hash` seeds the bootstrap.
-fn write_fits(
+/// Eq. (18) for variant `v`, where its grid spans two or more x values. `campaign_hash`
+/// seeds the bootstrap.
+fn variant_fits(
     jobs: &[JobResult],
-    names: &[String],
+    v: &str,
     points: &[(f64, f64)],
     campaign_hash: &str,
-    md: &mut String,
-) -> String {
-    let _ = writeln!(
-        md,
-        "### Fits of eq. (18) per variant\n\nCoefficient [95 % interval: the wider of the stratified bootstrap and the least-squares interval] over the variant's grid points; a relation needs two or more distinct x values (densities for K and gamma, angles for l), '-' otherwise.\n"
-    );
-    let _ = writeln!(
-        md,
-        "| variant | K w / alpha = a + b w^2 rho_S: a, b | l / rho_S = a + b alpha: a, b | gamma w = a + b w^2 rho_S: a, b |\n|---|---|---|---|"
-    );
-    let mut fcsv = String::from("variant,relation,a,a_lo95,a_hi95,b,b_lo95,b_hi95,n\n");
-    for v in names {
-        // The variant's relaxed jobs, with their statistics after relaxation.
-        let mine: Vec<(&JobResult, &crate::analysis::TurfStats)> = jobs
-            .iter()
-            .filter(|j| &j.params.variant == v)
-            .filter_map(|j| Some((j, j.after.as_ref()?)))
-            .collect();
-        let mut cells = Vec::new();
-        for (rel, name) in ["K", "l", "gamma"].iter().zip([
-            "K w / alpha = a + b w^2 rho_S",
-            "l / rho_S = a + b alpha",
-            "gamma w = a + b w^2 rho_S",
-        ]) {
-            let xy = |(j, a): &(&JobResult, &crate::analysis::TurfStats)| -> (f64, f64) {
+) -> VariantFits {
+    // The variant's relaxed jobs, with their statistics after relaxation.
+    let mine: Vec<(&JobResult, &TurfStats)> = jobs
+        .iter()
+        .filter(|j| j.params.variant == v)
+        .filter_map(|j| Some((j, j.after.as_ref()?)))
+        .collect();
+    let fits = RELATIONS18
+        .iter()
+        .enumerate()
+        .map(|(rel, name)| {
+            let xy = |(j, a): &(&JobResult, &TurfStats)| -> (f64, f64) {
                 let w = j.params.turf.walk_step_um;
                 let rho = j.params.seed_density_per_um2;
-                match *rel {
-                    "K" => (
+                match rel {
+                    0 => (
                         w * w * rho,
                         a.tortuosity_per_um * w / j.params.cone_angle_rad(),
                     ),
-                    "l" => (j.params.cone_angle_rad(), a.line_density_per_um2 / rho),
+                    1 => (j.params.cone_angle_rad(), a.line_density_per_um2 / rho),
                     _ => (w * w * rho, j.gamma.unwrap_or(f64::NAN) * w),
                 }
             };
@@ -280,31 +273,18 @@ fn write_fits(
             let mut xs: Vec<f64> = groups.iter().flatten().map(|p| p.0).collect();
             xs.sort_by(f64::total_cmp);
             xs.dedup();
-            let fit = if xs.len() >= 2 {
+            if xs.len() >= 2 {
                 fit_interval(
                     &groups,
                     seed_for(campaign_hash, &format!("variant {v} {name}")),
                 )
             } else {
                 None
-            };
-            match fit {
-                Some(fi) => {
-                    let ((a, _), (b, _)) = (fi.a_reported(), fi.b_reported());
-                    cells.push(format!(
-                        "{:.4} [{:.4}, {:.4}], {:.4} [{:.4}, {:.4}]",
-                        a.mean, a.lo, a.hi, b.mean, b.lo, b.hi
-                    ));
-                    let _ = writeln!(
-                        fcsv,
-                        "{v},{name},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{:.6e},{}",
-                        a.mean, a.lo, a.hi, b.mean, b.lo, b.hi, a.n
-                    );
-                }
-                None => cells.push("-".into()),
             }
-        }
-        let _ = writeln!(md, "| {v} | {} |", cells.join(" | "));
+        })
+        .collect();
+    VariantFits {
+        name: v.to_string(),
+        fits,
     }
-    fcsv
 }
