@@ -42,6 +42,10 @@ pub struct ForestArgs {
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
+    /// Friction scheme: `implicit` (the default, model 7's passes) or `explicit` (model
+    /// 5's law, to compare with code before model 6).
+    #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit"])]
+    pub friction_scheme: String,
     /// Print JSON lines (one object per size, as each finishes) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -141,6 +145,9 @@ pub struct ForestOneArgs {
     /// Threads.
     #[arg(long)]
     pub threads: usize,
+    /// Friction scheme (`implicit` or `explicit`).
+    #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit"])]
+    pub friction_scheme: String,
 }
 
 /// Options of `bench step`.
@@ -540,7 +547,12 @@ fn print_stage_rows(rows: &[bench::JobStageRow]) {
 
 /// `bench forest-one`: one size of `bench forest`, as one JSON line.
 fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
-    let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads)?;
+    let scheme = if a.friction_scheme == "explicit" {
+        crate::model::FrictionScheme::Explicit
+    } else {
+        crate::model::FrictionScheme::Implicit
+    };
+    let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads, scheme)?;
     outln!("{}", serde_json::to_string(&r)?);
     Ok(())
 }
@@ -550,7 +562,12 @@ fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
 fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
     let exe = std::env::current_exe()?;
     if !a.json {
-        outln!("machine: {} (threads: {})", machine(), a.threads);
+        outln!(
+            "machine: {} (threads: {}); friction {}",
+            machine(),
+            a.threads,
+            a.friction_scheme
+        );
         outln!(
             "{:>6} {:>9} {:>8} {:>11} {:>14} {:>10} {:>14} {:>10}",
             "tubes",
@@ -579,6 +596,8 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
                 &a.steps.to_string(),
                 "--threads",
                 &a.threads.to_string(),
+                "--friction-scheme",
+                &a.friction_scheme,
             ])
             .output()?;
         anyhow::ensure!(

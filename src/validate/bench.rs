@@ -304,6 +304,8 @@ pub struct ForestBench {
     pub elements: usize,
     /// Threads.
     pub threads: usize,
+    /// The friction scheme.
+    pub friction_scheme: crate::model::FrictionScheme,
     /// Steps timed.
     pub steps: u64,
     /// Steps per second (whole scene: contact, friction, walls, all tubes).
@@ -336,8 +338,12 @@ pub fn forest_speed(
     elements: usize,
     steps: u64,
     threads: usize,
+    friction_scheme: crate::model::FrictionScheme,
 ) -> Result<ForestBench, BenchError> {
-    let p = ModelParams::default();
+    let p = ModelParams {
+        friction_scheme,
+        ..ModelParams::default()
+    };
     let mut spec = crate::turf::TurfSpec::new(tubes, 50.0, PI / 3.0, 1);
     spec.elements_per_tube = elements;
     let (mut scene, _) = crate::turf::generate(&spec, &p)?;
@@ -359,6 +365,7 @@ pub fn forest_speed(
         tubes,
         elements,
         threads,
+        friction_scheme,
         steps,
         steps_per_s: steps as f64 / wall,
         ns_per_element_step: wall / (steps as f64 * el) * 1e9,
