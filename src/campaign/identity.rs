@@ -15,7 +15,7 @@
 //! | `turf.n_tubes`, `turf.elements_per_tube` | u64 |
 //! | `turf.element_length_um`, `turf.walk_step_um`, `turf.min_seed_spacing_um` | f64 |
 //! | `turf.walk_angles` | `str:` + the name, only when it is not the default `uniform_phi` |
-//! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides ([`crate::model::ModelParams::fields`]: a field skipped at its default is left out) |
+//! | `model.<name>` | every field of [`crate::model::ModelParams`] by its TOML name, after overrides (`ModelParams::fields`: a field skipped at its default is left out) |
 //! | `relax.time_us` | f64 |
 //! | `relax.until_equilibrium` | bool |
 //! | `relax.equilibrium_window_us`, `relax.equilibrium_drift_tol`, `relax.equilibrium_kinetic_tol` | f64, the equilibrium criterion, only when `until_equilibrium` is true or the criterion is not the default (2026-12-24; before, `relax.equilibrium_tol` when `until_equilibrium`, for a kinetic-energy-only criterion: such jobs get new ids) |

@@ -519,7 +519,7 @@ pub fn prepare_job(
     })
 }
 
-/// Where a running job reports what it does: the ledger (`campaign run`, [`LedgerSink`])
+/// Where a running job reports what it does: the ledger (`campaign run`, `LedgerSink`)
 /// or a manifest file in the job's folder (a Slurm array task, see
 /// [`super::slurm::task`]). The stages themselves run in [`run_stages`], the same for both.
 pub trait JobSink {

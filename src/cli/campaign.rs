@@ -29,7 +29,7 @@ pub enum CampaignCmd {
     Resume(RunArgs),
     /// Per-stage counts, running jobs and failures.
     Status(StatusArgs),
-    /// Tables, fits and figures of the finished jobs, into results/<campaign>/.
+    /// Tables, fits and figures of the finished jobs, into `results/<campaign>/`.
     Report(ReportArgs),
     /// Differences of every compression observable between two campaigns (or ledgers) at
     /// each grid point they share, with 95 % Welch intervals (read only).
@@ -134,7 +134,7 @@ pub struct ReportArgs {
     /// Which ledger.
     #[command(flatten)]
     pub target: Target,
-    /// Output folder (default results/<campaign name>).
+    /// Output folder (default `results/<campaign name>`).
     #[arg(long)]
     pub out: Option<PathBuf>,
 }
@@ -160,7 +160,7 @@ pub struct CompareArgs {
 /// Which ledger.
 #[derive(Debug, Args)]
 pub struct Target {
-    /// Campaign file whose default ledger to use (runs/<name>/ledger.sqlite).
+    /// Campaign file whose default ledger to use (`runs/<name>/ledger.sqlite`).
     pub file: Option<PathBuf>,
     /// Ledger file (overrides FILE).
     #[arg(long)]
@@ -172,7 +172,7 @@ pub struct Target {
 pub struct PlanArgs {
     /// Campaign file (TOML).
     pub file: PathBuf,
-    /// Ledger file (default runs/<name>/ledger.sqlite).
+    /// Ledger file (default `runs/<name>/ledger.sqlite`).
     #[arg(long)]
     pub db: Option<PathBuf>,
     /// Show which jobs would be new, unchanged or finished, and their stages; write nothing.

@@ -166,7 +166,7 @@ pub struct CompressArgs {
 pub struct ExportArgs {
     /// Scene or state (a state's snapshots are exported too, in time order).
     pub input: PathBuf,
-    /// Output folder: NN-<label>.vtp, NN-<label>-walls.vtp, turf.pvd, walls.pvd.
+    /// Output folder: `NN-<label>.vtp`, `NN-<label>-walls.vtp`, `turf.pvd`, `walls.pvd`.
     #[arg(long)]
     pub out: PathBuf,
     /// Points per element along the Hermite centre line.

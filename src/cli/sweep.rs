@@ -22,11 +22,11 @@ use crate::campaign::sweep::{
 #[derive(Debug, Args)]
 pub struct SweepArgs {
     /// Relaxed scenes or relax states, one per turf (for a campaign's turfs:
-    /// runs/<name>/jobs/<id>/1-relax-*.ckpt).
+    /// `runs/<name>/jobs/<id>/1-relax-*.ckpt`).
     #[arg(required = true)]
     pub inputs: Vec<PathBuf>,
     /// The model parameter to vary and its values, KEY=V1,V2,... (a ModelParams key, as in a
-    /// campaign's [model] table). The first value is the reference the others are paired
+    /// campaign's `[model]` table). The first value is the reference the others are paired
     /// against. Several keys varied together: K1/K2=A1/B1,A2/B2 (for example
     /// `friction_projected_passes/friction_sweeps=0/4,16/1`).
     #[arg(long)]
@@ -43,7 +43,7 @@ pub struct SweepArgs {
     #[arg(long, default_value_t = 0.11)]
     pub strain: f64,
     /// Finished compressions of the same turfs at the reference value (for example a
-    /// campaign's final runs/<name>/jobs/<id>/2-compress-*.ckpt), one per input in the same
+    /// campaign's final `runs/<name>/jobs/<id>/2-compress-*.ckpt`), one per input in the same
     /// order, used instead of recomputing the reference. Each is checked: a finished
     /// compression whose relaxed snapshot is the input's scene, with the same parameters.
     #[arg(long, num_args = 1..)]

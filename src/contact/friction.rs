@@ -239,7 +239,7 @@ impl FrictionPairs {
     /// becomes its `warm` at once. Thread-independent: the colours, their order and every
     /// contact's inputs are fixed by the contacts alone. With `anderson` > 0 (the passes of
     /// `friction_projected_passes`) the sweeps' result is mixed with the earlier passes'
-    /// of this step ([`FrictionPairs::anderson_mix`]).
+    /// of this step (`FrictionPairs::anderson_mix`).
     #[allow(clippy::too_many_arguments)]
     pub fn sweep(
         &mut self,

@@ -122,7 +122,7 @@ impl LaneWork {
 
     /// The constraint values c (2n + 1) at the stored configuration; returns max |c|
     /// (NaN if any value is not finite). `k[m]` are the six distinct entries [00, 11, 22,
-    /// 2 01, 2 02, 2 12] of k1r[m] and `qi` the integrals of the multiplier's shape
+    /// 2 01, 2 02, 2 12] of k1r\[m\] and `qi` the integrals of the multiplier's shape
     /// functions, as in the scalar `constraint_values`.
     pub fn values(&self, k: &[[f64; 6]; 3], qi: &[f64; 3], c: &mut Vec<f64>) -> f64 {
         let ne = self.n_elem();
@@ -138,7 +138,7 @@ impl LaneWork {
     }
 
     /// q -= M^-1 G(q_dir)^T d for multipliers `d` padded by two zeros on each side; `k[m]`
-    /// the six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m]. Then the
+    /// the six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r\[m\]. Then the
     /// axis-restricted blocks of `inv_mass` move along their axes, as in the scalar
     /// `move_along_normals`.
     pub fn move_along_normals(&mut self, k: &[[f64; 6]; 3], inv_mass: &InvMass, d: &[f64]) {

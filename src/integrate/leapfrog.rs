@@ -306,8 +306,8 @@ pub fn add_internal_forces(
     0.5 * energy
 }
 
-/// The six distinct entries [00, 11, 22, 2 01, 2 02, 2 12] of k1r[m], m = 0, 1, 2: c_m =
-/// sum_ij k1r[m][i][j] b_i.b_j - qint[m] from the six distinct dot products.
+/// The six distinct entries [00, 11, 22, 2 01, 2 02, 2 12] of k1r\[m\], m = 0, 1, 2: c_m =
+/// sum_ij k1r\[m\]\[i\]\[j\] b_i.b_j - qint\[m\] from the six distinct dot products.
 fn value_coefs(mats: &ElementMatrices) -> [[f64; 6]; 3] {
     mats.k1r.map(|k| {
         [
@@ -321,8 +321,8 @@ fn value_coefs(mats: &ElementMatrices) -> [[f64; 6]; 3] {
     })
 }
 
-/// The six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r[m] (doubling is exact): the
-/// gradients g[m][i] = 2 sum_j k1r[m][i][j] b_j.
+/// The six distinct entries [00, 11, 22, 01, 02, 12] of 2 k1r\[m\] (doubling is exact): the
+/// gradients g\[m\]\[i\] = 2 sum_j k1r\[m\]\[i\]\[j\] b_j.
 fn move_coefs(mats: &ElementMatrices) -> [[f64; 6]; 3] {
     mats.k1r.map(|km| {
         [
@@ -376,8 +376,8 @@ fn constraint_values(q: &[Vec3], mats: &ElementMatrices, c: &mut Vec<f64>) -> f6
 /// and tangent blocks, from the padded element gradients.
 ///
 /// Node i's position block is touched by the constraints of element i-1 through its chord
-/// (+g[m][0]) and those of element i (-g[m][0]); its tangent block by element i-1's end
-/// tangent (g[m][2]) and element i's start tangent (g[m][1]).
+/// (+g\[m\]\[0\]) and those of element i (-g\[m\]\[0\]); its tangent block by element i-1's end
+/// tangent (g\[m\]\[2\]) and element i's start tangent (g\[m\]\[1\]).
 #[inline(always)]
 fn node_gradients(gl: &[[Vec3; 3]; 3], gr: &[[Vec3; 3]; 3]) -> [[Vec3; 5]; 2] {
     [
@@ -466,9 +466,9 @@ fn solve_increment(work: &mut TubeWork) {
 /// q -= M^-1 G(q_dir)^T d, for multipliers `d` padded by two zeros on each side (the entry
 /// of constraint k is d[k + 2]); fixed blocks do not move.
 ///
-/// Matrix-free: the gradients are linear in the reduced DOFs b (g[m][i] = 2 sum_j
-/// k1r[m][i][j] b_j), so element e's share of G^T d in the reduced basis is S b with the
-/// symmetric S = 2 sum_m d_{2e+m} k1r[m]: 18 multiply-adds for S and 27 for S b, and no
+/// Matrix-free: the gradients are linear in the reduced DOFs b (g\[m\]\[i\] = 2 sum_j
+/// k1r\[m\]\[i\]\[j\] b_j), so element e's share of G^T d in the reduced basis is S b with the
+/// symmetric S = 2 sum_m d_{2e+m} k1r\[m\]: 18 multiply-adds for S and 27 for S b, and no
 /// gradient array to fill and read back.
 fn move_along_normals(
     q: &mut [Vec3],
@@ -673,7 +673,7 @@ const STALE_MAX_ITER: u32 = 4;
 /// `step` is the index of this step in its stage. The projection matrix J is refactored at
 /// the current configuration when `step` is a multiple of `cfg.jacobian_refresh`, when
 /// `work` holds no factor for this tube's size and boundary conditions, and when the
-/// projection with the older factor has not converged in [`STALE_MAX_ITER`] iterations
+/// projection with the older factor has not converged in `STALE_MAX_ITER` iterations
 /// (the step then restarts from its predictor). Between refreshes the Newton iteration
 /// uses the older J (a modified Newton method: the same converged state to the tolerance,
 /// reached in a few more iterations at most); the projection direction M^-1 G(q_n)^T is

@@ -1,6 +1,6 @@
 //! Standard output that never panics: `println!` panics when the write fails (a full disk
 //! behind `> /dev/full`), and a panic while a lock is held poisons it for every other
-//! thread. Every command prints through [`write`] (the crate's `outln!` and `out!`), which
+//! thread. Every command prints through [`write()`] (the crate's `outln!` and `out!`), which
 //! remembers the first failure instead; `main` asks [`finish`] and ends with an error that
 //! names it. (A closed pipe ends the process quietly, by SIGPIPE, before any of this.)
 

@@ -130,9 +130,9 @@ fn quantile(sorted: &[f64], p: f64) -> f64 {
     sorted[i] + (h - i as f64) * (sorted[j] - sorted[i])
 }
 
-/// The range of the finite values `ys` without their outliers ([`FENCE_IQR`]), when some
+/// The range of the finite values `ys` without their outliers (`FENCE_IQR`), when some
 /// value is one: (smallest, largest) of the values inside the fences. None when no value
-/// lies outside them, or when there are too few values ([`MIN_VALUES_FOR_FENCES`]) or no
+/// lies outside them, or when there are too few values (`MIN_VALUES_FOR_FENCES`) or no
 /// spread (IQR = 0) to judge, so a plot without outliers keeps its axis (and its bytes).
 pub fn robust_range(ys: &[f64]) -> Option<(f64, f64)> {
     let mut v: Vec<f64> = ys.iter().copied().filter(|y| y.is_finite()).collect();
@@ -787,7 +787,7 @@ pub struct HeatMap {
     pub x_edges: Vec<f64>,
     /// Cell edges in y, ascending (one more than the y cells).
     pub y_edges: Vec<f64>,
-    /// values[i][j]: x cell i, y cell j (NaN: no value, grey).
+    /// `values[i][j]`: x cell i, y cell j (NaN: no value, grey).
     pub values: Vec<Vec<f64>>,
     /// (lowest, highest) value of the colour scale (lowest <= 0 < highest).
     pub range: (f64, f64),

@@ -6,6 +6,8 @@
 //! `equilibrium.csv`, `variants.csv`, `variants_fit18.csv` and `variants_compression.csv`
 //! from [`EquilibriumData`], [`VariantsData`] and [`CompressionVariants`].
 //! Numbers in full precision (`{:.6e}`); NaN where a value is missing.
+//!
+//! [`ReportData`]: super::data::ReportData
 
 use std::fmt::Write as _;
 

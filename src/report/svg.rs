@@ -6,6 +6,8 @@
 //! bands, also over l, sigma_b against l, E and the stress ratios beside the paper's
 //! ranges) and the buckling figures (local-strain heat maps per job and per grid point,
 //! turfs coloured by local strain).
+//!
+//! [`ReportData`]: super::data::ReportData
 
 use std::collections::BTreeMap;
 

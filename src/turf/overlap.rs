@@ -224,7 +224,7 @@ fn node_to_element(
     })
 }
 
-/// Calls `f(i, j)` for every i of `za` and j of `zb` with |za[i] - zb[j]| <= hz (heights,
+/// Calls `f(i, j)` for every i of `za` and j of `zb` with |za\[i\] - zb\[j\]| <= hz (heights,
 /// um), i ascending (through `zb` sorted by height: O(n log n + pairs) instead of O(n^2)).
 fn z_window(za: &[f64], zb: &[f64], hz: f64, mut f: impl FnMut(usize, usize)) {
     let mut order: Vec<usize> = (0..zb.len()).collect();

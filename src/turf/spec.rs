@@ -79,7 +79,7 @@ pub struct TurfSpec {
     #[serde(default)]
     pub walk_angles: WalkAngles,
     /// Walk redraws per tube that rely on rejection alone; after them every failed attempt
-    /// is first offered to the local repair push (see [`crate::turf::generate`]; default 100).
+    /// is first offered to the local repair push (see [`mod@crate::turf::generate`]; default 100).
     #[serde(default = "default_strict_redraws")]
     pub strict_redraws_per_tube: u32,
     /// Total budget of walk redraws per tube before the generator gives up with

@@ -6,7 +6,7 @@
 //! lateral direction is x. Reported tip coordinates are normalised by the length L:
 //! `x_tip` = lateral deflection / L, `y_tip` = axial (vertical) position / L.
 //!
-//! Beside them: [`elliptic`] (the exact solutions' elliptic integrals), [`bench`]
+//! Beside them: [`elliptic`] (the exact solutions' elliptic integrals), [`mod@bench`]
 //! (benchmarks of the kernels and of whole turfs) and [`table1`] (the turf generator
 //! against the paper's Table 1 before relaxation).
 

@@ -41,7 +41,7 @@
 //! # Files
 //!
 //! - `mod.rs` (this file): the [`Store`] handle, [`StoreError`], and the write
-//!   transaction every write goes through ([`Store::write_tx`]).
+//!   transaction every write goes through (`Store::write_tx`).
 //! - `state.rs`: [`JobState`], the state of a job or stage as stored.
 //! - `open.rs`: opening (read-write or read-only), integrity check, the migrations, the
 //!   identity of the ledger's files.

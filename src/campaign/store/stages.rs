@@ -156,7 +156,7 @@ pub(in crate::campaign) fn checkpoint_unusable(
     Ok(())
 }
 
-/// What [`adopt_shared_end`] gave a job: the stage it starts after, and whose it was.
+/// What `adopt_shared_end` gave a job: the stage it starts after, and whose it was.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct Adopted {
     /// Stage position in the job's stage list.
