@@ -580,53 +580,64 @@ mod tests {
         }
     }
 
-    #[test]
-    fn tubes_stepped_together_give_each_tube_s_bits() {
-        if !super::enabled() {
-            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
-            return;
-        }
-        let cfg = config();
-        // Seven tubes, stepped in groups of four and three: sizes that match and one that
-        // does not (solved apart), every end condition, element lengths that differ.
-        let specs = [
-            (20, 0.1, EndBc::Clamped, EndBc::Free),
-            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
-            (20, 0.09, EndBc::Clamped, EndBc::Held),
-            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
-            (20, 0.1, EndBc::Free, EndBc::Free),
-            (20, 0.11, EndBc::Clamped, EndBc::Free),
-            (20, 0.1, EndBc::Clamped, EndBc::Stuck),
-        ];
+    /// Tubes of (elements, element length, base, top).
+    type Specs = [(usize, f64, EndBc, EndBc)];
+
+    /// The tubes of `specs` stepped `steps` times, each step followed by `passes` passes of
+    /// impulses ([`pass_impulses`]; none with 0), one tube at a time with the scalar
+    /// sweeps: every bit of each tube's statistics and final state.
+    fn alone(specs: &Specs, steps: u64, passes: u32) -> Vec<Vec<u64>> {
+        let mut cfg = config();
+        cfg.keep_for_impulses = passes > 0;
+        specs
+            .iter()
+            .enumerate()
+            .map(|(i, &(n, le, b, t))| {
+                let mats = ElementMatrices::new(le);
+                let mut tube = arc(n, le, b, t);
+                let held = tube.q[tube.q.len() - 2];
+                let mut work = TubeWork::default();
+                work.set_scalar_only(true);
+                let mut out = Vec::new();
+                for step in 0..steps {
+                    let ext = ext_force(tube.q.len(), step);
+                    let loads = end_loads(&tube, held);
+                    let mut st =
+                        advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, step)
+                            .expect("step");
+                    for pass in 1..=passes {
+                        let imp = pass_impulses(tube.q.len(), i, step, pass);
+                        let end = ImpulseEnd {
+                            project: true,
+                            keep: pass < passes,
+                        };
+                        apply_impulses(&mut tube, &mats, &cfg, &mut work, &imp, &mut st, end)
+                            .expect("pass");
+                    }
+                    stats_bits(&st, &mut out);
+                }
+                bits_of(&tube, &mut out);
+                out
+            })
+            .collect()
+    }
+
+    /// [`alone`] with the lane sweeps, the tubes in groups of four stepped together
+    /// ([`advance_tubes`]) and their passes applied together ([`apply_impulses_together`]).
+    /// Also returns the steps in which a group iterated several tubes' first projections
+    /// beyond one Newton iteration, and the tube-steps whose passes' projections iterated.
+    fn together(specs: &Specs, steps: u64, passes: u32) -> (Vec<Vec<u64>>, u32, u32) {
+        let mut cfg = config();
+        cfg.keep_for_impulses = passes > 0;
         let mats: Vec<ElementMatrices> = specs.iter().map(|s| ElementMatrices::new(s.1)).collect();
-        let start: Vec<Tube> = specs
+        let mut tubes: Vec<Tube> = specs
             .iter()
             .map(|&(n, le, b, t)| arc(n, le, b, t))
             .collect();
-        let held: Vec<Vec3> = start.iter().map(|t| t.q[t.q.len() - 2]).collect();
-        let steps = 40;
-        // Alone, scalar sweeps.
-        let mut alone = Vec::new();
-        for (i, t0) in start.iter().enumerate() {
-            let mut tube = t0.clone();
-            let mut work = TubeWork::default();
-            work.set_scalar_only(true);
-            let mut out = Vec::new();
-            for step in 0..steps {
-                let ext = ext_force(tube.q.len(), step);
-                let loads = end_loads(&tube, held[i]);
-                let st = advance_tube(&mut tube, &mats[i], &cfg, &ext, &loads, &mut work, step)
-                    .expect("step");
-                stats_bits(&st, &mut out);
-            }
-            bits_of(&tube, &mut out);
-            alone.push(out);
-        }
-        // Together, lane sweeps, groups of four and three.
-        let mut tubes = start.clone();
+        let held: Vec<Vec3> = tubes.iter().map(|t| t.q[t.q.len() - 2]).collect();
         let mut works: Vec<TubeWork> = (0..tubes.len()).map(|_| TubeWork::default()).collect();
-        let mut together: Vec<Vec<u64>> = vec![Vec::new(); tubes.len()];
-        let mut rounds_with_several = 0;
+        let mut out: Vec<Vec<u64>> = vec![Vec::new(); tubes.len()];
+        let (mut several, mut iterated) = (0, 0);
         for step in 0..steps {
             let exts: Vec<Vec<Vec3>> = tubes.iter().map(|t| ext_force(t.q.len(), step)).collect();
             let mut i0 = 0;
@@ -643,22 +654,56 @@ mod tests {
                         work,
                     })
                     .collect();
-                let res = advance_tubes(&mut group, &cfg, step);
-                rounds_with_several += (res
-                    .iter()
-                    .filter(|r| r.as_ref().unwrap().iterations > 1)
-                    .count()
-                    > 1) as u32;
-                for (k, r) in res.iter().enumerate() {
-                    stats_bits(r.as_ref().expect("step"), &mut together[i0 + k]);
+                let mut stats: Vec<_> = advance_tubes(&mut group, &cfg, step)
+                    .into_iter()
+                    .map(|r| r.expect("step"))
+                    .collect();
+                drop(group);
+                several += (stats.iter().filter(|s| s.iterations > 1).count() > 1) as u32;
+                let before: Vec<u32> = stats.iter().map(|s| s.iterations).collect();
+                for pass in 1..=passes {
+                    let imps: Vec<Vec<(usize, Vec3)>> = ts
+                        .iter()
+                        .enumerate()
+                        .map(|(k, t)| pass_impulses(t.q.len(), i0 + k, step, pass))
+                        .collect();
+                    let mut group: Vec<ImpulseStep<'_>> = ts
+                        .iter_mut()
+                        .zip(ws.iter_mut())
+                        .zip(stats.iter_mut())
+                        .enumerate()
+                        .map(|(k, ((tube, work), stats))| ImpulseStep {
+                            tube,
+                            mats: &mats[i0 + k],
+                            work,
+                            imp: &imps[k],
+                            stats,
+                        })
+                        .collect();
+                    let end = ImpulseEnd {
+                        project: true,
+                        keep: pass < passes,
+                    };
+                    for r in apply_impulses_together(&mut group, &cfg, end) {
+                        r.expect("pass");
+                    }
+                }
+                for (k, st) in stats.iter().enumerate() {
+                    iterated += (st.iterations > before[k]) as u32;
+                    stats_bits(st, &mut out[i0 + k]);
                 }
                 i0 += ts.len();
             }
         }
-        for (t, out) in tubes.iter().zip(together.iter_mut()) {
-            bits_of(t, out);
+        for (t, o) in tubes.iter().zip(out.iter_mut()) {
+            bits_of(t, o);
         }
-        for (i, (a, b)) in alone.iter().zip(&together).enumerate() {
+        (out, several, iterated)
+    }
+
+    /// Every tube's bits alike in [`alone`] and [`together`].
+    fn assert_same_bits(specs: &Specs, alone: &[Vec<u64>], together: &[Vec<u64>]) {
+        for (i, (a, b)) in alone.iter().zip(together).enumerate() {
             let first = a.iter().zip(b).position(|(x, y)| x != y);
             assert_eq!(a.len(), b.len());
             assert_eq!(
@@ -667,10 +712,28 @@ mod tests {
                 specs[i]
             );
         }
-        assert!(
-            rounds_with_several > 0,
-            "no group ever iterated several tubes at once"
-        );
+    }
+
+    #[test]
+    fn tubes_stepped_together_give_each_tube_s_bits() {
+        if !super::enabled() {
+            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
+            return;
+        }
+        // Seven tubes, stepped in groups of four and three: sizes that match and one that
+        // does not (solved apart), every end condition, element lengths that differ.
+        let specs = [
+            (20, 0.1, EndBc::Clamped, EndBc::Free),
+            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
+            (20, 0.09, EndBc::Clamped, EndBc::Held),
+            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
+            (20, 0.1, EndBc::Free, EndBc::Free),
+            (20, 0.11, EndBc::Clamped, EndBc::Free),
+            (20, 0.1, EndBc::Clamped, EndBc::Stuck),
+        ];
+        let (together, several, _) = together(&specs, 40, 0);
+        assert_same_bits(&specs, &alone(&specs, 40, 0), &together);
+        assert!(several > 0, "no group ever iterated several tubes at once");
     }
 
     /// The impulses of pass `pass` of a step on a tube of `nb` blocks: a few position
@@ -703,9 +766,8 @@ mod tests {
             eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
             return;
         }
-        let mut cfg = config();
-        cfg.keep_for_impulses = true;
-        // Six tubes in groups of four and two, every end condition, a size apart.
+        // Six tubes in groups of four and two, every end condition, a size apart; three
+        // passes a step, the lanes kept across them, some tube-passes without impulses.
         let specs = [
             (20, 0.1, EndBc::Clamped, EndBc::Free),
             (20, 0.12, EndBc::Clamped, EndBc::Stuck),
@@ -714,117 +776,9 @@ mod tests {
             (20, 0.1, EndBc::Free, EndBc::Free),
             (20, 0.11, EndBc::Clamped, EndBc::Free),
         ];
-        let passes = 3;
-        let mats: Vec<ElementMatrices> = specs.iter().map(|s| ElementMatrices::new(s.1)).collect();
-        let start: Vec<Tube> = specs
-            .iter()
-            .map(|&(n, le, b, t)| arc(n, le, b, t))
-            .collect();
-        let held: Vec<Vec3> = start.iter().map(|t| t.q[t.q.len() - 2]).collect();
         let steps = 30;
-        let end = |pass: u32| ImpulseEnd {
-            project: true,
-            keep: pass < passes,
-        };
-        // Alone: scalar sweeps, one tube and one pass at a time.
-        let mut alone = Vec::new();
-        for (i, t0) in start.iter().enumerate() {
-            let mut tube = t0.clone();
-            let mut work = TubeWork::default();
-            work.set_scalar_only(true);
-            let mut out = Vec::new();
-            for step in 0..steps {
-                let ext = ext_force(tube.q.len(), step);
-                let loads = end_loads(&tube, held[i]);
-                let mut st = advance_tube(&mut tube, &mats[i], &cfg, &ext, &loads, &mut work, step)
-                    .expect("step");
-                for pass in 1..=passes {
-                    let imp = pass_impulses(tube.q.len(), i, step, pass);
-                    apply_impulses(
-                        &mut tube,
-                        &mats[i],
-                        &cfg,
-                        &mut work,
-                        &imp,
-                        &mut st,
-                        end(pass),
-                    )
-                    .expect("pass");
-                }
-                stats_bits(&st, &mut out);
-            }
-            bits_of(&tube, &mut out);
-            alone.push(out);
-        }
-        // Together: lane sweeps, groups of four and two, the lanes kept across passes.
-        let mut tubes = start.clone();
-        let mut works: Vec<TubeWork> = (0..tubes.len()).map(|_| TubeWork::default()).collect();
-        let mut together: Vec<Vec<u64>> = vec![Vec::new(); tubes.len()];
-        let mut iterated = 0;
-        for step in 0..steps {
-            let exts: Vec<Vec<Vec3>> = tubes.iter().map(|t| ext_force(t.q.len(), step)).collect();
-            let mut i0 = 0;
-            for (ts, ws) in tubes.chunks_mut(4).zip(works.chunks_mut(4)) {
-                let mut group: Vec<TubeStep<'_>> = ts
-                    .iter_mut()
-                    .zip(ws.iter_mut())
-                    .enumerate()
-                    .map(|(k, (tube, work))| TubeStep {
-                        loads: end_loads(tube, held[i0 + k]),
-                        tube,
-                        mats: &mats[i0 + k],
-                        ext: &exts[i0 + k],
-                        work,
-                    })
-                    .collect();
-                let mut stats: Vec<_> = advance_tubes(&mut group, &cfg, step)
-                    .into_iter()
-                    .map(|r| r.expect("step"))
-                    .collect();
-                drop(group);
-                let before: Vec<u32> = stats.iter().map(|s| s.iterations).collect();
-                for pass in 1..=passes {
-                    let imps: Vec<Vec<(usize, Vec3)>> = ts
-                        .iter()
-                        .enumerate()
-                        .map(|(k, t)| pass_impulses(t.q.len(), i0 + k, step, pass))
-                        .collect();
-                    let mut group: Vec<ImpulseStep<'_>> = ts
-                        .iter_mut()
-                        .zip(ws.iter_mut())
-                        .zip(stats.iter_mut())
-                        .enumerate()
-                        .map(|(k, ((tube, work), stats))| ImpulseStep {
-                            tube,
-                            mats: &mats[i0 + k],
-                            work,
-                            imp: &imps[k],
-                            stats,
-                        })
-                        .collect();
-                    for r in apply_impulses_together(&mut group, &cfg, end(pass)) {
-                        r.expect("pass");
-                    }
-                }
-                for (k, st) in stats.iter().enumerate() {
-                    iterated += (st.iterations > before[k]) as u32;
-                    stats_bits(st, &mut together[i0 + k]);
-                }
-                i0 += ts.len();
-            }
-        }
-        for (t, out) in tubes.iter().zip(together.iter_mut()) {
-            bits_of(t, out);
-        }
-        for (i, (a, b)) in alone.iter().zip(&together).enumerate() {
-            let first = a.iter().zip(b).position(|(x, y)| x != y);
-            assert_eq!(a.len(), b.len());
-            assert_eq!(
-                first, None,
-                "tube {i} {:?}: bits differ at {first:?}",
-                specs[i]
-            );
-        }
+        let (together, _, iterated) = together(&specs, steps, 3);
+        assert_same_bits(&specs, &alone(&specs, steps, 3), &together);
         // The passes projected: the impulses moved the tubes off their constraints.
         assert!(
             iterated > steps as u32,

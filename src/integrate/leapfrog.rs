@@ -890,24 +890,10 @@ pub fn apply_impulses_together(
         .zip(projected)
         .map(|((g, pass), projected)| {
             let work = &mut *g.work;
-            let kept = match std::mem::replace(pass, Pass::Idle) {
+            let mut kept = match std::mem::replace(pass, Pass::Idle) {
                 Pass::Idle => return Ok(()),
-                Pass::Unmoved(kept) if !end.keep && kept.stale => {
-                    let residual = g.stats.residual;
-                    *g.stats = finish_step(
-                        g.tube,
-                        g.mats,
-                        cfg,
-                        work,
-                        &kept.begun,
-                        kept.iterations,
-                        residual,
-                    );
-                    kept
-                }
                 Pass::Unmoved(kept) => kept,
                 Pass::Moved(mut kept, mu) => {
-                    let mut residual = g.stats.residual;
                     if let Some(projected) = projected {
                         let projected = match projected {
                             Ok(r) => Ok(r),
@@ -922,7 +908,8 @@ pub fn apply_impulses_together(
                             *m += o;
                         }
                         kept.iterations += it;
-                        residual = res;
+                        g.stats.iterations = kept.iterations;
+                        g.stats.residual = res;
                     }
                     if end.keep {
                         // Another pass follows: it reads the velocities of the contacts'
@@ -932,23 +919,24 @@ pub fn apply_impulses_together(
                         for &(b, _) in g.imp {
                             g.tube.v[b] = (g.tube.q[b] - work.q_old[b]) * inv_h;
                         }
-                        g.stats.iterations = kept.iterations;
-                        g.stats.residual = residual;
-                        kept.stale = true;
-                    } else {
-                        *g.stats = finish_step(
-                            g.tube,
-                            g.mats,
-                            cfg,
-                            work,
-                            &kept.begun,
-                            kept.iterations,
-                            residual,
-                        );
                     }
+                    kept.stale = true;
                     kept
                 }
             };
+            if !end.keep && kept.stale {
+                let residual = g.stats.residual;
+                *g.stats = finish_step(
+                    g.tube,
+                    g.mats,
+                    cfg,
+                    work,
+                    &kept.begun,
+                    kept.iterations,
+                    residual,
+                );
+                kept.stale = false;
+            }
             if end.keep {
                 work.kept = Some(kept);
             } else {
