@@ -46,6 +46,10 @@ pub struct ForestArgs {
     /// 5's law, to compare with code before model 6).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit"])]
     pub friction_scheme: String,
+    /// Steps taken before the timed ones (the scene settles out of its generated state);
+    /// fewer make an instruction profile of a large cell affordable.
+    #[arg(long, default_value_t = 500)]
+    pub warmup: u64,
     /// Print JSON lines (one object per size, as each finishes) instead of a table.
     #[arg(long)]
     pub json: bool,
@@ -148,6 +152,9 @@ pub struct ForestOneArgs {
     /// Friction scheme (`implicit` or `explicit`).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit"])]
     pub friction_scheme: String,
+    /// Steps before the timed ones.
+    #[arg(long, default_value_t = 500)]
+    pub warmup: u64,
 }
 
 /// Options of `bench step`.
@@ -552,7 +559,7 @@ fn bench_forest_one(a: ForestOneArgs) -> anyhow::Result<()> {
     } else {
         crate::model::FrictionScheme::Implicit
     };
-    let r = bench::forest_speed(a.tubes, a.elements, a.steps, a.threads, scheme)?;
+    let r = bench::forest_speed(a.tubes, a.elements, a.warmup, a.steps, a.threads, scheme)?;
     outln!("{}", serde_json::to_string(&r)?);
     Ok(())
 }
@@ -598,6 +605,8 @@ fn bench_forest(a: ForestArgs) -> anyhow::Result<()> {
                 &a.threads.to_string(),
                 "--friction-scheme",
                 &a.friction_scheme,
+                "--warmup",
+                &a.warmup.to_string(),
             ])
             .output()?;
         anyhow::ensure!(

@@ -331,11 +331,13 @@ fn peak_rss_mb() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
-/// Generate a turf of `tubes` x `elements` (rho_S = 50 /um^2, alpha = pi/3, seed 1), relax
-/// it briefly so contacts form, then time `steps` steps with contact and friction.
+/// Generate a turf of `tubes` x `elements` (rho_S = 50 /um^2, alpha = pi/3, seed 1), step
+/// it `warmup` times so contacts form, then time `steps` steps with contact and friction
+/// (`friction_scheme`).
 pub fn forest_speed(
     tubes: usize,
     elements: usize,
+    warmup: u64,
     steps: u64,
     threads: usize,
     friction_scheme: crate::model::FrictionScheme,
@@ -351,12 +353,12 @@ pub fn forest_speed(
         crate::sim::Engine::with_threads(crate::contact::ContactEngine::new(), threads);
     // Inside the engine's pool, as the stages run (`sim::stages::advance`).
     let wall = engine.in_pool(|engine| {
-        for k in 0..500 {
+        for k in 0..warmup {
             engine.step(&mut scene, k)?;
         }
         let start = Instant::now();
         for k in 0..steps {
-            engine.step(&mut scene, 500 + k)?;
+            engine.step(&mut scene, warmup + k)?;
         }
         Ok::<_, crate::sim::SimError>(start.elapsed().as_secs_f64())
     })?;
