@@ -213,6 +213,44 @@ struct Frame {
 }
 
 impl Frame {
+    /// A page `w` x `h` px with margins (left, right, top, bottom) around the plot area,
+    /// which maps data `x0..x1`, `y0..y1`.
+    fn new(
+        (w, h): (f64, f64),
+        (ml, mr, mt, mb): (f64, f64, f64, f64),
+        (x0, x1, y0, y1): (f64, f64, f64, f64),
+    ) -> Self {
+        Frame {
+            w,
+            h,
+            ml,
+            mt,
+            pw: w - ml - mr,
+            ph: h - mt - mb,
+            x0,
+            x1,
+            y0,
+            y1,
+        }
+    }
+
+    /// The opening of the page: the `<svg>` element, its white background, and `title`
+    /// centred over the plot area in `title_size` px.
+    fn page(&self, o: &mut String, title: &str, title_size: u32) {
+        let (w, h) = (self.w, self.h);
+        let _ = writeln!(
+            o,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
+        );
+        let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="18" text-anchor="middle" font-size="{title_size}">{}</text>"#,
+            self.ml + self.pw / 2.0,
+            esc(title)
+        );
+    }
+
     /// Page x of data x.
     fn sx(&self, x: f64) -> f64 {
         self.ml + (x - self.x0) / (self.x1 - self.x0) * self.pw
@@ -222,28 +260,33 @@ impl Frame {
     fn sy(&self, y: f64) -> f64 {
         self.mt + self.ph - (y - self.y0) / (self.y1 - self.y0) * self.ph
     }
+
+    /// The axis labels: `xlabel` centred under the plot, `ylabel` turned upright at page
+    /// x `ylabel_x`, centred beside it.
+    fn axis_labels(&self, o: &mut String, xlabel: &str, ylabel: &str, ylabel_x: f64) {
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
+            self.ml + self.pw / 2.0,
+            self.h - 10.0,
+            esc(xlabel)
+        );
+        let _ = writeln!(
+            o,
+            r#"<text x="{ylabel_x}" y="{:.1}" text-anchor="middle" transform="rotate(-90 {ylabel_x} {:.1})">{}</text>"#,
+            self.mt + self.ph / 2.0,
+            self.mt + self.ph / 2.0,
+            esc(ylabel)
+        );
+    }
 }
 
 impl Plot {
     /// Render to an SVG document (720 x 420 px, legend on the right).
     pub fn render(&self) -> String {
-        let (w, h) = (720.0, 420.0);
-        let (ml, mr, mt, mb) = (70.0, 230.0, 30.0, 50.0);
         let (x0, x1, y0, y1, clipped) = self.ranges();
-        let pw = w - ml - mr;
-        let ph = h - mt - mb;
-        let fr = Frame {
-            w,
-            h,
-            ml,
-            mt,
-            pw,
-            ph,
-            x0,
-            x1,
-            y0,
-            y1,
-        };
+        let fr = Frame::new((720.0, 420.0), (70.0, 230.0, 30.0, 50.0), (x0, x1, y0, y1));
+        let (w, mt, ph) = (fr.w, fr.mt, fr.ph);
         let mut o = String::new();
         self.axes(&mut o, &fr);
         // With a fixed range, or outliers left out of the automatic one, data outside it
@@ -318,18 +361,8 @@ impl Plot {
 
     /// The page, title, plot box, ticks and axis labels.
     fn axes(&self, o: &mut String, fr: &Frame) {
-        let (w, h, ml, mt, pw, ph) = (fr.w, fr.h, fr.ml, fr.mt, fr.pw, fr.ph);
-        let _ = writeln!(
-            o,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-        );
-        let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-        let _ = writeln!(
-            o,
-            r#"<text x="{:.1}" y="18" text-anchor="middle" font-size="14">{}</text>"#,
-            ml + pw / 2.0,
-            esc(&self.title)
-        );
+        let (ml, mt, pw, ph) = (fr.ml, fr.mt, fr.pw, fr.ph);
+        fr.page(o, &self.title, 14);
         let _ = writeln!(
             o,
             r#"<rect x="{ml:.1}" y="{mt:.1}" width="{pw:.1}" height="{ph:.1}" fill="none" stroke="black"/>"#
@@ -356,20 +389,7 @@ impl Plot {
                 fmt_tick(t)
             );
         }
-        let _ = writeln!(
-            o,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-            ml + pw / 2.0,
-            h - 10.0,
-            esc(&self.xlabel)
-        );
-        let _ = writeln!(
-            o,
-            r#"<text x="16" y="{:.1}" text-anchor="middle" transform="rotate(-90 16 {:.1})">{}</text>"#,
-            mt + ph / 2.0,
-            mt + ph / 2.0,
-            esc(&self.ylabel)
-        );
+        fr.axis_labels(o, &self.xlabel, &self.ylabel, 16.0);
     }
 
     /// Bands first, so that every line and dot is drawn on top of them.
@@ -614,59 +634,96 @@ pub fn rose(title: &str, counts: &[u32]) -> String {
     o
 }
 
-/// A side view (x-z, or y-z) of tube centre lines: `lines` are polylines of (horizontal,
-/// vertical) coordinates in um; `punch` draws the punch face at that height.
-pub fn turf_picture(title: &str, lines: &[Vec<(f64, f64)>], punch: Option<f64>) -> String {
-    let (mut x0, mut x1, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-    for l in lines {
-        for &(x, z) in l {
+/// Height in px of a side view ([`turf_picture`], [`turf_picture_coloured`]).
+const SIDE_VIEW_H: f64 = 620.0;
+
+/// The frame of a side view ([`turf_picture`], [`turf_picture_coloured`]), from its
+/// points (horizontal, vertical) in um and the punch's height: 560 px hold 1.05 times the
+/// highest of them, the plot is as wide as the points' horizontal extent and a 30 px
+/// margin each side (200 to 1600 px).
+struct SideView {
+    /// Leftmost horizontal coordinate (um; 0 without points).
+    x0: f64,
+    /// px per um.
+    scale: f64,
+    /// Width of the plot (px).
+    pw: f64,
+}
+
+impl SideView {
+    fn new(points: impl Iterator<Item = (f64, f64)>, punch: Option<f64>) -> Self {
+        let (mut x0, mut x1, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
+        for (x, z) in points {
             x0 = x0.min(x);
             x1 = x1.max(x);
             z1 = z1.max(z);
         }
+        if let Some(p) = punch {
+            z1 = z1.max(p);
+        }
+        if !x0.is_finite() {
+            (x0, x1) = (0.0, 1.0);
+        }
+        let scale = 560.0 / (z1.max(1e-9) * 1.05);
+        let pw = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
+        SideView { x0, scale, pw }
     }
-    if let Some(p) = punch {
-        z1 = z1.max(p);
+
+    /// px of horizontal coordinate `x`.
+    fn sx(&self, x: f64) -> f64 {
+        30.0 + (x - self.x0) * self.scale
     }
-    if !x0.is_finite() {
-        (x0, x1) = (0.0, 1.0);
+
+    /// px of height `z`.
+    fn sz(&self, z: f64) -> f64 {
+        SIDE_VIEW_H - 30.0 - z * self.scale
     }
-    let scale = 560.0 / (z1.max(1e-9) * 1.05);
-    let w = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
-    let h = 620.0;
-    let sx = |x: f64| 30.0 + (x - x0) * scale;
-    let sz = |z: f64| h - 30.0 - z * scale;
-    let mut o = String::new();
-    let _ = writeln!(
-        o,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h}" viewBox="0 0 {w:.0} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(o, r#"<rect width="{w:.0}" height="{h}" fill="white"/>"#);
-    let _ = writeln!(
-        o,
-        r#"<text x="{:.1}" y="16" text-anchor="middle">{}</text>"#,
-        w / 2.0,
-        esc(title)
-    );
-    let _ = writeln!(
-        o,
-        r##"<line x1="0" y1="{:.2}" x2="{w:.0}" y2="{:.2}" stroke="#555" stroke-width="3"/>"##,
-        sz(0.0),
-        sz(0.0)
-    );
+
+    /// The opening of the picture, `w` px wide: the `<svg>` element, its white background,
+    /// `title` centred on top, and the ground line (z = 0) across the plot.
+    fn head(&self, title: &str, w: f64) -> String {
+        let (h, pw) = (SIDE_VIEW_H, self.pw);
+        let mut o = String::new();
+        let _ = writeln!(
+            o,
+            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h}" viewBox="0 0 {w:.0} {h}" font-family="sans-serif" font-size="12">"#
+        );
+        let _ = writeln!(o, r#"<rect width="{w:.0}" height="{h}" fill="white"/>"#);
+        let _ = writeln!(
+            o,
+            r#"<text x="{:.1}" y="16" text-anchor="middle">{}</text>"#,
+            w / 2.0,
+            esc(title)
+        );
+        let _ = writeln!(
+            o,
+            r##"<line x1="0" y1="{:.2}" x2="{pw:.0}" y2="{:.2}" stroke="#555" stroke-width="3"/>"##,
+            self.sz(0.0),
+            self.sz(0.0)
+        );
+        o
+    }
+}
+
+/// A side view (x-z, or y-z) of tube centre lines: `lines` are polylines of (horizontal,
+/// vertical) coordinates in um; `punch` draws the punch face at that height.
+pub fn turf_picture(title: &str, lines: &[Vec<(f64, f64)>], punch: Option<f64>) -> String {
+    let view = SideView::new(lines.iter().flatten().copied(), punch);
+    let (w, h, scale) = (view.pw, SIDE_VIEW_H, view.scale);
+    let mut o = view.head(title, w);
     if let Some(p) = punch {
         let _ = writeln!(
             o,
             r##"<line x1="0" y1="{:.2}" x2="{w:.0}" y2="{:.2}" stroke="#d62728" stroke-width="3"/>"##,
-            sz(p),
-            sz(p)
+            view.sz(p),
+            view.sz(p)
         );
     }
     for (k, l) in lines.iter().enumerate() {
         let c = COLORS[k % COLORS.len()];
         let mut d = String::new();
         for &(x, z) in l {
-            let _ = write!(d, "{:.2},{:.2} ", sx(x), sz(z));
+            let _ = write!(d, "{:.2},{:.2} ", view.sx(x), view.sz(z));
         }
         let _ = writeln!(
             o,
@@ -798,29 +855,18 @@ pub struct HeatMap {
 impl HeatMap {
     /// Render to an SVG document (720 x 420 px, colour bar on the right).
     pub fn render(&self) -> String {
-        let (w, h) = (720.0, 420.0);
-        let (ml, mr, mt, mb) = (70.0, 130.0, 30.0, 50.0);
-        let (pw, ph) = (w - ml - mr, h - mt - mb);
         let first_last = |e: &[f64]| match (e.first(), e.last()) {
             (Some(a), Some(b)) if b > a => (*a, *b),
             _ => (0.0, 1.0),
         };
         let (x0, x1) = first_last(&self.x_edges);
         let (y0, y1) = first_last(&self.y_edges);
-        let sx = |x: f64| ml + (x - x0) / (x1 - x0) * pw;
-        let sy = |y: f64| mt + ph - (y - y0) / (y1 - y0) * ph;
+        let fr = Frame::new((720.0, 420.0), (70.0, 130.0, 30.0, 50.0), (x0, x1, y0, y1));
+        let (ml, mt, pw, ph) = (fr.ml, fr.mt, fr.pw, fr.ph);
+        let sx = |x: f64| fr.sx(x);
+        let sy = |y: f64| fr.sy(y);
         let mut o = String::new();
-        let _ = writeln!(
-            o,
-            r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w}" height="{h}" viewBox="0 0 {w} {h}" font-family="sans-serif" font-size="12">"#
-        );
-        let _ = writeln!(o, r#"<rect width="{w}" height="{h}" fill="white"/>"#);
-        let _ = writeln!(
-            o,
-            r#"<text x="{:.1}" y="18" text-anchor="middle" font-size="13">{}</text>"#,
-            ml + pw / 2.0,
-            esc(&self.title)
-        );
+        fr.page(&mut o, &self.title, 13);
         for (i, col) in self.values.iter().enumerate() {
             let (Some(&a), Some(&b)) = (self.x_edges.get(i), self.x_edges.get(i + 1)) else {
                 continue;
@@ -874,20 +920,7 @@ impl HeatMap {
                 fmt_tick(t)
             );
         }
-        let _ = writeln!(
-            o,
-            r#"<text x="{:.1}" y="{:.1}" text-anchor="middle">{}</text>"#,
-            ml + pw / 2.0,
-            h - 10.0,
-            esc(&self.xlabel)
-        );
-        let _ = writeln!(
-            o,
-            r#"<text x="18" y="{:.1}" text-anchor="middle" transform="rotate(-90 18 {:.1})">{}</text>"#,
-            mt + ph / 2.0,
-            mt + ph / 2.0,
-            esc(&self.ylabel)
-        );
+        fr.axis_labels(&mut o, &self.xlabel, &self.ylabel, 18.0);
         colour_bar(
             &mut o,
             (ml + pw + 20.0, mt, ph),
@@ -911,54 +944,16 @@ pub fn turf_picture_coloured(
     range: (f64, f64),
     zlabel: &str,
 ) -> String {
-    let plain: Vec<Vec<(f64, f64)>> = lines
-        .iter()
-        .map(|l| l.iter().map(|p| (p.0, p.1)).collect())
-        .collect();
-    let (mut x0, mut x1, mut z1) = (f64::INFINITY, f64::NEG_INFINITY, 0.0f64);
-    for l in &plain {
-        for &(x, z) in l {
-            x0 = x0.min(x);
-            x1 = x1.max(x);
-            z1 = z1.max(z);
-        }
-    }
-    if let Some(p) = punch {
-        z1 = z1.max(p);
-    }
-    if !x0.is_finite() {
-        (x0, x1) = (0.0, 1.0);
-    }
-    let scale = 560.0 / (z1.max(1e-9) * 1.05);
-    let pw = ((x1 - x0) * scale + 60.0).clamp(200.0, 1600.0);
+    let view = SideView::new(lines.iter().flatten().map(|p| (p.0, p.1)), punch);
+    let (pw, h, scale) = (view.pw, SIDE_VIEW_H, view.scale);
     let w = pw + 120.0;
-    let h = 620.0;
-    let sx = |x: f64| 30.0 + (x - x0) * scale;
-    let sz = |z: f64| h - 30.0 - z * scale;
-    let mut o = String::new();
-    let _ = writeln!(
-        o,
-        r#"<svg xmlns="http://www.w3.org/2000/svg" width="{w:.0}" height="{h}" viewBox="0 0 {w:.0} {h}" font-family="sans-serif" font-size="12">"#
-    );
-    let _ = writeln!(o, r#"<rect width="{w:.0}" height="{h}" fill="white"/>"#);
-    let _ = writeln!(
-        o,
-        r#"<text x="{:.1}" y="16" text-anchor="middle">{}</text>"#,
-        w / 2.0,
-        esc(title)
-    );
-    let _ = writeln!(
-        o,
-        r##"<line x1="0" y1="{:.2}" x2="{pw:.0}" y2="{:.2}" stroke="#555" stroke-width="3"/>"##,
-        sz(0.0),
-        sz(0.0)
-    );
+    let mut o = view.head(title, w);
     if let Some(p) = punch {
         let _ = writeln!(
             o,
             r##"<line x1="0" y1="{:.2}" x2="{pw:.0}" y2="{:.2}" stroke="#555" stroke-width="3" stroke-dasharray="6 3"/>"##,
-            sz(p),
-            sz(p)
+            view.sz(p),
+            view.sz(p)
         );
     }
     let level = |v: f64| -> i64 {
@@ -981,7 +976,7 @@ pub fn turf_picture_coloured(
             // Segments k..e - 1: points k..=e.
             let mut d = String::new();
             for p in &l[k..=e] {
-                let _ = write!(d, "{:.2},{:.2} ", sx(p.0), sz(p.1));
+                let _ = write!(d, "{:.2},{:.2} ", view.sx(p.0), view.sz(p.1));
             }
             let v = if lv == i64::MIN {
                 f64::NAN
