@@ -90,17 +90,9 @@ pub(super) fn backfill(tx: &Connection) -> rusqlite::Result<()> {
                 AND c.stage <> 'generate'
               ORDER BY c.created_at, c.id",
         )?;
-        q.query_map([], |r| {
-            Ok((
-                r.get(0)?,
-                r.get(1)?,
-                r.get(2)?,
-                r.get(3)?,
-                r.get(4)?,
-                r.get(5)?,
-            ))
-        })?
-        .collect::<Result<_, _>>()?
+        // Column i into field i (rusqlite's conversion of a row to a tuple).
+        q.query_map([], |r| r.try_into())?
+            .collect::<Result<_, _>>()?
     };
     for (job, ord, path, blake3, content, t) in ends {
         set_end(tx, &job, ord, &path, &blake3, &content, t)?;
@@ -191,16 +183,8 @@ pub(in crate::campaign) fn adopt_shared_end(
               WHERE js.job_id = ?1 AND s.path IS NOT NULL AND s.job_id <> ?1
               ORDER BY js.ord DESC LIMIT 1",
             [job_id],
-            |r| {
-                Ok((
-                    r.get(0)?,
-                    r.get(1)?,
-                    r.get(2)?,
-                    r.get(3)?,
-                    r.get(4)?,
-                    r.get(5)?,
-                ))
-            },
+            // Column i into field i, as in `backfill`.
+            |r| r.try_into(),
         )
         .optional()?;
     let Some((ord, stage, from_job, path, blake3, content)) = shared else {
