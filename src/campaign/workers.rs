@@ -466,6 +466,22 @@ pub struct Prepared {
     pub earlier_ends: Vec<StageState>,
 }
 
+impl Prepared {
+    /// The progress line of job `id` resumed from its checkpoint (`job <id>: resuming from
+    /// <stage> step <n>`), the same from `campaign run` and a Slurm array task; None for a
+    /// job that starts from the beginning.
+    pub fn resuming_line(&self, id: &str) -> Option<String> {
+        self.resumed.as_ref().map(|(_, s)| {
+            format!(
+                "job {}: resuming from {} step {}",
+                short(id),
+                s.kind.name(),
+                s.stage_step
+            )
+        })
+    }
+}
+
 /// Make a job's folder `jobs/<id>/` under `root`, clear orphaned temporary files, and
 /// restore its newest good checkpoint of `rows` (newest first), with the end states of the
 /// stages before it.
@@ -713,16 +729,8 @@ fn attempt_job(
         Err(e) => return Err(e),
     };
     let rel_dir = prepared.rel_dir.clone();
-    if let Some((_, s)) = &prepared.resumed {
-        progress.line(
-            index,
-            &format!(
-                "job {}: resuming from {} step {}",
-                short(&id),
-                s.kind.name(),
-                s.stage_step
-            ),
-        );
+    if let Some(line) = prepared.resuming_line(&id) {
+        progress.line(index, &line);
     }
 
     let beat = Beat {

@@ -240,16 +240,8 @@ pub fn run_task(
     }
     let progress = Progress::new(false, 1, 0, 1);
     let rel_dir = prepared.rel_dir.clone();
-    match &prepared.resumed {
-        Some((_, s)) => progress.line(
-            0,
-            &format!(
-                "job {}: resuming from {} step {}",
-                short(&id),
-                s.kind.name(),
-                s.stage_step
-            ),
-        ),
+    match prepared.resuming_line(&id) {
+        Some(line) => progress.line(0, &line),
         None => progress.line(0, &format!("job {}: starting", short(&id))),
     }
     let run = JobRun {
