@@ -583,6 +583,18 @@ mod tests {
     /// Tubes of (elements, element length, base, top).
     type Specs = [(usize, f64, EndBc, EndBc)];
 
+    /// The tubes stepped together in the tests: sizes that match and one that does not
+    /// (solved apart), every end condition, element lengths that differ.
+    const SPECS: [(usize, f64, EndBc, EndBc); 7] = [
+        (20, 0.1, EndBc::Clamped, EndBc::Free),
+        (20, 0.12, EndBc::Clamped, EndBc::Stuck),
+        (20, 0.09, EndBc::Clamped, EndBc::Held),
+        (13, 0.1, EndBc::Clamped, EndBc::Clamped),
+        (20, 0.1, EndBc::Free, EndBc::Free),
+        (20, 0.11, EndBc::Clamped, EndBc::Free),
+        (20, 0.1, EndBc::Clamped, EndBc::Stuck),
+    ];
+
     /// The tubes of `specs` stepped `steps` times, each step followed by `passes` passes of
     /// impulses ([`pass_impulses`]; none with 0), one tube at a time with the scalar
     /// sweeps: every bit of each tube's statistics and final state.
@@ -720,19 +732,10 @@ mod tests {
             eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
             return;
         }
-        // Seven tubes, stepped in groups of four and three: sizes that match and one that
-        // does not (solved apart), every end condition, element lengths that differ.
-        let specs = [
-            (20, 0.1, EndBc::Clamped, EndBc::Free),
-            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
-            (20, 0.09, EndBc::Clamped, EndBc::Held),
-            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
-            (20, 0.1, EndBc::Free, EndBc::Free),
-            (20, 0.11, EndBc::Clamped, EndBc::Free),
-            (20, 0.1, EndBc::Clamped, EndBc::Stuck),
-        ];
-        let (together, several, _) = together(&specs, 40, 0);
-        assert_same_bits(&specs, &alone(&specs, 40, 0), &together);
+        // Seven tubes, stepped in groups of four and three.
+        let specs = &SPECS[..];
+        let (together, several, _) = together(specs, 40, 0);
+        assert_same_bits(specs, &alone(specs, 40, 0), &together);
         assert!(several > 0, "no group ever iterated several tubes at once");
     }
 
@@ -766,19 +769,12 @@ mod tests {
             eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
             return;
         }
-        // Six tubes in groups of four and two, every end condition, a size apart; three
-        // passes a step, the lanes kept across them, some tube-passes without impulses.
-        let specs = [
-            (20, 0.1, EndBc::Clamped, EndBc::Free),
-            (20, 0.12, EndBc::Clamped, EndBc::Stuck),
-            (20, 0.09, EndBc::Clamped, EndBc::Held),
-            (13, 0.1, EndBc::Clamped, EndBc::Clamped),
-            (20, 0.1, EndBc::Free, EndBc::Free),
-            (20, 0.11, EndBc::Clamped, EndBc::Free),
-        ];
+        // Six tubes in groups of four and two; three passes a step, the lanes kept across
+        // them, some tube-passes without impulses.
+        let specs = &SPECS[..6];
         let steps = 30;
-        let (together, _, iterated) = together(&specs, steps, 3);
-        assert_same_bits(&specs, &alone(&specs, steps, 3), &together);
+        let (together, _, iterated) = together(specs, steps, 3);
+        assert_same_bits(specs, &alone(specs, steps, 3), &together);
         // The passes projected: the impulses moved the tubes off their constraints.
         assert!(
             iterated > steps as u32,
