@@ -449,6 +449,22 @@ mod tests {
     use crate::model::element::ElementMatrices;
     use crate::model::tube::{EndBc, Tube};
 
+    /// Do the AVX2 sweeps run here? If not (no AVX2, or `TURFSIM_SIMD=off`) a test that
+    /// compares them with the scalar path has nothing to compare: under `CI=true` that
+    /// fails, so CI cannot go green without running it; elsewhere the test says so and
+    /// returns.
+    fn lanes_or_skip(test: &str) -> bool {
+        if super::enabled() {
+            return true;
+        }
+        let msg = format!("{test}: no AVX2 on this CPU, or TURFSIM_SIMD=off");
+        if std::env::var("CI").is_ok_and(|v| v == "true") {
+            panic!("{msg} (CI=true: this test may not be skipped)");
+        }
+        eprintln!("NOTICE: {msg}; the test did not run (under CI=true it fails)");
+        false
+    }
+
     fn config() -> StepConfig {
         let mut cfg = StepConfig::from_params(&crate::model::ModelParams::default());
         cfg.jacobian_refresh = 3;
@@ -546,8 +562,7 @@ mod tests {
 
     #[test]
     fn the_avx2_sweeps_give_the_scalar_bits() {
-        if !super::enabled() {
-            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): the scalar path is the only one");
+        if !lanes_or_skip("the_avx2_sweeps_give_the_scalar_bits") {
             return;
         }
         // Element counts around and on multiples of the four lanes, every end condition
@@ -728,8 +743,7 @@ mod tests {
 
     #[test]
     fn tubes_stepped_together_give_each_tube_s_bits() {
-        if !super::enabled() {
-            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
+        if !lanes_or_skip("tubes_stepped_together_give_each_tube_s_bits") {
             return;
         }
         // Seven tubes, stepped in groups of four and three.
@@ -765,8 +779,7 @@ mod tests {
 
     #[test]
     fn impulse_passes_together_give_each_tube_s_bits() {
-        if !super::enabled() {
-            eprintln!("no AVX2 on this CPU (or TURFSIM_SIMD=off): nothing steps together");
+        if !lanes_or_skip("impulse_passes_together_give_each_tube_s_bits") {
             return;
         }
         // Six tubes in groups of four and two; three passes a step, the lanes kept across
