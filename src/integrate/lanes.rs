@@ -652,8 +652,9 @@ mod tests {
     /// [`alone`] with the lane sweeps, the tubes in groups of four stepped together
     /// ([`advance_tubes`]) and their passes applied together ([`apply_impulses_together`]).
     /// Also returns the steps in which a group iterated several tubes' first projections
-    /// beyond one Newton iteration, and the tube-steps whose passes' projections iterated.
-    fn together(specs: &Specs, steps: u64, passes: u32) -> (Vec<Vec<u64>>, u32, u32) {
+    /// beyond one Newton iteration, the tube-steps whose passes' projections iterated, and
+    /// the refactorisations of J.
+    fn together(specs: &Specs, steps: u64, passes: u32) -> (Vec<Vec<u64>>, u32, u32, u64) {
         let mut cfg = config();
         cfg.keep_for_impulses = passes > 0;
         let mats: Vec<ElementMatrices> = specs.iter().map(|s| ElementMatrices::new(s.1)).collect();
@@ -725,7 +726,8 @@ mod tests {
         for (t, o) in tubes.iter().zip(out.iter_mut()) {
             bits_of(t, o);
         }
-        (out, several, iterated)
+        let refactored = works.iter().map(|w| w.refactorisations).sum();
+        (out, several, iterated, refactored)
     }
 
     /// Every tube's bits alike in [`alone`] and [`together`].
@@ -748,14 +750,17 @@ mod tests {
         }
         // Seven tubes, stepped in groups of four and three.
         let specs = &SPECS[..];
-        let (together, several, _) = together(specs, 40, 0);
+        let (together, several, _, _) = together(specs, 40, 0);
         assert_same_bits(specs, &alone(specs, 40, 0), &together);
         assert!(several > 0, "no group ever iterated several tubes at once");
     }
 
+    /// The factor of [`pass_impulses`]'s occasional kick.
+    const KICK: f64 = 1e5;
+
     /// The impulses of pass `pass` of a step on a tube of `nb` blocks: a few position
-    /// blocks (fg um/us, friction-sized), none on every third tube-pass (a tube the pass
-    /// leaves alone).
+    /// blocks (fg um/us, friction-sized; now and then [`KICK`] times that), none on every
+    /// third tube-pass (a tube the pass leaves alone).
     fn pass_impulses(nb: usize, tube: usize, step: u64, pass: u32) -> Vec<(usize, Vec3)> {
         if (tube as u64 + step + pass as u64).is_multiple_of(3) {
             return Vec::new();
@@ -772,7 +777,14 @@ mod tests {
                     s
                 };
                 let p = Vec3::new(2e-4 * s, -1e-4 * s, 5e-5 * s.abs());
-                (2 * j, p * (1.0 + tube as f64 * 0.1))
+                // Now and then a kick large enough that the step's older factor of J does
+                // not converge in its few iterations: the pass refactors and projects again.
+                let kick = if step % 7 == 5 && pass == 1 {
+                    KICK
+                } else {
+                    1.0
+                };
+                (2 * j, p * ((1.0 + tube as f64 * 0.1) * kick))
             })
             .collect()
     }
@@ -786,8 +798,16 @@ mod tests {
         // them, some tube-passes without impulses.
         let specs = &SPECS[..6];
         let steps = 30;
-        let (together, _, iterated) = together(specs, steps, 3);
+        let (together, _, iterated, refactored) = together(specs, steps, 3);
         assert_same_bits(specs, &alone(specs, steps, 3), &together);
+        // The kicks made passes refactor J and project again (a pass's fallback, which
+        // drops the tube's kept lane copy): more refactorisations than the schedule's
+        // (every `jacobian_refresh` = 3 steps).
+        let scheduled = (specs.len() as u64) * steps.div_ceil(3);
+        assert!(
+            refactored > scheduled,
+            "{refactored} refactorisations, none beyond the schedule's {scheduled}"
+        );
         // The passes projected: the impulses moved the tubes off their constraints.
         assert!(
             iterated > steps as u32,

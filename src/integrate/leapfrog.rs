@@ -898,7 +898,8 @@ pub fn apply_impulses_together(
                         let projected = match projected {
                             Ok(r) => Ok(r),
                             Err(_) => {
-                                work.resident_valid = false;
+                                // (A failed lockstep projection left the lane copy marked
+                                // stale; this one loads its own.)
                                 refactor_at_old(g.mats, work, kept.begun.key)?;
                                 project(g.tube, g.mats, cfg, work, true)
                             }
