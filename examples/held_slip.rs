@@ -4,7 +4,8 @@
 //! state, a paper turf for instance. The friction is the state's own (a state written
 //! before model 7 has model 6's: no projected passes) unless KEY=VALUE changes it; model
 //! 7's on such a state is `friction_projected_passes=16 friction_sweeps=1
-//! friction_anderson_depth=4`.
+//! friction_anderson_depth=4`, and model 8's adds `friction_linear_passes=true` (a state
+//! written before model 8 runs model 7's passes).
 //!
 //! `cargo run --release --example held_slip -- STATE [STRAIN] [KEY=VALUE ...]` compresses
 //! the relaxed state STATE (HDF5, e.g. a campaign's `1-relax-*.ckpt`) at 3 m/s to STRAIN

@@ -111,7 +111,7 @@ fn golden_job_id_is_stable() {
     let s = spec(TINY);
     let j = &s.jobs[0];
     assert_eq!(
-        j.identity.id, "976f537966599ce628f21d02660e6e3f6165c4519aff10c9fad6ec2bfe2f2b21",
+        j.identity.id, "6024d7588d2b7315b4becbc9c6c2c82d718e1781c125443f25d234e22d5f6dce",
         "job hash changed; canonical:\n{}",
         j.identity.canonical
     );
@@ -1319,6 +1319,28 @@ fn a_model_6_ledger_row_decodes_as_model_6_friction() {
     assert_eq!(old.model.friction_sweeps, 4);
     let new = turfsim::campaign::store::decode_params(&serde_json::to_string(p).unwrap()).unwrap();
     assert_eq!(&new, p);
+}
+
+/// A ledger written before model 8 has no `friction_linear_passes` in a job's
+/// `params_json`: decoded, it is false (model 7's passes, each projected), not model 8's
+/// default; a text written by model 8 has the key, true or false.
+#[test]
+fn a_model_7_ledger_row_decodes_as_model_7_passes() {
+    let s = spec(TINY);
+    let p = &s.jobs[0].params;
+    assert!(p.model.friction_linear_passes, "model 8's default");
+    let mut v = serde_json::to_value(p).unwrap();
+    let model = v["model"].as_object_mut().unwrap();
+    model
+        .remove("friction_linear_passes")
+        .expect("written by model 8");
+    let old = turfsim::campaign::store::decode_params(&v.to_string()).unwrap();
+    assert!(!old.model.friction_linear_passes);
+    let mut off = p.clone();
+    off.model.friction_linear_passes = false;
+    let text = serde_json::to_string(&off).unwrap();
+    assert!(text.contains("\"friction_linear_passes\":false"), "{text}");
+    assert_eq!(turfsim::campaign::store::decode_params(&text).unwrap(), off);
 }
 
 /// A `[model]` key the model leaves unread (the Anderson depth without projected passes,

@@ -642,6 +642,10 @@ fn a_model_6_file_reads_as_model_6_friction() {
     assert_eq!(s.params.friction_projected_passes, 0);
     assert_eq!(s.params.friction_anderson_depth, 0);
     assert_eq!(s.params.friction_sweeps, 4);
+    assert!(
+        !s.params.friction_linear_passes,
+        "a file written before model 8 means projected passes (model 7's)"
+    );
     assert_eq!(s.tubes.len(), 4);
     let d = ModelParams::default();
     assert_eq!(
@@ -664,6 +668,7 @@ fn a_model_6_file_reads_as_model_6_friction() {
         text.as_str()
     );
     assert!(text.as_str().contains("friction_anderson_depth = 0"));
+    assert!(text.as_str().contains("friction_linear_passes = false"));
     drop(f);
     assert_eq!(read_scene(&p).unwrap(), s);
 }

@@ -102,7 +102,18 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   canonical text and file (no longer skipped at 0); a text written before model 7
 ///   that leaves them out means 0 ([`crate::model::ModelParams::ABSENT_BEFORE_MODEL_7`]).
 ///   Model 6's friction stays as `friction_projected_passes = 0`, `friction_sweeps = 4`.
-pub const MODEL_VERSION: &str = "turfsim-model/7";
+/// - 8: the projected passes answered to first order but the last
+///   (`friction_linear_passes = true`, the new default; docs/contact.md, "Linear passes
+///   (model 8)"): each of the first 15 passes changes only the contacts' nodes'
+///   velocities, by the constrained tubes' linear response to its impulses (one band
+///   solve a tube), and the last applies the step's impulses and projects. The same fixed
+///   point as model 7's passes, to which the held contacts of a paper turf slip alike
+///   (0.53 / 0.50 / 0.49 mm/s at 2 / 1 / 0.5 ps), at 0.7x model 7's compression step and
+///   0.5x its relaxation step; different chaotic trajectories. The key is in every text
+///   and file model 8 writes; one written before reads as false
+///   ([`crate::model::ModelParams::ABSENT_BEFORE_MODEL_8`]), model 7's passes, and
+///   `friction_linear_passes = false` gives model 7's bits and content hashes.
+pub const MODEL_VERSION: &str = "turfsim-model/8";
 
 /// A job's identity: the canonical text, its blake3 hex and the derived seed.
 #[derive(Debug, Clone, PartialEq, Eq)]

@@ -42,7 +42,7 @@ pub struct ForestArgs {
     /// Threads.
     #[arg(long, default_value_t = 2)]
     pub threads: usize,
-    /// Friction scheme: `implicit` (the default, model 7's passes) or `explicit` (model
+    /// Friction scheme: `implicit` (the default, model 8's passes) or `explicit` (model
     /// 5's law, to compare with code before model 6).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit"])]
     pub friction_scheme: String,
@@ -98,8 +98,9 @@ pub struct JobArgs {
     /// model's 1e-10; the generated turf is the same either way): run time against error.
     #[arg(long)]
     pub constraint_tol: Option<f64>,
-    /// Friction scheme: `implicit` (the default: model 7's passes, or model 6's sweeps with
-    /// `--set friction_projected_passes=0 --set friction_sweeps=4`), `explicit` (model 5's
+    /// Friction scheme: `implicit` (the default: model 8's passes; model 7's with `--set
+    /// friction_linear_passes=false`, model 6's sweeps with `--set
+    /// friction_projected_passes=0 --set friction_sweeps=4`), `explicit` (model 5's
     /// law), or
     /// `both` (the same job under each, explicit first, and the ratio of their wall times).
     #[arg(long, default_value = "implicit", value_parser = ["implicit", "explicit", "both"])]
@@ -413,8 +414,8 @@ fn bench_job_one(a: &JobArgs, model: ModelParams) -> anyhow::Result<f64> {
     Ok(total)
 }
 
-/// The implicit friction's setting, as the tables name it: model 7's passes or model 6's
-/// sweeps, with the keys.
+/// The implicit friction's setting, as the tables name it: model 8's or model 7's passes
+/// or model 6's sweeps, with the keys.
 fn implicit_label(p: &ModelParams) -> String {
     let d = ModelParams::default();
     let setting = (
@@ -422,20 +423,27 @@ fn implicit_label(p: &ModelParams) -> String {
         p.friction_sweeps,
         p.friction_anderson_depth,
     );
-    let model = if setting
-        == (
-            d.friction_projected_passes,
-            d.friction_sweeps,
-            d.friction_anderson_depth,
-        ) {
+    let passes = (
+        d.friction_projected_passes,
+        d.friction_sweeps,
+        d.friction_anderson_depth,
+    );
+    let model = if setting == passes && p.friction_linear_passes {
+        "model 8"
+    } else if setting == passes {
         "model 7"
     } else if setting == (0, 4, 0) {
         "model 6"
     } else {
         "another setting"
     };
+    let linear = if p.friction_linear_passes && p.friction_projected_passes >= 3 {
+        ", all but the last linear"
+    } else {
+        ""
+    };
     format!(
-        "{model}: {} projected passes of up to {} sweep(s), Anderson depth {}",
+        "{model}: {} projected passes{linear} of up to {} sweep(s), Anderson depth {}",
         p.friction_projected_passes, p.friction_sweeps, p.friction_anderson_depth
     )
 }

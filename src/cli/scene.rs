@@ -153,9 +153,10 @@ pub struct CompressArgs {
     /// Threads (0: all cores).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
-    /// Compress with a model parameter other than the input's (repeatable), e.g. model 7's
-    /// friction on a state relaxed before model 7 (`--set friction_projected_passes=16
-    /// --set friction_sweeps=1 --set friction_anderson_depth=4`): a scene runs under the
+    /// Compress with a model parameter other than the input's (repeatable), e.g. model 8's
+    /// friction on a state relaxed under model 7 (`--set friction_linear_passes=true`; on
+    /// one relaxed before model 7 also `--set friction_projected_passes=16 --set
+    /// friction_sweeps=1 --set friction_anderson_depth=4`): a scene runs under the
     /// parameters it carries. The output's scene carries the changed values.
     #[arg(long = "set", value_name = "KEY=VALUE")]
     pub set: Vec<String>,

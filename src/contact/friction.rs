@@ -34,6 +34,7 @@
 
 use rayon::prelude::*;
 
+use super::anderson::AndersonHistory;
 use super::law::{FrictionLaw, SLIP_LANES};
 use crate::model::{FrictionMemory, Vec3};
 
@@ -85,11 +86,10 @@ pub struct FrictionPairs {
     /// Per global node: the last sweep (from 1) in which a contact's correction on it
     /// exceeded a tenth of the tolerance.
     moved: Vec<u32>,
-    /// The impulses (fg um/us, per contact) each pass of this step started from, oldest
-    /// first (the iterates of [`FrictionPairs::anderson_mix`]).
-    hist_p: Vec<Vec<Vec3>>,
-    /// What each pass's sweeps changed them by (the residuals of the same passes).
-    hist_r: Vec<Vec<Vec3>>,
+    /// The passes of this step as [`FrictionPairs::anderson_mix`] needs them.
+    anderson: AndersonHistory,
+    /// The mixing's change of each contact's impulse (reused from pass to pass).
+    mix_change: Vec<Vec3>,
     /// When a colour is solved in parallel (set by the contact engine from its config).
     pub split: ColourSplit,
     /// The colouring in `order` is that of the step's contacts for this many nodes (the
@@ -224,8 +224,7 @@ impl FrictionPairs {
     /// Forget the passes of the last step (its contacts are replaced).
     pub fn new_step(&mut self) {
         self.coloured_for = None;
-        self.hist_p.clear();
-        self.hist_r.clear();
+        self.anderson.clear();
     }
 
     /// Gauss-Seidel sweeps of the backward-Euler friction law over the contacts (see the
@@ -255,7 +254,11 @@ impl FrictionPairs {
     ) -> SweepReport {
         self.colour(vel.len());
         let started: Vec<Vec3> = if anderson > 0 {
-            self.pairs.iter().map(|p| p.warm * dt).collect()
+            let mut x = self.anderson.vector(self.pairs.len());
+            for (x, p) in x.iter_mut().zip(&self.pairs) {
+                *x = p.warm * dt;
+            }
+            x
         } else {
             Vec::new()
         };
@@ -391,64 +394,34 @@ impl FrictionPairs {
         total: &mut [Vec3],
     ) {
         let dt = mix.dt;
-        let r: Vec<Vec3> = self
-            .pairs
-            .iter()
-            .zip(&started)
-            .map(|(p, x)| p.warm * dt - x)
-            .collect();
-        self.hist_p.push(started);
-        self.hist_r.push(r);
-        if self.hist_p.len() > depth + 1 {
-            self.hist_p.remove(0);
-            self.hist_r.remove(0);
-        }
-        let k = self.hist_p.len();
-        if k < 2 {
-            return;
-        }
-        let m = k - 1;
         let n = self.pairs.len();
-        let diff = |h: &[Vec<Vec3>], j: usize| -> Vec<Vec3> {
-            (0..n).map(|i| h[j + 1][i] - h[j][i]).collect()
-        };
-        let dr: Vec<Vec<Vec3>> = (0..m).map(|j| diff(&self.hist_r, j)).collect();
-        let dx: Vec<Vec<Vec3>> = (0..m).map(|j| diff(&self.hist_p, j)).collect();
-        let rk = &self.hist_r[k - 1];
-        let dot = |a: &[Vec3], b: &[Vec3]| -> f64 { a.iter().zip(b).map(|(x, y)| x.dot(y)).sum() };
-        let a = nalgebra::DMatrix::from_fn(m, m, |x, y| dot(&dr[x], &dr[y]));
-        let b = nalgebra::DVector::from_fn(m, |x, _| dot(&dr[x], rk));
-        // A tiny ridge keeps the normal equations solvable when two passes' residual
-        // changes are parallel.
-        let ridge = a.trace() * 1e-12 + f64::MIN_POSITIVE;
-        let a = a + nalgebra::DMatrix::identity(m, m) * ridge;
-        let Some(g) = a.lu().solve(&b) else {
-            return;
-        };
-        if !g.iter().all(|x| x.is_finite()) {
-            return;
+        let mut r = self.anderson.vector(n);
+        for ((ri, p), x) in r.iter_mut().zip(&self.pairs).zip(&started) {
+            *ri = p.warm * dt - x;
         }
+        let mut change = std::mem::take(&mut self.mix_change);
+        change.resize(n, Vec3::zeros());
+        let mixed = self.anderson.push(started, r, depth, &mut change);
         let law = mix.law;
-        for (i, p) in self.pairs.iter_mut().enumerate() {
-            let mut c = Vec3::zeros();
-            for j in 0..m {
-                c -= (dx[j][i] + dr[j][i]) * g[j];
+        if mixed {
+            for ((p, o), &c) in self.pairs.iter_mut().zip(&mut self.outcomes).zip(&change) {
+                if c == Vec3::zeros() || !(p.pm > 0.0) || !(law.mu > 0.0) {
+                    continue;
+                }
+                let (gn, s) = (p.node as usize, p.seg as usize);
+                let d1 = c * p.t;
+                let d0 = c - d1;
+                vel[gn] += node_dv(c, mix.inv_mass[gn], mix.axis[gn]);
+                vel[s] -= node_dv(d0, mix.inv_mass[s], mix.axis[s]);
+                vel[s + 1] -= node_dv(d1, mix.inv_mass[s + 1], mix.axis[s + 1]);
+                total[gn] += c;
+                total[s] -= d0;
+                total[s + 1] -= d1;
+                p.warm += c / dt;
+                o.ratio = p.warm / (law.mu * p.pm);
             }
-            if c == Vec3::zeros() || !(p.pm > 0.0) || !(law.mu > 0.0) {
-                continue;
-            }
-            let (gn, s) = (p.node as usize, p.seg as usize);
-            let d1 = c * p.t;
-            let d0 = c - d1;
-            vel[gn] += node_dv(c, mix.inv_mass[gn], mix.axis[gn]);
-            vel[s] -= node_dv(d0, mix.inv_mass[s], mix.axis[s]);
-            vel[s + 1] -= node_dv(d1, mix.inv_mass[s + 1], mix.axis[s + 1]);
-            total[gn] += c;
-            total[s] -= d0;
-            total[s + 1] -= d1;
-            p.warm += c / dt;
-            self.outcomes[i].ratio = p.warm / (law.mu * p.pm);
         }
+        self.mix_change = change;
     }
 
     /// The friction memory of the step (every contact with a nonzero pseudo-normal force),

@@ -34,6 +34,7 @@
 /// reverse its sliding.
 pub const STICK_FRACTION: f64 = 0.5;
 
+mod anderson;
 pub mod count;
 pub mod friction;
 pub mod geom;

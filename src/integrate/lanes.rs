@@ -442,8 +442,9 @@ mod avx2 {
 #[cfg(test)]
 mod tests {
     use crate::integrate::leapfrog::{
-        EndLoads, ImpulseEnd, ImpulseStep, StepConfig, TubeStep, TubeWork, advance_tube,
-        advance_tubes, apply_impulses, apply_impulses_together,
+        EndLoads, ImpulseEnd, ImpulseStep, LinearStep, StepConfig, TubeStep, TubeWork,
+        advance_tube, advance_tubes, apply_impulses, apply_impulses_together,
+        linear_impulse_response_together,
     };
     use crate::model::Vec3;
     use crate::model::element::ElementMatrices;
@@ -761,6 +762,114 @@ mod tests {
     /// The impulses of pass `pass` of a step on a tube of `nb` blocks: a few position
     /// blocks (fg um/us, friction-sized; now and then [`KICK`] times that), none on every
     /// third tube-pass (a tube the pass leaves alone).
+    /// How far a pass answered to first order ([`linear_impulse_response_together`]) is
+    /// from the projected pass on the same impulses, over the tubes of [`SPECS`] stepped 6
+    /// times with time step `dt` and J refactored every `refresh` steps: the largest
+    /// difference of an impulse block's velocity change over the largest change (each
+    /// tube's, the largest over the tubes), and the smallest over the tubes of the
+    /// projected change's difference from the unconstrained M^-1 p, over the largest change.
+    fn linear_against_projected(dt: f64, refresh: u64) -> (f64, f64) {
+        let mut cfg = config();
+        cfg.keep_for_impulses = true;
+        cfg.jacobian_refresh = refresh;
+        cfg.dt = dt;
+        let (mut rel, mut constrained) = (0.0f64, f64::INFINITY);
+        for (i, &(n, le, base, top)) in SPECS.iter().enumerate() {
+            let mats = ElementMatrices::new(le);
+            let mut tube = arc(n, le, base, top);
+            let held = tube.q[tube.q.len() - 2];
+            let mut work = TubeWork::default();
+            let (mut worst, mut largest, mut unconstrained) = (0.0f64, 0.0f64, 0.0f64);
+            for step in 0..6 {
+                let ext = ext_force(tube.q.len(), step);
+                let loads = end_loads(&tube, held);
+                let mut st = advance_tube(&mut tube, &mats, &cfg, &ext, &loads, &mut work, step)
+                    .expect("step");
+                // Every second node, impulses of about 1e-3 fg um/us: velocity changes of
+                // order 0.1 m/s, far above what the projection's tolerance leaves in the
+                // velocities (1e-10 of an element over a step of 2 ps, about 5e-6 m/s).
+                let imp: Vec<(usize, Vec3)> = (0..=n)
+                    .step_by(2)
+                    .map(|j| {
+                        let s = crate::detmath::sin(j as f64 * 0.7 + step as f64 * 0.3 + i as f64);
+                        (2 * j, Vec3::new(2e-3 * s, -1e-3 * s, 5e-4 + 1e-3 * s))
+                    })
+                    .collect();
+                let v0 = tube.v.clone();
+                let (mut lin_tube, mut lin_work) = (tube.clone(), work.clone());
+                linear_impulse_response_together(&mut [LinearStep {
+                    tube: &mut lin_tube,
+                    mats: &mats,
+                    work: &mut lin_work,
+                    imp: &imp,
+                }]);
+                let end = ImpulseEnd {
+                    project: true,
+                    keep: true,
+                };
+                apply_impulses(&mut tube, &mats, &cfg, &mut work, &imp, &mut st, end)
+                    .expect("pass");
+                for &(b, p) in &imp {
+                    let projected = tube.v[b] - v0[b];
+                    let linear = lin_tube.v[b] - v0[b];
+                    worst = worst.max((projected - linear).norm());
+                    largest = largest.max(projected.norm());
+                    let lumped = work.inv_mass().apply(b, [p])[0];
+                    unconstrained = unconstrained.max((projected - lumped).norm());
+                }
+                let end = ImpulseEnd {
+                    project: true,
+                    keep: false,
+                };
+                apply_impulses(&mut tube, &mats, &cfg, &mut work, &[], &mut st, end)
+                    .expect("the step's end");
+            }
+            assert!(
+                largest > 1e-2,
+                "tube {i}: the impulses moved the blocks ({largest:e})"
+            );
+            rel = rel.max(worst / largest);
+            constrained = constrained.min(unconstrained / largest);
+        }
+        (rel, constrained)
+    }
+
+    /// `friction_linear_passes` (model 8): a pass answered to first order changes the
+    /// velocities of its impulses' blocks as the projected pass does, up to a difference
+    /// that falls with the step (the linear answer uses the step's factor of J at q_n, the
+    /// projection the constraints at q_{n+1}, which differ by the step's motion), for every
+    /// end condition; and the constraints matter (the projected answer is not M^-1 p, which
+    /// a dropped constraint term would give).
+    #[test]
+    fn a_linear_pass_answers_impulses_as_the_projection_does_to_first_order() {
+        let (at_2ps, c2) = linear_against_projected(2e-6, 1);
+        let (at_1ps, c1) = linear_against_projected(1e-6, 1);
+        let (older, c3) = linear_against_projected(2e-6, 3);
+        eprintln!(
+            "linear against projected, of the response: {at_2ps:.2e} at 2 ps, {at_1ps:.2e} at \
+             1 ps (J refactored every step), {older:.2e} at 2 ps with J every 3 steps"
+        );
+        // The test's forces move the tubes at up to about 20 m/s: 2 ps of that is 4e-4 of
+        // an element, and measured the difference is 2.8e-3 at most at 2 ps (the held top)
+        // and 1.0e-3 at 1 ps; 5e-3 leaves a margin for the machine's last bits.
+        assert!(at_2ps < 5e-3, "2 ps: {at_2ps:e}");
+        // It falls with the step (measured 0.36x from 2 to 1 ps; at smaller steps the
+        // projection's tolerance, which leaves velocities of tol L_e / h, takes over).
+        assert!(
+            at_1ps < 0.6 * at_2ps,
+            "1 ps: {at_1ps:e} against {at_2ps:e} at 2 ps"
+        );
+        // An older factor adds the configuration's change since it was factored (up to 3
+        // steps): measured 9.7e-3.
+        assert!(older < 2e-2, "J every 3 steps: {older:e}");
+        for c in [c2, c1, c3] {
+            assert!(
+                c > 0.1,
+                "the constraints changed the answer by only {c:e} of it"
+            );
+        }
+    }
+
     fn pass_impulses(nb: usize, tube: usize, step: u64, pass: u32) -> Vec<(usize, Vec3)> {
         if (tube as u64 + step + pass as u64).is_multiple_of(3) {
             return Vec::new();

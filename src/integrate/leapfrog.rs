@@ -173,6 +173,22 @@ pub struct TubeWork {
     /// keeps the step open, cleared at the start of every step and wherever the copy may
     /// differ).
     resident_valid: bool,
+    /// The chord gradients of the elements next to each impulse block of this step's
+    /// passes answered to first order ([`linear_impulse_response_together`]), at the
+    /// tube's current configuration and at q_n; valid while `linear_valid` (cleared at the
+    /// start of every step and by every pass that moves the tube).
+    linear: Vec<LinearBlock>,
+    linear_valid: bool,
+}
+
+/// One impulse block's share of [`linear_impulse_response_together`]: the chord gradients
+/// g\[m\]\[0\] of the element before node `b / 2` and of the one after it (zero where
+/// there is none), at the current configuration (`at_q`) and at q_n (`at_old`).
+#[derive(Debug, Clone, Copy)]
+struct LinearBlock {
+    b: usize,
+    at_q: [[Vec3; 3]; 2],
+    at_old: [[Vec3; 3]; 2],
 }
 
 /// The first part of a step kept for the second ([`apply_impulses`]).
@@ -250,6 +266,7 @@ impl TubeWork {
     /// Hand back what the first part of a step kept, without a second part.
     pub fn release(&mut self) {
         self.resident_valid = false;
+        self.linear_valid = false;
         if self.kept.take().is_some() {
             self.owns_buffers = true;
         }
@@ -814,6 +831,7 @@ pub fn apply_impulses_together(
             };
             let work = &mut *g.work;
             work.owns_buffers = true;
+            work.linear_valid = false;
             let nb = g.tube.q.len();
             let patch = end.project && work.resident_valid;
             let mut any = false;
@@ -946,6 +964,130 @@ pub fn apply_impulses_together(
             Ok(())
         })
         .collect()
+}
+
+/// One tube's share of a pass answered to first order
+/// ([`linear_impulse_response_together`]).
+pub struct LinearStep<'a> {
+    /// The tube, whose step is open for another pass.
+    pub tube: &'a mut Tube,
+    /// Its element matrices.
+    pub mats: &'a ElementMatrices,
+    /// Its scratch.
+    pub work: &'a mut TubeWork,
+    /// The pass's impulses, fg um/us: (position block, impulse), blocks ascending.
+    pub imp: &'a [(usize, Vec3)],
+}
+
+/// The chord gradients g\[m\]\[0\] (m = 0, 1, 2) of element `e`'s three constraints at `q`:
+/// dc_{2e+m} / d r_{e+1} = g\[m\]\[0\] = -dc_{2e+m} / d r_e.
+#[inline]
+fn chord_gradients(q: &[Vec3], mats: &ElementMatrices, e: usize) -> [Vec3; 3] {
+    let b = [q[2 * e + 2] - q[2 * e], q[2 * e + 1], q[2 * e + 3]];
+    mats.k1r
+        .map(|k| b[0] * (2.0 * k[0][0]) + b[1] * (2.0 * k[0][1]) + b[2] * (2.0 * k[0][2]))
+}
+
+/// A pass of impulses answered to first order, without moving any tube
+/// (`friction_linear_passes`; docs/contact.md, "Linear passes"): for each tube of `group`
+/// whose step is open ([`apply_impulses_together`] with `end.keep`), the velocities of the
+/// blocks listed in its impulses (the contacts' nodes, the only ones the next pass reads)
+/// change by the constrained tube's linear response to them,
+///
+///   dv = M^-1 p - M^-1 G(q_n)^T J^-1 G(q) M^-1 p,
+///
+/// the first Newton update of the projection that [`apply_impulses_together`] would run
+/// after moving the positions by h M^-1 p (q the tube's current, projected configuration,
+/// J the step's factor): the sparse right-hand side G(q) M^-1 p from the elements next to
+/// the impulses' blocks, one band solve per tube (four tubes together), and G(q_n)^T of the
+/// result at the listed blocks only. Positions, multipliers and support forces stay as
+/// they are: the caller applies the impulses of such passes later, summed, with those of a
+/// projected pass. Deterministic per tube.
+pub fn linear_impulse_response_together(group: &mut [LinearStep<'_>]) {
+    let mut open = Vec::with_capacity(group.len());
+    for g in group.iter_mut() {
+        let work = &mut *g.work;
+        if work.kept.is_none() || g.imp.iter().all(|(_, p)| *p == Vec3::zeros()) {
+            open.push(false);
+            continue;
+        }
+        open.push(true);
+        let ne = g.tube.q.len() / 2 - 1;
+        if !work.linear_valid
+            || !work
+                .linear
+                .iter()
+                .map(|l| l.b)
+                .eq(g.imp.iter().map(|i| i.0))
+        {
+            let (q, q_old) = (&g.tube.q, &work.q_old);
+            let both = |q: &[Vec3], i: usize| {
+                let none = [Vec3::zeros(); 3];
+                [
+                    if i >= 1 {
+                        chord_gradients(q, g.mats, i - 1)
+                    } else {
+                        none
+                    },
+                    if i < ne {
+                        chord_gradients(q, g.mats, i)
+                    } else {
+                        none
+                    },
+                ]
+            };
+            work.linear.clear();
+            work.linear.extend(g.imp.iter().map(|&(b, _)| LinearBlock {
+                b,
+                at_q: both(q, b / 2),
+                at_old: both(q_old, b / 2),
+            }));
+            work.linear_valid = true;
+        }
+        let nc = 2 * ne + 1;
+        work.dmu.clear();
+        work.dmu.resize(nc + 4, 0.0);
+        for (l, &(b, p)) in work.linear.iter().zip(g.imp) {
+            let u = work.inv_mass.apply(b, [p])[0];
+            if u == Vec3::zeros() {
+                continue;
+            }
+            // Element i - 1 ends at node i (constraints 2i - 2 + m), element i starts there
+            // (2i + m); in the padded vector constraint k is entry k + 2.
+            let i = b / 2;
+            for m in 0..3 {
+                work.dmu[2 * i + m] += l.at_q[0][m].dot(&u);
+                work.dmu[2 * i + m + 2] -= l.at_q[1][m].dot(&u);
+            }
+        }
+    }
+    let mut systems: Vec<(&Band4, &mut [f64])> = group
+        .iter_mut()
+        .zip(&open)
+        .filter(|(_, o)| **o)
+        .map(|(g, _)| {
+            let w = &mut *g.work;
+            let nc = w.dmu.len() - 4;
+            (&w.jac, &mut w.dmu[2..nc + 2])
+        })
+        .collect();
+    solve_together(&mut systems);
+    drop(systems);
+    for (g, _) in group.iter_mut().zip(&open).filter(|(_, o)| **o) {
+        let work = &*g.work;
+        let x = &work.dmu;
+        for (l, &(b, p)) in work.linear.iter().zip(g.imp) {
+            // (G(q_n)^T x) on node i's position block.
+            let i = b / 2;
+            let mut gt = Vec3::zeros();
+            for m in 0..3 {
+                gt += l.at_old[0][m] * x[2 * i + m];
+                gt -= l.at_old[1][m] * x[2 * i + m + 2];
+            }
+            let [dv] = work.inv_mass.apply(b, [p - gt]);
+            g.tube.v[b] += dv;
+        }
+    }
 }
 
 /// One tube's share of a step taken with others ([`advance_tubes`]).
@@ -1268,6 +1410,7 @@ fn begin_step(
     let nb = tube.q.len();
     let h = cfg.dt;
     work.resident_valid = false;
+    work.linear_valid = false;
     work.inv_mass
         .update(tube, mats, cfg.rho, cfg.top_mass_factor);
 

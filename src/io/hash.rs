@@ -123,14 +123,19 @@ impl Canon {
     }
 
     /// The parameters as sorted (key, value) pairs. The keys model 6 skipped at 0
-    /// ([`ModelParams::ABSENT_BEFORE_MODEL_7`]) stay out at that value, so that the
-    /// content hashes of files written before model 7 still verify.
+    /// ([`ModelParams::ABSENT_BEFORE_MODEL_7`]) and those model 8 added
+    /// ([`ModelParams::ABSENT_BEFORE_MODEL_8`]) stay out at the value their absence means,
+    /// so that the content hashes of files written before them still verify.
     fn params(&mut self, p: &ModelParams) {
         let mut fields = p.fields();
         fields.retain(|(k, v)| {
-            !ModelParams::ABSENT_BEFORE_MODEL_7
+            let before_7 = ModelParams::ABSENT_BEFORE_MODEL_7
                 .iter()
-                .any(|&(key, value)| k == key && matches!(v, Scalar::U64(u) if *u == value))
+                .any(|&(key, value)| k == key && matches!(v, Scalar::U64(u) if *u == value));
+            let before_8 = ModelParams::ABSENT_BEFORE_MODEL_8
+                .iter()
+                .any(|&(key, value)| k == key && matches!(v, Scalar::Bool(b) if *b == value));
+            !(before_7 || before_8)
         });
         fields.sort_by(|a, b| a.0.cmp(&b.0));
         self.len(fields.len());

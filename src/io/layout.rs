@@ -475,6 +475,10 @@ fn read_params(c: &Ctx, g: &Group) -> Result<ModelParams, IoError> {
             .entry(key)
             .or_insert(toml::Value::Integer(value as i64));
     }
+    // Nor a file written before model 8 the keys that model 8 added.
+    for (key, value) in ModelParams::ABSENT_BEFORE_MODEL_8 {
+        table.entry(key).or_insert(toml::Value::Boolean(value));
+    }
     // TOML text cannot carry NaN payloads: the typed attributes carry the exact bits.
     let pg = c.open_group(g, "params")?;
     let names = c.h5(pg.attr_names(), || {

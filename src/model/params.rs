@@ -153,6 +153,18 @@ pub struct ModelParams {
     /// constraints solved together. Model 7: 4. 0: plain passes. Read only with
     /// `friction_projected_passes` >= 2.
     pub friction_anderson_depth: u64,
+    /// Answer the projected passes to first order (docs/contact.md, "Linear passes (model
+    /// 8)"): every pass but the last changes only the contacts' nodes' velocities, by the
+    /// constrained tubes' linear response to its impulses (one band solve of the step's
+    /// factor of J per tube; no position moved, no constraint evaluated), and the last
+    /// pass applies all the step's impulses and projects, so that the step ends on the
+    /// constraints. The fixed point is the one of the projected passes; on a paper turf
+    /// under compression the held contacts slip as under model 7 (0.53 / 0.50 / 0.49 mm/s
+    /// at 2 / 1 / 0.5 ps) for 0.7x its compression step and 0.5x its relaxation step.
+    /// Model 8: on. Off: model 7's passes, each projected. Read with
+    /// `friction_projected_passes` >= 3. Texts written before model 8 leave the key out,
+    /// and mean off ([`ModelParams::ABSENT_BEFORE_MODEL_8`]).
+    pub friction_linear_passes: bool,
 }
 
 /// How friction is integrated (see [`ModelParams::friction_scheme`]).
@@ -208,6 +220,7 @@ impl Default for ModelParams {
             friction_tol_um_per_us: 1e-4,
             friction_projected_passes: 16,
             friction_anderson_depth: 4,
+            friction_linear_passes: true,
         }
     }
 }
@@ -304,8 +317,11 @@ impl ModelParams {
 
     /// The same parameters with the keys they leave unread put back at their defaults:
     /// `friction_projected_passes` and `friction_anderson_depth` without implicit
-    /// friction (explicit scheme, or mu = 0), and `friction_anderson_depth` with fewer than
-    /// 2 projected passes. The bits of a run are the same either way; normalised, a run
+    /// friction (explicit scheme, or mu = 0), `friction_anderson_depth` with fewer than
+    /// 2 projected passes, and `friction_linear_passes` with fewer than 3 (or without
+    /// implicit friction: none of its passes would be linear), which is put back at false,
+    /// the value files leave out (so that files written before model 8 keep their content
+    /// hashes). The bits of a run are the same either way; normalised, a run
     /// that sets an unread key has the identity and the files of the run that does not
     /// (so `scene sweep --set friction_projected_passes=0,16` pairs model 6's friction,
     /// whatever the depth, with model 7's own states).
@@ -314,16 +330,21 @@ impl ModelParams {
         if self.friction_mu <= 0.0 || self.friction_scheme != FrictionScheme::Implicit {
             self.friction_projected_passes = d.friction_projected_passes;
             self.friction_anderson_depth = d.friction_anderson_depth;
+            self.friction_linear_passes = false;
         }
         if self.friction_projected_passes < 2 {
             self.friction_anderson_depth = d.friction_anderson_depth;
+        }
+        if self.friction_projected_passes < 3 {
+            self.friction_linear_passes = false;
         }
         self
     }
 
     /// The same parameters with model 6's friction (kept for comparison, and for tests of
     /// other parts that need friction but not its cost): no projected pass, up to 4
-    /// sweeps, no mixing. A model-7 step costs about 5-7 model-6 steps (docs/contact.md).
+    /// sweeps, no mixing. A model-8 compression step costs about 3.5 model-6 steps
+    /// (docs/contact.md).
     pub fn with_model6_friction(self) -> Self {
         ModelParams {
             friction_projected_passes: 0,
@@ -342,6 +363,16 @@ impl ModelParams {
         ("friction_projected_passes", 0),
         ("friction_anderson_depth", 0),
     ];
+
+    /// Keys that parameter texts written before model 8 (HDF5 `params_toml`, a ledger's
+    /// `params_json`) do not have, with the value they mean there: model 7's passes, each
+    /// projected, where model 8's default answers all but the last to first order. A
+    /// reader of stored parameters inserts these where they are absent before decoding,
+    /// and the content hash leaves them out at that value, so a file written before model
+    /// 8 still verifies (and one written with `friction_linear_passes = false` hashes as
+    /// model 7's); a text written by model 8 always has them.
+    pub const ABSENT_BEFORE_MODEL_8: [(&'static str, bool); 1] =
+        [("friction_linear_passes", false)];
 
     /// Reject non-physical values, naming the key.
     pub fn validate(&self) -> Result<(), ParamError> {

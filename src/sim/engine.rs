@@ -15,8 +15,8 @@ use rayon::prelude::*;
 use crate::contact::SweepReport;
 use crate::integrate::EndLoads;
 use crate::integrate::leapfrog::{
-    ImpulseEnd, ImpulseStep, StepConfig, StepError, TubeStep, TubeWork, advance_tubes,
-    apply_impulses_together,
+    ImpulseEnd, ImpulseStep, LinearStep, StepConfig, StepError, TubeStep, TubeWork, advance_tubes,
+    apply_impulses_together, linear_impulse_response_together,
 };
 use crate::model::{
     ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Vec3,
@@ -549,7 +549,10 @@ impl<F: ForceField> Engine<F> {
     /// up to N such passes, each ending with a projection onto the constraints (the sweeps
     /// of a pass start from the velocities and friction forces the last one left; the
     /// passes end early after one whose sweeps changed no contact's slip by more than
-    /// `friction_tol_um_per_us`). A tube whose first part failed is left as it failed; the
+    /// `friction_tol_um_per_us`); with `friction_linear_passes` (model 8) and N >= 3, all
+    /// but the last answered to first order without moving the tubes
+    /// ([`crate::integrate::leapfrog::linear_impulse_response_together`]), their impulses
+    /// applied with the last pass's. A tube whose first part failed is left as it failed; the
     /// step fails anyway. A tube whose second projection fails makes the step fail with
     /// that tube's error. The report adds up the passes' sweeps and solves; its change is
     /// the last pass's.
@@ -577,6 +580,11 @@ impl<F: ForceField> Engine<F> {
             );
         }
         let mut total: Option<SweepReport> = None;
+        // `friction_linear_passes` (model 8): every pass but the last answered to first
+        // order (`linear_impulse_response_together`), its impulses held here per tube and
+        // applied with the last pass's, which projects (also a pass whose sweeps converged).
+        let linear = scene.params.friction_linear_passes && projected >= 3;
+        let mut deferred: Vec<Vec<(usize, Vec3)>> = Vec::new();
         for pass in 1..=passes {
             let ok = results.iter().all(|r| r.is_ok());
             let rep = ok
@@ -590,6 +598,46 @@ impl<F: ForceField> Engine<F> {
             // ends the passes: its projection is the last.
             let converged = rep.is_some_and(|r| !(r.change > tol));
             let have = rep.is_some();
+            if linear && have && !converged && pass < passes {
+                deferred.resize_with(scene.tubes.len(), Vec::new);
+                for (d, imp) in deferred.iter_mut().zip(&self.imps) {
+                    add_impulses(d, imp);
+                }
+                let mats = &self.mats;
+                let imps = &self.imps;
+                scene
+                    .tubes
+                    .par_chunks_mut(TUBE_GROUP)
+                    .zip(self.works.par_chunks_mut(TUBE_GROUP))
+                    .zip(results.par_chunks(TUBE_GROUP))
+                    .enumerate()
+                    .for_each(|(gi, ((tubes, works), rs))| {
+                        let mut members = Vec::with_capacity(TUBE_GROUP);
+                        for (k, ((tube, work), r)) in
+                            tubes.iter_mut().zip(works.iter_mut()).zip(rs).enumerate()
+                        {
+                            if r.is_ok() {
+                                let i = gi * TUBE_GROUP + k;
+                                members.push(LinearStep {
+                                    tube,
+                                    mats: &mats[i],
+                                    work,
+                                    imp: &imps[i],
+                                });
+                            }
+                        }
+                        linear_impulse_response_together(&mut members);
+                    });
+                total = Some(add_report(total, rep.expect("have")));
+                continue;
+            }
+            if !deferred.is_empty() {
+                for (imp, d) in self.imps.iter_mut().zip(deferred.iter_mut()) {
+                    add_impulses(d, imp);
+                    std::mem::swap(imp, d);
+                }
+                deferred.clear();
+            }
             let end = ImpulseEnd {
                 project: projected > 0,
                 keep: have && pass < passes && !converged,
@@ -641,15 +689,7 @@ impl<F: ForceField> Engine<F> {
             let Some(r) = rep else {
                 break;
             };
-            total = Some(match total {
-                None => r,
-                Some(t) => SweepReport {
-                    sweeps: t.sweeps + r.sweeps,
-                    solves: t.solves + r.solves,
-                    change: r.change,
-                    ..r
-                },
-            });
+            total = Some(add_report(total, r));
             if !end.keep {
                 break;
             }
@@ -660,6 +700,56 @@ impl<F: ForceField> Engine<F> {
         }
         total
     }
+}
+
+/// The passes' report so far and one more pass's: sweeps and solves add up, the change is
+/// the last pass's.
+fn add_report(total: Option<SweepReport>, r: SweepReport) -> SweepReport {
+    match total {
+        None => r,
+        Some(t) => SweepReport {
+            sweeps: t.sweeps + r.sweeps,
+            solves: t.solves + r.solves,
+            change: r.change,
+            ..r
+        },
+    }
+}
+
+/// `into` += `more`, both lists of (block, impulse) with blocks ascending (the sum keeps
+/// them ascending, a block once).
+fn add_impulses(into: &mut Vec<(usize, Vec3)>, more: &[(usize, Vec3)]) {
+    if into.iter().map(|(b, _)| b).eq(more.iter().map(|(b, _)| b)) {
+        for (a, (_, p)) in into.iter_mut().zip(more) {
+            a.1 += p;
+        }
+        return;
+    }
+    let mut sum = Vec::with_capacity(into.len() + more.len());
+    let (mut i, mut j) = (0, 0);
+    while i < into.len() || j < more.len() {
+        match (into.get(i), more.get(j)) {
+            (Some(a), Some(b)) if a.0 == b.0 => {
+                sum.push((a.0, a.1 + b.1));
+                i += 1;
+                j += 1;
+            }
+            (Some(a), Some(b)) if a.0 < b.0 => {
+                sum.push(*a);
+                i += 1;
+            }
+            (Some(a), None) => {
+                sum.push(*a);
+                i += 1;
+            }
+            (_, Some(b)) => {
+                sum.push(*b);
+                j += 1;
+            }
+            (None, None) => unreachable!("the loop's condition"),
+        }
+    }
+    *into = sum;
 }
 
 impl ForceField for crate::contact::ContactEngine {

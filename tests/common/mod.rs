@@ -266,7 +266,12 @@ pub fn wait_for(child: &mut Child, what: &str, mut cond: impl FnMut() -> bool) {
     let t0 = Instant::now();
     while !cond() {
         if let Some(st) = child.try_wait().unwrap() {
-            panic!("the child process exited ({st}) before {what}");
+            let mut err = String::new();
+            if let Some(e) = child.stderr.as_mut() {
+                use std::io::Read;
+                let _ = e.read_to_string(&mut err);
+            }
+            panic!("the child process exited ({st}) before {what}; its stderr:\n{err}");
         }
         assert!(
             t0.elapsed() < Duration::from_secs(60),

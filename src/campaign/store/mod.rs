@@ -325,12 +325,17 @@ fn params_of(path: &Path, id: &str, json: &str) -> Result<JobParams, StoreError>
 /// A job's parameters from their stored JSON (`jobs.params_json`). A ledger written before
 /// model 7 leaves out of `model` the keys it skipped at model 6's default
 /// ([`ModelParams::ABSENT_BEFORE_MODEL_7`](crate::model::ModelParams::ABSENT_BEFORE_MODEL_7)):
-/// they are put back at that value, so an old job reads as the job it was.
+/// they are put back at that value, so an old job reads as the job it was; so are the keys
+/// added by model 8
+/// ([`ModelParams::ABSENT_BEFORE_MODEL_8`](crate::model::ModelParams::ABSENT_BEFORE_MODEL_8)).
 pub fn decode_params(json: &str) -> Result<JobParams, serde_json::Error> {
     let mut v: serde_json::Value = serde_json::from_str(json)?;
     if let Some(model) = v.get_mut("model").and_then(|m| m.as_object_mut()) {
         for (key, value) in crate::model::ModelParams::ABSENT_BEFORE_MODEL_7 {
             model.entry(key).or_insert(serde_json::Value::from(value));
+        }
+        for (key, value) in crate::model::ModelParams::ABSENT_BEFORE_MODEL_8 {
+            model.entry(key).or_insert(serde_json::Value::Bool(value));
         }
     }
     serde_json::from_value(v)
