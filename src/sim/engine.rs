@@ -19,7 +19,7 @@ use crate::integrate::leapfrog::{
     apply_impulses_together, linear_impulse_response_together,
 };
 use crate::model::{
-    ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Vec3,
+    ElementMatrices, EndBc, FrictionMemory, FrictionScheme, PunchStick, Scene, Tube, Vec3,
 };
 
 /// Tubes stepped together by one task of the parallel loop (`advance_tubes`: up to four
@@ -603,31 +603,28 @@ impl<F: ForceField> Engine<F> {
                 for (d, imp) in deferred.iter_mut().zip(&self.imps) {
                     add_impulses(d, imp);
                 }
-                let mats = &self.mats;
-                let imps = &self.imps;
-                scene
-                    .tubes
-                    .par_chunks_mut(TUBE_GROUP)
-                    .zip(self.works.par_chunks_mut(TUBE_GROUP))
-                    .zip(results.par_chunks(TUBE_GROUP))
-                    .enumerate()
-                    .for_each(|(gi, ((tubes, works), rs))| {
+                let (mats, imps) = (&self.mats, &self.imps);
+                for_each_group(
+                    &mut scene.tubes,
+                    &mut self.works,
+                    results,
+                    |i0, tubes, works, rs| {
                         let mut members = Vec::with_capacity(TUBE_GROUP);
                         for (k, ((tube, work), r)) in
                             tubes.iter_mut().zip(works.iter_mut()).zip(rs).enumerate()
                         {
                             if r.is_ok() {
-                                let i = gi * TUBE_GROUP + k;
                                 members.push(LinearStep {
                                     tube,
-                                    mats: &mats[i],
+                                    mats: &mats[i0 + k],
                                     work,
-                                    imp: &imps[i],
+                                    imp: &imps[i0 + k],
                                 });
                             }
                         }
                         linear_impulse_response_together(&mut members);
-                    });
+                    },
+                );
                 total = Some(add_report(total, rep.expect("have")));
                 continue;
             }
@@ -647,13 +644,11 @@ impl<F: ForceField> Engine<F> {
             // Groups of TUBE_GROUP consecutive tubes as in the first part: their passes'
             // projections go in lockstep (`apply_impulses_together`), the same bits as one
             // by one.
-            scene
-                .tubes
-                .par_chunks_mut(TUBE_GROUP)
-                .zip(self.works.par_chunks_mut(TUBE_GROUP))
-                .zip(results.par_chunks_mut(TUBE_GROUP))
-                .enumerate()
-                .for_each(|(gi, ((tubes, works), rs))| {
+            for_each_group(
+                &mut scene.tubes,
+                &mut self.works,
+                results,
+                |i0, tubes, works, rs| {
                     let mut members = Vec::with_capacity(TUBE_GROUP);
                     let mut at = Vec::with_capacity(TUBE_GROUP);
                     for (k, ((tube, work), r)) in tubes
@@ -662,15 +657,14 @@ impl<F: ForceField> Engine<F> {
                         .zip(rs.iter_mut())
                         .enumerate()
                     {
-                        let i = gi * TUBE_GROUP + k;
                         match r {
                             Ok(stats) if have => {
                                 at.push(k);
                                 members.push(ImpulseStep {
                                     tube,
-                                    mats: &mats[i],
+                                    mats: &mats[i0 + k],
                                     work,
-                                    imp: &imps[i],
+                                    imp: &imps[i0 + k],
                                     stats,
                                 });
                             }
@@ -682,10 +676,11 @@ impl<F: ForceField> Engine<F> {
                     for (k, outcome) in at.into_iter().zip(outcomes) {
                         if let Err(e) = outcome {
                             works[k].release();
-                            rs[k] = Err((gi * TUBE_GROUP + k, e));
+                            rs[k] = Err((i0 + k, e));
                         }
                     }
-                });
+                },
+            );
             let Some(r) = rep else {
                 break;
             };
@@ -700,6 +695,22 @@ impl<F: ForceField> Engine<F> {
         }
         total
     }
+}
+
+/// `f(i0, tubes, works, results)` on each group of TUBE_GROUP consecutive tubes (i0 the
+/// first one's index), in parallel: the groups of a step's second part, as in its first.
+fn for_each_group(
+    tubes: &mut [Tube],
+    works: &mut [TubeWork],
+    results: &mut [TubeResult],
+    f: impl Fn(usize, &mut [Tube], &mut [TubeWork], &mut [TubeResult]) + Sync,
+) {
+    tubes
+        .par_chunks_mut(TUBE_GROUP)
+        .zip(works.par_chunks_mut(TUBE_GROUP))
+        .zip(results.par_chunks_mut(TUBE_GROUP))
+        .enumerate()
+        .for_each(|(gi, ((tubes, works), rs))| f(gi * TUBE_GROUP, tubes, works, rs));
 }
 
 /// The passes' report so far and one more pass's: sweeps and solves add up, the change is
