@@ -819,151 +819,180 @@ pub fn apply_impulses_together(
     cfg: &StepConfig,
     end: ImpulseEnd,
 ) -> Vec<Result<(), StepError>> {
-    let h = cfg.dt;
-    let inv_h = 1.0 / h;
     // 1. The impulses: positions moved by h M^-1 p (the velocity is the step's displacement
     // over h), the support forces' record of the applied force.
     let mut passes: Vec<Pass> = group
         .iter_mut()
-        .map(|g| {
-            let Some(mut kept) = g.work.kept.take() else {
-                return Pass::Idle;
-            };
-            let work = &mut *g.work;
-            work.owns_buffers = true;
-            work.linear_valid = false;
-            let nb = g.tube.q.len();
-            let patch = end.project && work.resident_valid;
-            let mut any = false;
-            let mut last = None;
-            for &(b, p) in g.imp {
-                assert!(
-                    b % 2 == 0 && b < nb && last.is_none_or(|l| l < b),
-                    "impulses on position blocks, ascending"
-                );
-                last = Some(b);
-                if p == Vec3::zeros() {
-                    continue;
-                }
-                any = true;
-                let dv = work.inv_mass.apply(b, [p])[0];
-                g.tube.q[b] += dv * h;
-                work.force[b] += p * inv_h;
-                if patch {
-                    work.resident.set_position(b / 2, g.tube.q[b]);
-                }
-            }
-            if !any {
-                return Pass::Unmoved(kept);
-            }
-            let top = g.imp.last().filter(|(b, _)| *b == nb - 2);
-            kept.begun.top_applied += top.map_or(Vec3::zeros(), |(_, p)| *p) * inv_h;
-            // The step's multipliers so far; the pass's projection adds to them.
-            let mu = if end.project {
-                std::mem::take(&mut work.mu)
-            } else {
-                Vec::new()
-            };
-            Pass::Moved(kept, mu)
-        })
+        .map(|g| apply_pass_impulses(g, cfg.dt, end))
         .collect();
     // 2. The projections along the normals of q_n with the step's factor of J.
-    let moved = |p: &Pass| matches!(p, Pass::Moved(..));
-    let mut projected: Vec<Option<Projected>> = group.iter().map(|_| None).collect();
-    if end.project {
-        let lockstep = group.iter().all(|g| g.work.uses_lanes());
-        if lockstep {
-            let mut members: Vec<Member<'_>> = group
-                .iter_mut()
-                .zip(&passes)
-                .filter(|(_, p)| moved(p))
-                .map(|(g, _)| Member {
-                    tube: &mut *g.tube,
-                    mats: g.mats,
-                    work: &mut *g.work,
-                    max_iter: cfg.max_iter.min(STALE_MAX_ITER),
-                    resident: true,
-                })
-                .collect();
-            let mut outcomes = newton_lockstep(&mut members, cfg).into_iter();
-            drop(members);
-            for (slot, p) in projected.iter_mut().zip(&passes) {
-                if moved(p) {
-                    *slot = outcomes.next();
-                }
-            }
-        } else {
-            for ((g, p), slot) in group.iter_mut().zip(&passes).zip(projected.iter_mut()) {
-                if moved(p) {
-                    *slot = Some(project(g.tube, g.mats, cfg, g.work, false));
-                }
-            }
-        }
-    }
-    // 3. Each tube's projection made final (an older factor that did not converge:
-    // refactor J at q_n and project again from where it stopped), the step finished again.
+    let projected = if end.project {
+        project_moved(group, &passes, cfg)
+    } else {
+        group.iter().map(|_| None).collect()
+    };
+    // 3. Each tube's projection made final, the step finished again.
     group
         .iter_mut()
         .zip(passes.iter_mut())
         .zip(projected)
         .map(|((g, pass), projected)| {
-            let work = &mut *g.work;
-            let mut kept = match std::mem::replace(pass, Pass::Idle) {
-                Pass::Idle => return Ok(()),
-                Pass::Unmoved(kept) => kept,
-                Pass::Moved(mut kept, mu) => {
-                    if let Some(projected) = projected {
-                        let projected = match projected {
-                            Ok(r) => Ok(r),
-                            Err(_) => {
-                                // (A failed lockstep projection left the lane copy marked
-                                // stale; this one loads its own.)
-                                refactor_at_old(g.mats, work, kept.begun.key)?;
-                                project(g.tube, g.mats, cfg, work, true)
-                            }
-                        };
-                        let (it, res) = projected.map_err(|(_, e)| e)?;
-                        for (m, o) in work.mu.iter_mut().zip(&mu) {
-                            *m += o;
-                        }
-                        kept.iterations += it;
-                        g.stats.iterations = kept.iterations;
-                        g.stats.residual = res;
-                    }
-                    if end.keep {
-                        // Another pass follows: it reads the velocities of the contacts'
-                        // nodes only (the blocks listed in `imp`), and the last pass
-                        // finishes the step from the same positions and multipliers.
-                        let inv_h = 1.0 / cfg.dt;
-                        for &(b, _) in g.imp {
-                            g.tube.v[b] = (g.tube.q[b] - work.q_old[b]) * inv_h;
-                        }
-                    }
-                    kept.stale = true;
-                    kept
-                }
-            };
-            if !end.keep && kept.stale {
-                let residual = g.stats.residual;
-                *g.stats = finish_step(
-                    g.tube,
-                    g.mats,
-                    cfg,
-                    work,
-                    &kept.begun,
-                    kept.iterations,
-                    residual,
-                );
-                kept.stale = false;
-            }
-            if end.keep {
-                work.kept = Some(kept);
-            } else {
-                work.resident_valid = false;
-            }
-            Ok(())
+            end_pass(g, std::mem::replace(pass, Pass::Idle), projected, cfg, end)
         })
         .collect()
+}
+
+/// Step 1 of [`apply_impulses_together`] for one tube: its impulses into its positions
+/// (h M^-1 p) and its support-force record; where it stands after.
+fn apply_pass_impulses(g: &mut ImpulseStep<'_>, h: f64, end: ImpulseEnd) -> Pass {
+    let inv_h = 1.0 / h;
+    let Some(mut kept) = g.work.kept.take() else {
+        return Pass::Idle;
+    };
+    let work = &mut *g.work;
+    work.owns_buffers = true;
+    work.linear_valid = false;
+    let nb = g.tube.q.len();
+    let patch = end.project && work.resident_valid;
+    let mut any = false;
+    let mut last = None;
+    for &(b, p) in g.imp {
+        assert!(
+            b % 2 == 0 && b < nb && last.is_none_or(|l| l < b),
+            "impulses on position blocks, ascending"
+        );
+        last = Some(b);
+        if p == Vec3::zeros() {
+            continue;
+        }
+        any = true;
+        let dv = work.inv_mass.apply(b, [p])[0];
+        g.tube.q[b] += dv * h;
+        work.force[b] += p * inv_h;
+        if patch {
+            work.resident.set_position(b / 2, g.tube.q[b]);
+        }
+    }
+    if !any {
+        return Pass::Unmoved(kept);
+    }
+    let top = g.imp.last().filter(|(b, _)| *b == nb - 2);
+    kept.begun.top_applied += top.map_or(Vec3::zeros(), |(_, p)| *p) * inv_h;
+    // The step's multipliers so far; the pass's projection adds to them.
+    let mu = if end.project {
+        std::mem::take(&mut work.mu)
+    } else {
+        Vec::new()
+    };
+    Pass::Moved(kept, mu)
+}
+
+/// Step 2 of [`apply_impulses_together`]: the projections of the moved tubes along the
+/// normals of q_n with the step's factor of J, in lockstep where the AVX2 sweeps run;
+/// None for a tube not moved.
+fn project_moved(
+    group: &mut [ImpulseStep<'_>],
+    passes: &[Pass],
+    cfg: &StepConfig,
+) -> Vec<Option<Projected>> {
+    let moved = |p: &Pass| matches!(p, Pass::Moved(..));
+    let mut projected: Vec<Option<Projected>> = group.iter().map(|_| None).collect();
+    if group.iter().all(|g| g.work.uses_lanes()) {
+        let mut members: Vec<Member<'_>> = group
+            .iter_mut()
+            .zip(passes)
+            .filter(|(_, p)| moved(p))
+            .map(|(g, _)| Member {
+                tube: &mut *g.tube,
+                mats: g.mats,
+                work: &mut *g.work,
+                max_iter: cfg.max_iter.min(STALE_MAX_ITER),
+                resident: true,
+            })
+            .collect();
+        let mut outcomes = newton_lockstep(&mut members, cfg).into_iter();
+        drop(members);
+        for (slot, p) in projected.iter_mut().zip(passes) {
+            if moved(p) {
+                *slot = outcomes.next();
+            }
+        }
+    } else {
+        for ((g, p), slot) in group.iter_mut().zip(passes).zip(projected.iter_mut()) {
+            if moved(p) {
+                *slot = Some(project(g.tube, g.mats, cfg, g.work, false));
+            }
+        }
+    }
+    projected
+}
+
+/// Step 3 of [`apply_impulses_together`] for one tube: its projection made final (an
+/// older factor that did not converge: refactor J at q_n and project again from where it
+/// stopped), the multipliers added up, and the step finished again (or, with `end.keep`,
+/// only the velocities the next pass reads).
+fn end_pass(
+    g: &mut ImpulseStep<'_>,
+    pass: Pass,
+    projected: Option<Projected>,
+    cfg: &StepConfig,
+    end: ImpulseEnd,
+) -> Result<(), StepError> {
+    let work = &mut *g.work;
+    let mut kept = match pass {
+        Pass::Idle => return Ok(()),
+        Pass::Unmoved(kept) => kept,
+        Pass::Moved(mut kept, mu) => {
+            if let Some(projected) = projected {
+                let projected = match projected {
+                    Ok(r) => Ok(r),
+                    Err(_) => {
+                        // (A failed lockstep projection left the lane copy marked
+                        // stale; this one loads its own.)
+                        refactor_at_old(g.mats, work, kept.begun.key)?;
+                        project(g.tube, g.mats, cfg, work, true)
+                    }
+                };
+                let (it, res) = projected.map_err(|(_, e)| e)?;
+                for (m, o) in work.mu.iter_mut().zip(&mu) {
+                    *m += o;
+                }
+                kept.iterations += it;
+                g.stats.iterations = kept.iterations;
+                g.stats.residual = res;
+            }
+            if end.keep {
+                // Another pass follows: it reads the velocities of the contacts' nodes
+                // only (the blocks listed in `imp`), and the last pass finishes the step
+                // from the same positions and multipliers.
+                let inv_h = 1.0 / cfg.dt;
+                for &(b, _) in g.imp {
+                    g.tube.v[b] = (g.tube.q[b] - work.q_old[b]) * inv_h;
+                }
+            }
+            kept.stale = true;
+            kept
+        }
+    };
+    if !end.keep && kept.stale {
+        let residual = g.stats.residual;
+        *g.stats = finish_step(
+            g.tube,
+            g.mats,
+            cfg,
+            work,
+            &kept.begun,
+            kept.iterations,
+            residual,
+        );
+        kept.stale = false;
+    }
+    if end.keep {
+        work.kept = Some(kept);
+    } else {
+        work.resident_valid = false;
+    }
+    Ok(())
 }
 
 /// One tube's share of a pass answered to first order

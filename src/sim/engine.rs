@@ -565,20 +565,7 @@ impl<F: ForceField> Engine<F> {
         let projected = scene.params.friction_projected_passes;
         let tol = scene.params.friction_tol_um_per_us;
         let passes = projected.max(1);
-        // The nodes' inverse masses and axes do not change within the step.
-        self.inv_mass.clear();
-        self.axes.clear();
-        for w in &self.works {
-            let im = w.inv_mass();
-            let s0 = self.inv_mass.len();
-            self.inv_mass.extend(im.w.iter().step_by(2).copied());
-            self.axes.extend(
-                im.axes
-                    .iter()
-                    .filter(|(b, _)| b % 2 == 0)
-                    .map(|&(b, a)| (s0 + b / 2, a)),
-            );
-        }
+        self.gather_inv_masses();
         let mut total: Option<SweepReport> = None;
         // `friction_linear_passes` (model 8): every pass but the last answered to first
         // order (`linear_impulse_response_together`), its impulses held here per tube and
@@ -603,28 +590,7 @@ impl<F: ForceField> Engine<F> {
                 for (d, imp) in deferred.iter_mut().zip(&self.imps) {
                     add_impulses(d, imp);
                 }
-                let (mats, imps) = (&self.mats, &self.imps);
-                for_each_group(
-                    &mut scene.tubes,
-                    &mut self.works,
-                    results,
-                    |i0, tubes, works, rs| {
-                        let mut members = Vec::with_capacity(TUBE_GROUP);
-                        for (k, ((tube, work), r)) in
-                            tubes.iter_mut().zip(works.iter_mut()).zip(rs).enumerate()
-                        {
-                            if r.is_ok() {
-                                members.push(LinearStep {
-                                    tube,
-                                    mats: &mats[i0 + k],
-                                    work,
-                                    imp: &imps[i0 + k],
-                                });
-                            }
-                        }
-                        linear_impulse_response_together(&mut members);
-                    },
-                );
+                self.linear_pass(scene, results);
                 total = Some(add_report(total, rep.expect("have")));
                 continue;
             }
@@ -639,48 +605,7 @@ impl<F: ForceField> Engine<F> {
                 project: projected > 0,
                 keep: have && pass < passes && !converged,
             };
-            let mats = &self.mats;
-            let imps = &self.imps;
-            // Groups of TUBE_GROUP consecutive tubes as in the first part: their passes'
-            // projections go in lockstep (`apply_impulses_together`), the same bits as one
-            // by one.
-            for_each_group(
-                &mut scene.tubes,
-                &mut self.works,
-                results,
-                |i0, tubes, works, rs| {
-                    let mut members = Vec::with_capacity(TUBE_GROUP);
-                    let mut at = Vec::with_capacity(TUBE_GROUP);
-                    for (k, ((tube, work), r)) in tubes
-                        .iter_mut()
-                        .zip(works.iter_mut())
-                        .zip(rs.iter_mut())
-                        .enumerate()
-                    {
-                        match r {
-                            Ok(stats) if have => {
-                                at.push(k);
-                                members.push(ImpulseStep {
-                                    tube,
-                                    mats: &mats[i0 + k],
-                                    work,
-                                    imp: &imps[i0 + k],
-                                    stats,
-                                });
-                            }
-                            _ => work.release(),
-                        }
-                    }
-                    let outcomes = apply_impulses_together(&mut members, cfg, end);
-                    drop(members);
-                    for (k, outcome) in at.into_iter().zip(outcomes) {
-                        if let Err(e) = outcome {
-                            works[k].release();
-                            rs[k] = Err((i0 + k, e));
-                        }
-                    }
-                },
-            );
+            self.projected_pass(scene, cfg, results, have, end);
             let Some(r) = rep else {
                 break;
             };
@@ -694,6 +619,105 @@ impl<F: ForceField> Engine<F> {
             scene.friction = self.field.friction_response(scene);
         }
         total
+    }
+
+    /// The nodes' inverse masses and axes for the friction passes (they do not change
+    /// within the step).
+    fn gather_inv_masses(&mut self) {
+        self.inv_mass.clear();
+        self.axes.clear();
+        for w in &self.works {
+            let im = w.inv_mass();
+            let s0 = self.inv_mass.len();
+            self.inv_mass.extend(im.w.iter().step_by(2).copied());
+            self.axes.extend(
+                im.axes
+                    .iter()
+                    .filter(|(b, _)| b % 2 == 0)
+                    .map(|&(b, a)| (s0 + b / 2, a)),
+            );
+        }
+    }
+
+    /// A pass of `friction_linear_passes` (model 8): each tube whose first part succeeded
+    /// answers the pass's impulses (`self.imps`) to first order
+    /// ([`linear_impulse_response_together`]), in groups as in the first part.
+    fn linear_pass(&mut self, scene: &mut Scene, results: &mut [TubeResult]) {
+        let (mats, imps) = (&self.mats, &self.imps);
+        for_each_group(
+            &mut scene.tubes,
+            &mut self.works,
+            results,
+            |i0, tubes, works, rs| {
+                let mut members = Vec::with_capacity(TUBE_GROUP);
+                for (k, ((tube, work), r)) in
+                    tubes.iter_mut().zip(works.iter_mut()).zip(rs).enumerate()
+                {
+                    if r.is_ok() {
+                        members.push(LinearStep {
+                            tube,
+                            mats: &mats[i0 + k],
+                            work,
+                            imp: &imps[i0 + k],
+                        });
+                    }
+                }
+                linear_impulse_response_together(&mut members);
+            },
+        );
+    }
+
+    /// A projected pass: each tube whose first part succeeded takes the pass's impulses
+    /// (`self.imps`; none applied where `have` is false, the pass having no sweeps) and
+    /// ends as `end` says ([`apply_impulses_together`]); groups of TUBE_GROUP consecutive
+    /// tubes as in the first part, their projections in lockstep (the same bits as one by
+    /// one). A tube whose projection fails gets its error in `results`.
+    fn projected_pass(
+        &mut self,
+        scene: &mut Scene,
+        cfg: &StepConfig,
+        results: &mut [TubeResult],
+        have: bool,
+        end: ImpulseEnd,
+    ) {
+        let (mats, imps) = (&self.mats, &self.imps);
+        for_each_group(
+            &mut scene.tubes,
+            &mut self.works,
+            results,
+            |i0, tubes, works, rs| {
+                let mut members = Vec::with_capacity(TUBE_GROUP);
+                let mut at = Vec::with_capacity(TUBE_GROUP);
+                for (k, ((tube, work), r)) in tubes
+                    .iter_mut()
+                    .zip(works.iter_mut())
+                    .zip(rs.iter_mut())
+                    .enumerate()
+                {
+                    match r {
+                        Ok(stats) if have => {
+                            at.push(k);
+                            members.push(ImpulseStep {
+                                tube,
+                                mats: &mats[i0 + k],
+                                work,
+                                imp: &imps[i0 + k],
+                                stats,
+                            });
+                        }
+                        _ => work.release(),
+                    }
+                }
+                let outcomes = apply_impulses_together(&mut members, cfg, end);
+                drop(members);
+                for (k, outcome) in at.into_iter().zip(outcomes) {
+                    if let Err(e) = outcome {
+                        works[k].release();
+                        rs[k] = Err((i0 + k, e));
+                    }
+                }
+            },
+        );
     }
 }
 
