@@ -108,8 +108,8 @@ pub const ENCODING_VERSION: &str = "turfsim-job-canonical/1";
 ///   velocities, by the constrained tubes' linear response to its impulses (one band
 ///   solve a tube), and the last applies the step's impulses and projects. The same fixed
 ///   point as model 7's passes, to which the held contacts of a paper turf slip alike
-///   (0.53 / 0.50 / 0.49 mm/s at 2 / 1 / 0.5 ps), at 0.7x model 7's compression step and
-///   0.5x its relaxation step; different chaotic trajectories. The key is in every text
+///   (0.53 / 0.50 / 0.49 mm/s at 2 / 1 / 0.5 ps), at 0.70-0.76x model 7's compression
+///   step and 0.51-0.64x its relaxation step; different chaotic trajectories. The key is in every text
 ///   and file model 8 writes; one written before reads as false
 ///   ([`crate::model::ModelParams::ABSENT_BEFORE_MODEL_8`]), model 7's passes, and
 ///   `friction_linear_passes = false` gives model 7's bits and content hashes.

@@ -160,7 +160,8 @@ pub struct ModelParams {
     /// pass applies all the step's impulses and projects, so that the step ends on the
     /// constraints. The fixed point is the one of the projected passes; on a paper turf
     /// under compression the held contacts slip as under model 7 (0.53 / 0.50 / 0.49 mm/s
-    /// at 2 / 1 / 0.5 ps) for 0.7x its compression step and 0.5x its relaxation step.
+    /// at 2 / 1 / 0.5 ps) for 0.70-0.76x its compression step and 0.51-0.64x its
+    /// relaxation step.
     /// Model 8: on. Off: model 7's passes, each projected. Read with
     /// `friction_projected_passes` >= 3. Texts written before model 8 leave the key out,
     /// and mean off ([`ModelParams::ABSENT_BEFORE_MODEL_8`]).
