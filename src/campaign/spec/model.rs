@@ -74,7 +74,8 @@ pub(super) fn parse_model(
     for (key, value) in model.fields() {
         if raw.model.contains_key(&key) && !read_fields.contains(&(key.clone(), value)) {
             notes.push(format!(
-                "`model.{key}` is not read by this model (its other keys leave it unused): it stays at its default and does not enter the job ids"
+                "`model.{key}` is not read by this model (its other keys leave it unused): it is put back at {} and does not enter the job ids",
+                if key == "friction_linear_passes" { "false" } else { "its default" }
             ));
         }
     }
