@@ -186,6 +186,9 @@ pub struct Engine<F: ForceField> {
     /// Friction impulse changes per tube: (position block, impulse) of the contacts'
     /// nodes, blocks ascending (model 6).
     imps: Vec<Vec<(usize, Vec3)>>,
+    /// Per tube, the summed impulses of a step's passes answered to first order
+    /// (`friction_linear_passes`), applied with the last pass's (reused from step to step).
+    deferred: Vec<Vec<(usize, Vec3)>>,
     /// Scalar inverse lumped mass of every node (model 6's friction sweep).
     inv_mass: Vec<f64>,
     /// Nodes whose motion is restricted to an axis (global index, axis).
@@ -203,6 +206,7 @@ impl<F: ForceField> Engine<F> {
             works: Vec::new(),
             forces: Vec::new(),
             imps: Vec::new(),
+            deferred: Vec::new(),
             inv_mass: Vec::new(),
             axes: Vec::new(),
             mats: Vec::new(),
@@ -571,7 +575,7 @@ impl<F: ForceField> Engine<F> {
         // order (`linear_impulse_response_together`), its impulses held here per tube and
         // applied with the last pass's, which projects (also a pass whose sweeps converged).
         let linear = scene.params.friction_linear_passes && projected >= 3;
-        let mut deferred: Vec<Vec<(usize, Vec3)>> = Vec::new();
+        let mut pending = false;
         for pass in 1..=passes {
             let ok = results.iter().all(|r| r.is_ok());
             let rep = ok
@@ -586,20 +590,24 @@ impl<F: ForceField> Engine<F> {
             let converged = rep.is_some_and(|r| !(r.change > tol));
             let have = rep.is_some();
             if linear && have && !converged && pass < passes {
-                deferred.resize_with(scene.tubes.len(), Vec::new);
-                for (d, imp) in deferred.iter_mut().zip(&self.imps) {
+                self.deferred.resize_with(scene.tubes.len(), Vec::new);
+                for (d, imp) in self.deferred.iter_mut().zip(&self.imps) {
+                    if !pending {
+                        d.clear();
+                    }
                     add_impulses(d, imp);
                 }
+                pending = true;
                 self.linear_pass(scene, results);
                 total = Some(add_report(total, rep.expect("have")));
                 continue;
             }
-            if !deferred.is_empty() {
-                for (imp, d) in self.imps.iter_mut().zip(deferred.iter_mut()) {
+            if pending {
+                for (imp, d) in self.imps.iter_mut().zip(self.deferred.iter_mut()) {
                     add_impulses(d, imp);
                     std::mem::swap(imp, d);
                 }
-                deferred.clear();
+                pending = false;
             }
             let end = ImpulseEnd {
                 project: projected > 0,
@@ -754,6 +762,10 @@ fn add_report(total: Option<SweepReport>, r: SweepReport) -> SweepReport {
 /// `into` += `more`, both lists of (block, impulse) with blocks ascending (the sum keeps
 /// them ascending, a block once).
 fn add_impulses(into: &mut Vec<(usize, Vec3)>, more: &[(usize, Vec3)]) {
+    if into.is_empty() {
+        into.extend_from_slice(more);
+        return;
+    }
     if into.iter().map(|(b, _)| b).eq(more.iter().map(|(b, _)| b)) {
         for (a, (_, p)) in into.iter_mut().zip(more) {
             a.1 += p;
