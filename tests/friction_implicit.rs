@@ -780,6 +780,8 @@ fn the_projected_passes_stop_once_a_pass_changes_no_slip_beyond_the_tolerance() 
     // the step on the constraints). On the small turf at rest after its relaxation, with
     // up to 16 passes of one sweep each, some steps stop early; every step that stopped
     // before the limit did so at the tolerance, and every step ends on the constraints.
+    // The count of contacts above the tolerance agrees with the largest change: none
+    // exactly where the change is within the tolerance.
     // Model 7's friction: 16 passes of one sweep, Anderson depth 4.
     let p = ModelParams::default();
     assert_eq!(
@@ -794,6 +796,17 @@ fn the_projected_passes_stop_once_a_pass_changes_no_slip_beyond_the_tolerance() 
         let rep = engine.step(&mut scene, k).expect("finite");
         passes += rep.friction_sweeps as u64;
         assert!(rep.friction_sweeps >= 1 && rep.friction_sweeps <= 16);
+        assert_eq!(
+            rep.friction_above > 0,
+            rep.friction_change > p.friction_tol_um_per_us,
+            "step {k}: {} contact(s) above the tolerance at a largest change of {:e} um/us",
+            rep.friction_above,
+            rep.friction_change
+        );
+        assert!(
+            rep.friction_above as usize <= scene.friction.len(),
+            "step {k}: more than the contacts"
+        );
         if rep.friction_sweeps < 16 {
             early += 1;
             assert!(

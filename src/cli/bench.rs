@@ -543,15 +543,16 @@ fn print_stage_rows(rows: &[bench::JobStageRow]) {
     }
     if rows.iter().any(|r| r.sweeps_per_step > 0.0) {
         println!(
-            "implicit friction: sweeps s (part of tubes s) / sweeps per step (all passes) / steps ended above the tolerance / contacts per step / contact solves per step / colours per step"
+            "implicit friction: sweeps s (part of tubes s) / sweeps per step (all passes) / steps ended above the tolerance / contacts per step above it after the last pass / contacts per step / contact solves per step / colours per step"
         );
         for r in rows.iter().filter(|r| r.steps > 0) {
             println!(
-                "{:>9} {:>10.2} {:>10.2} {:>10} {:>10.0} {:>10.0} {:>10.1}",
+                "{:>9} {:>10.2} {:>10.2} {:>10} {:>10.1} {:>10.0} {:>10.0} {:>10.1}",
                 r.stage,
                 r.friction_s,
                 r.sweeps_per_step,
                 r.unconverged_steps,
+                r.above_tolerance_per_step,
                 r.contacts_per_step,
                 r.solves_per_step,
                 r.colours_per_step

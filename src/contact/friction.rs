@@ -108,6 +108,10 @@ pub struct SweepReport {
     /// The largest change of a contact's slip speed by its own correction in the last
     /// sweep, w |dp|, um/us.
     pub change: f64,
+    /// Contacts whose own correction in the last sweep changed their slip speed by more
+    /// than the tolerance (`friction_tol_um_per_us`): how far from converged the sweeps
+    /// (or, over a step's passes, the last pass) stopped.
+    pub above: u32,
     /// Colours of the contacts (sets of contacts that share no node).
     pub colours: u32,
     /// Contacts with friction.
@@ -281,15 +285,17 @@ impl FrictionPairs {
         };
         let significant = 0.1 * tol;
         for k in 1..=max_sweeps.max(1) as u32 {
-            let mut change = 0.0f64;
+            let (mut change, mut above) = (0.0f64, 0u32);
             for c in 0..self.colour_start.len() - 1 {
                 self.solve_colour(c, k, &mix, vel);
-                let (ch, solves) = self.apply_colour(c, k, &mix, vel, total, significant);
-                rep.solves += solves;
-                change = change.max(ch);
+                let a = self.apply_colour(c, k, &mix, vel, total, [significant, tol]);
+                rep.solves += a.solves;
+                change = change.max(a.change);
+                above += a.above;
             }
             rep.sweeps += 1;
             rep.change = change;
+            rep.above = above;
             if !(change > tol) {
                 break;
             }
@@ -330,8 +336,8 @@ impl FrictionPairs {
     /// The outcomes of colour `c` ([`FrictionPairs::solve_colour`]) applied: each solved
     /// contact's impulse change into the velocities of its three nodes and into `total`,
     /// its new force as its warm start, its nodes marked as moved in sweep `k` where its
-    /// slip changed by more than `significant`. The largest change of a contact's slip
-    /// speed (um/us), and the contacts solved.
+    /// slip changed by more than `significant` (the first of `[significant, tol]`); the
+    /// changes counted against `tol`.
     fn apply_colour(
         &mut self,
         c: usize,
@@ -339,10 +345,10 @@ impl FrictionPairs {
         mix: &Mix<'_>,
         vel: &mut [Vec3],
         total: &mut [Vec3],
-        significant: f64,
-    ) -> (f64, u64) {
+        [significant, tol]: [f64; 2],
+    ) -> ColourApplied {
         let (inv_mass, axis) = (mix.inv_mass, mix.axis);
-        let (mut change, mut solves) = (0.0f64, 0u64);
+        let (mut change, mut solves, mut above) = (0.0f64, 0u64, 0u32);
         let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
         for (&i, o) in ids.iter().zip(&self.scratch) {
             if o.w.is_nan() {
@@ -369,9 +375,14 @@ impl FrictionPairs {
                 self.moved[s + 1] = k;
             }
             change = change.max(ch);
+            above += u32::from(ch > tol);
             self.outcomes[i as usize] = *o;
         }
-        (change, solves)
+        ColourApplied {
+            change,
+            solves,
+            above,
+        }
     }
 
     /// Anderson mixing of the passes of one step (`friction_anderson_depth`; docs/contact.md,
@@ -451,6 +462,16 @@ impl FrictionPairs {
     pub fn slip_vectors(&self, vel: &[Vec3]) -> Vec<Vec3> {
         self.pairs.iter().map(|p| slip_of(p, vel)).collect()
     }
+}
+
+/// What [`FrictionPairs::apply_colour`] found of a colour's outcomes.
+struct ColourApplied {
+    /// The largest change of a contact's slip speed, um/us.
+    change: f64,
+    /// Contacts solved.
+    solves: u64,
+    /// Contacts whose slip changed by more than the sweeps' tolerance.
+    above: u32,
 }
 
 /// What a sweep's contact solves and [`FrictionPairs::anderson_mix`] need of the sweeps'

@@ -119,6 +119,9 @@ pub struct StepReport {
     /// The largest change of a contact's slip speed in the last friction sweep, um/us: at
     /// most `friction_tol_um_per_us` when the sweeps converged.
     pub friction_change: f64,
+    /// Contacts whose slip that sweep changed by more than `friction_tol_um_per_us` (0
+    /// when the sweeps converged; over substeps, the most of any).
+    pub friction_above: u32,
 }
 
 /// Why a step failed.
@@ -166,6 +169,9 @@ pub struct EngineCounters {
     pub friction_sweeps: u64,
     /// Steps whose friction sweeps stopped at `friction_sweeps` before the tolerance.
     pub friction_unconverged: u64,
+    /// Contacts whose slip the step's last friction sweep changed by more than the
+    /// tolerance ([`crate::contact::friction::SweepReport::above`]), summed over the steps.
+    pub friction_above: u64,
     /// Contacts with friction, summed over the steps.
     pub friction_contacts: u64,
     /// Contact solves of the friction sweeps, summed over the steps.
@@ -303,6 +309,7 @@ impl<F: ForceField> Engine<F> {
                         r.degenerate += m.degenerate;
                         r.friction_sweeps += m.friction_sweeps;
                         r.friction_change = r.friction_change.max(m.friction_change);
+                        r.friction_above = r.friction_above.max(m.friction_above);
                         r.newly_stuck += m.newly_stuck;
                         r.newly_detached += m.newly_detached;
                     }
@@ -367,6 +374,7 @@ impl<F: ForceField> Engine<F> {
             degenerate: fr.degenerate,
             friction_sweeps: sweeps.map_or(0, |r| r.sweeps),
             friction_change: sweeps.map_or(0.0, |r| r.change),
+            friction_above: sweeps.map_or(0, |r| r.above),
             ..Default::default()
         };
         sum_tube_results(&mut rep, results, scene)?;
@@ -460,6 +468,7 @@ impl<F: ForceField> Engine<F> {
             if r.change > scene.params.friction_tol_um_per_us {
                 self.counters.friction_unconverged += 1;
             }
+            self.counters.friction_above += r.above as u64;
         }
         r
     }

@@ -490,6 +490,9 @@ pub struct JobStageRow {
     pub sweeps_per_step: f64,
     /// Steps whose friction sweeps stopped at the limit before the tolerance.
     pub unconverged_steps: u64,
+    /// Mean contacts per step whose slip the step's last friction sweep still changed by
+    /// more than the tolerance (`friction_tol_um_per_us`).
+    pub above_tolerance_per_step: f64,
     /// Mean contacts with friction per step.
     pub contacts_per_step: f64,
     /// Mean contact solves per step over the sweeps.
@@ -556,6 +559,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
         friction_s: 0.0,
         sweeps_per_step: 0.0,
         unconverged_steps: 0,
+        above_tolerance_per_step: 0.0,
         contacts_per_step: 0.0,
         solves_per_step: 0.0,
         colours_per_step: 0.0,
@@ -611,6 +615,7 @@ pub fn job_time(j: &JobBenchSpec) -> Result<Vec<JobStageRow>, BenchError> {
             friction_s: c.friction_s,
             sweeps_per_step: c.friction_sweeps as f64 / c.steps.max(1) as f64,
             unconverged_steps: c.friction_unconverged,
+            above_tolerance_per_step: c.friction_above as f64 / c.steps.max(1) as f64,
             contacts_per_step: c.friction_contacts as f64 / c.steps.max(1) as f64,
             solves_per_step: c.friction_solves as f64 / c.steps.max(1) as f64,
             colours_per_step: c.friction_colours as f64 / c.steps.max(1) as f64,
