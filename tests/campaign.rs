@@ -744,6 +744,21 @@ fn shipped_campaigns_parse() {
     assert_eq!((p.turf.n_tubes, p.turf.elements_per_tube), (50, 100));
     assert_eq!(p.relax.time_us, 0.2);
     assert_eq!(p.compress.as_ref().unwrap().speed_um_per_us, 3.0);
+    // The paper grid's subset (issue 27 item 9): 2 densities x 3 angles x 6 realizations,
+    // each the paper grid's own job (the same id), so a ledger holding both shares them.
+    let subset = CampaignSpec::from_file(&root.join("paper_subset.toml")).unwrap();
+    assert_eq!(subset.jobs.len(), 2 * 3 * 6);
+    let grid = paper.described_ids();
+    for j in &subset.jobs {
+        assert!(
+            grid.contains(&j.identity.id),
+            "the subset's job {} (rho_S {}, {} deg, realization {}) is not a paper-grid job",
+            j.identity.id,
+            j.params.seed_density_per_um2,
+            j.params.cone_angle_deg,
+            j.params.realization
+        );
+    }
     // Issue 15's sensitivity study: 12 variants of 2 angles x 3 realizations.
     let sens = CampaignSpec::from_file(&root.join("sensitivity.toml")).unwrap();
     assert_eq!(sens.jobs.len(), 12 * 2 * 3);
