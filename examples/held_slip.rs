@@ -1,5 +1,5 @@
 //! The slip of the contacts the implicit friction holds, in a compression of a real turf
-//! (docs/contact.md, "Friction in model 7"): the test of the same name
+//! (docs/contact.md, "Friction in models 7 and 8"): the test of the same name
 //! (tests/friction_implicit.rs) measures it on 8 short tubes; this runs it on any relaxed
 //! state, a paper turf for instance. The friction is the state's own (a state written
 //! before model 7 has model 6's: no projected passes) unless KEY=VALUE changes it; model

@@ -1,5 +1,5 @@
 //! Anderson mixing of the projected passes of one step (`friction_anderson_depth`;
-//! docs/contact.md, "Ending the step on the constraints"), its history kept from pass to
+//! docs/contact.md, "Friction in models 7 and 8"), its history kept from pass to
 //! pass.
 //!
 //! A pass maps the contacts' impulses it starts from, x, to the sweeps' result x + r. With

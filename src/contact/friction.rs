@@ -386,7 +386,7 @@ impl FrictionPairs {
     }
 
     /// Anderson mixing of the passes of one step (`friction_anderson_depth`; docs/contact.md,
-    /// "Ending the step on the constraints"). A pass maps the impulses it starts from, x
+    /// "Friction in models 7 and 8"). A pass maps the impulses it starts from, x
     /// (per contact), to the sweeps' result x + r; a projection then follows. The passes are
     /// a fixed-point iteration whose fixed point (r = 0 on projected velocities) is friction
     /// and constraints solved together; it converges slowly (a pass holds a contact by its
