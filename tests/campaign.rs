@@ -786,6 +786,28 @@ fn shipped_campaigns_parse() {
         assert!(p.compress.is_some(), "{file}");
         assert_eq!(p.model.time_step_us, dt, "{file}");
     }
+    // Issue 26 item 4's series on the time-step series' turfs: each one's reference value
+    // is the default, so its jobs there are the time-step series' 2 ps jobs (the same ids:
+    // one ledger computes them once), and every other value is a job of its own.
+    let conv = |f: &str| CampaignSpec::from_file(&root.join("convergence").join(f)).unwrap();
+    let dt_ids: std::collections::BTreeSet<String> = conv("series_dt.toml")
+        .jobs
+        .iter()
+        .map(|j| j.identity.id.clone())
+        .collect();
+    for (file, values) in [("series_mu.toml", 4), ("series_damping.toml", 3)] {
+        let c = conv(file);
+        assert_eq!(c.jobs.len(), 4 * values, "{file}");
+        let shared = c
+            .jobs
+            .iter()
+            .filter(|j| dt_ids.contains(&j.identity.id))
+            .count();
+        assert_eq!(
+            shared, 4,
+            "{file}: the reference value's jobs are the 2 ps jobs"
+        );
+    }
 }
 
 /// Issue 31's size studies (campaigns/size/): the cells and heights they name, relaxed to
