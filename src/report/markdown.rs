@@ -97,13 +97,16 @@ fn ensembles(md: &mut String, ens: &Ensemble, status: &EnsembleStatus) {
         .iter()
         .map(|(k, v)| format!("{k} {:.0} %", 100.0 * v))
         .collect();
-    let _ = writeln!(
+    section(
         md,
-        "\n## Adaptive ensembles\n\nTargets (relative 95 % half-width of the mean): {}; realizations from {} to {} in steps of {} (src/campaign/ensemble.rs).\n",
-        targets.join(", "),
-        ens.min,
-        ens.max,
-        ens.batch
+        "## Adaptive ensembles",
+        &format!(
+            "Targets (relative 95 % half-width of the mean): {}; realizations from {} to {} in steps of {} (src/campaign/ensemble.rs).",
+            targets.join(", "),
+            ens.min,
+            ens.max,
+            ens.batch
+        ),
     );
     table_head(
         md,
@@ -183,10 +186,10 @@ fn job_hashes(md: &mut String, all_jobs: &[JobResult]) {
 
 /// "Turf statistics and mechanical response per job".
 pub(crate) fn job_statistics(md: &mut String, rows: &[JobRow]) {
-    let _ = writeln!(md, "\n## Turf statistics and mechanical response per job\n");
-    let _ = writeln!(
+    section(
         md,
-        "K: tortuosity (1/um), l: line density (1/um^2), gamma: connectivity (1/um), h: mean height (um), rho_m: mass density (g/cm^3), E (MPa), sigma_b at strain 0.1 (MPa), lambda: buckling wavelength (um). Statistics after relaxation.\n"
+        "## Turf statistics and mechanical response per job",
+        "K: tortuosity (1/um), l: line density (1/um^2), gamma: connectivity (1/um), h: mean height (um), rho_m: mass density (g/cm^3), E (MPa), sigma_b at strain 0.1 (MPa), lambda: buckling wavelength (um). Statistics after relaxation.",
     );
     table_head(
         md,
@@ -216,16 +219,13 @@ pub(crate) fn job_statistics(md: &mut String, rows: &[JobRow]) {
 
 /// Table 1 (mean curvature before and after relaxation, beside the paper).
 pub(crate) fn table1(md: &mut String, t: &Table1) {
-    let _ = writeln!(
+    section(
         md,
-        "\n## Table 1: mean curvature K (1/um), (before) after relaxation\n"
-    );
-    let _ = writeln!(
-        md,
-        "Ours: mean +- 95 % Student-t half-width over the realizations (the mean alone for one); paper in the second line of each cell.\n"
+        "## Table 1: mean curvature K (1/um), (before) after relaxation",
+        "Ours: mean +- 95 % Student-t half-width over the realizations (the mean alone for one); paper in the second line of each cell.",
     );
     let header: Vec<String> = t.rhos.iter().map(|r| format!("rho_S = {r}")).collect();
-    let _ = writeln!(md, "| alpha | {} |", header.join(" | "));
+    labelled_row(md, "alpha", &header);
     let _ = writeln!(md, "|---|{}", "---|".repeat(t.rhos.len()));
     for (al, row) in t.alphas.iter().zip(&t.cells) {
         let cells: Vec<String> = row
@@ -237,7 +237,7 @@ pub(crate) fn table1(md: &mut String, t: &Table1) {
                 format!("({}) {}<br>{}", t_pm(&c.before, 3), t_pm(&c.after, 3), ps)
             })
             .collect();
-        let _ = writeln!(md, "| {} | {} |", alpha_label(*al), cells.join(" | "));
+        labelled_row(md, &alpha_label(*al), &cells);
     }
 }
 
@@ -375,17 +375,28 @@ fn num_or_failed(v: f64, d: usize) -> String {
 /// The header row of a table with one column per grid point, and its separator.
 fn points_head(md: &mut String, first: &str, points: &[Point]) {
     let header: Vec<String> = points.iter().map(|p| p.label(&alpha_label)).collect();
-    let _ = writeln!(md, "| {first} | {} |", header.join(" | "));
+    labelled_row(md, first, &header);
     let _ = writeln!(md, "|---|{}", "---|".repeat(points.len()));
+}
+
+/// A section's heading line (`## ...` or `### ...`) after a blank line, then its
+/// introductory paragraph, each followed by a blank line.
+fn section(md: &mut String, heading: &str, intro: &str) {
+    let _ = writeln!(md, "\n{heading}\n\n{intro}\n");
+}
+
+/// A table row: the label `first` in the first column, then `cells`.
+fn labelled_row(md: &mut String, first: &str, cells: &[String]) {
+    let _ = writeln!(md, "| {first} | {} |", cells.join(" | "));
 }
 
 /// "Measurements per job": every measurement, failures named, with the balance and stick
 /// counts.
 pub(crate) fn compression_jobs(md: &mut String, comp: &[Compressed]) {
-    let _ = writeln!(md, "\n### Measurements per job\n");
-    let _ = writeln!(
+    section(
         md,
-        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial modulus, the least-squares slope of the stress over nominal strain 0.0025..0.0125 from the first stick of a tube end (MPa; linear in the curve, so the mean of per-job E is the E of the ensemble-mean curve); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.\n"
+        "### Measurements per job",
+        "All on the interval-mean stress (the punch force averaged over every step of a sample interval). E: initial modulus, the least-squares slope of the stress over nominal strain 0.0025..0.0125 from the first stick of a tube end (MPa; linear in the curve, so the mean of per-job E is the E of the ensemble-mean curve); peak: first stress maximum followed by a 10 % drop (MPa, strain); drop: relative load drop after it up to strain 0.1; sigma_b: mean stress over strain 0.095..0.105 (MPa); lambda: turf mean and median of the per-tube buckling wavelength (um); balance: |mean punch force - mean support force| / mean punch force past strain 0.01; stuck/detached: attachments of tube ends to the punch and detachments during the compression. \"failed\": the measurement failed, its cause is listed below the table.",
     );
     table_head(
         md,
@@ -429,25 +440,25 @@ pub(crate) fn compression_jobs(md: &mut String, comp: &[Compressed]) {
 
 /// "Ensembles per grid point": every quantity's mean [95 % Student-t interval].
 pub(crate) fn compression_ensembles(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(md, "\n### Ensembles per grid point\n");
-    let _ = writeln!(
+    section(
         md,
-        "Each cell: mean [95 % Student-t interval of the mean, mean +- t(0.975, n-1) sd / sqrt(n)] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Failed measurements (previous table) are left out.\n"
+        "### Ensembles per grid point",
+        "Each cell: mean [95 % Student-t interval of the mean, mean +- t(0.975, n-1) sd / sqrt(n)] (sd: standard deviation over realizations, n: realizations whose measurement succeeded). Failed measurements (previous table) are left out.",
     );
     points_head(md, "quantity", &d.points);
     for (name, unit, dec, ivs) in &d.rows {
         let cells: Vec<String> = ivs.iter().map(|iv| iv.fmt(*dec)).collect();
-        let _ = writeln!(md, "| {name} ({unit}) | {} |", cells.join(" | "));
+        labelled_row(md, &format!("{name} ({unit})"), &cells);
     }
 }
 
 /// "Definitions of E and their sensitivity": mean [95 % Student-t interval] with the
 /// coefficient of variation (sd / mean) over realizations.
 pub(crate) fn modulus_definitions(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(md, "\n### Definitions of E and their sensitivity\n");
-    let _ = writeln!(
+    section(
         md,
-        "Each cell: mean [95 % Student-t interval of the mean] in MPa, then the coefficient of variation (sd / mean) over realizations, on the same curves. The reported E is the first row: the least-squares slope over nominal strain 0.0025..0.0125 from the first stick (linear in the curve). The span rows are that slope over other spans from the same start (no peak or impact test: a span that reaches the first peak measures its rounding). The steepest 0.005 window, the headline E until 2026-12-22, is a maximum over windows and biased upward (docs/compression.md). A value <= 0 counts as failed here too.\n"
+        "### Definitions of E and their sensitivity",
+        "Each cell: mean [95 % Student-t interval of the mean] in MPa, then the coefficient of variation (sd / mean) over realizations, on the same curves. The reported E is the first row: the least-squares slope over nominal strain 0.0025..0.0125 from the first stick (linear in the curve). The span rows are that slope over other spans from the same start (no peak or impact test: a span that reaches the first peak measures its rounding). The steepest 0.005 window, the headline E until 2026-12-22, is a maximum over windows and biased upward (docs/compression.md). A value <= 0 counts as failed here too.",
     );
     points_head(md, "definition", &d.points);
     for (name, cells) in &d.definitions {
@@ -465,16 +476,16 @@ pub(crate) fn modulus_definitions(md: &mut String, d: &CompressionData) {
                 )
             })
             .collect();
-        let _ = writeln!(md, "| {name} | {} |", cells.join(" | "));
+        labelled_row(md, name, &cells);
     }
 }
 
 /// "E of the ensemble-mean curve": its bootstrap interval beside the mean of per-job E.
 pub(crate) fn ensemble_curves(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(md, "\n### E of the ensemble-mean curve\n");
-    let _ = writeln!(
+    section(
         md,
-        "The interval-mean stress of the realizations whose E is defined, interpolated on E's grid (strain 0.0025..0.0125, step 5e-5) and averaged; E of that mean curve is its least-squares slope, with the 95 % percentile bootstrap interval over realizations (2000 resamples of the realizations, the mean curve and its slope recomputed). E is linear in the curve, so E of the mean curve equals the mean of per-job E (beside it with its 95 % Student-t interval, the report's interval for means); the bootstrap interval is the narrower of the two at small n. The mean curves with their 95 % Student-t bands, on a 0.001 strain grid where every realization of the point reaches, are in `ensemble_curves.csv` (stress in MPa, and divided by each job's line density l as in Fig. 10, MPa um^2).\n"
+        "### E of the ensemble-mean curve",
+        "The interval-mean stress of the realizations whose E is defined, interpolated on E's grid (strain 0.0025..0.0125, step 5e-5) and averaged; E of that mean curve is its least-squares slope, with the 95 % percentile bootstrap interval over realizations (2000 resamples of the realizations, the mean curve and its slope recomputed). E is linear in the curve, so E of the mean curve equals the mean of per-job E (beside it with its 95 % Student-t interval, the report's interval for means); the bootstrap interval is the narrower of the two at small n. The mean curves with their 95 % Student-t bands, on a 0.001 strain grid where every realization of the point reaches, are in `ensemble_curves.csv` (stress in MPa, and divided by each job's line density l as in Fig. 10, MPa um^2).",
     );
     table_head(
         md,
@@ -574,9 +585,10 @@ pub(crate) fn paper_comparison(md: &mut String, d: &CompressionData) {
 
 /// "Fits with intervals": (19) and sigma_b against l.
 pub(crate) fn compression_fits(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(
+    section(
         md,
-        "\n### Fits with intervals\n\nEq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point, the grid kept) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the law's misfit between grid points as scatter); which one in the last column. `fits.csv` has both.\n"
+        "### Fits with intervals",
+        "Eq. (19) as printed, lambda / sqrt(l), is not dimensionless; we fit the dimensionless reading lambda sqrt(l) = a + b gamma / K (SPEC 8). sigma_b in MPa against l in 1/um^2 (Fig. 9a). Coefficient [95 % interval]: the wider of the stratified bootstrap (2000 resamples of the realizations within each grid point, the grid kept) and the least-squares interval (coefficient +- t(0.975, n - 2) se, which counts the law's misfit between grid points as scatter); which one in the last column. `fits.csv` has both.",
     );
     table_head(
         md,
@@ -614,9 +626,10 @@ pub(crate) fn compression_fits(md: &mut String, d: &CompressionData) {
 
 /// "Fig. 9a tested": sigma_b against l per cone angle, line and power law.
 pub(crate) fn fig9a(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(
+    section(
         md,
-        "\n### Fig. 9a tested: sigma_b against l per cone angle\n\nsigma_b (MPa) = a + b l (l in 1/um^2) and sigma_b = c l^p (fitted as ln sigma_b = ln c + p ln l), per cone angle over its grid points (densities) and over all of them. Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]. The paper reads the dependence of sigma_b on l as \"practically the same as dependence on seed density\": if sigma_b were a function of l alone, the angles' lines would coincide, so the exponents and slopes of different angles agree within their intervals and the all-angle fit is as good as each angle's (compare the R^2). p above 1 is superlinear.\n"
+        "### Fig. 9a tested: sigma_b against l per cone angle",
+        "sigma_b (MPa) = a + b l (l in 1/um^2) and sigma_b = c l^p (fitted as ln sigma_b = ln c + p ln l), per cone angle over its grid points (densities) and over all of them. Coefficient [95 % interval: the wider of the stratified bootstrap over realizations and the least-squares interval]. The paper reads the dependence of sigma_b on l as \"practically the same as dependence on seed density\": if sigma_b were a function of l alone, the angles' lines would coincide, so the exponents and slopes of different angles agree within their intervals and the all-angle fit is as good as each angle's (compare the R^2). p above 1 is superlinear.",
     );
     table_head(
         md,
@@ -656,10 +669,12 @@ pub(crate) fn fig9a(md: &mut String, d: &CompressionData) {
 /// "lambda about buckling": per grid point the lambdas with paired differences and the
 /// ends on the punch, then (19) fitted to each lambda.
 pub(crate) fn lambda(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(md, "\n### lambda about buckling\n");
-    let _ = writeln!(
+    section(
         md,
-        "lambda = 2 x the turf mean of the per-tube half-wavelength (um). First minimum: the paper's rule, the distance below the punch face of the first (from the top) local minimum of |t_xy| / |t| (the reported lambda). Vertical tangent: the paper's other wording, the first point below the punch with |t_xy| / |t| <= {VERTICAL_TANGENT} (within 5.7 deg of vertical) after the tangent has first tilted past it. Relaxed turf: the same rules before compression, below the punch face at first contact (the strain origin). Before the peak: the last strain snapshot below the first peak. Paired differences are per job (the same turf), then averaged. Ends on the punch: the fraction of the tube ends held or stuck on the punch at the sample nearest the first peak and nearest strain 0.1. Each cell: mean [95 % Student-t interval of the mean] (sd, n realizations).\n"
+        "### lambda about buckling",
+        &format!(
+            "lambda = 2 x the turf mean of the per-tube half-wavelength (um). First minimum: the paper's rule, the distance below the punch face of the first (from the top) local minimum of |t_xy| / |t| (the reported lambda). Vertical tangent: the paper's other wording, the first point below the punch with |t_xy| / |t| <= {VERTICAL_TANGENT} (within 5.7 deg of vertical) after the tangent has first tilted past it. Relaxed turf: the same rules before compression, below the punch face at first contact (the strain origin). Before the peak: the last strain snapshot below the first peak. Paired differences are per job (the same turf), then averaged. Ends on the punch: the fraction of the tube ends held or stuck on the punch at the sample nearest the first peak and nearest strain 0.1. Each cell: mean [95 % Student-t interval of the mean] (sd, n realizations)."
+        ),
     );
     table_head(
         md,
@@ -667,7 +682,7 @@ pub(crate) fn lambda(md: &mut String, d: &CompressionData) {
     );
     for (p, cells) in d.points.iter().zip(&d.buckling.lambdas) {
         let cells: Vec<String> = cells.iter().map(|iv| iv.fmt(3)).collect();
-        let _ = writeln!(md, "| {} | {} |", p.label(&alpha_label), cells.join(" | "));
+        labelled_row(md, &p.label(&alpha_label), &cells);
     }
     let _ = writeln!(
         md,
@@ -744,10 +759,12 @@ fn band_range(b: &crate::analysis::buckling::BuckledBand) -> String {
 /// "Where the turf buckles": a row per job with a buckling record, then the grid points'
 /// ensembles.
 pub(crate) fn buckling(md: &mut String, d: &CompressionData) {
-    let _ = writeln!(md, "\n### Where the turf buckles\n");
-    let _ = writeln!(
+    section(
         md,
-        "The relaxed turf is cut into round(H / {BAND_UM} um) equal bands of relaxed height (H: lowest base to highest tube end). Local compressive strain of a band: 1 - (sum of the current vertical rises of its material) / (sum of its relaxed vertical rises), summed over every tube (each tube sampled at 8 points per element; a segment belongs to the band of its relaxed mid-height). A band is buckled at a snapshot when its local strain is >= max({BUCKLE_MIN_STRAIN}, {BUCKLE_FACTOR} m), m the snapshot's mean local strain (weighted by the bands' relaxed extents: the tubes' mean shortening); it forms at the first snapshot where it is. First buckle: the band that forms first (the most strained of those forming at one snapshot); strain resolution: the snapshot interval. Bands by {BUCKLED_BY}: formed at a snapshot of strain <= {BUCKLED_BY}; adjacent buckled bands are one layer; spacing: the mean distance between consecutive layer centres (relaxed height, um), over lambda (first minimum at strain 0.1). Profiles at every snapshot: `local_strain.csv`; heat maps `fig_local_strain_*.svg`; turfs coloured by local strain at strain 0.1 (first realization of each grid point, one periodic cell; `turfsim scene plot --tile 3` draws 3 x 3) `fig_turf_local_strain_*.svg`. Definitions: docs/compression.md.\n"
+        "### Where the turf buckles",
+        &format!(
+            "The relaxed turf is cut into round(H / {BAND_UM} um) equal bands of relaxed height (H: lowest base to highest tube end). Local compressive strain of a band: 1 - (sum of the current vertical rises of its material) / (sum of its relaxed vertical rises), summed over every tube (each tube sampled at 8 points per element; a segment belongs to the band of its relaxed mid-height). A band is buckled at a snapshot when its local strain is >= max({BUCKLE_MIN_STRAIN}, {BUCKLE_FACTOR} m), m the snapshot's mean local strain (weighted by the bands' relaxed extents: the tubes' mean shortening); it forms at the first snapshot where it is. First buckle: the band that forms first (the most strained of those forming at one snapshot); strain resolution: the snapshot interval. Bands by {BUCKLED_BY}: formed at a snapshot of strain <= {BUCKLED_BY}; adjacent buckled bands are one layer; spacing: the mean distance between consecutive layer centres (relaxed height, um), over lambda (first minimum at strain 0.1). Profiles at every snapshot: `local_strain.csv`; heat maps `fig_local_strain_*.svg`; turfs coloured by local strain at strain 0.1 (first realization of each grid point, one periodic cell; `turfsim scene plot --tile 3` draws 3 x 3) `fig_turf_local_strain_*.svg`. Definitions: docs/compression.md."
+        ),
     );
     table_head(
         md,
@@ -830,14 +847,16 @@ fn criterion_sentence(c: &Criterion) -> String {
 /// "Relaxation: equilibrium reached?": the criteria, the per-grid-point table and the
 /// count of turfs that met the criterion.
 pub(crate) fn equilibrium(md: &mut String, d: &EquilibriumData) {
-    let _ = writeln!(md, "\n## Relaxation: equilibrium reached?\n");
     let mut criteria: Vec<String> = d.criteria.iter().map(criterion_sentence).collect();
     criteria.sort();
     criteria.dedup();
-    let _ = writeln!(
+    section(
         md,
-        "The paper relaxes \"until the kinetic and strain energy are constant\". Criterion (docs/model.md, \"When a relaxation is done\"): {}. Per grid point: turfs relaxed, how many met it by the end of their relaxation, the median time they first did, and the criterion's two values at the relaxation's end (median [min, max]). Per job: equilibrium.csv.\n",
-        criteria.join("; or ")
+        "## Relaxation: equilibrium reached?",
+        &format!(
+            "The paper relaxes \"until the kinetic and strain energy are constant\". Criterion (docs/model.md, \"When a relaxation is done\"): {}. Per grid point: turfs relaxed, how many met it by the end of their relaxation, the median time they first did, and the criterion's two values at the relaxation's end (median [min, max]). Per job: equilibrium.csv.",
+            criteria.join("; or ")
+        ),
     );
     table_head(
         md,
@@ -877,16 +896,13 @@ pub(crate) fn equilibrium(md: &mut String, d: &EquilibriumData) {
 /// statistics and differences, then the fits of eq. (18) per variant.
 pub(crate) fn variants(md: &mut String, d: &VariantsData) {
     let reference = d.names.first().map_or("", String::as_str);
-    let _ = writeln!(
+    section(
         md,
-        "\n## Variants: relaxed turfs against the reference \"{reference}\"\n"
-    );
-    let _ = writeln!(
-        md,
+        &format!("## Variants: relaxed turfs against the reference \"{reference}\""),
         "Mean +- 95 % Student-t half-width over realizations (n per variant in the table). \
          Difference: the mean over realizations r of (variant r - reference r); model-only \
          variants relax the reference's own turfs (paired), turf variants other turfs. A \
-         difference whose interval excludes 0 is a measured effect (src/report/variants.rs).\n"
+         difference whose interval excludes 0 is a measured effect (src/report/variants.rs).",
     );
     for p in &d.points {
         let _ = writeln!(
@@ -945,7 +961,7 @@ fn variant_fits18(md: &mut String, d: &VariantsData) {
                 None => "-".into(),
             })
             .collect();
-        let _ = writeln!(md, "| {} | {} |", v.name, cells.join(" | "));
+        labelled_row(md, &v.name, &cells);
     }
 }
 
@@ -953,10 +969,10 @@ fn variant_fits18(md: &mut String, d: &VariantsData) {
 /// `campaign status` says it) and its last comparison.
 fn adaptive_series(md: &mut String, s: &AdaptiveStatus) {
     let [tolerance, verdict] = s.sentences(true);
-    let _ = writeln!(
+    section(
         md,
-        "\n## Adaptive series over `{}`\n\n{tolerance}\n\n{verdict}\n",
-        s.key
+        &format!("## Adaptive series over `{}`", s.key),
+        &format!("{tolerance}\n\n{verdict}"),
     );
     let Some((finer, coarser)) = &s.compared else {
         return;
@@ -1021,14 +1037,13 @@ pub(crate) fn compression_variants(md: &mut String, d: &CompressionVariants) {
         .map(|(n, u, _)| format!("{n} ({u})"))
         .collect();
     let head = head.join(" | ");
-    let _ = writeln!(
+    section(
         md,
-        "\n## Variants: compressions against the reference \"{}\"\n",
-        d.reference
-    );
-    let _ = writeln!(
-        md,
-        "Each cell: mean [95 % Student-t interval of the mean] over the realizations; failed measurements left out. Differences are paired realization by realization (variant r - reference r; and each variant minus the one before it, for a refined series): mean [95 % Student-t interval of the paired differences], the mean relative to the base's mean in parentheses. An interval that excludes 0 is an effect of the setting resolved by these turfs; variants that differ only in what the compression reads start from the same relaxed turfs (stages shared by content).\n"
+        &format!(
+            "## Variants: compressions against the reference \"{}\"",
+            d.reference
+        ),
+        "Each cell: mean [95 % Student-t interval of the mean] over the realizations; failed measurements left out. Differences are paired realization by realization (variant r - reference r; and each variant minus the one before it, for a refined series): mean [95 % Student-t interval of the paired differences], the mean relative to the base's mean in parentheses. An interval that excludes 0 is an effect of the setting resolved by these turfs; variants that differ only in what the compression reads start from the same relaxed turfs (stages shared by content).",
     );
     for p in &d.points {
         let _ = writeln!(md, "### rho_S = {} /um^2, alpha = {} deg\n", p.rho, p.deg);
