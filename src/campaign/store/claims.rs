@@ -11,7 +11,7 @@ use std::time::Duration;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::checkpoints::{Stages, set_stages};
-use super::{JobState, Store, StoreError, now, params_of, sql_error};
+use super::{JobState, Store, StoreError, now, params_of, select_rows, sql_error};
 use crate::campaign::job::JobParams;
 
 /// A worker's hold on a job; every write is fenced on it.
@@ -155,37 +155,22 @@ impl Store {
 
     /// The executors recorded in the ledger (sorted; empty when no job has started).
     pub fn executors(&self) -> Result<Vec<String>, StoreError> {
-        let mut q = self
-            .conn
-            .prepare(
-                "SELECT DISTINCT executor FROM jobs WHERE executor IS NOT NULL ORDER BY executor",
-            )
-            .map_err(self.sql())?;
-        let rows = q
-            .query_map([], |r| r.get::<_, String>(0))
-            .map_err(self.sql())?
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(self.sql())?;
-        Ok(rows)
+        self.rows(
+            "SELECT DISTINCT executor FROM jobs WHERE executor IS NOT NULL ORDER BY executor",
+            [],
+            |r| r.get::<_, String>(0),
+        )
     }
 
     /// The analysis version recorded with each finished job of `campaign` (planning
     /// order): [`crate::analysis::ANALYSIS_VERSION_UNRECORDED`] where none was recorded.
     pub fn analysis_versions(&self, campaign: &str) -> Result<Vec<(String, String)>, StoreError> {
-        let mut q = self
-            .conn
-            .prepare(
-                "SELECT j.id, j.analysis_version FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
-                 WHERE c.campaign = ?1 AND c.active = 1 AND j.state = 'done' ORDER BY j.seq",
-            )
-            .map_err(self.sql())?;
-        let rows = q
-            .query_map([campaign], |r| {
-                Ok((r.get::<_, String>(0)?, r.get::<_, Option<String>>(1)?))
-            })
-            .map_err(self.sql())?
-            .collect::<Result<Vec<_>, _>>()
-            .map_err(self.sql())?;
+        let rows = self.rows(
+            "SELECT j.id, j.analysis_version FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
+             WHERE c.campaign = ?1 AND c.active = 1 AND j.state = 'done' ORDER BY j.seq",
+            [campaign],
+            |r| Ok((r.get::<_, String>(0)?, r.get::<_, Option<String>>(1)?)),
+        )?;
         Ok(rows
             .into_iter()
             .map(|(id, v)| {
@@ -225,17 +210,13 @@ impl Store {
         let t = now();
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let held: Vec<(String, Option<String>)> = {
-            let mut stmt = tx
-                .prepare(
-                    "SELECT id, worker FROM jobs WHERE state = 'running' AND lease_until >= ?1",
-                )
-                .map_err(e)?;
-            stmt.query_map([t], |r| Ok((r.get(0)?, r.get(1)?)))
-                .map_err(e)?
-                .collect::<Result<_, _>>()
-                .map_err(e)?
-        };
+        let held: Vec<(String, Option<String>)> = select_rows(
+            tx,
+            w.path(),
+            "SELECT id, worker FROM jobs WHERE state = 'running' AND lease_until >= ?1",
+            [t],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )?;
         let mut released = Vec::new();
         for (id, worker) in held {
             let Some(worker) = worker else { continue };

@@ -10,7 +10,7 @@ use std::path::Path;
 use rusqlite::{Connection, OptionalExtension, params};
 
 use super::queries::JobRow;
-use super::{Store, StoreError, WriteTx, sql_error};
+use super::{Store, StoreError, WriteTx, select_rows, sql_error};
 use crate::campaign::job::JobParams;
 use crate::campaign::spec::Ensemble;
 
@@ -69,17 +69,13 @@ fn config_of(path: &Path, campaign: &str, json: &str) -> Result<Ensemble, StoreE
 impl EnsembleReads<'_> {
     /// Every campaign with an `[ensemble]`, with it, by campaign name.
     pub fn ensembles(&self) -> Result<Vec<(String, Ensemble)>, StoreError> {
-        let e = sql_error(self.path);
-        let rows: Vec<(String, String)> = {
-            let mut q = self
-                .conn
-                .prepare("SELECT campaign, config_json FROM ensembles ORDER BY campaign")
-                .map_err(e)?;
-            q.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-                .map_err(e)?
-                .collect::<Result<_, _>>()
-                .map_err(e)?
-        };
+        let rows: Vec<(String, String)> = select_rows(
+            self.conn,
+            self.path,
+            "SELECT campaign, config_json FROM ensembles ORDER BY campaign",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )?;
         rows.into_iter()
             .map(|(campaign, json)| {
                 let cfg = config_of(self.path, &campaign, &json)?;
@@ -90,21 +86,15 @@ impl EnsembleReads<'_> {
 
     /// Every job `campaign` lists, active or not, in planning order, with its parameters.
     pub fn jobs(&self, campaign: &str) -> Result<Vec<(JobRow, JobParams)>, StoreError> {
-        let e = sql_error(self.path);
-        let rows: Vec<JobRow> = {
-            let mut q = self
-                .conn
-                .prepare(
-                    "SELECT j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep FROM jobs j
-                     JOIN campaign_jobs c ON c.job_id = j.id
-                     WHERE c.campaign = ?1 ORDER BY j.seq",
-                )
-                .map_err(e)?;
-            q.query_map([campaign], JobRow::from_row)
-                .map_err(e)?
-                .collect::<Result<_, _>>()
-                .map_err(e)?
-        };
+        let rows: Vec<JobRow> = select_rows(
+            self.conn,
+            self.path,
+            "SELECT j.id, j.params_json, j.state, j.ckpt_every, j.ckpt_keep FROM jobs j
+             JOIN campaign_jobs c ON c.job_id = j.id
+             WHERE c.campaign = ?1 ORDER BY j.seq",
+            [campaign],
+            JobRow::from_row,
+        )?;
         rows.into_iter()
             .map(|r| {
                 let params = r.params(self.path)?;

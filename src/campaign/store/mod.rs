@@ -256,6 +256,24 @@ fn sql_hint(e: &rusqlite::Error, path: &Path) -> String {
     }
 }
 
+/// Every row `sql` gives on `conn` (the ledger at `path`) with `params`, each mapped by
+/// `f`, in the query's order: a statement prepared for the call, every error mapped by
+/// [`sql_error`].
+pub(in crate::campaign) fn select_rows<T, P: rusqlite::Params>(
+    conn: &Connection,
+    path: &Path,
+    sql: &str,
+    params: P,
+    f: impl FnMut(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+) -> Result<Vec<T>, StoreError> {
+    let e = sql_error(path);
+    let mut stmt = conn.prepare(sql).map_err(e)?;
+    stmt.query_map(params, f)
+        .map_err(e)?
+        .collect::<Result<_, _>>()
+        .map_err(e)
+}
+
 /// Seconds since the Unix epoch.
 pub fn now() -> f64 {
     std::time::SystemTime::now()
@@ -274,6 +292,17 @@ impl Store {
     /// Maps a SQLite error to this ledger's [`StoreError::Sql`].
     pub(in crate::campaign) fn sql(&self) -> impl Fn(rusqlite::Error) -> StoreError + Copy + '_ {
         sql_error(&self.path)
+    }
+
+    /// Every row `sql` gives with `params`, each mapped by `f` ([`select_rows`] on this
+    /// ledger's connection).
+    pub(in crate::campaign) fn rows<T, P: rusqlite::Params>(
+        &self,
+        sql: &str,
+        params: P,
+        f: impl FnMut(&rusqlite::Row<'_>) -> rusqlite::Result<T>,
+    ) -> Result<Vec<T>, StoreError> {
+        select_rows(&self.conn, &self.path, sql, params, f)
     }
 
     /// Begin a short write transaction (the write lock taken at once).

@@ -9,7 +9,7 @@ use std::path::Path;
 
 use rusqlite::{Connection, OptionalExtension, params};
 
-use super::{JobState, Store, StoreError, now, sql_error};
+use super::{JobState, Store, StoreError, now, select_rows, sql_error};
 use crate::campaign::plan::PlannedJob;
 use crate::campaign::spec::CampaignSpec;
 
@@ -112,6 +112,22 @@ fn differing_fields(
     }
 }
 
+/// The ids of the jobs `campaign`'s latest plan lists (`campaign_jobs.active`), on `conn`
+/// (the ledger at `path`).
+fn active_job_ids(
+    conn: &Connection,
+    path: &Path,
+    campaign: &str,
+) -> Result<Vec<String>, StoreError> {
+    select_rows(
+        conn,
+        path,
+        "SELECT job_id FROM campaign_jobs WHERE campaign = ?1 AND active = 1",
+        [campaign],
+        |r| r.get(0),
+    )
+}
+
 impl Store {
     /// [`Store::classify`] on `conn`: the ledger's connection, or the plan's write
     /// transaction (so that the plan writes what it classified).
@@ -148,14 +164,7 @@ impl Store {
             planned.insert(j.identity.id.clone());
             jobs.push((j.identity.id.clone(), class));
         }
-        let mut stmt = conn
-            .prepare("SELECT job_id FROM campaign_jobs WHERE campaign = ?1 AND active = 1")
-            .map_err(e)?;
-        let previous: Vec<String> = stmt
-            .query_map([&spec.name], |r| r.get(0))
-            .map_err(e)?
-            .collect::<Result<_, _>>()
-            .map_err(e)?;
+        let previous = active_job_ids(conn, path, &spec.name)?;
         // An ensemble's grown realizations are the file's too: planning keeps them, and
         // settling (after the plan) decides which of them the targets keep active.
         let described = spec.described_ids();
@@ -176,15 +185,9 @@ impl Store {
     /// (comments and formatting do not matter).
     pub fn plan_difference(&self, spec: &CampaignSpec) -> Result<PlanDifference, StoreError> {
         let e = sql_error(&self.path);
-        let mut stmt = self
-            .conn
-            .prepare("SELECT job_id FROM campaign_jobs WHERE campaign = ?1 AND active = 1")
-            .map_err(e)?;
-        let active: BTreeSet<String> = stmt
-            .query_map([&spec.name], |r| r.get(0))
-            .map_err(e)?
-            .collect::<Result<_, _>>()
-            .map_err(e)?;
+        let active: BTreeSet<String> = active_job_ids(&self.conn, &self.path, &spec.name)?
+            .into_iter()
+            .collect();
         // An adaptive series' values not run yet are described, not planned.
         let later = if self.schema_version()? >= 7 {
             super::series::inactive_values(&self.conn, &spec.name).map_err(e)?

@@ -159,6 +159,9 @@ pub struct FailedJob {
     pub error: String,
 }
 
+/// Every job's [`JobSummary`] columns, in planning order.
+const JOB_SUMMARIES: &str = "SELECT id, state, attempt, final_content_hash FROM jobs ORDER BY seq";
+
 /// A job as listed by [`Store::job_summaries`].
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub struct JobSummary {
@@ -188,14 +191,7 @@ pub struct CampaignJob {
 impl Store {
     /// Names of the campaigns planned into this ledger, sorted.
     pub fn campaign_names(&self) -> Result<Vec<String>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare("SELECT name FROM campaigns ORDER BY name")
-            .map_err(self.sql())?;
-        stmt.query_map([], |r| r.get(0))
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())
+        self.rows("SELECT name FROM campaigns ORDER BY name", [], |r| r.get(0))
     }
 
     /// The jobs the latest plan of `campaign` lists, grid points sorted. `params.variant` is
@@ -203,21 +199,13 @@ impl Store {
     /// parameters stored with the job say: a job shared by two campaigns may carry a label
     /// in one and none in the other.
     pub fn campaign_jobs(&self, campaign: &str) -> Result<Vec<CampaignJob>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT j.id, j.params_json, j.state, j.final_content_hash, c.variant FROM jobs j
-                 JOIN campaign_jobs c ON c.job_id = j.id
-                 WHERE c.campaign = ?1 AND c.active = 1 ORDER BY j.seq",
-            )
-            .map_err(self.sql())?;
-        let rows: Vec<(String, String, JobState, Option<String>, String)> = stmt
-            .query_map([campaign], |r| {
-                Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?))
-            })
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())?;
+        let rows: Vec<(String, String, JobState, Option<String>, String)> = self.rows(
+            "SELECT j.id, j.params_json, j.state, j.final_content_hash, c.variant FROM jobs j
+             JOIN campaign_jobs c ON c.job_id = j.id
+             WHERE c.campaign = ?1 AND c.active = 1 ORDER BY j.seq",
+            [campaign],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?, r.get(3)?, r.get(4)?)),
+        )?;
         let mut jobs = rows
             .into_iter()
             .map(|(id, json, state, final_hash, variant)| {
@@ -262,11 +250,7 @@ impl Store {
 
     /// Every job, in planning order.
     pub fn job_summaries(&self) -> Result<Vec<JobSummary>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare("SELECT id, state, attempt, final_content_hash FROM jobs ORDER BY seq")
-            .map_err(self.sql())?;
-        stmt.query_map([], |r| {
+        self.rows(JOB_SUMMARIES, [], |r| {
             Ok(JobSummary {
                 id: r.get(0)?,
                 state: r.get(1)?,
@@ -274,9 +258,6 @@ impl Store {
                 final_hash: r.get(3)?,
             })
         })
-        .map_err(self.sql())?
-        .collect::<Result<_, _>>()
-        .map_err(self.sql())
     }
 
     /// Ledger status, from two SQL queries (counts, running and failed jobs, timing; the
@@ -418,19 +399,14 @@ impl Store {
     /// The checkpoint records (job id, created at in s) of the current plans' jobs never
     /// submitted to Slurm, by job and time: what [`active_seconds`] reads.
     fn active_checkpoint_records(&self) -> Result<Vec<(String, f64)>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT c.job_id, c.created_at FROM checkpoints c
-                  WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
-                    AND c.job_id NOT IN (SELECT job_id FROM slurm_tasks)
-                  ORDER BY c.job_id, c.created_at",
-            )
-            .map_err(self.sql())?;
-        stmt.query_map([], |r| Ok((r.get(0)?, r.get(1)?)))
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())
+        self.rows(
+            "SELECT c.job_id, c.created_at FROM checkpoints c
+              WHERE c.job_id IN (SELECT job_id FROM campaign_jobs WHERE active = 1)
+                AND c.job_id NOT IN (SELECT job_id FROM slurm_tasks)
+              ORDER BY c.job_id, c.created_at",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?)),
+        )
     }
 }
 

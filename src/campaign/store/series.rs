@@ -8,7 +8,7 @@ use std::collections::BTreeMap;
 
 use rusqlite::{Connection, OptionalExtension, params};
 
-use super::{Store, StoreError, now, sql_error};
+use super::{Store, StoreError, now, select_rows, sql_error};
 use crate::campaign::identity;
 use crate::campaign::job::JobParams;
 use crate::campaign::plan::PlannedJob;
@@ -195,17 +195,13 @@ impl Store {
     pub fn settle_series(&mut self) -> Result<(), StoreError> {
         let w = self.write_tx()?;
         let (tx, e) = (&w.tx, w.e());
-        let running: Vec<(String, String, i64)> = {
-            let mut q = tx
-                .prepare(
-                    "SELECT campaign, config_json, active_values FROM series WHERE state = 'running'",
-                )
-                .map_err(e)?;
-            q.query_map([], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
-                .map_err(e)?
-                .collect::<Result<_, _>>()
-                .map_err(e)?
-        };
+        let running: Vec<(String, String, i64)> = select_rows(
+            tx,
+            w.path(),
+            "SELECT campaign, config_json, active_values FROM series WHERE state = 'running'",
+            [],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )?;
         for (campaign, json, active) in running {
             let Ok(s) = serde_json::from_str::<Series>(&json) else {
                 continue;
@@ -251,16 +247,10 @@ impl Store {
         if self.schema_version()? < 7 {
             return Ok(Vec::new());
         }
-        let names: Vec<String> = {
-            let mut q = self
-                .conn
-                .prepare("SELECT campaign FROM series ORDER BY campaign")
-                .map_err(self.sql())?;
-            q.query_map([], |r| r.get(0))
-                .map_err(self.sql())?
-                .collect::<Result<_, _>>()
-                .map_err(self.sql())?
-        };
+        let names: Vec<String> =
+            self.rows("SELECT campaign FROM series ORDER BY campaign", [], |r| {
+                r.get(0)
+            })?;
         let mut out = Vec::new();
         for n in names {
             if let Some(s) = self.series_state(&n)? {

@@ -285,22 +285,18 @@ impl Store {
     /// not done (a closed task's manifest may still bring news: a shared file system can
     /// show a file late).
     pub fn slurm_tasks_to_visit(&self) -> Result<Vec<TaskRow>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT t.submission, t.task_index, t.job_id, s.array_job_id, t.open, t.manifest_seq,
-                        t.manifest_state, j.state
-                   FROM slurm_tasks t
-                   JOIN slurm_submissions s ON s.id = t.submission
-                   JOIN jobs j ON j.id = t.job_id
-                  WHERE s.state <> 'refused'
-                    AND (t.open = 1 OR (j.state <> 'done' AND t.submission =
-                         (SELECT MAX(u.submission) FROM slurm_tasks u WHERE u.job_id = t.job_id)))
-                  ORDER BY t.submission, t.task_index",
-            )
-            .map_err(self.sql())?;
-        let rows = stmt
-            .query_map([], |r| {
+        self.rows(
+            "SELECT t.submission, t.task_index, t.job_id, s.array_job_id, t.open, t.manifest_seq,
+                    t.manifest_state, j.state
+               FROM slurm_tasks t
+               JOIN slurm_submissions s ON s.id = t.submission
+               JOIN jobs j ON j.id = t.job_id
+              WHERE s.state <> 'refused'
+                AND (t.open = 1 OR (j.state <> 'done' AND t.submission =
+                     (SELECT MAX(u.submission) FROM slurm_tasks u WHERE u.job_id = t.job_id)))
+              ORDER BY t.submission, t.task_index",
+            [],
+            |r| {
                 Ok(TaskRow {
                     submission: r.get(0)?,
                     index: r.get(1)?,
@@ -311,24 +307,18 @@ impl Store {
                     manifest_state: r.get(6)?,
                     job_state: r.get(7)?,
                 })
-            })
-            .map_err(self.sql())?;
-        rows.collect::<Result<_, _>>().map_err(self.sql())
+            },
+        )
     }
 
     /// Submissions still marked reserved (sbatch's answer never recorded) for longer than
     /// `secs`: (submission, tasks).
     pub fn slurm_stale_reservations(&self, secs: f64) -> Result<Vec<i64>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT id FROM slurm_submissions WHERE state = 'reserved' AND submitted_at < ?1",
-            )
-            .map_err(self.sql())?;
-        let rows = stmt
-            .query_map([now() - secs], |r| r.get(0))
-            .map_err(self.sql())?;
-        rows.collect::<Result<_, _>>().map_err(self.sql())
+        self.rows(
+            "SELECT id FROM slurm_submissions WHERE state = 'reserved' AND submitted_at < ?1",
+            [now() - secs],
+            |r| r.get(0),
+        )
     }
 
     /// Open tasks.
@@ -355,26 +345,22 @@ impl Store {
     /// Tasks of the submissions that are still open, and of the latest one: Slurm's state
     /// beside the ledger's, for `campaign status`.
     pub fn slurm_status(&self) -> Result<Vec<SlurmTaskStatus>, StoreError> {
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT t.submission, s.array_job_id, t.task_index, t.slurm_job_id, t.job_id, t.open, j.state,
-                        (SELECT g.stage FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
-                        (SELECT g.step FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
-                        (SELECT g.steps_total FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
-                        t.manifest_state, CASE WHEN j.state = 'running' THEN ?1 - j.heartbeat_at END,
-                        t.slurm_state, t.slurm_reason, t.slurm_node, t.slurm_elapsed, t.restarts, t.exit_code,
-                        t.seen_by, t.note
-                   FROM slurm_tasks t
-                   JOIN slurm_submissions s ON s.id = t.submission
-                   JOIN jobs j ON j.id = t.job_id
-                  WHERE s.state IN ('reserved', 'submitted')
-                     OR s.id = (SELECT MAX(id) FROM slurm_submissions)
-                  ORDER BY t.submission, t.task_index",
-            )
-            .map_err(self.sql())?;
-        let rows = stmt
-            .query_map([now()], |r| {
+        self.rows(
+            "SELECT t.submission, s.array_job_id, t.task_index, t.slurm_job_id, t.job_id, t.open, j.state,
+                    (SELECT g.stage FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
+                    (SELECT g.step FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
+                    (SELECT g.steps_total FROM job_stages g WHERE g.job_id = j.id AND g.state = 'running' ORDER BY g.ord LIMIT 1),
+                    t.manifest_state, CASE WHEN j.state = 'running' THEN ?1 - j.heartbeat_at END,
+                    t.slurm_state, t.slurm_reason, t.slurm_node, t.slurm_elapsed, t.restarts, t.exit_code,
+                    t.seen_by, t.note
+               FROM slurm_tasks t
+               JOIN slurm_submissions s ON s.id = t.submission
+               JOIN jobs j ON j.id = t.job_id
+              WHERE s.state IN ('reserved', 'submitted')
+                 OR s.id = (SELECT MAX(id) FROM slurm_submissions)
+              ORDER BY t.submission, t.task_index",
+            [now()],
+            |r| {
                 Ok(SlurmTaskStatus {
                     submission: r.get(0)?,
                     array_job_id: r.get(1)?,
@@ -397,9 +383,8 @@ impl Store {
                     seen_by: r.get(18)?,
                     note: r.get(19)?,
                 })
-            })
-            .map_err(self.sql())?;
-        rows.collect::<Result<_, _>>().map_err(self.sql())
+            },
+        )
     }
 }
 

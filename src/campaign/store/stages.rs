@@ -267,23 +267,17 @@ impl StageReuse {
 impl Store {
     /// Computed and reused stages of `campaign`'s current jobs (every campaign's when None).
     pub fn stage_reuse(&self, campaign: Option<&str>) -> Result<StageReuse, StoreError> {
-        let mut q = self
-            .conn
-            .prepare(
-                "SELECT js.stage,
-                        SUM(js.state = 'done' AND js.reused_from IS NULL),
-                        SUM(js.reused_from IS NOT NULL)
-                   FROM job_stages js
-                  WHERE ?1 IS NULL OR EXISTS (SELECT 1 FROM campaign_jobs c
-                        WHERE c.job_id = js.job_id AND c.campaign = ?1 AND c.active = 1)
-                  GROUP BY js.stage",
-            )
-            .map_err(self.sql())?;
-        let rows: Vec<(String, i64, i64)> = q
-            .query_map([campaign], |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)))
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())?;
+        let rows: Vec<(String, i64, i64)> = self.rows(
+            "SELECT js.stage,
+                    SUM(js.state = 'done' AND js.reused_from IS NULL),
+                    SUM(js.reused_from IS NOT NULL)
+               FROM job_stages js
+              WHERE ?1 IS NULL OR EXISTS (SELECT 1 FROM campaign_jobs c
+                    WHERE c.job_id = js.job_id AND c.campaign = ?1 AND c.active = 1)
+              GROUP BY js.stage",
+            [campaign],
+            |r| Ok((r.get(0)?, r.get(1)?, r.get(2)?)),
+        )?;
         let mut by_stage: Vec<(StageKind, u64, u64)> = rows
             .into_iter()
             .filter_map(|(s, c, r)| StageKind::from_name(&s).map(|k| (k, c as u64, r as u64)))
@@ -295,15 +289,10 @@ impl Store {
     /// The job whose finished stage each stage of `job_id` reused (None: computed by the
     /// job, or not yet run), in stage order.
     pub fn reused_from(&self, job_id: &str) -> Result<Vec<Option<String>>, StoreError> {
-        let mut q = self
-            .conn
-            .prepare("SELECT reused_from FROM job_stages WHERE job_id = ?1 ORDER BY ord")
-            .map_err(self.sql())?;
-        let rows = q
-            .query_map([job_id], |r| r.get::<_, Option<String>>(0))
-            .map_err(self.sql())?
-            .collect::<Result<_, _>>()
-            .map_err(self.sql())?;
-        Ok(rows)
+        self.rows(
+            "SELECT reused_from FROM job_stages WHERE job_id = ?1 ORDER BY ord",
+            [job_id],
+            |r| r.get::<_, Option<String>>(0),
+        )
     }
 }
