@@ -299,19 +299,17 @@ impl Store {
     /// The model versions of the active jobs of `campaign` (from their canonical
     /// parameters), sorted.
     pub fn model_versions(&self, campaign: &str) -> Result<Vec<String>, StoreError> {
-        let e = self.sql();
-        let mut stmt = self
-            .conn
-            .prepare(
-                "SELECT j.canonical FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
-                 WHERE c.campaign = ?1 AND c.active = 1",
-            )
-            .map_err(e)?;
-        let versions: BTreeSet<String> = stmt
-            .query_map([campaign], |r| r.get::<_, String>(0))
-            .map_err(e)?
+        // A row that cannot be read is the ledger's error, as in every other read; a
+        // canonical text without a readable version line names no version.
+        let canonical = self.rows(
+            "SELECT j.canonical FROM jobs j JOIN campaign_jobs c ON c.job_id = j.id
+             WHERE c.campaign = ?1 AND c.active = 1",
+            [campaign],
+            |r| r.get::<_, String>(0),
+        )?;
+        let versions: BTreeSet<String> = canonical
+            .iter()
             .filter_map(|c| {
-                let c = c.ok()?;
                 let line = c
                     .lines()
                     .find_map(|l| l.strip_prefix("model_version=str:"))?;
