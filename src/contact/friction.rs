@@ -283,12 +283,11 @@ impl FrictionPairs {
             axis,
             dt,
         };
-        let significant = 0.1 * tol;
         for k in 1..=max_sweeps.max(1) as u32 {
             let (mut change, mut above) = (0.0f64, 0u32);
             for c in 0..self.colour_start.len() - 1 {
                 self.solve_colour(c, k, &mix, vel);
-                let a = self.apply_colour(c, k, &mix, vel, total, [significant, tol]);
+                let a = self.apply_colour(c, k, &mix, vel, total, tol);
                 rep.solves += a.solves;
                 change = change.max(a.change);
                 above += a.above;
@@ -336,8 +335,8 @@ impl FrictionPairs {
     /// The outcomes of colour `c` ([`FrictionPairs::solve_colour`]) applied: each solved
     /// contact's impulse change into the velocities of its three nodes and into `total`,
     /// its new force as its warm start, its nodes marked as moved in sweep `k` where its
-    /// slip changed by more than `significant` (the first of `[significant, tol]`); the
-    /// changes counted against `tol`.
+    /// slip changed by more than a tenth of the sweeps' tolerance `tol`; the changes
+    /// beyond `tol` counted.
     fn apply_colour(
         &mut self,
         c: usize,
@@ -345,8 +344,9 @@ impl FrictionPairs {
         mix: &Mix<'_>,
         vel: &mut [Vec3],
         total: &mut [Vec3],
-        [significant, tol]: [f64; 2],
+        tol: f64,
     ) -> ColourApplied {
+        let significant = 0.1 * tol;
         let (inv_mass, axis) = (mix.inv_mass, mix.axis);
         let (mut change, mut solves, mut above) = (0.0f64, 0u64, 0u32);
         let ids = &self.order[self.colour_start[c]..self.colour_start[c + 1]];
